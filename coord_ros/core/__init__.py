@@ -1,0 +1,4 @@
+"""The mathematics of coord_ros: models, constraints, feasibility, motion, simulation.
+
+Nothing in this package imports ``rclpy``.
+"""

@@ -1,0 +1,46 @@
+"""Theorems 1-2: the whole group on an undirected graph, decided together.
+
+:func:`check_centralized` decides feasibility at a state (exactly, or with Algorithm 1);
+:class:`CentralizedController` generates every vehicle's motion from one QP per step.
+"""
+import numpy as np
+
+from coord_ros.core.active_set import ACTIVE_TOL
+from coord_ros.core.expressions import time_function
+from coord_ros.core.feasibility import check
+from coord_ros.core.motion import build_motion_problem, MotionOptions, solve_motion
+from coord_ros.core.nominal import input_nominal
+from coord_ros.core.system import centralized_system
+
+
+def check_centralized(task, P, t=0.0, method='exact', active_tol=ACTIVE_TOL):
+    """Theorem 2 at stacked state ``P``: a :class:`~coord_ros.core.feasibility.FeasibilityResult`."""
+    return check(centralized_system(task, P, t, active_tol), method)
+
+
+def nominal_inputs(vehicle):
+    """``t -> u_nom(t)`` for a vehicle, from its ``nominal`` formulas (0 where none)."""
+    fns = [time_function(vehicle.nominal[name], f'{vehicle.id}: nominal {name}')[0]
+           if name in vehicle.nominal else None for name in vehicle.model.input_names]
+
+    def u_nom(t):
+        return np.array([0.0 if fn is None else fn(t) for fn in fns])
+    return u_nom
+
+
+class CentralizedController:
+    """One QP over all vehicles' inputs per step (the motion layer of Theorem 2)."""
+
+    def __init__(self, task, options=MotionOptions()):
+        self.task = task
+        self.options = options
+        self._nominal = {v.id: nominal_inputs(v) for v in task.vehicles}
+
+    def step(self, P, t):
+        """Inputs for all vehicles at ``(P, t)`` as one :class:`~coord_ros.core.motion.Motion`."""
+        states = self.task.split(np.asarray(P, dtype=float))
+        nominal = {v.id: input_nominal(v.model, states[v.id], self._nominal[v.id](t))
+                   for v in self.task.vehicles}
+        problem = build_motion_problem(self.task, states, t, self.task.ids,
+                                       self.task.constraints, nominal, self.options)
+        return solve_motion(problem, self.options)

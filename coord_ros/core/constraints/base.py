@@ -1,0 +1,146 @@
+"""Coordination constraints on an edge ``(i, j)`` or on one vehicle.
+
+Every constraint is a stack of scalar rows. An *equality* row is ``Phi = 0`` (paper eq. (9)),
+an *inequality* row is ``g <= 0`` (paper Sec. III-B.2); a two-sided band is two rows. For each
+row a constraint gives its value, its Jacobian in both vehicles' states and its explicit time
+derivative, so that along a motion
+
+    d/dt value = J_i p_i' + J_j p_j' + dt            (paper eqs. (10), (13)).
+
+``Omega_E`` / ``Omega_I`` are the stacked Jacobians and ``T_E = -dt`` (paper eq. (12)).
+
+Velocity-level rows (``order = 1``, e.g. a reference speed ``cos th dx + sin th dy = v_r(t)``)
+are affine codistributions with no state function behind them: their "value" is 0 and the
+row reads ``J p' + dt = 0`` with ``dt = -v_r(t)``.
+
+Layout: ``evaluate`` returns plain Python lists (the hot path turns them into arrays once per
+step); ``compute_*`` return numpy arrays for users and tests.
+"""
+from abc import ABC, abstractmethod
+from typing import NamedTuple
+
+import numpy as np
+
+from coord_ros.core.errors import ConstraintError, ModelError
+
+EQUALITY = 'equality'
+INEQUALITY = 'inequality'
+
+
+class Evaluation(NamedTuple):
+    """One evaluation of a constraint's rows at ``(p_i, p_j, t)``.
+
+    Attributes:
+        value: row values, length ``r`` (``Phi`` or ``g``) [the constraint's units].
+        jac_i: ``r`` rows of ``n_i`` partial derivatives in vehicle i's state.
+        jac_j: ``r`` rows of ``n_j`` partial derivatives in vehicle j's state (``None`` for a
+            single-vehicle constraint).
+        dt: explicit time derivatives ``d value / dt`` at fixed states, length ``r``.
+    """
+
+    value: list
+    jac_i: list
+    jac_j: list
+    dt: list
+
+
+class Constraint(ABC):
+    """Base of all constraints.
+
+    Attributes:
+        name: unique name in a scenario, e.g. ``'band_leader_f1'``.
+        vehicles: the ids it couples: ``(i, j)`` or ``(i,)``.
+        kind: ``'equality'`` or ``'inequality'``.
+        order: 0 for state (holonomic) constraints, 1 for velocity-level ones.
+        row_labels: suffix of each row (``('lower', 'upper')``); ``('',)`` for one row.
+        units: unit of the row values, for reports.
+    """
+
+    kind = EQUALITY
+    order = 0
+    type_name = 'constraint'
+    units = ''
+    row_labels = ('',)
+
+    def __init__(self, name, vehicles, models):
+        if len(vehicles) != len(models) or len(vehicles) not in (1, 2):
+            raise ConstraintError(f'{name}: a constraint couples one or two vehicles')
+        if len(vehicles) == 2 and vehicles[0] == vehicles[1]:
+            raise ConstraintError(f'{name}: a constraint needs two different vehicles, '
+                                  f'got {vehicles[0]!r} twice')
+        self.name = str(name)
+        self.vehicles = tuple(vehicles)
+        self.models = tuple(models)
+
+    @property
+    def n_rows(self):
+        return len(self.row_labels)
+
+    @property
+    def row_names(self):
+        """Full row names: ``name`` or ``name.label``."""
+        return tuple(self.name if not lab else f'{self.name}.{lab}' for lab in self.row_labels)
+
+    @abstractmethod
+    def evaluate(self, p_i, p_j=None, t=0.0):
+        """Values, Jacobians and time derivatives of all rows, as an :class:`Evaluation`."""
+
+    def singularity(self, p_i, p_j=None, t=0.0):
+        """A sentence naming the singularity hit at this state, or ``None``."""
+        return None
+
+    def describe(self):
+        """Parameters as a plain dict (what a scenario file would say)."""
+        return {'type': self.type_name, 'name': self.name, 'vehicles': list(self.vehicles)}
+
+    # numpy views, for users and tests -------------------------------------------------------
+    def compute_value(self, p_i, p_j=None, t=0.0):
+        """Row values as an array of shape ``(r,)``."""
+        return np.array(self.evaluate(p_i, p_j, t).value, dtype=float)
+
+    def compute_jacobian(self, p_i, p_j=None, t=0.0):
+        """``(J_i, J_j)`` of shapes ``(r, n_i)``, ``(r, n_j)`` (``J_j`` is None if unary)."""
+        ev = self.evaluate(p_i, p_j, t)
+        jac_j = None if ev.jac_j is None else np.array(ev.jac_j, dtype=float)
+        return np.array(ev.jac_i, dtype=float), jac_j
+
+    def compute_time_derivative(self, p_i, p_j=None, t=0.0):
+        """Explicit ``d value / dt`` of shape ``(r,)``."""
+        return np.array(self.evaluate(p_i, p_j, t).dt, dtype=float)
+
+    def rate(self, p_i, pdot_i, p_j=None, pdot_j=None, t=0.0):
+        """``d value / dt`` along the motion ``(pdot_i, pdot_j)`` (paper eqs. (10), (13))."""
+        ev = self.evaluate(p_i, p_j, t)
+        out = np.array(ev.jac_i, dtype=float) @ np.asarray(pdot_i, dtype=float)
+        if ev.jac_j is not None:
+            out = out + np.array(ev.jac_j, dtype=float) @ np.asarray(pdot_j, dtype=float)
+        return out + np.array(ev.dt, dtype=float)
+
+    def __repr__(self):
+        return f'{type(self).__name__}({self.name!r}, {self.vehicles})'
+
+
+def state_indices(name, model, *states):
+    """Indices of named states in a model, or a :class:`ConstraintError` naming the need."""
+    try:
+        return tuple(model.index(s) for s in states)
+    except ModelError as exc:
+        raise ConstraintError(f'{name}: needs states {", ".join(states)}: {exc}') from None
+
+
+def check_bounds(name, lower, upper, what):
+    """Validate an interval ``lower < upper`` of finite numbers."""
+    try:
+        lower, upper = float(lower), float(upper)
+    except (TypeError, ValueError):
+        raise ConstraintError(f'{name}: {what} bounds must be numbers') from None
+    if not (np.isfinite(lower) and np.isfinite(upper)):
+        raise ConstraintError(f'{name}: {what} bounds must be finite')
+    if not lower < upper:
+        raise ConstraintError(f'{name}: {what} lower bound {lower} must be below the upper '
+                              f'bound {upper}')
+    return lower, upper
+
+
+def zeros(n):
+    return [0.0] * n

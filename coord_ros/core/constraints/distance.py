@@ -1,0 +1,89 @@
+"""Distance constraints between two vehicles (paper eqs. (19)-(21))."""
+import math
+
+from coord_ros.core.constraints.base import (
+    check_bounds, Constraint, EQUALITY, Evaluation, INEQUALITY, state_indices, zeros)
+from coord_ros.core.errors import ConstraintError
+
+
+class _Planar(Constraint):
+    """Shared geometry: ``a_ij = (x_i - x_j, y_i - y_j)``."""
+
+    def __init__(self, name, vehicles, models):
+        super().__init__(name, vehicles, models)
+        self.pos_i = state_indices(name, models[0], 'x', 'y')
+        self.pos_j = state_indices(name, models[1], 'x', 'y')
+        self.n_i, self.n_j = models[0].n_states, models[1].n_states
+
+    def offset(self, p_i, p_j):
+        return p_i[self.pos_i[0]] - p_j[self.pos_j[0]], p_i[self.pos_i[1]] - p_j[self.pos_j[1]]
+
+    def planar_rows(self, ax, ay, scale=1.0):
+        """Jacobian rows of ``scale * (1/2)|a|^2``: ``scale * a . (dp_i - dp_j)``."""
+        ji, jj = zeros(self.n_i), zeros(self.n_j)
+        ji[self.pos_i[0]], ji[self.pos_i[1]] = scale * ax, scale * ay
+        jj[self.pos_j[0]], jj[self.pos_j[1]] = -scale * ax, -scale * ay
+        return ji, jj
+
+
+class Distance(_Planar):
+    """Distance equality ``Phi1 = (1/2)|a_ij|^2 - (1/2) d^2 = 0`` [m^2] (paper eq. (19)).
+
+    Codistribution ``Omega_E = a_ij . (dp_i - dp_j)`` (paper eq. (20)).
+    """
+
+    kind = EQUALITY
+    type_name = 'distance'
+    units = 'm^2'
+
+    def __init__(self, name, vehicles, models, distance):
+        super().__init__(name, vehicles, models)
+        self.distance = float(distance)
+        if not (math.isfinite(self.distance) and self.distance > 0.0):
+            raise ConstraintError(f'{name}: distance must be a positive number')
+
+    def evaluate(self, p_i, p_j=None, t=0.0):
+        ax, ay = self.offset(p_i, p_j)
+        ji, jj = self.planar_rows(ax, ay)
+        return Evaluation([0.5 * (ax * ax + ay * ay - self.distance ** 2)], [ji], [jj], [0.0])
+
+    def singularity(self, p_i, p_j=None, t=0.0):
+        ax, ay = self.offset(p_i, p_j)
+        if math.hypot(ax, ay) < 1e-9:
+            return f'{self.name}: zero distance between {self.vehicles[0]} and {self.vehicles[1]}'
+        return None
+
+    def describe(self):
+        return {**super().describe(), 'distance': self.distance}
+
+
+class DistanceBand(_Planar):
+    """Distance band ``d- <= |a_ij| <= d+`` as two rows ``g <= 0`` [m^2] (paper eq. (21)).
+
+    ``lower: (1/2)(d-)^2 - (1/2)|a|^2``, Jacobian ``-Omega_E``;
+    ``upper: (1/2)|a|^2 - (1/2)(d+)^2``, Jacobian ``+Omega_E``.
+    """
+
+    kind = INEQUALITY
+    type_name = 'distance_band'
+    units = 'm^2'
+    row_labels = ('lower', 'upper')
+
+    def __init__(self, name, vehicles, models, lower, upper):
+        super().__init__(name, vehicles, models)
+        self.lower, self.upper = check_bounds(name, lower, upper, 'distance')
+        if self.lower < 0.0:
+            raise ConstraintError(f'{name}: the lower distance bound must be >= 0')
+
+    def evaluate(self, p_i, p_j=None, t=0.0):
+        ax, ay = self.offset(p_i, p_j)
+        half = 0.5 * (ax * ax + ay * ay)
+        ji, jj = self.planar_rows(ax, ay)
+        ni, nj = self.planar_rows(ax, ay, -1.0)
+        return Evaluation([0.5 * self.lower ** 2 - half, half - 0.5 * self.upper ** 2],
+                          [ni, ji], [nj, jj], [0.0, 0.0])
+
+    singularity = Distance.singularity
+
+    def describe(self):
+        return {**super().describe(), 'lower': self.lower, 'upper': self.upper}

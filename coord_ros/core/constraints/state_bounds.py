@@ -1,0 +1,28 @@
+"""Bounds on one state of one vehicle, e.g. the car's steering angle ``|phi| <= phi_max``."""
+from coord_ros.core.constraints.base import (
+    check_bounds, Constraint, Evaluation, INEQUALITY, state_indices, zeros)
+
+
+class StateBand(Constraint):
+    """``lower <= p_k <= upper`` as two rows ``g <= 0`` [state units]."""
+
+    kind = INEQUALITY
+    type_name = 'state_band'
+    row_labels = ('lower', 'upper')
+
+    def __init__(self, name, vehicles, models, state, lower, upper):
+        super().__init__(name, vehicles, models)
+        self.state = str(state)
+        (self.k,) = state_indices(name, models[0], self.state)
+        self.n = models[0].n_states
+        self.lower, self.upper = check_bounds(name, lower, upper, self.state)
+
+    def evaluate(self, p_i, p_j=None, t=0.0):
+        lo, up = zeros(self.n), zeros(self.n)
+        lo[self.k], up[self.k] = -1.0, 1.0
+        x = p_i[self.k]
+        return Evaluation([self.lower - x, x - self.upper], [lo, up], None, [0.0, 0.0])
+
+    def describe(self):
+        return {**super().describe(), 'state': self.state, 'lower': self.lower,
+                'upper': self.upper}

@@ -1,0 +1,237 @@
+"""Deciding Theorems 1-3 exactly, and saying why when the answer is no.
+
+Given a :class:`~coord_ros.core.system.MixedSystem` ``A x = b, G x <= h`` (active rows only):
+
+1. the equality rows are solved by :func:`~coord_ros.core.null_space.solve_equalities`:
+   consistency, rank, ``Kbar`` and the null-space basis ``K`` (Algorithm 1, lines 4-9);
+2. feasibility of ``G (Kbar + K w) <= h`` over **all** of ``w`` is one LP (HiGHS):
+   maximise ``s`` subject to ``G K w + s 1 <= h - G Kbar``, ``s <= 1``. The system is feasible
+   iff ``s* >= -FEAS_TOL``; ``s*`` is reported as ``margin`` (how strictly it holds);
+3. a witness motion, the feasible ``x`` of least norm, comes from a small QP;
+4. when infeasible, a deletion filter over the rows yields an irreducible conflicting subset.
+
+The paper's Algorithm 1 (one ``K_l`` at a time) is in :mod:`coord_ros.core.algorithm1`.
+"""
+from dataclasses import dataclass, field
+import time
+
+import numpy as np
+from scipy.optimize import linprog
+
+from coord_ros.core.null_space import CONSISTENCY_TOL, RANK_RTOL, solve_equalities
+
+#: An LP margin ``s* >= -FEAS_TOL`` counts as feasible.
+FEAS_TOL = 1e-9
+#: Active rows whose gradient along every admissible direction is below this are uncontrollable.
+CONTROL_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class FeasibilityResult:
+    """The verdict on a mixed system, with everything that explains it.
+
+    Attributes:
+        feasible: whether an admissible motion exists.
+        method: ``'exact'`` or ``'algorithm1'``.
+        variables: names of the entries of the motion ``x``.
+        rank: rank of the equality rows; ``n_equations`` their number.
+        equalities_consistent: whether the equality rows alone have a solution.
+        particular_solution: ``Kbar`` (minimum norm).
+        null_space: orthonormal basis, shape ``(n, kappa)``.
+        active: names of the active inequality rows.
+        margin: LP margin ``s*`` (``> 0``: strictly feasible; ``nan`` when not computed).
+        witness: a feasible motion (least norm) or ``None``.
+        weights: ``w`` of the witness in the null-space basis, or ``None``.
+        conflict: names of an irreducible conflicting set of rows (empty when feasible).
+        singularities: sentences naming singular configurations hit (rank drop, zero distance,
+            an active row no admissible motion can change).
+        reason: one-line explanation.
+        solve_time: seconds spent.
+    """
+
+    feasible: bool
+    method: str
+    variables: tuple
+    rank: int
+    n_equations: int
+    equalities_consistent: bool
+    particular_solution: np.ndarray
+    null_space: np.ndarray
+    active: tuple
+    margin: float
+    witness: object
+    weights: object
+    conflict: tuple
+    singularities: tuple
+    reason: str
+    solve_time: float = 0.0
+    details: dict = field(default_factory=dict)
+
+    def to_dict(self):
+        """JSON-ready dict (lists, not arrays)."""
+        return {
+            'feasible': bool(self.feasible),
+            'method': self.method,
+            'variables': list(self.variables),
+            'rank': int(self.rank),
+            'n_equations': int(self.n_equations),
+            'equalities_consistent': bool(self.equalities_consistent),
+            'particular_solution': _list(self.particular_solution),
+            'null_space': [_list(col) for col in np.asarray(self.null_space).T],
+            'active': list(self.active),
+            'margin': None if not np.isfinite(self.margin) else float(self.margin),
+            'witness': None if self.witness is None else _list(self.witness),
+            'conflict': list(self.conflict),
+            'singularities': list(self.singularities),
+            'reason': self.reason,
+        }
+
+
+def _list(a):
+    return [float(v) for v in np.asarray(a, dtype=float).ravel()]
+
+
+def inequality_margin(Gk, c):
+    """Largest ``s <= 1`` with ``Gk w + s <= c`` for some ``w``; ``-inf`` if the LP fails."""
+    m, kappa = Gk.shape
+    if m == 0:
+        return 1.0, np.zeros(kappa)
+    if kappa == 0:
+        return float(min(1.0, np.min(c))), np.zeros(0)
+    cost = np.zeros(kappa + 1)
+    cost[-1] = -1.0
+    A_ub = np.hstack([Gk, np.ones((m, 1))])
+    bounds = [(None, None)] * kappa + [(None, 1.0)]
+    res = linprog(cost, A_ub=A_ub, b_ub=c, bounds=bounds, method='highs')
+    if res.status == 0:
+        return float(res.x[-1]), res.x[:-1]
+    if res.status == 3:        # unbounded cannot happen with s <= 1 unless w is free: feasible
+        return 1.0, np.zeros(kappa)
+    return -np.inf, None
+
+
+def _least_norm_weights(Gk, c, fallback):
+    """``min |w|^2  s.t. Gk w <= c`` (the least-norm feasible motion, since Kbar is ⟂ K)."""
+    try:
+        import daqp
+        kappa = Gk.shape[1]
+        x, _, flag, _ = daqp.solve(np.eye(kappa), np.zeros(kappa), np.ascontiguousarray(Gk),
+                                   np.ascontiguousarray(c), np.full(c.shape, -1e30),
+                                   np.zeros(c.shape, dtype=np.int32))
+        if flag >= 1 and np.all(np.isfinite(x)):
+            return np.asarray(x)
+    except ImportError:
+        pass
+    return fallback
+
+
+def _rows_feasible(A, b, G, h):
+    """Feasibility of a sub-system, used by the deletion filter."""
+    eq = solve_equalities(A, b)
+    if not eq.consistent:
+        return False
+    if G.shape[0] == 0:
+        return True
+    s, _ = inequality_margin(G @ eq.basis, h - G @ eq.particular)
+    return s >= -FEAS_TOL
+
+
+def find_conflict(system):
+    """An irreducible set of rows (names) that cannot hold together (deletion filter).
+
+    Removes rows one at a time and keeps a removal whenever what is left is still
+    infeasible. What remains is infeasible, and dropping any one of its rows makes it feasible.
+    """
+    A, b, G, h = system.A, system.b, system.G, system.h
+    keep_eq = list(range(A.shape[0]))
+    keep_in = list(range(G.shape[0]))
+    if _rows_feasible(A, b, G, h):
+        return ()
+    for k in list(keep_in):
+        trial = [r for r in keep_in if r != k]
+        if not _rows_feasible(A[keep_eq], b[keep_eq], G[trial], h[trial]):
+            keep_in = trial
+    for k in list(keep_eq):
+        trial = [r for r in keep_eq if r != k]
+        if not _rows_feasible(A[trial], b[trial], G[keep_in], h[keep_in]):
+            keep_eq = trial
+    return tuple(system.eq_names[r] for r in keep_eq) + tuple(system.ineq_names[r]
+                                                             for r in keep_in)
+
+
+def _dependent_rows(A, names, rank):
+    """Names of the rows whose removal keeps the rank (the rows in a linear dependency)."""
+    out = []
+    for k in range(A.shape[0]):
+        if np.linalg.matrix_rank(np.delete(A, k, axis=0), tol=None) == rank:
+            out.append(names[k])
+    return out
+
+
+def structural_singularities(system, eq):
+    """Rank drops and active rows that no admissible motion can change."""
+    out = list(system.singularities)
+    if eq.rank < system.A.shape[0]:
+        dep = _dependent_rows(system.A, system.eq_names, eq.rank)
+        out.append(f'rank drop: the {system.A.shape[0]} equality rows have rank {eq.rank} '
+                   f'(dependent: {", ".join(dep)})')
+    if system.G.shape[0] and eq.consistent:
+        gk = system.G @ eq.basis
+        for k, name in enumerate(system.ineq_names):
+            if np.linalg.norm(gk[k]) <= CONTROL_TOL * max(1.0, np.linalg.norm(system.G[k])):
+                out.append(f'{name}: no admissible motion changes this row '
+                           f'(its gradient is orthogonal to every kinematically feasible '
+                           f'direction, e.g. <a_ij, b_j> = 0)')
+    return tuple(out)
+
+
+def check(system, method='exact'):
+    """Decide feasibility of a :class:`~coord_ros.core.system.MixedSystem`.
+
+    Args:
+        system: the stacked system at one state.
+        method: ``'exact'`` (LP over all of ``w``) or ``'algorithm1'`` (the paper's heuristic).
+
+    Returns:
+        A :class:`FeasibilityResult`.
+    """
+    if method == 'algorithm1':
+        from coord_ros.core.algorithm1 import algorithm1
+        return algorithm1(system)
+    if method != 'exact':
+        raise ValueError(f"method must be 'exact' or 'algorithm1', got {method!r}")
+    start = time.perf_counter()
+    eq = solve_equalities(system.A, system.b)
+    sing = structural_singularities(system, eq)
+    common = dict(method='exact', variables=system.variables, rank=eq.rank,
+                  n_equations=system.A.shape[0], equalities_consistent=eq.consistent,
+                  particular_solution=eq.particular, null_space=eq.basis,
+                  active=system.ineq_names, singularities=sing)
+    if not eq.consistent:
+        conflict = find_conflict(system)
+        return FeasibilityResult(
+            feasible=False, margin=-np.inf, witness=None, weights=None, conflict=conflict,
+            reason=(f'the equality rows are inconsistent (residual {eq.residual:.3g}, '
+                    f'rank {eq.rank}); conflicting: {", ".join(conflict)}'),
+            solve_time=time.perf_counter() - start, **common)
+    gk = system.G @ eq.basis
+    c = system.h - system.G @ eq.particular
+    margin, w_lp = inequality_margin(gk, c)
+    if margin >= -FEAS_TOL:
+        w = _least_norm_weights(gk, c, w_lp) if system.G.shape[0] else np.zeros(eq.kappa)
+        witness = eq.particular + eq.basis @ w
+        what = ('no active inequality' if not system.ineq_names else
+                f'{len(system.ineq_names)} active inequalities hold (margin {margin:.3g})')
+        return FeasibilityResult(
+            feasible=True, margin=margin, witness=witness, weights=w, conflict=(),
+            reason=f'feasible: rank {eq.rank}, null space of dimension {eq.kappa}, {what}',
+            solve_time=time.perf_counter() - start, **common)
+    conflict = find_conflict(system)
+    return FeasibilityResult(
+        feasible=False, margin=margin, witness=None, weights=None, conflict=conflict,
+        reason=f'no motion satisfies the active inequalities; conflicting: {", ".join(conflict)}',
+        solve_time=time.perf_counter() - start, **common)
+
+
+__all__ = ['FeasibilityResult', 'check', 'find_conflict', 'FEAS_TOL', 'RANK_RTOL',
+           'CONSISTENCY_TOL']

@@ -1,0 +1,31 @@
+"""Vehicle models and their registry (one module per model)."""
+from coord_ros.core.errors import ModelError
+from coord_ros.core.models.base import VehicleModel
+from coord_ros.core.models.car import Car
+from coord_ros.core.models.constant_speed import ConstantSpeedUnicycle
+from coord_ros.core.models.generic import GenericModel
+from coord_ros.core.models.unicycle import Unicycle
+
+#: Model kind -> (class, accepted parameter names).
+REGISTRY = {
+    'unicycle': (Unicycle, ()),
+    'constant_speed': (ConstantSpeedUnicycle, ('speed',)),
+    'car': (Car, ('wheelbase',)),
+    'generic': (GenericModel, ('states', 'inputs', 'fields', 'drift')),
+}
+
+
+def make_model(kind, **params):
+    """Build a model by registry name, e.g. ``make_model('car', wheelbase=0.5)``."""
+    if kind not in REGISTRY:
+        raise ModelError(f'unknown model {kind!r} (known: {", ".join(REGISTRY)})')
+    cls, accepted = REGISTRY[kind]
+    unknown = sorted(set(params) - set(accepted))
+    if unknown:
+        raise ModelError(f'model {kind!r} takes no parameter {unknown[0]!r} '
+                         f'(it takes: {", ".join(accepted) or "none"})')
+    return cls(**params)
+
+
+__all__ = ['VehicleModel', 'Unicycle', 'ConstantSpeedUnicycle', 'Car', 'GenericModel',
+           'REGISTRY', 'make_model']

@@ -1,0 +1,98 @@
+"""The control-affine vehicle model ``p' = f0(p) + F(p) u`` (paper eq. (1))."""
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from coord_ros.core.codistribution import affine_codistribution
+from coord_ros.core.errors import ModelError
+
+
+class VehicleModel(ABC):
+    """A control-affine vehicle: state ``p`` (``state_names``), inputs ``u`` (``input_names``).
+
+    Subclasses give the drift ``f0`` and the input matrix ``F`` (columns ``f_1 .. f_l``). The
+    kinematic codistribution ``Omega_K p' = T_K`` (paper eq. (8)) defaults to the numerical
+    annihilator of ``F``; built-in models override it with the paper's closed forms.
+
+    Attributes:
+        kind: registry name of the model (``unicycle``, ``car``, ...).
+        state_names: names of the state entries, e.g. ``('x', 'y', 'theta')``.
+        input_names: names of the inputs, e.g. ``('v', 'omega')``.
+    """
+
+    kind = 'abstract'
+    state_names = ()
+    input_names = ()
+
+    @property
+    def n_states(self):
+        return len(self.state_names)
+
+    @property
+    def n_inputs(self):
+        return len(self.input_names)
+
+    def index(self, state):
+        """Position of a named state in ``p``; raises :class:`ModelError` if absent."""
+        try:
+            return self.state_names.index(state)
+        except ValueError:
+            raise ModelError(f'model {self.kind!r} has no state {state!r} '
+                             f'(its states: {", ".join(self.state_names)})') from None
+
+    def has_states(self, *names):
+        return all(name in self.state_names for name in names)
+
+    @abstractmethod
+    def drift(self, p):
+        """``f0(p)``, shape ``(n,)`` [state units / s]."""
+
+    @abstractmethod
+    def input_matrix(self, p):
+        """``F(p) = [f_1 .. f_l]``, shape ``(n, l)``."""
+
+    def vector_fields(self, p):
+        """``(f0, F)`` at ``p``; one call where both are needed."""
+        return self.drift(p), self.input_matrix(p)
+
+    def codistribution(self, p):
+        """``(Omega_K, T_K)`` with ``Omega_K F = 0``, ``Omega_K f0 = T_K`` (paper eq. (8))."""
+        f0, F = self.vector_fields(p)
+        return affine_codistribution(f0, F)
+
+    def input_map(self, p):
+        """A left inverse ``W`` of ``F`` (``W F = I``): ``u = W (p' - f0)`` on admissible ``p'``."""
+        return np.linalg.pinv(self.input_matrix(p))
+
+    def velocity(self, p, u):
+        """``p' = f0(p) + F(p) u``."""
+        f0, F = self.vector_fields(p)
+        return f0 + F @ np.asarray(u, dtype=float)
+
+    def inputs_from_velocity(self, p, pdot):
+        """The inputs that produce ``pdot`` (least squares) and the residual ``|f0 + F u - pdot|``.
+
+        A residual above round-off means ``pdot`` violates the kinematics ``Omega_K p' = T_K``.
+        """
+        f0, F = self.vector_fields(p)
+        target = np.asarray(pdot, dtype=float) - f0
+        u, *_ = np.linalg.lstsq(F, target, rcond=None)
+        return u, float(np.linalg.norm(F @ u - target))
+
+    def check_state(self, p, what='state'):
+        """``p`` as a float array of the right size, or :class:`ModelError`."""
+        arr = np.asarray(p, dtype=float)
+        if arr.shape != (self.n_states,):
+            raise ModelError(f'{what} of a {self.kind} needs {self.n_states} values '
+                             f'({", ".join(self.state_names)}), got shape {arr.shape}')
+        if not np.all(np.isfinite(arr)):
+            raise ModelError(f'{what} of a {self.kind} has a non-finite value: {arr.tolist()}')
+        return arr
+
+    def describe(self):
+        """Parameters as a plain dict (what a scenario file would say)."""
+        return {'model': self.kind}
+
+    def __repr__(self):
+        params = ', '.join(f'{k}={v!r}' for k, v in self.describe().items() if k != 'model')
+        return f'{type(self).__name__}({params})'

@@ -1,0 +1,52 @@
+"""The kinematic car (rear-axle reference point), paper eq. (32)."""
+import math
+
+import numpy as np
+
+from coord_ros.core.errors import ModelError
+from coord_ros.core.models.base import VehicleModel
+
+
+class Car(VehicleModel):
+    """Car-like vehicle: state ``(x, y, theta, phi)``, inputs ``(v, steer_rate)``.
+
+    ``x' = v cos th, y' = v sin th, th' = v tan(phi) / l, phi' = steer_rate`` with wheelbase
+    ``l`` [m]. Codistribution (paper, after eq. (32), checked in ERRATA): the front-wheel no-slip
+    covector ``sin(th+phi) dx - cos(th+phi) dy - l cos(phi) dth`` and the rear-wheel one
+    ``sin th dx - cos th dy``, ``T_K = 0``. Singular at ``phi = +-pi/2``.
+    """
+
+    kind = 'car'
+    state_names = ('x', 'y', 'theta', 'phi')
+    input_names = ('v', 'steer_rate')
+
+    def __init__(self, wheelbase=1.0):
+        wheelbase = float(wheelbase)
+        if not (math.isfinite(wheelbase) and wheelbase > 0.0):
+            raise ModelError(f'car: wheelbase must be a positive number, got {wheelbase}')
+        self.wheelbase = wheelbase
+
+    def drift(self, p):
+        return np.zeros(4)
+
+    def input_matrix(self, p):
+        c, s = math.cos(p[2]), math.sin(p[2])
+        return np.array([[c, 0.0], [s, 0.0], [math.tan(p[3]) / self.wheelbase, 0.0],
+                         [0.0, 1.0]])
+
+    def vector_fields(self, p):
+        return np.zeros(4), self.input_matrix(p)
+
+    def codistribution(self, p):
+        th, phi = p[2], p[3]
+        return (np.array([
+            [math.sin(th + phi), -math.cos(th + phi), -self.wheelbase * math.cos(phi), 0.0],
+            [math.sin(th), -math.cos(th), 0.0, 0.0],
+        ]), np.zeros(2))
+
+    def input_map(self, p):
+        c, s = math.cos(p[2]), math.sin(p[2])
+        return np.array([[c, s, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+
+    def describe(self):
+        return {'model': self.kind, 'wheelbase': self.wheelbase}

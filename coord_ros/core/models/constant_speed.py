@@ -1,0 +1,41 @@
+"""The constant-speed unicycle ``p' = f0 + f1 u`` (paper eq. (31))."""
+import math
+
+import numpy as np
+
+from coord_ros.core.errors import ModelError
+from coord_ros.core.models.base import VehicleModel
+
+
+class ConstantSpeedUnicycle(VehicleModel):
+    """Unicycle moving at a fixed speed ``speed`` [m/s]; the only input is ``omega``.
+
+    ``f0 = (v cos th, v sin th, 0)``, ``f1 = (0, 0, 1)``. Codistribution (paper, after eq. (31)):
+    ``sin th dx - cos th dy`` and ``cos th dx + sin th dy`` with ``T_K = (0, v)``.
+    """
+
+    kind = 'constant_speed'
+    state_names = ('x', 'y', 'theta')
+    input_names = ('omega',)
+
+    def __init__(self, speed=1.0):
+        speed = float(speed)
+        if not math.isfinite(speed):
+            raise ModelError(f'constant_speed: speed must be finite, got {speed}')
+        self.speed = speed
+
+    def drift(self, p):
+        return np.array([self.speed * math.cos(p[2]), self.speed * math.sin(p[2]), 0.0])
+
+    def input_matrix(self, p):
+        return np.array([[0.0], [0.0], [1.0]])
+
+    def codistribution(self, p):
+        c, s = math.cos(p[2]), math.sin(p[2])
+        return np.array([[s, -c, 0.0], [c, s, 0.0]]), np.array([0.0, self.speed])
+
+    def input_map(self, p):
+        return np.array([[0.0, 0.0, 1.0]])
+
+    def describe(self):
+        return {'model': self.kind, 'speed': self.speed}

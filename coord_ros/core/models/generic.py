@@ -1,0 +1,71 @@
+"""A control-affine model written down as formulas: ``p' = f0(p) + F(p) u``.
+
+The drift and the input vector fields are strings in the state names (parsed safely by
+:mod:`coord_ros.core.expressions`) compiled into fast numeric functions. Its codistribution is
+the numerical annihilator of ``F`` (:mod:`coord_ros.core.codistribution`).
+"""
+import numpy as np
+
+from coord_ros.core.errors import ExpressionError, ModelError
+from coord_ros.core.expressions import compile_vector, parse
+from coord_ros.core.models.base import VehicleModel
+
+_RESERVED = {'t', 'pi', 'e'}
+
+
+class GenericModel(VehicleModel):
+    """A model given by formulas.
+
+    Args:
+        states: state names, e.g. ``['x', 'y', 'theta']``.
+        inputs: input names, e.g. ``['v', 'omega']``.
+        fields: the input matrix ``F`` as ``n`` rows of ``l`` formulas.
+        drift: ``n`` formulas for ``f0`` (default: zeros).
+    """
+
+    kind = 'generic'
+
+    def __init__(self, states, inputs, fields, drift=None):
+        states = tuple(str(s) for s in states)
+        inputs = tuple(str(u) for u in inputs)
+        if not states:
+            raise ModelError('generic: states must name at least one state')
+        if not inputs:
+            raise ModelError('generic: inputs must name at least one input')
+        for name in states + inputs:
+            if not name.isidentifier() or name in _RESERVED:
+                raise ModelError(f'generic: {name!r} is not usable as a state or input name')
+        if len(set(states)) != len(states) or len(set(inputs)) != len(inputs):
+            raise ModelError('generic: state and input names must be unique')
+        n, m = len(states), len(inputs)
+        drift = ['0'] * n if drift is None else list(drift)
+        if len(drift) != n:
+            raise ModelError(f'generic: drift needs {n} entries (one per state), got {len(drift)}')
+        if len(fields) != n or any(len(row) != m for row in fields):
+            raise ModelError(f'generic: fields must be {n} rows (states) of {m} entries (inputs)')
+        self.state_names = states
+        self.input_names = inputs
+        self._text = {'drift': [str(d) for d in drift],
+                      'fields': [[str(v) for v in row] for row in fields]}
+        try:
+            f0 = [parse(d, states) for d in drift]
+            F = [parse(v, states) for row in fields for v in row]
+        except ExpressionError as exc:
+            raise ModelError(f'generic: {exc}') from None
+        self._f0 = compile_vector(f0, states)
+        self._F = compile_vector(F, states)
+        self._shape = (n, m)
+        rank = np.linalg.matrix_rank(self.input_matrix(np.full(n, 0.1234)))
+        if rank < m:
+            raise ModelError(f'generic: the input vector fields are linearly dependent '
+                             f'(rank {rank} < {m} inputs) at a test state')
+
+    def drift(self, p):
+        return np.array(self._f0(*p), dtype=float)
+
+    def input_matrix(self, p):
+        return np.array(self._F(*p), dtype=float).reshape(self._shape)
+
+    def describe(self):
+        return {'model': self.kind, 'states': list(self.state_names),
+                'inputs': list(self.input_names), **self._text}

@@ -1,0 +1,35 @@
+"""The unicycle ``x' = v cos th, y' = v sin th, th' = omega`` (paper eq. (29))."""
+import math
+
+import numpy as np
+
+from coord_ros.core.models.base import VehicleModel
+
+
+class Unicycle(VehicleModel):
+    """Unicycle with state ``(x, y, theta)`` and inputs ``(v, omega)``.
+
+    Kinematic codistribution (paper, below eq. (29)): ``sin th dx - cos th dy``, ``T_K = 0``.
+    """
+
+    kind = 'unicycle'
+    state_names = ('x', 'y', 'theta')
+    input_names = ('v', 'omega')
+
+    def drift(self, p):
+        return np.zeros(3)
+
+    def input_matrix(self, p):
+        c, s = math.cos(p[2]), math.sin(p[2])
+        return np.array([[c, 0.0], [s, 0.0], [0.0, 1.0]])
+
+    def vector_fields(self, p):
+        return np.zeros(3), self.input_matrix(p)
+
+    def codistribution(self, p):
+        c, s = math.cos(p[2]), math.sin(p[2])
+        return np.array([[s, -c, 0.0]]), np.zeros(1)
+
+    def input_map(self, p):
+        c, s = math.cos(p[2]), math.sin(p[2])
+        return np.array([[c, s, 0.0], [0.0, 0.0, 1.0]])

@@ -1,0 +1,399 @@
+"""Scenario files: a task, its initial state, the controller settings, in YAML.
+
+The format is documented in ``docs/scenarios.md``. Every problem in a file is reported as one
+:class:`~coord_ros.core.errors.ScenarioError` naming the file, the key (a path such as
+``vehicles[1].initial``) and what is wrong.
+"""
+from dataclasses import dataclass, field
+import difflib
+import math
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from coord_ros.core.constraints import EQUALITY, REGISTRY as CONSTRAINTS
+from coord_ros.core.constraints.reference import InputReference
+from coord_ros.core.constraints.state_bounds import StateBand
+from coord_ros.core.errors import CoordError, ScenarioError
+from coord_ros.core.models import make_model, REGISTRY as MODELS
+from coord_ros.core.motion import MotionOptions
+from coord_ros.core.nominal import PursuitGains
+from coord_ros.core.task import LEADER_FOLLOWER, Task, UNDIRECTED, Vehicle
+
+TOP_KEYS = ('name', 'description', 'graph', 'dt', 'duration', 'substeps', 'controller',
+            'vehicles', 'constraints')
+VEHICLE_KEYS = ('id', 'model', 'initial', 'leader', 'limits', 'state_limits', 'reference',
+                'nominal', 'speed', 'wheelbase', 'states', 'inputs', 'fields', 'drift')
+CONTROLLER_KEYS = ('mode', 'alpha', 'margin', 'active_tol', 'drift_gain', 'slack_weight',
+                   'regularization', 'solver', 'solver_settings', 'pursuit')
+PURSUIT_KEYS = ('position', 'heading')
+CONSTRAINT_COMMON = ('type', 'name', 'between', 'vehicle', 'target', 'observer')
+#: Tolerance of the initial-state check [row units].
+INITIAL_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A loaded scenario.
+
+    Attributes:
+        name, description: from the file (``name`` defaults to the file's stem).
+        source: the file it came from.
+        task: the :class:`~coord_ros.core.task.Task` (vehicles with initial states, constraints).
+        options: :class:`~coord_ros.core.motion.MotionOptions` of the controller.
+        gains: pursuit gains of followers without nominal inputs.
+        dt: control period [s]; duration: run length [s]; substeps: RK4 steps per period.
+        raw: the parsed YAML document.
+    """
+
+    name: str
+    description: str
+    source: str
+    task: Task
+    options: MotionOptions
+    gains: PursuitGains
+    dt: float
+    duration: float
+    substeps: int = 1
+    raw: dict = field(default_factory=dict)
+
+    @property
+    def n_steps(self):
+        return int(round(self.duration / self.dt))
+
+
+class _Reader:
+    def __init__(self, source):
+        self.source = source
+
+    def fail(self, key, message):
+        raise ScenarioError(self.source, key, message)
+
+    def mapping(self, value, key, allowed):
+        if not isinstance(value, dict):
+            self.fail(key, f'expected a mapping, got {_kind(value)}')
+        for k in value:
+            if not isinstance(k, str):
+                self.fail(key, f'keys must be strings, got {k!r}')
+            if k not in allowed:
+                hint = difflib.get_close_matches(k, allowed, n=1)
+                extra = f"; did you mean '{hint[0]}'?" if hint else ''
+                self.fail(_join(key, k), f'unknown key (allowed: {", ".join(allowed)}){extra}')
+        return value
+
+    def number(self, value, key, positive=False, nonneg=False, integer=False):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(key, f'expected a number, got {_kind(value)}')
+        if not math.isfinite(value):
+            self.fail(key, f'expected a finite number, got {value}')
+        if integer and int(value) != value:
+            self.fail(key, f'expected a whole number, got {value}')
+        if positive and value <= 0:
+            self.fail(key, f'must be > 0, got {value}')
+        if nonneg and value < 0:
+            self.fail(key, f'must be >= 0, got {value}')
+        return int(value) if integer else float(value)
+
+    def string(self, value, key):
+        if not isinstance(value, str) or not value.strip():
+            self.fail(key, f'expected a non-empty string, got {_kind(value)}')
+        return value
+
+    def sequence(self, value, key, length=None):
+        if not isinstance(value, (list, tuple)):
+            self.fail(key, f'expected a list, got {_kind(value)}')
+        if length is not None and len(value) != length:
+            self.fail(key, f'expected {length} entries, got {len(value)}')
+        return list(value)
+
+    def formula(self, value, key):
+        if isinstance(value, bool) or not isinstance(value, (str, int, float)):
+            self.fail(key, f'expected a formula (string) or a number, got {_kind(value)}')
+        return value
+
+
+def _kind(value):
+    if value is None:
+        return 'nothing'
+    return {dict: 'a mapping', list: 'a list', str: f'the string {value!r}',
+            bool: f'{value}'}.get(type(value), f'{type(value).__name__} {value!r}')
+
+
+def _join(key, sub):
+    return f'{key}.{sub}' if key else str(sub)
+
+
+def load_scenario(path):
+    """Read and validate a scenario file; raises :class:`ScenarioError` on any problem."""
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(path, '', 'no such file')
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+        raise ScenarioError(path, '', f'not valid YAML{where}: '
+                            f'{getattr(exc, "problem", None) or exc}') from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(path, '', f'cannot be read: {exc}') from None
+    return parse_scenario(data, path)
+
+
+def parse_scenario(data, source='<scenario>'):
+    """Validate a parsed YAML document into a :class:`Scenario`."""
+    r = _Reader(str(source))
+    r.mapping(data, '', TOP_KEYS)
+    for required in ('vehicles', 'dt', 'duration'):
+        if required not in data:
+            r.fail(required, 'missing (required)')
+    graph = data.get('graph', UNDIRECTED)
+    if graph not in (UNDIRECTED, LEADER_FOLLOWER):
+        r.fail('graph', f"must be '{UNDIRECTED}' or '{LEADER_FOLLOWER}', got {_kind(graph)}")
+    dt = r.number(data['dt'], 'dt', positive=True)
+    duration = r.number(data['duration'], 'duration', nonneg=True)
+    if duration / dt > 10_000_000:
+        r.fail('duration', f'{duration / dt:.0f} steps of dt = {dt} is too many')
+    substeps = r.number(data.get('substeps', 1), 'substeps', positive=True, integer=True)
+    options, gains = _controller(r, data.get('controller', {}) or {})
+    vehicles_raw = r.sequence(data['vehicles'], 'vehicles')
+    if not vehicles_raw:
+        r.fail('vehicles', 'needs at least one vehicle')
+    vehicles, extra = [], []
+    for k, raw in enumerate(vehicles_raw):
+        vehicle, constraints = _vehicle(r, raw, f'vehicles[{k}]', graph)
+        if vehicle.id in {v.id for v in vehicles}:
+            r.fail(f'vehicles[{k}].id', f'duplicate vehicle id {vehicle.id!r}')
+        vehicles.append(vehicle)
+        extra.extend(constraints)
+    models = {v.id: v.model for v in vehicles}
+    constraints = list(extra)
+    for k, raw in enumerate(r.sequence(data.get('constraints', []) or [], 'constraints')):
+        c = _constraint(r, raw, f'constraints[{k}]', models)
+        if c.name in {x.name for x in constraints}:
+            r.fail(f'constraints[{k}].name', f'duplicate constraint name {c.name!r}')
+        constraints.append(c)
+    try:
+        task = Task(vehicles, constraints, graph)
+    except CoordError as exc:
+        key = 'vehicles' if 'leader' in str(exc) or 'root' in str(exc) else 'constraints'
+        r.fail(key, str(exc))
+    _check_initial(r, task)
+    name = data.get('name', Path(str(source)).stem)
+    return Scenario(name=str(name), description=str(data.get('description', '')),
+                    source=str(source), task=task, options=options, gains=gains, dt=dt,
+                    duration=duration, substeps=substeps, raw=data)
+
+
+def _controller(r, raw):
+    r.mapping(raw, 'controller', CONTROLLER_KEYS)
+    kwargs = {}
+    for key in ('alpha', 'margin', 'active_tol', 'drift_gain', 'slack_weight', 'regularization'):
+        if key in raw:
+            kwargs[key] = r.number(raw[key], f'controller.{key}', nonneg=True)
+    if 'mode' in raw:
+        if raw['mode'] not in ('barrier', 'nagumo'):
+            r.fail('controller.mode', f"must be 'barrier' or 'nagumo', got {_kind(raw['mode'])}")
+        kwargs['mode'] = raw['mode']
+    if 'solver' in raw:
+        from coord_ros.core.qp import available
+        name = r.string(raw['solver'], 'controller.solver')
+        known = available()
+        if name not in known:
+            hint = difflib.get_close_matches(name, known, n=1)
+            extra = f"; did you mean '{hint[0]}'?" if hint else ''
+            r.fail('controller.solver', f'unknown solver {name!r} (available here: '
+                   f'{", ".join(known)}){extra}')
+        kwargs['solver'] = name
+    if 'solver_settings' in raw:
+        settings = raw['solver_settings']
+        if not isinstance(settings, dict):
+            r.fail('controller.solver_settings', f'expected a mapping, got {_kind(settings)}')
+        kwargs['solver_settings'] = dict(settings)
+    pursuit = r.mapping(raw.get('pursuit', {}) or {}, 'controller.pursuit', PURSUIT_KEYS)
+    gains = PursuitGains(**{k: r.number(v, f'controller.pursuit.{k}', nonneg=True)
+                            for k, v in pursuit.items()})
+    return MotionOptions(**kwargs), gains
+
+
+def _vehicle(r, raw, key, graph):
+    r.mapping(raw, key, VEHICLE_KEYS)
+    for required in ('id', 'model', 'initial'):
+        if required not in raw:
+            r.fail(_join(key, required), 'missing (required)')
+    vid = r.string(raw['id'], _join(key, 'id'))
+    if not vid.replace('_', 'a').isalnum() or not vid[0].isalpha():
+        r.fail(_join(key, 'id'), f'{vid!r} must start with a letter and hold only letters, '
+               'digits and _ (it becomes a ROS namespace)')
+    kind = raw['model']
+    if kind not in MODELS:
+        hint = difflib.get_close_matches(str(kind), list(MODELS), n=1)
+        extra = f"; did you mean '{hint[0]}'?" if hint else ''
+        r.fail(_join(key, 'model'), f'unknown model {_kind(kind)} (known: '
+               f'{", ".join(MODELS)}){extra}')
+    accepted = MODELS[kind][1]
+    model_keys = ('speed', 'wheelbase', 'states', 'inputs', 'fields', 'drift')
+    params = {}
+    for k in model_keys:
+        if k in raw:
+            if k not in accepted:
+                r.fail(_join(key, k), f'model {kind!r} takes no {k!r} (it takes: '
+                       f'{", ".join(accepted) or "no parameters"})')
+            params[k] = raw[k]
+    for k in ('speed', 'wheelbase'):
+        if k in params:
+            params[k] = r.number(params[k], _join(key, k), positive=(k == 'wheelbase'))
+    try:
+        model = make_model(kind, **params)
+    except (CoordError, TypeError) as exc:
+        r.fail(_join(key, 'model'), str(exc))
+    initial = _state(r, raw['initial'], _join(key, 'initial'), model)
+    lower, upper = _limits(r, raw.get('limits', {}) or {}, _join(key, 'limits'), model)
+    leader = raw.get('leader')
+    if leader is not None:
+        leader = r.string(leader, _join(key, 'leader'))
+        if graph != LEADER_FOLLOWER:
+            r.fail(_join(key, 'leader'), "only a 'graph: leader_follower' scenario has leaders")
+        if leader == vid:
+            r.fail(_join(key, 'leader'), f'vehicle {vid!r} cannot lead itself')
+    nominal = _input_formulas(r, raw.get('nominal', {}) or {}, _join(key, 'nominal'), model)
+    constraints = []
+    if raw.get('reference'):
+        refs = _input_formulas(r, raw['reference'], _join(key, 'reference'), model)
+        try:
+            constraints.append(InputReference(f'{vid}_reference', (vid,), (model,), refs))
+        except CoordError as exc:
+            r.fail(_join(key, 'reference'), str(exc))
+    state_limits = raw.get('state_limits', {}) or {}
+    r.mapping(state_limits, _join(key, 'state_limits'), model.state_names)
+    for state, bounds in state_limits.items():
+        k2 = _join(_join(key, 'state_limits'), state)
+        lo, hi = (r.number(b, k2) for b in r.sequence(bounds, k2, 2))
+        try:
+            constraints.append(StateBand(f'{vid}_{state}_limits', (vid,), (model,), state,
+                                         lo, hi))
+        except CoordError as exc:
+            r.fail(k2, str(exc))
+    vehicle = Vehicle(vid, model, tuple(initial), tuple(lower), tuple(upper), nominal, leader)
+    return vehicle, constraints
+
+
+def _state(r, raw, key, model):
+    if isinstance(raw, dict):
+        r.mapping(raw, key, model.state_names)
+        missing = [s for s in model.state_names if s not in raw]
+        if missing:
+            r.fail(key, f'missing {", ".join(missing)} (a {model.kind} has '
+                   f'{", ".join(model.state_names)})')
+        return [r.number(raw[s], _join(key, s)) for s in model.state_names]
+    values = r.sequence(raw, key)
+    if len(values) != model.n_states:
+        r.fail(key, f'a {model.kind} has {model.n_states} states '
+               f'({", ".join(model.state_names)}), got {len(values)} values')
+    return [r.number(v, f'{key}[{k}]') for k, v in enumerate(values)]
+
+
+def _limits(r, raw, key, model):
+    r.mapping(raw, key, model.input_names)
+    lower = [-np.inf] * model.n_inputs
+    upper = [np.inf] * model.n_inputs
+    for name, bounds in raw.items():
+        k = model.input_names.index(name)
+        sub = _join(key, name)
+        lo, hi = (r.number(b, sub) for b in r.sequence(bounds, sub, 2))
+        if lo > hi:
+            r.fail(sub, f'lower bound {lo} is above the upper bound {hi}')
+        lower[k], upper[k] = lo, hi
+    return lower, upper
+
+
+def _input_formulas(r, raw, key, model):
+    r.mapping(raw, key, model.input_names)
+    return {name: r.formula(v, _join(key, name)) for name, v in raw.items()}
+
+
+def _constraint(r, raw, key, models):
+    if not isinstance(raw, dict):
+        r.fail(key, f'expected a mapping, got {_kind(raw)}')
+    if 'type' not in raw:
+        r.fail(_join(key, 'type'), f'missing (known types: {", ".join(CONSTRAINTS)})')
+    ctype = raw['type']
+    if not isinstance(ctype, str) or ctype not in CONSTRAINTS:
+        hint = difflib.get_close_matches(str(ctype), list(CONSTRAINTS), n=1)
+        extra = f"; did you mean '{hint[0]}'?" if hint else ''
+        r.fail(_join(key, 'type'), f'unknown constraint type {_kind(ctype)} (known: '
+               f'{", ".join(CONSTRAINTS)}){extra}')
+    cls, arity, required, optional = CONSTRAINTS[ctype]
+    r.mapping(raw, key, CONSTRAINT_COMMON + required + optional)
+    vehicles = _constraint_vehicles(r, raw, key, ctype, arity)
+    for vid in vehicles:
+        if vid not in models:
+            hint = difflib.get_close_matches(str(vid), list(models), n=1)
+            extra = f"; did you mean '{hint[0]}'?" if hint else ''
+            r.fail(key, f'unknown vehicle {vid!r} (vehicles: {", ".join(models)}){extra}')
+    for req in required:
+        if req not in raw:
+            r.fail(_join(key, req), f'missing (a {ctype} constraint needs '
+                   f'{", ".join(required)})')
+    params = {}
+    for p in required + optional:
+        if p not in raw:
+            continue
+        value = raw[p]
+        if p in ('distance', 'lower', 'upper', 'angle'):
+            value = r.number(value, _join(key, p))
+        elif p == 'offset' and ctype == 'heading':
+            value = r.number(value, _join(key, p))
+        elif p == 'offset':
+            value = [r.formula(v, f'{key}.offset[{k}]')
+                     for k, v in enumerate(r.sequence(value, _join(key, p), 2))]
+        elif p == 'inputs':
+            value = _input_formulas(r, value, _join(key, p), models[vehicles[0]])
+        elif p == 'expr':
+            value = r.formula(value, _join(key, p))
+        elif p in ('kind', 'state'):
+            value = r.string(value, _join(key, p))
+        params[p] = value
+    name = raw.get('name') or f'{ctype}_{"_".join(vehicles)}'
+    name = r.string(name, _join(key, 'name'))
+    try:
+        return cls(name, tuple(vehicles), tuple(models[v] for v in vehicles), **params)
+    except CoordError as exc:
+        r.fail(key, str(exc))
+
+
+def _constraint_vehicles(r, raw, key, ctype, arity):
+    if ctype in ('visibility', 'bearing') and ('target' in raw or 'observer' in raw):
+        for k in ('target', 'observer'):
+            if k not in raw:
+                r.fail(_join(key, k), 'missing (give both target and observer)')
+        return [r.string(raw['target'], _join(key, 'target')),
+                r.string(raw['observer'], _join(key, 'observer'))]
+    if 'vehicle' in raw:
+        if arity == 2:
+            r.fail(_join(key, 'vehicle'), f'a {ctype} constraint couples two vehicles: '
+                   'use between: [a, b]')
+        return [r.string(raw['vehicle'], _join(key, 'vehicle'))]
+    if 'between' not in raw:
+        r.fail(key, "missing 'between: [a, b]' (or 'vehicle: a' for a one-vehicle constraint)")
+    between = r.sequence(raw['between'], _join(key, 'between'))
+    sizes = arity if isinstance(arity, tuple) else (arity,)
+    if len(between) not in sizes:
+        r.fail(_join(key, 'between'), f'a {ctype} constraint couples {arity} vehicles, '
+               f'got {len(between)}')
+    return [r.string(v, f'{key}.between[{k}]') for k, v in enumerate(between)]
+
+
+def _check_initial(r, task):
+    states = task.split(task.initial_state())
+    for k, c in enumerate(task.constraints):
+        if c.order != 0:
+            continue
+        ev = task.evaluate_states(c, states, 0.0)
+        for name, value in zip(c.row_names, ev.value):
+            bad = abs(value) > INITIAL_TOL if c.kind == EQUALITY else value > INITIAL_TOL
+            if bad or not math.isfinite(value):
+                what = '= 0' if c.kind == EQUALITY else '<= 0'
+                r.fail('vehicles', f'the initial state violates {name} ({c.type_name}): '
+                       f'value {value:.6g}, needs {what} (tolerance {INITIAL_TOL:g})')

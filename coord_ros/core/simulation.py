@@ -1,0 +1,226 @@
+"""The offline simulator: controller + every vehicle's kinematics, step by step.
+
+Each period ``dt`` the controller (centralized, Theorems 1-2, or the leader-follower tree,
+Theorem 3) computes every vehicle's inputs at the current state; the inputs are held for the
+period (zero-order hold) while each vehicle's model is integrated by RK4. Every step records
+states, inputs, velocities, every constraint row's value, the active set and the solver status.
+"""
+from dataclasses import dataclass
+import time
+
+import numpy as np
+
+from coord_ros.core.centralized import CentralizedController
+from coord_ros.core.constraints import EQUALITY
+from coord_ros.core.integrators import rk4_step
+from coord_ros.core.leader_follower import LeaderFollowerController
+from coord_ros.core.motion import BARRIER
+from coord_ros.core.task import LEADER_FOLLOWER
+
+STATUSES = ('optimal', 'relaxed', 'degraded', 'failed')
+
+
+@dataclass
+class Recording:
+    """Everything a run recorded, one row per step ``k = 0..K`` (the last row is the final state
+    with the inputs the controller would apply there).
+
+    Attributes:
+        t: times [s], shape ``(K+1,)``.
+        states: stacked ``P``, shape ``(K+1, n_states)``; ``velocities``: applied ``P'``.
+        inputs: applied inputs, shape ``(K+1, n_inputs)``.
+        values: every constraint row's value, shape ``(K+1, n_rows)``; for velocity-level rows
+            (references) the tracking residual ``J p' + dt`` of the applied motion.
+        active: rows in the active set, same shape, bool.
+        references: reference inputs ``r(t)`` of velocity-level rows, shape ``(K+1, n_rows)``
+            (NaN for the other rows).
+        status: per vehicle status codes (index into ``STATUSES``), ``(K+1, n_vehicles)``.
+        reasons: the last non-optimal reason per vehicle.
+        wall_time: seconds the run took.
+    """
+
+    variables: tuple
+    input_names: tuple
+    row_names: tuple
+    row_kinds: tuple
+    row_constraints: tuple
+    vehicles: tuple
+    t: np.ndarray
+    states: np.ndarray
+    velocities: np.ndarray
+    inputs: np.ndarray
+    values: np.ndarray
+    active: np.ndarray
+    references: np.ndarray
+    status: np.ndarray
+    reasons: dict
+    wall_time: float = 0.0
+    steps_done: int = 0
+
+    def violations(self):
+        """Per row: the largest positive ``g`` (inequalities) or ``|Phi|`` (equalities)."""
+        vals = self.values[:self.steps_done]
+        kinds = np.array([k == EQUALITY for k in self.row_kinds])
+        if vals.size == 0:
+            return np.zeros(len(self.row_names))
+        v = np.where(kinds[None, :], np.abs(vals), np.maximum(vals, 0.0))
+        return np.nanmax(v, axis=0)
+
+    def feasible_steps(self):
+        done = self.status[:self.steps_done]
+        return int(np.sum(np.all(done == 0, axis=1)))
+
+    def summary(self, constraints, scenario=None):
+        """The ``summary.json`` content (see the README)."""
+        viol = self.violations()
+        rows = dict(zip(self.row_names, viol))
+        per_constraint = []
+        for c in constraints:
+            vals = [rows[n] for n in c.row_names]
+            per_constraint.append({
+                'name': c.name, 'type': c.type_name, 'kind': c.kind, 'units': c.units,
+                'vehicles': list(c.vehicles),
+                'max_violation': float(max(vals)) if vals else 0.0,
+                'rows': {n: float(rows[n]) for n in c.row_names},
+            })
+        counts = {s: int(np.sum(self.status[:self.steps_done] == k))
+                  for k, s in enumerate(STATUSES)}
+        out = {
+            'scenario': None if scenario is None else scenario.name,
+            'steps': int(self.steps_done),
+            'feasible_steps': self.feasible_steps(),
+            'max_violation': float(np.max(viol)) if viol.size else 0.0,
+            'constraints': per_constraint,
+            'status_counts': counts,
+            'reasons': dict(self.reasons),
+            'wall_time_s': float(self.wall_time),
+        }
+        if scenario is not None:
+            out.update(dt=scenario.dt, duration=float(self.t[self.steps_done - 1])
+                       if self.steps_done else 0.0, mode=scenario.options.mode,
+                       graph=scenario.task.graph)
+        return out
+
+
+class Simulator:
+    """Steps a task under its controller; state lives here, the mathematics in the core."""
+
+    def __init__(self, task, options, dt, gains=None, substeps=1):
+        self.task = task
+        self.options = options
+        self.dt = float(dt)
+        self.substeps = int(substeps)
+        if task.graph == LEADER_FOLLOWER:
+            from coord_ros.core.nominal import PursuitGains
+            self.controller = LeaderFollowerController(task, options, gains or PursuitGains())
+        else:
+            self.controller = CentralizedController(task, options)
+        self.active_tol = options.active_tol + (options.margin if options.mode == BARRIER
+                                                else 0.0)
+
+    @classmethod
+    def from_scenario(cls, scenario):
+        return cls(scenario.task, scenario.options, scenario.dt, scenario.gains,
+                   scenario.substeps)
+
+    def motions(self, P, t):
+        """``{id: (inputs, velocity, status, reason)}`` at ``(P, t)``."""
+        out = {}
+        if self.task.graph == LEADER_FOLLOWER:
+            for vid, m in self.controller.step(P, t).items():
+                out[vid] = (m.inputs, m.velocities, m.status, m.reason)
+        else:
+            m = self.controller.step(P, t)
+            for v in self.task.vehicles:
+                sl = self.task.state_slices[v.id]
+                out[v.id] = (m.input_of(v.id), m.velocities[sl], m.status, m.reason)
+        return out
+
+    def advance(self, P, inputs):
+        """Integrate every vehicle over one period with its inputs held."""
+        Pn = np.empty_like(P)
+        for v in self.task.vehicles:
+            sl = self.task.state_slices[v.id]
+            Pn[sl] = rk4_step(v.model, P[sl], inputs[v.id], self.dt, self.substeps)
+        return Pn
+
+    def run(self, n_steps, P0=None, t0=0.0, progress=None):
+        """Run ``n_steps`` periods from ``P0`` (default: the initial state).
+
+        Args:
+            progress: optional callable ``progress(k)`` called after each step (a tqdm update).
+
+        Returns:
+            A :class:`Recording` (``steps_done < n_steps + 1`` if interrupted by Ctrl-C or a
+            non-finite state; ``reasons`` then says why).
+        """
+        task = self.task
+        K = int(n_steps) + 1
+        rows = [(c, n) for c in task.constraints for n in c.row_names]
+        n_rows = len(rows)
+        rec = Recording(
+            variables=task.variables, input_names=task.input_names,
+            row_names=tuple(n for _, n in rows), row_kinds=tuple(c.kind for c, _ in rows),
+            row_constraints=tuple(c.name for c, _ in rows), vehicles=task.ids,
+            t=np.zeros(K), states=np.zeros((K, task.n_states)),
+            velocities=np.zeros((K, task.n_states)), inputs=np.zeros((K, task.n_inputs)),
+            values=np.zeros((K, n_rows)), active=np.zeros((K, n_rows), dtype=bool),
+            references=np.full((K, n_rows), np.nan),
+            status=np.zeros((K, len(task.ids)), dtype=np.int8), reasons={})
+        P = task.initial_state() if P0 is None else np.asarray(P0, dtype=float).copy()
+        start = time.perf_counter()
+        status_code = {s: k for k, s in enumerate(STATUSES)}
+        try:
+            for k in range(K):
+                t = t0 + k * self.dt
+                motions = self.motions(P, t)
+                rec.t[k] = t
+                rec.states[k] = P
+                inputs = {}
+                for idx, v in enumerate(task.vehicles):
+                    u, vel, status, reason = motions[v.id]
+                    inputs[v.id] = u
+                    rec.inputs[k, task.input_slices[v.id]] = u
+                    rec.velocities[k, task.state_slices[v.id]] = vel
+                    rec.status[k, idx] = status_code[status]
+                    if status != 'optimal':
+                        rec.reasons[v.id] = f't={t:.3f}: {reason}'
+                self._record_rows(rec, k, P, t)
+                rec.steps_done = k + 1
+                if progress is not None:
+                    progress(k)
+                if k + 1 < K:
+                    P = self.advance(P, inputs)
+                    if not np.all(np.isfinite(P)):
+                        rec.reasons['simulator'] = f't={t:.3f}: the state became non-finite'
+                        break
+        except KeyboardInterrupt:
+            rec.reasons['simulator'] = f'interrupted after {rec.steps_done} steps'
+        rec.wall_time = time.perf_counter() - start
+        return rec
+
+    def _record_rows(self, rec, k, P, t):
+        task = self.task
+        states = task.split(P)
+        vel = task.split(rec.velocities[k])
+        col = 0
+        for c in task.constraints:
+            ev = task.evaluate_states(c, states, t)
+            r = c.n_rows
+            if c.order == 0:
+                values = np.asarray(ev.value, dtype=float)
+            else:
+                values = np.asarray(c.rate(states[c.vehicles[0]], vel[c.vehicles[0]], t=t))
+                rec.references[k, col:col + r] = c.reference(t)
+            rec.values[k, col:col + r] = values
+            if c.kind != EQUALITY:
+                rec.active[k, col:col + r] = values >= -self.active_tol
+            col += r
+
+
+def simulate(scenario, duration=None, dt=None, progress=None):
+    """Run a :class:`~coord_ros.core.scenario.Scenario` (optionally overriding duration, dt)."""
+    dt = scenario.dt if dt is None else float(dt)
+    duration = scenario.duration if duration is None else float(duration)
+    sim = Simulator(scenario.task, scenario.options, dt, scenario.gains, scenario.substeps)
+    return sim.run(int(round(duration / dt)), progress=progress)

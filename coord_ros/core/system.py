@@ -1,0 +1,138 @@
+"""The mixed (in)equality systems of Theorems 2 and 3, stacked at one state.
+
+Theorem 2 (undirected graph, all vehicles)::
+
+    Omega_K P' = T_K,   Omega_E P' = T_E,   Omega_I P' <= T_I  on chi(P)
+
+Theorem 3 (leader-follower tree, follower j of leader i, leader motion p_i' known)::
+
+    Omega_Kj p_j' = T_Kj
+    dPhi_ij/dp_j p_j' = -dPhi_ij/dp_i p_i' - dPhi_ij/dt
+    dI_ij/dp_j   p_j' <= -dI_ij/dp_i p_i' - dI_ij/dt        on chi(P)
+
+(``T_I = -dI/dt``; 0 for the paper's time-invariant inequalities.)
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from coord_ros.core.active_set import ACTIVE_TOL, active_set
+from coord_ros.core.constraints import EQUALITY
+
+
+@dataclass(frozen=True)
+class MixedSystem:
+    """``A x = b`` (named rows), ``G x <= h`` (named active rows) over named variables.
+
+    Attributes:
+        variables: names of the entries of ``x`` (a velocity ``P'``).
+        A, b, eq_names: the equality rows (kinematics first, then coordination equalities).
+        G, h, ineq_names: the *active* inequality rows.
+        inactive: names of the inequality rows left out (not active).
+        constraint_of: row name -> constraint name (kinematics rows map to themselves).
+        singularities: sentences from constraints that hit a singular configuration.
+    """
+
+    variables: tuple
+    A: np.ndarray
+    b: np.ndarray
+    eq_names: tuple
+    G: np.ndarray
+    h: np.ndarray
+    ineq_names: tuple
+    inactive: tuple = ()
+    singularities: tuple = ()
+
+
+def _kinematic_rows(vehicle, p):
+    omega, tk = vehicle.model.codistribution(p)
+    names = [f'kinematics:{vehicle.id}[{k}]' for k in range(omega.shape[0])]
+    return omega, tk, names
+
+
+def centralized_system(task, P, t=0.0, active_tol=ACTIVE_TOL):
+    """Theorem 2's system for all vehicles of ``task`` at stacked state ``P``."""
+    P = np.asarray(P, dtype=float)
+    states = task.split(P)
+    n = task.n_states
+    A_rows, b, eq_names = [], [], []
+    for v in task.vehicles:
+        omega, tk, names = _kinematic_rows(v, states[v.id])
+        block = np.zeros((omega.shape[0], n))
+        block[:, task.state_slices[v.id]] = omega
+        A_rows.append(block)
+        b.extend(tk)
+        eq_names.extend(names)
+    G_rows, h, ineq_names, inactive, sing = [], [], [], [], []
+    for c in task.constraints:
+        ev = task.evaluate_states(c, states, t)
+        msg = c.singularity(states[c.vehicles[0]],
+                            states[c.vehicles[1]] if len(c.vehicles) == 2 else None, t)
+        if msg:
+            sing.append(msg)
+        rows = np.zeros((c.n_rows, n))
+        rows[:, task.state_slices[c.vehicles[0]]] = ev.jac_i
+        if ev.jac_j is not None:
+            rows[:, task.state_slices[c.vehicles[1]]] = ev.jac_j
+        rhs = -np.asarray(ev.dt, dtype=float)
+        if c.kind == EQUALITY:
+            A_rows.append(rows)
+            b.extend(rhs)
+            eq_names.extend(c.row_names)
+        else:
+            mask = active_set(ev.value, active_tol)
+            for k, name in enumerate(c.row_names):
+                if mask[k]:
+                    G_rows.append(rows[k])
+                    h.append(rhs[k])
+                    ineq_names.append(name)
+                else:
+                    inactive.append(name)
+    return MixedSystem(task.variables, np.vstack(A_rows) if A_rows else np.zeros((0, n)),
+                       np.asarray(b, dtype=float), tuple(eq_names),
+                       np.vstack(G_rows) if G_rows else np.zeros((0, n)),
+                       np.asarray(h, dtype=float), tuple(ineq_names), tuple(inactive),
+                       tuple(sing))
+
+
+def follower_system(task, vid, P, leader_velocity=None, t=0.0, active_tol=ACTIVE_TOL):
+    """Theorem 3's system of vehicle ``vid`` given its leader's velocity ``p_i'``.
+
+    For a root (no leader) only its own constraints (e.g. references) appear.
+    """
+    P = np.asarray(P, dtype=float)
+    states = task.split(P)
+    v = task.by_id[vid]
+    n = v.model.n_states
+    omega, tk, names = _kinematic_rows(v, states[vid])
+    A_rows, b, eq_names = [omega], list(tk), list(names)
+    G_rows, h, ineq_names, inactive, sing = [], [], [], [], []
+    for c in task.responsible(vid):
+        ev = task.evaluate_states(c, states, t)
+        p_j = states[c.vehicles[1]] if len(c.vehicles) == 2 else None
+        msg = c.singularity(states[c.vehicles[0]], p_j, t)
+        if msg:
+            sing.append(msg)
+        own, other = (ev.jac_i, ev.jac_j) if c.vehicles[0] == vid else (ev.jac_j, ev.jac_i)
+        rhs = -np.asarray(ev.dt, dtype=float)
+        if other is not None:
+            rhs = rhs - np.asarray(other, dtype=float) @ np.asarray(leader_velocity, dtype=float)
+        own = np.asarray(own, dtype=float).reshape(c.n_rows, n)
+        if c.kind == EQUALITY:
+            A_rows.append(own)
+            b.extend(rhs)
+            eq_names.extend(c.row_names)
+        else:
+            mask = active_set(ev.value, active_tol)
+            for k, name in enumerate(c.row_names):
+                if mask[k]:
+                    G_rows.append(own[k])
+                    h.append(rhs[k])
+                    ineq_names.append(name)
+                else:
+                    inactive.append(name)
+    variables = tuple(f'{vid}.{s}' for s in v.model.state_names)
+    return MixedSystem(variables, np.vstack(A_rows), np.asarray(b, dtype=float),
+                       tuple(eq_names), np.vstack(G_rows) if G_rows else np.zeros((0, n)),
+                       np.asarray(h, dtype=float), tuple(ineq_names), tuple(inactive),
+                       tuple(sing))

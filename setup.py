@@ -1,0 +1,45 @@
+"""Build script of coord_ros (an ament_python package; also installable with pip)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'coord_ros'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'bench']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config/scenarios', glob('config/scenarios/*.yaml')),
+    ],
+    python_requires='>=3.10',
+    install_requires=[
+        'numpy>=1.24',
+        'scipy>=1.10',
+        'sympy>=1.12',
+        'pyyaml>=6',
+        'matplotlib>=3.7',
+        'tqdm>=4.60',
+        'qpsolvers>=4.3',
+        'daqp>=0.5',
+        'proxsuite>=0.6',
+        'clarabel>=0.6',
+        'osqp>=0.6.3',
+    ],
+    extras_require={
+        'test': ['pytest>=7', 'hypothesis>=6.80'],
+        'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
+    },
+    zip_safe=True,
+    maintainer='coord_ros developers',
+    maintainer_email='coord_ros@example.com',
+    description='Feasible coordination of mobile vehicles under mixed (in)equality constraints.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'coord = coord_ros.cli:main',
+        ],
+    },
+)
