@@ -1,0 +1,196 @@
+"""The ``coord`` command line: ``check``, ``sim``, ``plot``.
+
+Exit codes: 0 success (``check``: feasible), 1 infeasible (``check``) or a run with
+non-optimal steps (``sim``), 2 bad input (a clear message, no traceback), 130 interrupted.
+"""
+import argparse
+import json
+from pathlib import Path
+import sys
+
+import numpy as np
+
+from coord_ros import __version__
+from coord_ros.core.errors import CoordError
+
+EXIT_OK, EXIT_INFEASIBLE, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+def _parser():
+    parser = argparse.ArgumentParser(
+        prog='coord', description='Feasibility and coordination of mobile vehicles under '
+        'mixed equality and inequality constraints.')
+    parser.add_argument('--version', action='version', version=f'coord_ros {__version__}')
+    sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
+
+    p = sub.add_parser('check', help='decide feasibility at the initial state')
+    p.add_argument('scenario', help='scenario YAML file')
+    p.add_argument('--json', action='store_true', help='print one JSON object')
+    p.add_argument('--method', choices=('exact', 'algorithm1'), default='exact',
+                   help="'exact' LP over the whole null space (default) or the paper's "
+                   'Algorithm 1')
+    p.add_argument('--time', type=float, default=0.0, help='time t [s] (default 0)')
+    p.add_argument('--active-tol', type=float, default=None,
+                   help='active-set tolerance (default 1e-6)')
+
+    p = sub.add_parser('sim', help='run the offline simulator')
+    p.add_argument('scenario', help='scenario YAML file')
+    p.add_argument('--out', required=True, help='run directory to write')
+    p.add_argument('--duration', type=float, default=None, help='override duration [s]')
+    p.add_argument('--dt', type=float, default=None, help='override the period dt [s]')
+    p.add_argument('--mode', choices=('barrier', 'nagumo'), default=None,
+                   help='override the inequality mode')
+    p.add_argument('--solver', default=None, help='override the QP solver (by name)')
+    p.add_argument('--no-progress', action='store_true', help='no progress bar')
+
+    p = sub.add_parser('plot', help='draw the figures of a run directory')
+    p.add_argument('run', help='run directory written by coord sim')
+    p.add_argument('--out', required=True, help='directory for the PNG figures')
+    return parser
+
+
+def main(argv=None):
+    args = _parser().parse_args(argv)
+    try:
+        return {'check': cmd_check, 'sim': cmd_sim, 'plot': cmd_plot}[args.command](args)
+    except CoordError as exc:
+        print(f'coord: error: {exc}', file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print('coord: interrupted', file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+# check ---------------------------------------------------------------------------------------
+def check_scenario(scenario, t=0.0, method='exact', active_tol=None):
+    """The ``coord check`` report as a dict (also the ``--json`` output)."""
+    from coord_ros.core.active_set import ACTIVE_TOL
+    from coord_ros.core.centralized import check_centralized
+    from coord_ros.core.leader_follower import check_tree
+    from coord_ros.core.task import LEADER_FOLLOWER
+    task = scenario.task
+    tol = ACTIVE_TOL if active_tol is None else active_tol
+    P = task.initial_state()
+    report = {'scenario': scenario.name, 'graph': task.graph, 'method': method, 'time': t,
+              'variables': list(task.variables), 'state': [float(x) for x in P]}
+    if task.graph == LEADER_FOLLOWER:
+        results = check_tree(task, P, t, method, tol, scenario.options, scenario.gains)
+        per = {vid: r.to_dict() for vid, r in results.items()}
+        kbar = np.zeros(task.n_states)
+        basis = []
+        for vid, r in results.items():
+            sl = task.state_slices[vid]
+            kbar[sl] = r.particular_solution
+            for col in np.asarray(r.null_space).T:
+                full = np.zeros(task.n_states)
+                full[sl] = col
+                basis.append(full.tolist())
+        report.update(
+            feasible=all(r.feasible for r in results.values()),
+            particular_solution=kbar.tolist(), null_space=basis,
+            active=[a for r in results.values() for a in r.active],
+            conflict=[c for r in results.values() for c in r.conflict],
+            singularities=[s for r in results.values() for s in r.singularities],
+            vehicles=per,
+            reason='; '.join(f'{vid}: {r.reason}' for vid, r in results.items()))
+    else:
+        result = check_centralized(task, P, t, method, tol)
+        d = result.to_dict()
+        report.update({k: d[k] for k in ('feasible', 'particular_solution', 'null_space',
+                                          'active', 'conflict', 'singularities', 'reason',
+                                          'rank', 'n_equations', 'equalities_consistent',
+                                          'margin', 'witness')})
+    return report
+
+
+def _print_check(report):
+    verdict = 'FEASIBLE' if report['feasible'] else 'INFEASIBLE'
+    print(f"{report['scenario']}: {verdict} at t = {report['time']:g} "
+          f"({report['graph']} graph, method {report['method']})")
+    print(f"  state P = [{', '.join(f'{n}={v:.4g}' for n, v in zip(report['variables'], report['state']))}]")
+    blocks = report['vehicles'].items() if 'vehicles' in report else [('all vehicles', report)]
+    for name, r in blocks:
+        print(f'  {name}:')
+        print(f"    equality rows: {r['n_equations']}, rank {r['rank']}, "
+              f"{'consistent' if r['equalities_consistent'] else 'INCONSISTENT'}; "
+              f"null space dimension {len(r['null_space'])}")
+        print(f"    active inequalities: {', '.join(r['active']) or 'none'}")
+        if r.get('conflict'):
+            print(f"    conflict: {', '.join(r['conflict'])}")
+        for s in r.get('singularities', []):
+            print(f'    singular: {s}')
+        print(f"    {r['reason']}")
+
+
+def cmd_check(args):
+    from coord_ros.core.scenario import load_scenario
+    scenario = load_scenario(args.scenario)
+    report = check_scenario(scenario, args.time, args.method, args.active_tol)
+    if args.json:
+        print(json.dumps(report))
+    else:
+        _print_check(report)
+    return EXIT_OK if report['feasible'] else EXIT_INFEASIBLE
+
+
+# sim -----------------------------------------------------------------------------------------
+def cmd_sim(args):
+    import dataclasses
+    from tqdm import tqdm
+    from coord_ros.core.scenario import load_scenario
+    from coord_ros.core.simulation import Simulator
+    from coord_ros.timeseries import write_run
+    scenario = load_scenario(args.scenario)
+    changes = {}
+    if args.mode:
+        changes['mode'] = args.mode
+    if args.solver:
+        from coord_ros.core.qp import available
+        if args.solver not in available():
+            raise CoordError(f'unknown solver {args.solver!r} (available here: '
+                             f'{", ".join(available())})')
+        changes['solver'] = args.solver
+    if changes:
+        scenario = dataclasses.replace(scenario,
+                                       options=dataclasses.replace(scenario.options, **changes))
+    dt = scenario.dt if args.dt is None else args.dt
+    duration = scenario.duration if args.duration is None else args.duration
+    for name, value in (('--dt', dt), ('--duration', duration)):
+        if not np.isfinite(value) or value < 0 or (name == '--dt' and value == 0):
+            raise CoordError(f'{name} must be a positive number, got {value}')
+    raw = dict(scenario.raw, dt=dt, duration=duration)
+    if changes:
+        raw['controller'] = dict(raw.get('controller') or {}, **changes)
+    scenario = dataclasses.replace(scenario, dt=dt, duration=duration, raw=raw)
+    n_steps = int(round(duration / dt))
+    sim = Simulator.from_scenario(scenario)
+    with tqdm(total=n_steps + 1, unit='step', desc=scenario.name,
+              disable=True if args.no_progress else None, file=sys.stderr) as bar:
+        rec = sim.run(n_steps, progress=lambda k: bar.update(1))
+    summary = write_run(args.out, rec, scenario)
+    print(f"{scenario.name}: {summary['steps']} steps in {rec.wall_time:.2f} s, "
+          f"{summary['feasible_steps']} feasible, max violation {summary['max_violation']:.3g}"
+          f" -> {args.out}")
+    for vid, reason in summary['reasons'].items():
+        print(f'  {vid}: {reason}')
+    if 'simulator' in summary['reasons'] and 'interrupted' in summary['reasons']['simulator']:
+        return EXIT_INTERRUPTED
+    return EXIT_OK if summary['feasible_steps'] == summary['steps'] else EXIT_INFEASIBLE
+
+
+# plot ----------------------------------------------------------------------------------------
+def cmd_plot(args):
+    from coord_ros.plotting import plot_run
+    from coord_ros.timeseries import read_run, TIMESERIES
+    run_dir = Path(args.run)
+    if not (run_dir / TIMESERIES).is_file():
+        raise CoordError(f'{run_dir}: not a run directory (no {TIMESERIES}; '
+                         'write one with coord sim SCENARIO --out DIR)')
+    paths = plot_run(read_run(run_dir), args.out)
+    for p in paths:
+        print(p)
+    return EXIT_OK
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,176 @@
+"""Figures of a run, like the paper's Figs. 2-4 (matplotlib, PNG, no screen needed).
+
+* ``trajectories.png``: paths in the plane with heading arrows;
+* ``distances.png``: each distance against its band or its set value;
+* ``visibility.png``: each visibility cosine ``<a, b_j>/|a|`` against ``cos(D)`` (and each
+  bearing against its bounds);
+* ``headings.png``: each heading difference against its band or offset;
+* ``references.png``: reference inputs against the achieved ones (and the achieved speed);
+* ``margins.png``: every inequality row's value ``g`` (``<= 0`` holds).
+"""
+from pathlib import Path
+
+import matplotlib
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from coord_ros.core.angles import wrap_array  # noqa: E402
+from coord_ros.core.scenario import parse_scenario  # noqa: E402
+
+_COLORS = ['tab:red', 'tab:blue', 'tab:green', 'tab:orange', 'tab:purple', 'tab:brown',
+           'tab:pink', 'tab:gray', 'tab:olive', 'tab:cyan']
+
+
+def _xy(run, vid):
+    return run[f'{vid}.x'], run[f'{vid}.y']
+
+
+def plot_run(run, out_dir):
+    """Write the figures of a :class:`~coord_ros.timeseries.Run` into ``out_dir``.
+
+    Returns the list of written paths.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    scenario = parse_scenario(run.scenario_raw, run.directory / 'scenario.yaml')
+    task = scenario.task
+    t = run['t']
+    written = [_trajectories(run, task, out / 'trajectories.png')]
+    by_type = {}
+    for c in task.constraints:
+        by_type.setdefault(c.type_name, []).append(c)
+    dist = by_type.get('distance', []) + by_type.get('distance_band', [])
+    if dist:
+        written.append(_panel(out / 'distances.png', 'Inter-vehicle distance', '|a_ij| [m]', t,
+                              [_distance_series(run, c) for c in dist]))
+    vis = by_type.get('visibility', []) + by_type.get('bearing', [])
+    if vis:
+        written.append(_panel(out / 'visibility.png', 'Visibility', 'cosine or bearing', t,
+                              [_visibility_series(run, c) for c in vis]))
+    head = by_type.get('heading', []) + by_type.get('heading_band', [])
+    if head:
+        written.append(_panel(out / 'headings.png', 'Heading difference',
+                              'theta_i - theta_j [rad]', t,
+                              [_heading_series(run, c) for c in head]))
+    refs = by_type.get('reference', [])
+    if refs:
+        written.append(_references(run, task, refs, out / 'references.png'))
+    written.append(_margins(run, task, out / 'margins.png'))
+    return written
+
+
+def _trajectories(run, task, path):
+    fig, ax = plt.subplots(figsize=(7, 6))
+    for k, v in enumerate(task.vehicles):
+        x, y = _xy(run, v.id)
+        color = _COLORS[k % len(_COLORS)]
+        ax.plot(x, y, color=color, lw=1.5, label=f'{v.id} ({v.model.kind})')
+        ax.plot(x[0], y[0], 'o', color=color, ms=5)
+        if f'{v.id}.theta' in run:
+            th = run[f'{v.id}.theta']
+            idx = np.linspace(0, len(x) - 1, 15).astype(int)
+            ax.quiver(x[idx], y[idx], np.cos(th[idx]), np.sin(th[idx]), color=color,
+                      angles='xy', scale_units='xy', scale=4.0, width=0.004)
+    ax.set_aspect('equal', adjustable='datalim')
+    ax.set_xlabel('x [m]')
+    ax.set_ylabel('y [m]')
+    ax.set_title('Trajectories (o: start, arrows: headings)')
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc='best', fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _offset(run, c):
+    i, j = c.vehicles
+    (xi, yi), (xj, yj) = _xy(run, i), _xy(run, j)
+    return xi - xj, yi - yj
+
+
+def _distance_series(run, c):
+    ax_, ay_ = _offset(run, c)
+    bounds = ([c.lower, c.upper] if c.type_name == 'distance_band' else [c.distance])
+    return c.name, np.hypot(ax_, ay_), bounds
+
+
+def _visibility_series(run, c):
+    i, j = c.vehicles
+    ax_, ay_ = _offset(run, c)
+    th = run[f'{j}.theta']
+    if c.type_name == 'visibility':
+        r = np.maximum(np.hypot(ax_, ay_), 1e-12)
+        cosine = (ax_ * np.cos(th) + ay_ * np.sin(th)) / r
+        return f'{c.name}: <a,b_{j}>/|a|', cosine, [np.cos(c.angle)]
+    beta = wrap_array(np.arctan2(ay_, ax_) - th)
+    return f'{c.name}: bearing [rad]', beta, [c.lower, c.upper]
+
+
+def _heading_series(run, c):
+    i, j = c.vehicles
+    diff = wrap_array(run[f'{i}.theta'] - run[f'{j}.theta'])
+    bounds = [c.lower, c.upper] if c.type_name == 'heading_band' else [c.offset]
+    return c.name, diff, bounds
+
+
+def _panel(path, title, ylabel, t, series):
+    fig, axes = plt.subplots(len(series), 1, figsize=(8, 2.4 * len(series) + 0.6),
+                             sharex=True, squeeze=False)
+    for ax, (name, values, bounds) in zip(axes[:, 0], series):
+        ax.plot(t, values, color='tab:blue', lw=1.2, label=name)
+        for b in bounds:
+            ax.axhline(b, color='k', ls='--', lw=0.9)
+        ax.set_ylabel(ylabel or 'value')
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc='best', fontsize=8)
+    axes[-1, 0].set_xlabel('t [s]')
+    fig.suptitle(title + ' (dashed: bounds)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _references(run, task, refs, path):
+    fig, axes = plt.subplots(len(refs), 1, figsize=(8, 3.0 * len(refs) + 0.5), squeeze=False)
+    t = run['t']
+    for ax, c in zip(axes[:, 0], refs):
+        vid = c.vehicles[0]
+        for k, name in enumerate(c.row_labels):
+            color = _COLORS[(k + 1) % len(_COLORS)]
+            ax.plot(t, run[f'reference:{c.row_names[k]}'], 'k-', lw=2.5, alpha=0.35)
+            ax.plot(t, run[f'{vid}.input.{name}'], color=color, lw=1.1,
+                    label=f'{vid} {name} (achieved)')
+        if f'{vid}.x_dot' in run:
+            speed = np.hypot(run[f'{vid}.x_dot'], run[f'{vid}.y_dot'])
+            ax.plot(t, speed, color='tab:gray', lw=0.8, ls=':', label=f'{vid} |(x\', y\')|')
+        ax.set_title(f'{c.name}: reference (thick grey) vs achieved')
+        ax.set_xlabel('t [s]')
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc='best', fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _margins(run, task, path):
+    fig, ax = plt.subplots(figsize=(8, 4))
+    t = run['t']
+    for c in task.constraints:
+        if c.kind != 'inequality':
+            continue
+        for name in c.row_names:
+            ax.plot(t, run[f'value:{name}'], lw=1.0, label=name)
+    ax.axhline(0.0, color='k', lw=1.0)
+    ax.set_xlabel('t [s]')
+    ax.set_ylabel('g (row units)')
+    ax.set_title('Inequality rows g <= 0')
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc='best', fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
