@@ -15,7 +15,8 @@ import yaml
 from coord_ros.core.constraints import EQUALITY, REGISTRY as CONSTRAINTS
 from coord_ros.core.constraints.reference import InputReference
 from coord_ros.core.constraints.state_bounds import StateBand
-from coord_ros.core.errors import CoordError, ScenarioError
+from coord_ros.core.errors import CoordError, ExpressionError, ScenarioError
+from coord_ros.core.expressions import parse
 from coord_ros.core.models import make_model, REGISTRY as MODELS
 from coord_ros.core.motion import MotionOptions
 from coord_ros.core.nominal import PursuitGains
@@ -162,9 +163,10 @@ def parse_scenario(data, source='<scenario>'):
         r.fail('vehicles', 'needs at least one vehicle')
     vehicles, extra = [], []
     for k, raw in enumerate(vehicles_raw):
+        if isinstance(raw, dict) and isinstance(raw.get('id'), str) and raw['id'] in {
+                v.id for v in vehicles}:
+            r.fail(f'vehicles[{k}].id', f'duplicate vehicle id {raw["id"]!r}')
         vehicle, constraints = _vehicle(r, raw, f'vehicles[{k}]', graph)
-        if vehicle.id in {v.id for v in vehicles}:
-            r.fail(f'vehicles[{k}].id', f'duplicate vehicle id {vehicle.id!r}')
         vehicles.append(vehicle)
         extra.extend(constraints)
     models = {v.id: v.model for v in vehicles}
@@ -174,16 +176,34 @@ def parse_scenario(data, source='<scenario>'):
         if c.name in {x.name for x in constraints}:
             r.fail(f'constraints[{k}].name', f'duplicate constraint name {c.name!r}')
         constraints.append(c)
+    if graph == LEADER_FOLLOWER:
+        _check_tree_edges(r, vehicles, constraints, len(extra))
     try:
         task = Task(vehicles, constraints, graph)
     except CoordError as exc:
-        key = 'vehicles' if 'leader' in str(exc) or 'root' in str(exc) else 'constraints'
-        r.fail(key, str(exc))
+        r.fail('vehicles', str(exc))
     _check_initial(r, task)
     name = data.get('name', Path(str(source)).stem)
     return Scenario(name=str(name), description=str(data.get('description', '')),
                     source=str(source), task=task, options=options, gains=gains, dt=dt,
                     duration=duration, substeps=substeps, raw=data)
+
+
+def _check_tree_edges(r, vehicles, constraints, n_implicit):
+    ids = {v.id for v in vehicles}
+    for k, v in enumerate(vehicles):
+        if v.leader is not None and v.leader not in ids:
+            hint = difflib.get_close_matches(v.leader, sorted(ids), n=1)
+            extra = f"; did you mean '{hint[0]}'?" if hint else ''
+            r.fail(f'vehicles[{k}].leader', f'unknown leader {v.leader!r}{extra}')
+    leader_of = {v.id: v.leader for v in vehicles}
+    for k, c in enumerate(constraints[n_implicit:]):
+        if len(c.vehicles) == 2:
+            a, b = c.vehicles
+            if leader_of[b] != a and leader_of[a] != b:
+                r.fail(f'constraints[{k}]', f'{c.name} couples {a} and {b}, but neither leads '
+                       'the other (in a leader-follower tree every edge joins a follower to '
+                       'its leader)')
 
 
 def _controller(r, raw):
@@ -227,7 +247,7 @@ def _vehicle(r, raw, key, graph):
         r.fail(_join(key, 'id'), f'{vid!r} must start with a letter and hold only letters, '
                'digits and _ (it becomes a ROS namespace)')
     kind = raw['model']
-    if kind not in MODELS:
+    if not isinstance(kind, str) or kind not in MODELS:
         hint = difflib.get_close_matches(str(kind), list(MODELS), n=1)
         extra = f"; did you mean '{hint[0]}'?" if hint else ''
         r.fail(_join(key, 'model'), f'unknown model {_kind(kind)} (known: '
@@ -310,7 +330,14 @@ def _limits(r, raw, key, model):
 
 def _input_formulas(r, raw, key, model):
     r.mapping(raw, key, model.input_names)
-    return {name: r.formula(v, _join(key, name)) for name, v in raw.items()}
+    out = {}
+    for name, value in raw.items():
+        out[name] = r.formula(value, _join(key, name))
+        try:
+            parse(out[name], ('t',))
+        except ExpressionError as exc:
+            r.fail(_join(key, name), str(exc))
+    return out
 
 
 def _constraint(r, raw, key, models):

@@ -112,7 +112,8 @@ class Task:
             else:
                 children[v.leader].append(v.id)
         if not roots:
-            raise CoordError('a leader-follower tree needs a root (a vehicle with no leader)')
+            raise CoordError(f'the leader relation has a cycle through {", ".join(self.ids)} '
+                             '(a tree needs a root: a vehicle with no leader)')
         order = []
         stack = list(reversed(roots))
         while stack:

@@ -23,6 +23,9 @@ import numpy as np
 
 from coord_ros.core.errors import ConstraintError, ModelError
 
+#: Largest bound or parameter magnitude a constraint accepts (squares must stay finite).
+MAX_MAGNITUDE = 1e9
+
 EQUALITY = 'equality'
 INEQUALITY = 'inequality'
 
@@ -136,6 +139,8 @@ def check_bounds(name, lower, upper, what):
         raise ConstraintError(f'{name}: {what} bounds must be numbers') from None
     if not (np.isfinite(lower) and np.isfinite(upper)):
         raise ConstraintError(f'{name}: {what} bounds must be finite')
+    if max(abs(lower), abs(upper)) > MAX_MAGNITUDE:
+        raise ConstraintError(f'{name}: {what} bounds beyond {MAX_MAGNITUDE:g} are not supported')
     if not lower < upper:
         raise ConstraintError(f'{name}: {what} lower bound {lower} must be below the upper '
                               f'bound {upper}')

@@ -2,7 +2,8 @@
 import math
 
 from coord_ros.core.constraints.base import (
-    check_bounds, Constraint, EQUALITY, Evaluation, INEQUALITY, state_indices, zeros)
+    check_bounds, Constraint, EQUALITY, Evaluation, INEQUALITY, MAX_MAGNITUDE, state_indices,
+    zeros)
 from coord_ros.core.errors import ConstraintError
 
 
@@ -39,8 +40,9 @@ class Distance(_Planar):
     def __init__(self, name, vehicles, models, distance):
         super().__init__(name, vehicles, models)
         self.distance = float(distance)
-        if not (math.isfinite(self.distance) and self.distance > 0.0):
-            raise ConstraintError(f'{name}: distance must be a positive number')
+        if not (math.isfinite(self.distance) and 0.0 < self.distance <= MAX_MAGNITUDE):
+            raise ConstraintError(f'{name}: distance must be a positive number up to '
+                                  f'{MAX_MAGNITUDE:g}')
 
     def evaluate(self, p_i, p_j=None, t=0.0):
         ax, ay = self.offset(p_i, p_j)

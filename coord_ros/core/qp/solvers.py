@@ -99,7 +99,7 @@ def _solve_qpsolvers(name, qp, warm_start=None, **settings):
     else:
         conv = _dense
     if name == 'osqp':
-        settings = {'eps_abs': 1e-7, 'eps_rel': 1e-7, 'polish': True, **settings}
+        settings = {'eps_abs': 1e-7, 'eps_rel': 1e-7, _osqp_polish_key(): True, **settings}
     problem = qpsolvers.Problem(
         conv(qp.H), qp.f,
         conv(qp.G) if qp.h.size else None, qp.h if qp.h.size else None,
@@ -112,6 +112,12 @@ def _solve_qpsolvers(name, qp, warm_start=None, **settings):
     found = bool(sol.found) and sol.x is not None and bool(np.all(np.isfinite(sol.x)))
     return QPSolution(np.asarray(sol.x) if found else None, found, name,
                       'found' if found else 'not found', elapsed)
+
+
+def _osqp_polish_key():
+    import osqp
+    major = int(str(getattr(osqp, '__version__', '0')).split('.')[0] or 0)
+    return 'polishing' if major >= 1 else 'polish'
 
 
 def resolve(name, n):

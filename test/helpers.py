@@ -1,0 +1,34 @@
+"""Shared test helpers: finite differences and small tasks built in code."""
+import numpy as np
+
+from coord_ros.core.constraints import DistanceBand, VisibilityCone
+from coord_ros.core.models import ConstantSpeedUnicycle, Unicycle
+from coord_ros.core.task import LEADER_FOLLOWER, Task, Vehicle
+
+
+def finite_difference(fn, x, eps=1e-6):
+    """Central differences of a vector function ``fn`` at ``x``: shape ``(len(fn(x)), len(x))``."""
+    x = np.asarray(x, dtype=float)
+    f0 = np.atleast_1d(fn(x))
+    out = np.zeros((f0.size, x.size))
+    for k in range(x.size):
+        step = np.zeros_like(x)
+        step[k] = eps
+        out[:, k] = (np.atleast_1d(fn(x + step)) - np.atleast_1d(fn(x - step))) / (2 * eps)
+    return out
+
+
+def leader_follower_pair(leader_state, follower_state, follower_model=None, lower=1.0,
+                         upper=2.0, angle=0.4):
+    """A two-vehicle tree: a unicycle leader and a follower with a band and a cone."""
+    lm, fm = Unicycle(), follower_model or Unicycle()
+    vehicles = [Vehicle('leader', lm, tuple(leader_state)),
+                Vehicle('follower', fm, tuple(follower_state), leader='leader')]
+    constraints = [
+        DistanceBand('band', ('leader', 'follower'), (lm, fm), lower, upper),
+        VisibilityCone('view', ('leader', 'follower'), (lm, fm), angle),
+    ]
+    return Task(vehicles, constraints, LEADER_FOLLOWER)
+
+
+__all__ = ['finite_difference', 'leader_follower_pair', 'ConstantSpeedUnicycle']

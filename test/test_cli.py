@@ -1,0 +1,111 @@
+"""The coord CLI: exit codes, the JSON shape, run directories, figures, bad input."""
+import json
+from pathlib import Path
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from coord_ros.cli import main
+
+ROOT = Path(__file__).parents[1]
+SCEN = ROOT / 'config' / 'scenarios'
+
+
+def run_cli(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.parametrize('name', ['two_unicycles', 'three_unicycles_leader_follower'])
+def test_check_json_shape(capsys, name):
+    code, out, _ = run_cli(capsys, 'check', SCEN / f'{name}.yaml', '--json')
+    assert code == 0
+    report = json.loads(out)
+    for key in ('feasible', 'variables', 'state', 'particular_solution', 'null_space',
+                'active', 'conflict'):
+        assert key in report
+    assert report['feasible'] is True and report['conflict'] == []
+    n = len(report['variables'])
+    assert len(report['state']) == n and len(report['particular_solution']) == n
+    assert all(len(k) == n for k in report['null_space'])
+    assert report['variables'][:3] == [f'{report["variables"][0].split(".")[0]}.{s}'
+                                       for s in ('x', 'y', 'theta')]
+
+
+def test_check_infeasible_exits_1_and_names_the_conflict(capsys, tmp_path):
+    doc = {
+        'graph': 'leader_follower', 'dt': 0.01, 'duration': 1.0,
+        'vehicles': [
+            {'id': 'lead', 'model': 'unicycle', 'initial': [0, 0, 0],
+             'reference': {'v': '3', 'omega': '0'}},
+            {'id': 'slow', 'model': 'constant_speed', 'speed': 1.0, 'leader': 'lead',
+             'initial': [-2, 0, 0]},
+        ],
+        'constraints': [{'type': 'distance_band', 'name': 'band', 'between': ['lead', 'slow'],
+                         'lower': 1, 'upper': 2}],
+    }
+    path = tmp_path / 'chase.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    code, out, _ = run_cli(capsys, 'check', path, '--json')
+    report = json.loads(out)
+    assert code == 1 and report['feasible'] is False
+    assert 'band.upper' in report['conflict']
+    code, out, _ = run_cli(capsys, 'check', path)
+    assert code == 1 and 'INFEASIBLE' in out and 'band.upper' in out
+
+
+def test_check_human_output_explains(capsys):
+    code, out, _ = run_cli(capsys, 'check', SCEN / 'unicycle_car.yaml')
+    assert code == 0
+    assert 'FEASIBLE' in out and 'rank' in out and 'null space dimension' in out
+
+
+def test_sim_writes_summary_and_timeseries_then_plot(capsys, tmp_path):
+    out_dir = tmp_path / 'run'
+    code, out, _ = run_cli(capsys, 'sim', SCEN / 'three_unicycles_leader_follower.yaml',
+                           '--out', out_dir, '--duration', 2.0, '--no-progress')
+    assert code == 0
+    summary = json.loads((out_dir / 'summary.json').read_text())
+    assert summary['steps'] == 201 and summary['feasible_steps'] == 201
+    assert summary['max_violation'] <= 1e-9
+    names = {c['name'] for c in summary['constraints']}
+    assert {'band_1', 'band_2', 'view_1', 'view_2', 'leader_reference'} <= names
+    assert all({'name', 'kind', 'max_violation'} <= set(c) for c in summary['constraints'])
+    header = (out_dir / 'timeseries.csv').read_text().splitlines()[0].split(',')
+    assert header[0] == 't' and 'leader.x' in header and 'value:band_1.upper' in header
+    fig_dir = tmp_path / 'fig'
+    code, out, _ = run_cli(capsys, 'plot', out_dir, '--out', fig_dir)
+    assert code == 0
+    pngs = sorted(p.name for p in fig_dir.glob('*.png'))
+    assert {'trajectories.png', 'distances.png', 'visibility.png', 'references.png'} <= set(pngs)
+    for p in fig_dir.glob('*.png'):
+        assert p.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and p.stat().st_size > 5000
+
+
+def test_bad_scenario_message_names_file_and_key(capsys, tmp_path):
+    path = tmp_path / 'bad.yaml'
+    doc = yaml.safe_load((SCEN / 'two_unicycles.yaml').read_text())
+    doc['vehicles'][1]['modle'] = doc['vehicles'][1].pop('model')
+    path.write_text(yaml.safe_dump(doc))
+    code, out, err = run_cli(capsys, 'check', path)
+    assert code == 2 and out == ''
+    assert str(path) in err and 'vehicles[1].modle' in err and "did you mean 'model'" in err
+    assert 'Traceback' not in err
+
+
+def test_missing_file_and_bad_run_dir(capsys, tmp_path):
+    code, _, err = run_cli(capsys, 'check', tmp_path / 'nope.yaml')
+    assert code == 2 and 'no such file' in err
+    code, _, err = run_cli(capsys, 'plot', tmp_path, '--out', tmp_path / 'f')
+    assert code == 2 and 'not a run directory' in err
+
+
+def test_python_dash_m_entry_point():
+    proc = subprocess.run([sys.executable, '-m', 'coord_ros', 'check',
+                           str(SCEN / 'two_unicycles.yaml'), '--json'],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)['feasible'] is True

@@ -1,0 +1,49 @@
+"""The package is a real ament_python package, and the core runs without ROS."""
+import configparser
+from pathlib import Path
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+ROOT = Path(__file__).parents[1]
+
+
+def test_package_xml_is_format_3_ament_python():
+    root = ET.parse(ROOT / 'package.xml').getroot()
+    assert root.tag == 'package' and root.get('format') == '3'
+    assert root.findtext('name') == 'coord_ros'
+    assert root.find('export/build_type').text == 'ament_python'
+    deps = {e.text for e in root.iter('exec_depend')}
+    assert {'rclpy', 'python3-numpy', 'python3-scipy', 'python3-yaml'} <= deps
+
+
+def test_scripts_install_where_ros2_run_looks():
+    cfg = configparser.ConfigParser()
+    cfg.read(ROOT / 'setup.cfg')
+    assert cfg['develop']['script_dir'] == '$base/lib/coord_ros'
+    assert cfg['install']['install_scripts'] == '$base/lib/coord_ros'
+    assert (ROOT / 'resource' / 'coord_ros').is_file()
+
+
+def test_core_imports_and_runs_without_rclpy():
+    code = (
+        'import sys; sys.modules["rclpy"] = None\n'
+        'import pkgutil, importlib, coord_ros.core as core\n'
+        'for m in pkgutil.walk_packages(core.__path__, "coord_ros.core."):\n'
+        '    importlib.import_module(m.name)\n'
+        'import coord_ros.cli, coord_ros.plotting, coord_ros.timeseries\n'
+        'from coord_ros.core.scenario import load_scenario\n'
+        'from coord_ros.core.simulation import simulate\n'
+        f's = load_scenario(r"{ROOT / "config/scenarios/two_unicycles.yaml"}")\n'
+        'print(simulate(s, duration=0.5).steps_done)\n'
+    )
+    proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == '51'
+
+
+def test_no_module_in_the_core_mentions_rclpy_imports():
+    for path in (ROOT / 'coord_ros' / 'core').rglob('*.py'):
+        for line in path.read_text().splitlines():
+            assert not line.strip().startswith(('import rclpy', 'from rclpy')), path

@@ -1,0 +1,114 @@
+"""Malformed scenarios: one clear message naming the file and the key, never a crash."""
+import copy
+import os
+from pathlib import Path
+
+from hypothesis import given, HealthCheck, settings, strategies as st
+import pytest
+import yaml
+
+from coord_ros.core.errors import ScenarioError
+from coord_ros.core.scenario import load_scenario, parse_scenario
+
+SCEN = Path(__file__).parents[1] / 'config' / 'scenarios'
+BASE = yaml.safe_load((SCEN / 'three_unicycles_leader_follower.yaml').read_text())
+
+
+def mutated(fn):
+    doc = copy.deepcopy(BASE)
+    fn(doc)
+    return doc
+
+
+CASES = [
+    ('dt', lambda d: d.update(dt='fast'), 'expected a number'),
+    ('dt', lambda d: d.update(dt=-1), 'must be > 0'),
+    ('graph', lambda d: d.update(graph='tree'), "must be 'undirected'"),
+    ('durration', lambda d: d.update(durration=3), "did you mean 'duration'"),
+    ('vehicles[1].initial', lambda d: d['vehicles'][1].update(initial=[0, 0]), '3 states'),
+    ('vehicles[0].model', lambda d: d['vehicles'][0].update(model='unicyle'),
+     "did you mean 'unicycle'"),
+    ('vehicles[1].leader', lambda d: d['vehicles'][1].update(leader='follower1'),
+     'cannot lead itself'),
+    ('vehicles', lambda d: d['vehicles'][0].update(leader='follower1'), 'cycle'),
+    ('vehicles', lambda d: d['vehicles'][1].update(leader='ghost'), "unknown leader 'ghost'"),
+    ('constraints[0]', lambda d: d['constraints'][0].update(between=['leader', 'folower1']),
+     "did you mean 'follower1'"),
+    ('constraints[0].between', lambda d: d['constraints'][0].update(between=['leader']),
+     'couples 2 vehicles'),
+    ('constraints', lambda d: d['constraints'][0].update(between=['follower1', 'follower2']),
+     'neither leads the other'),
+    ('constraints[2].angle', lambda d: d['constraints'][2].pop('angle'), 'missing'),
+    ('constraints[0].type', lambda d: d['constraints'][0].update(type='distanceband'),
+     "did you mean 'distance_band'"),
+    ('vehicles', lambda d: d['constraints'][0].update(upper=1.2), 'initial state violates'),
+    ('vehicles[0].reference.v', lambda d: d['vehicles'][0]['reference'].update(v='2*sinn(t)'),
+     "did you mean 'sin'"),
+    ('vehicles[0].reference.v',
+     lambda d: d['vehicles'][0]['reference'].update(v="__import__('os').system('true')"),
+     'not an allowed function'),
+    ('vehicles[1].limits.v', lambda d: d['vehicles'][1]['limits'].update(v=[3, -3]),
+     'above the upper'),
+    ('controller.solver', lambda d: d['controller'].update(solver='gurobbi'), 'unknown solver'),
+    ('vehicles[1].id', lambda d: d['vehicles'][1].update(id='leader'), 'duplicate'),
+]
+
+
+@pytest.mark.parametrize('key, change, match', CASES, ids=[c[0] for c in CASES])
+def test_malformed_scenario_is_named(tmp_path, key, change, match):
+    path = tmp_path / 'scenario.yaml'
+    path.write_text(yaml.safe_dump(mutated(change)))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    msg = str(info.value)
+    assert msg.startswith(str(path)), msg
+    assert key in msg and match in msg, msg
+
+
+def test_not_yaml(tmp_path):
+    path = tmp_path / 's.yaml'
+    path.write_text('vehicles: [\n  - {id: a\n')
+    with pytest.raises(ScenarioError, match='not valid YAML at line'):
+        load_scenario(path)
+
+
+def test_shipped_scenarios_load():
+    for p in SCEN.glob('*.yaml'):
+        assert load_scenario(p).task.vehicles
+
+
+def _paths(doc, prefix=()):
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            yield prefix + (k,)
+            yield from _paths(v, prefix + (k,))
+    elif isinstance(doc, list):
+        for k, v in enumerate(doc):
+            yield prefix + (k,)
+            yield from _paths(v, prefix + (k,))
+
+
+PATHS = list(_paths(BASE))
+JUNK = st.one_of(st.none(), st.booleans(), st.integers(-3, 3), st.floats(allow_nan=True),
+                 st.text(max_size=8), st.lists(st.integers(-2, 2), max_size=4),
+                 st.dictionaries(st.text(max_size=4), st.integers(), max_size=2))
+
+
+@settings(suppress_health_check=[HealthCheck.too_slow], deadline=None, max_examples=int(os.environ.get("COORD_MUTATIONS", 150)))
+@given(st.sampled_from(PATHS), JUNK, st.booleans())
+def test_mutated_scenarios_are_accepted_or_cleanly_rejected(path, junk, delete):
+    doc = copy.deepcopy(BASE)
+    node = doc
+    for k in path[:-1]:
+        node = node[k]
+    if delete:
+        del node[path[-1]]
+    else:
+        node[path[-1]] = junk
+    try:
+        scenario = parse_scenario(doc, 'mutant.yaml')
+    except ScenarioError as exc:
+        assert str(exc).startswith('mutant.yaml: ')
+        assert 'Traceback' not in str(exc)
+    else:
+        assert scenario.task.vehicles
