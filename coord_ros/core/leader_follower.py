@@ -13,8 +13,9 @@ from coord_ros.core.active_set import ACTIVE_TOL
 from coord_ros.core.centralized import nominal_inputs
 from coord_ros.core.constraints import Distance, DistanceBand, RelativePosition
 from coord_ros.core.feasibility import check
-from coord_ros.core.motion import build_motion_problem, MotionOptions, solve_motion
-from coord_ros.core.nominal import input_nominal, pursuit, PursuitGains
+from coord_ros.core.follower import FollowerProgram, input_nominal_fn, pursuit_nominal
+from coord_ros.core.motion import MotionOptions
+from coord_ros.core.nominal import PursuitGains
 from coord_ros.core.system import follower_system
 
 
@@ -39,32 +40,19 @@ def pursuit_distance(task, vid):
 
 
 def make_follower_step(task, vid, options=MotionOptions(), gains=PursuitGains()):
-    """The per-period step of vehicle ``vid`` (Theorem 3), as a closure.
+    """The per-period step of vehicle ``vid`` (Theorem 3): a :class:`~.follower.FollowerProgram`.
 
-    Returns ``step(states, leader_velocity, t) -> Motion``: ``states`` maps the vehicle and its
-    leader to their states, ``leader_velocity`` is the leader's ``p'`` (ignored for a root).
+    Call it as ``step(states, leader_velocity, t) -> Motion``: ``states`` maps the vehicle and
+    its leader to their states, ``leader_velocity`` is the leader's ``p'`` (None for a root).
+    A follower without nominal inputs pursues its leader (:func:`~.nominal.pursuit`).
     """
     vehicle = task.by_id[vid]
-    constraints = task.responsible(vid)
-    leader_id = vehicle.leader
-    own_nominal = nominal_inputs(vehicle)
-    use_pursuit = leader_id is not None and not vehicle.nominal
-    distance = pursuit_distance(task, vid) if use_pursuit else 0.0
-    leader_model = task.by_id[leader_id].model if leader_id else None
-    decide = (vid,)
-
-    def step(states, leader_velocity, t):
-        p = states[vid]
-        if use_pursuit:
-            nom = pursuit(leader_model, states[leader_id], leader_velocity, vehicle.model, p,
-                          distance, gains)
-        else:
-            nom = input_nominal(vehicle.model, p, own_nominal(t))
-        known = {leader_id: leader_velocity} if leader_id else None
-        problem = build_motion_problem(task, states, t, decide, constraints, {vid: nom},
-                                       options, known)
-        return solve_motion(problem, options)
-    return step
+    if vehicle.leader is not None and not vehicle.nominal:
+        nominal = pursuit_nominal(task.by_id[vehicle.leader].model, vehicle.model,
+                                  pursuit_distance(task, vid), gains)
+    else:
+        nominal = input_nominal_fn(vehicle.model, nominal_inputs(vehicle))
+    return FollowerProgram(task, vid, options, nominal)
 
 
 class LeaderFollowerController:

@@ -18,6 +18,7 @@ motion, with the slack reported per row. If every solver call fails the inputs a
 ``clip(0, lb, ub)`` and the status says ``'failed'``. Never a silent zero or NaN.
 """
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -94,11 +95,11 @@ class MotionProblem:
                                for v in self.vehicles])
 
 
-@dataclass(frozen=True)
-class Motion:
-    """The generated motion of one step.
+class Motion(NamedTuple):
+    """The generated motion of one step (a named tuple: cheap to make on the hot path).
 
     Attributes:
+        vehicles: ids of the deciding vehicles; ``columns``: id -> slice of its inputs.
         inputs: stacked inputs of ``vehicles``; ``velocities``: stacked ``p'``.
         status: ``'optimal'`` (the hard QP), ``'relaxed'`` (inequalities softened),
             ``'degraded'`` (equalities softened too), or ``'failed'`` (safe inputs).

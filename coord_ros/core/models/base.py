@@ -23,6 +23,8 @@ class VehicleModel(ABC):
     kind = 'abstract'
     state_names = ()
     input_names = ()
+    #: True when ``f0 = 0`` everywhere (lets the hot path skip ``J f0``).
+    drift_free = False
 
     @property
     def n_states(self):

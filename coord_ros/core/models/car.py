@@ -19,6 +19,7 @@ class Car(VehicleModel):
     kind = 'car'
     state_names = ('x', 'y', 'theta', 'phi')
     input_names = ('v', 'steer_rate')
+    drift_free = True
 
     def __init__(self, wheelbase=1.0):
         wheelbase = float(wheelbase)

@@ -15,6 +15,7 @@ class Unicycle(VehicleModel):
     kind = 'unicycle'
     state_names = ('x', 'y', 'theta')
     input_names = ('v', 'omega')
+    drift_free = True
 
     def drift(self, p):
         return np.zeros(3)

@@ -1,0 +1,172 @@
+"""One follower's per-period problem (Theorem 3) on the hot path.
+
+The same QP as :func:`coord_ros.core.motion.build_motion_problem` for one deciding vehicle
+whose leader's motion is given, but with every array preallocated once and DAQP called
+directly (``../shared/notes/measured-here.md``: the generic ``qpsolvers`` wrapper alone costs
+more than the whole step budget). Rows keep a fixed layout, so no per-step allocation of
+names: in Nagumo mode inactive rows get an infinite bound instead of being removed.
+
+When DAQP finds no solution (an infeasible or singular step) the step falls back to the
+generic path, which relaxes the problem and reports slack (:func:`~.motion.solve_motion`).
+"""
+import math
+import time
+
+import numpy as np
+
+from coord_ros.core.angles import wrap
+from coord_ros.core.constraints import EQUALITY
+from coord_ros.core.motion import BARRIER, build_motion_problem, Motion, solve_motion
+
+_BIG = 1e30
+
+
+class FollowerProgram:
+    """``step(states, leader_velocity, t) -> Motion`` for vehicle ``vid`` of a task.
+
+    Args:
+        task: the :class:`~coord_ros.core.task.Task`.
+        vid: the deciding vehicle (a follower, or a root with no leader).
+        options: :class:`~coord_ros.core.motion.MotionOptions`.
+        nominal: ``nominal(p, p_leader, v_leader, t) -> p'_nom`` (a list or array).
+    """
+
+    def __init__(self, task, vid, options, nominal):
+        self.task, self.vid, self.options, self.nominal = task, vid, options, nominal
+        vehicle = task.by_id[vid]
+        self.model = vehicle.model
+        self.leader = vehicle.leader
+        self.constraints = task.responsible(vid)
+        self._direct = options.solver in ('auto', 'daqp')
+        self._items = []          # (constraint, own is first)
+        kgain, marg, is_eq, names = [], [], [], []
+        for c in self.constraints:
+            self._items.append((c, c.vehicles[0] == vid))
+            for name in c.row_names:
+                names.append(name)
+                if c.kind == EQUALITY:
+                    is_eq.append(True)
+                    kgain.append(options.drift_gain if c.order == 0 else 0.0)
+                    marg.append(0.0)
+                else:
+                    is_eq.append(False)
+                    barrier = options.mode == BARRIER
+                    kgain.append(options.alpha if barrier else 0.0)
+                    marg.append(options.margin if barrier else 0.0)
+        m = self.model.n_inputs
+        self.row_names = tuple(names)
+        self.ineq_names = tuple(n for n, e in zip(names, is_eq) if not e)
+        self._eq = np.array(is_eq, dtype=bool)
+        self._in = ~self._eq
+        self._kgain = np.array(kgain)
+        self._margin = np.array(marg)
+        rows = len(names)
+        self._m = m
+        self._lower = np.concatenate([np.clip(vehicle.input_lower, -_BIG, _BIG),
+                                      np.full(rows, -_BIG)])
+        self._upper = np.concatenate([np.clip(vehicle.input_upper, -_BIG, _BIG),
+                                      np.zeros(rows)])
+        self._sense = np.zeros(m + rows, dtype=np.int32)
+        self._sense[m:][self._eq] = 5
+        self._reg = options.regularization * np.eye(m)
+        self._columns = {vid: slice(0, m)}
+        self._n = self.model.n_states
+        self._nagumo_tol = options.active_tol
+        self._nagumo = options.mode != BARRIER
+        self._has_eq = bool(np.any(self._eq))
+        self._rows = rows
+        self._drift_free = getattr(self.model, 'drift_free', False)
+        n_leader = task.by_id[self.leader].model.n_states if self.leader else 0
+        self._no_leader = [[0.0] * n_leader] * 16
+        self._upper_rows = self._upper[m:]
+        self._lower_rows = self._lower[m:]
+        if self._direct:
+            import daqp
+            self._solve = daqp.solve
+
+    def __call__(self, states, leader_velocity, t):
+        p = states[self.vid]
+        leader = self.leader
+        p_leader = states[leader] if leader is not None else None
+        f0, F = self.model.vector_fields(p)
+        nom = self.nominal(p, p_leader, leader_velocity, t)
+        if not self._direct or self._rows == 0:
+            return self.generic(states, leader_velocity, t, nom)
+        rows = []                     # per row: own Jacobian, leader's Jacobian, dt, value
+        for c, first in self._items:
+            if len(c.vehicles) == 1:
+                ev = c.evaluate(p, None, t)
+                own, other = ev.jac_i, self._no_leader
+            elif first:
+                ev = c.evaluate(p, p_leader, t)
+                own, other = ev.jac_i, ev.jac_j
+            else:
+                ev = c.evaluate(p_leader, p, t)
+                own, other = ev.jac_j, ev.jac_i
+            for k in range(len(ev.value)):
+                rows.append(own[k] + other[k] + [ev.dt[k], ev.value[k]])
+        table = np.array(rows)
+        n = self._n
+        Jo = table[:, :n]
+        G = Jo @ F
+        const = table[:, -2]
+        values = table[:, -1]
+        if not self._drift_free:
+            const = const + Jo @ f0
+        if leader is not None:
+            const = const + table[:, n:-2] @ leader_velocity
+        rhs = -const - self._kgain * (values + self._margin)
+        self._upper_rows[:] = rhs
+        if self._has_eq:
+            self._lower_rows[self._eq] = rhs[self._eq]
+        if self._nagumo:
+            self._upper_rows[self._in & (values < -self._nagumo_tol)] = _BIG
+        H = F.T @ F + self._reg
+        f = F.T @ (f0 - np.asarray(nom))
+        start = time.perf_counter()
+        x, _, flag, _ = self._solve(H, f, G, self._upper, self._lower, self._sense)
+        elapsed = time.perf_counter() - start
+        if flag < 1 or not (math.isfinite(x[0]) and math.isfinite(x[-1])):
+            return self.generic(states, leader_velocity, t, nom)
+        res = float(np.max(np.abs(G[self._eq] @ x - rhs[self._eq]))) if self._has_eq else 0.0
+        imposed = self.ineq_names
+        return Motion((self.vid,), self._columns, x, f0 + F @ x, 'optimal', {}, res, imposed,
+                      'daqp', elapsed, 'admissible motion found')
+
+    def generic(self, states, leader_velocity, t, nom):
+        """The general path: build the named QP and solve it (with relaxation if needed)."""
+        known = {self.leader: np.asarray(leader_velocity, dtype=float)} if self.leader else None
+        problem = build_motion_problem(self.task, states, t, (self.vid,), self.constraints,
+                                       {self.vid: np.asarray(nom, dtype=float)}, self.options,
+                                       known)
+        return solve_motion(problem, self.options)
+
+
+def pursuit_nominal(leader_model, model, distance, gains):
+    """A closure for :class:`FollowerProgram`: the pursuit of :func:`~.nominal.pursuit`
+    with the state indices resolved once."""
+    ix, iy = model.index('x'), model.index('y')
+    lx, ly = leader_model.index('x'), leader_model.index('y')
+    ith = model.index('theta') if 'theta' in model.state_names else None
+    n = model.n_states
+    kp, kh = gains.position, gains.heading
+
+    def nominal(p, p_leader, v_leader, t):
+        ax, ay = p_leader[lx] - p[ix], p_leader[ly] - p[iy]
+        r = math.hypot(ax, ay)
+        out = [0.0] * n
+        k = kp * (1.0 - distance / r) if r > 1e-9 else 0.0
+        out[ix] = v_leader[lx] + k * ax
+        out[iy] = v_leader[ly] + k * ay
+        if ith is not None and r > 1e-9:
+            out[ith] = kh * wrap(math.atan2(ay, ax) - p[ith])
+        return out
+    return nominal
+
+
+def input_nominal_fn(model, u_nom):
+    """A closure for :class:`FollowerProgram`: ``f0 + F u_nom(t)``."""
+    def nominal(p, p_leader, v_leader, t):
+        f0, F = model.vector_fields(p)
+        return f0 + F @ u_nom(t)
+    return nominal
