@@ -100,3 +100,13 @@ def test_rk4_integrates_a_circle_exactly_enough():
 def test_bad_models_are_refused_with_a_reason(kind, params, match):
     with pytest.raises(ModelError, match=match):
         make_model(kind, **params)
+
+
+@given(coords, coords, angles, steer)
+def test_declared_model_shortcuts_hold(x, y, th, phi):
+    for model, p in models_at(x, y, th, phi):
+        f0, F = model.vector_fields(p)
+        if model.drift_free:
+            assert np.all(f0 == 0.0)
+        if model.constant_gram is not None:
+            assert np.allclose(F.T @ F, model.constant_gram, atol=1e-12)

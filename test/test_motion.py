@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from coord_ros.core.centralized import CentralizedController
-from coord_ros.core.constraints import Distance, HeadingBand
+from coord_ros.core.constraints import Distance, DistanceBand, HeadingBand, VisibilityCone
 from coord_ros.core.leader_follower import make_follower_step
 from coord_ros.core.models import Car, ConstantSpeedUnicycle, Unicycle
 from coord_ros.core.motion import build_motion_problem, MotionOptions, solve_motion
 from coord_ros.core.qp import available, solve
-from coord_ros.core.task import Task, Vehicle
+from coord_ros.core.task import LEADER_FOLLOWER, Task, Vehicle
 
 coord = st.floats(-3, 3)
 angle = st.floats(-math.pi, math.pi)
@@ -159,3 +159,31 @@ def test_visibility_follower_in_sparse_mode_matches_dense():
     dense = solve_motion(build_motion_problem(*args, known={'leader': np.ones(3)},
                                               sparse=False), MotionOptions(solver='daqp'))
     assert np.allclose(sparse.inputs, dense.inputs, atol=1e-5)
+
+
+@given(coord, coord, angle, coord, coord, angle, st.floats(-2, 2), st.floats(-2, 2),
+       st.sampled_from(['barrier', 'nagumo']), st.booleans())
+def test_fast_follower_path_equals_the_generic_qp(xl, yl, tl, xf, yf, tf, v, w, mode, car):
+    """The preallocated DAQP path and the named generic QP give the same motion, for a
+    unicycle or a car follower with a distance equality, a band and a cone."""
+    d = math.hypot(xl - xf, yl - yf)
+    assume(0.3 < d < 3.5)
+    lm = Unicycle()
+    fm = Car(0.6) if car else Unicycle()
+    pf = [xf, yf, tf] + ([0.2] if car else [])
+    vehicles = [Vehicle('leader', lm, (xl, yl, tl)),
+                Vehicle('follower', fm, tuple(pf), (-3.0, -3.0), (3.0, 3.0), leader='leader')]
+    constraints = [Distance('d', ('follower', 'leader'), (fm, lm), d),
+                   DistanceBand('band', ('leader', 'follower'), (lm, fm), 0.2, 4.0),
+                   VisibilityCone('view', ('leader', 'follower'), (lm, fm), 1.3)]
+    task = Task(vehicles, constraints, LEADER_FOLLOWER)
+    options = MotionOptions(mode=mode, active_tol=0.05)
+    program = make_follower_step(task, 'follower', options)
+    states = task.split(task.initial_state())
+    lv = lm.velocity(states['leader'], [v, w])
+    fast = program(states, lv, 0.0)
+    nom = program.nominal(states['follower'], states['leader'], lv, 0.0)
+    slow = program.generic(states, lv, 0.0, nom)
+    assert fast.status == slow.status
+    if fast.found:
+        assert np.allclose(fast.inputs, slow.inputs, atol=1e-6)

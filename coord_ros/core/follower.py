@@ -10,6 +10,7 @@ When DAQP finds no solution (an infeasible or singular step) the step falls back
 generic path, which relaxes the problem and reports slack (:func:`~.motion.solve_motion`).
 """
 import math
+from operator import mul
 import time
 
 import numpy as np
@@ -76,8 +77,10 @@ class FollowerProgram:
         self._has_eq = bool(np.any(self._eq))
         self._rows = rows
         self._drift_free = getattr(self.model, 'drift_free', False)
-        n_leader = task.by_id[self.leader].model.n_states if self.leader else 0
-        self._no_leader = [[0.0] * n_leader] * 16
+        gram = getattr(self.model, 'constant_gram', None)
+        self._gram = None if gram is None else np.asarray(gram) + self._reg
+        self._kgain_l, self._margin_l = list(kgain), list(marg)
+        self._eq_l = list(is_eq)
         self._upper_rows = self._upper[m:]
         self._lower_rows = self._lower[m:]
         if self._direct:
@@ -92,45 +95,57 @@ class FollowerProgram:
         nom = self.nominal(p, p_leader, leader_velocity, t)
         if not self._direct or self._rows == 0:
             return self.generic(states, leader_velocity, t, nom)
-        rows = []                     # per row: own Jacobian, leader's Jacobian, dt, value
+        # Rows are built on Python floats: for a handful of rows this beats numpy's per-call
+        # overhead. Row k:  G_k = J_own,k F / s_k,  rhs_k = (-(dt_k + J_own,k f0
+        # + J_leader,k p_leader') - gain_k (g_k + margin_k)) / s_k  with s_k = |J_own,k F|
+        # (unit rows: DAQP's tolerances are absolute, see qp.solvers.row_scale).
+        Ft = F.T.tolist()
+        f0l = None if self._drift_free else f0.tolist()
+        lvl = leader_velocity.tolist() if leader is not None else None
+        G_rows, upper, lower = [], self._upper_rows, self._lower_rows
+        gains, margins, is_eq = self._kgain_l, self._margin_l, self._eq_l
+        nagumo, tol = self._nagumo, -self._nagumo_tol
+        r = 0
         for c, first in self._items:
             if len(c.vehicles) == 1:
                 ev = c.evaluate(p, None, t)
-                own, other = ev.jac_i, self._no_leader
+                own, other = ev.jac_i, None
             elif first:
                 ev = c.evaluate(p, p_leader, t)
                 own, other = ev.jac_i, ev.jac_j
             else:
                 ev = c.evaluate(p_leader, p, t)
                 own, other = ev.jac_j, ev.jac_i
-            for k in range(len(ev.value)):
-                rows.append(own[k] + other[k] + [ev.dt[k], ev.value[k]])
-        table = np.array(rows)
-        n = self._n
-        Jo = table[:, :n]
-        G = Jo @ F
-        const = table[:, -2]
-        values = table[:, -1]
-        if not self._drift_free:
-            const = const + Jo @ f0
-        if leader is not None:
-            const = const + table[:, n:-2] @ leader_velocity
-        rhs = -const - self._kgain * (values + self._margin)
-        self._upper_rows[:] = rhs
-        if self._has_eq:
-            self._lower_rows[self._eq] = rhs[self._eq]
-        if self._nagumo:
-            self._upper_rows[self._in & (values < -self._nagumo_tol)] = _BIG
-        H = F.T @ F + self._reg
-        f = F.T @ (f0 - np.asarray(nom))
+            for k, value in enumerate(ev.value):
+                jo = own[k]
+                g = [sum(map(mul, jo, col)) for col in Ft]
+                const = ev.dt[k]
+                if f0l is not None:
+                    const += sum(map(mul, jo, f0l))
+                if other is not None:
+                    const += sum(map(mul, other[k], lvl))
+                inv = 1.0 / max(math.hypot(*g), 1e-12)
+                G_rows.append([v * inv for v in g])
+                rhs = (-const - gains[r] * (value + margins[r])) * inv
+                if is_eq[r]:
+                    lower[r] = rhs
+                elif nagumo and value < tol:
+                    rhs = _BIG
+                upper[r] = rhs
+                r += 1
+        G = np.array(G_rows)
+        H = self._gram if self._gram is not None else F.T @ F + self._reg
+        f = F.T @ (f0 - np.asarray(nom)) if not self._drift_free else -(F.T @ np.asarray(nom))
         start = time.perf_counter()
         x, _, flag, _ = self._solve(H, f, G, self._upper, self._lower, self._sense)
         elapsed = time.perf_counter() - start
         if flag < 1 or not (math.isfinite(x[0]) and math.isfinite(x[-1])):
             return self.generic(states, leader_velocity, t, nom)
-        res = float(np.max(np.abs(G[self._eq] @ x - rhs[self._eq]))) if self._has_eq else 0.0
+        res = (float(np.max(np.abs(G[self._eq] @ x - self._lower_rows[self._eq])))
+               if self._has_eq else 0.0)
         imposed = self.ineq_names
-        return Motion((self.vid,), self._columns, x, f0 + F @ x, 'optimal', {}, res, imposed,
+        velocity = F @ x if self._drift_free else f0 + F @ x
+        return Motion((self.vid,), self._columns, x, velocity, 'optimal', {}, res, imposed,
                       'daqp', elapsed, 'admissible motion found')
 
     def generic(self, states, leader_velocity, t, nom):

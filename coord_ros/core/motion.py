@@ -134,6 +134,10 @@ def build_motion_problem(task, states, t, decide, constraints, nominal, options,
                          known=None, sparse=None):
     """Assemble the motion QP (see the module docstring).
 
+    All rows are first collected as one Jacobian in the deciding vehicles' stacked state
+    (and one in the known vehicles' state), then mapped to inputs by one product with the
+    block-diagonal input matrix ``blkdiag(F_v)``: no per-constraint matrix arithmetic.
+
     Args:
         task: the :class:`~coord_ros.core.task.Task`.
         states: ``{id: p}`` for every vehicle the constraints touch.
@@ -146,94 +150,100 @@ def build_motion_problem(task, states, t, decide, constraints, nominal, options,
         sparse: build scipy.sparse matrices (default: when the solver would be sparse).
     """
     known = known or {}
-    columns, fields, n = {}, {}, 0
+    columns, fields, offset = {}, {}, {}
+    n = ns = 0
+    f_ri, f_ci, f_val, f0s, noms, lb, ub = [], [], [], [], [], [], []
     for vid in decide:
-        model = task.by_id[vid].model
+        vehicle = task.by_id[vid]
+        model = vehicle.model
+        f0, F = model.vector_fields(states[vid])
+        fields[vid] = (f0, F)
         columns[vid] = slice(n, n + model.n_inputs)
-        fields[vid] = model.vector_fields(states[vid])
+        offset[vid] = ns
+        rr, cc = np.nonzero(F)
+        f_ri.append(rr + ns)
+        f_ci.append(cc + n)
+        f_val.append(F[rr, cc])
+        f0s.append(f0)
+        noms.append(np.asarray(nominal[vid], dtype=float))
+        lb.extend(vehicle.input_lower)
+        ub.extend(vehicle.input_upper)
         n += model.n_inputs
+        ns += model.n_states
+    k_off, nk, v_known = {}, 0, []
+    for vid, vel in known.items():
+        k_off[vid] = nk
+        nk += task.by_id[vid].model.n_states
+        v_known.append(np.asarray(vel, dtype=float))
     if sparse is None:
         sparse = resolve(options.solver, n) not in ('daqp', 'proxsuite', 'qpsolvers:quadprog',
                                                     'quadprog')
-    H_blocks, f = [], np.empty(n)
-    lb, ub = np.empty(n), np.empty(n)
-    for vid in decide:
-        f0, F = fields[vid]
-        cols = columns[vid]
-        H_blocks.append(F.T @ F + options.regularization * np.eye(F.shape[1]))
-        f[cols] = F.T @ (f0 - nominal[vid])
-        lb[cols] = task.by_id[vid].input_lower
-        ub[cols] = task.by_id[vid].input_upper
-    eq_blocks, in_blocks = [], []     # (row offset, cols slice, block)
-    b, h, eq_names, in_names, in_values = [], [], [], [], []
+    # one table of rows: Jacobian entries (decided / known), dt, value, kind
+    d_ri, d_ci, d_val, k_ri, k_ci, k_val = [], [], [], [], [], []
+    dts, values, names, is_eq, gain, margin = [], [], [], [], [], []
+    barrier = options.mode == BARRIER
+    r = 0
     for c in constraints:
         ev = task.evaluate_states(c, states, t)
-        const = np.asarray(ev.dt, dtype=float).copy()
-        coeff = []
+        rows = c.n_rows
         for vid, jac in zip(c.vehicles, (ev.jac_i, ev.jac_j)):
-            J = np.asarray(jac, dtype=float)
-            if vid in columns:
-                f0, F = fields[vid]
-                coeff.append((columns[vid], J @ F))
-                const += J @ f0
+            if vid in offset:
+                ri, ci, vi, base = d_ri, d_ci, d_val, offset[vid]
             else:
-                const += J @ known[vid]
-        value = np.asarray(ev.value, dtype=float)
-        rhs = -const
+                ri, ci, vi, base = k_ri, k_ci, k_val, k_off[vid]
+            width = len(jac[0])
+            for k in range(rows):
+                ri.extend([r + k] * width)
+                ci.extend(range(base, base + width))
+                vi.extend(jac[k])
+        dts.extend(ev.dt)
+        values.extend(ev.value)
+        names.extend(c.row_names)
         if c.kind == EQUALITY:
-            if c.order == 0:
-                rhs = rhs - options.drift_gain * value
-            for cols, block in coeff:
-                eq_blocks.append((len(b), cols, block))
-            b.extend(rhs)
-            eq_names.extend(c.row_names)
-            continue
-        if options.mode == BARRIER:
-            keep = np.ones(c.n_rows, dtype=bool)
-            rhs = rhs - options.alpha * (value + options.margin)
+            is_eq.extend([True] * rows)
+            gain.extend([options.drift_gain if c.order == 0 else 0.0] * rows)
+            margin.extend([0.0] * rows)
         else:
-            keep = value >= -options.active_tol
-        if not np.any(keep):
-            continue
-        for cols, block in coeff:
-            in_blocks.append((len(h), cols, block[keep]))
-        h.extend(rhs[keep])
-        in_names.extend(name for name, k in zip(c.row_names, keep) if k)
-        in_values.extend(value[keep])
-    A = _assemble(eq_blocks, len(b), n, sparse)
-    G = _assemble(in_blocks, len(h), n, sparse)
-    H = sp.block_diag(H_blocks, format='csc') if sparse else _block_diag(H_blocks, n)
-    qp = QP(H, f, A, np.asarray(b, dtype=float), G, np.asarray(h, dtype=float), lb, ub)
-    return MotionProblem(qp, tuple(decide), columns, fields, tuple(eq_names), tuple(in_names),
-                         np.asarray(in_values, dtype=float))
+            is_eq.extend([False] * rows)
+            gain.extend([options.alpha if barrier else 0.0] * rows)
+            margin.extend([options.margin if barrier else 0.0] * rows)
+        r += rows
+    values = np.asarray(values, dtype=float)
+    is_eq = np.asarray(is_eq, dtype=bool)
+    cat = (lambda parts, dtype=float: np.concatenate(parts) if parts else np.zeros(0, dtype))
+    Fblk = _matrix(cat(f_val), cat(f_ri, int), cat(f_ci, int), (ns, n), sparse)
+    f0 = cat(f0s)
+    J = _matrix(d_val, d_ri, d_ci, (r, ns), sparse)
+    const = np.asarray(dts, dtype=float) + J @ f0
+    if nk:
+        const = const + _matrix(k_val, k_ri, k_ci, (r, nk), sparse) @ np.concatenate(v_known)
+    rhs = -const - np.asarray(gain) * (values + np.asarray(margin))
+    keep_in = ~is_eq if barrier else (~is_eq) & (values >= -options.active_tol)
+    JF = J @ Fblk
+    H = Fblk.T @ Fblk
+    f = Fblk.T @ (f0 - cat(noms))
+    if sparse:
+        JF = JF.tocsr()
+        A, G = JF[is_eq].tocsc(), JF[keep_in].tocsc()
+        H = (H + options.regularization * sp.identity(n)).tocsc()
+    else:
+        A, G = JF[is_eq], JF[keep_in]
+        H = H + options.regularization * np.eye(n)
+    names = np.array(names, dtype=object)
+    qp = QP(H, np.asarray(f, dtype=float), A, rhs[is_eq], G, rhs[keep_in],
+            np.asarray(lb, dtype=float), np.asarray(ub, dtype=float))
+    return MotionProblem(qp, tuple(decide), columns, fields, tuple(names[is_eq]),
+                         tuple(names[keep_in]), values[keep_in])
 
 
-def _block_diag(blocks, n):
-    out = np.zeros((n, n))
-    k = 0
-    for block in blocks:
-        m = block.shape[0]
-        out[k:k + m, k:k + m] = block
-        k += m
+def _matrix(vals, rows, cols, shape, sparse):
+    """A matrix from (value, row, column) triplets without duplicates."""
+    if sparse:
+        return sp.csr_matrix((vals, (rows, cols)), shape=shape)
+    out = np.zeros(shape)
+    if len(vals):
+        out[np.asarray(rows, dtype=int), np.asarray(cols, dtype=int)] = vals
     return out
-
-
-def _assemble(blocks, rows, n, sparse):
-    if not sparse:
-        out = np.zeros((rows, n))
-        for r0, cols, block in blocks:
-            out[r0:r0 + block.shape[0], cols] += block
-        return out
-    if not blocks:
-        return sp.csc_matrix((rows, n))
-    ri, ci, vals = [], [], []
-    for r0, cols, block in blocks:
-        rr, cc = np.indices(block.shape)
-        ri.append((rr + r0).ravel())
-        ci.append((cc + cols.start).ravel())
-        vals.append(block.ravel())
-    return sp.csc_matrix((np.concatenate(vals), (np.concatenate(ri), np.concatenate(ci))),
-                         shape=(rows, n))
 
 
 def _stack(blocks, sparse):

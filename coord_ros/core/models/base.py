@@ -25,6 +25,8 @@ class VehicleModel(ABC):
     input_names = ()
     #: True when ``f0 = 0`` everywhere (lets the hot path skip ``J f0``).
     drift_free = False
+    #: ``F' F`` when it does not depend on the state (lets the hot path reuse it), else None.
+    constant_gram = None
 
     @property
     def n_states(self):

@@ -17,6 +17,7 @@ class ConstantSpeedUnicycle(VehicleModel):
     kind = 'constant_speed'
     state_names = ('x', 'y', 'theta')
     input_names = ('omega',)
+    constant_gram = ((1.0,),)
 
     def __init__(self, speed=1.0):
         speed = float(speed)

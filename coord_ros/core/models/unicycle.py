@@ -16,6 +16,7 @@ class Unicycle(VehicleModel):
     state_names = ('x', 'y', 'theta')
     input_names = ('v', 'omega')
     drift_free = True
+    constant_gram = ((1.0, 0.0), (0.0, 1.0))
 
     def drift(self, p):
         return np.zeros(3)

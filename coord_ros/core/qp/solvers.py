@@ -39,16 +39,27 @@ def _finite(v, big=_BIG):
     return np.clip(np.nan_to_num(v, nan=0.0, posinf=big, neginf=-big), -big, big)
 
 
+def row_scale(A):
+    """``1/|A_k|`` per row (1 for rows of norm below 1e-12): DAQP's tolerances are absolute,
+    so rows are brought to unit norm before solving, or a nearly singular row (e.g. at
+    ``<a_ij, b_j> ~ 0``) would be treated as already satisfied."""
+    norms = np.sqrt(np.einsum('ij,ij->i', A, A))
+    return np.where(norms > 1e-12, 1.0 / np.maximum(norms, 1e-300), 1.0)
+
+
 def _solve_daqp(qp, warm_start=None, **settings):
     import daqp
     n = qp.n
     rows = [_dense(qp.A), _dense(qp.G)]
     A = np.ascontiguousarray(np.vstack(rows)) if qp.b.size + qp.h.size else np.zeros((0, n))
+    scale = row_scale(A)
+    A = A * scale[:, None]
     has_bounds = np.any(np.isfinite(qp.lb)) or np.any(np.isfinite(qp.ub))
     lo_b = _finite(qp.lb) if has_bounds else np.zeros(0)
     up_b = _finite(qp.ub) if has_bounds else np.zeros(0)
-    bupper = np.concatenate([up_b, qp.b, qp.h])
-    blower = np.concatenate([lo_b, qp.b, np.full(qp.h.shape, -_BIG)])
+    b, h = qp.b * scale[:qp.b.size], qp.h * scale[qp.b.size:]
+    bupper = np.concatenate([up_b, b, h])
+    blower = np.concatenate([lo_b, b, np.full(qp.h.shape, -_BIG)])
     sense = np.zeros(bupper.shape, dtype=np.int32)
     sense[lo_b.size:lo_b.size + qp.b.size] = 5
     if warm_start is not None:

@@ -1,0 +1,41 @@
+"""Synthetic fleets for benchmarks: N unicycles in a chain of distance bands plus
+nearest-neighbour separation (collision avoidance)."""
+import numpy as np
+
+from coord_ros.core.constraints import DistanceBand
+from coord_ros.core.models import Unicycle
+from coord_ros.core.task import LEADER_FOLLOWER, Task, UNDIRECTED, Vehicle
+
+
+def fleet(n, graph=UNDIRECTED, seed=0, neighbours=2):
+    """``n`` unicycles on a jittered line; a chain k -- k+1 of bands [0.5, 2] m and, for an
+    undirected fleet, separation ``|a| >= 0.3`` m to each vehicle's nearest non-chain neighbours."""
+    rng = np.random.default_rng(seed)
+    model = Unicycle()
+    xs = np.arange(n) * 1.0 + rng.uniform(-0.1, 0.1, n)
+    ys = rng.uniform(-0.3, 0.3, n)
+    vehicles = []
+    for k in range(n):
+        leader = f'v{k - 1}' if (graph == LEADER_FOLLOWER and k > 0) else None
+        vehicles.append(Vehicle(f'v{k}', model, (xs[k], ys[k], 0.0),
+                                (-2.0, -3.0), (2.0, 3.0),
+                                nominal={'v': '1.0', 'omega': f'0.3*sin(t + {k % 7})'},
+                                leader=leader))
+    constraints = [DistanceBand(f'chain_{k}', (f'v{k}', f'v{k + 1}'), (model, model), 0.5, 2.0)
+                   for k in range(n - 1)]
+    if graph == UNDIRECTED:
+        pts = np.column_stack([xs, ys])
+        seen = set()
+        for k in range(n):
+            d = np.hypot(*(pts - pts[k]).T)
+            d[k] = np.inf
+            for j in np.argsort(d):
+                if len([e for e in seen if k in e]) >= neighbours:
+                    break
+                if abs(int(j) - k) <= 1 or (min(k, j), max(k, j)) in seen:
+                    continue
+                seen.add((min(k, int(j)), max(k, int(j))))
+        for a, b in sorted(seen):
+            constraints.append(DistanceBand(f'sep_{a}_{b}', (f'v{a}', f'v{b}'), (model, model),
+                                            0.3, 1e3))
+    return Task(vehicles, constraints, graph)
