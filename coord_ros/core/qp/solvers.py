@@ -23,7 +23,7 @@ from coord_ros.core.errors import SolverNotFound
 from coord_ros.core.qp.problem import QPSolution
 
 #: Largest number of variables solved densely by ``'auto'``.
-AUTO_DENSE_MAX = 60
+AUTO_DENSE_MAX = 150
 #: The sparse backend ``'auto'`` uses beyond that.
 AUTO_SPARSE = 'osqp'
 _BIG = 1e30
@@ -36,15 +36,15 @@ def _dense(m):
 
 
 def _finite(v, big=_BIG):
-    return np.clip(np.nan_to_num(v, nan=0.0, posinf=big, neginf=-big), -big, big)
+    """Infinite bounds as +-big (what DAQP and proxsuite take for 'no bound')."""
+    return np.clip(v, -big, big)
 
 
 def row_scale(A):
-    """``1/|A_k|`` per row (1 for rows of norm below 1e-12): DAQP's tolerances are absolute,
+    """``1/max(|A_k|, 1e-12)`` per row: DAQP's tolerances are absolute,
     so rows are brought to unit norm before solving, or a nearly singular row (e.g. at
     ``<a_ij, b_j> ~ 0``) would be treated as already satisfied."""
-    norms = np.sqrt(np.einsum('ij,ij->i', A, A))
-    return np.where(norms > 1e-12, 1.0 / np.maximum(norms, 1e-300), 1.0)
+    return 1.0 / np.maximum(np.sqrt(np.einsum('ij,ij->i', A, A)), 1e-12)
 
 
 def _solve_daqp(qp, warm_start=None, **settings):
@@ -109,8 +109,11 @@ def _solve_qpsolvers(name, qp, warm_start=None, **settings):
         conv = sp.csc_matrix
     else:
         conv = _dense
+    settings = {'verbose': False, **settings}
     if name == 'osqp':
-        settings = {'eps_abs': 1e-7, 'eps_rel': 1e-7, _osqp_polish_key(): True, **settings}
+        # tight tolerances (its defaults err by ~7e-3); no polishing: OSQP 1.x prints
+        # "Polishing not needed" on stdout whatever its verbose setting
+        settings = {'eps_abs': 1e-7, 'eps_rel': 1e-7, **settings}
     problem = qpsolvers.Problem(
         conv(qp.H), qp.f,
         conv(qp.G) if qp.h.size else None, qp.h if qp.h.size else None,
@@ -123,12 +126,6 @@ def _solve_qpsolvers(name, qp, warm_start=None, **settings):
     found = bool(sol.found) and sol.x is not None and bool(np.all(np.isfinite(sol.x)))
     return QPSolution(np.asarray(sol.x) if found else None, found, name,
                       'found' if found else 'not found', elapsed)
-
-
-def _osqp_polish_key():
-    import osqp
-    major = int(str(getattr(osqp, '__version__', '0')).split('.')[0] or 0)
-    return 'polishing' if major >= 1 else 'polish'
 
 
 def resolve(name, n):
