@@ -1,0 +1,33 @@
+"""The README's Python example and the scenario-format document's example run as written."""
+from pathlib import Path
+import re
+
+import yaml
+
+from coord_ros.core.scenario import parse_scenario
+from coord_ros.core.simulation import simulate
+
+ROOT = Path(__file__).parents[1]
+
+
+def test_readme_python_example_runs(monkeypatch, capsys):
+    text = (ROOT / 'README.md').read_text()
+    code = re.search(r'```python\n(.*?)```', text, re.S).group(1)
+    monkeypatch.chdir(ROOT)
+    exec(compile(code, 'README.md', 'exec'), {})
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == "{'leader': True, 'follower1': True, 'follower2': True}"
+    assert out[1].startswith('optimal')
+    assert float(out[2]) <= 1e-9
+
+
+def test_generic_model_example_of_the_format_doc():
+    text = (ROOT / 'docs' / 'scenarios.md').read_text()
+    block = re.search(r'```yaml\n(- id: boat.*?)```', text, re.S).group(1)
+    vehicle = yaml.safe_load(block)[0]
+    doc = {'dt': 0.05, 'duration': 2.0, 'vehicles': [
+        {**vehicle, 'nominal': {'surge': '1', 'yaw_rate': '0.3'}}]}
+    scenario = parse_scenario(doc, 'doc-example')
+    rec = simulate(scenario)
+    # the current of 0.2 m/s adds to the surge of 1 m/s: the boat covers more than 2 m in x
+    assert rec.states[-1, 0] > 2.0
