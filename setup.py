@@ -29,7 +29,8 @@ setup(
         'osqp>=0.6.3',
     ],
     extras_require={
-        'test': ['pytest>=7', 'hypothesis>=6.80'],
+        'test': ['pytest>=7', 'hypothesis>=6.80', 'flake8>=6', 'flake8-quotes>=3.3',
+                 'flake8-import-order>=0.18'],
         'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
     },
     zip_safe=True,

@@ -19,15 +19,13 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / 'bench'))
 
-from fleet import fleet  # noqa: E402
-
 from coord_ros.core.centralized import CentralizedController  # noqa: E402
 from coord_ros.core.leader_follower import make_follower_step  # noqa: E402
-from coord_ros.core.motion import (  # noqa: E402
-    build_motion_problem, MotionOptions, solve_motion)
+from coord_ros.core.motion import build_motion_problem, MotionOptions  # noqa: E402
 from coord_ros.core.qp import available, solve  # noqa: E402
 from coord_ros.core.scenario import load_scenario  # noqa: E402
 from coord_ros.core.simulation import simulate  # noqa: E402
+from fleet import fleet  # noqa: E402
 
 SCENARIO = ROOT / 'config' / 'scenarios' / 'three_unicycles_leader_follower.yaml'
 
@@ -64,8 +62,9 @@ def bench_follower(sc, reps):
     generic = median_time(lambda: step.generic(states, lv, t, nom), reps, 300)
     rows['follower step, generic path (named QP, daqp)'] = generic * 1e6
     problem = build_motion_problem(sc.task, states, t, ('follower1',),
-                                   sc.task.responsible('follower1'), {'follower1': np.asarray(nom)},
-                                   sc.options, {'leader': lv}, sparse=False)
+                                   sc.task.responsible('follower1'),
+                                   {'follower1': np.asarray(nom)}, sc.options, {'leader': lv},
+                                   sparse=False)
     solvers = {}
     for name in ['daqp', 'proxsuite'] + [s for s in available() if s.startswith('qpsolvers:')]:
         sol = solve(problem.qp, name)
@@ -132,7 +131,8 @@ def main():
     ns = (3, 30, 300)
     central, central_solve, by_solver = bench_central(ns, reps)
     print('\nCentralized step (Theorems 1-2, chain of bands + separation, N unicycles)')
-    print(f'  {"N":>5s} {"step [ms]":>10s} {"solve [ms]":>11s}  auto solver; solve-only by solver [ms]')
+    print(f'  {"N":>5s} {"step [ms]":>10s} {"solve [ms]":>11s}  '
+          'auto solver; solve-only by solver [ms]')
     for n in ns:
         extra = ', '.join(f'{k} {v:.3g}' for k, v in by_solver[n].items()
                           if k != 'auto' and v is not None)

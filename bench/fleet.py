@@ -9,7 +9,8 @@ from coord_ros.core.task import LEADER_FOLLOWER, Task, UNDIRECTED, Vehicle
 
 def fleet(n, graph=UNDIRECTED, seed=0, neighbours=2):
     """``n`` unicycles on a jittered line; a chain k -- k+1 of bands [0.5, 2] m and, for an
-    undirected fleet, separation ``|a| >= 0.3`` m to each vehicle's nearest non-chain neighbours."""
+    undirected fleet, separation ``|a| >= 0.3`` m to each vehicle's nearest non-chain
+    neighbours."""
     rng = np.random.default_rng(seed)
     model = Unicycle()
     xs = np.arange(n) * 1.0 + rng.uniform(-0.1, 0.1, n)

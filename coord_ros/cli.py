@@ -96,10 +96,10 @@ def check_scenario(scenario, t=0.0, method='exact', active_tol=None):
     else:
         result = check_centralized(task, P, t, method, tol)
         d = result.to_dict()
-        report.update({k: d[k] for k in ('feasible', 'particular_solution', 'null_space',
-                                          'active', 'conflict', 'singularities', 'reason',
-                                          'rank', 'n_equations', 'equalities_consistent',
-                                          'margin', 'witness')})
+        keys = ('feasible', 'particular_solution', 'null_space', 'active', 'conflict',
+                'singularities', 'reason', 'rank', 'n_equations', 'equalities_consistent',
+                'margin', 'witness')
+        report.update({k: d[k] for k in keys})
     return report
 
 
@@ -107,7 +107,8 @@ def _print_check(report):
     verdict = 'FEASIBLE' if report['feasible'] else 'INFEASIBLE'
     print(f"{report['scenario']}: {verdict} at t = {report['time']:g} "
           f"({report['graph']} graph, method {report['method']})")
-    print(f"  state P = [{', '.join(f'{n}={v:.4g}' for n, v in zip(report['variables'], report['state']))}]")
+    state = ', '.join(f'{n}={v:.4g}' for n, v in zip(report['variables'], report['state']))
+    print(f'  state P = [{state}]')
     blocks = report['vehicles'].items() if 'vehicles' in report else [('all vehicles', report)]
     for name, r in blocks:
         print(f'  {name}:')
@@ -170,7 +171,7 @@ def cmd_sim(args):
     summary = write_run(args.out, rec, scenario)
     print(f"{scenario.name}: {summary['steps']} steps in {rec.wall_time:.2f} s, "
           f"{summary['feasible_steps']} feasible, max violation {summary['max_violation']:.3g}"
-          f" -> {args.out}")
+          f' -> {args.out}')
     for vid, reason in summary['reasons'].items():
         print(f'  {vid}: {reason}')
     if 'simulator' in summary['reasons'] and 'interrupted' in summary['reasons']['simulator']:

@@ -145,7 +145,7 @@ def _references(run, task, refs, path):
                     label=f'{vid} {name} (achieved)')
         if f'{vid}.x_dot' in run:
             speed = np.hypot(run[f'{vid}.x_dot'], run[f'{vid}.y_dot'])
-            ax.plot(t, speed, color='tab:gray', lw=0.8, ls=':', label=f'{vid} |(x\', y\')|')
+            ax.plot(t, speed, color='tab:gray', lw=0.8, ls=':', label=f"{vid} |(x', y')|")
         ax.set_title(f'{c.name}: reference (thick grey) vs achieved')
         ax.set_xlabel('t [s]')
         ax.grid(True, alpha=0.3)

@@ -6,9 +6,9 @@ import numpy as np
 
 from coord_ros.core.constraints import Distance
 from coord_ros.core.models import Car, ConstantSpeedUnicycle, Unicycle
+from coord_ros.core.null_space import solve_equalities
 from coord_ros.core.system import centralized_system
 from coord_ros.core.task import Task, Vehicle
-from coord_ros.core.null_space import solve_equalities
 
 coord = st.floats(-5, 5)
 angle = st.floats(-math.pi, math.pi)

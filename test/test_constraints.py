@@ -1,7 +1,6 @@
 """Every constraint's Jacobian and time derivative against finite differences."""
 import math
 
-from helpers import finite_difference
 from hypothesis import assume, given, strategies as st
 import numpy as np
 import pytest
@@ -11,6 +10,7 @@ from coord_ros.core.constraints import (
     RelativePosition, StateBand, VisibilityCone)
 from coord_ros.core.errors import ConstraintError
 from coord_ros.core.models import Car, Unicycle
+from helpers import finite_difference
 
 U, C = Unicycle(), Car(0.7)
 coord = st.floats(-5, 5)
@@ -89,7 +89,8 @@ def test_reference_rows_are_the_papers_covectors():
     p = np.array([0.0, 0.0, 0.7])
     J, _ = c.compute_jacobian(p, None, 1.0)
     assert np.allclose(J, [[math.cos(0.7), math.sin(0.7), 0], [0, 0, 1]])
-    assert np.allclose(c.compute_time_derivative(p, None, 1.0), [-2 * math.sin(1), -2 * math.cos(2)])
+    assert np.allclose(c.compute_time_derivative(p, None, 1.0),
+                       [-2 * math.sin(1), -2 * math.cos(2)])
     car_ref = InputReference('ref', ('c',), (C,), {'v': '1', 'steer_rate': 't'})
     J, _ = car_ref.compute_jacobian(np.array([0, 0, 0.3, 0.2]), None, 0.0)
     assert np.allclose(J, [[math.cos(0.3), math.sin(0.3), 0, 0], [0, 0, 0, 1]])

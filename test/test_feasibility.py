@@ -1,7 +1,6 @@
 """Theorems 1-3 decided exactly; Algorithm 1 as written; conflicts and singularities named."""
 import math
 
-from helpers import leader_follower_pair
 import numpy as np
 
 from coord_ros.core.algorithm1 import algorithm1
@@ -10,6 +9,7 @@ from coord_ros.core.feasibility import check
 from coord_ros.core.models import ConstantSpeedUnicycle, Unicycle
 from coord_ros.core.system import centralized_system, follower_system
 from coord_ros.core.task import Task, Vehicle
+from helpers import leader_follower_pair
 
 
 def assert_witness_admissible(system, result, tol=1e-9):

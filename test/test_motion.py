@@ -2,7 +2,6 @@
 imposed inequalities; solvers agree; no solution is reported, never hidden."""
 import math
 
-from helpers import leader_follower_pair
 from hypothesis import assume, given, strategies as st
 import numpy as np
 import pytest
@@ -14,6 +13,7 @@ from coord_ros.core.models import Car, ConstantSpeedUnicycle, Unicycle
 from coord_ros.core.motion import build_motion_problem, MotionOptions, solve_motion
 from coord_ros.core.qp import available, solve
 from coord_ros.core.task import LEADER_FOLLOWER, Task, Vehicle
+from helpers import leader_follower_pair
 
 coord = st.floats(-3, 3)
 angle = st.floats(-math.pi, math.pi)

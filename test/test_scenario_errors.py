@@ -94,7 +94,8 @@ JUNK = st.one_of(st.none(), st.booleans(), st.integers(-3, 3), st.floats(allow_n
                  st.dictionaries(st.text(max_size=4), st.integers(), max_size=2))
 
 
-@settings(suppress_health_check=[HealthCheck.too_slow], deadline=None, max_examples=int(os.environ.get("COORD_MUTATIONS", 150)))
+@settings(suppress_health_check=[HealthCheck.too_slow], deadline=None,
+          max_examples=int(os.environ.get('COORD_MUTATIONS', 150)))
 @given(st.sampled_from(PATHS), JUNK, st.booleans())
 def test_mutated_scenarios_are_accepted_or_cleanly_rejected(path, junk, delete):
     doc = copy.deepcopy(BASE)

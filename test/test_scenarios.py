@@ -40,7 +40,8 @@ def test_scenario_stays_feasible_for_its_whole_duration(path):
 
 
 def test_three_unicycle_leader_tracks_its_reference():
-    scenario = load_scenario(next(p for p in SCENARIOS if p.stem == 'three_unicycles_leader_follower'))
+    path = next(p for p in SCENARIOS if p.stem == 'three_unicycles_leader_follower')
+    scenario = load_scenario(path)
     rec = simulate(scenario, duration=3.0)
     v = rec.inputs[:, rec.input_names.index('leader.v')]
     w = rec.inputs[:, rec.input_names.index('leader.omega')]

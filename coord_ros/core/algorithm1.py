@@ -48,8 +48,9 @@ def algorithm1(system, basis=None):
                                  reason='no solution of the equality rows (Algorithm 1 line 6)',
                                  solve_time=time.perf_counter() - start, **common)
     if not system.ineq_names:
-        return FeasibilityResult(feasible=True, witness=eq.particular, weights=np.zeros(K.shape[1]),
-                                 conflict=(), reason='no active inequality (line 11)',
+        return FeasibilityResult(feasible=True, witness=eq.particular,
+                                 weights=np.zeros(K.shape[1]), conflict=(),
+                                 reason='no active inequality (line 11)',
                                  solve_time=time.perf_counter() - start, **common)
     c = system.h - system.G @ eq.particular
     if K.shape[1] == 0 and np.all(c >= -_TOL):
@@ -57,15 +58,15 @@ def algorithm1(system, basis=None):
                                  conflict=(), reason='the unique motion Kbar keeps every '
                                  'active inequality', solve_time=time.perf_counter() - start,
                                  **common)
-    for l in range(K.shape[1]):
-        lo, hi = _interval(system.G @ K[:, l], c)
+    for k in range(K.shape[1]):
+        lo, hi = _interval(system.G @ K[:, k], c)
         if lo <= hi:
-            w_l = float(np.clip(0.0, lo, hi))
+            w_k = float(np.clip(0.0, lo, hi))
             w = np.zeros(K.shape[1])
-            w[l] = w_l
+            w[k] = w_k
             return FeasibilityResult(
-                feasible=True, witness=eq.particular + K[:, l] * w_l, weights=w, conflict=(),
-                reason=f'K_{l + 1} with w = {w_l:.6g} keeps every active inequality (line 15)',
+                feasible=True, witness=eq.particular + K[:, k] * w_k, weights=w, conflict=(),
+                reason=f'K_{k + 1} with w = {w_k:.6g} keeps every active inequality (line 15)',
                 solve_time=time.perf_counter() - start, **common)
     return FeasibilityResult(feasible=False, witness=None, weights=None, conflict=(),
                              reason='feasible solution not found: no single K_l works (line 17)',

@@ -14,7 +14,7 @@ from coord_ros.core.system import centralized_system
 
 
 def check_centralized(task, P, t=0.0, method='exact', active_tol=ACTIVE_TOL):
-    """Theorem 2 at stacked state ``P``: a :class:`~coord_ros.core.feasibility.FeasibilityResult`."""
+    """Theorem 2 at stacked state ``P``, as a :class:`~.feasibility.FeasibilityResult`."""
     return check(centralized_system(task, P, t, active_tol), method)
 
 

@@ -14,7 +14,7 @@ class ExpressionError(CoordError):
 
 
 class ModelError(CoordError):
-    """A vehicle model is ill-defined (wrong shapes, unknown state, rank-deficient input matrix)."""
+    """A vehicle model is ill-defined (wrong shapes, unknown state, dependent input fields)."""
 
 
 class ConstraintError(CoordError):

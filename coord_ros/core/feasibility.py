@@ -155,8 +155,8 @@ def find_conflict(system):
         trial = [r for r in keep_eq if r != k]
         if not _rows_feasible(A[trial], b[trial], G[keep_in], h[keep_in]):
             keep_eq = trial
-    return tuple(system.eq_names[r] for r in keep_eq) + tuple(system.ineq_names[r]
-                                                             for r in keep_in)
+    return (tuple(system.eq_names[r] for r in keep_eq)
+            + tuple(system.ineq_names[r] for r in keep_in))
 
 
 def _dependent_rows(A, names, rank):

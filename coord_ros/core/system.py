@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coord_ros.core.active_set import ACTIVE_TOL, active_set
+from coord_ros.core.active_set import active_set, ACTIVE_TOL
 from coord_ros.core.constraints import EQUALITY
 
 

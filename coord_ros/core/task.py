@@ -147,4 +147,3 @@ class Task:
 
     def equalities(self):
         return tuple(c for c in self.constraints if c.kind == EQUALITY)
-

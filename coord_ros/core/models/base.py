@@ -65,7 +65,7 @@ class VehicleModel(ABC):
         return affine_codistribution(f0, F)
 
     def input_map(self, p):
-        """A left inverse ``W`` of ``F`` (``W F = I``): ``u = W (p' - f0)`` on admissible ``p'``."""
+        """A left inverse ``W`` of ``F`` (``W F = I``): ``u = W (p' - f0)`` for admissible p'."""
         return np.linalg.pinv(self.input_matrix(p))
 
     def velocity(self, p, u):
