@@ -43,6 +43,28 @@ def _parser():
     p.add_argument('--solver', default=None, help='override the QP solver (by name)')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
 
+    p = sub.add_parser('bringup', help='start the scenario as a ROS 2 graph')
+    p.add_argument('scenario', help='scenario YAML file')
+    p.add_argument('--duration', type=float, default=None, help='run length [s] (default: '
+                   "the scenario's); in lock-step, simulated seconds")
+    p.add_argument('--record', default=None, metavar='DIR',
+                   help='record every coord topic into a rosbag2 bag (MCAP) at DIR')
+    p.add_argument('--lockstep', action='store_true', help='deterministic: a /clock that '
+                   'advances only when every vehicle and follower has reported')
+    p.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID for every node')
+    p.add_argument('--composed', action='store_true',
+                   help='all nodes in this process, one multi-threaded executor')
+    p.add_argument('--network', action='store_true', help='discover peers on the network '
+                   '(default: localhost only)')
+    p.add_argument('--rate', type=float, default=None, help='node rate [Hz] (default 1/dt)')
+    p.add_argument('--executor', choices=('single', 'multi'), default='single',
+                   help='executor of --composed (multi: rclpy MultiThreadedExecutor)')
+
+    p = sub.add_parser('params', help='write a ros__parameters file for running nodes by hand')
+    p.add_argument('scenario', help='scenario YAML file')
+    p.add_argument('--out', required=True, help='parameter file to write')
+    p.add_argument('--lockstep', action='store_true')
+
     p = sub.add_parser('plot', help='draw the figures of a run directory')
     p.add_argument('run', help='run directory written by coord sim')
     p.add_argument('--out', required=True, help='directory for the PNG figures')
@@ -52,7 +74,9 @@ def _parser():
 def main(argv=None):
     args = _parser().parse_args(argv)
     try:
-        return {'check': cmd_check, 'sim': cmd_sim, 'plot': cmd_plot}[args.command](args)
+        commands = {'check': cmd_check, 'sim': cmd_sim, 'plot': cmd_plot,
+                    'bringup': cmd_bringup, 'params': cmd_params}
+        return commands[args.command](args)
     except CoordError as exc:
         print(f'coord: error: {exc}', file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -177,6 +201,37 @@ def cmd_sim(args):
     if 'simulator' in summary['reasons'] and 'interrupted' in summary['reasons']['simulator']:
         return EXIT_INTERRUPTED
     return EXIT_OK if summary['feasible_steps'] == summary['steps'] else EXIT_INFEASIBLE
+
+
+# bringup -------------------------------------------------------------------------------------
+def cmd_bringup(args):
+    from coord_ros.core.scenario import load_scenario
+    scenario = load_scenario(args.scenario)
+    from coord_ros.bringup import require_ros, run, summary_lines
+    require_ros()
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        raise CoordError(f'--domain-id must be within 0..232, got {args.domain_id}')
+    if args.record and Path(args.record).exists():
+        raise CoordError(f'{args.record} exists; give a new folder for the bag')
+    result = run(scenario, args.scenario, duration=args.duration, record=args.record,
+                 lockstep=args.lockstep, domain_id=args.domain_id, composed=args.composed,
+                 localhost=not args.network, rate_hz=args.rate, executor_kind=args.executor)
+    for line in summary_lines(scenario, result):
+        print(line)
+    if args.record:
+        from coord_ros.timeseries import SCENARIO
+        import yaml
+        (Path(args.record) / SCENARIO).write_text(yaml.safe_dump(scenario.raw, sort_keys=False))
+    return result.exit_code
+
+
+def cmd_params(args):
+    from coord_ros.bringup import node_specs, write_params
+    from coord_ros.core.scenario import load_scenario
+    scenario = load_scenario(args.scenario)
+    write_params(node_specs(scenario, args.scenario, args.lockstep), args.out)
+    print(args.out)
+    return EXIT_OK
 
 
 # plot ----------------------------------------------------------------------------------------

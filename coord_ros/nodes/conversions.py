@@ -1,0 +1,139 @@
+"""Messages <-> core arrays, with the validation every node applies to what it receives.
+
+Conventions (documented in the README):
+
+* ``<vehicle>/state`` is a ``sensor_msgs/JointState``: ``name`` = the model's state names,
+  ``position`` = the state, ``velocity`` = the velocity ``p'`` the vehicle applies from this
+  instant on (empty in a position-only update, see lock-step), ``header.stamp`` = the state's time.
+* ``<vehicle>/cmd_vel`` is a ``geometry_msgs/TwistStamped`` (unicycle: ``linear.x = v``,
+  ``angular.z = omega``; constant-speed: ``angular.z``); ``<vehicle>/cmd_inputs`` is a
+  ``sensor_msgs/JointState`` with ``name`` = the model's input names and ``position`` = inputs,
+  for every model (the car's ``v, steer_rate``, generic models).
+"""
+import math
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from sensor_msgs.msg import JointState
+
+
+class MessageRejected(ValueError):
+    """A received message is malformed (wrong size, names, non-finite values)."""
+
+
+def stamp_to_ns(stamp):
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def ns_to_stamp(ns):
+    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def state_message(model, p, pdot, stamp_ns, frame_id):
+    """The ``state`` JointState of a vehicle (``pdot=None`` for a position-only update)."""
+    msg = JointState()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.name = list(model.state_names)
+    msg.position = [float(v) for v in p]
+    msg.velocity = [] if pdot is None else [float(v) for v in pdot]
+    return msg
+
+
+def read_state(msg, model):
+    """``(p, pdot or None, stamp_ns)`` from a ``state`` message, or :class:`MessageRejected`."""
+    n = model.n_states
+    if len(msg.position) != n:
+        raise MessageRejected(f'state has {len(msg.position)} positions, the {model.kind} '
+                              f'model has {n} states')
+    if msg.name and list(msg.name) != list(model.state_names):
+        raise MessageRejected(f'state names {list(msg.name)} differ from the model states '
+                              f'{list(model.state_names)}')
+    p = np.array(msg.position, dtype=float)
+    if not np.all(np.isfinite(p)):
+        raise MessageRejected('state has a non-finite position')
+    pdot = None
+    if len(msg.velocity):
+        if len(msg.velocity) != n:
+            raise MessageRejected(f'state has {len(msg.velocity)} velocities, expected {n}')
+        pdot = np.array(msg.velocity, dtype=float)
+        if not np.all(np.isfinite(pdot)):
+            raise MessageRejected('state has a non-finite velocity')
+    return p, pdot, stamp_to_ns(msg.header.stamp)
+
+
+def odometry_message(model, p, pdot, stamp_ns, frame_id, child_frame_id):
+    """``nav_msgs/Odometry`` for RViz/Foxglove: planar pose and body-frame twist."""
+    msg = Odometry()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    ix, iy = model.index('x'), model.index('y')
+    th = p[model.index('theta')] if 'theta' in model.state_names else 0.0
+    msg.pose.pose.position.x = float(p[ix])
+    msg.pose.pose.position.y = float(p[iy])
+    msg.pose.pose.orientation.z = math.sin(th / 2.0)
+    msg.pose.pose.orientation.w = math.cos(th / 2.0)
+    if pdot is not None:
+        c, s = math.cos(th), math.sin(th)
+        msg.twist.twist.linear.x = float(c * pdot[ix] + s * pdot[iy])
+        msg.twist.twist.linear.y = float(-s * pdot[ix] + c * pdot[iy])
+        if 'theta' in model.state_names:
+            msg.twist.twist.angular.z = float(pdot[model.index('theta')])
+    return msg
+
+
+def inputs_message(model, u, stamp_ns):
+    """The generic command: ``cmd_inputs`` JointState with the model's input names."""
+    msg = JointState()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.name = list(model.input_names)
+    msg.position = [float(v) for v in u]
+    return msg
+
+
+def read_inputs(msg, model):
+    """``(u, stamp_ns)`` from a ``cmd_inputs`` message, or :class:`MessageRejected`."""
+    if len(msg.position) != model.n_inputs:
+        raise MessageRejected(f'command has {len(msg.position)} inputs, the {model.kind} '
+                              f'model has {model.n_inputs} ({", ".join(model.input_names)})')
+    if msg.name and list(msg.name) != list(model.input_names):
+        raise MessageRejected(f'command names {list(msg.name)} differ from the model inputs '
+                              f'{list(model.input_names)}')
+    u = np.array(msg.position, dtype=float)
+    if not np.all(np.isfinite(u)):
+        raise MessageRejected('command has a non-finite input')
+    return u, stamp_to_ns(msg.header.stamp)
+
+
+def has_twist_command(model):
+    """Whether the model takes the conventional ``cmd_vel`` (a unicycle or constant speed)."""
+    return model.kind in ('unicycle', 'constant_speed')
+
+
+def twist_message(model, u, stamp_ns, frame_id=''):
+    msg = TwistStamped()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.header.frame_id = frame_id
+    if model.kind == 'unicycle':
+        msg.twist.linear.x = float(u[0])
+        msg.twist.angular.z = float(u[1])
+    else:
+        msg.twist.linear.x = float(model.speed)
+        msg.twist.angular.z = float(u[0])
+    return msg
+
+
+def read_twist(msg, model):
+    """``(u, stamp_ns)`` from a ``cmd_vel`` TwistStamped, or :class:`MessageRejected`."""
+    t = msg.twist
+    values = [t.linear.x, t.angular.z]
+    if not all(math.isfinite(v) for v in values):
+        raise MessageRejected('cmd_vel has a non-finite value')
+    if model.kind == 'unicycle':
+        u = np.array(values)
+    else:
+        u = np.array([t.angular.z])
+    return u, stamp_to_ns(msg.header.stamp)

@@ -1,0 +1,207 @@
+"""``follower_node``: the decentralized feasibility controller of one follower (Theorem 3).
+
+Subscribes to its leader's ``state`` and its own, solves the follower's mixed (in)equalities
+with the core every period (:func:`coord_ros.core.leader_follower.make_follower_step`), commands
+its vehicle (``cmd_vel`` for unicycle-type models, ``cmd_inputs`` otherwise) and reports on
+``/diagnostics``: feasible (OK), infeasible with the conflicting rows (WARN, relaxed), equalities
+unsatisfiable / singular (ERROR, degraded), leader stale (STALE: no leader state for
+``leader_timeout``; the follower then commands the safe inputs ``clip(0, lb, ub)``).
+"""
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import TwistStamped
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from coord_ros.core.errors import CoordError
+from coord_ros.core.leader_follower import make_follower_step
+from coord_ros.core.scenario import load_scenario
+from coord_ros.nodes import conversions as cv
+from coord_ros.nodes.diagnostics import LEVELS, status_array
+from coord_ros.nodes.params import declare
+from coord_ros.nodes.vehicle_node import STATE_QOS
+
+
+class FollowerNode(Node):
+    """One follower's controller: leader state + own state in, command out."""
+
+    def __init__(self, vehicle_id=None, scenario_file=None, **kwargs):
+        super().__init__('follower', **kwargs)
+        ns_id = self.get_namespace().strip('/').split('/')[-1]
+        path = declare(self, 'scenario_file', scenario_file or '',
+                       'scenario YAML with this follower, its leader and their constraints',
+                       read_only=True)
+        self.vid = declare(self, 'vehicle_id', vehicle_id or ns_id,
+                           'the follower this node controls (default: the namespace)',
+                           read_only=True)
+        self.rate = declare(self, 'rate_hz', 100.0, 'control rate [Hz] (free-running)',
+                            low=0.1, high=10000.0)
+        self.leader_timeout = declare(self, 'leader_timeout', 0.1, 'leader state older than '
+                                      'this [s] is stale: the follower stops', low=1e-3)
+        self.diag_period = declare(self, 'diagnostics_period', 1.0, 'seconds between '
+                                   'diagnostics (and on every status change)', low=0.0)
+        self.lockstep = declare(self, 'lockstep', False, 'compute once per /clock tick',
+                                read_only=True)
+        if not path:
+            raise CoordError('parameter scenario_file is required')
+        scenario = load_scenario(path)
+        self.dt = declare(self, 'dt', scenario.dt, 'lock-step period [s] (default: the '
+                          "scenario's dt)", low=1e-6, high=10.0, read_only=True)
+        self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
+                                   't = 0 for time-varying constraints (0: the first tick)',
+                                   low=0.0, read_only=True)
+        self.t0_ns = None
+        task = scenario.task
+        if self.vid not in task.by_id:
+            raise CoordError(f'vehicle {self.vid!r} is not in {path} '
+                             f'(vehicles: {", ".join(task.ids)})')
+        vehicle = task.by_id[self.vid]
+        if vehicle.leader is None:
+            raise CoordError(f'{self.vid} has no leader in {path}: a root needs no follower '
+                             'node (its vehicle_node follows its reference)')
+        self.task, self.vehicle = task, vehicle
+        self.leader = vehicle.leader
+        self.model, self.leader_model = vehicle.model, task.by_id[self.leader].model
+        self.step = make_follower_step(task, self.vid, scenario.options, scenario.gains)
+        self.safe_u = np.clip(np.zeros(self.model.n_inputs), vehicle.input_lower,
+                              vehicle.input_upper)
+        self.own = None                # (p, pdot, stamp)
+        self.lead = None               # (p, pdot, stamp, receive time)
+        self.commanded_stamp = None
+        self.last_u = None
+        self.counts = {s: 0 for s in LEVELS}
+        self.rejected = 0
+        self.status, self.reason = 'waiting', 'no leader state yet'
+        self.last_diag = -1e18
+        self.create_subscription(JointState, f'/{self.leader}/state', self.on_leader, STATE_QOS)
+        self.create_subscription(JointState, 'lockstep/next_state' if self.lockstep else 'state',
+                                 self.on_own, STATE_QOS)
+        # the conventional command where one exists (cmd_vel), the generic one otherwise
+        self.pub_twist = (self.create_publisher(TwistStamped, 'cmd_vel', STATE_QOS)
+                          if cv.has_twist_command(self.model) else None)
+        self.pub_inputs = (None if self.pub_twist is not None else
+                           self.create_publisher(JointState, 'cmd_inputs', STATE_QOS))
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        if not self.lockstep:
+            self.create_timer(1.0 / self.rate, self.on_timer)
+
+    # inputs ------------------------------------------------------------------------------
+    def on_leader(self, msg):
+        try:
+            p, pdot, stamp = cv.read_state(msg, self.leader_model)
+        except cv.MessageRejected as exc:
+            return self._reject('leader', exc)
+        if pdot is None:
+            return self._reject('leader', 'state without velocity')
+        if self.lead is not None and stamp <= self.lead[2]:
+            if self.lockstep:          # a repeated tick
+                return self._lockstep_try() if stamp == self.lead[2] else None
+            return self._reject('leader', f'out-of-order stamp {stamp} <= {self.lead[2]}')
+        self.lead = (p, pdot, stamp, time.monotonic())
+        if self.lockstep:
+            self._lockstep_try()
+
+    def on_own(self, msg):
+        try:
+            p, pdot, stamp = cv.read_state(msg, self.model)
+        except cv.MessageRejected as exc:
+            return self._reject('own', exc)
+        if self.own is not None and stamp <= self.own[2]:
+            if self.lockstep:
+                return None
+            return self._reject('own', f'out-of-order stamp {stamp} <= {self.own[2]}')
+        self.own = (p, pdot, stamp)
+        if self.lockstep:
+            self._lockstep_try()
+
+    def _reject(self, which, exc):
+        self.rejected += 1
+        self.get_logger().warning(f'rejected {which} state #{self.rejected}: {exc}',
+                                  throttle_duration_sec=2.0)
+
+    # control -----------------------------------------------------------------------------
+    def _lockstep_try(self):
+        if self.own is None or self.lead is None:
+            return
+        stamp = self.own[2]
+        if self.lead[2] != stamp:
+            return
+        if self.commanded_stamp == stamp:
+            self._send(self.last_u, stamp)      # a repeated tick: repeat the command
+            return
+        self._control(stamp, round(stamp / (self.dt * 1e9)) * self.dt)
+
+    def on_timer(self):
+        if self.own is None or self.lead is None:
+            return self._report('waiting', 'no state yet' if self.own is None
+                                else 'no leader state yet', self.get_clock().now().nanoseconds)
+        now = self.get_clock().now().nanoseconds
+        age = time.monotonic() - self.lead[3]
+        if age > self.leader_timeout:
+            self.last_u = self.safe_u
+            self._send(self.safe_u, now)
+            return self._report('leader stale', f'no state from {self.leader} for {age:.2f} s;'
+                                ' holding the safe inputs', now)
+        if self.t0_ns is None:
+            self.t0_ns = int(self.time_origin * 1e9) if self.time_origin > 0 else now
+        self._control(now, (now - self.t0_ns) * 1e-9)
+
+    def _control(self, stamp, t):
+        states = {self.vid: self.own[0], self.leader: self.lead[0]}
+        motion = self.step(states, self.lead[1], t)
+        self.last_u, self.commanded_stamp = motion.inputs, stamp
+        self._send(motion.inputs, stamp)
+        reason = motion.reason
+        if motion.slack:
+            slack = ', '.join(f'{k}={v:.3g}' for k, v in motion.slack.items())
+            reason += f' (slack: {slack})'
+        self._report(motion.status, reason, stamp, motion)
+
+    def _send(self, u, stamp):
+        if self.pub_twist is not None:
+            self.pub_twist.publish(cv.twist_message(self.model, u, stamp))
+        else:
+            self.pub_inputs.publish(cv.inputs_message(self.model, u, stamp))
+
+    def _report(self, status, reason, stamp, motion=None):
+        self.counts[status] = self.counts.get(status, 0) + (status != 'waiting')
+        changed = status != self.status
+        self.status, self.reason = status, reason
+        now = time.monotonic()
+        if not changed and now - self.last_diag < self.diag_period:
+            return
+        self.last_diag = now
+        values = {'status': status, 'leader': self.leader, 'rejected_messages': self.rejected}
+        values.update({f'count_{k.replace(" ", "_")}': v for k, v in self.counts.items()})
+        if motion is not None:
+            values.update(solve_time_us=f'{motion.solve_time * 1e6:.1f}',
+                          imposed=','.join(motion.imposed), solver=motion.solver)
+        self.pub_diag.publish(status_array(stamp, f'coord_ros/{self.vid}/follower', self.vid,
+                                           LEVELS[status], reason, values))
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = FollowerNode()
+        rclpy.spin(node)
+    except CoordError as exc:
+        print(f'follower_node: error: {exc}')
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())

@@ -1,0 +1,206 @@
+"""``monitor_node``: evaluates every constraint of the scenario from every vehicle's state.
+
+Publishes ``/coord/constraints`` (``sensor_msgs/JointState``, one entry per constraint row:
+``name`` = row name, ``position`` = value ``g`` or ``Phi`` in the row's units, ``velocity`` =
+margin (``-g`` for an inequality, ``-|Phi|`` for an equality: >= 0 holds), ``effort`` = how many
+evaluations violated the row so far), ``/coord/markers`` (``visualization_msgs/MarkerArray``:
+distance bands as circles around the first vehicle, visibility cones from the observer) and a
+summary on ``/diagnostics``. Velocity-level rows (references) are evaluated as the tracking
+residual of the motion the vehicle reports.
+"""
+import math
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import Point
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from visualization_msgs.msg import Marker, MarkerArray
+
+from coord_ros.core.constraints import EQUALITY
+from coord_ros.core.errors import CoordError
+from coord_ros.core.scenario import load_scenario
+from coord_ros.nodes import conversions as cv
+from coord_ros.nodes.diagnostics import status_array
+from coord_ros.nodes.params import declare
+from coord_ros.nodes.vehicle_node import STATE_QOS
+
+
+class MonitorNode(Node):
+    """Every constraint's value and margin, from every vehicle's ``state``."""
+
+    def __init__(self, scenario_file=None, **kwargs):
+        super().__init__('monitor', **kwargs)
+        path = declare(self, 'scenario_file', scenario_file or '', 'scenario YAML',
+                       read_only=True)
+        self.rate = declare(self, 'rate_hz', 50.0, 'publish rate [Hz] (free-running)',
+                            low=0.1, high=10000.0)
+        self.marker_rate = declare(self, 'markers_rate_hz', 5.0, 'marker rate [Hz]', low=0.0)
+        self.eq_tol = declare(self, 'equality_tolerance', 2e-3, '|Phi| above this counts as '
+                              'a violation [row units]', low=0.0)
+        self.ineq_tol = declare(self, 'inequality_tolerance', 1e-9, 'g above this counts as a '
+                                'violation [row units]', low=0.0)
+        self.lockstep = declare(self, 'lockstep', False, 'evaluate once per complete set of '
+                                'states with one stamp', read_only=True)
+        self.frame_id = declare(self, 'frame_id', 'map', 'frame of the markers')
+        self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
+                                   't = 0 (as given to the vehicles)', low=0.0, read_only=True)
+        if not path:
+            raise CoordError('parameter scenario_file is required')
+        self.scenario = load_scenario(path)
+        self.task = self.scenario.task
+        self.rows = [(c, n) for c in self.task.constraints for n in c.row_names]
+        self.names = [n for _, n in self.rows]
+        self.is_eq = np.array([c.kind == EQUALITY for c, _ in self.rows])
+        self.violations = np.zeros(len(self.rows), dtype=int)
+        self.worst = np.zeros(len(self.rows))
+        self.evaluations = 0
+        self.latest = {}               # id -> (p, pdot, stamp)
+        self.rejected = 0
+        self.last_stamp = None
+        self.pending = {}              # lock-step: stamp -> {id: committed state}
+        self.last_diag = 0.0
+        for v in self.task.vehicles:
+            self.create_subscription(JointState, f'/{v.id}/state',
+                                     lambda msg, vid=v.id: self.on_state(vid, msg), STATE_QOS)
+        self.pub = self.create_publisher(JointState, 'constraints', STATE_QOS)
+        self.pub_markers = self.create_publisher(MarkerArray, 'markers', 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        if not self.lockstep:
+            self.create_timer(1.0 / self.rate, self.evaluate)
+        if self.marker_rate > 0:
+            self.create_timer(1.0 / self.marker_rate, self.publish_markers)
+
+    def on_state(self, vid, msg):
+        try:
+            p, pdot, stamp = cv.read_state(msg, self.task.by_id[vid].model)
+        except cv.MessageRejected as exc:
+            self.rejected += 1
+            self.get_logger().warning(f'rejected state of {vid}: {exc}',
+                                      throttle_duration_sec=2.0)
+            return
+        if pdot is None:
+            self.rejected += 1
+            return
+        self.latest[vid] = (p, pdot, stamp)
+        if self.lockstep:
+            # one evaluation per step, once every vehicle committed that step
+            if self.last_stamp is not None and stamp <= self.last_stamp:
+                return
+            group = self.pending.setdefault(stamp, {})
+            group[vid] = (p, pdot, stamp)
+            if len(group) == len(self.task.ids):
+                self.latest.update(group)
+                for s in [s for s in self.pending if s <= stamp]:
+                    del self.pending[s]
+                self.last_stamp = stamp
+                self.evaluate(stamp)
+
+    def evaluate(self, stamp=None):
+        if len(self.latest) < len(self.task.ids):
+            return
+        states = {vid: v[0] for vid, v in self.latest.items()}
+        vel = {vid: v[1] for vid, v in self.latest.items()}
+        stamp = stamp if stamp is not None else self.get_clock().now().nanoseconds
+        t = stamp * 1e-9 - (0.0 if self.lockstep else self.time_origin)
+        values = []
+        for c in self.task.constraints:
+            if c.order == 0:
+                values.extend(self.task.evaluate_states(c, states, t).value)
+                continue
+            vid = c.vehicles[0]
+            if vel[vid] is None or (not self.lockstep and self.time_origin <= 0.0):
+                values.extend([float('nan')] * c.n_rows)     # no common time base
+            else:
+                # a velocity-level row, evaluated at the time of the state that carried it
+                tv = self.latest[vid][2] * 1e-9 - (0.0 if self.lockstep else self.time_origin)
+                values.extend(c.rate(states[vid], vel[vid], t=tv))
+        values = np.asarray(values, dtype=float)
+        viol = np.where(self.is_eq, np.abs(values), np.maximum(values, 0.0))
+        viol = np.nan_to_num(viol, nan=0.0)
+        tol = np.where(self.is_eq, self.eq_tol, self.ineq_tol)
+        self.violations += viol > tol
+        self.worst = np.maximum(self.worst, viol)
+        self.evaluations += 1
+        msg = JointState()
+        msg.header.stamp = cv.ns_to_stamp(stamp)
+        msg.name = self.names
+        msg.position = [float(v) for v in values]
+        msg.velocity = [float(v) for v in np.where(self.is_eq, -np.abs(values), -values)]
+        msg.effort = [float(v) for v in self.violations]
+        self.pub.publish(msg)
+        now = time.monotonic()
+        if now - self.last_diag >= 1.0:
+            self.last_diag = now
+            level = (DiagnosticStatus.WARN if np.any(self.violations) else DiagnosticStatus.OK)
+            worst = {f'max_violation/{n}': f'{w:.3g}' for n, w in zip(self.names, self.worst)}
+            self.pub_diag.publish(status_array(
+                stamp, 'coord_ros/monitor', 'monitor', level,
+                f'{int(np.sum(self.violations > 0))} of {len(self.names)} rows violated so far',
+                {'evaluations': self.evaluations, 'rejected_messages': self.rejected, **worst}))
+
+    def publish_markers(self):
+        if len(self.latest) < len(self.task.ids):
+            return
+        array = MarkerArray()
+        stamp = cv.ns_to_stamp(self.get_clock().now().nanoseconds)
+        for k, c in enumerate(self.task.constraints):
+            if c.type_name not in ('distance', 'distance_band', 'visibility'):
+                continue
+            pi = self.latest[c.vehicles[0]][0]
+            pj = self.latest[c.vehicles[1]][0]
+            mi, mj = (self.task.by_id[v].model for v in c.vehicles)
+            if c.type_name == 'visibility':
+                ox, oy = pj[mj.index('x')], pj[mj.index('y')]
+                th = pj[mj.index('theta')]
+                r = max(math.hypot(pi[mi.index('x')] - ox, pi[mi.index('y')] - oy), 0.5) * 1.2
+                pts = [(ox + r * math.cos(th - c.angle), oy + r * math.sin(th - c.angle)),
+                       (ox, oy),
+                       (ox + r * math.cos(th + c.angle), oy + r * math.sin(th + c.angle))]
+                array.markers.append(self._line(k, c.name, stamp, pts, (0.1, 0.4, 1.0)))
+                continue
+            cx, cy = pi[mi.index('x')], pi[mi.index('y')]
+            radii = ([c.lower, c.upper] if c.type_name == 'distance_band' else [c.distance])
+            for q, r in enumerate(radii):
+                pts = [(cx + r * math.cos(a), cy + r * math.sin(a))
+                       for a in np.linspace(0, 2 * math.pi, 49)]
+                array.markers.append(self._line(k * 2 + q + 1000, c.name, stamp, pts,
+                                                (1.0, 0.5, 0.0)))
+        self.pub_markers.publish(array)
+
+    def _line(self, mid, ns, stamp, pts, rgb):
+        m = Marker()
+        m.header.frame_id = self.frame_id
+        m.header.stamp = stamp
+        m.ns, m.id, m.type, m.action = ns, mid, Marker.LINE_STRIP, Marker.ADD
+        m.scale.x = 0.02
+        m.color.r, m.color.g, m.color.b, m.color.a = (*rgb, 0.8)
+        m.pose.orientation.w = 1.0
+        m.points = [Point(x=float(x), y=float(y), z=0.0) for x, y in pts]
+        return m
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = MonitorNode()
+        rclpy.spin(node)
+    except CoordError as exc:
+        print(f'monitor_node: error: {exc}')
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())

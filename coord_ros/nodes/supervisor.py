@@ -1,0 +1,176 @@
+"""The supervisor of a ``coord bringup`` run (``/coord/supervisor``): lock-step clock, bag
+recorder, summary collector. See :mod:`coord_ros.bringup`."""
+import threading
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
+
+from coord_ros.core.constraints import EQUALITY
+from coord_ros.nodes import conversions as cv
+from coord_ros.nodes.vehicle_node import STATE_QOS
+
+HEARTBEAT = 0.05
+
+
+def coord_topics(task, lockstep):
+    """Every topic a run publishes, with its message class (what ``--record`` writes)."""
+    topics = {}
+    if lockstep:
+        topics['/clock'] = Clock
+    for v in task.vehicles:
+        topics[f'/{v.id}/state'] = JointState
+        topics[f'/{v.id}/odom'] = Odometry
+        topics[f'/{v.id}/cmd_inputs'] = JointState
+        if cv.has_twist_command(v.model):
+            topics[f'/{v.id}/cmd_vel'] = TwistStamped
+    topics['/coord/constraints'] = JointState
+    topics['/coord/markers'] = MarkerArray
+    topics['/diagnostics'] = DiagnosticArray
+    return topics
+
+
+class Supervisor(Node):
+    def __init__(self, scenario, lockstep, record, duration):
+        super().__init__('supervisor', namespace='/coord')
+        self.task = scenario.task
+        self.dt = scenario.dt
+        self.lockstep = lockstep
+        self.duration = float(duration)
+        self.n_steps = int(round(self.duration / self.dt))
+        self.k = 0
+        self.steps = 0
+        self.started = None
+        self.stopped = False
+        self.repeats = 0               # lock-step ticks re-published after HEARTBEAT
+        self.lock = threading.Lock()
+        self.last_clock = 0.0
+        self.committed = {}            # vid -> last committed stamp
+        self.rows = [n for c in self.task.constraints for n in c.row_names]
+        self.row_eq = np.array([c.kind == EQUALITY for c in self.task.constraints
+                                for _ in c.row_names])
+        self._worst = np.zeros(len(self.rows))
+        self.monitor_messages = 0
+        self._statuses = {}
+        for v in self.task.vehicles:
+            self.create_subscription(JointState, f'/{v.id}/state',
+                                     lambda m, vid=v.id: self.on_state(vid, m), STATE_QOS)
+        self.create_subscription(JointState, '/coord/constraints', self.on_constraints,
+                                 STATE_QOS)
+        self.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 50)
+        self.pub_clock = self.create_publisher(Clock, '/clock', STATE_QOS) if lockstep else None
+        self.recorder = None
+        if record:
+            from coord_ros.nodes.recorder import BagRecorder
+            self.recorder = BagRecorder(self, record, coord_topics(self.task, lockstep),
+                                        STATE_QOS, self._stamp_now)
+
+    def _stamp_now(self):
+        if self.lockstep:
+            return int(round(self.k * self.dt * 1e9))
+        return time.time_ns()
+
+    # graph readiness ---------------------------------------------------------------------
+    def ready(self, specs):
+        names = {f'{ns.rstrip("/")}/{n}' for n, ns in self.get_node_names_and_namespaces()}
+        if not all(s.fqn in names for s in specs):
+            return False
+        for v in self.task.vehicles:
+            if self.count_publishers(f'/{v.id}/state') < 1:
+                return False
+            followers = sum(1 for w in self.task.vehicles if w.leader == v.id)
+            own = any(s.kind == 'follower' and s.namespace == f'/{v.id}' for s in specs)
+            expected = followers + 2 + (1 if self.recorder else 0)     # + monitor, supervisor
+            own_topic = f'/{v.id}/lockstep/next_state' if self.lockstep else f'/{v.id}/state'
+            if own and not self.lockstep:
+                expected += 1
+            if self.count_subscribers(f'/{v.id}/state') < expected:
+                return False
+            if own and self.lockstep and self.count_subscribers(own_topic) < 1:
+                return False
+        if self.lockstep and self.count_subscribers('/clock') < len(self.task.vehicles):
+            return False
+        return self.count_publishers('/coord/constraints') >= 1
+
+    # stepping ----------------------------------------------------------------------------
+    def start(self):
+        self.started = time.monotonic()
+        if self.lockstep:
+            self._publish_clock()
+
+    def _publish_clock(self, repeat=False):
+        self.repeats += repeat
+        self.pub_clock.publish(Clock(clock=cv.ns_to_stamp(int(round(self.k * self.dt * 1e9)))))
+        self.last_clock = time.monotonic()
+
+    def stop(self):
+        self.stopped = True
+
+    def tick(self):
+        """Advance the lock-step clock if every vehicle has committed the current step, or
+        re-publish the current tick after ``HEARTBEAT`` seconds without progress."""
+        if self.started is None or self.stopped:
+            return
+        if not self.lockstep:
+            self.steps = self.monitor_messages
+            return
+        with self.lock:
+            stamp = int(round(self.k * self.dt * 1e9))
+            if all(self.committed.get(v) == stamp for v in self.task.ids):
+                self.steps = self.k + 1
+                if self.k >= self.n_steps:
+                    return
+                self.k += 1
+                self._publish_clock()
+            elif time.monotonic() - self.last_clock > HEARTBEAT:
+                self._publish_clock(repeat=True)
+
+    def done(self):
+        if self.started is None:
+            return False
+        if self.lockstep:
+            return self.steps >= self.n_steps + 1
+        return time.monotonic() - self.started >= self.duration
+
+    # collecting --------------------------------------------------------------------------
+    def on_state(self, vid, msg):
+        if len(msg.velocity):
+            self.committed[vid] = cv.stamp_to_ns(msg.header.stamp)
+            if self.lockstep:
+                self.tick()
+
+    def on_constraints(self, msg):
+        if list(msg.name) != self.rows:
+            return
+        values = np.asarray(msg.position, dtype=float)
+        viol = np.where(self.row_eq, np.abs(values), np.maximum(values, 0.0))
+        self._worst = np.fmax(self._worst, np.nan_to_num(viol, nan=0.0))
+        self.monitor_messages += 1
+
+    def on_diagnostics(self, msg):
+        for status in msg.status:
+            if not status.name.endswith('/follower'):
+                continue
+            vid = status.name.split('/')[1]
+            counts = {kv.key[6:]: int(kv.value) for kv in status.values
+                      if kv.key.startswith('count_')}
+            self._statuses[vid] = counts
+
+    def worst(self):
+        return dict(zip(self.rows, self._worst.tolist()))
+
+    def statuses(self):
+        return dict(self._statuses)
+
+    def recorded(self):
+        return dict(self.recorder.counts) if self.recorder else {}
+
+    def close(self):
+        if self.recorder is not None:
+            self.recorder.close()

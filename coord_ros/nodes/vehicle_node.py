@@ -1,0 +1,263 @@
+"""``vehicle_node``: one simulated vehicle (any core model).
+
+Integrates its kinematics under the newest command (zero-order hold, the core's RK4) and
+publishes ``state`` (``sensor_msgs/JointState``: state + applied velocity) and ``odom``
+(``nav_msgs/Odometry``). Takes commands on ``cmd_vel`` (``geometry_msgs/TwistStamped``, for
+unicycle and constant-speed models) and ``cmd_inputs`` (``sensor_msgs/JointState``, any model).
+A root vehicle with ``reference`` formulas drives itself: its inputs keep the reference
+equalities (the same core step as the offline simulator's root).
+
+Free-running (default): a wall-time timer at ``rate_hz`` integrates over the elapsed time.
+Lock-step (``lockstep: true``): each ``/clock`` tick of one period ``dt`` advances the state
+by exactly ``dt`` with the command stamped for the previous tick; a tick equal to the current
+one re-publishes (so a lost message is recovered). A follower's vehicle also announces the
+state of the next tick on ``lockstep/next_state`` as soon as its command arrives.
+"""
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from coord_ros.core.constraints import InputReference
+from coord_ros.core.errors import CoordError
+from coord_ros.core.integrators import rk4_step
+from coord_ros.core.leader_follower import make_follower_step
+from coord_ros.core.models import make_model
+from coord_ros.core.motion import MotionOptions
+from coord_ros.core.task import LEADER_FOLLOWER, Task, Vehicle
+from coord_ros.nodes import conversions as cv
+from coord_ros.nodes.params import declare
+
+STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class VehicleNode(Node):
+    """One vehicle: parameters in, ``state``/``odom`` out, commands in."""
+
+    def __init__(self, vehicle_id=None, **kwargs):
+        super().__init__('vehicle', **kwargs)
+        ns_id = self.get_namespace().strip('/').split('/')[-1]
+        self.vid = declare(self, 'vehicle_id', vehicle_id or ns_id or 'vehicle',
+                           'id of this vehicle (default: the last namespace component)',
+                           read_only=True)
+        kind = declare(self, 'model', 'unicycle', 'model: unicycle, constant_speed, car or '
+                       'generic', read_only=True)
+        speed = declare(self, 'speed', 1.0, 'constant_speed: speed [m/s]', read_only=True)
+        wheelbase = declare(self, 'wheelbase', 1.0, 'car: wheelbase [m]', low=1e-6,
+                            read_only=True)
+        generic = {
+            'states': declare(self, 'states', [], 'generic: state names', array_of=str,
+                              read_only=True),
+            'inputs': declare(self, 'inputs', [], 'generic: input names', array_of=str,
+                              read_only=True),
+            'fields': declare(self, 'fields', [], 'generic: F row by row (n*m formulas)',
+                              array_of=str, read_only=True),
+            'drift': declare(self, 'drift', [], 'generic: f0 (n formulas)', array_of=str,
+                             read_only=True),
+        }
+        initial = declare(self, 'initial_state', [], "initial state in the model's order",
+                          array_of=float, read_only=True)
+        self.rate = declare(self, 'rate_hz', 100.0, 'integration and publish rate [Hz] '
+                            '(free-running)', low=0.1, high=10000.0)
+        self.frame_id = declare(self, 'frame_id', 'map', 'fixed frame of state and odom')
+        self.child_frame_id = declare(self, 'child_frame_id', f'{self.vid}/base_link',
+                                      'body frame of odom')
+        reference = declare(self, 'reference', [], 'root only: reference inputs as '
+                            '"input=formula of t", e.g. "v=2*sin(t)"', array_of=str,
+                            read_only=True)
+        lower = declare(self, 'input_lower', [], 'input lower bounds', array_of=float,
+                        read_only=True)
+        upper = declare(self, 'input_upper', [], 'input upper bounds', array_of=float,
+                        read_only=True)
+        self.lockstep = declare(self, 'lockstep', False, 'advance on /clock ticks of dt',
+                                read_only=True)
+        self.dt = declare(self, 'dt', 0.01, 'lock-step period [s]', low=1e-6, high=10.0,
+                          read_only=True)
+        self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
+                                   't = 0 for references (0: the first tick)', low=0.0,
+                                   read_only=True)
+        self.model = self._make_model(kind, speed, wheelbase, generic)
+        self.p = self.model.check_state(initial or np.zeros(self.model.n_states),
+                                        'initial_state')
+        lower = lower or [-np.inf] * self.model.n_inputs
+        upper = upper or [np.inf] * self.model.n_inputs
+        if len(lower) != self.model.n_inputs or len(upper) != self.model.n_inputs:
+            raise CoordError(f'input_lower/input_upper need {self.model.n_inputs} values '
+                             f'({", ".join(self.model.input_names)})')
+        self.lower, self.upper = np.asarray(lower, float), np.asarray(upper, float)
+        self.root_step = self._reference_step(reference) if reference else None
+        self.u = np.clip(np.zeros(self.model.n_inputs), self.lower, self.upper)
+        self.rejected = 0
+
+        self.pub_state = self.create_publisher(JointState, 'state', STATE_QOS)
+        self.pub_next = (self.create_publisher(JointState, 'lockstep/next_state', STATE_QOS)
+                         if self.lockstep else None)
+        self.pub_odom = self.create_publisher(Odometry, 'odom', 10)
+        self.create_subscription(JointState, 'cmd_inputs', self.on_inputs, STATE_QOS)
+        if cv.has_twist_command(self.model):
+            self.create_subscription(TwistStamped, 'cmd_vel', self.on_twist, STATE_QOS)
+        if self.lockstep:
+            self.k = 0
+            self.u_k = None
+            self.p_next = None
+            self.u_early = None
+            self.create_subscription(Clock, '/clock', self.on_clock, STATE_QOS)
+        else:
+            self.t0_ns = None
+            self.last_ns = None
+            self.create_timer(1.0 / self.rate, self.on_timer)
+
+    # construction ------------------------------------------------------------------------
+    def _make_model(self, kind, speed, wheelbase, generic):
+        params = {}
+        if kind == 'constant_speed':
+            params['speed'] = speed
+        elif kind == 'car':
+            params['wheelbase'] = wheelbase
+        elif kind == 'generic':
+            n, m = len(generic['states']), len(generic['inputs'])
+            fields = list(generic['fields'])
+            if len(fields) != n * m:
+                raise CoordError(f'fields needs {n}*{m} formulas, got {len(fields)}')
+            params = dict(states=generic['states'], inputs=generic['inputs'],
+                          fields=[fields[r * m:(r + 1) * m] for r in range(n)],
+                          drift=generic['drift'] or None)
+        return make_model(kind, **params)
+
+    def _reference_step(self, reference):
+        formulas = {}
+        for item in reference:
+            name, sep, formula = item.partition('=')
+            if not sep:
+                raise CoordError(f'reference entry {item!r} is not "input=formula"')
+            formulas[name.strip()] = formula.strip()
+        vehicle = Vehicle(self.vid, self.model, tuple(self.p), tuple(self.lower),
+                          tuple(self.upper))
+        ref = InputReference(f'{self.vid}_reference', (self.vid,), (self.model,), formulas)
+        task = Task([vehicle], [ref], LEADER_FOLLOWER)
+        return make_follower_step(task, self.vid, MotionOptions())
+
+    # commands ------------------------------------------------------------------------------
+    def on_inputs(self, msg):
+        try:
+            u, stamp = cv.read_inputs(msg, self.model)
+        except cv.MessageRejected as exc:
+            return self._reject(exc)
+        self._command(u, stamp)
+
+    def on_twist(self, msg):
+        try:
+            u, stamp = cv.read_twist(msg, self.model)
+        except cv.MessageRejected as exc:
+            return self._reject(exc)
+        self._command(u, stamp)
+
+    def _reject(self, exc):
+        self.rejected += 1
+        self.get_logger().warning(f'rejected command #{self.rejected}: {exc}',
+                                  throttle_duration_sec=2.0)
+
+    def _command(self, u, stamp):
+        if self.root_step is not None:
+            return                    # a root follows its reference
+        u = np.clip(u, self.lower, self.upper)
+        if not self.lockstep:
+            self.u = u
+            return
+        if self.u_k is None and stamp == self._stamp(self.k):
+            self._commit(u)
+        elif self.u_k is not None and stamp == self._stamp(self.k + 1):
+            self.u_early = u           # the next tick's command overtook the tick itself
+
+    def _commit(self, u):
+        self.u_k = u
+        self.p_next = rk4_step(self.model, self.p, u, self.dt)
+        self._publish(self.k, self.p, u)
+
+    def _publish_next(self, k, p):
+        """Lock-step: the state this vehicle will have at tick ``k`` (position only), known as
+        soon as the command of ``k - 1`` arrived, so that its follower is ready before the tick."""
+        self.pub_next.publish(cv.state_message(self.model, p, None, self._stamp(k),
+                                               self.frame_id))
+
+    # stepping ------------------------------------------------------------------------------
+    def _stamp(self, k):
+        return int(round(k * self.dt * 1e9))
+
+    def _publish(self, k, p, u):
+        """``state`` and ``odom`` at step ``k`` (lock-step) or now, under inputs ``u``."""
+        stamp = self._stamp(k) if self.lockstep else self.get_clock().now().nanoseconds
+        pdot = self.model.velocity(p, u)
+        self.pub_state.publish(cv.state_message(self.model, p, pdot, stamp, self.frame_id))
+        self.pub_odom.publish(cv.odometry_message(self.model, p, pdot, stamp, self.frame_id,
+                                                  self.child_frame_id))
+        if self.lockstep and self.p_next is not None and self.root_step is None:
+            self._publish_next(k + 1, self.p_next)
+
+    def _root_inputs(self, t):
+        return self.root_step({self.vid: self.p}, None, t).inputs
+
+    def on_timer(self):
+        now = self.get_clock().now().nanoseconds
+        if self.last_ns is None:
+            self.last_ns = now
+            self.t0_ns = int(self.time_origin * 1e9) if self.time_origin > 0 else now
+        else:
+            elapsed = min(max((now - self.last_ns) * 1e-9, 0.0), 5.0 / self.rate)
+            self.p = rk4_step(self.model, self.p, self.u, elapsed)
+            self.last_ns = now
+        if self.root_step is not None:
+            self.u = self._root_inputs((now - self.t0_ns) * 1e-9)
+        self._publish(None, self.p, self.u)
+
+    def on_clock(self, msg):
+        """Lock-step: a tick of ``k + 1`` advances (with the command of ``k``); a tick of ``k``
+        re-publishes what this vehicle has for ``k`` (a lost message is recovered)."""
+        k = int(round(cv.stamp_to_ns(msg.clock) / (self.dt * 1e9)))
+        if k == self.k + 1 and self.u_k is not None:
+            self.p = self.p_next
+            self.k, self.u_k, self.p_next = k, None, None
+            if self.root_step is None:
+                if self.u_early is not None:
+                    u, self.u_early = self.u_early, None
+                    self._commit(u)
+                return                  # its next state went out with the command
+        elif k != self.k:
+            return                      # not ready (no command yet) or a stale tick
+        if self.root_step is not None:
+            if self.u_k is None:
+                self.u_k = self._root_inputs(self.k * self.dt)
+                self.p_next = rk4_step(self.model, self.p, self.u_k, self.dt)
+            self._publish(self.k, self.p, self.u_k)
+        elif self.u_k is not None:
+            self._publish(self.k, self.p, self.u_k)      # a repeated tick: repeat
+        else:
+            self._publish_next(self.k, self.p)            # tick 0, or a repeat before the command
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = VehicleNode()
+        rclpy.spin(node)
+    except CoordError as exc:
+        print(f'vehicle_node: error: {exc}')
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())
