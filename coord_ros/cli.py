@@ -65,9 +65,11 @@ def _parser():
     p.add_argument('--out', required=True, help='parameter file to write')
     p.add_argument('--lockstep', action='store_true')
 
-    p = sub.add_parser('plot', help='draw the figures of a run directory')
-    p.add_argument('run', help='run directory written by coord sim')
+    p = sub.add_parser('plot', help='draw the figures of a run directory or a rosbag2 bag')
+    p.add_argument('run', help='run directory written by coord sim, or a bag folder')
     p.add_argument('--out', required=True, help='directory for the PNG figures')
+    p.add_argument('--scenario', default=None, help='scenario of a bag recorded by ros2 bag '
+                   'record (bags of coord bringup --record carry theirs)')
     return parser
 
 
@@ -238,11 +240,17 @@ def cmd_params(args):
 def cmd_plot(args):
     from coord_ros.plotting import plot_run
     from coord_ros.timeseries import read_run, TIMESERIES
+    from coord_ros.bag import is_bag, read_bag
     run_dir = Path(args.run)
-    if not (run_dir / TIMESERIES).is_file():
-        raise CoordError(f'{run_dir}: not a run directory (no {TIMESERIES}; '
-                         'write one with coord sim SCENARIO --out DIR)')
-    paths = plot_run(read_run(run_dir), args.out)
+    if is_bag(run_dir):
+        run = read_bag(run_dir, args.scenario)
+    elif (run_dir / TIMESERIES).is_file():
+        run = read_run(run_dir)
+    else:
+        raise CoordError(f'{run_dir}: neither a run directory (no {TIMESERIES}; write one '
+                         'with coord sim SCENARIO --out DIR) nor a rosbag2 bag (no '
+                         'metadata.yaml)')
+    paths = plot_run(run, args.out)
     for p in paths:
         print(p)
     return EXIT_OK

@@ -33,7 +33,7 @@ def plot_run(run, out_dir):
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    scenario = parse_scenario(run.scenario_raw, run.directory / 'scenario.yaml')
+    scenario = parse_scenario(run.scenario_raw, Path(run.directory) / 'scenario.yaml')
     task = scenario.task
     t = run['t']
     written = [_trajectories(run, task, out / 'trajectories.png')]

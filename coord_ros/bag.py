@@ -1,0 +1,97 @@
+"""Reading rosbag2 bags of coord topics (with ``rosbags``, no ROS needed) into a
+:class:`~coord_ros.timeseries.Run`, so that ``coord plot`` draws a bag like a ``coord sim`` run.
+
+Works on bags written by ``coord bringup --record`` (which store ``scenario.yaml`` beside the
+MCAP file) and on bags made by ``ros2 bag record`` of the same topics (give the scenario).
+Rows come from each vehicle's ``state`` messages; a step is a stamp at which every vehicle
+reported (lock-step), or, for free-running bags, the leader-paced sequence of the first
+vehicle's messages with every other vehicle's latest state.
+"""
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from coord_ros.core.errors import CoordError
+from coord_ros.core.scenario import parse_scenario
+from coord_ros.timeseries import Run, SCENARIO
+
+
+def is_bag(path):
+    return (Path(path) / 'metadata.yaml').is_file()
+
+
+def read_states(path, task):
+    """``{id: [(stamp_ns, p, pdot)]}`` of every vehicle's ``state`` messages with a velocity."""
+    from rosbags.highlevel import AnyReader
+    out = {v.id: [] for v in task.vehicles}
+    topics = {f'/{v.id}/state': v.id for v in task.vehicles}
+    with AnyReader([Path(path)]) as reader:
+        conns = [c for c in reader.connections if c.topic in topics]
+        if not conns:
+            raise CoordError(f'{path}: no /<vehicle>/state topic of this scenario in the bag')
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            if len(msg.velocity) == 0:
+                continue
+            stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+            out[topics[conn.topic]].append((stamp, np.array(msg.position, dtype=float),
+                                            np.array(msg.velocity, dtype=float)))
+    return out
+
+
+def read_bag(path, scenario_file=None):
+    """A :class:`~coord_ros.timeseries.Run` built from a bag (and its scenario)."""
+    path = Path(path)
+    source = Path(scenario_file) if scenario_file else path / SCENARIO
+    if not source.is_file():
+        raise CoordError(f'{path}: no {SCENARIO} in the bag folder; give the scenario with '
+                         '--scenario FILE')
+    raw = yaml.safe_load(source.read_text())
+    scenario = parse_scenario(raw, source)
+    task = scenario.task
+    series = read_states(path, task)
+    empty = [vid for vid, s in series.items() if not s]
+    if empty:
+        raise CoordError(f'{path}: no state messages with velocity from {", ".join(empty)}')
+    common = set.intersection(*({s for s, _, _ in v} for v in series.values()))
+    if len(common) >= 2:                                 # lock-step: one row per shared stamp
+        stamps = sorted(common)
+        rows = {vid: {s: (p, d) for s, p, d in v} for vid, v in series.items()}
+        table = {vid: [rows[vid][s] for s in stamps] for vid in series}
+        t0 = 0
+    else:                                                # free-running: pace by the first vehicle
+        first = task.ids[0]
+        stamps = [s for s, _, _ in series[first]]
+        table = {}
+        for vid, msgs in series.items():
+            times = np.array([s for s, _, _ in msgs])
+            idx = np.clip(np.searchsorted(times, stamps, side='right') - 1, 0, len(msgs) - 1)
+            table[vid] = [(msgs[i][1], msgs[i][2]) for i in idx]
+        t0 = stamps[0]
+    columns = {'t': (np.array(stamps, dtype=float) - t0) * 1e-9}
+    for v in task.vehicles:
+        P = np.array([p for p, _ in table[v.id]])
+        D = np.array([d for _, d in table[v.id]])
+        for k, name in enumerate(v.model.state_names):
+            columns[f'{v.id}.{name}'] = P[:, k]
+            columns[f'{v.id}.{name}_dot'] = D[:, k]
+        U = np.array([v.model.inputs_from_velocity(p, d)[0] for p, d in table[v.id]])
+        for k, name in enumerate(v.model.input_names):
+            columns[f'{v.id}.input.{name}'] = U[:, k]
+    for c in task.constraints:
+        vals, refs = [], []
+        for i, t in enumerate(columns['t']):
+            states = {vid: table[vid][i][0] for vid in task.ids}
+            if c.order == 0:
+                vals.append(task.evaluate_states(c, states, t).value)
+            else:
+                vid = c.vehicles[0]
+                vals.append(c.rate(states[vid], table[vid][i][1], t=t))
+                refs.append(c.reference(t))
+        vals = np.array(vals, dtype=float).reshape(len(columns['t']), c.n_rows)
+        for k, name in enumerate(c.row_names):
+            columns[f'value:{name}'] = vals[:, k]
+            if refs:
+                columns[f'reference:{name}'] = np.array(refs)[:, k]
+    return Run(path, columns, {}, raw)
