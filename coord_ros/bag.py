@@ -22,7 +22,8 @@ def is_bag(path):
 
 
 def read_states(path, task):
-    """``{id: [(stamp_ns, p, pdot)]}`` of every vehicle's ``state`` messages with a velocity."""
+    """``{id: [(stamp_ns, p, pdot)]}`` of every vehicle's ``state`` messages, in stamp order,
+    one per stamp (a lock-step tick re-sent after a stall repeats identical messages)."""
     from rosbags.highlevel import AnyReader
     out = {v.id: [] for v in task.vehicles}
     topics = {f'/{v.id}/state': v.id for v in task.vehicles}
@@ -37,6 +38,11 @@ def read_states(path, task):
             stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
             out[topics[conn.topic]].append((stamp, np.array(msg.position, dtype=float),
                                             np.array(msg.velocity, dtype=float)))
+    for vid, msgs in out.items():
+        unique = {}
+        for m in msgs:
+            unique.setdefault(m[0], m)
+        out[vid] = [unique[s] for s in sorted(unique)]
     return out
 
 

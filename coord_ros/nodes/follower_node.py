@@ -12,8 +12,6 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -22,6 +20,7 @@ from coord_ros.core.leader_follower import make_follower_step
 from coord_ros.core.scenario import load_scenario
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.diagnostics import LEVELS, status_array
+from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
 from coord_ros.nodes.vehicle_node import STATE_QOS
 
@@ -185,21 +184,7 @@ class FollowerNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = FollowerNode()
-        rclpy.spin(node)
-    except CoordError as exc:
-        print(f'follower_node: error: {exc}')
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(FollowerNode, 'follower_node', args)
 
 
 if __name__ == '__main__':

@@ -14,8 +14,6 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Point
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
@@ -25,6 +23,7 @@ from coord_ros.core.errors import CoordError
 from coord_ros.core.scenario import load_scenario
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.diagnostics import status_array
+from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
 from coord_ros.nodes.vehicle_node import STATE_QOS
 
@@ -184,21 +183,7 @@ class MonitorNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = MonitorNode()
-        rclpy.spin(node)
-    except CoordError as exc:
-        print(f'monitor_node: error: {exc}')
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(MonitorNode, 'monitor_node', args)
 
 
 if __name__ == '__main__':

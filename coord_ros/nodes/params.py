@@ -1,6 +1,5 @@
 """Declaring parameters with descriptors (so ``ros2 param describe`` explains them)."""
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.parameter import Parameter
 
 
 def declare(node, name, default, description, *, array_of=None, low=None, high=None,
@@ -15,10 +14,14 @@ def declare(node, name, default, description, *, array_of=None, low=None, high=N
         desc.floating_point_range = [FloatingPointRange(
             from_value=float(low if low is not None else -1e300),
             to_value=float(high if high is not None else 1e300), step=0.0)]
-    if array_of is not None:
-        ptype = (Parameter.Type.DOUBLE_ARRAY if array_of is float
-                 else Parameter.Type.STRING_ARRAY)
-        if default:
-            return node.declare_parameter(name, default, desc).value
-        return node.declare_parameter(name, ptype, desc).value or []
+    if array_of is not None and not default:
+        # an empty array has no type: declare it "not set" (readable by the parameter
+        # services, shown by ros2 param get as not set) unless given
+        desc.dynamic_typing = True
+        value = node.declare_parameter(name, None, desc).value
+        if value is None:
+            return []
+        if not isinstance(value, (list, tuple)) and not hasattr(value, 'tolist'):
+            raise ValueError(f'parameter {name} must be an array')
+        return list(value)
     return node.declare_parameter(name, default, desc).value

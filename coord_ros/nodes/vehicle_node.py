@@ -16,8 +16,6 @@ state of the next tick on ``lockstep/next_state`` as soon as its command arrives
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -31,6 +29,7 @@ from coord_ros.core.models import make_model
 from coord_ros.core.motion import MotionOptions
 from coord_ros.core.task import LEADER_FOLLOWER, Task, Vehicle
 from coord_ros.nodes import conversions as cv
+from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
 
 STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
@@ -47,10 +46,12 @@ class VehicleNode(Node):
                            read_only=True)
         kind = declare(self, 'model', 'unicycle', 'model: unicycle, constant_speed, car or '
                        'generic', read_only=True)
-        speed = declare(self, 'speed', 1.0, 'constant_speed: speed [m/s]', read_only=True)
-        wheelbase = declare(self, 'wheelbase', 1.0, 'car: wheelbase [m]', low=1e-6,
-                            read_only=True)
-        generic = {
+        # model parameters are declared for the model that uses them only
+        speed = (declare(self, 'speed', 1.0, 'constant_speed: speed [m/s]', read_only=True)
+                 if kind == 'constant_speed' else None)
+        wheelbase = (declare(self, 'wheelbase', 1.0, 'car: wheelbase [m]', low=1e-6,
+                             read_only=True) if kind == 'car' else None)
+        generic = {} if kind != 'generic' else {
             'states': declare(self, 'states', [], 'generic: state names', array_of=str,
                               read_only=True),
             'inputs': declare(self, 'inputs', [], 'generic: input names', array_of=str,
@@ -189,9 +190,10 @@ class VehicleNode(Node):
     def _stamp(self, k):
         return int(round(k * self.dt * 1e9))
 
-    def _publish(self, k, p, u):
-        """``state`` and ``odom`` at step ``k`` (lock-step) or now, under inputs ``u``."""
-        stamp = self._stamp(k) if self.lockstep else self.get_clock().now().nanoseconds
+    def _publish(self, k, p, u, stamp=None):
+        """``state`` and ``odom`` at step ``k`` (lock-step) or ``stamp``, under inputs ``u``."""
+        if stamp is None:
+            stamp = self._stamp(k)
         pdot = self.model.velocity(p, u)
         self.pub_state.publish(cv.state_message(self.model, p, pdot, stamp, self.frame_id))
         self.pub_odom.publish(cv.odometry_message(self.model, p, pdot, stamp, self.frame_id,
@@ -213,7 +215,7 @@ class VehicleNode(Node):
             self.last_ns = now
         if self.root_step is not None:
             self.u = self._root_inputs((now - self.t0_ns) * 1e-9)
-        self._publish(None, self.p, self.u)
+        self._publish(None, self.p, self.u, stamp=now)
 
     def on_clock(self, msg):
         """Lock-step: a tick of ``k + 1`` advances (with the command of ``k``); a tick of ``k``
@@ -241,21 +243,7 @@ class VehicleNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = VehicleNode()
-        rclpy.spin(node)
-    except CoordError as exc:
-        print(f'vehicle_node: error: {exc}')
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(VehicleNode, 'vehicle_node', args)
 
 
 if __name__ == '__main__':

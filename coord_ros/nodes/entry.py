@@ -1,0 +1,30 @@
+"""The ``main`` of every node executable (the Jazzy demo-node pattern), in one place.
+
+Bad parameters or a bad scenario end the process with a one-line message and exit code 2,
+never a traceback; Ctrl-C ends it cleanly with 0.
+"""
+import sys
+
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+
+from coord_ros.core.errors import CoordError
+
+
+def run_node(factory, label, args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = factory()
+        rclpy.spin(node)
+    except (CoordError, ParameterException, ValueError) as exc:
+        print(f'{label}: error: {exc}', file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,76 @@
+"""Starting and cleaning up ROS graphs in tests: a private domain, localhost-only discovery,
+and a check that no process of the test is left behind."""
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+ROOT = Path(__file__).parents[1]
+SCEN = ROOT / 'config' / 'scenarios'
+
+
+def private_domain(offset=0):
+    """A ROS_DOMAIN_ID for this test run (100-199, from the pid, so parallel runs differ)."""
+    return 100 + (os.getpid() + offset) % 100
+
+
+def ros_env(domain):
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.pop('ROS_LOCALHOST_ONLY', None)
+    return env
+
+
+def start_bringup(scenario, domain, *args):
+    cmd = [sys.executable, '-m', 'coord_ros', 'bringup', str(scenario), '--domain-id',
+           str(domain), *[str(a) for a in args]]
+    return subprocess.Popen(cmd, env=ros_env(domain), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+
+
+def stop(proc, sig=signal.SIGINT, timeout=60):
+    """Signal a process and wait for it; kill it if it does not end. Returns (code, output)."""
+    if proc.poll() is None:
+        proc.send_signal(sig)
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+    return proc.returncode, out
+
+
+def node_processes(domain):
+    """PIDs of coord_ros node processes running in ``domain`` (read from /proc)."""
+    pids = []
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            cmdline = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
+            if 'coord_ros' not in cmdline:
+                continue
+            environ = (entry / 'environ').read_bytes().split(b'\0')
+        except OSError:
+            continue
+        if f'ROS_DOMAIN_ID={domain}'.encode() in environ:
+            pids.append(int(entry.name))
+    return pids
+
+
+def wait_no_processes(domain, timeout=10.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if not node_processes(domain):
+            return []
+        time.sleep(0.2)
+    left = node_processes(domain)
+    for pid in left:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    return left
