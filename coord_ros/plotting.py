@@ -62,9 +62,11 @@ def plot_run(run, out_dir):
 
 def _trajectories(run, task, path):
     fig, ax = plt.subplots(figsize=(7, 6))
+    colors = _COLORS if len(task.vehicles) <= len(_COLORS) else [
+        plt.cm.tab20(k % 20) for k in range(len(task.vehicles))]
     for k, v in enumerate(task.vehicles):
         x, y = _xy(run, v.id)
-        color = _COLORS[k % len(_COLORS)]
+        color = colors[k % len(colors)]
         ax.plot(x, y, color=color, lw=1.5, label=f'{v.id} ({v.model.kind})')
         ax.plot(x[0], y[0], 'o', color=color, ms=5)
         if f'{v.id}.theta' in run:

@@ -100,7 +100,7 @@ def test_missing_file_and_bad_run_dir(capsys, tmp_path):
     code, _, err = run_cli(capsys, 'check', tmp_path / 'nope.yaml')
     assert code == 2 and 'no such file' in err
     code, _, err = run_cli(capsys, 'plot', tmp_path, '--out', tmp_path / 'f')
-    assert code == 2 and 'not a run directory' in err
+    assert code == 2 and 'neither a run directory' in err
 
 
 def test_python_dash_m_entry_point():
