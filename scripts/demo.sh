@@ -1,12 +1,15 @@
 #!/usr/bin/env bash
-# Set up, then run the main demo: the paper's three-unicycle leader-follower case study,
-# simulated offline, checked, and drawn. Figures land in out/demo/figures/.
+# Set up, then run the main demo: the paper's three-unicycle leader-follower case study as a
+# ROS 2 graph (one process per node, localhost only, its own domain), recorded into a rosbag2
+# bag, then drawn from the bag. Figures land in out/demo/figures/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 VENV=${VENV:-.venv}
 SCENARIO=config/scenarios/three_unicycles_leader_follower.yaml
+rm -rf out/demo
+mkdir -p out
 "$VENV/bin/coord" check "$SCENARIO"
-"$VENV/bin/coord" sim "$SCENARIO" --out out/demo
-"$VENV/bin/coord" plot out/demo --out out/demo/figures
-echo "demo: figures in out/demo/figures/, time series in out/demo/timeseries.csv"
+"$VENV/bin/coord" bringup "$SCENARIO" --record out/demo/bag --domain-id "${ROS_DOMAIN_ID:-42}"
+"$VENV/bin/coord" plot out/demo/bag --out out/demo/figures
+echo "demo: bag in out/demo/bag/, figures in out/demo/figures/"

@@ -47,3 +47,28 @@ def test_no_module_in_the_core_mentions_rclpy_imports():
     for path in (ROOT / 'coord_ros' / 'core').rglob('*.py'):
         for line in path.read_text().splitlines():
             assert not line.strip().startswith(('import rclpy', 'from rclpy')), path
+
+
+def test_shipped_params_file_is_what_coord_params_writes(tmp_path):
+    import yaml
+    from coord_ros.cli import main
+    out = tmp_path / 'params.yaml'
+    scen = 'config/scenarios/three_unicycles_leader_follower.yaml'
+    import os
+    cwd = os.getcwd()
+    os.chdir(ROOT)
+    try:
+        assert main(['params', scen, '--out', str(out)]) == 0
+    finally:
+        os.chdir(cwd)
+    written = yaml.safe_load(out.read_text())
+    shipped = yaml.safe_load((ROOT / 'config/params/three_unicycles_leader_follower.yaml')
+                             .read_text())
+    for doc in (written, shipped):
+        for node in doc.values():
+            params = node['ros__parameters']
+            if 'scenario_file' in params:
+                params['scenario_file'] = Path(params['scenario_file']).name
+    assert written == shipped
+    assert set(shipped) == {'/leader/vehicle', '/follower1/vehicle', '/follower2/vehicle',
+                            '/follower1/follower', '/follower2/follower', '/coord/monitor'}
