@@ -2,8 +2,9 @@
 
 One ``vehicle_node`` per vehicle (namespace ``/<id>``), one ``follower_node`` per follower of a
 leader-follower tree, one ``monitor_node`` (namespace ``/coord``). Every node is its own process
-(default) or all share this process and a multi-threaded executor (``composed``). This process
-also runs the *supervisor* node (``/coord/supervisor``), which
+(default) or all share this process and one executor (``composed``; single-threaded by
+default: rclpy 7.1's multi-threaded executor is about 5x slower here, see BENCHMARKS.md). This
+process also runs the *supervisor* node (``/coord/supervisor``), which
 
 * in lock-step mode publishes ``/clock`` and advances it by ``dt`` only when every vehicle has
   published its committed state for the current step (re-publishing the current tick every

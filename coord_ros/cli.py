@@ -53,7 +53,7 @@ def _parser():
                    'advances only when every vehicle and follower has reported')
     p.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID for every node')
     p.add_argument('--composed', action='store_true',
-                   help='all nodes in this process, one multi-threaded executor')
+                   help='all nodes in this process, one executor (see --executor)')
     p.add_argument('--network', action='store_true', help='discover peers on the network '
                    '(default: localhost only)')
     p.add_argument('--rate', type=float, default=None, help='node rate [Hz] (default 1/dt)')
