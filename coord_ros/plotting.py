@@ -22,6 +22,13 @@ _COLORS = ['tab:red', 'tab:blue', 'tab:green', 'tab:orange', 'tab:purple', 'tab:
            'tab:pink', 'tab:gray', 'tab:olive', 'tab:cyan']
 
 
+def _save(fig, path):
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _xy(run, vid):
     return run[f'{vid}.x'], run[f'{vid}.y']
 
@@ -80,10 +87,7 @@ def _trajectories(run, task, path):
     ax.set_title('Trajectories (o: start, arrows: headings)')
     ax.grid(True, alpha=0.3)
     ax.legend(loc='best', fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def _offset(run, c):
@@ -129,10 +133,7 @@ def _panel(path, title, ylabel, t, series):
         ax.legend(loc='best', fontsize=8)
     axes[-1, 0].set_xlabel('t [s]')
     fig.suptitle(title + ' (dashed: bounds)')
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def _references(run, task, refs, path):
@@ -152,10 +153,7 @@ def _references(run, task, refs, path):
         ax.set_xlabel('t [s]')
         ax.grid(True, alpha=0.3)
         ax.legend(loc='best', fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def _margins(run, task, path):
@@ -172,7 +170,4 @@ def _margins(run, task, path):
     ax.set_title('Inequality rows g <= 0')
     ax.grid(True, alpha=0.3)
     ax.legend(loc='best', fontsize=7, ncol=2)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)

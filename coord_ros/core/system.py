@@ -50,49 +50,67 @@ def _kinematic_rows(vehicle, p):
     return omega, tk, names
 
 
+class _Stack:
+    """Collects named equality rows and the active inequality rows into a MixedSystem."""
+
+    def __init__(self, n, active_tol):
+        self.n, self.active_tol = n, active_tol
+        self.A, self.b, self.eq_names = [], [], []
+        self.G, self.h, self.ineq_names, self.inactive, self.sing = [], [], [], [], []
+
+    def equalities(self, rows, rhs, names):
+        self.A.append(np.asarray(rows, dtype=float).reshape(len(names), self.n))
+        self.b.extend(rhs)
+        self.eq_names.extend(names)
+
+    def constraint(self, c, ev, rows, rhs, p_i, p_j, t):
+        """Add a constraint's rows (``rows`` already in the system's variables)."""
+        msg = c.singularity(p_i, p_j, t)
+        if msg:
+            self.sing.append(msg)
+        rows = np.asarray(rows, dtype=float).reshape(c.n_rows, self.n)
+        if c.kind == EQUALITY:
+            return self.equalities(rows, rhs, c.row_names)
+        mask = active_set(ev.value, self.active_tol)
+        for k, name in enumerate(c.row_names):
+            if mask[k]:
+                self.G.append(rows[k])
+                self.h.append(rhs[k])
+                self.ineq_names.append(name)
+            else:
+                self.inactive.append(name)
+
+    def system(self, variables):
+        n = self.n
+        return MixedSystem(variables, np.vstack(self.A) if self.A else np.zeros((0, n)),
+                           np.asarray(self.b, dtype=float), tuple(self.eq_names),
+                           np.vstack(self.G) if self.G else np.zeros((0, n)),
+                           np.asarray(self.h, dtype=float), tuple(self.ineq_names),
+                           tuple(self.inactive), tuple(self.sing))
+
+
 def centralized_system(task, P, t=0.0, active_tol=ACTIVE_TOL):
     """Theorem 2's system for all vehicles of ``task`` at stacked state ``P``."""
     P = np.asarray(P, dtype=float)
     states = task.split(P)
     n = task.n_states
-    A_rows, b, eq_names = [], [], []
+    stack = _Stack(n, active_tol)
     for v in task.vehicles:
         omega, tk, names = _kinematic_rows(v, states[v.id])
         block = np.zeros((omega.shape[0], n))
         block[:, task.state_slices[v.id]] = omega
-        A_rows.append(block)
-        b.extend(tk)
-        eq_names.extend(names)
-    G_rows, h, ineq_names, inactive, sing = [], [], [], [], []
+        stack.equalities(block, tk, names)
     for c in task.constraints:
         ev = task.evaluate_states(c, states, t)
-        msg = c.singularity(states[c.vehicles[0]],
-                            states[c.vehicles[1]] if len(c.vehicles) == 2 else None, t)
-        if msg:
-            sing.append(msg)
         rows = np.zeros((c.n_rows, n))
         rows[:, task.state_slices[c.vehicles[0]]] = ev.jac_i
+        p_j = None
         if ev.jac_j is not None:
             rows[:, task.state_slices[c.vehicles[1]]] = ev.jac_j
-        rhs = -np.asarray(ev.dt, dtype=float)
-        if c.kind == EQUALITY:
-            A_rows.append(rows)
-            b.extend(rhs)
-            eq_names.extend(c.row_names)
-        else:
-            mask = active_set(ev.value, active_tol)
-            for k, name in enumerate(c.row_names):
-                if mask[k]:
-                    G_rows.append(rows[k])
-                    h.append(rhs[k])
-                    ineq_names.append(name)
-                else:
-                    inactive.append(name)
-    return MixedSystem(task.variables, np.vstack(A_rows) if A_rows else np.zeros((0, n)),
-                       np.asarray(b, dtype=float), tuple(eq_names),
-                       np.vstack(G_rows) if G_rows else np.zeros((0, n)),
-                       np.asarray(h, dtype=float), tuple(ineq_names), tuple(inactive),
-                       tuple(sing))
+            p_j = states[c.vehicles[1]]
+        stack.constraint(c, ev, rows, -np.asarray(ev.dt, dtype=float),
+                         states[c.vehicles[0]], p_j, t)
+    return stack.system(task.variables)
 
 
 def follower_system(task, vid, P, leader_velocity=None, t=0.0, active_tol=ACTIVE_TOL):
@@ -103,36 +121,15 @@ def follower_system(task, vid, P, leader_velocity=None, t=0.0, active_tol=ACTIVE
     P = np.asarray(P, dtype=float)
     states = task.split(P)
     v = task.by_id[vid]
-    n = v.model.n_states
+    stack = _Stack(v.model.n_states, active_tol)
     omega, tk, names = _kinematic_rows(v, states[vid])
-    A_rows, b, eq_names = [omega], list(tk), list(names)
-    G_rows, h, ineq_names, inactive, sing = [], [], [], [], []
+    stack.equalities(omega, tk, names)
     for c in task.responsible(vid):
         ev = task.evaluate_states(c, states, t)
         p_j = states[c.vehicles[1]] if len(c.vehicles) == 2 else None
-        msg = c.singularity(states[c.vehicles[0]], p_j, t)
-        if msg:
-            sing.append(msg)
         own, other = (ev.jac_i, ev.jac_j) if c.vehicles[0] == vid else (ev.jac_j, ev.jac_i)
         rhs = -np.asarray(ev.dt, dtype=float)
         if other is not None:
             rhs = rhs - np.asarray(other, dtype=float) @ np.asarray(leader_velocity, dtype=float)
-        own = np.asarray(own, dtype=float).reshape(c.n_rows, n)
-        if c.kind == EQUALITY:
-            A_rows.append(own)
-            b.extend(rhs)
-            eq_names.extend(c.row_names)
-        else:
-            mask = active_set(ev.value, active_tol)
-            for k, name in enumerate(c.row_names):
-                if mask[k]:
-                    G_rows.append(own[k])
-                    h.append(rhs[k])
-                    ineq_names.append(name)
-                else:
-                    inactive.append(name)
-    variables = tuple(f'{vid}.{s}' for s in v.model.state_names)
-    return MixedSystem(variables, np.vstack(A_rows), np.asarray(b, dtype=float),
-                       tuple(eq_names), np.vstack(G_rows) if G_rows else np.zeros((0, n)),
-                       np.asarray(h, dtype=float), tuple(ineq_names), tuple(inactive),
-                       tuple(sing))
+        stack.constraint(c, ev, own, rhs, states[c.vehicles[0]], p_j, t)
+    return stack.system(tuple(f'{vid}.{s}' for s in v.model.state_names))
