@@ -1,0 +1,116 @@
+"""Faults a follower survives (part of issue 4): a silent leader, malformed messages.
+
+Nodes run in this test's process on one executor, in a private domain, localhost only.
+"""
+import math
+import os
+import time
+
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from ros_helpers import private_domain, SCEN  # noqa: E402
+
+THREE = SCEN / 'three_unicycles_leader_follower.yaml'
+
+
+@pytest.fixture()
+def graph():
+    from rclpy.parameter import Parameter
+    from coord_ros.nodes.follower_node import FollowerNode
+    from coord_ros.nodes.vehicle_node import VehicleNode
+    os.environ['ROS_DOMAIN_ID'] = str(private_domain(7))
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    follower = FollowerNode(namespace='/follower1', context=context, parameter_overrides=[
+        Parameter('scenario_file', value=str(THREE)), Parameter('leader_timeout', value=0.1),
+        Parameter('diagnostics_period', value=0.0)])
+    vehicle = VehicleNode(namespace='/follower1', context=context, parameter_overrides=[
+        Parameter('initial_state', value=[-1.5, 0.5, -0.32175])])
+    probe = rclpy.create_node('probe', context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    for node in (follower, vehicle, probe):
+        executor.add_node(node)
+    yield {'follower': follower, 'probe': probe, 'executor': executor}
+    executor.shutdown()
+    for node in (follower, vehicle, probe):
+        node.destroy_node()
+    rclpy.shutdown(context=context)
+
+
+def spin(g, seconds, every=None):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        g['executor'].spin_once(timeout_sec=0.005)
+        if every:
+            every()
+
+
+def test_silent_leader_is_noticed_reported_and_recovered_from(graph):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from geometry_msgs.msg import TwistStamped
+    from sensor_msgs.msg import JointState
+    probe = graph['probe']
+    leader = probe.create_publisher(JointState, '/leader/state', 10)
+    cmds, diags = [], []
+    probe.create_subscription(TwistStamped, '/follower1/cmd_vel',
+                              lambda m: cmds.append((time.monotonic(), m.twist.linear.x,
+                                                     m.twist.angular.z)), 100)
+    probe.create_subscription(DiagnosticArray, '/diagnostics',
+                              lambda m: diags.extend((time.monotonic(), s) for s in m.status),
+                              100)
+    state = {'last': 0.0}
+
+    def publish_leader():
+        now = time.monotonic()
+        if now - state['last'] >= 0.01:
+            state['last'] = now
+            msg = JointState()
+            msg.header.stamp = probe.get_clock().now().to_msg()
+            msg.name = ['x', 'y', 'theta']
+            msg.position = [0.0, 0.0, 0.0]
+            msg.velocity = [1.0, 0.0, 0.0]           # moving away along x
+            leader.publish(msg)
+
+    spin(graph, 2.0, publish_leader)                  # discovery and normal operation
+    silent_from = time.monotonic()
+    spin(graph, 1.0)                                  # the leader goes silent
+    back_at = time.monotonic()
+    spin(graph, 1.0, publish_leader)                  # and comes back
+
+    levels = [(t, s.level) for t, s in diags if s.name == 'coord_ros/follower1/follower']
+    stale = [t for t, lv in levels if lv == DiagnosticStatus.STALE and t > silent_from]
+    assert stale, levels[-5:]
+    assert stale[0] - silent_from <= 0.1 + 0.1        # within the timeout and a period
+    silent_cmds = [(v, w) for t, v, w in cmds if stale[0] < t < back_at]
+    assert silent_cmds and all(v == 0.0 and w == 0.0 for v, w in silent_cmds)
+    resumed = [t for t, lv in levels if lv == DiagnosticStatus.OK and t > back_at]
+    assert resumed, levels[-5:]
+    moving = [(v, w) for t, v, w in cmds if t > resumed[0]]
+    assert moving and any(v != 0.0 or w != 0.0 for v, w in moving)   # computed again
+
+
+def test_nan_wrong_size_and_old_messages_are_rejected_and_counted(graph):
+    from sensor_msgs.msg import JointState
+    probe = graph['probe']
+    leader = probe.create_publisher(JointState, '/leader/state', 10)
+    follower = graph['follower']
+    spin(graph, 1.5)
+    bad = []
+    for position, velocity, sec in (([math.nan, 0.0, 0.0], [1.0, 0, 0], 10),
+                                    ([0.0, 0.0], [1.0, 0.0], 10),
+                                    ([0.0, 0.0, 0.0], [math.inf, 0.0, 0.0], 10),
+                                    ([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 20),
+                                    ([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 5)):   # older stamp
+        msg = JointState()
+        msg.header.stamp.sec = sec
+        msg.position, msg.velocity = position, velocity
+        bad.append(msg)
+    for msg in bad:
+        leader.publish(msg)
+        spin(graph, 0.1)
+    spin(graph, 0.5)
+    assert follower.rejected >= 4                     # NaN, wrong size, inf, older stamp
+    assert follower.lead is not None and follower.lead[2] == 20 * 10**9
