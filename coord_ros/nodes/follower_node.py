@@ -158,6 +158,8 @@ class FollowerNode(Node):
         if motion.slack:
             slack = ', '.join(f'{k}={v:.3g}' for k, v in motion.slack.items())
             reason += f' (slack: {slack})'
+        if motion.status != 'optimal':
+            self.get_logger().warning(f'{motion.status}: {reason}', throttle_duration_sec=2.0)
         self._report(motion.status, reason, stamp, motion)
 
     def _send(self, u, stamp):
