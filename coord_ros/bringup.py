@@ -83,8 +83,12 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
             params['input_upper'] = [float(min(x, 1e300)) for x in v.input_upper]
         ref = next((c for c in task.constraints if c.type_name == 'reference'
                     and c.vehicles == (v.id,)), None)
-        if ref is not None and (task.graph == LEADER_FOLLOWER and v.leader is None):
-            params['reference'] = [f'{k}={f}' for k, f in ref.inputs.items()]
+        if v.leader is None:
+            # a root drives itself: by its reference, else by its nominal inputs (0 if none),
+            # which is what the offline simulator's root step does without constraints
+            formulas = (ref.inputs if ref is not None else
+                        {u: str(v.nominal.get(u, '0')) for u in v.model.input_names})
+            params['reference'] = [f'{k}={f}' for k, f in formulas.items()]
         specs.append(NodeSpec('vehicle', f'/{v.id}', 'vehicle', params))
     if task.graph == LEADER_FOLLOWER:
         for v in task.vehicles:
@@ -143,10 +147,19 @@ def _ros_environment(domain_id, localhost):
     return env
 
 
+def check_supported(scenario):
+    """``coord bringup`` runs leader-follower trees (Theorem 3, one node per follower)."""
+    if scenario.task.graph != LEADER_FOLLOWER:
+        raise CoordError(f'{scenario.source}: graph: coord bringup runs leader-follower trees '
+                         '(one feasibility node per follower); an undirected graph is decided '
+                         'centrally: use coord sim, or the Python API (CentralizedController)')
+
+
 def run(scenario, scenario_path, duration=None, record=None, lockstep=False, domain_id=None,
         composed=False, localhost=True, rate_hz=None, log=print, startup_timeout=30.0,
         executor_kind='single'):
     """Start, supervise and stop a scenario's graph; returns a :class:`RunResult`."""
+    check_supported(scenario)
     env = _ros_environment(domain_id, localhost)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
                        if k in env})

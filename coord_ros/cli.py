@@ -209,7 +209,8 @@ def cmd_sim(args):
 def cmd_bringup(args):
     from coord_ros.core.scenario import load_scenario
     scenario = load_scenario(args.scenario)
-    from coord_ros.bringup import require_ros, run, summary_lines
+    from coord_ros.bringup import check_supported, require_ros, run, summary_lines
+    check_supported(scenario)
     require_ros()
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise CoordError(f'--domain-id must be within 0..232, got {args.domain_id}')

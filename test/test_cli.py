@@ -133,3 +133,8 @@ def test_sim_interrupted_by_sigint_keeps_what_it_simulated(tmp_path):
     assert 'interrupted' in summary['reasons']['simulator']
     rows = (out_dir / 'timeseries.csv').read_text().splitlines()
     assert len(rows) == summary['steps'] + 1
+
+
+def test_bringup_refuses_an_undirected_scenario(capsys):
+    code, _, err = run_cli(capsys, 'bringup', SCEN / 'two_unicycles.yaml')
+    assert code == 2 and 'leader-follower trees' in err and 'Traceback' not in err

@@ -16,7 +16,7 @@ from coord_ros.core.constraints import EQUALITY
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.vehicle_node import STATE_QOS
 
-HEARTBEAT = 0.05
+HEARTBEAT = 0.25
 
 
 def coord_topics(task, lockstep):
