@@ -215,6 +215,7 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
         t0 = time.monotonic()
         if not result.problems and stop['signal'] is None:
             supervisor.start()
+            log(f'coord bringup: graph up after {t0 - start:.1f} s; running')
         while not result.problems and stop['signal'] is None and not supervisor.done():
             time.sleep(0.005)
             supervisor.tick()

@@ -4,6 +4,8 @@ rosbag2 bag (also after SIGINT), read back with ``rosbags``, drawn by ``coord pl
 Every test uses its own ROS_DOMAIN_ID with localhost-only discovery and checks that every
 process it started is gone at the end.
 """
+import signal
+import threading
 import time
 
 import numpy as np
@@ -15,7 +17,7 @@ from coord_ros.bag import read_states  # noqa: E402
 from coord_ros.core.scenario import load_scenario  # noqa: E402
 from coord_ros.core.simulation import simulate  # noqa: E402
 from ros_helpers import (  # noqa: E402
-    private_domain, SCEN, start_bringup, stop, wait_no_processes)
+    private_domain, SCEN, start_bringup, wait_no_processes)
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 
@@ -80,11 +82,21 @@ def test_bag_is_complete_after_sigint_and_no_process_is_left(tmp_path):
     domain = private_domain(3)
     bag = tmp_path / 'bag'
     proc = start_bringup(THREE, domain, '--lockstep', '--record', bag, '--duration', 1000)
-    deadline = time.monotonic() + 90
-    while time.monotonic() < deadline and not (bag / 'bag.mcap').exists():
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not any('running' in line for line in lines):
         time.sleep(0.2)
-    time.sleep(5.0)
-    code, out = stop(proc)
+    time.sleep(3.0)
+    try:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    reader.join(timeout=10)
+    code, out = proc.returncode, ''.join(lines)
     assert code == 130, out
     assert wait_no_processes(domain) == []
     counts = bag_counts(bag)
