@@ -130,3 +130,20 @@ def test_free_running_keeps_every_constraint_measured_from_the_monitor(live):
     margins = np.array(got[-1].velocity)
     assert np.allclose(margins[[names.index(n) for n in ineq]],
                        -np.array(got[-1].position)[[names.index(n) for n in ineq]])
+
+
+def test_runtime_parameter_changes_are_checked(live):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    def set_one(name, value):
+        p = Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                      double_value=value))
+        return call(live, SetParameters, '/follower1/follower/set_parameters',
+                    SetParameters.Request(parameters=[p])).results[0]
+    out_of_range = set_one('rate_hz', -5.0)
+    assert not out_of_range.successful and out_of_range.reason
+    read_only = set_one('dt', 0.5)
+    assert not read_only.successful and 'read-only' in read_only.reason.lower()
+    fine = set_one('leader_timeout', 0.2)
+    assert fine.successful

@@ -4,6 +4,7 @@ rosbag2 bag (also after SIGINT), read back with ``rosbags``, drawn by ``coord pl
 Every test uses its own ROS_DOMAIN_ID with localhost-only discovery and checks that every
 process it started is gone at the end.
 """
+import os
 import signal
 import threading
 import time
@@ -114,3 +115,29 @@ def test_plot_draws_a_recorded_bag(tmp_path):
     assert wait_no_processes(domain) == []
     assert main(['plot', str(bag), '--out', str(tmp_path / 'fig')]) == 0
     assert (tmp_path / 'fig' / 'trajectories.png').stat().st_size > 5000
+
+
+def test_a_dying_node_stops_the_run_with_its_exit_code():
+    from ros_helpers import node_processes
+    domain = private_domain(8)
+    proc = start_bringup(THREE, domain, '--duration', 1000)
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not any('running' in line for line in lines):
+            time.sleep(0.2)
+        victims = [pid for pid in node_processes(domain)
+                   if 'vehicle_node' in open(f'/proc/{pid}/cmdline').read()]
+        assert victims
+        os.kill(victims[0], signal.SIGKILL)
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    reader.join(timeout=10)
+    out = ''.join(lines)
+    assert proc.returncode == 1, out
+    assert 'exited with code -9' in out
+    assert wait_no_processes(domain) == []
