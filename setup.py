@@ -33,7 +33,8 @@ setup(
     extras_require={
         'test': ['pytest>=7', 'hypothesis>=6.80', 'flake8>=6', 'flake8-quotes>=3.3',
                  'flake8-import-order>=0.18', 'colcon-core', 'colcon-ros',
-                 'colcon-python-setup-py'],
+                 'colcon-python-setup-py', 'dask[distributed]>=2023.1'],
+        'dask': ['dask[distributed]>=2023.1'],
         'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
     },
     zip_safe=True,

@@ -60,6 +60,19 @@ def _parser():
     p.add_argument('--executor', choices=('single', 'multi'), default='single',
                    help='executor of --composed (multi: rclpy MultiThreadedExecutor)')
 
+    p = sub.add_parser('sweep', help='simulate sampled initial states in parallel')
+    p.add_argument('scenario', help='scenario YAML file')
+    p.add_argument('--samples', type=int, required=True, help='number of samples')
+    p.add_argument('--vary', action='append', required=True, metavar='VEHICLE.STATE=LOW:HIGH',
+                   help='an initial-state entry to sample uniformly (repeatable)')
+    p.add_argument('--jobs', type=int, default=1, help='worker processes (default 1)')
+    p.add_argument('--out', required=True, help='directory for sweep.csv and the plot')
+    p.add_argument('--duration', type=float, default=None, help='simulated seconds per sample')
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--dask', default=None, metavar='ADDRESS',
+                   help='run on the Dask cluster with this scheduler address')
+    p.add_argument('--no-progress', action='store_true')
+
     p = sub.add_parser('params', help='write a ros__parameters file for running nodes by hand')
     p.add_argument('scenario', help='scenario YAML file')
     p.add_argument('--out', required=True, help='parameter file to write')
@@ -77,7 +90,7 @@ def main(argv=None):
     args = _parser().parse_args(argv)
     try:
         commands = {'check': cmd_check, 'sim': cmd_sim, 'plot': cmd_plot,
-                    'bringup': cmd_bringup, 'params': cmd_params}
+                    'bringup': cmd_bringup, 'params': cmd_params, 'sweep': cmd_sweep}
         return commands[args.command](args)
     except CoordError as exc:
         print(f'coord: error: {exc}', file=sys.stderr)
@@ -226,6 +239,24 @@ def cmd_bringup(args):
         import yaml
         (Path(args.record) / SCENARIO).write_text(yaml.safe_dump(scenario.raw, sort_keys=False))
     return result.exit_code
+
+
+def cmd_sweep(args):
+    from tqdm import tqdm
+    from coord_ros.core.scenario import load_scenario
+    from coord_ros.sweep import parse_range, sweep, write_sweep
+    scenario = load_scenario(args.scenario)
+    ranges = [parse_range(v) for v in args.vary]
+    if args.samples < 1 or args.jobs < 1:
+        raise CoordError('--samples and --jobs must be at least 1')
+    with tqdm(total=args.samples, unit='sample', desc=scenario.name, file=sys.stderr,
+              disable=True if args.no_progress else None) as bar:
+        rows = sweep(scenario.raw, ranges, args.samples, args.jobs, args.seed, args.duration,
+                     args.dask, progress=lambda: bar.update(1))
+    summary = write_sweep(args.out, ranges, rows, scenario.raw)
+    print(f"{scenario.name}: {summary['viable']} of {summary['samples']} samples viable "
+          f"({summary['start_ok']} started inside the constraints) -> {args.out}")
+    return EXIT_OK
 
 
 def cmd_params(args):

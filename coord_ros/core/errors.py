@@ -35,3 +35,6 @@ class ScenarioError(CoordError):
         where = f'{self.source}: ' if source else ''
         at = f'{key}: ' if key else ''
         super().__init__(f'{where}{at}{message}')
+
+    def __reduce__(self):                        # picklable across process pools
+        return (type(self), (self.source, self.key, self.detail))

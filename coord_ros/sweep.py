@@ -1,0 +1,176 @@
+"""``coord sweep``: the offline simulator over sampled initial states, in parallel.
+
+Each sample draws the varied initial-state entries uniformly from their ranges (seeded), checks
+the start against every constraint, simulates, and records whether the task stayed feasible
+(every step optimal, no row beyond the scenario tests' tolerances). The table and a scatter plot
+of the first two varied entries estimate the viable set of initial conditions. Locally a
+process pool runs the samples; given a Dask scheduler address, the same function runs on the
+cluster.
+"""
+import copy
+import csv
+from dataclasses import dataclass
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from coord_ros.core.errors import CoordError, ScenarioError
+from coord_ros.core.scenario import parse_scenario
+from coord_ros.core.simulation import simulate
+
+#: A sample is viable when no inequality row exceeds this and no equality row exceeds EQ_TOL.
+INEQ_TOL = 1e-9
+EQ_TOL = 2e-3
+
+
+@dataclass(frozen=True)
+class Range:
+    """One varied entry: ``vehicle.state`` drawn uniformly from ``[low, high]``; ``index`` is
+    the state's position in the vehicle's model (set by :func:`sweep`)."""
+
+    vehicle: str
+    state: str
+    low: float
+    high: float
+    index: int = -1
+
+    @property
+    def name(self):
+        return f'{self.vehicle}.{self.state}'
+
+
+def parse_range(text):
+    """``'follower1.x=-2.5:-0.5'`` -> :class:`Range` (a :class:`CoordError` if malformed)."""
+    try:
+        key, span = text.split('=', 1)
+        vehicle, state = key.strip().split('.', 1)
+        low, high = (float(v) for v in span.split(':', 1))
+    except ValueError:
+        raise CoordError(f'--vary {text!r}: expected VEHICLE.STATE=LOW:HIGH, e.g. '
+                         'follower1.x=-2.5:-0.5') from None
+    if not (math.isfinite(low) and math.isfinite(high) and low < high):
+        raise CoordError(f'--vary {text!r}: need finite LOW < HIGH')
+    return Range(vehicle, state, low, high)
+
+
+def sample_points(ranges, samples, seed):
+    rng = np.random.default_rng(seed)
+    lows = np.array([r.low for r in ranges])
+    highs = np.array([r.high for r in ranges])
+    return lows + (highs - lows) * rng.random((samples, len(ranges)))
+
+
+def run_sample(raw, ranges, values, duration):
+    """Simulate one sample; returns a dict row (never raises for a bad start)."""
+    doc = copy.deepcopy(raw)
+    by_id = {v['id']: v for v in doc['vehicles']}
+    for r, value in zip(ranges, values):
+        initial = by_id[r.vehicle]['initial']
+        if isinstance(initial, dict):
+            initial[r.state] = float(value)
+        else:
+            initial[r.index] = float(value)
+    row = {r.name: float(v) for r, v in zip(ranges, values)}
+    try:
+        scenario = parse_scenario(doc, 'sweep')
+    except ScenarioError as exc:
+        return {**row, 'start_ok': False, 'viable': False, 'steps': 0, 'feasible_steps': 0,
+                'max_violation': float('nan'), 'reason': exc.detail}
+    rec = simulate(scenario, duration=duration)
+    summary = rec.summary(scenario.task.constraints, scenario)
+    worst_eq = max([c['max_violation'] for c in summary['constraints']
+                    if c['kind'] == 'equality'] or [0.0])
+    worst_in = max([c['max_violation'] for c in summary['constraints']
+                    if c['kind'] == 'inequality'] or [0.0])
+    viable = (summary['feasible_steps'] == summary['steps'] and worst_in <= INEQ_TOL
+              and worst_eq <= EQ_TOL)
+    return {**row, 'start_ok': True, 'viable': bool(viable), 'steps': summary['steps'],
+            'feasible_steps': summary['feasible_steps'],
+            'max_violation': summary['max_violation'],
+            'reason': '; '.join(summary['reasons'].values())}
+
+
+def sweep(raw, ranges, samples, jobs=1, seed=0, duration=None, dask_address=None,
+          progress=None):
+    """Run the samples; returns the list of rows in sample order."""
+    task = parse_scenario(raw, 'sweep').task
+    resolved = []
+    for r in ranges:
+        if r.vehicle not in task.by_id:
+            raise CoordError(f'--vary {r.name}: no vehicle {r.vehicle!r} '
+                             f'(vehicles: {", ".join(task.ids)})')
+        index = task.by_id[r.vehicle].model.index(r.state)
+        resolved.append(Range(r.vehicle, r.state, r.low, r.high, index))
+    ranges = resolved
+    points = sample_points(ranges, samples, seed)
+    args = [(raw, ranges, p, duration) for p in points]
+    if dask_address:
+        from dask.distributed import as_completed, Client
+        with Client(dask_address) as client:
+            futures = [client.submit(run_sample, *a, pure=False) for a in args]
+            index = {f.key: k for k, f in enumerate(futures)}
+            rows = [None] * len(futures)
+            for future in as_completed(futures):
+                rows[index[future.key]] = future.result()
+                if progress:
+                    progress()
+        return rows
+    if jobs <= 1:
+        rows = []
+        for a in args:
+            rows.append(run_sample(*a))
+            if progress:
+                progress()
+        return rows
+    from concurrent.futures import ProcessPoolExecutor
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        rows = []
+        for row in pool.map(run_sample, *zip(*args)):
+            rows.append(row)
+            if progress:
+                progress()
+    return rows
+
+
+def write_sweep(out, ranges, rows, raw):
+    """``sweep.csv``, ``sweep.json`` (summary) and ``viable_set.png`` in ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    fields = [r.name for r in ranges] + ['start_ok', 'viable', 'steps', 'feasible_steps',
+                                         'max_violation', 'reason']
+    with open(out / 'sweep.csv', 'w', newline='') as fh:
+        writer = csv.DictWriter(fh, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(rows)
+    summary = {'samples': len(rows), 'start_ok': sum(r['start_ok'] for r in rows),
+               'viable': sum(r['viable'] for r in rows),
+               'varied': {r.name: [r.low, r.high] for r in ranges}}
+    (out / 'sweep.json').write_text(json.dumps(summary, indent=2) + '\n')
+    _plot(out / 'viable_set.png', ranges, rows, raw.get('name', 'scenario'))
+    return summary
+
+
+def _plot(path, ranges, rows, name):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6.5, 5.5))
+    x = [r[ranges[0].name] for r in rows]
+    y = ([r[ranges[1].name] for r in rows] if len(ranges) > 1 else [0.0] * len(rows))
+    groups = (('viable', lambda r: r['viable'], 'tab:green', 'o'),
+              ('not viable', lambda r: r['start_ok'] and not r['viable'], 'tab:red', 'x'),
+              ('start violates a constraint', lambda r: not r['start_ok'], 'tab:gray', '.'))
+    for label, keep, color, marker in groups:
+        idx = [k for k, r in enumerate(rows) if keep(r)]
+        ax.scatter([x[k] for k in idx], [y[k] for k in idx], c=color, marker=marker, s=28,
+                   label=f'{label} ({len(idx)})')
+    ax.set_xlabel(ranges[0].name)
+    ax.set_ylabel(ranges[1].name if len(ranges) > 1 else '')
+    ax.set_title(f'{name}: viable initial conditions (estimate)')
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc='best', fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

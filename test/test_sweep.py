@@ -1,0 +1,76 @@
+"""coord sweep: sampled initial states, in a process pool and on a Dask cluster."""
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from coord_ros.cli import main
+from coord_ros.core.errors import CoordError, ScenarioError
+from coord_ros.core.scenario import load_scenario
+from coord_ros.sweep import parse_range, sweep
+
+SCEN = Path(__file__).parents[1] / 'config' / 'scenarios'
+THREE = SCEN / 'three_unicycles_leader_follower.yaml'
+VARY = ['follower1.x=-2.2:-0.8', 'follower1.y=-0.6:0.6', 'follower1.theta=-0.8:0.8']
+
+
+def same(a, b):
+    """Row lists equal, NaN equal to NaN (JSON writes both as NaN)."""
+    return json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+
+
+def test_sweep_writes_a_table_and_the_viable_set_plot(tmp_path, capsys):
+    out = tmp_path / 'sweep'
+    args = ['sweep', str(THREE), '--samples', '12', '--jobs', '2', '--duration', '2',
+            '--out', str(out), '--no-progress']
+    for v in VARY:
+        args += ['--vary', v]
+    assert main(args) == 0
+    rows = list(csv.DictReader(open(out / 'sweep.csv')))
+    assert len(rows) == 12
+    summary = json.loads((out / 'sweep.json').read_text())
+    assert summary['samples'] == 12
+    assert summary['viable'] == sum(r['viable'] == 'True' for r in rows)
+    assert 0 < summary['start_ok'] <= 12
+    for r in rows:
+        if r['start_ok'] == 'False':
+            assert 'initial state violates' in r['reason']
+        assert -2.2 <= float(r['follower1.x']) <= -0.8
+    assert (out / 'viable_set.png').stat().st_size > 5000
+
+
+def test_pool_and_serial_runs_agree():
+    raw = load_scenario(THREE).raw
+    ranges = [parse_range(v) for v in VARY]
+    serial = sweep(raw, ranges, 6, jobs=1, seed=3, duration=1.0)
+    pooled = sweep(raw, ranges, 6, jobs=2, seed=3, duration=1.0)
+    assert same(serial, pooled)
+
+
+def test_sweep_on_a_dask_local_cluster_gives_the_same_rows():
+    distributed = pytest.importorskip('dask.distributed')
+    raw = load_scenario(THREE).raw
+    ranges = [parse_range(v) for v in VARY]
+    local = sweep(raw, ranges, 4, jobs=1, seed=5, duration=1.0)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        remote = sweep(raw, ranges, 4, seed=5, duration=1.0,
+                       dask_address=cluster.scheduler_address)
+    assert same(remote, local)
+
+
+def test_bad_ranges_are_refused():
+    with pytest.raises(CoordError, match='VEHICLE.STATE=LOW:HIGH'):
+        parse_range('follower1.x')
+    with pytest.raises(CoordError, match='LOW < HIGH'):
+        parse_range('follower1.x=2:1')
+    raw = load_scenario(THREE).raw
+    with pytest.raises(CoordError, match="no vehicle 'ghost'"):
+        sweep(raw, [parse_range('ghost.x=0:1')], 1)
+
+
+def test_scenario_errors_survive_pickling():
+    import pickle
+    err = pickle.loads(pickle.dumps(ScenarioError('f.yaml', 'vehicles', 'bad')))
+    assert str(err) == 'f.yaml: vehicles: bad' and err.key == 'vehicles'
