@@ -52,11 +52,13 @@ class NodeSpec:
         return f'{self.namespace.rstrip("/")}/{self.name}'
 
 
-def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origin=0.0):
+def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origin=0.0,
+               faults=None):
     """The nodes of a scenario with their parameters (what a params file would hold).
 
     ``time_origin`` [s, ROS time] is the ``t = 0`` of references and time-varying constraints
-    in free-running mode (0: each node's first tick).
+    in free-running mode (0: each node's first tick). ``faults`` ({drop, delay, jitter}) is
+    injected on every follower's leader link.
     """
     task = scenario.task
     rate = float(rate_hz or 1.0 / scenario.dt)
@@ -96,7 +98,8 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
                 specs.append(NodeSpec('follower', f'/{v.id}', 'follower', {
                     'scenario_file': path, 'vehicle_id': v.id, 'rate_hz': rate,
                     'lockstep': bool(lockstep), 'dt': float(scenario.dt),
-                    'leader_timeout': max(0.1, 10.0 / rate), 'time_origin': float(time_origin)}))
+                    'leader_timeout': max(0.1, 10.0 / rate), 'time_origin': float(time_origin),
+                    **{f'fault_{k}': float(v) for k, v in (faults or {}).items()}}))
     specs.append(NodeSpec('monitor', '/coord', 'monitor', {
         'scenario_file': path, 'rate_hz': min(rate, 100.0), 'lockstep': bool(lockstep),
         'dt': float(scenario.dt), 'time_origin': float(time_origin)}))
@@ -157,7 +160,7 @@ def check_supported(scenario):
 
 def run(scenario, scenario_path, duration=None, record=None, lockstep=False, domain_id=None,
         composed=False, localhost=True, rate_hz=None, log=print, startup_timeout=30.0,
-        executor_kind='single'):
+        executor_kind='single', faults=None):
     """Start, supervise and stop a scenario's graph; returns a :class:`RunResult`."""
     check_supported(scenario)
     env = _ros_environment(domain_id, localhost)
@@ -169,7 +172,7 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     from coord_ros.nodes.supervisor import Supervisor
 
     duration = scenario.duration if duration is None else float(duration)
-    specs = node_specs(scenario, scenario_path, lockstep, rate_hz, time.time())
+    specs = node_specs(scenario, scenario_path, lockstep, rate_hz, time.time(), faults)
     tmp = tempfile.TemporaryDirectory(prefix='coord_bringup_')
     params_file = write_params(specs, Path(tmp.name) / 'params.yaml')
     result = RunResult(exit_code=0)

@@ -57,6 +57,12 @@ def _parser():
     p.add_argument('--network', action='store_true', help='discover peers on the network '
                    '(default: localhost only)')
     p.add_argument('--rate', type=float, default=None, help='node rate [Hz] (default 1/dt)')
+    p.add_argument('--drop', type=float, default=0.0, metavar='P',
+                   help='fault injection: drop this fraction of leader states at each follower')
+    p.add_argument('--delay', type=float, default=0.0, metavar='S',
+                   help='fault injection: delay leader states by S seconds')
+    p.add_argument('--jitter', type=float, default=0.0, metavar='S',
+                   help='fault injection: extra random delay up to S seconds')
     p.add_argument('--executor', choices=('single', 'multi'), default='single',
                    help='executor of --composed (multi: rclpy MultiThreadedExecutor)')
 
@@ -227,11 +233,16 @@ def cmd_bringup(args):
     require_ros()
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise CoordError(f'--domain-id must be within 0..232, got {args.domain_id}')
+    if not 0.0 <= args.drop <= 1.0 or args.delay < 0 or args.jitter < 0:
+        raise CoordError('--drop must lie in [0, 1]; --delay and --jitter must be >= 0')
+    if (args.drop or args.delay or args.jitter) and args.lockstep:
+        raise CoordError('fault injection applies to free-running runs, not --lockstep')
     if args.record and Path(args.record).exists():
         raise CoordError(f'{args.record} exists; give a new folder for the bag')
     result = run(scenario, args.scenario, duration=args.duration, record=args.record,
                  lockstep=args.lockstep, domain_id=args.domain_id, composed=args.composed,
-                 localhost=not args.network, rate_hz=args.rate, executor_kind=args.executor)
+                 localhost=not args.network, rate_hz=args.rate, executor_kind=args.executor,
+                 faults={'drop': args.drop, 'delay': args.delay, 'jitter': args.jitter})
     for line in summary_lines(scenario, result):
         print(line)
     if args.record:

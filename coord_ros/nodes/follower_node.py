@@ -7,6 +7,8 @@ its vehicle (``cmd_vel`` for unicycle-type models, ``cmd_inputs`` otherwise) and
 unsatisfiable / singular (ERROR, degraded), leader stale (STALE: no leader state for
 ``leader_timeout``; the follower then commands the safe inputs ``clip(0, lb, ub)``).
 """
+import collections
+import random
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -45,6 +47,16 @@ class FollowerNode(Node):
                                    'diagnostics (and on every status change)', low=0.0)
         self.lockstep = declare(self, 'lockstep', False, 'compute once per /clock tick',
                                 read_only=True)
+        # fault injection on the leader link (free-running): drop, delay, jitter
+        self.fault_drop = declare(self, 'fault_drop', 0.0, 'fault injection: fraction of '
+                                  'leader states dropped', low=0.0, high=1.0)
+        self.fault_delay = declare(self, 'fault_delay', 0.0, 'fault injection: delay added to '
+                                   'leader states [s] (released at control ticks)', low=0.0)
+        self.fault_jitter = declare(self, 'fault_jitter', 0.0, 'fault injection: extra uniform '
+                                    'random delay up to this [s]', low=0.0)
+        self._rng = random.Random(declare(self, 'fault_seed', 0, 'fault injection seed'))
+        self._delayed = collections.deque()
+        self.dropped = 0
         if not path:
             raise CoordError('parameter scenario_file is required')
         scenario = load_scenario(path)
@@ -76,7 +88,10 @@ class FollowerNode(Node):
         self.rejected = 0
         self.status, self.reason = 'waiting', 'no leader state yet'
         self.last_diag = -1e18
-        self.create_subscription(JointState, f'/{self.leader}/state', self.on_leader, STATE_QOS)
+        faults = self.fault_drop > 0 or self.fault_delay > 0 or self.fault_jitter > 0
+        self.create_subscription(JointState, f'/{self.leader}/state',
+                                 self.on_leader_link if faults and not self.lockstep
+                                 else self.on_leader, STATE_QOS)
         self.create_subscription(JointState, 'lockstep/next_state' if self.lockstep else 'state',
                                  self.on_own, STATE_QOS)
         # the conventional command where one exists (cmd_vel), the generic one otherwise
@@ -89,6 +104,25 @@ class FollowerNode(Node):
             self.create_timer(1.0 / self.rate, self.on_timer)
 
     # inputs ------------------------------------------------------------------------------
+    def on_leader_link(self, msg):
+        """The leader's state as it arrives, through the injected faults (if any)."""
+        if self.fault_drop > 0.0 and self._rng.random() < self.fault_drop:
+            self.dropped += 1
+            return
+        delay = self.fault_delay + (self._rng.uniform(0.0, self.fault_jitter)
+                                    if self.fault_jitter > 0.0 else 0.0)
+        if delay <= 0.0:
+            return self.on_leader(msg)
+        self._delayed.append((time.monotonic() + delay, msg))
+
+    def _release_delayed(self):
+        now = time.monotonic()
+        due = sorted((item for item in self._delayed if item[0] <= now), key=lambda i: i[0])
+        if due:
+            self._delayed = collections.deque(i for i in self._delayed if i[0] > now)
+            for _, msg in due:
+                self.on_leader(msg)
+
     def on_leader(self, msg):
         try:
             p, pdot, stamp = cv.read_state(msg, self.leader_model)
@@ -135,6 +169,8 @@ class FollowerNode(Node):
         self._control(stamp, round(stamp / (self.dt * 1e9)) * self.dt)
 
     def on_timer(self):
+        if self._delayed:
+            self._release_delayed()
         if self.own is None or self.lead is None:
             return self._report('waiting', 'no state yet' if self.own is None
                                 else 'no leader state yet', self.get_clock().now().nanoseconds)
@@ -176,7 +212,8 @@ class FollowerNode(Node):
         if not changed and now - self.last_diag < self.diag_period:
             return
         self.last_diag = now
-        values = {'status': status, 'leader': self.leader, 'rejected_messages': self.rejected}
+        values = {'status': status, 'leader': self.leader, 'rejected_messages': self.rejected,
+                  'dropped_messages': self.dropped}
         values.update({f'count_{k.replace(" ", "_")}': v for k, v in self.counts.items()})
         if motion is not None:
             values.update(solve_time_us=f'{motion.solve_time * 1e6:.1f}',
