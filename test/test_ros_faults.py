@@ -114,3 +114,45 @@ def test_nan_wrong_size_and_old_messages_are_rejected_and_counted(graph):
     spin(graph, 0.5)
     assert follower.rejected >= 4                     # NaN, wrong size, inf, older stamp
     assert follower.lead is not None and follower.lead[2] == 20 * 10**9
+
+
+def test_injected_drops_and_delays_reach_the_follower():
+    """fault_drop drops leader states (counted), fault_delay holds them back."""
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from coord_ros.nodes.follower_node import FollowerNode
+    os.environ['ROS_DOMAIN_ID'] = str(private_domain(9))
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    try:
+        follower = FollowerNode(namespace='/follower1', context=context, parameter_overrides=[
+            Parameter('scenario_file', value=str(THREE)), Parameter('fault_drop', value=0.5),
+            Parameter('fault_delay', value=0.2), Parameter('fault_seed', value=1)])
+        probe = rclpy.create_node('probe', context=context)
+        pub = probe.create_publisher(JointState, '/leader/state', 10)
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor.add_node(follower)
+        executor.add_node(probe)
+        end = time.monotonic() + 1.5
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+        sent_at = time.monotonic()
+        for k in range(40):
+            msg = JointState()
+            msg.header.stamp.sec = 100 + k
+            msg.position, msg.velocity = [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]
+            pub.publish(msg)
+            executor.spin_once(timeout_sec=0.01)
+        first_release = None
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+            if first_release is None and follower.lead is not None:
+                first_release = time.monotonic()
+        assert 5 <= follower.dropped <= 35                 # about half of 40
+        assert first_release is not None and first_release - sent_at >= 0.2
+        executor.shutdown()
+        follower.destroy_node()
+        probe.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
