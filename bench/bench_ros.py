@@ -40,7 +40,7 @@ def bringup(scenario, *args, probe=None, rss=False):
                             text=True)
     memory = {}
     if rss:
-        time.sleep(8.0)
+        time.sleep(8.0 if 'twentyone' not in str(scenario) else 25.0)
         memory = node_memory()
     out, _ = proc.communicate(timeout=900)
     return out, memory
@@ -77,7 +77,7 @@ class Probe:
     """A node in this process recording leader states and follower commands with receive
     times."""
 
-    def __init__(self):
+    def __init__(self, leader='leader', follower='follower1'):
         os.environ.update(ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
         import rclpy
         from geometry_msgs.msg import TwistStamped
@@ -88,11 +88,11 @@ class Probe:
         self.node = rclpy.create_node('bench_probe', context=self.context)
         self.leader, self.cmd = [], []
         qos = 200
-        self.node.create_subscription(JointState, '/leader/state', lambda m: self.leader.append(
+        self.node.create_subscription(JointState, f'/{leader}/state', lambda m: self.leader.append(
             (time.monotonic_ns(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec,
              len(m.velocity))), qos)
         self.node.create_subscription(
-            TwistStamped, '/follower1/cmd_vel', lambda m: self.cmd.append(
+            TwistStamped, f'/{follower}/cmd_vel', lambda m: self.cmd.append(
                 (time.monotonic_ns(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)),
             qos)
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
@@ -171,15 +171,24 @@ def main():
     steps, wall = steps_and_time(out)
     result['tree_twelve_lockstep_composed_speed_x_real_time'] = round((steps - 1) * 0.05 / wall,
                                                                       2)
-    for mode in ('--composed', None):
-        extra = [mode] if mode else []
-        out, memory = bringup('tree_twelve.yaml', '--duration', dur, *extra, rss=not mode)
-        counts = follower_counts(out)
-        key = 'tree_twelve_free_running_' + ('composed' if mode else 'processes')
-        result[key] = {'follower_rate_held': round(min(counts) / (dur * 20.0), 3)
-                       if counts else None}
-        if memory:
-            result[key]['rss_mb_median_by_node'] = memory
+    for tree in ('tree_twelve', 'tree_twentyone'):
+        for mode in ('--composed', None):
+            extra = [mode] if mode else []
+            probe = Probe('car', 'u1')
+            out, memory = bringup(f'{tree}.yaml', '--duration', dur, *extra, rss=not mode)
+            lat = latency_free(probe)
+            probe.close()
+            counts = follower_counts(out)
+            key = f'{tree}_free_running_' + ('composed' if mode else 'processes')
+            result[key] = {
+                'follower_rate_held_min': round(min(counts) / (dur * 20.0), 3) if counts
+                else None,
+                'follower_rate_held_median': round(statistics.median(counts) / (dur * 20.0), 3)
+                if counts else None,
+                'follower1_latency_ms_median': pct(lat, 50),
+                'follower1_latency_ms_p99': pct(lat, 99)}
+            if memory:
+                result[key]['rss_mb_median_by_node'] = memory
 
     print('ROS 2 stack (Fast DDS, localhost, this machine)')
     for key, value in result.items():

@@ -159,7 +159,7 @@ def check_supported(scenario):
 
 
 def run(scenario, scenario_path, duration=None, record=None, lockstep=False, domain_id=None,
-        composed=False, localhost=True, rate_hz=None, log=print, startup_timeout=30.0,
+        composed=False, localhost=True, rate_hz=None, log=print, startup_timeout=None,
         executor_kind='single', faults=None):
     """Start, supervise and stop a scenario's graph; returns a :class:`RunResult`."""
     check_supported(scenario)
@@ -175,6 +175,8 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     specs = node_specs(scenario, scenario_path, lockstep, rate_hz, time.time(), faults)
     tmp = tempfile.TemporaryDirectory(prefix='coord_bringup_')
     params_file = write_params(specs, Path(tmp.name) / 'params.yaml')
+    if startup_timeout is None:         # a Python node process takes ~0.5 s of CPU to start
+        startup_timeout = 30.0 + (0.0 if composed else 1.5 * len(specs))
     result = RunResult(exit_code=0)
     children, nodes = [], []
     stop = {'signal': None}
