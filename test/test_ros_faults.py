@@ -36,7 +36,10 @@ def graph():
     yield {'follower': follower, 'probe': probe, 'executor': executor}
     executor.shutdown()
     for node in (follower, vehicle, probe):
-        node.destroy_node()
+        try:
+            node.destroy_node()
+        except Exception:          # already destroyed by the test (a restarted vehicle)
+            pass
     rclpy.shutdown(context=context)
 
 
@@ -156,3 +159,34 @@ def test_injected_drops_and_delays_reach_the_follower():
         probe.destroy_node()
     finally:
         rclpy.shutdown(context=context)
+
+
+def test_a_restarted_vehicle_is_picked_up_without_restarting_the_follower(graph):
+    """The follower keeps running while its vehicle node is replaced by a new one."""
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from coord_ros.nodes.vehicle_node import VehicleNode
+    probe, follower, executor = graph['probe'], graph['follower'], graph['executor']
+    leader = probe.create_publisher(JointState, '/leader/state', 10)
+
+    def publish_leader():
+        msg = JointState()
+        msg.header.stamp = probe.get_clock().now().to_msg()
+        msg.position, msg.velocity = [0.0, 0.0, 0.0], [0.5, 0.0, 0.0]
+        leader.publish(msg)
+    spin(graph, 1.5, publish_leader)
+    assert follower.own is not None and follower.status == 'optimal'
+    old = [n for n in executor.get_nodes() if isinstance(n, VehicleNode)][0]
+    executor.remove_node(old)
+    old.destroy_node()
+    new = VehicleNode(namespace='/follower1', context=follower.context, parameter_overrides=[
+        Parameter('initial_state', value=[-1.2, -0.3, 0.2])])
+    executor.add_node(new)
+    try:
+        spin(graph, 1.5, publish_leader)
+        assert follower.own is not None
+        assert abs(follower.own[0][0] - new.p[0]) < 0.2      # following the new vehicle
+        assert follower.status == 'optimal'
+    finally:
+        executor.remove_node(new)
+        new.destroy_node()

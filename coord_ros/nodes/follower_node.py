@@ -1,11 +1,12 @@
 """``follower_node``: the decentralized feasibility controller of one follower (Theorem 3).
 
 Subscribes to its leader's ``state`` and its own, solves the follower's mixed (in)equalities
-with the core every period (:func:`coord_ros.core.leader_follower.make_follower_step`), commands
-its vehicle (``cmd_vel`` for unicycle-type models, ``cmd_inputs`` otherwise) and reports on
-``/diagnostics``: feasible (OK), infeasible with the conflicting rows (WARN, relaxed), equalities
-unsatisfiable / singular (ERROR, degraded), leader stale (STALE: no leader state for
-``leader_timeout``; the follower then commands the safe inputs ``clip(0, lb, ub)``).
+with the core (:func:`coord_ros.core.leader_follower.make_follower_step`) on every new leader
+state (or every timer period, ``trigger: timer``), commands its vehicle (``cmd_vel`` for
+unicycle-type models, ``cmd_inputs`` otherwise) and reports on ``/diagnostics``: feasible (OK),
+infeasible with the conflicting rows (WARN, relaxed), equalities unsatisfiable / singular
+(ERROR, degraded), leader stale (STALE: no leader state for ``leader_timeout``; the follower
+then commands the safe inputs ``clip(0, lb, ub)``).
 """
 import collections
 import random
@@ -47,6 +48,12 @@ class FollowerNode(Node):
                                    'diagnostics (and on every status change)', low=0.0)
         self.lockstep = declare(self, 'lockstep', False, 'compute once per /clock tick',
                                 read_only=True)
+        self.trigger = declare(self, 'trigger', 'leader', 'free-running: compute on each new '
+                               'leader state (leader: lowest latency) or on the timer (timer)',
+                               read_only=True)
+        if self.trigger not in ('leader', 'timer'):
+            raise CoordError(f"parameter trigger must be 'leader' or 'timer', got "
+                             f'{self.trigger!r}')
         # fault injection on the leader link (free-running): drop, delay, jitter
         self.fault_drop = declare(self, 'fault_drop', 0.0, 'fault injection: fraction of '
                                   'leader states dropped', low=0.0, high=1.0)
@@ -137,6 +144,8 @@ class FollowerNode(Node):
         self.lead = (p, pdot, stamp, time.monotonic())
         if self.lockstep:
             self._lockstep_try()
+        elif self.trigger == 'leader' and self.own is not None:
+            self._free_running_control()
 
     def on_own(self, msg):
         try:
@@ -169,18 +178,25 @@ class FollowerNode(Node):
         self._control(stamp, round(stamp / (self.dt * 1e9)) * self.dt)
 
     def on_timer(self):
+        """Free-running: release delayed messages, watch the leader's age, and (with
+        ``trigger: timer``) compute."""
         if self._delayed:
             self._release_delayed()
         if self.own is None or self.lead is None:
             return self._report('waiting', 'no state yet' if self.own is None
                                 else 'no leader state yet', self.get_clock().now().nanoseconds)
-        now = self.get_clock().now().nanoseconds
         age = time.monotonic() - self.lead[3]
         if age > self.leader_timeout:
+            now = self.get_clock().now().nanoseconds
             self.last_u = self.safe_u
             self._send(self.safe_u, now)
             return self._report('leader stale', f'no state from {self.leader} for {age:.2f} s;'
                                 ' holding the safe inputs', now)
+        if self.trigger == 'timer':
+            self._free_running_control()
+
+    def _free_running_control(self):
+        now = self.get_clock().now().nanoseconds
         if self.t0_ns is None:
             self.t0_ns = int(self.time_origin * 1e9) if self.time_origin > 0 else now
         self._control(now, (now - self.t0_ns) * 1e-9)
