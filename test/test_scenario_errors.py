@@ -12,6 +12,7 @@ from coord_ros.core.scenario import load_scenario, parse_scenario
 
 SCEN = Path(__file__).parents[1] / 'config' / 'scenarios'
 BASE = yaml.safe_load((SCEN / 'three_unicycles_leader_follower.yaml').read_text())
+SHIPPED = {p.stem: yaml.safe_load(p.read_text()) for p in sorted(SCEN.glob('*.yaml'))}
 
 
 def mutated(fn):
@@ -65,6 +66,15 @@ def test_malformed_scenario_is_named(tmp_path, key, change, match):
     assert key in msg and match in msg, msg
 
 
+def test_two_parents_are_refused(tmp_path):
+    path = tmp_path / 's.yaml'
+    text = (SCEN / 'three_unicycles_leader_follower.yaml').read_text()
+    text = text.replace('    leader: leader\n', '    leader: leader\n    leader: follower2\n', 1)
+    path.write_text(text)
+    with pytest.raises(ScenarioError, match="duplicate key 'leader'"):
+        load_scenario(path)
+
+
 def test_not_yaml(tmp_path):
     path = tmp_path / 's.yaml'
     path.write_text('vehicles: [\n  - {id: a\n')
@@ -88,7 +98,7 @@ def _paths(doc, prefix=()):
             yield from _paths(v, prefix + (k,))
 
 
-PATHS = list(_paths(BASE))
+PATHS = [(name, path) for name, doc in SHIPPED.items() for path in _paths(doc)]
 JUNK = st.one_of(st.none(), st.booleans(), st.integers(-3, 3), st.floats(allow_nan=True),
                  st.text(max_size=8), st.lists(st.integers(-2, 2), max_size=4),
                  st.dictionaries(st.text(max_size=4), st.integers(), max_size=2))
@@ -97,8 +107,9 @@ JUNK = st.one_of(st.none(), st.booleans(), st.integers(-3, 3), st.floats(allow_n
 @settings(suppress_health_check=[HealthCheck.too_slow], deadline=None,
           max_examples=int(os.environ.get('COORD_MUTATIONS', 150)))
 @given(st.sampled_from(PATHS), JUNK, st.booleans())
-def test_mutated_scenarios_are_accepted_or_cleanly_rejected(path, junk, delete):
-    doc = copy.deepcopy(BASE)
+def test_mutated_scenarios_are_accepted_or_cleanly_rejected(where, junk, delete):
+    name, path = where
+    doc = copy.deepcopy(SHIPPED[name])
     node = doc
     for k in path[:-1]:
         node = node[k]

@@ -125,13 +125,31 @@ def _join(key, sub):
     return f'{key}.{sub}' if key else str(sub)
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """A safe YAML loader that refuses a key given twice in one mapping (PyYAML would keep
+    the last one silently, e.g. two ``leader`` keys: two parents)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f'duplicate key {key!r}', key_node.start_mark)
+            try:
+                seen.add(key)
+            except TypeError:
+                pass
+        return super().construct_mapping(node, deep=deep)
+
+
 def load_scenario(path):
     """Read and validate a scenario file; raises :class:`ScenarioError` on any problem."""
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(path, '', 'no such file')
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)      # a SafeLoader
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
