@@ -253,7 +253,7 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     if result.problems:
         result.exit_code = 1
     elif stop['signal'] is not None:
-        result.exit_code = 130
+        result.exit_code = 128 + int(stop['signal'])      # 130 for SIGINT, 143 for SIGTERM
     return result
 
 

@@ -1,7 +1,8 @@
 """The ``coord`` command line: ``check``, ``sim``, ``plot``.
 
-Exit codes: 0 success (``check``: feasible), 1 infeasible (``check``) or a run with
-non-optimal steps (``sim``), 2 bad input (a clear message, no traceback), 130 interrupted.
+Exit codes: 0 success (``check``: feasible), 1 infeasible (``check``), a run with
+non-optimal steps (``sim``) or a node that died (``bringup``), 2 bad input (a clear message, no
+traceback), 130 interrupted by Ctrl-C (143 by SIGTERM for ``bringup``).
 """
 import argparse
 import json

@@ -190,3 +190,60 @@ def test_a_restarted_vehicle_is_picked_up_without_restarting_the_follower(graph)
     finally:
         executor.remove_node(new)
         new.destroy_node()
+
+
+def test_infeasible_step_keeps_the_vehicle_safe_and_names_the_conflict(tmp_path):
+    """A constant-speed follower on its band's edge cannot keep up with a leader running away:
+    it reports WARN (relaxed) with the violated row, and its command stays finite."""
+    import yaml
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from geometry_msgs.msg import TwistStamped
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from coord_ros.nodes.follower_node import FollowerNode
+    doc = {'graph': 'leader_follower', 'dt': 0.01, 'duration': 1.0, 'vehicles': [
+        {'id': 'lead', 'model': 'unicycle', 'initial': [0.0, 0.0, 0.0]},
+        {'id': 'slow', 'model': 'constant_speed', 'speed': 1.0, 'leader': 'lead',
+         'initial': [-1.999, 0.0, 0.0]}],
+        'constraints': [{'type': 'distance_band', 'name': 'band', 'between': ['lead', 'slow'],
+                         'lower': 1.0, 'upper': 2.0}]}
+    path = tmp_path / 'chase.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    os.environ['ROS_DOMAIN_ID'] = str(private_domain(10))
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    try:
+        follower = FollowerNode(namespace='/slow', context=context, parameter_overrides=[
+            Parameter('scenario_file', value=str(path)),
+            Parameter('diagnostics_period', value=0.0)])
+        probe = rclpy.create_node('probe', context=context)
+        lead = probe.create_publisher(JointState, '/lead/state', 10)
+        own = probe.create_publisher(JointState, '/slow/state', 10)
+        diags, cmds = [], []
+        probe.create_subscription(DiagnosticArray, '/diagnostics',
+                                  lambda m: diags.extend(m.status), 100)
+        probe.create_subscription(TwistStamped, '/slow/cmd_vel', cmds.append, 100)
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor.add_node(follower)
+        executor.add_node(probe)
+        end = time.monotonic() + 2.0
+        while time.monotonic() < end:
+            now = probe.get_clock().now().to_msg()
+            for pub, pos, vel in ((own, [-1.999, 0.0, 0.0], [1.0, 0.0, 0.0]),
+                                  (lead, [0.0, 0.0, 0.0], [3.0, 0.0, 0.0])):
+                msg = JointState()
+                msg.header.stamp = now
+                msg.position, msg.velocity = pos, vel
+                pub.publish(msg)
+            executor.spin_once(timeout_sec=0.01)
+        warn = [s for s in diags if s.name == 'coord_ros/slow/follower'
+                and s.level == DiagnosticStatus.WARN]
+        assert warn and 'band.upper' in warn[-1].message
+        assert follower.status == 'relaxed'
+        assert cmds and all(math.isfinite(c.twist.angular.z) for c in cmds)
+        assert all(c.twist.linear.x == 1.0 for c in cmds)         # the constant speed
+        executor.shutdown()
+        follower.destroy_node()
+        probe.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)

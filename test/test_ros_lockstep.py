@@ -79,8 +79,9 @@ def bag_counts(bag):
     return counted
 
 
-def test_bag_is_complete_after_sigint_and_no_process_is_left(tmp_path):
-    domain = private_domain(3)
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_bag_is_complete_after_a_signal_and_no_process_is_left(tmp_path, sig):
+    domain = private_domain(3 + 10 * int(sig == signal.SIGTERM))
     bag = tmp_path / 'bag'
     proc = start_bringup(THREE, domain, '--lockstep', '--record', bag, '--duration', 1000)
     lines = []
@@ -91,14 +92,14 @@ def test_bag_is_complete_after_sigint_and_no_process_is_left(tmp_path):
         time.sleep(0.2)
     time.sleep(3.0)
     try:
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(sig)
         proc.wait(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
     reader.join(timeout=10)
     code, out = proc.returncode, ''.join(lines)
-    assert code == 130, out
+    assert code == 128 + int(sig), out
     assert wait_no_processes(domain) == []
     counts = bag_counts(bag)
     assert counts['/leader/state'] > 50
