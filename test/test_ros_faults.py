@@ -247,3 +247,92 @@ def test_infeasible_step_keeps_the_vehicle_safe_and_names_the_conflict(tmp_path)
         probe.destroy_node()
     finally:
         rclpy.shutdown(context=context)
+
+
+def test_a_silent_root_stops_its_follower_and_the_next_one_reacts_in_turn(tmp_path):
+    """Chain lead -> f1 -> f2: when lead goes silent, f1 goes STALE and stops; f2 keeps
+    computing against its (now stopped) leader and stays OK; a monitor keeps evaluating, also
+    after f2's vehicle is replaced by a new node."""
+    import yaml
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from coord_ros.nodes.follower_node import FollowerNode
+    from coord_ros.nodes.monitor_node import MonitorNode
+    from coord_ros.nodes.vehicle_node import VehicleNode
+    doc = {'graph': 'leader_follower', 'dt': 0.01, 'duration': 1.0, 'vehicles': [
+        {'id': 'lead', 'model': 'unicycle', 'initial': [0.0, 0.0, 0.0]},
+        {'id': 'f1', 'model': 'unicycle', 'leader': 'lead', 'initial': [-1.5, 0.0, 0.0]},
+        {'id': 'f2', 'model': 'unicycle', 'leader': 'f1', 'initial': [-3.0, 0.0, 0.0]}],
+        'constraints': [
+            {'type': 'distance_band', 'name': 'b1', 'between': ['lead', 'f1'], 'lower': 1.0,
+             'upper': 2.0},
+            {'type': 'distance_band', 'name': 'b2', 'between': ['f1', 'f2'], 'lower': 1.0,
+             'upper': 2.0}]}
+    path = tmp_path / 'chain.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    os.environ['ROS_DOMAIN_ID'] = str(private_domain(11))
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    nodes = []
+    try:
+        scen = Parameter('scenario_file', value=str(path))
+        for vid, initial in (('f1', [-1.5, 0.0, 0.0]), ('f2', [-3.0, 0.0, 0.0])):
+            nodes.append(FollowerNode(namespace=f'/{vid}', context=context, parameter_overrides=[
+                scen, Parameter('diagnostics_period', value=0.0)]))
+            nodes.append(VehicleNode(namespace=f'/{vid}', context=context,
+                                     parameter_overrides=[Parameter('initial_state',
+                                                                    value=initial)]))
+        monitor = MonitorNode(namespace='/coord', context=context, parameter_overrides=[scen])
+        probe = rclpy.create_node('probe', context=context)
+        nodes += [monitor, probe]
+        lead = probe.create_publisher(JointState, '/lead/state', 10)
+        diags, values = [], []
+        probe.create_subscription(DiagnosticArray, '/diagnostics',
+                                  lambda m: diags.extend((time.monotonic(), s)
+                                                         for s in m.status), 200)
+        probe.create_subscription(JointState, '/coord/constraints',
+                                  lambda m: values.append(time.monotonic()), 200)
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        for node in nodes:
+            executor.add_node(node)
+
+        def run(seconds, leader_on):
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                if leader_on:
+                    msg = JointState()
+                    msg.header.stamp = probe.get_clock().now().to_msg()
+                    msg.position, msg.velocity = [0.0, 0.0, 0.0], [0.3, 0.0, 0.0]
+                    lead.publish(msg)
+                executor.spin_once(timeout_sec=0.005)
+        run(2.0, True)
+        silent = time.monotonic()
+        run(1.0, False)
+
+        def levels(name, after):
+            return [s.level for t, s in diags if s.name == name and t > after + 0.3]
+        assert DiagnosticStatus.STALE in levels('coord_ros/f1/follower', silent)
+        f2 = levels('coord_ros/f2/follower', silent)
+        assert f2 and all(lv == DiagnosticStatus.OK for lv in f2)
+        # the monitor picks up a restarted vehicle without a restart of its own
+        old = next(n for n in nodes if isinstance(n, VehicleNode) and n.vid == 'f2')
+        executor.remove_node(old)
+        old.destroy_node()
+        nodes.remove(old)
+        new = VehicleNode(namespace='/f2', context=context, parameter_overrides=[
+            Parameter('initial_state', value=[-2.5, 0.1, 0.0])])
+        nodes.append(new)
+        executor.add_node(new)
+        restarted = time.monotonic()
+        run(1.0, True)
+        assert sum(t > restarted + 0.5 for t in values) > 10
+        assert abs(monitor.latest['f2'][0][0] - new.p[0]) < 0.3
+        executor.shutdown()
+    finally:
+        for node in nodes:
+            try:
+                node.destroy_node()
+            except Exception:
+                pass
+        rclpy.shutdown(context=context)
