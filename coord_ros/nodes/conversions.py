@@ -42,18 +42,24 @@ def state_message(model, p, pdot, stamp_ns, frame_id):
     return msg
 
 
+def _named_vector(msg, names, what, kind):
+    """``msg.position`` as a finite array matching ``names`` (``msg.name`` may be empty)."""
+    if len(msg.position) != len(names):
+        raise MessageRejected(f'{what} has {len(msg.position)} values, the {kind} model has '
+                              f'{len(names)} ({", ".join(names)})')
+    if msg.name and list(msg.name) != list(names):
+        raise MessageRejected(f'{what} names {list(msg.name)} differ from the model names '
+                              f'{list(names)}')
+    values = np.array(msg.position, dtype=float)
+    if not np.all(np.isfinite(values)):
+        raise MessageRejected(f'{what} has a non-finite value')
+    return values
+
+
 def read_state(msg, model):
     """``(p, pdot or None, stamp_ns)`` from a ``state`` message, or :class:`MessageRejected`."""
     n = model.n_states
-    if len(msg.position) != n:
-        raise MessageRejected(f'state has {len(msg.position)} positions, the {model.kind} '
-                              f'model has {n} states')
-    if msg.name and list(msg.name) != list(model.state_names):
-        raise MessageRejected(f'state names {list(msg.name)} differ from the model states '
-                              f'{list(model.state_names)}')
-    p = np.array(msg.position, dtype=float)
-    if not np.all(np.isfinite(p)):
-        raise MessageRejected('state has a non-finite position')
+    p = _named_vector(msg, model.state_names, 'state', model.kind)
     pdot = None
     if len(msg.velocity):
         if len(msg.velocity) != n:
@@ -96,16 +102,8 @@ def inputs_message(model, u, stamp_ns):
 
 def read_inputs(msg, model):
     """``(u, stamp_ns)`` from a ``cmd_inputs`` message, or :class:`MessageRejected`."""
-    if len(msg.position) != model.n_inputs:
-        raise MessageRejected(f'command has {len(msg.position)} inputs, the {model.kind} '
-                              f'model has {model.n_inputs} ({", ".join(model.input_names)})')
-    if msg.name and list(msg.name) != list(model.input_names):
-        raise MessageRejected(f'command names {list(msg.name)} differ from the model inputs '
-                              f'{list(model.input_names)}')
-    u = np.array(msg.position, dtype=float)
-    if not np.all(np.isfinite(u)):
-        raise MessageRejected('command has a non-finite input')
-    return u, stamp_to_ns(msg.header.stamp)
+    return (_named_vector(msg, model.input_names, 'command', model.kind),
+            stamp_to_ns(msg.header.stamp))
 
 
 def has_twist_command(model):
