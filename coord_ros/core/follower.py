@@ -15,7 +15,6 @@ import time
 
 import numpy as np
 
-from coord_ros.core.angles import wrap
 from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.motion import BARRIER, build_motion_problem, Motion, solve_motion
 
@@ -58,11 +57,7 @@ class FollowerProgram:
         self.row_names = tuple(names)
         self.ineq_names = tuple(n for n, e in zip(names, is_eq) if not e)
         self._eq = np.array(is_eq, dtype=bool)
-        self._in = ~self._eq
-        self._kgain = np.array(kgain)
-        self._margin = np.array(marg)
         rows = len(names)
-        self._m = m
         self._lower = np.concatenate([np.clip(vehicle.input_lower, -_BIG, _BIG),
                                       np.full(rows, -_BIG)])
         self._upper = np.concatenate([np.clip(vehicle.input_upper, -_BIG, _BIG),
@@ -71,7 +66,6 @@ class FollowerProgram:
         self._sense[m:][self._eq] = 5
         self._reg = options.regularization * np.eye(m)
         self._columns = {vid: slice(0, m)}
-        self._n = self.model.n_states
         self._nagumo_tol = options.active_tol
         self._nagumo = options.mode != BARRIER
         self._has_eq = bool(np.any(self._eq))
@@ -79,8 +73,7 @@ class FollowerProgram:
         self._drift_free = getattr(self.model, 'drift_free', False)
         gram = getattr(self.model, 'constant_gram', None)
         self._gram = None if gram is None else np.asarray(gram) + self._reg
-        self._kgain_l, self._margin_l = list(kgain), list(marg)
-        self._eq_l = list(is_eq)
+        self._kgain, self._margin, self._is_eq = kgain, marg, is_eq   # per row, as floats
         self._upper_rows = self._upper[m:]
         self._lower_rows = self._lower[m:]
         if self._direct:
@@ -103,7 +96,7 @@ class FollowerProgram:
         f0l = None if self._drift_free else f0.tolist()
         lvl = leader_velocity.tolist() if leader is not None else None
         G_rows, upper, lower = [], self._upper_rows, self._lower_rows
-        gains, margins, is_eq = self._kgain_l, self._margin_l, self._eq_l
+        gains, margins, is_eq = self._kgain, self._margin, self._is_eq
         nagumo, tol = self._nagumo, -self._nagumo_tol
         r = 0
         for c, first in self._items:
@@ -155,33 +148,3 @@ class FollowerProgram:
                                        {self.vid: np.asarray(nom, dtype=float)}, self.options,
                                        known)
         return solve_motion(problem, self.options)
-
-
-def pursuit_nominal(leader_model, model, distance, gains):
-    """A closure for :class:`FollowerProgram`: the pursuit of :func:`~.nominal.pursuit`
-    with the state indices resolved once."""
-    ix, iy = model.index('x'), model.index('y')
-    lx, ly = leader_model.index('x'), leader_model.index('y')
-    ith = model.index('theta') if 'theta' in model.state_names else None
-    n = model.n_states
-    kp, kh = gains.position, gains.heading
-
-    def nominal(p, p_leader, v_leader, t):
-        ax, ay = p_leader[lx] - p[ix], p_leader[ly] - p[iy]
-        r = math.hypot(ax, ay)
-        out = [0.0] * n
-        k = kp * (1.0 - distance / r) if r > 1e-9 else 0.0
-        out[ix] = v_leader[lx] + k * ax
-        out[iy] = v_leader[ly] + k * ay
-        if ith is not None and r > 1e-9:
-            out[ith] = kh * wrap(math.atan2(ay, ax) - p[ith])
-        return out
-    return nominal
-
-
-def input_nominal_fn(model, u_nom):
-    """A closure for :class:`FollowerProgram`: ``f0 + F u_nom(t)``."""
-    def nominal(p, p_leader, v_leader, t):
-        f0, F = model.vector_fields(p)
-        return f0 + F @ u_nom(t)
-    return nominal

@@ -13,9 +13,9 @@ from coord_ros.core.active_set import ACTIVE_TOL
 from coord_ros.core.centralized import nominal_inputs
 from coord_ros.core.constraints import Distance, DistanceBand, RelativePosition
 from coord_ros.core.feasibility import check
-from coord_ros.core.follower import FollowerProgram, input_nominal_fn, pursuit_nominal
+from coord_ros.core.follower import FollowerProgram
 from coord_ros.core.motion import MotionOptions
-from coord_ros.core.nominal import PursuitGains
+from coord_ros.core.nominal import make_input_nominal, make_pursuit, PursuitGains
 from coord_ros.core.system import follower_system
 
 
@@ -44,14 +44,14 @@ def make_follower_step(task, vid, options=MotionOptions(), gains=PursuitGains())
 
     Call it as ``step(states, leader_velocity, t) -> Motion``: ``states`` maps the vehicle and
     its leader to their states, ``leader_velocity`` is the leader's ``p'`` (None for a root).
-    A follower without nominal inputs pursues its leader (:func:`~.nominal.pursuit`).
+    A follower without nominal inputs pursues its leader (:func:`~.nominal.make_pursuit`).
     """
     vehicle = task.by_id[vid]
     if vehicle.leader is not None and not vehicle.nominal:
-        nominal = pursuit_nominal(task.by_id[vehicle.leader].model, vehicle.model,
-                                  pursuit_distance(task, vid), gains)
+        nominal = make_pursuit(task.by_id[vehicle.leader].model, vehicle.model,
+                               pursuit_distance(task, vid), gains)
     else:
-        nominal = input_nominal_fn(vehicle.model, nominal_inputs(vehicle))
+        nominal = make_input_nominal(vehicle.model, nominal_inputs(vehicle))
     return FollowerProgram(task, vid, options, nominal)
 
 

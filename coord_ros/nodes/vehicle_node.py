@@ -99,9 +99,11 @@ class VehicleNode(Node):
         self.pub_next = (self.create_publisher(JointState, 'lockstep/next_state', STATE_QOS)
                          if self.lockstep else None)
         self.pub_odom = self.create_publisher(Odometry, 'odom', 10)
-        self.create_subscription(JointState, 'cmd_inputs', self.on_inputs, STATE_QOS)
+        self.create_subscription(JointState, 'cmd_inputs',
+                                 lambda m: self.on_command(cv.read_inputs, m), STATE_QOS)
         if cv.has_twist_command(self.model):
-            self.create_subscription(TwistStamped, 'cmd_vel', self.on_twist, STATE_QOS)
+            self.create_subscription(TwistStamped, 'cmd_vel',
+                                     lambda m: self.on_command(cv.read_twist, m), STATE_QOS)
         if self.lockstep:
             self.k = 0
             self.u_k = None
@@ -144,24 +146,16 @@ class VehicleNode(Node):
         return make_follower_step(task, self.vid, MotionOptions())
 
     # commands ------------------------------------------------------------------------------
-    def on_inputs(self, msg):
+    def on_command(self, read, msg):
+        """A ``cmd_inputs`` or ``cmd_vel`` message, read by ``read``; bad ones are counted."""
         try:
-            u, stamp = cv.read_inputs(msg, self.model)
+            u, stamp = read(msg, self.model)
         except cv.MessageRejected as exc:
-            return self._reject(exc)
+            self.rejected += 1
+            self.get_logger().warning(f'rejected command #{self.rejected}: {exc}',
+                                      throttle_duration_sec=2.0)
+            return
         self._command(u, stamp)
-
-    def on_twist(self, msg):
-        try:
-            u, stamp = cv.read_twist(msg, self.model)
-        except cv.MessageRejected as exc:
-            return self._reject(exc)
-        self._command(u, stamp)
-
-    def _reject(self, exc):
-        self.rejected += 1
-        self.get_logger().warning(f'rejected command #{self.rejected}: {exc}',
-                                  throttle_duration_sec=2.0)
 
     def _command(self, u, stamp):
         if self.root_step is not None:
