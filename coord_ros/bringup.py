@@ -2,13 +2,16 @@
 
 One ``vehicle_node`` per vehicle (namespace ``/<id>``), one ``follower_node`` per follower of a
 leader-follower tree, one ``monitor_node`` (namespace ``/coord``). Every node is its own process
-(default) or all share this process and one executor (``composed``; single-threaded by
-default: rclpy 7.1's multi-threaded executor is about 5x slower here, see BENCHMARKS.md). This
-process also runs the *supervisor* node (``/coord/supervisor``), which
+(default) or all share this process and one executor (``composed``; coord_ros's single-
+threaded :class:`~coord_ros.nodes.executor.LeanExecutor` by default, rclpy's single- or
+multi-threaded executor on request; see BENCHMARKS.md). This process also runs the
+*supervisor* node (``/coord/supervisor``), which
 
-* in lock-step mode publishes ``/clock`` and advances it by ``dt`` only when every vehicle has
-  published its committed state for the current step (re-publishing the current tick every
-  ``HEARTBEAT`` seconds until then, so a lost message only delays a step);
+* in lock-step mode publishes ``/clock`` (every node runs with ``use_sim_time``) and advances
+  it by ``dt`` only when the monitor has evaluated every vehicle's committed state of the
+  current step, which each vehicle publishes only once its follower's command for that step
+  arrived (re-sending the current tick after ``HEARTBEAT`` seconds without progress, so a
+  lost message only delays a step);
 * records the coord topics into a rosbag2 bag (MCAP) when asked;
 * collects the monitor's constraint values and the followers' diagnostics for the summary.
 
@@ -103,6 +106,9 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
     specs.append(NodeSpec('monitor', '/coord', 'monitor', {
         'scenario_file': path, 'rate_hz': min(rate, 100.0), 'lockstep': bool(lockstep),
         'dt': float(scenario.dt), 'time_origin': float(time_origin)}))
+    if lockstep:                        # every node's clock follows /clock
+        for spec in specs:
+            spec.parameters['use_sim_time'] = True
     return specs
 
 
@@ -127,6 +133,7 @@ class RunResult:
     statuses: dict = field(default_factory=dict)
     problems: list = field(default_factory=list)
     recorded: dict = field(default_factory=dict)
+    handshake: float = None            # lock-step: seconds until tick 0 was answered
     repeats: int = 0
 
 
@@ -160,7 +167,7 @@ def check_supported(scenario):
 
 def run(scenario, scenario_path, duration=None, record=None, lockstep=False, domain_id=None,
         composed=False, localhost=True, rate_hz=None, log=print, startup_timeout=None,
-        executor_kind='single', faults=None):
+        executor_kind='lean', faults=None):
     """Start, supervise and stop a scenario's graph; returns a :class:`RunResult`."""
     check_supported(scenario)
     env = _ros_environment(domain_id, localhost)
@@ -225,6 +232,11 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
             time.sleep(0.005)
             supervisor.tick()
             _check_children(children, result)
+        # lock-step: timed from the moment every node answered tick 0 (until then discovery
+        # is still matching readers and tick 0 is re-sent; that time is reported apart)
+        if lockstep and supervisor.first_done is not None:
+            result.handshake = supervisor.first_done - t0
+            t0 = supervisor.first_done
         result.wall_time = time.monotonic() - t0
         if stop['signal'] is not None:
             log(f'coord bringup: {signal.Signals(stop["signal"]).name}: stopping')
@@ -258,13 +270,17 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
 
 
 def _make_executor(kind):
-    """``single`` (default): rclpy's SingleThreadedExecutor. ``multi``: MultiThreadedExecutor,
-    which in rclpy 7.1 (Jazzy) runs this graph about 5x slower (ros2/rclpy#1452; measured in
-    BENCHMARKS.md)."""
+    """``lean`` (default): :class:`coord_ros.nodes.executor.LeanExecutor`, about twice as fast
+    as rclpy's SingleThreadedExecutor here. ``single``: rclpy's SingleThreadedExecutor.
+    ``multi``: rclpy's MultiThreadedExecutor, which in rclpy 7.1 (Jazzy) runs this graph about
+    5x slower than ``single`` (ros2/rclpy#1452). Measured in BENCHMARKS.md."""
     from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
     if kind == 'multi':
         return MultiThreadedExecutor(num_threads=2)
-    return SingleThreadedExecutor()
+    if kind == 'single':
+        return SingleThreadedExecutor()
+    from coord_ros.nodes.executor import LeanExecutor
+    return LeanExecutor()
 
 
 def _spin(executor):
@@ -317,8 +333,12 @@ def _stop_children(children, result):
 
 def summary_lines(scenario, result):
     """The human summary printed at the end of a run."""
-    lines = [f'{scenario.name}: {result.steps} steps in {result.wall_time:.2f} s'
-             + (f' ({result.repeats} lock-step ticks re-sent)' if result.repeats else '')]
+    head = f'{scenario.name}: {result.steps} steps in {result.wall_time:.2f} s'
+    if result.handshake is not None and result.steps > 1 and result.wall_time > 0:
+        speed = (result.steps - 1) * scenario.dt / result.wall_time
+        head += (f' after tick 0 ({speed:.2f}x real time; every node answered tick 0 '
+                 f'{result.handshake:.2f} s after the start)')
+    lines = [head + (f' ({result.repeats} lock-step ticks re-sent)' if result.repeats else '')]
     for c in scenario.task.constraints:
         worst = max((result.worst.get(n, float('nan')) for n in c.row_names), default=0.0)
         lines.append(f'  {c.name:<28s} {c.kind:<10s} max violation {worst:.3g} {c.units}')

@@ -64,8 +64,9 @@ def _parser():
                    help='fault injection: delay leader states by S seconds')
     p.add_argument('--jitter', type=float, default=0.0, metavar='S',
                    help='fault injection: extra random delay up to S seconds')
-    p.add_argument('--executor', choices=('single', 'multi'), default='single',
-                   help='executor of --composed (multi: rclpy MultiThreadedExecutor)')
+    p.add_argument('--executor', choices=('lean', 'single', 'multi'), default='lean',
+                   help='executor of --composed and of this process: lean (the one the '
+                   'node processes use), single or multi (the rclpy executors)')
 
     p = sub.add_parser('sweep', help='simulate sampled initial states in parallel')
     p.add_argument('scenario', help='scenario YAML file')

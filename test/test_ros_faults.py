@@ -1,6 +1,7 @@
 """Faults a follower survives (part of issue 4): a silent leader, malformed messages.
 
-Nodes run in this test's process on one executor, in a private domain, localhost only.
+Nodes run in this test's process on one executor (the LeanExecutor the node processes use),
+in a private domain, localhost only.
 """
 import math
 import os
@@ -10,6 +11,7 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
+from coord_ros.nodes.executor import LeanExecutor  # noqa: E402
 from ros_helpers import private_domain, SCEN  # noqa: E402
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
@@ -30,7 +32,7 @@ def graph():
     vehicle = VehicleNode(namespace='/follower1', context=context, parameter_overrides=[
         Parameter('initial_state', value=[-1.5, 0.5, -0.32175])])
     probe = rclpy.create_node('probe', context=context)
-    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor = LeanExecutor(context=context)
     for node in (follower, vehicle, probe):
         executor.add_node(node)
     yield {'follower': follower, 'probe': probe, 'executor': executor}
@@ -133,7 +135,7 @@ def test_injected_drops_and_delays_reach_the_follower():
             Parameter('fault_delay', value=0.2), Parameter('fault_seed', value=1)])
         probe = rclpy.create_node('probe', context=context)
         pub = probe.create_publisher(JointState, '/leader/state', 10)
-        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor = LeanExecutor(context=context)
         executor.add_node(follower)
         executor.add_node(probe)
         end = time.monotonic() + 1.5
@@ -223,7 +225,7 @@ def test_infeasible_step_keeps_the_vehicle_safe_and_names_the_conflict(tmp_path)
         probe.create_subscription(DiagnosticArray, '/diagnostics',
                                   lambda m: diags.extend(m.status), 100)
         probe.create_subscription(TwistStamped, '/slow/cmd_vel', cmds.append, 100)
-        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor = LeanExecutor(context=context)
         executor.add_node(follower)
         executor.add_node(probe)
         end = time.monotonic() + 2.0
@@ -293,7 +295,7 @@ def test_a_silent_root_stops_its_follower_and_the_next_one_reacts_in_turn(tmp_pa
                                                          for s in m.status), 200)
         probe.create_subscription(JointState, '/coord/constraints',
                                   lambda m: values.append(time.monotonic()), 200)
-        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor = LeanExecutor(context=context)
         for node in nodes:
             executor.add_node(node)
 

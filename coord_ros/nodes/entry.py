@@ -1,7 +1,7 @@
 """The ``main`` of every node executable (the Jazzy demo-node pattern), in one place.
 
 Bad parameters or a bad scenario end the process with a one-line message and exit code 2,
-never a traceback; Ctrl-C ends it cleanly with 0.
+never a traceback; Ctrl-C ends it cleanly with 0. Spins with :class:`LeanExecutor`.
 """
 import sys
 
@@ -10,6 +10,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 
 from coord_ros.core.errors import CoordError
+from coord_ros.nodes.executor import LeanExecutor
 
 
 def run_node(factory, label, args=None):
@@ -17,7 +18,7 @@ def run_node(factory, label, args=None):
     node = None
     try:
         node = factory()
-        rclpy.spin(node)
+        rclpy.spin(node, executor=LeanExecutor())
     except (CoordError, ParameterException, ValueError) as exc:
         print(f'{label}: error: {exc}', file=sys.stderr)
         return 2

@@ -15,20 +15,19 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 import numpy as np
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from coord_ros.core.errors import CoordError
 from coord_ros.core.leader_follower import make_follower_step
 from coord_ros.core.scenario import load_scenario
 from coord_ros.nodes import conversions as cv
+from coord_ros.nodes.base import CoordNode, require_sim_time, STATE_QOS
 from coord_ros.nodes.diagnostics import LEVELS, status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
-from coord_ros.nodes.vehicle_node import STATE_QOS
 
 
-class FollowerNode(Node):
+class FollowerNode(CoordNode):
     """One follower's controller: leader state + own state in, command out."""
 
     def __init__(self, vehicle_id=None, scenario_file=None, **kwargs):
@@ -48,6 +47,8 @@ class FollowerNode(Node):
                                    'diagnostics (and on every status change)', low=0.0)
         self.lockstep = declare(self, 'lockstep', False, 'compute once per /clock tick',
                                 read_only=True)
+        if self.lockstep:
+            require_sim_time(self)
         self.trigger = declare(self, 'trigger', 'leader', 'free-running: compute on each new '
                                'leader state (leader: lowest latency) or on the timer (timer)',
                                read_only=True)

@@ -14,7 +14,6 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Point
 import numpy as np
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -22,13 +21,13 @@ from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.errors import CoordError
 from coord_ros.core.scenario import load_scenario
 from coord_ros.nodes import conversions as cv
+from coord_ros.nodes.base import CoordNode, require_sim_time, STATE_QOS
 from coord_ros.nodes.diagnostics import status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
-from coord_ros.nodes.vehicle_node import STATE_QOS
 
 
-class MonitorNode(Node):
+class MonitorNode(CoordNode):
     """Every constraint's value and margin, from every vehicle's ``state``."""
 
     def __init__(self, scenario_file=None, **kwargs):
@@ -44,6 +43,8 @@ class MonitorNode(Node):
                                 'violation [row units]', low=0.0)
         self.lockstep = declare(self, 'lockstep', False, 'evaluate once per complete set of '
                                 'states with one stamp', read_only=True)
+        if self.lockstep:
+            require_sim_time(self)
         self.frame_id = declare(self, 'frame_id', 'map', 'frame of the markers')
         self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
                                    't = 0 (as given to the vehicles)', low=0.0, read_only=True)
@@ -61,6 +62,8 @@ class MonitorNode(Node):
         self.rejected = 0
         self.last_stamp = None
         self.pending = {}              # lock-step: stamp -> {id: committed state}
+        self.repeated = set()          # lock-step: ids that re-sent the last evaluated stamp
+        self.last_msg = None
         self.last_diag = 0.0
         for v in self.task.vehicles:
             self.create_subscription(JointState, f'/{v.id}/state',
@@ -88,6 +91,11 @@ class MonitorNode(Node):
         if self.lockstep:
             # one evaluation per step, once every vehicle committed that step
             if self.last_stamp is not None and stamp <= self.last_stamp:
+                if stamp == self.last_stamp:        # a re-sent tick: answer it once more
+                    self.repeated.add(vid)
+                    if len(self.repeated) == len(self.task.ids) and self.last_msg is not None:
+                        self.repeated.clear()
+                        self.pub.publish(self.last_msg)
                 return
             group = self.pending.setdefault(stamp, {})
             group[vid] = (p, pdot, stamp)
@@ -96,6 +104,7 @@ class MonitorNode(Node):
                 for s in [s for s in self.pending if s <= stamp]:
                     del self.pending[s]
                 self.last_stamp = stamp
+                self.repeated.clear()
                 self.evaluate(stamp)
 
     def evaluate(self, stamp=None):
@@ -131,6 +140,7 @@ class MonitorNode(Node):
         msg.velocity = [float(v) for v in np.where(self.is_eq, -np.abs(values), -values)]
         msg.effort = [float(v) for v in self.violations]
         self.pub.publish(msg)
+        self.last_msg = msg
         now = time.monotonic()
         if now - self.last_diag >= 1.0:
             self.last_diag = now

@@ -7,16 +7,18 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 import numpy as np
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from coord_ros.core.constraints import EQUALITY
 from coord_ros.nodes import conversions as cv
-from coord_ros.nodes.vehicle_node import STATE_QOS
+from coord_ros.nodes.base import CoordNode, STATE_QOS
 
 HEARTBEAT = 0.25
+#: tick 0 is re-sent sooner: until discovery has matched every reader, the first messages on a
+#: link can be lost (volatile durability); later ticks only stall if a message is lost
+HEARTBEAT_FIRST = 0.05
 
 
 def coord_topics(task, lockstep):
@@ -36,7 +38,7 @@ def coord_topics(task, lockstep):
     return topics
 
 
-class Supervisor(Node):
+class Supervisor(CoordNode):
     def __init__(self, scenario, lockstep, record, duration):
         super().__init__('supervisor', namespace='/coord')
         self.task = scenario.task
@@ -48,19 +50,20 @@ class Supervisor(Node):
         self.steps = 0
         self.started = None
         self.stopped = False
-        self.repeats = 0               # lock-step ticks re-published after HEARTBEAT
+        self.repeats = 0               # lock-step ticks after 0 re-published after HEARTBEAT
+        self.first_done = None         # lock-step: when every node had answered tick 0
         self.lock = threading.Lock()
         self.last_clock = 0.0
-        self.committed = {}            # vid -> last committed stamp
+        self.offset = 0                # ns added to the current tick's time (see _publish_clock)
+        self.evaluated = -1            # stamp of the newest /coord/constraints
         self.rows = [n for c in self.task.constraints for n in c.row_names]
         self.row_eq = np.array([c.kind == EQUALITY for c in self.task.constraints
                                 for _ in c.row_names])
         self._worst = np.zeros(len(self.rows))
         self.monitor_messages = 0
         self._statuses = {}
-        for v in self.task.vehicles:
-            self.create_subscription(JointState, f'/{v.id}/state',
-                                     lambda m, vid=v.id: self.on_state(vid, m), STATE_QOS)
+        # a step is complete when the monitor has evaluated every vehicle's committed state
+        # of it: one message a step instead of one per vehicle
         self.create_subscription(JointState, '/coord/constraints', self.on_constraints,
                                  STATE_QOS)
         self.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 50)
@@ -86,7 +89,7 @@ class Supervisor(Node):
                 return False
             followers = sum(1 for w in self.task.vehicles if w.leader == v.id)
             own = any(s.kind == 'follower' and s.namespace == f'/{v.id}' for s in specs)
-            expected = followers + 2 + (1 if self.recorder else 0)     # + monitor, supervisor
+            expected = followers + 1 + (1 if self.recorder else 0)     # + monitor
             own_topic = f'/{v.id}/lockstep/next_state' if self.lockstep else f'/{v.id}/state'
             if own and not self.lockstep:
                 expected += 1
@@ -94,7 +97,8 @@ class Supervisor(Node):
                 return False
             if own and self.lockstep and self.count_subscribers(own_topic) < 1:
                 return False
-        if self.lockstep and self.count_subscribers('/clock') < len(self.task.vehicles):
+        # lock-step: every node's clock (use_sim_time) listens to /clock
+        if self.lockstep and self.count_subscribers('/clock') < len(specs):
             return False
         return self.count_publishers('/coord/constraints') >= 1
 
@@ -105,8 +109,13 @@ class Supervisor(Node):
             self._publish_clock()
 
     def _publish_clock(self, repeat=False):
-        self.repeats += repeat
-        self.pub_clock.publish(Clock(clock=cv.ns_to_stamp(int(round(self.k * self.dt * 1e9)))))
+        """Tick ``k`` at ``k dt``; a re-sent tick (and tick 0, after the clock's initial 0) one
+        nanosecond later than the previous send, so that every node's clock sees it as a
+        forward jump (what the vehicles step on) and sim time never runs backwards."""
+        self.offset = self.offset + 1 if repeat else int(self.k == 0)
+        self.repeats += repeat and self.k > 0
+        ns = int(round(self.k * self.dt * 1e9)) + self.offset
+        self.pub_clock.publish(Clock(clock=cv.ns_to_stamp(ns)))
         self.last_clock = time.monotonic()
 
     def stop(self):
@@ -122,13 +131,15 @@ class Supervisor(Node):
             return
         with self.lock:
             stamp = int(round(self.k * self.dt * 1e9))
-            if all(self.committed.get(v) == stamp for v in self.task.ids):
+            if self.evaluated == stamp:
                 self.steps = self.k + 1
+                if self.k == 0:
+                    self.first_done = time.monotonic()
                 if self.k >= self.n_steps:
                     return
                 self.k += 1
                 self._publish_clock()
-            elif time.monotonic() - self.last_clock > HEARTBEAT:
+            elif time.monotonic() - self.last_clock > (HEARTBEAT if self.k else HEARTBEAT_FIRST):
                 self._publish_clock(repeat=True)
 
     def done(self):
@@ -139,19 +150,17 @@ class Supervisor(Node):
         return time.monotonic() - self.started >= self.duration
 
     # collecting --------------------------------------------------------------------------
-    def on_state(self, vid, msg):
-        if len(msg.velocity):
-            self.committed[vid] = cv.stamp_to_ns(msg.header.stamp)
-            if self.lockstep:
-                self.tick()
-
     def on_constraints(self, msg):
         if list(msg.name) != self.rows:
             return
+        if self.lockstep:
+            self.evaluated = cv.stamp_to_ns(msg.header.stamp)
         values = np.asarray(msg.position, dtype=float)
         viol = np.where(self.row_eq, np.abs(values), np.maximum(values, 0.0))
         self._worst = np.fmax(self._worst, np.nan_to_num(viol, nan=0.0))
         self.monitor_messages += 1
+        if self.lockstep:
+            self.tick()
 
     def on_diagnostics(self, msg):
         for status in msg.status:

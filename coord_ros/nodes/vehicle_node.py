@@ -8,17 +8,17 @@ A root vehicle with ``reference`` formulas drives itself: its inputs keep the re
 equalities (the same core step as the offline simulator's root).
 
 Free-running (default): a wall-time timer at ``rate_hz`` integrates over the elapsed time.
-Lock-step (``lockstep: true``): each ``/clock`` tick of one period ``dt`` advances the state
-by exactly ``dt`` with the command stamped for the previous tick; a tick equal to the current
-one re-publishes (so a lost message is recovered). A follower's vehicle also announces the
-state of the next tick on ``lockstep/next_state`` as soon as its command arrives.
+Lock-step (``lockstep: true``, which implies ``use_sim_time: true``): each ``/clock`` tick of
+one period ``dt`` advances the state by exactly ``dt`` with the command stamped for the previous
+tick; the same tick again (re-sent a few nanoseconds later) re-publishes, so a lost message is
+recovered. A follower's vehicle also announces the state of the next tick on
+``lockstep/next_state`` as soon as its command arrives.
 """
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 import numpy as np
-from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
+from rclpy.clock import JumpThreshold
+from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
 
 from coord_ros.core.constraints import InputReference
@@ -29,13 +29,12 @@ from coord_ros.core.models import make_model
 from coord_ros.core.motion import MotionOptions
 from coord_ros.core.task import LEADER_FOLLOWER, Task, Vehicle
 from coord_ros.nodes import conversions as cv
+from coord_ros.nodes.base import CoordNode, require_sim_time, STATE_QOS
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
 
-STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 
-
-class VehicleNode(Node):
+class VehicleNode(CoordNode):
     """One vehicle: parameters in, ``state``/``odom`` out, commands in."""
 
     def __init__(self, vehicle_id=None, **kwargs):
@@ -109,7 +108,13 @@ class VehicleNode(Node):
             self.u_k = None
             self.p_next = None
             self.u_early = None
-            self.create_subscription(Clock, '/clock', self.on_clock, STATE_QOS)
+            require_sim_time(self)
+            # the node's clock follows /clock (use_sim_time): each tick is a forward jump of
+            # it, so no second /clock subscription is needed
+            self._tick_handle = self.get_clock().create_jump_callback(
+                JumpThreshold(min_forward=Duration(nanoseconds=1), min_backward=None,
+                              on_clock_change=False),
+                post_callback=lambda jump: self.on_tick(self.get_clock().now().nanoseconds))
         else:
             self.t0_ns = None
             self.last_ns = None
@@ -190,8 +195,9 @@ class VehicleNode(Node):
             stamp = self._stamp(k)
         pdot = self.model.velocity(p, u)
         self.pub_state.publish(cv.state_message(self.model, p, pdot, stamp, self.frame_id))
-        self.pub_odom.publish(cv.odometry_message(self.model, p, pdot, stamp, self.frame_id,
-                                                  self.child_frame_id))
+        if self.pub_odom.get_subscription_count():    # built only for a reader (RViz, bag)
+            self.pub_odom.publish(cv.odometry_message(self.model, p, pdot, stamp,
+                                                      self.frame_id, self.child_frame_id))
         if self.lockstep and self.p_next is not None and self.root_step is None:
             self._publish_next(k + 1, self.p_next)
 
@@ -211,10 +217,12 @@ class VehicleNode(Node):
             self.u = self._root_inputs((now - self.t0_ns) * 1e-9)
         self._publish(None, self.p, self.u, stamp=now)
 
-    def on_clock(self, msg):
-        """Lock-step: a tick of ``k + 1`` advances (with the command of ``k``); a tick of ``k``
-        re-publishes what this vehicle has for ``k`` (a lost message is recovered)."""
-        k = int(round(cv.stamp_to_ns(msg.clock) / (self.dt * 1e9)))
+    def on_tick(self, now_ns):
+        """Lock-step: the clock reached ``now_ns``. A tick of ``k + 1`` advances (with the
+        command of ``k``); a tick of ``k`` again (the supervisor re-sends a stalled tick a few
+        nanoseconds later) re-publishes what this vehicle has for ``k``, so a lost message is
+        recovered."""
+        k = int(round(now_ns / (self.dt * 1e9)))
         if k == self.k + 1 and self.u_k is not None:
             self.p = self.p_next
             self.k, self.u_k, self.p_next = k, None, None

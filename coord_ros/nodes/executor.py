@@ -1,0 +1,225 @@
+"""A single-threaded executor that keeps its wait set between iterations.
+
+rclpy's ``SingleThreadedExecutor`` (7.1, Jazzy) rebuilds its wait set in Python on every
+iteration (every subscription, timer, service and guard condition of every node, each entered
+as a context manager), wraps every callback in a ``Task`` coroutine and triggers its own guard
+condition twice per callback, which forces a further rebuild. With the seven nodes of a
+composed three-unicycle graph that was about half of a lock-step run's time (BENCHMARKS.md).
+
+``LeanExecutor`` collects the entities once, holds their handles for as long as they are
+collected (so a node destroyed meanwhile is freed only when the collection is dropped), and
+collects again only when rclpy says something changed: a node added or removed, or an entity
+created or destroyed (rclpy then calls :meth:`wake`). Each iteration re-adds the handles to
+one reused ``rcl`` wait set, waits, and calls every ready callback directly, in node order:
+timers, subscriptions, services, clients, guard conditions, waitables. Callbacks run one at a
+time in the spinning thread, so callback groups need no bookkeeping; coroutine callbacks and
+tasks from :meth:`create_task` run as rclpy ``Task`` objects. An exception in a callback
+propagates out of :meth:`spin_once`, as in rclpy.
+
+This uses the wait-set binding that rclpy's own executors use
+(``rclpy.impl.implementation_singleton``); it is written against rclpy 7.1 (Jazzy).
+"""
+from contextlib import ExitStack
+import inspect
+
+from rclpy.executors import Executor, ExternalShutdownException, TimeoutObject
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.subscription import Subscription
+from rclpy.task import Task
+from rclpy.waitable import NumberOfEntities
+
+
+class _Collection:
+    """The entities of a set of nodes, their handles entered, and one wait set for them."""
+
+    def __init__(self, nodes, guards, context):
+        self.stack = ExitStack()
+        self.subs, self.timers, self.services, self.clients = {}, {}, {}, {}
+        self.guards, self.waitables = {}, []
+        try:
+            for node in nodes:
+                for sub in node.subscriptions:
+                    self.subs[self._enter(sub.handle)] = sub
+                for tmr in node.timers:
+                    self.timers[self._enter(tmr.handle)] = tmr
+                for srv in node.services:
+                    self.services[self._enter(srv.handle)] = srv
+                for cli in node.clients:
+                    self.clients[self._enter(cli.handle)] = cli
+                for gc in node.guards:
+                    self.guards[self._enter(gc.handle)] = gc
+                for waitable in node.waitables:
+                    self.stack.enter_context(waitable)
+                    self.waitables.append(waitable)
+            self.own_guards = [self._enter(gc.handle) for gc in guards]
+            self.stack.enter_context(context.handle)
+            count = NumberOfEntities(len(self.subs), len(self.guards) + len(self.own_guards),
+                                     len(self.timers), len(self.clients), len(self.services))
+            for waitable in self.waitables:
+                count += waitable.get_num_entities()
+            self.wait_set = _rclpy.WaitSet(
+                count.num_subscriptions, count.num_guard_conditions, count.num_timers,
+                count.num_clients, count.num_services, count.num_events, context.handle)
+        except BaseException:
+            self.stack.close()
+            raise
+
+    def _enter(self, handle):
+        self.stack.enter_context(handle)
+        return handle.pointer
+
+    def close(self):
+        self.stack.close()
+
+
+class LeanExecutor(Executor):
+    """Drop-in single-threaded executor with a persistent wait set (see the module text)."""
+
+    def __init__(self, *, context=None):
+        super().__init__(context=context)
+        self._collection = None
+        self._dirty = True
+
+    # rclpy calls these when the set of entities changes ------------------------------------
+    def wake(self):
+        self._dirty = True
+        super().wake()
+
+    def add_node(self, node):
+        self._dirty = True
+        return super().add_node(node)
+
+    def remove_node(self, node):
+        self._dirty = True
+        super().remove_node(node)
+
+    def shutdown(self, timeout_sec=None):
+        done = super().shutdown(timeout_sec)
+        self._drop()
+        return done
+
+    def _drop(self):
+        if self._collection is not None:
+            self._collection.close()
+            self._collection = None
+
+    # spinning ------------------------------------------------------------------------------
+    def spin_once(self, timeout_sec=None):
+        self._spin_once(timeout_sec)
+
+    def spin_once_until_future_complete(self, future, timeout_sec=None):
+        future.add_done_callback(lambda _: self.wake())
+        self._spin_once(timeout_sec, future.done)
+
+    def _spin_once(self, timeout_sec=None, condition=None):
+        if self._is_shutdown:
+            return
+        if not self._context.ok():
+            raise ExternalShutdownException()
+        self._run_tasks()
+        if self._dirty or self._collection is None:
+            self._drop()
+            self._dirty = False
+            self._collection = _Collection(self.get_nodes(), (self._guard, self._sigint_gc),
+                                           self._context)
+        col = self._collection
+        ws = col.wait_set
+        ws.clear_entities()
+        for sub in col.subs.values():
+            ws.add_subscription(sub.handle)
+        for tmr in col.timers.values():
+            ws.add_timer(tmr.handle)
+        for srv in col.services.values():
+            ws.add_service(srv.handle)
+        for cli in col.clients.values():
+            ws.add_client(cli.handle)
+        for gc in col.guards.values():
+            ws.add_guard_condition(gc.handle)
+        ws.add_guard_condition(self._guard.handle)
+        ws.add_guard_condition(self._sigint_gc.handle)
+        for waitable in col.waitables:
+            waitable.add_to_wait_set(ws)
+        if isinstance(timeout_sec, TimeoutObject):      # from spin_until_future_complete
+            timeout_sec = timeout_sec.timeout
+        timeout_ns = -1 if timeout_sec is None or timeout_sec < 0 else int(timeout_sec * 1e9)
+        ws.wait(timeout_ns)
+        if self._is_shutdown:
+            return
+        if not self._context.ok():
+            raise ExternalShutdownException()
+        if condition is not None and condition():
+            return
+        ready_waitables = [w for w in col.waitables if w.is_ready(ws)]
+        for ptr in ws.get_ready_entities('timer'):
+            tmr = col.timers.get(ptr)
+            if tmr is not None and tmr.handle.is_timer_ready():
+                tmr.handle.call_timer()
+                self._call(tmr.callback)
+        for ptr in ws.get_ready_entities('subscription'):
+            sub = col.subs.get(ptr)
+            if sub is None:
+                continue
+            msg_info = sub.handle.take_message(sub.msg_type, sub.raw)
+            if msg_info is None:
+                continue
+            if sub._callback_type is Subscription.CallbackType.MessageOnly:
+                self._call(sub.callback, msg_info[0])
+            else:
+                self._call(sub.callback, *msg_info)
+        for ptr in ws.get_ready_entities('service'):
+            srv = col.services.get(ptr)
+            if srv is None:
+                continue
+            request, header = srv.handle.service_take_request(srv.srv_type.Request)
+            if header is not None:
+                response = srv.callback(request, srv.srv_type.Response())
+                srv.send_response(response, header)
+        for ptr in ws.get_ready_entities('client'):
+            cli = col.clients.get(ptr)
+            if cli is None:
+                continue
+            header, response = cli.handle.take_response(cli.srv_type.Response)
+            if header is None:
+                continue
+            try:
+                future = cli.get_pending_request(header.request_id.sequence_number)
+            except KeyError:
+                continue                    # the request was cancelled
+            future._set_executor(self)
+            future.set_result(response)
+        for ptr in ws.get_ready_entities('guard_condition'):
+            gc = col.guards.get(ptr)
+            if gc is not None and gc.callback is not None:
+                self._call(gc.callback)
+        for waitable in ready_waitables:
+            data = waitable.take_data()
+            for future in waitable._futures:
+                future._set_executor(self)
+            self._run(Task(waitable.execute, (data,), executor=self))
+
+    def _call(self, callback, *args):
+        result = callback(*args)
+        if inspect.iscoroutine(result):
+            self._run(Task(result, executor=self))
+
+    def _run(self, task):
+        """Run a coroutine task until it waits; the rest runs from :meth:`_run_tasks`."""
+        task()
+        if task.done():
+            task.result()                   # raise its exception, if any
+        else:
+            with self._tasks_lock:
+                self._tasks.append((task, None, None))
+
+    def _run_tasks(self):
+        """Resume every pending task (``create_task``, unfinished coroutines) once, as rclpy's
+        executors do before each wait."""
+        with self._tasks_lock:
+            tasks = [t for t, _, _ in self._tasks if not t.done() and not t.executing()]
+        for task in tasks:
+            task()
+        with self._tasks_lock:
+            self._tasks = [entry for entry in self._tasks if not entry[0].done()]
+        for task in tasks:
+            if task.done():
+                task.result()               # raise its exception, if any
