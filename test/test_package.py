@@ -5,6 +5,8 @@ import subprocess
 import sys
 import xml.etree.ElementTree as ET
 
+import pytest
+
 ROOT = Path(__file__).parents[1]
 
 
@@ -72,3 +74,15 @@ def test_shipped_params_file_is_what_coord_params_writes(tmp_path):
     assert written == shipped
     assert set(shipped) == {'/leader/vehicle', '/follower1/vehicle', '/follower2/vehicle',
                             '/follower1/follower', '/follower2/follower', '/coord/monitor'}
+
+
+@pytest.mark.parametrize('lockstep', [False, True])
+def test_lockstep_parameters_put_every_node_on_sim_time(lockstep):
+    from coord_ros.bringup import node_specs
+    from coord_ros.core.scenario import load_scenario
+    scen = ROOT / 'config/scenarios/tree_twelve.yaml'
+    specs = node_specs(load_scenario(scen), scen, lockstep=lockstep)
+    assert len(specs) == 12 + 11 + 1
+    for spec in specs:
+        assert spec.parameters['lockstep'] is lockstep
+        assert spec.parameters.get('use_sim_time', False) is lockstep, spec.fqn

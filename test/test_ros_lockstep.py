@@ -142,3 +142,64 @@ def test_a_dying_node_stops_the_run_with_its_exit_code():
     assert proc.returncode == 1, out
     assert 'exited with code -9' in out
     assert wait_no_processes(domain) == []
+
+
+def test_a_lockstep_vehicle_runs_on_sim_time_and_steps_on_each_tick():
+    """lockstep implies use_sim_time; a tick advances by exactly dt, a re-sent tick (1 ns
+    later) repeats the state, a stale tick is ignored."""
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from coord_ros.nodes.executor import LeanExecutor
+    from coord_ros.nodes.vehicle_node import VehicleNode
+    os.environ['ROS_DOMAIN_ID'] = str(private_domain(9))
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    dt = 0.01
+    vehicle = VehicleNode(namespace='/leader', context=context, parameter_overrides=[
+        Parameter('lockstep', value=True), Parameter('dt', value=dt),
+        Parameter('reference', value=['v=1', 'omega=0'])])
+    probe = rclpy.create_node('probe', context=context)
+    executor = LeanExecutor(context=context)
+    executor.add_node(vehicle)
+    executor.add_node(probe)
+    states = []
+    probe.create_subscription(JointState, '/leader/state', states.append, 50)
+    clock = probe.create_publisher(Clock, '/clock', 50)
+
+    def spin(until, seconds=10.0):
+        end = time.monotonic() + seconds
+        while not until() and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+        return until()
+
+    def send(ns):
+        clock.publish(Clock(clock=rclpy.time.Time(nanoseconds=ns).to_msg()))
+    try:
+        assert vehicle.get_parameter('use_sim_time').value is True
+        assert vehicle.get_clock().ros_time_is_active
+        step = int(dt * 1e9)
+        assert spin(lambda: clock.get_subscription_count() >= 1)
+        # tick 0 is sent at 1 ns (a forward jump from the clock's initial 0), re-sent until
+        # the vehicle answers (discovery may drop the first ones)
+        sent = [0]
+
+        def resend_tick0():
+            sent[0] += 1
+            send(sent[0])
+            return len(states) >= 1
+        assert spin(resend_tick0, 10.0)
+        for ticks, ns in [(2, step), (3, 2 * step), (4, 2 * step + 1), (4, step + 5)]:
+            send(ns)
+            spin(lambda: len(states) >= ticks, 2.0)
+        spin(lambda: False, 0.2)
+        stamps = [s.header.stamp.sec * 10**9 + s.header.stamp.nanosec for s in states]
+        xs = [s.position[0] for s in states]
+        assert stamps[-4:] == [0, step, 2 * step, 2 * step]          # the repeat, no stale tick
+        assert xs[-4:] == pytest.approx([0.0, dt, 2 * dt, 2 * dt], abs=1e-12)   # v = 1 m/s
+    finally:
+        executor.shutdown()
+        vehicle.destroy_node()
+        probe.destroy_node()
+        rclpy.shutdown(context=context)
