@@ -167,6 +167,11 @@ def main():
                      '--duration', dur)
     steps, wall = steps_and_time(out)
     result['lockstep_composed_speed_x_real_time'] = round((steps - 1) * 0.01 / wall, 2)
+    out, _ = bringup('three_unicycles_leader_follower.yaml', '--lockstep', '--composed',
+                     '--executor', 'single', '--duration', dur)
+    steps, wall = steps_and_time(out)
+    result['lockstep_composed_rclpy_executor_speed_x_real_time'] = round(
+        (steps - 1) * 0.01 / wall, 2)
     out, _ = bringup('tree_twelve.yaml', '--lockstep', '--composed', '--duration', dur)
     steps, wall = steps_and_time(out)
     result['tree_twelve_lockstep_composed_speed_x_real_time'] = round((steps - 1) * 0.05 / wall,

@@ -10,7 +10,7 @@ multi-threaded executor on request; see BENCHMARKS.md). This process also runs t
 * in lock-step mode publishes ``/clock`` (every node runs with ``use_sim_time``) and advances
   it by ``dt`` only when the monitor has evaluated every vehicle's committed state of the
   current step, which each vehicle publishes only once its follower's command for that step
-  arrived (re-sending the current tick after ``HEARTBEAT`` seconds without progress, so a
+  arrived (re-sending the current tick after 20 typical step times without progress, so a
   lost message only delays a step);
 * records the coord topics into a rosbag2 bag (MCAP) when asked;
 * collects the monitor's constraint values and the followers' diagnostics for the summary.

@@ -21,7 +21,9 @@ This uses the wait-set binding that rclpy's own executors use
 """
 from contextlib import ExitStack
 import inspect
+import threading
 
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import Executor, ExternalShutdownException, TimeoutObject
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
@@ -30,28 +32,27 @@ from rclpy.waitable import NumberOfEntities
 
 
 class _Collection:
-    """The entities of a set of nodes, their handles entered, and one wait set for them."""
+    """The entities of a set of nodes, their handles entered (so that destroying one is
+    deferred until :meth:`close`), and one wait set sized for them."""
 
-    def __init__(self, nodes, guards, context):
+    def __init__(self, nodes, own_guards, context):
         self.stack = ExitStack()
         self.subs, self.timers, self.services, self.clients = {}, {}, {}, {}
         self.guards, self.waitables = {}, []
         try:
             for node in nodes:
-                for sub in node.subscriptions:
-                    self.subs[self._enter(sub.handle)] = sub
-                for tmr in node.timers:
-                    self.timers[self._enter(tmr.handle)] = tmr
-                for srv in node.services:
-                    self.services[self._enter(srv.handle)] = srv
-                for cli in node.clients:
-                    self.clients[self._enter(cli.handle)] = cli
-                for gc in node.guards:
-                    self.guards[self._enter(gc.handle)] = gc
+                for kind, entities in ((self.subs, node.subscriptions),
+                                       (self.timers, node.timers),
+                                       (self.services, node.services),
+                                       (self.clients, node.clients),
+                                       (self.guards, node.guards)):
+                    for entity in entities:
+                        if self._enter(entity.handle):
+                            kind[entity.handle.pointer] = entity
                 for waitable in node.waitables:
-                    self.stack.enter_context(waitable)
-                    self.waitables.append(waitable)
-            self.own_guards = [self._enter(gc.handle) for gc in guards]
+                    if self._enter(waitable):
+                        self.waitables.append(waitable)
+            self.own_guards = [gc for gc in own_guards if self._enter(gc.handle)]
             self.stack.enter_context(context.handle)
             count = NumberOfEntities(len(self.subs), len(self.guards) + len(self.own_guards),
                                      len(self.timers), len(self.clients), len(self.services))
@@ -65,8 +66,11 @@ class _Collection:
             raise
 
     def _enter(self, handle):
-        self.stack.enter_context(handle)
-        return handle.pointer
+        try:
+            self.stack.enter_context(handle)
+        except InvalidHandle:            # destroyed meanwhile: leave it out
+            return False
+        return True
 
     def close(self):
         self.stack.close()
@@ -79,8 +83,12 @@ class LeanExecutor(Executor):
         super().__init__(context=context)
         self._collection = None
         self._dirty = True
+        self._spinning = False          # True while a thread is inside spin_once
+        self._drop_lock = threading.Lock()
 
-    # rclpy calls these when the set of entities changes ------------------------------------
+    # rclpy calls these when the set of entities changes -------------------------------------
+    # (from any thread: they only mark the collection stale; the spinning thread rebuilds it,
+    # so handles in a wait are never released under it)
     def wake(self):
         self._dirty = True
         super().wake()
@@ -92,16 +100,20 @@ class LeanExecutor(Executor):
     def remove_node(self, node):
         self._dirty = True
         super().remove_node(node)
+        if not self._spinning:
+            self._drop()
 
     def shutdown(self, timeout_sec=None):
         done = super().shutdown(timeout_sec)
-        self._drop()
+        if not self._spinning:          # else the spinning thread drops it on its way out
+            self._drop()
         return done
 
     def _drop(self):
-        if self._collection is not None:
-            self._collection.close()
-            self._collection = None
+        with self._drop_lock:
+            if self._collection is not None:
+                self._collection.close()
+                self._collection = None
 
     # spinning ------------------------------------------------------------------------------
     def spin_once(self, timeout_sec=None):
@@ -112,8 +124,16 @@ class LeanExecutor(Executor):
         self._spin_once(timeout_sec, future.done)
 
     def _spin_once(self, timeout_sec=None, condition=None):
-        if self._is_shutdown:
-            return
+        self._spinning = True
+        try:
+            if not self._is_shutdown:
+                self._iterate(timeout_sec, condition)
+        finally:
+            self._spinning = False
+            if self._is_shutdown:
+                self._drop()
+
+    def _iterate(self, timeout_sec, condition):
         if not self._context.ok():
             raise ExternalShutdownException()
         self._run_tasks()
@@ -135,8 +155,8 @@ class LeanExecutor(Executor):
             ws.add_client(cli.handle)
         for gc in col.guards.values():
             ws.add_guard_condition(gc.handle)
-        ws.add_guard_condition(self._guard.handle)
-        ws.add_guard_condition(self._sigint_gc.handle)
+        for gc in col.own_guards:
+            ws.add_guard_condition(gc.handle)
         for waitable in col.waitables:
             waitable.add_to_wait_set(ws)
         if isinstance(timeout_sec, TimeoutObject):      # from spin_until_future_complete
@@ -149,6 +169,10 @@ class LeanExecutor(Executor):
             raise ExternalShutdownException()
         if condition is not None and condition():
             return
+        self._dispatch(col, ws)
+
+    def _dispatch(self, col, ws):
+        """Call every ready entity's callback, in node order within each kind."""
         ready_waitables = [w for w in col.waitables if w.is_ready(ws)]
         for ptr in ws.get_ready_entities('timer'):
             tmr = col.timers.get(ptr)

@@ -15,9 +15,11 @@ from coord_ros.core.constraints import EQUALITY
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import CoordNode, STATE_QOS
 
+#: a stalled lock-step tick is re-sent after 20 typical step times, within these bounds [s]
 HEARTBEAT = 0.25
-#: tick 0 is re-sent sooner: until discovery has matched every reader, the first messages on a
-#: link can be lost (volatile durability); later ticks only stall if a message is lost
+HEARTBEAT_MIN = 0.02
+#: tick 0 is re-sent every 0.05 s: until discovery has matched every reader, the first messages
+#: on a link can be lost (volatile durability); later ticks only stall if a message is lost
 HEARTBEAT_FIRST = 0.05
 
 
@@ -55,6 +57,7 @@ class Supervisor(CoordNode):
         self.lock = threading.Lock()
         self.last_clock = 0.0
         self.offset = 0                # ns added to the current tick's time (see _publish_clock)
+        self.step_time = None          # lock-step: running mean of a step's wall time [s]
         self.evaluated = -1            # stamp of the newest /coord/constraints
         self.rows = [n for c in self.task.constraints for n in c.row_names]
         self.row_eq = np.array([c.kind == EQUALITY for c in self.task.constraints
@@ -123,7 +126,7 @@ class Supervisor(CoordNode):
 
     def tick(self):
         """Advance the lock-step clock if every vehicle has committed the current step, or
-        re-publish the current tick after ``HEARTBEAT`` seconds without progress."""
+        re-publish the current tick after :meth:`heartbeat` seconds without progress."""
         if self.started is None or self.stopped:
             return
         if not self.lockstep:
@@ -137,10 +140,23 @@ class Supervisor(CoordNode):
                     self.first_done = time.monotonic()
                 if self.k >= self.n_steps:
                     return
+                now = time.monotonic()
+                if self.k > 0 and not self.offset:     # a step without re-sends: time it
+                    took = now - self.last_clock
+                    self.step_time = took if self.step_time is None else (
+                        0.9 * self.step_time + 0.1 * took)
                 self.k += 1
                 self._publish_clock()
-            elif time.monotonic() - self.last_clock > (HEARTBEAT if self.k else HEARTBEAT_FIRST):
+            elif time.monotonic() - self.last_clock > self.heartbeat():
                 self._publish_clock(repeat=True)
+
+    def heartbeat(self):
+        """Seconds without progress after which the current tick is re-sent."""
+        if self.k == 0:
+            return HEARTBEAT_FIRST
+        if self.step_time is None:
+            return HEARTBEAT
+        return min(HEARTBEAT, max(HEARTBEAT_MIN, 20.0 * self.step_time))
 
     def done(self):
         if self.started is None:
