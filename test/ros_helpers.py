@@ -16,6 +16,18 @@ def private_domain(offset=0):
     return 100 + (os.getpid() + offset) % 100
 
 
+def private_context(offset):
+    """An initialised rclpy context for nodes in this process, in ``private_domain(offset)``,
+    localhost-only. Shut it down with ``rclpy.shutdown(context=...)``."""
+    import rclpy
+    os.environ['ROS_DOMAIN_ID'] = str(private_domain(offset))
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.pop('ROS_LOCALHOST_ONLY', None)
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    return context
+
+
 def ros_env(domain):
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(domain)

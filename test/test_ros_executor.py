@@ -2,23 +2,19 @@
 
 Nodes run in this test's process, in a private domain, localhost only.
 """
-import os
 import time
 
 import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from ros_helpers import private_domain  # noqa: E402
+from ros_helpers import private_context  # noqa: E402
 
 
 @pytest.fixture()
 def ros():
     from coord_ros.nodes.executor import LeanExecutor
-    os.environ['ROS_DOMAIN_ID'] = str(private_domain(11))
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    context = rclpy.context.Context()
-    rclpy.init(context=context)
+    context = private_context(12)
     executor = LeanExecutor(context=context)
     nodes = []
 

@@ -4,7 +4,6 @@ Nodes run in this test's process on one executor (the LeanExecutor the node proc
 in a private domain, localhost only.
 """
 import math
-import os
 import time
 
 import pytest
@@ -12,7 +11,7 @@ import pytest
 rclpy = pytest.importorskip('rclpy')
 
 from coord_ros.nodes.executor import LeanExecutor  # noqa: E402
-from ros_helpers import private_domain, SCEN  # noqa: E402
+from ros_helpers import private_context, SCEN  # noqa: E402
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 
@@ -22,10 +21,7 @@ def graph():
     from rclpy.parameter import Parameter
     from coord_ros.nodes.follower_node import FollowerNode
     from coord_ros.nodes.vehicle_node import VehicleNode
-    os.environ['ROS_DOMAIN_ID'] = str(private_domain(7))
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    context = rclpy.context.Context()
-    rclpy.init(context=context)
+    context = private_context(7)
     follower = FollowerNode(namespace='/follower1', context=context, parameter_overrides=[
         Parameter('scenario_file', value=str(THREE)), Parameter('leader_timeout', value=0.1),
         Parameter('diagnostics_period', value=0.0)])
@@ -126,9 +122,7 @@ def test_injected_drops_and_delays_reach_the_follower():
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
     from coord_ros.nodes.follower_node import FollowerNode
-    os.environ['ROS_DOMAIN_ID'] = str(private_domain(9))
-    context = rclpy.context.Context()
-    rclpy.init(context=context)
+    context = private_context(9)
     try:
         follower = FollowerNode(namespace='/follower1', context=context, parameter_overrides=[
             Parameter('scenario_file', value=str(THREE)), Parameter('fault_drop', value=0.5),
@@ -211,9 +205,7 @@ def test_infeasible_step_keeps_the_vehicle_safe_and_names_the_conflict(tmp_path)
                          'lower': 1.0, 'upper': 2.0}]}
     path = tmp_path / 'chase.yaml'
     path.write_text(yaml.safe_dump(doc))
-    os.environ['ROS_DOMAIN_ID'] = str(private_domain(10))
-    context = rclpy.context.Context()
-    rclpy.init(context=context)
+    context = private_context(10)
     try:
         follower = FollowerNode(namespace='/slow', context=context, parameter_overrides=[
             Parameter('scenario_file', value=str(path)),
@@ -273,9 +265,7 @@ def test_a_silent_root_stops_its_follower_and_the_next_one_reacts_in_turn(tmp_pa
              'upper': 2.0}]}
     path = tmp_path / 'chain.yaml'
     path.write_text(yaml.safe_dump(doc))
-    os.environ['ROS_DOMAIN_ID'] = str(private_domain(11))
-    context = rclpy.context.Context()
-    rclpy.init(context=context)
+    context = private_context(11)
     nodes = []
     try:
         scen = Parameter('scenario_file', value=str(path))

@@ -18,7 +18,7 @@ from coord_ros.bag import read_states  # noqa: E402
 from coord_ros.core.scenario import load_scenario  # noqa: E402
 from coord_ros.core.simulation import simulate  # noqa: E402
 from ros_helpers import (  # noqa: E402
-    private_domain, SCEN, start_bringup, wait_no_processes)
+    private_context, private_domain, SCEN, start_bringup, wait_no_processes)
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 
@@ -152,10 +152,7 @@ def test_a_lockstep_vehicle_runs_on_sim_time_and_steps_on_each_tick():
     from sensor_msgs.msg import JointState
     from coord_ros.nodes.executor import LeanExecutor
     from coord_ros.nodes.vehicle_node import VehicleNode
-    os.environ['ROS_DOMAIN_ID'] = str(private_domain(9))
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    context = rclpy.context.Context()
-    rclpy.init(context=context)
+    context = private_context(14)
     dt = 0.01
     vehicle = VehicleNode(namespace='/leader', context=context, parameter_overrides=[
         Parameter('lockstep', value=True), Parameter('dt', value=dt),
