@@ -64,6 +64,8 @@ class Supervisor(CoordNode):
                                 for _ in c.row_names])
         self._worst = np.zeros(len(self.rows))
         self.monitor_messages = 0
+        self._monitor_at_start = 0
+        self._statuses_at_start = {}
         self._statuses = {}
         # a step is complete when the monitor has evaluated every vehicle's committed state
         # of it: one message a step instead of one per vehicle
@@ -103,11 +105,16 @@ class Supervisor(CoordNode):
         # lock-step: every node's clock (use_sim_time) listens to /clock
         if self.lockstep and self.count_subscribers('/clock') < len(specs):
             return False
+        if not self.lockstep and self.monitor_messages == 0:
+            return False                # the monitor is not yet reading every vehicle
         return self.count_publishers('/coord/constraints') >= 1
 
     # stepping ----------------------------------------------------------------------------
     def start(self):
         self.started = time.monotonic()
+        # free-running nodes ran (and reported) before the run: count from here
+        self._monitor_at_start = self.monitor_messages
+        self._statuses_at_start = {vid: dict(c) for vid, c in self._statuses.items()}
         if self.lockstep:
             self._publish_clock()
 
@@ -130,7 +137,7 @@ class Supervisor(CoordNode):
         if self.started is None or self.stopped:
             return
         if not self.lockstep:
-            self.steps = self.monitor_messages
+            self.steps = self.monitor_messages - self._monitor_at_start
             return
         with self.lock:
             stamp = int(round(self.k * self.dt * 1e9))
@@ -179,6 +186,8 @@ class Supervisor(CoordNode):
             self.tick()
 
     def on_diagnostics(self, msg):
+        if self.stopped:                # shutting down: a follower outliving its leader's
+            return                      # process would report it stale
         for status in msg.status:
             if not status.name.endswith('/follower'):
                 continue
@@ -191,7 +200,12 @@ class Supervisor(CoordNode):
         return dict(zip(self.rows, self._worst.tolist()))
 
     def statuses(self):
-        return dict(self._statuses)
+        """Follower status counts since :meth:`start` (from the followers' cumulative counts)."""
+        out = {}
+        for vid, counts in self._statuses.items():
+            before = self._statuses_at_start.get(vid, {})
+            out[vid] = {k: v - before.get(k, 0) for k, v in counts.items()}
+        return out
 
     def recorded(self):
         return dict(self.recorder.counts) if self.recorder else {}
