@@ -120,7 +120,7 @@ class LeanExecutor(Executor):
         self._spin_once(timeout_sec)
 
     def spin_once_until_future_complete(self, future, timeout_sec=None):
-        future.add_done_callback(lambda _: self.wake())
+        future.add_done_callback(lambda _: Executor.wake(self))    # no entity changed
         self._spin_once(timeout_sec, future.done)
 
     def _spin_once(self, timeout_sec=None, condition=None):
