@@ -238,6 +238,8 @@ class LeanExecutor(Executor):
     def _run_tasks(self):
         """Resume every pending task (``create_task``, unfinished coroutines) once, as rclpy's
         executors do before each wait."""
+        if not self._tasks:             # the usual case: nothing pending, no lock needed
+            return
         with self._tasks_lock:
             tasks = [t for t, _, _ in self._tasks if not t.done() and not t.executing()]
         for task in tasks:

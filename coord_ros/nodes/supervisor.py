@@ -52,7 +52,7 @@ class Supervisor(CoordNode):
         self.steps = 0
         self.started = None
         self.stopped = False
-        self.repeats = 0               # lock-step ticks after 0 re-published after HEARTBEAT
+        self.repeats = 0               # lock-step ticks after 0 re-sent (see heartbeat())
         self.first_done = None         # lock-step: when every node had answered tick 0
         self.lock = threading.Lock()
         self.last_clock = 0.0
@@ -143,11 +143,11 @@ class Supervisor(CoordNode):
             stamp = int(round(self.k * self.dt * 1e9))
             if self.evaluated == stamp:
                 self.steps = self.k + 1
+                now = time.monotonic()
                 if self.k == 0:
-                    self.first_done = time.monotonic()
+                    self.first_done = now
                 if self.k >= self.n_steps:
                     return
-                now = time.monotonic()
                 if self.k > 0 and not self.offset:     # a step without re-sends: time it
                     took = now - self.last_clock
                     self.step_time = took if self.step_time is None else (
