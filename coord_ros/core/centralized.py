@@ -8,8 +8,7 @@ import numpy as np
 from coord_ros.core.active_set import ACTIVE_TOL
 from coord_ros.core.expressions import time_function
 from coord_ros.core.feasibility import check
-from coord_ros.core.motion import build_motion_problem, MotionOptions, solve_motion
-from coord_ros.core.nominal import input_nominal
+from coord_ros.core.motion import MotionOptions, MotionProgram
 from coord_ros.core.system import centralized_system
 
 
@@ -29,18 +28,29 @@ def nominal_inputs(vehicle):
 
 
 class CentralizedController:
-    """One QP over all vehicles' inputs per step (the motion layer of Theorem 2)."""
+    """One QP over all vehicles' inputs per step (the motion layer of Theorem 2), on one
+    compiled :class:`~coord_ros.core.motion.MotionProgram`."""
 
     def __init__(self, task, options=MotionOptions()):
         self.task = task
         self.options = options
-        self._nominal = {v.id: nominal_inputs(v) for v in task.vehicles}
+        self._nominal = [nominal_inputs(v) for v in task.vehicles]
+        self.program = MotionProgram(task, task.ids, task.constraints, options)
 
-    def step(self, P, t):
-        """Inputs for all vehicles at ``(P, t)`` as one :class:`~coord_ros.core.motion.Motion`."""
-        states = self.task.split(np.asarray(P, dtype=float))
-        nominal = {v.id: input_nominal(v.model, states[v.id], self._nominal[v.id](t))
-                   for v in self.task.vehicles}
-        problem = build_motion_problem(self.task, states, t, self.task.ids,
-                                       self.task.constraints, nominal, self.options)
-        return solve_motion(problem, self.options)
+    def nominal_inputs(self, t):
+        """The scenario's nominal inputs at ``t``, stacked in ``task.input_names`` order."""
+        return np.concatenate([fn(t) for fn in self._nominal]) if self._nominal else np.zeros(0)
+
+    def step(self, P, t, nominal=None):
+        """Inputs for all vehicles at ``(P, t)`` as one :class:`~coord_ros.core.motion.Motion`.
+
+        Args:
+            nominal: nominal inputs ``u_nom`` for this step, stacked in ``task.input_names``
+                order (a user's controller to filter); default: the scenario's.
+        """
+        P = np.asarray(P, dtype=float)
+        u_nom = self.nominal_inputs(t) if nominal is None else np.asarray(nominal, float)
+        lay = self.program.layout
+        f0, F = lay.fields(P)
+        p_nom = lay.velocities(f0, F, u_nom)
+        return self.program.step(P, t, p_nom)

@@ -1,13 +1,15 @@
 """One follower's per-period problem (Theorem 3) on the hot path.
 
-The same QP as :func:`coord_ros.core.motion.build_motion_problem` for one deciding vehicle
-whose leader's motion is given, but with every array preallocated once and DAQP called
-directly (``../shared/notes/measured-here.md``: the generic ``qpsolvers`` wrapper alone costs
-more than the whole step budget). Rows keep a fixed layout, so no per-step allocation of
-names: in Nagumo mode inactive rows get an infinite bound instead of being removed.
+The motion QP of :class:`~coord_ros.core.motion.MotionProgram` for one deciding vehicle whose
+leader's motion is given, on the same compiled :class:`~coord_ros.core.layout.RowLayout`
+(same rows, order, names, gains and margins). For its handful of rows the layout is filled on
+Python floats (each constraint's scalar ``evaluate``), which beats numpy's per-call overhead,
+and DAQP is called directly on preallocated arrays (``BENCHMARKS.md``: the generic wrapper
+alone would cost more than the step). ``test/test_layout.py`` compares this path with the bulk
+path on every constraint family and model.
 
-When DAQP finds no solution (an infeasible or singular step) the step falls back to the
-generic path, which relaxes the problem and reports slack (:func:`~.motion.solve_motion`).
+When DAQP finds no solution (an infeasible or singular step) the step falls back to the bulk
+path, which relaxes the problem and reports slack (:func:`~.motion.solve_motion`).
 """
 import math
 from operator import mul
@@ -15,20 +17,21 @@ import time
 
 import numpy as np
 
-from coord_ros.core.constraints import EQUALITY
-from coord_ros.core.motion import BARRIER, build_motion_problem, Motion, solve_motion
+from coord_ros.core.motion import BARRIER, Motion, MotionProgram
 
 _BIG = 1e30
+_REASON = 'admissible motion found'
 
 
 class FollowerProgram:
-    """``step(states, leader_velocity, t) -> Motion`` for vehicle ``vid`` of a task.
+    """``step(states, leader_velocity, t, nominal=None) -> Motion`` for vehicle ``vid``.
 
     Args:
         task: the :class:`~coord_ros.core.task.Task`.
         vid: the deciding vehicle (a follower, or a root with no leader).
         options: :class:`~coord_ros.core.motion.MotionOptions`.
-        nominal: ``nominal(p, p_leader, v_leader, t) -> p'_nom`` (a list or array).
+        nominal: ``nominal(p, p_leader, v_leader, t) -> p'_nom`` (a list or array), used when
+            a step is given no nominal input of its own.
     """
 
     def __init__(self, task, vid, options, nominal):
@@ -37,70 +40,69 @@ class FollowerProgram:
         self.model = vehicle.model
         self.leader = vehicle.leader
         self.constraints = task.responsible(vid)
+        known = (self.leader,) if self.leader is not None else ()
+        self.program = MotionProgram(task, (vid,), self.constraints, options, known,
+                                     sparse=False)
+        lay = self.layout = self.program.layout
+        self.row_names = lay.names
+        self.ineq_names = lay.ineq_names
         self._direct = options.solver in ('auto', 'daqp')
-        self._items = []          # (constraint, own is first)
-        kgain, marg, is_eq, names = [], [], [], []
-        for c in self.constraints:
-            self._items.append((c, c.vehicles[0] == vid))
-            for name in c.row_names:
-                names.append(name)
-                if c.kind == EQUALITY:
-                    is_eq.append(True)
-                    kgain.append(options.drift_gain if c.order == 0 else 0.0)
-                    marg.append(0.0)
-                else:
-                    is_eq.append(False)
-                    barrier = options.mode == BARRIER
-                    kgain.append(options.alpha if barrier else 0.0)
-                    marg.append(options.margin if barrier else 0.0)
+        self._items = []          # (constraint, own is first, unary), layout order
+        for c in lay.constraints:
+            self._items.append((c, c.vehicles[0] == vid, len(c.vehicles) == 1))
         m = self.model.n_inputs
-        self.row_names = tuple(names)
-        self.ineq_names = tuple(n for n, e in zip(names, is_eq) if not e)
-        self._eq = np.array(is_eq, dtype=bool)
-        rows = len(names)
+        rows = lay.n_rows
+        self._m = m
         self._lower = np.concatenate([np.clip(vehicle.input_lower, -_BIG, _BIG),
                                       np.full(rows, -_BIG)])
         self._upper = np.concatenate([np.clip(vehicle.input_upper, -_BIG, _BIG),
                                       np.zeros(rows)])
         self._sense = np.zeros(m + rows, dtype=np.int32)
-        self._sense[m:][self._eq] = 5
+        self._sense[m:m + lay.n_eq] = 5
         self._reg = options.regularization * np.eye(m)
         self._columns = {vid: slice(0, m)}
-        self._nagumo_tol = options.active_tol
+        self._nagumo_tol = -options.active_tol
         self._nagumo = options.mode != BARRIER
-        self._has_eq = bool(np.any(self._eq))
+        self._n_eq = lay.n_eq
         self._rows = rows
         self._drift_free = getattr(self.model, 'drift_free', False)
         gram = getattr(self.model, 'constant_gram', None)
         self._gram = None if gram is None else np.asarray(gram) + self._reg
-        self._kgain, self._margin, self._is_eq = kgain, marg, is_eq   # per row, as floats
+        self._gain = lay.gain.tolist()
+        self._gm = (lay.gain * lay.margin).tolist()
         self._upper_rows = self._upper[m:]
         self._lower_rows = self._lower[m:]
+        self._f = np.zeros(m)
         if self._direct:
             import daqp
             self._solve = daqp.solve
 
-    def __call__(self, states, leader_velocity, t):
+    def __call__(self, states, leader_velocity, t, nominal=None):
+        """The motion of this step; ``nominal`` (the vehicle's nominal inputs ``u_nom``, in
+        its model's input order) overrides the program's nominal for this step."""
         p = states[self.vid]
         leader = self.leader
         p_leader = states[leader] if leader is not None else None
         f0, F = self.model.vector_fields(p)
-        nom = self.nominal(p, p_leader, leader_velocity, t)
+        if nominal is not None:
+            nom = f0 + F @ np.asarray(nominal, dtype=float)
+        else:
+            nom = self.nominal(p, p_leader, leader_velocity, t)
         if not self._direct or self._rows == 0:
-            return self.generic(states, leader_velocity, t, nom)
-        # Rows are built on Python floats: for a handful of rows this beats numpy's per-call
-        # overhead. Row k:  G_k = J_own,k F / s_k,  rhs_k = (-(dt_k + J_own,k f0
+            return self.bulk(states, leader_velocity, t, nom)
+        # Row k on Python floats:  G_k = J_own,k F / s_k,  rhs_k = (-(dt_k + J_own,k f0
         # + J_leader,k p_leader') - gain_k (g_k + margin_k)) / s_k  with s_k = |J_own,k F|
         # (unit rows: DAQP's tolerances are absolute, see qp.solvers.row_scale).
         Ft = F.T.tolist()
         f0l = None if self._drift_free else f0.tolist()
         lvl = leader_velocity.tolist() if leader is not None else None
-        G_rows, upper, lower = [], self._upper_rows, self._lower_rows
-        gains, margins, is_eq = self._kgain, self._margin, self._is_eq
-        nagumo, tol = self._nagumo, -self._nagumo_tol
+        G_rows, scales, upper, lower = [], [], self._upper_rows, self._lower_rows
+        gains, gm = self._gain, self._gm
+        nagumo, tol, n_eq = self._nagumo, self._nagumo_tol, self._n_eq
+        active = []
         r = 0
-        for c, first in self._items:
-            if len(c.vehicles) == 1:
+        for c, first, unary in self._items:
+            if unary:
                 ev = c.evaluate(p, None, t)
                 own, other = ev.jac_i, None
             elif first:
@@ -119,32 +121,40 @@ class FollowerProgram:
                     const += sum(map(mul, other[k], lvl))
                 inv = 1.0 / max(math.hypot(*g), 1e-12)
                 G_rows.append([v * inv for v in g])
-                rhs = (-const - gains[r] * (value + margins[r])) * inv
-                if is_eq[r]:
+                scales.append(inv)
+                rhs = (-const - gains[r] * value - gm[r]) * inv
+                if r < n_eq:
                     lower[r] = rhs
-                elif nagumo and value < tol:
-                    rhs = _BIG
+                elif nagumo:
+                    if value < tol:
+                        rhs = _BIG
+                    else:
+                        active.append(r - n_eq)
                 upper[r] = rhs
                 r += 1
         G = np.array(G_rows)
         H = self._gram if self._gram is not None else F.T @ F + self._reg
-        f = F.T @ (f0 - np.asarray(nom)) if not self._drift_free else -(F.T @ np.asarray(nom))
+        nom = np.asarray(nom, dtype=float)
+        f = F.T @ (f0 - nom) if not self._drift_free else -(F.T @ nom)
         start = time.perf_counter()
         x, _, flag, _ = self._solve(H, f, G, self._upper, self._lower, self._sense)
         elapsed = time.perf_counter() - start
-        if flag < 1 or not (math.isfinite(x[0]) and math.isfinite(x[-1])):
-            return self.generic(states, leader_velocity, t, nom)
-        res = (float(np.max(np.abs(G[self._eq] @ x - self._lower_rows[self._eq])))
-               if self._has_eq else 0.0)
-        imposed = self.ineq_names
+        if flag < 1 or not all(map(math.isfinite, x)):
+            return self.bulk(states, leader_velocity, t, nom)
+        res = 0.0
+        if n_eq:
+            res = float(np.max(np.abs(G[:n_eq] @ x - lower[:n_eq]) / scales[:n_eq]))
+        imposed = (self.ineq_names if not nagumo
+                   else tuple(self.ineq_names[k] for k in active))
         velocity = F @ x if self._drift_free else f0 + F @ x
         return Motion((self.vid,), self._columns, x, velocity, 'optimal', {}, res, imposed,
-                      'daqp', elapsed, 'admissible motion found')
+                      'daqp', elapsed, _REASON)
 
-    def generic(self, states, leader_velocity, t, nom):
-        """The general path: build the named QP and solve it (with relaxation if needed)."""
-        known = {self.leader: np.asarray(leader_velocity, dtype=float)} if self.leader else None
-        problem = build_motion_problem(self.task, states, t, (self.vid,), self.constraints,
-                                       {self.vid: np.asarray(nom, dtype=float)}, self.options,
-                                       known)
-        return solve_motion(problem, self.options)
+    def bulk(self, states, leader_velocity, t, nom):
+        """The general path on the same layout: numpy fill, solver by name, relaxation."""
+        lay = self.layout
+        X = lay.stack(states)
+        kv = None if self.leader is None else np.asarray(leader_velocity, dtype=float)
+        return self.program.step(X, t, np.asarray(nom, dtype=float), kv)
+
+    generic = bulk

@@ -18,15 +18,15 @@ motion, with the slack reported per row. If every solver call fails the inputs a
 ``clip(0, lb, ub)`` and the status says ``'failed'``. Never a silent zero or NaN.
 """
 from dataclasses import dataclass, field
+import time
 from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
 
-from coord_ros.core.constraints import EQUALITY
+from coord_ros.core.layout import _Pattern, BARRIER
 from coord_ros.core.qp import QP, resolve, solve
 
-BARRIER = 'barrier'
 NAGUMO = 'nagumo'
 
 
@@ -72,27 +72,33 @@ class MotionOptions:
 class MotionProblem:
     """The motion QP of one step, before solving (dumpable, testable).
 
+    Its matrices are the compiled layout's buffers: valid until that program's next build.
+
     Attributes:
         qp: the hard QP over the stacked inputs of ``vehicles``.
         vehicles: ids of the deciding vehicles, in column order.
         columns: id -> slice of its inputs in ``x``.
-        fields: id -> ``(f0, F)`` at the current state.
-        eq_names / ineq_names: names of the QP's equality / inequality rows.
-        ineq_values: ``g`` of each inequality row at the current state.
+        eq_names / ineq_names: names of the QP's equality / imposed inequality rows.
+        ineq_values: ``g`` of each imposed inequality row at the current state.
+        layout: the :class:`~coord_ros.core.layout.RowLayout` it was filled from.
+        f0, F: the deciding vehicles' drift and input matrices (zero-padded, slot order).
+        build_time: seconds spent building it.
     """
 
     qp: QP
     vehicles: tuple
     columns: dict
-    fields: dict
     eq_names: tuple
     ineq_names: tuple
     ineq_values: np.ndarray
+    layout: object
+    f0: np.ndarray
+    F: np.ndarray
+    build_time: float = 0.0
 
     def velocities(self, u):
         """Stacked ``p' = f0 + F u`` of the deciding vehicles."""
-        return np.concatenate([self.fields[v][0] + self.fields[v][1] @ u[self.columns[v]]
-                               for v in self.vehicles])
+        return self.layout.velocities(self.f0, self.F, u)
 
 
 class Motion(NamedTuple):
@@ -103,9 +109,13 @@ class Motion(NamedTuple):
         inputs: stacked inputs of ``vehicles``; ``velocities``: stacked ``p'``.
         status: ``'optimal'`` (the hard QP), ``'relaxed'`` (inequalities softened),
             ``'degraded'`` (equalities softened too), or ``'failed'`` (safe inputs).
-        slack: row name -> amount by which that row's condition is violated (> 0 only).
-        equality_residual: ``max |A u - b|`` of the equality rows.
-        imposed: names of the inequality rows in the QP.
+        slack: row name -> amount by which that row's condition is violated (> 0 only)
+            [row units / s].
+        equality_residual: ``max_k |rate_k + k Phi_k|`` over the equality rows: how far the
+            motion is from the drift-corrected equality condition, in each row's own units
+            per second (0 up to round-off when ``status`` is optimal or relaxed).
+        imposed: names of the inequality rows in the QP (every row in barrier mode, the active
+            ones in Nagumo mode).
         solver: the backend that produced ``inputs``; ``solve_time`` its seconds.
         reason: one line for logs and diagnostics.
     """
@@ -130,120 +140,108 @@ class Motion(NamedTuple):
         return self.inputs[self.columns[vid]]
 
 
-def build_motion_problem(task, states, t, decide, constraints, nominal, options,
-                         known=None, sparse=None):
-    """Assemble the motion QP (see the module docstring).
+class MotionProgram:
+    """The motion QP of ``decide`` (given ``known`` vehicles' motion), compiled once.
 
-    All rows are first collected as one Jacobian in the deciding vehicles' stacked state
-    (and one in the known vehicles' state), then mapped to inputs by one product with the
-    block-diagonal input matrix ``blkdiag(F_v)``: no per-constraint matrix arithmetic.
+    Every step fills the same :class:`~coord_ros.core.layout.RowLayout` and assembles, in
+    bulk, the QP of the module docstring in the deciding vehicles' inputs.
 
     Args:
         task: the :class:`~coord_ros.core.task.Task`.
-        states: ``{id: p}`` for every vehicle the constraints touch.
-        t: time [s].
         decide: ids whose inputs are the QP's variables.
-        constraints: the constraints to keep.
-        nominal: ``{id: p'_nom}`` for the deciding vehicles.
+        constraints: the constraints to keep (default: the task's).
         options: :class:`MotionOptions`.
-        known: ``{id: p'}`` of vehicles whose motion is given (leaders).
+        known: ids of the vehicles whose motion is given (leaders, Theorem 3).
         sparse: build scipy.sparse matrices (default: when the solver would be sparse).
     """
+
+    def __init__(self, task, decide, constraints=None, options=MotionOptions(), known=(),
+                 sparse=None):
+        from coord_ros.core.layout import RowLayout
+        n_u = sum(task.by_id[v].model.n_inputs for v in decide)
+        self.options = options
+        self.solver = resolve(options.solver, n_u)
+        if sparse is None:
+            sparse = not is_dense(self.solver)
+        self.layout = RowLayout(task, constraints, decide, known, options, inputs=True,
+                                sparse=sparse)
+        lay = self.layout
+        nd, m = len(lay.decide), lay.m_max
+        # Hessian blkdiag(F_v' F_v) + eps I: entries (slot, a, b) with a, b < m_slot
+        width = lay.n_slot_inputs
+        keep = (np.arange(m)[None, :, None] < width[:, None, None]) & (
+            np.arange(m)[None, None, :] < width[:, None, None])
+        rows = lay.input_offset[:nd, None, None] + np.arange(m)[None, :, None]
+        cols = lay.input_offset[:nd, None, None] + np.arange(m)[None, None, :]
+        keep = np.broadcast_to(keep, (nd, m, m))
+        self._h_src = np.arange(nd * m * m).reshape(nd, m, m)[keep]
+        self._H = _Pattern((lay.n_u, lay.n_u), np.broadcast_to(rows, keep.shape)[keep],
+                           np.broadcast_to(cols, keep.shape)[keep], sparse)
+        self._nom = np.zeros((nd, lay.n_max))
+        self._eye = np.eye(m)
+
+    @property
+    def columns(self):
+        return self.layout.columns
+
+    def build(self, X, t, nominal, known_velocity=None):
+        """The :class:`MotionProblem` at stacked slot states ``X``.
+
+        Args:
+            X: the slots' states stacked (``layout.stack(states)``).
+            t: time [s].
+            nominal: the deciding vehicles' nominal velocity ``p'_nom``, stacked.
+            known_velocity: the known vehicles' velocities, stacked.
+        """
+        start = time.perf_counter()
+        lay, options = self.layout, self.options
+        fill = lay.fill(X, t, known_velocity, inputs=True)
+        f0, F = fill.f0, fill.F
+        nom = self._nom
+        nom.reshape(-1)[lay._state_pad] = nominal
+        Hb = np.einsum('snm,snk->smk', F, F) + options.regularization * self._eye
+        self._H.flat[self._H.pos] = Hb.reshape(-1)[self._h_src]
+        f = lay.unpad_inputs(np.einsum('snm,sn->sm', F, f0 - nom))
+        rhs = -fill.const - lay.gain * (fill.values + lay.margin)
+        ne = lay.n_eq
+        G, h, values = fill.G, rhs[ne:], fill.values[ne:]
+        names = lay.ineq_names
+        if lay.mode != BARRIER:
+            keep = values >= -options.active_tol
+            if not np.all(keep):
+                G, h, values = G[keep], h[keep], values[keep]
+                names = tuple(n for n, k in zip(names, keep) if k)
+        qp = QP(self._H.matrix(), f, fill.A, rhs[:ne].copy(), G, h.copy(), lay.lower,
+                lay.upper)
+        return MotionProblem(qp, lay.decide, lay.columns, lay.eq_names, names,
+                             values.copy(), lay, f0, F, time.perf_counter() - start)
+
+    def step(self, X, t, nominal, known_velocity=None):
+        """Build and solve: the :class:`Motion` at ``X``."""
+        return solve_motion(self.build(X, t, nominal, known_velocity), self.options)
+
+
+def is_dense(solver):
+    """Whether a backend name takes dense matrices (the layout then fills dense buffers)."""
+    return solver in ('daqp', 'proxsuite', 'qpsolvers:quadprog', 'quadprog')
+
+
+def build_motion_problem(task, states, t, decide, constraints, nominal, options,
+                         known=None, sparse=None):
+    """One-off :class:`MotionProblem` (compiles a :class:`MotionProgram` for this call).
+
+    ``states``: ``{id: p}``; ``nominal``: ``{id: p'_nom}`` of the deciding vehicles;
+    ``known``: ``{id: p'}`` of vehicles whose motion is given. Loops should keep a
+    :class:`MotionProgram` instead.
+    """
     known = known or {}
-    columns, fields, offset = {}, {}, {}
-    n = ns = 0
-    f_ri, f_ci, f_val, f0s, noms, lb, ub = [], [], [], [], [], [], []
-    for vid in decide:
-        vehicle = task.by_id[vid]
-        model = vehicle.model
-        f0, F = model.vector_fields(states[vid])
-        fields[vid] = (f0, F)
-        columns[vid] = slice(n, n + model.n_inputs)
-        offset[vid] = ns
-        rr, cc = np.nonzero(F)
-        f_ri.append(rr + ns)
-        f_ci.append(cc + n)
-        f_val.append(F[rr, cc])
-        f0s.append(f0)
-        noms.append(np.asarray(nominal[vid], dtype=float))
-        lb.extend(vehicle.input_lower)
-        ub.extend(vehicle.input_upper)
-        n += model.n_inputs
-        ns += model.n_states
-    k_off, nk, v_known = {}, 0, []
-    for vid, vel in known.items():
-        k_off[vid] = nk
-        nk += task.by_id[vid].model.n_states
-        v_known.append(np.asarray(vel, dtype=float))
-    if sparse is None:
-        sparse = resolve(options.solver, n) not in ('daqp', 'proxsuite', 'qpsolvers:quadprog',
-                                                    'quadprog')
-    # one table of rows: Jacobian entries (decided / known), dt, value, kind
-    d_ri, d_ci, d_val, k_ri, k_ci, k_val = [], [], [], [], [], []
-    dts, values, names, is_eq, gain, margin = [], [], [], [], [], []
-    barrier = options.mode == BARRIER
-    r = 0
-    for c in constraints:
-        ev = task.evaluate_states(c, states, t)
-        rows = c.n_rows
-        for vid, jac in zip(c.vehicles, (ev.jac_i, ev.jac_j)):
-            if vid in offset:
-                ri, ci, vi, base = d_ri, d_ci, d_val, offset[vid]
-            else:
-                ri, ci, vi, base = k_ri, k_ci, k_val, k_off[vid]
-            width = len(jac[0])
-            for k in range(rows):
-                ri.extend([r + k] * width)
-                ci.extend(range(base, base + width))
-                vi.extend(jac[k])
-        dts.extend(ev.dt)
-        values.extend(ev.value)
-        names.extend(c.row_names)
-        if c.kind == EQUALITY:
-            is_eq.extend([True] * rows)
-            gain.extend([options.drift_gain if c.order == 0 else 0.0] * rows)
-            margin.extend([0.0] * rows)
-        else:
-            is_eq.extend([False] * rows)
-            gain.extend([options.alpha if barrier else 0.0] * rows)
-            margin.extend([options.margin if barrier else 0.0] * rows)
-        r += rows
-    values = np.asarray(values, dtype=float)
-    is_eq = np.asarray(is_eq, dtype=bool)
-    cat = (lambda parts, dtype=float: np.concatenate(parts) if parts else np.zeros(0, dtype))
-    Fblk = _matrix(cat(f_val), cat(f_ri, int), cat(f_ci, int), (ns, n), sparse)
-    f0 = cat(f0s)
-    J = _matrix(d_val, d_ri, d_ci, (r, ns), sparse)
-    const = np.asarray(dts, dtype=float) + J @ f0
-    if nk:
-        const = const + _matrix(k_val, k_ri, k_ci, (r, nk), sparse) @ np.concatenate(v_known)
-    rhs = -const - np.asarray(gain) * (values + np.asarray(margin))
-    keep_in = ~is_eq if barrier else (~is_eq) & (values >= -options.active_tol)
-    JF = J @ Fblk
-    H = Fblk.T @ Fblk
-    f = Fblk.T @ (f0 - cat(noms))
-    if sparse:
-        JF = JF.tocsr()
-        A, G = JF[is_eq].tocsc(), JF[keep_in].tocsc()
-        H = (H + options.regularization * sp.identity(n)).tocsc()
-    else:
-        A, G = JF[is_eq], JF[keep_in]
-        H = H + options.regularization * np.eye(n)
-    names = np.array(names, dtype=object)
-    qp = QP(H, np.asarray(f, dtype=float), A, rhs[is_eq], G, rhs[keep_in],
-            np.asarray(lb, dtype=float), np.asarray(ub, dtype=float))
-    return MotionProblem(qp, tuple(decide), columns, fields, tuple(names[is_eq]),
-                         tuple(names[keep_in]), values[keep_in])
-
-
-def _matrix(vals, rows, cols, shape, sparse):
-    """A matrix from (value, row, column) triplets without duplicates."""
-    if sparse:
-        return sp.csr_matrix((vals, (rows, cols)), shape=shape)
-    out = np.zeros(shape)
-    if len(vals):
-        out[np.asarray(rows, dtype=int), np.asarray(cols, dtype=int)] = vals
-    return out
+    program = MotionProgram(task, tuple(decide), constraints, options, tuple(known), sparse)
+    lay = program.layout
+    X = lay.stack(states)
+    kv = (np.concatenate([np.asarray(known[v], dtype=float) for v in lay.known])
+          if lay.known else None)
+    nom = np.concatenate([np.asarray(nominal[v], dtype=float) for v in lay.decide])
+    return program.build(X, t, nom, kv)
 
 
 def _stack(blocks, sparse):
@@ -284,7 +282,7 @@ def relax(qp, soften_equalities, weight):
 def solve_motion(problem, options):
     """Solve a :class:`MotionProblem` into a :class:`Motion` (hard, then relaxed QPs)."""
     qp = problem.qp
-    n, mi = qp.n, qp.h.size
+    n = qp.n
     total_time = 0.0
     attempts = [('optimal', qp, None), ('relaxed', None, False), ('degraded', None, True)]
     for status, candidate, soften in attempts:
@@ -292,24 +290,27 @@ def solve_motion(problem, options):
             candidate = relax(qp, soften, options.slack_weight)
         sol = solve(candidate, options.solver, **options.solver_settings)
         total_time += sol.solve_time
-        if not sol.found:
-            continue
-        u = sol.x[:n]
-        eq_res = float(np.max(np.abs(qp.A @ u - qp.b))) if qp.b.size else 0.0
-        viol = (qp.G @ u - qp.h) if mi else np.zeros(0)
-        slack = {name: float(v) for name, v in zip(problem.ineq_names, viol) if v > 1e-9}
-        if status == 'optimal':
-            reason = 'admissible motion found'
-        elif status == 'relaxed':
-            reason = ('no motion keeps every inequality; least violation on '
-                      + ', '.join(sorted(slack, key=slack.get, reverse=True)[:4]))
-        else:
-            reason = (f'the equality rows cannot all hold (residual {eq_res:.3g}); '
-                      f'least-squares motion')
-        return Motion(problem.vehicles, problem.columns, u, problem.velocities(u), status,
-                      slack, eq_res, problem.ineq_names, sol.solver, total_time, reason)
-    u = np.clip(np.zeros(n), qp.lb, qp.ub)
-    return Motion(problem.vehicles, problem.columns, u, problem.velocities(u), 'failed', {},
-                  float(np.max(np.abs(qp.A @ u - qp.b))) if qp.b.size else 0.0,
-                  problem.ineq_names, resolve(options.solver, n), total_time,
-                  'every QP solve failed; holding the safe inputs clip(0, lb, ub)')
+        if sol.found:
+            return make_motion(problem, sol.x[:n], status, sol.solver, total_time)
+    return make_motion(problem, np.clip(np.zeros(n), qp.lb, qp.ub), 'failed',
+                       resolve(options.solver, n), total_time)
+
+
+def make_motion(problem, u, status, solver, solve_time):
+    """The one place a :class:`Motion` is made: residuals, slack and reason from ``u``."""
+    qp = problem.qp
+    eq_res = float(np.max(np.abs(qp.A @ u - qp.b))) if qp.b.size else 0.0
+    viol = (qp.G @ u - qp.h) if qp.h.size else np.zeros(0)
+    slack = {name: float(v) for name, v in zip(problem.ineq_names, viol) if v > 1e-9}
+    if status == 'optimal':
+        reason = 'admissible motion found'
+    elif status == 'relaxed':
+        reason = ('no motion keeps every inequality; least violation on '
+                  + ', '.join(sorted(slack, key=slack.get, reverse=True)[:4]))
+    elif status == 'degraded':
+        reason = (f'the equality rows cannot all hold (residual {eq_res:.3g}); '
+                  f'least-squares motion')
+    else:
+        reason = 'every QP solve failed; holding the safe inputs clip(0, lb, ub)'
+    return Motion(problem.vehicles, problem.columns, u, problem.velocities(u), status, slack,
+                  eq_res, problem.ineq_names, solver, solve_time, reason)

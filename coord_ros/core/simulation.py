@@ -13,6 +13,7 @@ import numpy as np
 from coord_ros.core.centralized import CentralizedController
 from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.integrators import rk4_step
+from coord_ros.core.layout import RowLayout
 from coord_ros.core.leader_follower import LeaderFollowerController
 from coord_ros.core.motion import BARRIER
 from coord_ros.core.task import LEADER_FOLLOWER
@@ -117,6 +118,9 @@ class Simulator:
             self.controller = CentralizedController(task, options)
         self.active_tol = options.active_tol + (options.margin if options.mode == BARRIER
                                                 else 0.0)
+        self.rows = RowLayout(task, task.constraints, task.ids, inputs=False)
+        self._is_ineq = np.array([k != EQUALITY for k in self.rows.kinds], dtype=bool)[self.rows.report]
+        self._refs = [(c, k) for c, k in zip(*self._reference_columns())]
 
     @classmethod
     def from_scenario(cls, scenario):
@@ -199,23 +203,22 @@ class Simulator:
         rec.wall_time = time.perf_counter() - start
         return rec
 
+    def _reference_columns(self):
+        """Velocity-level constraints and their first column in the recording."""
+        out, cols, col = [], [], 0
+        for c in self.task.constraints:
+            if c.order != 0:
+                out.append(c)
+                cols.append(col)
+            col += c.n_rows
+        return out, cols
+
     def _record_rows(self, rec, k, P, t):
-        task = self.task
-        states = task.split(P)
-        vel = task.split(rec.velocities[k])
-        col = 0
-        for c in task.constraints:
-            ev = task.evaluate_states(c, states, t)
-            r = c.n_rows
-            if c.order == 0:
-                values = np.asarray(ev.value, dtype=float)
-            else:
-                values = np.asarray(c.rate(states[c.vehicles[0]], vel[c.vehicles[0]], t=t))
-                rec.references[k, col:col + r] = c.reference(t)
-            rec.values[k, col:col + r] = values
-            if c.kind != EQUALITY:
-                rec.active[k, col:col + r] = values >= -self.active_tol
-            col += r
+        values = self.rows.record(P, rec.velocities[k], t)
+        rec.values[k] = values
+        rec.active[k] = self._is_ineq & (values >= -self.active_tol)
+        for c, col in self._refs:
+            rec.references[k, col:col + c.n_rows] = c.reference(t)
 
 
 def simulate(scenario, duration=None, dt=None, progress=None):

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from coord_ros.core.active_set import active_set, ACTIVE_TOL
-from coord_ros.core.constraints import EQUALITY
 
 
 @dataclass(frozen=True)
@@ -44,73 +43,55 @@ class MixedSystem:
     singularities: tuple = ()
 
 
-def _kinematic_rows(vehicle, p):
-    omega, tk = vehicle.model.codistribution(p)
-    names = [f'kinematics:{vehicle.id}[{k}]' for k in range(omega.shape[0])]
-    return omega, tk, names
+def _kinematic_rows(task, vids, states, n, offsets):
+    """``Omega_K``, ``T_K`` of each vehicle in ``vids``, placed at its state columns."""
+    blocks, rhs, names = [], [], []
+    for vid, off in zip(vids, offsets):
+        omega, tk = task.by_id[vid].model.codistribution(states[vid])
+        block = np.zeros((omega.shape[0], n))
+        block[:, off:off + omega.shape[1]] = omega
+        blocks.append(block)
+        rhs.extend(tk)
+        names.extend(f'kinematics:{vid}[{k}]' for k in range(omega.shape[0]))
+    return blocks, rhs, names
 
 
-class _Stack:
-    """Collects named equality rows and the active inequality rows into a MixedSystem."""
-
-    def __init__(self, n, active_tol):
-        self.n, self.active_tol = n, active_tol
-        self.A, self.b, self.eq_names = [], [], []
-        self.G, self.h, self.ineq_names, self.inactive, self.sing = [], [], [], [], []
-
-    def equalities(self, rows, rhs, names):
-        self.A.append(np.asarray(rows, dtype=float).reshape(len(names), self.n))
-        self.b.extend(rhs)
-        self.eq_names.extend(names)
-
-    def constraint(self, c, ev, rows, rhs, p_i, p_j, t):
-        """Add a constraint's rows (``rows`` already in the system's variables)."""
-        msg = c.singularity(p_i, p_j, t)
+def layout_system(layout, X, t, known_velocity=None, active_tol=ACTIVE_TOL, variables=None):
+    """The mixed system of a :class:`~coord_ros.core.layout.RowLayout` at stacked states
+    ``X``: kinematics of the deciding vehicles, then the layout's equality rows, then its
+    active inequality rows, over the deciding vehicles' stacked velocity."""
+    task = layout.task
+    fill = layout.fill(X, t, known_velocity, jac=True, inputs=False)
+    J = fill.jac.toarray() if hasattr(fill.jac, 'toarray') else np.array(fill.jac)
+    rhs = -fill.const
+    n = layout.n_x_decided
+    states = {vid: X[sl] for vid, sl in layout.state_slices.items()}
+    blocks, tk, names = _kinematic_rows(task, layout.decide, states, n,
+                                        [layout.state_slices[v].start for v in layout.decide])
+    ne = layout.n_eq
+    A = np.vstack(blocks + [J[:ne]]) if blocks or ne else np.zeros((0, n))
+    b = np.concatenate([np.asarray(tk, dtype=float), rhs[:ne]])
+    mask = active_set(fill.values[ne:], active_tol)
+    ineq = np.array(layout.ineq_names, dtype=object)
+    sing = []
+    for c in layout.constraints:
+        sl = [X[layout.state_slices[v]] for v in c.vehicles]
+        msg = c.singularity(sl[0], sl[1] if len(sl) == 2 else None, t)
         if msg:
-            self.sing.append(msg)
-        rows = np.asarray(rows, dtype=float).reshape(c.n_rows, self.n)
-        if c.kind == EQUALITY:
-            return self.equalities(rows, rhs, c.row_names)
-        mask = active_set(ev.value, self.active_tol)
-        for k, name in enumerate(c.row_names):
-            if mask[k]:
-                self.G.append(rows[k])
-                self.h.append(rhs[k])
-                self.ineq_names.append(name)
-            else:
-                self.inactive.append(name)
-
-    def system(self, variables):
-        n = self.n
-        return MixedSystem(variables, np.vstack(self.A) if self.A else np.zeros((0, n)),
-                           np.asarray(self.b, dtype=float), tuple(self.eq_names),
-                           np.vstack(self.G) if self.G else np.zeros((0, n)),
-                           np.asarray(self.h, dtype=float), tuple(self.ineq_names),
-                           tuple(self.inactive), tuple(self.sing))
+            sing.append(msg)
+    variables = variables or tuple(f'{v}.{s}' for v in layout.decide
+                                   for s in task.by_id[v].model.state_names)
+    return MixedSystem(variables, A.reshape(-1, n), b, tuple(names) + layout.eq_names,
+                       J[ne:][mask].reshape(-1, n), rhs[ne:][mask], tuple(ineq[mask]),
+                       tuple(ineq[~mask]), tuple(sing))
 
 
 def centralized_system(task, P, t=0.0, active_tol=ACTIVE_TOL):
     """Theorem 2's system for all vehicles of ``task`` at stacked state ``P``."""
-    P = np.asarray(P, dtype=float)
-    states = task.split(P)
-    n = task.n_states
-    stack = _Stack(n, active_tol)
-    for v in task.vehicles:
-        omega, tk, names = _kinematic_rows(v, states[v.id])
-        block = np.zeros((omega.shape[0], n))
-        block[:, task.state_slices[v.id]] = omega
-        stack.equalities(block, tk, names)
-    for c in task.constraints:
-        ev = task.evaluate_states(c, states, t)
-        rows = np.zeros((c.n_rows, n))
-        rows[:, task.state_slices[c.vehicles[0]]] = ev.jac_i
-        p_j = None
-        if ev.jac_j is not None:
-            rows[:, task.state_slices[c.vehicles[1]]] = ev.jac_j
-            p_j = states[c.vehicles[1]]
-        stack.constraint(c, ev, rows, -np.asarray(ev.dt, dtype=float),
-                         states[c.vehicles[0]], p_j, t)
-    return stack.system(task.variables)
+    from coord_ros.core.layout import RowLayout
+    layout = RowLayout(task, task.constraints, task.ids, inputs=False, sparse=False)
+    return layout_system(layout, np.asarray(P, dtype=float), t, None, active_tol,
+                         task.variables)
 
 
 def follower_system(task, vid, P, leader_velocity=None, t=0.0, active_tol=ACTIVE_TOL):
@@ -118,18 +99,10 @@ def follower_system(task, vid, P, leader_velocity=None, t=0.0, active_tol=ACTIVE
 
     For a root (no leader) only its own constraints (e.g. references) appear.
     """
-    P = np.asarray(P, dtype=float)
-    states = task.split(P)
-    v = task.by_id[vid]
-    stack = _Stack(v.model.n_states, active_tol)
-    omega, tk, names = _kinematic_rows(v, states[vid])
-    stack.equalities(omega, tk, names)
-    for c in task.responsible(vid):
-        ev = task.evaluate_states(c, states, t)
-        p_j = states[c.vehicles[1]] if len(c.vehicles) == 2 else None
-        own, other = (ev.jac_i, ev.jac_j) if c.vehicles[0] == vid else (ev.jac_j, ev.jac_i)
-        rhs = -np.asarray(ev.dt, dtype=float)
-        if other is not None:
-            rhs = rhs - np.asarray(other, dtype=float) @ np.asarray(leader_velocity, dtype=float)
-        stack.constraint(c, ev, own, rhs, states[c.vehicles[0]], p_j, t)
-    return stack.system(tuple(f'{vid}.{s}' for s in v.model.state_names))
+    from coord_ros.core.layout import RowLayout
+    leader = task.by_id[vid].leader
+    known = (leader,) if leader is not None else ()
+    layout = RowLayout(task, task.responsible(vid), (vid,), known, inputs=False, sparse=False)
+    states = task.split(np.asarray(P, dtype=float))
+    kv = None if leader is None else np.asarray(leader_velocity, dtype=float)
+    return layout_system(layout, layout.stack(states), t, kv, active_tol)

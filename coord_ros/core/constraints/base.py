@@ -13,8 +13,15 @@ Velocity-level rows (``order = 1``, e.g. a reference speed ``cos th dx + sin th 
 are affine codistributions with no state function behind them: their "value" is 0 and the
 row reads ``J p' + dt = 0`` with ``dt = -v_r(t)``.
 
-Layout: ``evaluate`` returns plain Python lists (the hot path turns them into arrays once per
-step); ``compute_*`` return numpy arrays for users and tests.
+Two evaluations of the same formulas, tested against each other on every family
+(``test/test_layout.py``):
+
+* ``evaluate`` (one edge, plain Python floats: the single follower's hot path);
+* ``compile_batch(members)`` (every edge of a family at once, numpy over arrays of edges: the
+  compiled row layout of :mod:`coord_ros.core.layout`). The base class falls back to a loop
+  over ``evaluate``; families override it with array formulas.
+
+``compute_*`` return numpy arrays for users and tests.
 """
 from abc import ABC, abstractmethod
 from typing import NamedTuple
@@ -45,6 +52,20 @@ class Evaluation(NamedTuple):
     jac_i: list
     jac_j: list
     dt: list
+
+
+class Batch(NamedTuple):
+    """One evaluation of ``E`` edges of a family at once (arrays; see :class:`Evaluation`).
+
+    Attributes:
+        value: shape ``(E, r)``; jac_i: ``(E, r, n_i)``; jac_j: ``(E, r, n_j)`` or ``None``;
+        dt: ``(E, r)``.
+    """
+
+    value: np.ndarray
+    jac_i: np.ndarray
+    jac_j: object
+    dt: np.ndarray
 
 
 class Constraint(ABC):
@@ -87,6 +108,31 @@ class Constraint(ABC):
     @abstractmethod
     def evaluate(self, p_i, p_j=None, t=0.0):
         """Values, Jacobians and time derivatives of all rows, as an :class:`Evaluation`."""
+
+    def batch_key(self):
+        """Constraints with equal keys are evaluated together by one :meth:`compile_batch`
+        kernel: the class, the vehicles' state layouts and the row labels by default."""
+        return (type(self), tuple(m.state_names for m in self.models), self.row_labels,
+                self.kind)
+
+    @classmethod
+    def compile_batch(cls, members):
+        """A kernel ``(X_i, X_j, t) -> Batch`` for the constraints ``members`` (equal
+        :meth:`batch_key`), with ``X_i`` of shape ``(E, n_i)`` (``X_j`` ``None`` if unary).
+
+        This default loops over :meth:`evaluate`; families override it with array formulas.
+        """
+        members = tuple(members)
+
+        def kernel(X_i, X_j, t):
+            evs = [c.evaluate(X_i[e], None if X_j is None else X_j[e], t)
+                   for e, c in enumerate(members)]
+            jac_j = (None if X_j is None
+                     else np.array([ev.jac_j for ev in evs], dtype=float))
+            return Batch(np.array([ev.value for ev in evs], dtype=float),
+                         np.array([ev.jac_i for ev in evs], dtype=float), jac_j,
+                         np.array([ev.dt for ev in evs], dtype=float))
+        return kernel
 
     def singularity(self, p_i, p_j=None, t=0.0):
         """A sentence naming the singularity hit at this state, or ``None``."""
@@ -149,3 +195,8 @@ def check_bounds(name, lower, upper, what):
 
 def zeros(n):
     return [0.0] * n
+
+
+def batch_buffers(E, r, n_i, n_j):
+    """Zeroed Jacobian buffers ``(E, r, n_i)``, ``(E, r, n_j)`` for a kernel to fill."""
+    return np.zeros((E, r, n_i)), (None if n_j is None else np.zeros((E, r, n_j)))

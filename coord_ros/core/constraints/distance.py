@@ -1,9 +1,11 @@
 """Distance constraints between two vehicles (paper eqs. (19)-(21))."""
 import math
 
+import numpy as np
+
 from coord_ros.core.constraints.base import (
-    check_bounds, Constraint, EQUALITY, Evaluation, INEQUALITY, MAX_MAGNITUDE, state_indices,
-    zeros)
+    Batch, check_bounds, Constraint, EQUALITY, Evaluation, INEQUALITY, MAX_MAGNITUDE,
+    state_indices, zeros)
 from coord_ros.core.errors import ConstraintError
 
 
@@ -25,6 +27,28 @@ class _Planar(Constraint):
         ji[self.pos_i[0]], ji[self.pos_i[1]] = scale * ax, scale * ay
         jj[self.pos_j[0]], jj[self.pos_j[1]] = -scale * ax, -scale * ay
         return ji, jj
+
+    @classmethod
+    def planar_kernel(cls, members, constant, signs):
+        """A batch kernel for rows ``sign_k (1/2)|a|^2 + constant_k`` (one column of
+        ``constant`` per row, ``(E, r)``), the shared form of every distance family."""
+        c0 = members[0]
+        (ix, iy), (jx, jy) = c0.pos_i, c0.pos_j
+        E, r = constant.shape
+        signs = np.asarray(signs, dtype=float)
+        jac_i = np.zeros((E, r, c0.n_i))
+        jac_j = np.zeros((E, r, c0.n_j))
+        dt = np.zeros((E, r))
+
+        def kernel(X_i, X_j, t):
+            ax = X_i[:, ix] - X_j[:, jx]
+            ay = X_i[:, iy] - X_j[:, jy]
+            half = 0.5 * (ax * ax + ay * ay)
+            sx, sy = ax[:, None] * signs, ay[:, None] * signs
+            jac_i[:, :, ix], jac_i[:, :, iy] = sx, sy
+            jac_j[:, :, jx], jac_j[:, :, jy] = -sx, -sy
+            return Batch(half[:, None] * signs + constant, jac_i, jac_j, dt)
+        return kernel
 
 
 class Distance(_Planar):
@@ -48,6 +72,11 @@ class Distance(_Planar):
         ax, ay = self.offset(p_i, p_j)
         ji, jj = self.planar_rows(ax, ay)
         return Evaluation([0.5 * (ax * ax + ay * ay - self.distance ** 2)], [ji], [jj], [0.0])
+
+    @classmethod
+    def compile_batch(cls, members):
+        const = np.array([[-0.5 * c.distance ** 2] for c in members])
+        return cls.planar_kernel(members, const, (1.0,))
 
     def singularity(self, p_i, p_j=None, t=0.0):
         ax, ay = self.offset(p_i, p_j)
@@ -84,6 +113,11 @@ class DistanceBand(_Planar):
         ni, nj = self.planar_rows(ax, ay, -1.0)
         return Evaluation([0.5 * self.lower ** 2 - half, half - 0.5 * self.upper ** 2],
                           [ni, ji], [nj, jj], [0.0, 0.0])
+
+    @classmethod
+    def compile_batch(cls, members):
+        const = np.array([[0.5 * c.lower ** 2, -0.5 * c.upper ** 2] for c in members])
+        return cls.planar_kernel(members, const, (-1.0, 1.0))
 
     singularity = Distance.singularity
 

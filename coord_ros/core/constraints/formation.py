@@ -1,6 +1,8 @@
 """Relative-position (formation) equality, possibly time-varying (paper eq. (9))."""
+import numpy as np
+
 from coord_ros.core.constraints.base import (
-    Constraint, EQUALITY, Evaluation, state_indices, zeros)
+    Batch, Constraint, EQUALITY, Evaluation, state_indices, zeros)
 from coord_ros.core.expressions import time_function
 
 
@@ -35,6 +37,25 @@ class RelativePosition(Constraint):
             rows_j.append(jj)
             dts.append(-dfn(t))
         return Evaluation(values, rows_i, rows_j, dts)
+
+    @classmethod
+    def compile_batch(cls, members):
+        c0 = members[0]
+        E = len(members)
+        (ix, iy), (jx, jy) = c0.pos_i, c0.pos_j
+        jac_i, jac_j = np.zeros((E, 2, c0.n_i)), np.zeros((E, 2, c0.n_j))
+        jac_i[:, 0, ix], jac_i[:, 1, iy] = 1.0, 1.0
+        jac_j[:, 0, jx], jac_j[:, 1, jy] = -1.0, -1.0
+        fns = [fn for c in members for fn in c._offset]      # (fn, dfn) per row, edge-major
+        value, dt = np.zeros((E, 2)), np.zeros((E, 2))
+
+        def kernel(X_i, X_j, t):
+            off = np.array([[fn(t), dfn(t)] for fn, dfn in fns]).reshape(E, 2, 2)
+            value[:, 0] = X_i[:, ix] - X_j[:, jx] - off[:, 0, 0]
+            value[:, 1] = X_i[:, iy] - X_j[:, jy] - off[:, 1, 0]
+            dt[:] = -off[:, :, 1]
+            return Batch(value, jac_i, jac_j, dt)
+        return kernel
 
     def offset_at(self, t):
         """``(o_x(t), o_y(t))`` [m]."""

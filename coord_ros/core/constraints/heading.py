@@ -1,7 +1,9 @@
 """Heading constraints between two vehicles (paper eqs. (22)-(23), ERRATA item 1)."""
-from coord_ros.core.angles import wrap
+import numpy as np
+
+from coord_ros.core.angles import wrap, wrap_array
 from coord_ros.core.constraints.base import (
-    check_bounds, Constraint, EQUALITY, Evaluation, INEQUALITY, state_indices, zeros)
+    Batch, check_bounds, Constraint, EQUALITY, Evaluation, INEQUALITY, state_indices, zeros)
 
 
 class _HeadingPair(Constraint):
@@ -15,6 +17,24 @@ class _HeadingPair(Constraint):
         ji, jj = zeros(self.n_i), zeros(self.n_j)
         ji[self.th_i], jj[self.th_j] = sign, -sign
         return ji, jj
+
+    @classmethod
+    def heading_kernel(cls, members, offset, signs, constant):
+        """Rows ``sign_k wrap(th_i - th_j - offset) + constant_k``: constant Jacobians."""
+        c0 = members[0]
+        E, r = constant.shape
+        signs = np.asarray(signs, dtype=float)
+        jac_i = np.zeros((E, r, c0.n_i))
+        jac_j = np.zeros((E, r, c0.n_j))
+        jac_i[:, :, c0.th_i] = signs
+        jac_j[:, :, c0.th_j] = -signs
+        dt = np.zeros((E, r))
+        ti, tj = c0.th_i, c0.th_j
+
+        def kernel(X_i, X_j, t):
+            diff = wrap_array(X_i[:, ti] - X_j[:, tj] - offset)
+            return Batch(diff[:, None] * signs + constant, jac_i, jac_j, dt)
+        return kernel
 
 
 class Heading(_HeadingPair):
@@ -35,6 +55,11 @@ class Heading(_HeadingPair):
         ji, jj = self.rows(1.0)
         return Evaluation([wrap(p_i[self.th_i] - p_j[self.th_j] - self.offset)], [ji], [jj],
                           [0.0])
+
+    @classmethod
+    def compile_batch(cls, members):
+        offset = np.array([c.offset for c in members])
+        return cls.heading_kernel(members, offset, (1.0,), np.zeros((len(members), 1)))
 
     def describe(self):
         return {**super().describe(), 'offset': self.offset}
@@ -61,6 +86,11 @@ class HeadingBand(_HeadingPair):
         li, lj = self.rows(-1.0)
         return Evaluation([self.lower - diff, diff - self.upper], [li, ui], [lj, uj],
                           [0.0, 0.0])
+
+    @classmethod
+    def compile_batch(cls, members):
+        const = np.array([[c.lower, -c.upper] for c in members])
+        return cls.heading_kernel(members, 0.0, (-1.0, 1.0), const)
 
     def describe(self):
         return {**super().describe(), 'lower': self.lower, 'upper': self.upper}

@@ -1,6 +1,8 @@
 """Bounds on one state of one vehicle, e.g. the car's steering angle ``|phi| <= phi_max``."""
+import numpy as np
+
 from coord_ros.core.constraints.base import (
-    check_bounds, Constraint, Evaluation, INEQUALITY, state_indices, zeros)
+    Batch, check_bounds, Constraint, Evaluation, INEQUALITY, state_indices, zeros)
 
 
 class StateBand(Constraint):
@@ -22,6 +24,23 @@ class StateBand(Constraint):
         lo[self.k], up[self.k] = -1.0, 1.0
         x = p_i[self.k]
         return Evaluation([self.lower - x, x - self.upper], [lo, up], None, [0.0, 0.0])
+
+    def batch_key(self):
+        return super().batch_key() + (self.k,)
+
+    @classmethod
+    def compile_batch(cls, members):
+        c0 = members[0]
+        E, k = len(members), c0.k
+        const = np.array([[c.lower, -c.upper] for c in members])
+        jac = np.zeros((E, 2, c0.n))
+        jac[:, 0, k], jac[:, 1, k] = -1.0, 1.0
+        dt = np.zeros((E, 2))
+        sign = np.array([-1.0, 1.0])
+
+        def kernel(X_i, X_j, t):
+            return Batch(X_i[:, k][:, None] * sign + const, jac, None, dt)
+        return kernel
 
     def describe(self):
         return {**super().describe(), 'state': self.state, 'lower': self.lower,

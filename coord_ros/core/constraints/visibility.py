@@ -6,9 +6,11 @@ and ``c_j = (-sin th_j, cos th_j)``. Both constraints are singular at ``a_ij = 0
 """
 import math
 
-from coord_ros.core.angles import wrap
+import numpy as np
+
+from coord_ros.core.angles import wrap, wrap_array
 from coord_ros.core.constraints.base import (
-    check_bounds, Constraint, Evaluation, INEQUALITY, state_indices, zeros)
+    Batch, check_bounds, Constraint, Evaluation, INEQUALITY, state_indices, zeros)
 from coord_ros.core.errors import ConstraintError
 
 #: Below this distance [m] the line of sight is undefined.
@@ -69,6 +71,31 @@ class Bearing(_LineOfSight):
         return Evaluation([self.lower - beta, beta - self.upper], [li, ui], [lj, uj],
                           [0.0, 0.0])
 
+    @classmethod
+    def compile_batch(cls, members):
+        c0 = members[0]
+        (ix, iy), (jx, jy), th = c0.pos_i, c0.pos_j, c0.th_j
+        E = len(members)
+        lower = np.array([c.lower for c in members])
+        upper = np.array([c.upper for c in members])
+        jac_i, jac_j = np.zeros((E, 2, c0.n_i)), np.zeros((E, 2, c0.n_j))
+        jac_j[:, 0, th], jac_j[:, 1, th] = 1.0, -1.0
+        value, dt = np.zeros((E, 2)), np.zeros((E, 2))
+        sign = np.array([-1.0, 1.0])
+
+        def kernel(X_i, X_j, t):
+            ax = X_i[:, ix] - X_j[:, jx]
+            ay = X_i[:, iy] - X_j[:, jy]
+            r2 = np.maximum(ax * ax + ay * ay, MIN_DISTANCE ** 2)
+            beta = wrap_array(np.arctan2(ay, ax) - X_j[:, th])
+            gx, gy = (-ay / r2)[:, None] * sign, (ax / r2)[:, None] * sign
+            jac_i[:, :, ix], jac_i[:, :, iy] = gx, gy
+            jac_j[:, :, jx], jac_j[:, :, jy] = -gx, -gy
+            value[:, 0] = lower - beta
+            value[:, 1] = beta - upper
+            return Batch(value, jac_i, jac_j, dt)
+        return kernel
+
     def describe(self):
         return {**super().describe(), 'lower': self.lower, 'upper': self.upper}
 
@@ -100,6 +127,28 @@ class VisibilityCone(_LineOfSight):
         jj[self.pos_j[0]], jj[self.pos_j[1]] = -gx, -gy
         jj[self.th_j] = ax * s - ay * c          # -<a, c_j>
         return Evaluation([self.cos_angle * r - (ax * c + ay * s)], [ji], [jj], [0.0])
+
+    @classmethod
+    def compile_batch(cls, members):
+        c0 = members[0]
+        (ix, iy), (jx, jy), th = c0.pos_i, c0.pos_j, c0.th_j
+        E = len(members)
+        cos_d = np.array([c.cos_angle for c in members])
+        jac_i, jac_j = np.zeros((E, 1, c0.n_i)), np.zeros((E, 1, c0.n_j))
+        dt = np.zeros((E, 1))
+
+        def kernel(X_i, X_j, t):
+            ax = X_i[:, ix] - X_j[:, jx]
+            ay = X_i[:, iy] - X_j[:, jy]
+            r = np.hypot(ax, ay)
+            c, s = np.cos(X_j[:, th]), np.sin(X_j[:, th])
+            k = cos_d / np.maximum(r, MIN_DISTANCE)
+            gx, gy = k * ax - c, k * ay - s
+            jac_i[:, 0, ix], jac_i[:, 0, iy] = gx, gy
+            jac_j[:, 0, jx], jac_j[:, 0, jy] = -gx, -gy
+            jac_j[:, 0, th] = ax * s - ay * c
+            return Batch((cos_d * r - (ax * c + ay * s))[:, None], jac_i, jac_j, dt)
+        return kernel
 
     def describe(self):
         return {**super().describe(), 'angle': self.angle}

@@ -4,6 +4,7 @@ from coord_ros.core.models.base import VehicleModel
 from coord_ros.core.models.car import Car
 from coord_ros.core.models.constant_speed import ConstantSpeedUnicycle
 from coord_ros.core.models.generic import GenericModel
+from coord_ros.core.models.single_integrator import SingleIntegrator
 from coord_ros.core.models.unicycle import Unicycle
 
 #: Model kind -> (class, accepted parameter names).
@@ -12,6 +13,7 @@ REGISTRY = {
     'constant_speed': (ConstantSpeedUnicycle, ('speed',)),
     'car': (Car, ('wheelbase',)),
     'generic': (GenericModel, ('states', 'inputs', 'fields', 'drift')),
+    'single_integrator': (SingleIntegrator, ()),
 }
 
 
@@ -27,5 +29,5 @@ def make_model(kind, **params):
     return cls(**params)
 
 
-__all__ = ['VehicleModel', 'Unicycle', 'ConstantSpeedUnicycle', 'Car', 'GenericModel',
+__all__ = ['VehicleModel', 'Unicycle', 'ConstantSpeedUnicycle', 'Car', 'GenericModel', 'SingleIntegrator',
            'REGISTRY', 'make_model']

@@ -59,6 +59,23 @@ class VehicleModel(ABC):
         """``(f0, F)`` at ``p``; one call where both are needed."""
         return self.drift(p), self.input_matrix(p)
 
+    def vector_fields_batch(self, X):
+        """``(f0, F)`` at ``N`` states at once: ``X`` ``(N, n)`` -> ``(N, n)``, ``(N, n, l)``.
+
+        Used by the compiled row layout (:mod:`coord_ros.core.layout`) for every vehicle of a
+        model at once; this default loops over :meth:`vector_fields`, built-in models
+        override it with array formulas (tested equal to the loop).
+        """
+        pairs = [self.vector_fields(p) for p in X]
+        N, n, m = len(pairs), self.n_states, self.n_inputs
+        if not pairs:
+            return np.zeros((0, n)), np.zeros((0, n, m))
+        return np.array([f for f, _ in pairs]), np.array([F for _, F in pairs])
+
+    def batch_key(self):
+        """Vehicles whose models have equal keys share one :meth:`vector_fields_batch` call."""
+        return (type(self), repr(sorted(self.describe().items())))
+
     def codistribution(self, p):
         """``(Omega_K, T_K)`` with ``Omega_K F = 0``, ``Omega_K f0 = T_K`` (paper eq. (8))."""
         f0, F = self.vector_fields(p)

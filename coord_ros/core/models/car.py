@@ -38,6 +38,13 @@ class Car(VehicleModel):
     def vector_fields(self, p):
         return np.zeros(4), self.input_matrix(p)
 
+    def vector_fields_batch(self, X):
+        N = X.shape[0]
+        F = np.zeros((N, 4, 2))
+        F[:, 0, 0], F[:, 1, 0] = np.cos(X[:, 2]), np.sin(X[:, 2])
+        F[:, 2, 0], F[:, 3, 1] = np.tan(X[:, 3]) / self.wheelbase, 1.0
+        return np.zeros((N, 4)), F
+
     def codistribution(self, p):
         th, phi = p[2], p[3]
         return (np.array([

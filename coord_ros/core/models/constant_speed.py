@@ -31,6 +31,14 @@ class ConstantSpeedUnicycle(VehicleModel):
     def input_matrix(self, p):
         return np.array([[0.0], [0.0], [1.0]])
 
+    def vector_fields_batch(self, X):
+        N = X.shape[0]
+        f0 = np.zeros((N, 3))
+        f0[:, 0], f0[:, 1] = self.speed * np.cos(X[:, 2]), self.speed * np.sin(X[:, 2])
+        F = np.zeros((N, 3, 1))
+        F[:, 2, 0] = 1.0
+        return f0, F
+
     def codistribution(self, p):
         c, s = math.cos(p[2]), math.sin(p[2])
         return np.array([[s, -c, 0.0], [c, s, 0.0]]), np.array([0.0, self.speed])

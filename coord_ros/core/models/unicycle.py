@@ -28,6 +28,12 @@ class Unicycle(VehicleModel):
     def vector_fields(self, p):
         return np.zeros(3), self.input_matrix(p)
 
+    def vector_fields_batch(self, X):
+        N = X.shape[0]
+        F = np.zeros((N, 3, 2))
+        F[:, 0, 0], F[:, 1, 0], F[:, 2, 1] = np.cos(X[:, 2]), np.sin(X[:, 2]), 1.0
+        return np.zeros((N, 3)), F
+
     def codistribution(self, p):
         c, s = math.cos(p[2]), math.sin(p[2])
         return np.array([[s, -c, 0.0]]), np.zeros(1)

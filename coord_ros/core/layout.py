@@ -1,0 +1,409 @@
+"""The compiled row layout: one description of every constraint row, read by every consumer.
+
+Every consumer of constraint rows (the feasibility systems of Theorems 1-3, the motion QP of
+one follower or of the whole group, the monitor's margins, the simulator's recording) stacks
+the same rows: for row ``k`` of a constraint on ``(i, j)``, its value ``g_k`` (``Phi_k``),
+its Jacobians ``J_i``, ``J_j`` and explicit time derivative ``dt_k``, so that along a motion
+
+    d/dt g_k = J_i p_i' + J_j p_j' + dt_k                  (paper eqs. (10), (13)).
+
+A :class:`RowLayout` is compiled once per (task, constraints, deciding vehicles, known
+vehicles, options): row order and names, kinds, units, per-row gain and margin, which state
+columns of which vehicle each row touches and, for a motion QP, which input columns. Each step
+:meth:`RowLayout.fill` evaluates every constraint *family* over all its edges at once (one
+numpy kernel per family, ``Constraint.compile_batch``) into buffers allocated at compile time,
+and maps Jacobians to inputs in bulk (``J_v F_v`` per edge, no per-vehicle Python work).
+
+Array layout. The layout's *slots* are the deciding vehicles, then the known ones (whose
+velocity is given, e.g. a leader in Theorem 3). ``X`` stacks the slots' states in that order,
+each in its model's state order (for a centralized layout over the whole task, ``X`` is the
+task's stacked state ``P``). Rows are ordered equalities first, then inequalities, each in the
+task's constraint order; ``names`` gives that order, ``report`` maps it back to the
+task's constraint order (``task.row_names()``).
+"""
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from coord_ros.core.constraints import EQUALITY
+from coord_ros.core.errors import CoordError
+
+BARRIER = 'barrier'
+
+
+@dataclass(frozen=True)
+class _Family:
+    """The edges of one constraint family (one batch kernel) and where their rows go."""
+
+    kernel: object
+    constraints: tuple
+    rows: np.ndarray            # (E, r) row positions in the layout's order
+    idx_i: np.ndarray           # (E, n_i) positions in X of side i's states
+    idx_j: object               # (E, n_j) or None (unary)
+    slot_i: np.ndarray          # (E,) slot of side i
+    slot_j: object
+
+
+@dataclass(frozen=True)
+class _ModelGroup:
+    """Deciding vehicles that share one model (one ``vector_fields_batch`` call)."""
+
+    model: object
+    slots: np.ndarray           # (N_g,) slots
+    idx: np.ndarray             # (N_g, n) positions in X
+
+
+class RowFill:
+    """What one :meth:`RowLayout.fill` produced (views of the layout's buffers).
+
+    Attributes:
+        values: ``g`` / ``Phi`` of every row, layout order [row units].
+        const: ``dt + J V`` per row, with ``V`` the known slots' velocities and, where the
+            layout maps to inputs, the deciding slots' drift ``f0`` [row units / s].
+        jac: the Jacobian in the deciding slots' states, ``(R, n_X_decided)`` (dense or
+            sparse), when asked for.
+        A, G: the rows mapped to the deciding slots' inputs, ``J F``: equality rows
+            ``(R_eq, n_u)`` and inequality rows ``(R_in, n_u)``, when asked for.
+        f0, F: the deciding slots' drift ``(N_d, n_max)`` and input matrices
+            ``(N_d, n_max, m_max)``, zero-padded, when asked for.
+    """
+
+    __slots__ = ('values', 'const', 'jac', 'A', 'G', 'f0', 'F')
+
+    def __init__(self, values, const, jac=None, A=None, G=None, f0=None, F=None):
+        self.values, self.const, self.jac = values, const, jac
+        self.A, self.G, self.f0, self.F = A, G, f0, F
+
+
+class _Pattern:
+    """A fixed sparsity pattern ``(rows, cols)`` filled each step: dense buffer or CSC."""
+
+    def __init__(self, shape, rows, cols, sparse):
+        self.shape, self.sparse = shape, sparse
+        rows, cols = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
+        if sparse:
+            order = np.lexsort((rows, cols))
+            self.indices = rows[order].astype(np.int32)
+            self.indptr = np.zeros(shape[1] + 1, dtype=np.int32)
+            np.cumsum(np.bincount(cols, minlength=shape[1]), out=self.indptr[1:])
+            self.pos = np.empty_like(order)
+            self.pos[order] = np.arange(order.size)
+            self.data = np.zeros(order.size)
+        else:
+            self.pos = rows * shape[1] + cols
+            self.data = np.zeros(shape)
+        self.flat = self.data.reshape(-1)
+
+    def matrix(self):
+        if self.sparse:
+            return sp.csc_matrix((self.data.copy(), self.indices, self.indptr), self.shape)
+        return self.data
+
+
+class RowLayout:
+    """Compiled rows of ``constraints`` for ``decide`` (deciding) and ``known`` vehicles.
+
+    Args:
+        task: the :class:`~coord_ros.core.task.Task`.
+        constraints: the constraints whose rows to lay out (default: all of the task's).
+        decide: ids of the deciding vehicles (their inputs or velocities are the unknowns).
+        known: ids of the vehicles whose velocity is given (e.g. a leader, Theorem 3).
+        options: :class:`~coord_ros.core.motion.MotionOptions` for per-row gains and margins
+            (``None``: zero).
+        inputs: also map rows to the deciding vehicles' inputs (a motion QP).
+        sparse: build sparse matrices (``None``: when more than ``SPARSE_MIN`` input columns).
+    """
+
+    #: Above this many unknowns the matrices are scipy.sparse.
+    SPARSE_MIN = 150
+
+    def __init__(self, task, constraints=None, decide=None, known=(), options=None,
+                 inputs=True, sparse=None):
+        self.task = task
+        constraints = tuple(task.constraints if constraints is None else constraints)
+        decide = tuple(task.ids if decide is None else decide)
+        known = tuple(known)
+        self.decide, self.known = decide, known
+        self.slots = decide + known
+        vehicles = [task.by_id[v] for v in self.slots]
+        for c in constraints:
+            missing = [v for v in c.vehicles if v not in self.slots]
+            if missing:
+                raise CoordError(f'{c.name}: vehicle {missing[0]} is neither deciding nor known')
+        n_states = [v.model.n_states for v in vehicles]
+        n_inputs = [v.model.n_inputs for v in vehicles[:len(decide)]]
+        self.state_offset = np.concatenate([[0], np.cumsum(n_states)]).astype(int)
+        self.n_x = int(self.state_offset[-1])
+        self.n_x_decided = int(self.state_offset[len(decide)])
+        self.input_offset = np.concatenate([[0], np.cumsum(n_inputs)]).astype(int)
+        self.n_u = int(self.input_offset[-1])
+        self.columns = {vid: slice(int(self.input_offset[k]), int(self.input_offset[k + 1]))
+                        for k, vid in enumerate(decide)}
+        self.state_slices = {vid: slice(int(self.state_offset[k]), int(self.state_offset[k + 1]))
+                             for k, vid in enumerate(self.slots)}
+        self.n_max = max(n_states, default=0)
+        self.m_max = max(n_inputs, default=0)
+        self.n_slot_inputs = np.array(n_inputs, dtype=int)
+        self.n_slot_states = np.array(n_states, dtype=int)
+        slot_of = {vid: k for k, vid in enumerate(self.slots)}
+
+        # rows: equalities first, then inequalities, each in constraint order
+        eqs = [c for c in constraints if c.kind == EQUALITY]
+        ineqs = [c for c in constraints if c.kind != EQUALITY]
+        self.constraints = tuple(eqs + ineqs)
+        first_row, r = {}, 0
+        names, kinds, orders, owner, units = [], [], [], [], []
+        for c in self.constraints:
+            first_row[c.name] = r
+            names.extend(c.row_names)
+            kinds.extend([c.kind] * c.n_rows)
+            orders.extend([c.order] * c.n_rows)
+            owner.extend([c.name] * c.n_rows)
+            units.extend([c.units] * c.n_rows)
+            r += c.n_rows
+        self.n_rows = r
+        self.n_eq = sum(c.n_rows for c in eqs)
+        self.names = tuple(names)
+        self.eq_names, self.ineq_names = self.names[:self.n_eq], self.names[self.n_eq:]
+        self.kinds, self.units, self.constraint_of = tuple(kinds), tuple(units), tuple(owner)
+        self.order = np.array(orders, dtype=int)
+        self.is_eq = np.arange(r) < self.n_eq
+        task_order = [n for c in constraints for n in c.row_names]
+        position = {n: k for k, n in enumerate(self.names)}
+        #: layout positions of the rows in the given constraint order
+        self.report = np.array([position[n] for n in task_order], dtype=int)
+        self.report_names = tuple(task_order)
+
+        barrier = options is not None and options.mode == BARRIER
+        gain, margin = np.zeros(r), np.zeros(r)
+        if options is not None:
+            gain[:self.n_eq] = np.where(self.order[:self.n_eq] == 0, options.drift_gain, 0.0)
+            if barrier:
+                gain[self.n_eq:] = options.alpha
+                margin[self.n_eq:] = options.margin
+        self.gain, self.margin = gain, margin
+        self.mode = None if options is None else options.mode
+        self.active_tol = 0.0 if options is None else options.active_tol
+
+        # families: one batch kernel over all edges with equal batch keys
+        groups = {}
+        for c in self.constraints:
+            groups.setdefault(c.batch_key(), []).append(c)
+        families = []
+        for members in groups.values():
+            rows = np.array([np.arange(first_row[c.name], first_row[c.name] + c.n_rows)
+                             for c in members], dtype=int)
+            sides = []
+            for side in range(len(members[0].vehicles)):
+                slot = np.array([slot_of[c.vehicles[side]] for c in members], dtype=int)
+                n = members[0].models[side].n_states
+                idx = self.state_offset[slot][:, None] + np.arange(n)[None, :]
+                sides.append((slot, idx))
+            (si, ii), rest = sides[0], sides[1:]
+            sj, ij = rest[0] if rest else (None, None)
+            families.append(_Family(type(members[0]).compile_batch(members), tuple(members),
+                                    rows, ii, ij, si, sj))
+        self.families = tuple(families)
+
+        # models of the deciding vehicles, grouped
+        mgroups = {}
+        for k, v in enumerate(vehicles[:len(decide)]):
+            mgroups.setdefault(v.model.batch_key(), (v.model, []))[1].append(k)
+        self.model_groups = tuple(
+            _ModelGroup(model, np.array(slots, dtype=int),
+                        self.state_offset[np.array(slots)][:, None]
+                        + np.arange(model.n_states)[None, :])
+            for model, slots in mgroups.values())
+        self.lower = np.array([b for v in vehicles[:len(decide)] for b in v.input_lower], float)
+        self.upper = np.array([b for v in vehicles[:len(decide)] for b in v.input_upper], float)
+
+        # buffers
+        self.sparse = (self.n_u > self.SPARSE_MIN) if sparse is None else bool(sparse)
+        self._values = np.zeros(r)
+        self._const = np.zeros(r)
+        self._V = np.zeros(self.n_x)
+        nd = len(decide)
+        self._f0 = np.zeros((nd, self.n_max))
+        self._F = np.zeros((nd, self.n_max, self.m_max))
+        self._compile_patterns(inputs)
+
+    # compile-time scatter tables ----------------------------------------------------------
+    def _compile_patterns(self, inputs):
+        """Where each Jacobian entry of each family lands: in the state-space Jacobian
+        (deciding slots' states) and, with ``inputs``, in ``A``/``G`` (their inputs)."""
+        nd = len(self.decide)
+        # padded per-slot arrays <-> stacked vectors
+        state_pad = [k * self.n_max + q for k in range(nd) for q in range(self.n_slot_states[k])]
+        self._state_pad = np.array(state_pad, dtype=int)     # (n_x_decided,) into (nd*n_max)
+        input_pad = [k * self.m_max + q for k in range(nd) for q in range(self.n_slot_inputs[k])]
+        self._input_pad = np.array(input_pad, dtype=int)     # (n_u,) into (nd*m_max)
+        self._U = np.zeros(nd * self.m_max)
+        jac_src, jac_rows, jac_cols = [], [], []
+        in_src, in_rows, in_cols = [], [], []
+        for f in self.families:
+            E, r = f.rows.shape
+            sides = [(f.slot_i, f.idx_i)] + ([(f.slot_j, f.idx_j)] if f.idx_j is not None
+                                             else [])
+            js, ins = [], []
+            for slot, idx in sides:
+                n = idx.shape[1]
+                dec = slot < nd
+                keep = np.broadcast_to(dec[:, None, None], (E, r, n))
+                js.append(np.arange(E * r * n).reshape(E, r, n)[keep])
+                jac_rows.append(np.broadcast_to(f.rows[:, :, None], (E, r, n))[keep])
+                jac_cols.append(np.broadcast_to(idx[:, None, :], (E, r, n))[keep])
+                if not inputs:
+                    continue
+                m = self.m_max
+                dslot = np.where(dec, slot, 0)
+                width = np.where(dec, self.n_slot_inputs[dslot] if nd else 0, 0)
+                keep = np.broadcast_to((np.arange(m)[None, :] < width[:, None])[:, None, :],
+                                       (E, r, m))
+                base = self.input_offset[dslot] if nd else np.zeros(E, dtype=int)
+                ins.append(np.arange(E * r * m).reshape(E, r, m)[keep])
+                in_rows.append(np.broadcast_to(f.rows[:, :, None], (E, r, m))[keep])
+                in_cols.append(np.broadcast_to((base[:, None] + np.arange(m))[:, None, :],
+                                               (E, r, m))[keep])
+            jac_src.append(js)
+            in_src.append(ins)
+        cat = (lambda parts: np.concatenate(parts) if parts else np.zeros(0, dtype=int))
+        self._jac = _Pattern((self.n_rows, self.n_x_decided), cat(jac_rows), cat(jac_cols),
+                             self.sparse)
+        # per family and side: (source index in the kernel's jacobian, position in the data)
+        start = 0
+        self._jac_scatter = []
+        for js in jac_src:
+            fam = []
+            for src in js:
+                fam.append((src, self._jac.pos[start:start + src.size]))
+                start += src.size
+            self._jac_scatter.append(fam)
+        self._inputs = inputs
+        self._in_scatter = [[] for _ in self.families]
+        if not inputs:
+            return
+        ir, ic = cat(in_rows), cat(in_cols)
+        eq = ir < self.n_eq
+        self._A = _Pattern((self.n_eq, self.n_u), ir[eq], ic[eq], self.sparse)
+        self._G = _Pattern((self.n_rows - self.n_eq, self.n_u), ir[~eq] - self.n_eq, ic[~eq],
+                           self.sparse)
+        pos = np.empty(ir.size, dtype=np.int64)
+        pos[eq], pos[~eq] = self._A.pos, self._G.pos
+        start = 0
+        for q, ins in enumerate(in_src):
+            for src in ins:
+                sel = slice(start, start + src.size)
+                e = eq[sel]
+                self._in_scatter[q].append((src[e], pos[sel][e], src[~e], pos[sel][~e]))
+                start += src.size
+
+    # each step ------------------------------------------------------------------------------
+    def stack(self, states):
+        """``X`` from ``{id: p}``: the slots' states, concatenated in slot order."""
+        return np.concatenate([np.asarray(states[v], dtype=float) for v in self.slots])
+
+    def fields(self, X):
+        """The deciding slots' ``(f0, F)`` (zero-padded ``(N_d, n_max)``,
+        ``(N_d, n_max, m_max)``), one ``vector_fields_batch`` call per model."""
+        for g in self.model_groups:
+            f0, F = g.model.vector_fields_batch(X[g.idx])
+            n, m = g.model.n_states, g.model.n_inputs
+            self._f0[g.slots, :n] = f0
+            self._F[g.slots, :n, :m] = F
+        return self._f0, self._F
+
+    def fill(self, X, t, known_velocity=None, jac=False, inputs=None):
+        """Evaluate every row at ``X`` (see :class:`RowFill`).
+
+        Args:
+            X: stacked slot states.
+            t: time [s].
+            known_velocity: stacked velocities of the known slots (in slot order), or None.
+            jac: also fill the Jacobian in the deciding slots' states.
+            inputs: also map the rows to the deciding slots' inputs (default: if compiled so).
+        """
+        inputs = self._inputs if inputs is None else inputs
+        X = np.asarray(X, dtype=float)
+        V = self._V
+        V[:] = 0.0
+        if known_velocity is not None and self.known:
+            V[self.n_x_decided:] = known_velocity
+        f0 = F = None
+        if inputs:
+            f0, F = self.fields(X)
+            V[:self.n_x_decided] = f0.reshape(-1)[self._state_pad]
+        values, const = self._values, self._const
+        jflat = self._jac.flat
+        for f, jsc, isc in zip(self.families, self._jac_scatter, self._in_scatter):
+            Xi = X[f.idx_i]
+            Xj = None if f.idx_j is None else X[f.idx_j]
+            b = f.kernel(Xi, Xj, t)
+            values[f.rows] = b.value
+            c = b.dt + np.einsum('erk,ek->er', b.jac_i, V[f.idx_i])
+            if f.idx_j is not None:
+                c = c + np.einsum('erk,ek->er', b.jac_j, V[f.idx_j])
+            const[f.rows] = c
+            sides = [(b.jac_i, f.slot_i)] + ([(b.jac_j, f.slot_j)] if f.idx_j is not None
+                                             else [])
+            if jac:
+                for (J, _), (src, pos) in zip(sides, jsc):
+                    jflat[pos] = J.reshape(-1)[src]
+            if inputs:
+                for (J, slot), (src_a, pos_a, src_g, pos_g) in zip(sides, isc):
+                    if not (src_a.size or src_g.size):
+                        continue
+                    dslot = np.where(slot < len(self.decide), slot, 0)
+                    JF = np.einsum('erk,ekm->erm', J, F[dslot, :J.shape[2], :]).reshape(-1)
+                    self._A.flat[pos_a] = JF[src_a]
+                    self._G.flat[pos_g] = JF[src_g]
+        out = RowFill(values, const, f0=f0, F=F)
+        if jac:
+            out.jac = self._jac.matrix()
+        if inputs:
+            out.A, out.G = self._A.matrix(), self._G.matrix()
+        return out
+
+    def evaluate(self, X, t):
+        """Every row's value at ``X`` in the given constraint order (``report_names``)."""
+        return self.fill(X, t, inputs=False).values[self.report].copy()
+
+    def record(self, X, V, t):
+        """What the simulator and the monitor record, in the given constraint order: each
+        state row's value and each velocity-level row's tracking residual ``J V + dt``
+        (``V``: stacked velocities of the deciding slots, ``None``: NaN for those rows)."""
+        has_rate = bool(np.any(self.order))
+        fill = self.fill(X, t, jac=has_rate and V is not None, inputs=False)
+        out = fill.values.copy()
+        if has_rate:
+            rate = (fill.const + fill.jac @ np.asarray(V, dtype=float) if V is not None
+                    else np.nan)
+            out = np.where(self.order == 0, out, rate)
+        return out[self.report]
+
+    def rates(self, X, V, t):
+        """``d value / dt = J V + dt`` of every row along the stacked velocity ``V`` of all
+        slots, in the given constraint order."""
+        nd = self.n_x_decided
+        V = np.asarray(V, dtype=float)
+        fill = self.fill(X, t, V[nd:], jac=nd > 0, inputs=False)
+        out = fill.const + (fill.jac @ V[:nd] if nd else 0.0)
+        return out[self.report].copy()
+
+    def pad_inputs(self, u):
+        """Stacked inputs ``u`` as a zero-padded ``(N_d, m_max)`` array."""
+        U = self._U
+        U[self._input_pad] = u
+        return U.reshape(len(self.decide), self.m_max)
+
+    def unpad_states(self, Y):
+        """A padded ``(N_d, n_max)`` array back to the stacked deciding states' layout."""
+        return Y.reshape(-1)[self._state_pad]
+
+    def unpad_inputs(self, Y):
+        """A padded ``(N_d, m_max)`` array back to the stacked inputs' layout."""
+        return Y.reshape(-1)[self._input_pad]
+
+    def velocities(self, f0, F, u):
+        """Stacked ``p' = f0 + F u`` of the deciding slots (in slot order)."""
+        return self.unpad_states(f0 + np.einsum('snm,sm->sn', F, self.pad_inputs(u)))
