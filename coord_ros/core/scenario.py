@@ -189,13 +189,25 @@ def parse_scenario(data, source='<scenario>'):
         extra.extend(constraints)
     models = {v.id: v.model for v in vehicles}
     constraints = list(extra)
+    names = {c.name for c in constraints}
+    explicit = []
+    leader_of = {v.id: v.leader for v in vehicles}
     for k, raw in enumerate(r.sequence(data.get('constraints', []) or [], 'constraints')):
-        c = _constraint(r, raw, f'constraints[{k}]', models)
-        if c.name in {x.name for x in constraints}:
-            r.fail(f'constraints[{k}].name', f'duplicate constraint name {c.name!r}')
-        constraints.append(c)
+        key = f'constraints[{k}]'
+        pairs = _all_pairs(r, raw, key, models, leader_of, graph)
+        made = ([_constraint(r, raw, key, models)] if pairs is None else
+                [_constraint(r, {**raw, 'between': list(pair),
+                                 'name': f'{raw.get("name") or raw.get("type")}_{"_".join(pair)}'},
+                             key, models) for pair in pairs])
+        for c in made:
+            if c.name in names:
+                r.fail(f'{key}.name', f'duplicate constraint name {c.name!r}')
+            names.add(c.name)
+            constraints.append(c)
+            if pairs is None:
+                explicit.append(c)
     if graph == LEADER_FOLLOWER:
-        _check_tree_edges(r, vehicles, constraints, len(extra))
+        _check_tree_edges(r, vehicles, explicit)
     try:
         task = Task(vehicles, constraints, graph)
     except CoordError as exc:
@@ -207,7 +219,48 @@ def parse_scenario(data, source='<scenario>'):
                     duration=duration, substeps=substeps, raw=data)
 
 
-def _check_tree_edges(r, vehicles, constraints, n_implicit):
+def _all_pairs(r, raw, key, models, leader_of, graph):
+    """``between: all`` (every pair of vehicles) or ``between: {all: [a, b, ...]}`` (every
+    pair of those): the pairs, in order; ``None`` for an ordinary constraint. In a
+    leader-follower tree only the pairs that join a follower to its leader are kept (each
+    pair as ``[leader, follower]``)."""
+    if not isinstance(raw, dict) or 'between' not in raw:
+        return None
+    between = raw['between']
+    if between == 'all':
+        ids = list(models)
+    elif isinstance(between, dict):
+        r.mapping(between, _join(key, 'between'), ('all',))
+        if 'all' not in between:
+            r.fail(_join(key, 'between'), "expected 'all' or {all: [a, b, ...]}")
+        ids = [r.string(v, f'{key}.between.all[{k}]')
+               for k, v in enumerate(r.sequence(between['all'], f'{key}.between.all'))]
+        for vid in ids:
+            if vid not in models:
+                hint = difflib.get_close_matches(str(vid), list(models), n=1)
+                extra = f"; did you mean '{hint[0]}'?" if hint else ''
+                r.fail(f'{key}.between.all', f'unknown vehicle {vid!r}{extra}')
+        if len(set(ids)) != len(ids):
+            r.fail(f'{key}.between.all', 'lists a vehicle twice')
+    elif isinstance(between, str):
+        r.fail(_join(key, 'between'), f"expected a list [a, b], 'all' or {{all: [a, b, ...]}}, "
+               f'got {_kind(between)}')
+    else:
+        return None
+    ctype = raw.get('type')
+    if ctype in CONSTRAINTS and CONSTRAINTS[ctype][1] != 2:
+        r.fail(_join(key, 'between'), f"'all' pairs vehicles; a {ctype} constraint is on "
+               'one vehicle')
+    pairs = [(a, b) for k, a in enumerate(ids) for b in ids[k + 1:]]
+    if graph == LEADER_FOLLOWER:
+        pairs = [(a, b) if leader_of[b] == a else (b, a) for a, b in pairs
+                 if leader_of[b] == a or leader_of[a] == b]
+    if not pairs:
+        r.fail(_join(key, 'between'), 'no pair of vehicles to constrain')
+    return pairs
+
+
+def _check_tree_edges(r, vehicles, constraints):
     ids = {v.id for v in vehicles}
     for k, v in enumerate(vehicles):
         if v.leader is not None and v.leader not in ids:
@@ -215,7 +268,7 @@ def _check_tree_edges(r, vehicles, constraints, n_implicit):
             extra = f"; did you mean '{hint[0]}'?" if hint else ''
             r.fail(f'vehicles[{k}].leader', f'unknown leader {v.leader!r}{extra}')
     leader_of = {v.id: v.leader for v in vehicles}
-    for k, c in enumerate(constraints[n_implicit:]):
+    for k, c in enumerate(constraints):
         if len(c.vehicles) == 2:
             a, b = c.vehicles
             if leader_of[b] != a and leader_of[a] != b:

@@ -123,3 +123,36 @@ class DistanceBand(_Planar):
 
     def describe(self):
         return {**super().describe(), 'lower': self.lower, 'upper': self.upper}
+
+
+class Separation(_Planar):
+    """Separation (collision avoidance) ``|a_ij| >= r`` as one row
+    ``g = (1/2) r^2 - (1/2)|a_ij|^2 <= 0`` [m^2]: the lower side of the band I1 (eq. (21)),
+    Jacobian ``-Omega_E``. With ``between: all`` a scenario keeps every pair apart.
+    """
+
+    kind = INEQUALITY
+    type_name = 'separation'
+    units = 'm^2'
+
+    def __init__(self, name, vehicles, models, distance):
+        super().__init__(name, vehicles, models)
+        self.distance = float(distance)
+        if not (math.isfinite(self.distance) and 0.0 < self.distance <= MAX_MAGNITUDE):
+            raise ConstraintError(f'{name}: distance must be a positive number up to '
+                                  f'{MAX_MAGNITUDE:g}')
+
+    def evaluate(self, p_i, p_j=None, t=0.0):
+        ax, ay = self.offset(p_i, p_j)
+        ni, nj = self.planar_rows(ax, ay, -1.0)
+        return Evaluation([0.5 * (self.distance ** 2 - ax * ax - ay * ay)], [ni], [nj], [0.0])
+
+    @classmethod
+    def compile_batch(cls, members):
+        const = np.array([[0.5 * c.distance ** 2] for c in members])
+        return cls.planar_kernel(members, const, (-1.0,))
+
+    singularity = Distance.singularity
+
+    def describe(self):
+        return {**super().describe(), 'distance': self.distance}
