@@ -72,7 +72,9 @@ class FollowerProgram:
         self._gm = (lay.gain * lay.margin).tolist()
         self._upper_rows = self._upper[m:]
         self._lower_rows = self._lower[m:]
-        self._f = np.zeros(m)
+        self._n = self.model.n_states
+        self._array = np.array
+        self._f_of = np.array
         if self._direct:
             import daqp
             self._solve = daqp.solve
@@ -80,22 +82,25 @@ class FollowerProgram:
     def __call__(self, states, leader_velocity, t, nominal=None):
         """The motion of this step; ``nominal`` (the vehicle's nominal inputs ``u_nom``, in
         its model's input order) overrides the program's nominal for this step."""
-        p = states[self.vid]
+        # Python floats throughout: arithmetic on numpy scalars costs several times more
+        p = states[self.vid].tolist()
         leader = self.leader
-        p_leader = states[leader] if leader is not None else None
-        f0, F = self.model.vector_fields(p)
+        p_leader = states[leader].tolist() if leader is not None else None
+        f0l, Ft = self.model.vector_fields_floats(p)
+        lvl = leader_velocity.tolist() if leader is not None else None
         if nominal is not None:
-            nom = f0 + F @ np.asarray(nominal, dtype=float)
+            u = [float(v) for v in nominal]
+            nom = [sum(map(mul, row, u)) for row in zip(*Ft)]
+            if f0l is not None:
+                nom = [a + b for a, b in zip(nom, f0l)]
         else:
-            nom = self.nominal(p, p_leader, leader_velocity, t)
+            nom = self.nominal(p, p_leader, lvl, t)
         if not self._direct or self._rows == 0:
             return self.bulk(states, leader_velocity, t, nom)
+        t = float(t)
         # Row k on Python floats:  G_k = J_own,k F / s_k,  rhs_k = (-(dt_k + J_own,k f0
         # + J_leader,k p_leader') - gain_k (g_k + margin_k)) / s_k  with s_k = |J_own,k F|
         # (unit rows: DAQP's tolerances are absolute, see qp.solvers.row_scale).
-        Ft = F.T.tolist()
-        f0l = None if self._drift_free else f0.tolist()
-        lvl = leader_velocity.tolist() if leader is not None else None
         G_rows, scales, upper, lower = [], [], self._upper_rows, self._lower_rows
         gains, gm = self._gain, self._gm
         nagumo, tol, n_eq = self._nagumo, self._nagumo_tol, self._n_eq
@@ -111,10 +116,11 @@ class FollowerProgram:
             else:
                 ev = c.evaluate(p_leader, p, t)
                 own, other = ev.jac_j, ev.jac_i
+            dts = ev.dt
             for k, value in enumerate(ev.value):
                 jo = own[k]
                 g = [sum(map(mul, jo, col)) for col in Ft]
-                const = ev.dt[k]
+                const = dts[k]
                 if f0l is not None:
                     const += sum(map(mul, jo, f0l))
                 if other is not None:
@@ -132,23 +138,34 @@ class FollowerProgram:
                         active.append(r - n_eq)
                 upper[r] = rhs
                 r += 1
-        G = np.array(G_rows)
-        H = self._gram if self._gram is not None else F.T @ F + self._reg
-        nom = np.asarray(nom, dtype=float)
-        f = F.T @ (f0 - nom) if not self._drift_free else -(F.T @ nom)
+        # f = F' (f0 - p'_nom)
+        if f0l is None:
+            f = self._f_of([-sum(map(mul, col, nom)) for col in Ft])
+        else:
+            d = [a - b for a, b in zip(f0l, nom)]
+            f = self._f_of([sum(map(mul, col, d)) for col in Ft])
+        H = self._gram if self._gram is not None else self._hessian(Ft)
         start = time.perf_counter()
-        x, _, flag, _ = self._solve(H, f, G, self._upper, self._lower, self._sense)
+        x, _, flag, _ = self._solve(H, f, self._array(G_rows), self._upper, self._lower,
+                                    self._sense)
         elapsed = time.perf_counter() - start
-        if flag < 1 or not all(map(math.isfinite, x)):
+        xs = x.tolist()
+        if flag < 1 or not all(map(math.isfinite, xs)):
             return self.bulk(states, leader_velocity, t, nom)
         res = 0.0
         if n_eq:
-            res = float(np.max(np.abs(G[:n_eq] @ x - lower[:n_eq]) / scales[:n_eq]))
+            res = max(abs(sum(map(mul, G_rows[k], xs)) - lower[k]) / scales[k]
+                      for k in range(n_eq))
         imposed = (self.ineq_names if not nagumo
                    else tuple(self.ineq_names[k] for k in active))
-        velocity = F @ x if self._drift_free else f0 + F @ x
-        return Motion((self.vid,), self._columns, x, velocity, 'optimal', {}, res, imposed,
-                      'daqp', elapsed, _REASON)
+        vel = [sum(map(mul, row, xs)) for row in zip(*Ft)]
+        if f0l is not None:
+            vel = [a + b for a, b in zip(vel, f0l)]
+        return Motion((self.vid,), self._columns, x, self._array(vel), 'optimal', {}, res,
+                      imposed, 'daqp', elapsed, _REASON)
+
+    def _hessian(self, Ft):
+        return np.array([[sum(map(mul, a, b)) for b in Ft] for a in Ft]) + self._reg
 
     def bulk(self, states, leader_velocity, t, nom):
         """The general path on the same layout: numpy fill, solver by name, relaxation."""

@@ -301,7 +301,8 @@ def make_motion(problem, u, status, solver, solve_time):
     qp = problem.qp
     eq_res = float(np.max(np.abs(qp.A @ u - qp.b))) if qp.b.size else 0.0
     viol = (qp.G @ u - qp.h) if qp.h.size else np.zeros(0)
-    slack = {name: float(v) for name, v in zip(problem.ineq_names, viol) if v > 1e-9}
+    names = problem.ineq_names
+    slack = {names[k]: float(viol[k]) for k in np.flatnonzero(viol > 1e-9)}
     if status == 'optimal':
         reason = 'admissible motion found'
     elif status == 'relaxed':

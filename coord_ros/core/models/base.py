@@ -59,6 +59,12 @@ class VehicleModel(ABC):
         """``(f0, F)`` at ``p``; one call where both are needed."""
         return self.drift(p), self.input_matrix(p)
 
+    def vector_fields_floats(self, p):
+        """``(f0, columns of F)`` as Python lists (``f0`` is ``None`` when drift-free): the
+        single follower's hot path works on floats. Default: from :meth:`vector_fields`."""
+        f0, F = self.vector_fields(p)
+        return (None if self.drift_free else f0.tolist()), F.T.tolist()
+
     def vector_fields_batch(self, X):
         """``(f0, F)`` at ``N`` states at once: ``X`` ``(N, n)`` -> ``(N, n)``, ``(N, n, l)``.
 

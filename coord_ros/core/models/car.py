@@ -38,6 +38,10 @@ class Car(VehicleModel):
     def vector_fields(self, p):
         return np.zeros(4), self.input_matrix(p)
 
+    def vector_fields_floats(self, p):
+        return None, [[math.cos(p[2]), math.sin(p[2]), math.tan(p[3]) / self.wheelbase, 0.0],
+                      [0.0, 0.0, 0.0, 1.0]]
+
     def vector_fields_batch(self, X):
         N = X.shape[0]
         F = np.zeros((N, 4, 2))

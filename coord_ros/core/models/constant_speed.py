@@ -31,6 +31,10 @@ class ConstantSpeedUnicycle(VehicleModel):
     def input_matrix(self, p):
         return np.array([[0.0], [0.0], [1.0]])
 
+    def vector_fields_floats(self, p):
+        v = self.speed
+        return [v * math.cos(p[2]), v * math.sin(p[2]), 0.0], [[0.0, 0.0, 1.0]]
+
     def vector_fields_batch(self, X):
         N = X.shape[0]
         f0 = np.zeros((N, 3))

@@ -24,6 +24,9 @@ class SingleIntegrator(VehicleModel):
     def input_matrix(self, p):
         return np.eye(2)
 
+    def vector_fields_floats(self, p):
+        return None, [[1.0, 0.0], [0.0, 1.0]]
+
     def vector_fields_batch(self, X):
         N = X.shape[0]
         return np.zeros((N, 2)), np.broadcast_to(np.eye(2), (N, 2, 2)).copy()

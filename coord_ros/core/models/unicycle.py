@@ -28,6 +28,9 @@ class Unicycle(VehicleModel):
     def vector_fields(self, p):
         return np.zeros(3), self.input_matrix(p)
 
+    def vector_fields_floats(self, p):
+        return None, [[math.cos(p[2]), math.sin(p[2]), 0.0], [0.0, 0.0, 1.0]]
+
     def vector_fields_batch(self, X):
         N = X.shape[0]
         F = np.zeros((N, 3, 2))

@@ -49,19 +49,23 @@ def row_scale(A):
 
 def _solve_daqp(qp, warm_start=None, **settings):
     import daqp
-    n = qp.n
-    rows = [_dense(qp.A), _dense(qp.G)]
-    A = np.ascontiguousarray(np.vstack(rows)) if qp.b.size + qp.h.size else np.zeros((0, n))
-    scale = row_scale(A)
-    A = A * scale[:, None]
+    n, nb, nh = qp.n, qp.b.size, qp.h.size
+    # one pass: unit-norm rows written straight into one stacked matrix
+    A = np.empty((nb + nh, n))
+    scale = np.empty(nb + nh)
+    for block, rows in ((slice(0, nb), qp.A), (slice(nb, nb + nh), qp.G)):
+        if block.stop > block.start:
+            M = _dense(rows)
+            scale[block] = row_scale(M)
+            np.multiply(M, scale[block, None], out=A[block])
     has_bounds = np.any(np.isfinite(qp.lb)) or np.any(np.isfinite(qp.ub))
     lo_b = _finite(qp.lb) if has_bounds else np.zeros(0)
     up_b = _finite(qp.ub) if has_bounds else np.zeros(0)
-    b, h = qp.b * scale[:qp.b.size], qp.h * scale[qp.b.size:]
+    b, h = qp.b * scale[:nb], qp.h * scale[nb:]
     bupper = np.concatenate([up_b, b, h])
-    blower = np.concatenate([lo_b, b, np.full(qp.h.shape, -_BIG)])
+    blower = np.concatenate([lo_b, b, np.full(nh, -_BIG)])
     sense = np.zeros(bupper.shape, dtype=np.int32)
-    sense[lo_b.size:lo_b.size + qp.b.size] = 5
+    sense[lo_b.size:lo_b.size + nb] = 5
     if warm_start is not None:
         settings['primal_start'] = np.asarray(warm_start, dtype=float)
     start = time.perf_counter()
