@@ -25,7 +25,7 @@ from coord_ros.core.motion import build_motion_problem, MotionOptions  # noqa: E
 from coord_ros.core.qp import available, solve  # noqa: E402
 from coord_ros.core.scenario import load_scenario  # noqa: E402
 from coord_ros.core.simulation import simulate  # noqa: E402
-from fleet import fleet  # noqa: E402
+from fleet import all_pairs_fleet, fleet  # noqa: E402
 
 SCENARIO = ROOT / 'config' / 'scenarios' / 'three_unicycles_leader_follower.yaml'
 
@@ -58,9 +58,9 @@ def bench_follower(sc, reps):
     solves = [step(states, lv, t).solve_time for _ in range(4000)]
     rows = {'follower step (DAQP direct, preallocated)': whole * 1e6,
             'follower: DAQP call alone': statistics.median(solves) * 1e6}
-    nom = step.nominal(states['follower1'], states['leader'], lv, t)
-    generic = median_time(lambda: step.generic(states, lv, t, nom), reps, 300)
-    rows['follower step, generic path (named QP, daqp)'] = generic * 1e6
+    nom = step.nominal(states['follower1'].tolist(), states['leader'].tolist(), lv.tolist(), t)
+    bulk = median_time(lambda: step.bulk(states, lv, t, nom), reps, 300)
+    rows['follower step, bulk layout path (numpy fill, daqp)'] = bulk * 1e6
     problem = build_motion_problem(sc.task, states, t, ('follower1',),
                                    sc.task.responsible('follower1'),
                                    {'follower1': np.asarray(nom)}, sc.options, {'leader': lv},
@@ -88,11 +88,12 @@ def bench_central(ns, reps):
         by_solver[n] = {'auto': m.solver}
         states = task.split(P)
         from coord_ros.core.nominal import input_nominal
-        nominal = {v.id: input_nominal(v.model, states[v.id], ctl._nominal[v.id](0.1))
+        u_nom = ctl.nominal_inputs(0.1)
+        nominal = {v.id: input_nominal(v.model, states[v.id], u_nom[task.input_slices[v.id]])
                    for v in task.vehicles}
         reference = None
         for name in ('clarabel', 'daqp', 'osqp', 'proxqp'):
-            if name == 'daqp' and n > 100:
+            if (name == 'daqp' and n > 100) or (name in ('proxqp', 'clarabel') and n > 300):
                 continue
             opts = MotionOptions(solver=name)
             problem = build_motion_problem(task, states, 0.1, task.ids, task.constraints,
@@ -128,7 +129,7 @@ def main():
         shown = 'failed' if value is None else f'{value:9.1f} us'
         print(f'    {name:<50s} {shown}')
 
-    ns = (3, 30, 300)
+    ns = (3, 30, 300, 1000)
     central, central_solve, by_solver = bench_central(ns, reps)
     print('\nCentralized step (Theorems 1-2, chain of bands + separation, N unicycles)')
     print(f'  {"N":>5s} {"step [ms]":>10s} {"solve [ms]":>11s}  '
@@ -138,6 +139,16 @@ def main():
                           if k != 'auto' and v is not None)
         print(f'  {n:5d} {central[n]:10.3f} {central_solve[n]:11.3f}  '
               f'{by_solver[n]["auto"]}; {extra}')
+
+    pairs = all_pairs_fleet(50)
+    ctl = CentralizedController(pairs, MotionOptions())
+    P = pairs.initial_state()
+    m = ctl.step(P, 0.0)
+    pairs_step = median_time(lambda: ctl.step(P, 0.1), reps, 5) * 1e3
+    pairs_solve = statistics.median(ctl.step(P, 0.1).solve_time for _ in range(9)) * 1e3
+    print(f'\nAll-pairs separation, 50 unicycles ({len(pairs.constraints)} rows, {m.solver}): '
+          f'step {pairs_step:.3f} ms, solve {pairs_solve:.3f} ms, '
+          f'build {pairs_step - pairs_solve:.3f} ms')
 
     sims = []
     for _ in range(3 if args.quick else 5):
@@ -156,6 +167,8 @@ def main():
         'central_step_ms': {str(n): round(central[n], 3) for n in ns},
         'central_solve_ms': {str(n): round(central_solve[n], 3) for n in ns},
         'central_solver_ms': {str(n): by_solver[n] for n in ns},
+        'all_pairs_step_ms': round(pairs_step, 3),
+        'all_pairs_solve_ms': round(pairs_solve, 3),
         'sim_three_unicycles_s': round(sim_s, 3),
     }
     print(json.dumps(result))

@@ -2,7 +2,7 @@
 nearest-neighbour separation (collision avoidance)."""
 import numpy as np
 
-from coord_ros.core.constraints import DistanceBand
+from coord_ros.core.constraints import DistanceBand, Separation
 from coord_ros.core.models import Unicycle
 from coord_ros.core.task import LEADER_FOLLOWER, Task, UNDIRECTED, Vehicle
 
@@ -40,3 +40,18 @@ def fleet(n, graph=UNDIRECTED, seed=0, neighbours=2):
             constraints.append(DistanceBand(f'sep_{a}_{b}', (f'v{a}', f'v{b}'), (model, model),
                                             0.3, 1e3))
     return Task(vehicles, constraints, graph)
+
+
+def all_pairs_fleet(n=50, distance=0.2, spacing=1.0):
+    """``n`` unicycles on a square grid (``spacing`` [m]) driving with nominal inputs, and one
+    ``separation`` row ``|a_ij| >= distance`` for every pair (``n (n - 1) / 2`` rows): the
+    fleet a ``between: all`` scenario line gives."""
+    model = Unicycle()
+    k = int(np.ceil(np.sqrt(n)))
+    vehicles = [Vehicle(f'v{i}', model, (float(i % k) * spacing, float(i // k) * spacing,
+                                         0.3 * (i % 5)), (-2.0, -3.0), (2.0, 3.0),
+                        nominal={'v': '1.0', 'omega': f'0.4*sin(t + {i % 7})'})
+                for i in range(n)]
+    constraints = [Separation(f'sep_v{a}_v{b}', (f'v{a}', f'v{b}'), (model, model), distance)
+                   for a in range(n) for b in range(a + 1, n)]
+    return Task(vehicles, constraints, UNDIRECTED)

@@ -31,3 +31,16 @@ def test_generic_model_example_of_the_format_doc():
     rec = simulate(scenario)
     # the current of 0.2 m/s adds to the surge of 1 m/s: the boat covers more than 2 m in x
     assert rec.states[-1, 0] > 2.0
+
+
+def test_readme_safety_filter_example_keeps_the_pair_apart(capsys):
+    text = (ROOT / 'README.md').read_text()
+    code = re.findall(r'```python\n(.*?)```', text, re.S)[1]
+    assert 'nominal=u_nominal' in code
+    scope = {}
+    exec(compile(code, 'README.md', 'exec'), scope)
+    P, motion = scope['P'], scope['motion']
+    distance = float(((P[:2] - P[2:]) ** 2).sum() ** 0.5)
+    assert 0.5 - 1e-6 <= distance < 0.52          # driven onto b, held at the separation
+    assert motion.status == 'optimal'
+    assert abs(motion.inputs[0] - 1.0) > 0.3       # the nominal 1 m/s was filtered

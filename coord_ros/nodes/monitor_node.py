@@ -19,6 +19,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.errors import CoordError
+from coord_ros.core.layout import RowLayout
 from coord_ros.core.scenario import load_scenario
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import CoordNode, require_sim_time, STATE_QOS
@@ -54,6 +55,14 @@ class MonitorNode(CoordNode):
         self.task = self.scenario.task
         self.rows = [(c, n) for c in self.task.constraints for n in c.row_names]
         self.names = [n for _, n in self.rows]
+        # the compiled row layout (every vehicle's state known): values of all rows at once
+        self.layout = RowLayout(self.task, decide=(), known=self.task.ids, inputs=False)
+        self.rate_rows = []            # velocity-level constraints and their first column
+        col = 0
+        for c in self.task.constraints:
+            if c.order != 0:
+                self.rate_rows.append((c, col))
+            col += c.n_rows
         self.is_eq = np.array([c.kind == EQUALITY for c, _ in self.rows])
         self.violations = np.zeros(len(self.rows), dtype=int)
         self.worst = np.zeros(len(self.rows))
@@ -114,19 +123,15 @@ class MonitorNode(CoordNode):
         vel = {vid: v[1] for vid, v in self.latest.items()}
         stamp = stamp if stamp is not None else self.get_clock().now().nanoseconds
         t = stamp * 1e-9 - (0.0 if self.lockstep else self.time_origin)
-        values = []
-        for c in self.task.constraints:
-            if c.order == 0:
-                values.extend(self.task.evaluate_states(c, states, t).value)
-                continue
+        values = self.layout.evaluate(self.layout.stack(states), t)
+        for c, col in self.rate_rows:
             vid = c.vehicles[0]
             if vel[vid] is None or (not self.lockstep and self.time_origin <= 0.0):
-                values.extend([float('nan')] * c.n_rows)     # no common time base
+                values[col:col + c.n_rows] = np.nan     # no common time base
             else:
                 # a velocity-level row, evaluated at the time of the state that carried it
                 tv = self.latest[vid][2] * 1e-9 - (0.0 if self.lockstep else self.time_origin)
-                values.extend(c.rate(states[vid], vel[vid], t=tv))
-        values = np.asarray(values, dtype=float)
+                values[col:col + c.n_rows] = c.rate(states[vid], vel[vid], t=tv)
         viol = np.where(self.is_eq, np.abs(values), np.maximum(values, 0.0))
         viol = np.nan_to_num(viol, nan=0.0)
         tol = np.where(self.is_eq, self.eq_tol, self.ineq_tol)
