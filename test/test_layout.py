@@ -11,7 +11,7 @@ from coord_ros.core.constraints import REGISTRY as CONSTRAINTS
 from coord_ros.core.errors import CoordError
 from coord_ros.core.layout import RowLayout
 from coord_ros.core.leader_follower import make_follower_step
-from coord_ros.core.models import REGISTRY as MODELS, make_model, Unicycle
+from coord_ros.core.models import make_model, REGISTRY as MODELS, Unicycle
 from coord_ros.core.motion import MotionOptions, MotionProgram
 from coord_ros.core.qp import QP, solve
 from coord_ros.core.task import LEADER_FOLLOWER, Task, UNDIRECTED, Vehicle

@@ -42,14 +42,14 @@ def test_between_all_makes_every_pair():
 
 def test_between_a_listed_subset():
     sc = ring(5, between={'all': ['r1', 'r3', 'r4']})
-    assert [c.vehicles for c in sc.task.constraints] == [('r1', 'r3'), ('r1', 'r4'),
-                                                          ('r3', 'r4')]
+    pairs = [c.vehicles for c in sc.task.constraints]
+    assert pairs == [('r1', 'r3'), ('r1', 'r4'), ('r3', 'r4')]
 
 
 def test_in_a_tree_only_tree_edges_are_kept():
     sc = ring(4, model='unicycle', graph='leader_follower')
-    assert [c.vehicles for c in sc.task.constraints] == [('r0', 'r1'), ('r0', 'r2'),
-                                                          ('r0', 'r3')]
+    pairs = [c.vehicles for c in sc.task.constraints]
+    assert pairs == [('r0', 'r1'), ('r0', 'r2'), ('r0', 'r3')]
 
 
 @pytest.mark.parametrize('between,message', [

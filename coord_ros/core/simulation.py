@@ -119,8 +119,9 @@ class Simulator:
         self.active_tol = options.active_tol + (options.margin if options.mode == BARRIER
                                                 else 0.0)
         self.rows = RowLayout(task, task.constraints, task.ids, inputs=False)
-        self._is_ineq = np.array([k != EQUALITY for k in self.rows.kinds], dtype=bool)[self.rows.report]
-        self._refs = [(c, k) for c, k in zip(*self._reference_columns())]
+        is_ineq = np.array([k != EQUALITY for k in self.rows.kinds], dtype=bool)
+        self._is_ineq = is_ineq[self.rows.report]
+        self._refs = list(zip(*self._reference_columns()))
 
     @classmethod
     def from_scenario(cls, scenario):

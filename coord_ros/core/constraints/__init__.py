@@ -23,6 +23,6 @@ REGISTRY = {
     'state_band': (StateBand, 1, ('state', 'lower', 'upper'), ()),
 }
 
-__all__ = ['Constraint', 'Evaluation', 'EQUALITY', 'INEQUALITY', 'Distance', 'DistanceBand', 'Separation',
-           'Heading', 'HeadingBand', 'Bearing', 'VisibilityCone', 'RelativePosition',
+__all__ = ['Constraint', 'Evaluation', 'EQUALITY', 'INEQUALITY', 'Distance', 'DistanceBand',
+           'Separation', 'Heading', 'HeadingBand', 'Bearing', 'VisibilityCone', 'RelativePosition',
            'InputReference', 'ExpressionConstraint', 'StateBand', 'REGISTRY']

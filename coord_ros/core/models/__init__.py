@@ -29,5 +29,5 @@ def make_model(kind, **params):
     return cls(**params)
 
 
-__all__ = ['VehicleModel', 'Unicycle', 'ConstantSpeedUnicycle', 'Car', 'GenericModel', 'SingleIntegrator',
-           'REGISTRY', 'make_model']
+__all__ = ['VehicleModel', 'Unicycle', 'ConstantSpeedUnicycle', 'Car', 'GenericModel',
+           'SingleIntegrator', 'REGISTRY', 'make_model']

@@ -73,7 +73,7 @@ class VehicleModel(ABC):
         override it with array formulas (tested equal to the loop).
         """
         pairs = [self.vector_fields(p) for p in X]
-        N, n, m = len(pairs), self.n_states, self.n_inputs
+        n, m = self.n_states, self.n_inputs
         if not pairs:
             return np.zeros((0, n)), np.zeros((0, n, m))
         return np.array([f for f, _ in pairs]), np.array([F for _, F in pairs])
