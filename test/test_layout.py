@@ -271,3 +271,18 @@ def test_layout_values_and_rates_in_task_order():
     np.testing.assert_allclose(out, expected, atol=1e-12)
     assert out[3] == pytest.approx((0.5 + 3) - 1.5)      # v3 drives at 3.5 against 1 + t
     assert math.isfinite(out[3])
+
+
+@pytest.mark.parametrize('ctype,mkind', list(itertools.product(sorted(CONSTRAINTS),
+                                                               sorted(MODELS))))
+def test_record_float_loop_equals_bulk(ctype, mkind):
+    """The simulator's and monitor's record: the float loop and the numpy kernels agree."""
+    for seed in range(3):
+        task, states, rng = build_case(ctype, mkind, UNDIRECTED, seed)
+        lay = RowLayout(task, inputs=False)
+        X = lay.stack(states)
+        V = rng.uniform(-1, 1, X.size)
+        for vel in (V, None):
+            fast, bulk = lay.record(X, vel, 0.7, bulk=False), lay.record(X, vel, 0.7, bulk=True)
+            np.testing.assert_allclose(fast, bulk, atol=1e-12)
+            assert np.array_equal(np.isnan(fast), np.isnan(bulk))

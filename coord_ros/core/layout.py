@@ -205,6 +205,9 @@ class RowLayout:
             families.append(_Family(type(members[0]).compile_batch(members), tuple(members),
                                     rows, ii, ij, si, sj))
         self.families = tuple(families)
+        # the float loop of record(): constraints in the given order, their slots' slices
+        self._float_items = [(c, tuple(self.state_slices[v] for v in c.vehicles))
+                             for c in constraints]
 
         # models of the deciding vehicles, grouped
         mgroups = {}
@@ -365,13 +368,23 @@ class RowLayout:
         return out
 
     def evaluate(self, X, t):
-        """Every row's value at ``X`` in the given constraint order (``report_names``)."""
-        return self.fill(X, t, inputs=False).values[self.report].copy()
+        """Every state row's value at ``X`` in the given constraint order (``report_names``);
+        NaN for velocity-level rows (see :meth:`record`)."""
+        return self.record(X, None, t)
 
-    def record(self, X, V, t):
+    #: Up to this many rows, :meth:`record` runs on Python floats (measured faster than the
+    #: per-family numpy kernels for a handful of rows; ``test/test_layout.py`` compares them).
+    FLOAT_ROWS = 16
+
+    def record(self, X, V, t, bulk=None):
         """What the simulator and the monitor record, in the given constraint order: each
         state row's value and each velocity-level row's tracking residual ``J V + dt``
-        (``V``: stacked velocities of the deciding slots, ``None``: NaN for those rows)."""
+        (``V``: stacked velocities of the deciding slots, ``None``: NaN for those rows).
+
+        ``bulk``: force the numpy kernels (True) or the float loop (False); default by size.
+        """
+        if not (self.n_rows > self.FLOAT_ROWS if bulk is None else bulk):
+            return self._record_floats(X, V, t)
         has_rate = bool(np.any(self.order))
         fill = self.fill(X, t, jac=has_rate and V is not None, inputs=False)
         out = fill.values.copy()
@@ -380,6 +393,29 @@ class RowLayout:
                     else np.nan)
             out = np.where(self.order == 0, out, rate)
         return out[self.report]
+
+    def _record_floats(self, X, V, t):
+        """:meth:`record` on Python floats, one constraint's scalar ``evaluate`` at a time."""
+        Xl = np.asarray(X, dtype=float).tolist()
+        Vl = None if V is None else np.asarray(V, dtype=float).tolist()
+        t = float(t)
+        out = np.empty(self.n_rows)
+        r = 0
+        for c, sides in self._float_items:
+            ev = c.evaluate(*(Xl[sl] for sl in sides), t) if len(sides) == 2 else \
+                c.evaluate(Xl[sides[0]], None, t)
+            if c.order == 0:
+                out[r:r + c.n_rows] = ev.value
+            elif Vl is None:
+                out[r:r + c.n_rows] = np.nan
+            else:
+                for k in range(c.n_rows):
+                    rate = ev.dt[k]
+                    for jac, sl in zip((ev.jac_i, ev.jac_j), sides):
+                        rate += sum(a * b for a, b in zip(jac[k], Vl[sl]))
+                    out[r + k] = rate
+            r += c.n_rows
+        return out
 
     def rates(self, X, V, t):
         """``d value / dt = J V + dt`` of every row along the stacked velocity ``V`` of all

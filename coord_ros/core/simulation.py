@@ -12,7 +12,7 @@ import numpy as np
 
 from coord_ros.core.centralized import CentralizedController
 from coord_ros.core.constraints import EQUALITY
-from coord_ros.core.integrators import rk4_step
+from coord_ros.core.integrators import rk4_batch
 from coord_ros.core.layout import RowLayout
 from coord_ros.core.leader_follower import LeaderFollowerController
 from coord_ros.core.motion import BARRIER
@@ -119,6 +119,14 @@ class Simulator:
         self.active_tol = options.active_tol + (options.margin if options.mode == BARRIER
                                                 else 0.0)
         self.rows = RowLayout(task, task.constraints, task.ids, inputs=False)
+        groups = {}
+        for v in task.vehicles:
+            sl, ul = task.state_slices[v.id], task.input_slices[v.id]
+            g = groups.setdefault(v.model.batch_key(), (v.model, [], []))
+            g[1].append(range(sl.start, sl.stop))
+            g[2].append(range(ul.start, ul.stop))
+        self._model_groups = [(m, np.array(s, dtype=int), np.array(u, dtype=int))
+                              for m, s, u in groups.values()]
         is_ineq = np.array([k != EQUALITY for k in self.rows.kinds], dtype=bool)
         self._is_ineq = is_ineq[self.rows.report]
         self._refs = list(zip(*self._reference_columns()))
@@ -141,12 +149,12 @@ class Simulator:
                 out[v.id] = (m.input_of(v.id), m.velocities[sl], m.status, m.reason)
         return out
 
-    def advance(self, P, inputs):
-        """Integrate every vehicle over one period with its inputs held."""
+    def advance(self, P, U):
+        """Integrate every vehicle over one period with its inputs held (stacked ``U``),
+        all vehicles of one model at once."""
         Pn = np.empty_like(P)
-        for v in self.task.vehicles:
-            sl = self.task.state_slices[v.id]
-            Pn[sl] = rk4_step(v.model, P[sl], inputs[v.id], self.dt, self.substeps)
+        for model, sidx, uidx in self._model_groups:
+            Pn[sidx] = rk4_batch(model, P[sidx], U[uidx], self.dt, self.substeps)
         return Pn
 
     def run(self, n_steps, P0=None, t0=0.0, progress=None):
@@ -181,10 +189,8 @@ class Simulator:
                 motions = self.motions(P, t)
                 rec.t[k] = t
                 rec.states[k] = P
-                inputs = {}
                 for idx, v in enumerate(task.vehicles):
                     u, vel, status, reason = motions[v.id]
-                    inputs[v.id] = u
                     rec.inputs[k, task.input_slices[v.id]] = u
                     rec.velocities[k, task.state_slices[v.id]] = vel
                     rec.status[k, idx] = status_code[status]
@@ -195,7 +201,7 @@ class Simulator:
                 if progress is not None:
                     progress(k)
                 if k + 1 < K:
-                    P = self.advance(P, inputs)
+                    P = self.advance(P, rec.inputs[k])
                     if not np.all(np.isfinite(P)):
                         rec.reasons['simulator'] = f't={t:.3f}: the state became non-finite'
                         break

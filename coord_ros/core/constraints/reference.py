@@ -31,12 +31,16 @@ class InputReference(Constraint):
         self._index = [model.input_names.index(k) for k in inputs]
         self._fn = [time_function(v, f'{name}: {k}')[0] for k, v in inputs.items()]
         self.row_labels = tuple(inputs)
+        self._drift_free = getattr(model, 'drift_free', False)
 
     def evaluate(self, p_i, p_j=None, t=0.0):
         W = self.model.input_map(p_i)
-        w0 = W @ self.model.drift(p_i)
-        rows = [W[k].tolist() for k in self._index]
-        dts = [-(fn(t) + w0[k]) for k, fn in zip(self._index, self._fn)]
+        rows = W[self._index].tolist()
+        if self._drift_free:
+            dts = [-fn(t) for fn in self._fn]
+        else:
+            w0 = (W @ self.model.drift(p_i)).tolist()
+            dts = [-(fn(t) + w0[k]) for k, fn in zip(self._index, self._fn)]
         return Evaluation([0.0] * len(rows), rows, None, dts)
 
     def reference(self, t):
