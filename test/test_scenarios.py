@@ -1,9 +1,12 @@
 """Every shipped scenario, simulated for its full duration, stays feasible at every step.
 
 Tolerances (also in the README): inequalities are never violated (max g <= INEQ_TOL, i.e. 0 up
-to round-off); equalities with drift correction stay within EQ_TOL in their own units;
-reference rows are tracked to round-off.
+to round-off); state equalities, imposed on the end of each held step, stay within EQ_TOL of
+their scenario in their own units (larger where a run passes near a singular configuration,
+where the distance row loses its first-order control); reference rows are tracked to
+round-off.
 """
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +17,7 @@ from coord_ros.core.simulation import simulate
 
 SCENARIOS = sorted((Path(__file__).parents[1] / 'config' / 'scenarios').glob('*.yaml'))
 INEQ_TOL = 1e-9
-EQ_TOL = 2e-3
+EQ_TOL = {'two_unicycles': 1e-4, 'unicycle_car': 1e-3, 'unicycle_constant_speed': 1e-6}
 REF_TOL = 1e-9
 PAPER = {'two_unicycles', 'unicycle_constant_speed', 'unicycle_car',
          'three_unicycles_leader_follower', 'car_unicycle_narrow'}
@@ -34,9 +37,27 @@ def test_scenario_stays_feasible_for_its_whole_duration(path):
     worst = {entry['name']: entry['max_violation'] for entry in summary['constraints']}
     for c in scenario.task.constraints:
         v = worst[c.name]
-        tol = INEQ_TOL if c.kind == 'inequality' else (REF_TOL if c.order == 1 else EQ_TOL)
+        tol = (INEQ_TOL if c.kind == 'inequality' else
+               REF_TOL if c.order == 1 else EQ_TOL[scenario.name])
         assert v <= tol, (c.name, v)
     assert np.all(np.isfinite(rec.states))
+
+
+@pytest.mark.parametrize('name', sorted(EQ_TOL))
+def test_sampled_equalities_hold_to_1e6_away_from_singularities(name):
+    """The zero-order-hold correction: median |Phi| <= 1e-6 m^2, and far below the
+    continuous-time condition's residual (dt Phi'' / (2 k)) on the same run."""
+    scenario = load_scenario(next(p for p in SCENARIOS if p.stem == name))
+    sampled = simulate(scenario)
+    rows = [k for k, kind in enumerate(sampled.row_kinds) if kind == 'equality']
+    continuous = dataclasses.replace(
+        scenario, options=dataclasses.replace(scenario.options, sample_time=0.0))
+    plain = simulate(continuous)
+    err = np.abs(sampled.values[:, rows])
+    ref = np.abs(plain.values[:, rows])
+    assert np.median(err) <= 1e-6, np.median(err)
+    assert np.median(err) <= 1e-2 * np.median(ref)
+    assert err.max() <= ref.max()
 
 
 def test_three_unicycle_leader_tracks_its_reference():

@@ -29,13 +29,21 @@ def nominal_inputs(vehicle):
 
 class CentralizedController:
     """One QP over all vehicles' inputs per step (the motion layer of Theorem 2), on one
-    compiled :class:`~coord_ros.core.motion.MotionProgram`."""
+    compiled :class:`~coord_ros.core.motion.MotionProgram`. It remembers the inputs it
+    returned last (``held``, the predictor of sampled equalities); :meth:`reset` forgets them.
+    """
 
     def __init__(self, task, options=MotionOptions()):
         self.task = task
         self.options = options
         self._nominal = [nominal_inputs(v) for v in task.vehicles]
         self.program = MotionProgram(task, task.ids, task.constraints, options)
+        #: the inputs held over the last period (the sampled-equality predictor)
+        self.held = None
+
+    def reset(self):
+        """Forget the inputs held over the last period (a new run)."""
+        self.held = None
 
     def nominal_inputs(self, t):
         """The scenario's nominal inputs at ``t``, stacked in ``task.input_names`` order."""
@@ -53,4 +61,6 @@ class CentralizedController:
         lay = self.program.layout
         f0, F = lay.fields(P)
         p_nom = lay.velocities(f0, F, u_nom)
-        return self.program.step(P, t, p_nom)
+        motion = self.program.step(P, t, p_nom, held=self.held)
+        self.held = motion.inputs
+        return motion

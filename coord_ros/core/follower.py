@@ -26,6 +26,9 @@ _REASON = 'admissible motion found'
 class FollowerProgram:
     """``step(states, leader_velocity, t, nominal=None) -> Motion`` for vehicle ``vid``.
 
+    It remembers the inputs it returned last (``held``, the predictor of sampled equalities,
+    see :mod:`coord_ros.core.motion`); :meth:`reset` forgets them.
+
     Args:
         task: the :class:`~coord_ros.core.task.Task`.
         vid: the deciding vehicle (a follower, or a root with no leader).
@@ -73,6 +76,11 @@ class FollowerProgram:
         self._upper_rows = self._upper[m:]
         self._lower_rows = self._lower[m:]
         self._n = self.model.n_states
+        #: the inputs this vehicle held over the last period (the sampled-equality predictor)
+        self.held = None
+        # with state equalities and a sample time the step takes the bulk path, where the
+        # zero-order-hold correction lives (motion.MotionProgram.build)
+        self._discrete = self.program.discrete
         self._array = np.array
         self._f_of = np.array
         if self._direct:
@@ -95,7 +103,7 @@ class FollowerProgram:
                 nom = [a + b for a, b in zip(nom, f0l)]
         else:
             nom = self.nominal(p, p_leader, lvl, t)
-        if not self._direct or self._rows == 0:
+        if not self._direct or self._rows == 0 or self._discrete:
             return self.bulk(states, leader_velocity, t, nom)
         t = float(t)
         # Row k on Python floats:  G_k = J_own,k F / s_k,  rhs_k = (-(dt_k + J_own,k f0
@@ -161,6 +169,7 @@ class FollowerProgram:
         vel = [sum(map(mul, row, xs)) for row in zip(*Ft)]
         if f0l is not None:
             vel = [a + b for a, b in zip(vel, f0l)]
+        self.held = x
         return Motion((self.vid,), self._columns, x, self._array(vel), 'optimal', {}, res,
                       imposed, 'daqp', elapsed, _REASON)
 
@@ -172,6 +181,12 @@ class FollowerProgram:
         lay = self.layout
         X = lay.stack(states)
         kv = None if self.leader is None else np.asarray(leader_velocity, dtype=float)
-        return self.program.step(X, t, np.asarray(nom, dtype=float), kv)
+        motion = self.program.step(X, t, np.asarray(nom, dtype=float), kv, self.held)
+        self.held = motion.inputs
+        return motion
+
+    def reset(self):
+        """Forget the inputs held over the last period (a new run)."""
+        self.held = None
 
     generic = bulk

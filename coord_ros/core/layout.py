@@ -426,6 +426,28 @@ class RowLayout:
         out = fill.const + (fill.jac @ V[:nd] if nd else 0.0)
         return out[self.report].copy()
 
+    def predict(self, X, held, known_velocity, dt):
+        """The slots' states after ``dt`` [s]: each vehicle's own step map (RK4) under held
+        inputs; the deciding vehicles' ``held`` (stacked), the known vehicles' from their
+        velocity (``u = W (p' - f0)``, exact for a vehicle that holds its input)."""
+        from coord_ros.core.integrators import rk4_batch
+        X = np.asarray(X, dtype=float)
+        out = X.copy()
+        U = self.pad_inputs(np.asarray(held, dtype=float))
+        for g in self.model_groups:                   # deciding vehicles, one call per model
+            out[g.idx] = rk4_batch(g.model, X[g.idx], U[g.slots, :g.model.n_inputs], dt)
+        if known_velocity is None:
+            return out                                 # no motion given: assumed at rest
+        V = np.asarray(known_velocity, dtype=float)
+        for vid in self.known:
+            model = self.task.by_id[vid].model
+            sl = self.state_slices[vid]
+            v = V[sl.start - self.n_x_decided:sl.stop - self.n_x_decided]
+            f0, _ = model.vector_fields(X[sl])
+            u = model.input_map(X[sl]) @ (v - f0)
+            out[sl] = rk4_batch(model, X[sl][None, :], u[None, :], dt)[0]
+        return out
+
     def pad_inputs(self, u):
         """Stacked inputs ``u`` as a zero-padded ``(N_d, m_max)`` array."""
         U = self._U

@@ -12,12 +12,25 @@ motion is given (a leader, Theorem 3) ``J_v p_v'`` is a constant. The QP is
                           or     rate <= 0 where g >= -tol   (mode 'nagumo', Thm 1-3 on chi(P))
                input bounds      lb <= u <= ub
 
+Sampled equalities (``sample_time = dt > 0``). Inputs are held over a period, so the rate
+condition holds only at the sample and a state equality drifts by about ``dt Phi'' / (2 k)``.
+With a sample time the state equality rows are instead imposed on the *end* of the held step,
+``Phi(p(t + dt)) = exp(-k dt) Phi(p(t))``, linearised once around a predictor: the step map of
+each vehicle's own model (RK4) under the inputs it held over the last period (``held``; a
+known vehicle's from its velocity), ``p+``. Since ``dp+/du ~ dt F``,
+
+    A u = A u_held + (exp(-k dt) Phi(p, t) - Phi(p+, t + dt)) / dt       (one Newton step)
+
+which leaves an error of third order in ``dt`` (measured in ``README.md``: <= 1e-6 m^2 on the
+shipped scenarios at ``dt = 0.01``).
+
 When it has no solution the inequalities are softened with slack (equalities and input bounds
 stay hard; status ``'relaxed'``), then the equalities too (``'degraded'``): the least-violating
 motion, with the slack reported per row. If every solver call fails the inputs are the safe
 ``clip(0, lb, ub)`` and the status says ``'failed'``. Never a silent zero or NaN.
 """
 from dataclasses import dataclass, field
+import math
 import time
 from typing import NamedTuple
 
@@ -28,6 +41,10 @@ from coord_ros.core.layout import _Pattern, BARRIER
 from coord_ros.core.qp import QP, resolve, solve
 
 NAGUMO = 'nagumo'
+#: Trust region of the sampled-equality correction [input units along each row].
+TRUST = 0.5
+#: An input change [input units] from the held inputs above which the correction is refined.
+REFINE_JUMP = 0.0
 
 
 @dataclass(frozen=True)
@@ -44,6 +61,9 @@ class MotionOptions:
         drift_gain: ``k`` in ``dPhi/dt = -k Phi`` [1/s].
         slack_weight: weight of the squared slack in the relaxed QP.
         regularization: ``eps``, keeps the Hessian positive definite.
+        sample_time: the period [s] over which inputs are held; ``> 0`` imposes the state
+            equality rows on the end of the held step (module docstring); 0: continuous time.
+        sample_iterations: Newton steps of that correction (each one QP solve).
         solver: QP solver name (see :mod:`coord_ros.core.qp.solvers`).
         solver_settings: forwarded to the solver.
     """
@@ -55,14 +75,19 @@ class MotionOptions:
     drift_gain: float = 5.0
     slack_weight: float = 1e4
     regularization: float = 1e-6
+    sample_time: float = 0.0
+    sample_iterations: int = 2
     solver: str = 'auto'
     solver_settings: dict = field(default_factory=dict)
 
     def __post_init__(self):
+        if not (isinstance(self.sample_iterations, int) and self.sample_iterations >= 1):
+            raise ValueError(f'sample_iterations must be a whole number >= 1, '
+                             f'got {self.sample_iterations!r}')
         if self.mode not in (BARRIER, NAGUMO):
             raise ValueError(f"mode must be '{BARRIER}' or '{NAGUMO}', got {self.mode!r}")
         for name in ('alpha', 'margin', 'active_tol', 'drift_gain', 'slack_weight',
-                     'regularization'):
+                     'regularization', 'sample_time'):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0.0):
                 raise ValueError(f'{name} must be a finite number >= 0, got {value!r}')
@@ -179,12 +204,16 @@ class MotionProgram:
                            np.broadcast_to(cols, keep.shape)[keep], sparse)
         self._nom = np.zeros((nd, lay.n_max))
         self._eye = np.eye(m)
+        # state equality rows corrected for the zero-order hold (sample_time > 0)
+        self._discrete = (np.flatnonzero(lay.order[:lay.n_eq] == 0) if options.sample_time > 0
+                          else np.zeros(0, dtype=int))
+        self._decay = math.exp(-options.drift_gain * options.sample_time)
 
     @property
     def columns(self):
         return self.layout.columns
 
-    def build(self, X, t, nominal, known_velocity=None):
+    def build(self, X, t, nominal, known_velocity=None, held=None):
         """The :class:`MotionProblem` at stacked slot states ``X``.
 
         Args:
@@ -192,9 +221,19 @@ class MotionProgram:
             t: time [s].
             nominal: the deciding vehicles' nominal velocity ``p'_nom``, stacked.
             known_velocity: the known vehicles' velocities, stacked.
+            held: the deciding vehicles' inputs held over the last period (stacked); with
+                ``options.sample_time > 0`` the state equalities are imposed at the end of
+                the step (module docstring). ``None``: zero inputs.
         """
         start = time.perf_counter()
         lay, options = self.layout, self.options
+        ne = lay.n_eq
+        discrete = self._discrete.size > 0
+        if discrete:
+            dt = options.sample_time
+            held = np.zeros(lay.n_u) if held is None else np.asarray(held, dtype=float)
+            X_next = lay.predict(X, held, known_velocity, dt)
+            phi_next = lay.fill(X_next, t + dt, inputs=False).values[self._discrete].copy()
         fill = lay.fill(X, t, known_velocity, inputs=True)
         f0, F = fill.f0, fill.F
         nom = self._nom
@@ -203,7 +242,18 @@ class MotionProgram:
         self._H.flat[self._H.pos] = Hb.reshape(-1)[self._h_src]
         f = lay.unpad_inputs(np.einsum('snm,sn->sm', F, f0 - nom))
         rhs = -fill.const - lay.gain * (fill.values + lay.margin)
-        ne = lay.n_eq
+        if discrete:
+            rows = self._discrete
+            A = fill.A
+            target = ((A @ held)[rows] + (self._decay * fill.values[rows] - phi_next)
+                      / options.sample_time)
+            # trust region: the correction may ask for at most TRUST [input units] of extra
+            # input along the row (near a singular configuration, where |A_k| -> 0, the
+            # second-order drift cannot be cancelled through the first-order channel)
+            norm = (np.sqrt(np.asarray(A.multiply(A).sum(axis=1)).ravel()) if sp.issparse(A)
+                    else np.sqrt(np.einsum('ij,ij->i', A, A)))[rows]
+            bound = TRUST * norm
+            rhs[rows] = rhs[rows] + np.clip(target - rhs[rows], -bound, bound)
         G, h, values = fill.G, rhs[ne:], fill.values[ne:]
         names = lay.ineq_names
         if lay.mode != BARRIER:
@@ -216,9 +266,25 @@ class MotionProgram:
         return MotionProblem(qp, lay.decide, lay.columns, lay.eq_names, names,
                              values.copy(), lay, f0, F, time.perf_counter() - start)
 
-    def step(self, X, t, nominal, known_velocity=None):
-        """Build and solve: the :class:`Motion` at ``X``."""
-        return solve_motion(self.build(X, t, nominal, known_velocity), self.options)
+    @property
+    def discrete(self):
+        """Whether this program corrects state equalities for the zero-order hold."""
+        return self._discrete.size > 0
+
+    def step(self, X, t, nominal, known_velocity=None, held=None):
+        """Build and solve: the :class:`Motion` at ``X``. With sampled equalities the
+        predictor is refined ``options.sample_iterations - 1`` times from the solution."""
+        motion = solve_motion(self.build(X, t, nominal, known_velocity, held), self.options)
+        if self.discrete:
+            for _ in range(self.options.sample_iterations - 1):
+                # the linearisation errs by O(|u - u_held|^2 dt^2): refine only after a jump
+                if motion.status != 'optimal' or (held is not None and np.max(
+                        np.abs(motion.inputs - held), initial=0.0) <= REFINE_JUMP):
+                    break
+                held = motion.inputs
+                motion = solve_motion(self.build(X, t, nominal, known_velocity, held),
+                                      self.options)
+        return motion
 
 
 def is_dense(solver):

@@ -27,6 +27,7 @@ TOP_KEYS = ('name', 'description', 'graph', 'dt', 'duration', 'substeps', 'contr
 VEHICLE_KEYS = ('id', 'model', 'initial', 'leader', 'limits', 'state_limits', 'reference',
                 'nominal', 'speed', 'wheelbase', 'states', 'inputs', 'fields', 'drift')
 CONTROLLER_KEYS = ('mode', 'alpha', 'margin', 'active_tol', 'drift_gain', 'slack_weight',
+                   'sampled_equalities',
                    'regularization', 'solver', 'solver_settings', 'pursuit')
 PURSUIT_KEYS = ('position', 'heading')
 CONSTRAINT_COMMON = ('type', 'name', 'between', 'vehicle', 'target', 'observer')
@@ -175,7 +176,7 @@ def parse_scenario(data, source='<scenario>'):
     if duration / dt > 10_000_000:
         r.fail('duration', f'{duration / dt:.0f} steps of dt = {dt} is too many')
     substeps = r.number(data.get('substeps', 1), 'substeps', positive=True, integer=True)
-    options, gains = _controller(r, data.get('controller', {}) or {})
+    options, gains = _controller(r, data.get('controller', {}) or {}, dt)
     vehicles_raw = r.sequence(data['vehicles'], 'vehicles')
     if not vehicles_raw:
         r.fail('vehicles', 'needs at least one vehicle')
@@ -277,9 +278,13 @@ def _check_tree_edges(r, vehicles, constraints):
                        'its leader)')
 
 
-def _controller(r, raw):
+def _controller(r, raw, dt):
     r.mapping(raw, 'controller', CONTROLLER_KEYS)
     kwargs = {}
+    sampled = raw.get('sampled_equalities', True)
+    if not isinstance(sampled, bool):
+        r.fail('controller.sampled_equalities', f'expected true or false, got {_kind(sampled)}')
+    kwargs['sample_time'] = dt if sampled else 0.0
     for key in ('alpha', 'margin', 'active_tol', 'drift_gain', 'slack_weight', 'regularization'):
         if key in raw:
             kwargs[key] = r.number(raw[key], f'controller.{key}', nonneg=True)
