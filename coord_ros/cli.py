@@ -33,6 +33,9 @@ def _parser():
     p.add_argument('--time', type=float, default=0.0, help='time t [s] (default 0)')
     p.add_argument('--active-tol', type=float, default=None,
                    help='active-set tolerance (default 1e-6)')
+    p.add_argument('--no-limits', action='store_true',
+                   help="the paper's test alone: ignore the vehicles' input limits (default: "
+                   'decide within them and say when only they forbid a motion)')
 
     p = sub.add_parser('sim', help='run the offline simulator')
     p.add_argument('scenario', help='scenario YAML file')
@@ -109,7 +112,7 @@ def main(argv=None):
 
 
 # check ---------------------------------------------------------------------------------------
-def check_scenario(scenario, t=0.0, method='exact', active_tol=None):
+def check_scenario(scenario, t=0.0, method='exact', active_tol=None, limits=True):
     """The ``coord check`` report as a dict (also the ``--json`` output)."""
     from coord_ros.core.active_set import ACTIVE_TOL
     from coord_ros.core.centralized import check_centralized
@@ -119,9 +122,10 @@ def check_scenario(scenario, t=0.0, method='exact', active_tol=None):
     tol = ACTIVE_TOL if active_tol is None else active_tol
     P = task.initial_state()
     report = {'scenario': scenario.name, 'graph': task.graph, 'method': method, 'time': t,
-              'variables': list(task.variables), 'state': [float(x) for x in P]}
+              'limits': bool(limits), 'variables': list(task.variables),
+              'state': [float(x) for x in P]}
     if task.graph == LEADER_FOLLOWER:
-        results = check_tree(task, P, t, method, tol, scenario.options, scenario.gains)
+        results = check_tree(task, P, t, method, tol, scenario.options, scenario.gains, limits)
         per = {vid: r.to_dict() for vid, r in results.items()}
         kbar = np.zeros(task.n_states)
         basis = []
@@ -139,21 +143,27 @@ def check_scenario(scenario, t=0.0, method='exact', active_tol=None):
             conflict=[c for r in results.values() for c in r.conflict],
             singularities=[s for r in results.values() for s in r.singularities],
             vehicles=per,
+            feasible_without_limits=(None if all(r.feasible for r in results.values()) or
+                                     not limits else
+                                     all(r.feasible or r.feasible_without_limits
+                                         for r in results.values())),
             reason='; '.join(f'{vid}: {r.reason}' for vid, r in results.items()))
     else:
-        result = check_centralized(task, P, t, method, tol)
+        result = check_centralized(task, P, t, method, tol, limits)
         d = result.to_dict()
         keys = ('feasible', 'particular_solution', 'null_space', 'active', 'conflict',
                 'singularities', 'reason', 'rank', 'n_equations', 'equalities_consistent',
-                'margin', 'witness')
+                'margin', 'witness', 'feasible_without_limits')
         report.update({k: d[k] for k in keys})
     return report
 
 
 def _print_check(report):
     verdict = 'FEASIBLE' if report['feasible'] else 'INFEASIBLE'
+    limits = ('within the input limits' if report.get('limits')
+              else "without input limits (the paper's test)")
     print(f"{report['scenario']}: {verdict} at t = {report['time']:g} "
-          f"({report['graph']} graph, method {report['method']})")
+          f"({report['graph']} graph, method {report['method']}, {limits})")
     state = ', '.join(f'{n}={v:.4g}' for n, v in zip(report['variables'], report['state']))
     print(f'  state P = [{state}]')
     blocks = report['vehicles'].items() if 'vehicles' in report else [('all vehicles', report)]
@@ -173,7 +183,8 @@ def _print_check(report):
 def cmd_check(args):
     from coord_ros.core.scenario import load_scenario
     scenario = load_scenario(args.scenario)
-    report = check_scenario(scenario, args.time, args.method, args.active_tol)
+    report = check_scenario(scenario, args.time, args.method, args.active_tol,
+                            not args.no_limits)
     if args.json:
         print(json.dumps(report))
     else:

@@ -57,6 +57,40 @@ def test_check_infeasible_exits_1_and_names_the_conflict(capsys, tmp_path):
     assert code == 1 and 'INFEASIBLE' in out and 'band.upper' in out
 
 
+def limited_chase(tmp_path, graph='leader_follower'):
+    """A follower limited to 0.5 m/s behind a leader driving away at 1 m/s, with the band's
+    upper bound active: only the limit forbids a motion."""
+    lead = {'id': 'lead', 'model': 'unicycle', 'initial': [0, 0, 0]}
+    fol = {'id': 'fol', 'model': 'unicycle', 'initial': [-2, 0, 0],
+           'limits': {'v': [-0.5, 0.5], 'omega': [-2, 2]}}
+    if graph == 'leader_follower':
+        lead['reference'] = {'v': '1', 'omega': '0'}
+        fol['leader'] = 'lead'
+    else:
+        lead['limits'] = {'v': [1.0, 1.0], 'omega': [0, 0]}
+    doc = {'graph': graph, 'dt': 0.01, 'duration': 1.0, 'vehicles': [lead, fol],
+           'constraints': [{'type': 'distance_band', 'name': 'band', 'between': ['lead', 'fol'],
+                            'lower': 1, 'upper': 2}]}
+    path = tmp_path / f'limited_{graph}.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+@pytest.mark.parametrize('graph', ['leader_follower', 'undirected'])
+def test_check_decides_within_the_input_limits(capsys, tmp_path, graph):
+    path = limited_chase(tmp_path, graph)
+    code, out, _ = run_cli(capsys, 'check', path, '--json')
+    report = json.loads(out)
+    assert code == 1 and report['feasible'] is False and report['limits'] is True
+    assert report['feasible_without_limits'] is True
+    assert 'band.upper' in report['conflict'] and 'fol.v <= 0.5' in report['conflict']
+    code, out, _ = run_cli(capsys, 'check', path)
+    assert 'only because of the input limits' in out and 'fol.v <= 0.5' in out
+    code, out, _ = run_cli(capsys, 'check', path, '--json', '--no-limits')
+    report = json.loads(out)
+    assert code == 0 and report['feasible'] is True and report['limits'] is False
+
+
 def test_check_human_output_explains(capsys):
     code, out, _ = run_cli(capsys, 'check', SCEN / 'unicycle_car.yaml')
     assert code == 0

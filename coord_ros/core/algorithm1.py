@@ -41,7 +41,8 @@ def algorithm1(system, basis=None):
     K = eq.basis if basis is None else np.asarray(basis, dtype=float)
     common = dict(method='algorithm1', variables=system.variables, rank=eq.rank,
                   n_equations=system.A.shape[0], equalities_consistent=eq.consistent,
-                  particular_solution=eq.particular, null_space=K, active=system.ineq_names,
+                  particular_solution=eq.particular, null_space=K,
+                  active=tuple(n for n in system.ineq_names if n not in system.limit_names),
                   singularities=structural_singularities(system, eq), margin=np.nan)
     if not eq.consistent:
         return FeasibilityResult(feasible=False, witness=None, weights=None, conflict=(),

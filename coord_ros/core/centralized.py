@@ -7,14 +7,21 @@ import numpy as np
 
 from coord_ros.core.active_set import ACTIVE_TOL
 from coord_ros.core.expressions import time_function
-from coord_ros.core.feasibility import check
+from coord_ros.core.feasibility import check, check_with_limits
 from coord_ros.core.motion import MotionOptions, MotionProgram
 from coord_ros.core.system import centralized_system
 
 
-def check_centralized(task, P, t=0.0, method='exact', active_tol=ACTIVE_TOL):
-    """Theorem 2 at stacked state ``P``, as a :class:`~.feasibility.FeasibilityResult`."""
-    return check(centralized_system(task, P, t, active_tol), method)
+def check_centralized(task, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, limits=True):
+    """Theorem 2 at stacked state ``P``, as a :class:`~.feasibility.FeasibilityResult`.
+
+    ``limits``: decide within the vehicles' input limits (and say when only they forbid a
+    motion); ``False``: the paper's test alone.
+    """
+    if not limits:
+        return check(centralized_system(task, P, t, active_tol), method)
+    return check_with_limits(centralized_system(task, P, t, active_tol, limits=True),
+                             centralized_system(task, P, t, active_tol), method)
 
 
 def nominal_inputs(vehicle):

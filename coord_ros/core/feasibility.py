@@ -47,6 +47,10 @@ class FeasibilityResult:
             an active row no admissible motion can change).
         reason: one-line explanation.
         solve_time: seconds spent.
+        limits: whether the vehicles' input limits were part of the system (``coord check``'s
+            default) or not (the paper's test, ``--no-limits``).
+        feasible_without_limits: when infeasible within the limits, whether the paper's test
+            (no limits) finds a motion; ``None`` when not asked.
     """
 
     feasible: bool
@@ -66,6 +70,8 @@ class FeasibilityResult:
     reason: str
     solve_time: float = 0.0
     details: dict = field(default_factory=dict)
+    limits: bool = False
+    feasible_without_limits: object = None
 
     def to_dict(self):
         """JSON-ready dict (lists, not arrays)."""
@@ -84,6 +90,8 @@ class FeasibilityResult:
             'conflict': list(self.conflict),
             'singularities': list(self.singularities),
             'reason': self.reason,
+            'limits': bool(self.limits),
+            'feasible_without_limits': self.feasible_without_limits,
         }
 
 
@@ -185,6 +193,25 @@ def structural_singularities(system, eq):
     return tuple(out)
 
 
+def check_with_limits(limited, plain, method='exact'):
+    """Decide the system with the input limits (``limited``); when it has no motion, decide
+    the paper's system (``plain``, no limits) too and say whether only the limits forbid it.
+    """
+    import dataclasses
+    result = dataclasses.replace(check(limited, method), limits=True)
+    if result.feasible:
+        return result
+    free = check(plain, method)
+    reason = result.reason
+    if free.feasible:
+        limits = [c for c in result.conflict if c in limited.limit_names]
+        reason = (f'infeasible only because of the input limits (without them: feasible); '
+                  f'conflicting: {", ".join(result.conflict)}'
+                  + (f'; limits involved: {", ".join(limits)}' if limits else ''))
+    return dataclasses.replace(result, feasible_without_limits=bool(free.feasible),
+                               reason=reason)
+
+
 def check(system, method='exact'):
     """Decide feasibility of a :class:`~coord_ros.core.system.MixedSystem`.
 
@@ -206,7 +233,8 @@ def check(system, method='exact'):
     common = dict(method='exact', variables=system.variables, rank=eq.rank,
                   n_equations=system.A.shape[0], equalities_consistent=eq.consistent,
                   particular_solution=eq.particular, null_space=eq.basis,
-                  active=system.ineq_names, singularities=sing)
+                  active=tuple(n for n in system.ineq_names if n not in system.limit_names),
+                  singularities=sing)
     if not eq.consistent:
         conflict = find_conflict(system)
         return FeasibilityResult(
@@ -220,8 +248,11 @@ def check(system, method='exact'):
     if margin >= -FEAS_TOL:
         w = _least_norm_weights(gk, c, w_lp) if system.G.shape[0] else np.zeros(eq.kappa)
         witness = eq.particular + eq.basis @ w
-        what = ('no active inequality' if not system.ineq_names else
-                f'{len(system.ineq_names)} active inequalities hold (margin {margin:.3g})')
+        n_active = len(system.ineq_names) - len(system.limit_names)
+        what = ('no active inequality' if not n_active else
+                f'{n_active} active inequalities hold (margin {margin:.3g})')
+        if system.limit_names:
+            what += f', within {len(system.limit_names)} input limits'
         return FeasibilityResult(
             feasible=True, margin=margin, witness=witness, weights=w, conflict=(),
             reason=f'feasible: rank {eq.rank}, null space of dimension {eq.kappa}, {what}',
@@ -233,5 +264,5 @@ def check(system, method='exact'):
         solve_time=time.perf_counter() - start, **common)
 
 
-__all__ = ['FeasibilityResult', 'check', 'find_conflict', 'FEAS_TOL', 'RANK_RTOL',
-           'CONSISTENCY_TOL']
+__all__ = ['FeasibilityResult', 'check', 'check_with_limits', 'find_conflict', 'FEAS_TOL',
+           'RANK_RTOL', 'CONSISTENCY_TOL']

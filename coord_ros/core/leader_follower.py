@@ -12,7 +12,7 @@ import numpy as np
 from coord_ros.core.active_set import ACTIVE_TOL
 from coord_ros.core.centralized import nominal_inputs
 from coord_ros.core.constraints import Distance, DistanceBand, RelativePosition
-from coord_ros.core.feasibility import check
+from coord_ros.core.feasibility import check, check_with_limits
 from coord_ros.core.follower import FollowerProgram
 from coord_ros.core.motion import MotionOptions
 from coord_ros.core.nominal import make_input_nominal, make_pursuit, PursuitGains
@@ -76,7 +76,7 @@ class LeaderFollowerController:
 
 
 def check_tree(task, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, options=MotionOptions(),
-               gains=PursuitGains()):
+               gains=PursuitGains(), limits=True):
     """Theorem 3's recursion: ``{id: FeasibilityResult}`` from the root to the leaves.
 
     Each vehicle is checked given the motion its leader will actually make (the motion QP's
@@ -89,5 +89,8 @@ def check_tree(task, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, options=Mo
     for vid in task.order:
         leader = task.by_id[vid].leader
         lv = motions[leader].velocities if leader else None
-        results[vid] = check(follower_system(task, vid, P, lv, t, active_tol), method)
+        plain = follower_system(task, vid, P, lv, t, active_tol)
+        results[vid] = (check_with_limits(follower_system(task, vid, P, lv, t, active_tol,
+                                                          limits=True), plain, method)
+                        if limits else check(plain, method))
     return results

@@ -30,6 +30,7 @@ class MixedSystem:
         inactive: names of the inequality rows left out (not active).
         constraint_of: row name -> constraint name (kinematics rows map to themselves).
         singularities: sentences from constraints that hit a singular configuration.
+        limit_names: the rows of ``G`` that are input limits (the last ones), not active rows.
     """
 
     variables: tuple
@@ -41,6 +42,7 @@ class MixedSystem:
     ineq_names: tuple
     inactive: tuple = ()
     singularities: tuple = ()
+    limit_names: tuple = ()
 
 
 def _kinematic_rows(task, vids, states, n, offsets):
@@ -56,10 +58,36 @@ def _kinematic_rows(task, vids, states, n, offsets):
     return blocks, rhs, names
 
 
-def layout_system(layout, X, t, known_velocity=None, active_tol=ACTIVE_TOL, variables=None):
+def limit_rows(task, vids, states, n, offsets):
+    """The deciding vehicles' input limits ``lb <= u <= ub`` as rows in their velocities:
+    for an admissible ``p'``, ``u = W (p' - f0)`` with ``W F = I`` (the model's input map),
+    so ``W_k p' <= ub_k + W_k f0`` and ``-W_k p' <= -lb_k - W_k f0``. Named
+    ``'<id>.<input> <= ub'`` / ``'<id>.<input> >= lb'`` (infinite bounds give no row)."""
+    rows, rhs, names = [], [], []
+    for vid, off in zip(vids, offsets):
+        v = task.by_id[vid]
+        p = states[vid]
+        W = v.model.input_map(p)
+        w0 = W @ v.model.drift(p)
+        for k, name in enumerate(v.model.input_names):
+            for sign, bound, op in ((1.0, v.input_upper[k], '<='),
+                                    (-1.0, v.input_lower[k], '>=')):
+                if not np.isfinite(bound):
+                    continue
+                row = np.zeros(n)
+                row[off:off + W.shape[1]] = sign * W[k]
+                rows.append(row)
+                rhs.append(sign * (bound - w0[k]))
+                names.append(f'{vid}.{name} {op} {bound:g}')
+    return rows, rhs, names
+
+
+def layout_system(layout, X, t, known_velocity=None, active_tol=ACTIVE_TOL, variables=None,
+                  limits=False):
     """The mixed system of a :class:`~coord_ros.core.layout.RowLayout` at stacked states
     ``X``: kinematics of the deciding vehicles, then the layout's equality rows, then its
-    active inequality rows, over the deciding vehicles' stacked velocity."""
+    active inequality rows (and, with ``limits``, the deciding vehicles' input limits, see
+    :func:`limit_rows`), over the deciding vehicles' stacked velocity."""
     task = layout.task
     fill = layout.fill(X, t, known_velocity, jac=True, inputs=False)
     J = fill.jac.toarray() if hasattr(fill.jac, 'toarray') else np.array(fill.jac)
@@ -81,21 +109,33 @@ def layout_system(layout, X, t, known_velocity=None, active_tol=ACTIVE_TOL, vari
             sing.append(msg)
     variables = variables or tuple(f'{v}.{s}' for v in layout.decide
                                    for s in task.by_id[v].model.state_names)
+    G, h, gnames = J[ne:][mask].reshape(-1, n), rhs[ne:][mask], tuple(ineq[mask])
+    lnames = ()
+    if limits:
+        rows, lrhs, lnames = limit_rows(task, layout.decide, states, n,
+                                        [layout.state_slices[v].start for v in layout.decide])
+        if rows:
+            G = np.vstack([G, np.array(rows)])
+            h = np.concatenate([h, lrhs])
+            gnames = gnames + tuple(lnames)
+        lnames = tuple(lnames)
     return MixedSystem(variables, A.reshape(-1, n), b, tuple(names) + layout.eq_names,
-                       J[ne:][mask].reshape(-1, n), rhs[ne:][mask], tuple(ineq[mask]),
-                       tuple(ineq[~mask]), tuple(sing))
+                       G, h, gnames, tuple(ineq[~mask]), tuple(sing), lnames)
 
 
-def centralized_system(task, P, t=0.0, active_tol=ACTIVE_TOL):
-    """Theorem 2's system for all vehicles of ``task`` at stacked state ``P``."""
+def centralized_system(task, P, t=0.0, active_tol=ACTIVE_TOL, limits=False):
+    """Theorem 2's system for all vehicles of ``task`` at stacked state ``P`` (``limits``:
+    with the input limits, :func:`limit_rows`)."""
     from coord_ros.core.layout import RowLayout
     layout = RowLayout(task, task.constraints, task.ids, inputs=False, sparse=False)
     return layout_system(layout, np.asarray(P, dtype=float), t, None, active_tol,
-                         task.variables)
+                         task.variables, limits)
 
 
-def follower_system(task, vid, P, leader_velocity=None, t=0.0, active_tol=ACTIVE_TOL):
-    """Theorem 3's system of vehicle ``vid`` given its leader's velocity ``p_i'``.
+def follower_system(task, vid, P, leader_velocity=None, t=0.0, active_tol=ACTIVE_TOL,
+                    limits=False):
+    """Theorem 3's system of vehicle ``vid`` given its leader's velocity ``p_i'`` (``limits``:
+    with its input limits, :func:`limit_rows`).
 
     For a root (no leader) only its own constraints (e.g. references) appear.
     """
@@ -105,4 +145,4 @@ def follower_system(task, vid, P, leader_velocity=None, t=0.0, active_tol=ACTIVE
     layout = RowLayout(task, task.responsible(vid), (vid,), known, inputs=False, sparse=False)
     states = task.split(np.asarray(P, dtype=float))
     kv = None if leader is None else np.asarray(leader_velocity, dtype=float)
-    return layout_system(layout, layout.stack(states), t, kv, active_tol)
+    return layout_system(layout, layout.stack(states), t, kv, active_tol, limits=limits)
