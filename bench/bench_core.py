@@ -88,7 +88,7 @@ def bench_central(ns, reps):
         by_solver[n] = {'auto': m.solver}
         states = task.split(P)
         from coord_ros.core.nominal import input_nominal
-        u_nom = ctl.nominal_inputs(0.1)
+        u_nom = ctl.nominal_inputs(P, 0.1)
         nominal = {v.id: input_nominal(v.model, states[v.id], u_nom[task.input_slices[v.id]])
                    for v in task.vehicles}
         reference = None

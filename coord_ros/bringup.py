@@ -163,6 +163,19 @@ def check_supported(scenario):
         raise CoordError(f'{scenario.source}: graph: coord bringup runs leader-follower trees '
                          '(one feasibility node per follower); an undirected graph is decided '
                          'centrally: use coord sim, or the Python API (CentralizedController)')
+    from coord_ros.core.expressions import parse
+    for v in scenario.task.vehicles:
+        if v.leader is not None or not v.nominal:
+            continue
+        if 'goal' in v.nominal:
+            uses_state = True
+        else:
+            uses_state = any(str(s) != 't' for f in v.nominal.values()
+                             for s in parse(f, tuple(v.model.state_names) + ('t',)).free_symbols)
+        if uses_state:
+            raise CoordError(f'{scenario.source}: vehicles: root {v.id!r} has a state-feedback '
+                             'nominal; on ROS a root drives open loop by formulas of t (its '
+                             'reference or nominal inputs): use coord sim for this scenario')
 
 
 def run(scenario, scenario_path, duration=None, record=None, lockstep=False, domain_id=None,

@@ -6,7 +6,9 @@
   bearing against its bounds);
 * ``headings.png``: each heading difference against its band or offset;
 * ``references.png``: reference inputs against the achieved ones (and the achieved speed);
-* ``margins.png``: every inequality row's value ``g`` (``<= 0`` holds).
+* ``separation.png``: the smallest distance over all ``separation`` pairs against ``r``;
+* ``margins.png``: every inequality row's value ``g`` (``<= 0`` holds; the separation rows
+  of a fleet as one line, their largest ``g``).
 """
 from pathlib import Path
 
@@ -60,6 +62,9 @@ def plot_run(run, out_dir):
         written.append(_panel(out / 'headings.png', 'Heading difference',
                               'theta_i - theta_j [rad]', t,
                               [_heading_series(run, c) for c in head]))
+    seps = by_type.get('separation', [])
+    if seps:
+        written.append(_separation(run, seps, out / 'separation.png'))
     refs = by_type.get('reference', [])
     if refs:
         written.append(_references(run, task, refs, out / 'references.png'))
@@ -156,11 +161,37 @@ def _references(run, task, refs, path):
     return _save(fig, path)
 
 
+def _separation(run, seps, path):
+    """The closest pair over time: ``min_ij |a_ij|`` against each distance ``r`` kept."""
+    fig, ax = plt.subplots(figsize=(8, 4))
+    t = run['t']
+    gaps = np.array([np.hypot(*_offset(run, c)) for c in seps])
+    closest = np.argmin(gaps, axis=0)
+    ax.plot(t, gaps.min(axis=0), color='tab:blue', lw=1.3,
+            label=f'closest of {len(seps)} pairs')
+    for r in sorted({c.distance for c in seps}):
+        ax.axhline(r, color='k', ls='--', lw=0.9, label=f'r = {r:g} m')
+    k = int(np.argmin(gaps.min(axis=0)))
+    pair = seps[closest[k]].vehicles
+    ax.plot(t[k], gaps[closest[k], k], 'o', color='tab:red',
+            label=f'minimum {gaps[closest[k], k]:.3f} m ({pair[0]}, {pair[1]}, t = {t[k]:.2f} s)')
+    ax.set_xlabel('t [s]')
+    ax.set_ylabel('distance [m]')
+    ax.set_title('Separation: the closest pair (dashed: kept distance)')
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc='best', fontsize=8)
+    return _save(fig, path)
+
+
 def _margins(run, task, path):
     fig, ax = plt.subplots(figsize=(8, 4))
     t = run['t']
+    seps = [c for c in task.constraints if c.type_name == 'separation']
+    if seps:
+        worst = np.max([run[f'value:{c.name}'] for c in seps], axis=0)
+        ax.plot(t, worst, lw=1.0, label=f'separation (largest g of {len(seps)} pairs)')
     for c in task.constraints:
-        if c.kind != 'inequality':
+        if c.kind != 'inequality' or c.type_name == 'separation':
             continue
         for name in c.row_names:
             ax.plot(t, run[f'value:{name}'], lw=1.0, label=name)

@@ -6,9 +6,9 @@
 import numpy as np
 
 from coord_ros.core.active_set import ACTIVE_TOL
-from coord_ros.core.expressions import time_function
 from coord_ros.core.feasibility import check, check_with_limits
 from coord_ros.core.motion import MotionOptions, MotionProgram
+from coord_ros.core.nominal import make_nominal_inputs
 from coord_ros.core.system import centralized_system
 
 
@@ -24,16 +24,6 @@ def check_centralized(task, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, lim
                              centralized_system(task, P, t, active_tol), method)
 
 
-def nominal_inputs(vehicle):
-    """``t -> u_nom(t)`` for a vehicle, from its ``nominal`` formulas (0 where none)."""
-    fns = [time_function(vehicle.nominal[name], f'{vehicle.id}: nominal {name}')[0]
-           if name in vehicle.nominal else None for name in vehicle.model.input_names]
-
-    def u_nom(t):
-        return np.array([0.0 if fn is None else fn(t) for fn in fns])
-    return u_nom
-
-
 class CentralizedController:
     """One QP over all vehicles' inputs per step (the motion layer of Theorem 2), on one
     compiled :class:`~coord_ros.core.motion.MotionProgram`. It remembers the inputs it
@@ -43,7 +33,7 @@ class CentralizedController:
     def __init__(self, task, options=MotionOptions()):
         self.task = task
         self.options = options
-        self._nominal = [nominal_inputs(v) for v in task.vehicles]
+        self._nominal = [make_nominal_inputs(v) for v in task.vehicles]
         self.program = MotionProgram(task, task.ids, task.constraints, options)
         #: the inputs held over the last period (the sampled-equality predictor)
         self.held = None
@@ -52,9 +42,13 @@ class CentralizedController:
         """Forget the inputs held over the last period (a new run)."""
         self.held = None
 
-    def nominal_inputs(self, t):
-        """The scenario's nominal inputs at ``t``, stacked in ``task.input_names`` order."""
-        return np.concatenate([fn(t) for fn in self._nominal]) if self._nominal else np.zeros(0)
+    def nominal_inputs(self, P, t):
+        """The scenario's nominal inputs at ``(P, t)``, stacked in ``task.input_names`` order
+        (formulas of each vehicle's own state and ``t``, or goal laws)."""
+        task = self.task
+        P = np.asarray(P, dtype=float)
+        parts = [fn(P[task.state_slices[v.id]], t) for fn, v in zip(self._nominal, task.vehicles)]
+        return np.concatenate(parts) if parts else np.zeros(0)
 
     def step(self, P, t, nominal=None):
         """Inputs for all vehicles at ``(P, t)`` as one :class:`~coord_ros.core.motion.Motion`.
@@ -64,7 +58,7 @@ class CentralizedController:
                 order (a user's controller to filter); default: the scenario's.
         """
         P = np.asarray(P, dtype=float)
-        u_nom = self.nominal_inputs(t) if nominal is None else np.asarray(nominal, float)
+        u_nom = self.nominal_inputs(P, t) if nominal is None else np.asarray(nominal, float)
         lay = self.program.layout
         f0, F = lay.fields(P)
         p_nom = lay.velocities(f0, F, u_nom)

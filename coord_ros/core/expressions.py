@@ -8,6 +8,7 @@ with an :class:`~coord_ros.core.errors.ExpressionError` that says what and where
 """
 import ast
 import difflib
+import functools
 import math
 
 import sympy
@@ -152,3 +153,10 @@ def time_function(text, name='formula'):
         raise ExpressionError(f'{name}: {exc}') from None
     t = sympy.Symbol('t', real=True)
     return compile_scalar(expr, ('t',)), compile_scalar(sympy.diff(expr, t), ('t',))
+
+
+@functools.lru_cache(maxsize=4096)
+def compiled_formula(text, symbols):
+    """``parse`` + ``compile_scalar``, once per distinct ``(text, symbols)`` (a fleet of
+    vehicles with one nominal formula compiles it once)."""
+    return compile_scalar(parse(text, symbols), symbols)

@@ -10,12 +10,12 @@ import math
 import numpy as np
 
 from coord_ros.core.active_set import ACTIVE_TOL
-from coord_ros.core.centralized import nominal_inputs
 from coord_ros.core.constraints import Distance, DistanceBand, RelativePosition
 from coord_ros.core.feasibility import check, check_with_limits
 from coord_ros.core.follower import FollowerProgram
 from coord_ros.core.motion import MotionOptions
-from coord_ros.core.nominal import make_input_nominal, make_pursuit, PursuitGains
+from coord_ros.core.nominal import (
+    make_input_nominal, make_nominal_inputs, make_pursuit, PursuitGains)
 from coord_ros.core.system import follower_system
 
 
@@ -51,7 +51,7 @@ def make_follower_step(task, vid, options=MotionOptions(), gains=PursuitGains())
         nominal = make_pursuit(task.by_id[vehicle.leader].model, vehicle.model,
                                pursuit_distance(task, vid), gains)
     else:
-        nominal = make_input_nominal(vehicle.model, nominal_inputs(vehicle))
+        nominal = make_input_nominal(vehicle.model, make_nominal_inputs(vehicle))
     return FollowerProgram(task, vid, options, nominal)
 
 

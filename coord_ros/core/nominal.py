@@ -1,7 +1,9 @@
 """Nominal motions that the motion QP stays closest to.
 
-* :func:`input_nominal`: ``p'_nom = f0 + F u_nom(t)`` from nominal input formulas (zero
-  inputs where none are given).
+* :func:`input_nominal`: ``p'_nom = f0 + F u_nom`` from nominal inputs.
+* :func:`make_nominal_inputs`: a vehicle's ``u_nom(p, t)`` from its scenario ``nominal``:
+  formulas of its own state and ``t`` (zero inputs where none are given), or a built-in
+  go-to-point law (:func:`make_goal_nominal`).
 * :func:`make_pursuit`: a follower's nominal velocity: move with the leader and close the gap
   to the point at distance ``d*`` on the line of sight, turning to face the leader.
 """
@@ -55,8 +57,91 @@ def make_pursuit(leader_model, model, distance, gains=PursuitGains()):
 
 
 def make_input_nominal(model, u_nom):
-    """``nominal(p, p_leader, v_leader, t) -> f0 + F u_nom(t)`` for a vehicle without a leader
-    to pursue (or with its own nominal inputs)."""
+    """``nominal(p, p_leader, v_leader, t) -> f0 + F u_nom(p, t)`` for a vehicle without a
+    leader to pursue (or with its own nominal inputs)."""
     def nominal(p, p_leader, v_leader, t):
-        return input_nominal(model, p, u_nom(t))
+        return input_nominal(model, p, u_nom(p, t))
     return nominal
+
+
+@dataclass(frozen=True)
+class GoalGains:
+    """Gains of :func:`make_goal_nominal`: ``position`` [1/s], ``heading`` [1/s], ``speed``
+    the largest nominal speed [m/s], ``bias`` [rad] a turn to the right of the goal's
+    direction that fades near the goal (a roundabout: it breaks the symmetric deadlocks of a
+    crowd that a safety filter alone cannot resolve)."""
+
+    position: float = 1.0
+    heading: float = 2.0
+    speed: float = 1.0
+    bias: float = 0.0
+
+
+#: Models the go-to-point law knows, by kind.
+GOAL_MODELS = ('single_integrator', 'unicycle', 'constant_speed', 'car')
+
+
+def make_goal_nominal(model, goal, gains=GoalGains()):
+    """``u_nom(p, t)`` driving a vehicle to the point ``goal = (x, y)`` [m].
+
+    Single integrator: ``u = k e`` (``e = goal - p``), its length at most ``speed``.
+    Unicycle and car (turn, then drive): with ``alpha = wrap(angle(e) - theta)``,
+    ``v = min(k |e|, speed) max(cos alpha, 0)``; the unicycle turns at ``omega = k_h alpha``,
+    (with a ``bias``, ``alpha`` is taken from the direction ``angle(e) - bias tanh(|e|)``),
+    the car (which cannot turn on the spot) drives at ``min(k |e|, speed) max(cos alpha, 1/4)``
+    and steers towards ``phi_d = clip(alpha, -0.6, 0.6)`` at ``k_h (phi_d - phi)``.
+    A constant-speed unicycle only turns.
+    """
+    gx, gy = float(goal[0]), float(goal[1])
+    kp, kh, vmax, bias = gains.position, gains.heading, gains.speed, gains.bias
+    kind = model.kind
+    if kind not in GOAL_MODELS:
+        raise ValueError(f'a goal nominal needs one of the models {", ".join(GOAL_MODELS)}, '
+                         f'not {kind!r}')
+    ix, iy = model.index('x'), model.index('y')
+    ith = model.index('theta') if 'theta' in model.state_names else None
+
+    def u_nom(p, t):
+        ex, ey = gx - p[ix], gy - p[iy]
+        dist = math.hypot(ex, ey)
+        if bias:
+            turn = -bias * math.tanh(dist)
+            c, s = math.cos(turn), math.sin(turn)
+            ex, ey = c * ex - s * ey, s * ex + c * ey
+        if kind == 'single_integrator':
+            scale = kp if kp * dist <= vmax else vmax / max(dist, 1e-12)
+            return np.array([scale * ex, scale * ey])
+        alpha = wrap(math.atan2(ey, ex) - p[ith]) if dist > 1e-9 else 0.0
+        v = min(kp * dist, vmax) * max(math.cos(alpha), 0.0)
+        if kind == 'unicycle':
+            return np.array([v, kh * alpha])
+        if kind == 'constant_speed':
+            return np.array([kh * alpha])
+        # a car cannot turn on the spot: it keeps a quarter of its speed while facing away
+        v = min(kp * dist, vmax) * max(math.cos(alpha), 0.25)
+        phi = p[model.index('phi')]
+        return np.array([v, kh * (min(max(alpha, -0.6), 0.6) - phi)])
+    return u_nom
+
+
+def make_nominal_inputs(vehicle):
+    """``u_nom(p, t)`` of a vehicle from its scenario ``nominal`` (in its model's input order):
+    ``{goal: [x, y], ...gains}`` (:func:`make_goal_nominal`) or formulas of its own state
+    and ``t`` by input name (0 where none is given)."""
+    from coord_ros.core.expressions import compiled_formula
+    model, spec = vehicle.model, dict(vehicle.nominal)
+    if 'goal' in spec:
+        gains = GoalGains(**{k: float(spec[k]) for k in ('position', 'heading', 'speed', 'bias')
+                             if k in spec})
+        return make_goal_nominal(model, spec['goal'], gains)
+    symbols = tuple(model.state_names) + ('t',)
+    fns = [compiled_formula(spec[name], symbols) if name in spec else None
+           for name in model.input_names]
+    constant = all(fn is None for fn in fns)
+
+    def u_nom(p, t):
+        if constant:
+            return np.zeros(len(fns))
+        args = list(p) + [t]
+        return np.array([0.0 if fn is None else fn(*args) for fn in fns])
+    return u_nom

@@ -353,7 +353,7 @@ def _vehicle(r, raw, key, graph):
             r.fail(_join(key, 'leader'), "only a 'graph: leader_follower' scenario has leaders")
         if leader == vid:
             r.fail(_join(key, 'leader'), f'vehicle {vid!r} cannot lead itself')
-    nominal = _input_formulas(r, raw.get('nominal', {}) or {}, _join(key, 'nominal'), model)
+    nominal = _nominal(r, raw.get('nominal', {}) or {}, _join(key, 'nominal'), model)
     constraints = []
     if raw.get('reference'):
         refs = _input_formulas(r, raw['reference'], _join(key, 'reference'), model)
@@ -404,16 +404,39 @@ def _limits(r, raw, key, model):
     return lower, upper
 
 
-def _input_formulas(r, raw, key, model):
+def _input_formulas(r, raw, key, model, symbols=('t',)):
     r.mapping(raw, key, model.input_names)
     out = {}
     for name, value in raw.items():
         out[name] = r.formula(value, _join(key, name))
         try:
-            parse(out[name], ('t',))
+            parse(out[name], symbols)
         except ExpressionError as exc:
             r.fail(_join(key, name), str(exc))
     return out
+
+
+GOAL_KEYS = ('goal', 'position', 'heading', 'speed', 'bias')
+
+
+def _nominal(r, raw, key, model):
+    """A vehicle's ``nominal``: formulas of its own state and ``t`` by input name, or a
+    go-to-point law ``{goal: [x, y], position: k, heading: k_h, speed: v_max}``."""
+    from coord_ros.core.nominal import GOAL_MODELS
+    if isinstance(raw, dict) and 'goal' in raw:
+        r.mapping(raw, key, GOAL_KEYS)
+        if model.kind not in GOAL_MODELS:
+            r.fail(_join(key, 'goal'), f'a goal nominal needs one of the models '
+                   f'{", ".join(GOAL_MODELS)}, not {model.kind!r} (write its nominal inputs '
+                   'as formulas instead)')
+        goal = [r.number(v, f'{key}.goal[{k}]')
+                for k, v in enumerate(r.sequence(raw['goal'], _join(key, 'goal'), 2))]
+        out = {'goal': goal}
+        for k in GOAL_KEYS[1:]:
+            if k in raw:
+                out[k] = r.number(raw[k], _join(key, k), positive=k != 'bias')
+        return out
+    return _input_formulas(r, raw, key, model, tuple(model.state_names) + ('t',))
 
 
 def _constraint(r, raw, key, models):

@@ -75,15 +75,22 @@ class Recording:
         """The ``summary.json`` content (see the README)."""
         viol = self.violations()
         rows = dict(zip(self.row_names, viol))
+        done = self.values[:self.steps_done]
+        column = {n: k for k, n in enumerate(self.row_names)}
         per_constraint = []
         for c in constraints:
             vals = [rows[n] for n in c.row_names]
-            per_constraint.append({
+            entry = {
                 'name': c.name, 'type': c.type_name, 'kind': c.kind, 'units': c.units,
                 'vehicles': list(c.vehicles),
                 'max_violation': float(max(vals)) if vals else 0.0,
                 'rows': {n: float(rows[n]) for n in c.row_names},
-            })
+            }
+            if c.kind != EQUALITY and done.size:
+                g = done[:, [column[n] for n in c.row_names]]
+                entry['min_margin'] = float(np.nanmin(-g))
+                entry.update(c.report(g))
+            per_constraint.append(entry)
         counts = {s: int(np.sum(self.status[:self.steps_done] == k))
                   for k, s in enumerate(STATUSES)}
         out = {
@@ -96,6 +103,13 @@ class Recording:
             'reasons': dict(self.reasons),
             'wall_time_s': float(self.wall_time),
         }
+        seps = [e for e in per_constraint if 'min_distance' in e]
+        if seps:
+            closest = min(seps, key=lambda e: e['min_distance'])
+            out['min_separation'] = {'distance': closest['min_distance'],
+                                     'constraint': closest['name'],
+                                     'vehicles': closest['vehicles'],
+                                     'pairs': len(seps)}
         if scenario is not None:
             out.update(dt=scenario.dt, duration=float(self.t[self.steps_done - 1])
                        if self.steps_done else 0.0, mode=scenario.options.mode,

@@ -134,6 +134,11 @@ class Constraint(ABC):
                          np.array([ev.dt for ev in evs], dtype=float))
         return kernel
 
+    def report(self, values):
+        """Extra ``summary.json`` fields from this constraint's recorded row values
+        ``(K, r)`` (e.g. a separation's smallest distance); none by default."""
+        return {}
+
     def singularity(self, p_i, p_j=None, t=0.0):
         """A sentence naming the singularity hit at this state, or ``None``."""
         return None

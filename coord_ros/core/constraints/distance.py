@@ -154,5 +154,10 @@ class Separation(_Planar):
 
     singularity = Distance.singularity
 
+    def report(self, values):
+        """``min_distance`` [m]: ``|a| = sqrt(r^2 - 2 g)`` at the largest recorded ``g``."""
+        g = float(np.nanmax(values))
+        return {'min_distance': math.sqrt(max(self.distance ** 2 - 2.0 * g, 0.0))}
+
     def describe(self):
         return {**super().describe(), 'distance': self.distance}
