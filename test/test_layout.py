@@ -47,7 +47,7 @@ def random_state(model, rng):
 
 def make_constraint(ctype, kind_model, lead_model, rng):
     """A constraint of ``ctype`` between ('a' leader, 'b' follower), or on 'b'."""
-    cls, arity = CONSTRAINTS[ctype][:2]
+    cls = CONSTRAINTS[ctype]
     if ctype == 'reference':
         name = kind_model.input_names[0]
         return cls('ref', ('b',), (kind_model,), {name: '0.3 + 0.1*t'})

@@ -24,13 +24,16 @@ from coord_ros.core.task import LEADER_FOLLOWER, Task, UNDIRECTED, Vehicle
 
 TOP_KEYS = ('name', 'description', 'graph', 'dt', 'duration', 'substeps', 'controller',
             'vehicles', 'constraints')
-VEHICLE_KEYS = ('id', 'model', 'initial', 'leader', 'limits', 'state_limits', 'reference',
-                'nominal', 'speed', 'wheelbase', 'states', 'inputs', 'fields', 'drift')
+#: A vehicle's own keys; each model's declared parameters come on top (``MODEL_KEYS``).
+BASE_VEHICLE_KEYS = ('id', 'model', 'initial', 'leader', 'limits', 'state_limits', 'reference',
+                     'nominal')
+MODEL_KEYS = tuple(dict.fromkeys(p.name for cls in MODELS.values() for p in cls.params))
+VEHICLE_KEYS = BASE_VEHICLE_KEYS + MODEL_KEYS
 CONTROLLER_KEYS = ('mode', 'alpha', 'margin', 'active_tol', 'drift_gain', 'slack_weight',
                    'sampled_equalities',
                    'regularization', 'solver', 'solver_settings', 'pursuit')
 PURSUIT_KEYS = ('position', 'heading')
-CONSTRAINT_COMMON = ('type', 'name', 'between', 'vehicle', 'target', 'observer')
+CONSTRAINT_COMMON = ('type', 'name', 'between')
 #: Tolerance of the initial-state check [row units].
 INITIAL_TOL = 1e-6
 
@@ -249,7 +252,7 @@ def _all_pairs(r, raw, key, models, leader_of, graph):
     else:
         return None
     ctype = raw.get('type')
-    if ctype in CONSTRAINTS and CONSTRAINTS[ctype][1] != 2:
+    if ctype in CONSTRAINTS and len(CONSTRAINTS[ctype].roles) != 2:
         r.fail(_join(key, 'between'), f"'all' pairs vehicles; a {ctype} constraint is on "
                'one vehicle')
     pairs = [(a, b) for k, a in enumerate(ids) for b in ids[k + 1:]]
@@ -328,18 +331,17 @@ def _vehicle(r, raw, key, graph):
         extra = f"; did you mean '{hint[0]}'?" if hint else ''
         r.fail(_join(key, 'model'), f'unknown model {_kind(kind)} (known: '
                f'{", ".join(MODELS)}){extra}')
-    accepted = MODELS[kind][1]
-    model_keys = ('speed', 'wheelbase', 'states', 'inputs', 'fields', 'drift')
+    declared = {p.name: p for p in MODELS[kind].params}
     params = {}
-    for k in model_keys:
+    for k in MODEL_KEYS:
         if k in raw:
-            if k not in accepted:
+            if k not in declared:
                 r.fail(_join(key, k), f'model {kind!r} takes no {k!r} (it takes: '
-                       f'{", ".join(accepted) or "no parameters"})')
-            params[k] = raw[k]
-    for k in ('speed', 'wheelbase'):
-        if k in params:
-            params[k] = r.number(params[k], _join(key, k), positive=(k == 'wheelbase'))
+                       f'{", ".join(declared) or "no parameters"})')
+            params[k] = _param_value(r, declared[k], raw[k], _join(key, k))
+    for k, p in declared.items():
+        if p.required and k not in raw:
+            r.fail(_join(key, k), f'missing (a {kind} model needs {", ".join(declared)})')
     try:
         model = make_model(kind, **params)
     except (CoordError, TypeError) as exc:
@@ -450,37 +452,25 @@ def _constraint(r, raw, key, models):
         extra = f"; did you mean '{hint[0]}'?" if hint else ''
         r.fail(_join(key, 'type'), f'unknown constraint type {_kind(ctype)} (known: '
                f'{", ".join(CONSTRAINTS)}){extra}')
-    cls, arity, required, optional = CONSTRAINTS[ctype]
-    r.mapping(raw, key, CONSTRAINT_COMMON + required + optional)
-    vehicles = _constraint_vehicles(r, raw, key, ctype, arity)
+    cls = CONSTRAINTS[ctype]
+    declared = {p.name: p for p in cls.params}
+    r.mapping(raw, key, CONSTRAINT_COMMON + _role_keys(cls) + tuple(declared))
+    vehicles = _constraint_vehicles(r, raw, key, ctype, cls)
     for vid in vehicles:
         if vid not in models:
             hint = difflib.get_close_matches(str(vid), list(models), n=1)
             extra = f"; did you mean '{hint[0]}'?" if hint else ''
             r.fail(key, f'unknown vehicle {vid!r} (vehicles: {", ".join(models)}){extra}')
-    for req in required:
-        if req not in raw:
-            r.fail(_join(key, req), f'missing (a {ctype} constraint needs '
-                   f'{", ".join(required)})')
+    required = [p.name for p in cls.params if p.required]
     params = {}
-    for p in required + optional:
-        if p not in raw:
+    for p in cls.params:
+        if p.name not in raw:
+            if p.required:
+                r.fail(_join(key, p.name), f'missing (a {ctype} constraint needs '
+                       f'{", ".join(required)})')
             continue
-        value = raw[p]
-        if p in ('distance', 'lower', 'upper', 'angle'):
-            value = r.number(value, _join(key, p))
-        elif p == 'offset' and ctype == 'heading':
-            value = r.number(value, _join(key, p))
-        elif p == 'offset':
-            value = [r.formula(v, f'{key}.offset[{k}]')
-                     for k, v in enumerate(r.sequence(value, _join(key, p), 2))]
-        elif p == 'inputs':
-            value = _input_formulas(r, value, _join(key, p), models[vehicles[0]])
-        elif p == 'expr':
-            value = r.formula(value, _join(key, p))
-        elif p in ('kind', 'state'):
-            value = r.string(value, _join(key, p))
-        params[p] = value
+        params[p.name] = _param_value(r, p, raw[p.name], _join(key, p.name),
+                                      models[vehicles[0]])
     name = raw.get('name') or f'{ctype}_{"_".join(vehicles)}'
     name = r.string(name, _join(key, 'name'))
     try:
@@ -489,26 +479,68 @@ def _constraint(r, raw, key, models):
         r.fail(key, str(exc))
 
 
-def _constraint_vehicles(r, raw, key, ctype, arity):
-    if ctype in ('visibility', 'bearing') and ('target' in raw or 'observer' in raw):
-        for k in ('target', 'observer'):
+def _role_keys(cls):
+    """Keys that name a constraint's vehicles besides ``between``: ``vehicle`` for a
+    one-vehicle constraint, its roles when they have names of their own (target, observer)."""
+    keys = ('vehicle',) if getattr(cls, 'min_vehicles', len(cls.roles)) == 1 else ()
+    if cls.roles not in (('i', 'j'), ('vehicle',)):
+        keys += tuple(cls.roles)
+    return keys
+
+
+def _constraint_vehicles(r, raw, key, ctype, cls):
+    roles = cls.roles
+    named = [k for k in roles if k not in ('i', 'j', 'vehicle')]
+    if named and any(k in raw for k in named):
+        for k in named:
             if k not in raw:
-                r.fail(_join(key, k), 'missing (give both target and observer)')
-        return [r.string(raw['target'], _join(key, 'target')),
-                r.string(raw['observer'], _join(key, 'observer'))]
+                r.fail(_join(key, k), f'missing (give {" and ".join(named)})')
+        return [r.string(raw[k], _join(key, k)) for k in named]
+    sizes = tuple(range(getattr(cls, 'min_vehicles', len(roles)), len(roles) + 1))
     if 'vehicle' in raw:
-        if arity == 2:
+        if 1 not in sizes:
             r.fail(_join(key, 'vehicle'), f'a {ctype} constraint couples two vehicles: '
                    'use between: [a, b]')
         return [r.string(raw['vehicle'], _join(key, 'vehicle'))]
     if 'between' not in raw:
         r.fail(key, "missing 'between: [a, b]' (or 'vehicle: a' for a one-vehicle constraint)")
     between = r.sequence(raw['between'], _join(key, 'between'))
-    sizes = arity if isinstance(arity, tuple) else (arity,)
     if len(between) not in sizes:
-        r.fail(_join(key, 'between'), f'a {ctype} constraint couples {arity} vehicles, '
-               f'got {len(between)}')
+        want = ' or '.join(str(n) for n in sizes)
+        r.fail(_join(key, 'between'), f'a {ctype} constraint couples {want} vehicles '
+               f'({", ".join(roles)}), got {len(between)}')
     return [r.string(v, f'{key}.between[{k}]') for k, v in enumerate(between)]
+
+
+def _param_value(r, p, value, key, model=None):
+    """A declared parameter's value from the file, checked against its declaration."""
+    from coord_ros.core import declarations as d
+    if p.kind == d.NUMBER:
+        number = r.number(value, key)
+        problem = p.check_number(number)
+        if problem:
+            r.fail(key, problem)
+        return number
+    if p.kind == d.FORMULA:
+        return r.formula(value, key)
+    if p.kind == d.OFFSET:
+        return [r.formula(v, f'{key}[{k}]') for k, v in enumerate(r.sequence(value, key, 2))]
+    if p.kind == d.INPUTS:
+        return _input_formulas(r, value, key, model)
+    if p.kind == d.STRING:
+        text = r.string(value, key)
+        if p.choices and text not in p.choices:
+            r.fail(key, f"must be {' or '.join(repr(c) for c in p.choices)}, got {text!r}")
+        return text
+    if p.kind == d.NAMES:
+        return [r.string(v, f'{key}[{k}]') for k, v in enumerate(r.sequence(value, key))]
+    if p.kind == d.FORMULA_LIST:
+        return [r.formula(v, f'{key}[{k}]') for k, v in enumerate(r.sequence(value, key))]
+    if p.kind == d.FORMULA_ROWS:
+        return [[r.formula(v, f'{key}[{k}][{q}]')
+                 for q, v in enumerate(r.sequence(row, f'{key}[{k}]'))]
+                for k, row in enumerate(r.sequence(value, key))]
+    raise AssertionError(f'undeclared parameter kind {p.kind!r}')
 
 
 def _check_initial(r, task):

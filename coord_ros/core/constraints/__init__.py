@@ -8,21 +8,11 @@ from coord_ros.core.constraints.reference import InputReference
 from coord_ros.core.constraints.state_bounds import StateBand
 from coord_ros.core.constraints.visibility import Bearing, VisibilityCone
 
-#: Scenario ``type`` -> (class, number of vehicles, required parameters, optional parameters).
-REGISTRY = {
-    'distance': (Distance, 2, ('distance',), ()),
-    'distance_band': (DistanceBand, 2, ('lower', 'upper'), ()),
-    'separation': (Separation, 2, ('distance',), ()),
-    'heading': (Heading, 2, (), ('offset',)),
-    'heading_band': (HeadingBand, 2, ('lower', 'upper'), ()),
-    'bearing': (Bearing, 2, ('lower', 'upper'), ()),
-    'visibility': (VisibilityCone, 2, ('angle',), ()),
-    'relative_position': (RelativePosition, 2, ('offset',), ()),
-    'reference': (InputReference, 1, ('inputs',), ()),
-    'expression': (ExpressionConstraint, (1, 2), ('expr',), ('kind',)),
-    'state_band': (StateBand, 1, ('state', 'lower', 'upper'), ()),
-}
-
+#: Scenario ``type`` -> constraint family (its parameters and roles are its declarations).
+REGISTRY = {cls.type_name: cls for cls in (
+    Distance, DistanceBand, Separation, Heading, HeadingBand, Bearing, VisibilityCone,
+    RelativePosition, InputReference, ExpressionConstraint, StateBand,
+)}
 __all__ = ['Constraint', 'Evaluation', 'EQUALITY', 'INEQUALITY', 'Distance', 'DistanceBand',
            'Separation', 'Heading', 'HeadingBand', 'Bearing', 'VisibilityCone', 'RelativePosition',
            'InputReference', 'ExpressionConstraint', 'StateBand', 'REGISTRY']

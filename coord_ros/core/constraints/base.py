@@ -28,6 +28,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from coord_ros.core.declarations import Param  # noqa: F401  (re-exported for families)
 from coord_ros.core.errors import ConstraintError, ModelError
 
 #: Largest bound or parameter magnitude a constraint accepts (squares must stay finite).
@@ -85,6 +86,13 @@ class Constraint(ABC):
     type_name = 'constraint'
     units = ''
     row_labels = ('',)
+    #: declared parameters (:class:`~coord_ros.core.declarations.Param`), in scenario order
+    params = ()
+    #: the roles of its vehicles, in order (``between: [i, j]``, ``target``/``observer``...)
+    roles = ('i', 'j')
+    #: the meaning and the rows, one line each (the documentation's table)
+    doc = ''
+    rows_doc = ''
 
     def __init__(self, name, vehicles, models):
         if len(vehicles) != len(models) or len(vehicles) not in (1, 2):

@@ -6,7 +6,10 @@ import numpy as np
 from coord_ros.core.constraints.base import (
     Batch, check_bounds, Constraint, EQUALITY, Evaluation, INEQUALITY, MAX_MAGNITUDE,
     state_indices, zeros)
+from coord_ros.core.declarations import Param
 from coord_ros.core.errors import ConstraintError
+
+_D = dict(unit='m', low=0.0, open_low=True)
 
 
 class _Planar(Constraint):
@@ -60,6 +63,9 @@ class Distance(_Planar):
     kind = EQUALITY
     type_name = 'distance'
     units = 'm^2'
+    params = (Param('distance', doc='the distance d to keep', **_D),)
+    doc = '`(1/2)|a_ij|^2 - (1/2)d^2 = 0`, Phi1 (eq. 19)'
+    rows_doc = '1 equality [m^2]'
 
     def __init__(self, name, vehicles, models, distance):
         super().__init__(name, vehicles, models)
@@ -99,6 +105,10 @@ class DistanceBand(_Planar):
     type_name = 'distance_band'
     units = 'm^2'
     row_labels = ('lower', 'upper')
+    params = (Param('lower', unit='m', low=0.0, doc='d-'),
+              Param('upper', doc='d+', **_D))
+    doc = '`d- <= |a_ij| <= d+`, I1 (eq. 21)'
+    rows_doc = '`lower`, `upper` [m^2]'
 
     def __init__(self, name, vehicles, models, lower, upper):
         super().__init__(name, vehicles, models)
@@ -134,6 +144,10 @@ class Separation(_Planar):
     kind = INEQUALITY
     type_name = 'separation'
     units = 'm^2'
+    params = (Param('distance', doc='the distance r to keep at least', **_D),)
+    doc = ('`(1/2)r^2 - (1/2)|a_ij|^2 <= 0`: at least r apart (collision avoidance), the lower '
+           'side of I1; give it for many pairs with `between: all`')
+    rows_doc = '1 inequality [m^2]'
 
     def __init__(self, name, vehicles, models, distance):
         super().__init__(name, vehicles, models)

@@ -13,6 +13,7 @@ import sympy
 
 from coord_ros.core.constraints.base import (
     Batch, Constraint, EQUALITY, Evaluation, INEQUALITY)
+from coord_ros.core.declarations import FORMULA, Param, STRING
 from coord_ros.core.errors import ConstraintError, ExpressionError
 from coord_ros.core.expressions import compile_vector, parse
 
@@ -30,6 +31,12 @@ class ExpressionConstraint(Constraint):
     """One row ``expr(p_i, p_j, t) = 0`` or ``<= 0`` [user units]."""
 
     type_name = 'expression'
+    params = (Param('expr', FORMULA, doc='a formula of the states and t'),
+              Param('kind', STRING, default=INEQUALITY, choices=(INEQUALITY, EQUALITY)))
+    min_vehicles = 1
+    doc = ('a formula in `x_i, y_i, theta_i, ..., x_j, ..., t` (`i`, `j`: the order of '
+           '`between`); `expr <= 0` or `= 0`; symbolic Jacobian')
+    rows_doc = '1 [user units]'
 
     def __init__(self, name, vehicles, models, expr, kind=INEQUALITY):
         super().__init__(name, vehicles, models)

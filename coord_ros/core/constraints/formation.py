@@ -3,6 +3,7 @@ import numpy as np
 
 from coord_ros.core.constraints.base import (
     Batch, Constraint, EQUALITY, Evaluation, state_indices, zeros)
+from coord_ros.core.declarations import OFFSET, Param
 from coord_ros.core.expressions import time_function
 
 
@@ -17,6 +18,9 @@ class RelativePosition(Constraint):
     type_name = 'relative_position'
     units = 'm'
     row_labels = ('x', 'y')
+    params = (Param('offset', OFFSET, unit='m', doc='[o_x, o_y], numbers or formulas of t'),)
+    doc = '`p_i - p_j = o(t)` (formation, eq. 9); a unicycle pair also needs a heading equality'
+    rows_doc = '`x`, `y` equalities [m]'
 
     def __init__(self, name, vehicles, models, offset):
         super().__init__(name, vehicles, models)

@@ -4,6 +4,7 @@ import numpy as np
 from coord_ros.core.angles import wrap, wrap_array
 from coord_ros.core.constraints.base import (
     Batch, check_bounds, Constraint, EQUALITY, Evaluation, INEQUALITY, state_indices, zeros)
+from coord_ros.core.declarations import Param
 
 
 class _HeadingPair(Constraint):
@@ -46,6 +47,9 @@ class Heading(_HeadingPair):
     kind = EQUALITY
     type_name = 'heading'
     units = 'rad'
+    params = (Param('offset', unit='rad', default=0.0, doc='delta'),)
+    doc = '`wrap(theta_i - theta_j - offset) = 0`, Phi2 (eq. 22, corrected)'
+    rows_doc = '1 equality [rad]'
 
     def __init__(self, name, vehicles, models, offset=0.0):
         super().__init__(name, vehicles, models)
@@ -75,6 +79,9 @@ class HeadingBand(_HeadingPair):
     type_name = 'heading_band'
     units = 'rad'
     row_labels = ('lower', 'upper')
+    params = (Param('lower', unit='rad', doc='delta-'), Param('upper', unit='rad', doc='delta+'))
+    doc = '`lower <= wrap(theta_i - theta_j) <= upper`, I2 (eq. 23, corrected)'
+    rows_doc = '`lower`, `upper` [rad]'
 
     def __init__(self, name, vehicles, models, lower, upper):
         super().__init__(name, vehicles, models)

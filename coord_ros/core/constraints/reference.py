@@ -6,6 +6,7 @@ the affine codistribution row ``W_k p' = r_k(t) + W_k f0`` (``W_k f0 = 0`` for d
 models); i.e. ``J = W_k`` and ``dt = -(r_k(t) + W_k f0)``.
 """
 from coord_ros.core.constraints.base import Constraint, EQUALITY, Evaluation
+from coord_ros.core.declarations import INPUTS, Param
 from coord_ros.core.errors import ConstraintError
 from coord_ros.core.expressions import time_function
 
@@ -16,6 +17,11 @@ class InputReference(Constraint):
     kind = EQUALITY
     order = 1
     type_name = 'reference'
+    params = (Param('inputs', INPUTS, doc='input name -> formula of t'),)
+    roles = ('vehicle',)
+    doc = ("inputs tied to formulas of t (the paper's leader, Sec. VI-E); as a vehicle's "
+           '`reference`')
+    rows_doc = 'one equality per input [input units]'
 
     def __init__(self, name, vehicles, models, inputs):
         super().__init__(name, vehicles, models)

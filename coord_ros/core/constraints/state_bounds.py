@@ -3,6 +3,7 @@ import numpy as np
 
 from coord_ros.core.constraints.base import (
     Batch, check_bounds, Constraint, Evaluation, INEQUALITY, state_indices, zeros)
+from coord_ros.core.declarations import Param, STRING
 
 
 class StateBand(Constraint):
@@ -11,6 +12,11 @@ class StateBand(Constraint):
     kind = INEQUALITY
     type_name = 'state_band'
     row_labels = ('lower', 'upper')
+    params = (Param('state', STRING, doc="a state name of the vehicle's model"),
+              Param('lower', unit='state units'), Param('upper', unit='state units'))
+    roles = ('vehicle',)
+    doc = "`lower <= p_k <= upper`; as a vehicle's `state_limits`"
+    rows_doc = '`lower`, `upper` [state units]'
 
     def __init__(self, name, vehicles, models, state, lower, upper):
         super().__init__(name, vehicles, models)

@@ -11,6 +11,7 @@ import numpy as np
 from coord_ros.core.angles import wrap, wrap_array
 from coord_ros.core.constraints.base import (
     Batch, check_bounds, Constraint, Evaluation, INEQUALITY, state_indices, zeros)
+from coord_ros.core.declarations import Param
 from coord_ros.core.errors import ConstraintError
 
 #: Below this distance [m] the line of sight is undefined.
@@ -19,6 +20,7 @@ MIN_DISTANCE = 1e-9
 
 class _LineOfSight(Constraint):
     kind = INEQUALITY
+    roles = ('target', 'observer')
 
     def __init__(self, name, vehicles, models):
         super().__init__(name, vehicles, models)
@@ -54,6 +56,9 @@ class Bearing(_LineOfSight):
     type_name = 'bearing'
     units = 'rad'
     row_labels = ('lower', 'upper')
+    params = (Param('lower', unit='rad', doc='D-'), Param('upper', unit='rad', doc='D+'))
+    doc = '`lower <= wrap(atan2(a_y, a_x) - theta_obs) <= upper`, I3 (eq. 24, with atan2)'
+    rows_doc = '`lower`, `upper` [rad]'
 
     def __init__(self, name, vehicles, models, lower, upper):
         super().__init__(name, vehicles, models)
@@ -109,6 +114,11 @@ class VisibilityCone(_LineOfSight):
 
     type_name = 'visibility'
     units = 'm'
+    params = (Param('angle', unit='rad', low=0.0, high=math.pi, open_low=True, open_high=True,
+                    doc='the half-angle D of the cone'),)
+    doc = ('`cos(D)|a| - <a, b_obs> <= 0`: the observer keeps the target within +-D of its '
+           'heading, I4 (eq. 25, exact gradient)')
+    rows_doc = '1 inequality [m]'
 
     def __init__(self, name, vehicles, models, angle):
         super().__init__(name, vehicles, models)

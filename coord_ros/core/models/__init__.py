@@ -7,21 +7,18 @@ from coord_ros.core.models.generic import GenericModel
 from coord_ros.core.models.single_integrator import SingleIntegrator
 from coord_ros.core.models.unicycle import Unicycle
 
-#: Model kind -> (class, accepted parameter names).
-REGISTRY = {
-    'unicycle': (Unicycle, ()),
-    'constant_speed': (ConstantSpeedUnicycle, ('speed',)),
-    'car': (Car, ('wheelbase',)),
-    'generic': (GenericModel, ('states', 'inputs', 'fields', 'drift')),
-    'single_integrator': (SingleIntegrator, ()),
-}
+#: Model kind -> model class (its parameters are its declarations, ``cls.params``).
+REGISTRY = {cls.kind: cls for cls in (
+    Unicycle, ConstantSpeedUnicycle, Car, SingleIntegrator, GenericModel,
+)}
 
 
 def make_model(kind, **params):
     """Build a model by registry name, e.g. ``make_model('car', wheelbase=0.5)``."""
     if kind not in REGISTRY:
         raise ModelError(f'unknown model {kind!r} (known: {", ".join(REGISTRY)})')
-    cls, accepted = REGISTRY[kind]
+    cls = REGISTRY[kind]
+    accepted = [p.name for p in cls.params]
     unknown = sorted(set(params) - set(accepted))
     if unknown:
         raise ModelError(f'model {kind!r} takes no parameter {unknown[0]!r} '

@@ -23,6 +23,9 @@ class VehicleModel(ABC):
     kind = 'abstract'
     state_names = ()
     input_names = ()
+    #: declared parameters (:class:`~coord_ros.core.declarations.Param`) and one line of doc
+    params = ()
+    doc = ''
     #: True when ``f0 = 0`` everywhere (lets the hot path skip ``J f0``).
     drift_free = False
     #: ``F' F`` when it does not depend on the state (lets the hot path reuse it), else None.

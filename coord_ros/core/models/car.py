@@ -3,6 +3,7 @@ import math
 
 import numpy as np
 
+from coord_ros.core.declarations import Param
 from coord_ros.core.errors import ModelError
 from coord_ros.core.models.base import VehicleModel
 
@@ -17,6 +18,9 @@ class Car(VehicleModel):
     """
 
     kind = 'car'
+    params = (Param('wheelbase', unit='m', default=1.0, low=0.0, open_low=True,
+                    doc='the wheelbase l'),)
+    doc = "rear-axle kinematic car, `theta' = v tan(phi) / l`, `phi' = steer_rate` (eq. 32)"
     state_names = ('x', 'y', 'theta', 'phi')
     input_names = ('v', 'steer_rate')
     drift_free = True

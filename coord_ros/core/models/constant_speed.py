@@ -3,6 +3,7 @@ import math
 
 import numpy as np
 
+from coord_ros.core.declarations import Param
 from coord_ros.core.errors import ModelError
 from coord_ros.core.models.base import VehicleModel
 
@@ -15,6 +16,8 @@ class ConstantSpeedUnicycle(VehicleModel):
     """
 
     kind = 'constant_speed'
+    params = (Param('speed', unit='m/s', default=1.0, doc='its constant speed v'),)
+    doc = 'a unicycle at a fixed speed, steered by `omega` (eq. 31)'
     state_names = ('x', 'y', 'theta')
     input_names = ('omega',)
     constant_gram = ((1.0,),)

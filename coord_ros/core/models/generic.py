@@ -6,6 +6,7 @@ the numerical annihilator of ``F`` (:mod:`coord_ros.core.codistribution`).
 """
 import numpy as np
 
+from coord_ros.core.declarations import FORMULA_LIST, FORMULA_ROWS, NAMES, Param
 from coord_ros.core.errors import ExpressionError, ModelError
 from coord_ros.core.expressions import compile_vector, parse
 from coord_ros.core.models.base import VehicleModel
@@ -24,6 +25,11 @@ class GenericModel(VehicleModel):
     """
 
     kind = 'generic'
+    params = (Param('states', NAMES, doc='state names'), Param('inputs', NAMES, doc='input names'),
+              Param('fields', FORMULA_ROWS, doc='F: one row per state, one formula per input'),
+              Param('drift', FORMULA_LIST, default=None, default_text='zeros',
+                    doc='f0: one formula per state'))
+    doc = "`p' = f0(p) + F(p) u` written as formulas of its states (below)"
 
     def __init__(self, states, inputs, fields, drift=None):
         states = tuple(str(s) for s in states)

@@ -13,6 +13,7 @@ class SingleIntegrator(VehicleModel):
     """State ``(x, y)`` [m], inputs ``(vx, vy)`` [m/s]."""
 
     kind = 'single_integrator'
+    doc = "`x' = vx, y' = vy`: every planar velocity (the model of most CBF examples)"
     state_names = ('x', 'y')
     input_names = ('vx', 'vy')
     drift_free = True

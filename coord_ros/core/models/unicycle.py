@@ -13,6 +13,7 @@ class Unicycle(VehicleModel):
     """
 
     kind = 'unicycle'
+    doc = "`x' = v cos theta, y' = v sin theta, theta' = omega` (eq. 29)"
     state_names = ('x', 'y', 'theta')
     input_names = ('v', 'omega')
     drift_free = True
