@@ -44,3 +44,18 @@ def test_readme_safety_filter_example_keeps_the_pair_apart(capsys):
     assert 0.5 - 1e-6 <= distance < 0.52          # driven onto b, held at the separation
     assert motion.status == 'optimal'
     assert abs(motion.inputs[0] - 1.0) > 0.3       # the nominal 1 m/s was filtered
+
+
+def test_scenario_doc_tables_are_the_declarations():
+    """docs/scenarios.md's model and constraint tables are generated from the declarations
+    (``python scripts/docs_tables.py``): the document holds exactly what they say."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location('docs_tables',
+                                                  ROOT / 'scripts' / 'docs_tables.py')
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    text = (ROOT / 'docs' / 'scenarios.md').read_text()
+    assert module.rendered(text) == text, 'run: python scripts/docs_tables.py'
+    from coord_ros.core.constraints import REGISTRY
+    for name in REGISTRY:
+        assert f'| `{name}` |' in text

@@ -33,7 +33,7 @@ CONTROLLER_KEYS = ('mode', 'alpha', 'margin', 'active_tol', 'drift_gain', 'slack
                    'sampled_equalities',
                    'regularization', 'solver', 'solver_settings', 'pursuit')
 PURSUIT_KEYS = ('position', 'heading')
-CONSTRAINT_COMMON = ('type', 'name', 'between')
+CONSTRAINT_COMMON = ('type', 'name', 'between', 'vehicle')
 #: Tolerance of the initial-state check [row units].
 INITIAL_TOL = 1e-6
 
@@ -480,12 +480,9 @@ def _constraint(r, raw, key, models):
 
 
 def _role_keys(cls):
-    """Keys that name a constraint's vehicles besides ``between``: ``vehicle`` for a
-    one-vehicle constraint, its roles when they have names of their own (target, observer)."""
-    keys = ('vehicle',) if getattr(cls, 'min_vehicles', len(cls.roles)) == 1 else ()
-    if cls.roles not in (('i', 'j'), ('vehicle',)):
-        keys += tuple(cls.roles)
-    return keys
+    """Keys that name a constraint's vehicles besides ``between`` and ``vehicle``: its roles
+    when they have names of their own (target, observer)."""
+    return tuple(cls.roles) if cls.roles not in (('i', 'j'), ('vehicle',)) else ()
 
 
 def _constraint_vehicles(r, raw, key, ctype, cls):
