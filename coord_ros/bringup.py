@@ -32,6 +32,7 @@ import time
 import numpy as np
 import yaml
 
+from coord_ros.core.declarations import NUMBER
 from coord_ros.core.errors import CoordError
 from coord_ros.core.task import LEADER_FOLLOWER
 
@@ -76,11 +77,10 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
             'time_origin': float(time_origin),
         }
         d = v.model.describe()
-        if v.model.kind == 'constant_speed':
-            params['speed'] = float(d['speed'])
-        elif v.model.kind == 'car':
-            params['wheelbase'] = float(d['wheelbase'])
-        elif v.model.kind == 'generic':
+        for p in type(v.model).params:           # the model's declared number parameters
+            if p.kind == NUMBER:
+                params[p.name] = float(d[p.name])
+        if v.model.kind == 'generic':
             params.update(states=d['states'], inputs=d['inputs'],
                           fields=[f for row in d['fields'] for f in row], drift=d['drift'])
         if any(np.isfinite(v.input_lower)) or any(np.isfinite(v.input_upper)):

@@ -22,10 +22,11 @@ from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
 
 from coord_ros.core.constraints import InputReference
+from coord_ros.core.declarations import NUMBER
 from coord_ros.core.errors import CoordError
 from coord_ros.core.integrators import rk4_step
 from coord_ros.core.leader_follower import make_follower_step
-from coord_ros.core.models import make_model
+from coord_ros.core.models import make_model, REGISTRY as MODELS
 from coord_ros.core.motion import MotionOptions
 from coord_ros.core.task import LEADER_FOLLOWER, Task, Vehicle
 from coord_ros.nodes import conversions as cv
@@ -43,13 +44,18 @@ class VehicleNode(CoordNode):
         self.vid = declare(self, 'vehicle_id', vehicle_id or ns_id or 'vehicle',
                            'id of this vehicle (default: the last namespace component)',
                            read_only=True)
-        kind = declare(self, 'model', 'unicycle', 'model: unicycle, constant_speed, car or '
-                       'generic', read_only=True)
-        # model parameters are declared for the model that uses them only
-        speed = (declare(self, 'speed', 1.0, 'constant_speed: speed [m/s]', read_only=True)
-                 if kind == 'constant_speed' else None)
-        wheelbase = (declare(self, 'wheelbase', 1.0, 'car: wheelbase [m]', low=1e-6,
-                             read_only=True) if kind == 'car' else None)
+        kind = declare(self, 'model', 'unicycle', f'model: {", ".join(MODELS)}', read_only=True)
+        if kind not in MODELS:
+            raise CoordError(f'unknown model {kind!r} (known: {", ".join(MODELS)})')
+        # the model's declared number parameters (speed, wheelbase...), for that model only
+        numbers = {}
+        for p in MODELS[kind].params:
+            if p.kind == NUMBER:
+                unit = f' [{p.unit}]' if p.unit else ''
+                numbers[p.name] = declare(
+                    self, p.name, float(p.default), f'{kind}: {p.doc}{unit}',
+                    low=None if p.low is None else p.low + (1e-9 if p.open_low else 0.0),
+                    high=p.high, read_only=True)
         generic = {} if kind != 'generic' else {
             'states': declare(self, 'states', [], 'generic: state names', array_of=str,
                               read_only=True),
@@ -81,7 +87,7 @@ class VehicleNode(CoordNode):
         self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
                                    't = 0 for references (0: the first tick)', low=0.0,
                                    read_only=True)
-        self.model = self._make_model(kind, speed, wheelbase, generic)
+        self.model = self._make_model(kind, numbers, generic)
         self.p = self.model.check_state(initial or np.zeros(self.model.n_states),
                                         'initial_state')
         lower = lower or [-np.inf] * self.model.n_inputs
@@ -121,13 +127,9 @@ class VehicleNode(CoordNode):
             self.create_timer(1.0 / self.rate, self.on_timer)
 
     # construction ------------------------------------------------------------------------
-    def _make_model(self, kind, speed, wheelbase, generic):
-        params = {}
-        if kind == 'constant_speed':
-            params['speed'] = speed
-        elif kind == 'car':
-            params['wheelbase'] = wheelbase
-        elif kind == 'generic':
+    def _make_model(self, kind, numbers, generic):
+        params = dict(numbers)
+        if kind == 'generic':
             n, m = len(generic['states']), len(generic['inputs'])
             fields = list(generic['fields'])
             if len(fields) != n * m:
