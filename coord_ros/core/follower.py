@@ -49,7 +49,8 @@ class FollowerProgram:
         lay = self.layout = self.program.layout
         self.row_names = lay.names
         self.ineq_names = lay.ineq_names
-        self._direct = options.solver in ('auto', 'daqp')
+        from coord_ros.core.qp.solvers import BACKENDS
+        self._direct = options.solver in ('auto', 'daqp') and 'daqp' in BACKENDS
         self._items = []          # (constraint, own is first, unary), layout order
         for c in lay.constraints:
             self._items.append((c, c.vehicles[0] == vid, len(c.vehicles) == 1))

@@ -64,7 +64,7 @@ class MotionOptions:
         sample_time: the period [s] over which inputs are held; ``> 0`` imposes the state
             equality rows on the end of the held step (module docstring); 0: continuous time.
         sample_iterations: Newton steps of that correction (each one QP solve).
-        solver: QP solver name (see :mod:`coord_ros.core.qp.solvers`).
+        solver: QP solver name (the registry of :mod:`coord_ros.core.qp.solvers`).
         solver_settings: forwarded to the solver.
     """
 
@@ -187,7 +187,7 @@ class MotionProgram:
         self.options = options
         self.solver = resolve(options.solver, n_u)
         if sparse is None:
-            sparse = not is_dense(self.solver)
+            sparse = not is_dense(self.solver, n_u)
         self.layout = RowLayout(task, constraints, decide, known, options, inputs=True,
                                 sparse=sparse)
         lay = self.layout
@@ -287,9 +287,11 @@ class MotionProgram:
         return motion
 
 
-def is_dense(solver):
-    """Whether a backend name takes dense matrices (the layout then fills dense buffers)."""
-    return solver in ('daqp', 'proxsuite', 'qpsolvers:quadprog', 'quadprog')
+def is_dense(solver, n=0):
+    """Whether a backend takes dense matrices (the layout then fills dense buffers): from the
+    backend's own declaration (:mod:`coord_ros.core.qp.solvers`)."""
+    from coord_ros.core.qp.solvers import backend
+    return backend(solver, n).dense
 
 
 def build_motion_problem(task, states, t, decide, constraints, nominal, options,

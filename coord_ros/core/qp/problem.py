@@ -66,14 +66,17 @@ class QPSolution:
 
     Attributes:
         x: primal solution (``None`` when not found).
-        found: ``True`` if a solution satisfying the constraints was returned.
+        found: ``True`` if a solution satisfying the constraints was returned, ``False`` if
+            the backend ran and found none, ``None`` if it was not run.
         solver: the backend that ran.
         status: the backend's status, as text.
         solve_time: wall seconds inside the backend call.
+        build_time: wall seconds spent preparing its input (conversions, row scaling).
     """
 
     x: object
-    found: bool
+    found: object
     solver: str
     status: str
     solve_time: float
+    build_time: float = 0.0

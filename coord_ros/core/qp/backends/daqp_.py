@@ -1,0 +1,45 @@
+"""DAQP called directly: dense, active-set; the fastest path for the small per-follower and
+fleet problems (``qpsolvers``' generic wrapper would cost tens of µs a call). Rows are scaled
+to unit norm (its tolerances are absolute)."""
+import time
+
+import daqp
+import numpy as np
+
+from coord_ros.core.qp.backend import Backend, dense as _dense, finite as _finite, row_scale
+from coord_ros.core.qp.problem import QPSolution
+
+_BIG = 1e30
+
+
+def solve(qp, warm_start=None, **settings):
+    n, nb, nh = qp.n, qp.b.size, qp.h.size
+    # one pass: unit-norm rows written straight into one stacked matrix
+    A = np.empty((nb + nh, n))
+    scale = np.empty(nb + nh)
+    for block, rows in ((slice(0, nb), qp.A), (slice(nb, nb + nh), qp.G)):
+        if block.stop > block.start:
+            M = _dense(rows)
+            scale[block] = row_scale(M)
+            np.multiply(M, scale[block, None], out=A[block])
+    has_bounds = np.any(np.isfinite(qp.lb)) or np.any(np.isfinite(qp.ub))
+    lo_b = _finite(qp.lb) if has_bounds else np.zeros(0)
+    up_b = _finite(qp.ub) if has_bounds else np.zeros(0)
+    b, h = qp.b * scale[:nb], qp.h * scale[nb:]
+    bupper = np.concatenate([up_b, b, h])
+    blower = np.concatenate([lo_b, b, np.full(nh, -_BIG)])
+    sense = np.zeros(bupper.shape, dtype=np.int32)
+    sense[lo_b.size:lo_b.size + nb] = 5
+    if warm_start is not None:
+        settings['primal_start'] = np.asarray(warm_start, dtype=float)
+    start = time.perf_counter()
+    x, _, flag, _ = daqp.solve(np.ascontiguousarray(_dense(qp.H)), np.ascontiguousarray(qp.f),
+                               A, bupper, blower, sense, **settings)
+    elapsed = time.perf_counter() - start
+    found = flag >= 1 and bool(np.all(np.isfinite(x)))
+    return QPSolution(np.asarray(x) if found else None, found, 'daqp', f'exitflag {flag}',
+                      elapsed)
+
+
+BACKEND = Backend('daqp', solve, dense=True, sparse=False, finite_bounds=True,
+                  doc='DAQP, dense active-set, called directly')
