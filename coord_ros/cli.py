@@ -113,48 +113,47 @@ def main(argv=None):
 
 # check ---------------------------------------------------------------------------------------
 def check_scenario(scenario, t=0.0, method='exact', active_tol=None, limits=True):
-    """The ``coord check`` report as a dict (also the ``--json`` output)."""
+    """The ``coord check`` report as a dict (also the ``--json`` output).
+
+    The controller of the scenario's graph decides (:mod:`coord_ros.core.controller`): one
+    block for an undirected graph (``'all vehicles'``), one per vehicle for a tree; each
+    block's ``Kbar`` and null space are placed into the stacked state's variables.
+    """
     from coord_ros.core.active_set import ACTIVE_TOL
-    from coord_ros.core.centralized import check_centralized
-    from coord_ros.core.leader_follower import check_tree
-    from coord_ros.core.task import LEADER_FOLLOWER
+    from coord_ros.core.controller import make_controller
     task = scenario.task
     tol = ACTIVE_TOL if active_tol is None else active_tol
     P = task.initial_state()
+    results = make_controller(task, scenario.options, scenario.gains).check(
+        P, t, method, tol, limits)
+    column = {name: k for k, name in enumerate(task.variables)}
+    kbar = np.zeros(task.n_states)
+    basis = []
+    for r in results.values():
+        cols = [column[v] for v in r.variables]
+        kbar[cols] = r.particular_solution
+        for vec in np.asarray(r.null_space).T:
+            full = np.zeros(task.n_states)
+            full[cols] = vec
+            basis.append(full.tolist())
+    feasible = all(r.feasible for r in results.values())
     report = {'scenario': scenario.name, 'graph': task.graph, 'method': method, 'time': t,
               'limits': bool(limits), 'variables': list(task.variables),
-              'state': [float(x) for x in P]}
-    if task.graph == LEADER_FOLLOWER:
-        results = check_tree(task, P, t, method, tol, scenario.options, scenario.gains, limits)
-        per = {vid: r.to_dict() for vid, r in results.items()}
-        kbar = np.zeros(task.n_states)
-        basis = []
-        for vid, r in results.items():
-            sl = task.state_slices[vid]
-            kbar[sl] = r.particular_solution
-            for col in np.asarray(r.null_space).T:
-                full = np.zeros(task.n_states)
-                full[sl] = col
-                basis.append(full.tolist())
-        report.update(
-            feasible=all(r.feasible for r in results.values()),
-            particular_solution=kbar.tolist(), null_space=basis,
-            active=[a for r in results.values() for a in r.active],
-            conflict=[c for r in results.values() for c in r.conflict],
-            singularities=[s for r in results.values() for s in r.singularities],
-            vehicles=per,
-            feasible_without_limits=(None if all(r.feasible for r in results.values()) or
-                                     not limits else
-                                     all(r.feasible or r.feasible_without_limits
-                                         for r in results.values())),
-            reason='; '.join(f'{vid}: {r.reason}' for vid, r in results.items()))
-    else:
-        result = check_centralized(task, P, t, method, tol, limits)
-        d = result.to_dict()
-        keys = ('feasible', 'particular_solution', 'null_space', 'active', 'conflict',
-                'singularities', 'reason', 'rank', 'n_equations', 'equalities_consistent',
-                'margin', 'witness', 'feasible_without_limits')
+              'state': [float(x) for x in P], 'feasible': feasible,
+              'particular_solution': kbar.tolist(), 'null_space': basis,
+              'active': [a for r in results.values() for a in r.active],
+              'conflict': [c for r in results.values() for c in r.conflict],
+              'singularities': [s for r in results.values() for s in r.singularities],
+              'feasible_without_limits': (
+                  None if feasible or not limits else
+                  all(r.feasible or r.feasible_without_limits for r in results.values())),
+              'vehicles': {name: r.to_dict() for name, r in results.items()}}
+    if len(results) == 1 and 'all vehicles' in results:      # one block: its figures on top
+        d = report['vehicles']['all vehicles']
+        keys = ('reason', 'rank', 'n_equations', 'equalities_consistent', 'margin', 'witness')
         report.update({k: d[k] for k in keys})
+    else:
+        report['reason'] = '; '.join(f'{vid}: {r.reason}' for vid, r in results.items())
     return report
 
 
@@ -166,7 +165,7 @@ def _print_check(report):
           f"({report['graph']} graph, method {report['method']}, {limits})")
     state = ', '.join(f'{n}={v:.4g}' for n, v in zip(report['variables'], report['state']))
     print(f'  state P = [{state}]')
-    blocks = report['vehicles'].items() if 'vehicles' in report else [('all vehicles', report)]
+    blocks = report['vehicles'].items()
     for name, r in blocks:
         print(f'  {name}:')
         print(f"    equality rows: {r['n_equations']}, rank {r['rank']}, "

@@ -65,3 +65,17 @@ class CentralizedController:
         motion = self.program.step(P, t, p_nom, held=self.held)
         self.held = motion.inputs
         return motion
+
+    def control(self, P, t, nominal=None):
+        """The :class:`~coord_ros.core.controller.ControlStep` at ``(P, t)``: the columns of
+        the one motion are the task's own order (``task.input_names``, ``task.variables``)."""
+        from coord_ros.core.controller import ControlStep
+        m = self.step(P, t, nominal)
+        n = len(self.task.ids)
+        return ControlStep(m.inputs, m.velocities, (m.status,) * n,
+                           {v: m.reason for v in self.task.ids}, {'all vehicles': m})
+
+    def check(self, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, limits=True):
+        """Theorem 2 (:func:`check_centralized`): ``{'all vehicles': FeasibilityResult}``."""
+        return {'all vehicles': check_centralized(self.task, P, t, method, active_tol,
+                                                  limits)}

@@ -61,18 +61,39 @@ class LeaderFollowerController:
     def __init__(self, task, options=MotionOptions(), gains=PursuitGains()):
         self.task = task
         self.options = options
+        self.gains = gains
         self.steps = {vid: make_follower_step(task, vid, options, gains) for vid in task.order}
 
-    def step(self, P, t):
-        """``{id: Motion}`` for every vehicle at ``(P, t)``."""
-        states = self.task.split(np.asarray(P, dtype=float))
+    def step(self, P, t, nominal=None):
+        """``{id: Motion}`` for every vehicle at ``(P, t)``; ``nominal``: nominal inputs
+        stacked in ``task.input_names`` order (a user's controller to filter), optional."""
+        task = self.task
+        states = task.split(np.asarray(P, dtype=float))
         velocities, motions = {}, {}
-        for vid in self.task.order:
-            leader = self.task.by_id[vid].leader
-            motion = self.steps[vid](states, velocities.get(leader), t)
+        for vid in task.order:
+            leader = task.by_id[vid].leader
+            own = None if nominal is None else nominal[task.input_slices[vid]]
+            motion = self.steps[vid](states, velocities.get(leader), t, own)
             motions[vid] = motion
             velocities[vid] = motion.velocities
         return motions
+
+    def control(self, P, t, nominal=None):
+        """The :class:`~coord_ros.core.controller.ControlStep` at ``(P, t)``."""
+        from coord_ros.core.controller import ControlStep
+        task = self.task
+        motions = self.step(P, t, nominal)
+        inputs = np.empty(task.n_inputs)
+        velocities = np.empty(task.n_states)
+        for vid, m in motions.items():
+            inputs[task.input_slices[vid]] = m.inputs
+            velocities[task.state_slices[vid]] = m.velocities
+        return ControlStep(inputs, velocities, tuple(motions[v].status for v in task.ids),
+                           {v: motions[v].reason for v in task.ids}, motions)
+
+    def check(self, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, limits=True):
+        """Theorem 3's recursion (:func:`check_tree`): ``{id: FeasibilityResult}``."""
+        return check_tree(self.task, P, t, method, active_tol, self.options, self.gains, limits)
 
 
 def check_tree(task, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, options=MotionOptions(),

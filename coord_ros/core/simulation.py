@@ -10,13 +10,12 @@ import time
 
 import numpy as np
 
-from coord_ros.core.centralized import CentralizedController
 from coord_ros.core.constraints import EQUALITY
+from coord_ros.core.controller import make_controller
 from coord_ros.core.integrators import rk4_batch
 from coord_ros.core.layout import RowLayout
-from coord_ros.core.leader_follower import LeaderFollowerController
 from coord_ros.core.motion import BARRIER
-from coord_ros.core.task import LEADER_FOLLOWER
+from coord_ros.core.nominal import PursuitGains
 
 STATUSES = ('optimal', 'relaxed', 'degraded', 'failed')
 
@@ -125,11 +124,7 @@ class Simulator:
         self.options = options
         self.dt = float(dt)
         self.substeps = int(substeps)
-        if task.graph == LEADER_FOLLOWER:
-            from coord_ros.core.nominal import PursuitGains
-            self.controller = LeaderFollowerController(task, options, gains or PursuitGains())
-        else:
-            self.controller = CentralizedController(task, options)
+        self.controller = make_controller(task, options, gains or PursuitGains())
         self.active_tol = options.active_tol + (options.margin if options.mode == BARRIER
                                                 else 0.0)
         self.rows = RowLayout(task, task.constraints, task.ids, inputs=False)
@@ -149,19 +144,6 @@ class Simulator:
     def from_scenario(cls, scenario):
         return cls(scenario.task, scenario.options, scenario.dt, scenario.gains,
                    scenario.substeps)
-
-    def motions(self, P, t):
-        """``{id: (inputs, velocity, status, reason)}`` at ``(P, t)``."""
-        out = {}
-        if self.task.graph == LEADER_FOLLOWER:
-            for vid, m in self.controller.step(P, t).items():
-                out[vid] = (m.inputs, m.velocities, m.status, m.reason)
-        else:
-            m = self.controller.step(P, t)
-            for v in self.task.vehicles:
-                sl = self.task.state_slices[v.id]
-                out[v.id] = (m.input_of(v.id), m.velocities[sl], m.status, m.reason)
-        return out
 
     def advance(self, P, U):
         """Integrate every vehicle over one period with its inputs held (stacked ``U``),
@@ -200,16 +182,15 @@ class Simulator:
         try:
             for k in range(K):
                 t = t0 + k * self.dt
-                motions = self.motions(P, t)
+                step = self.controller.control(P, t)
                 rec.t[k] = t
                 rec.states[k] = P
-                for idx, v in enumerate(task.vehicles):
-                    u, vel, status, reason = motions[v.id]
-                    rec.inputs[k, task.input_slices[v.id]] = u
-                    rec.velocities[k, task.state_slices[v.id]] = vel
+                rec.inputs[k] = step.inputs
+                rec.velocities[k] = step.velocities
+                for idx, (vid, status) in enumerate(zip(task.ids, step.status)):
                     rec.status[k, idx] = status_code[status]
                     if status != 'optimal':
-                        rec.reasons[v.id] = f't={t:.3f}: {reason}'
+                        rec.reasons[vid] = f't={t:.3f}: {step.reasons[vid]}'
                 self._record_rows(rec, k, P, t)
                 rec.steps_done = k + 1
                 if progress is not None:

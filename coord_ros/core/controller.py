@@ -1,0 +1,45 @@
+"""One controller interface for both graph kinds.
+
+* an undirected graph (Theorems 1-2): :class:`~.centralized.CentralizedController`, one QP over
+  every vehicle's inputs;
+* a leader-follower tree (Theorem 3): :class:`~.leader_follower.LeaderFollowerController`,
+  follower by follower from the root, each given its leader's new motion.
+
+Both offer ``control(P, t, nominal=None) -> ControlStep`` (every vehicle's inputs and
+velocities stacked in the task's order, per-vehicle status and reason) and
+``check(P, t, ...) -> {block: FeasibilityResult}``; :func:`make_controller` picks the one for a
+task, so the simulator and the CLI never branch on the graph type.
+"""
+from typing import NamedTuple
+
+from coord_ros.core.motion import MotionOptions
+from coord_ros.core.nominal import PursuitGains
+from coord_ros.core.task import LEADER_FOLLOWER
+
+
+class ControlStep(NamedTuple):
+    """What a controller decided at one state.
+
+    Attributes:
+        inputs: stacked inputs of every vehicle, ``task.input_names`` order.
+        velocities: stacked ``P'``, ``task.variables`` order.
+        status: per vehicle (task order): ``optimal``, ``relaxed``, ``degraded`` or ``failed``.
+        reasons: per vehicle id, the one-line reason of its motion.
+        motions: the underlying :class:`~coord_ros.core.motion.Motion` objects by block (one
+            per follower in a tree, ``'all vehicles'`` for a centralized step).
+    """
+
+    inputs: object
+    velocities: object
+    status: tuple
+    reasons: dict
+    motions: dict
+
+
+def make_controller(task, options=MotionOptions(), gains=PursuitGains()):
+    """The controller for ``task``'s graph (see the module docstring)."""
+    if task.graph == LEADER_FOLLOWER:
+        from coord_ros.core.leader_follower import LeaderFollowerController
+        return LeaderFollowerController(task, options, gains)
+    from coord_ros.core.centralized import CentralizedController
+    return CentralizedController(task, options)
