@@ -4,6 +4,8 @@ The drift and the input vector fields are strings in the state names (parsed saf
 :mod:`coord_ros.core.expressions`) compiled into fast numeric functions. Its codistribution is
 the numerical annihilator of ``F`` (:mod:`coord_ros.core.codistribution`).
 """
+import functools
+
 import numpy as np
 
 from coord_ros.core.declarations import FORMULA_LIST, FORMULA_ROWS, NAMES, Param
@@ -12,6 +14,14 @@ from coord_ros.core.expressions import compile_vector, parse
 from coord_ros.core.models.base import VehicleModel
 
 _RESERVED = {'t', 'pi', 'e'}
+
+
+@functools.lru_cache(maxsize=256)
+def _compile(drift, fields, states):
+    """``(f0, F)`` functions of the states, once per distinct set of formulas (a fleet of
+    vehicles with one generic model compiles it once)."""
+    return (compile_vector([parse(d, states) for d in drift], states),
+            compile_vector([parse(v, states) for v in fields], states))
 
 
 class GenericModel(VehicleModel):
@@ -54,12 +64,11 @@ class GenericModel(VehicleModel):
         self._text = {'drift': [str(d) for d in drift],
                       'fields': [[str(v) for v in row] for row in fields]}
         try:
-            f0 = [parse(d, states) for d in drift]
-            F = [parse(v, states) for row in fields for v in row]
+            self._f0, self._F = _compile(tuple(self._text['drift']),
+                                         tuple(v for row in self._text['fields'] for v in row),
+                                         states)
         except ExpressionError as exc:
             raise ModelError(f'generic: {exc}') from None
-        self._f0 = compile_vector(f0, states)
-        self._F = compile_vector(F, states)
         self._shape = (n, m)
         rank = np.linalg.matrix_rank(self.input_matrix(np.full(n, 0.1234)))
         if rank < m:
