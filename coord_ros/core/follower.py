@@ -72,6 +72,8 @@ class FollowerProgram:
         self._drift_free = getattr(self.model, 'drift_free', False)
         gram = getattr(self.model, 'constant_gram', None)
         self._gram = None if gram is None else np.asarray(gram) + self._reg
+        self._hinv = None if gram is None else np.linalg.inv(self._gram).tolist()
+        self._lb, self._ub = list(vehicle.input_lower), list(vehicle.input_upper)
         self._gain = lay.gain.tolist()
         self._gm = (lay.gain * lay.margin).tolist()
         self._upper_rows = self._upper[m:]
@@ -107,10 +109,10 @@ class FollowerProgram:
         if not self._direct or self._rows == 0 or self._discrete:
             return self.bulk(states, leader_velocity, t, nom)
         t = float(t)
-        # Row k on Python floats:  G_k = J_own,k F / s_k,  rhs_k = (-(dt_k + J_own,k f0
-        # + J_leader,k p_leader') - gain_k (g_k + margin_k)) / s_k  with s_k = |J_own,k F|
-        # (unit rows: DAQP's tolerances are absolute, see qp.solvers.row_scale).
-        G_rows, scales, upper, lower = [], [], self._upper_rows, self._lower_rows
+        # Row k on Python floats:  G_k = J_own,k F,  rhs_k = -(dt_k + J_own,k f0
+        # + J_leader,k p_leader') - gain_k (g_k + margin_k); for DAQP both are divided by
+        # s_k = |G_k| (unit rows: its tolerances are absolute, see qp.backend.row_scale).
+        G_rows, upper, lower = [], self._upper_rows, self._lower_rows
         gains, gm = self._gain, self._gm
         nagumo, tol, n_eq = self._nagumo, self._nagumo_tol, self._n_eq
         active = []
@@ -134,10 +136,8 @@ class FollowerProgram:
                     const += sum(map(mul, jo, f0l))
                 if other is not None:
                     const += sum(map(mul, other[k], lvl))
-                inv = 1.0 / max(math.hypot(*g), 1e-12)
-                G_rows.append([v * inv for v in g])
-                scales.append(inv)
-                rhs = (-const - gains[r] * value - gm[r]) * inv
+                G_rows.append(g)
+                rhs = -const - gains[r] * value - gm[r]
                 if r < n_eq:
                     lower[r] = rhs
                 elif nagumo:
@@ -149,22 +149,40 @@ class FollowerProgram:
                 r += 1
         # f = F' (f0 - p'_nom)
         if f0l is None:
-            f = self._f_of([-sum(map(mul, col, nom)) for col in Ft])
+            fl = [-sum(map(mul, col, nom)) for col in Ft]
         else:
             d = [a - b for a, b in zip(f0l, nom)]
-            f = self._f_of([sum(map(mul, col, d)) for col in Ft])
-        H = self._gram if self._gram is not None else self._hessian(Ft)
+            fl = [sum(map(mul, col, d)) for col in Ft]
         start = time.perf_counter()
-        x, _, flag, _ = self._solve(H, f, self._array(G_rows), self._upper, self._lower,
-                                    self._sense)
+        xs = self._unconstrained(fl, G_rows) if self._hinv is not None and not n_eq else None
+        if xs is not None:
+            # the unconstrained minimiser -H^-1 f keeps every row and bound: it is the QP's
+            # solution (a convex QP), no solver call needed
+            x, solver = self._array(xs), 'unconstrained'
+        else:
+            # unit rows for DAQP (the raw rows stay in G_rows for the residual below)
+            scaled = []
+            for k, g in enumerate(G_rows):
+                inv = 1.0 / max(math.hypot(*g), 1e-12)
+                scaled.append([v * inv for v in g])
+                if k < n_eq:
+                    lower[k] *= inv
+                if upper[k] < _BIG:
+                    upper[k] *= inv
+            H = self._gram if self._gram is not None else self._hessian(Ft)
+            x, _, flag, _ = self._solve(H, self._f_of(fl), self._array(scaled), self._upper,
+                                        self._lower, self._sense)
+            for k, g in enumerate(G_rows):        # back to raw units for the residual
+                s = math.hypot(*g)
+                if k < n_eq:
+                    lower[k] = lower[k] * max(s, 1e-12)
+            xs, solver = x.tolist(), 'daqp'
+            if flag < 1 or not all(map(math.isfinite, xs)):
+                return self.bulk(states, leader_velocity, t, nom)
         elapsed = time.perf_counter() - start
-        xs = x.tolist()
-        if flag < 1 or not all(map(math.isfinite, xs)):
-            return self.bulk(states, leader_velocity, t, nom)
         res = 0.0
         if n_eq:
-            res = max(abs(sum(map(mul, G_rows[k], xs)) - lower[k]) / scales[k]
-                      for k in range(n_eq))
+            res = max(abs(sum(map(mul, G_rows[k], xs)) - lower[k]) for k in range(n_eq))
         imposed = (self.ineq_names if not nagumo
                    else tuple(self.ineq_names[k] for k in active))
         vel = [sum(map(mul, row, xs)) for row in zip(*Ft)]
@@ -172,7 +190,19 @@ class FollowerProgram:
             vel = [a + b for a, b in zip(vel, f0l)]
         self.held = x
         return Motion((self.vid,), self._columns, x, self._array(vel), 'optimal', {}, res,
-                      imposed, 'daqp', elapsed, _REASON)
+                      imposed, solver, elapsed, _REASON)
+
+    def _unconstrained(self, fl, G_rows):
+        """``u = -H^-1 f`` (constant ``H``) when it keeps the input bounds and every row,
+        else ``None``."""
+        u = [-sum(map(mul, row, fl)) for row in self._hinv]
+        if not all(lo <= v <= hi for lo, v, hi in zip(self._lb, u, self._ub)):
+            return None
+        upper = self._upper_rows
+        for k, g in enumerate(G_rows):
+            if sum(map(mul, g, u)) > upper[k]:
+                return None
+        return u if all(map(math.isfinite, u)) else None
 
     def _hessian(self, Ft):
         return np.array([[sum(map(mul, a, b)) for b in Ft] for a in Ft]) + self._reg
