@@ -1,6 +1,7 @@
 """DAQP called directly: dense, active-set; the fastest path for the small per-follower and
 fleet problems (``qpsolvers``' generic wrapper would cost tens of µs a call). Rows are scaled
 to unit norm (its tolerances are absolute)."""
+import threading
 import time
 
 import daqp
@@ -10,12 +11,22 @@ from coord_ros.core.qp.backend import Backend, dense as _dense, finite as _finit
 from coord_ros.core.qp.problem import QPSolution
 
 _BIG = 1e30
+#: per thread, the stacked-row buffer of the last shape: a fresh 1 MB array each call costs
+#: more in first-touch page faults than the solve (measured on the 1,225-row fleet QP)
+_WORK = threading.local()
+
+
+def _buffer(shape):
+    buf = getattr(_WORK, 'rows', None)
+    if buf is None or buf.shape != shape:
+        buf = _WORK.rows = np.empty(shape)
+    return buf
 
 
 def solve(qp, warm_start=None, **settings):
     n, nb, nh = qp.n, qp.b.size, qp.h.size
     # one pass: unit-norm rows written straight into one stacked matrix
-    A = np.empty((nb + nh, n))
+    A = _buffer((nb + nh, n))
     scale = np.empty(nb + nh)
     for block, rows in ((slice(0, nb), qp.A), (slice(nb, nb + nh), qp.G)):
         if block.stop > block.start:
