@@ -111,6 +111,22 @@ def bench_central(ns, reps):
     return out, solve_alone, by_solver
 
 
+def bench_crossover(reps, ns=(20, 30, 40, 50, 60, 80, 100)):
+    """Whole centralized step, dense DAQP against sparse OSQP, by fleet size: where ``auto``
+    should switch (``AUTO_DENSE_MAX`` in coord_ros/core/qp/solvers.py, in variables)."""
+    out = {}
+    for n in ns:
+        task = fleet(n)
+        P = task.initial_state()
+        row = {}
+        for name in ('daqp', 'osqp'):
+            ctl = CentralizedController(task, MotionOptions(solver=name))
+            ctl.step(P, 0.0)
+            row[name] = median_time(lambda: ctl.step(P, 0.1), reps, 5) * 1e3
+        out[task.n_inputs] = row
+    return out
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--quick', action='store_true')
@@ -150,6 +166,11 @@ def main():
           f'step {pairs_step:.3f} ms, solve {pairs_solve:.3f} ms, '
           f'build {pairs_step - pairs_solve:.3f} ms')
 
+    crossover = bench_crossover(reps)
+    print('\nauto crossover: whole centralized step [ms] by number of variables')
+    for n_var, row in crossover.items():
+        print(f'  {n_var:5d} variables: daqp {row["daqp"]:.3f}, osqp {row["osqp"]:.3f}')
+
     sims = []
     for _ in range(3 if args.quick else 5):
         t0 = time.perf_counter()
@@ -167,6 +188,8 @@ def main():
         'central_step_ms': {str(n): round(central[n], 3) for n in ns},
         'central_solve_ms': {str(n): round(central_solve[n], 3) for n in ns},
         'central_solver_ms': {str(n): by_solver[n] for n in ns},
+        'auto_crossover_ms': {str(k): {s: round(v, 3) for s, v in row.items()}
+                              for k, row in crossover.items()},
         'all_pairs_step_ms': round(pairs_step, 3),
         'all_pairs_solve_ms': round(pairs_solve, 3),
         'sim_three_unicycles_s': round(sim_s, 3),

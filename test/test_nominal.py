@@ -83,3 +83,32 @@ def test_swap_twenty_keeps_every_pair_apart_and_arrives():
     assert summary['min_separation']['distance'] == pytest.approx(min(gaps), abs=2e-3)
     goals = np.array([v.nominal['goal'] for v in sc.task.vehicles])
     assert np.max(np.hypot(*(xy[-1] - goals).T)) < 0.05
+
+
+def test_fleet_nominal_equals_each_vehicles_nominal():
+    """The centralized controller's grouped, vectorized nominal is every vehicle's own."""
+    from coord_ros.core.nominal import make_fleet_nominal, make_nominal_inputs
+    vehicles = [
+        {'id': 's', 'model': 'single_integrator', 'initial': [0.5, 0.2],
+         'nominal': {'goal': [2, 2], 'speed': 0.7}},
+        {'id': 's2', 'model': 'single_integrator', 'initial': [1.5, 0.2],
+         'nominal': {'goal': [2, -2], 'speed': 0.7}},
+        {'id': 'u', 'model': 'unicycle', 'initial': [3, 1, 0.3],
+         'nominal': {'goal': [-1, 0], 'bias': 0.4}},
+        {'id': 'c', 'model': 'car', 'initial': [3, 4, 0.3, 0.1], 'nominal': {'goal': [0, 0]}},
+        {'id': 'k', 'model': 'constant_speed', 'initial': [6, 1, 1.0],
+         'nominal': {'goal': [0, 0]}},
+        {'id': 'f', 'model': 'unicycle', 'initial': [-3, 1, 0.3],
+         'nominal': {'v': '1 - 0.1*x', 'omega': 'sin(t) - theta'}},
+        {'id': 'z', 'model': 'unicycle', 'initial': [-6, 1, 0.3]},
+    ]
+    sc = parse_scenario({'dt': 0.1, 'duration': 1.0, 'vehicles': vehicles}, 'mix')
+    task = sc.task
+    fleet = make_fleet_nominal(task)
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        P = task.initial_state() + rng.normal(0, 0.5, task.n_states)
+        t = float(rng.uniform(0, 5))
+        expected = np.concatenate([make_nominal_inputs(v)(P[task.state_slices[v.id]], t)
+                                   for v in task.vehicles])
+        np.testing.assert_allclose(fleet(P, t), expected, atol=1e-12)

@@ -8,7 +8,7 @@ import numpy as np
 from coord_ros.core.active_set import ACTIVE_TOL
 from coord_ros.core.feasibility import check, check_with_limits
 from coord_ros.core.motion import MotionOptions, MotionProgram
-from coord_ros.core.nominal import make_nominal_inputs
+from coord_ros.core.nominal import make_fleet_nominal
 from coord_ros.core.system import centralized_system
 
 
@@ -33,7 +33,7 @@ class CentralizedController:
     def __init__(self, task, options=MotionOptions()):
         self.task = task
         self.options = options
-        self._nominal = [make_nominal_inputs(v) for v in task.vehicles]
+        self._nominal = make_fleet_nominal(task)
         self.program = MotionProgram(task, task.ids, task.constraints, options)
         #: the inputs held over the last period (the sampled-equality predictor)
         self.held = None
@@ -45,10 +45,7 @@ class CentralizedController:
     def nominal_inputs(self, P, t):
         """The scenario's nominal inputs at ``(P, t)``, stacked in ``task.input_names`` order
         (formulas of each vehicle's own state and ``t``, or goal laws)."""
-        task = self.task
-        P = np.asarray(P, dtype=float)
-        parts = [fn(P[task.state_slices[v.id]], t) for fn, v in zip(self._nominal, task.vehicles)]
-        return np.concatenate(parts) if parts else np.zeros(0)
+        return self._nominal(P, t)
 
     def step(self, P, t, nominal=None):
         """Inputs for all vehicles at ``(P, t)`` as one :class:`~coord_ros.core.motion.Motion`.

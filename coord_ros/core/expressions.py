@@ -160,3 +160,11 @@ def compiled_formula(text, symbols):
     """``parse`` + ``compile_scalar``, once per distinct ``(text, symbols)`` (a fleet of
     vehicles with one nominal formula compiles it once)."""
     return compile_scalar(parse(text, symbols), symbols)
+
+
+@functools.lru_cache(maxsize=4096)
+def compiled_formula_numpy(text, symbols):
+    """The same formula as :func:`compiled_formula`, compiled for numpy arrays (evaluated
+    for a whole group of vehicles at once)."""
+    args = [sympy.Symbol(name, real=True) for name in symbols]
+    return sympy.lambdify(args, parse(text, symbols), modules='numpy')

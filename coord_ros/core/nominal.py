@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from coord_ros.core.angles import wrap
+from coord_ros.core.angles import wrap, wrap_array
 
 
 @dataclass(frozen=True)
@@ -144,4 +144,80 @@ def make_nominal_inputs(vehicle):
             return np.zeros(len(fns))
         args = list(p) + [t]
         return np.array([0.0 if fn is None else fn(*args) for fn in fns])
+    return u_nom
+
+
+def goal_batch(model, goals, gains=GoalGains()):
+    """:func:`make_goal_nominal` for ``N`` vehicles of one model at once: ``goals`` ``(N, 2)``,
+    returns ``u_nom(X, t)`` with ``X`` ``(N, n)`` -> ``(N, m)``."""
+    goals = np.asarray(goals, dtype=float)
+    kp, kh, vmax, bias = gains.position, gains.heading, gains.speed, gains.bias
+    kind = model.kind
+    ix, iy = model.index('x'), model.index('y')
+    ith = model.index('theta') if 'theta' in model.state_names else None
+
+    def u_nom(X, t):
+        ex, ey = goals[:, 0] - X[:, ix], goals[:, 1] - X[:, iy]
+        dist = np.hypot(ex, ey)
+        if bias:
+            turn = -bias * np.tanh(dist)
+            c, s = np.cos(turn), np.sin(turn)
+            ex, ey = c * ex - s * ey, s * ex + c * ey
+        if kind == 'single_integrator':
+            scale = np.where(kp * dist <= vmax, kp, vmax / np.maximum(dist, 1e-12))
+            return np.stack([scale * ex, scale * ey], axis=1)
+        alpha = np.where(dist > 1e-9, wrap_array(np.arctan2(ey, ex) - X[:, ith]), 0.0)
+        speed = np.minimum(kp * dist, vmax)
+        if kind == 'unicycle':
+            return np.stack([speed * np.maximum(np.cos(alpha), 0.0), kh * alpha], axis=1)
+        if kind == 'constant_speed':
+            return (kh * alpha)[:, None]
+        phi = X[:, model.index('phi')]
+        return np.stack([speed * np.maximum(np.cos(alpha), 0.25),
+                         kh * (np.clip(alpha, -0.6, 0.6) - phi)], axis=1)
+    return u_nom
+
+
+def make_fleet_nominal(task):
+    """``u_nom(P, t)``: every vehicle's scenario nominal at once, stacked in
+    ``task.input_names`` order (:func:`make_nominal_inputs` for a whole task): vehicles with
+    the same model and the same formulas (or the same goal law) are evaluated together."""
+    from coord_ros.core.expressions import compiled_formula_numpy
+    groups = {}
+    for v in task.vehicles:
+        spec = dict(v.nominal)
+        if 'goal' in spec:
+            gains = tuple(float(spec.get(k, getattr(GoalGains(), k)))
+                          for k in ('position', 'heading', 'speed', 'bias'))
+            key = ('goal', v.model.batch_key(), gains)
+        else:
+            key = ('formula', v.model.batch_key(),
+                   tuple(str(spec.get(u, '0')) for u in v.model.input_names))
+        groups.setdefault(key, (v.model, []))[1].append(v)
+    compiled = []
+    for key, (model, members) in groups.items():
+        sidx = np.array([np.arange(task.state_slices[v.id].start, task.state_slices[v.id].stop)
+                         for v in members])
+        uidx = np.array([np.arange(task.input_slices[v.id].start, task.input_slices[v.id].stop)
+                         for v in members])
+        if key[0] == 'goal':
+            fn = goal_batch(model, [members[k].nominal['goal'] for k in range(len(members))],
+                            GoalGains(*key[2]))
+        else:
+            symbols = tuple(model.state_names) + ('t',)
+            fns = [compiled_formula_numpy(text, symbols) for text in key[2]]
+
+            def fn(X, t, fns=fns):
+                cols = list(X.T) + [t]
+                return np.stack([np.broadcast_to(np.asarray(f(*cols), dtype=float),
+                                                 (X.shape[0],)) for f in fns], axis=1)
+        compiled.append((fn, sidx, uidx))
+    n = task.n_inputs
+
+    def u_nom(P, t):
+        out = np.zeros(n)
+        P = np.asarray(P, dtype=float)
+        for fn, sidx, uidx in compiled:
+            out[uidx] = fn(P[sidx], t)
+        return out
     return u_nom

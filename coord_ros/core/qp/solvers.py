@@ -22,7 +22,7 @@ from coord_ros.core.qp.backend import row_scale  # noqa: F401  (part of the inte
 from coord_ros.core.qp.problem import QPSolution
 
 #: Largest number of variables solved densely by ``'auto'``.
-AUTO_DENSE_MAX = 150
+AUTO_DENSE_MAX = 800
 #: ``'auto'``'s dense backend, and its sparse ones in order of preference.
 AUTO_DENSE = 'daqp'
 AUTO_SPARSE = ('osqp', 'clarabel', 'proxqp')
@@ -99,12 +99,15 @@ def solve(qp, solver='auto', warm_start=None, **settings):
 
 
 def _non_finite(qp):
-    """The name of the first QP array holding NaN or inf (bounds may be infinite), or ''."""
+    """The name of the first QP array holding NaN or inf (bounds may be infinite), or ''.
+    Matrices are checked through their sum (one pass; a NaN or inf entry makes it so)."""
     import numpy as np
-    for name in ('H', 'f', 'A', 'b', 'G', 'h'):
+    for name in ('f', 'b', 'h', 'H', 'A', 'G'):
         value = getattr(qp, name)
         data = value.data if hasattr(value, 'tocsc') else value
-        if not np.all(np.isfinite(data)):
+        finite = (np.all(np.isfinite(data)) if name in ('f', 'b', 'h')
+                  else np.isfinite(np.sum(data)))
+        if not finite:
             return name
     if np.any(np.isnan(qp.lb)) or np.any(np.isnan(qp.ub)):
         return 'lb/ub'
