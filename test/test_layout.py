@@ -286,3 +286,29 @@ def test_record_float_loop_equals_bulk(ctype, mkind):
             fast, bulk = lay.record(X, vel, 0.7, bulk=False), lay.record(X, vel, 0.7, bulk=True)
             np.testing.assert_allclose(fast, bulk, atol=1e-12)
             assert np.array_equal(np.isnan(fast), np.isnan(bulk))
+
+
+@pytest.mark.parametrize('mkind', ['unicycle', 'car', 'single_integrator', 'generic'])
+@pytest.mark.parametrize('bound', [10.0, 0.1])
+def test_follower_unique_motion_equals_bulk(mkind, bound):
+    """A root whose references fix every input (the paper's leader): the float path solves
+    the square system; with a bound that forbids it, both paths relax the same way."""
+    model = make_model(mkind, **MODEL_PARAMS[mkind])
+    rng = np.random.default_rng(7)
+    refs = {name: f'{0.3 + 0.1 * k} + 0.2*sin(t)' for k, name in enumerate(model.input_names)}
+    ref = CONSTRAINTS['reference']('ref', ('b',), (model,), refs)
+    m = model.n_inputs
+    task = Task([Vehicle('b', model, tuple(random_state(model, rng)), (-bound,) * m,
+                         (bound,) * m)], [ref], LEADER_FOLLOWER)
+    step = make_follower_step(task, 'b', MotionOptions())
+    states = task.split(task.initial_state())
+    fast = step(states, None, 0.4)
+    slow = step.bulk(states, None, 0.4, step.nominal(states['b'], None, None, 0.4))
+    assert fast.status == slow.status
+    np.testing.assert_allclose(fast.inputs, slow.inputs, atol=1e-6)
+    if bound > 1:
+        assert fast.solver == 'unique' and fast.status == 'optimal'
+        np.testing.assert_allclose(fast.inputs, [0.3 + 0.1 * k + 0.2 * np.sin(0.4)
+                                                 for k in range(m)], atol=1e-9)
+    else:
+        assert fast.status == 'degraded'

@@ -74,6 +74,7 @@ class FollowerProgram:
         self._gram = None if gram is None else np.asarray(gram) + self._reg
         self._hinv = None if gram is None else np.linalg.inv(self._gram).tolist()
         self._lb, self._ub = list(vehicle.input_lower), list(vehicle.input_upper)
+        self._square = lay.n_eq == rows == m and m <= 4
         self._gain = lay.gain.tolist()
         self._gm = (lay.gain * lay.margin).tolist()
         self._upper_rows = self._upper[m:]
@@ -154,11 +155,20 @@ class FollowerProgram:
             d = [a - b for a, b in zip(f0l, nom)]
             fl = [sum(map(mul, col, d)) for col in Ft]
         start = time.perf_counter()
-        xs = self._unconstrained(fl, G_rows) if self._hinv is not None and not n_eq else None
+        if self._square:
+            # as many equality rows as inputs and nothing else: one point is admissible
+            xs, solver = _solve_square(G_rows, lower[:n_eq]), 'unique'
+            if xs is not None and not all(lo <= v <= hi for lo, v, hi in
+                                          zip(self._lb, xs, self._ub)):
+                xs = None
+        elif self._hinv is not None and not n_eq:
+            # the unconstrained minimiser -H^-1 f, when it keeps every row and bound, is the
+            # QP's solution (a convex QP): no solver call needed
+            xs, solver = self._unconstrained(fl, G_rows), 'unconstrained'
+        else:
+            xs = None
         if xs is not None:
-            # the unconstrained minimiser -H^-1 f keeps every row and bound: it is the QP's
-            # solution (a convex QP), no solver call needed
-            x, solver = self._array(xs), 'unconstrained'
+            x = self._array(xs)
         else:
             # unit rows for DAQP (the raw rows stay in G_rows for the residual below)
             scaled = []
@@ -221,3 +231,24 @@ class FollowerProgram:
         self.held = None
 
     generic = bulk
+
+
+def _solve_square(rows, rhs):
+    """``x`` with ``rows x = rhs`` for a small square system on floats (Gaussian elimination
+    with partial pivoting), or ``None`` when it is (nearly) singular."""
+    n = len(rows)
+    a = [list(r) + [b] for r, b in zip(rows, rhs)]
+    scale = max(max(abs(v) for v in r[:n]) for r in a) or 1.0
+    for k in range(n):
+        piv = max(range(k, n), key=lambda i: abs(a[i][k]))
+        if abs(a[piv][k]) <= 1e-10 * scale:
+            return None
+        a[k], a[piv] = a[piv], a[k]
+        for i in range(k + 1, n):
+            f = a[i][k] / a[k][k]
+            if f:
+                a[i] = [x - f * y for x, y in zip(a[i], a[k])]
+    x = [0.0] * n
+    for k in range(n - 1, -1, -1):
+        x[k] = (a[k][n] - sum(a[k][j] * x[j] for j in range(k + 1, n))) / a[k][k]
+    return x if all(map(math.isfinite, x)) else None

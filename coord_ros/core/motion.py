@@ -141,7 +141,8 @@ class Motion(NamedTuple):
             per second (0 up to round-off when ``status`` is optimal or relaxed).
         imposed: names of the inequality rows in the QP (every row in barrier mode, the active
             ones in Nagumo mode).
-        solver: the backend that produced ``inputs``; ``solve_time`` its seconds.
+        solver: the backend that produced ``inputs`` (``unconstrained`` / ``unique``: the
+            follower's closed forms, no solver call); ``solve_time`` its seconds.
         reason: one line for logs and diagnostics.
     """
 
