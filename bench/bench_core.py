@@ -111,7 +111,7 @@ def bench_central(ns, reps):
     return out, solve_alone, by_solver
 
 
-def bench_crossover(reps, ns=(20, 30, 40, 50, 60, 80, 100)):
+def bench_crossover(reps, ns=(20, 50, 100, 150, 200, 300, 400, 500)):
     """Whole centralized step, dense DAQP against sparse OSQP, by fleet size: where ``auto``
     should switch (``AUTO_DENSE_MAX`` in coord_ros/core/qp/solvers.py, in variables)."""
     out = {}
@@ -122,7 +122,7 @@ def bench_crossover(reps, ns=(20, 30, 40, 50, 60, 80, 100)):
         for name in ('daqp', 'osqp'):
             ctl = CentralizedController(task, MotionOptions(solver=name))
             ctl.step(P, 0.0)
-            row[name] = median_time(lambda: ctl.step(P, 0.1), reps, 5) * 1e3
+            row[name] = median_time(lambda: ctl.step(P, 0.1), reps, 5 if n <= 100 else 2) * 1e3
         out[task.n_inputs] = row
     return out
 

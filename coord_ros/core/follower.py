@@ -17,10 +17,9 @@ import time
 
 import numpy as np
 
-from coord_ros.core.motion import BARRIER, Motion, MotionProgram
+from coord_ros.core.motion import assemble_motion, BARRIER, MotionProgram
 
 _BIG = 1e30
-_REASON = 'admissible motion found'
 
 
 class FollowerProgram:
@@ -65,6 +64,7 @@ class FollowerProgram:
         self._sense[m:m + lay.n_eq] = 5
         self._reg = options.regularization * np.eye(m)
         self._columns = {vid: slice(0, m)}
+        self._vehicles = (vid,)
         self._nagumo_tol = -options.active_tol
         self._nagumo = options.mode != BARRIER
         self._n_eq = lay.n_eq
@@ -199,8 +199,8 @@ class FollowerProgram:
         if f0l is not None:
             vel = [a + b for a, b in zip(vel, f0l)]
         self.held = x
-        return Motion((self.vid,), self._columns, x, self._array(vel), 'optimal', {}, res,
-                      imposed, solver, elapsed, _REASON)
+        return assemble_motion(self._vehicles, self._columns, x, self._array(vel), 'optimal',
+                               {}, res, imposed, solver, elapsed)
 
     def _unconstrained(self, fl, G_rows):
         """``u = -H^-1 f`` (constant ``H``) when it keeps the input bounds and every row,

@@ -366,15 +366,28 @@ def solve_motion(problem, options):
 
 
 def make_motion(problem, u, status, solver, solve_time):
-    """The one place a :class:`Motion` is made: residuals, slack and reason from ``u``."""
+    """A :class:`Motion` from a solved :class:`MotionProblem`: residuals and slack from ``u``
+    (then :func:`assemble_motion`)."""
     qp = problem.qp
     eq_res = float(np.max(np.abs(qp.A @ u - qp.b))) if qp.b.size else 0.0
     viol = (qp.G @ u - qp.h) if qp.h.size else np.zeros(0)
     names = problem.ineq_names
     slack = {names[k]: float(viol[k]) for k in np.flatnonzero(viol > 1e-9)}
+    return assemble_motion(problem.vehicles, problem.columns, u, problem.velocities(u), status,
+                           slack, eq_res, problem.ineq_names, solver, solve_time)
+
+
+_FOUND = 'admissible motion found'
+
+
+def assemble_motion(vehicles, columns, u, velocities, status, slack, eq_res, imposed, solver,
+                    solve_time):
+    """The one place every :class:`Motion` is made (the bulk path above and the follower's
+    float path): its reason follows from its status, slack and residual."""
     if status == 'optimal':
-        reason = 'admissible motion found'
-    elif status == 'relaxed':
+        return Motion(vehicles, columns, u, velocities, status, slack, eq_res, imposed,
+                      solver, solve_time, _FOUND)
+    if status == 'relaxed':
         reason = ('no motion keeps every inequality; least violation on '
                   + ', '.join(sorted(slack, key=slack.get, reverse=True)[:4]))
     elif status == 'degraded':
@@ -382,5 +395,5 @@ def make_motion(problem, u, status, solver, solve_time):
                   f'least-squares motion')
     else:
         reason = 'every QP solve failed; holding the safe inputs clip(0, lb, ub)'
-    return Motion(problem.vehicles, problem.columns, u, problem.velocities(u), status, slack,
-                  eq_res, problem.ineq_names, solver, solve_time, reason)
+    return Motion(vehicles, columns, u, velocities, status, slack, eq_res, imposed, solver,
+                  solve_time, reason)

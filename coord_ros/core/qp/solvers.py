@@ -102,6 +102,12 @@ def _non_finite(qp):
     """The name of the first QP array holding NaN or inf (bounds may be infinite), or ''.
     Matrices are checked through their sum (one pass; a NaN or inf entry makes it so)."""
     import numpy as np
+    total = 0.0                      # one sum over everything: NaN or inf anywhere shows
+    for name in ('f', 'b', 'h', 'H', 'A', 'G'):
+        value = getattr(qp, name)
+        total += float((value.data if hasattr(value, 'tocsc') else value).sum())
+    if np.isfinite(total) and not (np.isnan(qp.lb).any() or np.isnan(qp.ub).any()):
+        return ''
     for name in ('f', 'b', 'h', 'H', 'A', 'G'):
         value = getattr(qp, name)
         data = value.data if hasattr(value, 'tocsc') else value
