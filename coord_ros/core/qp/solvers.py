@@ -22,7 +22,7 @@ from coord_ros.core.qp.backend import row_scale  # noqa: F401  (part of the inte
 from coord_ros.core.qp.problem import QPSolution
 
 #: Largest number of variables solved densely by ``'auto'``.
-AUTO_DENSE_MAX = 800
+AUTO_DENSE_MAX = 600
 #: ``'auto'``'s dense backend, and its sparse ones in order of preference.
 AUTO_DENSE = 'daqp'
 AUTO_SPARSE = ('osqp', 'clarabel', 'proxqp')
