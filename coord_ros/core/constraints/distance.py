@@ -12,6 +12,15 @@ from coord_ros.core.errors import ConstraintError
 _D = dict(unit='m', low=0.0, open_low=True)
 
 
+def positive_distance(name, distance):
+    """``distance`` as a float in ``(0, MAX_MAGNITUDE]``, or a :class:`ConstraintError`."""
+    distance = float(distance)
+    if not (math.isfinite(distance) and 0.0 < distance <= MAX_MAGNITUDE):
+        raise ConstraintError(f'{name}: distance must be a positive number up to '
+                              f'{MAX_MAGNITUDE:g}')
+    return distance
+
+
 class _Planar(Constraint):
     """Shared geometry: ``a_ij = (x_i - x_j, y_i - y_j)``."""
 
@@ -69,10 +78,7 @@ class Distance(_Planar):
 
     def __init__(self, name, vehicles, models, distance):
         super().__init__(name, vehicles, models)
-        self.distance = float(distance)
-        if not (math.isfinite(self.distance) and 0.0 < self.distance <= MAX_MAGNITUDE):
-            raise ConstraintError(f'{name}: distance must be a positive number up to '
-                                  f'{MAX_MAGNITUDE:g}')
+        self.distance = positive_distance(name, distance)
 
     def evaluate(self, p_i, p_j=None, t=0.0):
         ax, ay = self.offset(p_i, p_j)
@@ -151,10 +157,7 @@ class Separation(_Planar):
 
     def __init__(self, name, vehicles, models, distance):
         super().__init__(name, vehicles, models)
-        self.distance = float(distance)
-        if not (math.isfinite(self.distance) and 0.0 < self.distance <= MAX_MAGNITUDE):
-            raise ConstraintError(f'{name}: distance must be a positive number up to '
-                                  f'{MAX_MAGNITUDE:g}')
+        self.distance = positive_distance(name, distance)
 
     def evaluate(self, p_i, p_j=None, t=0.0):
         ax, ay = self.offset(p_i, p_j)
