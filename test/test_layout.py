@@ -312,3 +312,14 @@ def test_follower_unique_motion_equals_bulk(mkind, bound):
                                                  for k in range(m)], atol=1e-9)
     else:
         assert fast.status == 'degraded'
+
+
+@pytest.mark.parametrize('mkind', sorted(MODELS))
+def test_batch_velocity_equals_scalar(mkind):
+    rng = np.random.default_rng(9)
+    model = make_model(mkind, **MODEL_PARAMS[mkind])
+    X = np.array([random_state(model, rng) for _ in range(6)])
+    U = rng.uniform(-1, 1, (6, model.n_inputs))
+    V = model.velocity_batch(X, U)
+    for k in range(6):
+        np.testing.assert_allclose(V[k], model.velocity(X[k], U[k]), atol=1e-14)

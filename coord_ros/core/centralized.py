@@ -69,8 +69,9 @@ class CentralizedController:
         from coord_ros.core.controller import ControlStep
         m = self.step(P, t, nominal)
         n = len(self.task.ids)
-        return ControlStep(m.inputs, m.velocities, (m.status,) * n,
-                           {v: m.reason for v in self.task.ids}, {'all vehicles': m})
+        reasons = {} if m.status == 'optimal' else {v: m.reason for v in self.task.ids}
+        return ControlStep(m.inputs, m.velocities, (m.status,) * n, reasons,
+                           {'all vehicles': m})
 
     def check(self, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, limits=True):
         """Theorem 2 (:func:`check_centralized`): ``{'all vehicles': FeasibilityResult}``."""

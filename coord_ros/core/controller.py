@@ -24,7 +24,7 @@ class ControlStep(NamedTuple):
         inputs: stacked inputs of every vehicle, ``task.input_names`` order.
         velocities: stacked ``P'``, ``task.variables`` order.
         status: per vehicle (task order): ``optimal``, ``relaxed``, ``degraded`` or ``failed``.
-        reasons: per vehicle id, the one-line reason of its motion.
+        reasons: per vehicle id whose status is not optimal, the one-line reason.
         motions: the underlying :class:`~coord_ros.core.motion.Motion` objects by block (one
             per follower in a tree, ``'all vehicles'`` for a centralized step).
     """

@@ -8,8 +8,7 @@ import numpy as np
 
 
 def _velocity(model, X, U):
-    f0, F = model.vector_fields_batch(X)
-    return f0 + np.einsum('nij,nj->ni', F, U)
+    return model.velocity_batch(X, U)
 
 
 def rk4_batch(model, X, U, dt, substeps=1):

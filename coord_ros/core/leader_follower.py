@@ -88,8 +88,9 @@ class LeaderFollowerController:
         for vid, m in motions.items():
             inputs[task.input_slices[vid]] = m.inputs
             velocities[task.state_slices[vid]] = m.velocities
-        return ControlStep(inputs, velocities, tuple(motions[v].status for v in task.ids),
-                           {v: motions[v].reason for v in task.ids}, motions)
+        status = tuple(motions[v].status for v in task.ids)
+        reasons = {v: motions[v].reason for v, s in zip(task.ids, status) if s != 'optimal'}
+        return ControlStep(inputs, velocities, status, reasons, motions)
 
     def check(self, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, limits=True):
         """Theorem 3's recursion (:func:`check_tree`): ``{id: FeasibilityResult}``."""

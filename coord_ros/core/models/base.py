@@ -81,6 +81,12 @@ class VehicleModel(ABC):
             return np.zeros((0, n)), np.zeros((0, n, m))
         return np.array([f for f, _ in pairs]), np.array([F for _, F in pairs])
 
+    def velocity_batch(self, X, U):
+        """``p' = f0 + F u`` at ``N`` states and inputs at once (``(N, n)``, ``(N, l)``), e.g.
+        for RK4 over a fleet; default from :meth:`vector_fields_batch`."""
+        f0, F = self.vector_fields_batch(X)
+        return f0 + np.einsum('nij,nj->ni', F, U)
+
     def batch_key(self):
         """Vehicles whose models have equal keys share one :meth:`vector_fields_batch` call."""
         return (type(self), repr(sorted(self.describe().items())))

@@ -38,6 +38,14 @@ class Unicycle(VehicleModel):
         F[:, 0, 0], F[:, 1, 0], F[:, 2, 1] = np.cos(X[:, 2]), np.sin(X[:, 2]), 1.0
         return np.zeros((N, 3)), F
 
+    def velocity_batch(self, X, U):
+        out = np.empty_like(X)
+        v = U[:, 0]
+        np.multiply(v, np.cos(X[:, 2]), out=out[:, 0])
+        np.multiply(v, np.sin(X[:, 2]), out=out[:, 1])
+        out[:, 2] = U[:, 1]
+        return out
+
     def codistribution(self, p):
         c, s = math.cos(p[2]), math.sin(p[2])
         return np.array([[s, -c, 0.0]]), np.zeros(1)
