@@ -183,7 +183,7 @@ def test_fast_follower_path_equals_the_generic_qp(xl, yl, tl, xf, yf, tf, v, w, 
     lv = lm.velocity(states['leader'], [v, w])
     fast = program(states, lv, 0.0)
     nom = program.nominal(states['follower'], states['leader'], lv, 0.0)
-    slow = program.generic(states, lv, 0.0, nom)
+    slow = program.bulk(states, lv, 0.0, nom)
     assert fast.status == slow.status
     if fast.found:
         assert np.allclose(fast.inputs, slow.inputs, atol=1e-6)

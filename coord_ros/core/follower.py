@@ -3,21 +3,21 @@
 The motion QP of :class:`~coord_ros.core.motion.MotionProgram` for one deciding vehicle whose
 leader's motion is given, on the same compiled :class:`~coord_ros.core.layout.RowLayout`
 (same rows, order, names, gains and margins). For its handful of rows the layout is filled on
-Python floats (each constraint's scalar ``evaluate``), which beats numpy's per-call overhead,
-and DAQP is called directly on preallocated arrays (``BENCHMARKS.md``: the generic wrapper
-alone would cost more than the step). ``test/test_layout.py`` compares this path with the bulk
-path on every constraint family and model.
+Python floats by a step generated once for this layout (:mod:`.follower_codegen`: each
+constraint's scalar ``evaluate``, then straight-line row products, closed forms when no solver
+is needed, else DAQP called directly on preallocated arrays; ``BENCHMARKS.md``: the generic
+wrapper alone would cost more than the step). ``test/test_layout.py`` compares this path with
+the bulk path on every constraint family and model.
 
 When DAQP finds no solution (an infeasible or singular step) the step falls back to the bulk
 path, which relaxes the problem and reports slack (:func:`~.motion.solve_motion`).
 """
 import math
 from operator import mul
-import time
 
 import numpy as np
 
-from coord_ros.core.motion import assemble_motion, BARRIER, MotionProgram
+from coord_ros.core.motion import BARRIER, MotionProgram
 
 _BIG = 1e30
 
@@ -87,132 +87,35 @@ class FollowerProgram:
         self._discrete = self.program.discrete
         self._array = np.array
         self._f_of = np.array
+        self._fast = None
         if self._direct:
             import daqp
             self._solve = daqp.solve
+            if rows and not self._discrete:
+                from coord_ros.core.follower_codegen import generate
+                self._fast = generate(self)
 
     def __call__(self, states, leader_velocity, t, nominal=None):
         """The motion of this step; ``nominal`` (the vehicle's nominal inputs ``u_nom``, in
         its model's input order) overrides the program's nominal for this step."""
-        # Python floats throughout: arithmetic on numpy scalars costs several times more
-        p = states[self.vid].tolist()
-        leader = self.leader
-        p_leader = states[leader].tolist() if leader is not None else None
-        f0l, Ft = self.model.vector_fields_floats(p)
-        lvl = leader_velocity.tolist() if leader is not None else None
-        if nominal is not None:
-            u = [float(v) for v in nominal]
-            nom = [sum(map(mul, row, u)) for row in zip(*Ft)]
-            if f0l is not None:
-                nom = [a + b for a, b in zip(nom, f0l)]
-        else:
-            nom = self.nominal(p, p_leader, lvl, t)
-        if not self._direct or self._rows == 0 or self._discrete:
-            return self.bulk(states, leader_velocity, t, nom)
-        t = float(t)
-        # Row k on Python floats:  G_k = J_own,k F,  rhs_k = -(dt_k + J_own,k f0
-        # + J_leader,k p_leader') - gain_k (g_k + margin_k); for DAQP both are divided by
-        # s_k = |G_k| (unit rows: its tolerances are absolute, see qp.backend.row_scale).
-        G_rows, upper, lower = [], self._upper_rows, self._lower_rows
-        gains, gm = self._gain, self._gm
-        nagumo, tol, n_eq = self._nagumo, self._nagumo_tol, self._n_eq
-        active = []
-        r = 0
-        for c, first, unary in self._items:
-            if unary:
-                ev = c.evaluate(p, None, t)
-                own, other = ev.jac_i, None
-            elif first:
-                ev = c.evaluate(p, p_leader, t)
-                own, other = ev.jac_i, ev.jac_j
-            else:
-                ev = c.evaluate(p_leader, p, t)
-                own, other = ev.jac_j, ev.jac_i
-            dts = ev.dt
-            for k, value in enumerate(ev.value):
-                jo = own[k]
-                g = [sum(map(mul, jo, col)) for col in Ft]
-                const = dts[k]
-                if f0l is not None:
-                    const += sum(map(mul, jo, f0l))
-                if other is not None:
-                    const += sum(map(mul, other[k], lvl))
-                G_rows.append(g)
-                rhs = -const - gains[r] * value - gm[r]
-                if r < n_eq:
-                    lower[r] = rhs
-                elif nagumo:
-                    if value < tol:
-                        rhs = _BIG
-                    else:
-                        active.append(r - n_eq)
-                upper[r] = rhs
-                r += 1
-        # f = F' (f0 - p'_nom)
-        if f0l is None:
-            fl = [-sum(map(mul, col, nom)) for col in Ft]
-        else:
-            d = [a - b for a, b in zip(f0l, nom)]
-            fl = [sum(map(mul, col, d)) for col in Ft]
-        start = time.perf_counter()
-        if self._square:
-            # as many equality rows as inputs and nothing else: one point is admissible
-            xs, solver = _solve_square(G_rows, lower[:n_eq]), 'unique'
-            if xs is not None and not all(lo <= v <= hi for lo, v, hi in
-                                          zip(self._lb, xs, self._ub)):
-                xs = None
-        elif self._hinv is not None and not n_eq:
-            # the unconstrained minimiser -H^-1 f, when it keeps every row and bound, is the
-            # QP's solution (a convex QP): no solver call needed
-            xs, solver = self._unconstrained(fl, G_rows), 'unconstrained'
-        else:
-            xs = None
-        if xs is not None:
-            x = self._array(xs)
-        else:
-            # unit rows for DAQP (the raw rows stay in G_rows for the residual below)
-            scaled = []
-            for k, g in enumerate(G_rows):
-                inv = 1.0 / max(math.hypot(*g), 1e-12)
-                scaled.append([v * inv for v in g])
-                if k < n_eq:
-                    lower[k] *= inv
-                if upper[k] < _BIG:
-                    upper[k] *= inv
-            H = self._gram if self._gram is not None else self._hessian(Ft)
-            x, _, flag, _ = self._solve(H, self._f_of(fl), self._array(scaled), self._upper,
-                                        self._lower, self._sense)
-            for k, g in enumerate(G_rows):        # back to raw units for the residual
-                s = math.hypot(*g)
-                if k < n_eq:
-                    lower[k] = lower[k] * max(s, 1e-12)
-            xs, solver = x.tolist(), 'daqp'
-            if flag < 1 or not all(map(math.isfinite, xs)):
-                return self.bulk(states, leader_velocity, t, nom)
-        elapsed = time.perf_counter() - start
-        res = 0.0
-        if n_eq:
-            res = max(abs(sum(map(mul, G_rows[k], xs)) - lower[k]) for k in range(n_eq))
-        imposed = (self.ineq_names if not nagumo
-                   else tuple(self.ineq_names[k] for k in active))
-        vel = [sum(map(mul, row, xs)) for row in zip(*Ft)]
-        if f0l is not None:
-            vel = [a + b for a, b in zip(vel, f0l)]
-        self.held = x
-        return assemble_motion(self._vehicles, self._columns, x, self._array(vel), 'optimal',
-                               {}, res, imposed, solver, elapsed)
+        if self._fast is not None:
+            motion = self._fast(states, leader_velocity, t, nominal)
+            if motion is not None:
+                self.held = motion.inputs
+                return motion
+        return self.bulk(states, leader_velocity, t,
+                         self.nominal_velocity(states, leader_velocity, t, nominal))
 
-    def _unconstrained(self, fl, G_rows):
-        """``u = -H^-1 f`` (constant ``H``) when it keeps the input bounds and every row,
-        else ``None``."""
-        u = [-sum(map(mul, row, fl)) for row in self._hinv]
-        if not all(lo <= v <= hi for lo, v, hi in zip(self._lb, u, self._ub)):
-            return None
-        upper = self._upper_rows
-        for k, g in enumerate(G_rows):
-            if sum(map(mul, g, u)) > upper[k]:
-                return None
-        return u if all(map(math.isfinite, u)) else None
+    def nominal_velocity(self, states, leader_velocity, t, nominal=None):
+        """``p'_nom`` of this step: ``f0 + F u_nom`` for given inputs, else the program's."""
+        p = states[self.vid]
+        if nominal is not None:
+            return self.model.velocity(p, nominal)
+        leader = self.leader
+        if leader is None:
+            return self.nominal(p.tolist(), None, None, t)
+        return self.nominal(p.tolist(), states[leader].tolist(),
+                            np.asarray(leader_velocity, dtype=float).tolist(), t)
 
     def _hessian(self, Ft):
         return np.array([[sum(map(mul, a, b)) for b in Ft] for a in Ft]) + self._reg
@@ -229,8 +132,6 @@ class FollowerProgram:
     def reset(self):
         """Forget the inputs held over the last period (a new run)."""
         self.held = None
-
-    generic = bulk
 
 
 def _solve_square(rows, rhs):

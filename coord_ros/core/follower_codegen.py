@@ -1,0 +1,177 @@
+"""The single follower's float fill, generated once per compiled layout.
+
+For one deciding vehicle the whole step is a few dozen float operations whose shape is fixed
+when the layout is compiled: which constraints, in which order, how many rows each, which side
+is the follower's own, the state and input dimensions, the per-row gain and margin, the mode.
+:func:`generate` writes that step out as straight-line Python (no loop over rows, columns or
+constraints, no list built per row) and compiles it; each constraint's values and Jacobians
+still come from its own scalar ``evaluate`` (one truth per formula), and the rows are the
+layout's rows in the layout's order. The generated code only uses names it is given: no text
+from a scenario file enters it (names reach it as a tuple constant).
+
+Per step, row ``k`` in the follower's inputs (paper eq. (13) with the leader's motion known):
+``a_k = J_own,k F``, ``h_k = -(dt_k + J_leader,k p_leader' + J_own,k f0) - gain_k (g_k +
+margin_k)``. Then, in order:
+
+1. as many equality rows as inputs and nothing else (a root that follows references): the one
+   admissible ``u`` solves ``A u = h``;
+2. no equality rows and a constant Hessian: ``u = -H^-1 f`` when it keeps the bounds and every
+   imposed row (the QP's minimiser, no solver call);
+3. otherwise DAQP on unit-norm rows (its tolerances are absolute).
+
+The step returns ``None`` when DAQP finds nothing or returns non-finite values; the caller then
+takes the layout's bulk path, which relaxes the problem. ``test/test_layout.py`` compares this
+path with the bulk path on every constraint family and model, in both modes.
+"""
+import math
+
+import numpy as np
+
+from coord_ros.core.motion import assemble_motion
+
+_BIG = 1e30
+
+
+def _dot(a, b, n):
+    """``a[0]*b[0] + ... + a[n-1]*b[n-1]`` as source text."""
+    return ' + '.join(f'{a}[{k}]*{b}[{k}]' for k in range(n)) if n else '0.0'
+
+
+def generate(program):
+    """The generated ``step(states, leader_velocity, t, nominal) -> Motion | None`` of a
+    :class:`~coord_ros.core.follower.FollowerProgram`."""
+    P = program
+    lay = P.layout
+    n, m = P.model.n_states, P.model.n_inputs
+    leader = P.leader
+    n_lead = P.task.by_id[leader].model.n_states if leader is not None else 0
+    drift = not P._drift_free
+    n_eq, rows = lay.n_eq, lay.n_rows
+    nagumo = P._nagumo
+    L = []
+    add = L.append
+    add('def step(states, leader_velocity, t, nominal):')
+    add('    p = states[VID].tolist()')
+    if leader is not None:
+        add('    pl = states[LEADER].tolist()')
+        add('    lvl = leader_velocity.tolist()')
+    else:
+        add('    pl = lvl = None')
+    add('    f0l, Ft = FIELDS(p)')
+    add(f'    {", ".join(f"c{q}" for q in range(m))}, = Ft')
+    add('    if nominal is None:')
+    add('        nom = NOMINAL(p, pl, lvl, t)')
+    add('    else:')
+    add('        u_ = [float(v) for v in nominal]')
+    terms = [' + '.join(f'c{q}[{k}]*u_[{q}]' for q in range(m)) + (f' + f0l[{k}]' if drift
+                                                                   else '')
+             for k in range(n)]
+    add(f'        nom = [{", ".join(terms)}]')
+    add('    t = float(t)')
+    r = 0
+    for q, (c, first, unary) in enumerate(P._items):
+        args = '(p, None, t)' if unary else ('(p, pl, t)' if first else '(pl, p, t)')
+        add(f'    e{q} = C{q}.evaluate{args}')
+        own = 'jac_i' if (unary or first) else 'jac_j'
+        other = None if unary else ('jac_j' if first else 'jac_i')
+        add(f'    J, V, D = e{q}.{own}, e{q}.value, e{q}.dt')
+        if other is not None:
+            add(f'    O = e{q}.{other}')
+        for k in range(c.n_rows):
+            add(f'    j = J[{k}]')
+            for col in range(m):
+                add(f'    a{r}_{col} = {_dot("j", f"c{col}", n)}')
+            const = f'D[{k}]'
+            if other is not None:
+                const += f' + {_dot(f"O[{k}]", "lvl", n_lead)}'
+            if drift:
+                const += f' + {_dot("j", "f0l", n)}'
+            add(f'    v{r} = V[{k}]')
+            add(f'    h{r} = -({const}) - {P._gain[r]!r}*v{r} - {P._gm[r]!r}')
+            r += 1
+    # f = F' (f0 - p'_nom)
+    if drift:
+        add(f'    d_ = [{", ".join(f"f0l[{k}] - nom[{k}]" for k in range(n))}]')
+        for col in range(m):
+            add(f'    f{col} = {_dot(f"c{col}", "d_", n)}')
+    else:
+        for col in range(m):
+            add(f'    f{col} = -({_dot(f"c{col}", "nom", n)})')
+    imposed = (lambda k: f'v{n_eq + k} >= TOL') if nagumo else None
+    add('    xs = None')
+    row_a = (lambda k: f'[{", ".join(f"a{k}_{col}" for col in range(m))}]')
+    bounds_ok = ' and '.join(f'LB[{q}] <= xs[{q}] <= UB[{q}]' for q in range(m))
+    if P._square:
+        add(f'    xs = SOLVE_SQUARE([{", ".join(row_a(k) for k in range(rows))}], '
+            f'[{", ".join(f"h{k}" for k in range(rows))}])')
+        add(f'    if xs is not None and not ({bounds_ok}):')
+        add('        xs = None')
+        add("    solver = 'unique'")
+    elif P._hinv is not None and not n_eq:
+        for q in range(m):
+            add(f'    u{q} = -({" + ".join(f"{P._hinv[q][k]!r}*f{k}" for k in range(m))})')
+        checks = [f'LB[{q}] <= u{q} <= UB[{q}]' for q in range(m)]
+        for k in range(rows):
+            lhs = ' + '.join(f'a{k}_{col}*u{col}' for col in range(m))
+            cond = f'{lhs} <= h{k}'
+            checks.append(f'(v{k} < TOL or {cond})' if nagumo else cond)
+        add(f'    if {" and ".join(checks)}:')
+        add(f'        xs = [{", ".join(f"u{q}" for q in range(m))}]')
+        add("    solver = 'unconstrained'")
+    add('    start = PERF()')
+    add('    if xs is None:')
+    add("        solver = 'daqp'")
+    for k in range(rows):
+        add(f'        s{k} = 1.0 / max(HYPOT({", ".join(f"a{k}_{col}" for col in range(m))}), '
+            '1e-12)')
+        if k < n_eq:
+            add(f'        UPPER[{k}] = LOWER[{k}] = h{k}*s{k}')
+        elif nagumo:
+            add(f'        UPPER[{k}] = h{k}*s{k} if v{k} >= TOL else BIG')
+        else:
+            add(f'        UPPER[{k}] = h{k}*s{k}')
+    scaled = ', '.join('[' + ', '.join(f'a{k}_{col}*s{k}' for col in range(m)) + ']'
+                       for k in range(rows))
+    fvec = ', '.join(f'f{c}' for c in range(m))
+    add(f'        x, _, flag, _ = DAQP(HESS(Ft), ARRAY([{fvec}]), ARRAY([{scaled}]), UPPER_ALL, '
+        'LOWER_ALL, SENSE)')
+    add('        xs = x.tolist()')
+    add('        if flag < 1 or not all(map(ISFINITE, xs)):')
+    add('            return None')
+    add('    elapsed = PERF() - start')
+    if n_eq:
+        res = ', '.join(f'abs({" + ".join(f"a{k}_{c}*xs[{c}]" for c in range(m))} - h{k})'
+                        for k in range(n_eq))
+        add(f'    res = max({res})' if n_eq > 1 else f'    res = {res}')
+    else:
+        add('    res = 0.0')
+    vel = [' + '.join(f'c{q}[{k}]*xs[{q}]' for q in range(m))
+           + (f' + f0l[{k}]' if drift else '') for k in range(n)]
+    add(f'    vel = [{", ".join(vel)}]')
+    if nagumo and rows > n_eq:
+        flags = ', '.join(imposed(k) for k in range(rows - n_eq))
+        add(f'    imposed = tuple(nm for nm, on in zip(NAMES, ({flags},)) if on)')
+    else:
+        add('    imposed = NAMES')
+    add("    return MOTION(VEHICLES, COLUMNS, ARRAY(xs), ARRAY(vel), 'optimal', {}, res, "
+        'imposed, solver, elapsed)')
+    source = '\n'.join(L) + '\n'
+    import time
+    from coord_ros.core.follower import _solve_square
+    namespace = {
+        'VID': P.vid, 'LEADER': leader, 'FIELDS': P.model.vector_fields_floats,
+        'NOMINAL': P.nominal, 'LB': P._lb, 'UB': P._ub, 'TOL': P._nagumo_tol, 'BIG': _BIG,
+        'UPPER': P._upper_rows, 'LOWER': P._lower_rows, 'UPPER_ALL': P._upper,
+        'LOWER_ALL': P._lower, 'SENSE': P._sense, 'ARRAY': np.array, 'HYPOT': math.hypot,
+        'ISFINITE': math.isfinite, 'PERF': time.perf_counter, 'SOLVE_SQUARE': _solve_square,
+        'DAQP': P._solve, 'HESS': (lambda Ft, g=P._gram: g) if P._gram is not None
+        else P._hessian, 'MOTION': assemble_motion, 'VEHICLES': P._vehicles,
+        'COLUMNS': P._columns, 'NAMES': P.ineq_names,
+    }
+    for q, (c, _, _) in enumerate(P._items):
+        namespace[f'C{q}'] = c
+    code = compile(source, f'<coord_ros follower step of {P.vid!r}>', 'exec')
+    exec(code, namespace)            # our own generated text only (see the module docstring)
+    fn = namespace['step']
+    fn.source = source
+    return fn
