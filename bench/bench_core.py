@@ -57,7 +57,8 @@ def bench_follower(sc, reps):
     whole = median_time(lambda: step(states, lv, t), reps, 2000)
     solves = [step(states, lv, t).solve_time for _ in range(4000)]
     rows = {'follower step (DAQP direct, preallocated)': whole * 1e6,
-            'follower: DAQP call alone': statistics.median(solves) * 1e6}
+            'follower: solver time inside it (0 when a closed form holds)':
+                statistics.median(solves) * 1e6}
     nom = step.nominal(states['follower1'].tolist(), states['leader'].tolist(), lv.tolist(), t)
     bulk = median_time(lambda: step.bulk(states, lv, t, nom), reps, 300)
     rows['follower step, bulk layout path (numpy fill, daqp)'] = bulk * 1e6
