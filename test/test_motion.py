@@ -187,3 +187,25 @@ def test_fast_follower_path_equals_the_generic_qp(xl, yl, tl, xf, yf, tf, v, w, 
     assert fast.status == slow.status
     if fast.found:
         assert np.allclose(fast.inputs, slow.inputs, atol=1e-6)
+
+
+def test_sampled_equality_correction_is_the_same_dense_and_sparse():
+    """The end-of-step equality rows (predictor, step-map sensitivity, trust region) give the
+    same motion whether the layout's matrices are dense or sparse."""
+    um, cm = Unicycle(), Car(0.8)
+    vehicles = [Vehicle('u', um, (0.0, 0.0, 0.3), (-3, -3), (3, 3)),
+                Vehicle('c', cm, (1.2, 0.9, 0.1, 0.05), (-3, -3), (3, 3))]
+    task = Task(vehicles, [Distance('d', ('u', 'c'), (um, cm), 1.5),
+                           HeadingBand('h', ('u', 'c'), (um, cm), -0.6, 0.6)])
+    options = MotionOptions(sample_time=0.01)
+    P = task.initial_state()
+    nominal = np.array([1.0, 0.2, 0.1, 1.0, 0.0, 0.0, 0.0])
+    held = np.array([0.9, 0.1, 1.1, 0.05])
+    out = []
+    for sparse in (False, True):
+        from coord_ros.core.motion import MotionProgram
+        program = MotionProgram(task, task.ids, task.constraints, options, sparse=sparse)
+        assert program.discrete
+        out.append(program.step(P, 0.0, nominal, held=held))
+    assert out[0].status == out[1].status == 'optimal'
+    np.testing.assert_allclose(out[0].inputs, out[1].inputs, atol=1e-7)

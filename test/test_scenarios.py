@@ -1,10 +1,8 @@
 """Every shipped scenario, simulated for its full duration, stays feasible at every step.
 
 Tolerances (also in the README): inequalities are never violated (max g <= INEQ_TOL, i.e. 0 up
-to round-off); state equalities, imposed on the end of each held step, stay within EQ_TOL of
-their scenario in their own units (larger where a run passes near a singular configuration,
-where the distance row loses its first-order control); reference rows are tracked to
-round-off.
+to round-off); state equalities, imposed on the end of each held step, stay within 1e-6 in
+their own units; reference rows are tracked to round-off.
 """
 import dataclasses
 from pathlib import Path
@@ -17,7 +15,7 @@ from coord_ros.core.simulation import simulate
 
 SCENARIOS = sorted((Path(__file__).parents[1] / 'config' / 'scenarios').glob('*.yaml'))
 INEQ_TOL = 1e-9
-EQ_TOL = {'two_unicycles': 1e-4, 'unicycle_car': 1e-3, 'unicycle_constant_speed': 1e-6}
+EQ_TOL = {'two_unicycles': 1e-6, 'unicycle_car': 1e-6, 'unicycle_constant_speed': 1e-6}
 REF_TOL = 1e-9
 PAPER = {'two_unicycles', 'unicycle_constant_speed', 'unicycle_car',
          'three_unicycles_leader_follower', 'car_unicycle_narrow'}
@@ -45,7 +43,7 @@ def test_scenario_stays_feasible_for_its_whole_duration(path):
 
 @pytest.mark.parametrize('name', sorted(EQ_TOL))
 def test_sampled_equalities_hold_to_1e6_away_from_singularities(name):
-    """The zero-order-hold correction: median |Phi| <= 1e-6 m^2, and far below the
+    """The zero-order-hold correction: |Phi| <= 1e-6 m^2 at every step, far below the
     continuous-time condition's residual (dt Phi'' / (2 k)) on the same run."""
     scenario = load_scenario(next(p for p in SCENARIOS if p.stem == name))
     sampled = simulate(scenario)
@@ -55,9 +53,8 @@ def test_sampled_equalities_hold_to_1e6_away_from_singularities(name):
     plain = simulate(continuous)
     err = np.abs(sampled.values[:, rows])
     ref = np.abs(plain.values[:, rows])
-    assert np.median(err) <= 1e-6, np.median(err)
-    assert np.median(err) <= 1e-2 * np.median(ref)
-    assert err.max() <= ref.max()
+    assert err.max() <= 1e-6, err.max()
+    assert err.max() <= 1e-2 * ref.max()
 
 
 def test_three_unicycle_leader_tracks_its_reference():

@@ -448,6 +448,26 @@ class RowLayout:
             out[sl] = rk4_batch(model, X[sl][None, :], u[None, :], dt)[0]
         return out
 
+    def step_sensitivity(self, X, held, dt, eps=1e-6):
+        """``dp+/du``: the sensitivity of each deciding vehicle's RK4 step map to its held
+        inputs (forward differences), block diagonal ``(n_x_decided, n_u)``."""
+        from coord_ros.core.integrators import rk4_batch
+        X = np.asarray(X, dtype=float)
+        U = self.pad_inputs(np.asarray(held, dtype=float)).copy()
+        S = np.zeros((self.n_x_decided, self.n_u))
+        for g in self.model_groups:
+            m = g.model.n_inputs
+            Ug = U[g.slots, :m]
+            base = rk4_batch(g.model, X[g.idx], Ug, dt)
+            for q in range(m):
+                step = eps * np.maximum(1.0, np.abs(Ug[:, q]))
+                Up = Ug.copy()
+                Up[:, q] += step
+                col = (rk4_batch(g.model, X[g.idx], Up, dt) - base) / step[:, None]
+                for e, slot in enumerate(g.slots):
+                    S[g.idx[e], self.input_offset[slot] + q] = col[e]
+        return S
+
     def pad_inputs(self, u):
         """Stacked inputs ``u`` as a zero-padded ``(N_d, m_max)`` array."""
         U = self._U

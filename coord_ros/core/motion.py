@@ -15,14 +15,17 @@ motion is given (a leader, Theorem 3) ``J_v p_v'`` is a constant. The QP is
 Sampled equalities (``sample_time = dt > 0``). Inputs are held over a period, so the rate
 condition holds only at the sample and a state equality drifts by about ``dt Phi'' / (2 k)``.
 With a sample time the state equality rows are instead imposed on the *end* of the held step,
-``Phi(p(t + dt)) = exp(-k dt) Phi(p(t))``, linearised once around a predictor: the step map of
+``Phi(p(t + dt)) = exp(-k dt) Phi(p(t))``, linearised around a predictor: the step map of
 each vehicle's own model (RK4) under the inputs it held over the last period (``held``; a
-known vehicle's from its velocity), ``p+``. Since ``dp+/du ~ dt F``,
+known vehicle's from its velocity), ``p+``, and the step map's own sensitivity
+``S = dp+/du`` (forward differences of the same RK4 step, which keeps the ``dt^2`` terms that
+carry the control near a singular configuration, where ``J F`` vanishes):
 
-    A u = A u_held + (exp(-k dt) Phi(p, t) - Phi(p+, t + dt)) / dt       (one Newton step)
+    A_d u = A_d u_held + (exp(-k dt) Phi(p, t) - Phi(p+, t + dt)) / dt,   A_d = J(p+) S / dt
 
-which leaves an error of third order in ``dt`` (measured in ``README.md``: <= 1e-6 m^2 on the
-shipped scenarios at ``dt = 0.01``).
+one Newton step, repeated ``sample_iterations`` times from the new solution (measured in
+``README.md``: ``|Phi| <= 1e-7 m^2`` on the shipped scenarios at ``dt = 0.01``). A trust
+region bounds each correction to ``TRUST`` input units along its row.
 
 When it has no solution the inequalities are softened with slack (equalities and input bounds
 stay hard; status ``'relaxed'``), then the equalities too (``'degraded'``): the least-violating
@@ -45,6 +48,9 @@ NAGUMO = 'nagumo'
 TRUST = 0.5
 #: An input change [input units] from the held inputs above which the correction is refined.
 REFINE_JUMP = 0.0
+#: Linearise the end-of-step equality through the step map's own sensitivity dp+/du (False:
+#: through J F at the current state, which fails near singular configurations)
+EXACT = True
 
 
 @dataclass(frozen=True)
@@ -234,7 +240,11 @@ class MotionProgram:
             dt = options.sample_time
             held = np.zeros(lay.n_u) if held is None else np.asarray(held, dtype=float)
             X_next = lay.predict(X, held, known_velocity, dt)
-            phi_next = lay.fill(X_next, t + dt, inputs=False).values[self._discrete].copy()
+            nxt = lay.fill(X_next, t + dt, inputs=False, jac=EXACT)
+            phi_next = nxt.values[self._discrete].copy()
+            if EXACT:
+                Jn = nxt.jac.toarray() if sp.issparse(nxt.jac) else np.array(nxt.jac)
+                A_exact = Jn[self._discrete] @ lay.step_sensitivity(X, held, dt) / dt
         fill = lay.fill(X, t, known_velocity, inputs=True)
         f0, F = fill.f0, fill.F
         nom = self._nom
@@ -246,6 +256,15 @@ class MotionProgram:
         if discrete:
             rows = self._discrete
             A = fill.A
+            if EXACT:
+                if sp.issparse(A):
+                    A = A.tolil()
+                    A[rows] = A_exact
+                    A = A.tocsc()
+                else:
+                    A[rows] = A_exact
+                fill.A = A
+                rhs[rows] = A_exact @ held
             target = ((A @ held)[rows] + (self._decay * fill.values[rows] - phi_next)
                       / options.sample_time)
             # trust region: the correction may ask for at most TRUST [input units] of extra
@@ -277,7 +296,9 @@ class MotionProgram:
         predictor is refined ``options.sample_iterations - 1`` times from the solution."""
         motion = solve_motion(self.build(X, t, nominal, known_velocity, held), self.options)
         if self.discrete:
-            for _ in range(self.options.sample_iterations - 1):
+            # no held inputs yet (a first step): zero inputs are a poor predictor, refine more
+            extra = 2 if held is None else 0
+            for _ in range(self.options.sample_iterations - 1 + extra):
                 # the linearisation errs by O(|u - u_held|^2 dt^2): refine only after a jump
                 if motion.status != 'optimal' or (held is not None and np.max(
                         np.abs(motion.inputs - held), initial=0.0) <= REFINE_JUMP):
