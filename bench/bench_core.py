@@ -157,15 +157,19 @@ def main():
         print(f'  {n:5d} {central[n]:10.3f} {central_solve[n]:11.3f}  '
               f'{by_solver[n]["auto"]}; {extra}')
 
-    pairs = all_pairs_fleet(50)
-    ctl = CentralizedController(pairs, MotionOptions())
-    P = pairs.initial_state()
-    m = ctl.step(P, 0.0)
-    pairs_step = median_time(lambda: ctl.step(P, 0.1), reps, 5) * 1e3
-    pairs_solve = statistics.median(ctl.step(P, 0.1).solve_time for _ in range(9)) * 1e3
-    print(f'\nAll-pairs separation, 50 unicycles ({len(pairs.constraints)} rows, {m.solver}): '
-          f'step {pairs_step:.3f} ms, solve {pairs_solve:.3f} ms, '
-          f'build {pairs_step - pairs_solve:.3f} ms')
+    pairs_figures = {}
+    for label, spacing in (('grid 1 m apart', 1.0), ('dense: grid 0.3 m apart', 0.3)):
+        pairs = all_pairs_fleet(50, spacing=spacing)
+        ctl = CentralizedController(pairs, MotionOptions())
+        P = pairs.initial_state()
+        m = ctl.step(P, 0.0)
+        step_ms = median_time(lambda: ctl.step(P, 0.1), reps, 5) * 1e3
+        solve_ms = statistics.median(ctl.step(P, 0.1).solve_time for _ in range(9)) * 1e3
+        pairs_figures[spacing] = (step_ms, solve_ms)
+        print(f'\nAll-pairs separation, 50 unicycles, {label} ({len(pairs.constraints)} rows, '
+              f'{m.solver}): step {step_ms:.3f} ms, solve {solve_ms:.3f} ms, '
+              f'build {step_ms - solve_ms:.3f} ms')
+    pairs_step, pairs_solve = pairs_figures[1.0]
 
     crossover = bench_crossover(reps)
     print('\nauto crossover: whole centralized step [ms] by number of variables')
@@ -193,6 +197,8 @@ def main():
                               for k, row in crossover.items()},
         'all_pairs_step_ms': round(pairs_step, 3),
         'all_pairs_solve_ms': round(pairs_solve, 3),
+        'all_pairs_dense_step_ms': round(pairs_figures[0.3][0], 3),
+        'all_pairs_dense_solve_ms': round(pairs_figures[0.3][1], 3),
         'sim_three_unicycles_s': round(sim_s, 3),
     }
     print(json.dumps(result))
