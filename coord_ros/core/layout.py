@@ -450,11 +450,12 @@ class RowLayout:
 
     def step_sensitivity(self, X, held, dt, eps=1e-6):
         """``dp+/du``: the sensitivity of each deciding vehicle's RK4 step map to its held
-        inputs (forward differences), block diagonal ``(n_x_decided, n_u)``."""
+        inputs (forward differences, every vehicle of a model at once), block diagonal
+        ``(n_x_decided, n_u)``: dense, or CSR when the layout is sparse."""
         from coord_ros.core.integrators import rk4_batch
         X = np.asarray(X, dtype=float)
         U = self.pad_inputs(np.asarray(held, dtype=float)).copy()
-        S = np.zeros((self.n_x_decided, self.n_u))
+        rows, cols, vals = [], [], []
         for g in self.model_groups:
             m = g.model.n_inputs
             Ug = U[g.slots, :m]
@@ -464,8 +465,15 @@ class RowLayout:
                 Up = Ug.copy()
                 Up[:, q] += step
                 col = (rk4_batch(g.model, X[g.idx], Up, dt) - base) / step[:, None]
-                for e, slot in enumerate(g.slots):
-                    S[g.idx[e], self.input_offset[slot] + q] = col[e]
+                rows.append(g.idx.ravel())
+                cols.append(np.repeat(self.input_offset[g.slots] + q, g.idx.shape[1]))
+                vals.append(col.ravel())
+        rows, cols, vals = (np.concatenate(a) if a else np.zeros(0) for a in (rows, cols, vals))
+        shape = (self.n_x_decided, self.n_u)
+        if self.sparse:
+            return sp.csr_matrix((vals, (rows.astype(int), cols.astype(int))), shape=shape)
+        S = np.zeros(shape)
+        S[rows.astype(int), cols.astype(int)] = vals
         return S
 
     def pad_inputs(self, u):

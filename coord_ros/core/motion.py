@@ -243,8 +243,9 @@ class MotionProgram:
             nxt = lay.fill(X_next, t + dt, inputs=False, jac=EXACT)
             phi_next = nxt.values[self._discrete].copy()
             if EXACT:
-                Jn = nxt.jac.toarray() if sp.issparse(nxt.jac) else np.array(nxt.jac)
-                A_exact = Jn[self._discrete] @ lay.step_sensitivity(X, held, dt) / dt
+                Jn = nxt.jac[self._discrete]
+                A_exact = Jn @ lay.step_sensitivity(X, held, dt) / dt
+                A_exact = A_exact.toarray() if sp.issparse(A_exact) else np.asarray(A_exact)
         fill = lay.fill(X, t, known_velocity, inputs=True)
         f0, F = fill.f0, fill.F
         nom = self._nom
