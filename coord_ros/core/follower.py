@@ -55,7 +55,6 @@ class FollowerProgram:
             self._items.append((c, c.vehicles[0] == vid, len(c.vehicles) == 1))
         m = self.model.n_inputs
         rows = lay.n_rows
-        self._m = m
         self._lower = np.concatenate([np.clip(vehicle.input_lower, -_BIG, _BIG),
                                       np.full(rows, -_BIG)])
         self._upper = np.concatenate([np.clip(vehicle.input_upper, -_BIG, _BIG),
@@ -67,8 +66,6 @@ class FollowerProgram:
         self._vehicles = (vid,)
         self._nagumo_tol = -options.active_tol
         self._nagumo = options.mode != BARRIER
-        self._n_eq = lay.n_eq
-        self._rows = rows
         self._drift_free = getattr(self.model, 'drift_free', False)
         gram = getattr(self.model, 'constant_gram', None)
         self._gram = None if gram is None else np.asarray(gram) + self._reg
@@ -79,14 +76,11 @@ class FollowerProgram:
         self._gm = (lay.gain * lay.margin).tolist()
         self._upper_rows = self._upper[m:]
         self._lower_rows = self._lower[m:]
-        self._n = self.model.n_states
         #: the inputs this vehicle held over the last period (the sampled-equality predictor)
         self.held = None
         # with state equalities and a sample time the step takes the bulk path, where the
         # zero-order-hold correction lives (motion.MotionProgram.build)
         self._discrete = self.program.discrete
-        self._array = np.array
-        self._f_of = np.array
         self._fast = None
         if self._direct:
             import daqp
@@ -108,13 +102,13 @@ class FollowerProgram:
 
     def nominal_velocity(self, states, leader_velocity, t, nominal=None):
         """``p'_nom`` of this step: ``f0 + F u_nom`` for given inputs, else the program's."""
-        p = states[self.vid]
+        p = np.asarray(states[self.vid], dtype=float)
         if nominal is not None:
             return self.model.velocity(p, nominal)
         leader = self.leader
         if leader is None:
             return self.nominal(p.tolist(), None, None, t)
-        return self.nominal(p.tolist(), states[leader].tolist(),
+        return self.nominal(p.tolist(), np.asarray(states[leader], dtype=float).tolist(),
                             np.asarray(leader_velocity, dtype=float).tolist(), t)
 
     def _hessian(self, Ft):

@@ -32,6 +32,11 @@ from coord_ros.core.motion import assemble_motion
 _BIG = 1e30
 
 
+def _floats(x):
+    """A state or velocity as a list of Python floats (numpy arrays, lists or tuples)."""
+    return x.tolist() if hasattr(x, 'tolist') else [float(v) for v in x]
+
+
 def _dot(a, b, n):
     """``a[0]*b[0] + ... + a[n-1]*b[n-1]`` as source text."""
     return ' + '.join(f'{a}[{k}]*{b}[{k}]' for k in range(n)) if n else '0.0'
@@ -51,10 +56,10 @@ def generate(program):
     L = []
     add = L.append
     add('def step(states, leader_velocity, t, nominal):')
-    add('    p = states[VID].tolist()')
+    add('    p = FLOATS(states[VID])')
     if leader is not None:
-        add('    pl = states[LEADER].tolist()')
-        add('    lvl = leader_velocity.tolist()')
+        add('    pl = FLOATS(states[LEADER])')
+        add('    lvl = FLOATS(leader_velocity)')
     else:
         add('    pl = lvl = None')
     add('    f0l, Ft = FIELDS(p)')
@@ -166,7 +171,7 @@ def generate(program):
         'ISFINITE': math.isfinite, 'PERF': time.perf_counter, 'SOLVE_SQUARE': _solve_square,
         'DAQP': P._solve, 'HESS': (lambda Ft, g=P._gram: g) if P._gram is not None
         else P._hessian, 'MOTION': assemble_motion, 'VEHICLES': P._vehicles,
-        'COLUMNS': P._columns, 'NAMES': P.ineq_names,
+        'COLUMNS': P._columns, 'NAMES': P.ineq_names, 'FLOATS': _floats,
     }
     for q, (c, _, _) in enumerate(P._items):
         namespace[f'C{q}'] = c
