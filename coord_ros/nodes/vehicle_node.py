@@ -14,6 +14,7 @@ tick; the same tick again (re-sent a few nanoseconds later) re-publishes, so a l
 recovered. A follower's vehicle also announces the state of the next tick on
 ``lockstep/next_state`` as soon as its command arrives.
 """
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -31,6 +32,7 @@ from coord_ros.core.motion import MotionOptions
 from coord_ros.core.task import LEADER_FOLLOWER, Task, Vehicle
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import CoordNode, require_sim_time, STATE_QOS
+from coord_ros.nodes.diagnostics import status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
 
@@ -87,6 +89,14 @@ class VehicleNode(CoordNode):
         self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
                                    't = 0 for references (0: the first tick)', low=0.0,
                                    read_only=True)
+        self.cmd_timeout = declare(self, 'cmd_timeout', max(0.2, 20.0 / self.rate),
+                                   'free-running: without a fresh command for this long [s] '
+                                   'the vehicle applies its safe input (stop; a constant-speed '
+                                   'vehicle steers straight) until the next command; 0 '
+                                   'disables. Default: 20 periods, at least 0.2 s (longer than '
+                                   "a follower's leader_timeout, whose own stop acts first)",
+                                   low=0.0, high=3600.0)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.model = self._make_model(kind, numbers, generic)
         self.p = self.model.check_state(initial or np.zeros(self.model.n_states),
                                         'initial_state')
@@ -97,18 +107,32 @@ class VehicleNode(CoordNode):
                              f'({", ".join(self.model.input_names)})')
         self.lower, self.upper = np.asarray(lower, float), np.asarray(upper, float)
         self.root_step = self._reference_step(reference) if reference else None
-        self.u = np.clip(np.zeros(self.model.n_inputs), self.lower, self.upper)
+        self.safe_u = np.clip(np.zeros(self.model.n_inputs), self.lower, self.upper)
+        self.u = self.safe_u.copy()
         self.rejected = 0
+        self.last_cmd_ns = None        # free-running: when the last command arrived
+        self.timed_out = False
+        self.timeouts = 0
+        self.wrong_types = set()
 
         self.pub_state = self.create_publisher(JointState, 'state', STATE_QOS)
         self.pub_next = (self.create_publisher(JointState, 'lockstep/next_state', STATE_QOS)
                          if self.lockstep else None)
         self.pub_odom = self.create_publisher(Odometry, 'odom', 10)
-        self.create_subscription(JointState, 'cmd_inputs',
-                                 lambda m: self.on_command(cv.read_inputs, m), STATE_QOS)
-        if cv.has_twist_command(self.model):
-            self.create_subscription(TwistStamped, 'cmd_vel',
-                                     lambda m: self.on_command(cv.read_twist, m), STATE_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.command_topics = {}       # a root drives by its reference: it takes no commands
+        if self.root_step is None:
+            self.create_subscription(JointState, 'cmd_inputs',
+                                     lambda m: self.on_command(cv.read_inputs, m), STATE_QOS)
+            self.command_topics['cmd_inputs'] = 'sensor_msgs/msg/JointState'
+            if cv.has_twist_command(self.model):
+                self.create_subscription(TwistStamped, 'cmd_vel',
+                                         lambda m: self.on_command(cv.read_twist, m),
+                                         STATE_QOS)
+                self.command_topics['cmd_vel'] = 'geometry_msgs/msg/TwistStamped'
+            # the default QoS-event handlers (incompatible type) were dropped for speed: a
+            # 1 Hz look at the graph reports a publisher of another type on a command topic
+            self.create_timer(1.0, self.check_command_publishers)
         if self.lockstep:
             self.k = 0
             self.u_k = None
@@ -170,6 +194,11 @@ class VehicleNode(CoordNode):
         u = np.clip(u, self.lower, self.upper)
         if not self.lockstep:
             self.u = u
+            self.last_cmd_ns = self.get_clock().now().nanoseconds
+            if self.timed_out:
+                self.timed_out = False
+                self.get_logger().info('commands again: resuming')
+                self._report(DiagnosticStatus.OK, 'commanded')
             return
         if self.u_k is None and stamp == self._stamp(self.k):
             self._commit(u)
@@ -217,7 +246,46 @@ class VehicleNode(CoordNode):
             self.last_ns = now
         if self.root_step is not None:
             self.u = self._root_inputs((now - self.t0_ns) * 1e-9)
+        elif (self.cmd_timeout > 0.0 and self.last_cmd_ns is not None and not self.timed_out
+              and now - self.last_cmd_ns > self.cmd_timeout * 1e9):
+            self.timed_out = True
+            self.timeouts += 1
+            self.u = self.safe_u.copy()
+            self.get_logger().warning(
+                f'no command for {(now - self.last_cmd_ns) * 1e-9:.3f} s (cmd_timeout '
+                f'{self.cmd_timeout:g} s): applying the safe input {self.safe_u.tolist()}')
+            self._report(DiagnosticStatus.WARN, 'command timeout: safe input')
         self._publish(None, self.p, self.u, stamp=now)
+
+    # safety reports ----------------------------------------------------------------------
+    def _report(self, level, message):
+        self.pub_diag.publish(status_array(
+            self.get_clock().now().nanoseconds, f'coord_ros/vehicle/{self.vid}', self.vid,
+            level, message, {'cmd_timeout_s': self.cmd_timeout, 'timeouts': self.timeouts,
+                             'rejected_commands': self.rejected,
+                             'safe_input': self.safe_u.tolist()}))
+
+    def check_command_publishers(self):
+        """Report (once each) a publisher of another message type on a command topic."""
+        for topic, expected in self.command_topics.items():
+            name = self.resolve_topic_name(topic)
+            for info in self.get_publishers_info_by_topic(name):
+                key = (name, info.topic_type, info.node_namespace, info.node_name)
+                if info.topic_type == expected or key in self.wrong_types:
+                    continue
+                self.wrong_types.add(key)
+                message = (f'{info.node_namespace.rstrip("/")}/{info.node_name} publishes '
+                           f'{info.topic_type} on {name}, which takes {expected}: ignored')
+                self.get_logger().warning(message)
+                self._report(DiagnosticStatus.WARN, message)
+
+    def _on_set_parameters(self, params):
+        """``cmd_timeout`` applies live."""
+        from rcl_interfaces.msg import SetParametersResult
+        for param in params:
+            if param.name == 'cmd_timeout':
+                self.cmd_timeout = float(param.value)
+        return SetParametersResult(successful=True)
 
     def on_tick(self, now_ns):
         """Lock-step: the clock reached ``now_ns``. A tick of ``k + 1`` advances (with the
