@@ -277,11 +277,40 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
         for s, handler in old.items():
             signal.signal(s, handler)
         tmp.cleanup()
+    if result.steps and stop['signal'] is None:
+        result.problems.extend(judge(scenario, result, lockstep))
     if result.problems:
         result.exit_code = 1
     elif stop['signal'] is not None:
         result.exit_code = 128 + int(stop['signal'])      # 130 for SIGINT, 143 for SIGTERM
     return result
+
+
+#: The largest violation a row may show before a run counts as failed [row units]: lock-step
+#: runs are the offline simulation (round-off), free-running ones are sampled on a shared
+#: machine (README: measured within 0.01; tests hold them to 0.05).
+LOCKSTEP_TOL = {'inequality': 1e-9, 'equality': 1e-6}
+FREE_RUNNING_TOL = {'inequality': 0.05, 'equality': 0.05}
+
+
+def judge(scenario, result, lockstep):
+    """Why a finished run is not a success (an exit code of 1): steps that were relaxed,
+    degraded or failed, and rows beyond their documented tolerance."""
+    problems = []
+    for vid, counts in result.statuses.items():
+        bad = {k: v for k, v in counts.items()
+               if k in ('relaxed', 'degraded', 'failed') and v > 0}
+        if bad:
+            problems.append(f'{vid}: ' + ', '.join(f'{v} {k} steps' for k, v in bad.items()))
+    tol = LOCKSTEP_TOL if lockstep else FREE_RUNNING_TOL
+    for c in scenario.task.constraints:
+        for name in c.row_names:
+            worst = result.worst.get(name, 0.0)
+            if worst == worst and worst > tol[c.kind]:          # NaN: not evaluated
+                problems.append(f'{name} ({c.type_name}) reached {worst:.3g} {c.units}, beyond '
+                                f'the {"lock-step" if lockstep else "free-running"} '
+                                f'tolerance {tol[c.kind]:g}')
+    return problems
 
 
 def _make_executor(kind):

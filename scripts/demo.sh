@@ -10,6 +10,13 @@ SCENARIO=config/scenarios/three_unicycles_leader_follower.yaml
 rm -rf out/demo
 mkdir -p out
 "$VENV/bin/coord" check "$SCENARIO"
-"$VENV/bin/coord" bringup "$SCENARIO" --record out/demo/bag --domain-id "${ROS_DOMAIN_ID:-42}"
+code=0
+"$VENV/bin/coord" bringup "$SCENARIO" --record out/demo/bag --domain-id "${ROS_DOMAIN_ID:-42}" \
+  || code=$?
+# exit code 1: the run ended but a step was relaxed or a row went past its tolerance (the
+# summary says which); the bag is complete, so draw it anyway and report the code at the end
+[ "$code" -le 1 ] || exit "$code"
 "$VENV/bin/coord" plot out/demo/bag --out out/demo/figures
 echo "demo: bag in out/demo/bag/, figures in out/demo/figures/"
+[ "$code" -eq 0 ] || echo "demo: coord bringup reported problems (exit code $code), see above"
+exit "$code"

@@ -200,3 +200,25 @@ def test_a_lockstep_vehicle_runs_on_sim_time_and_steps_on_each_tick():
         vehicle.destroy_node()
         probe.destroy_node()
         rclpy.shutdown(context=context)
+
+
+def test_a_run_with_relaxed_steps_ends_with_exit_code_1_and_says_why(tmp_path):
+    """Honest ends (issue 9, part 8): a constant-speed follower that cannot keep its band
+    behind a leader running away at 3 m/s relaxes its steps and the band grows past its
+    tolerance: coord bringup exits 1 and names both."""
+    import yaml
+    doc = {'graph': 'leader_follower', 'dt': 0.02, 'duration': 2.0, 'vehicles': [
+        {'id': 'lead', 'model': 'unicycle', 'initial': [0.0, 0.0, 0.0],
+         'reference': {'v': '3', 'omega': '0'}},
+        {'id': 'slow', 'model': 'constant_speed', 'speed': 1.0, 'leader': 'lead',
+         'initial': [-1.5, 0.0, 0.0]}],
+        'constraints': [{'type': 'distance_band', 'name': 'band', 'between': ['lead', 'slow'],
+                         'lower': 1.0, 'upper': 2.0}]}
+    path = tmp_path / 'chase.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    domain = private_domain(5)
+    code, out = _wait(start_bringup(path, domain, '--lockstep', '--composed'))
+    assert wait_no_processes(domain) == []
+    assert code == 1, out
+    assert 'problem: slow:' in out and 'relaxed steps' in out
+    assert 'band.upper (distance_band) reached' in out and 'lock-step tolerance 1e-09' in out
