@@ -14,6 +14,12 @@ def declare(node, name, default, description, *, array_of=None, low=None, high=N
         desc.floating_point_range = [FloatingPointRange(
             from_value=float(low if low is not None else -1e300),
             to_value=float(high if high is not None else 1e300), step=0.0)]
+    if array_of is str and not default:
+        # an empty array has no type; [''] is a typed string array that `ros2 param dump`
+        # writes and loads back (a "not set" one would be dumped as null, which does not
+        # load); empty entries mean nothing
+        value = node.declare_parameter(name, [''], desc).value
+        return [v for v in value if v]
     if array_of is not None and not default:
         # an empty array has no type: declare it "not set" (readable by the parameter
         # services, shown by ros2 param get as not set) unless given

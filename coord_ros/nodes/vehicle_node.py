@@ -68,8 +68,13 @@ class VehicleNode(CoordNode):
             'drift': declare(self, 'drift', [], 'generic: f0 (n formulas)', array_of=str,
                              read_only=True),
         }
-        initial = declare(self, 'initial_state', [], "initial state in the model's order",
-                          array_of=float, read_only=True)
+        # the model first: it gives the array parameters below their typed defaults, so that
+        # `ros2 param dump` writes values that load back (no null)
+        self.model = self._make_model(kind, numbers, generic)
+        n, m = self.model.n_states, self.model.n_inputs
+        initial = declare(self, 'initial_state', [0.0] * n, "initial state in the model's "
+                          f'order ({", ".join(self.model.state_names)})', array_of=float,
+                          read_only=True)
         self.rate = declare(self, 'rate_hz', 100.0, 'integration and publish rate [Hz] '
                             '(free-running)', low=0.1, high=10000.0)
         self.frame_id = declare(self, 'frame_id', 'map', 'fixed frame of state and odom')
@@ -78,9 +83,11 @@ class VehicleNode(CoordNode):
         reference = declare(self, 'reference', [], 'root only: reference inputs as '
                             '"input=formula of t", e.g. "v=2*sin(t)"', array_of=str,
                             read_only=True)
-        lower = declare(self, 'input_lower', [], 'input lower bounds', array_of=float,
+        lower = declare(self, 'input_lower', [-np.inf] * m, 'input lower bounds '
+                        f'({", ".join(self.model.input_names)}; -.inf: none)', array_of=float,
                         read_only=True)
-        upper = declare(self, 'input_upper', [], 'input upper bounds', array_of=float,
+        upper = declare(self, 'input_upper', [np.inf] * m, 'input upper bounds '
+                        f'({", ".join(self.model.input_names)}; .inf: none)', array_of=float,
                         read_only=True)
         self.lockstep = declare(self, 'lockstep', False, 'advance on /clock ticks of dt',
                                 read_only=True)
@@ -97,7 +104,6 @@ class VehicleNode(CoordNode):
                                    "a follower's leader_timeout, whose own stop acts first)",
                                    low=0.0, high=3600.0)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.model = self._make_model(kind, numbers, generic)
         self.p = self.model.check_state(initial or np.zeros(self.model.n_states),
                                         'initial_state')
         lower = lower or [-np.inf] * self.model.n_inputs
