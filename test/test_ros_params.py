@@ -59,3 +59,93 @@ def test_every_parameter_is_set_and_loads_back(kind):
         for node in made:
             node.destroy_node()
         rclpy.shutdown(context=context)
+
+
+def _set(executor, probe, service, name, value):
+    from rcl_interfaces.msg import Parameter as Msg, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    client = probe.create_client(SetParameters, service)
+    assert client.wait_for_service(timeout_sec=5.0)
+    if isinstance(value, str):
+        v = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+    else:
+        v = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value))
+    future = client.call_async(SetParameters.Request(parameters=[Msg(name=name, value=v)]))
+    executor.spin_until_future_complete(future, timeout_sec=5.0)
+    probe.destroy_client(client)
+    return future.result().results[0].successful
+
+
+def _rate(executor, received, seconds=1.0):
+    import time
+    start, n0 = time.monotonic(), len(received)
+    while time.monotonic() - start < seconds:
+        executor.spin_once(timeout_sec=0.005)
+    return (len(received) - n0) / seconds
+
+
+def test_live_parameters_take_effect():
+    """Every parameter that is not read-only applies when set through the parameter service:
+    rates change the message rates, frames the headers, timeouts and tolerances the node."""
+    import time
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from visualization_msgs.msg import MarkerArray
+    from coord_ros.nodes.executor import LeanExecutor
+    from coord_ros.nodes.follower_node import FollowerNode
+    from coord_ros.nodes.monitor_node import MonitorNode
+    from coord_ros.nodes.vehicle_node import VehicleNode
+    context = private_context(13)
+    executor = LeanExecutor(context=context)
+    nodes = []
+    try:
+        for vid in ('leader', 'follower1', 'follower2'):
+            nodes.append(VehicleNode(namespace=f'/{vid}', context=context))
+        follower = FollowerNode(namespace='/follower1', context=context, parameter_overrides=[
+            Parameter('scenario_file', value=str(THREE))])
+        monitor = MonitorNode(namespace='/coord', context=context, parameter_overrides=[
+            Parameter('scenario_file', value=str(THREE))])
+        probe = rclpy.create_node('probe', context=context)
+        nodes += [follower, monitor, probe]
+        for node in nodes:
+            executor.add_node(node)
+        states, markers = [], []
+        probe.create_subscription(JointState, '/leader/state', states.append, 100)
+        probe.create_subscription(MarkerArray, '/coord/markers', markers.append, 10)
+        end = time.monotonic() + 1.5
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.005)
+        assert _rate(executor, states) > 60                     # 100 Hz by default
+        assert _set(executor, probe, '/leader/vehicle/set_parameters', 'rate_hz', 20.0)
+        assert 10 < _rate(executor, states) < 30
+        assert _set(executor, probe, '/leader/vehicle/set_parameters', 'frame_id', 'odom')
+        _rate(executor, states, 0.3)
+        assert states[-1].header.frame_id == 'odom'
+        assert _set(executor, probe, '/coord/monitor/set_parameters', 'markers_rate_hz', 20.0)
+        assert _rate(executor, markers) > 10                    # was 5 Hz
+        vehicle = nodes[0]
+        for service, name, value, attr, node in (
+                ('/leader/vehicle/set_parameters', 'cmd_timeout', 0.5, 'cmd_timeout', vehicle),
+                ('/leader/vehicle/set_parameters', 'child_frame_id', 'b', 'child_frame_id',
+                 vehicle),
+                ('/follower1/follower/set_parameters', 'leader_timeout', 0.3, 'leader_timeout',
+                 follower),
+                ('/follower1/follower/set_parameters', 'diagnostics_period', 2.0, 'diag_period',
+                 follower),
+                ('/follower1/follower/set_parameters', 'rate_hz', 50.0, 'rate', follower),
+                ('/coord/monitor/set_parameters', 'rate_hz', 25.0, 'rate', monitor),
+                ('/coord/monitor/set_parameters', 'equality_tolerance', 1e-4, 'eq_tol', monitor),
+                ('/coord/monitor/set_parameters', 'inequality_tolerance', 1e-3, 'ineq_tol',
+                 monitor),
+                ('/coord/monitor/set_parameters', 'frame_id', 'odom', 'frame_id', monitor)):
+            assert _set(executor, probe, service, name, value), name
+            assert getattr(node, attr) == value, name
+        assert abs(monitor.timer.timer_period_ns - 4e7) < 1       # 25 Hz
+        assert abs(follower.timer.timer_period_ns - 2e7) < 1      # 50 Hz
+        assert not _set(executor, probe, '/follower1/follower/set_parameters',
+                        'fault_drop', 0.5)                          # read-only now
+    finally:
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.shutdown(context=context)

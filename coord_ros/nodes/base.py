@@ -18,7 +18,31 @@ STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class CoordNode(Node):
-    """An rclpy ``Node`` whose endpoints have no default event handlers."""
+    """An rclpy ``Node`` whose endpoints have no default event handlers, and whose parameters
+    are either read-only or applied live (:meth:`apply_live`)."""
+
+    def apply_live(self, appliers):
+        """Apply the parameters ``appliers`` names (name -> ``fn(value)``) when they are set
+        (``ros2 param set``, the parameter services); their descriptors' ranges are checked
+        by rclpy before."""
+        if not hasattr(self, '_live'):
+            self._live = {}
+            self.add_on_set_parameters_callback(self._on_set_live)
+        self._live.update(appliers)
+
+    def _on_set_live(self, params):
+        from rcl_interfaces.msg import SetParametersResult
+        for param in params:
+            apply = self._live.get(param.name)
+            if apply is not None:
+                apply(param.value)
+        return SetParametersResult(successful=True)
+
+    def rate_timer(self, timer, rate, callback):
+        """A timer at ``rate`` [Hz] replacing ``timer`` (None: none before; rate 0: none)."""
+        if timer is not None:
+            self.destroy_timer(timer)
+        return self.create_timer(1.0 / rate, callback) if rate > 0 else None
 
     def create_publisher(self, *args, event_callbacks=None, **kwargs):
         return super().create_publisher(

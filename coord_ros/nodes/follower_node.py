@@ -57,12 +57,14 @@ class FollowerNode(CoordNode):
                              f'{self.trigger!r}')
         # fault injection on the leader link (free-running): drop, delay, jitter
         self.fault_drop = declare(self, 'fault_drop', 0.0, 'fault injection: fraction of '
-                                  'leader states dropped', low=0.0, high=1.0)
+                                  'leader states dropped', low=0.0, high=1.0, read_only=True)
         self.fault_delay = declare(self, 'fault_delay', 0.0, 'fault injection: delay added to '
-                                   'leader states [s] (released at control ticks)', low=0.0)
+                                   'leader states [s] (released at control ticks)', low=0.0,
+                                   read_only=True)
         self.fault_jitter = declare(self, 'fault_jitter', 0.0, 'fault injection: extra uniform '
-                                    'random delay up to this [s]', low=0.0)
-        self._rng = random.Random(declare(self, 'fault_seed', 0, 'fault injection seed'))
+                                    'random delay up to this [s]', low=0.0, read_only=True)
+        self._rng = random.Random(declare(self, 'fault_seed', 0, 'fault injection seed',
+                                          read_only=True))
         self._delayed = collections.deque()
         self.dropped = 0
         if not path:
@@ -108,8 +110,18 @@ class FollowerNode(CoordNode):
         self.pub_inputs = (None if self.pub_twist is not None else
                            self.create_publisher(JointState, 'cmd_inputs', STATE_QOS))
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.timer = (None if self.lockstep else
+                      self.rate_timer(None, self.rate, self.on_timer))
+        self.apply_live({
+            'rate_hz': self._set_rate,
+            'leader_timeout': lambda v: setattr(self, 'leader_timeout', float(v)),
+            'diagnostics_period': lambda v: setattr(self, 'diag_period', float(v)),
+        })
+
+    def _set_rate(self, value):
+        self.rate = float(value)
         if not self.lockstep:
-            self.create_timer(1.0 / self.rate, self.on_timer)
+            self.timer = self.rate_timer(self.timer, self.rate, self.on_timer)
 
     # inputs ------------------------------------------------------------------------------
     def on_leader_link(self, msg):

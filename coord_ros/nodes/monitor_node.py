@@ -80,10 +80,26 @@ class MonitorNode(CoordNode):
         self.pub = self.create_publisher(JointState, 'constraints', STATE_QOS)
         self.pub_markers = self.create_publisher(MarkerArray, 'markers', 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.timer = (None if self.lockstep else
+                      self.rate_timer(None, self.rate, self.evaluate))
+        self.marker_timer = self.rate_timer(None, self.marker_rate, self.publish_markers)
+        self.apply_live({
+            'rate_hz': self._set_rate,
+            'markers_rate_hz': self._set_marker_rate,
+            'equality_tolerance': lambda v: setattr(self, 'eq_tol', float(v)),
+            'inequality_tolerance': lambda v: setattr(self, 'ineq_tol', float(v)),
+            'frame_id': lambda v: setattr(self, 'frame_id', str(v)),
+        })
+
+    def _set_rate(self, value):
+        self.rate = float(value)
         if not self.lockstep:
-            self.create_timer(1.0 / self.rate, self.evaluate)
-        if self.marker_rate > 0:
-            self.create_timer(1.0 / self.marker_rate, self.publish_markers)
+            self.timer = self.rate_timer(self.timer, self.rate, self.evaluate)
+
+    def _set_marker_rate(self, value):
+        self.marker_rate = float(value)
+        self.marker_timer = self.rate_timer(self.marker_timer, self.marker_rate,
+                                            self.publish_markers)
 
     def on_state(self, vid, msg):
         try:

@@ -103,7 +103,12 @@ class VehicleNode(CoordNode):
                                    'disables. Default: 20 periods, at least 0.2 s (longer than '
                                    "a follower's leader_timeout, whose own stop acts first)",
                                    low=0.0, high=3600.0)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.apply_live({
+            'cmd_timeout': lambda v: setattr(self, 'cmd_timeout', float(v)),
+            'frame_id': lambda v: setattr(self, 'frame_id', str(v)),
+            'child_frame_id': lambda v: setattr(self, 'child_frame_id', str(v)),
+            'rate_hz': self._set_rate,
+        })
         self.p = self.model.check_state(initial or np.zeros(self.model.n_states),
                                         'initial_state')
         lower = lower or [-np.inf] * self.model.n_inputs
@@ -154,7 +159,7 @@ class VehicleNode(CoordNode):
         else:
             self.t0_ns = None
             self.last_ns = None
-            self.create_timer(1.0 / self.rate, self.on_timer)
+            self.timer = self.rate_timer(None, self.rate, self.on_timer)
 
     # construction ------------------------------------------------------------------------
     def _make_model(self, kind, numbers, generic):
@@ -285,13 +290,12 @@ class VehicleNode(CoordNode):
                 self.get_logger().warning(message)
                 self._report(DiagnosticStatus.WARN, message)
 
-    def _on_set_parameters(self, params):
-        """``cmd_timeout`` applies live."""
-        from rcl_interfaces.msg import SetParametersResult
-        for param in params:
-            if param.name == 'cmd_timeout':
-                self.cmd_timeout = float(param.value)
-        return SetParametersResult(successful=True)
+    def _set_rate(self, value):
+        """``rate_hz`` live: the free-running timer at the new rate (it integrates the time
+        that actually passed, so the motion does not depend on it)."""
+        self.rate = float(value)
+        if not self.lockstep:
+            self.timer = self.rate_timer(self.timer, self.rate, self.on_timer)
 
     def on_tick(self, now_ns):
         """Lock-step: the clock reached ``now_ns``. A tick of ``k + 1`` advances (with the
