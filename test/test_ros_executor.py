@@ -117,3 +117,54 @@ def test_destroyed_subscription_and_removed_node_are_dropped(ros):
     a.create_timer(0.001, lambda: fired.append(1))
     spin_until(executor, lambda: False, timeout=0.2)
     assert fired == []                   # a is no longer spun
+
+
+def test_the_rclpy_internals_lean_executor_relies_on_are_there():
+    """LeanExecutor is written against rclpy 7.1's internals (module docstring): this pins each
+    one it uses, so that an rclpy update that moves or renames one fails here, loudly, instead
+    of misbehaving in a run (issue 9, part 8)."""
+    from std_msgs.msg import String
+    from std_srvs.srv import Trigger
+    from rclpy.executors import Executor
+    from rclpy.impl.implementation_singleton import rclpy_implementation as impl
+    from rclpy.subscription import Subscription
+    from rclpy.task import Future
+    from rclpy.waitable import NumberOfEntities, Waitable
+    for name in ('add_client', 'add_guard_condition', 'add_service', 'add_subscription',
+                 'add_timer', 'clear_entities', 'get_ready_entities', 'wait'):
+        assert hasattr(impl.WaitSet, name), f'rclpy WaitSet.{name}'
+    for cls, names in ((impl.Subscription, ('take_message', 'pointer')),
+                       (impl.Timer, ('is_timer_ready', 'call_timer', 'pointer')),
+                       (impl.Service, ('service_take_request', 'pointer')),
+                       (impl.Client, ('take_response', 'pointer')),
+                       (impl.GuardCondition, ('pointer',))):
+        for name in names:
+            assert hasattr(cls, name), f'rclpy {cls.__name__}.{name}'
+    assert Subscription.CallbackType.MessageOnly is not None
+    for name in ('_set_executor',):
+        assert hasattr(Future, name), f'Future.{name}'
+    for name in ('add_to_wait_set', 'execute', 'get_num_entities', 'take_data', 'is_ready'):
+        assert hasattr(Waitable, name), f'Waitable.{name}'
+    count = NumberOfEntities(0, 0, 0, 0, 0, 0)
+    for name in ('num_subscriptions', 'num_guard_conditions', 'num_timers', 'num_clients',
+                 'num_services', 'num_events'):
+        assert hasattr(count, name), f'NumberOfEntities.{name}'
+    context = private_context(14)
+    try:
+        executor = Executor(context=context)
+        for name in ('_guard', '_sigint_gc', '_is_shutdown', '_tasks', '_tasks_lock', '_context',
+                     'get_nodes', 'wake'):
+            assert hasattr(executor, name), f'Executor.{name}'
+        executor.shutdown()
+        node = rclpy.create_node('pins', context=context)
+        for name in ('subscriptions', 'timers', 'services', 'clients', 'guards', 'waitables'):
+            assert hasattr(node, name), f'Node.{name}'
+        sub = node.create_subscription(String, 'pin', lambda m: None, 1)
+        assert hasattr(sub, '_callback_type') and hasattr(sub, 'raw') and sub.handle.pointer
+        client = node.create_client(Trigger, 'pin_srv')
+        assert hasattr(client, 'get_pending_request') and hasattr(client, 'srv_type')
+        waitable_futures = [w for w in node.waitables if not hasattr(w, '_futures')]
+        assert waitable_futures == []
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)

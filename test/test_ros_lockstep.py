@@ -222,3 +222,14 @@ def test_a_run_with_relaxed_steps_ends_with_exit_code_1_and_says_why(tmp_path):
     assert code == 1, out
     assert 'problem: slow:' in out and 'relaxed steps' in out
     assert 'band.upper (distance_band) reached' in out and 'lock-step tolerance 1e-09' in out
+
+
+def test_ten_runs_end_without_a_traceback_from_any_node():
+    """Honest ends (issue 9, part 8): ten normally ending runs, one process per node; no
+    node's output (which coord bringup relays) holds a traceback, and every run exits 0."""
+    domain = private_domain(6)
+    for k in range(10):
+        code, out = _wait(start_bringup(THREE, domain, '--duration', 0.5))
+        assert 'Traceback' not in out and 'RuntimeError' not in out, f'run {k}:\n{out}'
+        assert code == 0, f'run {k}:\n{out}'
+        assert wait_no_processes(domain) == []

@@ -183,7 +183,7 @@ class LeanExecutor(Executor):
             sub = col.subs.get(ptr)
             if sub is None:
                 continue
-            msg_info = sub.handle.take_message(sub.msg_type, sub.raw)
+            msg_info = self._take(sub.handle.take_message, sub.msg_type, sub.raw)
             if msg_info is None:
                 continue
             if sub._callback_type is Subscription.CallbackType.MessageOnly:
@@ -194,7 +194,8 @@ class LeanExecutor(Executor):
             srv = col.services.get(ptr)
             if srv is None:
                 continue
-            request, header = srv.handle.service_take_request(srv.srv_type.Request)
+            request, header = self._take(srv.handle.service_take_request,
+                                         srv.srv_type.Request)
             if header is not None:
                 response = srv.callback(request, srv.srv_type.Response())
                 srv.send_response(response, header)
@@ -202,7 +203,7 @@ class LeanExecutor(Executor):
             cli = col.clients.get(ptr)
             if cli is None:
                 continue
-            header, response = cli.handle.take_response(cli.srv_type.Response)
+            header, response = self._take(cli.handle.take_response, cli.srv_type.Response)
             if header is None:
                 continue
             try:
@@ -220,6 +221,17 @@ class LeanExecutor(Executor):
             for future in waitable._futures:
                 future._set_executor(self)
             self._run(Task(waitable.execute, (data,), executor=self))
+
+    def _take(self, take, *args):
+        """A take from an entity; once the context is shutting down (Ctrl-C, SIGTERM: rclpy
+        shuts it down from its signal handler while this thread may be between a wait and a
+        take) a failing take ends the spin as an external shutdown, not with a traceback."""
+        try:
+            return take(*args)
+        except (RuntimeError, InvalidHandle):
+            if not self._context.ok():
+                raise ExternalShutdownException() from None
+            raise
 
     def _call(self, callback, *args):
         result = callback(*args)
