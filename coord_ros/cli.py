@@ -180,8 +180,8 @@ def _print_check(report):
 
 
 def cmd_check(args):
-    from coord_ros.core.scenario import load_scenario
-    scenario = load_scenario(args.scenario)
+    from coord_ros.paths import load
+    scenario = load(args.scenario)
     report = check_scenario(scenario, args.time, args.method, args.active_tol,
                             not args.no_limits)
     if args.json:
@@ -195,10 +195,10 @@ def cmd_check(args):
 def cmd_sim(args):
     import dataclasses
     from tqdm import tqdm
-    from coord_ros.core.scenario import load_scenario
+    from coord_ros.paths import load
     from coord_ros.core.simulation import Simulator
     from coord_ros.timeseries import write_run
-    scenario = load_scenario(args.scenario)
+    scenario = load(args.scenario)
     changes = {}
     if args.mode:
         changes['mode'] = args.mode
@@ -238,8 +238,8 @@ def cmd_sim(args):
 
 # bringup -------------------------------------------------------------------------------------
 def cmd_bringup(args):
-    from coord_ros.core.scenario import load_scenario
-    scenario = load_scenario(args.scenario)
+    from coord_ros.paths import load
+    scenario = load(args.scenario)
     from coord_ros.bringup import check_supported, require_ros, run, summary_lines
     check_supported(scenario)
     require_ros()
@@ -266,9 +266,9 @@ def cmd_bringup(args):
 
 def cmd_sweep(args):
     from tqdm import tqdm
-    from coord_ros.core.scenario import load_scenario
+    from coord_ros.paths import load
     from coord_ros.sweep import parse_range, sweep, write_sweep
-    scenario = load_scenario(args.scenario)
+    scenario = load(args.scenario)
     ranges = [parse_range(v) for v in args.vary]
     if args.samples < 1 or args.jobs < 1:
         raise CoordError('--samples and --jobs must be at least 1')
@@ -284,8 +284,8 @@ def cmd_sweep(args):
 
 def cmd_params(args):
     from coord_ros.bringup import node_specs, write_params
-    from coord_ros.core.scenario import load_scenario
-    scenario = load_scenario(args.scenario)
+    from coord_ros.paths import load
+    scenario = load(args.scenario)
     write_params(node_specs(scenario, args.scenario, args.lockstep), args.out)
     print(args.out)
     return EXIT_OK

@@ -150,6 +150,8 @@ class _UniqueKeyLoader(yaml.SafeLoader):
 def load_scenario(path):
     """Read and validate a scenario file; raises :class:`ScenarioError` on any problem."""
     path = Path(path)
+    if path.is_dir():
+        raise ScenarioError(path, '', 'is a directory, not a scenario file')
     if not path.is_file():
         raise ScenarioError(path, '', 'no such file')
     try:

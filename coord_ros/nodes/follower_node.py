@@ -19,12 +19,12 @@ from sensor_msgs.msg import JointState
 
 from coord_ros.core.errors import CoordError
 from coord_ros.core.leader_follower import make_follower_step
-from coord_ros.core.scenario import load_scenario
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import CoordNode, require_sim_time, STATE_QOS
 from coord_ros.nodes.diagnostics import LEVELS, status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
+from coord_ros.paths import load as load_scenario
 
 
 class FollowerNode(CoordNode):

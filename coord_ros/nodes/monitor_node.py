@@ -20,12 +20,12 @@ from visualization_msgs.msg import Marker, MarkerArray
 from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.errors import CoordError
 from coord_ros.core.layout import RowLayout
-from coord_ros.core.scenario import load_scenario
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import CoordNode, require_sim_time, STATE_QOS
 from coord_ros.nodes.diagnostics import status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
+from coord_ros.paths import load as load_scenario
 
 
 class MonitorNode(CoordNode):
