@@ -12,6 +12,7 @@
     lockstep: false
     dt: 0.01
     time_origin: 0.0
+    cmd_timeout: 0.2
     reference:
     - v=2*sin(t)
     - omega=2*cos(2*t)
@@ -29,6 +30,7 @@
     lockstep: false
     dt: 0.01
     time_origin: 0.0
+    cmd_timeout: 0.2
     input_lower:
     - -5.0
     - -8.0
@@ -49,6 +51,7 @@
     lockstep: false
     dt: 0.01
     time_origin: 0.0
+    cmd_timeout: 0.2
     input_lower:
     - -5.0
     - -8.0
@@ -57,7 +60,7 @@
     - 8.0
 /follower1/follower:
   ros__parameters:
-    scenario_file: config/scenarios/three_unicycles_leader_follower.yaml
+    scenario_file: /work/main/config/scenarios/three_unicycles_leader_follower.yaml
     vehicle_id: follower1
     rate_hz: 100.0
     lockstep: false
@@ -66,7 +69,7 @@
     time_origin: 0.0
 /follower2/follower:
   ros__parameters:
-    scenario_file: config/scenarios/three_unicycles_leader_follower.yaml
+    scenario_file: /work/main/config/scenarios/three_unicycles_leader_follower.yaml
     vehicle_id: follower2
     rate_hz: 100.0
     lockstep: false
@@ -75,7 +78,7 @@
     time_origin: 0.0
 /coord/monitor:
   ros__parameters:
-    scenario_file: config/scenarios/three_unicycles_leader_follower.yaml
+    scenario_file: /work/main/config/scenarios/three_unicycles_leader_follower.yaml
     rate_hz: 100.0
     lockstep: false
     dt: 0.01

@@ -22,6 +22,7 @@ This uses the wait-set binding that rclpy's own executors use
 from contextlib import ExitStack
 import inspect
 import threading
+import time
 
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import Executor, ExternalShutdownException, TimeoutObject
@@ -85,6 +86,7 @@ class LeanExecutor(Executor):
         self._dirty = True
         self._spinning = False          # True while a thread is inside spin_once
         self._drop_lock = threading.Lock()
+        self._take_failures = 0
 
     # rclpy calls these when the set of entities changes -------------------------------------
     # (from any thread: they only mark the collection stale; the spinning thread rebuilds it,
@@ -183,7 +185,7 @@ class LeanExecutor(Executor):
             sub = col.subs.get(ptr)
             if sub is None:
                 continue
-            msg_info = self._take(sub.handle.take_message, sub.msg_type, sub.raw)
+            msg_info = self._take(None, sub.handle.take_message, sub.msg_type, sub.raw)
             if msg_info is None:
                 continue
             if sub._callback_type is Subscription.CallbackType.MessageOnly:
@@ -194,7 +196,7 @@ class LeanExecutor(Executor):
             srv = col.services.get(ptr)
             if srv is None:
                 continue
-            request, header = self._take(srv.handle.service_take_request,
+            request, header = self._take((None, None), srv.handle.service_take_request,
                                          srv.srv_type.Request)
             if header is not None:
                 response = srv.callback(request, srv.srv_type.Response())
@@ -203,7 +205,8 @@ class LeanExecutor(Executor):
             cli = col.clients.get(ptr)
             if cli is None:
                 continue
-            header, response = self._take(cli.handle.take_response, cli.srv_type.Response)
+            header, response = self._take((None, None), cli.handle.take_response,
+                                          cli.srv_type.Response)
             if header is None:
                 continue
             try:
@@ -222,16 +225,27 @@ class LeanExecutor(Executor):
                 future._set_executor(self)
             self._run(Task(waitable.execute, (data,), executor=self))
 
-    def _take(self, take, *args):
-        """A take from an entity; once the context is shutting down (Ctrl-C, SIGTERM: rclpy
-        shuts it down from its signal handler while this thread may be between a wait and a
-        take) a failing take ends the spin as an external shutdown, not with a traceback."""
+    def _take(self, default, take, *args):
+        """A take from an entity. A take can fail while the process is being shut down
+        (Ctrl-C, SIGTERM: rclpy tears the middleware down from its signal handler while this
+        thread is between a wait and a take; seen as ``RuntimeError: Unable to convert call
+        argument '0' to Python object`` in about one run in ten): then the spin ends as an
+        external shutdown. A failure with the context still up after a grace period is
+        logged and the message skipped (it is a take, not a callback: nothing else is lost)."""
         try:
             return take(*args)
-        except (RuntimeError, InvalidHandle):
+        except (RuntimeError, InvalidHandle) as exc:
+            deadline = time.monotonic() + 0.2
+            while self._context.ok() and time.monotonic() < deadline:
+                time.sleep(0.01)
             if not self._context.ok():
                 raise ExternalShutdownException() from None
-            raise
+            self._take_failures += 1
+            if self._take_failures <= 3:
+                import logging
+                logging.getLogger('coord_ros.executor').warning(
+                    'a take failed with the context up (%s); message skipped', exc)
+            return default
 
     def _call(self, callback, *args):
         result = callback(*args)
