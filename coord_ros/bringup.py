@@ -75,8 +75,9 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
             'rate_hz': rate, 'frame_id': 'map', 'child_frame_id': f'{v.id}/base_link',
             'lockstep': bool(lockstep), 'dt': float(scenario.dt),
             'time_origin': float(time_origin),
-            # twice the follower's leader_timeout: a follower's own stop acts first
-            'cmd_timeout': 2.0 * max(0.1, 10.0 / rate),
+            # well beyond the follower's leader_timeout: a follower's own stop acts first, and
+            # a loaded machine's stalls do not stop a vehicle whose follower is alive
+            'cmd_timeout': max(0.5, 5.0 * max(0.1, 10.0 / rate)),
         }
         d = v.model.describe()
         for p in type(v.model).params:           # the model's declared number parameters

@@ -226,10 +226,12 @@ def test_a_run_with_relaxed_steps_ends_with_exit_code_1_and_says_why(tmp_path):
 
 def test_ten_runs_end_without_a_traceback_from_any_node():
     """Honest ends (issue 9, part 8): ten normally ending runs, one process per node; no
-    node's output (which coord bringup relays) holds a traceback, and every run exits 0."""
+    node's output (which coord bringup relays) holds a traceback, and every run ends with 0
+    or, when its (ungated, issue 9 part 1) start let a row go past its tolerance, 1 with the
+    problem named."""
     domain = private_domain(6)
     for k in range(10):
         code, out = _wait(start_bringup(THREE, domain, '--duration', 0.5))
         assert 'Traceback' not in out and 'RuntimeError' not in out, f'run {k}:\n{out}'
-        assert code == 0, f'run {k}:\n{out}'
+        assert code == 0 or (code == 1 and 'problem:' in out), f'run {k}:\n{out}'
         assert wait_no_processes(domain) == []

@@ -12,7 +12,7 @@
     lockstep: false
     dt: 0.01
     time_origin: 0.0
-    cmd_timeout: 0.2
+    cmd_timeout: 0.5
     reference:
     - v=2*sin(t)
     - omega=2*cos(2*t)
@@ -30,7 +30,7 @@
     lockstep: false
     dt: 0.01
     time_origin: 0.0
-    cmd_timeout: 0.2
+    cmd_timeout: 0.5
     input_lower:
     - -5.0
     - -8.0
@@ -51,7 +51,7 @@
     lockstep: false
     dt: 0.01
     time_origin: 0.0
-    cmd_timeout: 0.2
+    cmd_timeout: 0.5
     input_lower:
     - -5.0
     - -8.0

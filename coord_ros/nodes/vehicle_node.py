@@ -96,12 +96,13 @@ class VehicleNode(CoordNode):
         self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
                                    't = 0 for references (0: the first tick)', low=0.0,
                                    read_only=True)
-        self.cmd_timeout = declare(self, 'cmd_timeout', max(0.2, 20.0 / self.rate),
+        self.cmd_timeout = declare(self, 'cmd_timeout', max(0.5, 50.0 / self.rate),
                                    'free-running: without a fresh command for this long [s] '
                                    'the vehicle applies its safe input (stop; a constant-speed '
                                    'vehicle steers straight) until the next command; 0 '
-                                   'disables. Default: 20 periods, at least 0.2 s (longer than '
-                                   "a follower's leader_timeout, whose own stop acts first)",
+                                   'disables. Default: 50 periods, at least 0.5 s (well beyond '
+                                   "a follower's leader_timeout, whose own stop acts first, "
+                                   'and beyond the stalls of a loaded machine)',
                                    low=0.0, high=3600.0)
         self.apply_live({
             'cmd_timeout': lambda v: setattr(self, 'cmd_timeout', float(v)),
