@@ -66,7 +66,8 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
     """
     task = scenario.task
     rate = float(rate_hz or 1.0 / scenario.dt)
-    path = str(Path(scenario_path).resolve())
+    from coord_ros.paths import find_scenario
+    path = str(find_scenario(scenario_path).resolve())     # a shipped name: its file
     specs = []
     for v in task.vehicles:
         params = {
@@ -133,7 +134,8 @@ class RunResult:
     steps: int = 0
     wall_time: float = 0.0
     worst: dict = field(default_factory=dict)
-    statuses: dict = field(default_factory=dict)
+    statuses: dict = field(default_factory=dict)      # per step of the run
+    computed: dict = field(default_factory=dict)      # the followers' own counts
     problems: list = field(default_factory=list)
     recorded: dict = field(default_factory=dict)
     handshake: float = None            # lock-step: seconds until tick 0 was answered
@@ -267,7 +269,8 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
             supervisor.close()
             result.steps = supervisor.steps
             result.worst = supervisor.worst()
-            result.statuses = supervisor.statuses()
+            result.statuses = supervisor.per_step_statuses()
+            result.computed = supervisor.statuses()
             result.recorded = supervisor.recorded()
             result.repeats = supervisor.repeats
         for node in nodes:
@@ -298,7 +301,10 @@ def judge(scenario, result, lockstep):
     """Why a finished run is not a success (an exit code of 1): steps that were relaxed,
     degraded or failed, and rows beyond their documented tolerance."""
     problems = []
-    for vid, counts in result.statuses.items():
+    for vid in sorted(set(result.statuses) | set(result.computed)):
+        counts = dict(result.statuses.get(vid, {}))
+        for k, v in result.computed.get(vid, {}).items():      # a short relaxed spell too
+            counts[k] = max(counts.get(k, 0), v)
         bad = {k: v for k, v in counts.items()
                if k in ('relaxed', 'degraded', 'failed') and v > 0}
         if bad:
@@ -389,7 +395,8 @@ def summary_lines(scenario, result):
         lines.append(f'  {c.name:<28s} {c.kind:<10s} max violation {worst:.3g} {c.units}')
     for vid, counts in result.statuses.items():
         shown = ', '.join(f'{k} {v}' for k, v in counts.items() if v)
-        lines.append(f'  {vid}: {shown or "no diagnostics"}')
+        lines.append(f'  {vid}: {shown} (of {result.steps} steps)' if shown
+                     else f'  {vid}: no diagnostics')
     for topic, n in result.recorded.items():
         lines.append(f'  recorded {topic}: {n} messages')
     for p in result.problems:

@@ -31,3 +31,16 @@ def test_missing_names_and_directories_are_one_clear_error(tmp_path, monkeypatch
         load('three_uni')
     assert main(['check', str(tmp_path)]) == 2
     assert 'is a directory' in capsys.readouterr().err
+
+
+def test_bringup_gives_the_nodes_the_file_a_name_stands_for(tmp_path, monkeypatch):
+    from pathlib import Path
+    from coord_ros.bringup import node_specs
+    monkeypatch.chdir(tmp_path)
+    sc = load('three_unicycles_leader_follower')
+    files = {spec.params['scenario_file'] for spec in node_specs(sc, 'three_unicycles_leader_'
+                                                                     'follower')
+             if 'scenario_file' in spec.params}
+    assert len(files) == 1
+    path = Path(files.pop())
+    assert path.is_absolute() and path.is_file() and path.stem == sc.name

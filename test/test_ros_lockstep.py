@@ -235,3 +235,21 @@ def test_ten_runs_end_without_a_traceback_from_any_node():
         assert 'Traceback' not in out and 'RuntimeError' not in out, f'run {k}:\n{out}'
         assert code == 0 or (code == 1 and 'problem:' in out), f'run {k}:\n{out}'
         assert wait_no_processes(domain) == []
+
+
+def test_follower_status_counts_add_up_to_the_steps_of_the_run():
+    """Honest ends (issue 9, part 8): each follower's status counts in the summary are per step
+    of the run and add up to its steps."""
+    import re
+    domain = private_domain(7)
+    code, out = _wait(start_bringup(THREE, domain, '--lockstep', '--composed', '--duration', 2))
+    assert wait_no_processes(domain) == []
+    assert code == 0, out
+    steps = int(re.search(r': (\d+) steps in', out).group(1))
+    assert steps == 201
+    lines = [ln for ln in out.splitlines() if re.match(r'\s+follower\d: ', ln)]
+    assert len(lines) == 2, out
+    for line in lines:
+        counts = [int(n) for n in re.findall(r'[a-z_]+ (\d+)', line.split('(of')[0])]
+        assert sum(counts) == steps, line
+        assert f'(of {steps} steps)' in line

@@ -67,6 +67,9 @@ class Supervisor(CoordNode):
         self._monitor_at_start = 0
         self._statuses_at_start = {}
         self._statuses = {}
+        self._latest = {}               # vid -> the status its newest diagnostics reported
+        self._per_step = {}             # vid -> {status: steps}, since start
+        self._tallied = 0
         # a step is complete when the monitor has evaluated every vehicle's committed state
         # of it: one message a step instead of one per vehicle
         self.create_subscription(JointState, '/coord/constraints', self.on_constraints,
@@ -138,11 +141,13 @@ class Supervisor(CoordNode):
             return
         if not self.lockstep:
             self.steps = self.monitor_messages - self._monitor_at_start
+            self._tally()
             return
         with self.lock:
             stamp = int(round(self.k * self.dt * 1e9))
             if self.evaluated == stamp:
                 self.steps = self.k + 1
+                self._tally()
                 now = time.monotonic()
                 if self.k == 0:
                     self.first_done = now
@@ -195,12 +200,34 @@ class Supervisor(CoordNode):
             counts = {kv.key[6:]: int(kv.value) for kv in status.values
                       if kv.key.startswith('count_')}
             self._statuses[vid] = counts
+            for kv in status.values:
+                if kv.key == 'status':
+                    self._latest[vid] = kv.value
 
     def worst(self):
         return dict(zip(self.rows, self._worst.tolist()))
 
+    def _tally(self):
+        """Count the steps done since the last tally under each follower's newest status, so
+        that the per-step counts add up to the steps of the run."""
+        new = self.steps - self._tallied
+        if new <= 0:
+            return
+        self._tallied = self.steps
+        for vid, status in self._latest.items():
+            per = self._per_step.setdefault(vid, {})
+            key = status.replace(' ', '_')
+            per[key] = per.get(key, 0) + new
+
+    def per_step_statuses(self):
+        """``{vid: {status: steps}}``: each step of the run under its follower's status then
+        (as its newest diagnostics said); the counts of a follower add up to the steps."""
+        self._tally()
+        return {vid: dict(c) for vid, c in self._per_step.items()}
+
     def statuses(self):
-        """Follower status counts since :meth:`start` (from the followers' cumulative counts)."""
+        """Follower status counts since :meth:`start` (from the followers' cumulative counts of
+        their computations, which lag by up to one diagnostics period)."""
         out = {}
         for vid, counts in self._statuses.items():
             before = self._statuses_at_start.get(vid, {})
