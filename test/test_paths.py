@@ -38,9 +38,9 @@ def test_bringup_gives_the_nodes_the_file_a_name_stands_for(tmp_path, monkeypatc
     from coord_ros.bringup import node_specs
     monkeypatch.chdir(tmp_path)
     sc = load('three_unicycles_leader_follower')
-    files = {spec.params['scenario_file'] for spec in node_specs(sc, 'three_unicycles_leader_'
-                                                                     'follower')
-             if 'scenario_file' in spec.params}
+    specs = node_specs(sc, 'three_unicycles_leader_follower')
+    files = {spec.parameters['scenario_file'] for spec in specs
+             if 'scenario_file' in spec.parameters}
     assert len(files) == 1
     path = Path(files.pop())
     assert path.is_absolute() and path.is_file() and path.stem == sc.name
