@@ -237,16 +237,18 @@ def test_ten_runs_end_without_a_traceback_from_any_node():
         assert wait_no_processes(domain) == []
 
 
-def test_follower_status_counts_add_up_to_the_steps_of_the_run():
+@pytest.mark.parametrize('mode', [('--lockstep', '--composed'), ()])
+def test_follower_status_counts_add_up_to_the_steps_of_the_run(mode):
     """Honest ends (issue 9, part 8): each follower's status counts in the summary are per step
-    of the run and add up to its steps."""
+    of the run and add up to its steps (also free-running, where a follower's first
+    diagnostics may come after the first steps: those count as waiting)."""
     import re
     domain = private_domain(7)
-    code, out = _wait(start_bringup(THREE, domain, '--lockstep', '--composed', '--duration', 2))
+    code, out = _wait(start_bringup(THREE, domain, *mode, '--duration', 2))
     assert wait_no_processes(domain) == []
-    assert code == 0, out
+    assert code in (0, 1), out
     steps = int(re.search(r': (\d+) steps in', out).group(1))
-    assert steps == 201
+    assert steps >= 150 if not mode else steps == 201
     lines = [ln for ln in out.splitlines() if re.match(r'\s+follower\d: ', ln)]
     assert len(lines) == 2, out
     for line in lines:

@@ -69,6 +69,7 @@ class Supervisor(CoordNode):
         self._statuses = {}
         self._latest = {}               # vid -> the status its newest diagnostics reported
         self._per_step = {}             # vid -> {status: steps}, since start
+        self._followers = [v.id for v in self.task.vehicles if v.leader is not None]
         self._tallied = 0
         # a step is complete when the monitor has evaluated every vehicle's committed state
         # of it: one message a step instead of one per vehicle
@@ -214,7 +215,8 @@ class Supervisor(CoordNode):
         if new <= 0:
             return
         self._tallied = self.steps
-        for vid, status in self._latest.items():
+        for vid in self._followers:           # before its first diagnostics: waiting
+            status = self._latest.get(vid, 'waiting')
             per = self._per_step.setdefault(vid, {})
             key = status.replace(' ', '_')
             per[key] = per.get(key, 0) + new
