@@ -111,6 +111,9 @@ class Supervisor(CoordNode):
             return False
         if not self.lockstep and self.monitor_messages == 0:
             return False                # the monitor is not yet reading every vehicle
+        if not self.lockstep and any(self._latest.get(v, 'waiting') == 'waiting'
+                                     for v in self._followers):
+            return False                # a follower has not yet computed from its leader
         return self.count_publishers('/coord/constraints') >= 1
 
     # stepping ----------------------------------------------------------------------------
