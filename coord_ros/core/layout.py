@@ -417,15 +417,6 @@ class RowLayout:
             r += c.n_rows
         return out
 
-    def rates(self, X, V, t):
-        """``d value / dt = J V + dt`` of every row along the stacked velocity ``V`` of all
-        slots, in the given constraint order."""
-        nd = self.n_x_decided
-        V = np.asarray(V, dtype=float)
-        fill = self.fill(X, t, V[nd:], jac=nd > 0, inputs=False)
-        out = fill.const + (fill.jac @ V[:nd] if nd else 0.0)
-        return out[self.report].copy()
-
     def predict(self, X, held, known_velocity, dt):
         """The slots' states after ``dt`` [s]: each vehicle's own step map (RK4) under held
         inputs; the deciding vehicles' ``held`` (stacked), the known vehicles' from their

@@ -48,9 +48,6 @@ NAGUMO = 'nagumo'
 TRUST = 0.5
 #: An input change [input units] from the held inputs above which the correction is refined.
 REFINE_JUMP = 0.0
-#: Linearise the end-of-step equality through the step map's own sensitivity dp+/du (False:
-#: through J F at the current state, which fails near singular configurations)
-EXACT = True
 
 
 @dataclass(frozen=True)
@@ -240,12 +237,10 @@ class MotionProgram:
             dt = options.sample_time
             held = np.zeros(lay.n_u) if held is None else np.asarray(held, dtype=float)
             X_next = lay.predict(X, held, known_velocity, dt)
-            nxt = lay.fill(X_next, t + dt, inputs=False, jac=EXACT)
+            nxt = lay.fill(X_next, t + dt, inputs=False, jac=True)
             phi_next = nxt.values[self._discrete].copy()
-            if EXACT:
-                Jn = nxt.jac[self._discrete]
-                A_exact = Jn @ lay.step_sensitivity(X, held, dt) / dt
-                A_exact = A_exact.toarray() if sp.issparse(A_exact) else np.asarray(A_exact)
+            A_d = nxt.jac[self._discrete] @ lay.step_sensitivity(X, held, dt) / dt
+            A_d = A_d.toarray() if sp.issparse(A_d) else np.asarray(A_d)
         fill = lay.fill(X, t, known_velocity, inputs=True)
         f0, F = fill.f0, fill.F
         nom = self._nom
@@ -257,17 +252,15 @@ class MotionProgram:
         if discrete:
             rows = self._discrete
             A = fill.A
-            if EXACT:
-                if sp.issparse(A):
-                    A = A.tolil()
-                    A[rows] = A_exact
-                    A = A.tocsc()
-                else:
-                    A[rows] = A_exact
-                fill.A = A
-                rhs[rows] = A_exact @ held
-            target = ((A @ held)[rows] + (self._decay * fill.values[rows] - phi_next)
-                      / options.sample_time)
+            if sp.issparse(A):
+                A = A.tolil()
+                A[rows] = A_d
+                A = A.tocsc()
+            else:
+                A[rows] = A_d
+            fill.A = A
+            rhs[rows] = A_d @ held
+            target = rhs[rows] + (self._decay * fill.values[rows] - phi_next) / options.sample_time
             # trust region: the correction may ask for at most TRUST [input units] of extra
             # input along the row (near a singular configuration, where |A_k| -> 0, the
             # second-order drift cannot be cancelled through the first-order channel)

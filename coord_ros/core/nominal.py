@@ -92,35 +92,10 @@ def make_goal_nominal(model, goal, gains=GoalGains()):
     and steers towards ``phi_d = clip(alpha, -0.6, 0.6)`` at ``k_h (phi_d - phi)``.
     A constant-speed unicycle only turns.
     """
-    gx, gy = float(goal[0]), float(goal[1])
-    kp, kh, vmax, bias = gains.position, gains.heading, gains.speed, gains.bias
-    kind = model.kind
-    if kind not in GOAL_MODELS:
-        raise ValueError(f'a goal nominal needs one of the models {", ".join(GOAL_MODELS)}, '
-                         f'not {kind!r}')
-    ix, iy = model.index('x'), model.index('y')
-    ith = model.index('theta') if 'theta' in model.state_names else None
+    batch = goal_batch(model, [goal], gains)      # one law, written once (in numpy)
 
     def u_nom(p, t):
-        ex, ey = gx - p[ix], gy - p[iy]
-        dist = math.hypot(ex, ey)
-        if bias:
-            turn = -bias * math.tanh(dist)
-            c, s = math.cos(turn), math.sin(turn)
-            ex, ey = c * ex - s * ey, s * ex + c * ey
-        if kind == 'single_integrator':
-            scale = kp if kp * dist <= vmax else vmax / max(dist, 1e-12)
-            return np.array([scale * ex, scale * ey])
-        alpha = wrap(math.atan2(ey, ex) - p[ith]) if dist > 1e-9 else 0.0
-        v = min(kp * dist, vmax) * max(math.cos(alpha), 0.0)
-        if kind == 'unicycle':
-            return np.array([v, kh * alpha])
-        if kind == 'constant_speed':
-            return np.array([kh * alpha])
-        # a car cannot turn on the spot: it keeps a quarter of its speed while facing away
-        v = min(kp * dist, vmax) * max(math.cos(alpha), 0.25)
-        phi = p[model.index('phi')]
-        return np.array([v, kh * (min(max(alpha, -0.6), 0.6) - phi)])
+        return batch(np.asarray(p, dtype=float)[None, :], t)[0]
     return u_nom
 
 
@@ -148,11 +123,14 @@ def make_nominal_inputs(vehicle):
 
 
 def goal_batch(model, goals, gains=GoalGains()):
-    """:func:`make_goal_nominal` for ``N`` vehicles of one model at once: ``goals`` ``(N, 2)``,
-    returns ``u_nom(X, t)`` with ``X`` ``(N, n)`` -> ``(N, m)``."""
+    """The law of :func:`make_goal_nominal` for ``N`` vehicles of one model at once: ``goals``
+    ``(N, 2)``, returns ``u_nom(X, t)`` with ``X`` ``(N, n)`` -> ``(N, m)``."""
     goals = np.asarray(goals, dtype=float)
     kp, kh, vmax, bias = gains.position, gains.heading, gains.speed, gains.bias
     kind = model.kind
+    if kind not in GOAL_MODELS:
+        raise ValueError(f'a goal nominal needs one of the models {", ".join(GOAL_MODELS)}, '
+                         f'not {kind!r}')
     ix, iy = model.index('x'), model.index('y')
     ith = model.index('theta') if 'theta' in model.state_names else None
 
