@@ -1,4 +1,4 @@
-"""Paper Sec. VI: the analytic null spaces span what the code computes (ERRATA where wrong)."""
+"""Paper Sec. VI: the analytic null spaces span what the code computes (with the corrections)."""
 import math
 
 from hypothesis import assume, given, strategies as st
@@ -29,7 +29,7 @@ def test_case_a_two_unicycles(x1, y1, t1, x2, y2, t2):
     ax, ay = x1 - x2, y1 - y2
     A1 = ax * math.cos(t1) + ay * math.sin(t1)
     A2 = ax * math.cos(t2) + ay * math.sin(t2)
-    assume(abs(A1) > 1e-2 or abs(A2) > 1e-2)        # ERRATA: rank drops when both vanish
+    assume(abs(A1) > 1e-2 or abs(A2) > 1e-2)        # corrections: rank drops when both vanish
     assume(math.hypot(ax, ay) > 0.1)
     p1, p2 = [x1, y1, t1], [x2, y2, t2]
     task = two_vehicle_task(Unicycle(), p1, Unicycle(), p2, math.hypot(ax, ay))
@@ -59,7 +59,7 @@ def test_case_b_constant_speed_and_unicycle(x1, y1, t1, x2, y2, t2, v1):
     p1, p2 = [x1, y1, t1], [x2, y2, t2]
     task = two_vehicle_task(ConstantSpeedUnicycle(v1), p1, Unicycle(), p2, math.hypot(ax, ay))
     system = centralized_system(task, p1 + p2)
-    assert np.allclose(system.b, [0, v1, 0, 0])           # ERRATA 4: four entries
+    assert np.allclose(system.b, [0, v1, 0, 0])           # corrections 4: four entries
     eq = solve_equalities(system.A, system.b)
     B = v1 * (math.cos(t1) * ax + math.sin(t1) * ay)
     kbar = np.array([v1 * math.cos(t1), v1 * math.sin(t1), 0,
@@ -83,7 +83,7 @@ def test_case_c_unicycle_and_car(x1, y1, t1, x2, y2, t2, phi2, l2):
     task = two_vehicle_task(Unicycle(), p1, Car(l2), p2, math.hypot(ax, ay))
     system = centralized_system(task, p1 + p2)
     eq = solve_equalities(system.A, system.b)
-    # ERRATA 5: basis order [x1, y1, th1, x2, y2, th2, phi2]
+    # corrections 5: basis order [x1, y1, th1, x2, y2, th2, phi2]
     K = np.array([
         [0, 0, 1, 0, 0, 0, 0],
         [0, 0, 0, 0, 0, 0, 1],

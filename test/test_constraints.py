@@ -59,7 +59,7 @@ def test_jacobians_match_finite_differences(xi, yi, ti, xj, yj, tj, phi, t):
 
 
 def test_visibility_gradient_is_the_exact_one_not_the_printed_one():
-    """ERRATA item 2: the exact gradient of cos(D)|a| - <a, b_j>, checked at one state."""
+    """corrections item 2: the exact gradient of cos(D)|a| - <a, b_j>, checked at one state."""
     c = VisibilityCone('vis', ('a', 'b'), (U, U), 0.4)
     p_i, p_j = np.array([2.0, 1.0, 0.3]), np.array([0.0, 0.5, -0.2])
     a = p_i[:2] - p_j[:2]
@@ -72,7 +72,7 @@ def test_visibility_gradient_is_the_exact_one_not_the_printed_one():
 
 
 def test_heading_codistribution_is_dtheta_i_minus_dtheta_j():
-    """ERRATA item 1: d(theta_i - theta_j - delta) = dtheta_i - dtheta_j (not theta dtheta)."""
+    """corrections item 1: d(theta_i - theta_j - delta) = dtheta_i - dtheta_j, not theta dtheta."""
     c = Heading('h', ('a', 'b'), (U, U), 0.2)
     Ji, Jj = c.compute_jacobian(np.array([0, 0, 2.0]), np.array([1, 1, -1.0]))
     assert Ji.tolist() == [[0, 0, 1.0]] and Jj.tolist() == [[0, 0, -1.0]]

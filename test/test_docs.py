@@ -59,3 +59,20 @@ def test_scenario_doc_tables_are_the_declarations():
     from coord_ros.core.constraints import REGISTRY
     for name in REGISTRY:
         assert f'| `{name}` |' in text
+
+
+def test_no_reference_leads_outside_the_repository():
+    """The paper's corrections are in docs/corrections.md; nothing cites a file users lack,
+    and every relative link of the documents exists."""
+    docs = [ROOT / 'README.md', ROOT / 'BENCHMARKS.md', *sorted((ROOT / 'docs').glob('*.md'))]
+    sources = [*ROOT.glob('coord_ros/**/*.py'), *ROOT.glob('test/*.py'),
+               *ROOT.glob('config/scenarios/*.yaml')]
+    for path in docs + sources:
+        text = path.read_text()
+        if path.name == 'test_docs.py':
+            continue
+        assert 'ERRATA' not in text and '../shared' not in text, path
+    for path in docs:
+        for target in re.findall(r'\]\(([^)#:]+)\)', path.read_text()):
+            assert (path.parent / target).exists(), (path, target)
+    assert 'corrections 1-3' in (ROOT / 'README.md').read_text()

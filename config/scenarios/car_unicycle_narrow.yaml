@@ -1,6 +1,6 @@
 # Paper Sec. VI-F: a car-like leader (wheelbase 0.5 m) on a reference trajectory and a unicycle
 # follower in an extremely narrow feasible region: distance band [1, 1.1] m and visibility
-# within 0.05 rad (cos(0.05) = 0.99875 <= <a, b>/|a|, ERRATA item 6). The barrier gain is high
+# within 0.05 rad (cos(0.05) = 0.99875 <= <a, b>/|a|, corrections item 6). The barrier gain is high
 # (alpha dt = 0.6) and the margin below (1 - cos 0.05)|a| = 1.2e-3 m, or the cone would be empty.
 name: car_unicycle_narrow
 description: >

@@ -1,9 +1,10 @@
 """The paper's Algorithm 1, as written: one null-space vector ``K_l`` at a time.
 
 For each ``l`` it asks whether some scalar ``w_l`` gives ``Omega_I (Kbar + K_l w_l) <= 0``
-on the active set, and returns the first one found. It is a heuristic (ERRATA: "Algorithm 1
-is incomplete"): with two or more active inequalities it may report "not found" where a
-combination of several ``K_l`` works, and its answer depends on the basis chosen. Use
+on the active set, and returns the first one found. It is a heuristic
+(``docs/corrections.md``: "Algorithm 1 is incomplete"): with two or more active
+inequalities it may report "not found" where a combination of several ``K_l`` works, and its
+answer depends on the basis chosen. Use
 :func:`coord_ros.core.feasibility.check` for the exact answer.
 """
 import time

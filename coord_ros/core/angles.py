@@ -1,4 +1,4 @@
-"""Angle wrapping used by heading and bearing constraints (ERRATA items 1 and 3)."""
+"""Angle wrapping used by heading and bearing constraints (corrections items 1 and 3)."""
 import math
 
 import numpy as np

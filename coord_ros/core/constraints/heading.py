@@ -1,4 +1,4 @@
-"""Heading constraints between two vehicles (paper eqs. (22)-(23), ERRATA item 1)."""
+"""Heading constraints between two vehicles (paper eqs. (22)-(23), corrections item 1)."""
 import numpy as np
 
 from coord_ros.core.angles import wrap, wrap_array
@@ -41,7 +41,7 @@ class _HeadingPair(Constraint):
 class Heading(_HeadingPair):
     """Heading offset ``Phi2 = wrap(th_i - th_j - delta) = 0`` [rad].
 
-    Codistribution ``dth_i - dth_j`` (ERRATA item 1; the paper prints ``th_i dth_i - ...``).
+    Codistribution ``dth_i - dth_j`` (corrections item 1; the paper prints ``th_i dth_i - ...``).
     """
 
     kind = EQUALITY
@@ -72,7 +72,7 @@ class Heading(_HeadingPair):
 class HeadingBand(_HeadingPair):
     """Heading band ``delta- <= wrap(th_i - th_j) <= delta+`` as two rows [rad] (eq. (23)).
 
-    Codistribution ``+-(dth_i - dth_j)`` (ERRATA item 1).
+    Codistribution ``+-(dth_i - dth_j)`` (corrections item 1).
     """
 
     kind = INEQUALITY

@@ -1,8 +1,8 @@
-"""Visibility constraints: vehicle j keeps vehicle i in view (paper eqs. (24)-(26), ERRATA 2-3).
+"""Visibility constraints: vehicle j keeps vehicle i in view (eqs. (24)-(26), corrections 2-3).
 
 ``a_ij = p_i - p_j`` points from the observer j to the target i; ``b_j = (cos th_j, sin th_j)``
 and ``c_j = (-sin th_j, cos th_j)``. Both constraints are singular at ``a_ij = 0``
-(Remark singA) and are *different* constraints (ERRATA item 3).
+(Remark singA) and are *different* constraints (corrections item 3).
 """
 import math
 
@@ -49,7 +49,7 @@ class _LineOfSight(Constraint):
 class Bearing(_LineOfSight):
     """Bearing band ``D- <= wrap(atan2(a_y, a_x) - th_j) <= D+`` as two rows [rad] (eq. (24)).
 
-    Uses ``atan2`` with wrapping (ERRATA item 3). Gradient of the bearing ``beta``:
+    Uses ``atan2`` with wrapping (corrections item 3). Gradient of the bearing ``beta``:
     ``(a_x da_y - a_y da_x) / |a|^2 - dth_j``.
     """
 
@@ -108,7 +108,7 @@ class Bearing(_LineOfSight):
 class VisibilityCone(_LineOfSight):
     """Cosine visibility cone ``g = cos(D) |a_ij| - <a_ij, b_j> <= 0`` [m] (eq. (25)).
 
-    Exact gradient (ERRATA item 2; eq. (26) as printed is wrong):
+    Exact gradient (corrections item 2; eq. (26) as printed is wrong):
     ``dg = (cos(D) a/|a| - b_j) . (dp_i - dp_j) - <a, c_j> dth_j``.
     """
 

@@ -12,7 +12,7 @@ class Car(VehicleModel):
     """Car-like vehicle: state ``(x, y, theta, phi)``, inputs ``(v, steer_rate)``.
 
     ``x' = v cos th, y' = v sin th, th' = v tan(phi) / l, phi' = steer_rate`` with wheelbase
-    ``l`` [m]. Codistribution (paper, after eq. (32), checked in ERRATA): the front-wheel no-slip
+    ``l`` [m]. Codistribution (paper, after eq. (32), right as printed): the front-wheel no-slip
     covector ``sin(th+phi) dx - cos(th+phi) dy - l cos(phi) dth`` and the rear-wheel one
     ``sin th dx - cos th dy``, ``T_K = 0``. Singular at ``phi = +-pi/2``.
     """
