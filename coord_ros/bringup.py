@@ -110,8 +110,9 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
     specs.append(NodeSpec('monitor', '/coord', 'monitor', {
         'scenario_file': path, 'rate_hz': min(rate, 100.0), 'lockstep': bool(lockstep),
         'dt': float(scenario.dt), 'time_origin': float(time_origin)}))
-    if lockstep:                        # every node's clock follows /clock
-        for spec in specs:
+    for spec in specs:
+        spec.parameters['autostart'] = False        # activated together (activate_graph)
+        if lockstep:                    # every node's clock follows /clock
             spec.parameters['use_sim_time'] = True
     return specs
 
@@ -197,7 +198,7 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     from coord_ros.nodes.supervisor import Supervisor
 
     duration = scenario.duration if duration is None else float(duration)
-    specs = node_specs(scenario, scenario_path, lockstep, rate_hz, time.time(), faults)
+    specs = node_specs(scenario, scenario_path, lockstep, rate_hz, faults=faults)
     tmp = tempfile.TemporaryDirectory(prefix='coord_bringup_')
     params_file = write_params(specs, Path(tmp.name) / 'params.yaml')
     if startup_timeout is None:         # a Python node process takes ~0.5 s of CPU to start
@@ -234,18 +235,18 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
             f'{"lock-step" if lockstep else "free-running"}, domain '
             f'{env.get("ROS_DOMAIN_ID", "0")}{", recording to " + str(record) if record else ""}')
         start = time.monotonic()
-        while not supervisor.ready(specs):
-            time.sleep(0.05)
+
+        def waiting():
+            time.sleep(0.02)
             _check_children(children, result)
-            if result.problems or stop['signal']:
-                break
-            if time.monotonic() - start > startup_timeout:
-                result.problems.append(f'the graph did not come up within {startup_timeout} s')
-                break
+            return bool(result.problems) or stop['signal'] is not None
+        problem = activate_graph(supervisor, specs, lockstep, waiting, start + startup_timeout)
+        if problem:
+            result.problems.append(problem)
         t0 = time.monotonic()
         if not result.problems and stop['signal'] is None:
             supervisor.start()
-            log(f'coord bringup: graph up after {t0 - start:.1f} s; running')
+            log(f'coord bringup: graph up and active after {t0 - start:.1f} s; running')
         while not result.problems and stop['signal'] is None and not supervisor.done():
             time.sleep(0.005)
             supervisor.tick()
@@ -318,6 +319,46 @@ def judge(scenario, result, lockstep):
                                 f'the {"lock-step" if lockstep else "free-running"} '
                                 f'tolerance {tol[c.kind]:g}')
     return problems
+
+
+def activate_graph(supervisor, specs, lockstep, waiting, deadline):
+    """Bring every node of ``specs`` up through its lifecycle, together: wait for their
+    lifecycle services, configure them all, wait until the graph (and the recorder) is
+    matched, then (free-running) give every node the same ``time_origin`` and activate the
+    monitor and followers, then the vehicles. Nothing moves before its activation, so the
+    first recorded state of every vehicle is its initial state.
+
+    ``waiting()`` sleeps a little and returns True to give up (a child died, a signal);
+    returns a problem (one line) or None."""
+    def until(condition, what):
+        while not condition():
+            if waiting():
+                return 'stopped during start-up'
+            if time.monotonic() > deadline:
+                return f'{what} within the start-up timeout'
+        return None
+    problem = until(lambda: supervisor.services_up(specs),
+                    'the nodes did not offer their lifecycle services')
+    if problem:
+        return problem
+    failed = supervisor.transition(specs, 'configure')
+    if failed:
+        return (f'configure failed on {", ".join(failed)} (its log says why; '
+                'the others stay unconfigured)')
+    problem = until(lambda: supervisor.ready(specs), 'the graph was not matched')
+    if problem:
+        waits = supervisor.unmatched(specs)
+        return problem + (f' ({"; ".join(waits[:4])})' if waits else '')
+    if not lockstep:                       # one t = 0 for references and the monitor
+        failed = supervisor.set_parameter(specs, 'time_origin', time.time())
+        if failed:
+            return f'time_origin refused by {", ".join(failed)}'
+    for group in ([s for s in specs if s.kind != 'vehicle'],
+                  [s for s in specs if s.kind == 'vehicle']):
+        failed = supervisor.transition(group, 'activate')
+        if failed:
+            return f'activate failed on {", ".join(failed)} (its log says why)'
+    return None
 
 
 def _make_executor(kind):

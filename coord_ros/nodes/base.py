@@ -8,18 +8,24 @@ third of a lock-step run's time (BENCHMARKS.md). Tools on the other end (``ros2 
 ``ros2 bag record``) still report an incompatible QoS on their side. Pass ``event_callbacks``
 to get handlers for one endpoint.
 """
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
+from rclpy.timer import Timer
+
+from coord_ros.core.errors import CoordError
 
 #: state, command, clock and constraint topics: reliable, deep enough for a burst of steps
 STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 
 
-class CoordNode(Node):
-    """An rclpy ``Node`` whose endpoints have no default event handlers, and whose parameters
-    are either read-only or applied live (:meth:`apply_live`)."""
+class _CoordEndpoints:
+    """Endpoints without default event handlers; parameters read-only or live."""
 
     def apply_live(self, appliers):
         """Apply the parameters ``appliers`` names (name -> ``fn(value)``) when they are set
@@ -60,3 +66,165 @@ def require_sim_time(node):
     if not node.get_parameter('use_sim_time').value:
         node.set_parameters([Parameter('use_sim_time', value=True)])
         node.get_logger().info('lockstep: use_sim_time set to true')
+
+
+class CoordNode(_CoordEndpoints, Node):
+    """An rclpy ``Node`` whose endpoints have no default event handlers, and whose parameters
+    are either read-only or applied live (:meth:`apply_live`)."""
+
+
+class ManagedNode(_CoordEndpoints, LifecycleNode):
+    """A managed (lifecycle) coord node, the REP-2002 / ``rclpy.lifecycle`` state machine:
+
+    * constructing it declares its parameters (``ros2 param`` works while unconfigured);
+    * **configure** reads the scenario and parameters and creates its publishers and
+      subscriptions (:meth:`setup`); a bad scenario or parameter fails the transition with
+      the reason in the log, and the node stays unconfigured;
+    * **activate** starts it (:meth:`start`: integrating, commanding, publishing);
+    * **deactivate** holds it (:meth:`hold`); **cleanup** and **shutdown** release what
+      configure created (:meth:`release`).
+
+    With ``autostart: true`` (the default, for ``ros2 run``) the node configures and
+    activates itself at once and a failed configure raises :class:`CoordError`;
+    ``coord bringup`` and the launch file start it with ``autostart: false`` and drive the
+    transitions themselves (``ros2 lifecycle set`` does the same by hand).
+    """
+
+    def __init__(self, name, **kwargs):
+        super().__init__(name, **kwargs)
+        from coord_ros.nodes.params import declare
+        self.autostart = declare(
+            self, 'autostart', True, 'configure and activate at start (ros2 run); false: wait '
+            'unconfigured for ros2 lifecycle set / coord bringup / the launch file',
+            read_only=True)
+        self.active = False
+        self.configure_error = None
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._owned = None             # the entities setup() created (released on cleanup)
+
+    def maybe_autostart(self):
+        """Configure and activate now if ``autostart`` (call at the end of ``__init__``)."""
+        if not self.autostart:
+            self.get_logger().info('unconfigured: waiting for configure (autostart: false)')
+            return
+        if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+            raise CoordError(self.configure_error or 'configure failed')
+        if self.trigger_activate() != TransitionCallbackReturn.SUCCESS:
+            raise CoordError('activate failed')
+
+    # what subclasses implement ------------------------------------------------------------
+    def setup(self):
+        """Configure: read the scenario, build the core objects, create the endpoints."""
+
+    def start(self):
+        """Activate: start timers, integrating, commanding."""
+
+    def hold(self):
+        """Deactivate: stop moving/commanding (the endpoints stay)."""
+
+    # lifecycle callbacks ------------------------------------------------------------------
+    def on_configure(self, state):
+        self._owned = []
+        try:
+            self.setup()
+        except Exception as exc:        # a bad scenario or parameter: report, stay unconfigured
+            self.configure_error = str(exc)
+            self.get_logger().error(f'configure failed: {exc}')
+            self.release()
+            return TransitionCallbackReturn.FAILURE
+        self.configure_error = None
+        self._links_timer = None
+        if not self.autostart:
+            self._report_links_while_inactive()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state):
+        self._stop_links()
+        self.active = True
+        self.start()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state):
+        self.active = False
+        self.hold()
+        self._report_links_while_inactive()
+        return TransitionCallbackReturn.SUCCESS
+
+    # links: what a starter waits for ---------------------------------------------------------
+    def links(self):
+        """``{topic: matched subscriptions}`` of this node's publishers (the middleware's own
+        count of readers each writer will deliver to)."""
+        out = {}
+        for pub in self.publishers:
+            if pub is not getattr(self, '_links_pub', None) and not pub.topic_name.startswith(
+                    ('/rosout', '/parameter_events')) and 'transition_event' not in pub.topic_name:
+                out[pub.topic_name] = pub.get_subscription_count()
+        return out
+
+    def _report_links_while_inactive(self):
+        """Inactive: publish :meth:`links` on ``/diagnostics`` at 5 Hz, so that a starter
+        (``coord bringup``, the launch file's manager) activates the graph only once every
+        writer has matched its readers; a graph that one process sees is not yet matched in
+        another, and a vehicle's first states would be lost to a late reader."""
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+        from coord_ros.nodes.diagnostics import status_array
+        if getattr(self, '_links_pub', None) is None:
+            self._links_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        name = f'coord_ros/lifecycle{self.get_fully_qualified_name()}'
+
+        def report():
+            self._links_pub.publish(status_array(
+                self.get_clock().now().nanoseconds, name, self.get_name(),
+                DiagnosticStatus.OK, 'inactive: configured, waiting for activate',
+                self.links()))
+        report()
+        # on the steady clock: a lock-step node's own clock (/clock) stands still until the run
+        self._links_timer = self.create_timer(0.2, report, clock=self._steady)
+
+    def _stop_links(self):
+        if getattr(self, '_links_timer', None) is not None:
+            self.destroy_timer(self._links_timer)
+            self._links_timer = None
+
+    def on_cleanup(self, state):
+        self.release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state):
+        if self.active:
+            self.active = False
+            self.hold()
+        self.release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state):
+        self.active = False
+        self.release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def release(self):
+        """Destroy every publisher, subscription and timer that :meth:`setup` (or
+        :meth:`start`) created."""
+        for entity in reversed(self._owned or []):
+            if isinstance(entity, Publisher):
+                self.destroy_publisher(entity)
+            elif isinstance(entity, Subscription):
+                self.destroy_subscription(entity)
+            elif isinstance(entity, Timer):
+                self.destroy_timer(entity)
+        self._owned = None
+        self._links_pub = self._links_timer = None
+
+    def _own(self, entity):
+        if getattr(self, '_owned', None) is not None:
+            self._owned.append(entity)
+        return entity
+
+    def create_publisher(self, *args, **kwargs):
+        return self._own(super().create_publisher(*args, **kwargs))
+
+    def create_subscription(self, *args, **kwargs):
+        return self._own(super().create_subscription(*args, **kwargs))
+
+    def create_timer(self, *args, **kwargs):
+        return self._own(super().create_timer(*args, **kwargs))

@@ -10,6 +10,7 @@ LEVELS = {
     'failed': DiagnosticStatus.ERROR,
     'leader stale': DiagnosticStatus.STALE,
     'waiting': DiagnosticStatus.STALE,
+    'inactive': DiagnosticStatus.STALE,
 }
 
 

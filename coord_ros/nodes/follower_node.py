@@ -20,14 +20,14 @@ from sensor_msgs.msg import JointState
 from coord_ros.core.errors import CoordError
 from coord_ros.core.leader_follower import make_follower_step
 from coord_ros.nodes import conversions as cv
-from coord_ros.nodes.base import CoordNode, require_sim_time, STATE_QOS
+from coord_ros.nodes.base import ManagedNode, require_sim_time, STATE_QOS
 from coord_ros.nodes.diagnostics import LEVELS, status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
 from coord_ros.paths import load as load_scenario
 
 
-class FollowerNode(CoordNode):
+class FollowerNode(ManagedNode):
     """One follower's controller: leader state + own state in, command out."""
 
     def __init__(self, vehicle_id=None, scenario_file=None, **kwargs):
@@ -67,15 +67,29 @@ class FollowerNode(CoordNode):
                                           read_only=True))
         self._delayed = collections.deque()
         self.dropped = 0
+        self.scenario_file = path
+        self.dt = declare(self, 'dt', 0.0, "lock-step period [s] (0: the scenario's dt)",
+                          low=0.0, high=10.0, read_only=True)
+        self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
+                                   't = 0 for time-varying constraints, read at activation '
+                                   '(0: the moment of activation)', low=0.0)
+        self.timer = None
+        self.apply_live({
+            'rate_hz': self._set_rate,
+            'leader_timeout': lambda v: setattr(self, 'leader_timeout', float(v)),
+            'diagnostics_period': lambda v: setattr(self, 'diag_period', float(v)),
+            'time_origin': lambda v: setattr(self, 'time_origin', float(v)),
+        })
+        self.maybe_autostart()
+
+    # lifecycle -----------------------------------------------------------------------------
+    def setup(self):
+        """Configure: the scenario, this follower's step (Theorem 3), the endpoints."""
+        path = self.scenario_file
         if not path:
             raise CoordError('parameter scenario_file is required')
         scenario = load_scenario(path)
-        self.dt = declare(self, 'dt', scenario.dt, 'lock-step period [s] (default: the '
-                          "scenario's dt)", low=1e-6, high=10.0, read_only=True)
-        self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
-                                   't = 0 for time-varying constraints (0: the first tick)',
-                                   low=0.0, read_only=True)
-        self.t0_ns = None
+        self.dt = self.dt or scenario.dt
         task = scenario.task
         if self.vid not in task.by_id:
             raise CoordError(f'vehicle {self.vid!r} is not in {path} '
@@ -90,6 +104,7 @@ class FollowerNode(CoordNode):
         self.step = make_follower_step(task, self.vid, scenario.options, scenario.gains)
         self.safe_u = np.clip(np.zeros(self.model.n_inputs), vehicle.input_lower,
                               vehicle.input_upper)
+        self.t0_ns = None
         self.own = None                # (p, pdot, stamp)
         self.lead = None               # (p, pdot, stamp, receive time)
         self.commanded_stamp = None
@@ -104,23 +119,35 @@ class FollowerNode(CoordNode):
                                  else self.on_leader, STATE_QOS)
         self.create_subscription(JointState, 'lockstep/next_state' if self.lockstep else 'state',
                                  self.on_own, STATE_QOS)
-        # the conventional command where one exists (cmd_vel), the generic one otherwise
+        # the conventional command where one exists (cmd_vel), the generic one otherwise;
+        # stamped in the body frame (REP 105)
+        self.cmd_frame = f'{self.vid}/base_link'
         self.pub_twist = (self.create_publisher(TwistStamped, 'cmd_vel', STATE_QOS)
                           if cv.has_twist_command(self.model) else None)
         self.pub_inputs = (None if self.pub_twist is not None else
                            self.create_publisher(JointState, 'cmd_inputs', STATE_QOS))
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.timer = (None if self.lockstep else
-                      self.rate_timer(None, self.rate, self.on_timer))
-        self.apply_live({
-            'rate_hz': self._set_rate,
-            'leader_timeout': lambda v: setattr(self, 'leader_timeout', float(v)),
-            'diagnostics_period': lambda v: setattr(self, 'diag_period', float(v)),
-        })
+
+    def start(self):
+        """Activate: compute and command (free-running: the timer watches the leader)."""
+        self.t0_ns = None
+        self.lead = None               # what arrived while inactive is old
+        if not self.lockstep:
+            self.timer = self.rate_timer(None, self.rate, self.on_timer)
+
+    def hold(self):
+        """Deactivate: stop computing, command the safe inputs once (the vehicle holds them
+        until its own cmd_timeout)."""
+        if self.timer is not None:
+            self.destroy_timer(self.timer)
+            self.timer = None
+        self._send(self.safe_u, self.get_clock().now().nanoseconds)
+        self._report('inactive', 'deactivated: commanding the safe inputs',
+                     self.get_clock().now().nanoseconds)
 
     def _set_rate(self, value):
         self.rate = float(value)
-        if not self.lockstep:
+        if not self.lockstep and self.timer is not None:
             self.timer = self.rate_timer(self.timer, self.rate, self.on_timer)
 
     # inputs ------------------------------------------------------------------------------
@@ -155,6 +182,8 @@ class FollowerNode(CoordNode):
                 return self._lockstep_try() if stamp == self.lead[2] else None
             return self._reject('leader', f'out-of-order stamp {stamp} <= {self.lead[2]}')
         self.lead = (p, pdot, stamp, time.monotonic())
+        if not self.active:
+            return
         if self.lockstep:
             self._lockstep_try()
         elif self.trigger == 'leader' and self.own is not None:
@@ -170,7 +199,7 @@ class FollowerNode(CoordNode):
                 return None
             return self._reject('own', f'out-of-order stamp {stamp} <= {self.own[2]}')
         self.own = (p, pdot, stamp)
-        if self.lockstep:
+        if self.lockstep and self.active:
             self._lockstep_try()
 
     def _reject(self, which, exc):
@@ -229,12 +258,13 @@ class FollowerNode(CoordNode):
 
     def _send(self, u, stamp):
         if self.pub_twist is not None:
-            self.pub_twist.publish(cv.twist_message(self.model, u, stamp))
+            self.pub_twist.publish(cv.twist_message(self.model, u, stamp, self.cmd_frame))
         else:
             self.pub_inputs.publish(cv.inputs_message(self.model, u, stamp))
 
     def _report(self, status, reason, stamp, motion=None):
-        self.counts[status] = self.counts.get(status, 0) + (status != 'waiting')
+        self.counts[status] = self.counts.get(status, 0) + (status not in ('waiting',
+                                                                            'inactive'))
         changed = status != self.status
         self.status, self.reason = status, reason
         now = time.monotonic()

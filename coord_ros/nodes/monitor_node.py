@@ -21,14 +21,14 @@ from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.errors import CoordError
 from coord_ros.core.layout import RowLayout
 from coord_ros.nodes import conversions as cv
-from coord_ros.nodes.base import CoordNode, require_sim_time, STATE_QOS
+from coord_ros.nodes.base import ManagedNode, require_sim_time, STATE_QOS
 from coord_ros.nodes.diagnostics import status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
 from coord_ros.paths import load as load_scenario
 
 
-class MonitorNode(CoordNode):
+class MonitorNode(ManagedNode):
     """Every constraint's value and margin, from every vehicle's ``state``."""
 
     def __init__(self, scenario_file=None, **kwargs):
@@ -48,7 +48,24 @@ class MonitorNode(CoordNode):
             require_sim_time(self)
         self.frame_id = declare(self, 'frame_id', 'map', 'frame of the markers')
         self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
-                                   't = 0 (as given to the vehicles)', low=0.0, read_only=True)
+                                   't = 0 (as given to the vehicles), read at activation',
+                                   low=0.0)
+        self.scenario_file = path
+        self.timer = self.marker_timer = None
+        self.apply_live({
+            'rate_hz': self._set_rate,
+            'markers_rate_hz': self._set_marker_rate,
+            'equality_tolerance': lambda v: setattr(self, 'eq_tol', float(v)),
+            'inequality_tolerance': lambda v: setattr(self, 'ineq_tol', float(v)),
+            'frame_id': lambda v: setattr(self, 'frame_id', str(v)),
+            'time_origin': lambda v: setattr(self, 'time_origin', float(v)),
+        })
+        self.maybe_autostart()
+
+    # lifecycle -----------------------------------------------------------------------------
+    def setup(self):
+        """Configure: the scenario's compiled row layout and the endpoints."""
+        path = self.scenario_file
         if not path:
             raise CoordError('parameter scenario_file is required')
         self.scenario = load_scenario(path)
@@ -80,26 +97,30 @@ class MonitorNode(CoordNode):
         self.pub = self.create_publisher(JointState, 'constraints', STATE_QOS)
         self.pub_markers = self.create_publisher(MarkerArray, 'markers', 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.timer = (None if self.lockstep else
-                      self.rate_timer(None, self.rate, self.evaluate))
+
+    def start(self):
+        """Activate: evaluate (free-running: on the timer) and draw markers."""
+        if not self.lockstep:
+            self.timer = self.rate_timer(None, self.rate, self.evaluate)
         self.marker_timer = self.rate_timer(None, self.marker_rate, self.publish_markers)
-        self.apply_live({
-            'rate_hz': self._set_rate,
-            'markers_rate_hz': self._set_marker_rate,
-            'equality_tolerance': lambda v: setattr(self, 'eq_tol', float(v)),
-            'inequality_tolerance': lambda v: setattr(self, 'ineq_tol', float(v)),
-            'frame_id': lambda v: setattr(self, 'frame_id', str(v)),
-        })
+
+    def hold(self):
+        """Deactivate: stop evaluating and drawing."""
+        for timer in (self.timer, self.marker_timer):
+            if timer is not None:
+                self.destroy_timer(timer)
+        self.timer = self.marker_timer = None
 
     def _set_rate(self, value):
         self.rate = float(value)
-        if not self.lockstep:
+        if not self.lockstep and self.active:
             self.timer = self.rate_timer(self.timer, self.rate, self.evaluate)
 
     def _set_marker_rate(self, value):
         self.marker_rate = float(value)
-        self.marker_timer = self.rate_timer(self.marker_timer, self.marker_rate,
-                                            self.publish_markers)
+        if self.active:
+            self.marker_timer = self.rate_timer(self.marker_timer, self.marker_rate,
+                                                self.publish_markers)
 
     def on_state(self, vid, msg):
         try:

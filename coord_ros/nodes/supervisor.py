@@ -71,6 +71,8 @@ class Supervisor(CoordNode):
         self._per_step = {}             # vid -> {status: steps}, since start
         self._followers = [v.id for v in self.task.vehicles if v.leader is not None]
         self._tallied = 0
+        self._lifecycle_clients = {}
+        self._links = {}                # fqn -> {topic: matched readers}, while inactive
         # a step is complete when the monitor has evaluated every vehicle's committed state
         # of it: one message a step instead of one per vehicle
         self.create_subscription(JointState, '/coord/constraints', self.on_constraints,
@@ -87,6 +89,50 @@ class Supervisor(CoordNode):
         if self.lockstep:
             return int(round(self.k * self.dt * 1e9))
         return time.time_ns()
+
+    # lifecycle -----------------------------------------------------------------------------
+    def _client(self, srv_type, name):
+        key = (srv_type, name)
+        if key not in self._lifecycle_clients:
+            self._lifecycle_clients[key] = self.create_client(srv_type, name)
+        return self._lifecycle_clients[key]
+
+    def services_up(self, specs):
+        """Whether every node of ``specs`` offers its lifecycle ``change_state`` service."""
+        from lifecycle_msgs.srv import ChangeState
+        return all(self._client(ChangeState, f'{s.fqn}/change_state').service_is_ready()
+                   for s in specs)
+
+    def _call_all(self, requests, timeout):
+        """Send ``[(spec, client, request)]`` at once; ``{fqn: response or None}``."""
+        futures = [(s, c.call_async(r)) for s, c, r in requests]
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and not all(f.done() for _, f in futures):
+            time.sleep(0.002)
+        return {s.fqn: (f.result() if f.done() else None) for s, f in futures}
+
+    def transition(self, specs, label, timeout=30.0):
+        """Take every node of ``specs`` through the lifecycle transition ``label``
+        (``configure``, ``activate``...), all at once; the names of those that failed."""
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState
+        requests = []
+        for spec in specs:
+            req = ChangeState.Request(transition=Transition(label=label))
+            requests.append((spec, self._client(ChangeState, f'{spec.fqn}/change_state'), req))
+        answers = self._call_all(requests, timeout)
+        return [fqn for fqn, resp in answers.items() if resp is None or not resp.success]
+
+    def set_parameter(self, specs, name, value, timeout=10.0):
+        """Set one parameter on every node of ``specs``; the names of those that refused."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+        msg = Parameter(name, value=value).to_parameter_msg()
+        requests = [(spec, self._client(SetParameters, f'{spec.fqn}/set_parameters'),
+                     SetParameters.Request(parameters=[msg])) for spec in specs]
+        answers = self._call_all(requests, timeout)
+        return [fqn for fqn, resp in answers.items()
+                if resp is None or not all(r.successful for r in resp.results)]
 
     # graph readiness ---------------------------------------------------------------------
     def ready(self, specs):
@@ -109,12 +155,32 @@ class Supervisor(CoordNode):
         # lock-step: every node's clock (use_sim_time) listens to /clock
         if self.lockstep and self.count_subscribers('/clock') < len(specs):
             return False
-        if not self.lockstep and self.monitor_messages == 0:
-            return False                # the monitor is not yet reading every vehicle
-        if not self.lockstep and any(self._latest.get(v, 'waiting') == 'waiting'
-                                     for v in self._followers):
-            return False                # a follower has not yet computed from its leader
-        return self.count_publishers('/coord/constraints') >= 1
+        if self.count_publishers('/coord/constraints') < 1:
+            return False
+        return self.matched(specs)
+
+    def matched(self, specs):
+        """Whether every configured node's writers have matched every reader of their topics
+        that this process sees (from the links each reports while inactive, see
+        :meth:`~coord_ros.nodes.base.ManagedNode.links`), and ``/clock`` every node."""
+        return not self.unmatched(specs)
+
+    def unmatched(self, specs):
+        """What :meth:`matched` still waits for, one phrase each."""
+        out = []
+        for spec in specs:
+            links = self._links.get(spec.fqn)
+            if links is None:
+                out.append(f'{spec.fqn}: no report while inactive')
+                continue
+            for topic, count in links.items():
+                readers = self.count_subscribers(topic)
+                if count < readers:
+                    out.append(f'{spec.fqn}: {topic} matched {count} of {readers} readers')
+        if self.lockstep and self.pub_clock.get_subscription_count() < len(specs):
+            out.append(f'/clock matched {self.pub_clock.get_subscription_count()} of '
+                       f'{len(specs)} nodes')
+        return out
 
     # stepping ----------------------------------------------------------------------------
     def start(self):
@@ -198,6 +264,10 @@ class Supervisor(CoordNode):
         if self.stopped:                # shutting down: a follower outliving its leader's
             return                      # process would report it stale
         for status in msg.status:
+            if status.name.startswith('coord_ros/lifecycle/'):
+                self._links[status.name[len('coord_ros/lifecycle'):]] = {
+                    kv.key: int(kv.value) for kv in status.values}
+                continue
             if not status.name.endswith('/follower'):
                 continue
             vid = status.name.split('/')[1]

@@ -31,13 +31,13 @@ from coord_ros.core.models import make_model, REGISTRY as MODELS
 from coord_ros.core.motion import MotionOptions
 from coord_ros.core.task import LEADER_FOLLOWER, Task, Vehicle
 from coord_ros.nodes import conversions as cv
-from coord_ros.nodes.base import CoordNode, require_sim_time, STATE_QOS
+from coord_ros.nodes.base import ManagedNode, require_sim_time, STATE_QOS
 from coord_ros.nodes.diagnostics import status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
 
 
-class VehicleNode(CoordNode):
+class VehicleNode(ManagedNode):
     """One vehicle: parameters in, ``state``/``odom`` out, commands in."""
 
     def __init__(self, vehicle_id=None, **kwargs):
@@ -94,8 +94,8 @@ class VehicleNode(CoordNode):
         self.dt = declare(self, 'dt', 0.01, 'lock-step period [s]', low=1e-6, high=10.0,
                           read_only=True)
         self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
-                                   't = 0 for references (0: the first tick)', low=0.0,
-                                   read_only=True)
+                                   't = 0 for references, read at activation (0: the moment '
+                                   'of activation)', low=0.0)
         self.cmd_timeout = declare(self, 'cmd_timeout', max(0.5, 50.0 / self.rate),
                                    'free-running: without a fresh command for this long [s] '
                                    'the vehicle applies its safe input (stop; a constant-speed '
@@ -109,7 +109,17 @@ class VehicleNode(CoordNode):
             'frame_id': lambda v: setattr(self, 'frame_id', str(v)),
             'child_frame_id': lambda v: setattr(self, 'child_frame_id', str(v)),
             'rate_hz': self._set_rate,
+            'time_origin': lambda v: setattr(self, 'time_origin', float(v)),
         })
+        self._declared = (initial, reference, lower, upper)
+        self.timer = None
+        self._tick_handle = None
+        self.maybe_autostart()
+
+    # lifecycle -----------------------------------------------------------------------------
+    def setup(self):
+        """Configure: the initial state, bounds, a root's reference step, the endpoints."""
+        initial, reference, lower, upper = self._declared
         self.p = self.model.check_state(initial or np.zeros(self.model.n_states),
                                         'initial_state')
         lower = lower or [-np.inf] * self.model.n_inputs
@@ -151,6 +161,11 @@ class VehicleNode(CoordNode):
             self.p_next = None
             self.u_early = None
             require_sim_time(self)
+
+    def start(self):
+        """Activate: integrate and publish from the state held (the initial state after
+        configure), on the free-running timer or on each /clock tick."""
+        if self.lockstep:
             # the node's clock follows /clock (use_sim_time): each tick is a forward jump of
             # it, so no second /clock subscription is needed
             self._tick_handle = self.get_clock().create_jump_callback(
@@ -160,7 +175,19 @@ class VehicleNode(CoordNode):
         else:
             self.t0_ns = None
             self.last_ns = None
+            self.last_cmd_ns = None
             self.timer = self.rate_timer(None, self.rate, self.on_timer)
+
+    def hold(self):
+        """Deactivate: stop integrating where the vehicle is and drop the command; it stays
+        there (and silent) until activated again."""
+        if self._tick_handle is not None:
+            self._tick_handle.unregister()
+            self._tick_handle = None
+        if self.timer is not None:
+            self.destroy_timer(self.timer)
+            self.timer = None
+        self.u = self.safe_u.copy()
 
     # construction ------------------------------------------------------------------------
     def _make_model(self, kind, numbers, generic):
@@ -201,8 +228,8 @@ class VehicleNode(CoordNode):
         self._command(u, stamp)
 
     def _command(self, u, stamp):
-        if self.root_step is not None:
-            return                    # a root follows its reference
+        if self.root_step is not None or not self.active:
+            return                    # a root follows its reference; inactive: holds
         u = np.clip(u, self.lower, self.upper)
         if not self.lockstep:
             self.u = u
@@ -295,7 +322,7 @@ class VehicleNode(CoordNode):
         """``rate_hz`` live: the free-running timer at the new rate (it integrates the time
         that actually passed, so the motion does not depend on it)."""
         self.rate = float(value)
-        if not self.lockstep:
+        if not self.lockstep and self.timer is not None:
             self.timer = self.rate_timer(self.timer, self.rate, self.on_timer)
 
     def on_tick(self, now_ns):

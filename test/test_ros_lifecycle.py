@@ -1,0 +1,172 @@
+"""Managed start (issue 9, part 1): vehicle, follower and monitor are lifecycle nodes; nothing
+moves or commands before activation; a bad configure leaves the node unconfigured and says
+why; ``coord bringup`` activates the graph together so the first recorded state of every
+vehicle is its initial state, also beside two busy processes. In-process nodes run on one
+LeanExecutor in a private domain, localhost only."""
+import multiprocessing
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from coord_ros.nodes.executor import LeanExecutor  # noqa: E402
+from ros_helpers import (private_context, private_domain, SCEN, start_bringup, stop,  # noqa
+                         wait_no_processes)
+
+SCENARIO = str(SCEN / 'three_unicycles_leader_follower.yaml')
+
+
+@pytest.fixture()
+def rig():
+    context = private_context(13)
+    nodes, executor = [], LeanExecutor(context=context)
+
+    def add(node):
+        nodes.append(node)
+        executor.add_node(node)
+        return node
+    yield context, add, executor
+    executor.shutdown()
+    for node in nodes:
+        node.destroy_node()
+    rclpy.shutdown(context=context)
+
+
+def spin(executor, seconds, until=None):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.005)
+        if until is not None and until():
+            return True
+    return until is None
+
+
+def change(executor, probe, fqn, label):
+    """``ros2 lifecycle set fqn label`` through the node's change_state service."""
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState, GetState
+    client = probe.create_client(ChangeState, f'{fqn}/change_state')
+    assert spin(executor, 10.0, client.service_is_ready)
+    future = client.call_async(ChangeState.Request(transition=Transition(label=label)))
+    assert spin(executor, 10.0, future.done)
+    getter = probe.create_client(GetState, f'{fqn}/get_state')
+    assert spin(executor, 10.0, getter.service_is_ready)
+    state = getter.call_async(GetState.Request())
+    assert spin(executor, 10.0, state.done)
+    return future.result().success, state.result().current_state.label
+
+
+def test_a_vehicle_moves_only_while_active(rig):
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from coord_ros.nodes.vehicle_node import VehicleNode
+    context, add, executor = rig
+    vehicle = add(VehicleNode(namespace='/rover', context=context, parameter_overrides=[
+        Parameter('autostart', value=False), Parameter('initial_state', value=[1.0, 2.0, 0.5]),
+        Parameter('cmd_timeout', value=0.0)]))
+    probe = add(rclpy.create_node('probe', context=context))
+    states = []
+    probe.create_subscription(JointState, '/rover/state',
+                              lambda m: states.append(np.array(m.position)), 10)
+    cmd = probe.create_publisher(JointState, '/rover/cmd_inputs', 10)
+    spin(executor, 1.0)
+    assert states == [] and probe.count_publishers('/rover/state') == 0   # unconfigured
+    assert change(executor, probe, '/rover/vehicle', 'configure') == (True, 'inactive')
+    assert spin(executor, 5.0, lambda: probe.count_publishers('/rover/state') == 1)
+    for _ in range(5):
+        cmd.publish(JointState(name=['v', 'omega'], position=[1.0, 0.0]))
+    spin(executor, 0.5)
+    assert states == []                              # inactive: silent, takes no command
+    assert change(executor, probe, '/rover/vehicle', 'activate') == (True, 'active')
+    assert spin(executor, 5.0, lambda: len(states) > 3)
+    assert np.allclose(states[0], [1.0, 2.0, 0.5])    # the first state is the initial state
+    assert np.allclose(states[-1], states[0])         # no command yet: it stays
+    for _ in range(30):
+        cmd.publish(JointState(name=['v', 'omega'], position=[1.0, 0.0]))
+        spin(executor, 0.01)
+    spin(executor, 0.2)
+    moved = states[-1].copy()
+    assert moved[0] > 1.1                             # commanded along x
+    assert change(executor, probe, '/rover/vehicle', 'deactivate') == (True, 'inactive')
+    n = len(states)
+    spin(executor, 0.5)
+    assert len(states) <= n + 1                       # at most one in flight, then silent
+    assert change(executor, probe, '/rover/vehicle', 'activate') == (True, 'active')
+    assert spin(executor, 5.0, lambda: len(states) > n + 3)
+    # held where it was, and the paused time was not integrated (no command since)
+    assert abs(states[-1][0] - states[n][0]) < 1e-9
+    assert change(executor, probe, '/rover/vehicle', 'deactivate')[1] == 'inactive'
+    assert change(executor, probe, '/rover/vehicle', 'cleanup') == (True, 'unconfigured')
+    assert spin(executor, 5.0, lambda: probe.count_publishers('/rover/state') == 0)
+    assert vehicle.active is False
+
+
+def test_a_bad_scenario_fails_configure_and_says_why(rig):
+    from rclpy.parameter import Parameter
+    from coord_ros.nodes.follower_node import FollowerNode
+    context, add, executor = rig
+    node = add(FollowerNode(namespace='/ghost', context=context, parameter_overrides=[
+        Parameter('autostart', value=False), Parameter('scenario_file', value=SCENARIO)]))
+    probe = add(rclpy.create_node('probe', context=context))
+    assert change(executor, probe, '/ghost/follower', 'configure') == (False, 'unconfigured')
+    assert "'ghost' is not in" in node.configure_error
+    assert probe.count_publishers('/ghost/cmd_vel') == 0
+
+
+def test_autostart_false_waits_and_activation_reads_time_origin(rig):
+    from rclpy.parameter import Parameter
+    from coord_ros.nodes.monitor_node import MonitorNode
+    context, add, executor = rig
+    monitor = add(MonitorNode(namespace='/coord', context=context, parameter_overrides=[
+        Parameter('autostart', value=False), Parameter('scenario_file', value=SCENARIO)]))
+    probe = add(rclpy.create_node('probe', context=context))
+    assert change(executor, probe, '/coord/monitor', 'configure') == (True, 'inactive')
+    assert monitor.timer is None                      # configured, not evaluating
+    monitor.set_parameters([Parameter('time_origin', value=123.5)])
+    assert change(executor, probe, '/coord/monitor', 'activate') == (True, 'active')
+    assert monitor.timer is not None and monitor.time_origin == 123.5
+
+
+def _busy(seconds):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        pass
+
+
+@pytest.mark.parametrize('hogs', [0, 2])
+def test_bringup_records_every_vehicle_from_its_initial_state(tmp_path, hogs):
+    from coord_ros.bag import read_states
+    from coord_ros.paths import load
+    scenario = load(SCENARIO)
+    domain = private_domain(40 + hogs)
+    bag = tmp_path / 'bag'
+    procs = [multiprocessing.Process(target=_busy, args=(60.0,)) for _ in range(hogs)]
+    for p in procs:
+        p.start()
+    try:
+        proc = start_bringup(SCENARIO, domain, '--duration', '2', '--record', bag)
+        code, out = _wait(proc)
+    finally:
+        for p in procs:
+            p.terminate()
+            p.join()
+    assert code in (0, 1) and "Traceback" not in out, out
+    assert wait_no_processes(domain) == []
+    states = read_states(bag, scenario.task)
+    for v in scenario.task.vehicles:
+        first = states[v.id][0]
+        assert np.allclose(first[1], v.initial, atol=1e-12), (v.id, first[1], out)
+    # activated together: the vehicles' first states are within a few periods of each other
+    firsts = [states[v.id][0][0] for v in scenario.task.vehicles]
+    assert (max(firsts) - min(firsts)) * 1e-9 < 0.25, out
+
+
+def _wait(proc, timeout=180):
+    import subprocess
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return stop(proc)
+    return proc.returncode, out
