@@ -152,7 +152,7 @@ def test_bringup_records_every_vehicle_from_its_initial_state(tmp_path, hogs):
         for p in procs:
             p.terminate()
             p.join()
-    assert code in (0, 1) and "Traceback" not in out, out
+    assert code in (0, 1) and 'Traceback' not in out, out
     assert wait_no_processes(domain) == []
     states = read_states(bag, scenario.task)
     for v in scenario.task.vehicles:

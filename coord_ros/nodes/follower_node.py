@@ -263,8 +263,8 @@ class FollowerNode(ManagedNode):
             self.pub_inputs.publish(cv.inputs_message(self.model, u, stamp))
 
     def _report(self, status, reason, stamp, motion=None):
-        self.counts[status] = self.counts.get(status, 0) + (status not in ('waiting',
-                                                                            'inactive'))
+        counted = status not in ('waiting', 'inactive')
+        self.counts[status] = self.counts.get(status, 0) + counted
         changed = status != self.status
         self.status, self.reason = status, reason
         now = time.monotonic()
