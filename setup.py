@@ -48,6 +48,7 @@ setup(
             'vehicle_node = coord_ros.nodes.vehicle_node:main',
             'follower_node = coord_ros.nodes.follower_node:main',
             'monitor_node = coord_ros.nodes.monitor_node:main',
+            'coordinator_node = coord_ros.nodes.coordinator_node:main',
         ],
     },
 )

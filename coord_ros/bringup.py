@@ -38,6 +38,7 @@ from coord_ros.core.task import LEADER_FOLLOWER
 
 EXECUTABLES = {'vehicle': 'coord_ros.nodes.vehicle_node',
                'follower': 'coord_ros.nodes.follower_node',
+               'coordinator': 'coord_ros.nodes.coordinator_node',
                'monitor': 'coord_ros.nodes.monitor_node'}
 
 
@@ -92,7 +93,7 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
             params['input_upper'] = [float(min(x, 1e300)) for x in v.input_upper]
         ref = next((c for c in task.constraints if c.type_name == 'reference'
                     and c.vehicles == (v.id,)), None)
-        if v.leader is None:
+        if v.leader is None and task.graph == LEADER_FOLLOWER:
             # a root drives itself: by its reference, else by its nominal inputs (0 if none),
             # which is what the offline simulator's root step does without constraints
             formulas = (ref.inputs if ref is not None else
@@ -107,6 +108,11 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
                     'lockstep': bool(lockstep), 'dt': float(scenario.dt),
                     'leader_timeout': max(0.1, 10.0 / rate), 'time_origin': float(time_origin),
                     **{f'fault_{k}': float(v) for k, v in (faults or {}).items()}}))
+    else:                               # Theorems 1-2: one node decides for all
+        specs.append(NodeSpec('coordinator', '/coord', 'coordinator', {
+            'scenario_file': path, 'rate_hz': rate, 'lockstep': bool(lockstep),
+            'dt': float(scenario.dt), 'member_timeout': max(0.1, 10.0 / rate),
+            'time_origin': float(time_origin)}))
     specs.append(NodeSpec('monitor', '/coord', 'monitor', {
         'scenario_file': path, 'rate_hz': min(rate, 100.0), 'lockstep': bool(lockstep),
         'dt': float(scenario.dt), 'time_origin': float(time_origin)}))
@@ -164,11 +170,10 @@ def _ros_environment(domain_id, localhost):
 
 
 def check_supported(scenario):
-    """``coord bringup`` runs leader-follower trees (Theorem 3, one node per follower)."""
+    """What ``coord bringup`` cannot run: a leader-follower root whose nominal is a state
+    feedback (on ROS a root drives open loop by formulas of ``t``)."""
     if scenario.task.graph != LEADER_FOLLOWER:
-        raise CoordError(f'{scenario.source}: graph: coord bringup runs leader-follower trees '
-                         '(one feasibility node per follower); an undirected graph is decided '
-                         'centrally: use coord sim, or the Python API (CentralizedController)')
+        return                          # the coordinator runs any undirected task
     from coord_ros.core.expressions import parse
     for v in scenario.task.vehicles:
         if v.leader is not None or not v.nominal:
@@ -387,10 +392,12 @@ def _spin(executor):
 
 def _composed_nodes(specs):
     from rclpy.parameter import Parameter
+    from coord_ros.nodes.coordinator_node import CoordinatorNode
     from coord_ros.nodes.follower_node import FollowerNode
     from coord_ros.nodes.monitor_node import MonitorNode
     from coord_ros.nodes.vehicle_node import VehicleNode
-    classes = {'vehicle': VehicleNode, 'follower': FollowerNode, 'monitor': MonitorNode}
+    classes = {'vehicle': VehicleNode, 'follower': FollowerNode, 'monitor': MonitorNode,
+               'coordinator': CoordinatorNode}
     nodes = []
     for spec in specs:
         overrides = [Parameter(k, value=v) for k, v in spec.parameters.items()]

@@ -169,6 +169,3 @@ def test_sim_interrupted_by_sigint_keeps_what_it_simulated(tmp_path):
     assert len(rows) == summary['steps'] + 1
 
 
-def test_bringup_refuses_an_undirected_scenario(capsys):
-    code, _, err = run_cli(capsys, 'bringup', SCEN / 'two_unicycles.yaml')
-    assert code == 2 and 'leader-follower trees' in err and 'Traceback' not in err

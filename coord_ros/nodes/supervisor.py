@@ -12,6 +12,7 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from coord_ros.core.constraints import EQUALITY
+from coord_ros.core.task import LEADER_FOLLOWER
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import CoordNode, STATE_QOS
 
@@ -69,7 +70,10 @@ class Supervisor(CoordNode):
         self._statuses = {}
         self._latest = {}               # vid -> the status its newest diagnostics reported
         self._per_step = {}             # vid -> {status: steps}, since start
-        self._followers = [v.id for v in self.task.vehicles if v.leader is not None]
+        # the vehicles a controller node commands: followers, or every member of an
+        # undirected task (its coordinator)
+        self._followers = [v.id for v in self.task.vehicles
+                           if v.leader is not None or self.task.graph != LEADER_FOLLOWER]
         self._tallied = 0
         self._lifecycle_clients = {}
         self._links = {}                # fqn -> {topic: matched readers}, while inactive
@@ -139,11 +143,14 @@ class Supervisor(CoordNode):
         names = {f'{ns.rstrip("/")}/{n}' for n, ns in self.get_node_names_and_namespaces()}
         if not all(s.fqn in names for s in specs):
             return False
+        coordinator = any(s.kind == 'coordinator' for s in specs)
         for v in self.task.vehicles:
             if self.count_publishers(f'/{v.id}/state') < 1:
                 return False
             followers = sum(1 for w in self.task.vehicles if w.leader == v.id)
-            own = any(s.kind == 'follower' and s.namespace == f'/{v.id}' for s in specs)
+            # commanded by its own follower node or by the coordinator
+            own = coordinator or any(s.kind == 'follower' and s.namespace == f'/{v.id}'
+                                     for s in specs)
             expected = followers + 1 + (1 if self.recorder else 0)     # + monitor
             own_topic = f'/{v.id}/lockstep/next_state' if self.lockstep else f'/{v.id}/state'
             if own and not self.lockstep:
@@ -268,7 +275,7 @@ class Supervisor(CoordNode):
                 self._links[status.name[len('coord_ros/lifecycle'):]] = {
                     kv.key: int(kv.value) for kv in status.values}
                 continue
-            if not status.name.endswith('/follower'):
+            if not status.name.endswith(('/follower', '/coordinator')):
                 continue
             vid = status.name.split('/')[1]
             counts = {kv.key[6:]: int(kv.value) for kv in status.values

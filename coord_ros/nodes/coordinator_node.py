@@ -1,0 +1,214 @@
+"""``coordinator_node``: the centralized controller of an undirected task (Theorems 1-2).
+
+Reads every member's ``state`` (lock-step: ``lockstep/next_state``), decides every member's
+motion with one QP through the core's controller interface
+(:func:`coord_ros.core.controller.make_controller`, the same call ``coord sim`` makes:
+``control(P, t)``) and commands each member (``cmd_vel`` for unicycle-type models,
+``cmd_inputs`` otherwise). Reports each member on ``/diagnostics`` as
+``coord_ros/<id>/coordinator`` (OK optimal, WARN relaxed, ERROR degraded/failed, STALE when a
+member's state is older than ``member_timeout``: then every member gets its safe inputs
+``clip(0, lb, ub)``, since one member's motion is decided with all the others').
+
+A lifecycle node like the others (configure, activate, ``autostart``).
+"""
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import TwistStamped
+import numpy as np
+from sensor_msgs.msg import JointState
+
+from coord_ros.core.controller import make_controller
+from coord_ros.core.errors import CoordError
+from coord_ros.core.task import LEADER_FOLLOWER
+from coord_ros.nodes import conversions as cv
+from coord_ros.nodes.base import ManagedNode, require_sim_time, STATE_QOS
+from coord_ros.nodes.diagnostics import LEVELS
+from coord_ros.nodes.entry import run_node
+from coord_ros.nodes.params import declare
+from coord_ros.paths import load as load_scenario
+
+
+class CoordinatorNode(ManagedNode):
+    """Every member's state in, every member's command out (one QP a step)."""
+
+    def __init__(self, scenario_file=None, **kwargs):
+        super().__init__('coordinator', **kwargs)
+        self.scenario_file = declare(self, 'scenario_file', scenario_file or '',
+                                     'scenario YAML of an undirected task', read_only=True)
+        self.rate = declare(self, 'rate_hz', 100.0, 'control rate [Hz] (free-running)',
+                            low=0.1, high=10000.0)
+        self.member_timeout = declare(self, 'member_timeout', 0.1, 'a member state older '
+                                      'than this [s] is stale: every member gets its safe '
+                                      'inputs', low=1e-3)
+        self.diag_period = declare(self, 'diagnostics_period', 1.0, 'seconds between '
+                                   'diagnostics (and on every status change)', low=0.0)
+        self.lockstep = declare(self, 'lockstep', False, 'compute once per /clock tick',
+                                read_only=True)
+        self.dt = declare(self, 'dt', 0.0, "lock-step period [s] (0: the scenario's dt)",
+                          low=0.0, high=10.0, read_only=True)
+        self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
+                                   't = 0, read at activation (0: the moment of activation)',
+                                   low=0.0)
+        self.timer = None
+        self.apply_live({
+            'rate_hz': self._set_rate,
+            'member_timeout': lambda v: setattr(self, 'member_timeout', float(v)),
+            'diagnostics_period': lambda v: setattr(self, 'diag_period', float(v)),
+            'time_origin': lambda v: setattr(self, 'time_origin', float(v)),
+        })
+        self.maybe_autostart()
+
+    # lifecycle -----------------------------------------------------------------------------
+    def setup(self):
+        """Configure: the scenario, its controller, one subscription and one command
+        publisher per member."""
+        if not self.scenario_file:
+            raise CoordError('parameter scenario_file is required')
+        scenario = load_scenario(self.scenario_file)
+        task = scenario.task
+        if task.graph == LEADER_FOLLOWER:
+            raise CoordError(f'{self.scenario_file}: a leader-follower tree is controlled by '
+                             'one follower_node per follower, not by a coordinator')
+        if self.lockstep:
+            require_sim_time(self)
+        self.task = task
+        self.dt = self.dt or scenario.dt
+        self.controller = make_controller(task, scenario.options, scenario.gains)
+        self.P = task.initial_state().astype(float)
+        self.stamps = dict.fromkeys(task.ids)           # newest state stamp per member
+        self.received = dict.fromkeys(task.ids)         # and its arrival (monotonic)
+        self.safe = np.concatenate([np.clip(np.zeros(v.model.n_inputs), v.input_lower,
+                                            v.input_upper) for v in task.vehicles])
+        self.last_u, self.commanded_stamp, self.t0_ns = None, None, None
+        self.counts = {vid: dict.fromkeys(LEVELS, 0) for vid in task.ids}
+        self.status = dict.fromkeys(task.ids, 'waiting')
+        self.rejected, self.last_diag = 0, -1e18
+        self.senders = []
+        for v in task.vehicles:
+            topic = f'/{v.id}/lockstep/next_state' if self.lockstep else f'/{v.id}/state'
+            self.create_subscription(JointState, topic,
+                                     lambda msg, vid=v.id: self.on_state(vid, msg), STATE_QOS)
+            sl = self.task.input_slices[v.id]
+            if cv.has_twist_command(v.model):
+                pub = self.create_publisher(TwistStamped, f'/{v.id}/cmd_vel', STATE_QOS)
+                frame = f'{v.id}/base_link'
+                self.senders.append(lambda u, stamp, m=v.model, p=pub, sl=sl, f=frame:
+                                    p.publish(cv.twist_message(m, u[sl], stamp, f)))
+            else:
+                pub = self.create_publisher(JointState, f'/{v.id}/cmd_inputs', STATE_QOS)
+                self.senders.append(lambda u, stamp, m=v.model, p=pub, sl=sl:
+                                    p.publish(cv.inputs_message(m, u[sl], stamp)))
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+
+    def start(self):
+        self.t0_ns = None
+        self.received = dict.fromkeys(self.task.ids)
+        if not self.lockstep:
+            self.timer = self.rate_timer(None, self.rate, self.on_timer)
+
+    def hold(self):
+        if self.timer is not None:
+            self.destroy_timer(self.timer)
+            self.timer = None
+        self._send(self.safe, self.get_clock().now().nanoseconds)
+
+    def _set_rate(self, value):
+        self.rate = float(value)
+        if not self.lockstep and self.timer is not None:
+            self.timer = self.rate_timer(self.timer, self.rate, self.on_timer)
+
+    # inputs --------------------------------------------------------------------------------
+    def on_state(self, vid, msg):
+        try:
+            p, _, stamp = cv.read_state(msg, self.task.by_id[vid].model)
+        except cv.MessageRejected as exc:
+            self.rejected += 1
+            self.get_logger().warning(f'rejected state of {vid} #{self.rejected}: {exc}',
+                                      throttle_duration_sec=2.0)
+            return
+        old = self.stamps[vid]
+        if old is not None and stamp < old:
+            return
+        self.P[self.task.state_slices[vid]] = p
+        self.stamps[vid], self.received[vid] = stamp, time.monotonic()
+        if self.lockstep and self.active:
+            self._lockstep_try()
+
+    # control -------------------------------------------------------------------------------
+    def _lockstep_try(self):
+        stamps = set(self.stamps.values())
+        if len(stamps) != 1 or None in stamps:
+            return                       # not every member has reported this tick yet
+        stamp = stamps.pop()
+        if self.commanded_stamp == stamp:
+            self._send(self.last_u, stamp)      # a repeated tick: repeat the commands
+            return
+        self._control(stamp, round(stamp / (self.dt * 1e9)) * self.dt)
+
+    def on_timer(self):
+        now = self.get_clock().now().nanoseconds
+        missing = [vid for vid, r in self.received.items() if r is None]
+        if missing:
+            return self._report(dict.fromkeys(self.task.ids, 'waiting'),
+                                {vid: 'no state yet' for vid in missing}, now)
+        ages = {vid: time.monotonic() - r for vid, r in self.received.items()}
+        stale = {vid: a for vid, a in ages.items() if a > self.member_timeout}
+        if stale:
+            self.last_u = self.safe
+            self._send(self.safe, now)
+            reason = ', '.join(f'{vid} silent for {a:.2f} s' for vid, a in stale.items())
+            return self._report(dict.fromkeys(self.task.ids, 'leader stale'),
+                                dict.fromkeys(self.task.ids, f'{reason}; safe inputs'), now)
+        if self.t0_ns is None:
+            self.t0_ns = int(self.time_origin * 1e9) if self.time_origin > 0 else now
+        self._control(now, (now - self.t0_ns) * 1e-9)
+
+    def _control(self, stamp, t):
+        step = self.controller.control(self.P, t)
+        self.last_u, self.commanded_stamp = step.inputs, stamp
+        self._send(step.inputs, stamp)
+        statuses = dict(zip(self.task.ids, step.status))
+        reasons = {vid: step.reasons.get(vid, 'admissible motion found')
+                   for vid in self.task.ids}
+        for vid, status in statuses.items():
+            if status != 'optimal':
+                self.get_logger().warning(f'{vid}: {status}: {reasons[vid]}',
+                                          throttle_duration_sec=2.0)
+        self._report(statuses, reasons, stamp)
+
+    def _send(self, u, stamp):
+        if u is None:
+            return
+        for send in self.senders:
+            send(u, stamp)
+
+    def _report(self, statuses, reasons, stamp):
+        for vid, status in statuses.items():
+            if status not in ('waiting', 'inactive'):
+                self.counts[vid][status] = self.counts[vid].get(status, 0) + 1
+        changed = statuses != self.status
+        self.status = dict(statuses)
+        now = time.monotonic()
+        if not changed and now - self.last_diag < self.diag_period:
+            return
+        self.last_diag = now
+        array = DiagnosticArray()
+        array.header.stamp = cv.ns_to_stamp(stamp)
+        for vid, status in statuses.items():
+            values = {'status': status, 'rejected_messages': self.rejected,
+                      **{f'count_{k.replace(" ", "_")}': n for k, n in self.counts[vid].items()}}
+            array.status.append(DiagnosticStatus(
+                level=LEVELS[status], name=f'coord_ros/{vid}/coordinator', hardware_id=vid,
+                message=reasons.get(vid, ''),
+                values=[KeyValue(key=k, value=str(v)) for k, v in values.items()]))
+        self.pub_diag.publish(array)
+
+
+def main(args=None):
+    return run_node(CoordinatorNode, 'coordinator_node', args)
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())
