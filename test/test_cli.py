@@ -167,5 +167,3 @@ def test_sim_interrupted_by_sigint_keeps_what_it_simulated(tmp_path):
     assert 'interrupted' in summary['reasons']['simulator']
     rows = (out_dir / 'timeseries.csv').read_text().splitlines()
     assert len(rows) == summary['steps'] + 1
-
-
