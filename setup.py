@@ -14,6 +14,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config/scenarios', glob('config/scenarios/*.yaml')),
         ('share/' + package_name + '/config/params', glob('config/params/*.yaml')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     python_requires='>=3.10',
     install_requires=[
@@ -49,6 +50,7 @@ setup(
             'follower_node = coord_ros.nodes.follower_node:main',
             'monitor_node = coord_ros.nodes.monitor_node:main',
             'coordinator_node = coord_ros.nodes.coordinator_node:main',
+            'bringup_manager = coord_ros.nodes.manager:main',
         ],
     },
 )

@@ -239,46 +239,16 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
             f'({"composed" if composed else "one process each"}), '
             f'{"lock-step" if lockstep else "free-running"}, domain '
             f'{env.get("ROS_DOMAIN_ID", "0")}{", recording to " + str(record) if record else ""}')
-        start = time.monotonic()
-
-        def waiting():
-            time.sleep(0.02)
-            _check_children(children, result)
-            return bool(result.problems) or stop['signal'] is not None
-        problem = activate_graph(supervisor, specs, lockstep, waiting, start + startup_timeout)
-        if problem:
-            result.problems.append(problem)
-        t0 = time.monotonic()
-        if not result.problems and stop['signal'] is None:
-            supervisor.start()
-            log(f'coord bringup: graph up and active after {t0 - start:.1f} s; running')
-        while not result.problems and stop['signal'] is None and not supervisor.done():
-            time.sleep(0.005)
-            supervisor.tick()
-            _check_children(children, result)
-        # lock-step: timed from the moment every node answered tick 0 (until then discovery
-        # is still matching readers and tick 0 is re-sent; that time is reported apart)
-        if lockstep and supervisor.first_done is not None:
-            result.handshake = supervisor.first_done - t0
-            t0 = supervisor.first_done
-        result.wall_time = time.monotonic() - t0
-        if stop['signal'] is not None:
-            log(f'coord bringup: {signal.Signals(stop["signal"]).name}: stopping')
-        supervisor.stop()
-        time.sleep(0.3)                     # let the last messages arrive
+        supervise(supervisor, specs, lockstep, result, stop,
+                  lambda: _check_children(children, result),
+                  lambda line: log(f'coord bringup: {line}'), startup_timeout)
     finally:
         _stop_children(children, result)
         executor.shutdown(timeout_sec=2.0)
         if spinner is not None:
             spinner.join(timeout=2.0)
         if supervisor is not None:
-            supervisor.close()
-            result.steps = supervisor.steps
-            result.worst = supervisor.worst()
-            result.statuses = supervisor.per_step_statuses()
-            result.computed = supervisor.statuses()
-            result.recorded = supervisor.recorded()
-            result.repeats = supervisor.repeats
+            collect(supervisor, result)
         for node in nodes:
             node.destroy_node()
         if supervisor is not None:
@@ -287,12 +257,62 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
         for s, handler in old.items():
             signal.signal(s, handler)
         tmp.cleanup()
-    if result.steps and stop['signal'] is None:
+    return finish(scenario, result, lockstep, stop['signal'])
+
+
+def supervise(supervisor, specs, lockstep, result, stop, check, log, startup_timeout):
+    """Activate the graph (:func:`activate_graph`), run it until the supervisor is done, a
+    check fails or a signal arrives (``stop['signal']``), and stop collecting. ``check()``
+    adds to ``result.problems`` (a child that died). Shared by ``coord bringup`` and the
+    launch file's manager (:mod:`coord_ros.nodes.manager`)."""
+    start = time.monotonic()
+
+    def waiting():
+        time.sleep(0.02)
+        check()
+        return bool(result.problems) or stop['signal'] is not None
+    problem = activate_graph(supervisor, specs, lockstep, waiting, start + startup_timeout)
+    if problem:
+        result.problems.append(problem)
+    t0 = time.monotonic()
+    if not result.problems and stop['signal'] is None:
+        supervisor.start()
+        log(f'graph up and active after {t0 - start:.1f} s; running')
+    while not result.problems and stop['signal'] is None and not supervisor.done():
+        time.sleep(0.005)
+        supervisor.tick()
+        check()
+    # lock-step: timed from the moment every node answered tick 0 (until then discovery
+    # is still matching readers and tick 0 is re-sent; that time is reported apart)
+    if lockstep and supervisor.first_done is not None:
+        result.handshake = supervisor.first_done - t0
+        t0 = supervisor.first_done
+    result.wall_time = time.monotonic() - t0
+    if stop['signal'] is not None:
+        log(f'{signal.Signals(stop["signal"]).name}: stopping')
+    supervisor.stop()
+    time.sleep(0.3)                     # let the last messages arrive
+
+
+def collect(supervisor, result):
+    """Close the recorder and copy what the supervisor measured into ``result``."""
+    supervisor.close()
+    result.steps = supervisor.steps
+    result.worst = supervisor.worst()
+    result.statuses = supervisor.per_step_statuses()
+    result.computed = supervisor.statuses()
+    result.recorded = supervisor.recorded()
+    result.repeats = supervisor.repeats
+
+
+def finish(scenario, result, lockstep, signum):
+    """The exit code: 1 with problems (:func:`judge`), 128 + signal when stopped, else 0."""
+    if result.steps and signum is None:
         result.problems.extend(judge(scenario, result, lockstep))
     if result.problems:
         result.exit_code = 1
-    elif stop['signal'] is not None:
-        result.exit_code = 128 + int(stop['signal'])      # 130 for SIGINT, 143 for SIGTERM
+    elif signum is not None:
+        result.exit_code = 128 + int(signum)      # 130 for SIGINT, 143 for SIGTERM
     return result
 
 

@@ -9,6 +9,9 @@ import time
 
 ROOT = Path(__file__).parents[1]
 SCEN = ROOT / 'config' / 'scenarios'
+#: what colcon builds the package from (a copy of these into a workspace's src/coord_ros)
+SOURCES = ('package.xml', 'setup.py', 'setup.cfg', 'pyproject.toml', 'resource', 'coord_ros',
+           'config', 'launch', 'README.md')
 
 
 def private_domain(offset=0):

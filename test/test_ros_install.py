@@ -7,10 +7,7 @@ import sys
 
 import pytest
 
-from ros_helpers import private_domain, ROOT, ros_env, SCEN
-
-SOURCES = ('package.xml', 'setup.py', 'setup.cfg', 'pyproject.toml', 'resource', 'coord_ros',
-           'config', 'README.md')
+from ros_helpers import private_domain, ROOT, ros_env, SCEN, SOURCES
 
 
 def test_colcon_build_gives_the_ament_index_layout(tmp_path):
@@ -37,7 +34,9 @@ def test_colcon_build_gives_the_ament_index_layout(tmp_path):
     assert (prefix / 'share/coord_ros/package.xml').is_file()
     assert (prefix / 'share/coord_ros/config/scenarios/three_unicycles_leader_follower.yaml'
             ).is_file()
-    for exe in ('vehicle_node', 'follower_node', 'monitor_node', 'coord'):
+    assert (prefix / 'share/coord_ros/launch/bringup.launch.py').is_file()
+    for exe in ('vehicle_node', 'follower_node', 'monitor_node', 'coordinator_node',
+                'bringup_manager', 'coord'):
         path = prefix / 'lib' / 'coord_ros' / exe
         assert path.is_file() and path.stat().st_mode & 0o111, exe
     # ament_index_python (what ros2 pkg/run use) finds the package through AMENT_PREFIX_PATH

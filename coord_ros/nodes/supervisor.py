@@ -1,5 +1,6 @@
 """The supervisor of a ``coord bringup`` run (``/coord/supervisor``): lock-step clock, bag
 recorder, summary collector. See :mod:`coord_ros.bringup`."""
+import sys
 import threading
 import time
 
@@ -48,7 +49,9 @@ class Supervisor(CoordNode):
         self.dt = scenario.dt
         self.lockstep = lockstep
         self.duration = float(duration)
-        self.n_steps = int(round(self.duration / self.dt))
+        # duration 0: run until stopped (the launch file's default)
+        self.n_steps = (int(round(self.duration / self.dt)) if self.duration > 0
+                        else sys.maxsize)
         self.k = 0
         self.steps = 0
         self.started = None
@@ -252,7 +255,7 @@ class Supervisor(CoordNode):
             return False
         if self.lockstep:
             return self.steps >= self.n_steps + 1
-        return time.monotonic() - self.started >= self.duration
+        return 0 < self.duration <= time.monotonic() - self.started
 
     # collecting --------------------------------------------------------------------------
     def on_constraints(self, msg):

@@ -1,0 +1,57 @@
+"""The actions of ``launch/bringup.launch.py``: the nodes of :func:`coord_ros.bringup.node_specs`
+(the specification ``coord bringup`` starts) as ``launch_ros`` nodes, started unconfigured
+(``autostart: false``), and the manager (:mod:`coord_ros.nodes.manager`) that activates them
+together; when the manager ends, the launch shuts down."""
+
+#: (name, default, description) of the launch arguments
+ARGUMENTS = (
+    ('scenario', 'three_unicycles_leader_follower', 'a shipped scenario name or a YAML path'),
+    ('lockstep', 'false', 'true: step on /clock, equal to coord sim'),
+    ('record', '', 'bag directory to record into (MCAP); empty: no bag'),
+    ('rate_hz', '0', 'free-running control and publish rate [Hz]; 0: 1/dt'),
+    ('duration', '', "run length [s]; empty: the scenario's; 0: until Ctrl-C"),
+)
+
+EXECUTABLE = {'vehicle': 'vehicle_node', 'follower': 'follower_node',
+              'coordinator': 'coordinator_node', 'monitor': 'monitor_node'}
+
+
+def truthy(text):
+    value = str(text).strip().lower()
+    if value not in ('true', 'false', '1', '0', 'yes', 'no'):
+        from coord_ros.core.errors import CoordError
+        raise CoordError(f'lockstep:={text}: expected true or false')
+    return value in ('true', '1', 'yes')
+
+
+def launch_actions(config):
+    """The launch actions for the argument values ``config`` (strings, as launch gives them)."""
+    from launch.actions import EmitEvent, RegisterEventHandler
+    from launch.event_handlers import OnProcessExit
+    from launch.events import Shutdown
+    from launch_ros.actions import Node
+
+    from coord_ros.bringup import check_supported, node_specs
+    from coord_ros.paths import load
+    scenario = load(config['scenario'])
+    check_supported(scenario)
+    lockstep = truthy(config['lockstep'])
+    rate = float(config['rate_hz'] or 0.0) or None
+    actions = []
+    for spec in node_specs(scenario, config['scenario'], lockstep, rate):
+        actions.append(Node(package='coord_ros', executable=EXECUTABLE[spec.kind],
+                            namespace=spec.namespace, name=spec.name,
+                            parameters=[spec.parameters], output='screen'))
+    args = [config['scenario']] + (['--lockstep'] if lockstep else [])
+    if config['record']:
+        args += ['--record', config['record']]
+    if config['duration'] != '':
+        args += ['--duration', config['duration']]
+    if rate:
+        args += ['--rate', str(rate)]
+    manager = Node(package='coord_ros', executable='bringup_manager',
+                   arguments=args, output='screen')
+    actions.append(manager)
+    actions.append(RegisterEventHandler(OnProcessExit(
+        target_action=manager, on_exit=[EmitEvent(event=Shutdown(reason='run over'))])))
+    return actions

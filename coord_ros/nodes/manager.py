@@ -1,0 +1,81 @@
+"""``bringup_manager``: what ``coord bringup`` does besides starting the node processes, for
+the launch file (``launch/bringup.launch.py``), which starts the processes itself.
+
+It builds the same node specification (:func:`coord_ros.bringup.node_specs`), drives every
+node through configure and activate once the graph is matched
+(:func:`coord_ros.bringup.activate_graph`), publishes ``/clock`` in lock-step, records the bag,
+and prints the same summary; it exits when the run is over (the launch file then shuts every
+node down) with ``coord bringup``'s exit codes: 0 done, 1 a problem (relaxed steps, a row
+past tolerance), 2 bad arguments; stopped by Ctrl-C (how a ``--duration 0`` run ends) it
+exits 0 like the nodes, so that launch reports a clean end.
+"""
+import argparse
+import signal
+import sys
+import threading
+
+
+def parse_args(argv):
+    parser = argparse.ArgumentParser(prog='bringup_manager', description=__doc__.split('\n')[0])
+    parser.add_argument('scenario', help='a shipped scenario name or a YAML path')
+    parser.add_argument('--lockstep', action='store_true')
+    parser.add_argument('--record', default='', help='bag directory (MCAP); empty: none')
+    parser.add_argument('--duration', type=float, default=None,
+                        help="[s] (default: the scenario's; 0: until Ctrl-C)")
+    parser.add_argument('--rate', type=float, default=0.0, help='[Hz] (0: 1/dt)')
+    parser.add_argument('--startup-timeout', type=float, default=120.0)
+    return parser.parse_args(argv)
+
+
+def main(argv=None):
+    import rclpy
+    from rclpy.utilities import remove_ros_args
+    from coord_ros import bringup
+    from coord_ros.core.errors import CoordError
+    from coord_ros.nodes.supervisor import Supervisor
+    from coord_ros.paths import load
+
+    argv = remove_ros_args(sys.argv if argv is None else argv)[1:]
+    args = parse_args(argv)
+    try:
+        scenario = load(args.scenario)
+        bringup.check_supported(scenario)
+    except CoordError as exc:
+        print(f'bringup_manager: error: {exc}', file=sys.stderr)
+        return 2
+    duration = scenario.duration if args.duration is None else args.duration
+    specs = bringup.node_specs(scenario, args.scenario, args.lockstep, args.rate or None)
+    result = bringup.RunResult(exit_code=0)
+    stop = {'signal': None}
+
+    def on_signal(signum, frame):
+        stop['signal'] = signum
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, on_signal)
+    rclpy.init()
+    executor = bringup._make_executor('lean')
+    supervisor = Supervisor(scenario, args.lockstep, args.record or None, duration)
+    executor.add_node(supervisor)
+    spinner = threading.Thread(target=bringup._spin, args=(executor,), daemon=True)
+    spinner.start()
+    print(f'bringup_manager: {scenario.name}: {len(specs)} nodes, '
+          f'{"lock-step" if args.lockstep else "free-running"}'
+          f'{", recording to " + args.record if args.record else ""}', flush=True)
+    try:
+        bringup.supervise(supervisor, specs, args.lockstep, result, stop, lambda: None,
+                          lambda line: print(f'bringup_manager: {line}', flush=True),
+                          args.startup_timeout)
+    finally:
+        executor.shutdown(timeout_sec=2.0)
+        spinner.join(timeout=2.0)
+        bringup.collect(supervisor, result)
+        supervisor.destroy_node()
+        rclpy.try_shutdown()
+    bringup.finish(scenario, result, args.lockstep, stop['signal'])
+    for line in bringup.summary_lines(scenario, result):
+        print(line, flush=True)
+    return 1 if result.problems else (0 if stop['signal'] else result.exit_code)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

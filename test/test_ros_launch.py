@@ -1,0 +1,101 @@
+"""``ros2 launch coord_ros bringup.launch.py`` (issue 9, part 2): the launch file installed by
+``colcon build`` starts the same graph as ``coord bringup``, activates it together and ends
+with the run; a lock-step launch equals ``coord sim``; Ctrl-C in a terminal (SIGINT to every
+process of the group, then launch's own) ends every node without a traceback.
+
+Needs ``ros2 launch`` (launch, launch_ros and ros2cli, not on PyPI): skipped without them.
+Run by hand with the CLI rig: ``source <rig>/env.sh; <rig>/bin/python -m pytest
+test/test_ros_launch.py``."""
+import os
+from pathlib import Path
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip('launch_ros')
+pytest.importorskip('rclpy')
+ROS2 = shutil.which('ros2', path=str(Path(sys.executable).parent)) or shutil.which('ros2')
+if ROS2 is None:
+    pytest.skip('the ros2 CLI is not installed', allow_module_level=True)
+
+from coord_ros.bag import read_states  # noqa: E402
+from coord_ros.core.scenario import load_scenario  # noqa: E402
+from coord_ros.core.simulation import simulate  # noqa: E402
+from ros_helpers import (  # noqa: E402
+    private_domain, ros_env, SCEN, SOURCES, wait_no_processes)
+
+ROOT = Path(__file__).parents[1]
+
+
+@pytest.fixture(scope='module')
+def installed(tmp_path_factory):
+    """coord_ros built with colcon into a fresh workspace; the environment that sees it."""
+    ws = tmp_path_factory.mktemp('ws')
+    src = ws / 'src' / 'coord_ros'
+    src.mkdir(parents=True)
+    for name in SOURCES:
+        path = ROOT / name
+        if path.is_dir():
+            shutil.copytree(path, src / name, ignore=shutil.ignore_patterns('__pycache__'))
+        else:
+            shutil.copy(path, src / name)
+    colcon = shutil.which('colcon', path=str(Path(sys.executable).parent)) or 'colcon'
+    proc = subprocess.run([colcon, 'build', '--base-paths', str(ws / 'src')], cwd=ws,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    prefix = ws / 'install' / 'coord_ros'
+    env = dict(os.environ)
+    env['AMENT_PREFIX_PATH'] = f'{prefix}:{env.get("AMENT_PREFIX_PATH", "")}'.rstrip(':')
+    env['PATH'] = f'{prefix / "lib" / "coord_ros"}:{env["PATH"]}'
+    env['PYTHONPATH'] = ':'.join(
+        [str(p) for p in (prefix / 'lib').glob('python*/site-packages')]
+        + [env.get('PYTHONPATH', '')]).rstrip(':')
+    return env
+
+
+def launch(env, domain, cwd, *args):
+    keep = ('AMENT_PREFIX_PATH', 'PATH', 'PYTHONPATH')
+    env = {**ros_env(domain), **{k: env[k] for k in keep}}
+    return subprocess.Popen([ROS2, 'launch', 'coord_ros', 'bringup.launch.py', *args],
+                            env=env, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True)
+
+
+def test_a_lockstep_launch_equals_coord_sim_from_any_directory(installed, tmp_path):
+    domain = private_domain(80)
+    bag = tmp_path / 'bag'
+    proc = launch(installed, domain, tmp_path, 'scenario:=two_unicycles', 'lockstep:=true',
+                  'duration:=1.5', f'record:={bag}')
+    out, _ = proc.communicate(timeout=240)
+    assert wait_no_processes(domain) == []
+    assert 'graph up and active' in out and 'Traceback' not in out, out
+    assert 'problem:' not in out and 'has died' not in out, out
+    scenario = load_scenario(SCEN / 'two_unicycles.yaml')
+    rec = simulate(scenario, duration=1.5)
+    for vid, msgs in read_states(bag, scenario.task).items():
+        sl = scenario.task.state_slices[vid]
+        assert len(msgs) == 151, vid
+        P = np.array([p for _, p, _ in msgs])
+        assert np.max(np.abs(P - rec.states[:, sl])) <= 1e-9, vid
+
+
+def test_ctrl_c_ends_a_launch_cleanly(installed, tmp_path):
+    domain = private_domain(81)
+    proc = launch(installed, domain, tmp_path, 'duration:=0')
+    lines, deadline = [], time.monotonic() + 120
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        lines.append(line)
+        if 'graph up and active' in line or not line:
+            break
+    time.sleep(1.0)
+    os.killpg(proc.pid, signal.SIGINT)      # a terminal's Ctrl-C: the whole group
+    out = ''.join(lines) + proc.communicate(timeout=60)[0]
+    assert wait_no_processes(domain) == []
+    assert 'graph up and active' in out, out
+    assert 'Traceback' not in out and 'has died' not in out, out
