@@ -22,6 +22,8 @@ from coord_ros.core.errors import CoordError
 
 #: state, command, clock and constraint topics: reliable, deep enough for a burst of steps
 STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+#: a robot's odometry: best effort matches both reliable and best-effort publishers
+SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 class _CoordEndpoints:

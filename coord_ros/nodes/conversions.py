@@ -13,7 +13,7 @@ Conventions (documented in the README):
 import math
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import TwistStamped
+from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import JointState
@@ -91,6 +91,45 @@ def odometry_message(model, p, pdot, stamp_ns, frame_id, child_frame_id):
     return msg
 
 
+#: models whose whole state a ``nav_msgs/Odometry`` carries (planar pose) and that take
+#: ``cmd_vel``: what a follower can drive with ``state_source: odometry``
+ODOMETRY_MODELS = ('unicycle', 'constant_speed')
+
+
+def check_odometry_model(model, vid):
+    """Raise :class:`CoordError` with the reason when ``model`` cannot be read from Odometry."""
+    if model.kind not in ODOMETRY_MODELS:
+        from coord_ros.core.errors import CoordError
+        raise CoordError(
+            f'state_source odometry: {vid} is a {model.kind} model with state '
+            f'({", ".join(model.state_names)}); nav_msgs/Odometry carries a planar pose '
+            f'(x, y, theta) only, and real robots take cmd_vel: use a model of '
+            f'{", ".join(ODOMETRY_MODELS)}, or state_source coord with a vehicle_node that '
+            'publishes the whole state')
+
+
+def read_odometry(msg, model):
+    """``(p, pdot, stamp_ns)`` of a planar model from ``nav_msgs/Odometry`` (REP 105: pose in
+    ``header.frame_id``, twist in the body frame ``child_frame_id``), or
+    :class:`MessageRejected`."""
+    pos, q = msg.pose.pose.position, msg.pose.pose.orientation
+    tw = msg.twist.twist
+    values = (pos.x, pos.y, q.x, q.y, q.z, q.w, tw.linear.x, tw.linear.y, tw.angular.z)
+    if not all(math.isfinite(v) for v in values):
+        raise MessageRejected('odometry has a non-finite value')
+    norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
+    if norm < 1e-9:
+        raise MessageRejected('odometry has a zero quaternion')
+    th = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    c, s = math.cos(th), math.sin(th)
+    world = {'x': pos.x, 'y': pos.y, 'theta': th}
+    rates = {'x': c * tw.linear.x - s * tw.linear.y, 'y': s * tw.linear.x + c * tw.linear.y,
+             'theta': tw.angular.z}
+    p = np.array([world[n] for n in model.state_names])
+    pdot = np.array([rates[n] for n in model.state_names])
+    return p, pdot, stamp_to_ns(msg.header.stamp)
+
+
 def inputs_message(model, u, stamp_ns):
     """The generic command: ``cmd_inputs`` JointState with the model's input names."""
     msg = JointState()
@@ -111,16 +150,22 @@ def has_twist_command(model):
     return model.kind in ('unicycle', 'constant_speed')
 
 
-def twist_message(model, u, stamp_ns, frame_id=''):
+def twist_message(model, u, stamp_ns, frame_id='', stamped=True):
+    """``cmd_vel``: a ``TwistStamped`` in the body frame ``frame_id`` (REP 105; Jazzy's
+    convention), or with ``stamped=False`` a plain ``Twist`` (teleop, many robot drivers)."""
+    twist = Twist()
+    if model.kind == 'unicycle':
+        twist.linear.x = float(u[0])
+        twist.angular.z = float(u[1])
+    else:
+        twist.linear.x = float(model.speed)
+        twist.angular.z = float(u[0])
+    if not stamped:
+        return twist
     msg = TwistStamped()
     msg.header.stamp = ns_to_stamp(stamp_ns)
     msg.header.frame_id = frame_id
-    if model.kind == 'unicycle':
-        msg.twist.linear.x = float(u[0])
-        msg.twist.angular.z = float(u[1])
-    else:
-        msg.twist.linear.x = float(model.speed)
-        msg.twist.angular.z = float(u[0])
+    msg.twist = twist
     return msg
 
 

@@ -13,14 +13,15 @@ import random
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import TwistStamped
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import JointState
 
 from coord_ros.core.errors import CoordError
 from coord_ros.core.leader_follower import make_follower_step
 from coord_ros.nodes import conversions as cv
-from coord_ros.nodes.base import ManagedNode, require_sim_time, STATE_QOS
+from coord_ros.nodes.base import ManagedNode, require_sim_time, SENSOR_QOS, STATE_QOS
 from coord_ros.nodes.diagnostics import LEVELS, status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
@@ -65,6 +66,18 @@ class FollowerNode(ManagedNode):
                                     'random delay up to this [s]', low=0.0, read_only=True)
         self._rng = random.Random(declare(self, 'fault_seed', 0, 'fault injection seed',
                                           read_only=True))
+        self.state_source = declare(
+            self, 'state_source', 'coord', "where states come from: 'coord' (the vehicles' "
+            "state topics, JointState) or 'odometry' (any robot's nav_msgs/Odometry: its own "
+            "odom and its leader's /<leader>/odom; remap them to a robot's topics)",
+            read_only=True)
+        if self.state_source not in ('coord', 'odometry'):
+            raise CoordError("parameter state_source must be 'coord' or 'odometry', got "
+                             f'{self.state_source!r}')
+        self.cmd_vel_stamped = declare(
+            self, 'cmd_vel_stamped', True, 'cmd_vel as geometry_msgs/TwistStamped (true, '
+            "Jazzy's convention) or plain geometry_msgs/Twist (false: teleop, many drivers)",
+            read_only=True)
         self._delayed = collections.deque()
         self.dropped = 0
         self.scenario_file = path
@@ -101,6 +114,14 @@ class FollowerNode(ManagedNode):
         self.task, self.vehicle = task, vehicle
         self.leader = vehicle.leader
         self.model, self.leader_model = vehicle.model, task.by_id[self.leader].model
+        odometry = self.state_source == 'odometry'
+        if odometry:
+            if self.lockstep:
+                raise CoordError('state_source odometry runs free (a robot does not step on '
+                                 '/clock): lockstep needs the vehicles of coord_ros')
+            cv.check_odometry_model(self.model, self.vid)
+            cv.check_odometry_model(self.leader_model, self.leader)
+        self._read = cv.read_odometry if odometry else cv.read_state
         self.step = make_follower_step(task, self.vid, scenario.options, scenario.gains)
         self.safe_u = np.clip(np.zeros(self.model.n_inputs), vehicle.input_lower,
                               vehicle.input_upper)
@@ -114,16 +135,21 @@ class FollowerNode(ManagedNode):
         self.status, self.reason = 'waiting', 'no leader state yet'
         self.last_diag = -1e18
         faults = self.fault_drop > 0 or self.fault_delay > 0 or self.fault_jitter > 0
-        self.create_subscription(JointState, f'/{self.leader}/state',
-                                 self.on_leader_link if faults and not self.lockstep
-                                 else self.on_leader, STATE_QOS)
-        self.create_subscription(JointState, 'lockstep/next_state' if self.lockstep else 'state',
-                                 self.on_own, STATE_QOS)
+        kind, lead, own = ((Odometry, f'/{self.leader}/odom', 'odom') if odometry else
+                           (JointState, f'/{self.leader}/state',
+                            'lockstep/next_state' if self.lockstep else 'state'))
+        # a robot's odometry comes with the sensor-data convention (best effort) as often as
+        # reliable: a best-effort reader matches both
+        qos = SENSOR_QOS if odometry else STATE_QOS
+        self.create_subscription(kind, lead, self.on_leader_link if faults and not self.lockstep
+                                 else self.on_leader, qos)
+        self.create_subscription(kind, own, self.on_own, qos)
         # the conventional command where one exists (cmd_vel), the generic one otherwise;
         # stamped in the body frame (REP 105)
         self.cmd_frame = f'{self.vid}/base_link'
-        self.pub_twist = (self.create_publisher(TwistStamped, 'cmd_vel', STATE_QOS)
-                          if cv.has_twist_command(self.model) else None)
+        self.pub_twist = (self.create_publisher(
+            TwistStamped if self.cmd_vel_stamped else Twist, 'cmd_vel', STATE_QOS)
+            if cv.has_twist_command(self.model) else None)
         self.pub_inputs = (None if self.pub_twist is not None else
                            self.create_publisher(JointState, 'cmd_inputs', STATE_QOS))
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -172,7 +198,7 @@ class FollowerNode(ManagedNode):
 
     def on_leader(self, msg):
         try:
-            p, pdot, stamp = cv.read_state(msg, self.leader_model)
+            p, pdot, stamp = self._read(msg, self.leader_model)
         except cv.MessageRejected as exc:
             return self._reject('leader', exc)
         if pdot is None:
@@ -191,7 +217,7 @@ class FollowerNode(ManagedNode):
 
     def on_own(self, msg):
         try:
-            p, pdot, stamp = cv.read_state(msg, self.model)
+            p, pdot, stamp = self._read(msg, self.model)
         except cv.MessageRejected as exc:
             return self._reject('own', exc)
         if self.own is not None and stamp <= self.own[2]:
@@ -258,7 +284,8 @@ class FollowerNode(ManagedNode):
 
     def _send(self, u, stamp):
         if self.pub_twist is not None:
-            self.pub_twist.publish(cv.twist_message(self.model, u, stamp, self.cmd_frame))
+            self.pub_twist.publish(cv.twist_message(self.model, u, stamp, self.cmd_frame,
+                                                    self.cmd_vel_stamped))
         else:
             self.pub_inputs.publish(cv.inputs_message(self.model, u, stamp))
 

@@ -1,0 +1,120 @@
+"""Real robots (issue 9, part 3): a follower node drives any robot that publishes
+``nav_msgs/Odometry`` and takes ``cmd_vel``. Two stand-in robots written here (unicycle
+integrators that publish only Odometry, best effort like many drivers, and take a plain
+``geometry_msgs/Twist``; no coord_ros vehicle node) and one follower node with
+``state_source: odometry`` and ``cmd_vel_stamped: false``: the band and the cone hold. A car
+(whose steering angle Odometry cannot carry) is refused with the reason."""
+import math
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from coord_ros.nodes.executor import LeanExecutor  # noqa: E402
+from ros_helpers import private_context, SCEN  # noqa: E402
+
+SCENARIO = str(SCEN / 'three_unicycles_leader_follower.yaml')
+
+
+class StandInRobot:
+    """A unicycle that integrates its ``cmd_vel`` (plain Twist) or drives by itself
+    (``drive(t) -> (v, omega)``), publishing only ``odom`` (pose in ``odom``, body twist)."""
+
+    def __init__(self, node, name, pose, drive=None, rate=100.0):
+        from geometry_msgs.msg import Twist
+        from nav_msgs.msg import Odometry
+        from rclpy.qos import qos_profile_sensor_data
+        self.node, self.name, self.drive = node, name, drive
+        self.p = np.array(pose, dtype=float)
+        self.u = np.zeros(2)
+        self.t0 = self.last = None
+        self.pub = node.create_publisher(Odometry, f'/{name}/odom', qos_profile_sensor_data)
+        node.create_subscription(Twist, f'/{name}/cmd_vel', self.on_cmd, 10)
+        node.create_timer(1.0 / rate, self.tick)
+        self.trace = []
+
+    def on_cmd(self, msg):
+        self.u = np.array([msg.linear.x, msg.angular.z])
+
+    def tick(self):
+        from nav_msgs.msg import Odometry
+        now = time.monotonic()
+        if self.last is None:
+            self.t0 = self.last = now
+        dt, self.last = now - self.last, now
+        if self.drive is not None:
+            self.u = np.array(self.drive(now - self.t0))
+        v, w = self.u
+        x, y, th = self.p
+        self.p = np.array([x + dt * v * math.cos(th), y + dt * v * math.sin(th), th + dt * w])
+        msg = Odometry()
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.header.frame_id = 'odom'
+        msg.child_frame_id = f'{self.name}/base_link'
+        msg.pose.pose.position.x, msg.pose.pose.position.y = float(self.p[0]), float(self.p[1])
+        msg.pose.pose.orientation.z = math.sin(self.p[2] / 2)
+        msg.pose.pose.orientation.w = math.cos(self.p[2] / 2)
+        msg.twist.twist.linear.x, msg.twist.twist.angular.z = float(v), float(w)
+        self.pub.publish(msg)
+        self.trace.append(self.p.copy())
+
+
+@pytest.fixture()
+def rig():
+    context = private_context(19)
+    nodes, executor = [], LeanExecutor(context=context)
+
+    def add(node):
+        nodes.append(node)
+        executor.add_node(node)
+        return node
+    yield context, add, executor
+    executor.shutdown()
+    for node in nodes:
+        node.destroy_node()
+    rclpy.shutdown(context=context)
+
+
+def test_a_follower_drives_odometry_robots_and_keeps_band_and_cone(rig):
+    from rclpy.parameter import Parameter
+    from coord_ros.core.scenario import load_scenario
+    from coord_ros.nodes.follower_node import FollowerNode
+    context, add, executor = rig
+    scenario = load_scenario(SCENARIO)
+    world = add(rclpy.create_node('robots', context=context))
+    leader = StandInRobot(world, 'leader', [0.0, 0.0, 0.0],
+                          drive=lambda t: (2 * math.sin(t), 2 * math.cos(2 * t)))
+    robot = StandInRobot(world, 'follower1', [-1.5, 0.5, -0.32175])
+    follower = add(FollowerNode(namespace='/follower1', context=context, parameter_overrides=[
+        Parameter('scenario_file', value=SCENARIO), Parameter('state_source', value='odometry'),
+        Parameter('cmd_vel_stamped', value=False), Parameter('leader_timeout', value=0.2)]))
+    end = time.monotonic() + 8.0
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.005)
+    n = min(len(leader.trace), len(robot.trace))
+    assert n > 300 and follower.counts['optimal'] > 300, follower.counts
+    band = next(c for c in scenario.task.constraints if c.name == 'band_1')
+    view = next(c for c in scenario.task.constraints if c.name == 'view_1')
+    L, F = np.array(leader.trace[:n]), np.array(robot.trace[:n])
+    d2 = np.sum((L[:, :2] - F[:, :2]) ** 2, axis=1)
+    assert np.max(np.abs(F[-50:, :2] - F[-51:-1, :2])) > 0     # it was driven
+    assert band.lower ** 2 - 0.05 <= d2.min() and d2.max() <= band.upper ** 2 + 0.05
+    # cone: cos(angle) |a| <= <a, b> with a = leader - follower, b = follower's heading
+    a = L[:, :2] - F[:, :2]
+    b = np.stack([np.cos(F[:, 2]), np.sin(F[:, 2])], axis=1)
+    g = math.cos(view.angle) * np.linalg.norm(a, axis=1) - np.sum(a * b, axis=1)
+    assert g.max() <= 0.05, g.max()
+
+
+def test_odometry_refuses_a_car_with_the_reason(rig, tmp_path):
+    from rclpy.parameter import Parameter
+    from coord_ros.nodes.follower_node import FollowerNode
+    from coord_ros.core.errors import CoordError
+    context, add, executor = rig
+    with pytest.raises(CoordError, match='Odometry carries a planar pose'):
+        FollowerNode(namespace='/follower', context=context, parameter_overrides=[
+            Parameter('scenario_file', value=str(SCEN / 'car_unicycle_narrow.yaml')),
+            Parameter('vehicle_id', value='follower'),
+            Parameter('state_source', value='odometry')])
