@@ -1,10 +1,15 @@
 """Largest constraint violation of the free-running three-unicycle stack against injected faults
-on the followers' leader links (drop rate, delay). Prints a table and one JSON line.
+on the followers' leader links (drop rate, delay) and against CPU load (busy processes beside
+the run). Prints tables and one JSON line.
 
-    python bench/bench_faults.py [--duration 10]
+    python bench/bench_faults.py [--duration 10] [--quick]
+
+``--quick``: only the cells issue 9 names (no fault, 0.05 s delay, two hogs), split into
+band rows [m^2] and cone rows [m].
 """
 import argparse
 import json
+import multiprocessing
 import os
 from pathlib import Path
 import re
@@ -16,12 +21,25 @@ SCENARIO = ROOT / 'config' / 'scenarios' / 'three_unicycles_leader_follower.yaml
 DOMAIN = 190 + os.getpid() % 30
 
 
-def run(drop, delay, duration):
+def _busy():
+    while True:
+        pass
+
+
+def run(drop, delay, duration, hogs=0):
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    out = subprocess.run([sys.executable, '-m', 'coord_ros', 'bringup', str(SCENARIO),
-                          '--duration', str(duration), '--domain-id', str(DOMAIN),
-                          '--drop', str(drop), '--delay', str(delay)],
-                         env=env, capture_output=True, text=True, timeout=600).stdout
+    busy = [multiprocessing.Process(target=_busy, daemon=True) for _ in range(hogs)]
+    for p in busy:
+        p.start()
+    try:
+        out = subprocess.run([sys.executable, '-m', 'coord_ros', 'bringup', str(SCENARIO),
+                              '--duration', str(duration), '--domain-id', str(DOMAIN),
+                              '--drop', str(drop), '--delay', str(delay)],
+                             env=env, capture_output=True, text=True, timeout=600).stdout
+    finally:
+        for p in busy:
+            p.terminate()
+            p.join()
     worst = {}
     for name, value in re.findall(r'^\s+(\S+)\s+inequality max violation (\S+)', out, re.M):
         worst[name] = float(value)
@@ -31,7 +49,21 @@ def run(drop, delay, duration):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--duration', type=float, default=10.0)
+    parser.add_argument('--quick', action='store_true', help='only the issue-9 cells')
     args = parser.parse_args()
+    quick = {}
+    for label, drop, delay, hogs in (('no fault', 0.0, 0.0, 0), ('delay 0.05 s', 0.0, 0.05, 0),
+                                     ('two busy processes', 0.0, 0.0, 2)):
+        _, worst = run(drop, delay, args.duration, hogs)
+        bands = max((v for k, v in worst.items() if k.startswith('band')), default=float('nan'))
+        cones = max((v for k, v in worst.items() if k.startswith('view')), default=float('nan'))
+        quick[label] = {'band_m2': bands, 'cone_m': cones}
+    print('largest violation, three-unicycle free-running run (band rows [m^2], cone rows [m])')
+    for label, v in quick.items():
+        print(f'{label:>20s}  band {v["band_m2"]:.4f}  cone {v["cone_m"]:.4f}')
+    if args.quick:
+        print(json.dumps(quick))
+        return
     drops = (0.0, 0.2, 0.5, 0.8)
     delays = (0.0, 0.02, 0.05)
     table = {}

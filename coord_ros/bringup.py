@@ -58,17 +58,24 @@ class NodeSpec:
 
 
 def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origin=0.0,
-               faults=None):
+               faults=None, autostart=False, portable=False):
     """The nodes of a scenario with their parameters (what a params file would hold).
 
     ``time_origin`` [s, ROS time] is the ``t = 0`` of references and time-varying constraints
     in free-running mode (0: each node's first tick). ``faults`` ({drop, delay, jitter}) is
-    injected on every follower's leader link.
+    injected on every follower's leader link. ``autostart`` False (``coord bringup``, the
+    launch file): the nodes wait unconfigured to be activated together (:func:`activate_graph`);
+    True (a params file for ``ros2 run`` by hand): each configures and activates itself.
+    ``portable``: a shipped scenario is named, not given by its absolute path.
     """
     task = scenario.task
     rate = float(rate_hz or 1.0 / scenario.dt)
-    from coord_ros.paths import find_scenario
-    path = str(find_scenario(scenario_path).resolve())     # a shipped name: its file
+    from coord_ros.paths import find_scenario, shipped_scenarios
+    path = find_scenario(scenario_path).resolve()
+    shipped = shipped_scenarios().get(path.stem) if portable else None
+    # portable (a params file to ship): a shipped scenario by its name, found in the package's
+    # share directory wherever it is installed; else the absolute path of the file loaded
+    path = path.stem if shipped is not None and shipped.resolve() == path else str(path)
     specs = []
     for v in task.vehicles:
         params = {
@@ -79,7 +86,7 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
             'time_origin': float(time_origin),
             # well beyond the follower's leader_timeout: a follower's own stop acts first, and
             # a loaded machine's stalls do not stop a vehicle whose follower is alive
-            'cmd_timeout': max(0.5, 5.0 * max(0.1, 10.0 / rate)),
+            'cmd_timeout': max(1.0, 2.0 * max(0.5, 50.0 / rate)),
         }
         d = v.model.describe()
         for p in type(v.model).params:           # the model's declared number parameters
@@ -106,7 +113,7 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
                 specs.append(NodeSpec('follower', f'/{v.id}', 'follower', {
                     'scenario_file': path, 'vehicle_id': v.id, 'rate_hz': rate,
                     'lockstep': bool(lockstep), 'dt': float(scenario.dt),
-                    'leader_timeout': max(0.1, 10.0 / rate), 'time_origin': float(time_origin),
+                    'leader_timeout': max(0.5, 50.0 / rate), 'time_origin': float(time_origin),
                     **{f'fault_{k}': float(v) for k, v in (faults or {}).items()}}))
     else:                               # Theorems 1-2: one node decides for all
         specs.append(NodeSpec('coordinator', '/coord', 'coordinator', {
@@ -117,7 +124,7 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
         'scenario_file': path, 'rate_hz': min(rate, 100.0), 'lockstep': bool(lockstep),
         'dt': float(scenario.dt), 'time_origin': float(time_origin)}))
     for spec in specs:
-        spec.parameters['autostart'] = False        # activated together (activate_graph)
+        spec.parameters['autostart'] = bool(autostart)
         if lockstep:                    # every node's clock follows /clock
             spec.parameters['use_sim_time'] = True
     return specs

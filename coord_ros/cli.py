@@ -286,7 +286,10 @@ def cmd_params(args):
     from coord_ros.bringup import node_specs, write_params
     from coord_ros.paths import load
     scenario = load(args.scenario)
-    write_params(node_specs(scenario, args.scenario, args.lockstep), args.out)
+    # for ros2 run by hand: every node starts itself (autostart); coord bringup and the
+    # launch file start them unconfigured and activate them together instead
+    write_params(node_specs(scenario, args.scenario, args.lockstep, autostart=True,
+                            portable=True), args.out)
     print(args.out)
     return EXIT_OK
 

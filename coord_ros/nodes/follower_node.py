@@ -7,6 +7,12 @@ unicycle-type models, ``cmd_inputs`` otherwise) and reports on ``/diagnostics``:
 infeasible with the conflicting rows (WARN, relaxed), equalities unsatisfiable / singular
 (ERROR, degraded), leader stale (STALE: no leader state for ``leader_timeout``; the follower
 then commands the safe inputs ``clip(0, lb, ub)``).
+
+Free-running, it computes with both states predicted to its control time from their stamps
+and velocities (:func:`coord_ros.core.prediction.predict`, at most ``predict_horizon``
+ahead): a late message costs a prediction error instead of the whole delay; when no new
+leader state came for 1.5 periods, it computes on the timer with the prediction, and stops
+only after ``leader_timeout``.
 """
 import collections
 import random
@@ -20,6 +26,7 @@ from sensor_msgs.msg import JointState
 
 from coord_ros.core.errors import CoordError
 from coord_ros.core.leader_follower import make_follower_step
+from coord_ros.core.prediction import predict
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import ManagedNode, require_sim_time, SENSOR_QOS, STATE_QOS
 from coord_ros.nodes.diagnostics import LEVELS, status_array
@@ -42,8 +49,14 @@ class FollowerNode(ManagedNode):
                            read_only=True)
         self.rate = declare(self, 'rate_hz', 100.0, 'control rate [Hz] (free-running)',
                             low=0.1, high=10000.0)
-        self.leader_timeout = declare(self, 'leader_timeout', 0.1, 'leader state older than '
-                                      'this [s] is stale: the follower stops', low=1e-3)
+        self.leader_timeout = declare(self, 'leader_timeout', 0.5, 'free-running: after this '
+                                      'long [s] without a leader state the leader is stale: '
+                                      'the follower commands its safe inputs', low=1e-3)
+        self.horizon = declare(self, 'predict_horizon', 0.25, "free-running: the leader's "
+                               '(and own) state is predicted to the control time from its '
+                               'stamp and velocity, at most this far ahead [s] (0: off); a '
+                               'late leader is tracked on the prediction until leader_timeout',
+                               low=0.0, high=10.0)
         self.diag_period = declare(self, 'diagnostics_period', 1.0, 'seconds between '
                                    'diagnostics (and on every status change)', low=0.0)
         self.lockstep = declare(self, 'lockstep', False, 'compute once per /clock tick',
@@ -90,6 +103,7 @@ class FollowerNode(ManagedNode):
         self.apply_live({
             'rate_hz': self._set_rate,
             'leader_timeout': lambda v: setattr(self, 'leader_timeout', float(v)),
+            'predict_horizon': lambda v: setattr(self, 'horizon', float(v)),
             'diagnostics_period': lambda v: setattr(self, 'diag_period', float(v)),
             'time_origin': lambda v: setattr(self, 'time_origin', float(v)),
         })
@@ -130,6 +144,9 @@ class FollowerNode(ManagedNode):
         self.lead = None               # (p, pdot, stamp, receive time)
         self.commanded_stamp = None
         self.last_u = None
+        self.last_control = None       # free-running: when the last command was computed
+        self.predicted = 0             # steps computed on the timer for a late leader
+        self.lead_age = 0.0            # age of the leader state at the last control [s]
         self.counts = {s: 0 for s in LEVELS}
         self.rejected = 0
         self.status, self.reason = 'waiting', 'no leader state yet'
@@ -157,6 +174,7 @@ class FollowerNode(ManagedNode):
     def start(self):
         """Activate: compute and command (free-running: the timer watches the leader)."""
         self.t0_ns = None
+        self.last_control = None
         self.lead = None               # what arrived while inactive is old
         if not self.lockstep:
             self.timer = self.rate_timer(None, self.rate, self.on_timer)
@@ -262,6 +280,10 @@ class FollowerNode(ManagedNode):
                                 ' holding the safe inputs', now)
         if self.trigger == 'timer':
             self._free_running_control()
+        elif (self.last_control is not None
+              and time.monotonic() - self.last_control > 1.5 / self.rate):
+            self.predicted += 1          # the leader is late: track its prediction
+            self._free_running_control()
 
     def _free_running_control(self):
         now = self.get_clock().now().nanoseconds
@@ -270,8 +292,19 @@ class FollowerNode(ManagedNode):
         self._control(now, (now - self.t0_ns) * 1e-9)
 
     def _control(self, stamp, t):
-        states = {self.vid: self.own[0], self.leader: self.lead[0]}
-        motion = self.step(states, self.lead[1], t)
+        own, (lead, lead_v) = self.own[0], self.lead[:2]
+        if not self.lockstep:
+            self.last_control = time.monotonic()
+            if self.horizon > 0.0:
+                # both states at the control time (Theorem 3 needs the leader's state and
+                # motion now); stamps are ROS time on one clock (synchronise robots' clocks)
+                self.lead_age = (stamp - self.lead[2]) * 1e-9
+                lead, lead_v = predict(self.leader_model, lead, lead_v,
+                                       min(self.lead_age, self.horizon))
+                if self.own[1] is not None:
+                    own = predict(self.model, own, self.own[1],
+                                  min((stamp - self.own[2]) * 1e-9, self.horizon))[0]
+        motion = self.step({self.vid: own, self.leader: lead}, lead_v, t)
         self.last_u, self.commanded_stamp = motion.inputs, stamp
         self._send(motion.inputs, stamp)
         reason = motion.reason
@@ -299,7 +332,8 @@ class FollowerNode(ManagedNode):
             return
         self.last_diag = now
         values = {'status': status, 'leader': self.leader, 'rejected_messages': self.rejected,
-                  'dropped_messages': self.dropped}
+                  'dropped_messages': self.dropped, 'predicted_steps': self.predicted,
+                  'leader_age_ms': f'{self.lead_age * 1e3:.2f}'}
         values.update({f'count_{k.replace(" ", "_")}': v for k, v in self.counts.items()})
         if motion is not None:
             values.update(solve_time_us=f'{motion.solve_time * 1e6:.1f}',

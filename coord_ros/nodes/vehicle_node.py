@@ -96,11 +96,11 @@ class VehicleNode(ManagedNode):
         self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
                                    't = 0 for references, read at activation (0: the moment '
                                    'of activation)', low=0.0)
-        self.cmd_timeout = declare(self, 'cmd_timeout', max(0.5, 50.0 / self.rate),
+        self.cmd_timeout = declare(self, 'cmd_timeout', max(1.0, 100.0 / self.rate),
                                    'free-running: without a fresh command for this long [s] '
                                    'the vehicle applies its safe input (stop; a constant-speed '
                                    'vehicle steers straight) until the next command; 0 '
-                                   'disables. Default: 50 periods, at least 0.5 s (well beyond '
+                                   'disables. Default: 100 periods, at least 1 s (beyond '
                                    "a follower's leader_timeout, whose own stop acts first, "
                                    'and beyond the stalls of a loaded machine)',
                                    low=0.0, high=3600.0)

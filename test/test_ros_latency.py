@@ -1,0 +1,99 @@
+"""Followers that tolerate latency (issue 9, part 6): a follower computes with its leader's
+state predicted to its own control time from the stamp and velocity the message carries,
+keeps tracking on the prediction while messages are late, and goes STALE and stops only
+after ``leader_timeout``. In-process nodes on one LeanExecutor, private domain."""
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from coord_ros.core.prediction import predict  # noqa: E402
+from coord_ros.nodes.executor import LeanExecutor  # noqa: E402
+from ros_helpers import private_context, SCEN  # noqa: E402
+
+THREE = SCEN / 'three_unicycles_leader_follower.yaml'
+LAG = 0.08                        # how old every leader state is when it is sent [s]
+
+
+def test_a_late_leader_is_predicted_tracked_and_only_then_stale():
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from coord_ros.nodes.follower_node import FollowerNode
+    from coord_ros.nodes.vehicle_node import VehicleNode
+    context = private_context(23)
+    follower = FollowerNode(namespace='/follower1', context=context, parameter_overrides=[
+        Parameter('scenario_file', value=str(THREE)), Parameter('leader_timeout', value=0.5),
+        Parameter('predict_horizon', value=0.25), Parameter('diagnostics_period', value=0.0)])
+    vehicle = VehicleNode(namespace='/follower1', context=context, parameter_overrides=[
+        Parameter('initial_state', value=[-1.5, 0.5, -0.32175])])
+    probe = rclpy.create_node('probe', context=context)
+    nodes = (follower, vehicle, probe)
+    executor = LeanExecutor(context=context)
+    for node in nodes:
+        executor.add_node(node)
+    leader = probe.create_publisher(JointState, '/leader/state', 10)
+    diags = []
+    probe.create_subscription(DiagnosticArray, '/diagnostics',
+                              lambda m: diags.extend((time.monotonic(), s) for s in m.status
+                                                     if s.name.endswith('/follower')), 100)
+    calls = []
+    step = follower.step
+
+    def spy(states, lead_v, t):          # what the follower hands the core step
+        calls.append((time.monotonic(), {k: np.array(v) for k, v in states.items()},
+                      np.array(lead_v)))
+        return step(states, lead_v, t)
+    follower.step = spy
+    sent = {'last': 0.0}
+    v_lead = np.array([1.0, 0.0, 0.5])          # a unicycle leader turning: v = 1, omega = .5
+
+    def publish_leader():
+        now = time.monotonic()
+        if now - sent['last'] < 0.01:
+            return
+        sent['last'] = now
+        stamp_ns = probe.get_clock().now().nanoseconds - int(LAG * 1e9)
+        msg = JointState()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        msg.name = ['x', 'y', 'theta']
+        msg.position = [0.0, 0.0, 0.0]
+        msg.velocity = v_lead.tolist()
+        leader.publish(msg)
+
+    def spin(seconds, talk):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.002)
+            if talk:
+                publish_leader()
+    try:
+        spin(2.0, True)
+        assert len(calls) > 50
+        # the leader's state reached the step predicted by about LAG (plus transport)
+        model = follower.leader_model
+        ahead = [c[1]['leader'] for c in calls[-20:]]
+        low = predict(model, np.zeros(3), v_lead, LAG)[0]
+        high = predict(model, np.zeros(3), v_lead, LAG + 0.03)[0]
+        for p in ahead:
+            assert low[0] - 1e-9 <= p[0] <= high[0] + 1e-9, (p, low, high)
+        assert 0.0 < follower.lead_age - LAG < 0.03
+        # late: no leader state for 0.3 s (< leader_timeout): it keeps computing at its rate
+        n, predicted = len(calls), follower.predicted
+        quiet = time.monotonic()
+        spin(0.3, False)
+        assert follower.predicted - predicted >= 15 and len(calls) - n >= 15
+        assert follower.status != 'leader stale'
+        assert max(c[1]['leader'][0] for c in calls[n:]) > ahead[-1][0]   # predicted on
+        # silent past leader_timeout: stale, then safe
+        spin(0.5, False)
+        stale = [t for t, s in diags if s.level == DiagnosticStatus.STALE and t > quiet]
+        assert stale and 0.5 <= stale[0] - quiet <= 0.5 + 0.05, stale[:1]
+        assert follower.status == 'leader stale'
+    finally:
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.shutdown(context=context)
