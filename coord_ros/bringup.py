@@ -1,15 +1,17 @@
 """``coord bringup``: start a scenario as a ROS 2 graph, supervise it, record it, summarise it.
 
 One ``vehicle_node`` per vehicle (namespace ``/<id>``), one ``follower_node`` per follower of a
-leader-follower tree, one ``monitor_node`` (namespace ``/coord``). Every node is its own process
-(default) or all share this process and one executor (``composed``; coord_ros's single-
-threaded :class:`~coord_ros.nodes.executor.LeanExecutor` by default, rclpy's single- or
-multi-threaded executor on request; see BENCHMARKS.md). This process also runs the
-*supervisor* node (``/coord/supervisor``), which
+leader-follower tree or one ``coordinator_node`` for an undirected task, one ``monitor_node``
+(namespace ``/coord``), all managed (lifecycle) nodes started unconfigured and activated
+together (:func:`activate_graph`). Every node is its own process (default) or all share this
+process and one executor (``composed``; coord_ros's single-threaded
+:class:`~coord_ros.nodes.executor.LeanExecutor` by default, rclpy's single- or multi-threaded
+executor on request; see BENCHMARKS.md). This process also runs the *supervisor* node
+(``/coord/supervisor``; the launch file's ``bringup_manager`` runs the same), which
 
 * in lock-step mode publishes ``/clock`` (every node runs with ``use_sim_time``) and advances
   it by ``dt`` only when the monitor has evaluated every vehicle's committed state of the
-  current step, which each vehicle publishes only once its follower's command for that step
+  current step, which each vehicle publishes only once its command for that step
   arrived (re-sending the current tick after 20 typical step times without progress, so a
   lost message only delays a step);
 * records the coord topics into a rosbag2 bag (MCAP) when asked;

@@ -89,3 +89,42 @@ def wait_no_processes(domain, timeout=10.0):
         except ProcessLookupError:
             pass
     return left
+
+
+def in_process_rig(offset):
+    """For a fixture: ``yield from in_process_rig(k)`` gives ``(context, add, executor)``
+    (nodes in this process on one LeanExecutor in ``private_domain(k)``, ``add(node)`` adds and
+    returns one) and destroys every added node and the context afterwards."""
+    import rclpy
+    from coord_ros.nodes.executor import LeanExecutor
+    context = private_context(offset)
+    nodes, executor = [], LeanExecutor(context=context)
+
+    def add(node):
+        nodes.append(node)
+        executor.add_node(node)
+        return node
+    yield context, add, executor
+    executor.shutdown()
+    for node in nodes:
+        node.destroy_node()
+    rclpy.shutdown(context=context)
+
+
+def colcon_build(tmp_path, colcon):
+    """Copy the package's sources into a workspace under ``tmp_path`` and ``colcon build``
+    it; returns ``(completed process, install prefix of coord_ros)``."""
+    import shutil
+    src = tmp_path / 'src' / 'coord_ros'
+    src.mkdir(parents=True)
+    for name in SOURCES:
+        path = ROOT / name
+        if path.is_dir():
+            shutil.copytree(path, src / name, ignore=shutil.ignore_patterns('__pycache__'))
+        else:
+            shutil.copy(path, src / name)
+    proc = subprocess.run([colcon, 'build', '--base-paths', str(tmp_path / 'src'),
+                           '--build-base', str(tmp_path / 'build'),
+                           '--install-base', str(tmp_path / 'install')],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    return proc, tmp_path / 'install' / 'coord_ros'

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from ros_helpers import private_domain, ROOT, ros_env, SCEN, SOURCES
+from ros_helpers import colcon_build, private_domain, ros_env, SCEN
 
 
 def test_colcon_build_gives_the_ament_index_layout(tmp_path):
@@ -16,20 +16,8 @@ def test_colcon_build_gives_the_ament_index_layout(tmp_path):
     if colcon is None:
         pytest.skip('colcon is not installed (pip install colcon-core colcon-ros '
                     'colcon-python-setup-py)')
-    src = tmp_path / 'src' / 'coord_ros'
-    src.mkdir(parents=True)
-    for name in SOURCES:
-        path = ROOT / name
-        if path.is_dir():
-            shutil.copytree(path, src / name, ignore=shutil.ignore_patterns('__pycache__'))
-        else:
-            shutil.copy(path, src / name)
-    proc = subprocess.run([colcon, 'build', '--base-paths', str(tmp_path / 'src'),
-                           '--build-base', str(tmp_path / 'build'),
-                           '--install-base', str(tmp_path / 'install')],
-                          cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    proc, prefix = colcon_build(tmp_path, colcon)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    prefix = tmp_path / 'install' / 'coord_ros'
     assert (prefix / 'share/ament_index/resource_index/packages/coord_ros').is_file()
     assert (prefix / 'share/coord_ros/package.xml').is_file()
     assert (prefix / 'share/coord_ros/config/scenarios/three_unicycles_leader_follower.yaml'

@@ -27,28 +27,15 @@ from coord_ros.bag import read_states  # noqa: E402
 from coord_ros.core.scenario import load_scenario  # noqa: E402
 from coord_ros.core.simulation import simulate  # noqa: E402
 from ros_helpers import (  # noqa: E402
-    private_domain, ros_env, SCEN, SOURCES, wait_no_processes)
-
-ROOT = Path(__file__).parents[1]
+    colcon_build, private_domain, ros_env, SCEN, wait_no_processes)
 
 
 @pytest.fixture(scope='module')
 def installed(tmp_path_factory):
     """coord_ros built with colcon into a fresh workspace; the environment that sees it."""
-    ws = tmp_path_factory.mktemp('ws')
-    src = ws / 'src' / 'coord_ros'
-    src.mkdir(parents=True)
-    for name in SOURCES:
-        path = ROOT / name
-        if path.is_dir():
-            shutil.copytree(path, src / name, ignore=shutil.ignore_patterns('__pycache__'))
-        else:
-            shutil.copy(path, src / name)
     colcon = shutil.which('colcon', path=str(Path(sys.executable).parent)) or 'colcon'
-    proc = subprocess.run([colcon, 'build', '--base-paths', str(ws / 'src')], cwd=ws,
-                          capture_output=True, text=True, timeout=600)
+    proc, prefix = colcon_build(tmp_path_factory.mktemp('ws'), colcon)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    prefix = ws / 'install' / 'coord_ros'
     env = dict(os.environ)
     env['AMENT_PREFIX_PATH'] = f'{prefix}:{env.get("AMENT_PREFIX_PATH", "")}'.rstrip(':')
     env['PATH'] = f'{prefix / "lib" / "coord_ros"}:{env["PATH"]}'

@@ -11,8 +11,7 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from coord_ros.nodes.executor import LeanExecutor  # noqa: E402
-from ros_helpers import (private_context, private_domain, SCEN, start_bringup, stop,  # noqa
+from ros_helpers import (in_process_rig, private_domain, SCEN, start_bringup, stop,  # noqa
                          wait_no_processes)
 
 SCENARIO = str(SCEN / 'three_unicycles_leader_follower.yaml')
@@ -20,18 +19,7 @@ SCENARIO = str(SCEN / 'three_unicycles_leader_follower.yaml')
 
 @pytest.fixture()
 def rig():
-    context = private_context(13)
-    nodes, executor = [], LeanExecutor(context=context)
-
-    def add(node):
-        nodes.append(node)
-        executor.add_node(node)
-        return node
-    yield context, add, executor
-    executor.shutdown()
-    for node in nodes:
-        node.destroy_node()
-    rclpy.shutdown(context=context)
+    yield from in_process_rig(13)
 
 
 def spin(executor, seconds, until=None):

@@ -16,9 +16,10 @@ def values(node):
 
 
 @pytest.mark.parametrize('kind', ['vehicle:unicycle', 'vehicle:car', 'vehicle:generic',
-                                  'vehicle:root', 'follower', 'monitor'])
+                                  'vehicle:root', 'follower', 'monitor', 'coordinator'])
 def test_every_parameter_is_set_and_loads_back(kind):
     from rclpy.parameter import Parameter
+    from coord_ros.nodes.coordinator_node import CoordinatorNode
     from coord_ros.nodes.follower_node import FollowerNode
     from coord_ros.nodes.monitor_node import MonitorNode
     from coord_ros.nodes.vehicle_node import VehicleNode
@@ -31,6 +32,9 @@ def test_every_parameter_is_set_and_loads_back(kind):
             elif kind == 'follower':
                 node = FollowerNode(namespace='/follower1', context=context,
                                     parameter_overrides=overrides)
+            elif kind == 'coordinator':
+                node = CoordinatorNode(namespace='/coord', context=context,
+                                       parameter_overrides=overrides)
             else:
                 node = MonitorNode(namespace='/coord', context=context,
                                    parameter_overrides=overrides)
@@ -46,6 +50,7 @@ def test_every_parameter_is_set_and_loads_back(kind):
             'vehicle:root': [Parameter('reference', value=['v=1', 'omega=0'])],
             'follower': [Parameter('scenario_file', value=str(THREE))],
             'monitor': [Parameter('scenario_file', value=str(THREE))],
+            'coordinator': [Parameter('scenario_file', value=str(SCEN / 'two_unicycles.yaml'))],
         }[kind]
         node = make(first)
         dumped = values(node)
@@ -91,6 +96,7 @@ def test_live_parameters_take_effect():
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
     from visualization_msgs.msg import MarkerArray
+    from coord_ros.nodes.coordinator_node import CoordinatorNode
     from coord_ros.nodes.executor import LeanExecutor
     from coord_ros.nodes.follower_node import FollowerNode
     from coord_ros.nodes.monitor_node import MonitorNode
@@ -105,8 +111,10 @@ def test_live_parameters_take_effect():
             Parameter('scenario_file', value=str(THREE))])
         monitor = MonitorNode(namespace='/coord', context=context, parameter_overrides=[
             Parameter('scenario_file', value=str(THREE))])
+        coordinator = CoordinatorNode(namespace='/coord', context=context, parameter_overrides=[
+            Parameter('scenario_file', value=str(SCEN / 'two_unicycles.yaml'))])
         probe = rclpy.create_node('probe', context=context)
-        nodes += [follower, monitor, probe]
+        nodes += [follower, monitor, coordinator, probe]
         for node in nodes:
             executor.add_node(node)
         states, markers = [], []
@@ -137,11 +145,26 @@ def test_live_parameters_take_effect():
                 ('/coord/monitor/set_parameters', 'equality_tolerance', 1e-4, 'eq_tol', monitor),
                 ('/coord/monitor/set_parameters', 'inequality_tolerance', 1e-3, 'ineq_tol',
                  monitor),
-                ('/coord/monitor/set_parameters', 'frame_id', 'odom', 'frame_id', monitor)):
+                ('/coord/monitor/set_parameters', 'frame_id', 'odom', 'frame_id', monitor),
+                ('/follower1/follower/set_parameters', 'predict_horizon', 0.1, 'horizon',
+                 follower),
+                ('/coord/coordinator/set_parameters', 'member_timeout', 0.3, 'member_timeout',
+                 coordinator),
+                ('/coord/coordinator/set_parameters', 'diagnostics_period', 2.0, 'diag_period',
+                 coordinator),
+                ('/coord/coordinator/set_parameters', 'rate_hz', 40.0, 'rate', coordinator),
+                # read at the next activation (ros2 lifecycle set ... activate)
+                ('/leader/vehicle/set_parameters', 'time_origin', 5.0, 'time_origin', vehicle),
+                ('/follower1/follower/set_parameters', 'time_origin', 5.0, 'time_origin',
+                 follower),
+                ('/coord/monitor/set_parameters', 'time_origin', 5.0, 'time_origin', monitor),
+                ('/coord/coordinator/set_parameters', 'time_origin', 5.0, 'time_origin',
+                 coordinator)):
             assert _set(executor, probe, service, name, value), name
             assert getattr(node, attr) == value, name
         assert abs(monitor.timer.timer_period_ns - 4e7) < 1       # 25 Hz
         assert abs(follower.timer.timer_period_ns - 2e7) < 1      # 50 Hz
+        assert abs(coordinator.timer.timer_period_ns - 2.5e7) < 1  # 40 Hz
         assert not _set(executor, probe, '/follower1/follower/set_parameters',
                         'fault_drop', 0.5)                          # read-only now
     finally:

@@ -12,8 +12,7 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from coord_ros.nodes.executor import LeanExecutor  # noqa: E402
-from ros_helpers import private_context, SCEN  # noqa: E402
+from ros_helpers import in_process_rig, SCEN  # noqa: E402
 
 SCENARIO = str(SCEN / 'three_unicycles_leader_follower.yaml')
 
@@ -63,18 +62,7 @@ class StandInRobot:
 
 @pytest.fixture()
 def rig():
-    context = private_context(19)
-    nodes, executor = [], LeanExecutor(context=context)
-
-    def add(node):
-        nodes.append(node)
-        executor.add_node(node)
-        return node
-    yield context, add, executor
-    executor.shutdown()
-    for node in nodes:
-        node.destroy_node()
-    rclpy.shutdown(context=context)
+    yield from in_process_rig(19)
 
 
 def test_a_follower_drives_odometry_robots_and_keeps_band_and_cone(rig):

@@ -8,24 +8,12 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from coord_ros.nodes.executor import LeanExecutor  # noqa: E402
-from ros_helpers import private_context  # noqa: E402
+from ros_helpers import in_process_rig  # noqa: E402
 
 
 @pytest.fixture()
 def rig():
-    context = private_context(11)
-    nodes, executor = [], LeanExecutor(context=context)
-
-    def add(node):
-        nodes.append(node)
-        executor.add_node(node)
-        return node
-    yield context, add, executor
-    executor.shutdown()
-    for node in nodes:
-        node.destroy_node()
-    rclpy.shutdown(context=context)
+    yield from in_process_rig(11)
 
 
 def spin(executor, seconds, every=None):

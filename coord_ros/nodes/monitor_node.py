@@ -7,6 +7,12 @@ evaluations violated the row so far), ``/coord/markers`` (``visualization_msgs/M
 distance bands as circles around the first vehicle, visibility cones from the observer) and a
 summary on ``/diagnostics``. Velocity-level rows (references) are evaluated as the tracking
 residual of the motion the vehicle reports.
+
+Free-running, the vehicles' newest states carry different stamps (up to a period apart): each
+evaluation predicts every state to one instant from its stamp and velocity
+(:func:`coord_ros.core.prediction.predict`, at most 0.25 s), so that a row never mixes
+positions of different times (that mix alone read as cone violations of 0.003-0.005 m on the
+three-unicycle case). Lock-step evaluates the committed states of one tick, exactly.
 """
 import math
 import time
@@ -20,12 +26,17 @@ from visualization_msgs.msg import Marker, MarkerArray
 from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.errors import CoordError
 from coord_ros.core.layout import RowLayout
+from coord_ros.core.prediction import predict
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import ManagedNode, require_sim_time, STATE_QOS
 from coord_ros.nodes.diagnostics import status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
 from coord_ros.paths import load as load_scenario
+
+
+#: free-running: the longest a state is predicted to the evaluation time [s]
+PREDICT_LIMIT = 0.25
 
 
 class MonitorNode(ManagedNode):
@@ -158,7 +169,15 @@ class MonitorNode(ManagedNode):
             return
         states = {vid: v[0] for vid, v in self.latest.items()}
         vel = {vid: v[1] for vid, v in self.latest.items()}
-        stamp = stamp if stamp is not None else self.get_clock().now().nanoseconds
+        if stamp is None:
+            # free-running: the vehicles' newest states carry different stamps; evaluate them
+            # all at one instant, each predicted from its stamp and velocity (what it does
+            # under its held command), else a row mixes positions up to a period apart
+            stamp = self.get_clock().now().nanoseconds
+            states = {vid: predict(self.task.by_id[vid].model, p, vel[vid],
+                                   min(max((stamp - self.latest[vid][2]) * 1e-9, 0.0),
+                                       PREDICT_LIMIT))[0]
+                      for vid, p in states.items()}
         t = stamp * 1e-9 - (0.0 if self.lockstep else self.time_origin)
         values = self.layout.evaluate(self.layout.stack(states), t)
         for c, col in self.rate_rows:
