@@ -70,7 +70,7 @@ def steps_and_time(out):
 
 
 def follower_counts(out):
-    return [int(x) for x in re.findall(r': optimal (\d+)', out)]
+    return [int(x) for x in re.findall(r'\boptimal (\d+)', out)]
 
 
 class Probe:

@@ -156,6 +156,7 @@ class RunResult:
     recorded: dict = field(default_factory=dict)
     handshake: float = None            # lock-step: seconds until tick 0 was answered
     repeats: int = 0
+    judged: bool = False               # finish() has added judge()'s problems
 
 
 def require_ros():
@@ -200,8 +201,12 @@ def check_supported(scenario):
 
 def run(scenario, scenario_path, duration=None, record=None, lockstep=False, domain_id=None,
         composed=False, localhost=True, rate_hz=None, log=print, startup_timeout=None,
-        executor_kind='lean', faults=None):
-    """Start, supervise and stop a scenario's graph; returns a :class:`RunResult`."""
+        executor_kind='lean', faults=None, report=None):
+    """Start, supervise and stop a scenario's graph; returns a :class:`RunResult`.
+
+    ``report(result)``, if given, is called with the finished result (exit code set) once the
+    children are stopped and the bag is closed, before this process's own nodes are torn
+    down (the ``coord`` command prints its summary there and exits)."""
     check_supported(scenario)
     env = _ros_environment(domain_id, localhost)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
@@ -228,6 +233,7 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     executor = _make_executor(executor_kind)
     supervisor = None
     spinner = None
+    completed = False
     try:
         supervisor = Supervisor(scenario, lockstep, record, duration)
         executor.add_node(supervisor)
@@ -251,6 +257,7 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
         supervise(supervisor, specs, lockstep, result, stop,
                   lambda: _check_children(children, result),
                   lambda line: log(f'coord bringup: {line}'), startup_timeout)
+        completed = True
     finally:
         _stop_children(children, result)
         executor.shutdown(timeout_sec=2.0)
@@ -258,6 +265,10 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
             spinner.join(timeout=2.0)
         if supervisor is not None:
             collect(supervisor, result)
+            if report is not None and completed:
+                for s, handler in old.items():
+                    signal.signal(s, handler)
+                report(finish(scenario, result, lockstep, stop['signal']))
         for node in nodes:
             node.destroy_node()
         if supervisor is not None:
@@ -316,8 +327,9 @@ def collect(supervisor, result):
 
 def finish(scenario, result, lockstep, signum):
     """The exit code: 1 with problems (:func:`judge`), 128 + signal when stopped, else 0."""
-    if result.steps and signum is None:
+    if result.steps and signum is None and not result.judged:
         result.problems.extend(judge(scenario, result, lockstep))
+        result.judged = True
     if result.problems:
         result.exit_code = 1
     elif signum is not None:
@@ -392,6 +404,7 @@ def activate_graph(supervisor, specs, lockstep, waiting, deadline):
         failed = supervisor.transition(group, 'activate')
         if failed:
             return f'activate failed on {", ".join(failed)} (its log says why)'
+    supervisor.drop_clients()
     return None
 
 

@@ -97,11 +97,20 @@ def _parser():
     return parser
 
 
+#: main() called by the ``coord`` command itself (not by a test or a script with its argv)
+_FROM_COMMAND_LINE = False
+#: a closed pipe (``coord check X | head -1``): end quietly, as a shell tool killed by SIGPIPE
+EXIT_BROKEN_PIPE = 141
+
+
 def main(argv=None):
+    global _FROM_COMMAND_LINE
+    _FROM_COMMAND_LINE = argv is None
     args = _parser().parse_args(argv)
     try:
         commands = {'check': cmd_check, 'sim': cmd_sim, 'plot': cmd_plot,
                     'bringup': cmd_bringup, 'params': cmd_params, 'sweep': cmd_sweep}
+        _check_outputs(args)
         return commands[args.command](args)
     except CoordError as exc:
         print(f'coord: error: {exc}', file=sys.stderr)
@@ -109,6 +118,30 @@ def main(argv=None):
     except KeyboardInterrupt:
         print('coord: interrupted', file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        # the reader went away: nothing more to say; keep Python from reporting the flush
+        import os
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
+
+
+def _check_outputs(args):
+    """Refuse an unusable output path before any work: a directory option naming a file, a
+    file option naming a directory, a parent that cannot be created."""
+    kind = {'sim': 'dir', 'sweep': 'dir', 'plot': 'dir', 'params': 'file'}.get(args.command)
+    if kind is None or getattr(args, 'out', None) is None:
+        return
+    out = Path(args.out)
+    if kind == 'dir' and out.exists() and not out.is_dir():
+        raise CoordError(f'--out {out}: is a file; give a directory (it is created if needed)')
+    if kind == 'file' and out.is_dir():
+        raise CoordError(f'--out {out}: is a directory; give the parameter file to write')
+    parent = out if kind == 'dir' else out.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise CoordError(f'--out {out}: {parent} is a file, so {out} cannot be created')
 
 
 # check ---------------------------------------------------------------------------------------
@@ -181,6 +214,8 @@ def _print_check(report):
 
 def cmd_check(args):
     from coord_ros.paths import load
+    if args.active_tol is not None and not args.active_tol >= 0:
+        raise CoordError(f'--active-tol must be >= 0, got {args.active_tol}')
     scenario = load(args.scenario)
     report = check_scenario(scenario, args.time, args.method, args.active_tol,
                             not args.no_limits)
@@ -251,16 +286,28 @@ def cmd_bringup(args):
         raise CoordError('fault injection applies to free-running runs, not --lockstep')
     if args.record and Path(args.record).exists():
         raise CoordError(f'{args.record} exists; give a new folder for the bag')
+
+    def report(result):
+        for line in summary_lines(scenario, result):
+            print(line)
+        if args.record:
+            from coord_ros.timeseries import SCENARIO
+            import yaml
+            (Path(args.record) / SCENARIO).write_text(yaml.safe_dump(scenario.raw,
+                                                                     sort_keys=False))
+        if _FROM_COMMAND_LINE:
+            # the run is over, the bag closed and the summary out: leave without tearing our
+            # own middleware down, which Fast DDS 2.14 can deadlock in (a publisher's
+            # destruction, seen after 41-process runs; BENCHMARKS.md)
+            sys.stdout.flush()
+            sys.stderr.flush()
+            import os
+            os._exit(result.exit_code)
     result = run(scenario, args.scenario, duration=args.duration, record=args.record,
                  lockstep=args.lockstep, domain_id=args.domain_id, composed=args.composed,
                  localhost=not args.network, rate_hz=args.rate, executor_kind=args.executor,
-                 faults={'drop': args.drop, 'delay': args.delay, 'jitter': args.jitter})
-    for line in summary_lines(scenario, result):
-        print(line)
-    if args.record:
-        from coord_ros.timeseries import SCENARIO
-        import yaml
-        (Path(args.record) / SCENARIO).write_text(yaml.safe_dump(scenario.raw, sort_keys=False))
+                 faults={'drop': args.drop, 'delay': args.delay, 'jitter': args.jitter},
+                 report=report)
     return result.exit_code
 
 
@@ -300,6 +347,8 @@ def cmd_plot(args):
     from coord_ros.timeseries import read_run, TIMESERIES
     from coord_ros.bag import is_bag, read_bag
     run_dir = Path(args.run)
+    if not run_dir.exists():
+        raise CoordError(f'{run_dir}: no such run directory or bag')
     if is_bag(run_dir):
         run = read_bag(run_dir, args.scenario)
     elif (run_dir / TIMESERIES).is_file():

@@ -92,6 +92,10 @@ def run_sample(raw, ranges, values, duration):
             'reason': '; '.join(summary['reasons'].values())}
 
 
+#: seconds to wait for a Dask scheduler before saying it is unreachable
+DASK_CONNECT_TIMEOUT = 5.0
+
+
 def sweep(raw, ranges, samples, jobs=1, seed=0, duration=None, dask_address=None,
           progress=None):
     """Run the samples; returns the list of rows in sample order."""
@@ -108,7 +112,13 @@ def sweep(raw, ranges, samples, jobs=1, seed=0, duration=None, dask_address=None
     args = [(raw, ranges, p, duration) for p in points]
     if dask_address:
         from dask.distributed import as_completed, Client
-        with Client(dask_address) as client:
+        try:
+            client = Client(dask_address, timeout=DASK_CONNECT_TIMEOUT)
+        except (OSError, TimeoutError) as exc:
+            raise CoordError(f'--dask {dask_address}: no Dask scheduler answered within '
+                             f'{DASK_CONNECT_TIMEOUT:g} s ({type(exc).__name__}); start one '
+                             '(dask scheduler) or check the address') from None
+        with client:
             futures = [client.submit(run_sample, *a, pure=False) for a in args]
             index = {f.key: k for k, f in enumerate(futures)}
             rows = [None] * len(futures)

@@ -16,6 +16,13 @@ time in the spinning thread, so callback groups need no bookkeeping; coroutine c
 tasks from :meth:`create_task` run as rclpy ``Task`` objects. An exception in a callback
 propagates out of :meth:`spin_once`, as in rclpy.
 
+Services and clients (parameter and lifecycle services, ~12 a node) are polled at most every
+:data:`SERVICE_POLL` seconds instead of on every iteration: each entity in the wait set costs
+a Python call per iteration, and with the lifecycle services they were the larger part of a
+lock-step step's executor time (BENCHMARKS.md). A waiting iteration then waits no longer than
+the next poll, so a service request is answered within about 50 ms, and a client's response
+taken as soon.
+
 This uses the wait-set binding that rclpy's own executors use
 (``rclpy.impl.implementation_singleton``); it is written against rclpy 7.1 (Jazzy).
 """
@@ -30,6 +37,9 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
 from rclpy.task import Task
 from rclpy.waitable import NumberOfEntities
+
+#: services and clients are added to the wait set at most this often [s]
+SERVICE_POLL = 0.05
 
 
 class _Collection:
@@ -87,6 +97,7 @@ class LeanExecutor(Executor):
         self._spinning = False          # True while a thread is inside spin_once
         self._drop_lock = threading.Lock()
         self._take_failures = 0
+        self._next_service_poll = 0.0
 
     # rclpy calls these when the set of entities changes -------------------------------------
     # (from any thread: they only mark the collection stale; the spinning thread rebuilds it,
@@ -151,10 +162,14 @@ class LeanExecutor(Executor):
             ws.add_subscription(sub.handle)
         for tmr in col.timers.values():
             ws.add_timer(tmr.handle)
-        for srv in col.services.values():
-            ws.add_service(srv.handle)
-        for cli in col.clients.values():
-            ws.add_client(cli.handle)
+        now = time.monotonic()
+        services = now >= self._next_service_poll
+        if services:
+            self._next_service_poll = now + SERVICE_POLL
+            for srv in col.services.values():
+                ws.add_service(srv.handle)
+            for cli in col.clients.values():
+                ws.add_client(cli.handle)
         for gc in col.guards.values():
             ws.add_guard_condition(gc.handle)
         for gc in col.own_guards:
@@ -164,6 +179,9 @@ class LeanExecutor(Executor):
         if isinstance(timeout_sec, TimeoutObject):      # from spin_until_future_complete
             timeout_sec = timeout_sec.timeout
         timeout_ns = -1 if timeout_sec is None or timeout_sec < 0 else int(timeout_sec * 1e9)
+        if col.services or col.clients:      # wake for the next service poll at the latest
+            poll_ns = max(int((self._next_service_poll - now) * 1e9), 0)
+            timeout_ns = poll_ns if timeout_ns < 0 else min(timeout_ns, poll_ns)
         ws.wait(timeout_ns)
         if self._is_shutdown:
             return

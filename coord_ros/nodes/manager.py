@@ -10,6 +10,7 @@ past tolerance), 2 bad arguments; stopped by Ctrl-C (how a ``--duration 0`` run 
 exits 0 like the nodes, so that launch reports a clean end.
 """
 import argparse
+import os
 import signal
 import sys
 import threading
@@ -35,6 +36,7 @@ def main(argv=None):
     from coord_ros.nodes.supervisor import Supervisor
     from coord_ros.paths import load
 
+    hard_exit = argv is None
     argv = remove_ros_args(sys.argv if argv is None else argv)[1:]
     args = parse_args(argv)
     try:
@@ -69,12 +71,19 @@ def main(argv=None):
         executor.shutdown(timeout_sec=2.0)
         spinner.join(timeout=2.0)
         bringup.collect(supervisor, result)
-        supervisor.destroy_node()
-        rclpy.try_shutdown()
     bringup.finish(scenario, result, args.lockstep, stop['signal'])
     for line in bringup.summary_lines(scenario, result):
         print(line, flush=True)
-    return 1 if result.problems else (0 if stop['signal'] else result.exit_code)
+    code = 1 if result.problems else (0 if stop['signal'] else result.exit_code)
+    if hard_exit:
+        # the bag is closed and the summary out: leave without tearing the middleware down,
+        # which Fast DDS 2.14 can deadlock in (see coord_ros.cli, cmd_bringup)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    supervisor.destroy_node()
+    rclpy.try_shutdown()
+    return code
 
 
 if __name__ == '__main__':

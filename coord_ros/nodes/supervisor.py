@@ -110,6 +110,12 @@ class Supervisor(CoordNode):
         return all(self._client(ChangeState, f'{s.fqn}/change_state').service_is_ready()
                    for s in specs)
 
+    def drop_clients(self):
+        """Destroy the lifecycle and parameter clients (needed only to start the graph)."""
+        for client in self._lifecycle_clients.values():
+            self.destroy_client(client)
+        self._lifecycle_clients.clear()
+
     def _call_all(self, requests, timeout):
         """Send ``[(spec, client, request)]`` at once; ``{fqn: response or None}``."""
         futures = [(s, c.call_async(r)) for s, c, r in requests]

@@ -14,6 +14,8 @@ tick; the same tick again (re-sent a few nanoseconds later) re-publishes, so a l
 recovered. A follower's vehicle also announces the state of the next tick on
 ``lockstep/next_state`` as soon as its command arrives.
 """
+import zlib
+
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
@@ -176,7 +178,16 @@ class VehicleNode(ManagedNode):
             self.t0_ns = None
             self.last_ns = None
             self.last_cmd_ns = None
-            self.timer = self.rate_timer(None, self.rate, self.on_timer)
+            # vehicles activated together would all tick in phase, and their followers would
+            # then compute in one burst: each starts at its own phase of the period (from its
+            # id), which spreads the load as vehicles started one by one did
+            phase = (zlib.crc32(self.vid.encode()) % 1000) / 1000.0 / self.rate
+
+            def first():
+                self.destroy_timer(self.timer)
+                self.timer = self.rate_timer(None, self.rate, self.on_timer)
+                self.on_timer()
+            self.timer = self.create_timer(max(phase, 1e-4), first)
 
     def hold(self):
         """Deactivate: stop integrating where the vehicle is and drop the command; it stays

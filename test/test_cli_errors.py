@@ -1,0 +1,83 @@
+"""What a newcomer trips over on the command line (issue 10, part 2): every documented error
+case of every subcommand ends with one ``coord: error:`` line and exit code 2, checked before
+any work is done, never with a traceback; a closed pipe ends quietly."""
+import subprocess
+import sys
+import time
+
+import pytest
+
+from ros_helpers import ROOT, SCEN
+
+THREE = SCEN / 'three_unicycles_leader_follower.yaml'
+
+
+def coord(*args, timeout=120):
+    start = time.monotonic()
+    proc = subprocess.run([sys.executable, '-m', 'coord_ros', *map(str, args)],
+                          capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+    return proc.returncode, proc.stdout, proc.stderr, time.monotonic() - start
+
+
+def error_cases(tmp_path):
+    a_file = tmp_path / 'a_file'
+    a_file.write_text('x')
+    a_dir = tmp_path / 'a_dir'
+    a_dir.mkdir()
+    return [
+        # (arguments, what the one line says)
+        (['check', tmp_path / 'missing.yaml'], 'no such file'),
+        (['check', a_dir], 'is a directory'),
+        (['check', THREE, '--active-tol', '-1'], 'active'),
+        (['sim', THREE, '--out', a_file], 'is a file'),
+        (['sim', THREE, '--out', tmp_path / 'run', '--dt', '0'], '--dt'),
+        (['sim', THREE, '--out', tmp_path / 'run', '--solver', 'nope'], 'unknown solver'),
+        (['plot', tmp_path / 'empty', '--out', tmp_path / 'f'], 'no such'),
+        (['plot', a_dir, '--out', tmp_path / 'f'], 'neither a run directory'),
+        (['sweep', THREE, '--samples', '2', '--vary', 'leader.x=0:1', '--out', a_file],
+         'is a file'),
+        (['sweep', THREE, '--samples', '2', '--vary', 'nobody.x=0:1', '--out',
+          tmp_path / 's'], 'nobody'),
+        (['sweep', THREE, '--samples', '0', '--vary', 'leader.x=0:1', '--out',
+          tmp_path / 's'], 'at least 1'),
+        (['params', a_dir / 'missing.yaml', '--out', tmp_path / 'p.yaml'], 'no such file'),
+        (['params', THREE, '--out', a_dir], 'is a directory'),
+        (['bringup', THREE, '--record', a_dir], 'exists'),
+        (['bringup', THREE, '--domain-id', '999'], '--domain-id'),
+        (['bringup', THREE, '--lockstep', '--drop', '0.5'], 'fault injection'),
+    ]
+
+
+def test_every_documented_error_is_one_line_and_exit_2(tmp_path):
+    for args, says in error_cases(tmp_path):
+        code, out, err, took = coord(*args)
+        assert 'Traceback' not in err + out, (args, err)
+        assert code == 2, (args, code, err)
+        lines = [line for line in err.splitlines() if line.strip()]
+        assert len(lines) == 1 and lines[0].startswith('coord: error:'), (args, err)
+        assert says in lines[0], (args, lines[0])
+        assert took < 30, (args, took)         # checked before any work
+
+
+def test_an_existing_output_file_is_refused_before_simulating(tmp_path):
+    target = tmp_path / 'taken'
+    target.write_text('keep me')
+    code, _, err, took = coord('sim', THREE, '--out', target, '--no-progress')
+    assert code == 2 and 'is a file' in err and target.read_text() == 'keep me'
+    assert took < 10                       # the 20 s scenario was not run
+
+
+def test_an_unreachable_dask_scheduler_is_reported_within_seconds(tmp_path):
+    pytest.importorskip('distributed')
+    code, _, err, took = coord('sweep', THREE, '--samples', '2', '--vary', 'leader.x=0:1',
+                               '--out', tmp_path / 's', '--dask', '127.0.0.1:1', '--no-progress')
+    assert code == 2 and 'Traceback' not in err, err
+    assert 'scheduler' in err and '127.0.0.1:1' in err, err
+    assert took < 20, took
+
+
+def test_a_closed_pipe_ends_quietly():
+    proc = subprocess.run(f'"{sys.executable}" -m coord_ros check "{THREE}" | head -1',
+                          shell=True, capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert proc.stdout.count('\n') == 1
+    assert 'Traceback' not in proc.stderr and 'BrokenPipe' not in proc.stderr, proc.stderr
