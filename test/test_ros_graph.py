@@ -41,6 +41,13 @@ def live():
         executor.spin_once(timeout_sec=0.1)
         if expected <= set(node.get_node_names_and_namespaces()):
             break
+    # the nodes are up unconfigured first; the run begins once bringup has activated them
+    seen = []
+    while time.monotonic() < deadline and proc.poll() is None:
+        seen.append(proc.stdout.readline())
+        if 'graph up and active' in seen[-1]:
+            break
+    assert 'graph up and active' in seen[-1], ''.join(seen)
     yield {'node': node, 'executor': executor, 'proc': proc, 'domain': domain,
            'expected': expected}
     executor.shutdown()
