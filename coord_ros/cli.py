@@ -2,7 +2,8 @@
 
 Exit codes: 0 success (``check``: feasible), 1 infeasible (``check``), a run with
 non-optimal steps (``sim``) or a node that died (``bringup``), 2 bad input (a clear message, no
-traceback), 130 interrupted by Ctrl-C (143 by SIGTERM for ``bringup``).
+traceback; output paths are checked before any work), 130 interrupted by Ctrl-C (143 by SIGTERM
+for ``bringup``), 141 a closed output pipe (quietly).
 """
 import argparse
 import json
