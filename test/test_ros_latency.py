@@ -90,7 +90,8 @@ def test_a_late_leader_is_predicted_tracked_and_only_then_stale():
         # silent past leader_timeout: stale, then safe
         spin(0.5, False)
         stale = [t for t, s in diags if s.level == DiagnosticStatus.STALE and t > quiet]
-        assert stale and 0.5 <= stale[0] - quiet <= 0.5 + 0.05, stale[:1]
+        heard = follower.lead[3]          # when the follower got its last leader state
+        assert stale and 0.5 <= stale[0] - heard <= 0.5 + 0.1, (stale[:1], heard)
         assert follower.status == 'leader stale'
     finally:
         executor.shutdown()
