@@ -265,6 +265,10 @@ def cmd_sim(args):
     print(f"{scenario.name}: {summary['steps']} steps in {rec.wall_time:.2f} s, "
           f"{summary['feasible_steps']} feasible, max violation {summary['max_violation']:.3g}"
           f' -> {args.out}')
+    for status, w in summary['status_residuals'].items():
+        print(f"  {status}: {w['steps']} steps; on them and the next the largest equality "
+              f"residual {w['max_equality_residual']:.3g}, inequality violation "
+              f"{w['max_inequality_violation']:.3g} (row units; README: Statuses)")
     for vid, reason in summary['reasons'].items():
         print(f'  {vid}: {reason}')
     if 'simulator' in summary['reasons'] and 'interrupted' in summary['reasons']['simulator']:

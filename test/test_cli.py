@@ -167,3 +167,25 @@ def test_sim_interrupted_by_sigint_keeps_what_it_simulated(tmp_path):
     assert 'interrupted' in summary['reasons']['simulator']
     rows = (out_dir / 'timeseries.csv').read_text().splitlines()
     assert len(rows) == summary['steps'] + 1
+
+
+def test_a_degraded_run_prints_the_residual_beside_the_status(capsys, tmp_path):
+    """Summaries a user can trust (issue 10, part 6): a unicycle formation without a heading
+    equality starting misaligned is degraded; the summary says how large the residual was."""
+    import yaml
+    scen = tmp_path / 'formation.yaml'
+    scen.write_text(yaml.safe_dump({
+        'name': 'formation_without_heading', 'graph': 'leader_follower', 'dt': 0.01,
+        'duration': 1.0, 'vehicles': [
+            {'id': 'lead', 'model': 'unicycle', 'initial': [0, 0, 0],
+             'reference': {'v': '1.0', 'omega': '1.0'}},
+            {'id': 'wing', 'model': 'unicycle', 'leader': 'lead', 'initial': [-1, 0, 0.5]}],
+        'constraints': [{'type': 'relative_position', 'name': 'formation',
+                         'between': ['lead', 'wing'], 'offset': [1.0, 0.0]}]}))
+    code, out, _ = run_cli(capsys, 'sim', scen, '--out', tmp_path / 'run', '--no-progress')
+    assert code == 1
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    w = summary['status_residuals']['degraded']
+    assert w['steps'] == summary['status_counts']['degraded'] > 0
+    assert 0 < w['max_equality_residual'] <= summary['max_violation']
+    assert f"degraded: {w['steps']} steps" in out and 'equality residual' in out

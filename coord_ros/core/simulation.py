@@ -92,6 +92,23 @@ class Recording:
             per_constraint.append(entry)
         counts = {s: int(np.sum(self.status[:self.steps_done] == k))
                   for k, s in enumerate(STATUSES)}
+        # beside each status that is not optimal: the largest equality residual and
+        # inequality violation over the steps with that status and the steps right after
+        # them (where the motion decided then shows), to weigh the status by its size
+        is_eq = np.array([k == EQUALITY for k in self.row_kinds], dtype=bool)
+        worst_by_status = {}
+        for k, name in enumerate(STATUSES):
+            steps = np.any(self.status[:self.steps_done] == k, axis=1)
+            if name == 'optimal' or not np.any(steps) or not done.size:
+                continue
+            after = np.concatenate([[False], steps[:-1]])
+            vals = done[steps | after]
+            eq = np.abs(vals[:, is_eq]) if np.any(is_eq) else np.zeros((1, 0))
+            ineq = np.maximum(vals[:, ~is_eq], 0.0) if np.any(~is_eq) else np.zeros((1, 0))
+            worst_by_status[name] = {
+                'steps': int(np.sum(steps)),
+                'max_equality_residual': float(np.nanmax(eq)) if eq.size else 0.0,
+                'max_inequality_violation': float(np.nanmax(ineq)) if ineq.size else 0.0}
         out = {
             'scenario': None if scenario is None else scenario.name,
             'steps': int(self.steps_done),
@@ -99,6 +116,7 @@ class Recording:
             'max_violation': float(np.max(viol)) if viol.size else 0.0,
             'constraints': per_constraint,
             'status_counts': counts,
+            'status_residuals': worst_by_status,
             'reasons': dict(self.reasons),
             'wall_time_s': float(self.wall_time),
         }
