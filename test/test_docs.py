@@ -76,3 +76,18 @@ def test_no_reference_leads_outside_the_repository():
         for target in re.findall(r'\]\(([^)#:]+)\)', path.read_text()):
             assert (path.parent / target).exists(), (path, target)
     assert 'corrections 1-3' in (ROOT / 'README.md').read_text()
+
+
+def test_every_cited_readme_section_exists():
+    """A file that says 'see README "X"' (or README: "X") names a section the README has."""
+    root = Path(__file__).parents[1]
+    headings = {line.lstrip('#').strip() for line in (root / 'README.md').read_text()
+                .splitlines() if line.startswith('#')}
+    cited = []
+    for path in list(root.glob('config/**/*.yaml')) + list(root.glob('docs/*.md')) + [
+            *root.glob('coord_ros/**/*.py'), root / 'README.md']:
+        for name in re.findall(r'README:? "([^"]+)"', path.read_text()):
+            cited.append((path.name, name))
+    assert cited                                    # the check sees the citations
+    missing = [(f, n) for f, n in cited if n not in headings]
+    assert not missing, missing

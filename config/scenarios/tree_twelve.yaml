@@ -1,5 +1,5 @@
 # A larger leader-follower tree (12 vehicles, one of them a car) for the ROS stack at
-# 20 Hz; see README "Running the ROS stack".
+# 20 Hz; see README "The ROS 2 stack".
 name: tree_twelve
 description: 'A car leading a tree of eleven unicycles (depth 4): every follower keeps
   a distance band [1, 2.2] m to its leader and keeps it within 0.6 rad of its heading.
