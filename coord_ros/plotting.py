@@ -8,7 +8,11 @@
 * ``references.png``: reference inputs against the achieved ones (and the achieved speed);
 * ``separation.png``: the smallest distance over all ``separation`` pairs against ``r``;
 * ``margins.png``: every inequality row's value ``g`` (``<= 0`` holds; the separation rows
-  of a fleet as one line, their largest ``g``).
+  of a fleet as one line, their largest ``g``), every row its own colour and line style;
+* ``equalities.png``: every equality row's residual ``Phi`` (formations, headings, distances,
+  references: ``0`` holds), one panel per unit.
+
+Every title names the scenario; every axis has its unit.
 """
 from pathlib import Path
 
@@ -22,6 +26,12 @@ from coord_ros.core.scenario import parse_scenario  # noqa: E402
 
 _COLORS = ['tab:red', 'tab:blue', 'tab:green', 'tab:orange', 'tab:purple', 'tab:brown',
            'tab:pink', 'tab:gray', 'tab:olive', 'tab:cyan']
+_STYLES = ['-', '--', ':', '-.']
+
+
+def _style(k):
+    """A distinct (colour, line style) for the k-th line: 40 before any repeats."""
+    return _COLORS[k % len(_COLORS)], _STYLES[(k // len(_COLORS)) % len(_STYLES)]
 
 
 def _save(fig, path):
@@ -45,6 +55,8 @@ def plot_run(run, out_dir):
     scenario = parse_scenario(run.scenario_raw, Path(run.directory) / 'scenario.yaml')
     task = scenario.task
     t = run['t']
+    global _NAME
+    _NAME = scenario.name
     written = [_trajectories(run, task, out / 'trajectories.png')]
     by_type = {}
     for c in task.constraints:
@@ -55,7 +67,8 @@ def plot_run(run, out_dir):
                               [_distance_series(run, c) for c in dist]))
     vis = by_type.get('visibility', []) + by_type.get('bearing', [])
     if vis:
-        written.append(_panel(out / 'visibility.png', 'Visibility', 'cosine or bearing', t,
+        written.append(_panel(out / 'visibility.png', 'Visibility',
+                              'cosine [-] or bearing [rad]', t,
                               [_visibility_series(run, c) for c in vis]))
     head = by_type.get('heading', []) + by_type.get('heading_band', [])
     if head:
@@ -69,7 +82,16 @@ def plot_run(run, out_dir):
     if refs:
         written.append(_references(run, task, refs, out / 'references.png'))
     written.append(_margins(run, task, out / 'margins.png'))
+    if any(c.kind == 'equality' for c in task.constraints):
+        written.append(_equalities(run, task, out / 'equalities.png'))
     return written
+
+
+_NAME = ''
+
+
+def _title(text):
+    return f'{_NAME}: {text}' if _NAME else text
 
 
 def _trajectories(run, task, path):
@@ -89,7 +111,7 @@ def _trajectories(run, task, path):
     ax.set_aspect('equal', adjustable='datalim')
     ax.set_xlabel('x [m]')
     ax.set_ylabel('y [m]')
-    ax.set_title('Trajectories (o: start, arrows: headings)')
+    ax.set_title(_title('trajectories (o: start, arrows: headings)'))
     ax.grid(True, alpha=0.3)
     ax.legend(loc='best', fontsize=8)
     return _save(fig, path)
@@ -137,7 +159,7 @@ def _panel(path, title, ylabel, t, series):
         ax.grid(True, alpha=0.3)
         ax.legend(loc='best', fontsize=8)
     axes[-1, 0].set_xlabel('t [s]')
-    fig.suptitle(title + ' (dashed: bounds)')
+    fig.suptitle(_title(title + ' (dashed: bounds)'))
     return _save(fig, path)
 
 
@@ -154,7 +176,8 @@ def _references(run, task, refs, path):
         if f'{vid}.x_dot' in run:
             speed = np.hypot(run[f'{vid}.x_dot'], run[f'{vid}.y_dot'])
             ax.plot(t, speed, color='tab:gray', lw=0.8, ls=':', label=f"{vid} |(x', y')|")
-        ax.set_title(f'{c.name}: reference (thick grey) vs achieved')
+        ax.set_title(_title(f'{c.name}: reference (thick grey) vs achieved'))
+        ax.set_ylabel('input [input units]')
         ax.set_xlabel('t [s]')
         ax.grid(True, alpha=0.3)
         ax.legend(loc='best', fontsize=8)
@@ -177,28 +200,62 @@ def _separation(run, seps, path):
             label=f'minimum {gaps[closest[k], k]:.3f} m ({pair[0]}, {pair[1]}, t = {t[k]:.2f} s)')
     ax.set_xlabel('t [s]')
     ax.set_ylabel('distance [m]')
-    ax.set_title('Separation: the closest pair (dashed: kept distance)')
+    ax.set_title(_title('separation: the closest pair (dashed: kept distance)'))
     ax.grid(True, alpha=0.3)
     ax.legend(loc='best', fontsize=8)
     return _save(fig, path)
 
 
 def _margins(run, task, path):
-    fig, ax = plt.subplots(figsize=(8, 4))
-    t = run['t']
+    rows = []
     seps = [c for c in task.constraints if c.type_name == 'separation']
     if seps:
         worst = np.max([run[f'value:{c.name}'] for c in seps], axis=0)
-        ax.plot(t, worst, lw=1.0, label=f'separation (largest g of {len(seps)} pairs)')
+        rows.append((f'separation (largest g of {len(seps)} pairs) [m]', worst))
     for c in task.constraints:
         if c.kind != 'inequality' or c.type_name == 'separation':
             continue
         for name in c.row_names:
-            ax.plot(t, run[f'value:{name}'], lw=1.0, label=name)
+            rows.append((f'{name} [{c.units}]' if c.units else name, run[f'value:{name}']))
+    fig, ax = plt.subplots(figsize=(8 + (2.5 if len(rows) > 8 else 0), 4.5))
+    t = run['t']
+    for k, (label, values) in enumerate(rows):
+        color, ls = _style(k)
+        ax.plot(t, values, lw=1.0, color=color, ls=ls, label=label)
     ax.axhline(0.0, color='k', lw=1.0)
     ax.set_xlabel('t [s]')
-    ax.set_ylabel('g (row units)')
-    ax.set_title('Inequality rows g <= 0')
+    ax.set_ylabel('g [row units, in the legend]')
+    ax.set_title(_title('inequality rows g <= 0'))
     ax.grid(True, alpha=0.3)
-    ax.legend(loc='best', fontsize=7, ncol=2)
+    if len(rows) > 8:       # many rows: a legend beside the axes, in columns, all readable
+        ax.legend(loc='upper left', bbox_to_anchor=(1.01, 1.0), fontsize=7,
+                  ncol=1 + len(rows) // 20)
+    else:
+        ax.legend(loc='best', fontsize=7, ncol=2)
+    return _save(fig, path)
+
+
+def _equalities(run, task, path):
+    """Every equality row's residual ``Phi`` over time (0 holds), one panel per unit."""
+    by_unit = {}
+    for c in task.constraints:
+        if c.kind != 'equality':
+            continue
+        for name in c.row_names:
+            by_unit.setdefault(c.units or 'row units', []).append(name)
+    t = run['t']
+    fig, axes = plt.subplots(len(by_unit), 1, figsize=(8, 2.6 * len(by_unit) + 0.8),
+                             sharex=True, squeeze=False)
+    k = 0
+    for ax, (unit, names) in zip(axes[:, 0], by_unit.items()):
+        for name in names:
+            color, ls = _style(k)
+            k += 1
+            ax.plot(t, run[f'value:{name}'], lw=1.0, color=color, ls=ls, label=name)
+        ax.axhline(0.0, color='k', lw=0.8)
+        ax.set_ylabel(f'Phi [{unit}]')
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc='best', fontsize=7, ncol=2)
+    axes[-1, 0].set_xlabel('t [s]')
+    fig.suptitle(_title('equality residuals Phi = 0 (references: tracking residual)'))
     return _save(fig, path)

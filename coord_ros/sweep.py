@@ -162,6 +162,10 @@ def write_sweep(out, ranges, rows, raw):
     return summary
 
 
+def _unit(state):
+    return {'x': 'm', 'y': 'm', 'theta': 'rad', 'phi': 'rad'}.get(state, 'state units')
+
+
 def _plot(path, ranges, rows, name):
     import matplotlib
     matplotlib.use('Agg')
@@ -176,8 +180,17 @@ def _plot(path, ranges, rows, name):
         idx = [k for k, r in enumerate(rows) if keep(r)]
         ax.scatter([x[k] for k in idx], [y[k] for k in idx], c=color, marker=marker, s=28,
                    label=f'{label} ({len(idx)})')
-    ax.set_xlabel(ranges[0].name)
-    ax.set_ylabel(ranges[1].name if len(ranges) > 1 else '')
+    # the whole sampled box, not just where the samples happened to fall
+    from matplotlib.patches import Rectangle
+    x0, x1 = ranges[0].low, ranges[0].high
+    y0, y1 = (ranges[1].low, ranges[1].high) if len(ranges) > 1 else (-0.5, 0.5)
+    ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls='--', lw=0.9,
+                           ec='k', label='sampled box'))
+    px, py = 0.04 * (x1 - x0), 0.04 * (y1 - y0)
+    ax.set_xlim(x0 - px, x1 + px)
+    ax.set_ylim(y0 - py, y1 + py)
+    ax.set_xlabel(f'{ranges[0].name} [{_unit(ranges[0].state)}]')
+    ax.set_ylabel(f'{ranges[1].name} [{_unit(ranges[1].state)}]' if len(ranges) > 1 else '')
     ax.set_title(f'{name}: viable initial conditions (estimate)')
     ax.grid(True, alpha=0.3)
     ax.legend(loc='best', fontsize=8)

@@ -189,3 +189,52 @@ def test_a_degraded_run_prints_the_residual_beside_the_status(capsys, tmp_path):
     assert w['steps'] == summary['status_counts']['degraded'] > 0
     assert 0 < w['max_equality_residual'] <= summary['max_violation']
     assert f"degraded: {w['steps']} steps" in out and 'equality residual' in out
+
+
+def test_figures_show_every_row_distinctly_with_units_and_the_scenario(tmp_path):
+    """Figures that show everything (issue 10, part 4): 13+ margin rows each in their own
+    colour and style, an equality-residual figure, titles naming the scenario, the sweep's
+    whole sampled box."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from coord_ros import plotting
+    from coord_ros.core.scenario import load_scenario
+    from coord_ros.core.simulation import simulate
+    from coord_ros.sweep import _plot, Range
+    from coord_ros.timeseries import read_run, write_run
+    assert len({plotting._style(k) for k in range(40)}) == 40
+    scenario = load_scenario(SCEN / 'tree_twelve.yaml')
+    write_run(tmp_path / 'run', simulate(scenario, duration=0.5), scenario)
+    seen = []
+    real_save = plotting._save
+    plotting._save = lambda fig, path: (seen.append(fig), real_save(fig, path))[1]
+    try:
+        paths = plotting.plot_run(read_run(tmp_path / 'run'), tmp_path / 'figs')
+    finally:
+        plotting._save = real_save
+    assert {p.name for p in paths} >= {'margins.png', 'equalities.png', 'trajectories.png'}
+    for fig in seen:
+        titles = [ax.get_title() for ax in fig.axes] + [
+            fig._suptitle.get_text() if fig._suptitle else '']
+        assert any(t.startswith('tree_twelve:') for t in titles), titles
+        for ax in fig.axes:
+            if ax.get_xlabel():
+                assert '[' in ax.get_xlabel(), ax.get_xlabel()
+    margins = next(f for f in seen if 'inequality rows' in f.axes[0].get_title())
+    lines = [ln for ln in margins.axes[0].get_lines() if ln.get_label()[0] != '_']
+    assert len(lines) >= 13
+    assert len({(ln.get_color(), ln.get_linestyle()) for ln in lines}) == len(lines)
+    # the sweep's figure spans the sampled box even where no sample fell
+    ranges = [Range('u1', 'x', -3.0, 1.0, 0), Range('u1', 'y', 0.0, 2.0, 1)]
+    rows = [{'u1.x': -1.0, 'u1.y': 1.0, 'viable': True, 'start_ok': True}]
+    shown = []
+    real_close = plt.close
+    plt.close = lambda fig=None: (shown.append(fig), real_close(fig))[1]
+    try:
+        _plot(tmp_path / 'viable.png', ranges, rows, 'box')
+    finally:
+        plt.close = real_close
+    ax = shown[0].axes[0]
+    assert ax.get_xlim()[0] < -3.0 and ax.get_xlim()[1] > 1.0
+    assert ax.get_ylim()[0] < 0.0 and ax.get_ylim()[1] > 2.0
