@@ -10,10 +10,10 @@ from coord_ros.core.simulation import simulate
 ROOT = Path(__file__).parents[1]
 
 
-def test_readme_python_example_runs(monkeypatch, capsys):
+def test_readme_python_example_runs(monkeypatch, capsys, tmp_path):
     text = (ROOT / 'README.md').read_text()
     code = re.search(r'```python\n(.*?)```', text, re.S).group(1)
-    monkeypatch.chdir(ROOT)
+    monkeypatch.chdir(tmp_path)                    # the snippet works from any directory
     exec(compile(code, 'README.md', 'exec'), {})
     out = capsys.readouterr().out.splitlines()
     assert out[0] == "{'leader': True, 'follower1': True, 'follower2': True}"
