@@ -91,3 +91,17 @@ def test_every_cited_readme_section_exists():
     assert cited                                    # the check sees the citations
     missing = [(f, n) for f, n in cited if n not in headings]
     assert not missing, missing
+
+
+def test_every_repository_path_the_docs_cite_exists():
+    """`config/...`, `docs/...`, `launch/...`, `scripts/...`, `bench/...` paths in the README
+    and docs/ name files or folders of the repository."""
+    root = Path(__file__).parents[1]
+    cited = set()
+    for path in [root / 'README.md', root / 'BENCHMARKS.md', *root.glob('docs/*.md')]:
+        for ref in re.findall(r'`((?:config|docs|launch|scripts|bench|test)/[^`\s*]+)`',
+                              path.read_text()):
+            cited.add(ref.rstrip('/.,'))
+    assert len(cited) > 5
+    missing = sorted(c for c in cited if not (root / c).exists() and '<' not in c)
+    assert not missing, missing
