@@ -86,3 +86,15 @@ def test_lockstep_parameters_put_every_node_on_sim_time(lockstep):
     for spec in specs:
         assert spec.parameters['lockstep'] is lockstep
         assert spec.parameters.get('use_sim_time', False) is lockstep, spec.fqn
+
+
+def test_setup_says_what_it_is_doing():
+    """Set-up output (issue 10, part 5): a newcomer sees a line a stage, not silence."""
+    import subprocess
+    proc = subprocess.run(['bash', str(ROOT / 'scripts' / 'setup.sh')], capture_output=True,
+                          text=True, timeout=600, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith('setup: ')]
+    assert lines and all(len(ln) < 100 for ln in lines), proc.stdout
+    text = (ROOT / 'scripts' / 'setup.sh').read_text()
+    assert 'about 715 MB' in text and text.count('say "') >= 5
