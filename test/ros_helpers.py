@@ -58,6 +58,16 @@ def stop(proc, sig=signal.SIGINT, timeout=60):
     return proc.returncode, out
 
 
+def finished(proc, timeout=300):
+    """Wait for a process to end by itself; stop it (:func:`stop`) if it does not within
+    ``timeout``. Returns ``(exit code, output)``."""
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return stop(proc)
+    return proc.returncode, out
+
+
 def node_processes(domain):
     """PIDs of coord_ros node processes running in ``domain`` (read from /proc)."""
     pids = []

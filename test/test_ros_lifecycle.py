@@ -11,8 +11,8 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from ros_helpers import (in_process_rig, private_domain, SCEN, start_bringup, stop,  # noqa
-                         wait_no_processes)
+from ros_helpers import (finished, in_process_rig, private_domain, SCEN,  # noqa
+                         start_bringup, wait_no_processes)
 
 SCENARIO = str(SCEN / 'three_unicycles_leader_follower.yaml')
 
@@ -135,7 +135,7 @@ def test_bringup_records_every_vehicle_from_its_initial_state(tmp_path, hogs):
         p.start()
     try:
         proc = start_bringup(SCENARIO, domain, '--duration', '2', '--record', bag)
-        code, out = _wait(proc)
+        code, out = finished(proc)
     finally:
         for p in procs:
             p.terminate()
@@ -149,12 +149,3 @@ def test_bringup_records_every_vehicle_from_its_initial_state(tmp_path, hogs):
     # activated together: the vehicles' first states are within a few periods of each other
     firsts = [states[v.id][0][0] for v in scenario.task.vehicles]
     assert (max(firsts) - min(firsts)) * 1e-9 < 0.25, out
-
-
-def _wait(proc, timeout=180):
-    import subprocess
-    try:
-        out, _ = proc.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        return stop(proc)
-    return proc.returncode, out

@@ -18,7 +18,8 @@ from coord_ros.bag import read_states  # noqa: E402
 from coord_ros.core.scenario import load_scenario  # noqa: E402
 from coord_ros.core.simulation import simulate  # noqa: E402
 from ros_helpers import (  # noqa: E402
-    private_context, private_domain, SCEN, start_bringup, wait_no_processes)
+    finished, private_context, private_domain, SCEN, start_bringup,
+    wait_no_processes)
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 
@@ -27,7 +28,7 @@ def test_lockstep_run_equals_the_offline_simulation_and_records_every_topic(tmp_
     domain = private_domain(2)
     bag = tmp_path / 'bag'
     proc = start_bringup(THREE, domain, '--lockstep', '--record', bag)
-    code, out = _wait(proc)
+    code, out = finished(proc)
     assert code == 0, out
     assert wait_no_processes(domain) == []
     scenario = load_scenario(THREE)
@@ -51,15 +52,6 @@ def test_lockstep_run_equals_the_offline_simulation_and_records_every_topic(tmp_
         assert counts[f'/{v}/cmd_vel'] >= scenario.n_steps + 1
     assert counts['/coord/constraints'] >= 0.9 * scenario.n_steps
     assert counts['/diagnostics'] >= 2
-
-
-def _wait(proc, timeout=300):
-    try:
-        out, _ = proc.communicate(timeout=timeout)
-    except Exception:
-        proc.kill()
-        out, _ = proc.communicate()
-    return proc.returncode, out
 
 
 def bag_counts(bag):
@@ -110,8 +102,8 @@ def test_plot_draws_a_recorded_bag(tmp_path):
     from coord_ros.cli import main
     domain = private_domain(4)
     bag = tmp_path / 'bag'
-    code, out = _wait(start_bringup(THREE, domain, '--lockstep', '--record', bag,
-                                    '--duration', 2))
+    code, out = finished(start_bringup(THREE, domain, '--lockstep', '--record', bag,
+                                       '--duration', 2))
     assert code == 0, out
     assert wait_no_processes(domain) == []
     assert main(['plot', str(bag), '--out', str(tmp_path / 'fig')]) == 0
@@ -217,7 +209,7 @@ def test_a_run_with_relaxed_steps_ends_with_exit_code_1_and_says_why(tmp_path):
     path = tmp_path / 'chase.yaml'
     path.write_text(yaml.safe_dump(doc))
     domain = private_domain(5)
-    code, out = _wait(start_bringup(path, domain, '--lockstep', '--composed'))
+    code, out = finished(start_bringup(path, domain, '--lockstep', '--composed'))
     assert wait_no_processes(domain) == []
     assert code == 1, out
     assert 'problem: slow:' in out and 'relaxed steps' in out
@@ -231,7 +223,7 @@ def test_ten_runs_end_without_a_traceback_from_any_node():
     problem named."""
     domain = private_domain(6)
     for k in range(10):
-        code, out = _wait(start_bringup(THREE, domain, '--duration', 0.5))
+        code, out = finished(start_bringup(THREE, domain, '--duration', 0.5))
         assert 'Traceback' not in out and 'RuntimeError' not in out, f'run {k}:\n{out}'
         assert code == 0 or (code == 1 and 'problem:' in out), f'run {k}:\n{out}'
         assert wait_no_processes(domain) == []
@@ -244,7 +236,7 @@ def test_follower_status_counts_add_up_to_the_steps_of_the_run(mode):
     diagnostics may come after the first steps: those count as waiting)."""
     import re
     domain = private_domain(7)
-    code, out = _wait(start_bringup(THREE, domain, *mode, '--duration', 2))
+    code, out = finished(start_bringup(THREE, domain, *mode, '--duration', 2))
     assert wait_no_processes(domain) == []
     assert code in (0, 1), out
     steps = int(re.search(r': (\d+) steps in', out).group(1))

@@ -5,7 +5,6 @@ scenario equals ``coord sim`` to 1e-9, and a member that falls silent stops ever
 Every test uses its own ROS_DOMAIN_ID with localhost-only discovery and checks that every
 process it started is gone at the end."""
 import re
-import subprocess
 import time
 
 import numpy as np
@@ -18,17 +17,9 @@ from coord_ros.core.scenario import load_scenario  # noqa: E402
 from coord_ros.core.simulation import simulate  # noqa: E402
 from coord_ros.nodes.executor import LeanExecutor  # noqa: E402
 from ros_helpers import (  # noqa: E402
-    private_context, private_domain, SCEN, start_bringup, stop, wait_no_processes)
+    finished, private_context, private_domain, SCEN, start_bringup, wait_no_processes)
 
 DURATION = 4.0
-
-
-def _wait(proc, timeout=300):
-    try:
-        out, _ = proc.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        return stop(proc)
-    return proc.returncode, out
 
 
 @pytest.mark.parametrize('name, mode', [('two_unicycles', ()),
@@ -37,8 +28,8 @@ def _wait(proc, timeout=300):
 def test_lockstep_undirected_run_equals_coord_sim(tmp_path, name, mode):
     domain = private_domain(60 + len(name))
     bag = tmp_path / 'bag'
-    code, out = _wait(start_bringup(SCEN / f'{name}.yaml', domain, '--lockstep', *mode,
-                                    '--duration', DURATION, '--record', bag))
+    code, out = finished(start_bringup(SCEN / f'{name}.yaml', domain, '--lockstep', *mode,
+                                       '--duration', DURATION, '--record', bag))
     assert wait_no_processes(domain) == []
     assert code == 0, out
     scenario = load_scenario(SCEN / f'{name}.yaml')
@@ -61,7 +52,7 @@ def test_lockstep_undirected_run_equals_coord_sim(tmp_path, name, mode):
 
 def test_free_running_undirected_run_keeps_its_constraints():
     domain = private_domain(70)
-    code, out = _wait(start_bringup(SCEN / 'two_unicycles.yaml', domain, '--duration', 3))
+    code, out = finished(start_bringup(SCEN / 'two_unicycles.yaml', domain, '--duration', 3))
     assert wait_no_processes(domain) == []
     assert code == 0, out                  # within the free-running tolerance, no relaxed step
     for vid in ('uni1', 'uni2'):
