@@ -78,6 +78,10 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
     # portable (a params file to ship): a shipped scenario by its name, found in the package's
     # share directory wherever it is installed; else the absolute path of the file loaded
     path = path.stem if shipped is not None and shipped.resolve() == path else str(path)
+    # a silent leader stops its follower after this; a vehicle without commands stops only
+    # after twice that, so the follower's own stop acts first and a loaded machine's stalls do
+    # not stop a vehicle whose follower is alive
+    leader_timeout = max(0.5, 50.0 / rate)
     specs = []
     for v in task.vehicles:
         params = {
@@ -86,9 +90,7 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
             'rate_hz': rate, 'frame_id': 'map', 'child_frame_id': f'{v.id}/base_link',
             'lockstep': bool(lockstep), 'dt': float(scenario.dt),
             'time_origin': float(time_origin),
-            # well beyond the follower's leader_timeout: a follower's own stop acts first, and
-            # a loaded machine's stalls do not stop a vehicle whose follower is alive
-            'cmd_timeout': max(1.0, 2.0 * max(0.5, 50.0 / rate)),
+            'cmd_timeout': max(1.0, 2.0 * leader_timeout),
         }
         d = v.model.describe()
         for p in type(v.model).params:           # the model's declared number parameters
@@ -115,7 +117,7 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
                 specs.append(NodeSpec('follower', f'/{v.id}', 'follower', {
                     'scenario_file': path, 'vehicle_id': v.id, 'rate_hz': rate,
                     'lockstep': bool(lockstep), 'dt': float(scenario.dt),
-                    'leader_timeout': max(0.5, 50.0 / rate), 'time_origin': float(time_origin),
+                    'leader_timeout': leader_timeout, 'time_origin': float(time_origin),
                     **{f'fault_{k}': float(v) for k, v in (faults or {}).items()}}))
     else:                               # Theorems 1-2: one node decides for all
         specs.append(NodeSpec('coordinator', '/coord', 'coordinator', {
@@ -406,6 +408,15 @@ def activate_graph(supervisor, specs, lockstep, waiting, deadline):
             return f'activate failed on {", ".join(failed)} (its log says why)'
     supervisor.drop_clients()
     return None
+
+
+def leave(code):
+    """End this process with ``code`` once the run is over, the bag closed and the summary out,
+    without tearing its own middleware down: Fast DDS 2.14 deadlocked destroying a publisher
+    there after 41-process runs (BENCHMARKS.md)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def _make_executor(kind):

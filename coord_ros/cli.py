@@ -280,7 +280,7 @@ def cmd_sim(args):
 def cmd_bringup(args):
     from coord_ros.paths import load
     scenario = load(args.scenario)
-    from coord_ros.bringup import check_supported, require_ros, run, summary_lines
+    from coord_ros.bringup import check_supported, leave, require_ros, run, summary_lines
     check_supported(scenario)
     require_ros()
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
@@ -301,13 +301,7 @@ def cmd_bringup(args):
             (Path(args.record) / SCENARIO).write_text(yaml.safe_dump(scenario.raw,
                                                                      sort_keys=False))
         if _FROM_COMMAND_LINE:
-            # the run is over, the bag closed and the summary out: leave without tearing our
-            # own middleware down, which Fast DDS 2.14 can deadlock in (a publisher's
-            # destruction, seen after 41-process runs; BENCHMARKS.md)
-            sys.stdout.flush()
-            sys.stderr.flush()
-            import os
-            os._exit(result.exit_code)
+            leave(result.exit_code)
     result = run(scenario, args.scenario, duration=args.duration, record=args.record,
                  lockstep=args.lockstep, domain_id=args.domain_id, composed=args.composed,
                  localhost=not args.network, rate_hz=args.rate, executor_kind=args.executor,

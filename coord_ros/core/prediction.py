@@ -10,7 +10,13 @@ not change in between; a leader whose inputs change at rate ``u'`` is mispredict
 ``|F u'| tau^2 / 2``. On floats (the model's ``vector_fields_floats``): a follower runs it on
 every control step, about 10 us for a unicycle.
 """
+import math
+
 import numpy as np
+
+#: the longest a state is predicted ahead by default [s] (a follower's ``predict_horizon``,
+#: the monitor's evaluation)
+HORIZON = 0.25
 
 
 def _inputs(f0, cols, r):
@@ -40,9 +46,11 @@ def _velocity(model, q, u):
     return out
 
 
-def predict(model, p, pdot, tau):
+def predict(model, p, pdot, tau, horizon=math.inf):
     """``(p, p')`` (arrays) of a ``model`` vehicle ``tau`` [s] after it was at ``p`` moving
-    with ``pdot``, its inputs held; ``tau <= 0`` returns the state as given."""
+    with ``pdot``, its inputs held, predicting at most ``horizon`` ahead; ``tau <= 0`` returns
+    the state as given."""
+    tau = min(tau, horizon)
     if tau <= 0.0:
         return p, pdot
     p = [float(x) for x in p]

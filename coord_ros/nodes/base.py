@@ -48,9 +48,25 @@ class _CoordEndpoints:
 
     def rate_timer(self, timer, rate, callback):
         """A timer at ``rate`` [Hz] replacing ``timer`` (None: none before; rate 0: none)."""
+        self.stop_timer(timer)
+        return self.create_timer(1.0 / rate, callback) if rate > 0 else None
+
+    def retime(self, timer, rate, callback):
+        """``timer`` at a new ``rate`` if it runs (a node that is inactive or in lock-step has
+        none, and keeps none): what a live ``rate_hz`` does."""
+        return None if timer is None else self.rate_timer(timer, rate, callback)
+
+    def stop_timer(self, timer):
+        """Destroy ``timer`` (if any); returns None, for ``self.timer = stop_timer(...)``."""
         if timer is not None:
             self.destroy_timer(timer)
-        return self.create_timer(1.0 / rate, callback) if rate > 0 else None
+        return None
+
+    def reject(self, what, exc):
+        """Count a rejected message (``self.rejected``) and say why, at most every 2 s."""
+        self.rejected += 1
+        self.get_logger().warning(f'rejected {what} #{self.rejected}: {exc}',
+                                  throttle_duration_sec=2.0)
 
     def create_publisher(self, *args, event_callbacks=None, **kwargs):
         return super().create_publisher(
@@ -103,6 +119,7 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
         self.configure_error = None
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._owned = None             # the entities setup() created (released on cleanup)
+        self._links_pub = self._links_timer = None
 
     def maybe_autostart(self):
         """Configure and activate now if ``autostart`` (call at the end of ``__init__``)."""
@@ -135,7 +152,6 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
             self.release()
             return TransitionCallbackReturn.FAILURE
         self.configure_error = None
-        self._links_timer = None
         if not self.autostart:
             self._report_links_while_inactive()
         return TransitionCallbackReturn.SUCCESS
@@ -158,7 +174,7 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
         count of readers each writer will deliver to)."""
         out = {}
         for pub in self.publishers:
-            if pub is not getattr(self, '_links_pub', None) and not pub.topic_name.startswith(
+            if pub is not self._links_pub and not pub.topic_name.startswith(
                     ('/rosout', '/parameter_events')) and 'transition_event' not in pub.topic_name:
                 out[pub.topic_name] = pub.get_subscription_count()
         return out
@@ -170,7 +186,7 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
         another, and a vehicle's first states would be lost to a late reader."""
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
         from coord_ros.nodes.diagnostics import status_array
-        if getattr(self, '_links_pub', None) is None:
+        if self._links_pub is None:
             self._links_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         name = f'coord_ros/lifecycle{self.get_fully_qualified_name()}'
 
@@ -184,9 +200,7 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
         self._links_timer = self.create_timer(0.2, report, clock=self._steady)
 
     def _stop_links(self):
-        if getattr(self, '_links_timer', None) is not None:
-            self.destroy_timer(self._links_timer)
-            self._links_timer = None
+        self._links_timer = self.stop_timer(self._links_timer)
 
     def on_cleanup(self, state):
         self.release()

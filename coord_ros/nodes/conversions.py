@@ -91,20 +91,20 @@ def odometry_message(model, p, pdot, stamp_ns, frame_id, child_frame_id):
     return msg
 
 
-#: models whose whole state a ``nav_msgs/Odometry`` carries (planar pose) and that take
-#: ``cmd_vel``: what a follower can drive with ``state_source: odometry``
-ODOMETRY_MODELS = ('unicycle', 'constant_speed')
+#: the models that take the conventional ``cmd_vel``; their whole state is a planar pose, so
+#: a ``nav_msgs/Odometry`` carries it too (what ``state_source: odometry`` needs)
+TWIST_MODELS = ('unicycle', 'constant_speed')
 
 
 def check_odometry_model(model, vid):
     """Raise :class:`CoordError` with the reason when ``model`` cannot be read from Odometry."""
-    if model.kind not in ODOMETRY_MODELS:
+    if not has_twist_command(model):
         from coord_ros.core.errors import CoordError
         raise CoordError(
             f'state_source odometry: {vid} is a {model.kind} model with state '
             f'({", ".join(model.state_names)}); nav_msgs/Odometry carries a planar pose '
             f'(x, y, theta) only, and real robots take cmd_vel: use a model of '
-            f'{", ".join(ODOMETRY_MODELS)}, or state_source coord with a vehicle_node that '
+            f'{", ".join(TWIST_MODELS)}, or state_source coord with a vehicle_node that '
             'publishes the whole state')
 
 
@@ -147,7 +147,7 @@ def read_inputs(msg, model):
 
 def has_twist_command(model):
     """Whether the model takes the conventional ``cmd_vel`` (a unicycle or constant speed)."""
-    return model.kind in ('unicycle', 'constant_speed')
+    return model.kind in TWIST_MODELS
 
 
 def twist_message(model, u, stamp_ns, frame_id='', stamped=True):

@@ -108,25 +108,19 @@ class CoordinatorNode(ManagedNode):
             self.timer = self.rate_timer(None, self.rate, self.on_timer)
 
     def hold(self):
-        if self.timer is not None:
-            self.destroy_timer(self.timer)
-            self.timer = None
+        self.timer = self.stop_timer(self.timer)
         self._send(self.safe, self.get_clock().now().nanoseconds)
 
     def _set_rate(self, value):
         self.rate = float(value)
-        if not self.lockstep and self.timer is not None:
-            self.timer = self.rate_timer(self.timer, self.rate, self.on_timer)
+        self.timer = self.retime(self.timer, self.rate, self.on_timer)
 
     # inputs --------------------------------------------------------------------------------
     def on_state(self, vid, msg):
         try:
             p, _, stamp = cv.read_state(msg, self.task.by_id[vid].model)
         except cv.MessageRejected as exc:
-            self.rejected += 1
-            self.get_logger().warning(f'rejected state of {vid} #{self.rejected}: {exc}',
-                                      throttle_duration_sec=2.0)
-            return
+            return self.reject(f'state of {vid}', exc)
         old = self.stamps[vid]
         if old is not None and stamp < old:
             return

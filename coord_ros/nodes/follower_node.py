@@ -26,7 +26,7 @@ from sensor_msgs.msg import JointState
 
 from coord_ros.core.errors import CoordError
 from coord_ros.core.leader_follower import make_follower_step
-from coord_ros.core.prediction import predict
+from coord_ros.core.prediction import HORIZON, predict
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import ManagedNode, require_sim_time, SENSOR_QOS, STATE_QOS
 from coord_ros.nodes.diagnostics import LEVELS, status_array
@@ -52,7 +52,7 @@ class FollowerNode(ManagedNode):
         self.leader_timeout = declare(self, 'leader_timeout', 0.5, 'free-running: after this '
                                       'long [s] without a leader state the leader is stale: '
                                       'the follower commands its safe inputs', low=1e-3)
-        self.horizon = declare(self, 'predict_horizon', 0.25, "free-running: the leader's "
+        self.horizon = declare(self, 'predict_horizon', HORIZON, "free-running: the leader's "
                                '(and own) state is predicted to the control time from its '
                                'stamp and velocity, at most this far ahead [s] (0: off); a '
                                'late leader is tracked on the prediction until leader_timeout',
@@ -182,17 +182,14 @@ class FollowerNode(ManagedNode):
     def hold(self):
         """Deactivate: stop computing, command the safe inputs once (the vehicle holds them
         until its own cmd_timeout)."""
-        if self.timer is not None:
-            self.destroy_timer(self.timer)
-            self.timer = None
+        self.timer = self.stop_timer(self.timer)
         self._send(self.safe_u, self.get_clock().now().nanoseconds)
         self._report('inactive', 'deactivated: commanding the safe inputs',
                      self.get_clock().now().nanoseconds)
 
     def _set_rate(self, value):
         self.rate = float(value)
-        if not self.lockstep and self.timer is not None:
-            self.timer = self.rate_timer(self.timer, self.rate, self.on_timer)
+        self.timer = self.retime(self.timer, self.rate, self.on_timer)
 
     # inputs ------------------------------------------------------------------------------
     def on_leader_link(self, msg):
@@ -218,13 +215,13 @@ class FollowerNode(ManagedNode):
         try:
             p, pdot, stamp = self._read(msg, self.leader_model)
         except cv.MessageRejected as exc:
-            return self._reject('leader', exc)
+            return self.reject('leader state', exc)
         if pdot is None:
-            return self._reject('leader', 'state without velocity')
+            return self.reject('leader state', 'state without velocity')
         if self.lead is not None and stamp <= self.lead[2]:
             if self.lockstep:          # a repeated tick
                 return self._lockstep_try() if stamp == self.lead[2] else None
-            return self._reject('leader', f'out-of-order stamp {stamp} <= {self.lead[2]}')
+            return self.reject('leader state', f'out-of-order stamp {stamp} <= {self.lead[2]}')
         self.lead = (p, pdot, stamp, time.monotonic())
         if not self.active:
             return
@@ -237,19 +234,14 @@ class FollowerNode(ManagedNode):
         try:
             p, pdot, stamp = self._read(msg, self.model)
         except cv.MessageRejected as exc:
-            return self._reject('own', exc)
+            return self.reject('own state', exc)
         if self.own is not None and stamp <= self.own[2]:
             if self.lockstep:
                 return None
-            return self._reject('own', f'out-of-order stamp {stamp} <= {self.own[2]}')
+            return self.reject('own state', f'out-of-order stamp {stamp} <= {self.own[2]}')
         self.own = (p, pdot, stamp)
         if self.lockstep and self.active:
             self._lockstep_try()
-
-    def _reject(self, which, exc):
-        self.rejected += 1
-        self.get_logger().warning(f'rejected {which} state #{self.rejected}: {exc}',
-                                  throttle_duration_sec=2.0)
 
     # control -----------------------------------------------------------------------------
     def _lockstep_try(self):
@@ -299,11 +291,11 @@ class FollowerNode(ManagedNode):
                 # both states at the control time (Theorem 3 needs the leader's state and
                 # motion now); stamps are ROS time on one clock (synchronise robots' clocks)
                 self.lead_age = (stamp - self.lead[2]) * 1e-9
-                lead, lead_v = predict(self.leader_model, lead, lead_v,
-                                       min(self.lead_age, self.horizon))
+                lead, lead_v = predict(self.leader_model, lead, lead_v, self.lead_age,
+                                       self.horizon)
                 if self.own[1] is not None:
-                    own = predict(self.model, own, self.own[1],
-                                  min((stamp - self.own[2]) * 1e-9, self.horizon))[0]
+                    own = predict(self.model, own, self.own[1], (stamp - self.own[2]) * 1e-9,
+                                  self.horizon)[0]
         motion = self.step({self.vid: own, self.leader: lead}, lead_v, t)
         self.last_u, self.commanded_stamp = motion.inputs, stamp
         self._send(motion.inputs, stamp)

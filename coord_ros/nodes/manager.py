@@ -10,7 +10,6 @@ past tolerance), 2 bad arguments; stopped by Ctrl-C (how a ``--duration 0`` run 
 exits 0 like the nodes, so that launch reports a clean end.
 """
 import argparse
-import os
 import signal
 import sys
 import threading
@@ -74,13 +73,10 @@ def main(argv=None):
     bringup.finish(scenario, result, args.lockstep, stop['signal'])
     for line in bringup.summary_lines(scenario, result):
         print(line, flush=True)
-    code = 1 if result.problems else (0 if stop['signal'] else result.exit_code)
+    # stopped by a signal without a problem: a clean end for launch
+    code = 0 if stop['signal'] and not result.problems else result.exit_code
     if hard_exit:
-        # the bag is closed and the summary out: leave without tearing the middleware down,
-        # which Fast DDS 2.14 can deadlock in (see coord_ros.cli, cmd_bringup)
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
+        bringup.leave(code)
     supervisor.destroy_node()
     rclpy.try_shutdown()
     return code

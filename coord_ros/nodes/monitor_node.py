@@ -26,17 +26,13 @@ from visualization_msgs.msg import Marker, MarkerArray
 from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.errors import CoordError
 from coord_ros.core.layout import RowLayout
-from coord_ros.core.prediction import predict
+from coord_ros.core.prediction import HORIZON, predict
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import ManagedNode, require_sim_time, STATE_QOS
 from coord_ros.nodes.diagnostics import status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
 from coord_ros.paths import load as load_scenario
-
-
-#: free-running: the longest a state is predicted to the evaluation time [s]
-PREDICT_LIMIT = 0.25
 
 
 class MonitorNode(ManagedNode):
@@ -117,15 +113,12 @@ class MonitorNode(ManagedNode):
 
     def hold(self):
         """Deactivate: stop evaluating and drawing."""
-        for timer in (self.timer, self.marker_timer):
-            if timer is not None:
-                self.destroy_timer(timer)
-        self.timer = self.marker_timer = None
+        self.timer = self.stop_timer(self.timer)
+        self.marker_timer = self.stop_timer(self.marker_timer)
 
     def _set_rate(self, value):
         self.rate = float(value)
-        if not self.lockstep and self.active:
-            self.timer = self.rate_timer(self.timer, self.rate, self.evaluate)
+        self.timer = self.retime(self.timer, self.rate, self.evaluate)
 
     def _set_marker_rate(self, value):
         self.marker_rate = float(value)
@@ -137,10 +130,7 @@ class MonitorNode(ManagedNode):
         try:
             p, pdot, stamp = cv.read_state(msg, self.task.by_id[vid].model)
         except cv.MessageRejected as exc:
-            self.rejected += 1
-            self.get_logger().warning(f'rejected state of {vid}: {exc}',
-                                      throttle_duration_sec=2.0)
-            return
+            return self.reject(f'state of {vid}', exc)
         if pdot is None:
             self.rejected += 1
             return
@@ -175,8 +165,7 @@ class MonitorNode(ManagedNode):
             # under its held command), else a row mixes positions up to a period apart
             stamp = self.get_clock().now().nanoseconds
             states = {vid: predict(self.task.by_id[vid].model, p, vel[vid],
-                                   min(max((stamp - self.latest[vid][2]) * 1e-9, 0.0),
-                                       PREDICT_LIMIT))[0]
+                                   (stamp - self.latest[vid][2]) * 1e-9, HORIZON)[0]
                       for vid, p in states.items()}
         t = stamp * 1e-9 - (0.0 if self.lockstep else self.time_origin)
         values = self.layout.evaluate(self.layout.stack(states), t)

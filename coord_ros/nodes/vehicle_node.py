@@ -195,9 +195,7 @@ class VehicleNode(ManagedNode):
         if self._tick_handle is not None:
             self._tick_handle.unregister()
             self._tick_handle = None
-        if self.timer is not None:
-            self.destroy_timer(self.timer)
-            self.timer = None
+        self.timer = self.stop_timer(self.timer)
         self.u = self.safe_u.copy()
 
     # construction ------------------------------------------------------------------------
@@ -232,10 +230,7 @@ class VehicleNode(ManagedNode):
         try:
             u, stamp = read(msg, self.model)
         except cv.MessageRejected as exc:
-            self.rejected += 1
-            self.get_logger().warning(f'rejected command #{self.rejected}: {exc}',
-                                      throttle_duration_sec=2.0)
-            return
+            return self.reject('command', exc)
         self._command(u, stamp)
 
     def _command(self, u, stamp):
@@ -333,8 +328,7 @@ class VehicleNode(ManagedNode):
         """``rate_hz`` live: the free-running timer at the new rate (it integrates the time
         that actually passed, so the motion does not depend on it)."""
         self.rate = float(value)
-        if not self.lockstep and self.timer is not None:
-            self.timer = self.rate_timer(self.timer, self.rate, self.on_timer)
+        self.timer = self.retime(self.timer, self.rate, self.on_timer)
 
     def on_tick(self, now_ns):
         """Lock-step: the clock reached ``now_ns``. A tick of ``k + 1`` advances (with the
