@@ -144,7 +144,6 @@ class FollowerNode(ManagedNode):
         self.lead = None               # (p, pdot, stamp, receive time)
         self.commanded_stamp = None
         self.last_u = None
-        self.last_control = None       # free-running: when the last command was computed
         self.predicted = 0             # steps computed on the timer for a late leader
         self.lead_age = 0.0            # age of the leader state at the last control [s]
         self.counts = {s: 0 for s in LEVELS}
@@ -174,7 +173,6 @@ class FollowerNode(ManagedNode):
     def start(self):
         """Activate: compute and command (free-running: the timer watches the leader)."""
         self.t0_ns = None
-        self.last_control = None
         self.lead = None               # what arrived while inactive is old
         if not self.lockstep:
             self.timer = self.rate_timer(None, self.rate, self.on_timer)
@@ -272,9 +270,9 @@ class FollowerNode(ManagedNode):
                                 ' holding the safe inputs', now)
         if self.trigger == 'timer':
             self._free_running_control()
-        elif (self.last_control is not None
-              and time.monotonic() - self.last_control > 1.5 / self.rate):
-            self.predicted += 1          # the leader is late: track its prediction
+        elif age > 1.5 / self.rate:
+            # the leader is late: track its prediction on every tick until leader_timeout
+            self.predicted += 1
             self._free_running_control()
 
     def _free_running_control(self):
@@ -285,17 +283,15 @@ class FollowerNode(ManagedNode):
 
     def _control(self, stamp, t):
         own, (lead, lead_v) = self.own[0], self.lead[:2]
-        if not self.lockstep:
-            self.last_control = time.monotonic()
-            if self.horizon > 0.0:
-                # both states at the control time (Theorem 3 needs the leader's state and
-                # motion now); stamps are ROS time on one clock (synchronise robots' clocks)
-                self.lead_age = (stamp - self.lead[2]) * 1e-9
-                lead, lead_v = predict(self.leader_model, lead, lead_v, self.lead_age,
-                                       self.horizon)
-                if self.own[1] is not None:
-                    own = predict(self.model, own, self.own[1], (stamp - self.own[2]) * 1e-9,
-                                  self.horizon)[0]
+        if not self.lockstep and self.horizon > 0.0:
+            # both states at the control time (Theorem 3 needs the leader's state and
+            # motion now); stamps are ROS time on one clock (synchronise robots' clocks)
+            self.lead_age = (stamp - self.lead[2]) * 1e-9
+            lead, lead_v = predict(self.leader_model, lead, lead_v, self.lead_age,
+                                   self.horizon)
+            if self.own[1] is not None:
+                own = predict(self.model, own, self.own[1], (stamp - self.own[2]) * 1e-9,
+                              self.horizon)[0]
         motion = self.step({self.vid: own, self.leader: lead}, lead_v, t)
         self.last_u, self.commanded_stamp = motion.inputs, stamp
         self._send(motion.inputs, stamp)
