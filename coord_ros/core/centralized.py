@@ -6,6 +6,7 @@
 import numpy as np
 
 from coord_ros.core.active_set import ACTIVE_TOL
+from coord_ros.core.deadlock import compile_crowd, DeadlockHandler
 from coord_ros.core.feasibility import check, check_with_limits
 from coord_ros.core.motion import MotionOptions, MotionProgram
 from coord_ros.core.nominal import make_fleet_nominal
@@ -27,7 +28,9 @@ def check_centralized(task, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, lim
 class CentralizedController:
     """One QP over all vehicles' inputs per step (the motion layer of Theorem 2), on one
     compiled :class:`~coord_ros.core.motion.MotionProgram`. It remembers the inputs it
-    returned last (``held``, the predictor of sampled equalities); :meth:`reset` forgets them.
+    returned last (``held``, the predictor of sampled equalities) and the state of deadlock
+    handling (``deadlock``, :mod:`coord_ros.core.deadlock`: turns, held timers, episodes);
+    :meth:`reset` forgets both.
     """
 
     def __init__(self, task, options=MotionOptions()):
@@ -37,10 +40,21 @@ class CentralizedController:
         self.program = MotionProgram(task, task.ids, task.constraints, options)
         #: the inputs held over the last period (the sampled-equality predictor)
         self.held = None
+        index = {v: k for k, v in enumerate(task.ids)}
+        rows = {n: (index[c.vehicles[0]], index[c.vehicles[1]] if len(c.vehicles) > 1 else -1)
+                for c in self.program.layout.constraints for n in c.row_names}
+        #: deadlock detection and resolution (:class:`~coord_ros.core.deadlock.DeadlockHandler`)
+        self.deadlock = DeadlockHandler(compile_crowd(task, options.deadlock),
+                                        options.deadlock, rows)
+        #: the deadlocks open at the last step, and the nominal inputs it was given
+        self.deadlocks = ()
+        self.last_nominal = None
 
     def reset(self):
-        """Forget the inputs held over the last period (a new run)."""
+        """Forget the inputs held over the last period and the deadlock state (a new run)."""
         self.held = None
+        self.deadlock.reset()
+        self.deadlocks = ()
 
     def nominal_inputs(self, P, t):
         """The scenario's nominal inputs at ``(P, t)``, stacked in ``task.input_names`` order
@@ -52,15 +66,22 @@ class CentralizedController:
 
         Args:
             nominal: nominal inputs ``u_nom`` for this step, stacked in ``task.input_names``
-                order (a user's controller to filter); default: the scenario's.
+                order (a user's controller to filter); default: the scenario's. Where
+                separation rows exist, deadlock resolution (``options.deadlock``) may turn it
+                before the QP; the deadlocks open after the step are ``self.deadlocks``.
         """
         P = np.asarray(P, dtype=float)
         u_nom = self.nominal_inputs(P, t) if nominal is None else np.asarray(nominal, float)
+        self.last_nominal = u_nom
         lay = self.program.layout
         f0, F = lay.fields(P)
+        u_ask = self.deadlock.nominal(P, t, u_nom)
         p_nom = lay.velocities(f0, F, u_nom)
-        motion = self.program.step(P, t, p_nom, held=self.held)
+        p_ask = p_nom if u_ask is u_nom else lay.velocities(f0, F, u_ask)
+        motion = self.program.step(P, t, p_ask, held=self.held)
         self.held = motion.inputs
+        self.deadlocks = self.deadlock.observe(t, p_nom, motion.velocities,
+                                               self.program.problem, motion.inputs)
         return motion
 
     def control(self, P, t, nominal=None):
@@ -71,7 +92,7 @@ class CentralizedController:
         n = len(self.task.ids)
         reasons = {} if m.status == 'optimal' else {v: m.reason for v in self.task.ids}
         return ControlStep(m.inputs, m.velocities, (m.status,) * n, reasons,
-                           {'all vehicles': m})
+                           {'all vehicles': m}, self.last_nominal, self.deadlocks)
 
     def check(self, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, limits=True):
         """Theorem 2 (:func:`check_centralized`): ``{'all vehicles': FeasibilityResult}``."""

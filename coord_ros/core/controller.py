@@ -27,6 +27,10 @@ class ControlStep(NamedTuple):
         reasons: per vehicle id whose status is not optimal, the one-line reason.
         motions: the underlying :class:`~coord_ros.core.motion.Motion` objects by block (one
             per follower in a tree, ``'all vehicles'`` for a centralized step).
+        nominal: the nominal inputs the step was asked to stay closest to, stacked like
+            ``inputs`` (before any deadlock resolution; ``None`` where the nominal is a
+            velocity, as a follower's pursuit).
+        deadlocks: the :class:`~coord_ros.core.deadlock.Deadlock` episodes open at this step.
     """
 
     inputs: object
@@ -34,6 +38,8 @@ class ControlStep(NamedTuple):
     status: tuple
     reasons: dict
     motions: dict
+    nominal: object = None
+    deadlocks: tuple = ()
 
 
 def make_controller(task, options=MotionOptions(), gains=PursuitGains()):

@@ -40,6 +40,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
+from coord_ros.core.deadlock import DeadlockOptions
 from coord_ros.core.layout import _Pattern, BARRIER
 from coord_ros.core.qp import QP, resolve, solve
 
@@ -69,6 +70,8 @@ class MotionOptions:
         sample_iterations: Newton steps of that correction (each one QP solve).
         solver: QP solver name (the registry of :mod:`coord_ros.core.qp.solvers`).
         solver_settings: forwarded to the solver.
+        deadlock: :class:`~coord_ros.core.deadlock.DeadlockOptions` (detection and
+            resolution of a crowd's deadlock, centralized steps).
     """
 
     mode: str = BARRIER
@@ -82,6 +85,7 @@ class MotionOptions:
     sample_iterations: int = 2
     solver: str = 'auto'
     solver_settings: dict = field(default_factory=dict)
+    deadlock: DeadlockOptions = DeadlockOptions()
 
     def __post_init__(self):
         if not (isinstance(self.sample_iterations, int) and self.sample_iterations >= 1):
@@ -277,8 +281,10 @@ class MotionProgram:
                 names = tuple(n for n, k in zip(names, keep) if k)
         qp = QP(self._H.matrix(), f, fill.A, rhs[:ne].copy(), G, h.copy(), lay.lower,
                 lay.upper)
-        return MotionProblem(qp, lay.decide, lay.columns, lay.eq_names, names,
-                             values.copy(), lay, f0, F, time.perf_counter() - start)
+        #: the problem of the last build (what deadlock detection reads after a step)
+        self.problem = MotionProblem(qp, lay.decide, lay.columns, lay.eq_names, names,
+                                     values.copy(), lay, f0, F, time.perf_counter() - start)
+        return self.problem
 
     @property
     def discrete(self):

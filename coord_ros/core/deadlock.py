@@ -1,0 +1,415 @@
+"""Deadlock of the safety filter: detection from the QP's optimality conditions, and resolution.
+
+A CBF-QP filter keeps every row but can freeze a crowd: at the motion QP's optimum (module
+:mod:`~coord_ros.core.motion`) the KKT stationarity condition reads
+
+    H u* + f + G' lambda = 0,      with  -f = F' (p'_nom - f0)  the nominal's pull at u = 0,
+
+so when the filtered motion ``u*`` is (near) zero the active rows' multipliers balance the
+nominal, ``G_act' lambda = -f``: a force equilibrium on the boundary of the safe set (Grover,
+Liu and Sycara, *Deadlock analysis and resolution for multi-robot systems*, 2020).
+
+**Detection.** A vehicle with planar states ``x, y`` is *held* at a step when its nominal asks
+for planar motion (``|p'_nom,xy| >= pull_min``), its filtered planar motion is near zero
+(``|p'_xy| <= still_ratio |p'_nom,xy|``) and it takes part in a tight inequality row of the
+QP. Held vehicles connected through tight rows form a group; the group is *balanced* when
+non-negative multipliers on its tight rows account for its pull, ``min_{lambda >= 0}
+|G_act' lambda + f| <= kkt_tol |f|`` over the group's input columns (an NNLS fit). A balanced
+group whose vehicles have been held for ``window`` seconds is a :class:`Deadlock`, dated from
+when they were first held; it ends when its vehicles move again.
+
+**Resolution** (``mode: resolve``, acting through the nominal only: every row and limit of
+the QP stays as it is, so every constraint holds at every step). Along each pair of a
+separation row, the vehicles' *intended* planar velocities ``w`` (below) give the time to
+contact ``tau = (|a| - r) / closing speed``; a vehicle's conflict level is
+``c = max over its pairs of clip(1 - tau / horizon, 0, 1)`` (1 for a held vehicle). Its turn
+``beta`` follows ``turn_max * c`` (first order, time constant ``rise`` going up, ``fade``
+going down), and its nominal is turned to the right by ``beta`` (clockwise about +z: every
+vehicle keeps right, so a crowd circulates counter-clockwise about its centre, the
+right-hand rule; a head-on pair passes left side to left side). On a single integrator the
+nominal velocity is rotated by ``-beta``; on a unicycle (turn, then drive, heading gain
+``k_h``) ``w`` points ``omega_nom / k_h`` off the heading at the speed it would drive facing
+that way, the turn adds ``-k_h beta`` to ``omega`` and gives ``v`` the speed it would have
+facing the turned direction; a constant-speed unicycle only turns. Other models are
+detected but not turned. The turn fades once a vehicle's pairs no longer close in. The
+state is the turns, the held timers and the episodes, advanced only by ``t`` (no randomness):
+the same run gives the same motion, in ``coord sim`` and in lock-step on ROS.
+"""
+from dataclasses import dataclass, field
+import math
+from typing import Optional
+
+import numpy as np
+
+from coord_ros.core.nominal import GoalGains
+
+RESOLVE, REPORT, OFF = 'resolve', 'report', 'off'
+MODES = (RESOLVE, REPORT, OFF)
+#: Models whose nominal the resolution turns, by kind: how their inputs carry planar motion.
+PLANAR, HEADING, TURN_ONLY = 'planar', 'heading', 'turn_only'
+TURNED_KINDS = {'single_integrator': PLANAR, 'unicycle': HEADING, 'constant_speed': TURN_ONLY}
+#: A QP inequality row is tight when ``G u - h >= -TIGHT`` [row units / s].
+TIGHT = 1e-6
+
+
+@dataclass(frozen=True)
+class DeadlockOptions:
+    """Detection and resolution settings (``controller: {deadlock: ...}`` in a scenario).
+
+    Attributes:
+        mode: ``'resolve'`` (detect and turn nominals; acts only where separation rows
+            exist), ``'report'`` (detect only) or ``'off'``.
+        pull_min: planar nominal speed [m/s] from which a vehicle's nominal asks for motion.
+        still_ratio: filtered planar speed, as a fraction of the nominal's, below which a
+            vehicle is held.
+        window: seconds a group must stay held to be a deadlock.
+        kkt_tol: largest KKT residual, as a fraction of the group's pull, of a balanced group.
+        horizon: time to contact [s] at which a pair's conflict starts to turn its vehicles.
+        turn_max: the largest turn [rad] of a nominal.
+        rise, fade: time constants [s] of the turn going up and going down.
+        heading_gain: ``k_h`` [1/s] of a heading model's nominal when it has no goal of its own
+            (a scenario goal gives its ``heading`` gain); set it to your controller's gain.
+    """
+
+    mode: str = RESOLVE
+    pull_min: float = 0.05
+    still_ratio: float = 0.1
+    window: float = 0.5
+    kkt_tol: float = 0.2
+    horizon: float = 2.0
+    turn_max: float = 1.2
+    rise: float = 0.3
+    fade: float = 1.0
+    heading_gain: float = 2.0
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise ValueError(f'deadlock mode must be one of {", ".join(MODES)}, '
+                             f'got {self.mode!r}')
+        for name in ('pull_min', 'still_ratio', 'window', 'kkt_tol', 'horizon', 'turn_max',
+                     'rise', 'fade', 'heading_gain'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not (np.isfinite(value) and value >= 0.0):
+                raise ValueError(f'deadlock {name} must be a finite number >= 0, '
+                                 f'got {value!r}')
+        if not self.turn_max <= math.pi / 2:
+            raise ValueError(f'deadlock turn_max must be at most pi/2, got {self.turn_max}')
+
+
+@dataclass(frozen=True)
+class Deadlock:
+    """One deadlock episode.
+
+    Attributes:
+        vehicles: ids of the group (task order).
+        rows: the tight rows that hold them (QP inequality row names).
+        start: when its vehicles were first held [s]; ``end``: when they moved again
+            (``None`` while it lasts).
+        kkt_residual: the group's largest KKT residual while it lasted (fraction of its pull).
+    """
+
+    vehicles: tuple
+    rows: tuple
+    start: float
+    end: Optional[float] = None
+    kkt_residual: float = 0.0
+
+    def to_dict(self):
+        return {'vehicles': list(self.vehicles), 'rows': list(self.rows),
+                'start': float(self.start), 'end': None if self.end is None else float(self.end),
+                'kkt_residual': float(self.kkt_residual)}
+
+
+@dataclass(frozen=True)
+class Crowd:
+    """The compiled description of the vehicles that deadlock handling reads: where each
+    vehicle's ``x, y`` (and ``theta``) sit in the stacked state, its input columns, how its
+    inputs carry planar motion, and the pairs of its separation rows. Built once per task
+    (:func:`compile_crowd`)."""
+
+    ids: tuple
+    ix: np.ndarray              # (N,) position of x in P, -1 without planar states
+    iy: np.ndarray
+    ith: np.ndarray             # (N,) position of theta, -1 without
+    iu: np.ndarray              # (N,) first input column
+    nu: np.ndarray              # (N,) number of inputs
+    kind: tuple                 # PLANAR / HEADING / TURN_ONLY / '' per vehicle
+    heading_gain: np.ndarray    # (N,) k_h
+    speed: np.ndarray           # (N,) constant speed of TURN_ONLY vehicles, else 0
+    pair_i: np.ndarray          # (E,) vehicle indices of separation pairs
+    pair_j: np.ndarray
+    pair_r: np.ndarray          # (E,) their distances
+
+    @property
+    def planar(self):
+        return self.ix >= 0
+
+
+def compile_crowd(task, options=DeadlockOptions()):
+    """The :class:`Crowd` of ``task``: its vehicles, and every separation row's pair."""
+    ids = task.ids
+    index = {v: k for k, v in enumerate(ids)}
+    ix, iy, ith, iu, nu, kind, gain, speed = [], [], [], [], [], [], [], []
+    for v in task.vehicles:
+        names, start = v.model.state_names, task.state_slices[v.id].start
+        planar = 'x' in names and 'y' in names
+        ix.append(start + names.index('x') if planar else -1)
+        iy.append(start + names.index('y') if planar else -1)
+        ith.append(start + names.index('theta') if planar and 'theta' in names else -1)
+        iu.append(task.input_slices[v.id].start)
+        nu.append(v.model.n_inputs)
+        kind.append(TURNED_KINDS.get(v.model.kind, '') if planar else '')
+        goal = dict(v.nominal) if 'goal' in dict(v.nominal) else None
+        gain.append(float(goal.get('heading', GoalGains.heading)) if goal
+                    else options.heading_gain)
+        speed.append(float(getattr(v.model, 'speed', 0.0)) if kind[-1] == TURN_ONLY else 0.0)
+    pairs = [(index[c.vehicles[0]], index[c.vehicles[1]], c.distance)
+             for c in task.constraints if c.type_name == 'separation']
+    pi, pj, pr = (np.array(col) for col in zip(*pairs)) if pairs else (
+        np.zeros(0, int), np.zeros(0, int), np.zeros(0))
+    as_int = lambda a: np.asarray(a, dtype=int)     # noqa: E731
+    return Crowd(tuple(ids), as_int(ix), as_int(iy), as_int(ith), as_int(iu), as_int(nu),
+                 tuple(kind), np.asarray(gain, float), np.asarray(speed, float),
+                 as_int(pi), as_int(pj), np.asarray(pr, float))
+
+
+def _heading_intent(crowd, P, u, sel):
+    """For HEADING / TURN_ONLY vehicles ``sel``: the angle ``alpha = omega / k_h`` off the
+    heading the nominal turns to, and the speed it would drive facing that way."""
+    kh = crowd.heading_gain[sel]
+    iu = crowd.iu[sel]
+    heading = np.array([k == HEADING for k in np.asarray(crowd.kind, dtype=object)[sel]],
+                       dtype=bool)
+    omega = np.where(heading, u[np.minimum(iu + 1, u.size - 1)], u[iu])
+    alpha = np.clip(omega / np.maximum(kh, 1e-9), -1.4, 1.4)
+    v = np.where(heading, u[iu], crowd.speed[sel])
+    speed = np.where(v > 0.0, v / np.maximum(np.cos(alpha), 0.2), 0.0)
+    return alpha, speed, v, heading
+
+
+def intended_velocity(crowd, P, u):
+    """``w``: each vehicle's intended planar velocity ``(N, 2)`` under nominal inputs ``u``
+    (0 for vehicles whose inputs do not carry planar motion in a known way)."""
+    w = np.zeros((len(crowd.ids), 2))
+    kinds = np.asarray(crowd.kind, dtype=object)
+    sel = np.flatnonzero(kinds == PLANAR)
+    w[sel, 0], w[sel, 1] = u[crowd.iu[sel]], u[crowd.iu[sel] + 1]
+    sel = np.flatnonzero((kinds == HEADING) | (kinds == TURN_ONLY))
+    if sel.size:
+        alpha, speed, _, _ = _heading_intent(crowd, P, u, sel)
+        angle = P[crowd.ith[sel]] + alpha
+        w[sel, 0], w[sel, 1] = speed * np.cos(angle), speed * np.sin(angle)
+    return w
+
+
+def conflict_levels(crowd, P, w, horizon):
+    """Per vehicle, ``max over its separation pairs of clip(1 - tau / horizon, 0, 1)`` with
+    ``tau`` the time to contact of the pair moving at their intended velocities ``w``."""
+    level = np.zeros(len(crowd.ids))
+    if crowd.pair_i.size == 0 or horizon <= 0.0:
+        return level
+    i, j = crowd.pair_i, crowd.pair_j
+    dx, dy = P[crowd.ix[i]] - P[crowd.ix[j]], P[crowd.iy[i]] - P[crowd.iy[j]]
+    dist = np.hypot(dx, dy)
+    closing = -((w[i, 0] - w[j, 0]) * dx + (w[i, 1] - w[j, 1]) * dy) / np.maximum(dist, 1e-9)
+    tau = np.maximum(dist - crowd.pair_r, 0.0) / np.maximum(closing, 1e-9)
+    pair = np.where(closing > 0.0, np.clip(1.0 - tau / horizon, 0.0, 1.0), 0.0)
+    np.maximum.at(level, i, pair)
+    np.maximum.at(level, j, pair)
+    return level
+
+
+def turn_nominal(crowd, P, u, beta):
+    """Nominal inputs ``u`` with each vehicle's nominal turned right by ``beta`` [rad] (see
+    the module docstring; vehicles of other models keep theirs)."""
+    out = np.array(u, dtype=float, copy=True)
+    kinds = np.asarray(crowd.kind, dtype=object)
+    sel = np.flatnonzero((kinds == PLANAR) & (beta > 0.0))
+    if sel.size:
+        c, s = np.cos(beta[sel]), np.sin(beta[sel])
+        vx, vy = u[crowd.iu[sel]], u[crowd.iu[sel] + 1]
+        out[crowd.iu[sel]], out[crowd.iu[sel] + 1] = c * vx + s * vy, -s * vx + c * vy
+    sel = np.flatnonzero(((kinds == HEADING) | (kinds == TURN_ONLY)) & (beta > 0.0))
+    if sel.size:
+        alpha, speed, v, heading = _heading_intent(crowd, P, u, sel)
+        b, iu = beta[sel], crowd.iu[sel]
+        facing = speed * (np.maximum(np.cos(alpha - b), 0.0) - np.maximum(np.cos(alpha), 0.0))
+        out[iu[heading]] = (v + facing)[heading]
+        omega_col = np.where(heading, iu + 1, iu)
+        out[omega_col] = u[omega_col] - crowd.heading_gain[sel] * b
+    return out
+
+
+def held_vehicles(crowd, p_nom, p, options):
+    """Per vehicle: its nominal asks for planar motion and its filtered planar motion is near
+    zero (``p_nom``, ``p``: stacked state velocities)."""
+    planar = crowd.planar
+    ix, iy = np.where(planar, crowd.ix, 0), np.where(planar, crowd.iy, 0)
+    pull = np.hypot(p_nom[ix], p_nom[iy])
+    moving = np.hypot(p[ix], p[iy])
+    return planar & (pull >= options.pull_min) & (moving <= options.still_ratio * pull)
+
+
+def kkt_residual(G, f, rows, cols):
+    """``min_{lambda >= 0} |G[rows, cols]' lambda + f[cols]| / |f[cols]|``: how far the tight
+    rows' multipliers are from balancing the nominal's pull ``-f`` (0: balanced)."""
+    from scipy.optimize import nnls
+    pull = -np.asarray(f, dtype=float)[cols]
+    norm = float(np.linalg.norm(pull))
+    if norm == 0.0:
+        return 0.0
+    if rows.size == 0:
+        return 1.0
+    sub = G[rows][:, cols]
+    sub = sub.toarray() if hasattr(sub, 'toarray') else np.asarray(sub)
+    _, res = nnls(sub.T, pull)
+    return float(res) / norm
+
+
+@dataclass
+class DeadlockHandler:
+    """The state of deadlock handling in one controller: each vehicle's turn and held timer,
+    and the episodes so far. :meth:`nominal` turns the nominal before the QP;
+    :meth:`observe` reads the QP's answer after it."""
+
+    crowd: Crowd
+    options: DeadlockOptions
+    row_vehicles: dict = field(default_factory=dict)    # QP inequality row -> (i, j or -1)
+    beta: np.ndarray = None
+    held_since: np.ndarray = None
+    episodes: list = field(default_factory=list)
+    _open: list = field(default_factory=list)
+    _t: Optional[float] = None
+
+    def __post_init__(self):
+        n = len(self.crowd.ids)
+        self.beta = np.zeros(n)
+        self.held_since = np.full(n, np.nan)
+        self._held = np.zeros(n, dtype=bool)
+        self._resolving = (self.options.mode == RESOLVE and self.crowd.pair_i.size > 0)
+        self._rows_of = (None, None, None)
+
+    def _row_pairs(self, names):
+        """``(row_i, row_j)`` vehicle indices of the QP inequality rows ``names`` (cached for
+        the one tuple a barrier-mode program passes every step)."""
+        if self._rows_of[0] is not names:
+            pairs = [self.row_vehicles.get(n, (-1, -1)) for n in names]
+            self._rows_of = (names, np.array([p[0] for p in pairs], dtype=int).reshape(-1),
+                             np.array([p[1] for p in pairs], dtype=int).reshape(-1))
+        return self._rows_of[1], self._rows_of[2]
+
+    @property
+    def resolving(self):
+        return self._resolving
+
+    def reset(self):
+        self.__post_init__()
+        self.episodes, self._open, self._t = [], [], None
+
+    def nominal(self, P, t, u):
+        """The nominal inputs the QP is to stay closest to at ``(P, t)``: ``u`` turned by
+        each vehicle's ``beta`` (resolution), or ``u`` itself."""
+        if not self._resolving:
+            return u
+        dt = 0.0 if self._t is None else max(t - self._t, 0.0)
+        o = self.options
+        level = conflict_levels(self.crowd, P, intended_velocity(self.crowd, P, u), o.horizon)
+        level = np.where(self._held, 1.0, level)
+        target = o.turn_max * level
+        tau = np.where(target > self.beta, o.rise, o.fade)
+        self.beta += np.minimum(dt / np.maximum(tau, 1e-9), 1.0) * (target - self.beta)
+        self._t = t
+        return turn_nominal(self.crowd, P, u, self.beta)
+
+    def observe(self, t, p_nom, p, problem, u):
+        """Read the QP's answer: held vehicles, their groups, balanced groups held for
+        ``window`` seconds; returns the deadlocks open at ``t`` (a tuple of
+        :class:`Deadlock`). ``problem``: the :class:`~coord_ros.core.motion.MotionProblem`
+        solved (its ``qp.G``, ``qp.h``, ``qp.f``), ``u`` its solution."""
+        o = self.options
+        if o.mode == OFF:
+            return ()
+        if self._t is None or not self._resolving:
+            self._t = t
+        held = held_vehicles(self.crowd, p_nom, p, o)
+        qp = problem.qp
+        tight = np.zeros(0, dtype=int)
+        row_i, row_j = self._row_pairs(problem.ineq_names)
+        if np.any(held) and qp.h.size:
+            tight = np.flatnonzero(qp.G @ u - qp.h >= -TIGHT)
+            ti, tj = row_i[tight], row_j[tight]
+            touches = ((ti >= 0) & held[np.maximum(ti, 0)]) | ((tj >= 0) & held[np.maximum(tj, 0)])
+            tight = tight[touches]
+            on_row = np.zeros(held.size, dtype=bool)
+            on_row[row_i[tight][row_i[tight] >= 0]] = True
+            on_row[row_j[tight][row_j[tight] >= 0]] = True
+            held &= on_row
+        else:
+            held[:] = False
+        self._held = held
+        self.held_since = np.where(held, np.where(np.isnan(self.held_since), t,
+                                                  self.held_since), np.nan)
+        groups = []
+        due = held & (t - np.nan_to_num(self.held_since, nan=t) >= o.window - 1e-9)
+        ti, tj = row_i[tight], row_j[tight]
+        for members in _groups(np.flatnonzero(due), ti, tj):
+            rows = tight[np.isin(ti, members) | np.isin(tj, members)]
+            cols = np.concatenate([np.arange(self.crowd.iu[k], self.crowd.iu[k]
+                                             + self.crowd.nu[k]) for k in members])
+            residual = kkt_residual(qp.G, qp.f, rows, cols)
+            if residual <= o.kkt_tol:
+                groups.append((members, rows, residual))
+        return self._episodes(t, groups, problem.ineq_names)
+
+    def _episodes(self, t, groups, names):
+        """Join this step's balanced groups with the open episodes they share a vehicle with
+        (transitively); open episodes that no group continues end at ``t``."""
+        ids = self.crowd.ids
+        order = {v: k for k, v in enumerate(ids)}
+        clusters = [({ids[k] for k in members}, {names[k] for k in rows},
+                     float(np.nanmin(self.held_since[members])), residual, True)
+                    for members, rows, residual in groups]
+        clusters += [(set(e.vehicles), set(e.rows), e.start, e.kkt_residual, False)
+                     for e in self._open]
+        merged = True
+        while merged:
+            merged = False
+            for a in range(len(clusters)):
+                for b in range(a + 1, len(clusters)):
+                    if clusters[a][0] & clusters[b][0]:
+                        va, ra, sa, ka, ca = clusters[a]
+                        vb, rb, sb, kb, cb = clusters.pop(b)
+                        clusters[a] = (va | vb, ra | rb, min(sa, sb), max(ka, kb), ca or cb)
+                        merged = True
+                        break
+                if merged:
+                    break
+        still_open = []
+        for vehicles, rows, start, residual, current in clusters:
+            episode = Deadlock(tuple(sorted(vehicles, key=order.get)), tuple(sorted(rows)),
+                               start, None if current else t, residual)
+            (still_open if current else self.episodes).append(episode)
+        self._open = still_open
+        return tuple(still_open)
+
+    def log(self):
+        """Every episode so far, closed ones first, then those still open (``end`` None)."""
+        return list(self.episodes) + list(self._open)
+
+
+def _groups(members, row_i, row_j):
+    """Connected components of ``members`` (vehicle indices) through rows ``(row_i, row_j)``
+    that join two of them."""
+    if members.size == 0:
+        return []
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    local = {int(k): n for n, k in enumerate(members)}
+    edges = [(local[int(a)], local[int(b)]) for a, b in zip(row_i, row_j)
+             if int(a) in local and int(b) in local]
+    m = members.size
+    a = np.array([e[0] for e in edges], dtype=int)
+    b = np.array([e[1] for e in edges], dtype=int)
+    graph = coo_matrix((np.ones(a.size), (a, b)), shape=(m, m))
+    _, labels = connected_components(graph, directed=False)
+    return [members[labels == k] for k in range(labels.max() + 1)]
