@@ -271,9 +271,15 @@ def cmd_sim(args):
               f"{w['max_inequality_violation']:.3g} (row units; README: Statuses)")
     for vid, reason in summary['reasons'].items():
         print(f'  {vid}: {reason}')
+    from coord_ros.core.progress import goal_line, run_failed_to_arrive
+    line = goal_line(summary.get('goals'), summary['deadlocks'])
+    if line:
+        print(line)
     if 'simulator' in summary['reasons'] and 'interrupted' in summary['reasons']['simulator']:
         return EXIT_INTERRUPTED
-    return EXIT_OK if summary['feasible_steps'] == summary['steps'] else EXIT_INFEASIBLE
+    arrived = not run_failed_to_arrive(summary.get('goals'), summary['deadlocks'])
+    return EXIT_OK if summary['feasible_steps'] == summary['steps'] and arrived \
+        else EXIT_INFEASIBLE
 
 
 # bringup -------------------------------------------------------------------------------------

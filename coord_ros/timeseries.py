@@ -4,11 +4,13 @@ A run directory holds
 
 * ``timeseries.csv``: one row per step, columns (all numbers unless said):
   ``t`` [s]; ``<vehicle>.<state>`` and ``<vehicle>.<state>_dot`` (states and applied
-  velocities); ``<vehicle>.input.<input>`` (applied inputs); ``<vehicle>.status`` (text:
+  velocities); ``<vehicle>.input.<input>`` (applied inputs); ``<vehicle>.nominal.<input>``
+  (the nominal inputs the filter was asked for, where they are inputs); ``<vehicle>.status`` (text:
   optimal, relaxed, degraded, failed); ``value:<row>`` (each constraint row's value ``g`` or
   ``Phi``, or the tracking residual of a reference row); ``active:<row>`` (1 when in the active
   set); ``reference:<row>`` (the reference input ``r(t)`` of a reference row);
-* ``summary.json``: steps, feasible_steps, max_violation, constraints, status counts;
+* ``summary.json``: steps, feasible_steps, max_violation, constraints, status counts, goals
+  reached, deadlocks, the deviation from the nominal;
 * ``scenario.yaml``: the scenario as run (so a plot can rebuild the constraints).
 """
 import csv
@@ -35,6 +37,10 @@ def write_run(directory, rec, scenario):
     ref_rows = [j for j in range(len(rec.row_names)) if np.any(np.isfinite(rec.references[:k, j]))]
     header = ['t'] + list(rec.variables) + [f'{v}_dot' for v in rec.variables]
     header += [f'{v.id}.input.{u}' for v in task.vehicles for u in v.model.input_names]
+    nominal = ([] if rec.nominal is None else
+               [j for j in range(rec.nominal.shape[1]) if np.all(np.isfinite(rec.nominal[:k, j]))])
+    names = [f'{v.id}.nominal.{u}' for v in task.vehicles for u in v.model.input_names]
+    header += [names[j] for j in nominal]
     header += [f'{vid}.status' for vid in rec.vehicles]
     header += [f'value:{n}' for n in rec.row_names]
     header += [f'active:{rec.row_names[j]}' for j in range(len(rec.row_names))
@@ -49,6 +55,7 @@ def write_run(directory, rec, scenario):
             row += [repr(float(x)) for x in rec.states[i]]
             row += [repr(float(x)) for x in rec.velocities[i]]
             row += [repr(float(x)) for x in rec.inputs[i]]
+            row += [repr(float(rec.nominal[i, j])) for j in nominal]
             row += [STATUSES[s] for s in rec.status[i]]
             row += [repr(float(x)) for x in rec.values[i]]
             row += ['1' if rec.active[i, j] else '0' for j in ineq]

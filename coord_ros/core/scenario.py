@@ -4,6 +4,7 @@ The format is documented in ``docs/scenarios.md``. Every problem in a file is re
 :class:`~coord_ros.core.errors.ScenarioError` naming the file, the key (a path such as
 ``vehicles[1].initial``) and what is wrong.
 """
+import dataclasses
 from dataclasses import dataclass, field
 import difflib
 import math
@@ -15,15 +16,17 @@ import yaml
 from coord_ros.core.constraints import EQUALITY, REGISTRY as CONSTRAINTS
 from coord_ros.core.constraints.reference import InputReference
 from coord_ros.core.constraints.state_bounds import StateBand
+from coord_ros.core.deadlock import DeadlockOptions, MODES as DEADLOCK_MODES
 from coord_ros.core.errors import CoordError, ExpressionError, ScenarioError
 from coord_ros.core.expressions import parse
 from coord_ros.core.models import make_model, REGISTRY as MODELS
 from coord_ros.core.motion import MotionOptions
 from coord_ros.core.nominal import PursuitGains
+from coord_ros.core.progress import GOAL_TOLERANCE
 from coord_ros.core.task import LEADER_FOLLOWER, Task, UNDIRECTED, Vehicle
 
-TOP_KEYS = ('name', 'description', 'graph', 'dt', 'duration', 'substeps', 'controller',
-            'vehicles', 'constraints')
+TOP_KEYS = ('name', 'description', 'graph', 'dt', 'duration', 'substeps', 'goal_tolerance',
+            'controller', 'vehicles', 'constraints')
 #: A vehicle's own keys; each model's declared parameters come on top (``MODEL_KEYS``).
 BASE_VEHICLE_KEYS = ('id', 'model', 'initial', 'leader', 'limits', 'state_limits', 'reference',
                      'nominal')
@@ -31,7 +34,9 @@ MODEL_KEYS = tuple(dict.fromkeys(p.name for cls in MODELS.values() for p in cls.
 VEHICLE_KEYS = BASE_VEHICLE_KEYS + MODEL_KEYS
 CONTROLLER_KEYS = ('mode', 'alpha', 'margin', 'active_tol', 'drift_gain', 'slack_weight',
                    'sampled_equalities',
-                   'regularization', 'solver', 'solver_settings', 'pursuit')
+                   'regularization', 'solver', 'solver_settings', 'pursuit', 'deadlock')
+#: ``controller.deadlock`` as a mapping: ``mode`` and the settings of DeadlockOptions
+DEADLOCK_KEYS = tuple(f.name for f in dataclasses.fields(DeadlockOptions))
 PURSUIT_KEYS = ('position', 'heading')
 CONSTRAINT_COMMON = ('type', 'name', 'between', 'vehicle')
 #: Tolerance of the initial-state check [row units].
@@ -50,6 +55,7 @@ class Scenario:
         gains: pursuit gains of followers without nominal inputs.
         dt: control period [s]; duration: run length [s]; substeps: RK4 steps per period.
         raw: the parsed YAML document.
+        goal_tolerance: distance to its goal [m] within which a vehicle has arrived.
     """
 
     name: str
@@ -62,6 +68,7 @@ class Scenario:
     duration: float
     substeps: int = 1
     raw: dict = field(default_factory=dict)
+    goal_tolerance: float = GOAL_TOLERANCE
 
     @property
     def n_steps(self):
@@ -181,6 +188,8 @@ def parse_scenario(data, source='<scenario>'):
     if duration / dt > 10_000_000:
         r.fail('duration', f'{duration / dt:.0f} steps of dt = {dt} is too many')
     substeps = r.number(data.get('substeps', 1), 'substeps', positive=True, integer=True)
+    goal_tolerance = r.number(data.get('goal_tolerance', GOAL_TOLERANCE), 'goal_tolerance',
+                              positive=True)
     options, gains = _controller(r, data.get('controller', {}) or {}, dt)
     vehicles_raw = r.sequence(data['vehicles'], 'vehicles')
     if not vehicles_raw:
@@ -222,7 +231,8 @@ def parse_scenario(data, source='<scenario>'):
     name = data.get('name', Path(str(source)).stem)
     return Scenario(name=str(name), description=str(data.get('description', '')),
                     source=str(source), task=task, options=options, gains=gains, dt=dt,
-                    duration=duration, substeps=substeps, raw=data)
+                    duration=duration, substeps=substeps, raw=data,
+                    goal_tolerance=goal_tolerance)
 
 
 def _all_pairs(r, raw, key, models, leader_of, graph):
@@ -312,10 +322,34 @@ def _controller(r, raw, dt):
         if not isinstance(settings, dict):
             r.fail('controller.solver_settings', f'expected a mapping, got {_kind(settings)}')
         kwargs['solver_settings'] = dict(settings)
+    if 'deadlock' in raw:
+        kwargs['deadlock'] = _deadlock(r, raw['deadlock'])
     pursuit = r.mapping(raw.get('pursuit', {}) or {}, 'controller.pursuit', PURSUIT_KEYS)
     gains = PursuitGains(**{k: r.number(v, f'controller.pursuit.{k}', nonneg=True)
                             for k, v in pursuit.items()})
     return MotionOptions(**kwargs), gains
+
+
+def _deadlock(r, raw):
+    """``controller.deadlock``: a mode (``resolve``, ``report``, ``off``) or a mapping of
+    ``mode`` and DeadlockOptions' settings."""
+    key = 'controller.deadlock'
+    if isinstance(raw, str) or isinstance(raw, bool):
+        raw = {'mode': 'off' if raw is False else raw}
+    r.mapping(raw, key, DEADLOCK_KEYS)
+    kwargs = {}
+    for name, value in raw.items():
+        if name == 'mode':
+            if value not in DEADLOCK_MODES:
+                r.fail(_join(key, 'mode'), f'must be one of {", ".join(DEADLOCK_MODES)}, '
+                       f'got {_kind(value)}')
+            kwargs['mode'] = value
+        else:
+            kwargs[name] = r.number(value, _join(key, name), nonneg=True)
+    try:
+        return DeadlockOptions(**kwargs)
+    except ValueError as exc:
+        r.fail(key, str(exc))
 
 
 def _vehicle(r, raw, key, graph):

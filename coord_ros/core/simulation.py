@@ -5,7 +5,7 @@ Theorem 3) computes every vehicle's inputs at the current state; the inputs are 
 period (zero-order hold) while each vehicle's model is integrated by RK4. Every step records
 states, inputs, velocities, every constraint row's value, the active set and the solver status.
 """
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import time
 
 import numpy as np
@@ -16,6 +16,7 @@ from coord_ros.core.integrators import rk4_batch
 from coord_ros.core.layout import RowLayout
 from coord_ros.core.motion import BARRIER
 from coord_ros.core.nominal import PursuitGains
+from coord_ros.core.progress import GOAL_TOLERANCE
 
 STATUSES = ('optimal', 'relaxed', 'degraded', 'failed')
 
@@ -37,6 +38,9 @@ class Recording:
         status: per vehicle status codes (index into ``STATUSES``), ``(K+1, n_vehicles)``.
         reasons: the last non-optimal reason per vehicle.
         wall_time: seconds the run took.
+        nominal: the nominal inputs each step was asked to stay closest to, like ``inputs``
+            (NaN where the nominal is a velocity: a follower's pursuit).
+        deadlocks: the controller's :class:`~coord_ros.core.deadlock.Deadlock` episodes.
     """
 
     variables: tuple
@@ -56,6 +60,8 @@ class Recording:
     reasons: dict
     wall_time: float = 0.0
     steps_done: int = 0
+    nominal: np.ndarray = None
+    deadlocks: list = field(default_factory=list)
 
     def violations(self):
         """Per row: the largest positive ``g`` (inequalities) or ``|Phi|`` (equalities)."""
@@ -70,8 +76,9 @@ class Recording:
         done = self.status[:self.steps_done]
         return int(np.sum(np.all(done == 0, axis=1)))
 
-    def summary(self, constraints, scenario=None):
-        """The ``summary.json`` content (see the README)."""
+    def summary(self, constraints, scenario=None, task=None):
+        """The ``summary.json`` content (see the README). ``task`` (or the scenario's) gives
+        the goals of :func:`~coord_ros.core.progress.goal_report`."""
         viol = self.violations()
         rows = dict(zip(self.row_names, viol))
         done = self.values[:self.steps_done]
@@ -127,6 +134,16 @@ class Recording:
                                      'constraint': closest['name'],
                                      'vehicles': closest['vehicles'],
                                      'pairs': len(seps)}
+        from coord_ros.core.progress import goal_report, nominal_deviation
+        task = task if task is not None or scenario is None else scenario.task
+        tolerance = GOAL_TOLERANCE if scenario is None else scenario.goal_tolerance
+        if task is not None:
+            out['goals'] = goal_report(task, self.t[:self.steps_done],
+                                       self.states[:self.steps_done], tolerance)
+        out['deadlocks'] = [d.to_dict() for d in self.deadlocks]
+        if self.nominal is not None and task is not None:
+            out['nominal_deviation'] = nominal_deviation(
+                task, self.inputs[:self.steps_done], self.nominal[:self.steps_done])
         if scenario is not None:
             out.update(dt=scenario.dt, duration=float(self.t[self.steps_done - 1])
                        if self.steps_done else 0.0, mode=scenario.options.mode,
@@ -193,7 +210,8 @@ class Simulator:
             velocities=np.zeros((K, task.n_states)), inputs=np.zeros((K, task.n_inputs)),
             values=np.zeros((K, n_rows)), active=np.zeros((K, n_rows), dtype=bool),
             references=np.full((K, n_rows), np.nan),
-            status=np.zeros((K, len(task.ids)), dtype=np.int8), reasons={})
+            status=np.zeros((K, len(task.ids)), dtype=np.int8), reasons={},
+            nominal=np.full((K, task.n_inputs), np.nan))
         P = task.initial_state() if P0 is None else np.asarray(P0, dtype=float).copy()
         start = time.perf_counter()
         status_code = {s: k for k, s in enumerate(STATUSES)}
@@ -205,6 +223,8 @@ class Simulator:
                 rec.states[k] = P
                 rec.inputs[k] = step.inputs
                 rec.velocities[k] = step.velocities
+                if step.nominal is not None:
+                    rec.nominal[k] = step.nominal
                 for idx, (vid, status) in enumerate(zip(task.ids, step.status)):
                     rec.status[k, idx] = status_code[status]
                     if status != 'optimal':
@@ -221,6 +241,8 @@ class Simulator:
         except KeyboardInterrupt:
             rec.reasons['simulator'] = f'interrupted after {rec.steps_done} steps'
         rec.wall_time = time.perf_counter() - start
+        handler = getattr(self.controller, 'deadlock', None)
+        rec.deadlocks = handler.log() if handler is not None else []
         return rec
 
     def _reference_columns(self):
