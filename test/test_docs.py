@@ -39,11 +39,36 @@ def test_readme_safety_filter_example_keeps_the_pair_apart(capsys):
     assert 'nominal=u_nominal' in code
     scope = {}
     exec(compile(code, 'README.md', 'exec'), scope)
-    P, motion = scope['P'], scope['motion']
+    P, closest, safety = scope['P'], scope['closest'], scope['safety']
+    assert closest >= 0.5 - 1e-6                   # the pair never came closer than 0.5 m
+    assert P[0] > 1.5 and P[1] < 0.0               # a went round b on its right (y < 0)
+    assert safety.deadlocks == ()
+
+
+def test_readme_safety_filter_example_reports_the_held_pair_without_resolution():
+    from coord_ros.core.deadlock import DeadlockOptions
+    from coord_ros.core.motion import MotionOptions
+    text = (ROOT / 'README.md').read_text()
+    code = re.findall(r'```python\n(.*?)```', text, re.S)[1]
+    code = code.replace('CentralizedController(task)', 'CentralizedController(task, '
+                        "MotionOptions(deadlock=DeadlockOptions(mode='report')))")
+    scope = {'MotionOptions': MotionOptions, 'DeadlockOptions': DeadlockOptions}
+    exec(compile(code, 'README.md', 'exec'), scope)
+    P, motion, safety = scope['P'], scope['motion'], scope['safety']
     distance = float(((P[:2] - P[2:]) ** 2).sum() ** 0.5)
     assert 0.5 - 1e-6 <= distance < 0.52          # driven onto b, held at the separation
     assert motion.status == 'optimal'
     assert abs(motion.inputs[0] - 1.0) > 0.3       # the nominal 1 m/s was filtered
+    assert P[2] > 2.0 and safety.deadlocks == ()    # b gave way and moved: no deadlock
+    # head-on, as the README says: the pair freezes and is reported with its row
+    head_on = code.replace('[1.0, 0.0, 0.0, 0.0]', '[1.0, 0.0, -1.0, 0.0]')
+    assert head_on != code
+    scope = {'MotionOptions': MotionOptions, 'DeadlockOptions': DeadlockOptions}
+    exec(compile(head_on, 'README.md', 'exec'), scope)
+    (deadlock,) = scope['safety'].deadlocks
+    assert deadlock.vehicles == ('a', 'b') and deadlock.rows == ('sep',)
+    assert deadlock.end is None and deadlock.kkt_residual < 0.2
+    assert 0.25 < deadlock.start < 1.0             # held once they met (0.25 s at the earliest)
 
 
 def test_scenario_doc_tables_are_the_declarations():
