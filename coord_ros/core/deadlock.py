@@ -16,7 +16,8 @@ QP. Held vehicles connected through tight rows form a group; the group is *balan
 non-negative multipliers on its tight rows account for its pull, ``min_{lambda >= 0}
 |G_act' lambda + f| <= kkt_tol |f|`` over the group's input columns (an NNLS fit). A balanced
 group whose vehicles have been held for ``window`` seconds is a :class:`Deadlock`, dated from
-when they were first held; it ends when its vehicles move again.
+when they were first held; it ends at the last step they were held, once no balanced group
+has continued it for ``2 window`` seconds.
 
 **Resolution** (``mode: resolve``, acting through the nominal only: every row and limit of
 the QP stays as it is, so every constraint holds at every step). Along each pair of a
@@ -363,39 +364,47 @@ class DeadlockHandler:
 
     def _episodes(self, t, groups, names):
         """Join this step's balanced groups with the open episodes they share a vehicle with
-        (transitively); open episodes that no group continues end at ``t``."""
+        (transitively). An episode that no group continues for ``2 window`` seconds (a new
+        group is seen only after ``window``) ends at the last step it was held, so that a
+        brief shuffle inside a frozen crowd does not split it; returns the episodes held at
+        ``t``."""
         ids = self.crowd.ids
         order = {v: k for k, v in enumerate(ids)}
+        # (vehicles, rows, start, kkt residual, last held)
         clusters = [({ids[k] for k in members}, {names[k] for k in rows},
-                     float(np.nanmin(self.held_since[members])), residual, True)
+                     float(np.nanmin(self.held_since[members])), residual, t)
                     for members, rows, residual in groups]
-        clusters += [(set(e.vehicles), set(e.rows), e.start, e.kkt_residual, False)
-                     for e in self._open]
+        clusters += [(set(e.vehicles), set(e.rows), e.start, e.kkt_residual, last)
+                     for e, last in self._open]
         merged = True
         while merged:
             merged = False
             for a in range(len(clusters)):
                 for b in range(a + 1, len(clusters)):
                     if clusters[a][0] & clusters[b][0]:
-                        va, ra, sa, ka, ca = clusters[a]
-                        vb, rb, sb, kb, cb = clusters.pop(b)
-                        clusters[a] = (va | vb, ra | rb, min(sa, sb), max(ka, kb), ca or cb)
+                        va, ra, sa, ka, la = clusters[a]
+                        vb, rb, sb, kb, lb = clusters.pop(b)
+                        clusters[a] = (va | vb, ra | rb, min(sa, sb), max(ka, kb), max(la, lb))
                         merged = True
                         break
                 if merged:
                     break
-        still_open = []
-        for vehicles, rows, start, residual, current in clusters:
+        self._open, held = [], []
+        for vehicles, rows, start, residual, last in clusters:
             episode = Deadlock(tuple(sorted(vehicles, key=order.get)), tuple(sorted(rows)),
-                               start, None if current else t, residual)
-            (still_open if current else self.episodes).append(episode)
-        self._open = still_open
-        return tuple(still_open)
+                               start, None, residual)
+            if last == t:
+                held.append(episode)
+            if t - last < 2.0 * self.options.window - 1e-9:
+                self._open.append((episode, last))
+            else:
+                self.episodes.append(Deadlock(episode.vehicles, episode.rows, start, last,
+                                              residual))
+        return tuple(held)
 
     def log(self):
         """Every episode so far, closed ones first, then those still open (``end`` None)."""
-        return list(self.episodes) + list(self._open)
-
+        return list(self.episodes) + [e for e, _ in self._open]
 
 def _groups(members, row_i, row_j):
     """Connected components of ``members`` (vehicle indices) through rows ``(row_i, row_j)``

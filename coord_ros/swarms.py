@@ -1,0 +1,54 @@
+"""Crowd scenarios built in code: the antipodal swap, the classic deadlock test of a safety
+filter (every vehicle heads through the centre of a circle to the opposite point).
+
+:func:`antipodal_swap` returns a scenario *document* (the dict a YAML file would hold), for
+:func:`~coord_ros.core.scenario.parse_scenario`, ``coord sim`` (write it with ``yaml``) or a
+study that edits it; ``bench/bench_deadlock.py`` and the tests use it.
+"""
+import math
+
+#: Models of a swap, by the name of its mix.
+MIXES = {'single_integrator': ('single_integrator',), 'unicycle': ('unicycle',),
+         'mixed': ('single_integrator', 'unicycle')}
+
+
+def swap_radius(n, spacing=0.9, smallest=3.0):
+    """The circle's radius [m]: ``spacing`` [m] of arc between neighbours, at least
+    ``smallest``."""
+    return max(smallest, n * spacing / (2.0 * math.pi))
+
+
+def antipodal_swap(n, mix='mixed', radius=None, separation=0.3, bias=0.0, duration=30.0,
+                   dt=0.01, deadlock='resolve', speed=1.0, heading=4.0):
+    """``n`` vehicles evenly on a circle of ``radius`` (default :func:`swap_radius`), each
+    with the go-to-point nominal to its antipodal point (no ``bias`` unless given: the
+    hand-tuned roundabout), ``separation`` [m] between every pair. ``mix``: a key of
+    :data:`MIXES`, whose models alternate around the circle; ids ``s<k>`` (single
+    integrators) and ``u<k>`` (unicycles, facing the centre)."""
+    models = MIXES[mix]
+    radius = swap_radius(n) if radius is None else float(radius)
+    vehicles = []
+    for k in range(n):
+        angle = 2.0 * math.pi * k / n
+        x, y = radius * math.cos(angle), radius * math.sin(angle)
+        nominal = {'goal': [-x, -y], 'speed': speed}
+        if bias:
+            nominal['bias'] = bias
+        model = models[k % len(models)]
+        if model == 'unicycle':
+            vehicles.append({'id': f'u{k}', 'model': 'unicycle',
+                             'initial': [x, y, angle + math.pi],
+                             'limits': {'v': [-speed, speed], 'omega': [-3.0, 3.0]},
+                             'nominal': dict(nominal, heading=heading)})
+        else:
+            vehicles.append({'id': f's{k}', 'model': 'single_integrator', 'initial': [x, y],
+                             'limits': {'vx': [-speed, speed], 'vy': [-speed, speed]},
+                             'nominal': nominal})
+    return {'name': f'swap_{n}_{mix}', 'graph': 'undirected', 'dt': dt, 'duration': duration,
+            'description': f'{n} vehicles ({mix}) swap to the antipodal points of a circle '
+                           f'of radius {radius:.2f} m, {separation} m between all pairs',
+            'controller': {'mode': 'barrier', 'alpha': 5.0, 'margin': 0.001,
+                           'deadlock': deadlock},
+            'vehicles': vehicles,
+            'constraints': [{'type': 'separation', 'name': 'sep', 'between': 'all',
+                             'distance': separation}]}

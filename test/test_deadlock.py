@@ -1,0 +1,206 @@
+"""Deadlock of the safety filter: progress, detection from the KKT conditions, resolution
+(coord_ros.core.deadlock, coord_ros.core.progress; README: Deadlocks)."""
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from coord_ros.cli import main
+from coord_ros.core.centralized import CentralizedController
+from coord_ros.core.deadlock import (compile_crowd, DeadlockOptions, HEADING, PLANAR,
+                                     turn_nominal)
+from coord_ros.core.errors import ScenarioError
+from coord_ros.core.motion import MotionOptions
+from coord_ros.core.progress import goal_distances, GOAL_TOLERANCE
+from coord_ros.core.scenario import parse_scenario
+from coord_ros.core.simulation import simulate, Simulator
+from coord_ros.paths import load, shipped_scenarios
+from coord_ros.swarms import antipodal_swap
+
+
+def _min_pair_distance(task, states):
+    """The smallest distance between any two vehicles at each recorded state (brute force)."""
+    xy = np.stack([states[:, [task.state_slices[v.id].start, task.state_slices[v.id].start + 1]]
+                   for v in task.vehicles], axis=1)                     # (K, N, 2)
+    d = np.linalg.norm(xy[:, :, None, :] - xy[:, None, :, :], axis=-1)
+    n = d.shape[1]
+    d[:, np.arange(n), np.arange(n)] = np.inf
+    return d.min(axis=(1, 2))
+
+
+@pytest.mark.parametrize('n, mix, duration', [
+    (8, 'single_integrator', 14.0), (8, 'unicycle', 14.0), (8, 'mixed', 14.0),
+    (16, 'mixed', 14.0), (32, 'mixed', 18.0)])
+def test_resolution_gets_every_vehicle_of_a_swap_home_and_keeps_every_pair_apart(n, mix,
+                                                                                 duration):
+    scenario = parse_scenario(antipodal_swap(n, mix, duration=duration))
+    rec = simulate(scenario)
+    summary = rec.summary(scenario.task.constraints, scenario)
+    goals = summary['goals']
+    assert goals['reached'] == goals['total'] == n, goals
+    assert max(v['final_distance'] for v in goals['vehicles'].values()) <= GOAL_TOLERANCE
+    assert summary['deadlocks'] == []
+    assert summary['feasible_steps'] == summary['steps']
+    assert _min_pair_distance(scenario.task, rec.states[:rec.steps_done]).min() >= 0.3 - 1e-6
+
+
+def test_without_resolution_the_eight_swap_deadlocks_and_is_reported_within_a_second():
+    scenario = parse_scenario(antipodal_swap(8, 'single_integrator', duration=8.0,
+                                             deadlock='report'))
+    sim = Simulator.from_scenario(scenario)
+    first_seen = None
+    P = scenario.task.initial_state()
+    for k in range(801):            # step by step, as an API user would watch it
+        t = k * scenario.dt
+        step = sim.controller.control(P, t)
+        if step.deadlocks and first_seen is None:
+            first_seen = (t, step.deadlocks[0])
+        P = sim.advance(P, step.inputs)
+    assert first_seen is not None
+    t_seen, deadlock = first_seen
+    assert t_seen - deadlock.start <= 1.0
+    assert set(deadlock.vehicles) == {f's{k}' for k in range(8)}
+    assert all(r.startswith('sep_') for r in deadlock.rows) and deadlock.rows
+    assert deadlock.kkt_residual <= 0.2
+    # it lasts: the crowd is still held at the end, short of every goal
+    dist = goal_distances(scenario.task, P[None, :])[0]
+    assert np.all(dist > 2.0)
+    assert sim.controller.deadlocks and sim.controller.deadlocks[0].end is None
+
+
+def test_coord_sim_says_the_goals_were_not_reached_and_exits_1(tmp_path, capsys):
+    doc = antipodal_swap(8, 'single_integrator', duration=6.0, deadlock='report')
+    path = tmp_path / 'swap8.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    code = main(['sim', str(path), '--out', str(tmp_path / 'run'), '--no-progress'])
+    out = capsys.readouterr().out
+    assert code == 1
+    assert 'goals: 0 of 8 reached; deadlock from t = ' in out and 's0, s1' in out
+    import json
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    (d,) = summary['deadlocks']
+    assert d['end'] is None and len(d['vehicles']) == 8 and d['start'] < 4.0
+    assert not any(v['reached'] for v in summary['goals']['vehicles'].values())
+    # resolved, the same swap arrives: exit 0 and the line says by when
+    doc['controller']['deadlock'] = 'resolve'
+    doc['duration'] = 12.0
+    path.write_text(yaml.safe_dump(doc))
+    code = main(['sim', str(path), '--out', str(tmp_path / 'run2'), '--no-progress'])
+    out = capsys.readouterr().out
+    assert code == 0 and 'goals: 8 of 8 reached by t = ' in out
+
+
+def _user_turn_then_drive(task, P, gain):
+    """A user's own controller (not the scenario's goal law): single integrators drive
+    straight at the goal, unicycles turn towards it and drive, with heading gain ``gain``."""
+    u = np.zeros(task.n_inputs)
+    for v in task.vehicles:
+        s, c = task.state_slices[v.id].start, task.input_slices[v.id].start
+        gx, gy = -v.initial[0], -v.initial[1]
+        ex, ey = gx - P[s], gy - P[s + 1]
+        dist = math.hypot(ex, ey)
+        speed = min(dist, 1.0)
+        if v.model.kind == 'single_integrator':
+            u[c:c + 2] = (speed * ex / dist, speed * ey / dist) if dist > 1e-9 else (0, 0)
+        else:
+            alpha = math.atan2(ey, ex) - P[s + 2]
+            alpha = math.atan2(math.sin(alpha), math.cos(alpha)) if dist > 1e-9 else 0.0
+            u[c:c + 2] = (speed * max(math.cos(alpha), 0.0), gain * alpha)
+    return u
+
+
+@pytest.mark.parametrize('mix', ['unicycle', 'mixed'])
+def test_resolution_works_on_the_users_own_nominal_through_the_api(mix):
+    doc = antipodal_swap(8, mix)
+    for v in doc['vehicles']:          # no scenario nominal: the user's controller drives
+        del v['nominal']
+    task = parse_scenario(doc).task
+    options = MotionOptions(deadlock=DeadlockOptions(heading_gain=4.0))
+    safety = CentralizedController(task, options)
+    sim = Simulator(task, options, 0.01)
+    P = task.initial_state()
+    closest = np.inf
+    for k in range(1400):
+        motion = safety.step(P, 0.01 * k, nominal=_user_turn_then_drive(task, P, 4.0))
+        P = sim.advance(P, motion.inputs)
+        closest = min(closest, _min_pair_distance(task, P[None, :])[0])
+    goals = np.array([(-v.initial[0], -v.initial[1]) for v in task.vehicles])
+    xy = np.array([P[task.state_slices[v.id]][:2] for v in task.vehicles])
+    assert np.max(np.linalg.norm(xy - goals, axis=1)) <= GOAL_TOLERANCE
+    assert closest >= 0.3 - 1e-6
+    assert safety.deadlock.log() == []
+
+
+def test_no_shipped_scenario_reports_a_deadlock():
+    """The paper's cases (trees and undirected tasks) and the shipped swarms: no deadlock;
+    the shipped goals are all reached."""
+    for name in shipped_scenarios():
+        scenario = load(name)
+        rec = simulate(scenario)
+        summary = rec.summary(scenario.task.constraints, scenario)
+        assert summary['deadlocks'] == [], name
+        goals = summary['goals']
+        assert goals['reached'] == goals['total'], (name, goals)
+
+
+def test_a_run_is_deterministic():
+    scenario = parse_scenario(antipodal_swap(8, 'mixed', duration=4.0))
+    a, b = simulate(scenario), simulate(scenario)
+    assert np.array_equal(a.states, b.states)
+
+
+def test_turning_a_nominal_right():
+    task = parse_scenario(antipodal_swap(2, 'mixed')).task
+    crowd = compile_crowd(task, DeadlockOptions(heading_gain=4.0))
+    assert crowd.kind == (PLANAR, HEADING)
+    P = task.initial_state()
+    u = np.array([-1.0, 0.0, 1.0, 0.0])          # s0 at (3, 0) heading left; u1 drives
+    assert np.array_equal(turn_nominal(crowd, P, u, np.zeros(2)), u)   # beta 0: unchanged
+    out = turn_nominal(crowd, P, u, np.array([0.5, 0.5]))
+    # the single integrator's velocity keeps its length and turns clockwise (to the right)
+    assert math.hypot(*out[:2]) == pytest.approx(1.0)
+    assert math.atan2(out[1], out[0]) == pytest.approx(math.pi - 0.5)   # west, turned north
+    # the unicycle turns right at k_h beta, its speed kept for the turned direction
+    assert out[3] == pytest.approx(-4.0 * 0.5)
+    assert out[2] == pytest.approx(1.0 * math.cos(0.5))
+
+
+def test_no_deadlock_for_arrived_vehicles_or_a_zero_nominal():
+    # two single integrators pressed together by nothing: zero nominal, at the separation
+    doc = {'graph': 'undirected', 'dt': 0.01, 'duration': 2.0,
+           'controller': {'deadlock': 'report'},
+           'vehicles': [{'id': 'a', 'model': 'single_integrator', 'initial': [0, 0]},
+                        {'id': 'b', 'model': 'single_integrator', 'initial': [0.31, 0]}],
+           'constraints': [{'type': 'separation', 'between': ['a', 'b'], 'distance': 0.3}]}
+    rec = simulate(parse_scenario(doc))
+    assert rec.deadlocks == []
+    # a resolved swap runs on after every vehicle arrived: no deadlock at the goals
+    scenario = parse_scenario(antipodal_swap(8, 'single_integrator', duration=14.0))
+    rec = simulate(scenario)
+    assert rec.deadlocks == []
+    assert np.all(goal_distances(scenario.task, rec.states[rec.steps_done - 1:rec.steps_done])
+                  <= GOAL_TOLERANCE)
+
+
+def test_scenario_deadlock_settings_are_read_and_checked():
+    doc = antipodal_swap(2, 'single_integrator')
+    for value, mode in (('report', 'report'), ('off', 'off'), (False, 'off'),
+                        ({'mode': 'resolve', 'turn_max': 1.0}, 'resolve')):
+        doc['controller']['deadlock'] = value
+        options = parse_scenario(doc).options.deadlock
+        assert options.mode == mode
+    assert options.turn_max == 1.0
+    doc['controller']['deadlock'] = 'sometimes'
+    with pytest.raises(ScenarioError, match=r'controller.deadlock.mode: must be one of '
+                                            r'resolve, report, off'):
+        parse_scenario(doc)
+    doc['controller']['deadlock'] = {'turn_max': 2.0}
+    with pytest.raises(ScenarioError, match='turn_max must be at most pi/2'):
+        parse_scenario(doc)
+    doc['controller']['deadlock'] = {'trun_max': 1.0}
+    with pytest.raises(ScenarioError, match="did you mean 'turn_max'"):
+        parse_scenario(doc)
+    doc['controller']['deadlock'] = 'off'
+    doc['goal_tolerance'] = 0.2
+    assert parse_scenario(doc).goal_tolerance == 0.2
