@@ -1,6 +1,8 @@
 """Figures of a run, like the paper's Figs. 2-4 (matplotlib, PNG, no screen needed).
 
-* ``trajectories.png``: paths in the plane with heading arrows;
+* ``trajectories.png``: paths in the plane with heading arrows, goals as crosses;
+* ``goals.png``: each goal vehicle's distance to its goal against ``goal_tolerance``, with
+  the deadlocks of the run shaded;
 * ``distances.png``: each distance against its band or its set value;
 * ``visibility.png``: each visibility cosine ``<a, b_j>/|a|`` against ``cos(D)`` (and each
   bearing against its bounds);
@@ -22,6 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from coord_ros.core.angles import wrap_array  # noqa: E402
+from coord_ros.core.progress import goal_distances, goals_of  # noqa: E402
 from coord_ros.core.scenario import parse_scenario  # noqa: E402
 
 _COLORS = ['tab:red', 'tab:blue', 'tab:green', 'tab:orange', 'tab:purple', 'tab:brown',
@@ -58,6 +61,8 @@ def plot_run(run, out_dir):
     global _NAME
     _NAME = scenario.name
     written = [_trajectories(run, task, out / 'trajectories.png')]
+    if goals_of(task):
+        written.append(_goals(run, scenario, out / 'goals.png'))
     by_type = {}
     for c in task.constraints:
         by_type.setdefault(c.type_name, []).append(c)
@@ -103,6 +108,9 @@ def _trajectories(run, task, path):
         color = colors[k % len(colors)]
         ax.plot(x, y, color=color, lw=1.5, label=f'{v.id} ({v.model.kind})')
         ax.plot(x[0], y[0], 'o', color=color, ms=5)
+        if 'goal' in dict(v.nominal):
+            gx, gy = v.nominal['goal']
+            ax.plot(gx, gy, 'x', color=color, ms=7, mew=2)
         if f'{v.id}.theta' in run:
             th = run[f'{v.id}.theta']
             idx = np.linspace(0, len(x) - 1, 15).astype(int)
@@ -111,9 +119,42 @@ def _trajectories(run, task, path):
     ax.set_aspect('equal', adjustable='datalim')
     ax.set_xlabel('x [m]')
     ax.set_ylabel('y [m]')
-    ax.set_title(_title('trajectories (o: start, arrows: headings)'))
+    ax.set_title(_title('trajectories (o: start, arrows: headings'
+                        + (', x: goals)' if goals_of(task) else ')')))
     ax.grid(True, alpha=0.3)
-    ax.legend(loc='best', fontsize=8)
+    if len(task.vehicles) > 8:          # a crowd fills the middle: legend beside the plot
+        ax.legend(loc='center left', bbox_to_anchor=(1.0, 0.5), fontsize=7,
+                  ncol=1 + len(task.vehicles) // 25)
+    else:
+        ax.legend(loc='best', fontsize=8)
+    return _save(fig, path)
+
+
+def _goals(run, scenario, path):
+    """Distance to goal [m] per goal vehicle, the tolerance, and the run's deadlocks."""
+    task, t = scenario.task, run['t']
+    states = np.stack([run[name] for name in task.variables], axis=1)
+    dist = goal_distances(task, states)
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    names = list(goals_of(task))
+    for k, vid in enumerate(names):
+        color, style = _style(k)
+        ax.plot(t, dist[:, k], color=color, ls=style, lw=1.2,
+                label=vid if len(names) <= 12 else None)
+    ax.axhline(scenario.goal_tolerance, color='k', ls='--', lw=1,
+               label=f'goal_tolerance {scenario.goal_tolerance:g} m')
+    for k, d in enumerate(run.summary.get('deadlocks', [])):
+        end = t[-1] if d['end'] is None else d['end']
+        ax.axvspan(d['start'], end, color='tab:red', alpha=0.15,
+                   label='deadlock' if k == 0 else None)
+    goals = run.summary.get('goals')
+    reached = (f"{goals['reached']} of {goals['total']} reached" if goals else '')
+    ax.set_yscale('symlog', linthresh=max(scenario.goal_tolerance, 1e-3))
+    ax.set_xlabel('t [s]')
+    ax.set_ylabel('distance to goal [m]')
+    ax.set_title(_title(f'distance to goal ({reached})' if reached else 'distance to goal'))
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc='center left', bbox_to_anchor=(1.0, 0.5), fontsize=7)
     return _save(fig, path)
 
 

@@ -7,6 +7,8 @@ study that edits it; ``bench/bench_deadlock.py`` and the tests use it.
 """
 import math
 
+import numpy as np
+
 #: Models of a swap, by the name of its mix.
 MIXES = {'single_integrator': ('single_integrator',), 'unicycle': ('unicycle',),
          'mixed': ('single_integrator', 'unicycle')}
@@ -52,3 +54,32 @@ def antipodal_swap(n, mix='mixed', radius=None, separation=0.3, bias=0.0, durati
             'vehicles': vehicles,
             'constraints': [{'type': 'separation', 'name': 'sep', 'between': 'all',
                              'distance': separation}]}
+
+
+def turn_then_drive(task, goals, heading_gain=4.0, speed=1.0):
+    """A stand-in for a user's own controller, written apart from coord_ros's goal law (plain
+    Python, one vehicle at a time): ``u_nom(P) -> inputs`` in ``task.input_names`` order. A
+    single integrator drives straight at its goal, a unicycle turns towards it at
+    ``heading_gain`` and drives at ``speed cos(error)`` (0 facing away). ``goals``:
+    ``{id: (x, y)}``."""
+    plan = []
+    for v in task.vehicles:
+        s, c = task.state_slices[v.id].start, task.input_slices[v.id].start
+        plan.append((v.model.kind, s, c, goals[v.id]))
+
+    def u_nom(P):
+        u = np.zeros(task.n_inputs)
+        for kind, s, c, (gx, gy) in plan:
+            ex, ey = gx - P[s], gy - P[s + 1]
+            dist = math.hypot(ex, ey)
+            if dist < 1e-9:
+                continue
+            go = min(dist, speed)
+            if kind == 'single_integrator':
+                u[c], u[c + 1] = go * ex / dist, go * ey / dist
+            else:
+                error = math.atan2(ey, ex) - P[s + 2]
+                error = math.atan2(math.sin(error), math.cos(error))
+                u[c], u[c + 1] = go * max(math.cos(error), 0.0), heading_gain * error
+        return u
+    return u_nom

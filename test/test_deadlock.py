@@ -16,7 +16,7 @@ from coord_ros.core.progress import goal_distances, GOAL_TOLERANCE
 from coord_ros.core.scenario import parse_scenario
 from coord_ros.core.simulation import simulate, Simulator
 from coord_ros.paths import load, shipped_scenarios
-from coord_ros.swarms import antipodal_swap
+from coord_ros.swarms import antipodal_swap, turn_then_drive
 
 
 def _min_pair_distance(task, states):
@@ -91,38 +91,21 @@ def test_coord_sim_says_the_goals_were_not_reached_and_exits_1(tmp_path, capsys)
     assert code == 0 and 'goals: 8 of 8 reached by t = ' in out
 
 
-def _user_turn_then_drive(task, P, gain):
-    """A user's own controller (not the scenario's goal law): single integrators drive
-    straight at the goal, unicycles turn towards it and drive, with heading gain ``gain``."""
-    u = np.zeros(task.n_inputs)
-    for v in task.vehicles:
-        s, c = task.state_slices[v.id].start, task.input_slices[v.id].start
-        gx, gy = -v.initial[0], -v.initial[1]
-        ex, ey = gx - P[s], gy - P[s + 1]
-        dist = math.hypot(ex, ey)
-        speed = min(dist, 1.0)
-        if v.model.kind == 'single_integrator':
-            u[c:c + 2] = (speed * ex / dist, speed * ey / dist) if dist > 1e-9 else (0, 0)
-        else:
-            alpha = math.atan2(ey, ex) - P[s + 2]
-            alpha = math.atan2(math.sin(alpha), math.cos(alpha)) if dist > 1e-9 else 0.0
-            u[c:c + 2] = (speed * max(math.cos(alpha), 0.0), gain * alpha)
-    return u
-
-
 @pytest.mark.parametrize('mix', ['unicycle', 'mixed'])
 def test_resolution_works_on_the_users_own_nominal_through_the_api(mix):
     doc = antipodal_swap(8, mix)
     for v in doc['vehicles']:          # no scenario nominal: the user's controller drives
         del v['nominal']
     task = parse_scenario(doc).task
+    goals = {v.id: (-v.initial[0], -v.initial[1]) for v in task.vehicles}
+    user = turn_then_drive(task, goals, heading_gain=4.0)
     options = MotionOptions(deadlock=DeadlockOptions(heading_gain=4.0))
     safety = CentralizedController(task, options)
     sim = Simulator(task, options, 0.01)
     P = task.initial_state()
     closest = np.inf
     for k in range(1400):
-        motion = safety.step(P, 0.01 * k, nominal=_user_turn_then_drive(task, P, 4.0))
+        motion = safety.step(P, 0.01 * k, nominal=user(P))
         P = sim.advance(P, motion.inputs)
         closest = min(closest, _min_pair_distance(task, P[None, :])[0])
     goals = np.array([(-v.initial[0], -v.initial[1]) for v in task.vehicles])

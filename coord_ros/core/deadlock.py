@@ -125,8 +125,8 @@ class Deadlock:
 class Crowd:
     """The compiled description of the vehicles that deadlock handling reads: where each
     vehicle's ``x, y`` (and ``theta``) sit in the stacked state, its input columns, how its
-    inputs carry planar motion, and the pairs of its separation rows. Built once per task
-    (:func:`compile_crowd`)."""
+    inputs carry planar motion, and the pairs of its separation rows, as index arrays for
+    bulk numpy. Built once per task (:func:`compile_crowd`)."""
 
     ids: tuple
     ix: np.ndarray              # (N,) position of x in P, -1 without planar states
@@ -140,6 +140,13 @@ class Crowd:
     pair_i: np.ndarray          # (E,) vehicle indices of separation pairs
     pair_j: np.ndarray
     pair_r: np.ndarray          # (E,) their distances
+    planar_sel: np.ndarray      # vehicles of kind PLANAR
+    steer_sel: np.ndarray       # vehicles of kind HEADING or TURN_ONLY
+    steer_v: np.ndarray         # (S,) their speed column, -1 for TURN_ONLY
+    steer_omega: np.ndarray     # (S,) their turn-rate column
+    ends_order: np.ndarray      # (2E,) pair ends sorted by vehicle (for the per-vehicle max)
+    ends_start: np.ndarray      # first position of each vehicle with a pair in ends_order
+    ends_vehicle: np.ndarray    # those vehicles
 
     @property
     def planar(self):
@@ -168,36 +175,42 @@ def compile_crowd(task, options=DeadlockOptions()):
              for c in task.constraints if c.type_name == 'separation']
     pi, pj, pr = (np.array(col) for col in zip(*pairs)) if pairs else (
         np.zeros(0, int), np.zeros(0, int), np.zeros(0))
-    as_int = lambda a: np.asarray(a, dtype=int)     # noqa: E731
-    return Crowd(tuple(ids), as_int(ix), as_int(iy), as_int(ith), as_int(iu), as_int(nu),
-                 tuple(kind), np.asarray(gain, float), np.asarray(speed, float),
-                 as_int(pi), as_int(pj), np.asarray(pr, float))
+    ints = lambda a: np.asarray(a, dtype=int).reshape(-1)     # noqa: E731
+    iu = ints(iu)
+    planar_sel = ints([k for k, c in enumerate(kind) if c == PLANAR])
+    steer_sel = ints([k for k, c in enumerate(kind) if c in (HEADING, TURN_ONLY)])
+    steer_v = ints([iu[k] if kind[k] == HEADING else -1 for k in steer_sel])
+    steer_omega = ints([iu[k] + 1 if kind[k] == HEADING else iu[k] for k in steer_sel])
+    ends = np.concatenate([ints(pi), ints(pj)])
+    order = np.argsort(ends, kind='stable')
+    vehicles, start = np.unique(ends[order], return_index=True)
+    return Crowd(tuple(ids), ints(ix), ints(iy), ints(ith), iu, ints(nu), tuple(kind),
+                 np.asarray(gain, float), np.asarray(speed, float), ints(pi), ints(pj),
+                 np.asarray(pr, float), planar_sel, steer_sel, steer_v, steer_omega,
+                 order, ints(start), ints(vehicles))
 
 
-def _heading_intent(crowd, P, u, sel):
-    """For HEADING / TURN_ONLY vehicles ``sel``: the angle ``alpha = omega / k_h`` off the
-    heading the nominal turns to, and the speed it would drive facing that way."""
-    kh = crowd.heading_gain[sel]
-    iu = crowd.iu[sel]
-    heading = np.array([k == HEADING for k in np.asarray(crowd.kind, dtype=object)[sel]],
-                       dtype=bool)
-    omega = np.where(heading, u[np.minimum(iu + 1, u.size - 1)], u[iu])
-    alpha = np.clip(omega / np.maximum(kh, 1e-9), -1.4, 1.4)
-    v = np.where(heading, u[iu], crowd.speed[sel])
+def _steer_intent(crowd, u):
+    """For the HEADING / TURN_ONLY vehicles: the angle ``alpha = omega / k_h`` off the heading
+    that the nominal turns to, its speed input ``v`` (a constant-speed unicycle's speed) and
+    the speed it would drive at facing that way."""
+    sel = crowd.steer_sel
+    alpha = np.clip(u[crowd.steer_omega] / np.maximum(crowd.heading_gain[sel], 1e-9),
+                    -1.4, 1.4)
+    v = np.where(crowd.steer_v >= 0, u[np.maximum(crowd.steer_v, 0)], crowd.speed[sel])
     speed = np.where(v > 0.0, v / np.maximum(np.cos(alpha), 0.2), 0.0)
-    return alpha, speed, v, heading
+    return alpha, speed, v
 
 
 def intended_velocity(crowd, P, u):
     """``w``: each vehicle's intended planar velocity ``(N, 2)`` under nominal inputs ``u``
     (0 for vehicles whose inputs do not carry planar motion in a known way)."""
     w = np.zeros((len(crowd.ids), 2))
-    kinds = np.asarray(crowd.kind, dtype=object)
-    sel = np.flatnonzero(kinds == PLANAR)
+    sel = crowd.planar_sel
     w[sel, 0], w[sel, 1] = u[crowd.iu[sel]], u[crowd.iu[sel] + 1]
-    sel = np.flatnonzero((kinds == HEADING) | (kinds == TURN_ONLY))
+    sel = crowd.steer_sel
     if sel.size:
-        alpha, speed, _, _ = _heading_intent(crowd, P, u, sel)
+        alpha, speed, _ = _steer_intent(crowd, u)
         angle = P[crowd.ith[sel]] + alpha
         w[sel, 0], w[sel, 1] = speed * np.cos(angle), speed * np.sin(angle)
     return w
@@ -210,13 +223,18 @@ def conflict_levels(crowd, P, w, horizon):
     if crowd.pair_i.size == 0 or horizon <= 0.0:
         return level
     i, j = crowd.pair_i, crowd.pair_j
-    dx, dy = P[crowd.ix[i]] - P[crowd.ix[j]], P[crowd.iy[i]] - P[crowd.iy[j]]
-    dist = np.hypot(dx, dy)
-    closing = -((w[i, 0] - w[j, 0]) * dx + (w[i, 1] - w[j, 1]) * dy) / np.maximum(dist, 1e-9)
-    tau = np.maximum(dist - crowd.pair_r, 0.0) / np.maximum(closing, 1e-9)
-    pair = np.where(closing > 0.0, np.clip(1.0 - tau / horizon, 0.0, 1.0), 0.0)
-    np.maximum.at(level, i, pair)
-    np.maximum.at(level, j, pair)
+    x, y = P[crowd.ix], P[crowd.iy]
+    dx, dy = x[i] - x[j], y[i] - y[j]
+    dist = np.sqrt(dx * dx + dy * dy)
+    wx, wy = w[:, 0], w[:, 1]
+    approach = (wx[j] - wx[i]) * dx + (wy[j] - wy[i]) * dy          # closing speed * dist
+    # 1 - tau / horizon with tau = (dist - r) / closing, written without a division by 0
+    pair = 1.0 - np.maximum(dist - crowd.pair_r, 0.0) * dist / np.maximum(approach * horizon,
+                                                                            1e-300)
+    np.clip(pair, 0.0, 1.0, out=pair)
+    pair[approach <= 0.0] = 0.0
+    both = np.concatenate([pair, pair])[crowd.ends_order]
+    level[crowd.ends_vehicle] = np.maximum.reduceat(both, crowd.ends_start)
     return level
 
 
@@ -224,20 +242,20 @@ def turn_nominal(crowd, P, u, beta):
     """Nominal inputs ``u`` with each vehicle's nominal turned right by ``beta`` [rad] (see
     the module docstring; vehicles of other models keep theirs)."""
     out = np.array(u, dtype=float, copy=True)
-    kinds = np.asarray(crowd.kind, dtype=object)
-    sel = np.flatnonzero((kinds == PLANAR) & (beta > 0.0))
+    sel = crowd.planar_sel
     if sel.size:
         c, s = np.cos(beta[sel]), np.sin(beta[sel])
-        vx, vy = u[crowd.iu[sel]], u[crowd.iu[sel] + 1]
-        out[crowd.iu[sel]], out[crowd.iu[sel] + 1] = c * vx + s * vy, -s * vx + c * vy
-    sel = np.flatnonzero(((kinds == HEADING) | (kinds == TURN_ONLY)) & (beta > 0.0))
+        cx, cy = crowd.iu[sel], crowd.iu[sel] + 1
+        vx, vy = u[cx], u[cy]
+        out[cx], out[cy] = c * vx + s * vy, -s * vx + c * vy
+    sel = crowd.steer_sel
     if sel.size:
-        alpha, speed, v, heading = _heading_intent(crowd, P, u, sel)
-        b, iu = beta[sel], crowd.iu[sel]
+        alpha, speed, v = _steer_intent(crowd, u)
+        b = beta[sel]
         facing = speed * (np.maximum(np.cos(alpha - b), 0.0) - np.maximum(np.cos(alpha), 0.0))
-        out[iu[heading]] = (v + facing)[heading]
-        omega_col = np.where(heading, iu + 1, iu)
-        out[omega_col] = u[omega_col] - crowd.heading_gain[sel] * b
+        drive = crowd.steer_v >= 0
+        out[crowd.steer_v[drive]] = (v + facing)[drive]
+        out[crowd.steer_omega] = u[crowd.steer_omega] - crowd.heading_gain[sel] * b
     return out
 
 
@@ -320,6 +338,8 @@ class DeadlockHandler:
         tau = np.where(target > self.beta, o.rise, o.fade)
         self.beta += np.minimum(dt / np.maximum(tau, 1e-9), 1.0) * (target - self.beta)
         self._t = t
+        if not self.beta.any():
+            return u                 # nothing turned: the caller's own array, unchanged
         return turn_nominal(self.crowd, P, u, self.beta)
 
     def observe(self, t, p_nom, p, problem, u):
@@ -333,6 +353,8 @@ class DeadlockHandler:
         if self._t is None or not self._resolving:
             self._t = t
         held = held_vehicles(self.crowd, p_nom, p, o)
+        if not self._open and not self._held.any() and not held.any():
+            return ()                # nothing held now, before, or pending: nothing to do
         qp = problem.qp
         tight = np.zeros(0, dtype=int)
         row_i, row_j = self._row_pairs(problem.ineq_names)

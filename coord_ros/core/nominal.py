@@ -160,7 +160,7 @@ def make_fleet_nominal(task):
     """``u_nom(P, t)``: every vehicle's scenario nominal at once, stacked in
     ``task.input_names`` order (:func:`make_nominal_inputs` for a whole task): vehicles with
     the same model and the same formulas (or the same goal law) are evaluated together."""
-    from coord_ros.core.expressions import compiled_formula_numpy
+    from coord_ros.core.expressions import compiled_formula_numpy, parse
     groups = {}
     for v in task.vehicles:
         spec = dict(v.nominal)
@@ -183,12 +183,22 @@ def make_fleet_nominal(task):
                             GoalGains(*key[2]))
         else:
             symbols = tuple(model.state_names) + ('t',)
-            fns = [compiled_formula_numpy(text, symbols) for text in key[2]]
+            exprs = [parse(text, symbols) for text in key[2]]
+            # a constant formula ('1.0', '0') is a number, filled without a call
+            fns = [None if not e.free_symbols else compiled_formula_numpy(text, symbols)
+                   for e, text in zip(exprs, key[2])]
+            consts = [float(e) if f is None else 0.0 for e, f in zip(exprs, fns)]
 
-            def fn(X, t, fns=fns):
-                cols = list(X.T) + [t]
-                return np.stack([np.broadcast_to(np.asarray(f(*cols), dtype=float),
-                                                 (X.shape[0],)) for f in fns], axis=1)
+            def fn(X, t, fns=fns, consts=consts):
+                out = np.empty((X.shape[0], len(fns)))
+                cols = None
+                for k, f in enumerate(fns):
+                    if f is None:
+                        out[:, k] = consts[k]
+                    else:
+                        cols = list(X.T) + [t] if cols is None else cols
+                        out[:, k] = f(*cols)
+                return out
         compiled.append((fn, sidx, uidx))
     n = task.n_inputs
 

@@ -1,0 +1,102 @@
+"""Crowds that must get home: antipodal swaps of 8, 16, 32 and 50 vehicles (single
+integrators, unicycles, half of each), 0.3 m between every pair, go-to-point nominals.
+
+For each swap, three runs of the centralized filter (Theorems 1-2, one QP a step):
+* ``bias 0.5``: the hand-tuned roundabout in the nominal, deadlock handling off (how
+  ``swap_twenty`` arrived before deadlock resolution);
+* ``resolve``: no bias, the default deadlock resolution, the scenario's goal nominals;
+* ``api``: no bias, the default resolution, a user's own nominal passed to
+  ``CentralizedController.step`` (``coord_ros.swarms.turn_then_drive``).
+Each prints the time the last vehicle came within 0.05 m of its goal (run until all have, at
+most ``LIMIT`` s), the closest any pair came (brute force at every step), the median step,
+and the ratio of the resolved arrival to the biased one. One JSON line at the end.
+
+    python bench/bench_deadlock.py [--quick]
+"""
+import dataclasses
+import json
+from pathlib import Path
+import statistics
+import sys
+import time
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from coord_ros.core.centralized import CentralizedController  # noqa: E402
+from coord_ros.core.deadlock import DeadlockOptions  # noqa: E402
+from coord_ros.core.progress import GOAL_TOLERANCE, goals_of  # noqa: E402
+from coord_ros.core.scenario import parse_scenario  # noqa: E402
+from coord_ros.core.simulation import Simulator  # noqa: E402
+from coord_ros.swarms import antipodal_swap, turn_then_drive  # noqa: E402
+
+LIMIT = 60.0
+
+
+def run(n, mix, how):
+    doc = antipodal_swap(n, mix, bias=0.5 if how == 'bias 0.5' else 0.0,
+                         deadlock='off' if how == 'bias 0.5' else 'resolve')
+    scenario = parse_scenario(doc)
+    task, dt = scenario.task, scenario.dt
+    options = scenario.options
+    if how == 'api':
+        options = dataclasses.replace(options, deadlock=DeadlockOptions(heading_gain=4.0))
+    sim = Simulator(task, options, dt)
+    controller = CentralizedController(task, options)
+    goals = goals_of(task)
+    user = turn_then_drive(task, goals, heading_gain=4.0)
+    G = np.array(list(goals.values()))
+    ix = np.array([task.state_slices[v].start for v in goals])
+    P = task.initial_state()
+    closest, steps, t = np.inf, [], 0.0
+    eye = np.eye(n, dtype=bool)
+    for k in range(int(LIMIT / dt) + 1):
+        t = k * dt
+        xy = np.stack([P[ix], P[ix + 1]], axis=1)
+        d = np.linalg.norm(xy[:, None] - xy[None], axis=-1)
+        closest = min(closest, float(d[~eye].min()))
+        if np.all(np.linalg.norm(xy - G, axis=1) <= GOAL_TOLERANCE):
+            break
+        t0 = time.perf_counter()
+        motion = controller.step(P, t, user(P) if how == 'api' else None)
+        steps.append(time.perf_counter() - t0)
+        P = sim.advance(P, motion.inputs)
+    arrived = bool(np.all(np.linalg.norm(np.stack([P[ix], P[ix + 1]], 1) - G, axis=1)
+                          <= GOAL_TOLERANCE))
+    return {'arrival_s': round(t, 2) if arrived else None, 'closest_m': round(closest, 4),
+            'step_ms': round(statistics.median(steps) * 1e3, 3),
+            'open_deadlocks': sum(e.end is None for e in controller.deadlock.log())}
+
+
+def main():
+    quick = '--quick' in sys.argv
+    sizes = (8, 16) if quick else (8, 16, 32, 50)
+    mixes = ('single_integrator', 'unicycle', 'mixed')
+    out = {}
+    print(f'{"N":>3s} {"mix":>17s} {"run":>9s} {"last arrival [s]":>17s} {"closest [m]":>12s} '
+          f'{"step [ms]":>10s} {"ratio":>6s}')
+    for n in sizes:
+        for mix in mixes:
+            base = None
+            for how in ('bias 0.5', 'resolve', 'api'):
+                r = run(n, mix, how)
+                out[f'{n} {mix} {how}'] = r
+                if how == 'bias 0.5':
+                    base = r['arrival_s']
+                ratio = (r['arrival_s'] / base if r['arrival_s'] and base else None)
+                r['ratio'] = None if ratio is None else round(ratio, 3)
+                arrival = f'{r["arrival_s"]:.2f}' if r['arrival_s'] else 'not all'
+                print(f'{n:3d} {mix:>17s} {how:>9s} {arrival:>17s} {r["closest_m"]:12.4f} '
+                      f'{r["step_ms"]:10.3f} {"" if ratio is None else f"{ratio:.2f}":>6s}',
+                      flush=True)
+    ratios = [r['ratio'] for k, r in out.items() if not k.endswith('bias 0.5')]
+    print(f'worst ratio resolved / biased: {max(x if x is not None else np.inf for x in ratios):.2f}'
+          f' (target <= 1.5); closest pair over all runs: '
+          f'{min(r["closest_m"] for r in out.values()):.4f} m (separation 0.3 m)')
+    print(json.dumps(out))
+
+
+if __name__ == '__main__':
+    main()
