@@ -92,7 +92,8 @@ def main():
                       f'{r["step_ms"]:10.3f} {"" if ratio is None else f"{ratio:.2f}":>6s}',
                       flush=True)
     ratios = [r['ratio'] for k, r in out.items() if not k.endswith('bias 0.5')]
-    print(f'worst ratio resolved / biased: {max(x if x is not None else np.inf for x in ratios):.2f}'
+    worst = max(x if x is not None else np.inf for x in ratios)
+    print(f'worst ratio resolved / biased: {worst:.2f}'
           f' (target <= 1.5); closest pair over all runs: '
           f'{min(r["closest_m"] for r in out.values()):.4f} m (separation 0.3 m)')
     print(json.dumps(out))

@@ -229,8 +229,8 @@ def conflict_levels(crowd, P, w, horizon):
     wx, wy = w[:, 0], w[:, 1]
     approach = (wx[j] - wx[i]) * dx + (wy[j] - wy[i]) * dy          # closing speed * dist
     # 1 - tau / horizon with tau = (dist - r) / closing, written without a division by 0
-    pair = 1.0 - np.maximum(dist - crowd.pair_r, 0.0) * dist / np.maximum(approach * horizon,
-                                                                            1e-300)
+    gap = np.maximum(dist - crowd.pair_r, 0.0)
+    pair = 1.0 - gap * dist / np.maximum(approach * horizon, 1e-300)
     np.clip(pair, 0.0, 1.0, out=pair)
     pair[approach <= 0.0] = 0.0
     both = np.concatenate([pair, pair])[crowd.ends_order]
@@ -427,6 +427,7 @@ class DeadlockHandler:
     def log(self):
         """Every episode so far, closed ones first, then those still open (``end`` None)."""
         return list(self.episodes) + [e for e, _ in self._open]
+
 
 def _groups(members, row_i, row_j):
     """Connected components of ``members`` (vehicle indices) through rows ``(row_i, row_j)``
