@@ -159,6 +159,7 @@ class RunResult:
     handshake: float = None            # lock-step: seconds until tick 0 was answered
     repeats: int = 0
     judged: bool = False               # finish() has added judge()'s problems
+    progress: dict = field(default_factory=dict)      # the coordinator's goals and deadlocks
 
 
 def require_ros():
@@ -325,6 +326,7 @@ def collect(supervisor, result):
     result.computed = supervisor.statuses()
     result.recorded = supervisor.recorded()
     result.repeats = supervisor.repeats
+    result.progress = dict(supervisor.progress)
 
 
 def finish(scenario, result, lockstep, signum):
@@ -366,6 +368,14 @@ def judge(scenario, result, lockstep):
                 problems.append(f'{name} ({c.type_name}) reached {worst:.3g} {c.units}, beyond '
                                 f'the {"lock-step" if lockstep else "free-running"} '
                                 f'tolerance {tol[c.kind]:g}')
+    progress = result.progress
+    if progress.get('deadlocks_open', '0') != '0':
+        problems.append(f"deadlock unresolved at the end: {progress['deadlock_vehicles']} "
+                        f"held since t = {float(progress['deadlock_start']):.2f} s by "
+                        f"{progress['deadlock_rows']}")
+    if progress and progress.get('goals_reached') != progress.get('goals_total'):
+        problems.append(f"goals: {progress['goals_reached']} of {progress['goals_total']} "
+                        'reached at the end')
     return problems
 
 
@@ -498,6 +508,10 @@ def summary_lines(scenario, result):
         shown = ', '.join(f'{k} {v}' for k, v in counts.items() if v)
         lines.append(f'  {vid}: {shown} (of {result.steps} steps)' if shown
                      else f'  {vid}: no diagnostics')
+    progress = result.progress
+    if any(progress.get(k, '0') != '0' for k in ('goals_total', 'deadlocks_open',
+                                                  'deadlocks_resolved')):
+        lines.append(f"  {progress['message']}")
     for topic, n in result.recorded.items():
         lines.append(f'  recorded {topic}: {n} messages')
     for p in result.problems:

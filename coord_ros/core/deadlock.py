@@ -388,8 +388,8 @@ class DeadlockHandler:
         """Join this step's balanced groups with the open episodes they share a vehicle with
         (transitively). An episode that no group continues for ``2 window`` seconds (a new
         group is seen only after ``window``) ends at the last step it was held, so that a
-        brief shuffle inside a frozen crowd does not split it; returns the episodes held at
-        ``t``."""
+        brief shuffle inside a frozen crowd does not split it; returns the episodes open at
+        ``t`` (held, or not yet ended)."""
         ids = self.crowd.ids
         order = {v: k for k, v in enumerate(ids)}
         # (vehicles, rows, start, kkt residual, last held)
@@ -411,18 +411,16 @@ class DeadlockHandler:
                         break
                 if merged:
                     break
-        self._open, held = [], []
+        self._open = []
         for vehicles, rows, start, residual, last in clusters:
             episode = Deadlock(tuple(sorted(vehicles, key=order.get)), tuple(sorted(rows)),
                                start, None, residual)
-            if last == t:
-                held.append(episode)
             if t - last < 2.0 * self.options.window - 1e-9:
                 self._open.append((episode, last))
             else:
                 self.episodes.append(Deadlock(episode.vehicles, episode.rows, start, last,
                                               residual))
-        return tuple(held)
+        return tuple(e for e, _ in self._open)
 
     def log(self):
         """Every episode so far, closed ones first, then those still open (``end`` None)."""

@@ -7,7 +7,10 @@ motion with one QP through the core's controller interface
 ``cmd_inputs`` otherwise). Reports each member on ``/diagnostics`` as
 ``coord_ros/<id>/coordinator`` (OK optimal, WARN relaxed, ERROR degraded/failed, STALE when a
 member's state is older than ``member_timeout``: then every member gets its safe inputs
-``clip(0, lb, ub)``, since one member's motion is decided with all the others').
+``clip(0, lb, ub)``, since one member's motion is decided with all the others'). Progress
+and deadlocks (:mod:`coord_ros.core.deadlock`) go out as ``coord_ros/coordinator/progress``:
+WARN while a deadlock holds vehicles (its vehicles, rows and start), OK otherwise, with the
+goals reached, the deadlocks resolved and the vehicles the resolution is turning.
 
 A lifecycle node like the others (configure, activate, ``autostart``).
 """
@@ -20,6 +23,7 @@ from sensor_msgs.msg import JointState
 
 from coord_ros.core.controller import make_controller
 from coord_ros.core.errors import CoordError
+from coord_ros.core.progress import goal_distances, goal_line, goals_of
 from coord_ros.core.task import LEADER_FOLLOWER
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import ManagedNode, require_sim_time, STATE_QOS
@@ -81,6 +85,8 @@ class CoordinatorNode(ManagedNode):
         self.safe = np.concatenate([np.clip(np.zeros(v.model.n_inputs), v.input_lower,
                                             v.input_upper) for v in task.vehicles])
         self.last_u, self.commanded_stamp, self.t0_ns = None, None, None
+        self.goals, self.goal_tolerance = goals_of(task), scenario.goal_tolerance
+        self.progress, self._last_progress = {}, None
         self.counts = {vid: dict.fromkeys(LEVELS, 0) for vid in task.ids}
         self.status = dict.fromkeys(task.ids, 'waiting')
         self.rejected, self.last_diag = 0, -1e18
@@ -169,7 +175,24 @@ class CoordinatorNode(ManagedNode):
             if status != 'optimal':
                 self.get_logger().warning(f'{vid}: {status}: {reasons[vid]}',
                                           throttle_duration_sec=2.0)
+        self._progress(t, step.deadlocks)
         self._report(statuses, reasons, stamp)
+
+    def _progress(self, t, open_deadlocks):
+        """Goals reached at ``(P, t)`` and the deadlocks of the controller so far."""
+        inside = goal_distances(self.task, self.P[None, :])[0] <= self.goal_tolerance
+        since = self.progress.get('since', {})
+        since = {vid: since.get(vid, t) for vid, ok in zip(self.goals, inside) if ok}
+        handler = getattr(self.controller, 'deadlock', None)
+        log = handler.log() if handler is not None else []
+        if open_deadlocks and not self.progress.get('open'):
+            d = open_deadlocks[0]
+            self.get_logger().warning(f'deadlock from t = {d.start:.2f} s: '
+                                      f'{", ".join(d.vehicles)} ({", ".join(d.rows[:6])})')
+        self.progress = {
+            'since': since, 'open': [d.to_dict() for d in open_deadlocks],
+            'resolved': sum(d.end is not None for d in log),
+            'turning': int(np.sum(handler.beta > 0.01)) if handler is not None else 0}
 
     def _send(self, u, stamp):
         if u is None:
@@ -181,7 +204,9 @@ class CoordinatorNode(ManagedNode):
         for vid, status in statuses.items():
             if status not in ('waiting', 'inactive'):
                 self.counts[vid][status] = self.counts[vid].get(status, 0) + 1
-        changed = statuses != self.status
+        progress = self._progress_status()
+        signature = None if progress is None else (progress.level, progress.message)
+        changed = statuses != self.status or signature != self._last_progress
         self.status = dict(statuses)
         now = time.monotonic()
         if not changed and now - self.last_diag < self.diag_period:
@@ -196,7 +221,32 @@ class CoordinatorNode(ManagedNode):
                 level=LEVELS[status], name=f'coord_ros/{vid}/coordinator', hardware_id=vid,
                 message=reasons.get(vid, ''),
                 values=[KeyValue(key=k, value=str(v)) for k, v in values.items()]))
+        if progress is not None:
+            array.status.append(progress)
+            self._last_progress = signature
         self.pub_diag.publish(array)
+
+    def _progress_status(self):
+        """``coord_ros/coordinator/progress``: goals reached and deadlocks (WARN while one
+        holds its vehicles); ``None`` before the first step."""
+        if not self.progress:
+            return None
+        since, opened = self.progress['since'], self.progress['open']
+        goals = {'total': len(self.goals), 'reached': len(since),
+                 'last_time_reached': max(since.values()) if since else None}
+        deadlocks = opened + [{'end': 0.0}] * self.progress['resolved']
+        message = goal_line(goals, deadlocks) or 'no goals, no deadlock'
+        values = {'goals_reached': len(since), 'goals_total': len(self.goals),
+                  'deadlocks_open': len(opened), 'deadlocks_resolved': self.progress['resolved'],
+                  'turning': self.progress['turning'],
+                  'last_time_reached': goals['last_time_reached'] or '',
+                  'deadlock_vehicles': ' '.join(v for d in opened for v in d['vehicles']),
+                  'deadlock_rows': ' '.join(r for d in opened for r in d['rows']),
+                  'deadlock_start': min((d['start'] for d in opened), default='')}
+        return DiagnosticStatus(
+            level=DiagnosticStatus.WARN if opened else DiagnosticStatus.OK,
+            name='coord_ros/coordinator/progress', hardware_id='coordinator', message=message,
+            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
 
 
 def main(args=None):

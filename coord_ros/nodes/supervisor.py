@@ -72,6 +72,8 @@ class Supervisor(CoordNode):
         self._statuses_at_start = {}
         self._statuses = {}
         self._latest = {}               # vid -> the status its newest diagnostics reported
+        #: the coordinator's newest progress report (goals reached, deadlocks), as text
+        self.progress = {}
         self._per_step = {}             # vid -> {status: steps}, since start
         # the vehicles a controller node commands: followers, or every member of an
         # undirected task (its coordinator)
@@ -283,6 +285,10 @@ class Supervisor(CoordNode):
             if status.name.startswith('coord_ros/lifecycle/'):
                 self._links[status.name[len('coord_ros/lifecycle'):]] = {
                     kv.key: int(kv.value) for kv in status.values}
+                continue
+            if status.name == 'coord_ros/coordinator/progress':
+                self.progress = {kv.key: kv.value for kv in status.values}
+                self.progress['message'] = status.message
                 continue
             if not status.name.endswith(('/follower', '/coordinator')):
                 continue

@@ -1,0 +1,67 @@
+"""Deadlocks on ROS (issue 14, part 4): the coordinator node resolves a crowd's deadlock the
+way coord sim does (lock-step equals it to 1e-9), reports a deadlock on /diagnostics (WARN,
+its vehicles and rows), and coord bringup prints goals reached and exits 1 on an unresolved
+deadlock.
+
+Every test uses its own ROS_DOMAIN_ID with localhost-only discovery and checks that every
+process it started is gone at the end."""
+import numpy as np
+import pytest
+import yaml
+
+rclpy = pytest.importorskip('rclpy')
+
+from coord_ros.bag import read_states  # noqa: E402
+from coord_ros.core.scenario import load_scenario  # noqa: E402
+from coord_ros.core.simulation import simulate  # noqa: E402
+from coord_ros.swarms import antipodal_swap  # noqa: E402
+from ros_helpers import (  # noqa: E402
+    finished, private_domain, start_bringup, wait_no_processes)
+
+
+def test_lockstep_swap_with_resolution_equals_coord_sim_and_arrives(tmp_path):
+    path = tmp_path / 'swap8.yaml'
+    path.write_text(yaml.safe_dump(antipodal_swap(8, 'mixed', duration=10.0)))
+    domain = private_domain(91)
+    bag = tmp_path / 'bag'
+    code, out = finished(start_bringup(path, domain, '--lockstep', '--composed',
+                                       '--record', bag))
+    assert wait_no_processes(domain) == []
+    assert code == 0, out
+    assert 'goals: 8 of 8 reached by t = ' in out, out
+    scenario = load_scenario(path)
+    rec = simulate(scenario)
+    series = read_states(bag, scenario.task)
+    n = scenario.n_steps
+    for vid, msgs in series.items():
+        sl = scenario.task.state_slices[vid]
+        assert [round(s / (scenario.dt * 1e9)) for s, _, _ in msgs] == list(range(n + 1))
+        P = np.array([p for _, p, _ in msgs])
+        assert np.max(np.abs(P - rec.states[:, sl])) <= 1e-9, vid
+
+
+def test_an_unresolved_deadlock_is_reported_and_fails_the_run(tmp_path):
+    path = tmp_path / 'swap8.yaml'
+    path.write_text(yaml.safe_dump(antipodal_swap(8, 'single_integrator', duration=5.0,
+                                                  deadlock='report')))
+    domain = private_domain(92)
+    bag = tmp_path / 'bag'
+    code, out = finished(start_bringup(path, domain, '--lockstep', '--composed',
+                                       '--record', bag))
+    assert wait_no_processes(domain) == []
+    assert code == 1, out
+    assert 'goals: 0 of 8 reached; deadlock from t = ' in out, out
+    assert 'problem: deadlock unresolved at the end: s0 s1 s2 s3 s4 s5 s6 s7' in out, out
+    # the coordinator's WARN on /diagnostics, recorded in the bag
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import get_typestore, Stores
+    warned = []
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        conns = [c for c in reader.connections if c.topic == '/diagnostics']
+        for conn, _, raw in reader.messages(connections=conns):
+            for s in reader.deserialize(raw, conn.msgtype).status:
+                if s.name == 'coord_ros/coordinator/progress' and s.level == 1:
+                    warned.append({kv.key: kv.value for kv in s.values})
+    assert warned, 'no WARN progress status recorded'
+    assert warned[-1]['deadlock_vehicles'].split() == [f's{k}' for k in range(8)]
+    assert 'sep_s0_s1' in warned[-1]['deadlock_rows'].split()
