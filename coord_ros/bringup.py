@@ -509,8 +509,8 @@ def summary_lines(scenario, result):
         lines.append(f'  {vid}: {shown} (of {result.steps} steps)' if shown
                      else f'  {vid}: no diagnostics')
     progress = result.progress
-    if any(progress.get(k, '0') != '0' for k in ('goals_total', 'deadlocks_open',
-                                                  'deadlocks_resolved')):
+    shown = ('goals_total', 'deadlocks_open', 'deadlocks_resolved')
+    if any(progress.get(k, '0') != '0' for k in shown):
         lines.append(f"  {progress['message']}")
     for topic, n in result.recorded.items():
         lines.append(f'  recorded {topic}: {n} messages')

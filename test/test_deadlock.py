@@ -187,3 +187,19 @@ def test_scenario_deadlock_settings_are_read_and_checked():
     doc['controller']['deadlock'] = 'off'
     doc['goal_tolerance'] = 0.2
     assert parse_scenario(doc).goal_tolerance == 0.2
+
+
+def test_coord_plot_draws_goals_and_the_distance_to_goal(tmp_path, capsys):
+    doc = antipodal_swap(8, 'mixed', duration=3.0, deadlock='report')
+    path = tmp_path / 'swap.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    main(['sim', str(path), '--out', str(tmp_path / 'run'), '--no-progress'])
+    assert main(['plot', str(tmp_path / 'run'), '--out', str(tmp_path / 'figs')]) == 0
+    written = capsys.readouterr().out.split()
+    assert str(tmp_path / 'figs' / 'goals.png') in written
+    assert (tmp_path / 'figs' / 'goals.png').stat().st_size > 10_000
+    # a run without goals draws no goals figure
+    main(['sim', 'two_unicycles', '--out', str(tmp_path / 'run2'), '--no-progress',
+          '--duration', '0.5'])
+    main(['plot', str(tmp_path / 'run2'), '--out', str(tmp_path / 'figs2')])
+    assert not (tmp_path / 'figs2' / 'goals.png').exists()
