@@ -19,14 +19,21 @@ from ros_helpers import (  # noqa: E402
     finished, private_domain, start_bringup, wait_no_processes)
 
 
-def test_lockstep_swap_with_resolution_equals_coord_sim_and_arrives(tmp_path):
+def _lockstep_swap(tmp_path, doc, offset):
+    """Run the swap ``doc`` composed in lock-step, recorded: ``(path, code, out, bag)``."""
     path = tmp_path / 'swap8.yaml'
-    path.write_text(yaml.safe_dump(antipodal_swap(8, 'mixed', duration=10.0)))
-    domain = private_domain(91)
+    path.write_text(yaml.safe_dump(doc))
+    domain = private_domain(offset)
     bag = tmp_path / 'bag'
     code, out = finished(start_bringup(path, domain, '--lockstep', '--composed',
                                        '--record', bag))
     assert wait_no_processes(domain) == []
+    return path, code, out, bag
+
+
+def test_lockstep_swap_with_resolution_equals_coord_sim_and_arrives(tmp_path):
+    path, code, out, bag = _lockstep_swap(tmp_path, antipodal_swap(8, 'mixed', duration=10.0),
+                                          91)
     assert code == 0, out
     assert 'goals: 8 of 8 reached by t = ' in out, out
     scenario = load_scenario(path)
@@ -41,14 +48,8 @@ def test_lockstep_swap_with_resolution_equals_coord_sim_and_arrives(tmp_path):
 
 
 def test_an_unresolved_deadlock_is_reported_and_fails_the_run(tmp_path):
-    path = tmp_path / 'swap8.yaml'
-    path.write_text(yaml.safe_dump(antipodal_swap(8, 'single_integrator', duration=5.0,
-                                                  deadlock='report')))
-    domain = private_domain(92)
-    bag = tmp_path / 'bag'
-    code, out = finished(start_bringup(path, domain, '--lockstep', '--composed',
-                                       '--record', bag))
-    assert wait_no_processes(domain) == []
+    doc = antipodal_swap(8, 'single_integrator', duration=5.0, deadlock='report')
+    _, code, out, bag = _lockstep_swap(tmp_path, doc, 92)
     assert code == 1, out
     assert 'goals: 0 of 8 reached; deadlock from t = ' in out, out
     assert 'problem: deadlock unresolved at the end: s0 s1 s2 s3 s4 s5 s6 s7' in out, out
