@@ -54,7 +54,11 @@ class CentralizedController:
         """Forget the inputs held over the last period and the deadlock state (a new run)."""
         self.held = None
         self.deadlock.reset()
-        self.deadlocks = ()
+        self.deadlocks, self.last_nominal = (), None
+
+    def deadlock_log(self):
+        """Every :class:`~coord_ros.core.deadlock.Deadlock` episode so far."""
+        return self.deadlock.log()
 
     def nominal_inputs(self, P, t):
         """The scenario's nominal inputs at ``(P, t)``, stacked in ``task.input_names`` order

@@ -6,8 +6,9 @@
   follower by follower from the root, each given its leader's new motion.
 
 Both offer ``control(P, t, nominal=None) -> ControlStep`` (every vehicle's inputs and
-velocities stacked in the task's order, per-vehicle status and reason) and
-``check(P, t, ...) -> {block: FeasibilityResult}``; :func:`make_controller` picks the one for a
+velocities stacked in the task's order, per-vehicle status and reason, the deadlocks open),
+``check(P, t, ...) -> {block: FeasibilityResult}`` and ``deadlock_log()`` (every deadlock
+episode so far, :mod:`~coord_ros.core.deadlock`); :func:`make_controller` picks the one for a
 task, so the simulator and the CLI never branch on the graph type.
 """
 from typing import NamedTuple

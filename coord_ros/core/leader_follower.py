@@ -92,6 +92,11 @@ class LeaderFollowerController:
         reasons = {v: motions[v].reason for v, s in zip(task.ids, status) if s != 'optimal'}
         return ControlStep(inputs, velocities, status, reasons, motions)
 
+    def deadlock_log(self):
+        """Deadlock episodes: none are detected on a tree (each follower solves for itself
+        given its leader's motion; README: Deadlocks)."""
+        return []
+
     def check(self, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, limits=True):
         """Theorem 3's recursion (:func:`check_tree`): ``{id: FeasibilityResult}``."""
         return check_tree(self.task, P, t, method, active_tol, self.options, self.gains, limits)

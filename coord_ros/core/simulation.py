@@ -16,7 +16,7 @@ from coord_ros.core.integrators import rk4_batch
 from coord_ros.core.layout import RowLayout
 from coord_ros.core.motion import BARRIER
 from coord_ros.core.nominal import PursuitGains
-from coord_ros.core.progress import GOAL_TOLERANCE
+from coord_ros.core.progress import goal_report, GOAL_TOLERANCE, nominal_deviation
 
 STATUSES = ('optimal', 'relaxed', 'degraded', 'failed')
 
@@ -134,7 +134,6 @@ class Recording:
                                      'constraint': closest['name'],
                                      'vehicles': closest['vehicles'],
                                      'pairs': len(seps)}
-        from coord_ros.core.progress import goal_report, nominal_deviation
         task = task if task is not None or scenario is None else scenario.task
         tolerance = GOAL_TOLERANCE if scenario is None else scenario.goal_tolerance
         if task is not None:
@@ -241,8 +240,7 @@ class Simulator:
         except KeyboardInterrupt:
             rec.reasons['simulator'] = f'interrupted after {rec.steps_done} steps'
         rec.wall_time = time.perf_counter() - start
-        handler = getattr(self.controller, 'deadlock', None)
-        rec.deadlocks = handler.log() if handler is not None else []
+        rec.deadlocks = self.controller.deadlock_log()
         return rec
 
     def _reference_columns(self):

@@ -183,8 +183,7 @@ class CoordinatorNode(ManagedNode):
         inside = goal_distances(self.task, self.P[None, :])[0] <= self.goal_tolerance
         since = self.progress.get('since', {})
         since = {vid: since.get(vid, t) for vid, ok in zip(self.goals, inside) if ok}
-        handler = getattr(self.controller, 'deadlock', None)
-        log = handler.log() if handler is not None else []
+        log = self.controller.deadlock_log()
         if open_deadlocks and not self.progress.get('open'):
             d = open_deadlocks[0]
             self.get_logger().warning(f'deadlock from t = {d.start:.2f} s: '
@@ -192,7 +191,7 @@ class CoordinatorNode(ManagedNode):
         self.progress = {
             'since': since, 'open': [d.to_dict() for d in open_deadlocks],
             'resolved': sum(d.end is not None for d in log),
-            'turning': int(np.sum(handler.beta > 0.01)) if handler is not None else 0}
+            'turning': int(np.sum(self.controller.deadlock.beta > 0.01))}
 
     def _send(self, u, stamp):
         if u is None:
