@@ -203,3 +203,23 @@ def test_coord_plot_draws_goals_and_the_distance_to_goal(tmp_path, capsys):
           '--duration', '0.5'])
     main(['plot', str(tmp_path / 'run2'), '--out', str(tmp_path / 'figs2')])
     assert not (tmp_path / 'figs2' / 'goals.png').exists()
+
+
+def test_a_follower_held_against_its_still_leader_is_a_deadlock_in_a_tree():
+    """Trees are checked too: a follower whose own nominal drives it into its leader, which
+    stands still, is held at the band's lower bound and reported with that row."""
+    doc = {'graph': 'leader_follower', 'dt': 0.01, 'duration': 3.0,
+           'vehicles': [
+               {'id': 'lead', 'model': 'single_integrator', 'initial': [1.0, 0.0]},
+               {'id': 'fol', 'model': 'single_integrator', 'initial': [0.0, 0.0],
+                'leader': 'lead', 'nominal': {'vx': '1.0', 'vy': '0'}}],
+           'constraints': [{'type': 'distance_band', 'name': 'band', 'between': ['lead', 'fol'],
+                            'lower': 0.5, 'upper': 2.0}]}
+    rec = simulate(parse_scenario(doc))
+    (deadlock,) = rec.deadlocks
+    assert deadlock.vehicles == ('fol',) and deadlock.rows == ('band.lower',)
+    assert deadlock.end is None and deadlock.kkt_residual <= 0.2
+    assert 0.25 < deadlock.start < 2.0
+    # the same follower given a way out (its nominal also slides sideways) is not held
+    doc['vehicles'][1]['nominal'] = {'vx': '1.0', 'vy': '0.5'}
+    assert simulate(parse_scenario(doc)).deadlocks == []

@@ -10,13 +10,13 @@ nominal, ``G_act' lambda = -f``: a force equilibrium on the boundary of the safe
 Liu and Sycara, *Deadlock analysis and resolution for multi-robot systems*, 2020).
 
 **Detection.** A vehicle with planar states ``x, y`` is *held* at a step when its nominal asks
-for planar motion (``|p'_nom,xy| >= pull_min``), its filtered planar motion is near zero
-(``|p'_xy| <= still_ratio |p'_nom,xy|``) and it takes part in a tight inequality row of the
-QP. Held vehicles connected through tight rows form a group; the group is *balanced* when
-non-negative multipliers on its tight rows account for its pull, ``min_{lambda >= 0}
-|G_act' lambda + f| <= kkt_tol |f|`` over the group's input columns (an NNLS fit). A balanced
-group whose vehicles have been held for ``window`` seconds is a :class:`Deadlock`, dated from
-when they were first held; it ends at the last step they were held, once no balanced group
+for planar motion (``|p'_nom,xy| >= pull_min``) and its filtered planar motion is near zero
+(``|p'_xy| <= still_ratio |p'_nom,xy|``). Vehicles held for ``window`` seconds and pressed
+against tight inequality rows of the QP, connected through those rows, form a group; the
+group is *balanced* when non-negative multipliers on its tight rows account for its pull,
+``min_{lambda >= 0} |G_act' lambda + f| <= kkt_tol |f|`` over the group's input columns (an
+NNLS fit). A balanced group is a :class:`Deadlock`, dated from when its vehicles were first
+held; it ends at the last step they were held, once no balanced group
 has continued it for ``2 window`` seconds.
 
 **Resolution** (``mode: resolve``, acting through the nominal only: every row and limit of
@@ -147,10 +147,8 @@ class Crowd:
     ends_order: np.ndarray      # (2E,) pair ends sorted by vehicle (for the per-vehicle max)
     ends_start: np.ndarray      # first position of each vehicle with a pair in ends_order
     ends_vehicle: np.ndarray    # those vehicles
-
-    @property
-    def planar(self):
-        return self.ix >= 0
+    xy: np.ndarray              # (2, N) positions of x and y in P (0 without planar states)
+    is_planar: np.ndarray       # (N,) whether the vehicle has planar states
 
 
 def compile_crowd(task, options=DeadlockOptions()):
@@ -187,7 +185,8 @@ def compile_crowd(task, options=DeadlockOptions()):
     return Crowd(tuple(ids), ints(ix), ints(iy), ints(ith), iu, ints(nu), tuple(kind),
                  np.asarray(gain, float), np.asarray(speed, float), ints(pi), ints(pj),
                  np.asarray(pr, float), planar_sel, steer_sel, steer_v, steer_omega,
-                 order, ints(start), ints(vehicles))
+                 order, ints(start), ints(vehicles),
+                 np.maximum(np.stack([ints(ix), ints(iy)]), 0), ints(ix) >= 0)
 
 
 def _steer_intent(crowd, u):
@@ -262,11 +261,10 @@ def turn_nominal(crowd, P, u, beta):
 def held_vehicles(crowd, p_nom, p, options):
     """Per vehicle: its nominal asks for planar motion and its filtered planar motion is near
     zero (``p_nom``, ``p``: stacked state velocities)."""
-    planar = crowd.planar
-    ix, iy = np.where(planar, crowd.ix, 0), np.where(planar, crowd.iy, 0)
-    pull = np.hypot(p_nom[ix], p_nom[iy])
-    moving = np.hypot(p[ix], p[iy])
-    return planar & (pull >= options.pull_min) & (moving <= options.still_ratio * pull)
+    v = np.stack((p_nom, p))[:, crowd.xy]                     # (2, 2, N): which, axis, n
+    pull2, moving2 = np.einsum('akn,akn->an', v, v)
+    return crowd.is_planar & (pull2 >= options.pull_min ** 2) & (
+        moving2 <= options.still_ratio ** 2 * pull2)
 
 
 def kkt_residual(G, f, rows, cols):
@@ -304,7 +302,7 @@ class DeadlockHandler:
         n = len(self.crowd.ids)
         self.beta = np.zeros(n)
         self.held_since = np.full(n, np.nan)
-        self._held = np.zeros(n, dtype=bool)
+        self._held, self._any_held = np.zeros(n, dtype=bool), False
         self._resolving = (self.options.mode == RESOLVE and self.crowd.pair_i.size > 0)
         self._rows_of = (None, None, None)
 
@@ -343,39 +341,42 @@ class DeadlockHandler:
         return turn_nominal(self.crowd, P, u, self.beta)
 
     def observe(self, t, p_nom, p, problem, u):
-        """Read the QP's answer: held vehicles, their groups, balanced groups held for
-        ``window`` seconds; returns the deadlocks open at ``t`` (a tuple of
-        :class:`Deadlock`). ``problem``: the :class:`~coord_ros.core.motion.MotionProblem`
-        solved (its ``qp.G``, ``qp.h``, ``qp.f``), ``u`` its solution."""
+        """Read the QP's answer: held vehicles, and for those held for ``window`` seconds
+        their groups through tight rows and whether each is balanced; returns the deadlocks
+        open at ``t`` (a tuple of :class:`Deadlock`). ``problem``: the
+        :class:`~coord_ros.core.motion.MotionProblem` solved (its ``qp.G``, ``qp.h``,
+        ``qp.f`` and ``ineq_names``), or a callable that makes one for given vehicles (a
+        tree's followers; called only when one has been held for ``window``), ``u`` its
+        solution."""
         o = self.options
         if o.mode == OFF:
             return ()
         if self._t is None or not self._resolving:
             self._t = t
         held = held_vehicles(self.crowd, p_nom, p, o)
-        if not self._open and not self._held.any() and not held.any():
+        any_held, was_held = bool(held.any()), self._any_held
+        self._held, self._any_held = held, any_held
+        if not (any_held or was_held or self._open):
             return ()                # nothing held now, before, or pending: nothing to do
-        qp = problem.qp
-        tight = np.zeros(0, dtype=int)
-        row_i, row_j = self._row_pairs(problem.ineq_names)
-        if np.any(held) and qp.h.size:
-            tight = np.flatnonzero(qp.G @ u - qp.h >= -TIGHT)
-            ti, tj = row_i[tight], row_j[tight]
-            touches = ((ti >= 0) & held[np.maximum(ti, 0)]) | ((tj >= 0) & held[np.maximum(tj, 0)])
-            tight = tight[touches]
-            on_row = np.zeros(held.size, dtype=bool)
-            on_row[row_i[tight][row_i[tight] >= 0]] = True
-            on_row[row_j[tight][row_j[tight] >= 0]] = True
-            held &= on_row
-        else:
-            held[:] = False
-        self._held = held
         self.held_since = np.where(held, np.where(np.isnan(self.held_since), t,
                                                   self.held_since), np.nan)
-        groups = []
         due = held & (t - np.nan_to_num(self.held_since, nan=t) >= o.window - 1e-9)
+        if not due.any():
+            return self._episodes(t, [], ())
+        if callable(problem):
+            problem = problem(due)
+        qp = problem.qp
+        row_i, row_j = self._row_pairs(problem.ineq_names)
+        tight = (np.flatnonzero(qp.G @ u - qp.h >= -TIGHT) if qp.h.size
+                 else np.zeros(0, dtype=int))
         ti, tj = row_i[tight], row_j[tight]
-        for members in _groups(np.flatnonzero(due), ti, tj):
+        touches = ((ti >= 0) & due[np.maximum(ti, 0)]) | ((tj >= 0) & due[np.maximum(tj, 0)])
+        tight, ti, tj = tight[touches], ti[touches], tj[touches]
+        on_row = np.zeros(due.size, dtype=bool)     # held against a tight row
+        on_row[ti[ti >= 0]] = True
+        on_row[tj[tj >= 0]] = True
+        groups = []
+        for members in _groups(np.flatnonzero(due & on_row), ti, tj):
             rows = tight[np.isin(ti, members) | np.isin(tj, members)]
             cols = np.concatenate([np.arange(self.crowd.iu[k], self.crowd.iu[k]
                                              + self.crowd.nu[k]) for k in members])

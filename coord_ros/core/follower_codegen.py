@@ -159,7 +159,7 @@ def generate(program):
     else:
         add('    imposed = NAMES')
     add("    return MOTION(VEHICLES, COLUMNS, ARRAY(xs), ARRAY(vel), 'optimal', {}, res, "
-        'imposed, solver, elapsed)')
+        'imposed, solver, elapsed, nom)')
     source = '\n'.join(L) + '\n'
     import time
     from coord_ros.core.follower import _solve_square

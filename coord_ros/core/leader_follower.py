@@ -11,6 +11,7 @@ import numpy as np
 
 from coord_ros.core.active_set import ACTIVE_TOL
 from coord_ros.core.constraints import Distance, DistanceBand, RelativePosition
+from coord_ros.core.deadlock import compile_crowd, DeadlockHandler
 from coord_ros.core.feasibility import check, check_with_limits
 from coord_ros.core.follower import FollowerProgram
 from coord_ros.core.motion import MotionOptions
@@ -63,6 +64,13 @@ class LeaderFollowerController:
         self.options = options
         self.gains = gains
         self.steps = {vid: make_follower_step(task, vid, options, gains) for vid in task.order}
+        index = {v: k for k, v in enumerate(task.ids)}
+        rows = {n: (index[c.vehicles[0]], index[c.vehicles[1]] if len(c.vehicles) > 1 else -1)
+                for c in task.constraints for n in c.row_names}
+        #: deadlock detection (:mod:`~coord_ros.core.deadlock`; a tree is not resolved: each
+        #: follower's nominal is its pursuit of its leader)
+        self.deadlock = DeadlockHandler(compile_crowd(task, options.deadlock),
+                                        options.deadlock, rows)
 
     def step(self, P, t, nominal=None):
         """``{id: Motion}`` for every vehicle at ``(P, t)``; ``nominal``: nominal inputs
@@ -82,20 +90,53 @@ class LeaderFollowerController:
         """The :class:`~coord_ros.core.controller.ControlStep` at ``(P, t)``."""
         from coord_ros.core.controller import ControlStep
         task = self.task
+        P = np.asarray(P, dtype=float)
         motions = self.step(P, t, nominal)
         inputs = np.empty(task.n_inputs)
         velocities = np.empty(task.n_states)
+        asked = np.empty(task.n_states)
         for vid, m in motions.items():
             inputs[task.input_slices[vid]] = m.inputs
             velocities[task.state_slices[vid]] = m.velocities
+            asked[task.state_slices[vid]] = m.nominal
         status = tuple(motions[v].status for v in task.ids)
         reasons = {v: motions[v].reason for v, s in zip(task.ids, status) if s != 'optimal'}
-        return ControlStep(inputs, velocities, status, reasons, motions)
+        deadlocks = self.deadlock.observe(
+            t, asked, velocities, lambda held: self._held_problem(P, t, motions, held), inputs)
+        return ControlStep(inputs, velocities, status, reasons, motions,
+                           None if nominal is None else np.asarray(nominal, float), deadlocks)
+
+    def _held_problem(self, P, t, motions, held):
+        """The held followers' motion QPs (their inequality rows and linear cost terms)
+        placed side by side over the task's inputs: what deadlock detection reads."""
+        from types import SimpleNamespace
+        task = self.task
+        states = task.split(P)
+        blocks, h, names = [], [], []
+        f = np.zeros(task.n_inputs)
+        for vid, is_held in zip(task.ids, held):
+            if not is_held:
+                continue
+            follower = self.steps[vid]
+            leader = task.by_id[vid].leader
+            lv = None if leader is None else motions[leader].velocities
+            problem = follower.program.build(follower.layout.stack(states), t,
+                                             np.asarray(motions[vid].nominal, float), lv)
+            cols = task.input_slices[vid]
+            G = np.zeros((problem.qp.h.size, task.n_inputs))
+            G[:, cols] = np.asarray(problem.qp.G)
+            blocks.append(G)
+            h.append(problem.qp.h)
+            names.extend(problem.ineq_names)
+            f[cols] = problem.qp.f
+        G = np.vstack(blocks) if blocks else np.zeros((0, task.n_inputs))
+        qp = SimpleNamespace(G=G, h=np.concatenate(h) if h else np.zeros(0), f=f)
+        return SimpleNamespace(qp=qp, ineq_names=tuple(names))
 
     def deadlock_log(self):
-        """Deadlock episodes: none are detected on a tree (each follower solves for itself
-        given its leader's motion; README: Deadlocks)."""
-        return []
+        """Every :class:`~coord_ros.core.deadlock.Deadlock` episode so far (detected, not
+        resolved: README: Deadlocks)."""
+        return self.deadlock.log()
 
     def check(self, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, limits=True):
         """Theorem 3's recursion (:func:`check_tree`): ``{id: FeasibilityResult}``."""

@@ -151,6 +151,8 @@ class Motion(NamedTuple):
         solver: the backend that produced ``inputs`` (``unconstrained`` / ``unique``: the
             follower's closed forms, no solver call); ``solve_time`` its seconds.
         reason: one line for logs and diagnostics.
+        nominal: the nominal velocity ``p'_nom`` the step stayed closest to, stacked like
+            ``velocities`` (what deadlock detection weighs the motion against).
     """
 
     vehicles: tuple
@@ -164,6 +166,7 @@ class Motion(NamedTuple):
     solver: str
     solve_time: float
     reason: str
+    nominal: object = None
 
     @property
     def found(self):
@@ -295,6 +298,7 @@ class MotionProgram:
         """Build and solve: the :class:`Motion` at ``X``. With sampled equalities the
         predictor is refined ``options.sample_iterations - 1`` times from the solution."""
         motion = solve_motion(self.build(X, t, nominal, known_velocity, held), self.options)
+        motion = motion._replace(nominal=nominal)
         if self.discrete:
             # no held inputs yet (a first step): zero inputs are a poor predictor, refine more
             extra = 2 if held is None else 0
@@ -305,7 +309,7 @@ class MotionProgram:
                     break
                 held = motion.inputs
                 motion = solve_motion(self.build(X, t, nominal, known_velocity, held),
-                                      self.options)
+                                      self.options)._replace(nominal=nominal)
         return motion
 
 
@@ -402,12 +406,12 @@ _FOUND = 'admissible motion found'
 
 
 def assemble_motion(vehicles, columns, u, velocities, status, slack, eq_res, imposed, solver,
-                    solve_time):
+                    solve_time, nominal=None):
     """The one place every :class:`Motion` is made (the bulk path above and the follower's
     float path): its reason follows from its status, slack and residual."""
     if status == 'optimal':
         return Motion(vehicles, columns, u, velocities, status, slack, eq_res, imposed,
-                      solver, solve_time, _FOUND)
+                      solver, solve_time, _FOUND, nominal)
     if status == 'relaxed':
         reason = ('no motion keeps every inequality; least violation on '
                   + ', '.join(sorted(slack, key=slack.get, reverse=True)[:4]))
@@ -417,4 +421,4 @@ def assemble_motion(vehicles, columns, u, velocities, status, slack, eq_res, imp
     else:
         reason = 'every QP solve failed; holding the safe inputs clip(0, lb, ub)'
     return Motion(vehicles, columns, u, velocities, status, slack, eq_res, imposed, solver,
-                  solve_time, reason)
+                  solve_time, reason, nominal)
