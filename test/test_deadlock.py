@@ -223,3 +223,24 @@ def test_a_follower_held_against_its_still_leader_is_a_deadlock_in_a_tree():
     # the same follower given a way out (its nominal also slides sideways) is not held
     doc['vehicles'][1]['nominal'] = {'vx': '1.0', 'vy': '0.5'}
     assert simulate(parse_scenario(doc)).deadlocks == []
+
+
+def test_the_held_test_on_floats_equals_the_bulk_one():
+    from coord_ros.core.deadlock import held_vehicles
+    rng = np.random.default_rng(3)
+    doc = antipodal_swap(12, 'mixed')
+    doc['constraints'][0]['between'] = {'all': [v['id'] for v in doc['vehicles']]}
+    doc['vehicles'].append({'id': 'boat', 'model': 'generic', 'states': ['a'], 'inputs': ['w'],
+                            'fields': [['1']], 'initial': [0.0]})
+    task = parse_scenario(doc).task
+    crowd = compile_crowd(task)
+    options = DeadlockOptions()
+    seen = set()
+    for _ in range(300):
+        p_nom = rng.normal(size=task.n_states) * rng.choice([0.01, 1.0])
+        p = p_nom * rng.choice([0.0, 0.05, 0.5], size=task.n_states)
+        small = held_vehicles(crowd, p_nom, p, options, bulk=False)
+        assert np.array_equal(small, held_vehicles(crowd, p_nom, p, options, bulk=True))
+        assert not small[-1]                      # no planar states: never held
+        seen.update(small.tolist())
+    assert seen == {True, False}

@@ -51,6 +51,8 @@ PLANAR, HEADING, TURN_ONLY = 'planar', 'heading', 'turn_only'
 TURNED_KINDS = {'single_integrator': PLANAR, 'unicycle': HEADING, 'constant_speed': TURN_ONLY}
 #: A QP inequality row is tight when ``G u - h >= -TIGHT`` [row units / s].
 TIGHT = 1e-6
+#: A held vehicle found unbalanced is checked again this many windows later.
+RECHECK = 0.2
 
 
 @dataclass(frozen=True)
@@ -149,6 +151,7 @@ class Crowd:
     ends_vehicle: np.ndarray    # those vehicles
     xy: np.ndarray              # (2, N) positions of x and y in P (0 without planar states)
     is_planar: np.ndarray       # (N,) whether the vehicle has planar states
+    xy_floats: tuple            # the same as (ix, iy, planar) per vehicle, on Python values
 
 
 def compile_crowd(task, options=DeadlockOptions()):
@@ -186,7 +189,8 @@ def compile_crowd(task, options=DeadlockOptions()):
                  np.asarray(gain, float), np.asarray(speed, float), ints(pi), ints(pj),
                  np.asarray(pr, float), planar_sel, steer_sel, steer_v, steer_omega,
                  order, ints(start), ints(vehicles),
-                 np.maximum(np.stack([ints(ix), ints(iy)]), 0), ints(ix) >= 0)
+                 np.maximum(np.stack([ints(ix), ints(iy)]), 0), ints(ix) >= 0,
+                 tuple((max(a, 0), max(b, 0), a >= 0) for a, b in zip(ix, iy)))
 
 
 def _steer_intent(crowd, u):
@@ -258,13 +262,29 @@ def turn_nominal(crowd, P, u, beta):
     return out
 
 
-def held_vehicles(crowd, p_nom, p, options):
+#: Up to this many vehicles :func:`held_vehicles` runs on Python floats (a numpy call costs
+#: more than a small crowd's arithmetic; ``test_deadlock`` compares both ways).
+SMALL_CROWD = 16
+
+
+def held_vehicles(crowd, p_nom, p, options, bulk=None):
     """Per vehicle: its nominal asks for planar motion and its filtered planar motion is near
-    zero (``p_nom``, ``p``: stacked state velocities)."""
-    v = np.stack((p_nom, p))[:, crowd.xy]                     # (2, 2, N): which, axis, n
-    pull2, moving2 = np.einsum('akn,akn->an', v, v)
-    return crowd.is_planar & (pull2 >= options.pull_min ** 2) & (
-        moving2 <= options.still_ratio ** 2 * pull2)
+    zero (``p_nom``, ``p``: stacked state velocities). ``bulk``: numpy over all vehicles
+    (default above :data:`SMALL_CROWD` vehicles) or Python floats."""
+    pull_min2, still2 = options.pull_min ** 2, options.still_ratio ** 2
+    if bulk is None:
+        bulk = len(crowd.ids) > SMALL_CROWD
+    if bulk:
+        v = np.stack((p_nom, p))[:, crowd.xy]                 # (2, 2, N): which, axis, n
+        pull2, moving2 = np.einsum('akn,akn->an', v, v)
+        return crowd.is_planar & (pull2 >= pull_min2) & (moving2 <= still2 * pull2)
+    a, b = p_nom.tolist(), p.tolist()
+    out = []
+    for ix, iy, planar in crowd.xy_floats:
+        pull2 = a[ix] * a[ix] + a[iy] * a[iy]
+        out.append(planar and pull2 >= pull_min2
+                   and b[ix] * b[ix] + b[iy] * b[iy] <= still2 * pull2)
+    return np.array(out, dtype=bool)
 
 
 def kkt_residual(G, f, rows, cols):
@@ -303,6 +323,7 @@ class DeadlockHandler:
         self.beta = np.zeros(n)
         self.held_since = np.full(n, np.nan)
         self._held, self._any_held = np.zeros(n, dtype=bool), False
+        self._recheck = np.full(n, -np.inf)
         self._resolving = (self.options.mode == RESOLVE and self.crowd.pair_i.size > 0)
         self._rows_of = (None, None, None)
 
@@ -361,6 +382,10 @@ class DeadlockHandler:
         self.held_since = np.where(held, np.where(np.isnan(self.held_since), t,
                                                   self.held_since), np.nan)
         due = held & (t - np.nan_to_num(self.held_since, nan=t) >= o.window - 1e-9)
+        # a vehicle found unbalanced (held by its kinematics or its limits, not by rows: a
+        # unicycle pulled sideways) is looked at again RECHECK windows later, not every step
+        self._recheck = np.where(held, self._recheck, -np.inf)
+        due &= t >= self._recheck - 1e-9
         if not due.any():
             return self._episodes(t, [], ())
         if callable(problem):
@@ -376,6 +401,7 @@ class DeadlockHandler:
         on_row[ti[ti >= 0]] = True
         on_row[tj[tj >= 0]] = True
         groups = []
+        self._recheck[due & ~on_row] = t + RECHECK * o.window
         for members in _groups(np.flatnonzero(due & on_row), ti, tj):
             rows = tight[np.isin(ti, members) | np.isin(tj, members)]
             cols = np.concatenate([np.arange(self.crowd.iu[k], self.crowd.iu[k]
@@ -383,6 +409,8 @@ class DeadlockHandler:
             residual = kkt_residual(qp.G, qp.f, rows, cols)
             if residual <= o.kkt_tol:
                 groups.append((members, rows, residual))
+            else:
+                self._recheck[members] = t + RECHECK * o.window
         return self._episodes(t, groups, problem.ineq_names)
 
     def _episodes(self, t, groups, names):
@@ -430,17 +458,19 @@ class DeadlockHandler:
 
 def _groups(members, row_i, row_j):
     """Connected components of ``members`` (vehicle indices) through rows ``(row_i, row_j)``
-    that join two of them."""
-    if members.size == 0:
-        return []
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-    local = {int(k): n for n, k in enumerate(members)}
-    edges = [(local[int(a)], local[int(b)]) for a, b in zip(row_i, row_j)
-             if int(a) in local and int(b) in local]
-    m = members.size
-    a = np.array([e[0] for e in edges], dtype=int)
-    b = np.array([e[1] for e in edges], dtype=int)
-    graph = coo_matrix((np.ones(a.size), (a, b)), shape=(m, m))
-    _, labels = connected_components(graph, directed=False)
-    return [members[labels == k] for k in range(labels.max() + 1)]
+    that join two of them (union-find: groups are few and small, found only for vehicles
+    held for a window)."""
+    parent = {int(k): int(k) for k in members}
+
+    def root(k):
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+    for a, b in zip(row_i.tolist(), row_j.tolist()):
+        if a in parent and b in parent:
+            parent[root(a)] = root(b)
+    out = {}
+    for k in parent:
+        out.setdefault(root(k), []).append(k)
+    return [np.array(sorted(g), dtype=int) for g in out.values()]
