@@ -336,10 +336,6 @@ class DeadlockHandler:
                              np.array([p[1] for p in pairs], dtype=int).reshape(-1))
         return self._rows_of[1], self._rows_of[2]
 
-    @property
-    def resolving(self):
-        return self._resolving
-
     def reset(self):
         self.__post_init__()
         self.episodes, self._open, self._t = [], [], None
@@ -372,8 +368,6 @@ class DeadlockHandler:
         o = self.options
         if o.mode == OFF:
             return ()
-        if self._t is None or not self._resolving:
-            self._t = t
         held = held_vehicles(self.crowd, p_nom, p, o)
         any_held, was_held = bool(held.any()), self._any_held
         self._held, self._any_held = held, any_held
