@@ -10,10 +10,9 @@ vehicle's messages with every other vehicle's latest state.
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from coord_ros.core.errors import CoordError
-from coord_ros.core.scenario import parse_scenario
+from coord_ros.core.scenario import parse_scenario, read_yaml
 from coord_ros.timeseries import Run, SCENARIO
 
 
@@ -53,7 +52,7 @@ def read_bag(path, scenario_file=None):
     if not source.is_file():
         raise CoordError(f'{path}: no {SCENARIO} in the bag folder; give the scenario with '
                          '--scenario FILE')
-    raw = yaml.safe_load(source.read_text())
+    raw = read_yaml(source.read_text())
     scenario = parse_scenario(raw, source)
     task = scenario.task
     series = read_states(path, task)

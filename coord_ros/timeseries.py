@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from coord_ros.core.scenario import read_yaml
 from coord_ros.core.simulation import STATUSES
 
 TIMESERIES = 'timeseries.csv'
@@ -99,5 +100,5 @@ def read_run(directory):
             columns[name] = np.array([float(x) for x in raw])
     summary_path = directory / SUMMARY
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
-    scenario_raw = yaml.safe_load((directory / SCENARIO).read_text())
+    scenario_raw = read_yaml((directory / SCENARIO).read_text())
     return Run(directory, columns, summary, scenario_raw)

@@ -81,3 +81,19 @@ def test_a_closed_pipe_ends_quietly():
                           shell=True, capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert proc.stdout.count('\n') == 1
     assert 'Traceback' not in proc.stderr and 'BrokenPipe' not in proc.stderr, proc.stderr
+
+
+@pytest.mark.parametrize('text, value', [('1e4', 1e4), ('1e-6', 1e-6), ('1E4', 1e4),
+                                         ('1.0e4', 1e4), ('1.0e+4', 1e4), ('-2.5e-1', -0.25),
+                                         ('.5', 0.5), ('10000', 10000.0), ('1_000.5', 1000.5)])
+def test_numbers_in_every_form_are_numbers_in_a_scenario(tmp_path, text, value):
+    """Issue 15, item 2: PyYAML's YAML 1.1 reads 1e4 as a string; scenario files do not."""
+    import yaml
+    from coord_ros.core.scenario import load_scenario
+    path = tmp_path / 's.yaml'
+    path.write_text(f'dt: 1e-2\nduration: 1\ncontroller: {{slack_weight: 1e4}}\n'
+                    f'vehicles:\n  - {{id: a, model: single_integrator, initial: [{text}, 0]}}\n')
+    scenario = load_scenario(path)
+    assert scenario.dt == 0.01 and scenario.options.slack_weight == 1e4
+    assert scenario.task.initial_state()[0] == pytest.approx(value)
+    assert yaml.safe_load('1e4') == '1e4'      # the global SafeLoader is left as it is

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import difflib
 import math
 from pathlib import Path
+import re
 
 import numpy as np
 import yaml
@@ -154,6 +155,24 @@ class _UniqueKeyLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
+# YAML 1.1 (PyYAML) reads `1e4`, `1e-6` and `1E4` as strings: a float needs a dot and a signed
+# exponent there. Scenario files take every form people write (YAML 1.2's float syntax).
+_UniqueKeyLoader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                  |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                  |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                  |[-+]?\.(?:inf|Inf|INF)
+                  |\.(?:nan|NaN|NAN))$""", re.X),
+    list('-+0123456789.'))
+
+
+def read_yaml(text):
+    """A scenario document from YAML text: a safe loader that refuses duplicate keys and
+    reads numbers in exponent form (``1e4``, ``1e-6``) as numbers."""
+    return yaml.load(text, Loader=_UniqueKeyLoader)
+
+
 def load_scenario(path):
     """Read and validate a scenario file; raises :class:`ScenarioError` on any problem."""
     path = Path(path)
@@ -162,7 +181,7 @@ def load_scenario(path):
     if not path.is_file():
         raise ScenarioError(path, '', 'no such file')
     try:
-        data = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)      # a SafeLoader
+        data = read_yaml(path.read_text())
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
