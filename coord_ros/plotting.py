@@ -119,15 +119,24 @@ def _trajectories(run, task, path):
     ax.set_aspect('equal', adjustable='datalim')
     ax.set_xlabel('x [m]')
     ax.set_ylabel('y [m]')
-    ax.set_title(_title('trajectories (o: start, arrows: headings'
-                        + (', x: goals)' if goals_of(task) else ')')))
+    ax.set_title(_title(trajectory_title(task)))
     ax.grid(True, alpha=0.3)
-    if len(task.vehicles) > 8:          # a crowd fills the middle: legend beside the plot
+    if len(task.vehicles) > 4:          # a crowd fills the middle: legend beside the plot
         ax.legend(loc='center left', bbox_to_anchor=(1.0, 0.5), fontsize=7,
                   ncol=1 + len(task.vehicles) // 25)
     else:
         ax.legend(loc='best', fontsize=8)
     return _save(fig, path)
+
+
+def trajectory_title(task):
+    """What trajectories.png marks: starts, and headings and goals where there are any."""
+    marks = ['o: start']
+    if any('theta' in v.model.state_names for v in task.vehicles):
+        marks.append('arrows: headings')
+    if goals_of(task):
+        marks.append('x: goals')
+    return f'trajectories ({", ".join(marks)})'
 
 
 def _goals(run, scenario, path):

@@ -97,3 +97,14 @@ def test_numbers_in_every_form_are_numbers_in_a_scenario(tmp_path, text, value):
     assert scenario.dt == 0.01 and scenario.options.slack_weight == 1e4
     assert scenario.task.initial_state()[0] == pytest.approx(value)
     assert yaml.safe_load('1e4') == '1e4'      # the global SafeLoader is left as it is
+
+
+def test_trajectory_titles_name_only_what_is_drawn():
+    """Issue 15, item 8: a single integrator has no heading arrows."""
+    from coord_ros.core.scenario import load_scenario, parse_scenario
+    from coord_ros.plotting import trajectory_title
+    from coord_ros.swarms import antipodal_swap
+    si = parse_scenario(antipodal_swap(4, 'single_integrator')).task
+    assert trajectory_title(si) == 'trajectories (o: start, x: goals)'
+    three = load_scenario(THREE).task
+    assert trajectory_title(three) == 'trajectories (o: start, arrows: headings)'
