@@ -129,20 +129,43 @@ def main(argv=None):
 
 def _check_outputs(args):
     """Refuse an unusable output path before any work: a directory option naming a file, a
-    file option naming a directory, a parent that cannot be created."""
+    file option naming a directory, a place that cannot be created or written (``/proc/x``,
+    a read-only mount). ``bringup --record`` names a new folder: its parent is checked."""
     kind = {'sim': 'dir', 'sweep': 'dir', 'plot': 'dir', 'params': 'file'}.get(args.command)
-    if kind is None or getattr(args, 'out', None) is None:
+    if args.command == 'bringup' and getattr(args, 'record', None):
+        kind, option, out = 'file', '--record', Path(args.record)
+    elif kind is None or getattr(args, 'out', None) is None:
         return
-    out = Path(args.out)
+    else:
+        option, out = '--out', Path(args.out)
     if kind == 'dir' and out.exists() and not out.is_dir():
-        raise CoordError(f'--out {out}: is a file; give a directory (it is created if needed)')
-    if kind == 'file' and out.is_dir():
-        raise CoordError(f'--out {out}: is a directory; give the parameter file to write')
+        raise CoordError(f'{option} {out}: is a file; give a directory (it is created if '
+                         'needed)')
+    if kind == 'file' and out.is_dir() and option == '--out':
+        raise CoordError(f'{option} {out}: is a directory; give the parameter file to write')
     parent = out if kind == 'dir' else out.parent
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
-    if not parent.is_dir():
-        raise CoordError(f'--out {out}: {parent} is a file, so {out} cannot be created')
+    existing = parent
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise CoordError(f'{option} {out}: {existing} is a file, so {out} cannot be created')
+    _writable(parent, option, out)
+
+
+def _writable(directory, option, out):
+    """Create ``directory`` (and its parents) and write and remove a probe file in it, or
+    raise :class:`CoordError` saying why ``out`` cannot be written."""
+    import os
+    import tempfile
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=directory, prefix='.coord-probe-')
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        raise CoordError(f'{option} {out}: cannot be created or written there ({reason})') \
+            from None
 
 
 # check ---------------------------------------------------------------------------------------

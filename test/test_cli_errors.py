@@ -45,6 +45,13 @@ def error_cases(tmp_path):
         (['bringup', THREE, '--record', a_dir], 'exists'),
         (['bringup', THREE, '--domain-id', '999'], '--domain-id'),
         (['bringup', THREE, '--lockstep', '--drop', '0.5'], 'fault injection'),
+        # issue 15, item 1: places that cannot be created or written, refused before any work
+        (['sim', THREE, '--out', '/proc/forbidden'], 'cannot be created or written'),
+        (['plot', a_dir, '--out', '/proc/figs'], 'cannot be created or written'),
+        (['params', THREE, '--out', '/proc/p.yaml'], 'cannot be created or written'),
+        (['sweep', THREE, '--samples', '2', '--vary', 'leader.x=0:1', '--out', '/proc/sw'],
+         'cannot be created or written'),
+        (['bringup', THREE, '--record', '/proc/bag'], 'cannot be created or written'),
     ]
 
 
