@@ -105,7 +105,11 @@ def sweep(raw, ranges, samples, jobs=1, seed=0, duration=None, dask_address=None
         if r.vehicle not in task.by_id:
             raise CoordError(f'--vary {r.name}: no vehicle {r.vehicle!r} '
                              f'(vehicles: {", ".join(task.ids)})')
-        index = task.by_id[r.vehicle].model.index(r.state)
+        model = task.by_id[r.vehicle].model
+        if r.state not in model.state_names:
+            raise CoordError(f'--vary {r.name}: {r.vehicle} (a {model.kind}) has no state '
+                             f'{r.state!r} (its states: {", ".join(model.state_names)})')
+        index = model.index(r.state)
         resolved.append(Range(r.vehicle, r.state, r.low, r.high, index))
     ranges = resolved
     points = sample_points(ranges, samples, seed)

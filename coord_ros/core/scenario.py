@@ -133,6 +133,11 @@ def _kind(value):
             bool: f'{value}'}.get(type(value), f'{type(value).__name__} {value!r}')
 
 
+def _name(value):
+    """A name as a message quotes it: ``'bicycle'`` (other values as :func:`_kind` says)."""
+    return repr(value) if isinstance(value, str) else _kind(value)
+
+
 def _join(key, sub):
     return f'{key}.{sub}' if key else str(sub)
 
@@ -384,7 +389,7 @@ def _vehicle(r, raw, key, graph):
     if not isinstance(kind, str) or kind not in MODELS:
         hint = difflib.get_close_matches(str(kind), list(MODELS), n=1)
         extra = f"; did you mean '{hint[0]}'?" if hint else ''
-        r.fail(_join(key, 'model'), f'unknown model {_kind(kind)} (known: '
+        r.fail(_join(key, 'model'), f'unknown model {_name(kind)} (known: '
                f'{", ".join(MODELS)}){extra}')
     declared = {p.name: p for p in MODELS[kind].params}
     params = {}
@@ -440,7 +445,10 @@ def _state(r, raw, key, model):
             r.fail(key, f'missing {", ".join(missing)} (a {model.kind} has '
                    f'{", ".join(model.state_names)})')
         return [r.number(raw[s], _join(key, s)) for s in model.state_names]
-    values = r.sequence(raw, key)
+    if not isinstance(raw, (list, tuple)):
+        r.fail(key, f'expected a list [{", ".join(model.state_names)}] or a mapping '
+               f'{{{", ".join(f"{s}: ..." for s in model.state_names)}}}, got {_kind(raw)}')
+    values = list(raw)
     if len(values) != model.n_states:
         r.fail(key, f'a {model.kind} has {model.n_states} states '
                f'({", ".join(model.state_names)}), got {len(values)} values')
@@ -505,7 +513,7 @@ def _constraint(r, raw, key, models):
     if not isinstance(ctype, str) or ctype not in CONSTRAINTS:
         hint = difflib.get_close_matches(str(ctype), list(CONSTRAINTS), n=1)
         extra = f"; did you mean '{hint[0]}'?" if hint else ''
-        r.fail(_join(key, 'type'), f'unknown constraint type {_kind(ctype)} (known: '
+        r.fail(_join(key, 'type'), f'unknown constraint type {_name(ctype)} (known: '
                f'{", ".join(CONSTRAINTS)}){extra}')
     cls = CONSTRAINTS[ctype]
     declared = {p.name: p for p in cls.params}
