@@ -120,13 +120,13 @@ def test_trajectory_titles_name_only_what_is_drawn():
 def test_messages_read_as_sentences(tmp_path):
     """Issue 15, item 6: names quoted as names, what a key allows, --vary named."""
     cases = [
-        ("[{id: a, model: bicycle, initial: [0, 0, 0]}]", [],
+        ('[{id: a, model: bicycle, initial: [0, 0, 0]}]', [],
          "vehicles[0].model: unknown model 'bicycle' (known: "),
         ("[{id: a, model: unicycle, initial: '-1.5, 0, 0'}]", [],
          'vehicles[0].initial: expected a list [x, y, theta] or a mapping {x: ..., y: ..., '
          "theta: ...}, got the string '-1.5, 0, 0'"),
-        ("[{id: a, model: unicycle, initial: [0, 0, 0]}, {id: b, model: unicycle, "
-         "initial: [1, 0, 0]}]", ['{type: distance_bnd, between: [a, b]}'],
+        ('[{id: a, model: unicycle, initial: [0, 0, 0]}, {id: b, model: unicycle, '
+         'initial: [1, 0, 0]}]', ['{type: distance_bnd, between: [a, b]}'],
          "constraints[0].type: unknown constraint type 'distance_bnd' (known: ")]
     for k, (vehicles, constraints, says) in enumerate(cases):
         path = tmp_path / f's{k}.yaml'
@@ -136,5 +136,5 @@ def test_messages_read_as_sentences(tmp_path):
         assert code == 2 and says in err, err
     code, out, err, _ = coord('sweep', THREE, '--samples', '2', '--vary', 'follower1.z=-1:1',
                               '--out', tmp_path / 'sw')
-    assert code == 2 and err.startswith("coord: error: --vary follower1.z: follower1 (a "
+    assert code == 2 and err.startswith('coord: error: --vary follower1.z: follower1 (a '
                                         "unicycle) has no state 'z'"), err
