@@ -18,6 +18,11 @@ from coord_ros.core.errors import CoordError
 EXIT_OK, EXIT_INFEASIBLE, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
+#: What every SCENARIO argument takes (paths.load: a file, a shipped name or package path).
+SCENARIO_HELP = ('scenario YAML file, or a shipped scenario by name (e.g. swap_twenty, '
+                 'three_unicycles_leader_follower) or package path (config/scenarios/...)')
+
+
 def _parser():
     parser = argparse.ArgumentParser(
         prog='coord', description='Feasibility and coordination of mobile vehicles under '
@@ -26,7 +31,7 @@ def _parser():
     sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
 
     p = sub.add_parser('check', help='decide feasibility at the initial state')
-    p.add_argument('scenario', help='scenario YAML file')
+    p.add_argument('scenario', help=SCENARIO_HELP)
     p.add_argument('--json', action='store_true', help='print one JSON object')
     p.add_argument('--method', choices=('exact', 'algorithm1'), default='exact',
                    help="'exact' LP over the whole null space (default) or the paper's "
@@ -39,7 +44,7 @@ def _parser():
                    'decide within them and say when only they forbid a motion)')
 
     p = sub.add_parser('sim', help='run the offline simulator')
-    p.add_argument('scenario', help='scenario YAML file')
+    p.add_argument('scenario', help=SCENARIO_HELP)
     p.add_argument('--out', required=True, help='run directory to write')
     p.add_argument('--duration', type=float, default=None, help='override duration [s]')
     p.add_argument('--dt', type=float, default=None, help='override the period dt [s]')
@@ -49,7 +54,7 @@ def _parser():
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
 
     p = sub.add_parser('bringup', help='start the scenario as a ROS 2 graph')
-    p.add_argument('scenario', help='scenario YAML file')
+    p.add_argument('scenario', help=SCENARIO_HELP)
     p.add_argument('--duration', type=float, default=None, help='run length [s] (default: '
                    "the scenario's); in lock-step, simulated seconds")
     p.add_argument('--record', default=None, metavar='DIR',
@@ -73,7 +78,7 @@ def _parser():
                    'node processes use), single or multi (the rclpy executors)')
 
     p = sub.add_parser('sweep', help='simulate sampled initial states in parallel')
-    p.add_argument('scenario', help='scenario YAML file')
+    p.add_argument('scenario', help=SCENARIO_HELP)
     p.add_argument('--samples', type=int, required=True, help='number of samples')
     p.add_argument('--vary', action='append', required=True, metavar='VEHICLE.STATE=LOW:HIGH',
                    help='an initial-state entry to sample uniformly (repeatable)')
@@ -86,7 +91,7 @@ def _parser():
     p.add_argument('--no-progress', action='store_true')
 
     p = sub.add_parser('params', help='write a ros__parameters file for running nodes by hand')
-    p.add_argument('scenario', help='scenario YAML file')
+    p.add_argument('scenario', help=SCENARIO_HELP)
     p.add_argument('--out', required=True, help='parameter file to write')
     p.add_argument('--lockstep', action='store_true')
 

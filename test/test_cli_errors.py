@@ -138,3 +138,13 @@ def test_messages_read_as_sentences(tmp_path):
                               '--out', tmp_path / 'sw')
     assert code == 2 and err.startswith('coord: error: --vary follower1.z: follower1 (a '
                                         "unicycle) has no state 'z'"), err
+
+
+def test_help_says_a_shipped_name_works_and_reference_rows_have_units():
+    """Issue 15, item 7 (in part)."""
+    from coord_ros.core.scenario import load_scenario
+    for command in ('check', 'sim', 'sweep', 'params', 'bringup'):
+        code, out, _, _ = coord(command, '--help')
+        assert code == 0 and 'shipped scenario by name' in ' '.join(out.split()), command
+    ref = [c for c in load_scenario(THREE).task.constraints if c.type_name == 'reference']
+    assert ref and all(c.units == 'input units' for c in ref)

@@ -22,6 +22,7 @@ class InputReference(Constraint):
     doc = ("inputs tied to formulas of t (the paper's leader, Sec. VI-E); as a vehicle's "
            '`reference`')
     rows_doc = 'one equality per input [input units]'
+    units = 'input units'
 
     def __init__(self, name, vehicles, models, inputs):
         super().__init__(name, vehicles, models)
