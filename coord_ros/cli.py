@@ -358,8 +358,10 @@ def cmd_sweep(args):
                      args.dask, progress=lambda: bar.update(1))
     summary = write_sweep(args.out, ranges, rows, scenario.raw)
     print(f"{scenario.name}: {summary['viable']} of {summary['samples']} samples viable "
-          f"({summary['start_ok']} started inside the constraints) -> {args.out}")
-    return EXIT_OK
+          f"({summary['start_ok']} started inside the constraints) -> {args.out}"
+          + (f' (interrupted after {len(rows)} of {args.samples} samples)'
+             if rows.interrupted else ''))
+    return EXIT_INTERRUPTED if rows.interrupted else EXIT_OK
 
 
 def cmd_params(args):

@@ -79,6 +79,8 @@ def run_sample(raw, ranges, values, duration):
         return {**row, 'start_ok': False, 'viable': False, 'steps': 0, 'feasible_steps': 0,
                 'max_violation': float('nan'), 'reason': exc.detail}
     rec = simulate(scenario, duration=duration)
+    if 'interrupted' in rec.reasons.get('simulator', ''):
+        raise KeyboardInterrupt          # Ctrl-C inside the sample: the sweep stops too
     summary = rec.summary(scenario.task.constraints, scenario)
     worst_eq = max([c['max_violation'] for c in summary['constraints']
                     if c['kind'] == 'equality'] or [0.0])
@@ -96,9 +98,18 @@ def run_sample(raw, ranges, values, duration):
 DASK_CONNECT_TIMEOUT = 5.0
 
 
+class Rows(list):
+    """The rows of a sweep, in sample order; ``interrupted``: Ctrl-C stopped it, and these
+    are the samples that had finished."""
+
+    interrupted = False
+
+
 def sweep(raw, ranges, samples, jobs=1, seed=0, duration=None, dask_address=None,
           progress=None):
-    """Run the samples; returns the list of rows in sample order."""
+    """Run the samples; returns the :class:`Rows` in sample order. Ctrl-C stops the whole
+    sweep (pending samples are cancelled) and returns the samples that finished, marked
+    ``interrupted``."""
     task = parse_scenario(raw, 'sweep').task
     resolved = []
     for r in ranges:
@@ -125,26 +136,59 @@ def sweep(raw, ranges, samples, jobs=1, seed=0, duration=None, dask_address=None
         with client:
             futures = [client.submit(run_sample, *a, pure=False) for a in args]
             index = {f.key: k for k, f in enumerate(futures)}
-            rows = [None] * len(futures)
-            for future in as_completed(futures):
-                rows[index[future.key]] = future.result()
+            done = [None] * len(futures)
+            try:
+                for future in as_completed(futures):
+                    done[index[future.key]] = future.result()
+                    if progress:
+                        progress()
+            except KeyboardInterrupt:
+                client.cancel(futures)
+                return _finished(done, interrupted=True)
+        return _finished(done)
+    if jobs <= 1:
+        rows = Rows()
+        try:
+            for a in args:
+                rows.append(run_sample(*a))
                 if progress:
                     progress()
+        except KeyboardInterrupt:
+            rows.interrupted = True
         return rows
-    if jobs <= 1:
-        rows = []
-        for a in args:
-            rows.append(run_sample(*a))
+    import multiprocessing
+    done = [None] * len(args)
+    # the workers ignore SIGINT (a terminal's Ctrl-C reaches the whole group): this process
+    # stops the sweep, keeps what finished and terminates the workers, without tracebacks
+    pool = multiprocessing.Pool(jobs, initializer=_ignore_sigint)
+    try:
+        for k, row in pool.imap_unordered(_indexed_sample, enumerate(args)):
+            done[k] = row
             if progress:
                 progress()
-        return rows
-    from concurrent.futures import ProcessPoolExecutor
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        rows = []
-        for row in pool.map(run_sample, *zip(*args)):
-            rows.append(row)
-            if progress:
-                progress()
+    except KeyboardInterrupt:
+        pool.terminate()
+        pool.join()
+        return _finished(done, interrupted=True)
+    pool.close()
+    pool.join()
+    return _finished(done)
+
+
+def _ignore_sigint():
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _indexed_sample(item):
+    k, a = item
+    return k, run_sample(*a)
+
+
+def _finished(done, interrupted=False):
+    """The finished rows of ``done`` (``None`` where a sample did not finish), in order."""
+    rows = Rows(row for row in done if row is not None)
+    rows.interrupted = interrupted
     return rows
 
 
@@ -160,7 +204,8 @@ def write_sweep(out, ranges, rows, raw):
         writer.writerows(rows)
     summary = {'samples': len(rows), 'start_ok': sum(r['start_ok'] for r in rows),
                'viable': sum(r['viable'] for r in rows),
-               'varied': {r.name: [r.low, r.high] for r in ranges}}
+               'varied': {r.name: [r.low, r.high] for r in ranges},
+               'interrupted': bool(getattr(rows, 'interrupted', False))}
     (out / 'sweep.json').write_text(json.dumps(summary, indent=2) + '\n')
     _plot(out / 'viable_set.png', ranges, rows, raw.get('name', 'scenario'))
     return summary

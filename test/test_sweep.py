@@ -74,3 +74,41 @@ def test_scenario_errors_survive_pickling():
     import pickle
     err = pickle.loads(pickle.dumps(ScenarioError('f.yaml', 'vehicles', 'bad')))
     assert str(err) == 'f.yaml: vehicles: bad' and err.key == 'vehicles'
+
+
+@pytest.mark.parametrize('jobs', [1, 2])
+def test_ctrl_c_stops_the_whole_sweep_and_writes_what_finished(tmp_path, jobs):
+    """Issue 15, item 3: a terminal's Ctrl-C (SIGINT to the whole process group) stops the
+    sweep, not a sample; the finished samples are written, marked interrupted; exit 130."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    out = tmp_path / 'sw'
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'coord_ros', 'sweep', str(THREE), '--samples', '2000',
+         '--duration', '2', '--vary', 'follower1.x=-2:-1', '--out', str(out), '--jobs',
+         str(jobs), '--no-progress'], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, start_new_session=True)
+    try:
+        time.sleep(8.0)                          # imports, then samples of ~0.05-0.2 s each
+        os.killpg(proc.pid, signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, stderr
+    assert 'Traceback' not in stderr + stdout, stderr
+    summary = json.loads((out / 'sweep.json').read_text())
+    rows = list(csv.DictReader(open(out / 'sweep.csv')))
+    assert summary['interrupted'] is True
+    assert 0 < summary['samples'] == len(rows) < 2000
+    assert 'interrupted after' in stdout
+    time.sleep(0.5)
+    try:                                         # nothing of the process group is left
+        os.killpg(proc.pid, 0)
+        alive = True
+    except ProcessLookupError:
+        alive = False
+    assert not alive
