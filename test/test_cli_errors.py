@@ -148,3 +148,13 @@ def test_help_says_a_shipped_name_works_and_reference_rows_have_units():
         assert code == 0 and 'shipped scenario by name' in ' '.join(out.split()), command
     ref = [c for c in load_scenario(THREE).task.constraints if c.type_name == 'reference']
     assert ref and all(c.units == 'input units' for c in ref)
+
+
+def test_input_limits_are_not_reported_as_singular_rows():
+    """Issue 15, item 5: limit rows (always in the system, active or not) get no
+    constraint-geometry hint; the README says what a kinematics: row is."""
+    from coord_ros.cli import check_scenario
+    from coord_ros.paths import load
+    report = check_scenario(load('unicycle_constant_speed'))
+    assert not [s for s in report['singularities'] if ' <= ' in s or ' >= ' in s], report
+    assert '`kinematics:<id>[k]`' in (ROOT / 'README.md').read_text()

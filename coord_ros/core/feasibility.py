@@ -177,8 +177,12 @@ def _dependent_rows(A, names, rank):
 
 
 def structural_singularities(system, eq):
-    """Rank drops and active rows that no admissible motion can change."""
+    """Rank drops and active rows that no admissible motion can change. Input-limit rows
+    are not active-set rows (they are in the system whether or not they bind) and have no
+    constraint geometry: they are left out here (a limit that forbids the motion is named in
+    the conflict instead)."""
     out = list(system.singularities)
+    limits = set(system.limit_names)
     if eq.rank < system.A.shape[0]:
         dep = _dependent_rows(system.A, system.eq_names, eq.rank)
         out.append(f'rank drop: the {system.A.shape[0]} equality rows have rank {eq.rank} '
@@ -186,6 +190,8 @@ def structural_singularities(system, eq):
     if system.G.shape[0] and eq.consistent:
         gk = system.G @ eq.basis
         for k, name in enumerate(system.ineq_names):
+            if name in limits:
+                continue
             if np.linalg.norm(gk[k]) <= CONTROL_TOL * max(1.0, np.linalg.norm(system.G[k])):
                 out.append(f'{name}: no admissible motion changes this row '
                            f'(its gradient is orthogonal to every kinematically feasible '
