@@ -158,3 +158,19 @@ def test_input_limits_are_not_reported_as_singular_rows():
     report = check_scenario(load('unicycle_constant_speed'))
     assert not [s for s in report['singularities'] if ' <= ' in s or ' >= ' in s], report
     assert '`kinematics:<id>[k]`' in (ROOT / 'README.md').read_text()
+
+
+def test_a_relaxed_step_names_the_input_limits_it_sits_on(tmp_path):
+    """Issue 15, item 7: coord sim's reason names the limits as coord check does."""
+    path = tmp_path / 'runaway.yaml'
+    path.write_text(
+        'graph: leader_follower\ndt: 0.01\nduration: 1.0\nvehicles:\n'
+        '  - {id: lead, model: single_integrator, initial: [0.9, 0], '
+        "reference: {vx: '2', vy: '0'}}\n"
+        '  - {id: fol, model: single_integrator, initial: [0, 0], leader: lead, '
+        'limits: {vx: [-0.5, 0.5], vy: [-0.5, 0.5]}}\n'
+        'constraints:\n  - {type: distance_band, name: band, between: [lead, fol], '
+        'lower: 0.5, upper: 1.0}\n')
+    code, out, err, _ = coord('sim', path, '--out', tmp_path / 'run', '--no-progress')
+    assert code == 1, err
+    assert 'least violation on band.upper; at the input limits fol.vx <= 0.5' in out, out

@@ -398,8 +398,29 @@ def make_motion(problem, u, status, solver, solve_time):
     viol = (qp.G @ u - qp.h) if qp.h.size else np.zeros(0)
     names = problem.ineq_names
     slack = {names[k]: float(viol[k]) for k in np.flatnonzero(viol > 1e-9)}
-    return assemble_motion(problem.vehicles, problem.columns, u, problem.velocities(u), status,
-                           slack, eq_res, problem.ineq_names, solver, solve_time)
+    motion = assemble_motion(problem.vehicles, problem.columns, u, problem.velocities(u),
+                             status, slack, eq_res, problem.ineq_names, solver, solve_time)
+    if status in ('relaxed', 'degraded'):
+        limits = _limits_hit(problem, u)
+        if limits:
+            motion = motion._replace(reason=f'{motion.reason}; at the input limits '
+                                            f'{", ".join(limits)}')
+    return motion
+
+
+def _limits_hit(problem, u):
+    """Names of the input limits a solution sits on (``'fol.v <= 0.5'``, as ``coord check``
+    names them): with the rows, what the relaxed motion could not get past."""
+    from coord_ros.core.system import limit_name
+    qp, task = problem.qp, problem.layout.task
+    out = []
+    for vid in problem.vehicles:
+        cols = problem.columns[vid]
+        for name, k in zip(task.by_id[vid].model.input_names, range(cols.start, cols.stop)):
+            for op, bound in (('<=', qp.ub[k]), ('>=', qp.lb[k])):
+                if np.isfinite(bound) and abs(u[k] - bound) <= 1e-7 * max(1.0, abs(bound)):
+                    out.append(limit_name(vid, name, op, bound))
+    return out
 
 
 _FOUND = 'admissible motion found'

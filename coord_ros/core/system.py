@@ -58,6 +58,12 @@ def _kinematic_rows(task, vids, states, n, offsets):
     return blocks, rhs, names
 
 
+def limit_name(vid, name, op, bound):
+    """The name of an input limit, ``'<id>.<input> <= ub'`` (``coord check``'s conflicts,
+    a relaxed step's reason)."""
+    return f'{vid}.{name} {op} {bound:g}'
+
+
 def limit_rows(task, vids, states, n, offsets):
     """The deciding vehicles' input limits ``lb <= u <= ub`` as rows in their velocities:
     for an admissible ``p'``, ``u = W (p' - f0)`` with ``W F = I`` (the model's input map),
@@ -78,7 +84,7 @@ def limit_rows(task, vids, states, n, offsets):
                 row[off:off + W.shape[1]] = sign * W[k]
                 rows.append(row)
                 rhs.append(sign * (bound - w0[k]))
-                names.append(f'{vid}.{name} {op} {bound:g}')
+                names.append(limit_name(vid, name, op, bound))
     return rows, rhs, names
 
 
