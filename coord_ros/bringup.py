@@ -160,6 +160,7 @@ class RunResult:
     repeats: int = 0
     judged: bool = False               # finish() has added judge()'s problems
     progress: dict = field(default_factory=dict)      # the coordinator's goals and deadlocks
+    largest: dict = field(default_factory=dict)       # per row, its largest value
 
 
 def require_ros():
@@ -322,6 +323,7 @@ def collect(supervisor, result):
     supervisor.close()
     result.steps = supervisor.steps
     result.worst = supervisor.worst()
+    result.largest = supervisor.largest()
     result.statuses = supervisor.per_step_statuses()
     result.computed = supervisor.statuses()
     result.recorded = supervisor.recorded()
@@ -493,6 +495,34 @@ def _stop_children(children, result):
         result.problems.append(f'{spec.fqn} could not be stopped')
 
 
+def _constraint_line(name, members, result):
+    """One summary line: a constraint's largest violation, or a pairwise family's (one
+    ``between: all`` line) with its pairs and its worst pair (for separation, the closest
+    distance it came to)."""
+    def worst_of(c):
+        return max((result.worst.get(n, float('nan')) for n in c.row_names), default=0.0)
+    c = members[0]
+    if len(members) == 1 and c.family is None:
+        return f'  {c.name:<28s} {c.kind:<10s} max violation {worst_of(c):.3g} {c.units}'
+    nan = float('nan')
+
+    def largest(m):
+        values = [result.largest.get(n, nan) for n in m.row_names]
+        values = [v for v in values if v == v]
+        return max(values) if values else nan
+    scored = [(largest(m), m) for m in members]
+    known = [s for s in scored if s[0] == s[0]]
+    top = max(known, key=lambda s: s[0])[1] if known else members[0]
+    worst = max(worst_of(m) for m in members)
+    line = (f'  {name:<28s} {c.kind:<10s} max violation {worst:.3g} {c.units} over '
+            f'{len(members)} pairs; worst pair {top.name}')
+    if known and hasattr(top, 'report') and c.kind != 'equality':
+        shown = top.report(np.array([[largest(top)]]))
+        line += ''.join(f', {k.replace("_", " ")} {v:.3g}' + (' m' if 'distance' in k else '')
+                        for k, v in shown.items())
+    return line
+
+
 def summary_lines(scenario, result):
     """The human summary printed at the end of a run."""
     head = f'{scenario.name}: {result.steps} steps in {result.wall_time:.2f} s'
@@ -501,9 +531,11 @@ def summary_lines(scenario, result):
         head += (f' after tick 0 ({speed:.2f}x real time; every node answered tick 0 '
                  f'{result.handshake:.2f} s after the start)')
     lines = [head + (f' ({result.repeats} lock-step ticks re-sent)' if result.repeats else '')]
+    families = {}
     for c in scenario.task.constraints:
-        worst = max((result.worst.get(n, float('nan')) for n in c.row_names), default=0.0)
-        lines.append(f'  {c.name:<28s} {c.kind:<10s} max violation {worst:.3g} {c.units}')
+        families.setdefault(c.family or c.name, []).append(c)
+    for name, members in families.items():
+        lines.append(_constraint_line(name, members, result))
     for vid, counts in result.statuses.items():
         shown = ', '.join(f'{k} {v}' for k, v in counts.items() if v)
         lines.append(f'  {vid}: {shown} (of {result.steps} steps)' if shown

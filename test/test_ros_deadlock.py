@@ -36,6 +36,12 @@ def test_lockstep_swap_with_resolution_equals_coord_sim_and_arrives(tmp_path):
                                           91)
     assert code == 0, out
     assert 'goals: 8 of 8 reached by t = ' in out, out
+    # the 28 pairs of the one separation line are one summary line (issue 15, item 7)
+    (line,) = [ln for ln in out.splitlines() if ln.startswith('  sep ')]
+    assert 'max violation 0 m^2 over 28 pairs; worst pair sep_' in line, line
+    distance = float(line.split('min distance ')[1].split()[0])
+    assert 0.3 - 1e-6 <= distance < 0.7, line
+    assert not [ln for ln in out.splitlines() if ln.startswith('  sep_')], out
     scenario = load_scenario(path)
     rec = simulate(scenario)
     series = read_states(bag, scenario.task)

@@ -239,6 +239,8 @@ def parse_scenario(data, source='<scenario>'):
                                  'name': f'{raw.get("name") or raw.get("type")}_{"_".join(pair)}'},
                              key, models) for pair in pairs])
         for c in made:
+            if pairs is not None:
+                c.family = str(raw.get('name') or raw.get('type'))
             if c.name in names:
                 r.fail(f'{key}.name', f'duplicate constraint name {c.name!r}')
             names.add(c.name)

@@ -67,6 +67,7 @@ class Supervisor(CoordNode):
         self.row_eq = np.array([c.kind == EQUALITY for c in self.task.constraints
                                 for _ in c.row_names])
         self._worst = np.zeros(len(self.rows))
+        self._largest = np.full(len(self.rows), np.nan)
         self.monitor_messages = 0
         self._monitor_at_start = 0
         self._statuses_at_start = {}
@@ -274,6 +275,7 @@ class Supervisor(CoordNode):
         values = np.asarray(msg.position, dtype=float)
         viol = np.where(self.row_eq, np.abs(values), np.maximum(values, 0.0))
         self._worst = np.fmax(self._worst, np.nan_to_num(viol, nan=0.0))
+        self._largest = np.fmax(self._largest, values)      # g / Phi itself, NaN ignored
         self.monitor_messages += 1
         if self.lockstep:
             self.tick()
@@ -302,6 +304,10 @@ class Supervisor(CoordNode):
 
     def worst(self):
         return dict(zip(self.rows, self._worst.tolist()))
+
+    def largest(self):
+        """Per row, the largest value ``g`` (``Phi``) the monitor reported (NaN: none)."""
+        return dict(zip(self.rows, self._largest.tolist()))
 
     def _tally(self):
         """Count the steps done since the last tally under each follower's newest status, so

@@ -103,6 +103,8 @@ class Constraint(ABC):
         self.name = str(name)
         self.vehicles = tuple(vehicles)
         self.models = tuple(models)
+        #: the scenario line a pairwise family (``between: all``) was made from, or None
+        self.family = None
 
     @property
     def n_rows(self):
