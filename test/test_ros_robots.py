@@ -88,6 +88,10 @@ def test_a_follower_drives_odometry_robots_and_keeps_band_and_cone(rig):
     L, F = np.array(leader.trace[:n]), np.array(robot.trace[:n])
     d2 = np.sum((L[:, :2] - F[:, :2]) ** 2, axis=1)
     assert np.max(np.abs(F[-50:, :2] - F[-51:-1, :2])) > 0     # it was driven
+    # tolerance 0.05 [m^2, m]: measured beside two busy processes (4 runs, 2026-12-15) the
+    # band went over by at most 0.020 m^2 (-0.003 to 0.020) and the cone held (g <= -0.002);
+    # a full suite beside other work once read 0.157 m^2 (issue 15): a follower process
+    # that is not scheduled leaves its robot on its last command
     assert band.lower ** 2 - 0.05 <= d2.min() and d2.max() <= band.upper ** 2 + 0.05
     # cone: cos(angle) |a| <= <a, b> with a = leader - follower, b = follower's heading
     a = L[:, :2] - F[:, :2]
