@@ -352,16 +352,28 @@ def cmd_sweep(args):
     ranges = [parse_range(v) for v in args.vary]
     if args.samples < 1 or args.jobs < 1:
         raise CoordError('--samples and --jobs must be at least 1')
-    with tqdm(total=args.samples, unit='sample', desc=scenario.name, file=sys.stderr,
-              disable=True if args.no_progress else None) as bar:
-        rows = sweep(scenario.raw, ranges, args.samples, args.jobs, args.seed, args.duration,
-                     args.dask, progress=lambda: bar.update(1))
+    import signal
+    stopped = []
+
+    def on_term(signum, frame):         # SIGTERM to this process: stop as Ctrl-C does
+        stopped.append(signum)
+        raise KeyboardInterrupt
+    previous = signal.signal(signal.SIGTERM, on_term)
+    try:
+        with tqdm(total=args.samples, unit='sample', desc=scenario.name, file=sys.stderr,
+                  disable=True if args.no_progress else None) as bar:
+            rows = sweep(scenario.raw, ranges, args.samples, args.jobs, args.seed,
+                         args.duration, args.dask, progress=lambda: bar.update(1))
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     summary = write_sweep(args.out, ranges, rows, scenario.raw)
     print(f"{scenario.name}: {summary['viable']} of {summary['samples']} samples viable "
           f"({summary['start_ok']} started inside the constraints) -> {args.out}"
           + (f' (interrupted after {len(rows)} of {args.samples} samples)'
              if rows.interrupted else ''))
-    return EXIT_INTERRUPTED if rows.interrupted else EXIT_OK
+    if not rows.interrupted:
+        return EXIT_OK
+    return 128 + int(signal.SIGTERM) if stopped else EXIT_INTERRUPTED
 
 
 def cmd_params(args):

@@ -176,8 +176,11 @@ def sweep(raw, ranges, samples, jobs=1, seed=0, duration=None, dask_address=None
 
 
 def _ignore_sigint():
+    """A pool worker's signals: Ctrl-C is the sweep's to handle, SIGTERM (the sweep's
+    ``terminate``) ends the worker at once."""
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _indexed_sample(item):

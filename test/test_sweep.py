@@ -76,10 +76,13 @@ def test_scenario_errors_survive_pickling():
     assert str(err) == 'f.yaml: vehicles: bad' and err.key == 'vehicles'
 
 
-@pytest.mark.parametrize('jobs', [1, 2])
-def test_ctrl_c_stops_the_whole_sweep_and_writes_what_finished(tmp_path, jobs):
+@pytest.mark.parametrize('jobs, how', [(1, 'group INT'), (2, 'group INT'), (1, 'TERM'),
+                                       (2, 'TERM'), (2, 'INT')])
+def test_ctrl_c_stops_the_whole_sweep_and_writes_what_finished(tmp_path, jobs, how):
     """Issue 15, item 3: a terminal's Ctrl-C (SIGINT to the whole process group) stops the
-    sweep, not a sample; the finished samples are written, marked interrupted; exit 130."""
+    sweep, not a sample; the finished samples are written, marked interrupted; exit 130.
+    SIGTERM or SIGINT to the one process (as timeout or a supervisor sends) does the same
+    (exit 143 for SIGTERM), with no worker left and no traceback."""
     import os
     import signal
     import subprocess
@@ -93,12 +96,15 @@ def test_ctrl_c_stops_the_whole_sweep_and_writes_what_finished(tmp_path, jobs):
         text=True, start_new_session=True)
     try:
         time.sleep(8.0)                          # imports, then samples of ~0.05-0.2 s each
-        os.killpg(proc.pid, signal.SIGINT)
+        if how == 'group INT':
+            os.killpg(proc.pid, signal.SIGINT)
+        else:
+            proc.send_signal(signal.SIGTERM if how == 'TERM' else signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
-    assert proc.returncode == 130, stderr
+    assert proc.returncode == (143 if how == 'TERM' else 130), stderr
     assert 'Traceback' not in stderr + stdout, stderr
     summary = json.loads((out / 'sweep.json').read_text())
     rows = list(csv.DictReader(open(out / 'sweep.csv')))
