@@ -6,7 +6,7 @@
 import numpy as np
 
 from coord_ros.core.active_set import ACTIVE_TOL
-from coord_ros.core.deadlock import compile_crowd, DeadlockHandler
+from coord_ros.core.deadlock import make_handler
 from coord_ros.core.feasibility import check, check_with_limits
 from coord_ros.core.motion import MotionOptions, MotionProgram
 from coord_ros.core.nominal import make_fleet_nominal
@@ -40,12 +40,8 @@ class CentralizedController:
         self.program = MotionProgram(task, task.ids, task.constraints, options)
         #: the inputs held over the last period (the sampled-equality predictor)
         self.held = None
-        index = {v: k for k, v in enumerate(task.ids)}
-        rows = {n: (index[c.vehicles[0]], index[c.vehicles[1]] if len(c.vehicles) > 1 else -1)
-                for c in self.program.layout.constraints for n in c.row_names}
         #: deadlock detection and resolution (:class:`~coord_ros.core.deadlock.DeadlockHandler`)
-        self.deadlock = DeadlockHandler(compile_crowd(task, options.deadlock),
-                                        options.deadlock, rows)
+        self.deadlock = make_handler(task, options.deadlock)
         #: the deadlocks open at the last step, and the nominal inputs it was given
         self.deadlocks = ()
         self.last_nominal = None

@@ -450,6 +450,15 @@ class DeadlockHandler:
         return list(self.episodes) + [e for e, _ in self._open]
 
 
+def make_handler(task, options=DeadlockOptions()):
+    """The :class:`DeadlockHandler` of a controller of ``task``: its :class:`Crowd` and, per
+    constraint row, the indices of the vehicles it couples (``-1`` for a one-vehicle row)."""
+    index = {v: k for k, v in enumerate(task.ids)}
+    rows = {n: (index[c.vehicles[0]], index[c.vehicles[1]] if len(c.vehicles) > 1 else -1)
+            for c in task.constraints for n in c.row_names}
+    return DeadlockHandler(compile_crowd(task, options), options, rows)
+
+
 def _groups(members, row_i, row_j):
     """Connected components of ``members`` (vehicle indices) through rows ``(row_i, row_j)``
     that join two of them (union-find: groups are few and small, found only for vehicles

@@ -11,7 +11,7 @@ import numpy as np
 
 from coord_ros.core.active_set import ACTIVE_TOL
 from coord_ros.core.constraints import Distance, DistanceBand, RelativePosition
-from coord_ros.core.deadlock import compile_crowd, DeadlockHandler
+from coord_ros.core.deadlock import make_handler
 from coord_ros.core.feasibility import check, check_with_limits
 from coord_ros.core.follower import FollowerProgram
 from coord_ros.core.motion import MotionOptions
@@ -64,13 +64,9 @@ class LeaderFollowerController:
         self.options = options
         self.gains = gains
         self.steps = {vid: make_follower_step(task, vid, options, gains) for vid in task.order}
-        index = {v: k for k, v in enumerate(task.ids)}
-        rows = {n: (index[c.vehicles[0]], index[c.vehicles[1]] if len(c.vehicles) > 1 else -1)
-                for c in task.constraints for n in c.row_names}
         #: deadlock detection (:mod:`~coord_ros.core.deadlock`; a tree is not resolved: each
         #: follower's nominal is its pursuit of its leader)
-        self.deadlock = DeadlockHandler(compile_crowd(task, options.deadlock),
-                                        options.deadlock, rows)
+        self.deadlock = make_handler(task, options.deadlock)
 
     def step(self, P, t, nominal=None):
         """``{id: Motion}`` for every vehicle at ``(P, t)``; ``nominal``: nominal inputs
