@@ -161,6 +161,7 @@ class RunResult:
     judged: bool = False               # finish() has added judge()'s problems
     progress: dict = field(default_factory=dict)      # the coordinator's goals and deadlocks
     largest: dict = field(default_factory=dict)       # per row, its largest value
+    signal: int = None                 # the signal that stopped the run, if one did
 
 
 def require_ros():
@@ -336,6 +337,7 @@ def finish(scenario, result, lockstep, signum):
     if result.steps and signum is None and not result.judged:
         result.problems.extend(judge(scenario, result, lockstep))
         result.judged = True
+    result.signal = None if signum is None else int(signum)
     if result.problems:
         result.exit_code = 1
     elif signum is not None:
@@ -521,6 +523,34 @@ def _constraint_line(name, members, result):
         line += ''.join(f', {k.replace("_", " ")} {v:.3g}' + (' m' if 'distance' in k else '')
                         for k, v in shown.items())
     return line
+
+
+def summary_document(scenario, result):
+    """The run summary as JSON-ready data (``--summary``, ``<bag>/summary.json``): each
+    constraint as in ``coord sim``'s ``summary.json`` (every row of a pairwise family, its
+    ``family`` named; from the monitor's largest value of each row), the followers' status
+    counts per step, the coordinator's goals and deadlocks, the problems and the exit code."""
+    from coord_ros.core.simulation import constraint_entry
+    nan = float('nan')
+
+    def clean(x):              # JSON has no NaN: a row never evaluated is null
+        if isinstance(x, float) and x != x:
+            return None
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, list):
+            return [clean(v) for v in x]
+        return x
+    constraints = [constraint_entry(c, result.worst, np.array(
+        [[result.largest.get(n, nan) for n in c.row_names]]))
+        for c in scenario.task.constraints]
+    return clean({'scenario': scenario.name, 'steps': result.steps,
+                  'wall_time_s': result.wall_time, 'exit_code': result.exit_code,
+                  'interrupted': None if result.signal is None
+                  else signal.Signals(result.signal).name,
+                  'constraints': constraints, 'status_counts': result.statuses,
+                  'progress': dict(result.progress), 'recorded': dict(result.recorded),
+                  'problems': list(result.problems)})
 
 
 def summary_lines(scenario, result):

@@ -59,6 +59,10 @@ def _parser():
                    "the scenario's); in lock-step, simulated seconds")
     p.add_argument('--record', default=None, metavar='DIR',
                    help='record every coord topic into a rosbag2 bag (MCAP) at DIR')
+    p.add_argument('--summary', default=None, metavar='FILE',
+                   help='write the run summary as JSON to FILE: every constraint row, the '
+                   "followers' status counts, goals, problems (default with --record: "
+                   'DIR/summary.json)')
     p.add_argument('--lockstep', action='store_true', help='deterministic: a /clock that '
                    'advances only when every vehicle and follower has reported')
     p.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID for every node')
@@ -137,24 +141,26 @@ def _check_outputs(args):
     file option naming a directory, a place that cannot be created or written (``/proc/x``,
     a read-only mount). ``bringup --record`` names a new folder: its parent is checked."""
     kind = {'sim': 'dir', 'sweep': 'dir', 'plot': 'dir', 'params': 'file'}.get(args.command)
-    if args.command == 'bringup' and getattr(args, 'record', None):
-        kind, option, out = 'file', '--record', Path(args.record)
-    elif kind is None or getattr(args, 'out', None) is None:
-        return
-    else:
-        option, out = '--out', Path(args.out)
-    if kind == 'dir' and out.exists() and not out.is_dir():
-        raise CoordError(f'{option} {out}: is a file; give a directory (it is created if '
-                         'needed)')
-    if kind == 'file' and out.is_dir() and option == '--out':
-        raise CoordError(f'{option} {out}: is a directory; give the parameter file to write')
-    parent = out if kind == 'dir' else out.parent
-    existing = parent
-    while not existing.exists() and existing != existing.parent:
-        existing = existing.parent
-    if not existing.is_dir():
-        raise CoordError(f'{option} {out}: {existing} is a file, so {out} cannot be created')
-    _writable(parent, option, out)
+    outputs = []
+    if args.command == 'bringup':
+        outputs = [('file', option, Path(value)) for option, value in
+                   (('--record', args.record), ('--summary', args.summary)) if value]
+    elif kind is not None and getattr(args, 'out', None) is not None:
+        outputs = [(kind, '--out', Path(args.out))]
+    for kind, option, out in outputs:
+        if kind == 'dir' and out.exists() and not out.is_dir():
+            raise CoordError(f'{option} {out}: is a file; give a directory (it is created if '
+                             'needed)')
+        if kind == 'file' and out.is_dir() and option != '--record':
+            raise CoordError(f'{option} {out}: is a directory; give the file to write')
+        parent = out if kind == 'dir' else out.parent
+        existing = parent
+        while not existing.exists() and existing != existing.parent:
+            existing = existing.parent
+        if not existing.is_dir():
+            raise CoordError(f'{option} {out}: {existing} is a file, so {out} cannot be '
+                             'created')
+        _writable(parent, option, out)
 
 
 def _writable(directory, option, out):
@@ -314,7 +320,8 @@ def cmd_sim(args):
 def cmd_bringup(args):
     from coord_ros.paths import load
     scenario = load(args.scenario)
-    from coord_ros.bringup import check_supported, leave, require_ros, run, summary_lines
+    from coord_ros.bringup import (check_supported, leave, require_ros, run, summary_document,
+                                   summary_lines)
     check_supported(scenario)
     require_ros()
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
@@ -329,11 +336,18 @@ def cmd_bringup(args):
     def report(result):
         for line in summary_lines(scenario, result):
             print(line)
+        summary = args.summary
         if args.record:
-            from coord_ros.timeseries import SCENARIO
+            from coord_ros.timeseries import SCENARIO, SUMMARY
             import yaml
             (Path(args.record) / SCENARIO).write_text(yaml.safe_dump(scenario.raw,
                                                                      sort_keys=False))
+            summary = summary or Path(args.record) / SUMMARY
+        if summary:
+            import json
+            Path(summary).write_text(json.dumps(summary_document(scenario, result), indent=2)
+                                     + '\n')
+            print(f'  summary of every row: {summary}')
         if _FROM_COMMAND_LINE:
             leave(result.exit_code)
     result = run(scenario, args.scenario, duration=args.duration, record=args.record,

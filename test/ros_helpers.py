@@ -1,5 +1,6 @@
 """Starting and cleaning up ROS graphs in tests: a private domain, localhost-only discovery,
 and a check that no process of the test is left behind."""
+import json
 import os
 from pathlib import Path
 import signal
@@ -12,6 +13,21 @@ SCEN = ROOT / 'config' / 'scenarios'
 #: what colcon builds the package from (a copy of these into a workspace's src/coord_ros)
 SOURCES = ('package.xml', 'setup.py', 'setup.cfg', 'pyproject.toml', 'resource', 'coord_ros',
            'config', 'launch', 'README.md')
+
+
+def within(name, value, low=None, high=None):
+    """``low <= value <= high`` (either bound may be None), for an assertion on a figure that
+    depends on scheduling. When ``COORD_MEASURE_LOG`` names a file, the figure and its bounds
+    are appended to it as a JSON line: ``scripts/busy_spread.py`` runs the ROS tests beside
+    two busy processes and prints each figure's spread, the numbers quoted beside the
+    tolerances."""
+    log = os.environ.get('COORD_MEASURE_LOG')
+    if log:
+        test = os.environ.get('PYTEST_CURRENT_TEST', '?').split(' ')[0]
+        with open(log, 'a') as f:
+            f.write(json.dumps({'test': test, 'name': name, 'value': float(value),
+                                'low': low, 'high': high}) + '\n')
+    return (low is None or low <= value) and (high is None or value <= high)
 
 
 def private_domain(offset=0):

@@ -52,6 +52,8 @@ def error_cases(tmp_path):
         (['sweep', THREE, '--samples', '2', '--vary', 'leader.x=0:1', '--out', '/proc/sw'],
          'cannot be created or written'),
         (['bringup', THREE, '--record', '/proc/bag'], 'cannot be created or written'),
+        (['bringup', THREE, '--summary', '/proc/s.json'], 'cannot be created or written'),
+        (['bringup', THREE, '--summary', a_dir], 'is a directory'),
     ]
 
 

@@ -51,6 +51,22 @@ def test_lockstep_swap_with_resolution_equals_coord_sim_and_arrives(tmp_path):
         assert [round(s / (scenario.dt * 1e9)) for s, _, _ in msgs] == list(range(n + 1))
         P = np.array([p for _, p, _ in msgs])
         assert np.max(np.abs(P - rec.states[:, sl])) <= 1e-9, vid
+    # every pair in the bag's summary.json, as coord sim's summary.json has them
+    import json
+    summary = json.loads((bag / 'summary.json').read_text())
+    assert summary['exit_code'] == 0 and summary['interrupted'] is None
+    assert summary['progress']['goals_reached'] == '8'
+    offline = {e['name']: e for e in rec.summary(scenario.task.constraints, scenario)
+               ['constraints']}
+    pairs = [e for e in summary['constraints'] if e.get('family') == 'sep']
+    assert len(pairs) == 28
+    for e in pairs:
+        ref = offline[e['name']]
+        assert e['vehicles'] == ref['vehicles'] and e['family'] == ref['family']
+        assert e['max_violation'] == pytest.approx(ref['max_violation'], abs=1e-9)
+        assert e['min_distance'] == pytest.approx(ref['min_distance'], abs=1e-6), e['name']
+    assert min(e['min_distance'] for e in pairs) == pytest.approx(distance, abs=1e-3)
+    assert f'summary of every row: {bag / "summary.json"}' in out
 
 
 def test_an_unresolved_deadlock_is_reported_and_fails_the_run(tmp_path):

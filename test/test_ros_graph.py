@@ -14,10 +14,11 @@ rclpy = pytest.importorskip('rclpy')
 
 from coord_ros.core.scenario import load_scenario  # noqa: E402
 from ros_helpers import (  # noqa: E402
-    private_domain, SCEN, start_bringup, stop, wait_no_processes)
+    private_domain, SCEN, start_bringup, stop, wait_no_processes, within)
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
-#: Free-running tolerance on inequality rows [row units] (measured ~0.01, see README).
+#: Free-running tolerance on inequality rows [row units]; measured beside two busy processes:
+#: SPREAD_FREE (README: about 0.01 on a quiet machine).
 FREE_RUNNING_TOL = 0.05
 
 
@@ -127,13 +128,14 @@ def test_free_running_keeps_every_constraint_measured_from_the_monitor(live):
     sub = live['node'].create_subscription(JointState, '/coord/constraints', got.append, 100)
     spin_for(live, 6.0)
     live['node'].destroy_subscription(sub)
-    assert len(got) > 100                     # ~50 Hz
+    # ~50 Hz; measured beside two busy processes: SPREAD_COUNT
+    assert within('constraint messages in 6 s', len(got), low=101)
     names = list(got[-1].name)
     values = np.array([m.position for m in got if list(m.name) == names])
     scenario = load_scenario(THREE)
     ineq = [n for c in scenario.task.constraints if c.kind == 'inequality' for n in c.row_names]
     worst = {n: float(np.max(values[:, names.index(n)])) for n in ineq}
-    assert all(v <= FREE_RUNNING_TOL for v in worst.values()), worst
+    assert within('largest inequality row', max(worst.values()), high=FREE_RUNNING_TOL), worst
     margins = np.array(got[-1].velocity)
     assert np.allclose(margins[[names.index(n) for n in ineq]],
                        -np.array(got[-1].position)[[names.index(n) for n in ineq]])

@@ -11,7 +11,7 @@ rclpy = pytest.importorskip('rclpy')
 
 from coord_ros.core.prediction import predict  # noqa: E402
 from coord_ros.nodes.executor import LeanExecutor  # noqa: E402
-from ros_helpers import private_context, SCEN  # noqa: E402
+from ros_helpers import private_context, SCEN, within  # noqa: E402
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 LAG = 0.08                        # how old every leader state is when it is sent [s]
@@ -71,7 +71,8 @@ def test_a_late_leader_is_predicted_tracked_and_only_then_stale():
                 publish_leader()
     try:
         spin(2.0, True)
-        assert len(calls) > 50
+        # measured beside two busy processes: SPREAD_CALLS
+        assert within('steps in 2 s', len(calls), low=51)
         # the leader's state reached the step predicted by about LAG (plus transport)
         model = follower.leader_model
         ahead = [c[1]['leader'] for c in calls[-20:]]
@@ -79,19 +80,23 @@ def test_a_late_leader_is_predicted_tracked_and_only_then_stale():
         high = predict(model, np.zeros(3), v_lead, LAG + 0.03)[0]
         for p in ahead:
             assert low[0] - 1e-9 <= p[0] <= high[0] + 1e-9, (p, low, high)
-        assert 0.0 < follower.lead_age - LAG < 0.03
+        # measured beside two busy processes: SPREAD_TRANSPORT
+        assert within('transport [s]', follower.lead_age - LAG, 1e-9, 0.03)
         # late: no leader state for 0.3 s (< leader_timeout): it keeps computing at its rate
         n, predicted = len(calls), follower.predicted
         quiet = time.monotonic()
         spin(0.3, False)
-        assert follower.predicted - predicted >= 15 and len(calls) - n >= 15
+        # 30 at 100 Hz; measured beside two busy processes: SPREAD_PREDICTED
+        assert within('predicted steps in 0.3 s', follower.predicted - predicted, low=15)
+        assert within('steps in 0.3 s', len(calls) - n, low=15)
         assert follower.status != 'leader stale'
         assert max(c[1]['leader'][0] for c in calls[n:]) > ahead[-1][0]   # predicted on
         # silent past leader_timeout: stale, then safe
         spin(0.5, False)
         stale = [t for t, s in diags if s.level == DiagnosticStatus.STALE and t > quiet]
         heard = follower.lead[3]          # when the follower got its last leader state
-        assert stale and 0.5 <= stale[0] - heard <= 0.5 + 0.1, (stale[:1], heard)
+        # measured beside two busy processes: SPREAD_STALE
+        assert stale and within('stale after last heard [s]', stale[0] - heard, 0.5, 0.5 + 0.1)
         assert follower.status == 'leader stale'
     finally:
         executor.shutdown()

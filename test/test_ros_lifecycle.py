@@ -12,7 +12,7 @@ import pytest
 rclpy = pytest.importorskip('rclpy')
 
 from ros_helpers import (finished, in_process_rig, private_domain, SCEN,  # noqa
-                         start_bringup, wait_no_processes)
+                         start_bringup, wait_no_processes, within)
 
 SCENARIO = str(SCEN / 'three_unicycles_leader_follower.yaml')
 
@@ -76,7 +76,8 @@ def test_a_vehicle_moves_only_while_active(rig):
         spin(executor, 0.01)
     spin(executor, 0.2)
     moved = states[-1].copy()
-    assert moved[0] > 1.1                             # commanded along x
+    # commanded along x (1 m/s for about 0.5 s); measured beside two busy processes: SPREAD_MOVED
+    assert within('x after commands [m]', moved[0], low=1.1)
     assert change(executor, probe, '/rover/vehicle', 'deactivate') == (True, 'inactive')
     n = len(states)
     spin(executor, 0.5)
@@ -148,4 +149,6 @@ def test_bringup_records_every_vehicle_from_its_initial_state(tmp_path, hogs):
         assert np.allclose(first[1], v.initial, atol=1e-12), (v.id, first[1], out)
     # activated together: the vehicles' first states are within a few periods of each other
     firsts = [states[v.id][0][0] for v in scenario.task.vehicles]
-    assert (max(firsts) - min(firsts)) * 1e-9 < 0.25, out
+    # measured beside two busy processes: SPREAD_FIRSTS
+    assert within(f'first states apart, {hogs} hogs [s]', (max(firsts) - min(firsts)) * 1e-9,
+                  high=0.25), out

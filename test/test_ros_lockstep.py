@@ -19,7 +19,7 @@ from coord_ros.core.scenario import load_scenario  # noqa: E402
 from coord_ros.core.simulation import simulate  # noqa: E402
 from ros_helpers import (  # noqa: E402
     finished, private_context, private_domain, SCEN, start_bringup,
-    wait_no_processes)
+    wait_no_processes, within)
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 
@@ -50,7 +50,9 @@ def test_lockstep_run_equals_the_offline_simulation_and_records_every_topic(tmp_
         assert counts[f'/{v}/odom'] >= scenario.n_steps + 1
     for v in ('follower1', 'follower2'):
         assert counts[f'/{v}/cmd_vel'] >= scenario.n_steps + 1
-    assert counts['/coord/constraints'] >= 0.9 * scenario.n_steps
+    # measured beside two busy processes: SPREAD_MONITOR
+    assert within('monitor messages per step', counts['/coord/constraints'] / scenario.n_steps,
+                  low=0.9)
     assert counts['/diagnostics'] >= 2
 
 
@@ -94,8 +96,9 @@ def test_bag_is_complete_after_a_signal_and_no_process_is_left(tmp_path, sig):
     assert code == 128 + int(sig), out
     assert wait_no_processes(domain) == []
     counts = bag_counts(bag)
-    assert counts['/leader/state'] > 50
-    assert counts['/follower1/cmd_vel'] > 50
+    # about 3 s at 100 Hz; measured beside two busy processes: SPREAD_SIGNAL
+    assert within(f'leader states in 3 s, {sig.name}', counts['/leader/state'], low=51)
+    assert within(f'commands in 3 s, {sig.name}', counts['/follower1/cmd_vel'], low=51)
 
 
 def test_plot_draws_a_recorded_bag(tmp_path):
@@ -240,7 +243,10 @@ def test_follower_status_counts_add_up_to_the_steps_of_the_run(mode):
     assert wait_no_processes(domain) == []
     assert code in (0, 1), out
     steps = int(re.search(r': (\d+) steps in', out).group(1))
-    assert steps >= 150 if not mode else steps == 201
+    if mode:
+        assert steps == 201
+    else:                 # 2 s at 100 Hz; measured beside two busy processes: SPREAD_STEPS
+        assert within('free-running steps in 2 s', steps, low=150)
     lines = [ln for ln in out.splitlines() if re.match(r'\s+follower\d: ', ln)]
     assert len(lines) == 2, out
     for line in lines:

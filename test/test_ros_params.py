@@ -6,7 +6,7 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from ros_helpers import private_context, SCEN  # noqa: E402
+from ros_helpers import private_context, SCEN, within  # noqa: E402
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 
@@ -123,14 +123,15 @@ def test_live_parameters_take_effect():
         end = time.monotonic() + 1.5
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.005)
-        assert _rate(executor, states) > 60                     # 100 Hz by default
+        # 100 Hz by default, then 20 Hz; measured beside two busy processes: SPREAD_RATES
+        assert within('state rate at 100 Hz [Hz]', _rate(executor, states), low=60)
         assert _set(executor, probe, '/leader/vehicle/set_parameters', 'rate_hz', 20.0)
-        assert 10 < _rate(executor, states) < 30
+        assert within('state rate at 20 Hz [Hz]', _rate(executor, states), 10, 30)
         assert _set(executor, probe, '/leader/vehicle/set_parameters', 'frame_id', 'odom')
         _rate(executor, states, 0.3)
         assert states[-1].header.frame_id == 'odom'
         assert _set(executor, probe, '/coord/monitor/set_parameters', 'markers_rate_hz', 20.0)
-        assert _rate(executor, markers) > 10                    # was 5 Hz
+        assert within('marker rate at 20 Hz [Hz]', _rate(executor, markers), low=10)  # was 5
         vehicle = nodes[0]
         for service, name, value, attr, node in (
                 ('/leader/vehicle/set_parameters', 'cmd_timeout', 0.5, 'cmd_timeout', vehicle),

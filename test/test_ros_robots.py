@@ -12,7 +12,7 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from ros_helpers import in_process_rig, SCEN  # noqa: E402
+from ros_helpers import in_process_rig, SCEN, within  # noqa: E402
 
 SCENARIO = str(SCEN / 'three_unicycles_leader_follower.yaml')
 
@@ -82,7 +82,9 @@ def test_a_follower_drives_odometry_robots_and_keeps_band_and_cone(rig):
     while time.monotonic() < end:
         executor.spin_once(timeout_sec=0.005)
     n = min(len(leader.trace), len(robot.trace))
-    assert n > 300 and follower.counts['optimal'] > 300, follower.counts
+    # 8 s at 50 and 100 Hz; measured beside two busy processes: SPREAD_COUNTS
+    assert within('robot poses in 8 s', n, low=301)
+    assert within('optimal steps in 8 s', follower.counts['optimal'], low=301), follower.counts
     band = next(c for c in scenario.task.constraints if c.name == 'band_1')
     view = next(c for c in scenario.task.constraints if c.name == 'view_1')
     L, F = np.array(leader.trace[:n]), np.array(robot.trace[:n])
@@ -92,12 +94,13 @@ def test_a_follower_drives_odometry_robots_and_keeps_band_and_cone(rig):
     # band went over by at most 0.020 m^2 (-0.003 to 0.020) and the cone held (g <= -0.002);
     # a full suite beside other work once read 0.157 m^2 (issue 15): a follower process
     # that is not scheduled leaves its robot on its last command
-    assert band.lower ** 2 - 0.05 <= d2.min() and d2.max() <= band.upper ** 2 + 0.05
+    assert within('band under [m^2]', band.lower ** 2 - d2.min(), high=0.05)
+    assert within('band over [m^2]', d2.max() - band.upper ** 2, high=0.05)
     # cone: cos(angle) |a| <= <a, b> with a = leader - follower, b = follower's heading
     a = L[:, :2] - F[:, :2]
     b = np.stack([np.cos(F[:, 2]), np.sin(F[:, 2])], axis=1)
     g = math.cos(view.angle) * np.linalg.norm(a, axis=1) - np.sum(a * b, axis=1)
-    assert g.max() <= 0.05, g.max()
+    assert within('cone [m]', g.max(), high=0.05)
 
 
 def test_odometry_refuses_a_car_with_the_reason(rig, tmp_path):

@@ -17,7 +17,8 @@ from coord_ros.core.scenario import load_scenario  # noqa: E402
 from coord_ros.core.simulation import simulate  # noqa: E402
 from coord_ros.nodes.executor import LeanExecutor  # noqa: E402
 from ros_helpers import (  # noqa: E402
-    finished, private_context, private_domain, SCEN, start_bringup, wait_no_processes)
+    finished, private_context, private_domain, SCEN, start_bringup, wait_no_processes,
+    within)
 
 DURATION = 4.0
 
@@ -104,7 +105,8 @@ def test_a_silent_member_stops_every_member():
         run(1.0, {'uni1'})                                       # uni2 falls silent
         assert all(x == 0.0 for x in cmds['uni1'][n1 + 20:])      # after the timeout: stopped
         assert all(x == 0.0 for x in cmds['uni2'][n2 + 20:])
-        assert len(cmds['uni1']) > n1 + 30
+        # 100 in 1 s at 100 Hz; measured beside two busy processes: SPREAD_CMDS
+        assert within('uni1 commands in 1 s', len(cmds['uni1']) - n1, low=31)
         stale = [s for s in diags if s.level == DiagnosticStatus.STALE
                  and 'uni2 silent' in s.message]
         assert {s.name for s in stale} == {'coord_ros/uni1/coordinator',

@@ -8,7 +8,7 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from ros_helpers import in_process_rig  # noqa: E402
+from ros_helpers import in_process_rig, within  # noqa: E402
 
 
 @pytest.fixture()
@@ -52,7 +52,11 @@ def test_a_vehicle_without_commands_stops_reports_and_resumes(rig):
     stopped_at = time.monotonic()
     spin(executor, 0.5)
     after = [(t - stopped_at, v) for t, v in states if t > stopped_at]
-    assert after and all(v == 0.0 for t, v in after if t > 0.1 + 0.05)   # timeout + a period
+    # stopped within the timeout and a period; measured beside two busy processes: SPREAD_STOP
+    moving = [t for t, v in after if v != 0.0]
+    assert after and within('last moving state after commands end [s]',
+                            max(moving, default=0.0), high=0.1 + 0.05)
+    assert all(v == 0.0 for t, v in after if t > 0.1 + 0.05)
     warn = [s for s in diags if s.level == DiagnosticStatus.WARN and 'timeout' in s.message]
     assert warn and warn[0].name == 'coord_ros/vehicle/rover'
     spin(executor, 0.3, send)                             # commands again

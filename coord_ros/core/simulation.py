@@ -83,20 +83,9 @@ class Recording:
         rows = dict(zip(self.row_names, viol))
         done = self.values[:self.steps_done]
         column = {n: k for k, n in enumerate(self.row_names)}
-        per_constraint = []
-        for c in constraints:
-            vals = [rows[n] for n in c.row_names]
-            entry = {
-                'name': c.name, 'type': c.type_name, 'kind': c.kind, 'units': c.units,
-                'vehicles': list(c.vehicles),
-                'max_violation': float(max(vals)) if vals else 0.0,
-                'rows': {n: float(rows[n]) for n in c.row_names},
-            }
-            if c.kind != EQUALITY and done.size:
-                g = done[:, [column[n] for n in c.row_names]]
-                entry['min_margin'] = float(np.nanmin(-g))
-                entry.update(c.report(g))
-            per_constraint.append(entry)
+        per_constraint = [
+            constraint_entry(c, rows, done[:, [column[n] for n in c.row_names]]
+                             if done.size else None) for c in constraints]
         counts = {s: int(np.sum(self.status[:self.steps_done] == k))
                   for k, s in enumerate(STATUSES)}
         # beside each status that is not optimal: the largest equality residual and
@@ -148,6 +137,25 @@ class Recording:
                        if self.steps_done else 0.0, mode=scenario.options.mode,
                        graph=scenario.task.graph)
         return out
+
+
+def constraint_entry(c, violations, values=None):
+    """One constraint's ``summary.json`` entry: its rows' largest violations (``violations``,
+    row name -> value) and, for an inequality with recorded row values ``values`` ``(K, r)``
+    (the values of its rows ``I_ij`` over the run, or just their largest), its smallest
+    margin and the constraint's own report (a separation's closest distance)."""
+    vals = [violations.get(n, float('nan')) for n in c.row_names]
+    entry = {'name': c.name, 'type': c.type_name, 'kind': c.kind, 'units': c.units,
+             'vehicles': list(c.vehicles),
+             'max_violation': float(max(vals)) if vals else 0.0,
+             'rows': {n: float(v) for n, v in zip(c.row_names, vals)}}
+    if c.family is not None:
+        entry['family'] = c.family
+    if c.kind != EQUALITY and values is not None and np.size(values) \
+            and not np.all(np.isnan(values)):
+        entry['min_margin'] = float(np.nanmin(-np.asarray(values)))
+        entry.update(c.report(np.asarray(values)))
+    return entry
 
 
 class Simulator:
