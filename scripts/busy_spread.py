@@ -7,7 +7,8 @@ Starts ``--hogs`` processes (default 2) that keep a core busy each, runs pytest 
 with ``COORD_MEASURE_LOG`` set, so that every ``within(...)`` check of a scheduling-dependent
 figure (``test/ros_helpers.py``) is logged, and prints per figure the number of readings, the
 smallest, median and largest, and the bounds it is held to. The tolerances in the ROS tests
-quote these spreads. Exit 1 if any run failed.
+quote these spreads. Exit 1 if any run failed. The tests import this checkout's ``coord_ros`` (``PYTHONPATH``),
+so a git worktree of another commit measures that commit.
 """
 import argparse
 import json
@@ -50,7 +51,9 @@ def main(argv=None):
             start = time.monotonic()
             proc = subprocess.run([sys.executable, '-m', 'pytest', '-q', '-p', 'no:cacheprovider',
                                    *targets], cwd=ROOT, capture_output=True, text=True,
-                                  env={**os.environ, 'COORD_MEASURE_LOG': str(log)})
+                                  env={**os.environ, 'COORD_MEASURE_LOG': str(log),
+                                       'PYTHONPATH': os.pathsep.join(
+                                           [str(ROOT), os.environ.get('PYTHONPATH', '')])})
             tail = proc.stdout.strip().splitlines()[-1] if proc.stdout.strip() else ''
             results.append(proc.returncode)
             print(f'run {k + 1}: exit {proc.returncode} in {time.monotonic() - start:.0f} s: '
