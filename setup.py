@@ -45,12 +45,12 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'coord = coord_ros.cli:main',
-            'vehicle_node = coord_ros.nodes.vehicle_node:main',
-            'follower_node = coord_ros.nodes.follower_node:main',
-            'monitor_node = coord_ros.nodes.monitor_node:main',
-            'coordinator_node = coord_ros.nodes.coordinator_node:main',
-            'bringup_manager = coord_ros.nodes.manager:main',
+            'coord = coord_ros.__main__:run',
+            'vehicle_node = coord_ros.nodes.start:vehicle_node',
+            'follower_node = coord_ros.nodes.start:follower_node',
+            'monitor_node = coord_ros.nodes.start:monitor_node',
+            'coordinator_node = coord_ros.nodes.start:coordinator_node',
+            'bringup_manager = coord_ros.nodes.start:bringup_manager',
         ],
     },
 )

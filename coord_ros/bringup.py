@@ -38,10 +38,10 @@ from coord_ros.core.declarations import NUMBER
 from coord_ros.core.errors import CoordError
 from coord_ros.core.task import LEADER_FOLLOWER
 
-EXECUTABLES = {'vehicle': 'coord_ros.nodes.vehicle_node',
-               'follower': 'coord_ros.nodes.follower_node',
-               'coordinator': 'coord_ros.nodes.coordinator_node',
-               'monitor': 'coord_ros.nodes.monitor_node'}
+#: node kind -> its executable (``ros2 run coord_ros NAME``; a child process runs
+#: ``python -m coord_ros.nodes.start NAME``)
+EXECUTABLES = {'vehicle': 'vehicle_node', 'follower': 'follower_node',
+               'coordinator': 'coordinator_node', 'monitor': 'monitor_node'}
 
 
 @dataclass(frozen=True)
@@ -234,7 +234,9 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     def on_signal(signum, frame):
         stop['signal'] = signum
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init()
+    # our handler alone: rclpy's would shut the context down under the supervisor, which
+    # still talks to the nodes (activation, the summary) after a signal
+    rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     executor = _make_executor(executor_kind)
     supervisor = None
     spinner = None
@@ -248,7 +250,8 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
                 executor.add_node(node)
         else:
             for spec in specs:
-                cmd = [sys.executable, '-m', EXECUTABLES[spec.kind], '--ros-args',
+                cmd = [sys.executable, '-m', 'coord_ros.nodes.start', EXECUTABLES[spec.kind],
+                       '--ros-args',
                        '-r', f'__ns:={spec.namespace}', '-r', f'__node:={spec.name}',
                        '--params-file', str(params_file)]
                 children.append((spec, subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
@@ -297,7 +300,9 @@ def supervise(supervisor, specs, lockstep, result, stop, check, log, startup_tim
         check()
         return bool(result.problems) or stop['signal'] is not None
     problem = activate_graph(supervisor, specs, lockstep, waiting, start + startup_timeout)
-    if problem:
+    if problem and stop['signal'] is not None and not result.problems:
+        log(problem)                     # asked to stop: an interrupted run, not a failure
+    elif problem:
         result.problems.append(problem)
     t0 = time.monotonic()
     if not result.problems and stop['signal'] is None:

@@ -1,19 +1,23 @@
-"""The ``coord`` command line: ``check``, ``sim``, ``plot``.
+"""The ``coord`` command line: ``check``, ``sim``, ``plot``, ``bringup``, ``params``, ``sweep``.
 
-Exit codes: 0 success (``check``: feasible), 1 infeasible (``check``), a run with
-non-optimal steps (``sim``) or a node that died (``bringup``), 2 bad input (a clear message, no
-traceback; output paths are checked before any work), 130 interrupted by Ctrl-C (143 by SIGTERM
-for ``bringup``), 141 a closed output pipe (quietly).
+Exit codes (README: the table): 0 success (``check``: feasible), 1 infeasible (``check``), a
+run with non-optimal steps, a missed goal or a deadlock (``sim``) or a node that died
+(``bringup``), 2 bad input (a clear message, no traceback; output paths are checked before any
+work), 130 stopped by SIGINT and 143 by SIGTERM, a terminal's or sent to this process alone
+(what was done written, marked interrupted: :mod:`coord_ros.stopping`), 141 a closed output
+pipe (quietly).
 """
 import argparse
 import json
 from pathlib import Path
+import signal
 import sys
 
 import numpy as np
 
 from coord_ros import __version__
 from coord_ros.core.errors import CoordError
+from coord_ros.stopping import Stopping
 
 EXIT_OK, EXIT_INFEASIBLE, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -109,25 +113,29 @@ def _parser():
 
 #: main() called by the ``coord`` command itself (not by a test or a script with its argv)
 _FROM_COMMAND_LINE = False
+#: SIGINT/SIGTERM to this process during a command (:mod:`coord_ros.stopping`)
+STOP = Stopping()
 #: a closed pipe (``coord check X | head -1``): end quietly, as a shell tool killed by SIGPIPE
 EXIT_BROKEN_PIPE = 141
 
 
 def main(argv=None):
-    global _FROM_COMMAND_LINE
+    global _FROM_COMMAND_LINE, STOP
     _FROM_COMMAND_LINE = argv is None
     args = _parser().parse_args(argv)
+    STOP = Stopping()
     try:
-        commands = {'check': cmd_check, 'sim': cmd_sim, 'plot': cmd_plot,
-                    'bringup': cmd_bringup, 'params': cmd_params, 'sweep': cmd_sweep}
-        _check_outputs(args)
-        return commands[args.command](args)
+        with STOP:
+            commands = {'check': cmd_check, 'sim': cmd_sim, 'plot': cmd_plot,
+                        'bringup': cmd_bringup, 'params': cmd_params, 'sweep': cmd_sweep}
+            _check_outputs(args)
+            return commands[args.command](args)
     except CoordError as exc:
         print(f'coord: error: {exc}', file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print('coord: interrupted', file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return STOP.code(EXIT_INTERRUPTED)
     except BrokenPipeError:
         # the reader went away: nothing more to say; keep Python from reporting the flush
         import os
@@ -295,7 +303,10 @@ def cmd_sim(args):
     with tqdm(total=n_steps + 1, unit='step', desc=scenario.name,
               disable=True if args.no_progress else None, file=sys.stderr) as bar:
         rec = sim.run(n_steps, progress=lambda k: bar.update(1))
-    summary = write_run(args.out, rec, scenario)
+    with STOP.holding():
+        if STOP.stopped and 'simulator' in rec.reasons:
+            rec.reasons['simulator'] += f' ({signal.Signals(STOP.signum).name})'
+        summary = write_run(args.out, rec, scenario)
     print(f"{scenario.name}: {summary['steps']} steps in {rec.wall_time:.2f} s, "
           f"{summary['feasible_steps']} feasible, max violation {summary['max_violation']:.3g}"
           f' -> {args.out}')
@@ -309,8 +320,8 @@ def cmd_sim(args):
     line = goal_line(summary.get('goals'), summary['deadlocks'])
     if line:
         print(line)
-    if 'simulator' in summary['reasons'] and 'interrupted' in summary['reasons']['simulator']:
-        return EXIT_INTERRUPTED
+    if STOP.stopped or 'interrupted' in summary['reasons'].get('simulator', ''):
+        return STOP.code(EXIT_INTERRUPTED)
     arrived = not run_failed_to_arrive(summary.get('goals'), summary['deadlocks'])
     return EXIT_OK if summary['feasible_steps'] == summary['steps'] and arrived \
         else EXIT_INFEASIBLE
@@ -366,28 +377,17 @@ def cmd_sweep(args):
     ranges = [parse_range(v) for v in args.vary]
     if args.samples < 1 or args.jobs < 1:
         raise CoordError('--samples and --jobs must be at least 1')
-    import signal
-    stopped = []
-
-    def on_term(signum, frame):         # SIGTERM to this process: stop as Ctrl-C does
-        stopped.append(signum)
-        raise KeyboardInterrupt
-    previous = signal.signal(signal.SIGTERM, on_term)
-    try:
-        with tqdm(total=args.samples, unit='sample', desc=scenario.name, file=sys.stderr,
-                  disable=True if args.no_progress else None) as bar:
-            rows = sweep(scenario.raw, ranges, args.samples, args.jobs, args.seed,
-                         args.duration, args.dask, progress=lambda: bar.update(1))
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-    summary = write_sweep(args.out, ranges, rows, scenario.raw)
+    with tqdm(total=args.samples, unit='sample', desc=scenario.name, file=sys.stderr,
+              disable=True if args.no_progress else None) as bar:
+        rows = sweep(scenario.raw, ranges, args.samples, args.jobs, args.seed,
+                     args.duration, args.dask, progress=lambda: bar.update(1))
+    with STOP.holding():
+        summary = write_sweep(args.out, ranges, rows, scenario.raw)
     print(f"{scenario.name}: {summary['viable']} of {summary['samples']} samples viable "
           f"({summary['start_ok']} started inside the constraints) -> {args.out}"
           + (f' (interrupted after {len(rows)} of {args.samples} samples)'
              if rows.interrupted else ''))
-    if not rows.interrupted:
-        return EXIT_OK
-    return 128 + int(signal.SIGTERM) if stopped else EXIT_INTERRUPTED
+    return STOP.code(EXIT_INTERRUPTED) if rows.interrupted else STOP.code(EXIT_OK)
 
 
 def cmd_params(args):

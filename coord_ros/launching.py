@@ -12,9 +12,6 @@ ARGUMENTS = (
     ('duration', '', "run length [s]; empty: the scenario's; 0: until Ctrl-C"),
 )
 
-EXECUTABLE = {'vehicle': 'vehicle_node', 'follower': 'follower_node',
-              'coordinator': 'coordinator_node', 'monitor': 'monitor_node'}
-
 
 def truthy(text):
     value = str(text).strip().lower()
@@ -31,17 +28,22 @@ def launch_actions(config):
     from launch.events import Shutdown
     from launch_ros.actions import Node
 
-    from coord_ros.bringup import check_supported, node_specs
+    from coord_ros.bringup import check_supported, EXECUTABLES, node_specs
     from coord_ros.paths import load
+    from coord_ros.stopping import SIGNAL_EXIT_ENV
+    # launch ends a run with a SIGINT to each process and calls any exit code but 0 "process
+    # has died": our processes exit 0 when launch stops them
+    quiet = {SIGNAL_EXIT_ENV: 'zero'}
     scenario = load(config['scenario'])
     check_supported(scenario)
     lockstep = truthy(config['lockstep'])
     rate = float(config['rate_hz'] or 0.0) or None
     actions = []
     for spec in node_specs(scenario, config['scenario'], lockstep, rate):
-        actions.append(Node(package='coord_ros', executable=EXECUTABLE[spec.kind],
+        actions.append(Node(package='coord_ros', executable=EXECUTABLES[spec.kind],
                             namespace=spec.namespace, name=spec.name,
-                            parameters=[spec.parameters], output='screen'))
+                            parameters=[spec.parameters], output='screen',
+                            additional_env=quiet))
     args = [config['scenario']] + (['--lockstep'] if lockstep else [])
     if config['record']:
         args += ['--record', config['record']]
@@ -50,7 +52,7 @@ def launch_actions(config):
     if rate:
         args += ['--rate', str(rate)]
     manager = Node(package='coord_ros', executable='bringup_manager',
-                   arguments=args, output='screen')
+                   arguments=args, output='screen', additional_env=quiet)
     actions.append(manager)
     actions.append(RegisterEventHandler(OnProcessExit(
         target_action=manager, on_exit=[EmitEvent(event=Shutdown(reason='run over'))])))

@@ -129,6 +129,9 @@ def sweep(raw, ranges, samples, jobs=1, seed=0, duration=None, dask_address=None
         from dask.distributed import as_completed, Client
         try:
             client = Client(dask_address, timeout=DASK_CONNECT_TIMEOUT)
+        except ValueError as exc:          # e.g. another process's inproc:// address
+            raise CoordError(f'--dask {dask_address}: not an address this process can reach '
+                             f'({exc}); give the scheduler as tcp://HOST:PORT') from None
         except (OSError, TimeoutError) as exc:
             raise CoordError(f'--dask {dask_address}: no Dask scheduler answered within '
                              f'{DASK_CONNECT_TIMEOUT:g} s ({type(exc).__name__}); start one '

@@ -145,30 +145,6 @@ def test_python_dash_m_entry_point():
     assert json.loads(proc.stdout)['feasible'] is True
 
 
-def test_sim_interrupted_by_sigint_keeps_what_it_simulated(tmp_path):
-    import signal
-    import time
-    out_dir = tmp_path / 'run'
-    proc = subprocess.Popen(
-        [sys.executable, '-m', 'coord_ros', 'sim',
-         str(SCEN / 'three_unicycles_leader_follower.yaml'),
-         '--out', str(out_dir), '--duration', '2000', '--no-progress'],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    try:
-        time.sleep(3.0)
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 130, err
-    summary = json.loads((out_dir / 'summary.json').read_text())
-    assert 0 < summary['steps'] < 200001
-    assert 'interrupted' in summary['reasons']['simulator']
-    rows = (out_dir / 'timeseries.csv').read_text().splitlines()
-    assert len(rows) == summary['steps'] + 1
-
-
 def test_a_degraded_run_prints_the_residual_beside_the_status(capsys, tmp_path):
     """Summaries a user can trust (issue 10, part 6): a unicycle formation without a heading
     equality starting misaligned is degraded; the summary says how large the residual was."""

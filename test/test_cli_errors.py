@@ -83,6 +83,12 @@ def test_an_unreachable_dask_scheduler_is_reported_within_seconds(tmp_path):
     assert code == 2 and 'Traceback' not in err, err
     assert 'scheduler' in err and '127.0.0.1:1' in err, err
     assert took < 20, took
+    # another process's in-process cluster address (LocalCluster(processes=False)): refused
+    code, _, err, _ = coord('sweep', THREE, '--samples', '2', '--vary', 'leader.x=0:1',
+                            '--out', tmp_path / 's2', '--dask', 'inproc://192.0.2.2/1/1',
+                            '--no-progress')
+    assert code == 2 and 'Traceback' not in err, err
+    assert 'tcp://HOST:PORT' in err, err
 
 
 def test_a_closed_pipe_ends_quietly():

@@ -4,6 +4,7 @@ rosbag2 bag (also after SIGINT), read back with ``rosbags``, drawn by ``coord pl
 Every test uses its own ROS_DOMAIN_ID with localhost-only discovery and checks that every
 process it started is gone at the end.
 """
+import json
 import os
 import signal
 import threading
@@ -94,6 +95,10 @@ def test_bag_is_complete_after_a_signal_and_no_process_is_left(tmp_path, sig):
     reader.join(timeout=10)
     code, out = proc.returncode, ''.join(lines)
     assert code == 128 + int(sig), out
+    assert 'Traceback' not in out, out
+    summary = json.loads((bag / 'summary.json').read_text())       # marked interrupted
+    assert summary['interrupted'] == sig.name and summary['exit_code'] == code
+    assert summary['steps'] > 50
     assert wait_no_processes(domain) == []
     counts = bag_counts(bag)
     # about 3 s at 100 Hz; measured beside two busy processes: SPREAD_SIGNAL

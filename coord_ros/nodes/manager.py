@@ -6,8 +6,10 @@ node through configure and activate once the graph is matched
 (:func:`coord_ros.bringup.activate_graph`), publishes ``/clock`` in lock-step, records the bag,
 and prints the same summary; it exits when the run is over (the launch file then shuts every
 node down) with ``coord bringup``'s exit codes: 0 done, 1 a problem (relaxed steps, a row
-past tolerance), 2 bad arguments; stopped by Ctrl-C (how a ``--duration 0`` run ends) it
-exits 0 like the nodes, so that launch reports a clean end.
+past tolerance), 2 bad arguments, 130 or 143 stopped by SIGINT or SIGTERM (the bag closed and
+the summary printed first); under the launch file (``COORD_ROS_SIGNAL_EXIT=zero``), stopped by
+Ctrl-C (how a ``--duration 0`` run ends) it exits 0 like the nodes, so that launch reports a
+clean end.
 """
 import argparse
 import signal
@@ -34,6 +36,7 @@ def main(argv=None):
     from coord_ros.core.errors import CoordError
     from coord_ros.nodes.supervisor import Supervisor
     from coord_ros.paths import load
+    from coord_ros.stopping import exit_code
 
     hard_exit = argv is None
     argv = remove_ros_args(sys.argv if argv is None else argv)[1:]
@@ -53,7 +56,9 @@ def main(argv=None):
         stop['signal'] = signum
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, on_signal)
-    rclpy.init()
+    # our handler alone: rclpy's would shut the context down under the supervisor, which
+    # still talks to the nodes (activation, the summary) after a signal
+    rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     executor = bringup._make_executor('lean')
     supervisor = Supervisor(scenario, args.lockstep, args.record or None, duration)
     executor.add_node(supervisor)
@@ -73,8 +78,9 @@ def main(argv=None):
     bringup.finish(scenario, result, args.lockstep, stop['signal'])
     for line in bringup.summary_lines(scenario, result):
         print(line, flush=True)
-    # stopped by a signal without a problem: a clean end for launch
-    code = 0 if stop['signal'] and not result.problems else result.exit_code
+    # stopped by a signal without a problem: 128 + signal (0 under the launch file)
+    code = exit_code(stop['signal']) if stop['signal'] and not result.problems \
+        else result.exit_code
     if hard_exit:
         bringup.leave(code)
     supervisor.destroy_node()

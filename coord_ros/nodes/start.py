@@ -1,0 +1,53 @@
+"""The first code of every node executable and of ``bringup_manager``: from the first instant
+a SIGINT or SIGTERM ends the process quietly with 130 or 143 (:func:`coord_ros.stopping.
+quiet_start`; importing rclpy and numpy takes about a second, and a Ctrl-C there gave a
+``KeyboardInterrupt`` traceback), then the node's own ``main`` takes over.
+
+``python -m coord_ros.nodes.start vehicle_node --ros-args ...`` is how ``coord bringup`` starts
+a node process; the console scripts (``ros2 run coord_ros vehicle_node``) call the functions
+below.
+"""
+import importlib
+import sys
+
+from coord_ros.stopping import quiet_start
+
+#: executable name -> the module whose ``main`` it runs
+MODULES = {'vehicle_node': 'coord_ros.nodes.vehicle_node',
+           'follower_node': 'coord_ros.nodes.follower_node',
+           'monitor_node': 'coord_ros.nodes.monitor_node',
+           'coordinator_node': 'coord_ros.nodes.coordinator_node',
+           'bringup_manager': 'coord_ros.nodes.manager'}
+
+
+def run(name):
+    quiet_start()
+    return importlib.import_module(MODULES[name]).main()
+
+
+def vehicle_node():
+    return run('vehicle_node')
+
+
+def follower_node():
+    return run('follower_node')
+
+
+def monitor_node():
+    return run('monitor_node')
+
+
+def coordinator_node():
+    return run('coordinator_node')
+
+
+def bringup_manager():
+    return run('bringup_manager')
+
+
+if __name__ == '__main__':
+    if len(sys.argv) < 2 or sys.argv[1] not in MODULES:
+        print(f'usage: python -m coord_ros.nodes.start {{{",".join(MODULES)}}} [--ros-args ...]',
+              file=sys.stderr)
+        sys.exit(2)
+    sys.exit(run(sys.argv.pop(1)))

@@ -1,0 +1,93 @@
+"""Stopping on a signal: SIGINT or SIGTERM sent to a long-running command's own process (as
+``timeout``, systemd, a job scheduler or ``kill -INT PID`` send it) is handled the way a
+terminal's Ctrl-C is: the work stops, what was done is written, marked interrupted, and the
+process exits ``128 + signal`` (130 for SIGINT, 143 for SIGTERM), without a traceback.
+
+:class:`Stopping` turns the first signal into :class:`KeyboardInterrupt` (which the simulator
+and the sweep already treat as "stop here and keep what finished") and remembers which signal
+it was; while :meth:`Stopping.holding` is active (the results being written) a signal is only
+noted, so that a second Ctrl-C cannot cut a file short.
+"""
+from contextlib import contextmanager
+import os
+import signal
+import sys
+import threading
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+#: ``COORD_ROS_SIGNAL_EXIT=zero`` (our launch file sets it for every process it starts): a
+#: process stopped by a signal exits 0, since ``ros2 launch`` ends a run by sending SIGINT to
+#: each process and reports any code but 0 as "process has died"
+SIGNAL_EXIT_ENV = 'COORD_ROS_SIGNAL_EXIT'
+
+
+def exit_code(signum):
+    """The exit code for a process stopped by ``signum``: 128 + its number, as the shell
+    reports it (0 under ``COORD_ROS_SIGNAL_EXIT=zero``)."""
+    if os.environ.get(SIGNAL_EXIT_ENV, '').strip().lower() == 'zero':
+        return 0
+    return 128 + int(signum)
+
+
+def _quit(signum, frame):
+    raise SystemExit(exit_code(signum))
+
+
+def quiet_start():
+    """Until a command installs its own handling (:class:`Stopping`, rclpy's), SIGINT and
+    SIGTERM end the process at once, quietly (``SystemExit``, no traceback), with
+    :func:`exit_code`: for a signal that comes while the imports run."""
+    if threading.current_thread() is threading.main_thread():
+        for s in SIGNALS:
+            signal.signal(s, _quit)
+
+
+class Stopping:
+    """Install with ``with Stopping() as stop:``; ``stop.signum`` is the first signal that came
+    (None if none), ``stop.code(default)`` the exit code to end with."""
+
+    def __init__(self, label='coord'):
+        self.label = label
+        self.signum = None
+        self._held = 0
+        self._previous = {}
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():   # else: signals can't be
+            self._previous = {s: signal.signal(s, self._on_signal) for s in SIGNALS}
+        return self
+
+    def __exit__(self, *exc):
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+        return False
+
+    def _on_signal(self, signum, frame):
+        first = self.signum is None
+        if first:
+            self.signum = signum
+        if self._held:
+            return
+        if first:
+            raise KeyboardInterrupt
+        print(f'{self.label}: already stopping (writing what was done)', file=sys.stderr,
+              flush=True)
+
+    @contextmanager
+    def holding(self):
+        """Signals in this block are noted, not raised: for writing results whole."""
+        self._held += 1
+        try:
+            yield self
+        finally:
+            self._held -= 1
+
+    @property
+    def stopped(self):
+        return self.signum is not None
+
+    def code(self, default):
+        """``128 + signal`` once a signal came, else ``default``."""
+        return default if self.signum is None else exit_code(self.signum)

@@ -1,0 +1,184 @@
+"""Signals sent to the one process (issue 16), as ``timeout``, systemd, a job scheduler or
+``kill -INT PID`` send them (a terminal's Ctrl-C goes to the whole group): every long-running
+command stops promptly, writes what was done, marked interrupted, and exits 130 (SIGINT) or
+143 (SIGTERM), without a traceback and without leaving a process behind.
+
+The signal goes after the process has used enough CPU to be at work (``wait_cpu``), not after
+a fixed wait, so that a busy machine does not move it into the imports.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from processes import cpu_seconds, group_left, wait_cpu
+from ros_helpers import private_domain, ros_env, SCEN
+
+THREE = SCEN / 'three_unicycles_leader_follower.yaml'
+SIGNALS = pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM],
+                                  ids=['SIGINT', 'SIGTERM'])
+
+
+def start(*args, env=None):
+    return subprocess.Popen([sys.executable, *map(str, args)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            env=env)
+
+
+def ended(proc):
+    """For an assertion's message: end ``proc`` (and its group) now and return its output."""
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGKILL)
+    return proc.communicate()
+
+
+def stopped(proc, sig, timeout=60):
+    """Send ``sig`` to the one process, wait for it; ``(exit code, stdout, stderr)``."""
+    proc.send_signal(sig)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+    assert not group_left(proc.pid), 'a process of the command was left behind'
+    return proc.returncode, out, err
+
+
+@SIGNALS
+def test_sim_writes_the_partial_run(tmp_path, sig):
+    out_dir = tmp_path / 'run'
+    proc = start('-m', 'coord_ros', 'sim', THREE, '--out', out_dir, '--duration', 2000,
+                 '--no-progress')
+    assert wait_cpu(proc, 3.0), ended(proc)        # imports take ~1.3 s of CPU
+    code, out, err = stopped(proc, sig)
+    assert code == 128 + sig, err
+    assert 'Traceback' not in out + err, err
+    summary = json.loads((out_dir / 'summary.json').read_text())
+    assert 0 < summary['steps'] < 200001
+    reason = summary['reasons']['simulator']
+    assert 'interrupted after' in reason and sig.name in reason, reason
+    rows = (out_dir / 'timeseries.csv').read_text().splitlines()
+    assert len(rows) == summary['steps'] + 1
+    assert 'interrupted after' in out
+
+
+@SIGNALS
+@pytest.mark.parametrize('command', ['coord', 'vehicle_node'])
+def test_a_signal_during_the_imports_ends_quietly(sig, command, tmp_path):
+    """Before a command's own handling is in place (rclpy and numpy take about a second to
+    import), a signal still ends it quietly with 130 or 143."""
+    domain = private_domain(60)
+    args = (['-m', 'coord_ros', 'sim', THREE, '--out', tmp_path / 'r', '--duration', 2000,
+             '--no-progress'] if command == 'coord'
+            else ['-m', 'coord_ros.nodes.start', 'vehicle_node'])
+    proc = start(*args, env=ros_env(domain))
+    assert wait_cpu(proc, 0.15)
+    code, out, err = stopped(proc, sig)
+    assert code == 128 + sig, (code, err)
+    assert 'Traceback' not in out + err, err
+
+
+def _probe(domain):
+    rclpy = pytest.importorskip('rclpy')
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.pop('ROS_LOCALHOST_ONLY', None)
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    return rclpy, context, rclpy.create_node('probe', context=context)
+
+
+def _wait_publisher(node, topic, proc, timeout=120.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        if node.count_publishers(topic) >= 1:
+            return True
+        time.sleep(0.1)
+    return False
+
+
+@SIGNALS
+@pytest.mark.parametrize('executable', ['vehicle_node', 'follower_node'])
+@pytest.mark.parametrize('launched', [False, True], ids=['alone', 'under-launch'])
+def test_a_running_node_exits_with_the_signal_code(sig, executable, launched):
+    """A node executable spinning (its publisher seen on the graph) ends on SIGINT or SIGTERM
+    with 130 or 143; under the launch file (``COORD_ROS_SIGNAL_EXIT=zero``) with 0, which
+    ros2 launch reports as a clean end."""
+    domain = private_domain(61 + int(launched))
+    rclpy, context, probe = _probe(domain)
+    env = ros_env(domain)
+    if launched:
+        env['COORD_ROS_SIGNAL_EXIT'] = 'zero'
+    ns, params = '/follower1', ['-p', f'scenario_file:={THREE}']
+    if executable == 'vehicle_node':
+        params = ['-p', 'initial_state:=[-1.5, 0.5, -0.3]']
+    topic = f'{ns}/state' if executable == 'vehicle_node' else f'{ns}/cmd_vel'
+    proc = start('-m', 'coord_ros.nodes.start', executable, '--ros-args', '-r',
+                 f'__ns:={ns}', *params, env=env)
+    try:
+        assert _wait_publisher(probe, topic, proc), ended(proc)
+        code, out, err = stopped(proc, sig)
+    finally:
+        probe.destroy_node()
+        rclpy.shutdown(context=context)
+    assert code == (0 if launched else 128 + sig), (code, err)
+    assert 'Traceback' not in out + err, err
+
+
+@SIGNALS
+def test_bringup_manager_stops_with_the_signal_code_and_its_summary(sig):
+    """The launch file's manager, waiting for its nodes (none started here), stops on the
+    signal, prints its summary and exits 130 or 143."""
+    domain = private_domain(63)
+    proc = start('-m', 'coord_ros.nodes.start', 'bringup_manager', THREE, env=ros_env(domain))
+    deadline = time.monotonic() + 120
+    first = ''
+    while time.monotonic() < deadline and 'bringup_manager:' not in first:
+        first = proc.stdout.readline()
+        assert first or proc.poll() is None, ended(proc)
+    code, out, err = stopped(proc, sig)
+    assert code == 128 + sig, (code, out, err)
+    assert 'Traceback' not in out + err, err
+    assert 'three_unicycles_leader_follower: 0 steps in' in out, out
+
+
+def test_sweep_on_dask_stops_cancels_and_writes_what_finished(tmp_path):
+    """``coord sweep --dask``: SIGTERM to the sweep's process stops the sweep, cancels the
+    futures on the cluster, writes the finished samples marked interrupted, exit 143; a SIGINT
+    does the same with 130."""
+    pytest.importorskip('dask.distributed')
+    cluster = start('-c', 'import time\n'
+                    'from dask.distributed import LocalCluster\n'
+                    'c = LocalCluster(n_workers=1, threads_per_worker=1, processes=False,'
+                    ' protocol="tcp://", dashboard_address=None)\n'
+                    'print(c.scheduler_address, flush=True)\n'
+                    'time.sleep(600)\n')
+    try:
+        address = cluster.stdout.readline().strip()
+        assert address.startswith('tcp://'), address
+        from dask.distributed import Client
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            out_dir = tmp_path / sig.name
+            busy = cpu_seconds(cluster.pid)
+            proc = start('-m', 'coord_ros', 'sweep', THREE, '--samples', 2000, '--duration',
+                         2, '--vary', 'follower1.x=-2:-1', '--out', out_dir, '--dask',
+                         address, '--no-progress')
+            assert wait_cpu(cluster, busy + 4.0), ended(proc)   # samples under way
+            code, out, err = stopped(proc, sig)
+            assert code == 128 + sig, err
+            assert 'Traceback' not in out + err, err
+            summary = json.loads((out_dir / 'sweep.json').read_text())
+            assert summary['interrupted'] is True
+            assert 0 < summary['samples'] < 2000
+            with Client(address, timeout=10) as client:        # nothing left running there
+                deadline = time.monotonic() + 20
+                while time.monotonic() < deadline and any(client.processing().values()):
+                    time.sleep(0.2)
+                assert not any(client.processing().values())
+    finally:
+        ended(cluster)
