@@ -84,7 +84,8 @@ def test_silent_leader_is_noticed_reported_and_recovered_from(graph):
     levels = [(t, s.level) for t, s in diags if s.name == 'coord_ros/follower1/follower']
     stale = [t for t, lv in levels if lv == DiagnosticStatus.STALE and t > silent_from]
     assert stale, levels[-5:]
-    # within the timeout and a period; measured beside two busy processes: SPREAD_STALE
+    # within the timeout and a period; measured beside two busy processes: 0.094-0.105 s
+    # (5 runs, 2026-12-16)
     assert within('stale after silence [s]', stale[0] - silent_from, high=0.1 + 0.1)
     silent_cmds = [(v, w) for t, v, w in cmds if stale[0] < t < back_at]
     assert silent_cmds and all(v == 0.0 and w == 0.0 for v, w in silent_cmds)
@@ -149,7 +150,8 @@ def test_injected_drops_and_delays_reach_the_follower():
             executor.spin_once(timeout_sec=0.01)
             if first_release is None and follower.lead is not None:
                 first_release = time.monotonic()
-        # about half of 40; measured beside two busy processes: SPREAD_DROPPED
+        # about half of 40; measured beside two busy processes: 26 dropped (seeded) and the
+        # first release after 0.210-0.211 s (5 runs)
         assert within('dropped of 40', follower.dropped, 5, 35)
         assert first_release is not None
         assert within('first release after [s]', first_release - sent_at, low=0.2)
@@ -184,7 +186,7 @@ def test_a_restarted_vehicle_is_picked_up_without_restarting_the_follower(graph)
     try:
         spin(graph, 1.5, publish_leader)
         assert follower.own is not None
-        # following the new vehicle; measured beside two busy processes: SPREAD_NEW
+        # following the new vehicle; measured beside two busy processes: 0-0.0007 m (5 runs)
         assert within('own x - new x [m]', abs(follower.own[0][0] - new.p[0]), high=0.2)
         assert follower.status == 'optimal'
     finally:
@@ -322,7 +324,8 @@ def test_a_silent_root_stops_its_follower_and_the_next_one_reacts_in_turn(tmp_pa
         executor.add_node(new)
         restarted = time.monotonic()
         run(1.0, True)
-        # measured beside two busy processes: SPREAD_MONITOR
+        # measured beside two busy processes: 24-25 values and 0-0.001 m
+        # (5 runs)
         assert within('values after restart', sum(t > restarted + 0.5 for t in values), low=11)
         assert within('monitor x - new x [m]', abs(monitor.latest['f2'][0][0] - new.p[0]),
                       high=0.3)

@@ -18,7 +18,7 @@ from ros_helpers import (  # noqa: E402
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 #: Free-running tolerance on inequality rows [row units]; measured beside two busy processes:
-#: SPREAD_FREE (README: about 0.01 on a quiet machine).
+#: -0.0020 to -0.0019, 5 runs, 2026-12-16; (README: about 0.01 on a quiet machine).
 FREE_RUNNING_TOL = 0.05
 
 
@@ -128,7 +128,7 @@ def test_free_running_keeps_every_constraint_measured_from_the_monitor(live):
     sub = live['node'].create_subscription(JointState, '/coord/constraints', got.append, 100)
     spin_for(live, 6.0)
     live['node'].destroy_subscription(sub)
-    # ~50 Hz; measured beside two busy processes: SPREAD_COUNT
+    # ~50 Hz; measured beside two busy processes: 601 (5 runs)
     assert within('constraint messages in 6 s', len(got), low=101)
     names = list(got[-1].name)
     values = np.array([m.position for m in got if list(m.name) == names])

@@ -51,7 +51,7 @@ def test_lockstep_run_equals_the_offline_simulation_and_records_every_topic(tmp_
         assert counts[f'/{v}/odom'] >= scenario.n_steps + 1
     for v in ('follower1', 'follower2'):
         assert counts[f'/{v}/cmd_vel'] >= scenario.n_steps + 1
-    # measured beside two busy processes: SPREAD_MONITOR
+    # measured beside two busy processes: 1.0 (5 runs, 2026-12-16)
     assert within('monitor messages per step', counts['/coord/constraints'] / scenario.n_steps,
                   low=0.9)
     assert counts['/diagnostics'] >= 2
@@ -101,7 +101,7 @@ def test_bag_is_complete_after_a_signal_and_no_process_is_left(tmp_path, sig):
     assert summary['steps'] > 50
     assert wait_no_processes(domain) == []
     counts = bag_counts(bag)
-    # about 3 s at 100 Hz; measured beside two busy processes: SPREAD_SIGNAL
+    # about 3 s at 100 Hz; measured beside two busy processes: 699-1013 (5 runs each)
     assert within(f'leader states in 3 s, {sig.name}', counts['/leader/state'], low=51)
     assert within(f'commands in 3 s, {sig.name}', counts['/follower1/cmd_vel'], low=51)
 
@@ -250,7 +250,7 @@ def test_follower_status_counts_add_up_to_the_steps_of_the_run(mode):
     steps = int(re.search(r': (\d+) steps in', out).group(1))
     if mode:
         assert steps == 201
-    else:                 # 2 s at 100 Hz; measured beside two busy processes: SPREAD_STEPS
+    else:                 # 2 s at 100 Hz; measured beside two busy processes: 200-201 (5 runs)
         assert within('free-running steps in 2 s', steps, low=150)
     lines = [ln for ln in out.splitlines() if re.match(r'\s+follower\d: ', ln)]
     assert len(lines) == 2, out
