@@ -47,11 +47,14 @@ def read_states(path, task):
 
 def read_bag(path, scenario_file=None):
     """A :class:`~coord_ros.timeseries.Run` built from a bag (and its scenario)."""
+    from coord_ros.paths import find_scenario, scenario_hint
     path = Path(path)
-    source = Path(scenario_file) if scenario_file else path / SCENARIO
+    source = find_scenario(scenario_file) if scenario_file else path / SCENARIO
+    if scenario_file and not source.is_file():
+        raise CoordError(f'--scenario {scenario_file}: no such file{scenario_hint(scenario_file)}')
     if not source.is_file():
         raise CoordError(f'{path}: no {SCENARIO} in the bag folder; give the scenario with '
-                         '--scenario FILE')
+                         '--scenario FILE_OR_NAME')
     raw = read_yaml(source.read_text())
     scenario = parse_scenario(raw, source)
     task = scenario.task

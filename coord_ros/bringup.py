@@ -558,6 +558,22 @@ def summary_document(scenario, result):
                   'problems': list(result.problems)})
 
 
+def write_summary(scenario, result, record=None, summary=None):
+    """After a run: the bag folder ``record`` (if any) gets the scenario (``scenario.yaml``,
+    what ``coord plot BAG`` reads) and, unless ``summary`` names another file, the JSON
+    summary (``summary.json``, :func:`summary_document`). Returns the summary's path or None."""
+    import json
+    from coord_ros.timeseries import SCENARIO, SUMMARY
+    if record:
+        Path(record).mkdir(parents=True, exist_ok=True)
+        (Path(record) / SCENARIO).write_text(yaml.safe_dump(scenario.raw, sort_keys=False))
+        summary = summary or Path(record) / SUMMARY
+    if summary:
+        Path(summary).write_text(json.dumps(summary_document(scenario, result), indent=2)
+                                 + '\n')
+    return summary
+
+
 def summary_lines(scenario, result):
     """The human summary printed at the end of a run."""
     head = f'{scenario.name}: {result.steps} steps in {result.wall_time:.2f} s'

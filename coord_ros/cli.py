@@ -106,8 +106,9 @@ def _parser():
     p = sub.add_parser('plot', help='draw the figures of a run directory or a rosbag2 bag')
     p.add_argument('run', help='run directory written by coord sim, or a bag folder')
     p.add_argument('--out', required=True, help='directory for the PNG figures')
-    p.add_argument('--scenario', default=None, help='scenario of a bag recorded by ros2 bag '
-                   'record (bags of coord bringup --record carry theirs)')
+    p.add_argument('--scenario', default=None, help='scenario (a file or a shipped name) of a '
+                   'bag recorded by ros2 bag record (bags of coord bringup --record and the '
+                   "launch file's record:= carry theirs)")
     return parser
 
 
@@ -331,8 +332,8 @@ def cmd_sim(args):
 def cmd_bringup(args):
     from coord_ros.paths import load
     scenario = load(args.scenario)
-    from coord_ros.bringup import (check_supported, leave, require_ros, run, summary_document,
-                                   summary_lines)
+    from coord_ros.bringup import (check_supported, leave, require_ros, run, summary_lines,
+                                   write_summary)
     check_supported(scenario)
     require_ros()
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
@@ -347,17 +348,8 @@ def cmd_bringup(args):
     def report(result):
         for line in summary_lines(scenario, result):
             print(line)
-        summary = args.summary
-        if args.record:
-            from coord_ros.timeseries import SCENARIO, SUMMARY
-            import yaml
-            (Path(args.record) / SCENARIO).write_text(yaml.safe_dump(scenario.raw,
-                                                                     sort_keys=False))
-            summary = summary or Path(args.record) / SUMMARY
+        summary = write_summary(scenario, result, args.record, args.summary)
         if summary:
-            import json
-            Path(summary).write_text(json.dumps(summary_document(scenario, result), indent=2)
-                                     + '\n')
             print(f'  summary of every row: {summary}')
         if _FROM_COMMAND_LINE:
             leave(result.exit_code)

@@ -21,6 +21,31 @@ def truthy(text):
     return value in ('true', '1', 'yes')
 
 
+def _number(config, name, what):
+    text = str(config.get(name, '')).strip()
+    try:
+        value = float(text)
+    except ValueError:
+        value = float('nan')
+    if not value >= 0.0 or value == float('inf'):
+        from coord_ros.core.errors import CoordError
+        raise CoordError(f'{name}:={text}: expected {what}')
+    return value
+
+
+def check_arguments(config):
+    """The launch arguments checked before any node starts: one clear line (launch prints it
+    as ``Caught exception in launch``, exit 1) instead of nodes started and then stopped
+    while still importing. Returns ``(lockstep, rate or None, duration or None)``."""
+    lockstep = truthy(config['lockstep'])
+    rate = _number(config, 'rate_hz', 'a rate >= 0 [Hz] (0: 1/dt)') or None
+    duration = None
+    if str(config['duration']).strip() != '':
+        duration = _number(config, 'duration', 'seconds >= 0 (0: until Ctrl-C; empty: the '
+                           "scenario's)")
+    return lockstep, rate, duration
+
+
 def launch_actions(config):
     """The launch actions for the argument values ``config`` (strings, as launch gives them)."""
     from launch.actions import EmitEvent, RegisterEventHandler
@@ -34,10 +59,9 @@ def launch_actions(config):
     # launch ends a run with a SIGINT to each process and calls any exit code but 0 "process
     # has died": our processes exit 0 when launch stops them
     quiet = {SIGNAL_EXIT_ENV: 'zero'}
+    lockstep, rate, duration = check_arguments(config)
     scenario = load(config['scenario'])
     check_supported(scenario)
-    lockstep = truthy(config['lockstep'])
-    rate = float(config['rate_hz'] or 0.0) or None
     actions = []
     for spec in node_specs(scenario, config['scenario'], lockstep, rate):
         actions.append(Node(package='coord_ros', executable=EXECUTABLES[spec.kind],
@@ -47,8 +71,8 @@ def launch_actions(config):
     args = [config['scenario']] + (['--lockstep'] if lockstep else [])
     if config['record']:
         args += ['--record', config['record']]
-    if config['duration'] != '':
-        args += ['--duration', config['duration']]
+    if duration is not None:
+        args += ['--duration', str(duration)]
     if rate:
         args += ['--rate', str(rate)]
     manager = Node(package='coord_ros', executable='bringup_manager',

@@ -182,3 +182,18 @@ def test_a_relaxed_step_names_the_input_limits_it_sits_on(tmp_path):
     code, out, err, _ = coord('sim', path, '--out', tmp_path / 'run', '--no-progress')
     assert code == 1, err
     assert 'least violation on band.upper; at the input limits fol.vx <= 0.5' in out, out
+
+
+def test_bad_launch_arguments_are_refused_before_any_node_starts():
+    """Issue 17: ``ros2 launch coord_ros bringup.launch.py duration:=abc`` is one clear line
+    from the launch file's argument check, before any node is started."""
+    from coord_ros.core.errors import CoordError
+    from coord_ros.launching import ARGUMENTS, check_arguments
+    base = {name: default for name, default, _ in ARGUMENTS}
+    for name, value in (('duration', 'abc'), ('duration', '-1'), ('duration', 'inf'),
+                        ('rate_hz', 'fast'), ('rate_hz', 'nan'), ('lockstep', 'maybe')):
+        with pytest.raises(CoordError, match=f'^{name}:={value}: expected'):
+            check_arguments({**base, name: value})
+    assert check_arguments(base) == (False, None, None)
+    assert check_arguments({**base, 'duration': '0', 'rate_hz': '50', 'lockstep': 'true'}) \
+        == (True, 50.0, 0.0)

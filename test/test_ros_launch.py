@@ -62,7 +62,11 @@ def test_a_lockstep_launch_equals_coord_sim_from_any_directory(installed, tmp_pa
     assert wait_no_processes(domain) == []
     assert 'graph up and active' in out and 'Traceback' not in out, out
     assert 'problem:' not in out and 'has died' not in out, out
+    # the bag carries its scenario and summary, as coord bringup's does (issue 17)
+    import json
     scenario = load_scenario(SCEN / 'two_unicycles.yaml')
+    assert load_scenario(bag / 'scenario.yaml').raw == scenario.raw
+    assert json.loads((bag / 'summary.json').read_text())['exit_code'] == 0
     rec = simulate(scenario, duration=1.5)
     for vid, msgs in read_states(bag, scenario.task).items():
         sl = scenario.task.state_slices[vid]

@@ -116,6 +116,12 @@ def test_plot_draws_a_recorded_bag(tmp_path):
     assert wait_no_processes(domain) == []
     assert main(['plot', str(bag), '--out', str(tmp_path / 'fig')]) == 0
     assert (tmp_path / 'fig' / 'trajectories.png').stat().st_size > 5000
+    # a bag without its scenario (as ros2 bag record writes it): the scenario by its name
+    (bag / 'scenario.yaml').unlink()
+    assert main(['plot', str(bag), '--out', str(tmp_path / 'fig2')]) == 2
+    assert main(['plot', str(bag), '--out', str(tmp_path / 'fig2'), '--scenario',
+                 THREE.stem]) == 0
+    assert (tmp_path / 'fig2' / 'trajectories.png').stat().st_size > 5000
 
 
 def test_a_dying_node_stops_the_run_with_its_exit_code():

@@ -78,6 +78,9 @@ def main(argv=None):
     bringup.finish(scenario, result, args.lockstep, stop['signal'])
     for line in bringup.summary_lines(scenario, result):
         print(line, flush=True)
+    summary = bringup.write_summary(scenario, result, args.record or None)
+    if summary:
+        print(f'  summary of every row: {summary}', flush=True)
     # stopped by a signal without a problem: 128 + signal (0 under the launch file)
     code = exit_code(stop['signal']) if stop['signal'] and not result.problems \
         else result.exit_code
