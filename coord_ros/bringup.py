@@ -307,11 +307,14 @@ def supervise(supervisor, specs, lockstep, result, stop, check, log, startup_tim
     t0 = time.monotonic()
     if not result.problems and stop['signal'] is None:
         supervisor.start()
+        supervisor.watch(specs)
         log(f'graph up and active after {t0 - start:.1f} s; running')
     while not result.problems and stop['signal'] is None and not supervisor.done():
         time.sleep(0.005)
         supervisor.tick()
         check()
+        if not result.problems:          # a node gone, whoever started it (ros2 launch too)
+            result.problems.extend(supervisor.gone())
     # lock-step: timed from the moment every node answered tick 0 (until then discovery
     # is still matching readers and tick 0 is re-sent; that time is reported apart)
     if lockstep and supervisor.first_done is not None:

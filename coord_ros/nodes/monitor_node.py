@@ -196,6 +196,10 @@ class MonitorNode(ManagedNode):
             self.last_diag = now
             level = (DiagnosticStatus.WARN if np.any(self.violations) else DiagnosticStatus.OK)
             worst = {f'max_violation/{n}': f'{w:.3g}' for n, w in zip(self.names, self.worst)}
+            if not self.lockstep:        # how old each vehicle's newest state is [s]: the
+                # supervisor hears the vehicles through this (SILENCE)
+                worst.update({f'state_age/{vid}': f'{(stamp - v[2]) * 1e-9:.3f}'
+                              for vid, v in self.latest.items()})
             self.pub_diag.publish(status_array(
                 stamp, 'coord_ros/monitor', 'monitor', level,
                 f'{int(np.sum(self.violations > 0))} of {len(self.names)} rows violated so far',

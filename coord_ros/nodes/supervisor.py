@@ -1,5 +1,6 @@
 """The supervisor of a ``coord bringup`` run (``/coord/supervisor``): lock-step clock, bag
 recorder, summary collector. See :mod:`coord_ros.bringup`."""
+import collections
 import sys
 import threading
 import time
@@ -23,6 +24,15 @@ HEARTBEAT_MIN = 0.02
 #: tick 0 is re-sent every 0.05 s: until discovery has matched every reader, the first messages
 #: on a link can be lost (volatile durability); later ticks only stall if a message is lost
 HEARTBEAT_FIRST = 0.05
+
+
+#: a node of the run not heard from for this long is reported as gone [s]: followers, the
+#: coordinator and the monitor report on /diagnostics at least once a second
+#: (``diagnostics_period``), vehicles through the monitor's ``state_age/<id>``
+SILENCE = 3.0
+#: lock-step: a clock that has not advanced for this long is a stalled run [s] (a lost message
+#: only delays a step by a re-sent tick; a dead node stops it)
+STALL = 10.0
 
 
 def coord_topics(task, lockstep):
@@ -53,6 +63,8 @@ class Supervisor(CoordNode):
         self.n_steps = (int(round(self.duration / self.dt)) if self.duration > 0
                         else sys.maxsize)
         self.k = 0
+        self._advanced = time.monotonic()   # lock-step: when the clock last advanced
+        self._watched = {}
         self.steps = 0
         self.started = None
         self.stopped = False
@@ -81,6 +93,8 @@ class Supervisor(CoordNode):
         self._followers = [v.id for v in self.task.vehicles
                            if v.leader is not None or self.task.graph != LEADER_FOLLOWER]
         self._tallied = 0
+        #: (when, steps) at the recent tallies: the steps since a gone node was last heard
+        self._tally_times = collections.deque(maxlen=4096)
         self._lifecycle_clients = {}
         self._links = {}                # fqn -> {topic: matched readers}, while inactive
         # a step is complete when the monitor has evaluated every vehicle's committed state
@@ -201,6 +215,94 @@ class Supervisor(CoordNode):
                        f'{len(specs)} nodes')
         return out
 
+    # watching the run through the graph ---------------------------------------------------
+    def watch(self, specs):
+        """From now on, watch every node of ``specs`` whoever started it: a lifecycle
+        transition out of *active* (``ros2 lifecycle set ... deactivate``) and a node not heard
+        from for :data:`SILENCE` seconds (killed, crashed, its computer gone) are reported by
+        :meth:`gone`, with a STALE status on /diagnostics on its behalf."""
+        from lifecycle_msgs.msg import TransitionEvent
+        now = time.monotonic()
+        self._advanced = now            # lock-step: when the clock last advanced
+        self._watched = {s.fqn: s for s in specs}
+        self._heard = {s.fqn: now for s in specs}
+        self._gone, self._reported = {}, set()
+        self._by_status = {}           # diagnostics status name -> fqn of its node
+        for spec in specs:
+            vid = spec.namespace.strip('/')
+            if spec.kind == 'follower':
+                self._by_status[f'coord_ros/{vid}/follower'] = spec.fqn
+            elif spec.kind == 'monitor':
+                self._by_status['coord_ros/monitor'] = spec.fqn
+            elif spec.kind == 'coordinator':
+                for v in self.task.vehicles:
+                    self._by_status[f'coord_ros/{v.id}/coordinator'] = spec.fqn
+            elif spec.kind == 'vehicle':
+                self._by_status[f'state_age/{vid}'] = spec.fqn
+            self.create_subscription(
+                TransitionEvent, f'{spec.fqn}/transition_event',
+                lambda msg, fqn=spec.fqn: self._on_transition(fqn, msg), 10)
+        self._pub_stale = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+
+    def _on_transition(self, fqn, msg):
+        label = msg.goal_state.label
+        if self.started is not None and not self.stopped and label != 'active':
+            self._gone.setdefault(fqn, f'left the active state during the run ({label})')
+
+    def _heard_from(self, fqn, when):
+        if fqn in self._heard:
+            self._heard[fqn] = max(self._heard[fqn], when)
+
+    def gone(self):
+        """The nodes of the run newly found gone, as ``problem:`` lines (each once); a STALE
+        status for each on /diagnostics. Lock-step: silence while the clock waits is one
+        stalled run, reported once, not a silence of every node."""
+        if not self._watched or self.started is None or self.stopped:
+            return []
+        now = time.monotonic()
+        if self.lockstep:
+            if now - self._advanced > STALL:
+                self._gone.setdefault('/clock', f'lock-step stalled at step {self.k}: no '
+                                      f'evaluated state for {STALL:g} s')
+        else:
+            monitor = [f for f, s in self._watched.items() if s.kind == 'monitor']
+            deaf = any(now - self._heard[f] > SILENCE for f in monitor)
+            for fqn, heard in self._heard.items():
+                if deaf and self._watched[fqn].kind == 'vehicle':
+                    continue               # heard through the monitor, which is gone
+                if now - heard > SILENCE:
+                    self._gone.setdefault(fqn, f'not heard from for {now - heard:.1f} s '
+                                          '(died or vanished)')
+        lines = []
+        for fqn, why in list(self._gone.items()):
+            if fqn in self._reported:
+                continue
+            self._reported.add(fqn)
+            lines.append(f'{fqn} {why}')
+            spec = self._watched.get(fqn)
+            if spec is not None and spec.kind == 'follower':
+                self._count_gone(spec.namespace.strip('/'), self._heard[fqn])
+            from coord_ros.nodes.diagnostics import status_array
+            from diagnostic_msgs.msg import DiagnosticStatus
+            self._pub_stale.publish(status_array(
+                self.get_clock().now().nanoseconds, f'coord_ros/supervisor{fqn}', fqn,
+                DiagnosticStatus.STALE, f'{fqn} {why}', {'node': fqn}))
+        return lines
+
+    def _count_gone(self, vid, since):
+        """The steps of ``vid`` since it was last heard from (``since``) and from now on
+        count as ``gone``, not under the status it last reported."""
+        self._tally()
+        before = next((n for t, n in reversed(self._tally_times) if t <= since),
+                      self._tally_times[0][1] if self._tally_times else 0)
+        per = self._per_step.setdefault(vid, {})
+        key = self._latest.get(vid, 'waiting').replace(' ', '_')
+        moved = min(max(self.steps - before, 0), per.get(key, 0))
+        if moved:
+            per[key] -= moved
+            per['gone'] = per.get('gone', 0) + moved
+        self._latest[vid] = 'gone'
+
     # stepping ----------------------------------------------------------------------------
     def start(self):
         self.started = time.monotonic()
@@ -247,6 +349,7 @@ class Supervisor(CoordNode):
                     self.step_time = took if self.step_time is None else (
                         0.9 * self.step_time + 0.1 * took)
                 self.k += 1
+                self._advanced = now
                 self._publish_clock()
             elif time.monotonic() - self.last_clock > self.heartbeat():
                 self._publish_clock(repeat=True)
@@ -288,6 +391,16 @@ class Supervisor(CoordNode):
                 self._links[status.name[len('coord_ros/lifecycle'):]] = {
                     kv.key: int(kv.value) for kv in status.values}
                 continue
+            if self._watched:
+                now = time.monotonic()
+                fqn = self._by_status.get(status.name)
+                if fqn is not None:
+                    self._heard_from(fqn, now)
+                if status.name == 'coord_ros/monitor':        # the vehicles, through it
+                    for kv in status.values:
+                        fqn = self._by_status.get(kv.key)
+                        if fqn is not None:
+                            self._heard_from(fqn, now - float(kv.value))
             if status.name == 'coord_ros/coordinator/progress':
                 self.progress = {kv.key: kv.value for kv in status.values}
                 self.progress['message'] = status.message
@@ -316,6 +429,7 @@ class Supervisor(CoordNode):
         if new <= 0:
             return
         self._tallied = self.steps
+        self._tally_times.append((time.monotonic(), self.steps))
         for vid in self._followers:           # before its first diagnostics: waiting
             status = self._latest.get(vid, 'waiting')
             per = self._per_step.setdefault(vid, {})

@@ -1,0 +1,148 @@
+"""Supervision through the graph (issue 17, part 2): whoever starts the node processes (here
+the test, as ``ros2 launch`` does), the launch file's ``bringup_manager`` reports a node that
+was killed or deactivated during the run at once: a ``problem:`` line, a STALE status on
+``/diagnostics`` on its behalf, and exit code 1, as ``coord bringup`` does for its children.
+
+Every test uses its own ROS_DOMAIN_ID with localhost-only discovery and checks that every
+process it started is gone at the end."""
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from coord_ros.bringup import EXECUTABLES, node_specs, write_params  # noqa: E402
+from coord_ros.paths import load  # noqa: E402
+from ros_helpers import private_domain, ros_env, SCEN, wait_no_processes  # noqa: E402
+
+THREE = SCEN / 'three_unicycles_leader_follower.yaml'
+
+
+class Run:
+    """The three-unicycle graph's nodes started by the test (one process each, unconfigured,
+    as the launch file starts them) and ``bringup_manager`` running it until stopped."""
+
+    def __init__(self, tmp_path, domain):
+        self.domain, env = domain, ros_env(domain)
+        specs = node_specs(load(THREE), str(THREE))
+        params = write_params(specs, tmp_path / 'params.yaml')
+        self.nodes = {}
+        self.log = open(tmp_path / 'nodes.log', 'w')
+        for spec in specs:
+            self.nodes[spec.fqn] = subprocess.Popen(
+                [sys.executable, '-m', 'coord_ros.nodes.start', EXECUTABLES[spec.kind],
+                 '--ros-args', '-r', f'__ns:={spec.namespace}', '-r', f'__node:={spec.name}',
+                 '--params-file', str(params)], env=env, stdout=self.log,
+                stderr=subprocess.STDOUT, start_new_session=True)
+        self.manager = subprocess.Popen(
+            [sys.executable, '-m', 'coord_ros.nodes.start', 'bringup_manager', str(THREE),
+             '--duration', '0'], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            text=True, start_new_session=True)
+        self.lines = []
+        self.reader = threading.Thread(target=lambda: self.lines.extend(self.manager.stdout),
+                                       daemon=True)
+        self.reader.start()
+
+    def wait_running(self, timeout=120):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and self.manager.poll() is None:
+            if any('graph up and active' in line for line in self.lines):
+                return True
+            time.sleep(0.1)
+        return False
+
+    def end(self, timeout=30):
+        """Wait for the manager to end by itself (else stop it); stop every node."""
+        try:
+            self.manager.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.manager.send_signal(signal.SIGINT)
+            self.manager.wait(timeout=30)
+        for proc in self.nodes.values():
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        for proc in self.nodes.values():
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+        self.reader.join(timeout=10)
+        assert wait_no_processes(self.domain) == []
+        return self.manager.returncode, ''.join(self.lines)
+
+
+def _probe(domain):
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.pop('ROS_LOCALHOST_ONLY', None)
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('probe', context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    return context, node, executor
+
+
+def test_a_killed_follower_is_reported_and_fails_the_run(tmp_path):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    domain = private_domain(64)
+    context, probe, executor = _probe(domain)
+    stale = []
+    probe.create_subscription(DiagnosticArray, '/diagnostics', lambda m: stale.extend(
+        s for s in m.status if s.level == DiagnosticStatus.STALE
+        and s.name.startswith('coord_ros/supervisor/')), 50)
+    run = Run(tmp_path, domain)
+    try:
+        assert run.wait_running(), ''.join(run.lines)
+        time.sleep(2.0)
+        killed_at = time.monotonic()
+        run.nodes['/follower2/follower'].kill()                 # kill -9
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and run.manager.poll() is None:
+            executor.spin_once(timeout_sec=0.05)
+        took = time.monotonic() - killed_at
+        for _ in range(20):
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        code, out = run.end()
+        probe.destroy_node()
+        rclpy.shutdown(context=context)
+    assert code == 1, out
+    assert 'problem: /follower2/follower not heard from for' in out, out
+    assert 'Traceback' not in out, out
+    assert took < 3.0 + 5.0, took                   # SILENCE and the diagnostics period
+    assert any(s.name == 'coord_ros/supervisor/follower2/follower' for s in stale), stale
+    # its steps after it was found gone are not counted as optimal
+    (line,) = [ln for ln in out.splitlines() if ln.strip().startswith('follower2:')]
+    assert 'gone' in line, line
+
+
+def test_a_deactivated_follower_is_reported_at_once(tmp_path):
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
+    domain = private_domain(65)
+    context, probe, executor = _probe(domain)
+    run = Run(tmp_path, domain)
+    try:
+        assert run.wait_running(), ''.join(run.lines)
+        client = probe.create_client(ChangeState, '/follower1/follower/change_state')
+        assert client.wait_for_service(timeout_sec=20)
+        future = client.call_async(ChangeState.Request(transition=Transition(
+            label='deactivate')))
+        executor.spin_until_future_complete(future, timeout_sec=20)
+        assert future.result().success
+        asked = time.monotonic()
+        run.manager.wait(timeout=30)
+        took = time.monotonic() - asked
+    finally:
+        code, out = run.end()
+        probe.destroy_node()
+        rclpy.shutdown(context=context)
+    assert code == 1, out
+    assert 'problem: /follower1/follower left the active state during the run' in out, out
+    assert took < 2.0, took
