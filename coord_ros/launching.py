@@ -48,9 +48,8 @@ def check_arguments(config):
 
 def launch_actions(config):
     """The launch actions for the argument values ``config`` (strings, as launch gives them)."""
-    from launch.actions import EmitEvent, RegisterEventHandler
+    from launch.actions import RegisterEventHandler
     from launch.event_handlers import OnProcessExit
-    from launch.events import Shutdown
     from launch_ros.actions import Node
 
     from coord_ros.bringup import check_supported, EXECUTABLES, node_specs
@@ -78,6 +77,19 @@ def launch_actions(config):
     manager = Node(package='coord_ros', executable='bringup_manager',
                    arguments=args, output='screen', additional_env=quiet)
     actions.append(manager)
-    actions.append(RegisterEventHandler(OnProcessExit(
-        target_action=manager, on_exit=[EmitEvent(event=Shutdown(reason='run over'))])))
+    actions.append(RegisterEventHandler(OnProcessExit(target_action=manager,
+                                                      on_exit=_manager_ended)))
     return actions
+
+
+def _manager_ended(event, context):
+    """The run is over when the manager ends: shut the launch down; a failed run (the
+    manager's exit code 1 or 2) fails ``ros2 launch`` too (exit 1, launch's code for an
+    exception, with this one line), as ``coord bringup`` would."""
+    from launch.actions import EmitEvent
+    from launch.events import Shutdown
+    if event.returncode != 0:
+        from coord_ros.core.errors import CoordError
+        raise CoordError(f'bringup_manager ended with exit code {event.returncode}: the run '
+                         'failed (its problem: lines say why)')
+    return [EmitEvent(event=Shutdown(reason='run over'))]
