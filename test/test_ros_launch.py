@@ -90,3 +90,28 @@ def test_ctrl_c_ends_a_launch_cleanly(installed, tmp_path):
     assert wait_no_processes(domain) == []
     assert 'graph up and active' in out, out
     assert 'Traceback' not in out and 'has died' not in out, out
+
+
+def test_a_killed_follower_fails_the_launch(installed, tmp_path):
+    """Supervision through the graph (issue 17): a follower killed under ros2 launch is
+    reported by the manager, which ends the run; launch exits 1."""
+    from ros_helpers import node_processes
+    domain = private_domain(82)
+    proc = launch(installed, domain, tmp_path, 'duration:=0')
+    lines, deadline = [], time.monotonic() + 120
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        lines.append(line)
+        if 'graph up and active' in line or not line:
+            break
+    time.sleep(1.0)
+    victims = [pid for pid in node_processes(domain)
+               if 'follower_node' in open(f'/proc/{pid}/cmdline').read()
+               and 'follower2' in open(f'/proc/{pid}/cmdline').read()]
+    assert victims
+    os.kill(victims[0], signal.SIGKILL)
+    out = ''.join(lines) + proc.communicate(timeout=60)[0]
+    assert wait_no_processes(domain) == []
+    assert proc.returncode == 1, out
+    assert 'problem: /follower2/follower not heard from' in out, out
+    assert 'bringup_manager ended with exit code 1' in out, out
