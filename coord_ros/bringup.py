@@ -209,9 +209,10 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
         executor_kind='lean', faults=None, report=None):
     """Start, supervise and stop a scenario's graph; returns a :class:`RunResult`.
 
-    ``report(result)``, if given, is called with the finished result (exit code set) once the
-    children are stopped and the bag is closed, before this process's own nodes are torn
-    down (the ``coord`` command prints its summary there and exits)."""
+    ``report(result, nodes)``, if given, is called with the finished result (exit code set)
+    and this process's supervisor node once the children are stopped and the bag is closed,
+    before this process's own nodes are torn down (the ``coord`` command prints its summary
+    there and exits)."""
     check_supported(scenario)
     env = _ros_environment(domain_id, localhost)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
@@ -276,7 +277,7 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
             if report is not None and completed:
                 for s, handler in old.items():
                     signal.signal(s, handler)
-                report(finish(scenario, result, lockstep, stop['signal']))
+                report(finish(scenario, result, lockstep, stop['signal']), [supervisor])
         for node in nodes:
             node.destroy_node()
         if supervisor is not None:
@@ -432,10 +433,22 @@ def activate_graph(supervisor, specs, lockstep, waiting, deadline):
     return None
 
 
-def leave(code):
-    """End this process with ``code`` once the run is over, the bag closed and the summary out,
-    without tearing its own middleware down: Fast DDS 2.14 deadlocked destroying a publisher
-    there after 41-process runs (BENCHMARKS.md)."""
+def leave(code, nodes=()):
+    """End this process with ``code`` once the run is over, the bag closed and the summary out.
+    ``nodes`` (the supervisor) are destroyed first, so that they leave the graph at once
+    (``ros2 node list`` showed ``/coord/supervisor`` for 15 s after a run otherwise), but in a
+    thread given 2 s: Fast DDS 2.14 deadlocked destroying a publisher after 41-process runs
+    (BENCHMARKS.md), and the process must end anyway."""
+    def destroy():
+        for node in nodes:
+            try:
+                node.destroy_node()
+            except Exception:           # already destroyed, or its context gone
+                pass
+    if nodes:
+        worker = threading.Thread(target=destroy, daemon=True)
+        worker.start()
+        worker.join(timeout=2.0)
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)

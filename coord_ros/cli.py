@@ -345,14 +345,14 @@ def cmd_bringup(args):
     if args.record and Path(args.record).exists():
         raise CoordError(f'{args.record} exists; give a new folder for the bag')
 
-    def report(result):
+    def report(result, nodes):
         for line in summary_lines(scenario, result):
             print(line)
         summary = write_summary(scenario, result, args.record, args.summary)
         if summary:
             print(f'  summary of every row: {summary}')
         if _FROM_COMMAND_LINE:
-            leave(result.exit_code)
+            leave(result.exit_code, nodes)
     result = run(scenario, args.scenario, duration=args.duration, record=args.record,
                  lockstep=args.lockstep, domain_id=args.domain_id, composed=args.composed,
                  localhost=not args.network, rate_hz=args.rate, executor_kind=args.executor,

@@ -73,6 +73,8 @@ def _set(executor, probe, service, name, value):
     assert client.wait_for_service(timeout_sec=5.0)
     if isinstance(value, str):
         v = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+    elif isinstance(value, int):             # as `ros2 param set ... 50` sends it
+        v = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
     else:
         v = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value))
     future = client.call_async(SetParameters.Request(parameters=[Msg(name=name, value=v)]))
@@ -174,3 +176,46 @@ def test_live_parameters_take_effect():
         for node in nodes:
             node.destroy_node()
         rclpy.shutdown(context=context)
+
+
+def test_what_ros2_param_set_sends_is_taken_or_refused_with_a_reason():
+    """Issue 17: ``ros2 param set /leader/vehicle rate_hz 50`` (an integer) sets the double
+    rate; an empty ``frame_id`` is refused, live and at start, and the frame stays."""
+    from rclpy.parameter import Parameter
+    from coord_ros.nodes.executor import LeanExecutor
+    from coord_ros.nodes.vehicle_node import VehicleNode
+    context = private_context(15)
+    executor = LeanExecutor(context=context)
+    try:
+        vehicle = VehicleNode(namespace='/leader', context=context)
+        probe = rclpy.create_node('probe', context=context)
+        for node in (vehicle, probe):
+            executor.add_node(node)
+        assert _set(executor, probe, '/leader/vehicle/set_parameters', 'rate_hz', 50)
+        assert vehicle.rate == 50.0 and isinstance(vehicle.get_parameter('rate_hz').value, float)
+        assert abs(vehicle.timer.timer_period_ns - 2e7) < 1
+        assert not _set(executor, probe, '/leader/vehicle/set_parameters', 'frame_id', '')
+        assert vehicle.frame_id == 'map' and vehicle.get_parameter('frame_id').value == 'map'
+        with pytest.raises(ValueError, match='frame_id must not be empty'):
+            VehicleNode(namespace='/other', context=context,
+                        parameter_overrides=[Parameter('frame_id', value=' ')])
+        for node in (vehicle, probe):
+            executor.remove_node(node)
+            node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
+
+@pytest.mark.parametrize('executable', ['vehicle_node', 'follower_node', 'monitor_node',
+                                        'coordinator_node'])
+def test_help_prints_the_parameters_and_starts_no_node(executable):
+    import subprocess
+    import sys
+    from ros_helpers import private_domain, ros_env
+    proc = subprocess.run([sys.executable, '-m', 'coord_ros.nodes.start', executable,
+                           '--help'], env=ros_env(private_domain(16)), capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith(f'usage: ros2 run coord_ros {executable}'), proc.stdout
+    assert '  rate_hz (double, live; default ' in proc.stdout, proc.stdout
+    assert 'Traceback' not in proc.stderr and '[INFO]' not in proc.stderr, proc.stderr

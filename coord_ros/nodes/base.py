@@ -43,8 +43,29 @@ class _CoordEndpoints:
         for param in params:
             apply = self._live.get(param.name)
             if apply is not None:
-                apply(param.value)
+                try:
+                    apply(param.value)
+                except (ValueError, CoordError) as exc:     # refused: the value stays
+                    return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
+
+    def accept_integers(self):
+        """``ros2 param set /leader/vehicle rate_hz 50`` sends an integer: give a parameter
+        declared as a double (or a double array) the integer's value as a double, before
+        rclpy's type check refuses it (a pre-set callback, rclpy's hook for this)."""
+        def widen(params):
+            out = []
+            for p in params:
+                kind = self.get_parameter(p.name).type_ if self.has_parameter(p.name) else None
+                if kind == Parameter.Type.DOUBLE and p.type_ == Parameter.Type.INTEGER:
+                    p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+                elif (kind == Parameter.Type.DOUBLE_ARRAY
+                      and p.type_ == Parameter.Type.INTEGER_ARRAY):
+                    p = Parameter(p.name, Parameter.Type.DOUBLE_ARRAY,
+                                  [float(v) for v in p.value])
+                out.append(p)
+            return out
+        self.add_pre_set_parameters_callback(widen)
 
     def rate_timer(self, timer, rate, callback):
         """A timer at ``rate`` [Hz] replacing ``timer`` (None: none before; rate 0: none)."""
@@ -90,6 +111,10 @@ class CoordNode(_CoordEndpoints, Node):
     """An rclpy ``Node`` whose endpoints have no default event handlers, and whose parameters
     are either read-only or applied live (:meth:`apply_live`)."""
 
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.accept_integers()
+
 
 class ManagedNode(_CoordEndpoints, LifecycleNode):
     """A managed (lifecycle) coord node, the REP-2002 / ``rclpy.lifecycle`` state machine:
@@ -110,6 +135,7 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
 
     def __init__(self, name, **kwargs):
         super().__init__(name, **kwargs)
+        self.accept_integers()
         from coord_ros.nodes.params import declare
         self.autostart = declare(
             self, 'autostart', True, 'configure and activate at start (ros2 run); false: wait '
@@ -119,7 +145,7 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
         self.configure_error = None
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._owned = None             # the entities setup() created (released on cleanup)
-        self._links_pub = self._links_timer = None
+        self._diag_pub = self._links_timer = None
 
     def maybe_autostart(self):
         """Configure and activate now if ``autostart`` (call at the end of ``__init__``)."""
@@ -160,7 +186,15 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
         self._stop_links()
         self.active = True
         self.start()
+        self.get_logger().info(f'active: {self.activity()}')
         return TransitionCallbackReturn.SUCCESS
+
+    def activity(self):
+        """What this node runs, for the one line it logs on activation."""
+        rate = getattr(self, 'rate', None)
+        clock = ('lock-step on /clock' if getattr(self, 'lockstep', False)
+                 else f'{rate:g} Hz' if rate else 'free-running')
+        return f'{type(self).__name__} {self.get_fully_qualified_name()}, {clock}'
 
     def on_deactivate(self, state):
         self.active = False
@@ -174,7 +208,7 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
         count of readers each writer will deliver to)."""
         out = {}
         for pub in self.publishers:
-            if pub is not self._links_pub and not pub.topic_name.startswith(
+            if not pub.topic_name.startswith(
                     ('/rosout', '/parameter_events')) and 'transition_event' not in pub.topic_name:
                 out[pub.topic_name] = pub.get_subscription_count()
         return out
@@ -184,20 +218,27 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
         (``coord bringup``, the launch file's manager) activates the graph only once every
         writer has matched its readers; a graph that one process sees is not yet matched in
         another, and a vehicle's first states would be lost to a late reader."""
-        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+        from diagnostic_msgs.msg import DiagnosticStatus
         from coord_ros.nodes.diagnostics import status_array
-        if self._links_pub is None:
-            self._links_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        pub = self.diagnostics_publisher()
         name = f'coord_ros/lifecycle{self.get_fully_qualified_name()}'
 
         def report():
-            self._links_pub.publish(status_array(
+            pub.publish(status_array(
                 self.get_clock().now().nanoseconds, name, self.get_name(),
                 DiagnosticStatus.OK, 'inactive: configured, waiting for activate',
                 self.links()))
         report()
         # on the steady clock: a lock-step node's own clock (/clock) stands still until the run
         self._links_timer = self.create_timer(0.2, report, clock=self._steady)
+
+    def diagnostics_publisher(self):
+        """This node's one ``/diagnostics`` publisher, created at configure and shared by the
+        links report and the node's own statuses."""
+        if self._diag_pub is None:
+            from diagnostic_msgs.msg import DiagnosticArray
+            self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        return self._diag_pub
 
     def _stop_links(self):
         self._links_timer = self.stop_timer(self._links_timer)
@@ -229,7 +270,7 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
             elif isinstance(entity, Timer):
                 self.destroy_timer(entity)
         self._owned = None
-        self._links_pub = self._links_timer = None
+        self._diag_pub = self._links_timer = None
 
     def _own(self, entity):
         if getattr(self, '_owned', None) is not None:

@@ -105,7 +105,7 @@ class CoordinatorNode(ManagedNode):
                 pub = self.create_publisher(JointState, f'/{v.id}/cmd_inputs', STATE_QOS)
                 self.senders.append(lambda u, stamp, m=v.model, p=pub, sl=sl:
                                     p.publish(cv.inputs_message(m, u[sl], stamp)))
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.pub_diag = self.diagnostics_publisher()
 
     def start(self):
         self.t0_ns = None

@@ -9,6 +9,7 @@ supervisor) ends it cleanly, without a traceback, with 130 or 143 (0 under ``ros
 """
 import signal
 import sys
+import textwrap
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -19,7 +20,49 @@ from coord_ros.nodes.executor import LeanExecutor
 from coord_ros.stopping import exit_code, SIGNALS
 
 
+def wants_help(argv):
+    """``-h``/``--help`` among the arguments before ``--ros-args``."""
+    argv = list(argv)
+    own = argv[1:argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
+    return any(a in ('-h', '--help') for a in own)
+
+
+def print_help(factory, label):
+    """The executable's usage and every parameter it declares (type, default, read-only or
+    live, description), from a node built unconfigured in a context of its own."""
+    from rclpy.parameter import Parameter
+    context = rclpy.context.Context()
+    rclpy.init(args=['--ros-args', '--log-level', 'error'], context=context,
+               signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    try:
+        node = factory(context=context,
+                       parameter_overrides=[Parameter('autostart', value=False)])
+        doc = (sys.modules[factory.__module__].__doc__ or '').strip().split('\n\n')[0]
+        print(f'usage: ros2 run coord_ros {label} [--ros-args [-r __ns:=/ID] '
+              '[-p NAME:=VALUE ...] [--params-file FILE]]\n')
+        print(doc + '\n\nparameters:')
+        for name in sorted(node.list_parameters([], 0).names):
+            if name == 'use_sim_time':
+                continue
+            param, desc = node.get_parameter(name), node.describe_parameter(name)
+            kind = param.type_.name.lower().replace('_', ' ')
+            access = 'read-only' if desc.read_only else 'live'
+            default = True if name == 'autostart' else param.value    # (overridden here)
+            print(f'  {name} ({kind}, {access}; default {default!r})')
+            print(textwrap.fill(desc.description, width=96, initial_indent=' ' * 6,
+                                subsequent_indent=' ' * 6))
+        node.destroy_node()
+    except BrokenPipeError:            # `... --help | head`: the reader went away
+        import os
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    finally:
+        rclpy.shutdown(context=context)
+    return 0
+
+
 def run_node(factory, label, args=None):
+    if wants_help(sys.argv if args is None else ['', *args]):
+        return print_help(factory, label)
     came = []
 
     def note(signum, frame):        # rclpy's handler shuts the context down, then calls this

@@ -18,7 +18,6 @@ import collections
 import random
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -168,7 +167,7 @@ class FollowerNode(ManagedNode):
             if cv.has_twist_command(self.model) else None)
         self.pub_inputs = (None if self.pub_twist is not None else
                            self.create_publisher(JointState, 'cmd_inputs', STATE_QOS))
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.pub_diag = self.diagnostics_publisher()
 
     def start(self):
         """Activate: compute and command (free-running: the timer watches the leader)."""
@@ -314,6 +313,11 @@ class FollowerNode(ManagedNode):
         counted = status not in ('waiting', 'inactive')
         self.counts[status] = self.counts.get(status, 0) + counted
         changed = status != self.status
+        if changed and 'leader stale' in (status, self.status):      # going stale, recovering
+            log = self.get_logger()
+            (log.warning if status == 'leader stale' else log.info)(
+                f'{status}: {reason}' if status == 'leader stale'
+                else f'leader {self.leader} heard again: {status}')
         self.status, self.reason = status, reason
         now = time.monotonic()
         if not changed and now - self.last_diag < self.diag_period:

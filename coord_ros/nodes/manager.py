@@ -85,7 +85,7 @@ def main(argv=None):
     code = exit_code(stop['signal']) if stop['signal'] and not result.problems \
         else result.exit_code
     if hard_exit:
-        bringup.leave(code)
+        bringup.leave(code, [supervisor])
     supervisor.destroy_node()
     rclpy.try_shutdown()
     return code

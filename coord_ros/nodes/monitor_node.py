@@ -17,7 +17,7 @@ three-unicycle case). Lock-step evaluates the committed states of one tick, exac
 import math
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Point
 import numpy as np
 from sensor_msgs.msg import JointState
@@ -31,7 +31,7 @@ from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import ManagedNode, require_sim_time, STATE_QOS
 from coord_ros.nodes.diagnostics import status_array
 from coord_ros.nodes.entry import run_node
-from coord_ros.nodes.params import declare
+from coord_ros.nodes.params import declare, frame
 from coord_ros.paths import load as load_scenario
 
 
@@ -53,7 +53,7 @@ class MonitorNode(ManagedNode):
                                 'states with one stamp', read_only=True)
         if self.lockstep:
             require_sim_time(self)
-        self.frame_id = declare(self, 'frame_id', 'map', 'frame of the markers')
+        self.frame_id = frame(declare(self, 'frame_id', 'map', 'frame of the markers'))
         self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
                                    't = 0 (as given to the vehicles), read at activation',
                                    low=0.0)
@@ -64,7 +64,7 @@ class MonitorNode(ManagedNode):
             'markers_rate_hz': self._set_marker_rate,
             'equality_tolerance': lambda v: setattr(self, 'eq_tol', float(v)),
             'inequality_tolerance': lambda v: setattr(self, 'ineq_tol', float(v)),
-            'frame_id': lambda v: setattr(self, 'frame_id', str(v)),
+            'frame_id': lambda v: setattr(self, 'frame_id', frame(v)),
             'time_origin': lambda v: setattr(self, 'time_origin', float(v)),
         })
         self.maybe_autostart()
@@ -103,7 +103,7 @@ class MonitorNode(ManagedNode):
                                      lambda msg, vid=v.id: self.on_state(vid, msg), STATE_QOS)
         self.pub = self.create_publisher(JointState, 'constraints', STATE_QOS)
         self.pub_markers = self.create_publisher(MarkerArray, 'markers', 10)
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.pub_diag = self.diagnostics_publisher()
 
     def start(self):
         """Activate: evaluate (free-running: on the timer) and draw markers."""

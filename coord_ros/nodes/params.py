@@ -31,3 +31,12 @@ def declare(node, name, default, description, *, array_of=None, low=None, high=N
             raise ValueError(f'parameter {name} must be an array')
         return list(value)
     return node.declare_parameter(name, default, desc).value
+
+
+def frame(value, name='frame_id'):
+    """A frame id as given, refused when empty (messages would go out in no frame)."""
+    text = str(value).strip()
+    if not text:
+        raise ValueError(f'{name} must not be empty (a frame such as map, odom or '
+                         '<id>/base_link)')
+    return text

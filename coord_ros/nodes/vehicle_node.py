@@ -16,7 +16,7 @@ recovered. A follower's vehicle also announces the state of the next tick on
 """
 import zlib
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -36,7 +36,7 @@ from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import ManagedNode, require_sim_time, STATE_QOS
 from coord_ros.nodes.diagnostics import status_array
 from coord_ros.nodes.entry import run_node
-from coord_ros.nodes.params import declare
+from coord_ros.nodes.params import declare, frame
 
 
 class VehicleNode(ManagedNode):
@@ -79,9 +79,9 @@ class VehicleNode(ManagedNode):
                           read_only=True)
         self.rate = declare(self, 'rate_hz', 100.0, 'integration and publish rate [Hz] '
                             '(free-running)', low=0.1, high=10000.0)
-        self.frame_id = declare(self, 'frame_id', 'map', 'fixed frame of state and odom')
-        self.child_frame_id = declare(self, 'child_frame_id', f'{self.vid}/base_link',
-                                      'body frame of odom')
+        self.frame_id = frame(declare(self, 'frame_id', 'map', 'fixed frame of state and odom'))
+        self.child_frame_id = frame(declare(self, 'child_frame_id', f'{self.vid}/base_link',
+                                            'body frame of odom'), 'child_frame_id')
         reference = declare(self, 'reference', [], 'root only: reference inputs as '
                             '"input=formula of t", e.g. "v=2*sin(t)"', array_of=str,
                             read_only=True)
@@ -108,8 +108,9 @@ class VehicleNode(ManagedNode):
                                    low=0.0, high=3600.0)
         self.apply_live({
             'cmd_timeout': lambda v: setattr(self, 'cmd_timeout', float(v)),
-            'frame_id': lambda v: setattr(self, 'frame_id', str(v)),
-            'child_frame_id': lambda v: setattr(self, 'child_frame_id', str(v)),
+            'frame_id': lambda v: setattr(self, 'frame_id', frame(v)),
+            'child_frame_id': lambda v: setattr(self, 'child_frame_id',
+                                                frame(v, 'child_frame_id')),
             'rate_hz': self._set_rate,
             'time_origin': lambda v: setattr(self, 'time_origin', float(v)),
         })
@@ -143,7 +144,7 @@ class VehicleNode(ManagedNode):
         self.pub_next = (self.create_publisher(JointState, 'lockstep/next_state', STATE_QOS)
                          if self.lockstep else None)
         self.pub_odom = self.create_publisher(Odometry, 'odom', 10)
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.pub_diag = self.diagnostics_publisher()
         self.command_topics = {}       # a root drives by its reference: it takes no commands
         if self.root_step is None:
             self.create_subscription(JointState, 'cmd_inputs',
