@@ -12,6 +12,11 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
@@ -26,8 +31,13 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- qpsolvers, proxsuite, daqp, clarabel, osqp and rosbags have no rosdep keys in Jazzy;
-       they are installed from PyPI by setup.py (install_requires). -->
+  <!-- rosdep keys that install from PyPI (rosdistro's rosdep/python.yaml) -->
+  <exec_depend>python3-qpsolvers-pip</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- proxsuite is a Jazzy package (ros-jazzy-proxsuite) -->
+  <exec_depend>proxsuite</exec_depend>
+  <!-- daqp, clarabel and osqp have no rosdep key in Jazzy: setup.py's install_requires
+       installs them from PyPI (pip install . or scripts/setup.sh); qpsolvers finds them -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

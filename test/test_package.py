@@ -98,3 +98,37 @@ def test_setup_says_what_it_is_doing():
     assert lines and all(len(ln) < 100 for ln in lines), proc.stdout
     text = (ROOT / 'scripts' / 'setup.sh').read_text()
     assert 'about 715 MB' in text and text.count('say "') >= 5
+
+
+#: imports with a rosdep key under another name
+ROSDEP_KEY = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'sympy': 'python3-sympy',
+              'yaml': 'python3-yaml', 'matplotlib': 'python3-matplotlib', 'tqdm': 'python3-tqdm',
+              'qpsolvers': 'python3-qpsolvers-pip', 'rosbags': 'python3-rosbags-pip'}
+#: imports with no rosdep key in Jazzy: setup.py's install_requires (or an extra) has them
+PYPI_ONLY = {'daqp', 'clarabel', 'osqp', 'dask', 'distributed'}
+
+
+def test_package_xml_declares_every_import_of_the_package():
+    """Issue 17: ``rosdep install`` gives a working install: every module the package
+    imports outside the standard library is declared (its ROS package, or its rosdep key),
+    or is one of the PyPI-only solvers setup.py installs."""
+    import ast
+    root = ET.parse(ROOT / 'package.xml').getroot()
+    deps = {e.text for e in root.iter('exec_depend')}
+    setup = (ROOT / 'setup.py').read_text()
+    imported = set()
+    for path in list((ROOT / 'coord_ros').rglob('*.py')) + list((ROOT / 'launch').glob('*.py')):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                imported |= {a.name.split('.')[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                imported.add(node.module.split('.')[0])
+    third = {m for m in imported if m not in sys.stdlib_module_names and m != 'coord_ros'}
+    missing = []
+    for module in sorted(third):
+        if module in PYPI_ONLY:
+            if f"'{module}" not in setup:
+                missing.append(f'{module} (not in setup.py)')
+        elif ROSDEP_KEY.get(module, module) not in deps:
+            missing.append(module)
+    assert not missing, missing
