@@ -28,7 +28,8 @@ from coord_ros.core.errors import CoordError
 from coord_ros.core.layout import RowLayout
 from coord_ros.core.prediction import HORIZON, predict
 from coord_ros.nodes import conversions as cv
-from coord_ros.nodes.base import ManagedNode, require_sim_time, STATE_QOS
+from coord_ros.nodes.base import (LATCHED_QOS, LATCHED_STATE_QOS, ManagedNode, require_sim_time,
+                                  STATE_QOS)
 from coord_ros.nodes.diagnostics import status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare, frame
@@ -101,8 +102,8 @@ class MonitorNode(ManagedNode):
         for v in self.task.vehicles:
             self.create_subscription(JointState, f'/{v.id}/state',
                                      lambda msg, vid=v.id: self.on_state(vid, msg), STATE_QOS)
-        self.pub = self.create_publisher(JointState, 'constraints', STATE_QOS)
-        self.pub_markers = self.create_publisher(MarkerArray, 'markers', 10)
+        self.pub = self.create_publisher(JointState, 'constraints', LATCHED_STATE_QOS)
+        self.pub_markers = self.create_publisher(MarkerArray, 'markers', LATCHED_QOS)
         self.pub_diag = self.diagnostics_publisher()
 
     def start(self):

@@ -1,0 +1,57 @@
+"""Latched topics (issue 17, part 4): a viewer started late (RViz, ``ros2 topic echo``) gets the
+monitor's newest markers and constraint values at once, also after the monitor stopped
+publishing. In-process nodes on one LeanExecutor, private domain."""
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from ros_helpers import in_process_rig, SCEN  # noqa: E402
+
+THREE = str(SCEN / 'three_unicycles_leader_follower.yaml')
+
+
+@pytest.fixture()
+def rig():
+    yield from in_process_rig(18)
+
+
+def spin(executor, seconds, until=None):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.005)
+        if until is not None and until():
+            return True
+    return until is None
+
+
+def test_a_late_viewer_gets_the_newest_markers_and_constraints(rig):
+    from rclpy.parameter import Parameter
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from visualization_msgs.msg import MarkerArray
+    from coord_ros.nodes.monitor_node import MonitorNode
+    from coord_ros.nodes.vehicle_node import VehicleNode
+    context, add, executor = rig
+    for vid, p in (('leader', [0.0, 0.0, 0.0]), ('follower1', [-1.5, 0.5, -0.3]),
+                   ('follower2', [-1.5, -0.5, 0.3])):
+        add(VehicleNode(namespace=f'/{vid}', context=context,
+                        parameter_overrides=[Parameter('initial_state', value=p)]))
+    monitor = add(MonitorNode(namespace='/coord', context=context, parameter_overrides=[
+        Parameter('scenario_file', value=THREE), Parameter('markers_rate_hz', value=20.0)]))
+    assert spin(executor, 10.0, lambda: monitor.last_msg is not None)
+    spin(executor, 0.5)
+    monitor.trigger_deactivate()                   # it publishes no more
+    spin(executor, 0.3)
+    last = list(monitor.last_msg.position)
+    probe = add(rclpy.create_node('late_viewer', context=context))
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    markers, values = [], []
+    probe.create_subscription(MarkerArray, '/coord/markers', markers.append, latched)
+    probe.create_subscription(JointState, '/coord/constraints', values.append, latched)
+    assert spin(executor, 5.0, lambda: markers and values), (len(markers), len(values))
+    assert markers[-1].markers
+    assert np.array_equal(values[-1].position, last, equal_nan=True)   # the newest one
