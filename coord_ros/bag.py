@@ -42,6 +42,14 @@ def read_states(path, task):
         for m in msgs:
             unique.setdefault(m[0], m)
         out[vid] = [unique[s] for s in sorted(unique)]
+        names = task.by_id[vid].model.state_names
+        if 'theta' in names and out[vid]:       # published wrapped: the continuous angle
+            k = names.index('theta')
+            theta = np.unwrap([p[k] for _, p, _ in out[vid]])
+            start = float(task.by_id[vid].initial[k])      # from the scenario's own turn
+            theta += 2.0 * np.pi * np.round((start - theta[0]) / (2.0 * np.pi))
+            for (_, p, _), th in zip(out[vid], theta):
+                p[k] = th
     return out
 
 

@@ -112,3 +112,36 @@ def test_a_root_takes_no_commands_and_a_wrong_type_is_reported(rig):
     reports = [s.message for s in diags if 'geometry_msgs/msg/Twist ' in s.message]
     assert reports and 'takes geometry_msgs/msg/TwistStamped' in reports[0]
     assert len(reports) == 1                              # once, not every second
+
+
+def test_a_spinning_vehicle_publishes_its_heading_wrapped(rig):
+    """Issue 17: a vehicle turning on the spot publishes theta in (-pi, pi] (it had grown to
+    -15.55), while it integrates the continuous angle; its odometry's yaw agrees."""
+    import math
+    from nav_msgs.msg import Odometry
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from coord_ros.nodes.vehicle_node import VehicleNode
+    context, add, executor = rig
+    vehicle = add(VehicleNode(namespace='/spinner', context=context, parameter_overrides=[
+        Parameter('cmd_timeout', value=0.0)]))
+    probe = add(rclpy.create_node('probe', context=context))
+    cmd = probe.create_publisher(JointState, '/spinner/cmd_inputs', 10)
+    thetas, yaws = [], []
+    probe.create_subscription(JointState, '/spinner/state',
+                              lambda m: thetas.append(m.position[2]), 50)
+    probe.create_subscription(Odometry, '/spinner/odom', lambda m: yaws.append(
+        2.0 * math.atan2(m.pose.pose.orientation.z, m.pose.pose.orientation.w)), 50)
+    spin(executor, 1.0)
+    last = [0.0]
+
+    def send():
+        if time.monotonic() - last[0] >= 0.02:
+            last[0] = time.monotonic()
+            cmd.publish(JointState(name=['v', 'omega'], position=[0.0, 8.0]))
+    spin(executor, 1.5, send)                      # about 12 rad
+    assert abs(vehicle.p[2]) > 2 * math.pi         # the core's angle is continuous
+    assert thetas and all(-math.pi < th <= math.pi for th in thetas)
+    assert max(thetas) > 3.0 and min(thetas) < -3.0            # it went round
+    wrapped = math.atan2(math.sin(vehicle.p[2]), math.cos(vehicle.p[2]))
+    assert abs(math.remainder(yaws[-1] - wrapped, 2 * math.pi)) < 0.2

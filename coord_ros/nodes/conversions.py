@@ -18,6 +18,8 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import JointState
 
+from coord_ros.core.angles import wrap
+
 
 class MessageRejected(ValueError):
     """A received message is malformed (wrong size, names, non-finite values)."""
@@ -32,12 +34,16 @@ def ns_to_stamp(ns):
 
 
 def state_message(model, p, pdot, stamp_ns, frame_id):
-    """The ``state`` JointState of a vehicle (``pdot=None`` for a position-only update)."""
+    """The ``state`` JointState of a vehicle (``pdot=None`` for a position-only update). A
+    heading (``theta``) goes out wrapped to (-pi, pi], as a viewer expects; the core keeps
+    its continuous angle, and every consumer uses headings through sines, cosines and
+    wrapped differences (``coord_ros.bag.read_states`` unwraps a recorded one)."""
     msg = JointState()
     msg.header.stamp = ns_to_stamp(stamp_ns)
     msg.header.frame_id = frame_id
     msg.name = list(model.state_names)
-    msg.position = [float(v) for v in p]
+    msg.position = [wrap(float(v)) if name == 'theta' else float(v)
+                    for name, v in zip(model.state_names, p)]
     msg.velocity = [] if pdot is None else [float(v) for v in pdot]
     return msg
 
