@@ -132,3 +132,32 @@ def test_package_xml_declares_every_import_of_the_package():
         elif ROSDEP_KEY.get(module, module) not in deps:
             missing.append(module)
     assert not missing, missing
+
+
+def test_the_rviz_view_shows_what_the_monitor_latches():
+    """config/rviz/coord.rviz (installed): a YAML RViz 2 config whose displays read the
+    monitor's latched topics with the QoS they are published with, in the vehicles' frame."""
+    import yaml
+    view = yaml.safe_load((ROOT / 'config/rviz/coord.rviz').read_text())
+    manager = view['Visualization Manager']
+    assert manager['Global Options']['Fixed Frame'] == 'map'
+    topics = {d['Topic']['Value']: d for d in manager['Displays'] if 'Topic' in d}
+    assert set(topics) == {'/coord/poses', '/coord/markers'}
+    latched = None
+    if _has_rclpy():
+        from coord_ros.nodes.base import LATCHED_QOS as latched
+    for topic, display in topics.items():
+        assert display['Topic']['Durability Policy'] == 'Transient Local', topic
+        assert display['Topic']['Reliability Policy'] == 'Reliable', topic
+        if latched is not None:
+            assert display['Topic']['Depth'] == latched.depth
+    assert {d['Class'] for d in topics.values()} == {'rviz_default_plugins/PoseArray',
+                                                     'rviz_default_plugins/MarkerArray'}
+
+
+def _has_rclpy():
+    try:
+        import rclpy  # noqa: F401
+    except ImportError:
+        return False
+    return True

@@ -23,6 +23,7 @@ def test_colcon_build_gives_the_ament_index_layout(tmp_path):
     assert (prefix / 'share/coord_ros/config/scenarios/three_unicycles_leader_follower.yaml'
             ).is_file()
     assert (prefix / 'share/coord_ros/launch/bringup.launch.py').is_file()
+    assert (prefix / 'share/coord_ros/config/rviz/coord.rviz').is_file()
     for exe in ('vehicle_node', 'follower_node', 'monitor_node', 'coordinator_node',
                 'bringup_manager', 'coord'):
         path = prefix / 'lib' / 'coord_ros' / exe

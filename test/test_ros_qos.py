@@ -1,6 +1,7 @@
 """Latched topics (issue 17, part 4): a viewer started late (RViz, ``ros2 topic echo``) gets the
 monitor's newest markers and constraint values at once, also after the monitor stopped
 publishing. In-process nodes on one LeanExecutor, private domain."""
+import math
 import time
 
 import numpy as np
@@ -29,6 +30,7 @@ def spin(executor, seconds, until=None):
 
 def test_a_late_viewer_gets_the_newest_markers_and_constraints(rig):
     from rclpy.parameter import Parameter
+    from geometry_msgs.msg import PoseArray, PoseStamped
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     from visualization_msgs.msg import MarkerArray
@@ -49,9 +51,21 @@ def test_a_late_viewer_gets_the_newest_markers_and_constraints(rig):
     probe = add(rclpy.create_node('late_viewer', context=context))
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    markers, values = [], []
+    markers, values, poses = [], [], []
     probe.create_subscription(MarkerArray, '/coord/markers', markers.append, latched)
     probe.create_subscription(JointState, '/coord/constraints', values.append, latched)
-    assert spin(executor, 5.0, lambda: markers and values), (len(markers), len(values))
+    probe.create_subscription(PoseArray, '/coord/poses', poses.append, latched)
+    assert spin(executor, 5.0, lambda: markers and values and poses), (
+        len(markers), len(values), len(poses))
     assert markers[-1].markers
+    # the fleet's poses for RViz, in the scenario's order, where the vehicles stand
+    assert [round(p.position.x, 6) for p in poses[-1].poses] == [0.0, -1.5, -1.5]
+    assert poses[-1].header.frame_id == 'map'
     assert np.array_equal(values[-1].position, last, equal_nan=True)   # the newest one
+
+    # each vehicle's PoseStamped, built for a reader only
+    got = []
+    probe.create_subscription(PoseStamped, '/follower1/pose', got.append, 10)
+    assert spin(executor, 5.0, lambda: got)
+    assert got[-1].pose.position.x == pytest.approx(-1.5)
+    assert got[-1].pose.orientation.z == pytest.approx(math.sin(-0.3 / 2))

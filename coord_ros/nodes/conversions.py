@@ -76,6 +76,27 @@ def read_state(msg, model):
     return p, pdot, stamp_to_ns(msg.header.stamp)
 
 
+def planar_pose(model, p, pose):
+    """Fill a ``geometry_msgs/Pose`` with a vehicle's planar pose (x, y and, when it has one,
+    its heading as a yaw quaternion); returns the heading (0 without one)."""
+    th = p[model.index('theta')] if 'theta' in model.state_names else 0.0
+    pose.position.x = float(p[model.index('x')])
+    pose.position.y = float(p[model.index('y')])
+    pose.orientation.z = math.sin(th / 2.0)
+    pose.orientation.w = math.cos(th / 2.0)
+    return th
+
+
+def pose_message(model, p, stamp_ns, frame_id):
+    """``geometry_msgs/PoseStamped`` of a vehicle (RViz's Pose display, no TF needed)."""
+    from geometry_msgs.msg import PoseStamped
+    msg = PoseStamped()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.header.frame_id = frame_id
+    planar_pose(model, p, msg.pose)
+    return msg
+
+
 def odometry_message(model, p, pdot, stamp_ns, frame_id, child_frame_id):
     """``nav_msgs/Odometry`` for RViz/Foxglove: planar pose and body-frame twist."""
     msg = Odometry()
@@ -83,11 +104,7 @@ def odometry_message(model, p, pdot, stamp_ns, frame_id, child_frame_id):
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
     ix, iy = model.index('x'), model.index('y')
-    th = p[model.index('theta')] if 'theta' in model.state_names else 0.0
-    msg.pose.pose.position.x = float(p[ix])
-    msg.pose.pose.position.y = float(p[iy])
-    msg.pose.pose.orientation.z = math.sin(th / 2.0)
-    msg.pose.pose.orientation.w = math.cos(th / 2.0)
+    th = planar_pose(model, p, msg.pose.pose)
     if pdot is not None:
         c, s = math.cos(th), math.sin(th)
         msg.twist.twist.linear.x = float(c * pdot[ix] + s * pdot[iy])

@@ -18,7 +18,7 @@ import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import Point
+from geometry_msgs.msg import Point, Pose, PoseArray
 import numpy as np
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
@@ -104,6 +104,7 @@ class MonitorNode(ManagedNode):
                                      lambda msg, vid=v.id: self.on_state(vid, msg), STATE_QOS)
         self.pub = self.create_publisher(JointState, 'constraints', LATCHED_STATE_QOS)
         self.pub_markers = self.create_publisher(MarkerArray, 'markers', LATCHED_QOS)
+        self.pub_poses = self.create_publisher(PoseArray, 'poses', LATCHED_QOS)
         self.pub_diag = self.diagnostics_publisher()
 
     def start(self):
@@ -234,6 +235,14 @@ class MonitorNode(ManagedNode):
                 array.markers.append(self._line(k * 2 + q + 1000, c.name, stamp, pts,
                                                 (1.0, 0.5, 0.0)))
         self.pub_markers.publish(array)
+        poses = PoseArray()
+        poses.header.frame_id, poses.header.stamp = self.frame_id, stamp
+        for v in self.task.vehicles:              # the fleet, in the scenario's order
+            if {'x', 'y'} <= set(v.model.state_names):
+                pose = Pose()
+                cv.planar_pose(v.model, self.latest[v.id][0], pose)
+                poses.poses.append(pose)
+        self.pub_poses.publish(poses)
 
     def _line(self, mid, ns, stamp, pts, rgb):
         m = Marker()

@@ -17,7 +17,7 @@ recovered. A follower's vehicle also announces the state of the next tick on
 import zlib
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import TwistStamped
+from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.clock import JumpThreshold
@@ -144,6 +144,8 @@ class VehicleNode(ManagedNode):
         self.pub_next = (self.create_publisher(JointState, 'lockstep/next_state', STATE_QOS)
                          if self.lockstep else None)
         self.pub_odom = self.create_publisher(Odometry, 'odom', 10)
+        planar = {'x', 'y'} <= set(self.model.state_names)
+        self.pub_pose = self.create_publisher(PoseStamped, 'pose', 10) if planar else None
         self.pub_diag = self.diagnostics_publisher()
         self.command_topics = {}       # a root drives by its reference: it takes no commands
         if self.root_step is None:
@@ -275,6 +277,8 @@ class VehicleNode(ManagedNode):
         if self.pub_odom.get_subscription_count():    # built only for a reader (RViz, bag)
             self.pub_odom.publish(cv.odometry_message(self.model, p, pdot, stamp,
                                                       self.frame_id, self.child_frame_id))
+        if self.pub_pose is not None and self.pub_pose.get_subscription_count():
+            self.pub_pose.publish(cv.pose_message(self.model, p, stamp, self.frame_id))
         if self.lockstep and self.p_next is not None and self.root_step is None:
             self._publish_next(k + 1, self.p_next)
 
