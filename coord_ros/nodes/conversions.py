@@ -42,8 +42,11 @@ def state_message(model, p, pdot, stamp_ns, frame_id):
     msg.header.stamp = ns_to_stamp(stamp_ns)
     msg.header.frame_id = frame_id
     msg.name = list(model.state_names)
-    msg.position = [wrap(float(v)) if name == 'theta' else float(v)
-                    for name, v in zip(model.state_names, p)]
+    position = [float(v) for v in p]
+    if 'theta' in model.state_names:
+        k = model.index('theta')
+        position[k] = wrap(position[k])
+    msg.position = position
     msg.velocity = [] if pdot is None else [float(v) for v in pdot]
     return msg
 

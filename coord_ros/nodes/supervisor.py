@@ -65,6 +65,7 @@ class Supervisor(CoordNode):
         self.k = 0
         self._advanced = time.monotonic()   # lock-step: when the clock last advanced
         self._watched = {}
+        self._looked = 0.0                 # when gone() last looked
         self.steps = 0
         self.started = None
         self.stopped = False
@@ -260,6 +261,9 @@ class Supervisor(CoordNode):
         if not self._watched or self.started is None or self.stopped:
             return []
         now = time.monotonic()
+        if now - self._looked < 0.1:         # ten looks a second are enough (SILENCE 3 s)
+            return []
+        self._looked = now
         if self.lockstep:
             if now - self._advanced > STALL:
                 self._gone.setdefault('/clock', f'lock-step stalled at step {self.k}: no '
