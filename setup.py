@@ -1,9 +1,14 @@
 """Build script of coord_ros (an ament_python package; also installable with pip)."""
 from glob import glob
+import os
+import runpy
 
 from setuptools import find_packages, setup
 
 package_name = 'coord_ros'
+#: the node executables, from the one table of node kinds (coord_ros/nodes/kinds.py)
+KINDS = runpy.run_path(os.path.join(os.path.dirname(os.path.abspath(__file__)), 'coord_ros',
+                                    'nodes', 'kinds.py'))
 
 setup(
     name=package_name,
@@ -47,11 +52,7 @@ setup(
     entry_points={
         'console_scripts': [
             'coord = coord_ros.__main__:run',
-            'vehicle_node = coord_ros.nodes.start:vehicle_node',
-            'follower_node = coord_ros.nodes.start:follower_node',
-            'monitor_node = coord_ros.nodes.start:monitor_node',
-            'coordinator_node = coord_ros.nodes.start:coordinator_node',
-            'bringup_manager = coord_ros.nodes.start:bringup_manager',
+            *(f'{exe} = coord_ros.nodes.start:{exe}' for exe in KINDS['MODULES']),
         ],
     },
 )

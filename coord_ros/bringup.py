@@ -37,11 +37,11 @@ import yaml
 from coord_ros.core.declarations import NUMBER
 from coord_ros.core.errors import CoordError
 from coord_ros.core.task import LEADER_FOLLOWER
+from coord_ros.nodes.kinds import KINDS, node_class
 
 #: node kind -> its executable (``ros2 run coord_ros NAME``; a child process runs
-#: ``python -m coord_ros.nodes.start NAME``)
-EXECUTABLES = {'vehicle': 'vehicle_node', 'follower': 'follower_node',
-               'coordinator': 'coordinator_node', 'monitor': 'monitor_node'}
+#: ``python -m coord_ros.nodes.start NAME``), from the one table of node kinds
+EXECUTABLES = {kind: k.executable for kind, k in KINDS.items()}
 
 
 @dataclass(frozen=True)
@@ -480,16 +480,11 @@ def _spin(executor):
 
 def _composed_nodes(specs):
     from rclpy.parameter import Parameter
-    from coord_ros.nodes.coordinator_node import CoordinatorNode
-    from coord_ros.nodes.follower_node import FollowerNode
-    from coord_ros.nodes.monitor_node import MonitorNode
-    from coord_ros.nodes.vehicle_node import VehicleNode
-    classes = {'vehicle': VehicleNode, 'follower': FollowerNode, 'monitor': MonitorNode,
-               'coordinator': CoordinatorNode}
     nodes = []
     for spec in specs:
         overrides = [Parameter(k, value=v) for k, v in spec.parameters.items()]
-        nodes.append(classes[spec.kind](namespace=spec.namespace, parameter_overrides=overrides))
+        nodes.append(node_class(spec.kind)(namespace=spec.namespace,
+                                           parameter_overrides=overrides))
     return nodes
 
 

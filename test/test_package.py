@@ -161,3 +161,20 @@ def _has_rclpy():
     except ImportError:
         return False
     return True
+
+
+def test_one_table_of_node_kinds_gives_every_list():
+    """Issue 17: the console scripts, coord bringup's executables, the launch file's nodes and
+    --composed's classes all come from coord_ros.nodes.kinds."""
+    from importlib.metadata import entry_points
+    from coord_ros.bringup import EXECUTABLES
+    from coord_ros.nodes.kinds import KINDS, MODULES
+    from coord_ros.nodes import start
+    scripts = {e.name: e.value for e in entry_points(group='console_scripts')
+               if e.value.startswith('coord_ros.')}
+    assert set(scripts) == set(MODULES) | {'coord'}
+    for exe in MODULES:
+        assert scripts[exe] == f'coord_ros.nodes.start:{exe}' and callable(getattr(start, exe))
+    assert EXECUTABLES == {kind: k.executable for kind, k in KINDS.items()}
+    launch = (ROOT / 'coord_ros' / 'launching.py').read_text()
+    assert 'executable=EXECUTABLES[spec.kind]' in launch

@@ -10,14 +10,8 @@ below.
 import importlib
 import sys
 
+from coord_ros.nodes.kinds import MODULES
 from coord_ros.stopping import quiet_start
-
-#: executable name -> the module whose ``main`` it runs
-MODULES = {'vehicle_node': 'coord_ros.nodes.vehicle_node',
-           'follower_node': 'coord_ros.nodes.follower_node',
-           'monitor_node': 'coord_ros.nodes.monitor_node',
-           'coordinator_node': 'coord_ros.nodes.coordinator_node',
-           'bringup_manager': 'coord_ros.nodes.manager'}
 
 
 def run(name):
@@ -25,24 +19,12 @@ def run(name):
     return importlib.import_module(MODULES[name]).main()
 
 
-def vehicle_node():
-    return run('vehicle_node')
-
-
-def follower_node():
-    return run('follower_node')
-
-
-def monitor_node():
-    return run('monitor_node')
-
-
-def coordinator_node():
-    return run('coordinator_node')
-
-
-def bringup_manager():
-    return run('bringup_manager')
+def __getattr__(name):
+    """``vehicle_node``, ``bringup_manager``...: the console scripts' functions (setup.py
+    names one per :data:`~coord_ros.nodes.kinds.MODULES` entry)."""
+    if name in MODULES:
+        return lambda: run(name)
+    raise AttributeError(name)
 
 
 if __name__ == '__main__':

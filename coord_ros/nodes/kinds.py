@@ -1,0 +1,40 @@
+"""The one table of node kinds: every list of them (the console scripts in ``setup.py``, the
+processes ``coord bringup`` starts, the launch file's nodes, ``--composed``'s classes, the
+``start`` module) is read from :data:`KINDS`. Pure Python (no rclpy): ``setup.py`` reads it.
+
+Adding a node kind is one row here (and its module with a ``main``); the supervisor's
+readiness check (:meth:`coord_ros.nodes.supervisor.Supervisor.ready`) knows what the kinds
+publish.
+"""
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class NodeKind:
+    """A node kind: its executable (``ros2 run coord_ros NAME``) and the module and class that
+    implement it (the module has the executable's ``main``)."""
+
+    kind: str
+    executable: str
+    module: str
+    cls: str
+
+
+KINDS = {k.kind: k for k in (
+    NodeKind('vehicle', 'vehicle_node', 'coord_ros.nodes.vehicle_node', 'VehicleNode'),
+    NodeKind('follower', 'follower_node', 'coord_ros.nodes.follower_node', 'FollowerNode'),
+    NodeKind('coordinator', 'coordinator_node', 'coord_ros.nodes.coordinator_node',
+             'CoordinatorNode'),
+    NodeKind('monitor', 'monitor_node', 'coord_ros.nodes.monitor_node', 'MonitorNode'),
+)}
+
+#: executable name -> the module whose ``main`` it runs: the node kinds and the manager
+MODULES = {**{k.executable: k.module for k in KINDS.values()},
+           'bringup_manager': 'coord_ros.nodes.manager'}
+
+
+def node_class(kind):
+    """The node class of ``kind`` (imports its module, and so rclpy)."""
+    import importlib
+    entry = KINDS[kind]
+    return getattr(importlib.import_module(entry.module), entry.cls)
