@@ -264,3 +264,34 @@ def test_follower_status_counts_add_up_to_the_steps_of_the_run(mode):
         counts = [int(n) for n in re.findall(r'[a-z_]+ (\d+)', line.split('(of')[0])]
         assert sum(counts) == steps, line
         assert f'(of {steps} steps)' in line
+
+
+def test_a_heading_past_pi_is_published_wrapped_and_read_back_continuous(tmp_path):
+    """Issue 17: the leader turns through 5 rad; its state messages carry theta in (-pi, pi]
+    and read_states unwraps them, so the lock-step bag still equals coord sim to 1e-9."""
+    import yaml
+    from rosbags.highlevel import AnyReader
+    raw = load_scenario(THREE).raw
+    doc = dict(raw, duration=2.0)
+    doc['vehicles'] = [dict(v) for v in raw['vehicles']]
+    doc['vehicles'][0]['reference'] = {'v': '1', 'omega': '2.5'}
+    path = tmp_path / 'turning.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    domain = private_domain(9)
+    bag = tmp_path / 'bag'
+    code, out = finished(start_bringup(path, domain, '--lockstep', '--composed', '--record',
+                                       bag))
+    assert wait_no_processes(domain) == []
+    assert code in (0, 1) and 'Traceback' not in out, out
+    scenario = load_scenario(path)
+    rec = simulate(scenario)
+    assert rec.states[:, 2].max() > 4.5                      # the leader went past pi
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic == '/leader/state']
+        published = [reader.deserialize(raw_msg, c.msgtype).position[2]
+                     for c, _, raw_msg in reader.messages(connections=conns)]
+    assert published and all(-np.pi < th <= np.pi for th in published)
+    for vid, msgs in read_states(bag, scenario.task).items():
+        sl = scenario.task.state_slices[vid]
+        P = np.array([p for _, p, _ in msgs])
+        assert np.max(np.abs(P - rec.states[:, sl])) <= 1e-9, vid

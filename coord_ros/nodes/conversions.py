@@ -45,7 +45,8 @@ def state_message(model, p, pdot, stamp_ns, frame_id):
     position = [float(v) for v in p]
     if 'theta' in model.state_names:
         k = model.index('theta')
-        position[k] = wrap(position[k])
+        if not -math.pi < position[k] <= math.pi:      # in range: the very same float
+            position[k] = wrap(position[k])
     msg.position = position
     msg.velocity = [] if pdot is None else [float(v) for v in pdot]
     return msg

@@ -313,11 +313,10 @@ class FollowerNode(ManagedNode):
         counted = status not in ('waiting', 'inactive')
         self.counts[status] = self.counts.get(status, 0) + counted
         changed = status != self.status
-        if changed and 'leader stale' in (status, self.status):      # going stale, recovering
-            log = self.get_logger()
-            (log.warning if status == 'leader stale' else log.info)(
-                f'{status}: {reason}' if status == 'leader stale'
-                else f'leader {self.leader} heard again: {status}')
+        if changed and status == 'leader stale':
+            self.get_logger().warning(f'{status}: {reason}')
+        elif changed and self.status == 'leader stale':
+            self.get_logger().info(f'leader {self.leader} heard again: {status}')
         self.status, self.reason = status, reason
         now = time.monotonic()
         if not changed and now - self.last_diag < self.diag_period:
