@@ -137,6 +137,17 @@ def in_process_rig(offset):
     rclpy.shutdown(context=context)
 
 
+def spin(executor, seconds, until=None):
+    """Spin ``executor`` for ``seconds``, or until ``until()`` is true (then True; False if it
+    never was; True without ``until``)."""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.005)
+        if until is not None and until():
+            return True
+    return until is None
+
+
 def colcon_build(tmp_path, colcon):
     """Copy the package's sources into a workspace under ``tmp_path`` and ``colcon build``
     it; returns ``(completed process, install prefix of coord_ros)``."""

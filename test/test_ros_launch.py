@@ -53,6 +53,19 @@ def launch(env, domain, cwd, *args):
                             text=True, start_new_session=True)
 
 
+def until_active(proc, timeout=120):
+    """The launch's output lines until the manager says the graph is active (then a second
+    more of running)."""
+    lines, deadline = [], time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        lines.append(line)
+        if 'graph up and active' in line or not line:
+            break
+    time.sleep(1.0)
+    return lines
+
+
 def test_a_lockstep_launch_equals_coord_sim_from_any_directory(installed, tmp_path):
     domain = private_domain(80)
     bag = tmp_path / 'bag'
@@ -78,13 +91,7 @@ def test_a_lockstep_launch_equals_coord_sim_from_any_directory(installed, tmp_pa
 def test_ctrl_c_ends_a_launch_cleanly(installed, tmp_path):
     domain = private_domain(81)
     proc = launch(installed, domain, tmp_path, 'duration:=0')
-    lines, deadline = [], time.monotonic() + 120
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        lines.append(line)
-        if 'graph up and active' in line or not line:
-            break
-    time.sleep(1.0)
+    lines = until_active(proc)
     os.killpg(proc.pid, signal.SIGINT)      # a terminal's Ctrl-C: the whole group
     out = ''.join(lines) + proc.communicate(timeout=60)[0]
     assert wait_no_processes(domain) == []
@@ -98,13 +105,7 @@ def test_a_killed_follower_fails_the_launch(installed, tmp_path):
     from ros_helpers import node_processes
     domain = private_domain(82)
     proc = launch(installed, domain, tmp_path, 'duration:=0')
-    lines, deadline = [], time.monotonic() + 120
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        lines.append(line)
-        if 'graph up and active' in line or not line:
-            break
-    time.sleep(1.0)
+    lines = until_active(proc)
     victims = [pid for pid in node_processes(domain)
                if 'follower_node' in open(f'/proc/{pid}/cmdline').read()
                and 'follower2' in open(f'/proc/{pid}/cmdline').read()]

@@ -12,7 +12,7 @@ import pytest
 rclpy = pytest.importorskip('rclpy')
 
 from ros_helpers import (finished, in_process_rig, private_domain, SCEN,  # noqa
-                         start_bringup, wait_no_processes, within)
+                         spin, start_bringup, wait_no_processes, within)
 
 SCENARIO = str(SCEN / 'three_unicycles_leader_follower.yaml')
 
@@ -20,15 +20,6 @@ SCENARIO = str(SCEN / 'three_unicycles_leader_follower.yaml')
 @pytest.fixture()
 def rig():
     yield from in_process_rig(13)
-
-
-def spin(executor, seconds, until=None):
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.005)
-        if until is not None and until():
-            return True
-    return until is None
 
 
 def change(executor, probe, fqn, label):

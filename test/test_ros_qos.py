@@ -2,14 +2,13 @@
 monitor's newest markers and constraint values at once, also after the monitor stopped
 publishing. In-process nodes on one LeanExecutor, private domain."""
 import math
-import time
 
 import numpy as np
 import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from ros_helpers import in_process_rig, SCEN  # noqa: E402
+from ros_helpers import in_process_rig, SCEN, spin  # noqa: E402
 
 THREE = str(SCEN / 'three_unicycles_leader_follower.yaml')
 
@@ -17,15 +16,6 @@ THREE = str(SCEN / 'three_unicycles_leader_follower.yaml')
 @pytest.fixture()
 def rig():
     yield from in_process_rig(18)
-
-
-def spin(executor, seconds, until=None):
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.005)
-        if until is not None and until():
-            return True
-    return until is None
 
 
 def test_a_late_viewer_gets_the_newest_markers_and_constraints(rig):
