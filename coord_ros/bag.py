@@ -25,8 +25,15 @@ def read_states(path, task):
     one per stamp (a lock-step tick re-sent after a stall repeats identical messages)."""
     from rosbags.highlevel import AnyReader
     out = {v.id: [] for v in task.vehicles}
-    topics = {f'/{v.id}/state': v.id for v in task.vehicles}
     with AnyReader([Path(path)]) as reader:
+        # the run's namespace ('' or /fleetA, coord bringup --namespace): the prefix under
+        # which every vehicle of the scenario has its state topic
+        names = {c.topic for c in reader.connections}
+        first = f'/{task.ids[0]}/state'
+        prefixes = sorted(t[:-len(first)] for t in names if t.endswith(first))
+        ns = next((p for p in prefixes
+                   if all(f'{p}/{vid}/state' in names for vid in task.ids)), '')
+        topics = {f'{ns}/{v.id}/state': v.id for v in task.vehicles}
         conns = [c for c in reader.connections if c.topic in topics]
         if not conns:
             raise CoordError(f'{path}: no /<vehicle>/state topic of this scenario in the bag')

@@ -70,6 +70,9 @@ def _parser():
     p.add_argument('--lockstep', action='store_true', help='deterministic: a /clock that '
                    'advances only when every vehicle and follower has reported')
     p.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID for every node')
+    p.add_argument('--namespace', default='', metavar='NS',
+                   help='put every node and topic of the run under NS (two runs in one domain '
+                   'do not see each other)')
     p.add_argument('--composed', action='store_true',
                    help='all nodes in this process, one executor (see --executor)')
     p.add_argument('--network', action='store_true', help='discover peers on the network '
@@ -332,10 +335,13 @@ def cmd_sim(args):
 def cmd_bringup(args):
     from coord_ros.paths import load
     scenario = load(args.scenario)
-    from coord_ros.bringup import (check_supported, leave, require_ros, run, summary_lines,
-                                   write_summary)
+    from coord_ros.bringup import require_ros, run
+    from coord_ros.orchestration.graph import check_supported, run_namespace
+    from coord_ros.orchestration.summary import summary_lines, write_summary
+    from coord_ros.orchestration.supervising import leave
     check_supported(scenario)
     require_ros()
+    run_namespace(args.namespace)                     # refused before anything starts
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise CoordError(f'--domain-id must be within 0..232, got {args.domain_id}')
     if not 0.0 <= args.drop <= 1.0 or args.delay < 0 or args.jitter < 0:
@@ -357,7 +363,7 @@ def cmd_bringup(args):
                  lockstep=args.lockstep, domain_id=args.domain_id, composed=args.composed,
                  localhost=not args.network, rate_hz=args.rate, executor_kind=args.executor,
                  faults={'drop': args.drop, 'delay': args.delay, 'jitter': args.jitter},
-                 report=report)
+                 report=report, namespace=args.namespace)
     return result.exit_code
 
 
@@ -383,7 +389,7 @@ def cmd_sweep(args):
 
 
 def cmd_params(args):
-    from coord_ros.bringup import node_specs, write_params
+    from coord_ros.orchestration.graph import node_specs, write_params
     from coord_ros.paths import load
     scenario = load(args.scenario)
     # for ros2 run by hand: every node starts itself (autostart); coord bringup and the

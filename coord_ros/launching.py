@@ -1,5 +1,6 @@
-"""The actions of ``launch/bringup.launch.py``: the nodes of :func:`coord_ros.bringup.node_specs`
-(the specification ``coord bringup`` starts) as ``launch_ros`` nodes, started unconfigured
+"""The actions of ``launch/bringup.launch.py``: the nodes of
+:func:`coord_ros.orchestration.graph.node_specs` (the specification ``coord bringup`` starts) as
+``launch_ros`` nodes, started unconfigured
 (``autostart: false``), and the manager (:mod:`coord_ros.nodes.manager`) that activates them
 together; when the manager ends, the launch shuts down."""
 
@@ -10,6 +11,7 @@ ARGUMENTS = (
     ('record', '', 'bag directory to record into (MCAP); empty: no bag'),
     ('rate_hz', '0', 'free-running control and publish rate [Hz]; 0: 1/dt'),
     ('duration', '', "run length [s]; empty: the scenario's; 0: until Ctrl-C"),
+    ('namespace', '', 'put every node and topic of the run under it (two runs in one domain)'),
 )
 
 
@@ -52,21 +54,24 @@ def launch_actions(config):
     from launch.event_handlers import OnProcessExit
     from launch_ros.actions import Node
 
-    from coord_ros.bringup import check_supported, EXECUTABLES, node_specs
+    from coord_ros.orchestration.graph import (check_supported, EXECUTABLES, node_specs,
+                                               run_namespace)
     from coord_ros.paths import load
     from coord_ros.stopping import SIGNAL_EXIT_ENV
     # launch ends a run with a SIGINT to each process and calls any exit code but 0 "process
     # has died": our processes exit 0 when launch stops them
     quiet = {SIGNAL_EXIT_ENV: 'zero'}
     lockstep, rate, duration = check_arguments(config)
+    # namespace:= under the namespace an including launch file pushed (PushRosNamespace)
+    ns = run_namespace(f"{config.get('ros_namespace') or ''}/{config.get('namespace') or ''}")
     scenario = load(config['scenario'])
     check_supported(scenario)
     actions = []
-    for spec in node_specs(scenario, config['scenario'], lockstep, rate):
+    for spec in node_specs(scenario, config['scenario'], lockstep, rate, namespace=ns):
         actions.append(Node(package='coord_ros', executable=EXECUTABLES[spec.kind],
                             namespace=spec.namespace, name=spec.name,
                             parameters=[spec.parameters], output='screen',
-                            additional_env=quiet))
+                            remappings=list(spec.remaps), additional_env=quiet))
     args = [config['scenario']] + (['--lockstep'] if lockstep else [])
     if config['record']:
         args += ['--record', config['record']]
@@ -74,7 +79,9 @@ def launch_actions(config):
         args += ['--duration', str(duration)]
     if rate:
         args += ['--rate', str(rate)]
-    manager = Node(package='coord_ros', executable='bringup_manager',
+    if ns:
+        args += ['--namespace', ns]
+    manager = Node(package='coord_ros', executable='bringup_manager', namespace=f'{ns}/coord',
                    arguments=args, output='screen', additional_env=quiet)
     actions.append(manager)
     actions.append(RegisterEventHandler(OnProcessExit(target_action=manager,

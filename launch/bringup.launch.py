@@ -20,4 +20,5 @@ def generate_launch_description():
         [DeclareLaunchArgument(name, default_value=default, description=doc)
          for name, default, doc in ARGUMENTS]
         + [OpaqueFunction(function=lambda context: launch_actions(
-            {name: context.launch_configurations[name] for name, _, _ in ARGUMENTS}))])
+            {**{name: context.launch_configurations[name] for name, _, _ in ARGUMENTS},
+             'ros_namespace': context.launch_configurations.get('ros_namespace', '')}))])

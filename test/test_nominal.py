@@ -5,10 +5,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coord_ros.bringup import check_supported
 from coord_ros.core.errors import CoordError, ScenarioError
 from coord_ros.core.scenario import load_scenario, parse_scenario
 from coord_ros.core.simulation import simulate
+from coord_ros.orchestration.graph import check_supported
 
 ROOT = Path(__file__).parents[1]
 

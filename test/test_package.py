@@ -78,7 +78,7 @@ def test_shipped_params_file_is_what_coord_params_writes(tmp_path):
 
 @pytest.mark.parametrize('lockstep', [False, True])
 def test_lockstep_parameters_put_every_node_on_sim_time(lockstep):
-    from coord_ros.bringup import node_specs
+    from coord_ros.orchestration.graph import node_specs
     from coord_ros.core.scenario import load_scenario
     scen = ROOT / 'config/scenarios/tree_twelve.yaml'
     specs = node_specs(load_scenario(scen), scen, lockstep=lockstep)
@@ -167,7 +167,7 @@ def test_one_table_of_node_kinds_gives_every_list():
     """Issue 17: the console scripts, coord bringup's executables, the launch file's nodes and
     --composed's classes all come from coord_ros.nodes.kinds."""
     from importlib.metadata import entry_points
-    from coord_ros.bringup import EXECUTABLES
+    from coord_ros.orchestration.graph import EXECUTABLES
     from coord_ros.nodes.kinds import KINDS, MODULES
     from coord_ros.nodes import start
     scripts = {e.name: e.value for e in entry_points(group='console_scripts')

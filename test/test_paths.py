@@ -35,7 +35,7 @@ def test_missing_names_and_directories_are_one_clear_error(tmp_path, monkeypatch
 
 def test_bringup_gives_the_nodes_the_file_a_name_stands_for(tmp_path, monkeypatch):
     from pathlib import Path
-    from coord_ros.bringup import node_specs
+    from coord_ros.orchestration.graph import node_specs
     monkeypatch.chdir(tmp_path)
     sc = load('three_unicycles_leader_follower')
     specs = node_specs(sc, 'three_unicycles_leader_follower')

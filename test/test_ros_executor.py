@@ -86,6 +86,28 @@ def test_coroutine_callbacks_and_tasks_run(ros):
     assert task.result() == 42
 
 
+def test_a_coroutine_service_callback_that_awaits_a_client_answers(ros):
+    """An ``async def`` service callback that awaits another service (in the same executor)
+    answers once it returns (issue 17: it was sent as a coroutine object)."""
+    from rcl_interfaces.srv import GetParameters
+    from std_srvs.srv import Trigger
+    executor, node = ros
+    server, relay, caller = node('server'), node('relay'), node('caller')
+    server.declare_parameter('gain', 2.5)
+    inner = relay.create_client(GetParameters, '/server/get_parameters')
+
+    async def relay_gain(request, response):
+        got = await inner.call_async(GetParameters.Request(names=['gain']))
+        response.success, response.message = True, f'gain {got.values[0].double_value}'
+        return response
+    relay.create_service(Trigger, '/relay/gain', relay_gain)
+    client = caller.create_client(Trigger, '/relay/gain')
+    assert spin_until(executor, lambda: client.service_is_ready() and inner.service_is_ready())
+    future = client.call_async(Trigger.Request())
+    executor.spin_until_future_complete(future, timeout_sec=10.0)
+    assert future.done() and future.result().message == 'gain 2.5'
+
+
 def test_a_callback_exception_reaches_the_caller(ros):
     executor, node = ros
     n = node('raiser')

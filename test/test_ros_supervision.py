@@ -16,7 +16,7 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from coord_ros.bringup import EXECUTABLES, node_specs, write_params  # noqa: E402
+from coord_ros.orchestration.graph import EXECUTABLES, node_specs, write_params  # noqa: E402
 from coord_ros.paths import load  # noqa: E402
 from ros_helpers import private_domain, ros_env, SCEN, wait_no_processes  # noqa: E402
 

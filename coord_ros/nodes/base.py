@@ -75,6 +75,23 @@ class _CoordEndpoints:
             return out
         self.add_pre_set_parameters_callback(widen)
 
+    @property
+    def run_namespace(self):
+        """The namespace of the run this node belongs to: its own namespace without the last
+        part (``/fleetA/follower1`` -> ``/fleetA``, ``/coord`` -> ``''``). The vehicles of a
+        run are siblings in it (``coord bringup --namespace``, ``namespace:=``)."""
+        ns = self.get_namespace().rstrip('/')
+        return ns.rsplit('/', 1)[0] if ns.count('/') > 1 else ''
+
+    def peer(self, vid, topic):
+        """A topic of vehicle ``vid`` of this run: ``<run namespace>/<vid>/<topic>``."""
+        return f'{self.run_namespace}/{vid}/{topic}'
+
+    def status_name(self, *parts):
+        """A ``/diagnostics`` status name of this run (``coord_ros[/<namespace>]/...``), so
+        that two runs in one domain do not mix their statuses."""
+        return '/'.join(('coord_ros' + self.run_namespace, *parts))
+
     def rate_timer(self, timer, rate, callback):
         """A timer at ``rate`` [Hz] replacing ``timer`` (None: none before; rate 0: none)."""
         self.stop_timer(timer)

@@ -92,17 +92,18 @@ class CoordinatorNode(ManagedNode):
         self.rejected, self.last_diag = 0, -1e18
         self.senders = []
         for v in task.vehicles:
-            topic = f'/{v.id}/lockstep/next_state' if self.lockstep else f'/{v.id}/state'
+            topic = self.peer(v.id, 'lockstep/next_state' if self.lockstep else 'state')
             self.create_subscription(JointState, topic,
                                      lambda msg, vid=v.id: self.on_state(vid, msg), STATE_QOS)
             sl = self.task.input_slices[v.id]
             if cv.has_twist_command(v.model):
-                pub = self.create_publisher(TwistStamped, f'/{v.id}/cmd_vel', STATE_QOS)
+                pub = self.create_publisher(TwistStamped, self.peer(v.id, 'cmd_vel'), STATE_QOS)
                 frame = f'{v.id}/base_link'
                 self.senders.append(lambda u, stamp, m=v.model, p=pub, sl=sl, f=frame:
                                     p.publish(cv.twist_message(m, u[sl], stamp, f)))
             else:
-                pub = self.create_publisher(JointState, f'/{v.id}/cmd_inputs', STATE_QOS)
+                pub = self.create_publisher(JointState, self.peer(v.id, 'cmd_inputs'),
+                                            STATE_QOS)
                 self.senders.append(lambda u, stamp, m=v.model, p=pub, sl=sl:
                                     p.publish(cv.inputs_message(m, u[sl], stamp)))
         self.pub_diag = self.diagnostics_publisher()
@@ -217,7 +218,7 @@ class CoordinatorNode(ManagedNode):
             values = {'status': status, 'rejected_messages': self.rejected,
                       **{f'count_{k.replace(" ", "_")}': n for k, n in self.counts[vid].items()}}
             array.status.append(DiagnosticStatus(
-                level=LEVELS[status], name=f'coord_ros/{vid}/coordinator', hardware_id=vid,
+                level=LEVELS[status], name=self.status_name(vid, 'coordinator'), hardware_id=vid,
                 message=reasons.get(vid, ''),
                 values=[KeyValue(key=k, value=str(v)) for k, v in values.items()]))
         if progress is not None:
@@ -244,7 +245,8 @@ class CoordinatorNode(ManagedNode):
                   'deadlock_start': min((d['start'] for d in opened), default='')}
         return DiagnosticStatus(
             level=DiagnosticStatus.WARN if opened else DiagnosticStatus.OK,
-            name='coord_ros/coordinator/progress', hardware_id='coordinator', message=message,
+            name=self.status_name('coordinator', 'progress'), hardware_id='coordinator',
+            message=message,
             values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
 
 

@@ -12,8 +12,9 @@ collects again only when rclpy says something changed: a node added or removed, 
 created or destroyed (rclpy then calls :meth:`wake`). Each iteration re-adds the handles to
 one reused ``rcl`` wait set, waits, and calls every ready callback directly, in node order:
 timers, subscriptions, services, clients, guard conditions, waitables. Callbacks run one at a
-time in the spinning thread, so callback groups need no bookkeeping; coroutine callbacks and
-tasks from :meth:`create_task` run as rclpy ``Task`` objects. An exception in a callback
+time in the spinning thread, so callback groups need no bookkeeping; coroutine callbacks (of
+subscriptions, timers and services) and tasks from :meth:`create_task` run as rclpy ``Task``
+objects. An exception in a callback
 propagates out of :meth:`spin_once`, as in rclpy.
 
 Services and clients (parameter and lifecycle services, ~12 a node) are polled at most every
@@ -217,8 +218,7 @@ class LeanExecutor(Executor):
             request, header = self._take((None, None), srv.handle.service_take_request,
                                          srv.srv_type.Request)
             if header is not None:
-                response = srv.callback(request, srv.srv_type.Response())
-                srv.send_response(response, header)
+                self._serve(srv, request, header)
         for ptr in ws.get_ready_entities('client'):
             cli = col.clients.get(ptr)
             if cli is None:
@@ -264,6 +264,18 @@ class LeanExecutor(Executor):
                 logging.getLogger('coord_ros.executor').warning(
                     'a take failed with the context up (%s); message skipped', exc)
             return default
+
+    def _serve(self, srv, request, header):
+        """Answer a request; a coroutine service callback (``async def``, e.g. one that awaits
+        a client call of its own) runs as a task and answers when it returns, as in rclpy."""
+        response = srv.callback(request, srv.srv_type.Response())
+        if not inspect.iscoroutine(response):
+            srv.send_response(response, header)
+            return
+
+        async def answer(pending=response):
+            srv.send_response(await pending, header)
+        self._run(Task(answer(), executor=self))
 
     def _call(self, callback, *args):
         result = callback(*args)

@@ -150,8 +150,8 @@ class FollowerNode(ManagedNode):
         self.status, self.reason = 'waiting', 'no leader state yet'
         self.last_diag = -1e18
         faults = self.fault_drop > 0 or self.fault_delay > 0 or self.fault_jitter > 0
-        kind, lead, own = ((Odometry, f'/{self.leader}/odom', 'odom') if odometry else
-                           (JointState, f'/{self.leader}/state',
+        kind, lead, own = ((Odometry, self.peer(self.leader, 'odom'), 'odom') if odometry else
+                           (JointState, self.peer(self.leader, 'state'),
                             'lockstep/next_state' if self.lockstep else 'state'))
         # a robot's odometry comes with the sensor-data convention (best effort) as often as
         # reliable: a best-effort reader matches both
@@ -329,7 +329,7 @@ class FollowerNode(ManagedNode):
         if motion is not None:
             values.update(solve_time_us=f'{motion.solve_time * 1e6:.1f}',
                           imposed=','.join(motion.imposed), solver=motion.solver)
-        self.pub_diag.publish(status_array(stamp, f'coord_ros/{self.vid}/follower', self.vid,
+        self.pub_diag.publish(status_array(stamp, self.status_name(self.vid, 'follower'), self.vid,
                                            LEVELS[status], reason, values))
 
 

@@ -1,15 +1,16 @@
 """``bringup_manager``: what ``coord bringup`` does besides starting the node processes, for
 the launch file (``launch/bringup.launch.py``), which starts the processes itself.
 
-It builds the same node specification (:func:`coord_ros.bringup.node_specs`), drives every
-node through configure and activate once the graph is matched
-(:func:`coord_ros.bringup.activate_graph`), publishes ``/clock`` in lock-step, records the bag,
-and prints the same summary; it exits when the run is over (the launch file then shuts every
-node down) with ``coord bringup``'s exit codes: 0 done, 1 a problem (relaxed steps, a row
-past tolerance), 2 bad arguments, 130 or 143 stopped by SIGINT or SIGTERM (the bag closed and
-the summary printed first); under the launch file (``COORD_ROS_SIGNAL_EXIT=zero``), stopped by
-Ctrl-C (how a ``--duration 0`` run ends) it exits 0 like the nodes, so that launch reports a
-clean end.
+It builds the same node specification (:func:`coord_ros.orchestration.graph.node_specs`),
+drives every node through configure and activate once the graph is matched
+(:func:`coord_ros.orchestration.lifecycle.activate_graph`), publishes ``/clock`` in lock-step,
+records the bag, and prints the same summary (:mod:`coord_ros.orchestration`, which ``coord
+bringup`` shares; nothing here imports the command line). It exits when the run is over (the
+launch file then shuts every node down) with ``coord bringup``'s exit codes: 0 done, 1 a
+problem (relaxed steps, a row past tolerance, a node gone), 2 bad arguments, 130 or 143
+stopped by SIGINT or SIGTERM (the bag closed and the summary printed first); under the launch
+file (``COORD_ROS_SIGNAL_EXIT=zero``), stopped by Ctrl-C (how a ``--duration 0`` run ends) it
+exits 0 like the nodes, so that launch reports a clean end.
 """
 import argparse
 import signal
@@ -26,13 +27,14 @@ def parse_args(argv):
                         help="[s] (default: the scenario's; 0: until Ctrl-C)")
     parser.add_argument('--rate', type=float, default=0.0, help='[Hz] (0: 1/dt)')
     parser.add_argument('--startup-timeout', type=float, default=120.0)
+    parser.add_argument('--namespace', default='', help='the run namespace (namespace:=)')
     return parser.parse_args(argv)
 
 
 def main(argv=None):
     import rclpy
     from rclpy.utilities import remove_ros_args
-    from coord_ros import bringup
+    from coord_ros.orchestration import graph, judging, summary, supervising
     from coord_ros.core.errors import CoordError
     from coord_ros.nodes.supervisor import Supervisor
     from coord_ros.paths import load
@@ -43,13 +45,15 @@ def main(argv=None):
     args = parse_args(argv)
     try:
         scenario = load(args.scenario)
-        bringup.check_supported(scenario)
+        graph.check_supported(scenario)
+        args.namespace = graph.run_namespace(args.namespace)
     except CoordError as exc:
         print(f'bringup_manager: error: {exc}', file=sys.stderr)
         return 2
     duration = scenario.duration if args.duration is None else args.duration
-    specs = bringup.node_specs(scenario, args.scenario, args.lockstep, args.rate or None)
-    result = bringup.RunResult(exit_code=0)
+    specs = graph.node_specs(scenario, args.scenario, args.lockstep, args.rate or None,
+                             namespace=args.namespace)
+    result = judging.RunResult(exit_code=0)
     stop = {'signal': None}
 
     def on_signal(signum, frame):
@@ -59,33 +63,34 @@ def main(argv=None):
     # our handler alone: rclpy's would shut the context down under the supervisor, which
     # still talks to the nodes (activation, the summary) after a signal
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    executor = bringup._make_executor('lean')
-    supervisor = Supervisor(scenario, args.lockstep, args.record or None, duration)
+    executor = supervising.make_executor('lean')
+    supervisor = Supervisor(scenario, args.lockstep, args.record or None, duration,
+                            args.namespace)
     executor.add_node(supervisor)
-    spinner = threading.Thread(target=bringup._spin, args=(executor,), daemon=True)
+    spinner = threading.Thread(target=supervising.spin_executor, args=(executor,), daemon=True)
     spinner.start()
     print(f'bringup_manager: {scenario.name}: {len(specs)} nodes, '
           f'{"lock-step" if args.lockstep else "free-running"}'
           f'{", recording to " + args.record if args.record else ""}', flush=True)
     try:
-        bringup.supervise(supervisor, specs, args.lockstep, result, stop, lambda: None,
-                          lambda line: print(f'bringup_manager: {line}', flush=True),
-                          args.startup_timeout)
+        supervising.supervise(supervisor, specs, args.lockstep, result, stop, lambda: None,
+                              lambda line: print(f'bringup_manager: {line}', flush=True),
+                              args.startup_timeout)
     finally:
         executor.shutdown(timeout_sec=2.0)
         spinner.join(timeout=2.0)
-        bringup.collect(supervisor, result)
-    bringup.finish(scenario, result, args.lockstep, stop['signal'])
-    for line in bringup.summary_lines(scenario, result):
+        supervising.collect(supervisor, result)
+    judging.finish(scenario, result, args.lockstep, stop['signal'])
+    for line in summary.summary_lines(scenario, result):
         print(line, flush=True)
-    summary = bringup.write_summary(scenario, result, args.record or None)
+    summary = summary.write_summary(scenario, result, args.record or None)
     if summary:
         print(f'  summary of every row: {summary}', flush=True)
     # stopped by a signal without a problem: 128 + signal (0 under the launch file)
     code = exit_code(stop['signal']) if stop['signal'] and not result.problems \
         else result.exit_code
     if hard_exit:
-        bringup.leave(code, [supervisor])
+        supervising.leave(code, [supervisor])
     supervisor.destroy_node()
     rclpy.try_shutdown()
     return code

@@ -100,7 +100,7 @@ class MonitorNode(ManagedNode):
         self.last_msg = None
         self.last_diag = 0.0
         for v in self.task.vehicles:
-            self.create_subscription(JointState, f'/{v.id}/state',
+            self.create_subscription(JointState, self.peer(v.id, 'state'),
                                      lambda msg, vid=v.id: self.on_state(vid, msg), STATE_QOS)
         self.pub = self.create_publisher(JointState, 'constraints', LATCHED_STATE_QOS)
         self.pub_markers = self.create_publisher(MarkerArray, 'markers', LATCHED_QOS)
@@ -203,7 +203,7 @@ class MonitorNode(ManagedNode):
                 worst.update({f'state_age/{vid}': f'{(stamp - v[2]) * 1e-9:.3f}'
                               for vid, v in self.latest.items()})
             self.pub_diag.publish(status_array(
-                stamp, 'coord_ros/monitor', 'monitor', level,
+                stamp, self.status_name('monitor'), 'monitor', level,
                 f'{int(np.sum(self.violations > 0))} of {len(self.names)} rows violated so far',
                 {'evaluations': self.evaluations, 'rejected_messages': self.rejected, **worst}))
 

@@ -35,26 +35,30 @@ SILENCE = 3.0
 STALL = 10.0
 
 
-def coord_topics(task, lockstep):
-    """Every topic a run publishes, with its message class (what ``--record`` writes)."""
+def coord_topics(task, lockstep, namespace=''):
+    """Every topic a run (under ``namespace``) publishes, with its message class (what
+    ``--record`` writes)."""
+    ns = namespace
     topics = {}
     if lockstep:
-        topics['/clock'] = Clock
+        topics[f'{ns}/clock'] = Clock
     for v in task.vehicles:
-        topics[f'/{v.id}/state'] = JointState
-        topics[f'/{v.id}/odom'] = Odometry
-        topics[f'/{v.id}/cmd_inputs'] = JointState
+        topics[f'{ns}/{v.id}/state'] = JointState
+        topics[f'{ns}/{v.id}/odom'] = Odometry
+        topics[f'{ns}/{v.id}/cmd_inputs'] = JointState
         if cv.has_twist_command(v.model):
-            topics[f'/{v.id}/cmd_vel'] = TwistStamped
-    topics['/coord/constraints'] = JointState
-    topics['/coord/markers'] = MarkerArray
+            topics[f'{ns}/{v.id}/cmd_vel'] = TwistStamped
+    topics[f'{ns}/coord/constraints'] = JointState
+    topics[f'{ns}/coord/markers'] = MarkerArray
     topics['/diagnostics'] = DiagnosticArray
     return topics
 
 
 class Supervisor(CoordNode):
-    def __init__(self, scenario, lockstep, record, duration):
-        super().__init__('supervisor', namespace='/coord')
+    def __init__(self, scenario, lockstep, record, duration, namespace=''):
+        super().__init__('supervisor', namespace=f'{namespace}/coord')
+        self.ns = namespace             # the run's namespace ('' or '/fleetA')
+        self._status_prefix = f'coord_ros{namespace}/'
         self.task = scenario.task
         self.dt = scenario.dt
         self.lockstep = lockstep
@@ -100,14 +104,15 @@ class Supervisor(CoordNode):
         self._links = {}                # fqn -> {topic: matched readers}, while inactive
         # a step is complete when the monitor has evaluated every vehicle's committed state
         # of it: one message a step instead of one per vehicle
-        self.create_subscription(JointState, '/coord/constraints', self.on_constraints,
+        self.create_subscription(JointState, f'{self.ns}/coord/constraints', self.on_constraints,
                                  STATE_QOS)
         self.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 50)
-        self.pub_clock = self.create_publisher(Clock, '/clock', STATE_QOS) if lockstep else None
+        self.pub_clock = (self.create_publisher(Clock, f'{self.ns}/clock', STATE_QOS)
+                          if lockstep else None)
         self.recorder = None
         if record:
             from coord_ros.nodes.recorder import BagRecorder
-            self.recorder = BagRecorder(self, record, coord_topics(self.task, lockstep),
+            self.recorder = BagRecorder(self, record, coord_topics(self.task, lockstep, self.ns),
                                         STATE_QOS, self._stamp_now)
 
     def _stamp_now(self):
@@ -172,24 +177,25 @@ class Supervisor(CoordNode):
             return False
         coordinator = any(s.kind == 'coordinator' for s in specs)
         for v in self.task.vehicles:
-            if self.count_publishers(f'/{v.id}/state') < 1:
+            state = f'{self.ns}/{v.id}/state'
+            if self.count_publishers(state) < 1:
                 return False
             followers = sum(1 for w in self.task.vehicles if w.leader == v.id)
             # commanded by its own follower node or by the coordinator
-            own = coordinator or any(s.kind == 'follower' and s.namespace == f'/{v.id}'
+            own = coordinator or any(s.kind == 'follower' and s.namespace == f'{self.ns}/{v.id}'
                                      for s in specs)
             expected = followers + 1 + (1 if self.recorder else 0)     # + monitor
-            own_topic = f'/{v.id}/lockstep/next_state' if self.lockstep else f'/{v.id}/state'
+            own_topic = f'{self.ns}/{v.id}/lockstep/next_state' if self.lockstep else state
             if own and not self.lockstep:
                 expected += 1
-            if self.count_subscribers(f'/{v.id}/state') < expected:
+            if self.count_subscribers(state) < expected:
                 return False
             if own and self.lockstep and self.count_subscribers(own_topic) < 1:
                 return False
         # lock-step: every node's clock (use_sim_time) listens to /clock
-        if self.lockstep and self.count_subscribers('/clock') < len(specs):
+        if self.lockstep and self.count_subscribers(f'{self.ns}/clock') < len(specs):
             return False
-        if self.count_publishers('/coord/constraints') < 1:
+        if self.count_publishers(f'{self.ns}/coord/constraints') < 1:
             return False
         return self.matched(specs)
 
@@ -230,14 +236,15 @@ class Supervisor(CoordNode):
         self._gone, self._reported = {}, set()
         self._by_status = {}           # diagnostics status name -> fqn of its node
         for spec in specs:
-            vid = spec.namespace.strip('/')
+            vid = spec.namespace.rsplit('/', 1)[-1]
+            pre = self._status_prefix
             if spec.kind == 'follower':
-                self._by_status[f'coord_ros/{vid}/follower'] = spec.fqn
+                self._by_status[f'{pre}{vid}/follower'] = spec.fqn
             elif spec.kind == 'monitor':
-                self._by_status['coord_ros/monitor'] = spec.fqn
+                self._by_status[f'{pre}monitor'] = spec.fqn
             elif spec.kind == 'coordinator':
                 for v in self.task.vehicles:
-                    self._by_status[f'coord_ros/{v.id}/coordinator'] = spec.fqn
+                    self._by_status[f'{pre}{v.id}/coordinator'] = spec.fqn
             elif spec.kind == 'vehicle':
                 self._by_status[f'state_age/{vid}'] = spec.fqn
             self.create_subscription(
@@ -285,7 +292,7 @@ class Supervisor(CoordNode):
             lines.append(f'{fqn} {why}')
             spec = self._watched.get(fqn)
             if spec is not None and spec.kind == 'follower':
-                self._count_gone(spec.namespace.strip('/'), self._heard[fqn])
+                self._count_gone(spec.namespace.rsplit('/', 1)[-1], self._heard[fqn])
             from coord_ros.nodes.diagnostics import status_array
             from diagnostic_msgs.msg import DiagnosticStatus
             self._pub_stale.publish(status_array(
@@ -400,18 +407,21 @@ class Supervisor(CoordNode):
                 fqn = self._by_status.get(status.name)
                 if fqn is not None:
                     self._heard_from(fqn, now)
-                if status.name == 'coord_ros/monitor':        # the vehicles, through it
+                if status.name == f'{self._status_prefix}monitor':     # the vehicles, thus
                     for kv in status.values:
                         fqn = self._by_status.get(kv.key)
                         if fqn is not None:
                             self._heard_from(fqn, now - float(kv.value))
-            if status.name == 'coord_ros/coordinator/progress':
+            if status.name == f'{self._status_prefix}coordinator/progress':
                 self.progress = {kv.key: kv.value for kv in status.values}
                 self.progress['message'] = status.message
                 continue
-            if not status.name.endswith(('/follower', '/coordinator')):
-                continue
-            vid = status.name.split('/')[1]
+            rest = status.name[len(self._status_prefix):].split('/')
+            if not status.name.startswith(self._status_prefix) or len(rest) != 2 \
+                    or rest[1] not in ('follower', 'coordinator') \
+                    or rest[0] not in self.task.by_id:
+                continue                 # not a controller of this run (another run's, too)
+            vid = rest[0]
             counts = {kv.key[6:]: int(kv.value) for kv in status.values
                       if kv.key.startswith('count_')}
             self._statuses[vid] = counts

@@ -1,0 +1,165 @@
+"""What the graph of a run is: one node specification (:func:`node_specs`) that ``coord
+bringup``, the launch file and ``coord params`` all start from, and its parameters file."""
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from coord_ros.core.declarations import NUMBER
+from coord_ros.core.errors import CoordError
+from coord_ros.core.task import LEADER_FOLLOWER
+from coord_ros.nodes.kinds import KINDS
+
+
+#: node kind -> its executable (``ros2 run coord_ros NAME``; a child process runs
+#: ``python -m coord_ros.nodes.start NAME``), from the one table of node kinds
+EXECUTABLES = {kind: k.executable for kind, k in KINDS.items()}
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node to start: its kind (``vehicle``/``follower``/``monitor``), namespace, name and
+    parameters."""
+
+    kind: str
+    namespace: str
+    name: str
+    parameters: dict = field(default_factory=dict)
+    #: remappings ``(from, to)``: a namespaced lock-step run's ``/clock``
+    remaps: tuple = ()
+
+    @property
+    def fqn(self):
+        return f'{self.namespace.rstrip("/")}/{self.name}'
+
+
+def run_namespace(text):
+    """``--namespace``/``namespace:=`` as a run namespace: ``''`` (none) or ``/a/b``."""
+    import re
+    parts = [p for p in str(text or '').strip().split('/') if p]
+    for p in parts:
+        if not re.fullmatch(r'[A-Za-z][A-Za-z0-9_]*', p):
+            raise CoordError(f'namespace {text!r}: each part must start with a letter and hold '
+                             'only letters, digits and _ (a ROS name)')
+    return ''.join(f'/{p}' for p in parts)
+
+
+def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origin=0.0,
+               faults=None, autostart=False, portable=False, namespace=''):
+    """The nodes of a scenario with their parameters (what a params file would hold).
+
+    ``time_origin`` [s, ROS time] is the ``t = 0`` of references and time-varying constraints
+    in free-running mode (0: each node's first tick). ``faults`` ({drop, delay, jitter}) is
+    injected on every follower's leader link. ``autostart`` False (``coord bringup``, the
+    launch file): the nodes wait unconfigured to be activated together (:func:`activate_graph`);
+    True (a params file for ``ros2 run`` by hand): each configures and activates itself.
+    ``portable``: a shipped scenario is named, not given by its absolute path. ``namespace``
+    (``/fleetA``) puts every node and topic of the run under it; in lock-step its ``/clock``
+    too (remapped), so that two runs share a domain without seeing each other.
+    """
+    ns = run_namespace(namespace)
+    task = scenario.task
+    rate = float(rate_hz or 1.0 / scenario.dt)
+    from coord_ros.paths import find_scenario, shipped_scenarios
+    path = find_scenario(scenario_path).resolve()
+    shipped = shipped_scenarios().get(path.stem) if portable else None
+    # portable (a params file to ship): a shipped scenario by its name, found in the package's
+    # share directory wherever it is installed; else the absolute path of the file loaded
+    path = path.stem if shipped is not None and shipped.resolve() == path else str(path)
+    # a silent leader stops its follower after this; a vehicle without commands stops only
+    # after twice that, so the follower's own stop acts first and a loaded machine's stalls do
+    # not stop a vehicle whose follower is alive
+    leader_timeout = max(0.5, 50.0 / rate)
+    specs = []
+    for v in task.vehicles:
+        params = {
+            'vehicle_id': v.id, 'model': v.model.kind,
+            'initial_state': [float(x) for x in v.initial],
+            'rate_hz': rate, 'frame_id': 'map', 'child_frame_id': f'{v.id}/base_link',
+            'lockstep': bool(lockstep), 'dt': float(scenario.dt),
+            'time_origin': float(time_origin),
+            'cmd_timeout': max(1.0, 2.0 * leader_timeout),
+        }
+        d = v.model.describe()
+        for p in type(v.model).params:           # the model's declared number parameters
+            if p.kind == NUMBER:
+                params[p.name] = float(d[p.name])
+        if v.model.kind == 'generic':
+            params.update(states=d['states'], inputs=d['inputs'],
+                          fields=[f for row in d['fields'] for f in row], drift=d['drift'])
+        if any(np.isfinite(v.input_lower)) or any(np.isfinite(v.input_upper)):
+            params['input_lower'] = [float(max(x, -1e300)) for x in v.input_lower]
+            params['input_upper'] = [float(min(x, 1e300)) for x in v.input_upper]
+        ref = next((c for c in task.constraints if c.type_name == 'reference'
+                    and c.vehicles == (v.id,)), None)
+        if v.leader is None and task.graph == LEADER_FOLLOWER:
+            # a root drives itself: by its reference, else by its nominal inputs (0 if none),
+            # which is what the offline simulator's root step does without constraints
+            formulas = (ref.inputs if ref is not None else
+                        {u: str(v.nominal.get(u, '0')) for u in v.model.input_names})
+            params['reference'] = [f'{k}={f}' for k, f in formulas.items()]
+        specs.append(NodeSpec('vehicle', f'{ns}/{v.id}', 'vehicle', params))
+    if task.graph == LEADER_FOLLOWER:
+        for v in task.vehicles:
+            if v.leader is not None:
+                specs.append(NodeSpec('follower', f'{ns}/{v.id}', 'follower', {
+                    'scenario_file': path, 'vehicle_id': v.id, 'rate_hz': rate,
+                    'lockstep': bool(lockstep), 'dt': float(scenario.dt),
+                    'leader_timeout': leader_timeout, 'time_origin': float(time_origin),
+                    **{f'fault_{k}': float(v) for k, v in (faults or {}).items()}}))
+    else:                               # Theorems 1-2: one node decides for all
+        specs.append(NodeSpec('coordinator', f'{ns}/coord', 'coordinator', {
+            'scenario_file': path, 'rate_hz': rate, 'lockstep': bool(lockstep),
+            'dt': float(scenario.dt), 'member_timeout': max(0.1, 10.0 / rate),
+            'time_origin': float(time_origin)}))
+    specs.append(NodeSpec('monitor', f'{ns}/coord', 'monitor', {
+        'scenario_file': path, 'rate_hz': min(rate, 100.0), 'lockstep': bool(lockstep),
+        'dt': float(scenario.dt), 'time_origin': float(time_origin)}))
+    for spec in specs:
+        spec.parameters['autostart'] = bool(autostart)
+        if lockstep:                    # every node's clock follows /clock
+            spec.parameters['use_sim_time'] = True
+    if lockstep and ns:                 # (NodeSpec is frozen: remaps set once here)
+        specs = [NodeSpec(s.kind, s.namespace, s.name, s.parameters,
+                          (('/clock', f'{ns}/clock'),)) for s in specs]
+    return specs
+
+
+def ros_arguments(spec):
+    """``--ros-args`` of a node process for ``spec`` (namespace, name, remappings); the
+    parameters come from the params file."""
+    args = ['--ros-args', '-r', f'__ns:={spec.namespace}', '-r', f'__node:={spec.name}']
+    for src, dst in spec.remaps:
+        args += ['-r', f'{src}:={dst}']
+    return args
+
+
+def params_document(specs):
+    """The ``node: ros__parameters:`` document for ``--params-file``."""
+    return {s.fqn: {'ros__parameters': dict(s.parameters)} for s in specs}
+
+
+def write_params(specs, path):
+    Path(path).write_text(yaml.safe_dump(params_document(specs), sort_keys=False))
+    return path
+
+
+def check_supported(scenario):
+    """What ``coord bringup`` cannot run: a leader-follower root whose nominal is a state
+    feedback (on ROS a root drives open loop by formulas of ``t``)."""
+    if scenario.task.graph != LEADER_FOLLOWER:
+        return                          # the coordinator runs any undirected task
+    from coord_ros.core.expressions import parse
+    for v in scenario.task.vehicles:
+        if v.leader is not None or not v.nominal:
+            continue
+        if 'goal' in v.nominal:
+            uses_state = True
+        else:
+            uses_state = any(str(s) != 't' for f in v.nominal.values()
+                             for s in parse(f, tuple(v.model.state_names) + ('t',)).free_symbols)
+        if uses_state:
+            raise CoordError(f'{scenario.source}: vehicles: root {v.id!r} has a state-feedback '
+                             'nominal; on ROS a root drives open loop by formulas of t (its '
+                             'reference or nominal inputs): use coord sim for this scenario')

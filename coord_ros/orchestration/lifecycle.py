@@ -1,0 +1,43 @@
+"""Configuring and activating the graph of a run together, once it is matched."""
+import time
+
+
+def activate_graph(supervisor, specs, lockstep, waiting, deadline):
+    """Bring every node of ``specs`` up through its lifecycle, together: wait for their
+    lifecycle services, configure them all, wait until the graph (and the recorder) is
+    matched, then (free-running) give every node the same ``time_origin`` and activate the
+    monitor and followers, then the vehicles. Nothing moves before its activation, so the
+    first recorded state of every vehicle is its initial state.
+
+    ``waiting()`` sleeps a little and returns True to give up (a child died, a signal);
+    returns a problem (one line) or None."""
+    def until(condition, what):
+        while not condition():
+            if waiting():
+                return 'stopped during start-up'
+            if time.monotonic() > deadline:
+                return f'{what} within the start-up timeout'
+        return None
+    problem = until(lambda: supervisor.services_up(specs),
+                    'the nodes did not offer their lifecycle services')
+    if problem:
+        return problem
+    failed = supervisor.transition(specs, 'configure')
+    if failed:
+        return (f'configure failed on {", ".join(failed)} (its log says why; '
+                'the others stay unconfigured)')
+    problem = until(lambda: supervisor.ready(specs), 'the graph was not matched')
+    if problem:
+        waits = supervisor.unmatched(specs)
+        return problem + (f' ({"; ".join(waits[:4])})' if waits else '')
+    if not lockstep:                       # one t = 0 for references and the monitor
+        failed = supervisor.set_parameter(specs, 'time_origin', time.time())
+        if failed:
+            return f'time_origin refused by {", ".join(failed)}'
+    for group in ([s for s in specs if s.kind != 'vehicle'],
+                  [s for s in specs if s.kind == 'vehicle']):
+        failed = supervisor.transition(group, 'activate')
+        if failed:
+            return f'activate failed on {", ".join(failed)} (its log says why)'
+    supervisor.drop_clients()
+    return None

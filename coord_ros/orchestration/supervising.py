@@ -1,0 +1,106 @@
+"""The loop of a run (activate, run until done, a problem or a signal), collecting what the
+supervisor measured, the executor it spins on, and leaving the process."""
+import os
+import signal
+import sys
+import threading
+import time
+
+from coord_ros.orchestration.lifecycle import activate_graph
+
+
+def supervise(supervisor, specs, lockstep, result, stop, check, log, startup_timeout):
+    """Activate the graph (:func:`activate_graph`), run it until the supervisor is done, a
+    check fails or a signal arrives (``stop['signal']``), and stop collecting. ``check()``
+    adds to ``result.problems`` (a child that died). Shared by ``coord bringup`` and the
+    launch file's manager (:mod:`coord_ros.nodes.manager`)."""
+    start = time.monotonic()
+
+    def waiting():
+        time.sleep(0.02)
+        check()
+        return bool(result.problems) or stop['signal'] is not None
+    problem = activate_graph(supervisor, specs, lockstep, waiting, start + startup_timeout)
+    if problem and stop['signal'] is not None and not result.problems:
+        log(problem)                     # asked to stop: an interrupted run, not a failure
+    elif problem:
+        result.problems.append(problem)
+    t0 = time.monotonic()
+    if not result.problems and stop['signal'] is None:
+        supervisor.start()
+        supervisor.watch(specs)
+        log(f'graph up and active after {t0 - start:.1f} s; running')
+    while not result.problems and stop['signal'] is None and not supervisor.done():
+        time.sleep(0.005)
+        supervisor.tick()
+        check()
+        if not result.problems:          # a node gone, whoever started it (ros2 launch too)
+            result.problems.extend(supervisor.gone())
+    # lock-step: timed from the moment every node answered tick 0 (until then discovery
+    # is still matching readers and tick 0 is re-sent; that time is reported apart)
+    if lockstep and supervisor.first_done is not None:
+        result.handshake = supervisor.first_done - t0
+        t0 = supervisor.first_done
+    result.wall_time = time.monotonic() - t0
+    if stop['signal'] is not None:
+        log(f'{signal.Signals(stop["signal"]).name}: stopping')
+    supervisor.stop()
+    time.sleep(0.3)                     # let the last messages arrive
+
+
+def collect(supervisor, result):
+    """Close the recorder and copy what the supervisor measured into ``result``."""
+    supervisor.close()
+    result.steps = supervisor.steps
+    result.worst = supervisor.worst()
+    result.largest = supervisor.largest()
+    result.statuses = supervisor.per_step_statuses()
+    result.computed = supervisor.statuses()
+    result.recorded = supervisor.recorded()
+    result.repeats = supervisor.repeats
+    result.progress = dict(supervisor.progress)
+
+
+def make_executor(kind):
+    """``lean`` (default): :class:`coord_ros.nodes.executor.LeanExecutor`, about twice as fast
+    as rclpy's SingleThreadedExecutor here. ``single``: rclpy's SingleThreadedExecutor.
+    ``multi``: rclpy's MultiThreadedExecutor, which in rclpy 7.1 (Jazzy) runs this graph about
+    5x slower than ``single`` (ros2/rclpy#1452). Measured in BENCHMARKS.md."""
+    from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+    if kind == 'multi':
+        return MultiThreadedExecutor(num_threads=2)
+    if kind == 'single':
+        return SingleThreadedExecutor()
+    from coord_ros.nodes.executor import LeanExecutor
+    return LeanExecutor()
+
+
+def spin_executor(executor):
+    from rclpy.executors import ExternalShutdownException
+    try:
+        executor.spin()
+    except (ExternalShutdownException, KeyboardInterrupt):
+        pass
+    except Exception:               # the executor was shut down under it
+        pass
+
+
+def leave(code, nodes=()):
+    """End this process with ``code`` once the run is over, the bag closed and the summary out.
+    ``nodes`` (the supervisor) are destroyed first, so that they leave the graph at once
+    (``ros2 node list`` showed ``/coord/supervisor`` for 15 s after a run otherwise), but in a
+    thread given 2 s: Fast DDS 2.14 deadlocked destroying a publisher after 41-process runs
+    (BENCHMARKS.md), and the process must end anyway."""
+    def destroy():
+        for node in nodes:
+            try:
+                node.destroy_node()
+            except Exception:           # already destroyed, or its context gone
+                pass
+    if nodes:
+        worker = threading.Thread(target=destroy, daemon=True)
+        worker.start()
+        worker.join(timeout=2.0)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
