@@ -23,7 +23,6 @@ non-zero exit.
 """
 import os
 from pathlib import Path
-import signal
 import subprocess
 import sys
 import tempfile
@@ -37,6 +36,7 @@ from coord_ros.orchestration.processes import (check_children, composed_nodes,
                                                ros_environment, stop_children)
 from coord_ros.orchestration.supervising import (collect, make_executor, spin_executor,
                                                  supervise)
+from coord_ros.stopping import Stopping
 
 
 def require_ros():
@@ -77,11 +77,7 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
         startup_timeout = 30.0 + (0.0 if composed else 1.5 * len(specs))
     result = RunResult(exit_code=0)
     children, nodes = [], []
-    stop = {'signal': None}
-
-    def on_signal(signum, frame):
-        stop['signal'] = signum
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    stop = Stopping('coord bringup', interrupt=False).install()     # the loop polls it
     # our handler alone: rclpy's would shut the context down under the supervisor, which
     # still talks to the nodes (activation, the summary) after a signal
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
@@ -120,15 +116,13 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
         if supervisor is not None:
             collect(supervisor, result)
             if report is not None and completed:
-                for s, handler in old.items():
-                    signal.signal(s, handler)
-                report(finish(scenario, result, lockstep, stop['signal']), [supervisor])
+                stop.restore()
+                report(finish(scenario, result, lockstep, stop.signum), [supervisor])
         for node in nodes:
             node.destroy_node()
         if supervisor is not None:
             supervisor.destroy_node()
         rclpy.try_shutdown()
-        for s, handler in old.items():
-            signal.signal(s, handler)
+        stop.restore()
         tmp.cleanup()
-    return finish(scenario, result, lockstep, stop['signal'])
+    return finish(scenario, result, lockstep, stop.signum)

@@ -6,7 +6,9 @@ process exits ``128 + signal`` (130 for SIGINT, 143 for SIGTERM), without a trac
 :class:`Stopping` turns the first signal into :class:`KeyboardInterrupt` (which the simulator
 and the sweep already treat as "stop here and keep what finished") and remembers which signal
 it was; while :meth:`Stopping.holding` is active (the results being written) a signal is only
-noted, so that a second Ctrl-C cannot cut a file short.
+noted, so that a second Ctrl-C cannot cut a file short. ``Stopping(interrupt=False)`` only
+notes: for a loop that polls :attr:`Stopping.signum` (``coord bringup``, the manager) or
+rclpy's own handler, which chains to it (a node executable).
 """
 from contextlib import contextmanager
 import os
@@ -45,30 +47,41 @@ def quiet_start():
 
 
 class Stopping:
-    """Install with ``with Stopping() as stop:``; ``stop.signum`` is the first signal that came
-    (None if none), ``stop.code(default)`` the exit code to end with."""
+    """Install with ``with Stopping() as stop:`` (or :meth:`install` and :meth:`restore`);
+    ``stop.signum`` is the first signal that came (None if none), ``stop.code(default)`` the exit
+    code to end with. ``interrupt=False``: signals are only noted, never raised."""
 
-    def __init__(self, label='coord'):
+    def __init__(self, label='coord', interrupt=True):
         self.label = label
+        self.interrupt = interrupt
         self.signum = None
         self._held = 0
         self._previous = {}
 
-    def __enter__(self):
-        if threading.current_thread() is threading.main_thread():   # else: signals can't be
+    def install(self):
+        """Handle SIGINT and SIGTERM here (from the main thread; elsewhere signals can't be)."""
+        if threading.current_thread() is threading.main_thread():
             self._previous = {s: signal.signal(s, self._on_signal) for s in SIGNALS}
         return self
 
-    def __exit__(self, *exc):
+    def restore(self):
+        """The handlers from before :meth:`install` (once; again is a no-op)."""
         for s, handler in self._previous.items():
             signal.signal(s, handler)
+        self._previous = {}
+
+    def __enter__(self):
+        return self.install()
+
+    def __exit__(self, *exc):
+        self.restore()
         return False
 
     def _on_signal(self, signum, frame):
         first = self.signum is None
         if first:
             self.signum = signum
-        if self._held:
+        if self._held or not self.interrupt:
             return
         if first:
             raise KeyboardInterrupt

@@ -17,7 +17,7 @@ from rclpy.executors import ExternalShutdownException
 
 from coord_ros.core.errors import CoordError
 from coord_ros.nodes.executor import LeanExecutor
-from coord_ros.stopping import exit_code, SIGNALS
+from coord_ros.stopping import SIGNALS, Stopping
 
 
 def wants_help(argv):
@@ -63,26 +63,23 @@ def print_help(factory, label):
 def run_node(factory, label, args=None):
     if wants_help(sys.argv if args is None else ['', *args]):
         return print_help(factory, label)
-    came = []
-
-    def note(signum, frame):        # rclpy's handler shuts the context down, then calls this
-        came.append(signum)
-    previous = {s: signal.signal(s, note) for s in SIGNALS}
+    # noted here; rclpy's handler (installed by init) shuts the context down, then calls ours
+    stop = Stopping(label, interrupt=False).install()
     rclpy.init(args=args)
     node = None
     try:
-        if not came:                 # (a signal before rclpy's handler was in place)
+        if not stop.stopped:         # (a signal before rclpy's handler was in place)
             node = factory()
-        if not came:
+        if not stop.stopped:
             rclpy.spin(node, executor=LeanExecutor())
     except (CoordError, ParameterException, ValueError) as exc:
-        if not came:
+        if not stop.stopped:
             print(f'{label}: error: {exc}', file=sys.stderr)
             return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
-        if not came:                 # else: the context was shut down under the start
+        if not stop.stopped:         # else: the context was shut down under the start
             raise
     finally:
         # a second Ctrl-C (the terminal's after launch's, or the other way round) must not
@@ -93,6 +90,5 @@ def run_node(factory, label, args=None):
             node.destroy_node()
         rclpy.try_shutdown()
         if args is not None:                     # called from Python, not as a process
-            for s, handler in previous.items():
-                signal.signal(s, handler)
-    return exit_code(came[0]) if came else 0
+            stop.restore()
+    return stop.code(0)

@@ -13,7 +13,6 @@ file (``COORD_ROS_SIGNAL_EXIT=zero``), stopped by Ctrl-C (how a ``--duration 0``
 exits 0 like the nodes, so that launch reports a clean end.
 """
 import argparse
-import signal
 import sys
 import threading
 
@@ -38,7 +37,7 @@ def main(argv=None):
     from coord_ros.core.errors import CoordError
     from coord_ros.nodes.supervisor import Supervisor
     from coord_ros.paths import load
-    from coord_ros.stopping import exit_code
+    from coord_ros.stopping import Stopping
 
     hard_exit = argv is None
     argv = remove_ros_args(sys.argv if argv is None else argv)[1:]
@@ -54,12 +53,7 @@ def main(argv=None):
     specs = graph.node_specs(scenario, args.scenario, args.lockstep, args.rate or None,
                              namespace=args.namespace)
     result = judging.RunResult(exit_code=0)
-    stop = {'signal': None}
-
-    def on_signal(signum, frame):
-        stop['signal'] = signum
-    for s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(s, on_signal)
+    stop = Stopping('bringup_manager', interrupt=False).install()   # the loop polls it
     # our handler alone: rclpy's would shut the context down under the supervisor, which
     # still talks to the nodes (activation, the summary) after a signal
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
@@ -80,15 +74,14 @@ def main(argv=None):
         executor.shutdown(timeout_sec=2.0)
         spinner.join(timeout=2.0)
         supervising.collect(supervisor, result)
-    judging.finish(scenario, result, args.lockstep, stop['signal'])
+    judging.finish(scenario, result, args.lockstep, stop.signum)
     for line in summary.summary_lines(scenario, result):
         print(line, flush=True)
     summary = summary.write_summary(scenario, result, args.record or None)
     if summary:
         print(f'  summary of every row: {summary}', flush=True)
     # stopped by a signal without a problem: 128 + signal (0 under the launch file)
-    code = exit_code(stop['signal']) if stop['signal'] and not result.problems \
-        else result.exit_code
+    code = stop.code(0) if stop.stopped and not result.problems else result.exit_code
     if hard_exit:
         supervising.leave(code, [supervisor])
     supervisor.destroy_node()

@@ -11,7 +11,8 @@ from coord_ros.orchestration.lifecycle import activate_graph
 
 def supervise(supervisor, specs, lockstep, result, stop, check, log, startup_timeout):
     """Activate the graph (:func:`activate_graph`), run it until the supervisor is done, a
-    check fails or a signal arrives (``stop['signal']``), and stop collecting. ``check()``
+    check fails or a signal arrives (``stop``, a :class:`~coord_ros.stopping.Stopping` that
+    only notes), and stop collecting. ``check()``
     adds to ``result.problems`` (a child that died). Shared by ``coord bringup`` and the
     launch file's manager (:mod:`coord_ros.nodes.manager`)."""
     start = time.monotonic()
@@ -19,18 +20,18 @@ def supervise(supervisor, specs, lockstep, result, stop, check, log, startup_tim
     def waiting():
         time.sleep(0.02)
         check()
-        return bool(result.problems) or stop['signal'] is not None
+        return bool(result.problems) or stop.stopped
     problem = activate_graph(supervisor, specs, lockstep, waiting, start + startup_timeout)
-    if problem and stop['signal'] is not None and not result.problems:
+    if problem and stop.stopped and not result.problems:
         log(problem)                     # asked to stop: an interrupted run, not a failure
     elif problem:
         result.problems.append(problem)
     t0 = time.monotonic()
-    if not result.problems and stop['signal'] is None:
+    if not result.problems and not stop.stopped:
         supervisor.start()
         supervisor.watch(specs)
         log(f'graph up and active after {t0 - start:.1f} s; running')
-    while not result.problems and stop['signal'] is None and not supervisor.done():
+    while not result.problems and not stop.stopped and not supervisor.done():
         time.sleep(0.005)
         supervisor.tick()
         check()
@@ -42,8 +43,8 @@ def supervise(supervisor, specs, lockstep, result, stop, check, log, startup_tim
         result.handshake = supervisor.first_done - t0
         t0 = supervisor.first_done
     result.wall_time = time.monotonic() - t0
-    if stop['signal'] is not None:
-        log(f'{signal.Signals(stop["signal"]).name}: stopping')
+    if stop.stopped:
+        log(f'{signal.Signals(stop.signum).name}: stopping')
     supervisor.stop()
     time.sleep(0.3)                     # let the last messages arrive
 
