@@ -5,7 +5,7 @@ import sys
 import threading
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -17,6 +17,7 @@ from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.task import LEADER_FOLLOWER
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import CoordNode, STATE_QOS
+from coord_ros.nodes.diagnostics import status_array
 
 #: a stalled lock-step tick is re-sent after 20 typical step times, within these bounds [s]
 HEARTBEAT = 0.25
@@ -57,8 +58,10 @@ def coord_topics(task, lockstep, namespace=''):
 class Supervisor(CoordNode):
     def __init__(self, scenario, lockstep, record, duration, namespace=''):
         super().__init__('supervisor', namespace=f'{namespace}/coord')
-        self.ns = namespace             # the run's namespace ('' or '/fleetA')
-        self._status_prefix = f'coord_ros{namespace}/'
+        self.ns = self.run_namespace    # the run's namespace ('' or '/fleetA')
+        self._status_prefix = self.status_name('')     # its statuses' names start so
+        self._monitor_status = self.status_name('monitor')
+        self._progress_status = self.status_name('coordinator', 'progress')
         self.task = scenario.task
         self.dt = scenario.dt
         self.lockstep = lockstep
@@ -177,7 +180,7 @@ class Supervisor(CoordNode):
             return False
         coordinator = any(s.kind == 'coordinator' for s in specs)
         for v in self.task.vehicles:
-            state = f'{self.ns}/{v.id}/state'
+            state = self.peer(v.id, 'state')
             if self.count_publishers(state) < 1:
                 return False
             followers = sum(1 for w in self.task.vehicles if w.leader == v.id)
@@ -185,7 +188,7 @@ class Supervisor(CoordNode):
             own = coordinator or any(s.kind == 'follower' and s.namespace == f'{self.ns}/{v.id}'
                                      for s in specs)
             expected = followers + 1 + (1 if self.recorder else 0)     # + monitor
-            own_topic = f'{self.ns}/{v.id}/lockstep/next_state' if self.lockstep else state
+            own_topic = self.peer(v.id, 'lockstep/next_state') if self.lockstep else state
             if own and not self.lockstep:
                 expected += 1
             if self.count_subscribers(state) < expected:
@@ -237,14 +240,13 @@ class Supervisor(CoordNode):
         self._by_status = {}           # diagnostics status name -> fqn of its node
         for spec in specs:
             vid = spec.namespace.rsplit('/', 1)[-1]
-            pre = self._status_prefix
             if spec.kind == 'follower':
-                self._by_status[f'{pre}{vid}/follower'] = spec.fqn
+                self._by_status[self.status_name(vid, 'follower')] = spec.fqn
             elif spec.kind == 'monitor':
-                self._by_status[f'{pre}monitor'] = spec.fqn
+                self._by_status[self._monitor_status] = spec.fqn
             elif spec.kind == 'coordinator':
                 for v in self.task.vehicles:
-                    self._by_status[f'{pre}{v.id}/coordinator'] = spec.fqn
+                    self._by_status[self.status_name(v.id, 'coordinator')] = spec.fqn
             elif spec.kind == 'vehicle':
                 self._by_status[f'state_age/{vid}'] = spec.fqn
             self.create_subscription(
@@ -293,8 +295,6 @@ class Supervisor(CoordNode):
             spec = self._watched.get(fqn)
             if spec is not None and spec.kind == 'follower':
                 self._count_gone(spec.namespace.rsplit('/', 1)[-1], self._heard[fqn])
-            from coord_ros.nodes.diagnostics import status_array
-            from diagnostic_msgs.msg import DiagnosticStatus
             self._pub_stale.publish(status_array(
                 self.get_clock().now().nanoseconds, f'coord_ros/supervisor{fqn}', fqn,
                 DiagnosticStatus.STALE, f'{fqn} {why}', {'node': fqn}))
@@ -407,12 +407,12 @@ class Supervisor(CoordNode):
                 fqn = self._by_status.get(status.name)
                 if fqn is not None:
                     self._heard_from(fqn, now)
-                if status.name == f'{self._status_prefix}monitor':     # the vehicles, thus
+                if status.name == self._monitor_status:     # the vehicles, through it
                     for kv in status.values:
                         fqn = self._by_status.get(kv.key)
                         if fqn is not None:
                             self._heard_from(fqn, now - float(kv.value))
-            if status.name == f'{self._status_prefix}coordinator/progress':
+            if status.name == self._progress_status:
                 self.progress = {kv.key: kv.value for kv in status.values}
                 self.progress['message'] = status.message
                 continue
