@@ -32,10 +32,8 @@ from coord_ros.core.errors import CoordError
 from coord_ros.orchestration.graph import (check_supported, EXECUTABLES, node_specs,
                                            ros_arguments, run_namespace, write_params)
 from coord_ros.orchestration.judging import finish, RunResult
-from coord_ros.orchestration.processes import (check_children, composed_nodes,
-                                               ros_environment, stop_children)
-from coord_ros.orchestration.supervising import (collect, make_executor, spin_executor,
-                                                 supervise)
+from coord_ros.orchestration.processes import check_children, ros_environment, stop_children
+from coord_ros.orchestration.supervising import collect, supervise
 from coord_ros.stopping import Stopping
 
 
@@ -65,6 +63,8 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     if localhost:
         os.environ.pop('ROS_LOCALHOST_ONLY', None)
     import rclpy
+    from coord_ros.nodes.executor import make_executor, spin_executor
+    from coord_ros.nodes.kinds import compose
     from coord_ros.nodes.supervisor import Supervisor
 
     duration = scenario.duration if duration is None else float(duration)
@@ -89,7 +89,7 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
         supervisor = Supervisor(scenario, lockstep, record, duration, namespace)
         executor.add_node(supervisor)
         if composed:
-            nodes = composed_nodes(specs)
+            nodes = compose(specs)
             for node in nodes:
                 executor.add_node(node)
         else:

@@ -305,3 +305,26 @@ class LeanExecutor(Executor):
         for task in tasks:
             if task.done():
                 task.result()               # raise its exception, if any
+
+
+def make_executor(kind):
+    """``lean`` (default): :class:`coord_ros.nodes.executor.LeanExecutor`, about twice as fast
+    as rclpy's SingleThreadedExecutor here. ``single``: rclpy's SingleThreadedExecutor.
+    ``multi``: rclpy's MultiThreadedExecutor, which in rclpy 7.1 (Jazzy) runs this graph about
+    5x slower than ``single`` (ros2/rclpy#1452). Measured in BENCHMARKS.md."""
+    from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+    if kind == 'multi':
+        return MultiThreadedExecutor(num_threads=2)
+    if kind == 'single':
+        return SingleThreadedExecutor()
+    return LeanExecutor()
+
+
+def spin_executor(executor):
+    """Spin ``executor`` until it is shut down (in a thread of its own), quietly."""
+    try:
+        executor.spin()
+    except (ExternalShutdownException, KeyboardInterrupt):
+        pass
+    except Exception:               # the executor was shut down under it
+        pass

@@ -1,6 +1,7 @@
 """The one table of node kinds: every list of them (the console scripts in ``setup.py``, the
 processes ``coord bringup`` starts, the launch file's nodes, ``--composed``'s classes, the
-``start`` module) is read from :data:`KINDS`. Pure Python (no rclpy): ``setup.py`` reads it.
+``start`` module) is read from :data:`KINDS`. It imports no rclpy (``node_class`` and
+``compose`` do when called): ``setup.py`` reads it.
 
 Adding a node kind is one row here (and its module with a ``main``); the supervisor's
 readiness check (:meth:`coord_ros.nodes.supervisor.Supervisor.ready`) knows what the kinds
@@ -38,3 +39,17 @@ def node_class(kind):
     import importlib
     entry = KINDS[kind]
     return getattr(importlib.import_module(entry.module), entry.cls)
+
+
+def compose(specs):
+    """The nodes of ``specs`` built in this process (``coord bringup --composed``), each with
+    its parameters and remappings."""
+    from rclpy.parameter import Parameter
+    nodes = []
+    for spec in specs:
+        overrides = [Parameter(k, value=v) for k, v in spec.parameters.items()]
+        remaps = spec.remap_arguments
+        nodes.append(node_class(spec.kind)(
+            namespace=spec.namespace, parameter_overrides=overrides,
+            cli_args=['--ros-args', *remaps] if remaps else None))
+    return nodes

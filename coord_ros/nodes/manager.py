@@ -35,6 +35,7 @@ def main(argv=None):
     from rclpy.utilities import remove_ros_args
     from coord_ros.orchestration import graph, judging, summary, supervising
     from coord_ros.core.errors import CoordError
+    from coord_ros.nodes.executor import make_executor, spin_executor
     from coord_ros.nodes.supervisor import Supervisor
     from coord_ros.paths import load
     from coord_ros.stopping import Stopping
@@ -57,11 +58,11 @@ def main(argv=None):
     # our handler alone: rclpy's would shut the context down under the supervisor, which
     # still talks to the nodes (activation, the summary) after a signal
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    executor = supervising.make_executor('lean')
+    executor = make_executor('lean')
     supervisor = Supervisor(scenario, args.lockstep, args.record or None, duration,
                             args.namespace)
     executor.add_node(supervisor)
-    spinner = threading.Thread(target=supervising.spin_executor, args=(executor,), daemon=True)
+    spinner = threading.Thread(target=spin_executor, args=(executor,), daemon=True)
     spinner.start()
     print(f'bringup_manager: {scenario.name}: {len(specs)} nodes, '
           f'{"lock-step" if args.lockstep else "free-running"}'

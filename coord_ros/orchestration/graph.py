@@ -33,6 +33,11 @@ class NodeSpec:
     def fqn(self):
         return f'{self.namespace.rstrip("/")}/{self.name}'
 
+    @property
+    def remap_arguments(self):
+        """``-r FROM:=TO`` for each remapping (a process's or a composed node's arguments)."""
+        return [a for src, dst in self.remaps for a in ('-r', f'{src}:={dst}')]
+
 
 def run_namespace(text):
     """``--namespace``/``namespace:=`` as a run namespace: ``''`` (none) or ``/a/b``."""
@@ -129,10 +134,8 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
 def ros_arguments(spec):
     """``--ros-args`` of a node process for ``spec`` (namespace, name, remappings); the
     parameters come from the params file."""
-    args = ['--ros-args', '-r', f'__ns:={spec.namespace}', '-r', f'__node:={spec.name}']
-    for src, dst in spec.remaps:
-        args += ['-r', f'{src}:={dst}']
-    return args
+    return ['--ros-args', '-r', f'__ns:={spec.namespace}', '-r', f'__node:={spec.name}',
+            *spec.remap_arguments]
 
 
 def params_document(specs):

@@ -1,10 +1,8 @@
-"""The node processes of a run: their environment, starting them composed in this process,
-checking on and stopping the ones ``coord bringup`` started."""
+"""The node processes of a run: their environment, checking on and stopping the ones ``coord
+bringup`` started (composed into this process instead: :func:`coord_ros.nodes.kinds.compose`)."""
 import os
 import signal
 import time
-
-from coord_ros.nodes.kinds import node_class
 
 
 def ros_environment(domain_id, localhost):
@@ -15,18 +13,6 @@ def ros_environment(domain_id, localhost):
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         env.pop('ROS_LOCALHOST_ONLY', None)
     return env
-
-
-def composed_nodes(specs):
-    from rclpy.parameter import Parameter
-    nodes = []
-    for spec in specs:
-        overrides = [Parameter(k, value=v) for k, v in spec.parameters.items()]
-        remaps = [a for src, dst in spec.remaps for a in ('-r', f'{src}:={dst}')]
-        nodes.append(node_class(spec.kind)(
-            namespace=spec.namespace, parameter_overrides=overrides,
-            cli_args=['--ros-args', *remaps] if remaps else None))
-    return nodes
 
 
 def check_children(children, result):

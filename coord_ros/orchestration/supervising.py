@@ -1,5 +1,6 @@
 """The loop of a run (activate, run until done, a problem or a signal), collecting what the
-supervisor measured, the executor it spins on, and leaving the process."""
+supervisor measured, and leaving the process (the executor it spins on:
+:func:`coord_ros.nodes.executor.make_executor`)."""
 import os
 import signal
 import sys
@@ -60,30 +61,6 @@ def collect(supervisor, result):
     result.recorded = supervisor.recorded()
     result.repeats = supervisor.repeats
     result.progress = dict(supervisor.progress)
-
-
-def make_executor(kind):
-    """``lean`` (default): :class:`coord_ros.nodes.executor.LeanExecutor`, about twice as fast
-    as rclpy's SingleThreadedExecutor here. ``single``: rclpy's SingleThreadedExecutor.
-    ``multi``: rclpy's MultiThreadedExecutor, which in rclpy 7.1 (Jazzy) runs this graph about
-    5x slower than ``single`` (ros2/rclpy#1452). Measured in BENCHMARKS.md."""
-    from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
-    if kind == 'multi':
-        return MultiThreadedExecutor(num_threads=2)
-    if kind == 'single':
-        return SingleThreadedExecutor()
-    from coord_ros.nodes.executor import LeanExecutor
-    return LeanExecutor()
-
-
-def spin_executor(executor):
-    from rclpy.executors import ExternalShutdownException
-    try:
-        executor.spin()
-    except (ExternalShutdownException, KeyboardInterrupt):
-        pass
-    except Exception:               # the executor was shut down under it
-        pass
 
 
 def leave(code, nodes=()):
