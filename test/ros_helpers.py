@@ -1,5 +1,6 @@
 """Starting and cleaning up ROS graphs in tests: a private domain, localhost-only discovery,
 and a check that no process of the test is left behind."""
+from contextlib import contextmanager
 import json
 import os
 from pathlib import Path
@@ -45,6 +46,24 @@ def private_context(offset):
     context = rclpy.context.Context()
     rclpy.init(context=context)
     return context
+
+
+@contextmanager
+def probe_node(offset):
+    """A ``probe`` node on a SingleThreadedExecutor in :func:`private_context` (offset), in
+    the domain ``private_domain(offset)``: ``with probe_node(k) as (node, executor):``; node and
+    context are gone afterwards."""
+    import rclpy
+    context = private_context(offset)
+    node = rclpy.create_node('probe', context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        yield node, executor
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
 
 
 def ros_env(domain):

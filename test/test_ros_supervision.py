@@ -5,7 +5,6 @@ was killed or deactivated during the run at once: a ``problem:`` line, a STALE s
 
 Every test uses its own ROS_DOMAIN_ID with localhost-only discovery and checks that every
 process it started is gone at the end."""
-import os
 import signal
 import subprocess
 import sys
@@ -18,7 +17,8 @@ rclpy = pytest.importorskip('rclpy')
 
 from coord_ros.orchestration.graph import EXECUTABLES, node_specs, write_params  # noqa: E402
 from coord_ros.paths import load  # noqa: E402
-from ros_helpers import private_domain, ros_env, SCEN, wait_no_processes  # noqa: E402
+from ros_helpers import (private_domain, probe_node, ros_env, SCEN,  # noqa: E402
+                         wait_no_processes)
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 
@@ -76,42 +76,27 @@ class Run:
         return self.manager.returncode, ''.join(self.lines)
 
 
-def _probe(domain):
-    os.environ['ROS_DOMAIN_ID'] = str(domain)
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    os.environ.pop('ROS_LOCALHOST_ONLY', None)
-    context = rclpy.context.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node('probe', context=context)
-    executor = rclpy.executors.SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    return context, node, executor
-
-
 def test_a_killed_follower_is_reported_and_fails_the_run(tmp_path):
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-    domain = private_domain(64)
-    context, probe, executor = _probe(domain)
     stale = []
-    probe.create_subscription(DiagnosticArray, '/diagnostics', lambda m: stale.extend(
-        s for s in m.status if s.level == DiagnosticStatus.STALE
-        and s.name.startswith('coord_ros/supervisor/')), 50)
-    run = Run(tmp_path, domain)
-    try:
-        assert run.wait_running(), ''.join(run.lines)
-        time.sleep(2.0)
-        killed_at = time.monotonic()
-        run.nodes['/follower2/follower'].kill()                 # kill -9
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline and run.manager.poll() is None:
-            executor.spin_once(timeout_sec=0.05)
-        took = time.monotonic() - killed_at
-        for _ in range(20):
-            executor.spin_once(timeout_sec=0.05)
-    finally:
-        code, out = run.end()
-        probe.destroy_node()
-        rclpy.shutdown(context=context)
+    with probe_node(64) as (probe, executor):
+        probe.create_subscription(DiagnosticArray, '/diagnostics', lambda m: stale.extend(
+            s for s in m.status if s.level == DiagnosticStatus.STALE
+            and s.name.startswith('coord_ros/supervisor/')), 50)
+        run = Run(tmp_path, private_domain(64))
+        try:
+            assert run.wait_running(), ''.join(run.lines)
+            time.sleep(2.0)
+            killed_at = time.monotonic()
+            run.nodes['/follower2/follower'].kill()                 # kill -9
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline and run.manager.poll() is None:
+                executor.spin_once(timeout_sec=0.05)
+            took = time.monotonic() - killed_at
+            for _ in range(20):
+                executor.spin_once(timeout_sec=0.05)
+        finally:
+            code, out = run.end()
     assert code == 1, out
     assert 'problem: /follower2/follower not heard from for' in out, out
     assert 'Traceback' not in out, out
@@ -125,24 +110,21 @@ def test_a_killed_follower_is_reported_and_fails_the_run(tmp_path):
 def test_a_deactivated_follower_is_reported_at_once(tmp_path):
     from lifecycle_msgs.msg import Transition
     from lifecycle_msgs.srv import ChangeState
-    domain = private_domain(65)
-    context, probe, executor = _probe(domain)
-    run = Run(tmp_path, domain)
-    try:
-        assert run.wait_running(), ''.join(run.lines)
-        client = probe.create_client(ChangeState, '/follower1/follower/change_state')
-        assert client.wait_for_service(timeout_sec=20)
-        future = client.call_async(ChangeState.Request(transition=Transition(
-            label='deactivate')))
-        executor.spin_until_future_complete(future, timeout_sec=20)
-        assert future.result().success
-        asked = time.monotonic()
-        run.manager.wait(timeout=30)
-        took = time.monotonic() - asked
-    finally:
-        code, out = run.end()
-        probe.destroy_node()
-        rclpy.shutdown(context=context)
+    with probe_node(65) as (probe, executor):
+        run = Run(tmp_path, private_domain(65))
+        try:
+            assert run.wait_running(), ''.join(run.lines)
+            client = probe.create_client(ChangeState, '/follower1/follower/change_state')
+            assert client.wait_for_service(timeout_sec=20)
+            future = client.call_async(ChangeState.Request(transition=Transition(
+                label='deactivate')))
+            executor.spin_until_future_complete(future, timeout_sec=20)
+            assert future.result().success
+            asked = time.monotonic()
+            run.manager.wait(timeout=30)
+            took = time.monotonic() - asked
+        finally:
+            code, out = run.end()
     assert code == 1, out
     assert 'problem: /follower1/follower left the active state during the run' in out, out
     assert took < 2.0, took

@@ -16,7 +16,7 @@ import time
 import pytest
 
 from processes import cpu_seconds, group_left, wait_cpu
-from ros_helpers import private_domain, ros_env, SCEN
+from ros_helpers import private_domain, probe_node, ros_env, SCEN
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 SIGNALS = pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM],
@@ -83,16 +83,6 @@ def test_a_signal_during_the_imports_ends_quietly(sig, command, tmp_path):
     assert 'Traceback' not in out + err, err
 
 
-def _probe(domain):
-    rclpy = pytest.importorskip('rclpy')
-    os.environ['ROS_DOMAIN_ID'] = str(domain)
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    os.environ.pop('ROS_LOCALHOST_ONLY', None)
-    context = rclpy.context.Context()
-    rclpy.init(context=context)
-    return rclpy, context, rclpy.create_node('probe', context=context)
-
-
 def _wait_publisher(node, topic, proc, timeout=120.0):
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline and proc.poll() is None:
@@ -109,23 +99,20 @@ def test_a_running_node_exits_with_the_signal_code(sig, executable, launched):
     """A node executable spinning (its publisher seen on the graph) ends on SIGINT or SIGTERM
     with 130 or 143; under the launch file (``COORD_ROS_SIGNAL_EXIT=zero``) with 0, which
     ros2 launch reports as a clean end."""
-    domain = private_domain(61 + int(launched))
-    rclpy, context, probe = _probe(domain)
-    env = ros_env(domain)
+    pytest.importorskip('rclpy')
+    offset = 61 + int(launched)
+    env = ros_env(private_domain(offset))
     if launched:
         env['COORD_ROS_SIGNAL_EXIT'] = 'zero'
     ns, params = '/follower1', ['-p', f'scenario_file:={THREE}']
     if executable == 'vehicle_node':
         params = ['-p', 'initial_state:=[-1.5, 0.5, -0.3]']
     topic = f'{ns}/state' if executable == 'vehicle_node' else f'{ns}/cmd_vel'
-    proc = start('-m', 'coord_ros.nodes.start', executable, '--ros-args', '-r',
-                 f'__ns:={ns}', *params, env=env)
-    try:
+    with probe_node(offset) as (probe, _):
+        proc = start('-m', 'coord_ros.nodes.start', executable, '--ros-args', '-r',
+                     f'__ns:={ns}', *params, env=env)
         assert _wait_publisher(probe, topic, proc), ended(proc)
         code, out, err = stopped(proc, sig)
-    finally:
-        probe.destroy_node()
-        rclpy.shutdown(context=context)
     assert code == (0 if launched else 128 + sig), (code, err)
     assert 'Traceback' not in out + err, err
 
