@@ -58,7 +58,7 @@ def node_memory():
         except OSError:
             continue
         if 'coord_ros.nodes.' in cmd and f'ROS_DOMAIN_ID={DOMAIN}'.encode() in environ:
-            kind = re.search(r'coord_ros\.nodes\.(\w+)', cmd).group(1)
+            kind = re.search(r'coord_ros\.nodes\.(?:start )?(\w+)', cmd).group(1)
             kb = int(re.search(r'VmRSS:\s+(\d+)', status).group(1))
             out.setdefault(kind, []).append(kb / 1024)
     return {k: round(statistics.median(v), 1) for k, v in out.items()}
