@@ -3,10 +3,12 @@
 One ``vehicle_node`` per vehicle (namespace ``/<id>``), one ``follower_node`` per follower of a
 leader-follower tree or one ``coordinator_node`` for an undirected task, one ``monitor_node``
 (namespace ``/coord``), all managed (lifecycle) nodes started unconfigured and activated
-together (:func:`activate_graph`). Every node is its own process (default) or all share this
-process and one executor (``composed``; coord_ros's single-threaded
-:class:`~coord_ros.nodes.executor.LeanExecutor` by default, rclpy's single- or multi-threaded
-executor on request; see BENCHMARKS.md). This process also runs the *supervisor* node
+together (:func:`activate_graph`). By default each robot is one process (``robot_node``: its
+vehicle and its follower on one executor, as a robot's own computer runs them) and the monitor
+and an undirected task's coordinator run in this process beside the supervisor; ``composed``
+puts every node in this process, on one executor (coord_ros's single-threaded
+:class:`~coord_ros.nodes.executor.LeanExecutor` by default, rclpy's executors on request; see
+BENCHMARKS.md). This process also runs the *supervisor* node
 (``/coord/supervisor``; the launch file's ``bringup_manager`` runs the same), which
 
 * in lock-step mode publishes ``/clock`` (every node runs with ``use_sim_time``) and advances
@@ -21,18 +23,18 @@ Ctrl-C or SIGTERM stops the children (SIGINT, then SIGTERM, then SIGKILL), close
 prints the summary; a child that dies is reported with its exit code and stops the run with a
 non-zero exit.
 """
+from contextlib import contextmanager
 import os
 from pathlib import Path
-import subprocess
-import sys
 import tempfile
 import threading
 
 from coord_ros.core.errors import CoordError
-from coord_ros.orchestration.graph import (check_supported, EXECUTABLES, node_specs,
-                                           ros_arguments, run_namespace, write_params)
+from coord_ros.orchestration.graph import (check_supported, node_specs, robot_processes,
+                                           run_namespace, write_params)
 from coord_ros.orchestration.judging import finish, RunResult
-from coord_ros.orchestration.processes import check_children, ros_environment, stop_children
+from coord_ros.orchestration.processes import (check_children, ros_environment, start_robot,
+                                               stop_children)
 from coord_ros.orchestration.supervising import collect, supervise
 from coord_ros.stopping import Stopping
 
@@ -47,6 +49,28 @@ def require_ros():
                          'plain Python: pip install -e ".[ros]"') from None
 
 
+@contextmanager
+def discovery_range(env):
+    """rcl reads the discovery range only from the environment, when the context is
+    initialised (``rclpy.init`` takes a domain id but no discovery options): ``env``'s for
+    that moment, and this process's own environment as it was afterwards."""
+    keys = ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOCALHOST_ONLY')
+    saved = {k: os.environ.get(k) for k in keys}
+    try:
+        for k in keys:
+            if k in env:
+                os.environ[k] = env[k]
+            else:
+                os.environ.pop(k, None)
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def run(scenario, scenario_path, duration=None, record=None, lockstep=False, domain_id=None,
         composed=False, localhost=True, rate_hz=None, log=print, startup_timeout=None,
         executor_kind='lean', faults=None, report=None, namespace=''):
@@ -58,10 +82,6 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     there and exits)."""
     check_supported(scenario)
     env = ros_environment(domain_id, localhost)
-    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
-                       if k in env})
-    if localhost:
-        os.environ.pop('ROS_LOCALHOST_ONLY', None)
     import rclpy
     from coord_ros.nodes.executor import make_executor, spin_executor
     from coord_ros.nodes.kinds import compose
@@ -73,14 +93,17 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
                        namespace=namespace)
     tmp = tempfile.TemporaryDirectory(prefix='coord_bringup_')
     params_file = write_params(specs, Path(tmp.name) / 'params.yaml')
+    robots, central = robot_processes(specs)
     if startup_timeout is None:         # a Python node process takes ~0.5 s of CPU to start
-        startup_timeout = 30.0 + (0.0 if composed else 1.5 * len(specs))
+        startup_timeout = 30.0 + (0.0 if composed else 2.0 * len(robots))
     result = RunResult(exit_code=0)
     children, nodes = [], []
     stop = Stopping('coord bringup', interrupt=False).install()     # the loop polls it
     # our handler alone: rclpy's would shut the context down under the supervisor, which
     # still talks to the nodes (activation, the summary) after a signal
-    rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    with discovery_range(env):
+        rclpy.init(domain_id=int(env.get('ROS_DOMAIN_ID', 0)),
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     executor = make_executor(executor_kind)
     supervisor = None
     spinner = None
@@ -88,20 +111,17 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     try:
         supervisor = Supervisor(scenario, lockstep, record, duration, namespace)
         executor.add_node(supervisor)
-        if composed:
-            nodes = compose(specs)
-            for node in nodes:
-                executor.add_node(node)
-        else:
-            for spec in specs:
-                cmd = [sys.executable, '-m', 'coord_ros.nodes.start', EXECUTABLES[spec.kind],
-                       *ros_arguments(spec), '--params-file', str(params_file)]
-                children.append((spec, subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
-                                                        start_new_session=True)))
+        # processes: one per robot (its vehicle and follower), the monitor (and an undirected
+        # task's coordinator) here beside the supervisor; composed: every node here
+        nodes = compose(specs if composed else central)
+        for node in nodes:
+            executor.add_node(node)
+        if not composed:
+            children = [(p, start_robot(p, params_file, env)) for p in robots]
         spinner = threading.Thread(target=spin_executor, args=(executor,), daemon=True)
         spinner.start()
         log(f'coord bringup: {scenario.name}: {len(specs)} nodes '
-            f'({"composed" if composed else "one process each"}), '
+            f'({"composed" if composed else f"{len(robots)} robot processes"}), '
             f'{"lock-step" if lockstep else "free-running"}, domain '
             f'{env.get("ROS_DOMAIN_ID", "0")}{", recording to " + str(record) if record else ""}')
         supervise(supervisor, specs, lockstep, result, stop,

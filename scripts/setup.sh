@@ -19,7 +19,7 @@ fi
 extras="test,ros"
 [ "${COORD_SYSTEM_ROS:-0}" = 1 ] && extras="test"
 stamp="$VENV/.coord_ros-installed"
-if [ ! -f "$stamp" ] || [ setup.py -nt "$stamp" ]; then
+if [ ! -f "$stamp" ] || [ setup.py -nt "$stamp" ] || [ coord_ros/nodes/kinds.py -nt "$stamp" ]; then
   say "upgrading pip"
   "$VENV/bin/python" -m pip install --quiet --upgrade pip
   say "installing coord_ros and its dependencies into $VENV (about 715 MB, a few minutes the"

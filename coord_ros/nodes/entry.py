@@ -27,20 +27,32 @@ def wants_help(argv):
     return any(a in ('-h', '--help') for a in own)
 
 
-def print_help(factory, label):
-    """The executable's usage and every parameter it declares (type, default, read-only or
-    live, description), from a node built unconfigured in a context of its own."""
-    from rclpy.parameter import Parameter
+def print_help(factories, label, usage_args=''):
+    """The executable's usage and every parameter each of its nodes declares (type, default,
+    read-only or live, description), from nodes built unconfigured in a context of their
+    own."""
     context = rclpy.context.Context()
     rclpy.init(args=['--ros-args', '--log-level', 'error'], context=context,
                signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     try:
-        node = factory(context=context,
-                       parameter_overrides=[Parameter('autostart', value=False)])
+        print(f'usage: ros2 run coord_ros {label}{usage_args} [--ros-args [-r __ns:=/ID] '
+              '[-p NAME:=VALUE ...] [--params-file FILE]]')
+        for factory in factories:
+            _print_parameters(factory, context)
+    except BrokenPipeError:            # `... --help | head`: the reader went away
+        import os
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    finally:
+        rclpy.shutdown(context=context)
+    return 0
+
+
+def _print_parameters(factory, context):
+    from rclpy.parameter import Parameter
+    node = factory(context=context, parameter_overrides=[Parameter('autostart', value=False)])
+    try:
         doc = (sys.modules[factory.__module__].__doc__ or '').strip().split('\n\n')[0]
-        print(f'usage: ros2 run coord_ros {label} [--ros-args [-r __ns:=/ID] '
-              '[-p NAME:=VALUE ...] [--params-file FILE]]\n')
-        print(doc + '\n\nparameters:')
+        print(f'\n{node.get_fully_qualified_name()}: {doc}\n\nparameters:')
         for name in sorted(node.list_parameters([], 0).names):
             if name == 'use_sim_time':
                 continue
@@ -51,27 +63,33 @@ def print_help(factory, label):
             print(f'  {name} ({kind}, {access}; default {default!r})')
             print(textwrap.fill(desc.description, width=96, initial_indent=' ' * 6,
                                 subsequent_indent=' ' * 6))
-        node.destroy_node()
-    except BrokenPipeError:            # `... --help | head`: the reader went away
-        import os
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     finally:
-        rclpy.shutdown(context=context)
-    return 0
+        node.destroy_node()
 
 
 def run_node(factory, label, args=None):
+    """The ``main`` of a one-node executable."""
+    return run_nodes([factory], label, args)
+
+
+def run_nodes(factories, label, args=None, usage_args=''):
+    """Build one node per factory in this process and spin them all on one executor (one
+    robot's vehicle and its controller: ``robot_node``)."""
     if wants_help(sys.argv if args is None else ['', *args]):
-        return print_help(factory, label)
+        return print_help(factories, label, usage_args)
     # noted here; rclpy's handler (installed by init) shuts the context down, then calls ours
     stop = Stopping(label, interrupt=False).install()
     rclpy.init(args=args)
-    node = None
+    nodes = []
     try:
-        if not stop.stopped:         # (a signal before rclpy's handler was in place)
-            node = factory()
+        for factory in factories:
+            if not stop.stopped:     # (a signal before rclpy's handler was in place)
+                nodes.append(factory())
         if not stop.stopped:
-            rclpy.spin(node, executor=LeanExecutor())
+            executor = LeanExecutor()
+            for node in nodes:
+                executor.add_node(node)
+            executor.spin()
     except (CoordError, ParameterException, ValueError) as exc:
         if not stop.stopped:
             print(f'{label}: error: {exc}', file=sys.stderr)
@@ -86,7 +104,7 @@ def run_node(factory, label, args=None):
         # interrupt the clean-up with a traceback
         for s in SIGNALS:
             signal.signal(s, signal.SIG_IGN)
-        if node is not None:
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
         if args is not None:                     # called from Python, not as a process

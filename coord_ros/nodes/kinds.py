@@ -29,8 +29,10 @@ KINDS = {k.kind: k for k in (
     NodeKind('monitor', 'monitor_node', 'coord_ros.nodes.monitor_node', 'MonitorNode'),
 )}
 
-#: executable name -> the module whose ``main`` it runs: the node kinds and the manager
+#: executable name -> the module whose ``main`` it runs: the node kinds, one robot's nodes in
+#: one process (``robot_node``) and the manager
 MODULES = {**{k.executable: k.module for k in KINDS.values()},
+           'robot_node': 'coord_ros.nodes.robot',
            'bringup_manager': 'coord_ros.nodes.manager'}
 
 

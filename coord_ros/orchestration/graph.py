@@ -131,6 +131,47 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
     return specs
 
 
+#: the node kinds of one robot, run in one process (``robot_node``); the others (the monitor,
+#: an undirected task's coordinator) run in the supervisor's process
+ROBOT_KINDS = ('vehicle', 'follower')
+
+
+@dataclass(frozen=True)
+class ProcessSpec:
+    """One robot's node process: its nodes (its vehicle and its follower, if it has a
+    leader), all in the robot's namespace, on one executor (``robot_node``)."""
+
+    namespace: str
+    nodes: tuple
+
+    @property
+    def kinds(self):
+        return tuple(s.kind for s in self.nodes)
+
+    @property
+    def label(self):
+        """How problems name it: ``/u3 (vehicle, follower)``."""
+        return f'{self.namespace} ({", ".join(self.kinds)})'
+
+    @property
+    def arguments(self):
+        """``robot_node``'s arguments: its node kinds, namespace and remappings (the
+        parameters come from the params file, by each node's full name)."""
+        return [*self.kinds, '--ros-args', '-r', f'__ns:={self.namespace}',
+                *self.nodes[0].remap_arguments]
+
+
+def robot_processes(specs):
+    """``(robots, central)``: one :class:`ProcessSpec` per vehicle (with its follower), in the
+    order of ``specs``, and the node specs that run in the supervisor's process."""
+    robots = {}
+    for spec in specs:
+        if spec.kind in ROBOT_KINDS:
+            robots.setdefault(spec.namespace, []).append(spec)
+    central = [s for s in specs if s.kind not in ROBOT_KINDS]
+    return [ProcessSpec(ns, tuple(group)) for ns, group in robots.items()], central
+
+
 def ros_arguments(spec):
     """``--ros-args`` of a node process for ``spec`` (namespace, name, remappings); the
     parameters come from the params file."""

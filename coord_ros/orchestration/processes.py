@@ -1,7 +1,10 @@
-"""The node processes of a run: their environment, checking on and stopping the ones ``coord
-bringup`` started (composed into this process instead: :func:`coord_ros.nodes.kinds.compose`)."""
+"""The node processes of a run: their environment, starting, checking on and stopping the ones
+``coord bringup`` started (one per robot: :func:`coord_ros.orchestration.graph.robot_processes`;
+composed into this process instead: :func:`coord_ros.nodes.kinds.compose`)."""
 import os
 import signal
+import subprocess
+import sys
 import time
 
 
@@ -15,11 +18,20 @@ def ros_environment(domain_id, localhost):
     return env
 
 
+def start_robot(process, params_file, env):
+    """Start ``process`` (a :class:`~coord_ros.orchestration.graph.ProcessSpec`) as
+    ``robot_node`` with ``params_file``, in a session of its own (a terminal's Ctrl-C reaches
+    it through us)."""
+    cmd = [sys.executable, '-m', 'coord_ros.nodes.start', 'robot_node', *process.arguments,
+           '--params-file', str(params_file)]
+    return subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, start_new_session=True)
+
+
 def check_children(children, result):
-    for spec, proc in children:
+    for process, proc in children:
         code = proc.poll()
-        if code is not None and not any(spec.fqn in p for p in result.problems):
-            result.problems.append(f'{spec.fqn} exited with code {code}')
+        if code is not None and not any(process.label in p for p in result.problems):
+            result.problems.append(f'{process.label} exited with code {code}')
 
 
 def stop_children(children, result):
@@ -36,5 +48,5 @@ def stop_children(children, result):
         alive = [(s, p) for s, p in alive if p.poll() is None]
         if not alive:
             break
-    for spec, p in alive:
-        result.problems.append(f'{spec.fqn} could not be stopped')
+    for process, p in alive:
+        result.problems.append(f'{process.label} could not be stopped')
