@@ -1,8 +1,9 @@
-"""The actions of ``launch/bringup.launch.py``: the nodes of
-:func:`coord_ros.orchestration.graph.node_specs` (the specification ``coord bringup`` starts) as
-``launch_ros`` nodes, started unconfigured
-(``autostart: false``), and the manager (:mod:`coord_ros.nodes.manager`) that activates them
-together; when the manager ends, the launch shuts down."""
+"""The actions of ``launch/bringup.launch.py``: the processes ``coord bringup`` starts, from the
+same specification (:func:`coord_ros.orchestration.graph.node_specs`): one ``robot_node`` per
+vehicle (its vehicle and follower, started unconfigured, ``autostart: false``), and the manager
+(:mod:`coord_ros.nodes.manager`), which runs the monitor (and an undirected task's coordinator)
+beside the supervisor that activates every node together; when the manager ends, the launch
+shuts down."""
 
 #: (name, default, description) of the launch arguments
 ARGUMENTS = (
@@ -50,12 +51,14 @@ def check_arguments(config):
 
 def launch_actions(config):
     """The launch actions for the argument values ``config`` (strings, as launch gives them)."""
+    import shutil
+    import tempfile
     from launch.actions import RegisterEventHandler
-    from launch.event_handlers import OnProcessExit
+    from launch.event_handlers import OnProcessExit, OnShutdown
     from launch_ros.actions import Node
 
-    from coord_ros.orchestration.graph import (check_supported, EXECUTABLES, node_specs,
-                                               run_namespace)
+    from coord_ros.orchestration.graph import (check_supported, node_specs, robot_processes,
+                                               run_namespace, write_params)
     from coord_ros.paths import load
     from coord_ros.stopping import SIGNAL_EXIT_ENV
     # launch ends a run with a SIGINT to each process and calls any exit code but 0 "process
@@ -66,12 +69,20 @@ def launch_actions(config):
     ns = run_namespace(f"{config.get('ros_namespace') or ''}/{config.get('namespace') or ''}")
     scenario = load(config['scenario'])
     check_supported(scenario)
-    actions = []
-    for spec in node_specs(scenario, config['scenario'], lockstep, rate, namespace=ns):
-        actions.append(Node(package='coord_ros', executable=EXECUTABLES[spec.kind],
-                            namespace=spec.namespace, name=spec.name,
-                            parameters=[spec.parameters], output='screen',
-                            remappings=list(spec.remaps), additional_env=quiet))
+    specs = node_specs(scenario, config['scenario'], lockstep, rate, namespace=ns)
+    # one params file keyed by each node's full name (a robot process holds two nodes; a
+    # launch_ros parameter dict would give both every parameter), removed when launch ends
+    tmp = tempfile.mkdtemp(prefix='coord_launch_')
+    params = str(write_params(specs, f'{tmp}/params.yaml'))
+    actions = [RegisterEventHandler(OnShutdown(
+        on_shutdown=lambda event, context: shutil.rmtree(tmp, ignore_errors=True)))]
+    robots, _ = robot_processes(specs)
+    for robot in robots:
+        # no name: a process-wide __node remapping would give its nodes one name
+        actions.append(Node(package='coord_ros', executable='robot_node',
+                            namespace=robot.namespace, arguments=list(robot.kinds),
+                            parameters=[params], output='screen',
+                            remappings=list(robot.nodes[0].remaps), additional_env=quiet))
     args = [config['scenario']] + (['--lockstep'] if lockstep else [])
     if config['record']:
         args += ['--record', config['record']]

@@ -177,4 +177,6 @@ def test_one_table_of_node_kinds_gives_every_list():
         assert scripts[exe] == f'coord_ros.nodes.start:{exe}' and callable(getattr(start, exe))
     assert EXECUTABLES == {kind: k.executable for kind, k in KINDS.items()}
     launch = (ROOT / 'coord_ros' / 'launching.py').read_text()
-    assert 'executable=EXECUTABLES[spec.kind]' in launch
+    import re
+    started = re.findall(r"executable='(\w+)'", launch)
+    assert started == ['robot_node', 'bringup_manager'] and set(started) <= set(MODULES)

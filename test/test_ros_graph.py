@@ -24,7 +24,7 @@ FREE_RUNNING_TOL = 0.05
 
 @pytest.fixture(scope='module')
 def live():
-    """A free-running three-unicycle stack (one process per node) and a probe node."""
+    """A free-running three-unicycle stack (one process per robot) and a probe node."""
     domain = private_domain(1)
     proc = start_bringup(THREE, domain, '--duration', 300)
     os.environ['ROS_DOMAIN_ID'] = str(domain)
@@ -67,6 +67,23 @@ def spin_for(live, seconds):
 
 def test_node_names_as_ros2_node_list_shows_them(live):
     assert live['expected'] <= set(live['node'].get_node_names_and_namespaces())
+
+
+def test_each_robot_is_one_process_with_its_vehicle_and_follower(live):
+    """Issue 17, part 3: a robot_node process per vehicle, holding its vehicle and its
+    follower (the leader: its vehicle alone); the monitor runs in coord bringup's process."""
+    from ros_helpers import node_processes
+    commands = {}
+    for pid in node_processes(live['domain']):
+        argv = open(f'/proc/{pid}/cmdline').read().split('\0')
+        commands[pid] = argv
+    robots = sorted((a[a.index('robot_node') + 1:a.index('--ros-args')],
+                     a[a.index('-r') + 1]) for a in commands.values() if 'robot_node' in a)
+    assert robots == [(['vehicle'], '__ns:=/leader'),
+                      (['vehicle', 'follower'], '__ns:=/follower1'),
+                      (['vehicle', 'follower'], '__ns:=/follower2')], commands
+    others = [a for a in commands.values() if 'robot_node' not in a]
+    assert len(others) == 1 and 'bringup' in others[0], others     # (the monitor's host)
 
 
 def test_topics_and_types_as_ros2_topic_list_shows_them(live):

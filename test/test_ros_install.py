@@ -24,8 +24,8 @@ def test_colcon_build_gives_the_ament_index_layout(tmp_path):
             ).is_file()
     assert (prefix / 'share/coord_ros/launch/bringup.launch.py').is_file()
     assert (prefix / 'share/coord_ros/config/rviz/coord.rviz').is_file()
-    for exe in ('vehicle_node', 'follower_node', 'monitor_node', 'coordinator_node',
-                'bringup_manager', 'coord'):
+    from coord_ros.nodes.kinds import MODULES
+    for exe in (*MODULES, 'coord'):
         path = prefix / 'lib' / 'coord_ros' / exe
         assert path.is_file() and path.stat().st_mode & 0o111, exe
     # ament_index_python (what ros2 pkg/run use) finds the package through AMENT_PREFIX_PATH
@@ -57,6 +57,21 @@ def test_nodes_refuse_bad_parameters_with_a_message(module, args, message):
     proc = subprocess.run([sys.executable, '-m', f'coord_ros.nodes.{module}', '--ros-args',
                            *params, *args], env=ros_env(private_domain(6)),
                           capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert message in proc.stdout + proc.stderr
+    assert 'Traceback' not in proc.stdout + proc.stderr
+
+
+@pytest.mark.parametrize('args, message', [
+    (['boat', '--ros-args'], "unknown node kind 'boat'"),
+    (['vehicle', 'vehicle'], 'each node kind once'),
+    (['vehicle', '--ros-args', '-p', 'model:=boat'], 'unknown model'),
+])
+def test_robot_node_refuses_bad_kinds_and_parameters_with_a_message(args, message):
+    pytest.importorskip('rclpy')
+    proc = subprocess.run([sys.executable, '-m', 'coord_ros.nodes.start', 'robot_node', *args],
+                          env=ros_env(private_domain(6)), capture_output=True, text=True,
+                          timeout=60)
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert message in proc.stdout + proc.stderr
     assert 'Traceback' not in proc.stdout + proc.stderr

@@ -7,6 +7,7 @@ Needs ``ros2 launch`` (launch, launch_ros and ros2cli, not on PyPI): skipped wit
 Run by hand with the CLI rig: ``source <rig>/env.sh; <rig>/bin/python -m pytest
 test/test_ros_launch.py``."""
 import os
+import re
 from pathlib import Path
 import shutil
 import signal
@@ -99,20 +100,21 @@ def test_ctrl_c_ends_a_launch_cleanly(installed, tmp_path):
     assert 'Traceback' not in out and 'has died' not in out, out
 
 
-def test_a_killed_follower_fails_the_launch(installed, tmp_path):
-    """Supervision through the graph (issue 17): a follower killed under ros2 launch is
-    reported by the manager, which ends the run; launch exits 1."""
+def test_a_killed_robot_fails_the_launch(installed, tmp_path):
+    """Supervision through the graph (issue 17): a robot process (follower2's vehicle and
+    follower) killed under ros2 launch is reported by the manager, which ends the run; launch
+    exits 1."""
     from ros_helpers import node_processes
     domain = private_domain(82)
     proc = launch(installed, domain, tmp_path, 'duration:=0')
     lines = until_active(proc)
     victims = [pid for pid in node_processes(domain)
-               if 'follower_node' in open(f'/proc/{pid}/cmdline').read()
-               and 'follower2' in open(f'/proc/{pid}/cmdline').read()]
+               if 'robot_node' in open(f'/proc/{pid}/cmdline').read()
+               and '/follower2' in open(f'/proc/{pid}/cmdline').read()]
     assert victims
     os.kill(victims[0], signal.SIGKILL)
     out = ''.join(lines) + proc.communicate(timeout=60)[0]
     assert wait_no_processes(domain) == []
     assert proc.returncode == 1, out
-    assert 'problem: /follower2/follower not heard from' in out, out
+    assert re.search(r'problem: /follower2/(follower|vehicle) not heard from', out), out
     assert 'bringup_manager ended with exit code 1' in out, out

@@ -136,7 +136,7 @@ def test_a_dying_node_stops_the_run_with_its_exit_code():
         while time.monotonic() < deadline and not any('running' in line for line in lines):
             time.sleep(0.2)
         victims = [pid for pid in node_processes(domain)
-                   if 'vehicle_node' in open(f'/proc/{pid}/cmdline').read()]
+                   if 'robot_node' in open(f'/proc/{pid}/cmdline').read()]
         assert victims
         os.kill(victims[0], signal.SIGKILL)
         proc.wait(timeout=60)
@@ -295,3 +295,25 @@ def test_a_heading_past_pi_is_published_wrapped_and_read_back_continuous(tmp_pat
         sl = scenario.task.state_slices[vid]
         P = np.array([p for _, p, _ in msgs])
         assert np.max(np.abs(P - rec.states[:, sl])) <= 1e-9, vid
+
+
+def test_bringup_takes_its_domain_without_changing_its_own_environment():
+    """Issue 17: ``coord bringup --domain-id`` reaches rclpy.init and the robots' environments,
+    not this process's ``os.environ`` (here a process started without any ROS_ variable: the
+    robots find the supervisor only if both use the domain asked for)."""
+    import subprocess
+    import sys
+    domain = private_domain(17)
+    env = {k: v for k, v in os.environ.items() if not k.startswith('ROS_')}
+    code = ('import os, sys\n'
+            'from coord_ros.cli import main\n'
+            'before = dict(os.environ)\n'
+            f'code = main(["bringup", {str(THREE)!r}, "--lockstep", "--duration", "0.3", '
+            f'"--domain-id", "{domain}"])\n'
+            'print("environment unchanged:", dict(os.environ) == before, "code:", code)\n')
+    proc = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
+                          text=True, timeout=300, start_new_session=True)
+    out = proc.stdout + proc.stderr
+    assert 'environment unchanged: True code: 0' in out, out
+    assert '30 steps' in out or '31 steps' in out, out
+    assert wait_no_processes(domain) == []

@@ -207,7 +207,7 @@ def test_what_ros2_param_set_sends_is_taken_or_refused_with_a_reason():
 
 
 @pytest.mark.parametrize('executable', ['vehicle_node', 'follower_node', 'monitor_node',
-                                        'coordinator_node'])
+                                        'coordinator_node', 'robot_node'])
 def test_help_prints_the_parameters_and_starts_no_node(executable):
     import subprocess
     import sys
@@ -219,3 +219,6 @@ def test_help_prints_the_parameters_and_starts_no_node(executable):
     assert proc.stdout.startswith(f'usage: ros2 run coord_ros {executable}'), proc.stdout
     assert '  rate_hz (double, live; default ' in proc.stdout, proc.stdout
     assert 'Traceback' not in proc.stderr and '[INFO]' not in proc.stderr, proc.stderr
+    if executable == 'robot_node':       # both of a robot's nodes, each with its parameters
+        assert '\n/vehicle: ' in proc.stdout and '\n/follower: ' in proc.stdout, proc.stdout
+        assert '  leader_timeout (double' in proc.stdout and '  cmd_timeout (' in proc.stdout

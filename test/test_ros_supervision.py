@@ -1,10 +1,12 @@
 """Supervision through the graph (issue 17, part 2): whoever starts the node processes (here
-the test, as ``ros2 launch`` does), the launch file's ``bringup_manager`` reports a node that
-was killed or deactivated during the run at once: a ``problem:`` line, a STALE status on
+the test, as ``ros2 launch`` does: one ``robot_node`` per vehicle; or one process per node, as
+by hand with ``ros2 run``), the launch file's ``bringup_manager`` reports a node that was
+killed or deactivated during the run at once: a ``problem:`` line, a STALE status on
 ``/diagnostics`` on its behalf, and exit code 1, as ``coord bringup`` does for its children.
 
 Every test uses its own ROS_DOMAIN_ID with localhost-only discovery and checks that every
 process it started is gone at the end."""
+import re
 import signal
 import subprocess
 import sys
@@ -15,7 +17,9 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from coord_ros.orchestration.graph import EXECUTABLES, node_specs, write_params  # noqa: E402
+from coord_ros.orchestration.graph import (EXECUTABLES, node_specs,  # noqa: E402
+                                           robot_processes, write_params)
+from coord_ros.orchestration.processes import start_robot  # noqa: E402
 from coord_ros.paths import load  # noqa: E402
 from ros_helpers import (private_domain, probe_node, ros_env, SCEN,  # noqa: E402
                          wait_no_processes)
@@ -24,25 +28,33 @@ THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 
 
 class Run:
-    """The three-unicycle graph's nodes started by the test (one process each, unconfigured,
-    as the launch file starts them) and ``bringup_manager`` running it until stopped."""
+    """The three-unicycle graph's nodes started by the test, unconfigured, and
+    ``bringup_manager`` running it until stopped: as the launch file starts them (one
+    ``robot_node`` per vehicle; the manager runs the monitor), or ``by_hand``, one process per
+    node (the manager only supervises). ``nodes``: namespace (robots) or full name (by hand)
+    -> process."""
 
-    def __init__(self, tmp_path, domain):
+    def __init__(self, tmp_path, domain, by_hand=False):
         self.domain, env = domain, ros_env(domain)
         specs = node_specs(load(THREE), str(THREE))
         params = write_params(specs, tmp_path / 'params.yaml')
         self.nodes = {}
         self.log = open(tmp_path / 'nodes.log', 'w')
-        for spec in specs:
-            self.nodes[spec.fqn] = subprocess.Popen(
-                [sys.executable, '-m', 'coord_ros.nodes.start', EXECUTABLES[spec.kind],
-                 '--ros-args', '-r', f'__ns:={spec.namespace}', '-r', f'__node:={spec.name}',
-                 '--params-file', str(params)], env=env, stdout=self.log,
-                stderr=subprocess.STDOUT, start_new_session=True)
+        if by_hand:
+            for spec in specs:
+                self.nodes[spec.fqn] = subprocess.Popen(
+                    [sys.executable, '-m', 'coord_ros.nodes.start', EXECUTABLES[spec.kind],
+                     '--ros-args', '-r', f'__ns:={spec.namespace}', '-r',
+                     f'__node:={spec.name}', '--params-file', str(params)], env=env,
+                    stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True)
+        else:
+            for robot in robot_processes(specs)[0]:
+                self.nodes[robot.namespace] = start_robot(robot, params, env, self.log)
         self.manager = subprocess.Popen(
             [sys.executable, '-m', 'coord_ros.nodes.start', 'bringup_manager', str(THREE),
-             '--duration', '0'], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-            text=True, start_new_session=True)
+             '--duration', '0', *(['--supervise-only'] if by_hand else [])], env=env,
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            start_new_session=True)
         self.lines = []
         self.reader = threading.Thread(target=lambda: self.lines.extend(self.manager.stdout),
                                        daemon=True)
@@ -76,7 +88,8 @@ class Run:
         return self.manager.returncode, ''.join(self.lines)
 
 
-def test_a_killed_follower_is_reported_and_fails_the_run(tmp_path):
+def test_a_killed_robot_process_is_reported_and_fails_the_run(tmp_path):
+    """``kill -9`` of follower2's robot process (its vehicle and follower)."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     stale = []
     with probe_node(64) as (probe, executor):
@@ -88,7 +101,7 @@ def test_a_killed_follower_is_reported_and_fails_the_run(tmp_path):
             assert run.wait_running(), ''.join(run.lines)
             time.sleep(2.0)
             killed_at = time.monotonic()
-            run.nodes['/follower2/follower'].kill()                 # kill -9
+            run.nodes['/follower2'].kill()                          # kill -9
             deadline = time.monotonic() + 30
             while time.monotonic() < deadline and run.manager.poll() is None:
                 executor.spin_once(timeout_sec=0.05)
@@ -98,10 +111,11 @@ def test_a_killed_follower_is_reported_and_fails_the_run(tmp_path):
         finally:
             code, out = run.end()
     assert code == 1, out
-    assert 'problem: /follower2/follower not heard from for' in out, out
+    assert re.search(r'problem: /follower2/(follower|vehicle) not heard from for', out), out
     assert 'Traceback' not in out, out
     assert took < 3.0 + 5.0, took                   # SILENCE and the diagnostics period
-    assert any(s.name == 'coord_ros/supervisor/follower2/follower' for s in stale), stale
+    assert any(s.name in ('coord_ros/supervisor/follower2/follower',
+                          'coord_ros/supervisor/follower2/vehicle') for s in stale), stale
     # its steps after it was found gone are not counted as optimal
     (line,) = [ln for ln in out.splitlines() if ln.strip().startswith('follower2:')]
     assert 'gone' in line, line
@@ -111,7 +125,7 @@ def test_a_deactivated_follower_is_reported_at_once(tmp_path):
     from lifecycle_msgs.msg import Transition
     from lifecycle_msgs.srv import ChangeState
     with probe_node(65) as (probe, executor):
-        run = Run(tmp_path, private_domain(65))
+        run = Run(tmp_path, private_domain(65), by_hand=True)
         try:
             assert run.wait_running(), ''.join(run.lines)
             client = probe.create_client(ChangeState, '/follower1/follower/change_state')
