@@ -7,8 +7,8 @@ Starts ``--hogs`` processes (default 2) that keep a core busy each, runs pytest 
 with ``COORD_MEASURE_LOG`` set, so that every ``within(...)`` check of a scheduling-dependent
 figure (``test/ros_helpers.py``) is logged, and prints per figure the number of readings, the
 smallest, median and largest, and the bounds it is held to. The tolerances in the ROS tests
-quote these spreads. Exit 1 if any run failed. The tests import this checkout's ``coord_ros`` (``PYTHONPATH``),
-so a git worktree of another commit measures that commit.
+quote these spreads. Exit 1 if any run failed. The tests import this checkout's ``coord_ros``
+(``PYTHONPATH``), so a git worktree of another commit measures that commit.
 """
 import argparse
 import json

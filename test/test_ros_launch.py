@@ -7,8 +7,8 @@ Needs ``ros2 launch`` (launch, launch_ros and ros2cli, not on PyPI): skipped wit
 Run by hand with the CLI rig: ``source <rig>/env.sh; <rig>/bin/python -m pytest
 test/test_ros_launch.py``."""
 import os
-import re
 from pathlib import Path
+import re
 import shutil
 import signal
 import subprocess
