@@ -117,7 +117,8 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
         for node in nodes:
             executor.add_node(node)
         if not composed:
-            children = [(p, start_robot(p, params_file, env)) for p in robots]
+            children = [(p, start_robot(p, params_file, env, executor=executor_kind))
+                        for p in robots]
         spinner = threading.Thread(target=spin_executor, args=(executor,), daemon=True)
         spinner.start()
         log(f'coord bringup: {scenario.name}: {len(specs)} nodes '

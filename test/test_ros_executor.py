@@ -11,11 +11,11 @@ rclpy = pytest.importorskip('rclpy')
 from ros_helpers import private_context  # noqa: E402
 
 
-@pytest.fixture()
-def ros():
-    from coord_ros.nodes.executor import LeanExecutor
+@pytest.fixture(params=['lean', 'events', 'single'])
+def ros(request):
+    from coord_ros.nodes.executor import make_executor
     context = private_context(12)
-    executor = LeanExecutor(context=context)
+    executor = make_executor(request.param, context)
     nodes = []
 
     def node(name):

@@ -5,7 +5,7 @@ never a traceback. SIGINT or SIGTERM (a terminal's Ctrl-C, ``kill PID``, ``timeo
 supervisor) ends it cleanly, without a traceback, with 130 or 143 (0 under ``ros2 launch``:
 :data:`coord_ros.stopping.SIGNAL_EXIT_ENV`), also when the signal comes twice (as under
 ``ros2 launch`` in a terminal: the terminal's and launch's own). Spins with
-:class:`LeanExecutor`.
+:class:`~coord_ros.nodes.executor.LeanExecutor` by default.
 """
 import signal
 import sys
@@ -16,7 +16,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 
 from coord_ros.core.errors import CoordError
-from coord_ros.nodes.executor import LeanExecutor
+from coord_ros.nodes.executor import make_executor, spin
 from coord_ros.stopping import SIGNALS, Stopping
 
 
@@ -72,9 +72,10 @@ def run_node(factory, label, args=None):
     return run_nodes([factory], label, args)
 
 
-def run_nodes(factories, label, args=None, usage_args=''):
+def run_nodes(factories, label, args=None, usage_args='', executor='lean'):
     """Build one node per factory in this process and spin them all on one executor (one
-    robot's vehicle and its controller: ``robot_node``)."""
+    robot's vehicle and its controller: ``robot_node``), of kind ``executor``
+    (:func:`~coord_ros.nodes.executor.make_executor`)."""
     if wants_help(sys.argv if args is None else ['', *args]):
         return print_help(factories, label, usage_args)
     # noted here; rclpy's handler (installed by init) shuts the context down, then calls ours
@@ -86,10 +87,10 @@ def run_nodes(factories, label, args=None, usage_args=''):
             if not stop.stopped:     # (a signal before rclpy's handler was in place)
                 nodes.append(factory())
         if not stop.stopped:
-            executor = LeanExecutor()
+            spinner = make_executor(executor)
             for node in nodes:
-                executor.add_node(node)
-            executor.spin()
+                spinner.add_node(node)
+            spin(spinner)
     except (CoordError, ParameterException, ValueError) as exc:
         if not stop.stopped:
             print(f'{label}: error: {exc}', file=sys.stderr)

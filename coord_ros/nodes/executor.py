@@ -307,23 +307,43 @@ class LeanExecutor(Executor):
                 task.result()               # raise its exception, if any
 
 
-def make_executor(kind):
-    """``lean`` (default): :class:`coord_ros.nodes.executor.LeanExecutor`, about twice as fast
-    as rclpy's SingleThreadedExecutor here. ``single``: rclpy's SingleThreadedExecutor.
+#: the executors ``--executor`` can choose
+EXECUTOR_KINDS = ('lean', 'single', 'events', 'multi')
+
+
+def make_executor(kind, context=None):
+    """``lean`` (default): :class:`coord_ros.nodes.executor.LeanExecutor`. ``single``:
+    rclpy's SingleThreadedExecutor. ``events``: rclpy's ``experimental.EventsExecutor``.
     ``multi``: rclpy's MultiThreadedExecutor, which in rclpy 7.1 (Jazzy) runs this graph about
-    5x slower than ``single`` (ros2/rclpy#1452). Measured in BENCHMARKS.md."""
+    5x slower than ``single`` (ros2/rclpy#1452). Measured against each other in one run in
+    BENCHMARKS.md (``bench/bench_ros.py``)."""
     from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
     if kind == 'multi':
-        return MultiThreadedExecutor(num_threads=2)
+        return MultiThreadedExecutor(num_threads=2, context=context)
     if kind == 'single':
-        return SingleThreadedExecutor()
-    return LeanExecutor()
+        return SingleThreadedExecutor(context=context)
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    return LeanExecutor(context=context)
+
+
+def spin(executor, context=None):
+    """``executor.spin()``; for rclpy 7.1.6's EventsExecutor, whose ``spin()`` fires no timer
+    (BENCHMARKS.md), ``spin_once`` until ``context`` (default: rclpy's) is shut down."""
+    if isinstance(executor, (Executor, LeanExecutor)):
+        executor.spin()
+        return
+    import rclpy
+    context = context or rclpy.get_default_context()
+    while context.ok():
+        executor.spin_once(timeout_sec=0.1)
 
 
 def spin_executor(executor):
     """Spin ``executor`` until it is shut down (in a thread of its own), quietly."""
     try:
-        executor.spin()
+        spin(executor)
     except (ExternalShutdownException, KeyboardInterrupt):
         pass
     except Exception:               # the executor was shut down under it

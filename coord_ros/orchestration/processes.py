@@ -18,11 +18,12 @@ def ros_environment(domain_id, localhost):
     return env
 
 
-def start_robot(process, params_file, env, output=None):
+def start_robot(process, params_file, env, output=None, executor='lean'):
     """Start ``process`` (a :class:`~coord_ros.orchestration.graph.ProcessSpec`) as
     ``robot_node`` with ``params_file``, in a session of its own (a terminal's Ctrl-C reaches
     it through us); ``output``: a file for its stdout and stderr (default: ours)."""
-    cmd = [sys.executable, '-m', 'coord_ros.nodes.start', 'robot_node', *process.arguments,
+    cmd = [sys.executable, '-m', 'coord_ros.nodes.start', 'robot_node',
+           *process.arguments(executor),
            '--params-file', str(params_file)]
     return subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, start_new_session=True,
                             stdout=output, stderr=None if output is None else subprocess.STDOUT)
