@@ -6,10 +6,10 @@ leader-follower tree or one ``coordinator_node`` for an undirected task, one ``m
 together (:func:`activate_graph`). By default each robot is one process (``robot_node``: its
 vehicle and its follower on one executor, as a robot's own computer runs them) and the monitor
 and an undirected task's coordinator run in this process beside the supervisor; ``composed``
-puts every node in this process, on one executor (rclpy's events executor by default, its
-single- or multi-threaded one on request; see :mod:`coord_ros.nodes.executor`). This process
-also runs the *supervisor* node (``/coord/supervisor``; the launch file's ``bringup_manager``
-runs the same), which
+puts every node in this process, on one executor (coord_ros's single-threaded
+:class:`~coord_ros.nodes.executor.LeanExecutor` by default, rclpy's executors on request; see
+BENCHMARKS.md). This process also runs the *supervisor* node
+(``/coord/supervisor``; the launch file's ``bringup_manager`` runs the same), which
 
 * in lock-step mode publishes ``/clock`` (every node runs with ``use_sim_time``) and advances
   it by ``dt`` only when the monitor has evaluated every vehicle's committed state of the
@@ -27,6 +27,7 @@ from contextlib import contextmanager
 import os
 from pathlib import Path
 import tempfile
+import threading
 
 from coord_ros.core.errors import CoordError
 from coord_ros.orchestration.graph import (check_supported, node_specs, robot_processes,
@@ -72,7 +73,7 @@ def discovery_range(env):
 
 def run(scenario, scenario_path, duration=None, record=None, lockstep=False, domain_id=None,
         composed=False, localhost=True, rate_hz=None, log=print, startup_timeout=None,
-        executor_kind='events', faults=None, report=None, namespace=''):
+        executor_kind='lean', faults=None, report=None, namespace=''):
     """Start, supervise and stop a scenario's graph; returns a :class:`RunResult`.
 
     ``report(result, nodes)``, if given, is called with the finished result (exit code set)
@@ -82,7 +83,7 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     check_supported(scenario)
     env = ros_environment(domain_id, localhost)
     import rclpy
-    from coord_ros.nodes.executor import make_executor, Spinning
+    from coord_ros.nodes.executor import make_executor, spin_executor
     from coord_ros.nodes.kinds import compose
     from coord_ros.nodes.supervisor import Supervisor
 
@@ -105,7 +106,7 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
                    signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     executor = make_executor(executor_kind)
     supervisor = None
-    spinning = None
+    spinner = None
     completed = False
     try:
         supervisor = Supervisor(scenario, lockstep, record, duration, namespace)
@@ -118,7 +119,8 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
         if not composed:
             children = [(p, start_robot(p, params_file, env, executor=executor_kind))
                         for p in robots]
-        spinning = Spinning(executor)
+        spinner = threading.Thread(target=spin_executor, args=(executor,), daemon=True)
+        spinner.start()
         log(f'coord bringup: {scenario.name}: {len(specs)} nodes '
             f'({"composed" if composed else f"{len(robots)} robot processes"}), '
             f'{"lock-step" if lockstep else "free-running"}, domain '
@@ -129,10 +131,9 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
         completed = True
     finally:
         stop_children(children, result)
-        if spinning is not None:
-            spinning.stop()
-        else:
-            executor.shutdown(timeout_sec=2.0)
+        executor.shutdown(timeout_sec=2.0)
+        if spinner is not None:
+            spinner.join(timeout=2.0)
         if supervisor is not None:
             collect(supervisor, result)
             if report is not None and completed:

@@ -84,9 +84,9 @@ def _parser():
                    help='fault injection: delay leader states by S seconds')
     p.add_argument('--jitter', type=float, default=0.0, metavar='S',
                    help='fault injection: extra random delay up to S seconds')
-    p.add_argument('--executor', choices=('events', 'single', 'multi'), default='events',
+    p.add_argument('--executor', choices=('lean', 'single', 'events', 'multi'), default='lean',
                    help='executor of every node process, of --composed and of this process: '
-                   "rclpy's events executor (default), single- or multi-threaded one")
+                   "lean (coord_ros's), or rclpy's single, events (experimental) or multi")
 
     p = sub.add_parser('sweep', help='simulate sampled initial states in parallel')
     p.add_argument('scenario', help=SCENARIO_HELP)

@@ -138,12 +138,12 @@ def wait_no_processes(domain, timeout=10.0):
 
 def in_process_rig(offset):
     """For a fixture: ``yield from in_process_rig(k)`` gives ``(context, add, executor)``
-    (nodes in this process on one events executor in ``private_domain(k)``, ``add(node)`` adds and
+    (nodes in this process on one LeanExecutor in ``private_domain(k)``, ``add(node)`` adds and
     returns one) and destroys every added node and the context afterwards."""
     import rclpy
-    from coord_ros.nodes.executor import make_executor
+    from coord_ros.nodes.executor import LeanExecutor
     context = private_context(offset)
-    nodes, executor = [], make_executor(context=context)
+    nodes, executor = [], LeanExecutor(context=context)
 
     def add(node):
         nodes.append(node)

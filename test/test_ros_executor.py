@@ -1,9 +1,4 @@
-"""The executors coord_ros spins on (``coord_ros.nodes.executor``): what its nodes rely on,
-pinned as behaviour on rclpy's events executor (the default) and its single-threaded one:
-timers and subscriptions, services answered within one executor, guard conditions, an
-exception reaching the caller, removed entities dropped; and what the events executor of
-rclpy 7.1.6 does not do (``spin()`` firing timers, coroutine callbacks), which coord_ros
-works around and avoids.
+"""LeanExecutor: what rclpy's executors do, with a persistent wait set.
 
 Nodes run in this test's process, in a private domain, localhost only.
 """
@@ -16,7 +11,7 @@ rclpy = pytest.importorskip('rclpy')
 from ros_helpers import private_context  # noqa: E402
 
 
-@pytest.fixture(params=['events', 'single'])
+@pytest.fixture(params=['lean', 'events', 'single'])
 def ros(request):
     from coord_ros.nodes.executor import make_executor
     context = private_context(12)
@@ -74,80 +69,43 @@ def test_parameter_services_answer_a_client_in_the_same_executor(ros):
     assert future.result().values[0].double_value == 2.5
 
 
-def test_a_task_runs_and_a_guard_condition_fires_or_is_refused(ros):
-    """A guard condition fires on the single-threaded executor; rclpy 7.1.6's events executor
-    refuses one with an error (coord_ros's nodes create none: see below)."""
+def test_coroutine_callbacks_and_tasks_run(ros):
+    from std_msgs.msg import String
     executor, node = ros
+    n = node('coro')
+    seen = []
+
+    async def on_msg(msg):
+        seen.append(msg.data)
+    n.create_subscription(String, 'words', on_msg, 10)
+    pub = n.create_publisher(String, 'words', 10)
+    assert spin_until(executor, lambda: pub.get_subscription_count() == 1)
+    pub.publish(String(data='hello'))
     task = executor.create_task(lambda: 42)
-    assert spin_until(executor, task.done) and task.result() == 42
-    n = node('guarded')
-    fired = []
-    guard = n.create_guard_condition(lambda: fired.append('guard'))
-    guard.trigger()
-    if not isinstance(executor, rclpy.executors.Executor):      # the events executor
-        with pytest.raises(RuntimeError, match='Guard conditions not supported'):
-            spin_until(executor, lambda: fired == ['guard'])
-        n.destroy_guard_condition(guard)
-        return
-    assert spin_until(executor, lambda: fired == ['guard'])
+    assert spin_until(executor, lambda: seen == ['hello'] and task.done())
+    assert task.result() == 42
 
 
-def test_spin_fires_timers_until_stopped(ros):
-    """coord_ros's ``spin`` (rclpy 7.1.6's EventsExecutor.spin() fired no timer: it spins the
-    events executor by ``spin_once``), and a ``Spinning`` thread stops when asked."""
-    import threading
-    from coord_ros.nodes.executor import spin, Spinning
+def test_a_coroutine_service_callback_that_awaits_a_client_answers(ros):
+    """An ``async def`` service callback that awaits another service (in the same executor)
+    answers once it returns (issue 17: it was sent as a coroutine object)."""
+    from rcl_interfaces.srv import GetParameters
+    from std_srvs.srv import Trigger
     executor, node = ros
-    n = node('ticker')
-    ticks = []
-    n.create_timer(0.01, lambda: ticks.append(time.monotonic()))
-    stopped = threading.Event()
-    threading.Timer(1.0, stopped.set).start()
-    started = time.monotonic()
-    spin(executor, stopped)
-    assert 0.9 < time.monotonic() - started < 3.0
-    # 100 Hz for 1 s; measured beside two busy processes: see the README's busy spreads
-    assert len(ticks) > 50, len(ticks)
-    spinning = Spinning(executor)
-    count = len(ticks)
-    time.sleep(0.5)
-    spinning.stop()
-    assert len(ticks) > count + 20
-    assert not spinning._thread.is_alive()
+    server, relay, caller = node('server'), node('relay'), node('caller')
+    server.declare_parameter('gain', 2.5)
+    inner = relay.create_client(GetParameters, '/server/get_parameters')
 
-
-def test_no_coord_ros_callback_is_a_coroutine_nor_a_guard_condition():
-    """The events executor of rclpy 7.1.6 does not await ``async def`` callbacks (nor does
-    its SingleThreadedExecutor for services) and refuses guard conditions: every timer,
-    subscription and service callback of every coord_ros node, configured, is a plain
-    function, and no node has a guard condition."""
-    import inspect
-    from rclpy.parameter import Parameter
-    from coord_ros.nodes.kinds import KINDS, node_class
-    from ros_helpers import SCEN
-    context = private_context(13)
-    scenarios = {'follower': 'three_unicycles_leader_follower', 'monitor':
-                 'three_unicycles_leader_follower', 'coordinator': 'two_unicycles'}
-    try:
-        for kind in KINDS:
-            params = [Parameter('autostart', value=False)]
-            if kind in scenarios:
-                params.append(Parameter('scenario_file',
-                                        value=str(SCEN / f'{scenarios[kind]}.yaml')))
-            if kind == 'follower':
-                params.append(Parameter('vehicle_id', value='follower1'))
-            node = node_class(kind)(context=context, parameter_overrides=params)
-            node.trigger_configure()
-            callbacks = ([t.callback for t in node.timers]
-                         + [s.callback for s in node.subscriptions]
-                         + [s.callback for s in node.services])
-            assert len(callbacks) > 5, kind
-            assert not list(node.guards), kind
-            for cb in callbacks:
-                assert not inspect.iscoroutinefunction(cb), (kind, cb)
-            node.destroy_node()
-    finally:
-        rclpy.shutdown(context=context)
+    async def relay_gain(request, response):
+        got = await inner.call_async(GetParameters.Request(names=['gain']))
+        response.success, response.message = True, f'gain {got.values[0].double_value}'
+        return response
+    relay.create_service(Trigger, '/relay/gain', relay_gain)
+    client = caller.create_client(Trigger, '/relay/gain')
+    assert spin_until(executor, lambda: client.service_is_ready() and inner.service_is_ready())
+    future = client.call_async(Trigger.Request())
+    executor.spin_until_future_complete(future, timeout_sec=10.0)
+    assert future.done() and future.result().message == 'gain 2.5'
 
 
 def test_a_callback_exception_reaches_the_caller(ros):
@@ -181,3 +139,54 @@ def test_destroyed_subscription_and_removed_node_are_dropped(ros):
     a.create_timer(0.001, lambda: fired.append(1))
     spin_until(executor, lambda: False, timeout=0.2)
     assert fired == []                   # a is no longer spun
+
+
+def test_the_rclpy_internals_lean_executor_relies_on_are_there():
+    """LeanExecutor is written against rclpy 7.1's internals (module docstring): this pins each
+    one it uses, so that an rclpy update that moves or renames one fails here, loudly, instead
+    of misbehaving in a run (issue 9, part 8)."""
+    from std_msgs.msg import String
+    from std_srvs.srv import Trigger
+    from rclpy.executors import Executor
+    from rclpy.impl.implementation_singleton import rclpy_implementation as impl
+    from rclpy.subscription import Subscription
+    from rclpy.task import Future
+    from rclpy.waitable import NumberOfEntities, Waitable
+    for name in ('add_client', 'add_guard_condition', 'add_service', 'add_subscription',
+                 'add_timer', 'clear_entities', 'get_ready_entities', 'wait'):
+        assert hasattr(impl.WaitSet, name), f'rclpy WaitSet.{name}'
+    for cls, names in ((impl.Subscription, ('take_message', 'pointer')),
+                       (impl.Timer, ('is_timer_ready', 'call_timer', 'pointer')),
+                       (impl.Service, ('service_take_request', 'pointer')),
+                       (impl.Client, ('take_response', 'pointer')),
+                       (impl.GuardCondition, ('pointer',))):
+        for name in names:
+            assert hasattr(cls, name), f'rclpy {cls.__name__}.{name}'
+    assert Subscription.CallbackType.MessageOnly is not None
+    for name in ('_set_executor',):
+        assert hasattr(Future, name), f'Future.{name}'
+    for name in ('add_to_wait_set', 'execute', 'get_num_entities', 'take_data', 'is_ready'):
+        assert hasattr(Waitable, name), f'Waitable.{name}'
+    count = NumberOfEntities(0, 0, 0, 0, 0, 0)
+    for name in ('num_subscriptions', 'num_guard_conditions', 'num_timers', 'num_clients',
+                 'num_services', 'num_events'):
+        assert hasattr(count, name), f'NumberOfEntities.{name}'
+    context = private_context(14)
+    try:
+        executor = Executor(context=context)
+        for name in ('_guard', '_sigint_gc', '_is_shutdown', '_tasks', '_tasks_lock', '_context',
+                     'get_nodes', 'wake'):
+            assert hasattr(executor, name), f'Executor.{name}'
+        executor.shutdown()
+        node = rclpy.create_node('pins', context=context)
+        for name in ('subscriptions', 'timers', 'services', 'clients', 'guards', 'waitables'):
+            assert hasattr(node, name), f'Node.{name}'
+        sub = node.create_subscription(String, 'pin', lambda m: None, 1)
+        assert hasattr(sub, '_callback_type') and hasattr(sub, 'raw') and sub.handle.pointer
+        client = node.create_client(Trigger, 'pin_srv')
+        assert hasattr(client, 'get_pending_request') and hasattr(client, 'srv_type')
+        waitable_futures = [w for w in node.waitables if not hasattr(w, '_futures')]
+        assert waitable_futures == []
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)

@@ -1,7 +1,7 @@
 """Followers that tolerate latency (issue 9, part 6): a follower computes with its leader's
 state predicted to its own control time from the stamp and velocity the message carries,
 keeps tracking on the prediction while messages are late, and goes STALE and stops only
-after ``leader_timeout``. In-process nodes on one events executor, private domain."""
+after ``leader_timeout``. In-process nodes on one LeanExecutor, private domain."""
 import time
 
 import numpy as np
@@ -10,7 +10,7 @@ import pytest
 rclpy = pytest.importorskip('rclpy')
 
 from coord_ros.core.prediction import predict  # noqa: E402
-from coord_ros.nodes.executor import make_executor  # noqa: E402
+from coord_ros.nodes.executor import LeanExecutor  # noqa: E402
 from ros_helpers import private_context, SCEN, within  # noqa: E402
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
@@ -31,7 +31,7 @@ def test_a_late_leader_is_predicted_tracked_and_only_then_stale():
         Parameter('initial_state', value=[-1.5, 0.5, -0.32175])])
     probe = rclpy.create_node('probe', context=context)
     nodes = (follower, vehicle, probe)
-    executor = make_executor(context=context)
+    executor = LeanExecutor(context=context)
     for node in nodes:
         executor.add_node(node)
     leader = probe.create_publisher(JointState, '/leader/state', 10)

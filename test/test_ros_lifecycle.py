@@ -2,7 +2,7 @@
 moves or commands before activation; a bad configure leaves the node unconfigured and says
 why; ``coord bringup`` activates the graph together so the first recorded state of every
 vehicle is its initial state, also beside two busy processes. In-process nodes run on one
-the events executor in a private domain, localhost only."""
+LeanExecutor in a private domain, localhost only."""
 import multiprocessing
 import time
 

@@ -156,7 +156,7 @@ def test_a_lockstep_vehicle_runs_on_sim_time_and_steps_on_each_tick():
     from rclpy.parameter import Parameter
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
-    from coord_ros.nodes.executor import make_executor
+    from coord_ros.nodes.executor import LeanExecutor
     from coord_ros.nodes.vehicle_node import VehicleNode
     context = private_context(14)
     dt = 0.01
@@ -164,7 +164,7 @@ def test_a_lockstep_vehicle_runs_on_sim_time_and_steps_on_each_tick():
         Parameter('lockstep', value=True), Parameter('dt', value=dt),
         Parameter('reference', value=['v=1', 'omega=0'])])
     probe = rclpy.create_node('probe', context=context)
-    executor = make_executor(context=context)
+    executor = LeanExecutor(context=context)
     executor.add_node(vehicle)
     executor.add_node(probe)
     states = []

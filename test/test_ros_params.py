@@ -99,12 +99,12 @@ def test_live_parameters_take_effect():
     from sensor_msgs.msg import JointState
     from visualization_msgs.msg import MarkerArray
     from coord_ros.nodes.coordinator_node import CoordinatorNode
-    from coord_ros.nodes.executor import make_executor
+    from coord_ros.nodes.executor import LeanExecutor
     from coord_ros.nodes.follower_node import FollowerNode
     from coord_ros.nodes.monitor_node import MonitorNode
     from coord_ros.nodes.vehicle_node import VehicleNode
     context = private_context(13)
-    executor = make_executor(context=context)
+    executor = LeanExecutor(context=context)
     nodes = []
     try:
         for vid in ('leader', 'follower1', 'follower2'):
@@ -182,10 +182,10 @@ def test_what_ros2_param_set_sends_is_taken_or_refused_with_a_reason():
     """Issue 17: ``ros2 param set /leader/vehicle rate_hz 50`` (an integer) sets the double
     rate; an empty ``frame_id`` is refused, live and at start, and the frame stays."""
     from rclpy.parameter import Parameter
-    from coord_ros.nodes.executor import make_executor
+    from coord_ros.nodes.executor import LeanExecutor
     from coord_ros.nodes.vehicle_node import VehicleNode
     context = private_context(15)
-    executor = make_executor(context=context)
+    executor = LeanExecutor(context=context)
     try:
         vehicle = VehicleNode(namespace='/leader', context=context)
         probe = rclpy.create_node('probe', context=context)

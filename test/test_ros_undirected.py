@@ -15,7 +15,7 @@ rclpy = pytest.importorskip('rclpy')
 from coord_ros.bag import read_states  # noqa: E402
 from coord_ros.core.scenario import load_scenario  # noqa: E402
 from coord_ros.core.simulation import simulate  # noqa: E402
-from coord_ros.nodes.executor import make_executor  # noqa: E402
+from coord_ros.nodes.executor import LeanExecutor  # noqa: E402
 from ros_helpers import (  # noqa: E402
     finished, private_context, private_domain, SCEN, start_bringup, wait_no_processes,
     within)
@@ -67,7 +67,7 @@ def test_a_silent_member_stops_every_member():
     from sensor_msgs.msg import JointState
     from coord_ros.nodes.coordinator_node import CoordinatorNode
     context = private_context(17)
-    executor = make_executor(context=context)
+    executor = LeanExecutor(context=context)
     scenario = load_scenario(SCEN / 'two_unicycles.yaml')
     coordinator = CoordinatorNode(namespace='/coord', context=context, parameter_overrides=[
         Parameter('scenario_file', value=str(SCEN / 'two_unicycles.yaml')),

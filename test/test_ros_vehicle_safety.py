@@ -1,6 +1,6 @@
 """Safety on the vehicle side (issue 9, part 4): a vehicle whose commands stop applies its safe
 input and says so, resumes on the next command; a root takes no commands; a publisher of the
-wrong type on a command topic is reported. Nodes run in this process on one events executor, in
+wrong type on a command topic is reported. Nodes run in this process on one LeanExecutor, in
 a private domain, localhost only."""
 import time
 

@@ -5,7 +5,7 @@ never a traceback. SIGINT or SIGTERM (a terminal's Ctrl-C, ``kill PID``, ``timeo
 supervisor) ends it cleanly, without a traceback, with 130 or 143 (0 under ``ros2 launch``:
 :data:`coord_ros.stopping.SIGNAL_EXIT_ENV`), also when the signal comes twice (as under
 ``ros2 launch`` in a terminal: the terminal's and launch's own). Spins with
-rclpy's events executor by default (:mod:`coord_ros.nodes.executor`).
+:class:`~coord_ros.nodes.executor.LeanExecutor` by default.
 """
 import signal
 import sys
@@ -72,7 +72,7 @@ def run_node(factory, label, args=None):
     return run_nodes([factory], label, args)
 
 
-def run_nodes(factories, label, args=None, usage_args='', executor='events'):
+def run_nodes(factories, label, args=None, usage_args='', executor='lean'):
     """Build one node per factory in this process and spin them all on one executor (one
     robot's vehicle and its controller: ``robot_node``), of kind ``executor``
     (:func:`~coord_ros.nodes.executor.make_executor`)."""

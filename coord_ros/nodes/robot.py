@@ -8,7 +8,7 @@ tree).
 The positional arguments name the node kinds to build (``vehicle``, ``follower``...; default
 ``vehicle follower``), each under its own name (``/u3/vehicle``, ``/u3/follower``) in the one
 namespace given by ``-r __ns:=``; a params file's entries apply to each node by its full name.
-``--executor events|single|multi`` chooses the executor (default ``events``; BENCHMARKS.md
+``--executor lean|single|events|multi`` chooses the executor (default ``lean``; BENCHMARKS.md
 compares them).
 ``coord bringup`` (processes mode) and the launch file start one of these per vehicle.
 """
@@ -20,7 +20,7 @@ from coord_ros.nodes.kinds import KINDS, node_class
 DEFAULT_KINDS = ('vehicle', 'follower')
 #: the executors a robot process can spin on (as ``coord_ros.nodes.executor.EXECUTOR_KINDS``,
 #: which imports rclpy)
-ROBOT_EXECUTORS = ('events', 'single', 'multi')
+ROBOT_EXECUTORS = ('lean', 'single', 'events', 'multi')
 
 
 def own_arguments(argv):
@@ -28,7 +28,7 @@ def own_arguments(argv):
     aside); raises ``ValueError`` for an unknown or repeated kind or executor."""
     own = argv[:argv.index('--ros-args')] if '--ros-args' in argv else list(argv)
     own = [a for a in own if a not in ('-h', '--help')]
-    executor = ROBOT_EXECUTORS[0]
+    executor = 'lean'
     if '--executor' in own:
         i = own.index('--executor')
         executor = own[i + 1] if i + 1 < len(own) else ''
@@ -55,7 +55,7 @@ def main(args=None):
     help_args = [a for a in argv if a in ('-h', '--help')]
     return run_nodes([node_class(k) for k in kinds], 'robot_node',
                      None if args is None else help_args + ros_args,
-                     usage_args=' [KIND ...] [--executor events|single|multi]',
+                     usage_args=' [KIND ...] [--executor lean|single|events|multi]',
                      executor=executor)
 
 

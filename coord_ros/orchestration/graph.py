@@ -153,10 +153,10 @@ class ProcessSpec:
         """How problems name it: ``/u3 (vehicle, follower)``."""
         return f'{self.namespace} ({", ".join(self.kinds)})'
 
-    def arguments(self, executor='events'):
+    def arguments(self, executor='lean'):
         """``robot_node``'s arguments: its node kinds, executor, namespace and remappings
         (the parameters come from the params file, by each node's full name)."""
-        own = [] if executor == 'events' else ['--executor', executor]
+        own = [] if executor == 'lean' else ['--executor', executor]
         return [*self.kinds, *own, '--ros-args', '-r', f'__ns:={self.namespace}',
                 *self.nodes[0].remap_arguments]
 

@@ -18,7 +18,7 @@ def ros_environment(domain_id, localhost):
     return env
 
 
-def start_robot(process, params_file, env, output=None, executor='events'):
+def start_robot(process, params_file, env, output=None, executor='lean'):
     """Start ``process`` (a :class:`~coord_ros.orchestration.graph.ProcessSpec`) as
     ``robot_node`` with ``params_file``, in a session of its own (a terminal's Ctrl-C reaches
     it through us); ``output``: a file for its stdout and stderr (default: ours)."""
