@@ -7,7 +7,8 @@
   a leader state and the follower's command for the same step, both as received by a probe;
 * lock-step speed: simulated seconds per wall second (three-unicycle case, 12-vehicle tree);
 * rate held: follower commands per second over the nominal rate (composed and one process per
-  node), and the resident memory of each node process.
+  robot), and the resident memory of each node process (``robot_node``: a vehicle and its
+  follower).
 """
 import argparse
 import json
@@ -65,8 +66,10 @@ def node_memory():
 
 
 def steps_and_time(out):
+    """``(steps, wall seconds)`` of a run's summary; ``(0, 0.0)`` for a run that did not
+    start."""
     m = re.search(r': (\d+) steps in ([\d.]+) s', out)
-    return int(m.group(1)), float(m.group(2))
+    return (int(m.group(1)), float(m.group(2))) if m else (0, 0.0)
 
 
 def follower_counts(out):
@@ -176,6 +179,11 @@ def main():
     steps, wall = steps_and_time(out)
     result['tree_twelve_lockstep_composed_speed_x_real_time'] = round((steps - 1) * 0.05 / wall,
                                                                       2)
+    # one process per robot (issue 17): the 21-vehicle tree, 21 robot processes
+    out, _ = bringup('tree_twentyone.yaml', '--lockstep', '--duration', dur)
+    steps, wall = steps_and_time(out)
+    result['tree_twentyone_lockstep_processes_speed_x_real_time'] = (
+        round((steps - 1) * 0.05 / wall, 2) if steps > 1 else None)
     for tree in ('tree_twelve', 'tree_twentyone'):
         for mode in ('--composed', None):
             extra = [mode] if mode else []

@@ -1,4 +1,5 @@
-"""LeanExecutor: what rclpy's executors do, with a persistent wait set.
+"""LeanExecutor: what rclpy's executors do, with a persistent wait set; the behaviour tests
+run on rclpy's events and single-threaded executors too (``--executor``).
 
 Nodes run in this test's process, in a private domain, localhost only.
 """
@@ -69,9 +70,36 @@ def test_parameter_services_answer_a_client_in_the_same_executor(ros):
     assert future.result().values[0].double_value == 2.5
 
 
+def test_a_task_runs_and_a_guard_condition_fires_or_is_refused(ros):
+    """A guard condition fires on LeanExecutor and the single-threaded executor; rclpy 7.1.6's
+    events executor refuses one with an error (coord_ros's nodes create none)."""
+    executor, node = ros
+    task = executor.create_task(lambda: 42)
+    assert spin_until(executor, task.done) and task.result() == 42
+    n = node('guarded')
+    fired = []
+    guard = n.create_guard_condition(lambda: fired.append('guard'))
+    guard.trigger()
+    if not isinstance(executor, rclpy.executors.Executor):      # the events executor
+        with pytest.raises(RuntimeError, match='Guard conditions not supported'):
+            spin_until(executor, lambda: fired == ['guard'])
+        n.destroy_guard_condition(guard)
+        return
+    assert spin_until(executor, lambda: fired == ['guard'])
+
+
+def lean_only(executor):
+    """Coroutine callbacks: LeanExecutor awaits them; rclpy 7.1.6's events executor does not
+    (nor its SingleThreadedExecutor for services), and coord_ros's nodes use none."""
+    from coord_ros.nodes.executor import LeanExecutor
+    if not isinstance(executor, LeanExecutor):
+        pytest.skip('coroutine callbacks: LeanExecutor only (BENCHMARKS.md)')
+
+
 def test_coroutine_callbacks_and_tasks_run(ros):
     from std_msgs.msg import String
     executor, node = ros
+    lean_only(executor)
     n = node('coro')
     seen = []
 
@@ -92,6 +120,7 @@ def test_a_coroutine_service_callback_that_awaits_a_client_answers(ros):
     from rcl_interfaces.srv import GetParameters
     from std_srvs.srv import Trigger
     executor, node = ros
+    lean_only(executor)
     server, relay, caller = node('server'), node('relay'), node('caller')
     server.declare_parameter('gain', 2.5)
     inner = relay.create_client(GetParameters, '/server/get_parameters')

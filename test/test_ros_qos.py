@@ -59,3 +59,26 @@ def test_a_late_viewer_gets_the_newest_markers_and_constraints(rig):
     assert spin(executor, 5.0, lambda: got)
     assert got[-1].pose.position.x == pytest.approx(-1.5)
     assert got[-1].pose.orientation.z == pytest.approx(math.sin(-0.3 / 2))
+
+
+def test_tf_carries_each_vehicle_where_tf2_msgs_is_importable(rig):
+    """``/tf`` (``map -> <id>/base_link``) from each planar vehicle, where ``tf2_msgs`` is
+    importable (a sourced ROS 2 install; the PyPI wheels lack it, and then no /tf publisher
+    exists)."""
+    from rclpy.parameter import Parameter
+    from coord_ros.nodes import conversions as cv
+    from coord_ros.nodes.vehicle_node import VehicleNode
+    context, add, executor = rig
+    vehicle = add(VehicleNode(namespace='/follower1', context=context, parameter_overrides=[
+        Parameter('initial_state', value=[-1.5, 0.5, math.pi / 2])]))
+    if cv.tf_message_class() is None:
+        assert vehicle.pub_tf is None
+        pytest.skip('tf2_msgs is not importable (no sourced ROS 2 install): no /tf')
+    probe = add(rclpy.create_node('tf_viewer', context=context))
+    got = []
+    probe.create_subscription(cv.tf_message_class(), '/tf', got.append, 10)
+    assert spin(executor, 5.0, lambda: got)
+    (t,) = got[-1].transforms
+    assert (t.header.frame_id, t.child_frame_id) == ('map', 'follower1/base_link')
+    assert (t.transform.translation.x, t.transform.translation.y) == pytest.approx((-1.5, 0.5))
+    assert t.transform.rotation.z == pytest.approx(math.sin(math.pi / 4))

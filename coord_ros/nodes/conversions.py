@@ -80,14 +80,16 @@ def read_state(msg, model):
     return p, pdot, stamp_to_ns(msg.header.stamp)
 
 
-def planar_pose(model, p, pose):
-    """Fill a ``geometry_msgs/Pose`` with a vehicle's planar pose (x, y and, when it has one,
-    its heading as a yaw quaternion); returns the heading (0 without one)."""
+def planar_pose(model, p, pose, position='position', orientation='orientation'):
+    """Fill a ``geometry_msgs/Pose`` (or, with ``translation``/``rotation``, a ``Transform``)
+    with a vehicle's planar pose (x, y and, when it has one, its heading as a yaw
+    quaternion); returns the heading (0 without one)."""
     th = p[model.index('theta')] if 'theta' in model.state_names else 0.0
-    pose.position.x = float(p[model.index('x')])
-    pose.position.y = float(p[model.index('y')])
-    pose.orientation.z = math.sin(th / 2.0)
-    pose.orientation.w = math.cos(th / 2.0)
+    where, turn = getattr(pose, position), getattr(pose, orientation)
+    where.x = float(p[model.index('x')])
+    where.y = float(p[model.index('y')])
+    turn.z = math.sin(th / 2.0)
+    turn.w = math.cos(th / 2.0)
     return th
 
 
@@ -99,6 +101,28 @@ def pose_message(model, p, stamp_ns, frame_id):
     msg.header.frame_id = frame_id
     planar_pose(model, p, msg.pose)
     return msg
+
+
+def tf_message_class():
+    """``tf2_msgs/TFMessage``, or None where ``tf2_msgs`` is not importable (the PyPI wheels
+    lack it; a sourced ROS 2 install has it): ``/tf`` is published only where it is."""
+    try:
+        from tf2_msgs.msg import TFMessage
+    except ImportError:
+        return None
+    return TFMessage
+
+
+def transform_message(model, p, stamp_ns, frame_id, child_frame_id):
+    """``tf2_msgs/TFMessage`` with one transform ``frame_id -> child_frame_id`` (``map ->
+    <id>/base_link``): the vehicle's planar pose."""
+    from geometry_msgs.msg import TransformStamped
+    t = TransformStamped()
+    t.header.stamp = ns_to_stamp(stamp_ns)
+    t.header.frame_id = frame_id
+    t.child_frame_id = child_frame_id
+    planar_pose(model, p, t.transform, 'translation', 'rotation')
+    return tf_message_class()(transforms=[t])
 
 
 def odometry_message(model, p, pdot, stamp_ns, frame_id, child_frame_id):

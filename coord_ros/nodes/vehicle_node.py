@@ -146,6 +146,9 @@ class VehicleNode(ManagedNode):
         self.pub_odom = self.create_publisher(Odometry, 'odom', 10)
         planar = {'x', 'y'} <= set(self.model.state_names)
         self.pub_pose = self.create_publisher(PoseStamped, 'pose', 10) if planar else None
+        # /tf (map -> <id>/base_link) where tf2_msgs is importable (a sourced ROS install)
+        tf_class = cv.tf_message_class() if planar else None
+        self.pub_tf = self.create_publisher(tf_class, '/tf', 100) if tf_class else None
         self.pub_diag = self.diagnostics_publisher()
         self.command_topics = {}       # a root drives by its reference: it takes no commands
         if self.root_step is None:
@@ -279,6 +282,9 @@ class VehicleNode(ManagedNode):
                                                       self.frame_id, self.child_frame_id))
         if self.pub_pose is not None and self.pub_pose.get_subscription_count():
             self.pub_pose.publish(cv.pose_message(self.model, p, stamp, self.frame_id))
+        if self.pub_tf is not None and self.pub_tf.get_subscription_count():
+            self.pub_tf.publish(cv.transform_message(self.model, p, stamp, self.frame_id,
+                                                     self.child_frame_id))
         if self.lockstep and self.p_next is not None and self.root_step is None:
             self._publish_next(k + 1, self.p_next)
 
