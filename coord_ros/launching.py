@@ -57,8 +57,8 @@ def launch_actions(config):
     from launch.event_handlers import OnProcessExit, OnShutdown
     from launch_ros.actions import Node
 
-    from coord_ros.orchestration.graph import (check_supported, node_specs, robot_processes,
-                                               run_namespace, write_params)
+    from coord_ros.orchestration.graph import (check_supported, node_specs, ProcessSpec,
+                                               robot_processes, run_namespace, write_params)
     from coord_ros.paths import load
     from coord_ros.stopping import SIGNAL_EXIT_ENV
     # launch ends a run with a SIGINT to each process and calls any exit code but 0 "process
@@ -76,14 +76,17 @@ def launch_actions(config):
     params = str(write_params(specs, f'{tmp}/params.yaml'))
     actions = [RegisterEventHandler(OnShutdown(
         on_shutdown=lambda event, context: shutil.rmtree(tmp, ignore_errors=True)))]
-    robots, _ = robot_processes(specs)
+    robots, central = robot_processes(specs)
+    # the monitor (and an undirected task's coordinator) in a process of their own, as coord
+    # bringup runs them; the manager only supervises
+    robots = robots + [ProcessSpec(central[0].namespace, tuple(central))]
     for robot in robots:
         # no name: a process-wide __node remapping would give its nodes one name
         actions.append(Node(package='coord_ros', executable='robot_node',
                             namespace=robot.namespace, arguments=list(robot.kinds),
                             parameters=[params], output='screen',
                             remappings=list(robot.nodes[0].remaps), additional_env=quiet))
-    args = [config['scenario']] + (['--lockstep'] if lockstep else [])
+    args = [config['scenario'], '--supervise-only'] + (['--lockstep'] if lockstep else [])
     if config['record']:
         args += ['--record', config['record']]
     if duration is not None:
