@@ -71,12 +71,12 @@ def test_tf_carries_each_vehicle_where_tf2_msgs_is_importable(rig):
     context, add, executor = rig
     vehicle = add(VehicleNode(namespace='/follower1', context=context, parameter_overrides=[
         Parameter('initial_state', value=[-1.5, 0.5, math.pi / 2])]))
-    if cv.tf_message_class() is None:
+    if cv.TFMessage is None:
         assert vehicle.pub_tf is None
         pytest.skip('tf2_msgs is not importable (no sourced ROS 2 install): no /tf')
     probe = add(rclpy.create_node('tf_viewer', context=context))
     got = []
-    probe.create_subscription(cv.tf_message_class(), '/tf', got.append, 10)
+    probe.create_subscription(cv.TFMessage, '/tf', got.append, 10)
     assert spin(executor, 5.0, lambda: got)
     (t,) = got[-1].transforms
     assert (t.header.frame_id, t.child_frame_id) == ('map', 'follower1/base_link')

@@ -17,6 +17,12 @@ from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import JointState
+try:
+    from tf2_msgs.msg import TFMessage
+except ImportError:         # the PyPI wheels lack tf2_msgs; a sourced ROS 2 install has it
+    #: ``tf2_msgs/TFMessage``, or None where it is not importable: ``/tf`` is published only
+    #: where it is
+    TFMessage = None
 
 from coord_ros.core.angles import wrap
 
@@ -103,16 +109,6 @@ def pose_message(model, p, stamp_ns, frame_id):
     return msg
 
 
-def tf_message_class():
-    """``tf2_msgs/TFMessage``, or None where ``tf2_msgs`` is not importable (the PyPI wheels
-    lack it; a sourced ROS 2 install has it): ``/tf`` is published only where it is."""
-    try:
-        from tf2_msgs.msg import TFMessage
-    except ImportError:
-        return None
-    return TFMessage
-
-
 def transform_message(model, p, stamp_ns, frame_id, child_frame_id):
     """``tf2_msgs/TFMessage`` with one transform ``frame_id -> child_frame_id`` (``map ->
     <id>/base_link``): the vehicle's planar pose."""
@@ -122,7 +118,7 @@ def transform_message(model, p, stamp_ns, frame_id, child_frame_id):
     t.header.frame_id = frame_id
     t.child_frame_id = child_frame_id
     planar_pose(model, p, t.transform, 'translation', 'rotation')
-    return tf_message_class()(transforms=[t])
+    return TFMessage(transforms=[t])
 
 
 def odometry_message(model, p, pdot, stamp_ns, frame_id, child_frame_id):

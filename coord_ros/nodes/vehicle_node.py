@@ -147,8 +147,8 @@ class VehicleNode(ManagedNode):
         planar = {'x', 'y'} <= set(self.model.state_names)
         self.pub_pose = self.create_publisher(PoseStamped, 'pose', 10) if planar else None
         # /tf (map -> <id>/base_link) where tf2_msgs is importable (a sourced ROS install)
-        tf_class = cv.tf_message_class() if planar else None
-        self.pub_tf = self.create_publisher(tf_class, '/tf', 100) if tf_class else None
+        self.pub_tf = (self.create_publisher(cv.TFMessage, '/tf', 100)
+                       if planar and cv.TFMessage is not None else None)
         self.pub_diag = self.diagnostics_publisher()
         self.command_topics = {}       # a root drives by its reference: it takes no commands
         if self.root_step is None:
