@@ -30,8 +30,8 @@ import tempfile
 import threading
 
 from coord_ros.core.errors import CoordError
-from coord_ros.orchestration.graph import (check_supported, node_specs, ProcessSpec,
-                                           robot_processes,
+from coord_ros.nodes.kinds import EXECUTORS
+from coord_ros.orchestration.graph import (check_supported, node_specs, robot_processes,
                                            run_namespace, write_params)
 from coord_ros.orchestration.judging import finish, RunResult
 from coord_ros.orchestration.processes import (check_children, ros_environment, start_robot,
@@ -74,7 +74,7 @@ def discovery_range(env):
 
 def run(scenario, scenario_path, duration=None, record=None, lockstep=False, domain_id=None,
         composed=False, localhost=True, rate_hz=None, log=print, startup_timeout=None,
-        executor_kind='lean', faults=None, report=None, namespace=''):
+        executor_kind=EXECUTORS[0], faults=None, report=None, namespace=''):
     """Start, supervise and stop a scenario's graph; returns a :class:`RunResult`.
 
     ``report(result, nodes)``, if given, is called with the finished result (exit code set)
@@ -113,16 +113,13 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
         supervisor = Supervisor(scenario, lockstep, record, duration, namespace)
         executor.add_node(supervisor)
         # processes: one per robot (its vehicle and follower) and one for the monitor (and an
-        # undirected task's coordinator): beside the supervisor, in this process, the monitor's
-        # free-running reference row read 0.22 instead of 0.003 (BENCHMARKS.md); composed:
-        # every node here
+        # undirected task's coordinator); composed: every node here
         nodes = compose(specs) if composed else []
         for node in nodes:
             executor.add_node(node)
         if not composed:
-            groups = robots + [ProcessSpec(central[0].namespace, tuple(central))]
             children = [(p, start_robot(p, params_file, env, executor=executor_kind))
-                        for p in groups]
+                        for p in (*robots, central)]
         spinner = threading.Thread(target=spin_executor, args=(executor,), daemon=True)
         spinner.start()
         log(f'coord bringup: {scenario.name}: {len(specs)} nodes '

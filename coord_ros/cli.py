@@ -17,6 +17,7 @@ import numpy as np
 
 from coord_ros import __version__
 from coord_ros.core.errors import CoordError
+from coord_ros.nodes.kinds import EXECUTORS
 from coord_ros.stopping import Stopping
 
 EXIT_OK, EXIT_INFEASIBLE, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -84,7 +85,7 @@ def _parser():
                    help='fault injection: delay leader states by S seconds')
     p.add_argument('--jitter', type=float, default=0.0, metavar='S',
                    help='fault injection: extra random delay up to S seconds')
-    p.add_argument('--executor', choices=('lean', 'single', 'events', 'multi'), default='lean',
+    p.add_argument('--executor', choices=EXECUTORS, default=EXECUTORS[0],
                    help='executor of every node process, of --composed and of this process: '
                    "lean (coord_ros's), or rclpy's single, events (experimental) or multi")
 

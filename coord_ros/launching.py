@@ -1,9 +1,9 @@
 """The actions of ``launch/bringup.launch.py``: the processes ``coord bringup`` starts, from the
 same specification (:func:`coord_ros.orchestration.graph.node_specs`): one ``robot_node`` per
-vehicle (its vehicle and follower, started unconfigured, ``autostart: false``), and the manager
-(:mod:`coord_ros.nodes.manager`), which runs the monitor (and an undirected task's coordinator)
-beside the supervisor that activates every node together; when the manager ends, the launch
-shuts down."""
+vehicle (its vehicle and follower, started unconfigured, ``autostart: false``), one for the
+monitor (and an undirected task's coordinator), and the manager
+(:mod:`coord_ros.nodes.manager`), whose supervisor activates every node together; when the
+manager ends, the launch shuts down."""
 
 #: (name, default, description) of the launch arguments
 ARGUMENTS = (
@@ -57,8 +57,8 @@ def launch_actions(config):
     from launch.event_handlers import OnProcessExit, OnShutdown
     from launch_ros.actions import Node
 
-    from coord_ros.orchestration.graph import (check_supported, node_specs, ProcessSpec,
-                                               robot_processes, run_namespace, write_params)
+    from coord_ros.orchestration.graph import (check_supported, node_specs, robot_processes,
+                                               run_namespace, write_params)
     from coord_ros.paths import load
     from coord_ros.stopping import SIGNAL_EXIT_ENV
     # launch ends a run with a SIGINT to each process and calls any exit code but 0 "process
@@ -77,16 +77,13 @@ def launch_actions(config):
     actions = [RegisterEventHandler(OnShutdown(
         on_shutdown=lambda event, context: shutil.rmtree(tmp, ignore_errors=True)))]
     robots, central = robot_processes(specs)
-    # the monitor (and an undirected task's coordinator) in a process of their own, as coord
-    # bringup runs them; the manager only supervises
-    robots = robots + [ProcessSpec(central[0].namespace, tuple(central))]
-    for robot in robots:
+    for robot in (*robots, central):          # as coord bringup starts them
         # no name: a process-wide __node remapping would give its nodes one name
         actions.append(Node(package='coord_ros', executable='robot_node',
                             namespace=robot.namespace, arguments=list(robot.kinds),
                             parameters=[params], output='screen',
                             remappings=list(robot.nodes[0].remaps), additional_env=quiet))
-    args = [config['scenario'], '--supervise-only'] + (['--lockstep'] if lockstep else [])
+    args = [config['scenario']] + (['--lockstep'] if lockstep else [])
     if config['record']:
         args += ['--record', config['record']]
     if duration is not None:

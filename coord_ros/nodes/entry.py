@@ -17,6 +17,7 @@ from rclpy.executors import ExternalShutdownException
 
 from coord_ros.core.errors import CoordError
 from coord_ros.nodes.executor import make_executor, spin
+from coord_ros.nodes.kinds import EXECUTORS
 from coord_ros.stopping import SIGNALS, Stopping
 
 
@@ -72,7 +73,7 @@ def run_node(factory, label, args=None):
     return run_nodes([factory], label, args)
 
 
-def run_nodes(factories, label, args=None, usage_args='', executor='lean'):
+def run_nodes(factories, label, args=None, usage_args='', executor=EXECUTORS[0]):
     """Build one node per factory in this process and spin them all on one executor (one
     robot's vehicle and its controller: ``robot_node``), of kind ``executor``
     (:func:`~coord_ros.nodes.executor.make_executor`)."""

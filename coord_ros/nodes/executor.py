@@ -39,6 +39,8 @@ from rclpy.subscription import Subscription
 from rclpy.task import Task
 from rclpy.waitable import NumberOfEntities
 
+from coord_ros.nodes.kinds import EXECUTORS
+
 #: services and clients are added to the wait set at most this often [s]
 SERVICE_POLL = 0.05
 
@@ -307,16 +309,12 @@ class LeanExecutor(Executor):
                 task.result()               # raise its exception, if any
 
 
-#: the executors ``--executor`` can choose
-EXECUTOR_KINDS = ('lean', 'single', 'events', 'multi')
-
-
-def make_executor(kind, context=None):
+def make_executor(kind=EXECUTORS[0], context=None):
     """``lean`` (default): :class:`coord_ros.nodes.executor.LeanExecutor`. ``single``:
     rclpy's SingleThreadedExecutor. ``events``: rclpy's ``experimental.EventsExecutor``.
     ``multi``: rclpy's MultiThreadedExecutor, which in rclpy 7.1 (Jazzy) runs this graph about
     5x slower than ``single`` (ros2/rclpy#1452). Measured against each other in one run in
-    BENCHMARKS.md (``bench/bench_ros.py``)."""
+    BENCHMARKS.md (``bench/bench_executors.py``)."""
     from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
     if kind == 'multi':
         return MultiThreadedExecutor(num_threads=2, context=context)
@@ -328,15 +326,13 @@ def make_executor(kind, context=None):
     return LeanExecutor(context=context)
 
 
-def spin(executor, context=None):
+def spin(executor):
     """``executor.spin()``; for rclpy 7.1.6's EventsExecutor, whose ``spin()`` fires no timer
-    (BENCHMARKS.md), ``spin_once`` until ``context`` (default: rclpy's) is shut down."""
-    if isinstance(executor, (Executor, LeanExecutor)):
+    (BENCHMARKS.md), ``spin_once`` until its context is shut down."""
+    if isinstance(executor, Executor):         # LeanExecutor and rclpy's own
         executor.spin()
         return
-    import rclpy
-    context = context or rclpy.get_default_context()
-    while context.ok():
+    while executor.context.ok():
         executor.spin_once(timeout_sec=0.1)
 
 

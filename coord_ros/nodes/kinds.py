@@ -36,6 +36,11 @@ MODULES = {**{k.executable: k.module for k in KINDS.values()},
            'bringup_manager': 'coord_ros.nodes.manager'}
 
 
+#: the executors a node process (and ``coord bringup``'s own) can spin on
+#: (:func:`coord_ros.nodes.executor.make_executor`, ``--executor``); the first is the default
+EXECUTORS = ('lean', 'single', 'events', 'multi')
+
+
 def node_class(kind):
     """The node class of ``kind`` (imports its module, and so rclpy)."""
     import importlib

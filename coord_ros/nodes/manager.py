@@ -2,9 +2,9 @@
 the launch file (``launch/bringup.launch.py``), which starts them itself (one ``robot_node``
 per vehicle).
 
-It runs the supervisor and, in the same process and executor, the monitor and an undirected
-task's coordinator, as ``coord bringup`` does (``--supervise-only``: those are started
-elsewhere too, as by hand).
+It runs the supervisor only: the monitor (and an undirected task's coordinator) run in a
+``robot_node`` of their own, as under ``coord bringup`` (beside the supervisor in one process,
+the monitor's free-running reference row read 0.22 instead of 0.003: BENCHMARKS.md).
 
 It builds the same node specification (:func:`coord_ros.orchestration.graph.node_specs`),
 drives every node through configure and activate once the graph is matched
@@ -32,9 +32,6 @@ def parse_args(argv):
     parser.add_argument('--rate', type=float, default=0.0, help='[Hz] (0: 1/dt)')
     parser.add_argument('--startup-timeout', type=float, default=120.0)
     parser.add_argument('--namespace', default='', help='the run namespace (namespace:=)')
-    parser.add_argument('--supervise-only', action='store_true',
-                        help='run only the supervisor: the monitor (and an undirected '
-                        "task's coordinator) are started elsewhere")
     return parser.parse_args(argv)
 
 
@@ -44,7 +41,6 @@ def main(argv=None):
     from coord_ros.orchestration import graph, judging, summary, supervising
     from coord_ros.core.errors import CoordError
     from coord_ros.nodes.executor import make_executor, spin_executor
-    from coord_ros.nodes.kinds import compose
     from coord_ros.nodes.supervisor import Supervisor
     from coord_ros.paths import load
     from coord_ros.stopping import Stopping
@@ -67,24 +63,13 @@ def main(argv=None):
     # our handler alone: rclpy's would shut the context down under the supervisor, which
     # still talks to the nodes (activation, the summary) after a signal
     rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    executor = make_executor('lean')
+    executor = make_executor()
     supervisor = Supervisor(scenario, args.lockstep, args.record or None, duration,
                             args.namespace)
     executor.add_node(supervisor)
-    robots, central = graph.robot_processes(specs)
-    try:
-        nodes = [] if args.supervise_only else compose(central)
-    except CoordError as exc:
-        print(f'bringup_manager: error: {exc}', file=sys.stderr)
-        supervisor.destroy_node()
-        rclpy.try_shutdown()
-        return 2
-    for node in nodes:
-        executor.add_node(node)
     spinner = threading.Thread(target=spin_executor, args=(executor,), daemon=True)
     spinner.start()
-    here = '' if args.supervise_only else f' ({", ".join(n.get_name() for n in nodes)} here)'
-    print(f'bringup_manager: {scenario.name}: {len(specs)} nodes{here}, '
+    print(f'bringup_manager: {scenario.name}: {len(specs)} nodes, '
           f'{"lock-step" if args.lockstep else "free-running"}'
           f'{", recording to " + args.record if args.record else ""}', flush=True)
     try:
@@ -104,9 +89,8 @@ def main(argv=None):
     # stopped by a signal without a problem: 128 + signal (0 under the launch file)
     code = stop.code(0) if stop.stopped and not result.problems else result.exit_code
     if hard_exit:
-        supervising.leave(code, [supervisor, *nodes])
-    for node in (supervisor, *nodes):
-        node.destroy_node()
+        supervising.leave(code, [supervisor])
+    supervisor.destroy_node()
     rclpy.try_shutdown()
     return code
 

@@ -14,13 +14,10 @@ compares them).
 """
 import sys
 
-from coord_ros.nodes.kinds import KINDS, node_class
+from coord_ros.nodes.kinds import EXECUTORS, KINDS, node_class
 
 #: what ``robot_node`` builds when no kinds are named
 DEFAULT_KINDS = ('vehicle', 'follower')
-#: the executors a robot process can spin on (as ``coord_ros.nodes.executor.EXECUTOR_KINDS``,
-#: which imports rclpy)
-ROBOT_EXECUTORS = ('lean', 'single', 'events', 'multi')
 
 
 def own_arguments(argv):
@@ -28,13 +25,13 @@ def own_arguments(argv):
     aside); raises ``ValueError`` for an unknown or repeated kind or executor."""
     own = argv[:argv.index('--ros-args')] if '--ros-args' in argv else list(argv)
     own = [a for a in own if a not in ('-h', '--help')]
-    executor = 'lean'
+    executor = EXECUTORS[0]
     if '--executor' in own:
         i = own.index('--executor')
         executor = own[i + 1] if i + 1 < len(own) else ''
         del own[i:i + 2]
-        if executor not in ROBOT_EXECUTORS:
-            raise ValueError(f'--executor {executor!r}: one of {", ".join(ROBOT_EXECUTORS)}')
+        if executor not in EXECUTORS:
+            raise ValueError(f'--executor {executor!r}: one of {", ".join(EXECUTORS)}')
     for k in own:
         if k not in KINDS:
             raise ValueError(f'unknown node kind {k!r} (one of {", ".join(KINDS)})')
@@ -55,7 +52,7 @@ def main(args=None):
     help_args = [a for a in argv if a in ('-h', '--help')]
     return run_nodes([node_class(k) for k in kinds], 'robot_node',
                      None if args is None else help_args + ros_args,
-                     usage_args=' [KIND ...] [--executor lean|single|events|multi]',
+                     usage_args=f' [KIND ...] [--executor {"|".join(EXECUTORS)}]',
                      executor=executor)
 
 

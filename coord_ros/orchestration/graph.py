@@ -9,7 +9,7 @@ import yaml
 from coord_ros.core.declarations import NUMBER
 from coord_ros.core.errors import CoordError
 from coord_ros.core.task import LEADER_FOLLOWER
-from coord_ros.nodes.kinds import KINDS
+from coord_ros.nodes.kinds import EXECUTORS, KINDS
 
 
 #: node kind -> its executable (``ros2 run coord_ros NAME``; a child process runs
@@ -132,14 +132,15 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
 
 
 #: the node kinds of one robot, run in one process (``robot_node``); the others (the monitor,
-#: an undirected task's coordinator) run in the supervisor's process
+#: an undirected task's coordinator) share one more
 ROBOT_KINDS = ('vehicle', 'follower')
 
 
 @dataclass(frozen=True)
 class ProcessSpec:
-    """One robot's node process: its nodes (its vehicle and its follower, if it has a
-    leader), all in the robot's namespace, on one executor (``robot_node``)."""
+    """One node process (``robot_node``): a robot's nodes (its vehicle and its follower, if
+    it has a leader) in the robot's namespace, or the monitor (and an undirected task's
+    coordinator) in ``/coord``; all on one executor."""
 
     namespace: str
     nodes: tuple
@@ -153,23 +154,28 @@ class ProcessSpec:
         """How problems name it: ``/u3 (vehicle, follower)``."""
         return f'{self.namespace} ({", ".join(self.kinds)})'
 
-    def arguments(self, executor='lean'):
+    def arguments(self, executor=EXECUTORS[0]):
         """``robot_node``'s arguments: its node kinds, executor, namespace and remappings
         (the parameters come from the params file, by each node's full name)."""
-        own = [] if executor == 'lean' else ['--executor', executor]
+        own = [] if executor == EXECUTORS[0] else ['--executor', executor]
         return [*self.kinds, *own, '--ros-args', '-r', f'__ns:={self.namespace}',
                 *self.nodes[0].remap_arguments]
 
 
 def robot_processes(specs):
     """``(robots, central)``: one :class:`ProcessSpec` per vehicle (with its follower), in the
-    order of ``specs``, and the node specs that run in the supervisor's process."""
+    order of ``specs``, and the one of the monitor (and an undirected task's coordinator),
+    which ``coord bringup`` and the launch file start as a process too.
+
+    (Composed beside the supervisor in ``coord bringup``'s process, the monitor's free-running
+    reference row read 0.22 instead of 0.003: BENCHMARKS.md.)"""
     robots = {}
     for spec in specs:
         if spec.kind in ROBOT_KINDS:
             robots.setdefault(spec.namespace, []).append(spec)
-    central = [s for s in specs if s.kind not in ROBOT_KINDS]
-    return [ProcessSpec(ns, tuple(group)) for ns, group in robots.items()], central
+    central = tuple(s for s in specs if s.kind not in ROBOT_KINDS)
+    return ([ProcessSpec(ns, tuple(group)) for ns, group in robots.items()],
+            ProcessSpec(central[0].namespace, central))
 
 
 def ros_arguments(spec):

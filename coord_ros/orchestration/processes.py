@@ -7,6 +7,8 @@ import subprocess
 import sys
 import time
 
+from coord_ros.nodes.kinds import EXECUTORS
+
 
 def ros_environment(domain_id, localhost):
     env = dict(os.environ)
@@ -18,7 +20,7 @@ def ros_environment(domain_id, localhost):
     return env
 
 
-def start_robot(process, params_file, env, output=None, executor='lean'):
+def start_robot(process, params_file, env, output=None, executor=EXECUTORS[0]):
     """Start ``process`` (a :class:`~coord_ros.orchestration.graph.ProcessSpec`) as
     ``robot_node`` with ``params_file``, in a session of its own (a terminal's Ctrl-C reaches
     it through us); ``output``: a file for its stdout and stderr (default: ours)."""
