@@ -105,6 +105,17 @@ class Rows(list):
     interrupted = False
 
 
+def _close(client):
+    """Close the Dask client, but not at the cost of the samples in hand: a scheduler busy
+    with the cancelled samples did not confirm within distributed's 10 s, and the
+    ``TimeoutError`` out of ``with client:`` replaced the interrupted sweep's result (a
+    traceback, nothing written)."""
+    try:
+        client.close(timeout=DASK_CONNECT_TIMEOUT)
+    except (TimeoutError, OSError):
+        pass
+
+
 def sweep(raw, ranges, samples, jobs=1, seed=0, duration=None, dask_address=None,
           progress=None):
     """Run the samples; returns the :class:`Rows` in sample order. Ctrl-C stops the whole
@@ -136,18 +147,19 @@ def sweep(raw, ranges, samples, jobs=1, seed=0, duration=None, dask_address=None
             raise CoordError(f'--dask {dask_address}: no Dask scheduler answered within '
                              f'{DASK_CONNECT_TIMEOUT:g} s ({type(exc).__name__}); start one '
                              '(dask scheduler) or check the address') from None
-        with client:
-            futures = [client.submit(run_sample, *a, pure=False) for a in args]
+        done, futures = [None] * len(args), []
+        try:
+            futures.extend(client.submit(run_sample, *a, pure=False) for a in args)
             index = {f.key: k for k, f in enumerate(futures)}
-            done = [None] * len(futures)
-            try:
-                for future in as_completed(futures):
-                    done[index[future.key]] = future.result()
-                    if progress:
-                        progress()
-            except KeyboardInterrupt:
-                client.cancel(futures)
-                return _finished(done, interrupted=True)
+            for future in as_completed(futures):
+                done[index[future.key]] = future.result()
+                if progress:
+                    progress()
+        except KeyboardInterrupt:
+            client.cancel(futures)
+            return _finished(done, interrupted=True)
+        finally:
+            _close(client)
         return _finished(done)
     if jobs <= 1:
         rows = Rows()
