@@ -82,3 +82,32 @@ def test_tf_carries_each_vehicle_where_tf2_msgs_is_importable(rig):
     assert (t.header.frame_id, t.child_frame_id) == ('map', 'follower1/base_link')
     assert (t.transform.translation.x, t.transform.translation.y) == pytest.approx((-1.5, 0.5))
     assert t.transform.rotation.z == pytest.approx(math.sin(math.pi / 4))
+
+
+def test_a_reference_row_is_evaluated_at_the_state_that_carried_the_velocity(rig):
+    """Free-running, the monitor predicts every state to its own instant; a velocity-level row
+    (the leader's reference) must use the state its velocity came with, not the predicted
+    one: with every state 0.15 s old, the heading predicted ahead turned the reported
+    velocity into a violation (0.016 here) of an exactly tracked reference; the later the
+    monitor's timer, the larger (the demo's leader_reference.v reached 0.22 with the monitor
+    beside the supervisor in one process)."""
+    from rclpy.parameter import Parameter
+    from coord_ros.nodes.monitor_node import MonitorNode
+    context, add, executor = rig
+    monitor = add(MonitorNode(namespace='/coord', context=context, parameter_overrides=[
+        Parameter('scenario_file', value=THREE), Parameter('autostart', value=False)]))
+    monitor.trigger_configure()
+    now = monitor.get_clock().now().nanoseconds
+    origin = now * 1e-9 - 10.0                   # t = 10 s at the monitor's instant
+    monitor.time_origin = origin
+    stamp = now - 150_000_000                    # every state 0.15 s old
+    t = stamp * 1e-9 - origin
+    v, omega, th = 2 * math.sin(t), 2 * math.cos(2 * t), 0.7     # the reference, exactly
+    vel = np.array([v * math.cos(th), v * math.sin(th), omega])
+    for vid, p in (('leader', [0.0, 0.0, th]), ('follower1', [-1.5, 0.5, -0.3]),
+                   ('follower2', [-1.5, -0.5, 0.3])):
+        monitor.latest[vid] = (np.array(p), vel if vid == 'leader' else np.zeros(3), stamp)
+    monitor.evaluate()
+    values = dict(zip(monitor.last_msg.name, monitor.last_msg.position))
+    assert abs(values['leader_reference.v']) < 1e-9, values
+    assert abs(values['leader_reference.omega']) < 1e-9, values

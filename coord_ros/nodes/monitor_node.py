@@ -176,9 +176,11 @@ class MonitorNode(ManagedNode):
             if vel[vid] is None or (not self.lockstep and self.time_origin <= 0.0):
                 values[col:col + c.n_rows] = np.nan     # no common time base
             else:
-                # a velocity-level row, evaluated at the time of the state that carried it
-                tv = self.latest[vid][2] * 1e-9 - (0.0 if self.lockstep else self.time_origin)
-                values[col:col + c.n_rows] = c.rate(states[vid], vel[vid], t=tv)
+                # a velocity-level row, evaluated at the state that carried the velocity and
+                # at its time (the predicted state turned the heading under the velocity)
+                p, _, stamp_v = self.latest[vid]
+                tv = stamp_v * 1e-9 - (0.0 if self.lockstep else self.time_origin)
+                values[col:col + c.n_rows] = c.rate(p, vel[vid], t=tv)
         viol = np.where(self.is_eq, np.abs(values), np.maximum(values, 0.0))
         viol = np.nan_to_num(viol, nan=0.0)
         tol = np.where(self.is_eq, self.eq_tol, self.ineq_tol)
