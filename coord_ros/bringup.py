@@ -5,7 +5,7 @@ leader-follower tree or one ``coordinator_node`` for an undirected task, one ``m
 (namespace ``/coord``), all managed (lifecycle) nodes started unconfigured and activated
 together (:func:`activate_graph`). By default each robot is one process (``robot_node``: its
 vehicle and its follower on one executor, as a robot's own computer runs them) and the monitor
-and an undirected task's coordinator share one more; ``composed``
+and an undirected task's coordinator run in this process beside the supervisor; ``composed``
 puts every node in this process, on one executor (coord_ros's single-threaded
 :class:`~coord_ros.nodes.executor.LeanExecutor` by default, rclpy's executors on request; see
 BENCHMARKS.md). This process also runs the *supervisor* node
@@ -112,14 +112,14 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     try:
         supervisor = Supervisor(scenario, lockstep, record, duration, namespace)
         executor.add_node(supervisor)
-        # processes: one per robot (its vehicle and follower) and one for the monitor (and an
-        # undirected task's coordinator); composed: every node here
-        nodes = compose(specs) if composed else []
+        # processes: one per robot (its vehicle and follower), the monitor (and an undirected
+        # task's coordinator) here beside the supervisor; composed: every node here
+        nodes = compose(specs if composed else central.nodes)
         for node in nodes:
             executor.add_node(node)
         if not composed:
             children = [(p, start_robot(p, params_file, env, executor=executor_kind))
-                        for p in (*robots, central)]
+                        for p in robots]
         spinner = threading.Thread(target=spin_executor, args=(executor,), daemon=True)
         spinner.start()
         log(f'coord bringup: {scenario.name}: {len(specs)} nodes '

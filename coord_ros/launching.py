@@ -1,9 +1,9 @@
 """The actions of ``launch/bringup.launch.py``: the processes ``coord bringup`` starts, from the
 same specification (:func:`coord_ros.orchestration.graph.node_specs`): one ``robot_node`` per
-vehicle (its vehicle and follower, started unconfigured, ``autostart: false``), one for the
-monitor (and an undirected task's coordinator), and the manager
-(:mod:`coord_ros.nodes.manager`), whose supervisor activates every node together; when the
-manager ends, the launch shuts down."""
+vehicle (its vehicle and follower, started unconfigured, ``autostart: false``), and the manager
+(:mod:`coord_ros.nodes.manager`), which runs the monitor (and an undirected task's coordinator)
+beside the supervisor that activates every node together; when the manager ends, the launch
+shuts down."""
 
 #: (name, default, description) of the launch arguments
 ARGUMENTS = (
@@ -76,8 +76,7 @@ def launch_actions(config):
     params = str(write_params(specs, f'{tmp}/params.yaml'))
     actions = [RegisterEventHandler(OnShutdown(
         on_shutdown=lambda event, context: shutil.rmtree(tmp, ignore_errors=True)))]
-    robots, central = robot_processes(specs)
-    for robot in (*robots, central):          # as coord bringup starts them
+    for robot in robot_processes(specs)[0]:       # as coord bringup starts them
         # no name: a process-wide __node remapping would give its nodes one name
         actions.append(Node(package='coord_ros', executable='robot_node',
                             namespace=robot.namespace, arguments=list(robot.kinds),

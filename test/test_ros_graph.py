@@ -71,7 +71,7 @@ def test_node_names_as_ros2_node_list_shows_them(live):
 
 def test_each_robot_is_one_process_with_its_vehicle_and_follower(live):
     """Issue 17, part 3: a robot_node process per vehicle, holding its vehicle and its
-    follower (the leader: its vehicle alone); the monitor in one more."""
+    follower (the leader: its vehicle alone); the monitor runs in coord bringup's process."""
     from ros_helpers import node_processes
     commands = {}
     for pid in node_processes(live['domain']):
@@ -79,12 +79,11 @@ def test_each_robot_is_one_process_with_its_vehicle_and_follower(live):
         commands[pid] = argv
     robots = sorted((a[a.index('robot_node') + 1:a.index('--ros-args')],
                      a[a.index('-r') + 1]) for a in commands.values() if 'robot_node' in a)
-    assert robots == sorted([(['vehicle'], '__ns:=/leader'),
-                             (['vehicle', 'follower'], '__ns:=/follower1'),
-                             (['vehicle', 'follower'], '__ns:=/follower2'),
-                             (['monitor'], '__ns:=/coord')]), commands
+    assert robots == [(['vehicle'], '__ns:=/leader'),
+                      (['vehicle', 'follower'], '__ns:=/follower1'),
+                      (['vehicle', 'follower'], '__ns:=/follower2')], commands
     others = [a for a in commands.values() if 'robot_node' not in a]
-    assert len(others) == 1 and 'bringup' in others[0], others     # (the supervisor)
+    assert len(others) == 1 and 'bringup' in others[0], others     # (the monitor's host)
 
 
 def test_topics_and_types_as_ros2_topic_list_shows_them(live):

@@ -30,8 +30,9 @@ THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 class Run:
     """The three-unicycle graph's nodes started by the test, unconfigured, and
     ``bringup_manager`` running it until stopped: as the launch file starts them (one
-    ``robot_node`` per vehicle and one for the monitor), or ``by_hand``, one process per node.
-    ``nodes``: namespace (robots) or full name (by hand) -> process."""
+    ``robot_node`` per vehicle; the manager runs the monitor), or ``by_hand``, one process per
+    node (the manager only supervises). ``nodes``: namespace (robots) or full name (by hand)
+    -> process."""
 
     def __init__(self, tmp_path, domain, by_hand=False):
         self.domain, env = domain, ros_env(domain)
@@ -47,12 +48,11 @@ class Run:
                      f'__node:={spec.name}', '--params-file', str(params)], env=env,
                     stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True)
         else:
-            robots, central = robot_processes(specs)
-            for robot in (*robots, central):
+            for robot in robot_processes(specs)[0]:
                 self.nodes[robot.namespace] = start_robot(robot, params, env, self.log)
         self.manager = subprocess.Popen(
             [sys.executable, '-m', 'coord_ros.nodes.start', 'bringup_manager', str(THREE),
-             '--duration', '0'], env=env,
+             '--duration', '0', *(['--supervise-only'] if by_hand else [])], env=env,
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
             start_new_session=True)
         self.lines = []

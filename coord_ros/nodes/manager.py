@@ -2,9 +2,9 @@
 the launch file (``launch/bringup.launch.py``), which starts them itself (one ``robot_node``
 per vehicle).
 
-It runs the supervisor only: the monitor (and an undirected task's coordinator) run in a
-``robot_node`` of their own, as under ``coord bringup`` (beside the supervisor in one process,
-the monitor's free-running reference row read 0.22 instead of 0.003: BENCHMARKS.md).
+It runs the supervisor and, in the same process and executor, the monitor and an undirected
+task's coordinator, as ``coord bringup`` does (``--supervise-only``: those are started
+elsewhere, as by hand).
 
 It builds the same node specification (:func:`coord_ros.orchestration.graph.node_specs`),
 drives every node through configure and activate once the graph is matched
@@ -32,6 +32,9 @@ def parse_args(argv):
     parser.add_argument('--rate', type=float, default=0.0, help='[Hz] (0: 1/dt)')
     parser.add_argument('--startup-timeout', type=float, default=120.0)
     parser.add_argument('--namespace', default='', help='the run namespace (namespace:=)')
+    parser.add_argument('--supervise-only', action='store_true',
+                        help='run only the supervisor: the monitor (and an undirected '
+                        "task's coordinator) are started elsewhere")
     return parser.parse_args(argv)
 
 
@@ -41,6 +44,7 @@ def main(argv=None):
     from coord_ros.orchestration import graph, judging, summary, supervising
     from coord_ros.core.errors import CoordError
     from coord_ros.nodes.executor import make_executor, spin_executor
+    from coord_ros.nodes.kinds import compose
     from coord_ros.nodes.supervisor import Supervisor
     from coord_ros.paths import load
     from coord_ros.stopping import Stopping
@@ -67,9 +71,19 @@ def main(argv=None):
     supervisor = Supervisor(scenario, args.lockstep, args.record or None, duration,
                             args.namespace)
     executor.add_node(supervisor)
+    try:
+        nodes = [] if args.supervise_only else compose(graph.robot_processes(specs)[1].nodes)
+    except CoordError as exc:
+        print(f'bringup_manager: error: {exc}', file=sys.stderr)
+        supervisor.destroy_node()
+        rclpy.try_shutdown()
+        return 2
+    for node in nodes:
+        executor.add_node(node)
     spinner = threading.Thread(target=spin_executor, args=(executor,), daemon=True)
     spinner.start()
-    print(f'bringup_manager: {scenario.name}: {len(specs)} nodes, '
+    here = '' if args.supervise_only else f' ({", ".join(n.get_name() for n in nodes)} here)'
+    print(f'bringup_manager: {scenario.name}: {len(specs)} nodes{here}, '
           f'{"lock-step" if args.lockstep else "free-running"}'
           f'{", recording to " + args.record if args.record else ""}', flush=True)
     try:
@@ -89,8 +103,9 @@ def main(argv=None):
     # stopped by a signal without a problem: 128 + signal (0 under the launch file)
     code = stop.code(0) if stop.stopped and not result.problems else result.exit_code
     if hard_exit:
-        supervising.leave(code, [supervisor])
-    supervisor.destroy_node()
+        supervising.leave(code, [supervisor, *nodes])
+    for node in (supervisor, *nodes):
+        node.destroy_node()
     rclpy.try_shutdown()
     return code
 

@@ -132,15 +132,15 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
 
 
 #: the node kinds of one robot, run in one process (``robot_node``); the others (the monitor,
-#: an undirected task's coordinator) share one more
+#: an undirected task's coordinator) run in the supervisor's process
 ROBOT_KINDS = ('vehicle', 'follower')
 
 
 @dataclass(frozen=True)
 class ProcessSpec:
-    """One node process (``robot_node``): a robot's nodes (its vehicle and its follower, if
-    it has a leader) in the robot's namespace, or the monitor (and an undirected task's
-    coordinator) in ``/coord``; all on one executor."""
+    """The nodes of one process, on one executor: a robot's (its vehicle and its follower, if
+    it has a leader) in the robot's namespace (``robot_node``), or the monitor and an
+    undirected task's coordinator in ``/coord`` (the supervisor's process)."""
 
     namespace: str
     nodes: tuple
@@ -165,10 +165,7 @@ class ProcessSpec:
 def robot_processes(specs):
     """``(robots, central)``: one :class:`ProcessSpec` per vehicle (with its follower), in the
     order of ``specs``, and the one of the monitor (and an undirected task's coordinator),
-    which ``coord bringup`` and the launch file start as a process too.
-
-    (Composed beside the supervisor in ``coord bringup``'s process, the monitor's free-running
-    reference row read 0.22 instead of 0.003: BENCHMARKS.md.)"""
+    which ``coord bringup`` and ``bringup_manager`` compose beside the supervisor."""
     robots = {}
     for spec in specs:
         if spec.kind in ROBOT_KINDS:
