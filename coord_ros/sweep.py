@@ -11,6 +11,7 @@ import copy
 import csv
 from dataclasses import dataclass
 import json
+import logging
 import math
 from pathlib import Path
 
@@ -109,11 +110,19 @@ def _close(client):
     """Close the Dask client, but not at the cost of the samples in hand: a scheduler busy
     with the cancelled samples did not confirm within distributed's 10 s, and the
     ``TimeoutError`` out of ``with client:`` replaced the interrupted sweep's result (a
-    traceback, nothing written)."""
+    traceback, nothing written). A close that times out is given up quietly: distributed
+    logs the cancelled close as an ERROR with a traceback (from its event-loop thread, so
+    the logger stays quiet from then on), and ``Client.__del__`` would try again at exit
+    and print a second one, so the client is marked closed."""
+    log = logging.getLogger('distributed.client')
+    level = log.level
+    log.setLevel(logging.CRITICAL)
     try:
         client.close(timeout=DASK_CONNECT_TIMEOUT)
     except (TimeoutError, OSError):
-        pass
+        client.status = 'closed'        # no second attempt from Client.__del__
+        return
+    log.setLevel(level)
 
 
 def sweep(raw, ranges, samples, jobs=1, seed=0, duration=None, dask_address=None,

@@ -118,3 +118,52 @@ def test_ctrl_c_stops_the_whole_sweep_and_writes_what_finished(tmp_path, jobs, h
     except ProcessLookupError:
         alive = False
     assert not alive
+
+
+def test_a_dask_close_that_times_out_is_given_up_without_a_traceback():
+    """A scheduler that does not take the client's messages (here stopped with SIGSTOP while
+    30 MB of submissions wait to be sent; in CI, one busy with the cancelled samples): the
+    close waits for the send to flush, ``_close`` returns after its timeout, nothing is logged, and
+    the interpreter's exit prints no second attempt from ``Client.__del__``."""
+    pytest.importorskip('dask.distributed')
+    import signal
+    import subprocess
+    import sys
+    import time
+    scheduler = subprocess.Popen(
+        [sys.executable, '-c', 'import time\n'
+         'from dask.distributed import LocalCluster\n'
+         'c = LocalCluster(n_workers=0, processes=False, protocol="tcp://",'
+         ' dashboard_address=None)\n'
+         'print(c.scheduler_address, flush=True)\n'
+         'time.sleep(600)\n'], stdout=subprocess.PIPE, text=True)
+    try:
+        address = scheduler.stdout.readline().strip()
+        assert address.startswith('tcp://'), address
+        client = subprocess.Popen(
+            [sys.executable, '-c', 'import sys, time\n'
+             'from dask.distributed import Client\n'
+             'from coord_ros.sweep import _close, DASK_CONNECT_TIMEOUT\n'
+             f'c = Client({address!r}, timeout=10)\n'
+             'print("connected", flush=True)\n'
+             'sys.stdin.readline()\n'
+             'futures = [c.submit(len, "x" * 100000, pure=False) for _ in range(300)]\n'
+             'c.cancel(futures)\n'
+             't = time.monotonic()\n'
+             '_close(c)\n'
+             'print("closed", c.status, round(time.monotonic() - t), flush=True)\n'],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        assert client.stdout.readline().strip() == 'connected'
+        scheduler.send_signal(signal.SIGSTOP)
+        client.stdin.write('\n')
+        client.stdin.flush()
+        out, err = client.communicate(timeout=60)
+        assert client.returncode == 0, err
+        words = out.split()
+        assert words[:2] == ['closed', 'closed'], out
+        assert 4 <= int(words[2]) <= 20, out          # it waited its timeout, then gave up
+        assert 'Traceback' not in err and 'ERROR' not in err, err
+    finally:
+        scheduler.send_signal(signal.SIGCONT)
+        scheduler.kill()
+        scheduler.wait()
