@@ -14,6 +14,11 @@ machine's load falls on all of them alike):
   command is stamped.
 
 Medians over the rounds (of each round's median for latencies).
+
+Then, once per executor, the restart check of ``test_ros_faults`` (a follower and its vehicle
+on the executor; the vehicle removed, destroyed and replaced by a new one while the executor
+keeps spinning): how many times the new vehicle's timer fired in 1.5 s at 100 Hz. rclpy
+7.1.6's events executor fired it 0 times here, which is why it is not the default.
 """
 import argparse
 import json
@@ -47,11 +52,77 @@ def one_round(executor, dur):
     return row
 
 
+def restart_check(kind, seconds=1.5):
+    """Ticks of a vehicle node added to a spinning executor in place of a destroyed one."""
+    import sys
+    import time
+    from pathlib import Path
+    import rclpy
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from coord_ros.nodes.executor import make_executor
+    from coord_ros.nodes.follower_node import FollowerNode
+    from coord_ros.nodes.vehicle_node import VehicleNode
+    root = Path(__file__).resolve().parents[1]
+    sys.path.insert(0, str(root / 'test'))
+    from ros_helpers import private_context
+    context = private_context(41)
+    scenario = root / 'config' / 'scenarios' / THREE
+    follower = FollowerNode(namespace='/follower1', context=context, parameter_overrides=[
+        Parameter('scenario_file', value=str(scenario)), Parameter('leader_timeout', value=0.1),
+        Parameter('diagnostics_period', value=0.0)])
+    old = VehicleNode(namespace='/follower1', context=context, parameter_overrides=[
+        Parameter('initial_state', value=[-1.5, 0.5, -0.32175])])
+    probe = rclpy.create_node('probe', context=context)
+    executor = make_executor(kind, context)
+    for node in (follower, old, probe):
+        executor.add_node(node)
+    leader = probe.create_publisher(JointState, '/leader/state', 10)
+    errors = []
+
+    def spin():
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            try:
+                executor.spin_once(timeout_sec=0.005)
+            except Exception as exc:          # e.g. a callback of the destroyed node
+                errors.append(type(exc).__name__)
+            msg = JointState()
+            msg.header.stamp = probe.get_clock().now().to_msg()
+            msg.position, msg.velocity = [0.0, 0.0, 0.0], [0.5, 0.0, 0.0]
+            leader.publish(msg)
+    spin()
+    executor.remove_node(old)
+    old.destroy_node()
+    new = VehicleNode(namespace='/follower1', context=context, parameter_overrides=[
+        Parameter('initial_state', value=[-1.2, -0.3, 0.2])])
+    ticks = [0]
+    on_timer = new.on_timer
+
+    def counted():
+        ticks[0] += 1
+        on_timer()
+    new.on_timer = counted
+    executor.add_node(new)
+    spin()
+    executor.shutdown()
+    for node in (follower, new, probe):
+        node.destroy_node()
+    rclpy.shutdown(context=context)
+    return {'new_vehicle_ticks': ticks[0], 'of': round(seconds * new.rate),
+            'callback_errors': len(errors)}
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--reps', type=int, default=3)
     parser.add_argument('--duration', type=float, default=10.0)
+    parser.add_argument('--restart-only', action='store_true',
+                        help='only the restart check')
     args = parser.parse_args()
+    if args.restart_only:
+        print(json.dumps({e: restart_check(e) for e in EXECUTORS}))
+        return
     rounds = {e: [] for e in EXECUTORS}
     for r in range(args.reps):
         for e in EXECUTORS:
@@ -68,6 +139,8 @@ def main():
     print(f'executors ({args.reps} rounds of {args.duration:g} s, medians)')
     for key, value in result.items():
         print(f'  {key}: {value}')
+    result['restart_check'] = {e: restart_check(e) for e in EXECUTORS}
+    print(f'  restart_check: {result["restart_check"]}')
     print(json.dumps(result))
 
 

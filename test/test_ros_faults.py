@@ -1,6 +1,6 @@
 """Faults a follower survives (part of issue 4): a silent leader, malformed messages.
 
-Nodes run in this test's process on one executor (the LeanExecutor the node processes use),
+Nodes run in this test's process on one executor (the LeanExecutor the node processes use; the restart also on rclpy's single-threaded one),
 in a private domain, localhost only.
 """
 import math
@@ -10,14 +10,14 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from coord_ros.nodes.executor import LeanExecutor  # noqa: E402
+from coord_ros.nodes.executor import make_executor  # noqa: E402
 from ros_helpers import private_context, SCEN, within  # noqa: E402
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 
 
 @pytest.fixture()
-def graph():
+def graph(request):
     from rclpy.parameter import Parameter
     from coord_ros.nodes.follower_node import FollowerNode
     from coord_ros.nodes.vehicle_node import VehicleNode
@@ -28,7 +28,7 @@ def graph():
     vehicle = VehicleNode(namespace='/follower1', context=context, parameter_overrides=[
         Parameter('initial_state', value=[-1.5, 0.5, -0.32175])])
     probe = rclpy.create_node('probe', context=context)
-    executor = LeanExecutor(context=context)
+    executor = make_executor(getattr(request, 'param', 'lean'), context)
     for node in (follower, vehicle, probe):
         executor.add_node(node)
     yield {'follower': follower, 'probe': probe, 'executor': executor}
@@ -131,7 +131,7 @@ def test_injected_drops_and_delays_reach_the_follower():
             Parameter('fault_delay', value=0.2), Parameter('fault_seed', value=1)])
         probe = rclpy.create_node('probe', context=context)
         pub = probe.create_publisher(JointState, '/leader/state', 10)
-        executor = LeanExecutor(context=context)
+        executor = make_executor('lean', context)
         executor.add_node(follower)
         executor.add_node(probe)
         end = time.monotonic() + 1.5
@@ -162,8 +162,12 @@ def test_injected_drops_and_delays_reach_the_follower():
         rclpy.shutdown(context=context)
 
 
+# not on rclpy 7.1.6's events executor: the new vehicle's timers never fire there (0 of 150
+# ticks, bench/bench_executors.py --restart-only), which is why it is not the default
+@pytest.mark.parametrize('graph', ['lean', 'single'], indirect=True)
 def test_a_restarted_vehicle_is_picked_up_without_restarting_the_follower(graph):
-    """The follower keeps running while its vehicle node is replaced by a new one."""
+    """The follower keeps running while its vehicle node is replaced by a new one, on the
+    same executor."""
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
     from coord_ros.nodes.vehicle_node import VehicleNode
@@ -223,7 +227,7 @@ def test_infeasible_step_keeps_the_vehicle_safe_and_names_the_conflict(tmp_path)
         probe.create_subscription(DiagnosticArray, '/diagnostics',
                                   lambda m: diags.extend(m.status), 100)
         probe.create_subscription(TwistStamped, '/slow/cmd_vel', cmds.append, 100)
-        executor = LeanExecutor(context=context)
+        executor = make_executor('lean', context)
         executor.add_node(follower)
         executor.add_node(probe)
         end = time.monotonic() + 2.0
@@ -291,7 +295,7 @@ def test_a_silent_root_stops_its_follower_and_the_next_one_reacts_in_turn(tmp_pa
                                                          for s in m.status), 200)
         probe.create_subscription(JointState, '/coord/constraints',
                                   lambda m: values.append(time.monotonic()), 200)
-        executor = LeanExecutor(context=context)
+        executor = make_executor('lean', context)
         for node in nodes:
             executor.add_node(node)
 

@@ -25,7 +25,16 @@ the next poll, so a service request is answered within about 50 ms, and a client
 taken as soon.
 
 This uses the wait-set binding that rclpy's own executors use
-(``rclpy.impl.implementation_singleton``); it is written against rclpy 7.1 (Jazzy).
+(``rclpy.impl.implementation_singleton``); it is written against rclpy 7.1 (Jazzy), and its
+tests (``test_ros_executor``) pin what it does on every executor: timers, subscriptions,
+services, tasks, guard conditions, a coroutine service callback, removed entities.
+
+Why it is still the default (issue 17, measured in one run, ``bench/bench_executors.py``):
+rclpy 7.1.6's ``experimental.EventsExecutor`` ties it on lock-step speed and latency, but is
+slower free-running (median follower latency 1.13 ms against 0.89), and it never fires the
+timers of a node added in place of one removed and destroyed while it spins (0 of 150 ticks;
+``--restart-only``), which a vehicle restarted inside a running process needs.
+``SingleThreadedExecutor`` does that right but runs lock-step at half the speed.
 """
 from contextlib import ExitStack
 import inspect
