@@ -55,3 +55,32 @@ def all_pairs_fleet(n=50, distance=0.2, spacing=1.0):
     constraints = [Separation(f'sep_v{a}_v{b}', (f'v{a}', f'v{b}'), (model, model), distance)
                    for a in range(n) for b in range(a + 1, n)]
     return Task(vehicles, constraints, UNDIRECTED)
+
+
+def crowd(n, model='single_integrator', seed=0, distance=0.3, speed=0.5):
+    """``n`` vehicles at about one per m^2 (a jittered 1 m grid), each driving to a random goal
+    in the same square with ``separation`` ``|a_ij| >= distance`` between every pair (the
+    issue 18 fleet): single integrators (``|vx|, |vy| <= speed``) or unicycles
+    (``|v| <= speed``, ``|omega| <= 2``)."""
+    from coord_ros.core.models import SingleIntegrator
+    rng = np.random.default_rng(seed)
+    k = int(np.ceil(np.sqrt(n)))
+    cells = rng.permutation(k * k)[:n]
+    xy = (np.column_stack([cells % k, cells // k]).astype(float)
+          + rng.uniform(-0.25, 0.25, (n, 2)))
+    goals = rng.uniform(0.0, k - 1.0, (n, 2))
+    if model == 'unicycle':
+        m = Unicycle()
+        lower, upper = (-speed, -2.0), (speed, 2.0)
+        initial = [(x, y, float(th)) for (x, y), th in zip(xy, rng.uniform(-np.pi, np.pi, n))]
+    else:
+        m = SingleIntegrator()
+        lower, upper = (-speed, -speed), (speed, speed)
+        initial = [(x, y) for x, y in xy]
+    vehicles = [Vehicle(f'v{i}', m, tuple(float(v) for v in initial[i]), lower, upper,
+                        nominal={'goal': [float(goals[i, 0]), float(goals[i, 1])],
+                                 'speed': speed})
+                for i in range(n)]
+    constraints = [Separation(f'sep_v{a}_v{b}', (f'v{a}', f'v{b}'), (m, m), distance)
+                   for a in range(n) for b in range(a + 1, n)]
+    return Task(vehicles, constraints, UNDIRECTED)

@@ -141,7 +141,7 @@ def test_layout_motion_matches_dense_reference(ctype, mkind, graph, mode):
     assert_registries_covered()
     for seed in range(4):
         task, states, rng = build_case(ctype, mkind, graph, seed)
-        options = MotionOptions(mode=mode, active_tol=0.5, margin=0.01)
+        options = MotionOptions(mode=mode, active_tol=0.5, margin=0.01, prune=False)
         decide = ('a', 'b') if graph == UNDIRECTED else ('b',)
         known = () if graph == UNDIRECTED else ('a',)
         known_vel = {'a': Unicycle().velocity(states['a'], rng.uniform(-1, 1, 2))}
@@ -191,7 +191,7 @@ def test_follower_float_fill_equals_bulk_fill(ctype, mkind, mode):
     whole Motion (status, inputs, velocities, imposed rows, residual units)."""
     for seed in range(6):
         task, states, rng = build_case(ctype, mkind, LEADER_FOLLOWER, seed)
-        options = MotionOptions(mode=mode, active_tol=0.5, margin=0.01)
+        options = MotionOptions(mode=mode, active_tol=0.5, margin=0.01, prune=False)
         step = make_follower_step(task, 'b', options)
         lv = Unicycle().velocity(states['a'], rng.uniform(-1, 1, 2))
         t = float(rng.uniform(0, 3))

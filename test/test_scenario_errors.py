@@ -52,6 +52,11 @@ CASES = [
      'above the upper'),
     ('controller.solver', lambda d: d['controller'].update(solver='gurobbi'), 'unknown solver'),
     ('vehicles[1].id', lambda d: d['vehicles'][1].update(id='leader'), 'duplicate'),
+    # found by the mutation test below: a list as the type of a `between: all` line
+    ('constraints[0].type', lambda d: d['constraints'][0].update(type=[], between='all'),
+     'unknown constraint type'),
+    ('controller.prune', lambda d: d['controller'].update(prune='yes'), 'true or false'),
+    ('controller.prune_refresh', lambda d: d['controller'].update(prune_refresh=-1), '>= 0'),
 ]
 
 

@@ -129,7 +129,6 @@ def test_a_dask_close_that_times_out_is_given_up_without_a_traceback():
     import signal
     import subprocess
     import sys
-    import time
     scheduler = subprocess.Popen(
         [sys.executable, '-c', 'import time\n'
          'from dask.distributed import LocalCluster\n'

@@ -219,25 +219,56 @@ def intended_velocity(crowd, P, u):
     return w
 
 
-def conflict_levels(crowd, P, w, horizon):
+#: From this many separation pairs on, :func:`conflict_levels` looks only at the pairs that
+#: can meet within the horizon (found by a k-d tree) instead of at every pair.
+NEAR_PAIRS = 2000
+
+
+def near_pairs(crowd):
+    """A :class:`~coord_ros.core.pruning.PairPruner` over the crowd's separation pairs, for
+    :func:`conflict_levels` on large crowds (``None`` below :data:`NEAR_PAIRS` pairs)."""
+    if crowd.pair_i.size < NEAR_PAIRS:
+        return None
+    from coord_ros.core.pruning import PairPruner
+    return PairPruner(crowd.pair_i, crowd.pair_j, np.full(crowd.pair_i.size, np.inf),
+                      np.stack([crowd.ix, crowd.iy], axis=1))
+
+
+def conflict_levels(crowd, P, w, horizon, near=None):
     """Per vehicle, ``max over its separation pairs of clip(1 - tau / horizon, 0, 1)`` with
-    ``tau`` the time to contact of the pair moving at their intended velocities ``w``."""
+    ``tau`` the time to contact of the pair moving at their intended velocities ``w``.
+
+    A pair's level is 0 unless it closes its gap within the horizon, which it cannot from
+    farther apart than ``r + 2 max|w| horizon``: with ``near`` (:func:`near_pairs`) only the
+    pairs within that distance are evaluated, the same levels at a fraction of the cost on a
+    large crowd (a test compares both ways)."""
     level = np.zeros(len(crowd.ids))
     if crowd.pair_i.size == 0 or horizon <= 0.0:
         return level
     i, j = crowd.pair_i, crowd.pair_j
+    r = crowd.pair_r
+    if near is not None:
+        reach = r + 2.0 * float(np.max(np.hypot(w[:, 0], w[:, 1]))) * horizon
+        edges = near.within(P, reach * (1.0 + 1e-9) + 1e-12)
+        i, j, r = i[edges], j[edges], r[edges]
+        if not edges.size:
+            return level
     x, y = P[crowd.ix], P[crowd.iy]
     dx, dy = x[i] - x[j], y[i] - y[j]
     dist = np.sqrt(dx * dx + dy * dy)
     wx, wy = w[:, 0], w[:, 1]
     approach = (wx[j] - wx[i]) * dx + (wy[j] - wy[i]) * dy          # closing speed * dist
     # 1 - tau / horizon with tau = (dist - r) / closing, written without a division by 0
-    gap = np.maximum(dist - crowd.pair_r, 0.0)
+    gap = np.maximum(dist - r, 0.0)
     pair = 1.0 - gap * dist / np.maximum(approach * horizon, 1e-300)
     np.clip(pair, 0.0, 1.0, out=pair)
     pair[approach <= 0.0] = 0.0
-    both = np.concatenate([pair, pair])[crowd.ends_order]
-    level[crowd.ends_vehicle] = np.maximum.reduceat(both, crowd.ends_start)
+    if i.size == crowd.pair_i.size:
+        both = np.concatenate([pair, pair])[crowd.ends_order]
+        level[crowd.ends_vehicle] = np.maximum.reduceat(both, crowd.ends_start)
+    else:
+        np.maximum.at(level, i, pair)
+        np.maximum.at(level, j, pair)
     return level
 
 
@@ -326,6 +357,7 @@ class DeadlockHandler:
         self._recheck = np.full(n, -np.inf)
         self._resolving = (self.options.mode == RESOLVE and self.crowd.pair_i.size > 0)
         self._rows_of = (None, None, None)
+        self._near = near_pairs(self.crowd)
 
     def _row_pairs(self, names):
         """``(row_i, row_j)`` vehicle indices of the QP inequality rows ``names`` (cached for
@@ -347,7 +379,8 @@ class DeadlockHandler:
             return u
         dt = 0.0 if self._t is None else max(t - self._t, 0.0)
         o = self.options
-        level = conflict_levels(self.crowd, P, intended_velocity(self.crowd, P, u), o.horizon)
+        level = conflict_levels(self.crowd, P, intended_velocity(self.crowd, P, u), o.horizon,
+                                self._near)
         level = np.where(self._held, 1.0, level)
         target = o.turn_max * level
         tau = np.where(target > self.beta, o.rise, o.fade)

@@ -64,16 +64,22 @@ class RowFill:
         jac: the Jacobian in the deciding slots' states, ``(R, n_X_decided)`` (dense or
             sparse), when asked for.
         A, G: the rows mapped to the deciding slots' inputs, ``J F``: equality rows
-            ``(R_eq, n_u)`` and inequality rows ``(R_in, n_u)``, when asked for.
+            ``(R_eq, n_u)`` and inequality rows ``(R_in, n_u)``, when asked for; with
+            pruning, ``G`` holds the rows of the families that are not pruned
+            (``RowLayout.fixed_in``), and ``pair_rows`` / ``pair_G`` the pruned ones in
+            reach.
         f0, F: the deciding slots' drift ``(N_d, n_max)`` and input matrices
             ``(N_d, n_max, m_max)``, zero-padded, when asked for.
     """
 
-    __slots__ = ('values', 'const', 'jac', 'A', 'G', 'f0', 'F')
+    __slots__ = ('values', 'const', 'jac', 'A', 'G', 'f0', 'F', 'pair_rows', 'pair_G')
 
     def __init__(self, values, const, jac=None, A=None, G=None, f0=None, F=None):
         self.values, self.const, self.jac = values, const, jac
         self.A, self.G, self.f0, self.F = A, G, f0, F
+        #: with pruning: the layout rows of the pruned families' edges in reach (in order)
+        #: and their input rows ``(rows, cols, data)`` (row: position in ``pair_rows``)
+        self.pair_rows, self.pair_G = None, None
 
 
 class _Pattern:
@@ -113,6 +119,12 @@ class RowLayout:
             (``None``: zero).
         inputs: also map rows to the deciding vehicles' inputs (a motion QP).
         sparse: build sparse matrices (``None``: when more than ``SPARSE_MIN`` input columns).
+
+    With ``inputs`` and ``options.prune``, the rows of prunable families (separation) whose
+    vehicles have finite speed bounds are *pruned*: each step maps to inputs only the edges
+    that :class:`~coord_ros.core.pruning.PairPruner` finds in reach (their kernel evaluated
+    on those edges alone, through index arrays); :meth:`record` and the state Jacobian still
+    cover every row.
     """
 
     #: Above this many unknowns the matrices are scipy.sparse.
@@ -205,6 +217,7 @@ class RowLayout:
             families.append(_Family(type(members[0]).compile_batch(members), tuple(members),
                                     rows, ii, ij, si, sj))
         self.families = tuple(families)
+        self._compile_pruning(task, options, inputs)
         # the float loop of record(): constraints in the given order, their slots' slices
         self._float_items = [(c, tuple(self.state_slices[v] for v in c.vehicles))
                              for c in constraints]
@@ -231,6 +244,82 @@ class RowLayout:
         self._F = np.zeros((nd, self.n_max, self.m_max))
         self._compile_patterns(inputs)
 
+    # neighbour pruning -------------------------------------------------------------------
+    def _compile_pruning(self, task, options, inputs):
+        """Which families are pruned, each edge's reach radius, the pruner over them."""
+        from coord_ros.core.pruning import PairPruner, reach_radius, speed_bound
+        self.pruned = np.zeros(len(self.families), dtype=bool)
+        self.pruner = None
+        self._pair_edges = ()
+        if not (inputs and options is not None and options.prune):
+            return
+        speed = np.array([speed_bound(task.by_id[v]) for v in self.slots])
+        pos = -np.ones((len(self.slots), 2), dtype=np.int64)
+        for k, v in enumerate(self.slots):
+            model = task.by_id[v].model
+            if model.has_states('x', 'y'):
+                pos[k] = self.state_offset[k] + np.array([model.index('x'), model.index('y')])
+        slot_i, slot_j, reach, edges = [], [], [], []
+        for q, f in enumerate(self.families):
+            if not getattr(type(f.constraints[0]), 'prunable', False) or f.idx_j is None:
+                continue
+            closing = speed[f.slot_i] + speed[f.slot_j]
+            r = np.array([reach_radius(c.bind_radius(s, options), s, options.prune_refresh)
+                          for c, s in zip(f.constraints, closing)])
+            if not np.any(np.isfinite(r)):
+                continue                    # no speed bound: every row stays
+            self.pruned[q] = True
+            edges.append((q, sum(e.size for e in slot_i), len(f.constraints)))
+            slot_i.append(f.slot_i)
+            slot_j.append(f.slot_j)
+            reach.append(r)
+        if not edges:
+            return
+        #: (family, first global edge, edge count) of each pruned family
+        self._pair_edges = tuple(edges)
+        self.pruner = PairPruner(np.concatenate(slot_i), np.concatenate(slot_j),
+                                 np.concatenate(reach), pos, options.prune_refresh)
+
+    def _pair_fill(self, X, t, V, F, values, const):
+        """The pruned families' edges in reach: their values and constants into the row
+        buffers, their input rows as COO triplets (see :class:`RowFill`)."""
+        present = self.pruner.present(X, t)
+        nd = len(self.decide)
+        rows_out, r_parts, c_parts, d_parts = [], [], [], []
+        base = 0
+        for q, first, count in self._pair_edges:
+            f = self.families[q]
+            lo, hi = np.searchsorted(present, [first, first + count])
+            sel = present[lo:hi] - first
+            if not sel.size:
+                continue
+            b = f.kernel(X[f.idx_i[sel]], X[f.idx_j[sel]], t, sel)
+            rows = f.rows[sel]                                   # (E', r)
+            values[rows] = b.value
+            c = b.dt + np.einsum('erk,ek->er', b.jac_i, V[f.idx_i[sel]])
+            const[rows] = c + np.einsum('erk,ek->er', b.jac_j, V[f.idx_j[sel]])
+            E, r = rows.shape
+            local = base + np.arange(E * r).reshape(E, r)
+            for J, slot in ((b.jac_i, f.slot_i[sel]), (b.jac_j, f.slot_j[sel])):
+                dec = slot < nd
+                if not dec.any():
+                    continue
+                s = slot[dec]
+                JF = np.einsum('erk,ekm->erm', J[dec], F[s, :J.shape[2], :])
+                m = self.m_max
+                width = self.n_slot_inputs[s]
+                keep = np.broadcast_to((np.arange(m)[None, :] < width[:, None])[:, None, :],
+                                       JF.shape)
+                r_parts.append(np.broadcast_to(local[dec][:, :, None], JF.shape)[keep])
+                c_parts.append(np.broadcast_to(
+                    (self.input_offset[s][:, None] + np.arange(m))[:, None, :], JF.shape)[keep])
+                d_parts.append(JF[keep])
+            rows_out.append(rows.reshape(-1))
+            base += E * r
+        cat = (lambda parts, dt: np.concatenate(parts) if parts else np.zeros(0, dtype=dt))
+        return (cat(rows_out, np.int64),
+                (cat(r_parts, np.int64), cat(c_parts, np.int64), cat(d_parts, float)))
+
     # compile-time scatter tables ----------------------------------------------------------
     def _compile_patterns(self, inputs):
         """Where each Jacobian entry of each family lands: in the state-space Jacobian
@@ -244,7 +333,7 @@ class RowLayout:
         self._U = np.zeros(nd * self.m_max)
         jac_src, jac_rows, jac_cols = [], [], []
         in_src, in_rows, in_cols = [], [], []
-        for f in self.families:
+        for q, f in enumerate(self.families):
             E, r = f.rows.shape
             sides = [(f.slot_i, f.idx_i)] + ([(f.slot_j, f.idx_j)] if f.idx_j is not None
                                              else [])
@@ -256,8 +345,8 @@ class RowLayout:
                 js.append(np.arange(E * r * n).reshape(E, r, n)[keep])
                 jac_rows.append(np.broadcast_to(f.rows[:, :, None], (E, r, n))[keep])
                 jac_cols.append(np.broadcast_to(idx[:, None, :], (E, r, n))[keep])
-                if not inputs:
-                    continue
+                if not inputs or self.pruned[q]:
+                    continue                # a pruned family's input rows: _pair_fill
                 m = self.m_max
                 dslot = np.where(dec, slot, 0)
                 width = np.where(dec, self.n_slot_inputs[dslot] if nd else 0, 0)
@@ -289,7 +378,18 @@ class RowLayout:
         ir, ic = cat(in_rows), cat(in_cols)
         eq = ir < self.n_eq
         self._A = _Pattern((self.n_eq, self.n_u), ir[eq], ic[eq], self.sparse)
-        self._G = _Pattern((self.n_rows - self.n_eq, self.n_u), ir[~eq] - self.n_eq, ic[~eq],
+        # the inequality rows of G: every one, or with pruning those of the other families
+        in_pruned = np.zeros(self.n_rows, dtype=bool)
+        for q, f in enumerate(self.families):
+            if self.pruned[q]:
+                in_pruned[f.rows.reshape(-1)] = True
+        #: layout positions of the rows in ``fill().G``, in order
+        self.fixed_in = np.flatnonzero(~self.is_eq & ~in_pruned)
+        g_row = -np.ones(self.n_rows, dtype=np.int64)
+        g_row[self.fixed_in] = np.arange(self.fixed_in.size)
+        self.fixed_in_names = (self.ineq_names if not in_pruned.any()
+                               else tuple(self.names[k] for k in self.fixed_in))
+        self._G = _Pattern((self.fixed_in.size, self.n_u), g_row[ir[~eq]], ic[~eq],
                            self.sparse)
         pos = np.empty(ir.size, dtype=np.int64)
         pos[eq], pos[~eq] = self._A.pos, self._G.pos
@@ -338,7 +438,11 @@ class RowLayout:
             V[:self.n_x_decided] = f0.reshape(-1)[self._state_pad]
         values, const = self._values, self._const
         jflat = self._jac.flat
-        for f, jsc, isc in zip(self.families, self._jac_scatter, self._in_scatter):
+        pruning = inputs and self.pruner is not None
+        scatters = zip(self.families, self._jac_scatter, self._in_scatter)
+        for q, (f, jsc, isc) in enumerate(scatters):
+            if pruning and self.pruned[q] and not jac:
+                continue                     # in reach only: _pair_fill below
             Xi = X[f.idx_i]
             Xj = None if f.idx_j is None else X[f.idx_j]
             b = f.kernel(Xi, Xj, t)
@@ -361,6 +465,8 @@ class RowLayout:
                     self._A.flat[pos_a] = JF[src_a]
                     self._G.flat[pos_g] = JF[src_g]
         out = RowFill(values, const, f0=f0, F=F)
+        if pruning:
+            out.pair_rows, out.pair_G = self._pair_fill(X, t, V, F, values, const)
         if jac:
             out.jac = self._jac.matrix()
         if inputs:

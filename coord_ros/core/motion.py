@@ -41,6 +41,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from coord_ros.core.deadlock import DeadlockOptions
+from coord_ros.core.decomposition import solve_blocks, worth_splitting
 from coord_ros.core.layout import _Pattern, BARRIER
 from coord_ros.core.qp import QP, resolve, solve
 
@@ -72,6 +73,13 @@ class MotionOptions:
         solver_settings: forwarded to the solver.
         deadlock: :class:`~coord_ros.core.deadlock.DeadlockOptions` (detection and
             resolution of a crowd's deadlock, centralized steps).
+        prune: leave out of the QP the rows of far-apart pairs of a prunable family
+            (separation), which cannot bind it (:mod:`coord_ros.core.pruning`); the motion
+            is the same.
+        prune_refresh: seconds between looks at which pairs are in reach (0: every step);
+            a longer interval widens the reach radius by the pair's closing speed times it.
+        decompose: solve the QP as its independent blocks (the vehicles coupled by its
+            rows, :mod:`coord_ros.core.decomposition`); the motion is the same.
     """
 
     mode: str = BARRIER
@@ -86,6 +94,9 @@ class MotionOptions:
     solver: str = 'auto'
     solver_settings: dict = field(default_factory=dict)
     deadlock: DeadlockOptions = DeadlockOptions()
+    prune: bool = True
+    prune_refresh: float = 0.0
+    decompose: bool = True
 
     def __post_init__(self):
         if not (isinstance(self.sample_iterations, int) and self.sample_iterations >= 1):
@@ -94,7 +105,7 @@ class MotionOptions:
         if self.mode not in (BARRIER, NAGUMO):
             raise ValueError(f"mode must be '{BARRIER}' or '{NAGUMO}', got {self.mode!r}")
         for name in ('alpha', 'margin', 'active_tol', 'drift_gain', 'slack_weight',
-                     'regularization', 'sample_time'):
+                     'regularization', 'sample_time', 'prune_refresh'):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0.0):
                 raise ValueError(f'{name} must be a finite number >= 0, got {value!r}')
@@ -275,8 +286,11 @@ class MotionProgram:
                     else np.sqrt(np.einsum('ij,ij->i', A, A)))[rows]
             bound = TRUST * norm
             rhs[rows] = rhs[rows] + np.clip(target - rhs[rows], -bound, bound)
-        G, h, values = fill.G, rhs[ne:], fill.values[ne:]
-        names = lay.ineq_names
+        if fill.pair_rows is None:
+            G, h, values = fill.G, rhs[ne:], fill.values[ne:]
+            names = lay.ineq_names
+        else:                                   # pruning: the rows in reach after the rest
+            G, h, values, names = self._with_pairs(fill, rhs)
         if lay.mode != BARRIER:
             keep = values >= -options.active_tol
             if not np.all(keep):
@@ -288,6 +302,25 @@ class MotionProgram:
         self.problem = MotionProblem(qp, lay.decide, lay.columns, lay.eq_names, names,
                                      values.copy(), lay, f0, F, time.perf_counter() - start)
         return self.problem
+
+    def _with_pairs(self, fill, rhs):
+        """``G``, ``h``, ``g`` and names of the inequality rows when pruning: the other
+        families' rows (``layout.fixed_in``), then the pruned families' edges in reach."""
+        lay = self.layout
+        rows = fill.pair_rows
+        r, c, d = fill.pair_G
+        fixed = lay.fixed_in
+        shape = (rows.size, lay.n_u)
+        if lay.sparse:
+            Gp = sp.csc_matrix((d, (r, c)), shape=shape)
+            G = sp.vstack([fill.G, Gp], format='csc') if fixed.size else Gp
+        else:
+            Gp = np.zeros(shape)
+            Gp[r, c] = d
+            G = np.vstack([fill.G, Gp]) if fixed.size else Gp
+        order = np.concatenate([fixed, rows])
+        names = lay.fixed_in_names + tuple(lay.names[k] for k in rows)
+        return G, rhs[order], fill.values[order], names
 
     @property
     def discrete(self):
@@ -374,9 +407,15 @@ def relax(qp, soften_equalities, weight):
 
 
 def solve_motion(problem, options):
-    """Solve a :class:`MotionProblem` into a :class:`Motion` (hard, then relaxed QPs)."""
+    """Solve a :class:`MotionProblem` into a :class:`Motion` (hard, then relaxed QPs); with
+    ``options.decompose`` block by block (:mod:`coord_ros.core.decomposition`)."""
     qp = problem.qp
     n = qp.n
+    if options.decompose and worth_splitting(options.solver, n):
+        u, status, solver, seconds = solve_blocks(
+            qp, options.solver, lambda sub, soften: relax(sub, soften, options.slack_weight),
+            options.solver_settings)
+        return make_motion(problem, u, status, solver, seconds)
     total_time = 0.0
     attempts = [('optimal', qp, None), ('relaxed', None, False), ('degraded', None, True)]
     for status, candidate, soften in attempts:

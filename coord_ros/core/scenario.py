@@ -35,7 +35,8 @@ MODEL_KEYS = tuple(dict.fromkeys(p.name for cls in MODELS.values() for p in cls.
 VEHICLE_KEYS = BASE_VEHICLE_KEYS + MODEL_KEYS
 CONTROLLER_KEYS = ('mode', 'alpha', 'margin', 'active_tol', 'drift_gain', 'slack_weight',
                    'sampled_equalities',
-                   'regularization', 'solver', 'solver_settings', 'pursuit', 'deadlock')
+                   'regularization', 'solver', 'solver_settings', 'pursuit', 'deadlock',
+                   'prune', 'prune_refresh', 'decompose')
 #: ``controller.deadlock`` as a mapping: ``mode`` and the settings of DeadlockOptions
 DEADLOCK_KEYS = tuple(f.name for f in dataclasses.fields(DeadlockOptions))
 PURSUIT_KEYS = ('position', 'heading')
@@ -290,7 +291,7 @@ def _all_pairs(r, raw, key, models, leader_of, graph):
     else:
         return None
     ctype = raw.get('type')
-    if ctype in CONSTRAINTS and len(CONSTRAINTS[ctype].roles) != 2:
+    if isinstance(ctype, str) and ctype in CONSTRAINTS and len(CONSTRAINTS[ctype].roles) != 2:
         r.fail(_join(key, 'between'), f"'all' pairs vehicles; a {ctype} constraint is on "
                'one vehicle')
     pairs = [(a, b) for k, a in enumerate(ids) for b in ids[k + 1:]]
@@ -326,6 +327,14 @@ def _controller(r, raw, dt):
     if not isinstance(sampled, bool):
         r.fail('controller.sampled_equalities', f'expected true or false, got {_kind(sampled)}')
     kwargs['sample_time'] = dt if sampled else 0.0
+    for key in ('prune', 'decompose'):
+        if key in raw:
+            if not isinstance(raw[key], bool):
+                r.fail(f'controller.{key}', f'expected true or false, got {_kind(raw[key])}')
+            kwargs[key] = raw[key]
+    if 'prune_refresh' in raw:
+        kwargs['prune_refresh'] = r.number(raw['prune_refresh'], 'controller.prune_refresh',
+                                           nonneg=True)
     for key in ('alpha', 'margin', 'active_tol', 'drift_gain', 'slack_weight', 'regularization'):
         if key in raw:
             kwargs[key] = r.number(raw[key], f'controller.{key}', nonneg=True)

@@ -83,6 +83,10 @@ class Constraint(ABC):
 
     kind = EQUALITY
     order = 0
+    #: rows far-apart pairs cannot bind, left out of the motion QP by neighbour pruning
+    #: (:mod:`coord_ros.core.pruning`); such a class gives :meth:`bind_radius` and a kernel
+    #: that takes ``sel``
+    prunable = False
     type_name = 'constraint'
     units = ''
     row_labels = ('',)
@@ -129,14 +133,17 @@ class Constraint(ABC):
     def compile_batch(cls, members):
         """A kernel ``(X_i, X_j, t) -> Batch`` for the constraints ``members`` (equal
         :meth:`batch_key`), with ``X_i`` of shape ``(E, n_i)`` (``X_j`` ``None`` if unary).
+        A :attr:`prunable` family's kernel also takes ``sel``: the members (indices) that
+        the rows of ``X_i``, ``X_j`` are, a subset.
 
         This default loops over :meth:`evaluate`; families override it with array formulas.
         """
         members = tuple(members)
 
-        def kernel(X_i, X_j, t):
+        def kernel(X_i, X_j, t, sel=None):
+            chosen = members if sel is None else [members[k] for k in sel]
             evs = [c.evaluate(X_i[e], None if X_j is None else X_j[e], t)
-                   for e, c in enumerate(members)]
+                   for e, c in enumerate(chosen)]
             jac_j = (None if X_j is None
                      else np.array([ev.jac_j for ev in evs], dtype=float))
             return Batch(np.array([ev.value for ev in evs], dtype=float),

@@ -52,14 +52,18 @@ class _Planar(Constraint):
         jac_j = np.zeros((E, r, c0.n_j))
         dt = np.zeros((E, r))
 
-        def kernel(X_i, X_j, t):
+        def kernel(X_i, X_j, t, sel=None):
+            # sel: the members these rows of X are (a pruned family's edges in reach)
+            k = X_i.shape[0]
+            ji, jj, d = jac_i[:k], jac_j[:k], dt[:k]
+            const = constant if sel is None else constant[sel]
             ax = X_i[:, ix] - X_j[:, jx]
             ay = X_i[:, iy] - X_j[:, jy]
             half = 0.5 * (ax * ax + ay * ay)
             sx, sy = ax[:, None] * signs, ay[:, None] * signs
-            jac_i[:, :, ix], jac_i[:, :, iy] = sx, sy
-            jac_j[:, :, jx], jac_j[:, :, jy] = -sx, -sy
-            return Batch(half[:, None] * signs + constant, jac_i, jac_j, dt)
+            ji[:, :, ix], ji[:, :, iy] = sx, sy
+            jj[:, :, jx], jj[:, :, jy] = -sx, -sy
+            return Batch(half[:, None] * signs + const, ji, jj, d)
         return kernel
 
 
@@ -150,6 +154,8 @@ class Separation(_Planar):
     kind = INEQUALITY
     type_name = 'separation'
     units = 'm^2'
+    #: far pairs can be left out of the motion QP (:mod:`coord_ros.core.pruning`)
+    prunable = True
     params = (Param('distance', doc='the distance r to keep at least', **_D),)
     doc = ('`(1/2)r^2 - (1/2)|a_ij|^2 <= 0`: at least r apart (collision avoidance), the lower '
            'side of I1; give it for many pairs with `between: all`')
@@ -170,6 +176,12 @@ class Separation(_Planar):
         return cls.planar_kernel(members, const, (-1.0,))
 
     singularity = Distance.singularity
+
+    def bind_radius(self, closing_speed, options):
+        """Beyond this distance [m] the row cannot bind the motion QP
+        (:func:`coord_ros.core.pruning.bind_radius`)."""
+        from coord_ros.core.pruning import bind_radius
+        return bind_radius(self.distance, closing_speed, options)
 
     def report(self, values):
         """``min_distance`` [m]: ``|a| = sqrt(r^2 - 2 g)`` at the largest recorded ``g``."""

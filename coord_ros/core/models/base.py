@@ -91,6 +91,12 @@ class VehicleModel(ABC):
         """Vehicles whose models have equal keys share one :meth:`vector_fields_batch` call."""
         return (type(self), repr(sorted(self.describe().items())))
 
+    def planar_speed_bound(self, lower, upper):
+        """An upper bound on the planar speed ``|(x', y')|`` at any state, over the inputs
+        in ``[lower, upper]`` (what neighbour pruning, :mod:`coord_ros.core.pruning`, needs);
+        ``inf`` when it is not known (a user's model) or the inputs are unbounded."""
+        return float('inf')
+
     def codistribution(self, p):
         """``(Omega_K, T_K)`` with ``Omega_K F = 0``, ``Omega_K f0 = T_K`` (paper eq. (8))."""
         f0, F = self.vector_fields(p)

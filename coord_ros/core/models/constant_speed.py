@@ -38,6 +38,9 @@ class ConstantSpeedUnicycle(VehicleModel):
         v = self.speed
         return [v * math.cos(p[2]), v * math.sin(p[2]), 0.0], [[0.0, 0.0, 1.0]]
 
+    def planar_speed_bound(self, lower, upper):
+        return abs(self.speed)
+
     def vector_fields_batch(self, X):
         N = X.shape[0]
         f0 = np.zeros((N, 3))

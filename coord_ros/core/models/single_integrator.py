@@ -37,3 +37,7 @@ class SingleIntegrator(VehicleModel):
 
     def input_map(self, p):
         return np.eye(2)
+
+    def planar_speed_bound(self, lower, upper):
+        return float(np.hypot(max(abs(lower[0]), abs(upper[0])),
+                              max(abs(lower[1]), abs(upper[1]))))

@@ -32,6 +32,9 @@ class Unicycle(VehicleModel):
     def vector_fields_floats(self, p):
         return None, [[math.cos(p[2]), math.sin(p[2]), 0.0], [0.0, 0.0, 1.0]]
 
+    def planar_speed_bound(self, lower, upper):
+        return float(max(abs(lower[0]), abs(upper[0])))     # |(x', y')| = |v|
+
     def vector_fields_batch(self, X):
         N = X.shape[0]
         F = np.zeros((N, 3, 2))

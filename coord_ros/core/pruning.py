@@ -1,0 +1,150 @@
+"""Neighbour pruning: the rows of a pairwise inequality family that can matter before the next
+look (issue 18, part 1).
+
+A separation row ``g = r^2/2 - |a|^2/2 <= 0`` (the lower side of the band I1, eq. (21)) of two
+vehicles far apart can neither be violated nor bind the motion QP. With ``S`` a bound on the
+pair's closing speed (the sum of both vehicles' planar speed bounds over their input limits,
+:meth:`~coord_ros.core.models.base.VehicleModel.planar_speed_bound`), ``|dg/dt| <= |a| S``, and
+the QP's row (:mod:`coord_ros.core.motion`) is
+
+* barrier mode: ``dg/dt <= -alpha (g + margin) = alpha (|a|^2 - r^2)/2 - alpha margin``, which
+  no admissible input can reach while ``alpha |a|^2/2 - S |a| - alpha (r^2/2 + margin) > 0``,
+  i.e. beyond the *bind radius*
+
+      d_bind = (S + sqrt(S^2 + alpha^2 (r^2 + 2 margin))) / alpha;
+
+* Nagumo mode: imposed only where ``g >= -active_tol``: ``d_bind = sqrt(r^2 + 2 active_tol)``.
+
+A pair's distance shrinks at most at ``S``, so a pair farther apart than the *reach radius*
+
+    R = d_bind + S T
+
+when the set is refreshed stays beyond ``d_bind`` (and so beyond ``r``) for the ``T`` seconds
+until the next refresh: leaving its row out of every QP in between changes no solution, and
+its row holds. ``T = 0`` (the default) refreshes at every step. A vehicle without a finite
+speed bound (unbounded inputs, a user's model) keeps every row of its pairs.
+
+The pairs in reach come from one k-d tree (``scipy.spatial.cKDTree``) over the planar
+positions, queried at the largest reach of the layout; each candidate is then checked against
+its own edge's reach.
+"""
+import math
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from coord_ros.core.layout import BARRIER
+
+
+def speed_bound(vehicle):
+    """The planar speed bound [m/s] of a task vehicle within its input limits (``inf`` when
+    unknown)."""
+    return float(vehicle.model.planar_speed_bound(np.asarray(vehicle.input_lower, float),
+                                                  np.asarray(vehicle.input_upper, float)))
+
+
+def bind_radius(distance, closing_speed, options):
+    """Beyond this distance [m] a separation row of ``distance`` cannot bind the QP of
+    ``options`` (:class:`~coord_ros.core.motion.MotionOptions`) at closing speed bound
+    ``closing_speed`` [m/s] (module docstring)."""
+    if not math.isfinite(closing_speed):
+        return math.inf
+    if options.mode == BARRIER:
+        alpha = options.alpha
+        if alpha <= 0.0:
+            return math.inf
+        S = closing_speed
+        return (S + math.sqrt(S * S + alpha * alpha * (distance ** 2 + 2.0 * options.margin))
+                ) / alpha
+    return math.sqrt(distance ** 2 + 2.0 * options.active_tol)
+
+
+def reach_radius(d_bind, closing_speed, refresh=0.0):
+    """``R = d_bind + S T`` [m]: pairs farther apart at a refresh can be left out until the
+    next one, ``refresh`` [s] later (module docstring)."""
+    return d_bind + (closing_speed * refresh if refresh > 0.0 else 0.0)
+
+
+class PairPruner:
+    """Which edges of the pruned families are in reach, refreshed every ``refresh`` seconds.
+
+    Args:
+        slot_i, slot_j: the slots of each pruned edge's two vehicles, ``(E,)``.
+        reach: each edge's reach radius [m], ``(E,)`` (``inf``: always kept).
+        pos: ``(n_slots, 2)`` positions in ``X`` of each slot's ``x`` and ``y`` (-1: none).
+        refresh: seconds between refreshes (0: every call).
+    """
+
+    def __init__(self, slot_i, slot_j, reach, pos, refresh=0.0):
+        self.slot_i = np.asarray(slot_i, dtype=np.int64)
+        self.slot_j = np.asarray(slot_j, dtype=np.int64)
+        self.reach = np.asarray(reach, dtype=float)
+        self.pos = np.asarray(pos, dtype=np.int64)
+        self.refresh = float(refresh)
+        n = len(self.pos)
+        lo, hi = np.minimum(self.slot_i, self.slot_j), np.maximum(self.slot_i, self.slot_j)
+        keys = lo * n + hi
+        self._order = np.argsort(keys, kind='stable')
+        self._keys = keys[self._order]
+        self._always = np.flatnonzero(~np.isfinite(self.reach))
+        finite = self.reach[np.isfinite(self.reach)]
+        self.max_reach = float(finite.max()) if finite.size else 0.0
+        # the slots that take part in a finite-reach edge (the k-d tree's points)
+        used = np.zeros(n, dtype=bool)
+        fin = np.isfinite(self.reach)
+        used[self.slot_i[fin]] = used[self.slot_j[fin]] = True
+        self._points = np.flatnonzero(used)
+        self._t = None
+        self._present = np.arange(self.slot_i.size)
+        #: refreshes so far (a test and the benchmark read it)
+        self.refreshes = 0
+
+    @property
+    def n_edges(self):
+        return self.slot_i.size
+
+    def present(self, X, t):
+        """Indices of the edges in reach at ``(X, t)`` (sorted), refreshed when ``refresh``
+        seconds have passed since the last refresh (or time went back)."""
+        if (self._t is None or self.refresh <= 0.0 or t < self._t
+                or t - self._t >= self.refresh - 1e-12):
+            self._present = self._query(np.asarray(X, dtype=float))
+            self._t = t
+            self.refreshes += 1
+        return self._present
+
+    def _query(self, X):
+        if self._points.size < 2 or self.max_reach <= 0.0:
+            return self._always
+        return np.union1d(self.within(X, self.reach, self.max_reach), self._always)
+
+    def within(self, X, reach, radius=None):
+        """Indices (sorted) of the edges whose two vehicles are at most ``reach`` apart at
+        ``X`` (one number, or one per edge, at most ``radius``), found through one k-d tree
+        over the vehicles' positions instead of over every edge."""
+        X = np.asarray(X, dtype=float)
+        reach = np.broadcast_to(np.asarray(reach, dtype=float), self.slot_i.shape)
+        if radius is None:
+            radius = float(reach.max()) if reach.size else 0.0
+        pts = self._points if self._points.size else np.unique(
+            np.concatenate([self.slot_i, self.slot_j]))
+        if pts.size < 2:
+            return np.zeros(0, dtype=np.int64)
+        xy = X[self.pos[pts]]
+        pairs = cKDTree(xy).query_pairs(radius, output_type='ndarray')
+        n = len(self.pos)
+        a, b = pts[pairs[:, 0]], pts[pairs[:, 1]]
+        q = np.minimum(a, b) * n + np.maximum(a, b)
+        lo = np.searchsorted(self._keys, q, side='left')
+        hi = np.searchsorted(self._keys, q, side='right')
+        count = hi - lo
+        if count.size and count.max() > 1:         # several edges on one pair: expand
+            start = np.repeat(lo, count)
+            offset = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+            edges = self._order[start + offset]
+        else:
+            edges = self._order[lo[count > 0]]
+        if edges.size:
+            d = np.hypot(*(X[self.pos[self.slot_i[edges]]] - X[self.pos[self.slot_j[edges]]]).T)
+            edges = np.sort(edges[d <= reach[edges]])
+        return edges

@@ -1,0 +1,265 @@
+"""Neighbour pruning and exact decomposition of the motion QP (issue 18, parts 1-2)."""
+import dataclasses
+from pathlib import Path
+import sys
+
+import numpy as np
+import pytest
+
+from coord_ros.core.centralized import CentralizedController
+from coord_ros.core.constraints import Distance, Separation
+from coord_ros.core.decomposition import solve_blocks, split, worth_splitting
+from coord_ros.core.models import SingleIntegrator, Unicycle
+from coord_ros.core.motion import (make_motion, MotionOptions, MotionProgram, relax,
+                                   solve_motion)
+from coord_ros.core.pruning import bind_radius, reach_radius, speed_bound
+from coord_ros.core.qp import solve
+from coord_ros.core.simulation import Simulator
+from coord_ros.core.task import Task, UNDIRECTED, Vehicle
+sys.path.insert(0, str(Path(__file__).parents[1] / 'bench'))
+from fleet import crowd  # noqa: E402
+
+
+def pair_distances(task, P):
+    """Every pair's distance at stacked state ``P``, brute force: ``(i, j, d)``."""
+    xy = np.array([P[task.state_slices[v].start:task.state_slices[v].start + 2]
+                   for v in task.ids])
+    i, j = np.triu_indices(len(xy), 1)
+    return i, j, np.hypot(*(xy[i] - xy[j]).T)
+
+
+@pytest.mark.parametrize('mode', ['barrier', 'nagumo'])
+def test_no_admissible_motion_binds_a_row_beyond_the_bind_radius(mode):
+    """At any distance past ``bind_radius``, the largest ``dg/dt`` that inputs within the
+    limits can give (both vehicles closing head-on at full speed) stays below the barrier's
+    allowance (barrier), or the row is not imposed (Nagumo); just inside it, some motion
+    reaches the allowance, so the radius is not loose by more than that."""
+    options = MotionOptions(mode=mode, alpha=5.0, margin=1e-3, active_tol=1e-3)
+    r = 0.3
+    for s_i, s_j in ((0.5, 0.5), (1.0, 0.2), (2.0, 2.0)):
+        S = s_i + s_j
+        d_bind = bind_radius(r, S, options)
+        assert d_bind > r
+        for d in (d_bind * (1 + 1e-9), d_bind * 1.01, d_bind * 2):
+            g = 0.5 * (r * r - d * d)
+            rate = d * S                               # the largest dg/dt: head-on
+            if mode == 'barrier':
+                assert rate < -options.alpha * (g + options.margin)
+            else:
+                assert g < -options.active_tol
+        d = d_bind * (1 - 1e-6)
+        g = 0.5 * (r * r - d * d)
+        if mode == 'barrier':
+            assert d * S >= -options.alpha * (g + options.margin)
+        else:
+            assert g >= -options.active_tol
+    assert bind_radius(r, np.inf, options) == np.inf
+    assert reach_radius(1.0, 2.0, 0.1) == pytest.approx(1.2)
+
+
+def test_speed_bounds_of_the_built_in_models():
+    si = Vehicle('a', SingleIntegrator(), (0.0, 0.0), (-0.3, -0.4), (0.3, 0.1))
+    uni = Vehicle('b', Unicycle(), (0.0, 0.0, 0.0), (-0.7, -3.0), (0.5, 3.0))
+    free = Vehicle('c', SingleIntegrator(), (0.0, 0.0))
+    assert speed_bound(si) == pytest.approx(0.5)
+    assert speed_bound(uni) == pytest.approx(0.7)
+    assert speed_bound(free) == np.inf
+
+
+def _run(task, options, steps, dt=0.02, watch=None):
+    sim = Simulator(task, options, dt)
+    layout = sim.controller.program.layout
+    if watch is not None and layout.pruner is not None:
+        pruner = layout.pruner
+        query = pruner.present
+
+        def present(X, t):
+            before = pruner.refreshes
+            edges = query(X, t)
+            watch.append((np.array(X, copy=True), t, np.array(edges, copy=True),
+                          pruner.refreshes > before))
+            return edges
+        pruner.present = present
+    return sim.run(steps), layout
+
+
+@pytest.mark.parametrize('model,refresh,seed', [('single_integrator', 0.0, 1),
+                                                ('single_integrator', 0.1, 2),
+                                                ('unicycle', 0.0, 3),
+                                                ('unicycle', 0.1, 4)])
+def test_a_pruned_pair_never_comes_closer_than_its_distance_and_the_motion_is_unchanged(
+        model, refresh, seed):
+    """Crowds of 36 at one vehicle per m^2 driving to random goals for 3 s: at every step,
+    by brute force over all 630 pairs, no pair is closer than 0.3 m; every pair left out of
+    the QP at a refresh was farther apart than its reach, and stayed beyond the bind radius
+    until the next refresh; the trajectory equals the unpruned run's (1e-9)."""
+    task = crowd(36, model, seed=seed)
+    options = MotionOptions(prune_refresh=refresh, decompose=False)
+    watch = []
+    rec, layout = _run(task, options, 150, watch=watch)
+    assert layout.pruner is not None and layout.pruner.n_edges == 36 * 35 // 2
+    base, _ = _run(task, dataclasses.replace(options, prune=False), 150)
+    assert rec.steps_done == base.steps_done == 151      # 150 steps and the final state
+    np.testing.assert_allclose(rec.states, base.states, atol=1e-9, rtol=0)
+    for P in rec.states[:rec.steps_done + 1]:
+        assert pair_distances(task, P)[2].min() >= 0.3 - 1e-9
+    pruner = layout.pruner
+    speed = np.array([speed_bound(v) for v in task.vehicles])
+    d_bind = np.array([bind_radius(0.3, speed[a] + speed[b], options)
+                       for a, b in zip(pruner.slot_i, pruner.slot_j)])
+    kept_any = 0
+    for k, (X, t, edges, refreshed) in enumerate(watch):
+        left = np.setdiff1d(np.arange(pruner.n_edges), edges)
+        kept_any += edges.size
+        # edges are numbered in the layout's pair order: map them to (slot_i, slot_j)
+        d_edge = np.hypot(*(X[pruner.pos[pruner.slot_i]] - X[pruner.pos[pruner.slot_j]]).T)
+        assert np.all(d_edge[left] > d_bind[left]), (k, t)
+        if refreshed:
+            assert np.all(d_edge[left] > pruner.reach[left]), (k, t)
+    assert 0 < kept_any < len(watch) * pruner.n_edges    # it did leave pairs out
+    looks = sum(w[3] for w in watch)
+    assert looks == (len(watch) if refresh == 0 else pytest.approx(3.0 / refresh, abs=2))
+
+
+def test_pruned_rows_are_the_full_layouts_rows_of_the_pairs_in_reach():
+    """The pruned path (``_pair_fill``: the kernel on the edges in reach) gives, row by row,
+    the same ``G`` and ``h`` as the full layout for those pairs, and the rows it leaves out
+    are exactly the pairs beyond reach."""
+    task = crowd(40, 'unicycle', seed=5)
+    P = task.initial_state()
+    nom = np.random.default_rng(0).uniform(-0.5, 0.5, task.n_states)
+    pruned = MotionProgram(task, task.ids, options=MotionOptions(decompose=False))
+    full = MotionProgram(task, task.ids, options=MotionOptions(prune=False, decompose=False))
+    a = pruned.build(P, 0.0, nom)
+    b = full.build(P, 0.0, nom)
+    dense = (lambda M: M.toarray() if hasattr(M, 'toarray') else np.asarray(M))
+    rows_b = {n: k for k, n in enumerate(b.ineq_names)}
+    assert set(a.ineq_names) < set(b.ineq_names)
+    pick = [rows_b[n] for n in a.ineq_names]
+    np.testing.assert_allclose(dense(a.qp.G), dense(b.qp.G)[pick], atol=1e-12)
+    np.testing.assert_allclose(a.qp.h, b.qp.h[pick], atol=1e-12)
+    np.testing.assert_allclose(dense(a.qp.H), dense(b.qp.H), atol=1e-12)
+    lay = pruned.layout
+    reach = dict(zip(zip(lay.pruner.slot_i.tolist(), lay.pruner.slot_j.tolist()),
+                     lay.pruner.reach))
+    i, j, d = pair_distances(task, P)
+    inside = {f'sep_v{a}_v{b}' for a, b, dd in zip(i, j, d) if dd <= reach[(a, b)]}
+    assert set(a.ineq_names) == inside
+
+
+def random_fleet(rng, n):
+    """Single integrators and unicycles scattered (some close, some far), separation between
+    pairs within 1.5 m, a few distance equalities: a QP of several blocks."""
+    vehicles, models = [], []
+    xy = rng.uniform(0, np.sqrt(n) * 1.2, (n, 2))
+    for k in range(n):
+        if k % 2:
+            m = Unicycle()
+            vehicles.append(Vehicle(f'v{k}', m, (xy[k, 0], xy[k, 1], rng.uniform(-3, 3)),
+                                    (-1.0, -2.0), (1.0, 2.0)))
+        else:
+            m = SingleIntegrator()
+            vehicles.append(Vehicle(f'v{k}', m, (xy[k, 0], xy[k, 1]), (-1.0, -1.0),
+                                    (1.0, 1.0)))
+        models.append(m)
+    constraints = []
+    for a in range(n):
+        for b in range(a + 1, n):
+            d = np.hypot(*(xy[a] - xy[b]))
+            if d < 1.5:
+                constraints.append(Separation(f'sep_{a}_{b}', (f'v{a}', f'v{b}'),
+                                              (models[a], models[b]), min(0.2, 0.5 * d)))
+            if b == a + 1 and a % 7 == 0 and d < 2.0:
+                constraints.append(Distance(f'dist_{a}_{b}', (f'v{a}', f'v{b}'),
+                                            (models[a], models[b]), d))
+    return Task(vehicles, constraints, UNDIRECTED)
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_the_decomposed_solve_equals_the_whole_solve(seed):
+    """On random fleets of 30-60 vehicles the QP falls apart into several blocks, and the
+    block-by-block solution equals DAQP's solution of the whole QP to 1e-9."""
+    rng = np.random.default_rng(seed)
+    task = random_fleet(rng, int(rng.integers(30, 61)))
+    options = MotionOptions(prune=False, solver='daqp')
+    program = MotionProgram(task, task.ids, options=options)
+    P = task.initial_state()
+    nom = rng.uniform(-1.5, 1.5, task.n_states)
+    problem = program.build(P, 0.0, nom)
+    blocks = split(problem.qp)
+    assert blocks.n_blocks > 3
+    whole = solve(problem.qp, 'daqp')
+    assert whole.found
+    x, status, _, _ = solve_blocks(problem.qp, 'daqp', lambda q, s: relax(q, s, 1e4))
+    assert status == 'optimal'
+    np.testing.assert_allclose(x, whole.x, atol=1e-9, rtol=0)
+
+
+def test_a_block_without_a_motion_relaxes_alone():
+    """Two far-apart pairs; one pair's rows cannot all hold (a separation larger than the
+    distance they must keep): that block is relaxed, the other keeps its hard solution."""
+    m = SingleIntegrator()
+    vehicles = [Vehicle(f'v{k}', m, xy, (-1.0, -1.0), (1.0, 1.0))
+                for k, xy in enumerate([(0, 0), (1, 0), (10, 0), (10.5, 0), (20, 0), (30, 0),
+                                        (40, 0), (50, 0)])]
+    cons = [Distance('d01', ('v0', 'v1'), (m, m), 1.0),
+            Separation('s01', ('v0', 'v1'), (m, m), 1.5),
+            Separation('s23', ('v2', 'v3'), (m, m), 0.4)]
+    task = Task(vehicles, cons, UNDIRECTED)
+    options = MotionOptions(prune=False)
+    program = MotionProgram(task, task.ids, options=options)
+    nom = np.zeros(task.n_states)
+    nom[4] = -1.0                                   # v2 drives towards v3
+    problem = program.build(task.initial_state(), 0.0, nom)
+    x, status, _, _ = solve_blocks(problem.qp, 'daqp', lambda q, s: relax(q, s, 1e4))
+    motion = make_motion(problem, x, status, 'daqp', 0.0)
+    assert motion.status == 'relaxed' and set(motion.slack) == {'s01'}
+    # the other block alone: its hard solution
+    sub = MotionProgram(Task(vehicles[2:4], [cons[2]], UNDIRECTED), ('v2', 'v3'),
+                        options=dataclasses.replace(options, decompose=False))
+    alone = solve_motion(sub.build(task.initial_state()[4:8], 0.0, nom[4:8]), options)
+    np.testing.assert_allclose(motion.inputs[4:8], alone.inputs, atol=1e-9)
+
+
+def test_crowd_controller_steps_with_pruning_and_blocks_equal_the_plain_controller():
+    """The public API on a 310-vehicle crowd (620 inputs: the whole QP would go to a sparse
+    solver, so the default controller prunes and solves blocks): its motions equal those of
+    the whole unpruned QP solved by DAQP over 8 steps (1e-8)."""
+    task = crowd(310, 'single_integrator', seed=7)
+    assert worth_splitting('auto', task.n_inputs) and not worth_splitting('daqp', 620)
+    a = CentralizedController(task, MotionOptions())
+    b = CentralizedController(task, MotionOptions(prune=False, decompose=False,
+                                                  solver='daqp'))
+    P = task.initial_state()
+    for k in range(8):
+        ma, mb = a.step(P, 0.02 * k), b.step(P, 0.02 * k)
+        assert ma.status == mb.status == 'optimal'
+        np.testing.assert_allclose(ma.inputs, mb.inputs, atol=1e-8, rtol=0)
+        P = P + 0.02 * ma.velocities
+
+
+@pytest.mark.parametrize('model', ['single_integrator', 'unicycle'])
+def test_conflict_levels_of_near_pairs_equal_those_of_every_pair(model):
+    """Deadlock detection's time-to-contact levels: looking only at the pairs a k-d tree finds
+    within ``r + 2 max|w| horizon`` gives the levels of all 1,770 pairs, at several states
+    and horizons."""
+    from coord_ros.core.deadlock import (compile_crowd, conflict_levels, intended_velocity,
+                                         near_pairs, NEAR_PAIRS)
+    task = crowd(60, model, seed=8)
+    c = compile_crowd(task)
+    assert c.pair_i.size < NEAR_PAIRS or near_pairs(c) is not None
+    from coord_ros.core.pruning import PairPruner
+    near = PairPruner(c.pair_i, c.pair_j, np.full(c.pair_i.size, np.inf),
+                      np.stack([c.ix, c.iy], axis=1))
+    rng = np.random.default_rng(3)
+    P = task.initial_state()
+    some = 0
+    for k in range(10):
+        u = rng.uniform(-0.5, 0.5, task.n_inputs)
+        w = intended_velocity(c, P, u)
+        for horizon in (0.5, 2.0, 8.0):
+            full = conflict_levels(c, P, w, horizon)
+            np.testing.assert_array_equal(conflict_levels(c, P, w, horizon, near), full)
+            some += int(np.count_nonzero(full))
+        P = P + 0.1 * rng.normal(size=P.size)
+    assert some > 0
