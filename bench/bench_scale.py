@@ -1,11 +1,21 @@
-"""Centralized step (Theorems 1-2 with motion generation) at scale: N = 10, 100, 1000 unicycles
-in a chain of distance bands plus nearest-neighbour separation, sparse matrices end to end and
-the sparse backend that ``auto`` picks. Prints a table, the growth exponent, and one JSON line.
+"""Centralized step (Theorems 1-2 with motion generation) at scale. Prints tables, growth
+exponents, and one JSON line.
 
-    python bench/bench_scale.py
+1. N = 10, 100, 1000 unicycles in a chain of distance bands plus nearest-neighbour
+   separation, sparse matrices end to end and the sparse backend that ``auto`` picks.
+2. Crowds (issue 18): N vehicles at about one per m^2 driving to random goals with
+   ``separation`` 0.3 m between every pair (single integrators and unicycles,
+   ``fleet.crowd``), the step before (``prune: false, decompose: false``: every pair a row of
+   one QP) and after (the defaults: neighbour pruning, blocks where the whole QP would go to a
+   sparse solver), median over a trajectory of explicit Euler steps of 0.02 s; the resident
+   memory after each size.
+
+    python bench/bench_scale.py [--crowd-only] [--sizes 50 100 200 400]
 """
+import argparse
 import json
 from pathlib import Path
+import resource
 import statistics
 import sys
 import time
@@ -18,10 +28,59 @@ sys.path.insert(0, str(ROOT / 'bench'))
 
 from coord_ros.core.centralized import CentralizedController  # noqa: E402
 from coord_ros.core.motion import MotionOptions  # noqa: E402
-from fleet import fleet  # noqa: E402
+from fleet import crowd, fleet  # noqa: E402
+
+
+def crowd_steps(task, options, steps):
+    """Median seconds of ``CentralizedController.step`` along ``steps`` Euler steps, and the
+    last motion."""
+    ctl = CentralizedController(task, options)
+    P = task.initial_state()
+    times = []
+    for k in range(steps + 2):
+        t0 = time.perf_counter()
+        motion = ctl.step(P, 0.02 * k)
+        times.append(time.perf_counter() - t0)
+        P = P + 0.02 * motion.velocities
+    return statistics.median(times[2:]), motion
+
+
+def crowds(sizes):
+    """Part 2 of the module docstring: ``{model: {N: row}}``."""
+    out = {}
+    for model in ('single_integrator', 'unicycle'):
+        rows = out[model] = {}
+        for n in sizes:
+            task = crowd(n, model)
+            before, mb = crowd_steps(task, MotionOptions(prune=False, decompose=False),
+                                     5 if n > 200 else 12)
+            after, ma = crowd_steps(task, MotionOptions(), 25)
+            rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+            rows[n] = {'before_ms': round(before * 1e3, 2), 'after_ms': round(after * 1e3, 3),
+                       'ratio': round(before / after, 1), 'before_solver': mb.solver,
+                       'after_solver': ma.solver, 'status': ma.status,
+                       'pairs': n * (n - 1) // 2, 'max_rss_mb': round(rss)}
+            print(f'{model:>17s} N={n:5d}: before {before * 1e3:8.2f} ms ({mb.solver}), '
+                  f'after {after * 1e3:7.3f} ms ({ma.solver}, {ma.status}), '
+                  f'{before / after:6.1f}x; max RSS {rss:.0f} MB', flush=True)
+        ns = sorted(rows)
+        if len(ns) >= 2:
+            exp = float(np.polyfit(np.log(ns), np.log([rows[n]['after_ms'] for n in ns]), 1)[0])
+            rows['growth_exponent_after'] = round(exp, 2)
+            print(f'{model:>17s} growth exponent of the step after, N = {ns[0]}..{ns[-1]}: '
+                  f'{exp:.2f}')
+    return out
 
 
 def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--crowd-only', action='store_true')
+    parser.add_argument('--sizes', type=int, nargs='+', default=[50, 100, 200, 400])
+    args = parser.parse_args()
+    crowd_rows = crowds(args.sizes)
+    if args.crowd_only:
+        print(json.dumps({'crowds': crowd_rows}))
+        return
     sizes = (10, 100, 1000)
     rows = {}
     for n in sizes:
@@ -49,7 +108,7 @@ def main():
                       'central_solver': {str(n): rows[(n, 'auto')][2] for n in sizes},
                       'clarabel_step_ms': {str(n): round(rows[(n, 'clarabel')][0], 2)
                                            for n in sizes},
-                      'growth_exponent': round(exponent, 2)}))
+                      'growth_exponent': round(exponent, 2), 'crowds': crowd_rows}))
 
 
 if __name__ == '__main__':
