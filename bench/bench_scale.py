@@ -7,8 +7,9 @@ exponents, and one JSON line.
    ``separation`` 0.3 m between every pair (single integrators and unicycles,
    ``fleet.crowd``), the step before (``prune: false, decompose: false``: every pair a row of
    one QP) and after (the defaults: neighbour pruning, blocks where the whole QP would go to a
-   sparse solver), median over a trajectory of explicit Euler steps of 0.02 s; the resident
-   memory after each size.
+   sparse solver), and the distributed filter (``distributed: true``, every vehicle's own QP
+   in bulk; its step over the vehicles is the per-vehicle cost), median over a trajectory of
+   explicit Euler steps of 0.02 s; the resident memory after each size.
 
     python bench/bench_scale.py [--crowd-only] [--sizes 50 100 200 400]
 """
@@ -32,9 +33,10 @@ from fleet import crowd, fleet  # noqa: E402
 
 
 def crowd_steps(task, options, steps):
-    """Median seconds of ``CentralizedController.step`` along ``steps`` Euler steps, and the
-    last motion."""
-    ctl = CentralizedController(task, options)
+    """Median seconds of the controller's step (centralized, or distributed with
+    ``options.distributed``) along ``steps`` Euler steps, and the last step's result."""
+    from coord_ros.core.controller import make_controller
+    ctl = make_controller(task, options)
     P = task.initial_state()
     times = []
     for k in range(steps + 2):
@@ -55,14 +57,19 @@ def crowds(sizes):
             before, mb = crowd_steps(task, MotionOptions(prune=False, decompose=False),
                                      5 if n > 200 else 12)
             after, ma = crowd_steps(task, MotionOptions(), 25)
+            dist, md = crowd_steps(task, MotionOptions(distributed=True), 25)
             rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
             rows[n] = {'before_ms': round(before * 1e3, 2), 'after_ms': round(after * 1e3, 3),
                        'ratio': round(before / after, 1), 'before_solver': mb.solver,
                        'after_solver': ma.solver, 'status': ma.status,
-                       'pairs': n * (n - 1) // 2, 'max_rss_mb': round(rss)}
+                       'pairs': n * (n - 1) // 2, 'max_rss_mb': round(rss),
+                       'distributed_step_ms': round(dist * 1e3, 3),
+                       'distributed_per_vehicle_us': round(dist / n * 1e6, 2),
+                       'distributed_all_optimal': all(s == 'optimal' for s in md.status)}
             print(f'{model:>17s} N={n:5d}: before {before * 1e3:8.2f} ms ({mb.solver}), '
                   f'after {after * 1e3:7.3f} ms ({ma.solver}, {ma.status}), '
-                  f'{before / after:6.1f}x; max RSS {rss:.0f} MB', flush=True)
+                  f'{before / after:6.1f}x; distributed {dist * 1e3:7.3f} ms '
+                  f'({dist / n * 1e6:5.2f} us a vehicle); max RSS {rss:.0f} MB', flush=True)
         ns = sorted(rows)
         if len(ns) >= 2:
             exp = float(np.polyfit(np.log(ns), np.log([rows[n]['after_ms'] for n in ns]), 1)[0])

@@ -3,7 +3,9 @@
 * an undirected graph (Theorems 1-2): :class:`~.centralized.CentralizedController`, one QP over
   every vehicle's inputs;
 * a leader-follower tree (Theorem 3): :class:`~.leader_follower.LeaderFollowerController`,
-  follower by follower from the root, each given its leader's new motion.
+  follower by follower from the root, each given its leader's new motion;
+* an undirected graph of inequalities with ``options.distributed``:
+  :class:`~.distributed.DistributedController`, every vehicle its own QP.
 
 Both offer ``control(P, t, nominal=None) -> ControlStep`` (every vehicle's inputs and
 velocities stacked in the task's order, per-vehicle status and reason, the deadlocks open),
@@ -48,5 +50,8 @@ def make_controller(task, options=MotionOptions(), gains=PursuitGains()):
     if task.graph == LEADER_FOLLOWER:
         from coord_ros.core.leader_follower import LeaderFollowerController
         return LeaderFollowerController(task, options, gains)
+    if options.distributed:
+        from coord_ros.core.distributed import DistributedController
+        return DistributedController(task, options)
     from coord_ros.core.centralized import CentralizedController
     return CentralizedController(task, options)

@@ -12,6 +12,7 @@ the bulk path on every constraint family and model.
 When DAQP finds no solution (an infeasible or singular step) the step falls back to the bulk
 path, which relaxes the problem and reports slack (:func:`~.motion.solve_motion`).
 """
+import dataclasses
 import math
 from operator import mul
 
@@ -43,7 +44,10 @@ class FollowerProgram:
         self.leader = vehicle.leader
         self.constraints = task.responsible(vid)
         known = (self.leader,) if self.leader is not None else ()
-        self.program = MotionProgram(task, (vid,), self.constraints, options, known,
+        # one vehicle's handful of rows: no pruning, so the float path (every row) and the
+        # bulk path build the same QP
+        self.program = MotionProgram(task, (vid,), self.constraints,
+                                     dataclasses.replace(options, prune=False), known,
                                      sparse=False)
         lay = self.layout = self.program.layout
         self.row_names = lay.names

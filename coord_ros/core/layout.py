@@ -320,6 +320,28 @@ class RowLayout:
         return (cat(rows_out, np.int64),
                 (cat(r_parts, np.int64), cat(c_parts, np.int64), cat(d_parts, float)))
 
+    def inequality_edges(self, X, t):
+        """The inequality rows edge by edge, for a consumer that splits each between its
+        vehicles (:mod:`coord_ros.core.distributed`): yields ``(family, sel, batch)`` per
+        inequality family, ``sel`` its edges (a pruned family's in reach at ``(X, t)``, else
+        all) and ``batch`` the family kernel's :class:`~coord_ros.core.constraints.base.Batch`
+        on them (valid until the next call)."""
+        X = np.asarray(X, dtype=float)
+        present = self.pruner.present(X, t) if self.pruner is not None else None
+        first = {q: (a, n) for q, a, n in self._pair_edges}
+        for q, f in enumerate(self.families):
+            if f.constraints[0].kind == EQUALITY:
+                continue
+            if self.pruned[q]:
+                a, n = first[q]
+                lo, hi = np.searchsorted(present, [a, a + n])
+                sel = present[lo:hi] - a
+                if sel.size:
+                    yield f, sel, f.kernel(X[f.idx_i[sel]], X[f.idx_j[sel]], t, sel)
+                continue
+            sel = np.arange(len(f.constraints))
+            yield f, sel, f.kernel(X[f.idx_i], None if f.idx_j is None else X[f.idx_j], t)
+
     # compile-time scatter tables ----------------------------------------------------------
     def _compile_patterns(self, inputs):
         """Where each Jacobian entry of each family lands: in the state-space Jacobian

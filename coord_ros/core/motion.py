@@ -80,6 +80,9 @@ class MotionOptions:
             a longer interval widens the reach radius by the pair's closing speed times it.
         decompose: solve the QP as its independent blocks (the vehicles coupled by its
             rows, :mod:`coord_ros.core.decomposition`); the motion is the same.
+        distributed: an undirected task of inequalities only is run by the distributed
+            filter instead (:mod:`coord_ros.core.distributed`: each vehicle its own QP with
+            half of each pair row's allowance).
     """
 
     mode: str = BARRIER
@@ -97,6 +100,7 @@ class MotionOptions:
     prune: bool = True
     prune_refresh: float = 0.0
     decompose: bool = True
+    distributed: bool = False
 
     def __post_init__(self):
         if not (isinstance(self.sample_iterations, int) and self.sample_iterations >= 1):

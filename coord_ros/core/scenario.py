@@ -36,7 +36,7 @@ VEHICLE_KEYS = BASE_VEHICLE_KEYS + MODEL_KEYS
 CONTROLLER_KEYS = ('mode', 'alpha', 'margin', 'active_tol', 'drift_gain', 'slack_weight',
                    'sampled_equalities',
                    'regularization', 'solver', 'solver_settings', 'pursuit', 'deadlock',
-                   'prune', 'prune_refresh', 'decompose')
+                   'prune', 'prune_refresh', 'decompose', 'distributed')
 #: ``controller.deadlock`` as a mapping: ``mode`` and the settings of DeadlockOptions
 DEADLOCK_KEYS = tuple(f.name for f in dataclasses.fields(DeadlockOptions))
 PURSUIT_KEYS = ('position', 'heading')
@@ -255,6 +255,12 @@ def parse_scenario(data, source='<scenario>'):
     except CoordError as exc:
         r.fail('vehicles', str(exc))
     _check_initial(r, task)
+    if options.distributed and graph == UNDIRECTED:
+        from coord_ros.core.distributed import check_distributable
+        try:
+            check_distributable(task)
+        except CoordError as exc:
+            r.fail('controller.distributed', str(exc))
     name = data.get('name', Path(str(source)).stem)
     return Scenario(name=str(name), description=str(data.get('description', '')),
                     source=str(source), task=task, options=options, gains=gains, dt=dt,
@@ -327,7 +333,7 @@ def _controller(r, raw, dt):
     if not isinstance(sampled, bool):
         r.fail('controller.sampled_equalities', f'expected true or false, got {_kind(sampled)}')
     kwargs['sample_time'] = dt if sampled else 0.0
-    for key in ('prune', 'decompose'):
+    for key in ('prune', 'decompose', 'distributed'):
         if key in raw:
             if not isinstance(raw[key], bool):
                 r.fail(f'controller.{key}', f'expected true or false, got {_kind(raw[key])}')

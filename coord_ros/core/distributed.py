@@ -1,0 +1,248 @@
+"""The distributed filter: each vehicle its own small QP over its own inputs (issue 18, part 3).
+
+For an undirected task whose constraints are all inequalities (separation between pairs and
+other pairwise or one-vehicle rows), the centralized motion QP (:mod:`coord_ros.core.motion`)
+couples vehicles only through pair rows
+
+    J_i p_i' + J_j p_j' + dt  <=  b = -alpha (g + margin)        (barrier; Nagumo: b = 0).
+
+The reciprocal split of Wang, Ames and Egerstedt (*Safety barrier certificates for
+collisions-free multirobot systems*, 2017) gives each side half of the allowance,
+
+    J_i p_i' <= (b - dt) / 2,        J_j p_j' <= (b - dt) / 2,
+
+whose sum is the pair row: when every vehicle keeps its own halves, every pair row holds. So
+vehicle ``i`` solves, from its own state and its neighbours' states alone,
+
+    minimise 1/2 |f0_i + F_i u_i - p'_nom,i|^2 + eps/2 |u_i|^2
+    subject to  J_i F_i u_i <= (b - dt)/2 - J_i f0_i   for each pair row it is in,
+                its own one-vehicle rows in full, and  lb_i <= u_i <= ub_i.
+
+It asks for more than the centralized QP (each half is a tighter condition than the sum), so
+it is safe but can be more cautious. The pairs come from neighbour pruning
+(:mod:`coord_ros.core.pruning`): only pairs that can bind. Every vehicle's QP is solved at once
+in bulk (:func:`coord_ros.core.qp.batch.solve_batch`, exact for one or two inputs); a vehicle
+whose halves cannot all hold is relaxed on its own (its inequalities softened, status
+``relaxed``). An undirected equality couples two vehicles' motions exactly and cannot be
+split: such a task needs the centralized coordinator, and this controller says so.
+"""
+import time
+
+import numpy as np
+
+from coord_ros.core.constraints import EQUALITY
+from coord_ros.core.deadlock import make_handler
+from coord_ros.core.errors import CoordError
+from coord_ros.core.layout import RowLayout
+from coord_ros.core.motion import MotionOptions
+from coord_ros.core.nominal import make_fleet_nominal
+from coord_ros.core.qp.batch import solve_batch
+from coord_ros.core.task import UNDIRECTED
+
+#: Each side's share of a pair row's allowance.
+SHARE = 0.5
+
+
+def check_distributable(task):
+    """Raise :class:`CoordError` unless ``task`` can run the distributed filter (undirected,
+    inequalities only); the message names the equalities that need the coordinator."""
+    if task.graph != UNDIRECTED:
+        raise CoordError('distributed: a leader-follower tree is already decided follower by '
+                         'follower (Theorem 3); distributed applies to undirected tasks')
+    eqs = [c.name for c in task.constraints if c.kind == EQUALITY]
+    if eqs:
+        raise CoordError(
+            f'distributed: {", ".join(eqs[:4])}{" ..." if len(eqs) > 4 else ""} '
+            f'{"is an equality" if len(eqs) == 1 else "are equalities"} between vehicles, '
+            'which cannot be split between them: this task needs the centralized '
+            'coordinator (controller.distributed: false)')
+
+
+class DistributedStep:
+    """What one distributed step decided (stacked in ``task`` order like a
+    :class:`~coord_ros.core.motion.Motion`).
+
+    Attributes:
+        inputs, velocities: stacked ``u`` and ``p'``.
+        status: per vehicle, ``'optimal'`` or ``'relaxed'``; ``reasons``: per id not optimal.
+        rows: per vehicle, how many pair halves and own rows it kept.
+        seconds: wall time of the whole step; ``per_vehicle``: that over the vehicles.
+    """
+
+    __slots__ = ('inputs', 'velocities', 'status', 'reasons', 'rows', 'seconds',
+                 'per_vehicle', 'nominal')
+
+    def __init__(self, inputs, velocities, status, reasons, rows, seconds, nominal):
+        self.inputs, self.velocities, self.status = inputs, velocities, status
+        self.reasons, self.rows, self.seconds = reasons, rows, seconds
+        self.per_vehicle = seconds / max(len(status), 1)
+        self.nominal = nominal
+
+
+class DistributedController:
+    """Every vehicle's own QP, solved in bulk (module docstring); the same interface as the
+    other controllers (``step``, ``control``, ``check``, ``deadlock_log``, ``reset``)."""
+
+    def __init__(self, task, options=MotionOptions()):
+        check_distributable(task)
+        self.task = task
+        self.options = options
+        self.layout = RowLayout(task, task.constraints, task.ids, options=options, inputs=True)
+        if self.layout.m_max > 2:
+            raise CoordError('distributed: vehicles with more than two inputs are not '
+                             'supported yet')
+        self._nominal = make_fleet_nominal(task)
+        self.deadlock = make_handler(task, options.deadlock)
+        self.deadlocks, self.last_nominal, self.held = (), None, None
+        lay = self.layout
+        n, m = len(lay.decide), lay.m_max
+        self._eye = options.regularization * np.eye(m)
+        self._nom = np.zeros((n, lay.n_max))
+        # the input bounds as rows of each vehicle's QP: u_k <= ub, -u_k <= -lb (finite only)
+        lb = np.full((n, m), -np.inf)
+        ub = np.full((n, m), np.inf)
+        lb.reshape(-1)[lay._input_pad] = lay.lower
+        ub.reshape(-1)[lay._input_pad] = lay.upper
+        eye = np.eye(m)
+        self._bound_a = np.concatenate([np.broadcast_to(eye, (n, m, m)),
+                                        np.broadcast_to(-eye, (n, m, m))], axis=1)
+        self._bound_h = np.concatenate([ub, -lb], axis=1)
+        finite = np.isfinite(self._bound_h)
+        self._bound_a = np.where(finite[:, :, None], self._bound_a, 0.0)
+        self._bound_h = np.where(finite, self._bound_h, 1.0)
+
+    def reset(self):
+        self.deadlock.reset()
+        self.deadlocks, self.last_nominal, self.held = (), None, None
+
+    def deadlock_log(self):
+        return self.deadlock.log()
+
+    def nominal_inputs(self, P, t):
+        return self._nominal(P, t)
+
+    # the rows of every vehicle's own QP -------------------------------------------------------
+    def _rows(self, X, t, f0, F):
+        """Each kept half (or own) row: ``(owner slot, a (m,), rhs, layout row)``, stacked."""
+        lay, options = self.layout, self.options
+        nd, m = len(lay.decide), lay.m_max
+        owners, A, rhs, ids = [], [], [], []
+        nagumo = lay.mode != 'barrier'
+        for f, sel, b in lay.inequality_edges(X, t):
+            rows = f.rows[sel]
+            allowance = -lay.gain[rows] * (b.value + lay.margin[rows]) - b.dt     # (E, r)
+            keep = (b.value >= -options.active_tol) if nagumo else np.ones(rows.shape, bool)
+            sides = [(b.jac_i, f.slot_i[sel])]
+            if f.idx_j is not None:
+                sides.append((b.jac_j, f.slot_j[sel]))
+            share = SHARE if len(sides) == 2 else 1.0
+            for J, slot in sides:
+                dec = slot < nd
+                s = np.where(dec, slot, 0)
+                n_s = J.shape[2]
+                JF = np.einsum('erk,ekm->erm', J, F[s, :n_s, :m])
+                Jf0 = np.einsum('erk,ek->er', J, f0[s, :n_s])
+                ok = keep & dec[:, None]
+                owners.append(np.broadcast_to(s[:, None], rows.shape)[ok])
+                A.append(JF[ok])
+                rhs.append((share * allowance - Jf0)[ok])
+                ids.append(rows[ok])
+        if not owners:
+            return (np.zeros(0, dtype=np.int64), np.zeros((0, m)), np.zeros(0),
+                    np.zeros(0, dtype=np.int64))
+        return (np.concatenate(owners), np.concatenate(A), np.concatenate(rhs),
+                np.concatenate(ids))
+
+    def step(self, P, t, nominal=None):
+        """Every vehicle's own QP at ``(P, t)``: a :class:`DistributedStep`."""
+        start = time.perf_counter()
+        lay = self.layout
+        P = np.asarray(P, dtype=float)
+        u_nom = self.nominal_inputs(P, t) if nominal is None else np.asarray(nominal, float)
+        self.last_nominal = u_nom
+        u_ask = self.deadlock.nominal(P, t, u_nom)
+        f0, F = lay.fields(P)
+        f0, F = f0.copy(), F.copy()
+        nd, m = len(lay.decide), lay.m_max
+        p_nom = lay.velocities(f0, F, u_nom)
+        p_ask = p_nom if u_ask is u_nom else lay.velocities(f0, F, u_ask)
+        nom = self._nom
+        nom.reshape(-1)[lay._state_pad] = p_ask
+        H = np.einsum('snm,snk->smk', F, F) + self._eye
+        f = np.einsum('snm,sn->sm', F, f0 - nom)
+        owner, A, rhs, ids = self._rows(P, t, f0, F)
+        counts = np.bincount(owner, minlength=nd)
+        k = int(counts.max()) if counts.size else 0
+        G = np.zeros((nd, k + 2 * m, m))
+        h = np.ones((nd, k + 2 * m))
+        order = np.argsort(owner, kind='stable')
+        if owner.size:
+            o = owner[order]
+            first = np.r_[0, np.cumsum(counts)[:-1]]
+            pos = np.arange(o.size) - first[o]
+            G[o, pos] = A[order]
+            h[o, pos] = rhs[order]
+        G[:, k:] = self._bound_a
+        h[:, k:] = self._bound_h
+        U, found = solve_batch(H, f, G, h)
+        status = np.where(found, 'optimal', 'relaxed').astype(object)
+        reasons = {}
+        for s in np.flatnonzero(~found):
+            U[s] = self._relaxed(H[s], f[s], G[s], h[s], m)
+            reasons[lay.decide[s]] = ('its halves of the pair rows cannot all hold within '
+                                      'its limits; least violation')
+        u = lay.unpad_inputs(U)
+        self.held = u
+        v = lay.velocities(f0, F, u)
+        self.deadlocks = self.deadlock.observe(t, p_nom, v, lambda due: self._problem(
+            f, G, h, counts, ids[order]), u)
+        return DistributedStep(u, v, tuple(status), reasons, counts,
+                               time.perf_counter() - start, u_nom)
+
+    def _relaxed(self, H, f, G, h, m):
+        """One vehicle's QP with its rows softened (bounds stay hard): through DAQP."""
+        from coord_ros.core.motion import relax
+        from coord_ros.core.qp import QP, solve
+        k = G.shape[0] - 2 * m
+        lb, ub = -h[k + m:], h[k:k + m]
+        qp = QP(H, f, np.zeros((0, m)), np.zeros(0), G[:k], h[:k], lb, ub)
+        sol = solve(relax(qp, False, self.options.slack_weight), 'daqp')
+        return sol.x[:m] if sol.found else np.clip(np.zeros(m), lb, ub)
+
+    def _problem(self, f, G, h, counts, ids):
+        """Every vehicle's kept rows stacked over all inputs (owner order), for deadlock
+        detection; built only when a vehicle has been held for a window."""
+        import scipy.sparse as sp
+        from coord_ros.core.motion import MotionProblem
+        from coord_ros.core.qp import QP
+        lay = self.layout
+        nd, m = len(lay.decide), lay.m_max
+        owner = np.repeat(np.arange(nd), counts)
+        pos = np.arange(owner.size) - np.repeat(np.r_[0, np.cumsum(counts)[:-1]], counts)
+        a = G[owner, pos]                                        # (R, m)
+        width = lay.n_slot_inputs[owner]
+        keep = np.arange(m)[None, :] < width[:, None]
+        r = np.broadcast_to(np.arange(owner.size)[:, None], keep.shape)[keep]
+        c = (lay.input_offset[owner][:, None] + np.arange(m)[None, :])[keep]
+        Gs = sp.csr_matrix((a[keep], (r, c)), shape=(owner.size, lay.n_u))
+        qp = QP(sp.identity(lay.n_u, format='csr'), lay.unpad_inputs(f),
+                sp.csr_matrix((0, lay.n_u)), np.zeros(0), Gs, h[owner, pos], lay.lower,
+                lay.upper)
+        names = tuple(lay.names[k] for k in ids)
+        return MotionProblem(qp, lay.decide, lay.columns, (), names, np.zeros(owner.size),
+                             lay, None, None)
+
+    def control(self, P, t, nominal=None):
+        """The :class:`~coord_ros.core.controller.ControlStep` at ``(P, t)``."""
+        from coord_ros.core.controller import ControlStep
+        s = self.step(P, t, nominal)
+        return ControlStep(s.inputs, s.velocities, s.status, s.reasons, {'distributed': s},
+                           self.last_nominal, self.deadlocks)
+
+    def check(self, P, t=0.0, method='exact', active_tol=None, limits=True):
+        """Feasibility as the centralized test decides it (Theorem 2 on all rows)."""
+        from coord_ros.core.active_set import ACTIVE_TOL
+        from coord_ros.core.centralized import check_centralized
+        return {'all vehicles': check_centralized(self.task, P, t, method,
+                                                  ACTIVE_TOL if active_tol is None
+                                                  else active_tol, limits)}

@@ -1,0 +1,137 @@
+"""The distributed filter (issue 18, part 3): every vehicle its own QP, solved in bulk."""
+from pathlib import Path
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from coord_ros.core.controller import make_controller
+from coord_ros.core.distributed import DistributedController
+from coord_ros.core.errors import CoordError, ScenarioError
+from coord_ros.core.motion import MotionOptions
+from coord_ros.core.qp import QP, solve
+from coord_ros.core.qp.batch import solve_batch
+from coord_ros.core.scenario import load_scenario, parse_scenario
+from coord_ros.core.simulation import Simulator
+sys.path.insert(0, str(Path(__file__).parents[1] / 'bench'))
+from fleet import crowd  # noqa: E402
+
+SCEN = Path(__file__).parents[1] / 'config' / 'scenarios'
+
+
+@pytest.mark.parametrize('m', [1, 2])
+def test_the_bulk_solver_equals_daqp_on_many_small_qps(m):
+    """1,000 random QPs of ``m`` variables and 0-9 rows (padding rows all zero), many with
+    active rows: the bulk enumeration's solutions equal DAQP's to 1e-9; the infeasible ones
+    are reported, and DAQP finds none for them either."""
+    rng = np.random.default_rng(m)
+    N, K = 1000, 9
+    L = rng.normal(size=(N, m, m))
+    H = np.einsum('nij,nkj->nik', L, L) + 0.1 * np.eye(m)
+    f = rng.normal(size=(N, m)) * 2
+    G = rng.normal(size=(N, K, m))
+    h = rng.normal(size=(N, K)) * 0.5 + 0.3
+    rows = rng.integers(0, K + 1, N)
+    for n in range(N):
+        G[n, rows[n]:] = 0.0
+        h[n, rows[n]:] = 1.0
+    u, found = solve_batch(H, f, G, h)
+    active = 0
+    for n in range(N):
+        sol = solve(QP(H[n], f[n], np.zeros((0, m)), np.zeros(0), G[n], h[n],
+                       np.full(m, -np.inf), np.full(m, np.inf)), 'daqp')
+        assert bool(sol.found) == bool(found[n]), n
+        if found[n]:
+            np.testing.assert_allclose(u[n], sol.x, atol=1e-9, rtol=0, err_msg=str(n))
+            active += int(np.any(np.abs(G[n] @ u[n] - h[n]) < 1e-9))
+    assert active > 100 and found.sum() > 500 and (~found).sum() > 10
+
+
+@pytest.mark.parametrize('model', ['single_integrator', 'unicycle'])
+def test_every_pair_row_holds_when_every_vehicle_keeps_its_half(model):
+    """A 36-vehicle crowd driving to random goals for 8 s under the distributed filter: by
+    brute force over every pair at every step, none closer than 0.3 m; every step optimal.
+    Single integrators get most of the way (median distance to goal at most a third of the
+    start; the centralized filter: about the same). Unicycles at this density do not (both
+    filters stall part of the crowd: BENCHMARKS.md, issue 18), so only safety is asserted."""
+    task = crowd(36, model, seed=3)
+    rec = Simulator(task, MotionOptions(distributed=True), 0.02).run(400)
+    assert isinstance(Simulator(task, MotionOptions(distributed=True), 0.02).controller,
+                      DistributedController)
+    n = len(task.ids)
+    xy = rec.states[:rec.steps_done].reshape(rec.steps_done, n, -1)[:, :, :2]
+    i, j = np.triu_indices(n, 1)
+    d = np.hypot(*(xy[:, i] - xy[:, j]).transpose(2, 0, 1))
+    assert d.min() >= 0.3 - 1e-9
+    assert np.all(rec.status[:rec.steps_done] == 0)
+    if model == 'single_integrator':
+        goals = np.array([v.nominal['goal'] for v in task.vehicles])
+        start = np.hypot(*(xy[0] - goals).T)
+        end = np.hypot(*(xy[-1] - goals).T)
+        assert np.median(end) <= np.median(start) / 3
+
+
+def test_the_halves_sum_to_the_centralized_rows():
+    """Each vehicle's kept rows are the halves of the centralized QP's pair rows: summing the
+    two halves of each pair (their input rows side by side) gives the centralized row."""
+    task = crowd(30, 'unicycle', seed=4)
+    P = task.initial_state()
+    dist = DistributedController(task, MotionOptions(distributed=True))
+    lay = dist.layout
+    f0, F = lay.fields(P)
+    owner, A, rhs, ids = dist._rows(P, 0.0, f0.copy(), F.copy())
+    from coord_ros.core.motion import MotionProgram
+    central = MotionProgram(task, task.ids, options=MotionOptions(decompose=False))
+    problem = central.build(P, 0.0, np.zeros(task.n_states))
+    dense = (lambda M: M.toarray() if hasattr(M, 'toarray') else np.asarray(M))
+    G, h = dense(problem.qp.G), problem.qp.h
+    row_of = {name: k for k, name in enumerate(problem.ineq_names)}
+    assert ids.size == 2 * len(row_of)            # two halves of every pair row in reach
+    for r in np.unique(ids):
+        halves = np.flatnonzero(ids == r)
+        assert halves.size == 2
+        g = np.zeros(task.n_inputs)
+        for k in halves:
+            s = owner[k]
+            g[lay.input_offset[s]:lay.input_offset[s] + lay.n_slot_inputs[s]] += \
+                A[k, :lay.n_slot_inputs[s]]
+        k = row_of[lay.names[r]]
+        np.testing.assert_allclose(g, G[k], atol=1e-12)
+        assert rhs[halves].sum() == pytest.approx(h[k], abs=1e-12)
+
+
+def test_an_undirected_equality_needs_the_coordinator():
+    raw = yaml.safe_load((SCEN / 'swap_twenty.yaml').read_text())
+    raw['controller']['distributed'] = True
+    scenario = parse_scenario(raw, 'swap.yaml')
+    assert isinstance(make_controller(scenario.task, scenario.options), DistributedController)
+    a, b = raw['vehicles'][0]['initial'], raw['vehicles'][1]['initial']
+    raw['constraints'].append({'type': 'distance', 'between': ['u00', 'u01'],
+                               'distance': float(np.hypot(a[0] - b[0], a[1] - b[1]))})
+    with pytest.raises(ScenarioError, match='controller.distributed.*centralized coordinator'):
+        parse_scenario(raw, 'swap.yaml')
+    raw['controller']['distributed'] = False
+    task = parse_scenario(raw, 'swap.yaml').task           # the coordinator takes it
+    with pytest.raises(CoordError, match='distance_u00_u01 is an equality.*coordinator'):
+        DistributedController(task, MotionOptions(distributed=True))
+    tree = load_scenario(SCEN / 'three_unicycles_leader_follower.yaml')
+    with pytest.raises(CoordError, match='leader-follower tree'):
+        DistributedController(tree.task, MotionOptions(distributed=True))
+
+
+def test_distributed_swap_twenty_keeps_every_pair_and_arrives():
+    """The shipped 20-unicycle swap with ``distributed: true``: every pair apart at every
+    step, and every vehicle within 0.3 m of its goal by the end (deadlock handling runs on
+    the distributed steps as on the centralized ones)."""
+    raw = yaml.safe_load((SCEN / 'swap_twenty.yaml').read_text())
+    raw['controller']['distributed'] = True
+    scenario = parse_scenario(raw, 'swap.yaml')
+    sim = Simulator.from_scenario(scenario)
+    rec = sim.run(int(round(scenario.duration / scenario.dt)))
+    n = len(scenario.task.ids)
+    xy = rec.states[:rec.steps_done].reshape(rec.steps_done, n, -1)[:, :, :2]
+    i, j = np.triu_indices(n, 1)
+    assert np.hypot(*(xy[:, i] - xy[:, j]).transpose(2, 0, 1)).min() >= 0.3 - 1e-9
+    goals = np.array([v.nominal['goal'] for v in scenario.task.vehicles])
+    assert np.hypot(*(xy[-1] - goals).T).max() <= 0.3
