@@ -56,6 +56,9 @@ def _parser():
     p.add_argument('--mode', choices=('barrier', 'nagumo'), default=None,
                    help='override the inequality mode')
     p.add_argument('--solver', default=None, help='override the QP solver (by name)')
+    p.add_argument('--distributed', action='store_true',
+                   help='run the distributed filter: every vehicle its own QP (undirected '
+                        'tasks of inequalities; README: Large fleets)')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
 
     p = sub.add_parser('bringup', help='start the scenario as a ROS 2 graph')
@@ -291,6 +294,10 @@ def cmd_sim(args):
             raise CoordError(f'unknown solver {args.solver!r} (available here: '
                              f'{", ".join(available())})')
         changes['solver'] = args.solver
+    if args.distributed:
+        from coord_ros.core.distributed import check_distributable
+        check_distributable(scenario.task)
+        changes['distributed'] = True
     if changes:
         scenario = dataclasses.replace(scenario,
                                        options=dataclasses.replace(scenario.options, **changes))

@@ -214,3 +214,23 @@ def test_figures_show_every_row_distinctly_with_units_and_the_scenario(tmp_path)
     ax = shown[0].axes[0]
     assert ax.get_xlim()[0] < -3.0 and ax.get_xlim()[1] > 1.0
     assert ax.get_ylim()[0] < 0.0 and ax.get_ylim()[1] > 2.0
+
+
+def test_sim_distributed_runs_every_vehicle_on_its_own_and_judges_the_run(capsys, tmp_path):
+    """``coord sim --distributed``: the swap of 20 keeps every pair apart; in its own 16 s no
+    vehicle is home yet (the distributed filter is slower), which is a failed run (exit 1,
+    'goals: 0 of 20'); given 25 s every goal is reached (exit 0). A tree is refused with one
+    line (exit 2)."""
+    out_dir = tmp_path / 'short'
+    code, out, _ = run_cli(capsys, 'sim', 'swap_twenty', '--out', out_dir, '--distributed',
+                           '--no-progress')
+    assert code == 1 and 'goals: 0 of 20 reached' in out, out
+    summary = json.loads((out_dir / 'summary.json').read_text())
+    assert summary['max_violation'] <= 0.0
+    assert yaml.safe_load((out_dir / 'scenario.yaml').read_text())['controller']['distributed']
+    code, out, _ = run_cli(capsys, 'sim', 'swap_twenty', '--out', tmp_path / 'long',
+                           '--distributed', '--duration', 25, '--no-progress')
+    assert code == 0 and 'goals: 20 of 20 reached' in out, out
+    code, out, err = run_cli(capsys, 'sim', 'three_unicycles_leader_follower', '--out',
+                             tmp_path / 'tree', '--distributed', '--no-progress')
+    assert code == 2 and 'leader-follower tree' in err and 'Traceback' not in err

@@ -118,20 +118,26 @@ def test_an_undirected_equality_needs_the_coordinator():
     tree = load_scenario(SCEN / 'three_unicycles_leader_follower.yaml')
     with pytest.raises(CoordError, match='leader-follower tree'):
         DistributedController(tree.task, MotionOptions(distributed=True))
+    raw = yaml.safe_load((SCEN / 'three_unicycles_leader_follower.yaml').read_text())
+    raw.setdefault('controller', {})['distributed'] = True
+    with pytest.raises(ScenarioError, match='controller.distributed.*leader-follower tree'):
+        parse_scenario(raw, 'tree.yaml')
 
 
 def test_distributed_swap_twenty_keeps_every_pair_and_arrives():
     """The shipped 20-unicycle swap with ``distributed: true``: every pair apart at every
-    step, and every vehicle within 0.3 m of its goal by the end (deadlock handling runs on
-    the distributed steps as on the centralized ones)."""
+    step, and every vehicle at its goal (within the scenario's 0.05 m) after 20 s. Slower
+    than the centralized filter (every goal by 16.4 s here against 9.2 s: each side keeps
+    half of a pair's allowance), so the scenario's own 16 s are not enough; deadlock
+    handling runs on the distributed steps as on the centralized ones."""
     raw = yaml.safe_load((SCEN / 'swap_twenty.yaml').read_text())
     raw['controller']['distributed'] = True
     scenario = parse_scenario(raw, 'swap.yaml')
     sim = Simulator.from_scenario(scenario)
-    rec = sim.run(int(round(scenario.duration / scenario.dt)))
+    rec = sim.run(int(round(20.0 / scenario.dt)))
     n = len(scenario.task.ids)
     xy = rec.states[:rec.steps_done].reshape(rec.steps_done, n, -1)[:, :, :2]
     i, j = np.triu_indices(n, 1)
     assert np.hypot(*(xy[:, i] - xy[:, j]).transpose(2, 0, 1)).min() >= 0.3 - 1e-9
     goals = np.array([v.nominal['goal'] for v in scenario.task.vehicles])
-    assert np.hypot(*(xy[-1] - goals).T).max() <= 0.3
+    assert np.hypot(*(xy[-1] - goals).T).max() <= scenario.goal_tolerance

@@ -94,6 +94,10 @@ class PairPruner:
         fin = np.isfinite(self.reach)
         used[self.slot_i[fin]] = used[self.slot_j[fin]] = True
         self._points = np.flatnonzero(used)
+        # every slot on an edge: the points of a query at a reach given per call (within)
+        every = np.zeros(n, dtype=bool)
+        every[self.slot_i] = every[self.slot_j] = True
+        self._every = np.flatnonzero(every)
         self._t = None
         self._present = np.arange(self.slot_i.size)
         #: refreshes so far (a test and the benchmark read it)
@@ -126,8 +130,7 @@ class PairPruner:
         reach = np.broadcast_to(np.asarray(reach, dtype=float), self.slot_i.shape)
         if radius is None:
             radius = float(reach.max()) if reach.size else 0.0
-        pts = self._points if self._points.size else np.unique(
-            np.concatenate([self.slot_i, self.slot_j]))
+        pts = self._every
         if pts.size < 2:
             return np.zeros(0, dtype=np.int64)
         xy = X[self.pos[pts]]

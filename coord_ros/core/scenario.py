@@ -255,7 +255,7 @@ def parse_scenario(data, source='<scenario>'):
     except CoordError as exc:
         r.fail('vehicles', str(exc))
     _check_initial(r, task)
-    if options.distributed and graph == UNDIRECTED:
+    if options.distributed:
         from coord_ros.core.distributed import check_distributable
         try:
             check_distributable(task)
