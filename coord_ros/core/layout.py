@@ -280,17 +280,23 @@ class RowLayout:
         self.pruner = PairPruner(np.concatenate(slot_i), np.concatenate(slot_j),
                                  np.concatenate(reach), pos, options.prune_refresh)
 
+    def _in_reach(self, X, t):
+        """``{family index: its edges in reach}`` at ``(X, t)`` (the pruned families')."""
+        present = self.pruner.present(X, t)
+        out = {}
+        for q, first, count in self._pair_edges:
+            lo, hi = np.searchsorted(present, [first, first + count])
+            out[q] = present[lo:hi] - first
+        return out
+
     def _pair_fill(self, X, t, V, F, values, const):
         """The pruned families' edges in reach: their values and constants into the row
         buffers, their input rows as COO triplets (see :class:`RowFill`)."""
-        present = self.pruner.present(X, t)
         nd = len(self.decide)
         rows_out, r_parts, c_parts, d_parts = [], [], [], []
         base = 0
-        for q, first, count in self._pair_edges:
+        for q, sel in self._in_reach(X, t).items():
             f = self.families[q]
-            lo, hi = np.searchsorted(present, [first, first + count])
-            sel = present[lo:hi] - first
             if not sel.size:
                 continue
             b = f.kernel(X[f.idx_i[sel]], X[f.idx_j[sel]], t, sel)
@@ -327,15 +333,12 @@ class RowLayout:
         all) and ``batch`` the family kernel's :class:`~coord_ros.core.constraints.base.Batch`
         on them (valid until the next call)."""
         X = np.asarray(X, dtype=float)
-        present = self.pruner.present(X, t) if self.pruner is not None else None
-        first = {q: (a, n) for q, a, n in self._pair_edges}
+        reach = self._in_reach(X, t) if self.pruner is not None else {}
         for q, f in enumerate(self.families):
             if f.constraints[0].kind == EQUALITY:
                 continue
             if self.pruned[q]:
-                a, n = first[q]
-                lo, hi = np.searchsorted(present, [a, a + n])
-                sel = present[lo:hi] - a
+                sel = reach[q]
                 if sel.size:
                     yield f, sel, f.kernel(X[f.idx_i[sel]], X[f.idx_j[sel]], t, sel)
                 continue
