@@ -263,3 +263,24 @@ def test_conflict_levels_of_near_pairs_equal_those_of_every_pair(model):
             some += int(np.count_nonzero(full))
         P = P + 0.1 * rng.normal(size=P.size)
     assert some > 0
+
+
+def test_the_k_d_tree_and_the_all_edges_pass_find_the_same_pairs():
+    """``PairPruner.within``: the k-d tree (large pair sets) and the one pass over every edge
+    (small ones) give the same edges, for one reach and for a reach per edge."""
+    from coord_ros.core.pruning import PairPruner
+    task = crowd(80, 'unicycle', seed=9)
+    program = MotionProgram(task, task.ids, options=MotionOptions())
+    pruner = program.layout.pruner
+    assert isinstance(pruner, PairPruner)
+    rng = np.random.default_rng(1)
+    P = task.initial_state()
+    found = 0
+    for k in range(5):
+        X = P + rng.normal(scale=0.3, size=P.size)
+        for reach in (0.9, pruner.reach, rng.uniform(0.2, 2.0, pruner.n_edges)):
+            a = pruner.within(X, reach, tree=True)
+            b = pruner.within(X, reach, tree=False)
+            np.testing.assert_array_equal(a, b)
+            found += a.size
+    assert found > 0

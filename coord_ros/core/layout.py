@@ -277,6 +277,8 @@ class RowLayout:
             return
         #: (family, first global edge, edge count) of each pruned family
         self._pair_edges = tuple(edges)
+        #: every deciding vehicle has m_max inputs (the pair rows' input columns need no mask)
+        self._uniform_inputs = bool(np.all(self.n_slot_inputs == self.m_max))
         self.pruner = PairPruner(np.concatenate(slot_i), np.concatenate(slot_j),
                                  np.concatenate(reach), pos, options.prune_refresh)
 
@@ -306,13 +308,20 @@ class RowLayout:
             const[rows] = c + np.einsum('erk,ek->er', b.jac_j, V[f.idx_j[sel]])
             E, r = rows.shape
             local = base + np.arange(E * r).reshape(E, r)
+            m = self.m_max
             for J, slot in ((b.jac_i, f.slot_i[sel]), (b.jac_j, f.slot_j[sel])):
                 dec = slot < nd
+                if dec.all() and self._uniform_inputs:      # every edge's side decides, m wide
+                    JF = np.einsum('erk,ekm->erm', J, F[slot, :J.shape[2], :])
+                    cols = self.input_offset[slot][:, None] + np.arange(m)
+                    r_parts.append(np.repeat(local.reshape(-1), m))
+                    c_parts.append(np.broadcast_to(cols[:, None, :], JF.shape).reshape(-1))
+                    d_parts.append(JF.reshape(-1))
+                    continue
                 if not dec.any():
                     continue
                 s = slot[dec]
                 JF = np.einsum('erk,ekm->erm', J[dec], F[s, :J.shape[2], :])
-                m = self.m_max
                 width = self.n_slot_inputs[s]
                 keep = np.broadcast_to((np.arange(m)[None, :] < width[:, None])[:, None, :],
                                        JF.shape)

@@ -65,6 +65,11 @@ def reach_radius(d_bind, closing_speed, refresh=0.0):
     return d_bind + (closing_speed * refresh if refresh > 0.0 else 0.0)
 
 
+#: Up to this many edges every edge's distance is computed at once (one vectorised pass
+#: costs less than building a k-d tree: 1,225 edges ~15 us against ~150 us); above, the tree.
+BRUTE_MAX = 40000
+
+
 class PairPruner:
     """Which edges of the pruned families are in reach, refreshed every ``refresh`` seconds.
 
@@ -98,6 +103,9 @@ class PairPruner:
         every = np.zeros(n, dtype=bool)
         every[self.slot_i] = every[self.slot_j] = True
         self._every = np.flatnonzero(every)
+        # each edge's x and y positions in X, for the pass over every edge
+        self._xi, self._yi = self.pos[self.slot_i, 0], self.pos[self.slot_i, 1]
+        self._xj, self._yj = self.pos[self.slot_j, 0], self.pos[self.slot_j, 1]
         self._t = None
         self._present = np.arange(self.slot_i.size)
         #: refreshes so far (a test and the benchmark read it)
@@ -120,14 +128,19 @@ class PairPruner:
     def _query(self, X):
         if self._points.size < 2 or self.max_reach <= 0.0:
             return self._always
-        return np.union1d(self.within(X, self.reach, self.max_reach), self._always)
+        edges = self.within(X, self.reach, self.max_reach)
+        return np.union1d(edges, self._always) if self._always.size else edges
 
-    def within(self, X, reach, radius=None):
+    def within(self, X, reach, radius=None, tree=None):
         """Indices (sorted) of the edges whose two vehicles are at most ``reach`` apart at
-        ``X`` (one number, or one per edge, at most ``radius``), found through one k-d tree
-        over the vehicles' positions instead of over every edge."""
+        ``X`` (one number, or one per edge, at most ``radius``): up to :data:`BRUTE_MAX`
+        edges from every edge's distance, above through one k-d tree over the vehicles'
+        positions (``tree``: force one way; a test compares both)."""
         X = np.asarray(X, dtype=float)
         reach = np.broadcast_to(np.asarray(reach, dtype=float), self.slot_i.shape)
+        if not (self.n_edges > BRUTE_MAX if tree is None else tree):
+            dx, dy = X[self._xi] - X[self._xj], X[self._yi] - X[self._yj]
+            return np.flatnonzero(dx * dx + dy * dy <= reach * reach)
         if radius is None:
             radius = float(reach.max()) if reach.size else 0.0
         pts = self._every
