@@ -11,7 +11,7 @@ exponents, and one JSON line.
    in bulk; its step over the vehicles is the per-vehicle cost), median over a trajectory of
    explicit Euler steps of 0.02 s; the resident memory after each size.
 
-    python bench/bench_scale.py [--crowd-only] [--sizes 50 100 200 400]
+    python bench/bench_scale.py [--crowd-only] [--sizes 50 100 200 400 1000]
 """
 import argparse
 import json
@@ -30,6 +30,11 @@ sys.path.insert(0, str(ROOT / 'bench'))
 from coord_ros.core.centralized import CentralizedController  # noqa: E402
 from coord_ros.core.motion import MotionOptions  # noqa: E402
 from fleet import crowd, fleet  # noqa: E402
+
+
+#: Above this size the step before pruning is not run (N = 400 already takes 0.6-0.8 s a
+#: step and 80,000 dense rows; N = 1000 would hold 499,500 rows over 2,000 inputs).
+BEFORE_MAX = 400
 
 
 def crowd_steps(task, options, steps):
@@ -54,19 +59,24 @@ def crowds(sizes):
         rows = out[model] = {}
         for n in sizes:
             task = crowd(n, model)
-            before, mb = crowd_steps(task, MotionOptions(prune=False, decompose=False),
-                                     5 if n > 200 else 12)
+            if n <= BEFORE_MAX:
+                before, mb = crowd_steps(task, MotionOptions(prune=False, decompose=False),
+                                         5 if n > 200 else 12)
+            else:
+                before, mb = float('nan'), None
             after, ma = crowd_steps(task, MotionOptions(), 25)
             dist, md = crowd_steps(task, MotionOptions(distributed=True), 25)
             rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
             rows[n] = {'before_ms': round(before * 1e3, 2), 'after_ms': round(after * 1e3, 3),
-                       'ratio': round(before / after, 1), 'before_solver': mb.solver,
+                       'ratio': round(before / after, 1),
+                       'before_solver': mb.solver if mb else None,
                        'after_solver': ma.solver, 'status': ma.status,
                        'pairs': n * (n - 1) // 2, 'max_rss_mb': round(rss),
                        'distributed_step_ms': round(dist * 1e3, 3),
                        'distributed_per_vehicle_us': round(dist / n * 1e6, 2),
                        'distributed_all_optimal': all(s == 'optimal' for s in md.status)}
-            print(f'{model:>17s} N={n:5d}: before {before * 1e3:8.2f} ms ({mb.solver}), '
+            print(f'{model:>17s} N={n:5d}: before {before * 1e3:8.2f} ms '
+                  f'({mb.solver if mb else "not run"}), '
                   f'after {after * 1e3:7.3f} ms ({ma.solver}, {ma.status}), '
                   f'{before / after:6.1f}x; distributed {dist * 1e3:7.3f} ms '
                   f'({dist / n * 1e6:5.2f} us a vehicle); max RSS {rss:.0f} MB', flush=True)
@@ -76,13 +86,18 @@ def crowds(sizes):
             rows['growth_exponent_after'] = round(exp, 2)
             print(f'{model:>17s} growth exponent of the step after, N = {ns[0]}..{ns[-1]}: '
                   f'{exp:.2f}')
+        if 100 in rows and 1000 in rows:
+            exp = float(np.log(rows[1000]['after_ms'] / rows[100]['after_ms']) / np.log(10.0))
+            rows['growth_exponent_100_1000'] = round(exp, 2)
+            print(f'{model:>17s} growth exponent of the step after, N = 100 to 1000: '
+                  f'{exp:.2f}')
     return out
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--crowd-only', action='store_true')
-    parser.add_argument('--sizes', type=int, nargs='+', default=[50, 100, 200, 400])
+    parser.add_argument('--sizes', type=int, nargs='+', default=[50, 100, 200, 400, 1000])
     args = parser.parse_args()
     crowd_rows = crowds(args.sizes)
     if args.crowd_only:

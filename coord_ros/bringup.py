@@ -27,7 +27,6 @@ from contextlib import contextmanager
 import os
 from pathlib import Path
 import tempfile
-import threading
 
 from coord_ros.core.errors import CoordError
 from coord_ros.nodes.kinds import EXECUTORS
@@ -84,7 +83,7 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     check_supported(scenario)
     env = ros_environment(domain_id, localhost)
     import rclpy
-    from coord_ros.nodes.executor import make_executor, spin_executor
+    from coord_ros.nodes.executor import make_executor, Spinner
     from coord_ros.nodes.kinds import compose
     from coord_ros.nodes.supervisor import Supervisor
 
@@ -120,8 +119,7 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
         if not composed:
             children = [(p, start_robot(p, params_file, env, executor=executor_kind))
                         for p in robots]
-        spinner = threading.Thread(target=spin_executor, args=(executor,), daemon=True)
-        spinner.start()
+        spinner = Spinner(executor)
         log(f'coord bringup: {scenario.name}: {len(specs)} nodes '
             f'({"composed" if composed else f"{len(robots)} robot processes"}), '
             f'{"lock-step" if lockstep else "free-running"}, domain '
@@ -132,9 +130,10 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
         completed = True
     finally:
         stop_children(children, result)
-        executor.shutdown(timeout_sec=2.0)
         if spinner is not None:
-            spinner.join(timeout=2.0)
+            spinner.stop()
+        else:
+            executor.shutdown(timeout_sec=2.0)
         if supervisor is not None:
             collect(supervisor, result)
             if report is not None and completed:

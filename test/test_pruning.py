@@ -266,13 +266,14 @@ def test_conflict_levels_of_near_pairs_equal_those_of_every_pair(model):
 
 
 def test_the_k_d_tree_and_the_all_edges_pass_find_the_same_pairs():
-    """``PairPruner.within``: the k-d tree (large pair sets) and the one pass over every edge
-    (small ones) give the same edges, for one reach and for a reach per edge."""
+    """``PairPruner.within``: the k-d tree (large pair sets; its pairs mapped to edges by the
+    table, or by binary search where the table would be too large) and the one pass over
+    every edge (small ones) give the same edges, for one reach and for a reach per edge."""
     from coord_ros.core.pruning import PairPruner
     task = crowd(80, 'unicycle', seed=9)
     program = MotionProgram(task, task.ids, options=MotionOptions())
     pruner = program.layout.pruner
-    assert isinstance(pruner, PairPruner)
+    assert isinstance(pruner, PairPruner) and pruner._table is not None
     rng = np.random.default_rng(1)
     P = task.initial_state()
     found = 0
@@ -282,5 +283,10 @@ def test_the_k_d_tree_and_the_all_edges_pass_find_the_same_pairs():
             a = pruner.within(X, reach, tree=True)
             b = pruner.within(X, reach, tree=False)
             np.testing.assert_array_equal(a, b)
+            table, pruner._table = pruner._table, None
+            try:
+                np.testing.assert_array_equal(pruner.within(X, reach, tree=True), b)
+            finally:
+                pruner._table = table
             found += a.size
     assert found > 0

@@ -168,3 +168,30 @@ def test_destroyed_subscription_and_removed_node_are_dropped(ros):
     a.create_timer(0.001, lambda: fired.append(1))
     spin_until(executor, lambda: False, timeout=0.2)
     assert fired == []                   # a is no longer spun
+
+
+@pytest.mark.parametrize('kind', ['lean', 'events', 'single'])
+def test_a_spinner_runs_callbacks_and_stops_at_once(kind):
+    """``Spinner`` (what coord bringup and the manager spin on): callbacks run in its thread,
+    and ``stop()`` ends it well within its 2 s join, the events executor included (its
+    ``shutdown()`` alone left the ``spin_once`` loop running until the join timed out)."""
+    from coord_ros.nodes.executor import make_executor, Spinner
+    context = private_context(15)
+    executor = make_executor(kind, context)
+    node = rclpy.create_node('spun', context=context)
+    ticks = []
+    node.create_timer(0.01, lambda: ticks.append(1))
+    executor.add_node(node)
+    try:
+        spinner = Spinner(executor)
+        deadline = time.monotonic() + 10.0
+        while len(ticks) < 5 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert len(ticks) >= 5
+        start = time.monotonic()
+        spinner.stop()
+        assert not spinner.thread.is_alive()
+        assert time.monotonic() - start < 1.5
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)

@@ -266,9 +266,12 @@ def conflict_levels(crowd, P, w, horizon, near=None):
     if i.size == crowd.pair_i.size:
         both = np.concatenate([pair, pair])[crowd.ends_order]
         level[crowd.ends_vehicle] = np.maximum.reduceat(both, crowd.ends_start)
-    else:
-        np.maximum.at(level, i, pair)
-        np.maximum.at(level, j, pair)
+    else:                                # the near pairs: each vehicle's largest, sorted
+        ends = np.concatenate([i, j])
+        order = np.argsort(ends, kind='stable')
+        ends = ends[order]
+        start = np.flatnonzero(np.r_[True, ends[1:] != ends[:-1]])
+        level[ends[start]] = np.maximum.reduceat(np.concatenate([pair, pair])[order], start)
     return level
 
 

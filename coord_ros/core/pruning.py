@@ -65,6 +65,8 @@ def reach_radius(d_bind, closing_speed, refresh=0.0):
     return d_bind + (closing_speed * refresh if refresh > 0.0 else 0.0)
 
 
+#: Up to this many slot pairs (N^2) the k-d tree's pairs are mapped to edges by a table.
+TABLE_MAX = 4_000_000
 #: Up to this many edges every edge's distance is computed at once (one vectorised pass
 #: costs less than building a k-d tree: 1,225 edges ~15 us against ~150 us); above, the tree.
 BRUTE_MAX = 40000
@@ -91,6 +93,12 @@ class PairPruner:
         keys = lo * n + hi
         self._order = np.argsort(keys, kind='stable')
         self._keys = keys[self._order]
+        # one edge per pair and at most TABLE_MAX pairs of slots: a table from pair to edge
+        # (a lookup instead of two binary searches through every edge's key)
+        self._table = None
+        if n * n <= TABLE_MAX and (keys.size < 2 or np.all(np.diff(self._keys) > 0)):
+            self._table = np.full(n * n, -1, dtype=np.int64)
+            self._table[keys] = np.arange(keys.size)
         self._always = np.flatnonzero(~np.isfinite(self.reach))
         finite = self.reach[np.isfinite(self.reach)]
         self.max_reach = float(finite.max()) if finite.size else 0.0
@@ -151,15 +159,19 @@ class PairPruner:
         n = len(self.pos)
         a, b = pts[pairs[:, 0]], pts[pairs[:, 1]]
         q = np.minimum(a, b) * n + np.maximum(a, b)
-        lo = np.searchsorted(self._keys, q, side='left')
-        hi = np.searchsorted(self._keys, q, side='right')
-        count = hi - lo
-        if count.size and count.max() > 1:         # several edges on one pair: expand
-            start = np.repeat(lo, count)
-            offset = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
-            edges = self._order[start + offset]
+        if self._table is not None:
+            edges = self._table[q]
+            edges = edges[edges >= 0]
         else:
-            edges = self._order[lo[count > 0]]
+            lo = np.searchsorted(self._keys, q, side='left')
+            hi = np.searchsorted(self._keys, q, side='right')
+            count = hi - lo
+            if count.size and count.max() > 1:         # several edges on one pair: expand
+                start = np.repeat(lo, count)
+                offset = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+                edges = self._order[start + offset]
+            else:
+                edges = self._order[lo[count > 0]]
         if edges.size:
             d = np.hypot(*(X[self.pos[self.slot_i[edges]]] - X[self.pos[self.slot_j[edges]]]).T)
             edges = np.sort(edges[d <= reach[edges]])

@@ -335,21 +335,40 @@ def make_executor(kind=EXECUTORS[0], context=None):
     return LeanExecutor(context=context)
 
 
-def spin(executor):
+def spin(executor, stop=None):
     """``executor.spin()``; for rclpy 7.1.6's EventsExecutor, whose ``spin()`` fires no timer
-    (BENCHMARKS.md), ``spin_once`` until its context is shut down."""
+    (BENCHMARKS.md), ``spin_once`` until its context is shut down or ``stop`` (a
+    ``threading.Event``) is set: its ``shutdown()`` does not end that loop."""
     if isinstance(executor, Executor):         # LeanExecutor and rclpy's own
         executor.spin()
         return
-    while executor.context.ok():
+    while executor.context.ok() and not (stop is not None and stop.is_set()):
         executor.spin_once(timeout_sec=0.1)
 
 
-def spin_executor(executor):
+def spin_executor(executor, stop=None):
     """Spin ``executor`` until it is shut down (in a thread of its own), quietly."""
     try:
-        spin(executor)
+        spin(executor, stop)
     except (ExternalShutdownException, KeyboardInterrupt):
         pass
     except Exception:               # the executor was shut down under it
         pass
+
+
+class Spinner:
+    """``executor`` spun in a daemon thread of its own (what ``coord bringup`` and the
+    launch file's manager run their supervisor on); :meth:`stop` ends it: the executor shut
+    down, the thread joined (at most ``timeout`` seconds each)."""
+
+    def __init__(self, executor):
+        self.executor = executor
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=spin_executor, args=(executor, self._stop),
+                                       daemon=True)
+        self.thread.start()
+
+    def stop(self, timeout=2.0):
+        self._stop.set()
+        self.executor.shutdown(timeout_sec=timeout)
+        self.thread.join(timeout=timeout)

@@ -19,7 +19,6 @@ exits 0 like the nodes, so that launch reports a clean end.
 """
 import argparse
 import sys
-import threading
 
 
 def parse_args(argv):
@@ -43,7 +42,7 @@ def main(argv=None):
     from rclpy.utilities import remove_ros_args
     from coord_ros.orchestration import graph, judging, summary, supervising
     from coord_ros.core.errors import CoordError
-    from coord_ros.nodes.executor import make_executor, spin_executor
+    from coord_ros.nodes.executor import make_executor, Spinner
     from coord_ros.nodes.kinds import compose
     from coord_ros.nodes.supervisor import Supervisor
     from coord_ros.paths import load
@@ -80,8 +79,7 @@ def main(argv=None):
         return 2
     for node in nodes:
         executor.add_node(node)
-    spinner = threading.Thread(target=spin_executor, args=(executor,), daemon=True)
-    spinner.start()
+    spinner = Spinner(executor)
     here = '' if args.supervise_only else f' ({", ".join(n.get_name() for n in nodes)} here)'
     print(f'bringup_manager: {scenario.name}: {len(specs)} nodes{here}, '
           f'{"lock-step" if args.lockstep else "free-running"}'
@@ -91,8 +89,7 @@ def main(argv=None):
                               lambda line: print(f'bringup_manager: {line}', flush=True),
                               args.startup_timeout)
     finally:
-        executor.shutdown(timeout_sec=2.0)
-        spinner.join(timeout=2.0)
+        spinner.stop()
         supervising.collect(supervisor, result)
     judging.finish(scenario, result, args.lockstep, stop.signum)
     for line in summary.summary_lines(scenario, result):
