@@ -345,7 +345,8 @@ class DeadlockHandler:
 
     crowd: Crowd
     options: DeadlockOptions
-    row_vehicles: dict = field(default_factory=dict)    # QP inequality row -> (i, j or -1)
+    # QP inequality row -> (i, j or -1): a dict, or a callable that makes it (on first use)
+    row_vehicles: object = field(default_factory=dict)
     beta: np.ndarray = None
     held_since: np.ndarray = None
     episodes: list = field(default_factory=list)
@@ -366,6 +367,8 @@ class DeadlockHandler:
         """``(row_i, row_j)`` vehicle indices of the QP inequality rows ``names`` (cached for
         the one tuple a barrier-mode program passes every step)."""
         if self._rows_of[0] is not names:
+            if callable(self.row_vehicles):
+                self.row_vehicles = self.row_vehicles()
             pairs = [self.row_vehicles.get(n, (-1, -1)) for n in names]
             self._rows_of = (names, np.array([p[0] for p in pairs], dtype=int).reshape(-1),
                              np.array([p[1] for p in pairs], dtype=int).reshape(-1))
@@ -489,9 +492,10 @@ class DeadlockHandler:
 def make_handler(task, options=DeadlockOptions()):
     """The :class:`DeadlockHandler` of a controller of ``task``: its :class:`Crowd` and, per
     constraint row, the indices of the vehicles it couples (``-1`` for a one-vehicle row)."""
-    index = {v: k for k, v in enumerate(task.ids)}
-    rows = {n: (index[c.vehicles[0]], index[c.vehicles[1]] if len(c.vehicles) > 1 else -1)
-            for c in task.constraints for n in c.row_names}
+    def rows():       # made when first needed (a held vehicle): one entry per row
+        index = {v: k for k, v in enumerate(task.ids)}
+        return {n: (index[c.vehicles[0]], index[c.vehicles[1]] if len(c.vehicles) > 1 else -1)
+                for c in task.constraints for n in c.row_names}
     return DeadlockHandler(compile_crowd(task, options), options, rows)
 
 

@@ -123,8 +123,9 @@ class RowLayout:
     With ``inputs`` and ``options.prune``, the rows of prunable families (separation) whose
     vehicles have finite speed bounds are *pruned*: each step maps to inputs only the edges
     that :class:`~coord_ros.core.pruning.PairPruner` finds in reach (their kernel evaluated
-    on those edges alone, through index arrays); :meth:`record` and the state Jacobian still
-    cover every row.
+    on those edges alone, through index arrays); :meth:`record` still covers every row, and
+    the state Jacobian (``fill(jac=True)``, read by the sampled equalities) leaves the pruned
+    families out.
     """
 
     #: Above this many unknowns the matrices are scipy.sparse.
@@ -217,10 +218,12 @@ class RowLayout:
             families.append(_Family(type(members[0]).compile_batch(members), tuple(members),
                                     rows, ii, ij, si, sj))
         self.families = tuple(families)
+        self._given = constraints
         self._compile_pruning(task, options, inputs)
         # the float loop of record(): constraints in the given order, their slots' slices
-        self._float_items = [(c, tuple(self.state_slices[v] for v in c.vehicles))
-                             for c in constraints]
+        # (only where record() takes it: a handful of rows)
+        self._float_items = ([(c, tuple(self.state_slices[v] for v in c.vehicles))
+                              for c in constraints] if self.n_rows <= self.FLOAT_ROWS else None)
 
         # models of the deciding vehicles, grouped
         mgroups = {}
@@ -372,6 +375,13 @@ class RowLayout:
             sides = [(f.slot_i, f.idx_i)] + ([(f.slot_j, f.idx_j)] if f.idx_j is not None
                                              else [])
             js, ins = [], []
+            if self.pruned[q]:
+                # a pruned family (order-0 inequalities, a motion QP's layout): its input rows
+                # come from _pair_fill, and the state Jacobian, which only the sampled
+                # equalities read, leaves it out (half a million pairs' worth of indices)
+                jac_src.append(js)
+                in_src.append(ins)
+                continue
             for slot, idx in sides:
                 n = idx.shape[1]
                 dec = slot < nd
@@ -379,8 +389,8 @@ class RowLayout:
                 js.append(np.arange(E * r * n).reshape(E, r, n)[keep])
                 jac_rows.append(np.broadcast_to(f.rows[:, :, None], (E, r, n))[keep])
                 jac_cols.append(np.broadcast_to(idx[:, None, :], (E, r, n))[keep])
-                if not inputs or self.pruned[q]:
-                    continue                # a pruned family's input rows: _pair_fill
+                if not inputs:
+                    continue
                 m = self.m_max
                 dslot = np.where(dec, slot, 0)
                 width = np.where(dec, self.n_slot_inputs[dslot] if nd else 0, 0)
@@ -475,7 +485,7 @@ class RowLayout:
         pruning = inputs and self.pruner is not None
         scatters = zip(self.families, self._jac_scatter, self._in_scatter)
         for q, (f, jsc, isc) in enumerate(scatters):
-            if pruning and self.pruned[q] and not jac:
+            if pruning and self.pruned[q]:
                 continue                     # in reach only: _pair_fill below
             Xi = X[f.idx_i]
             Xj = None if f.idx_j is None else X[f.idx_j]
@@ -524,6 +534,9 @@ class RowLayout:
         ``bulk``: force the numpy kernels (True) or the float loop (False); default by size.
         """
         if not (self.n_rows > self.FLOAT_ROWS if bulk is None else bulk):
+            if self._float_items is None:
+                self._float_items = [(c, tuple(self.state_slices[v] for v in c.vehicles))
+                                     for c in self._given]
             return self._record_floats(X, V, t)
         has_rate = bool(np.any(self.order))
         fill = self.fill(X, t, jac=has_rate and V is not None, inputs=False)

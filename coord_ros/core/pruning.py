@@ -97,8 +97,8 @@ class PairPruner:
         # (a lookup instead of two binary searches through every edge's key)
         self._table = None
         if n * n <= TABLE_MAX and (keys.size < 2 or np.all(np.diff(self._keys) > 0)):
-            self._table = np.full(n * n, -1, dtype=np.int64)
-            self._table[keys] = np.arange(keys.size)
+            self._table = np.full(n * n, -1, dtype=np.int32)
+            self._table[keys] = np.arange(keys.size, dtype=np.int32)
         self._always = np.flatnonzero(~np.isfinite(self.reach))
         finite = self.reach[np.isfinite(self.reach)]
         self.max_reach = float(finite.max()) if finite.size else 0.0

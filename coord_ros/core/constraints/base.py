@@ -81,6 +81,11 @@ class Constraint(ABC):
         units: unit of the row values, for reports.
     """
 
+    # the attributes every constraint sets in slots; '__dict__' keeps any other attribute a
+    # subclass sets working (its dict is made on first use), so a family made of hundreds of
+    # thousands of pairs (``between: all``) costs no dict per pair where its class has slots
+    __slots__ = ('name', 'vehicles', 'models', 'family', '__dict__')
+
     kind = EQUALITY
     order = 0
     #: rows far-apart pairs cannot bind, left out of the motion QP by neighbour pruning
@@ -106,7 +111,7 @@ class Constraint(ABC):
                                   f'got {vehicles[0]!r} twice')
         self.name = str(name)
         self.vehicles = tuple(vehicles)
-        self.models = tuple(models)
+        self.models = _shared(tuple(models))
         #: the scenario line a pairwise family (``between: all``) was made from, or None
         self.family = None
 
@@ -191,10 +196,19 @@ class Constraint(ABC):
         return f'{type(self).__name__}({self.name!r}, {self.vehicles})'
 
 
+_SHARED = {}
+
+
+def _shared(value):
+    """One tuple object for equal small tuples (state indices, model pairs) across the pairs of
+    a large family, instead of one per pair."""
+    return _SHARED.setdefault(value, value)
+
+
 def state_indices(name, model, *states):
     """Indices of named states in a model, or a :class:`ConstraintError` naming the need."""
     try:
-        return tuple(model.index(s) for s in states)
+        return _shared(tuple(model.index(s) for s in states))
     except ModelError as exc:
         raise ConstraintError(f'{name}: needs states {", ".join(states)}: {exc}') from None
 

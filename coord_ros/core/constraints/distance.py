@@ -24,6 +24,8 @@ def positive_distance(name, distance):
 class _Planar(Constraint):
     """Shared geometry: ``a_ij = (x_i - x_j, y_i - y_j)``."""
 
+    __slots__ = ('pos_i', 'pos_j', 'n_i', 'n_j')
+
     def __init__(self, name, vehicles, models):
         super().__init__(name, vehicles, models)
         self.pos_i = state_indices(name, models[0], 'x', 'y')
@@ -48,14 +50,18 @@ class _Planar(Constraint):
         (ix, iy), (jx, jy) = c0.pos_i, c0.pos_j
         E, r = constant.shape
         signs = np.asarray(signs, dtype=float)
-        jac_i = np.zeros((E, r, c0.n_i))
-        jac_j = np.zeros((E, r, c0.n_j))
-        dt = np.zeros((E, r))
+        # buffers grown to the most edges asked at once (a pruned family asks for the few in
+        # reach, never all of its half million)
+        buf = {'k': -1}
 
         def kernel(X_i, X_j, t, sel=None):
             # sel: the members these rows of X are (a pruned family's edges in reach)
             k = X_i.shape[0]
-            ji, jj, d = jac_i[:k], jac_j[:k], dt[:k]
+            if k > buf['k']:
+                size = min(E, max(k, 2 * buf['k']))
+                buf.update(k=size, ji=np.zeros((size, r, c0.n_i)),
+                           jj=np.zeros((size, r, c0.n_j)), dt=np.zeros((size, r)))
+            ji, jj, d = buf['ji'][:k], buf['jj'][:k], buf['dt'][:k]
             const = constant if sel is None else constant[sel]
             ax = X_i[:, ix] - X_j[:, jx]
             ay = X_i[:, iy] - X_j[:, jy]
@@ -151,6 +157,7 @@ class Separation(_Planar):
     Jacobian ``-Omega_E``. With ``between: all`` a scenario keeps every pair apart.
     """
 
+    __slots__ = ('distance',)
     kind = INEQUALITY
     type_name = 'separation'
     units = 'm^2'
