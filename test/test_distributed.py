@@ -141,3 +141,27 @@ def test_distributed_swap_twenty_keeps_every_pair_and_arrives():
     assert np.hypot(*(xy[:, i] - xy[:, j]).transpose(2, 0, 1)).min() >= 0.3 - 1e-9
     goals = np.array([v.nominal['goal'] for v in scenario.task.vehicles])
     assert np.hypot(*(xy[-1] - goals).T).max() <= scenario.goal_tolerance
+
+
+def test_a_vehicle_whose_halves_cannot_hold_is_relaxed_alone_within_its_limits():
+    """Two single integrators already inside their separation (0.2 m apart, 0.5 required) with
+    speed limits too tight to restore it at the barrier's rate: each is ``relaxed`` (with a
+    reason), its inputs stay within its limits and push it away from the other; a third,
+    far away, keeps its optimal nominal motion."""
+    from coord_ros.core.constraints import Separation
+    from coord_ros.core.models import SingleIntegrator
+    from coord_ros.core.task import Task, UNDIRECTED, Vehicle
+    m = SingleIntegrator()
+    vs = [Vehicle('a', m, (0.0, 0.0), (-0.05, -0.05), (0.05, 0.05)),
+          Vehicle('b', m, (0.2, 0.0), (-0.05, -0.05), (0.05, 0.05)),
+          Vehicle('c', m, (9.0, 9.0), (-1.0, -1.0), (1.0, 1.0))]
+    task = Task(vs, [Separation('s_ab', ('a', 'b'), (m, m), 0.5),
+                     Separation('s_ac', ('a', 'c'), (m, m), 0.5)], UNDIRECTED)
+    ctl = DistributedController(task, MotionOptions(distributed=True))
+    step = ctl.step(task.initial_state(), 0.0, nominal=np.array([0.0, 0.0, 0.0, 0.0, 0.3, 0.4]))
+    assert step.status == ('relaxed', 'relaxed', 'optimal')
+    assert set(step.reasons) == {'a', 'b'}
+    u = step.inputs
+    assert np.all(np.abs(u[:4]) <= 0.05 + 1e-9)
+    assert u[0] < -0.04 and u[2] > 0.04              # a moves left, b right: apart
+    np.testing.assert_allclose(u[4:], [0.3, 0.4], atol=1e-6)

@@ -103,6 +103,7 @@ class DistributedController:
         ub = np.full((n, m), np.inf)
         lb.reshape(-1)[lay._input_pad] = lay.lower
         ub.reshape(-1)[lay._input_pad] = lay.upper
+        self._lb, self._ub = lb, ub
         eye = np.eye(m)
         self._bound_a = np.concatenate([np.broadcast_to(eye, (n, m, m)),
                                         np.broadcast_to(-eye, (n, m, m))], axis=1)
@@ -188,7 +189,7 @@ class DistributedController:
         status = np.where(found, 'optimal', 'relaxed').astype(object)
         reasons = {}
         for s in np.flatnonzero(~found):
-            U[s] = self._relaxed(H[s], f[s], G[s], h[s], m)
+            U[s] = self._relaxed(H[s], f[s], G[s, :k], h[s, :k], self._lb[s], self._ub[s])
             reasons[lay.decide[s]] = ('its halves of the pair rows cannot all hold within '
                                       'its limits; least violation')
         u = lay.unpad_inputs(U)
@@ -199,13 +200,13 @@ class DistributedController:
         return DistributedStep(u, v, tuple(status), reasons, counts,
                                time.perf_counter() - start, u_nom)
 
-    def _relaxed(self, H, f, G, h, m):
-        """One vehicle's QP with its rows softened (bounds stay hard): through DAQP."""
+    def _relaxed(self, H, f, G, h, lb, ub):
+        """One vehicle's QP with its rows ``G u <= h`` softened (its bounds stay hard):
+        through DAQP."""
         from coord_ros.core.motion import relax
         from coord_ros.core.qp import QP, solve
-        k = G.shape[0] - 2 * m
-        lb, ub = -h[k + m:], h[k:k + m]
-        qp = QP(H, f, np.zeros((0, m)), np.zeros(0), G[:k], h[:k], lb, ub)
+        m = H.shape[0]
+        qp = QP(H, f, np.zeros((0, m)), np.zeros(0), G, h, lb, ub)
         sol = solve(relax(qp, False, self.options.slack_weight), 'daqp')
         return sol.x[:m] if sol.found else np.clip(np.zeros(m), lb, ub)
 
