@@ -60,23 +60,12 @@ def restart_check(kind, seconds=1.5):
     import rclpy
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
-    from coord_ros.nodes.executor import make_executor
-    from coord_ros.nodes.follower_node import FollowerNode
     from coord_ros.nodes.vehicle_node import VehicleNode
     root = Path(__file__).resolve().parents[1]
     sys.path.insert(0, str(root / 'test'))
-    from ros_helpers import private_context
+    from ros_helpers import follower_graph, private_context
     context = private_context(41)
-    scenario = root / 'config' / 'scenarios' / THREE
-    follower = FollowerNode(namespace='/follower1', context=context, parameter_overrides=[
-        Parameter('scenario_file', value=str(scenario)), Parameter('leader_timeout', value=0.1),
-        Parameter('diagnostics_period', value=0.0)])
-    old = VehicleNode(namespace='/follower1', context=context, parameter_overrides=[
-        Parameter('initial_state', value=[-1.5, 0.5, -0.32175])])
-    probe = rclpy.create_node('probe', context=context)
-    executor = make_executor(kind, context)
-    for node in (follower, old, probe):
-        executor.add_node(node)
+    follower, old, probe, executor = follower_graph(context, kind)
     leader = probe.create_publisher(JointState, '/leader/state', 10)
     errors = []
 

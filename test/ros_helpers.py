@@ -48,6 +48,27 @@ def private_context(offset):
     return context
 
 
+def follower_graph(context, executor_kind='lean'):
+    """follower1's follower and vehicle (three-unicycle case, leader timeout 0.1 s) and a
+    probe node, on one executor of ``executor_kind``: ``(follower, vehicle, probe,
+    executor)`` (the graph of ``test_ros_faults`` and of ``bench_executors``' restart check)."""
+    import rclpy
+    from rclpy.parameter import Parameter
+    from coord_ros.nodes.executor import make_executor
+    from coord_ros.nodes.follower_node import FollowerNode
+    from coord_ros.nodes.vehicle_node import VehicleNode
+    follower = FollowerNode(namespace='/follower1', context=context, parameter_overrides=[
+        Parameter('scenario_file', value=str(SCEN / 'three_unicycles_leader_follower.yaml')),
+        Parameter('leader_timeout', value=0.1), Parameter('diagnostics_period', value=0.0)])
+    vehicle = VehicleNode(namespace='/follower1', context=context, parameter_overrides=[
+        Parameter('initial_state', value=[-1.5, 0.5, -0.32175])])
+    probe = rclpy.create_node('probe', context=context)
+    executor = make_executor(executor_kind, context)
+    for node in (follower, vehicle, probe):
+        executor.add_node(node)
+    return follower, vehicle, probe, executor
+
+
 @contextmanager
 def probe_node(offset):
     """A ``probe`` node on a SingleThreadedExecutor in :func:`private_context` (offset), in

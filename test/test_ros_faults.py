@@ -11,26 +11,16 @@ import pytest
 rclpy = pytest.importorskip('rclpy')
 
 from coord_ros.nodes.executor import make_executor  # noqa: E402
-from ros_helpers import private_context, SCEN, within  # noqa: E402
+from ros_helpers import follower_graph, private_context, SCEN, within  # noqa: E402
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 
 
 @pytest.fixture()
 def graph(request):
-    from rclpy.parameter import Parameter
-    from coord_ros.nodes.follower_node import FollowerNode
-    from coord_ros.nodes.vehicle_node import VehicleNode
     context = private_context(7)
-    follower = FollowerNode(namespace='/follower1', context=context, parameter_overrides=[
-        Parameter('scenario_file', value=str(THREE)), Parameter('leader_timeout', value=0.1),
-        Parameter('diagnostics_period', value=0.0)])
-    vehicle = VehicleNode(namespace='/follower1', context=context, parameter_overrides=[
-        Parameter('initial_state', value=[-1.5, 0.5, -0.32175])])
-    probe = rclpy.create_node('probe', context=context)
-    executor = make_executor(getattr(request, 'param', 'lean'), context)
-    for node in (follower, vehicle, probe):
-        executor.add_node(node)
+    follower, vehicle, probe, executor = follower_graph(context,
+                                                        getattr(request, 'param', 'lean'))
     yield {'follower': follower, 'probe': probe, 'executor': executor}
     executor.shutdown()
     for node in (follower, vehicle, probe):
