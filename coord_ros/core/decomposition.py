@@ -26,7 +26,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from coord_ros.core.qp import QP, solve
+from coord_ros.core.qp import QP, resolve, solve
 from coord_ros.core.qp.solvers import backend
 
 #: Below this many variables the QP is solved whole (the split costs more than it saves).
@@ -180,9 +180,8 @@ def solve_blocks(qp, solver, relax, settings=None):
             total += t
             name, level = 'daqp', 0
         if got is None:
-            got, level, t, name = _solve_one(_block_qp(k, c, ra, rg, groups, qp, a_scale,
-                                                       g_scale, solver),
-                                             solver, relax, settings)
+            sub = _block_qp(k, c, ra, rg, groups, qp, a_scale, g_scale, solver)
+            got, level, t, name = solve_relaxing(sub, solver, relax, settings)
             total += t
         if nb > largest:
             largest, used = nb, name
@@ -282,17 +281,17 @@ def _grouped(r, c, v, blk, rlocal, local):
     return {int(blk[s]): (rlocal[s:e], lc[s:e], v[s:e]) for s, e in zip(cut, ends)}
 
 
-def _solve_one(sub, solver, relax, settings):
-    """One block: hard, then inequalities softened, then equalities too; ``(x, level,
-    seconds, backend)`` with ``level`` an index into :data:`STATUS_ORDER`."""
-    n = sub.n
+def solve_relaxing(qp, solver, relax, settings):
+    """``qp`` hard, then with its inequalities softened, then its equalities too (``relax(qp,
+    soften_equalities)``), the first that ``solver`` solves; if none, the safe
+    ``clip(0, lb, ub)``. Returns ``(x, level, seconds, backend)``, ``level`` an index into
+    :data:`STATUS_ORDER` (the whole motion QP's path and each block's)."""
+    n = qp.n
     total = 0.0
-    name = solver
     for level, soften in ((0, None), (1, False), (2, True)):
-        candidate = sub if soften is None else relax(sub, soften)
+        candidate = qp if soften is None else relax(qp, soften)
         sol = solve(candidate, solver, **settings)
         total += sol.solve_time
-        name = sol.solver
         if sol.found:
-            return sol.x[:n], level, total, name
-    return np.clip(np.zeros(n), sub.lb, sub.ub), 3, total, name
+            return sol.x[:n], level, total, sol.solver
+    return np.clip(np.zeros(n), qp.lb, qp.ub), 3, total, resolve(solver, n)

@@ -162,8 +162,7 @@ class DistributedController:
         u_nom = self.nominal_inputs(P, t) if nominal is None else np.asarray(nominal, float)
         self.last_nominal = u_nom
         u_ask = self.deadlock.nominal(P, t, u_nom)
-        f0, F = lay.fields(P)
-        f0, F = f0.copy(), F.copy()
+        f0, F = lay.fields(P)          # the layout's buffers: nothing below refills them
         nd, m = len(lay.decide), lay.m_max
         p_nom = lay.velocities(f0, F, u_nom)
         p_ask = p_nom if u_ask is u_nom else lay.velocities(f0, F, u_ask)

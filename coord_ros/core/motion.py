@@ -41,9 +41,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from coord_ros.core.deadlock import DeadlockOptions
-from coord_ros.core.decomposition import solve_blocks, worth_splitting
+from coord_ros.core.decomposition import (solve_blocks, solve_relaxing, STATUS_ORDER,
+                                          worth_splitting)
 from coord_ros.core.layout import _Pattern, BARRIER
-from coord_ros.core.qp import QP, resolve, solve
+from coord_ros.core.qp import QP, resolve
 
 NAGUMO = 'nagumo'
 #: Trust region of the sampled-equality correction [input units along each row].
@@ -414,23 +415,14 @@ def solve_motion(problem, options):
     """Solve a :class:`MotionProblem` into a :class:`Motion` (hard, then relaxed QPs); with
     ``options.decompose`` block by block (:mod:`coord_ros.core.decomposition`)."""
     qp = problem.qp
-    n = qp.n
-    if options.decompose and worth_splitting(options.solver, n):
-        u, status, solver, seconds = solve_blocks(
-            qp, options.solver, lambda sub, soften: relax(sub, soften, options.slack_weight),
-            options.solver_settings)
+    soften = (lambda sub, equalities: relax(sub, equalities, options.slack_weight))
+    if options.decompose and worth_splitting(options.solver, qp.n):
+        u, status, solver, seconds = solve_blocks(qp, options.solver, soften,
+                                                  options.solver_settings)
         return make_motion(problem, u, status, solver, seconds)
-    total_time = 0.0
-    attempts = [('optimal', qp, None), ('relaxed', None, False), ('degraded', None, True)]
-    for status, candidate, soften in attempts:
-        if candidate is None:
-            candidate = relax(qp, soften, options.slack_weight)
-        sol = solve(candidate, options.solver, **options.solver_settings)
-        total_time += sol.solve_time
-        if sol.found:
-            return make_motion(problem, sol.x[:n], status, sol.solver, total_time)
-    return make_motion(problem, np.clip(np.zeros(n), qp.lb, qp.ub), 'failed',
-                       resolve(options.solver, n), total_time)
+    u, level, seconds, solver = solve_relaxing(qp, options.solver, soften,
+                                               options.solver_settings)
+    return make_motion(problem, u, STATUS_ORDER[level], solver, seconds)
 
 
 def make_motion(problem, u, status, solver, solve_time):

@@ -102,12 +102,7 @@ class PairPruner:
         self._always = np.flatnonzero(~np.isfinite(self.reach))
         finite = self.reach[np.isfinite(self.reach)]
         self.max_reach = float(finite.max()) if finite.size else 0.0
-        # the slots that take part in a finite-reach edge (the k-d tree's points)
-        used = np.zeros(n, dtype=bool)
-        fin = np.isfinite(self.reach)
-        used[self.slot_i[fin]] = used[self.slot_j[fin]] = True
-        self._points = np.flatnonzero(used)
-        # every slot on an edge: the points of a query at a reach given per call (within)
+        # every slot on an edge: the k-d tree's points
         every = np.zeros(n, dtype=bool)
         every[self.slot_i] = every[self.slot_j] = True
         self._every = np.flatnonzero(every)
@@ -134,7 +129,7 @@ class PairPruner:
         return self._present
 
     def _query(self, X):
-        if self._points.size < 2 or self.max_reach <= 0.0:
+        if self.max_reach <= 0.0:                  # no edge with a finite reach
             return self._always
         edges = self.within(X, self.reach, self.max_reach)
         return np.union1d(edges, self._always) if self._always.size else edges
@@ -147,8 +142,7 @@ class PairPruner:
         X = np.asarray(X, dtype=float)
         reach = np.broadcast_to(np.asarray(reach, dtype=float), self.slot_i.shape)
         if not (self.n_edges > BRUTE_MAX if tree is None else tree):
-            dx, dy = X[self._xi] - X[self._xj], X[self._yi] - X[self._yj]
-            return np.flatnonzero(dx * dx + dy * dy <= reach * reach)
+            return np.flatnonzero(self._close_enough(X, reach, slice(None)))
         if radius is None:
             radius = float(reach.max()) if reach.size else 0.0
         pts = self._every
@@ -173,6 +167,13 @@ class PairPruner:
             else:
                 edges = self._order[lo[count > 0]]
         if edges.size:
-            d = np.hypot(*(X[self.pos[self.slot_i[edges]]] - X[self.pos[self.slot_j[edges]]]).T)
-            edges = np.sort(edges[d <= reach[edges]])
+            edges = np.sort(edges[self._close_enough(X, reach, edges)])
         return edges
+
+    def _close_enough(self, X, reach, edges):
+        """Whether each of ``edges`` (indices or a slice) is at most its ``reach`` long at
+        ``X``: the one distance test of both ways of :meth:`within`."""
+        dx = X[self._xi[edges]] - X[self._xj[edges]]
+        dy = X[self._yi[edges]] - X[self._yj[edges]]
+        r = reach[edges]
+        return dx * dx + dy * dy <= r * r

@@ -88,10 +88,10 @@ def run_nodes(factories, label, args=None, usage_args='', executor=EXECUTORS[0])
             if not stop.stopped:     # (a signal before rclpy's handler was in place)
                 nodes.append(factory())
         if not stop.stopped:
-            spinner = make_executor(executor)
+            chosen = make_executor(executor)
             for node in nodes:
-                spinner.add_node(node)
-            spin(spinner)
+                chosen.add_node(node)
+            spin(chosen)
     except (CoordError, ParameterException, ValueError) as exc:
         if not stop.stopped:
             print(f'{label}: error: {exc}', file=sys.stderr)
