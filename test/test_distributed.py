@@ -165,3 +165,40 @@ def test_a_vehicle_whose_halves_cannot_hold_is_relaxed_alone_within_its_limits()
     assert np.all(np.abs(u[:4]) <= 0.05 + 1e-9)
     assert u[0] < -0.04 and u[2] > 0.04              # a moves left, b right: apart
     np.testing.assert_allclose(u[4:], [0.3, 0.4], atol=1e-6)
+
+
+def test_each_vehicles_own_controller_gives_the_bulk_step_at_every_step():
+    """What a vehicle's own controller node runs (:class:`VehicleController`: its local task
+    alone) equals the bulk distributed step for that vehicle, at every step of the shipped
+    16-vehicle mixed swap (unicycles and single integrators, deadlock resolution turning
+    nominals in the crowd), to 1e-9, for two vehicles of each model; and the run keeps every pair apart and arrives."""
+    from coord_ros.core.distributed import listen_floor, local_task, VehicleController
+    scenario = load_scenario(SCEN / 'swap_sixteen_mixed.yaml')
+    task = scenario.task
+    assert isinstance(make_controller(task, scenario.options), DistributedController)
+    steps = int(round(9.0 / scenario.dt))
+    rec = Simulator.from_scenario(scenario).run(steps)
+    own = {vid: VehicleController(task, vid, scenario.options)       # two of each model
+           for vid in ('u00', 's01', 'u08', 's09')}
+    for vid, ctl in own.items():
+        assert ctl.task.ids == task.ids and len(ctl.task.constraints) == len(task.ids) - 1
+        assert np.isfinite(listen_floor(task, vid, scenario.options))
+    turned = 0
+    for k in range(rec.steps_done):
+        P, t = rec.states[k], rec.t[k]
+        for vid, ctl in own.items():
+            u, status, _, step = ctl.step(P, t)
+            np.testing.assert_allclose(u, rec.inputs[k][task.input_slices[vid]], atol=1e-9,
+                                       rtol=0, err_msg=f'{vid} at t = {t}')
+            assert status == 'optimal'
+        turned += bool(own['u00'].controller.deadlock.beta[0] > 0.01)
+    assert turned > 50                   # the resolution acted on u00 for a while
+    n = len(task.ids)
+    xy = np.stack([rec.states[:rec.steps_done, task.state_slices[v]][:, :2]
+                                for v in task.ids], axis=1)
+    i, j = np.triu_indices(n, 1)
+    assert np.hypot(*(xy[:, i] - xy[:, j]).transpose(2, 0, 1)).min() >= 0.3 - 1e-9
+    sub = local_task(task, 's01')
+    assert all('s01' in c.vehicles for c in sub.constraints)
+    with pytest.raises(CoordError, match="'nobody' is not in the task"):
+        local_task(task, 'nobody')

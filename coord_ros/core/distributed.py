@@ -25,6 +25,11 @@ in bulk (:func:`coord_ros.core.qp.batch.solve_batch`, exact for one or two input
 whose halves cannot all hold is relaxed on its own (its inequalities softened, status
 ``relaxed``). An undirected equality couples two vehicles' motions exactly and cannot be
 split: such a task needs the centralized coordinator, and this controller says so.
+
+One vehicle's share of the step (:class:`VehicleController`, what its own controller node on
+ROS runs) reads only the constraints that name it (:func:`local_task`): its pair rows, its own
+rows, and for the deadlock resolution its pairs' time to contact, all of which the bulk step
+computes for that vehicle from exactly the same numbers (a test compares both at every step).
 """
 import time
 
@@ -37,7 +42,7 @@ from coord_ros.core.layout import RowLayout
 from coord_ros.core.motion import MotionOptions
 from coord_ros.core.nominal import make_fleet_nominal
 from coord_ros.core.qp.batch import solve_batch
-from coord_ros.core.task import UNDIRECTED
+from coord_ros.core.task import Task, UNDIRECTED
 
 #: Each side's share of a pair row's allowance.
 SHARE = 0.5
@@ -246,3 +251,61 @@ class DistributedController:
         return {'all vehicles': check_centralized(self.task, P, t, method,
                                                   ACTIVE_TOL if active_tol is None
                                                   else active_tol, limits)}
+
+
+def local_task(task, vid):
+    """The part of ``task`` that vehicle ``vid``'s own QP reads: the constraints that name it,
+    and the vehicles they name (``vid`` and its *partners*, in task order)."""
+    if vid not in task.by_id:
+        raise CoordError(f'vehicle {vid!r} is not in the task (vehicles: '
+                         f'{", ".join(task.ids)})')
+    constraints = tuple(c for c in task.constraints if vid in c.vehicles)
+    named = {v for c in constraints for v in c.vehicles} | {vid}
+    return Task([v for v in task.vehicles if v.id in named], constraints, task.graph)
+
+
+def listen_floor(task, vid, options=MotionOptions()):
+    """The smallest distance [m] within which vehicle ``vid`` must hear a partner for its own
+    QP to be what the bulk step gives it: the largest reach radius of its pair rows
+    (:func:`~coord_ros.core.pruning.reach_radius`: the bind radius, plus the refresh
+    interval's travel), ``inf`` where a speed bound is unknown. A partner farther than this
+    (counting how far it can have moved since last heard) has no row that binds."""
+    from coord_ros.core.pruning import reach_radius, speed_bound
+    own = speed_bound(task.by_id[vid])
+    floor = 0.0
+    for c in task.constraints:
+        if vid not in c.vehicles or len(c.vehicles) != 2:
+            continue
+        if not getattr(type(c), 'prunable', False):
+            return float('inf')          # a pair row without a bind radius: always heard
+        other = c.vehicles[1] if c.vehicles[0] == vid else c.vehicles[0]
+        closing = own + speed_bound(task.by_id[other])
+        floor = max(floor, reach_radius(c.bind_radius(closing, options), closing,
+                                        options.prune_refresh))
+    return floor
+
+
+class VehicleController:
+    """One vehicle's share of the distributed step: its :func:`local_task` run by a
+    :class:`DistributedController` (the same rows and kernels as the bulk step), read for this
+    vehicle alone. ``P`` is the local task's stacked state (:attr:`task`'s order)."""
+
+    def __init__(self, task, vid, options=MotionOptions()):
+        check_distributable(task)
+        self.vid = vid
+        self.task = local_task(task, vid)
+        self.controller = DistributedController(self.task, options)
+        self.index = self.task.ids.index(vid)
+        self.inputs_slice = self.task.input_slices[vid]
+        self.partners = tuple(v for v in self.task.ids if v != vid)
+
+    def reset(self):
+        self.controller.reset()
+
+    def step(self, P, t):
+        """``(u, status, reason, step)``: this vehicle's inputs at the local state ``(P, t)``,
+        its status (``optimal``/``relaxed``), the reason when not optimal, and the whole
+        :class:`DistributedStep`."""
+        s = self.controller.step(P, t)
+        return (s.inputs[self.inputs_slice], s.status[self.index],
+                s.reasons.get(self.vid, 'admissible motion found'), s)
