@@ -73,10 +73,11 @@ def discovery_range(env):
 
 def run(scenario, scenario_path, duration=None, record=None, lockstep=False, domain_id=None,
         composed=False, localhost=True, rate_hz=None, log=print, startup_timeout=None,
-        executor_kind=EXECUTORS[0], faults=None, report=None, namespace=''):
+        executor_kind=EXECUTORS[0], faults=None, report=None, namespace='', distributed=None):
     """Start, supervise and stop a scenario's graph; returns a :class:`RunResult`.
 
-    ``report(result, nodes)``, if given, is called with the finished result (exit code set)
+    ``distributed`` (default: the scenario's ``controller.distributed``): one controller node
+    per vehicle instead of the coordinator. ``report(result, nodes)``, if given, is called with the finished result (exit code set)
     and this process's supervisor node once the children are stopped and the bag is closed,
     before this process's own nodes are torn down (the ``coord`` command prints its summary
     there and exits)."""
@@ -90,7 +91,7 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     duration = scenario.duration if duration is None else float(duration)
     namespace = run_namespace(namespace)
     specs = node_specs(scenario, scenario_path, lockstep, rate_hz, faults=faults,
-                       namespace=namespace)
+                       namespace=namespace, distributed=distributed)
     tmp = tempfile.TemporaryDirectory(prefix='coord_bringup_')
     params_file = write_params(specs, Path(tmp.name) / 'params.yaml')
     robots, central = robot_processes(specs)

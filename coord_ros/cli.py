@@ -79,6 +79,9 @@ def _parser():
                    'do not see each other)')
     p.add_argument('--composed', action='store_true',
                    help='all nodes in this process, one executor (see --executor)')
+    p.add_argument('--distributed', action='store_true',
+                   help="no coordinator: every vehicle its own controller node (the "
+                   "scenario's controller.distributed does the same; README: Large fleets)")
     p.add_argument('--network', action='store_true', help='discover peers on the network '
                    '(default: localhost only)')
     p.add_argument('--rate', type=float, default=None, help='node rate [Hz] (default 1/dt)')
@@ -358,6 +361,9 @@ def cmd_bringup(args):
         raise CoordError('fault injection applies to free-running runs, not --lockstep')
     if args.record and Path(args.record).exists():
         raise CoordError(f'{args.record} exists; give a new folder for the bag')
+    if args.distributed:
+        from coord_ros.core.distributed import check_distributable
+        check_distributable(scenario.task)
 
     def report(result, nodes):
         for line in summary_lines(scenario, result):
@@ -371,7 +377,8 @@ def cmd_bringup(args):
                  lockstep=args.lockstep, domain_id=args.domain_id, composed=args.composed,
                  localhost=not args.network, rate_hz=args.rate, executor_kind=args.executor,
                  faults={'drop': args.drop, 'delay': args.delay, 'jitter': args.jitter},
-                 report=report, namespace=args.namespace)
+                 report=report, namespace=args.namespace,
+                 distributed=True if args.distributed else None)
     return result.exit_code
 
 

@@ -26,6 +26,8 @@ KINDS = {k.kind: k for k in (
     NodeKind('follower', 'follower_node', 'coord_ros.nodes.follower_node', 'FollowerNode'),
     NodeKind('coordinator', 'coordinator_node', 'coord_ros.nodes.coordinator_node',
              'CoordinatorNode'),
+    NodeKind('distributed', 'distributed_node', 'coord_ros.nodes.distributed_node',
+             'DistributedNode'),
     NodeKind('monitor', 'monitor_node', 'coord_ros.nodes.monitor_node', 'MonitorNode'),
 )}
 

@@ -95,6 +95,7 @@ class Supervisor(CoordNode):
         self._latest = {}               # vid -> the status its newest diagnostics reported
         #: the coordinator's newest progress report (goals reached, deadlocks), as text
         self.progress = {}
+        self._own_reports = {}          # vid -> its own controller's newest values (distributed)
         self._per_step = {}             # vid -> {status: steps}, since start
         # the vehicles a controller node commands: followers, or every member of an
         # undirected task (its coordinator)
@@ -178,22 +179,24 @@ class Supervisor(CoordNode):
         names = {f'{ns.rstrip("/")}/{n}' for n, ns in self.get_node_names_and_namespaces()}
         if not all(s.fqn in names for s in specs):
             return False
-        coordinator = any(s.kind == 'coordinator' for s in specs)
+        coordinator = any(s.kind in ('coordinator', 'distributed') for s in specs)
+        hearers = self._hearers(specs)
         for v in self.task.vehicles:
             state = self.peer(v.id, 'state')
             if self.count_publishers(state) < 1:
                 return False
             followers = sum(1 for w in self.task.vehicles if w.leader == v.id)
-            # commanded by its own follower node or by the coordinator
+            # commanded by its own follower node, the coordinator or its own controller
             own = coordinator or any(s.kind == 'follower' and s.namespace == f'{self.ns}/{v.id}'
                                      for s in specs)
             expected = followers + 1 + (1 if self.recorder else 0)     # + monitor
             own_topic = self.peer(v.id, 'lockstep/next_state') if self.lockstep else state
+            heard = hearers.get(v.id, 0)     # distributed: its partners' controllers
             if own and not self.lockstep:
-                expected += 1
+                expected += 1 + heard
             if self.count_subscribers(state) < expected:
                 return False
-            if own and self.lockstep and self.count_subscribers(own_topic) < 1:
+            if own and self.lockstep and self.count_subscribers(own_topic) < 1 + heard:
                 return False
         # lock-step: every node's clock (use_sim_time) listens to /clock
         if self.lockstep and self.count_subscribers(f'{self.ns}/clock') < len(specs):
@@ -201,6 +204,22 @@ class Supervisor(CoordNode):
         if self.count_publishers(f'{self.ns}/coord/constraints') < 1:
             return False
         return self.matched(specs)
+
+    def _hearers(self, specs):
+        """Distributed: per vehicle, how many other vehicles' controllers subscribe to its
+        state at configure (every partner's: :mod:`coord_ros.nodes.distributed_node`)."""
+        own = {s.parameters.get('vehicle_id') for s in specs if s.kind == 'distributed'}
+        if not own:
+            return {}
+        if getattr(self, '_hearers_of', None) is None:
+            count = {}
+            for c in self.task.constraints:
+                if len(c.vehicles) == 2:
+                    a, b = c.vehicles
+                    count[a] = count.get(a, 0) + (b in own)
+                    count[b] = count.get(b, 0) + (a in own)
+            self._hearers_of = count
+        return self._hearers_of
 
     def matched(self, specs):
         """Whether every configured node's writers have matched every reader of their topics
@@ -247,6 +266,8 @@ class Supervisor(CoordNode):
             elif spec.kind == 'coordinator':
                 for v in self.task.vehicles:
                     self._by_status[self.status_name(v.id, 'coordinator')] = spec.fqn
+            elif spec.kind == 'distributed':
+                self._by_status[self.status_name(vid, 'controller')] = spec.fqn
             elif spec.kind == 'vehicle':
                 self._by_status[f'state_age/{vid}'] = spec.fqn
             self.create_subscription(
@@ -418,7 +439,7 @@ class Supervisor(CoordNode):
                 continue
             rest = status.name[len(self._status_prefix):].split('/')
             if not status.name.startswith(self._status_prefix) or len(rest) != 2 \
-                    or rest[1] not in ('follower', 'coordinator') \
+                    or rest[1] not in ('follower', 'coordinator', 'controller') \
                     or rest[0] not in self.task.by_id:
                 continue                 # not a controller of this run (another run's, too)
             vid = rest[0]
@@ -428,6 +449,9 @@ class Supervisor(CoordNode):
             for kv in status.values:
                 if kv.key == 'status':
                     self._latest[vid] = kv.value
+            if rest[1] == 'controller':       # a distributed run: progress, vehicle by vehicle
+                self._own_reports[vid] = {kv.key: kv.value for kv in status.values}
+                self.progress = distributed_progress(self.task, self._own_reports)
 
     def worst(self):
         return dict(zip(self.rows, self._worst.tolist()))
@@ -471,3 +495,25 @@ class Supervisor(CoordNode):
     def close(self):
         if self.recorder is not None:
             self.recorder.close()
+
+
+def distributed_progress(task, reports):
+    """A distributed run's progress (what a coordinator's ``progress`` status says), from
+    each vehicle's own controller's newest report: the goals reached, the vehicles a
+    deadlock holds (``reports``: vid -> its diagnostics values)."""
+    from coord_ros.core.progress import goal_line, goals_of
+    goals = goals_of(task)
+    reached = {v: float(r['goal_reached_at']) for v, r in reports.items()
+               if v in goals and r.get('goal_reached_at')}
+    held = {v: float(r['deadlock_start']) for v, r in reports.items()
+            if r.get('deadlock_start')}
+    last = max(reached.values()) if len(reached) == len(goals) and reached else None
+    deadlocks = [{'vehicles': sorted(held), 'rows': [], 'start': min(held.values()),
+                  'end': None}] if held else []
+    message = goal_line({'total': len(goals), 'reached': len(reached),
+                         'last_time_reached': last}, deadlocks) or 'no goals, no deadlock'
+    return {'goals_reached': str(len(reached)), 'goals_total': str(len(goals)),
+            'deadlocks_open': str(len(deadlocks)), 'deadlocks_resolved': '0',
+            'last_time_reached': '' if last is None else str(last),
+            'deadlock_vehicles': ' '.join(sorted(held)), 'deadlock_rows': '(own rows)',
+            'deadlock_start': str(min(held.values())) if held else '', 'message': message}

@@ -51,7 +51,8 @@ def run_namespace(text):
 
 
 def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origin=0.0,
-               faults=None, autostart=False, portable=False, namespace=''):
+               faults=None, autostart=False, portable=False, namespace='',
+               distributed=None):
     """The nodes of a scenario with their parameters (what a params file would hold).
 
     ``time_origin`` [s, ROS time] is the ``t = 0`` of references and time-varying constraints
@@ -62,6 +63,9 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
     ``portable``: a shipped scenario is named, not given by its absolute path. ``namespace``
     (``/fleetA``) puts every node and topic of the run under it; in lock-step its ``/clock``
     too (remapped), so that two runs share a domain without seeing each other.
+    ``distributed`` (default: the scenario's ``controller.distributed``): an undirected task
+    gets one ``distributed_node`` per vehicle (``/<id>/controller``) instead of the
+    coordinator.
     """
     ns = run_namespace(namespace)
     task = scenario.task
@@ -113,6 +117,14 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
                     'lockstep': bool(lockstep), 'dt': float(scenario.dt),
                     'leader_timeout': leader_timeout, 'time_origin': float(time_origin),
                     **{f'fault_{k}': float(v) for k, v in (faults or {}).items()}}))
+    elif scenario.options.distributed if distributed is None else distributed:
+        from coord_ros.core.distributed import check_distributable
+        check_distributable(task)       # no coordinator: each vehicle its own QP
+        for v in task.vehicles:
+            specs.append(NodeSpec('distributed', f'{ns}/{v.id}', 'controller', {
+                'scenario_file': path, 'vehicle_id': v.id, 'rate_hz': rate,
+                'lockstep': bool(lockstep), 'dt': float(scenario.dt),
+                'neighbour_timeout': max(0.1, 10.0 / rate), 'time_origin': float(time_origin)}))
     else:                               # Theorems 1-2: one node decides for all
         specs.append(NodeSpec('coordinator', f'{ns}/coord', 'coordinator', {
             'scenario_file': path, 'rate_hz': rate, 'lockstep': bool(lockstep),
@@ -131,9 +143,10 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
     return specs
 
 
-#: the node kinds of one robot, run in one process (``robot_node``); the others (the monitor,
-#: an undirected task's coordinator) run in the supervisor's process
-ROBOT_KINDS = ('vehicle', 'follower')
+#: the node kinds of one robot, run in one process (``robot_node``): its vehicle and its
+#: controller (a follower's, or its own in a distributed run); the others (the monitor, an
+#: undirected task's coordinator) run in the supervisor's process
+ROBOT_KINDS = ('vehicle', 'follower', 'distributed')
 
 
 @dataclass(frozen=True)

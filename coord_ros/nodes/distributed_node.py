@@ -1,0 +1,352 @@
+"""``distributed_node``: one vehicle's own controller in the distributed filter (issue 18).
+
+No coordinator: each vehicle of an undirected task of inequalities (``controller:
+{distributed: true}``) gets one of these, in its namespace (``/<id>/controller``). It reads
+its own ``state`` and the ``state`` of the partners it must hear (:mod:`coord_ros.core.listening`:
+all of them with ``listen_radius`` 0, its neighbours within a radius otherwise), solves its
+own QP with its half of every pair row (:class:`coord_ros.core.distributed.VehicleController`,
+the same numbers as ``coord sim --distributed`` for this vehicle), commands only its vehicle
+(``cmd_vel`` for unicycle-type models, ``cmd_inputs`` otherwise) and reports on
+``/diagnostics`` as ``coord_ros/<id>/controller``: OK optimal, WARN relaxed, STALE when its
+own state or a partner it needs is older than ``neighbour_timeout`` (it then commands its
+safe inputs ``clip(0, lb, ub)``: each side of a pair keeps its own half, so stopping alone is
+safe), with its goal and whether a deadlock holds it.
+
+Lock-step, it computes once its own state and every needed partner's state of the tick have
+arrived. A lifecycle node like the others (configure, activate, ``autostart``).
+"""
+import math
+import time
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import TwistStamped
+import numpy as np
+from sensor_msgs.msg import JointState
+
+from coord_ros.core.distributed import check_distributable, listen_floor, VehicleController
+from coord_ros.core.errors import CoordError
+from coord_ros.core.listening import listening
+from coord_ros.core.prediction import HORIZON, predict
+from coord_ros.core.pruning import speed_bound
+from coord_ros.nodes import conversions as cv
+from coord_ros.nodes.base import ManagedNode, require_sim_time, STATE_QOS
+from coord_ros.nodes.diagnostics import LEVELS, status_array
+from coord_ros.nodes.entry import run_node
+from coord_ros.nodes.params import declare
+from coord_ros.paths import load as load_scenario
+
+#: diagnostics status of a vehicle whose own state or a needed partner's is too old
+STALE = 'neighbour stale'
+
+
+class DistributedNode(ManagedNode):
+    """One vehicle's own QP: its state and its partners' in, its command out."""
+
+    def __init__(self, vehicle_id=None, scenario_file=None, **kwargs):
+        super().__init__('controller', **kwargs)
+        ns_id = self.get_namespace().strip('/').split('/')[-1]
+        self.scenario_file = declare(self, 'scenario_file', scenario_file or '',
+                                     'scenario YAML of an undirected task of inequalities',
+                                     read_only=True)
+        self.vid = declare(self, 'vehicle_id', vehicle_id or ns_id,
+                           'the vehicle this node controls (default: the namespace)',
+                           read_only=True)
+        self.rate = declare(self, 'rate_hz', 100.0, 'control rate [Hz] (free-running)',
+                            low=0.1, high=10000.0)
+        self.timeout = declare(self, 'neighbour_timeout', 0.1, 'free-running: its own state '
+                               'or a needed partner state older than this [s] is stale: the '
+                               'vehicle holds its safe inputs', low=1e-3)
+        self.radius = declare(self, 'listen_radius', 0.0, 'hear the partners that can be '
+                              'within this distance [m] (0: every partner, exactly coord '
+                              "sim's run; otherwise at least the pair rows' reach radius)",
+                              low=0.0)
+        self.horizon = declare(self, 'predict_horizon', HORIZON, 'free-running: every state '
+                               'is predicted to the control time from its stamp and velocity, '
+                               'at most this far ahead [s] (0: off)', low=0.0, high=10.0)
+        self.lead = declare(self, 'listen_lead', 0.5, 'start hearing a partner this long [s] '
+                            'before it can come within listen_radius', low=0.0, high=60.0,
+                            read_only=True)
+        self.diag_period = declare(self, 'diagnostics_period', 1.0, 'seconds between '
+                                   'diagnostics (and on every status change)', low=0.0)
+        self.lockstep = declare(self, 'lockstep', False, 'compute once per /clock tick',
+                                read_only=True)
+        self.dt = declare(self, 'dt', 0.0, "lock-step period [s] (0: the scenario's dt)",
+                          low=0.0, high=10.0, read_only=True)
+        self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
+                                   't = 0, read at activation (0: the moment of activation)',
+                                   low=0.0)
+        self.timer = None
+        self.apply_live({
+            'rate_hz': self._set_rate,
+            'neighbour_timeout': lambda v: setattr(self, 'timeout', float(v)),
+            'listen_radius': self._set_radius,
+            'predict_horizon': lambda v: setattr(self, 'horizon', float(v)),
+            'diagnostics_period': lambda v: setattr(self, 'diag_period', float(v)),
+            'time_origin': lambda v: setattr(self, 'time_origin', float(v)),
+        })
+        self.maybe_autostart()
+
+    # lifecycle -----------------------------------------------------------------------------
+    def setup(self):
+        """Configure: the scenario, this vehicle's share of the distributed step, its own
+        subscription and command publisher (partners are heard from activation)."""
+        if not self.scenario_file:
+            raise CoordError('parameter scenario_file is required')
+        scenario = load_scenario(self.scenario_file)
+        task = scenario.task
+        check_distributable(task)
+        if self.vid not in task.by_id:
+            raise CoordError(f'vehicle {self.vid!r} is not in {self.scenario_file} '
+                             f'(vehicles: {", ".join(task.ids)})')
+        if self.lockstep:
+            require_sim_time(self)
+        self.dt = self.dt or scenario.dt
+        self.own = VehicleController(task, self.vid, scenario.options)
+        local = self.own.task
+        self.local, self.vehicle = local, task.by_id[self.vid]
+        self.floor = listen_floor(task, self.vid, scenario.options)
+        self._set_radius(self.radius)
+        self.P = local.initial_state().astype(float)
+        self.V = np.zeros_like(self.P)         # the velocities that came with the states
+        self.members = local.ids
+        self.stamps = dict.fromkeys(self.members)      # newest state stamp per member [ns]
+        self.received = dict.fromkeys(self.members)    # and its arrival (monotonic)
+        self.partners = self.own.partners
+        # per partner: where its x, y sit in P, its speed bound, whether it is heard
+        self._xy = np.array([[local.state_slices[v].start + local.by_id[v].model.index(s)
+                              if local.by_id[v].model.has_states('x', 'y') else -1
+                              for s in ('x', 'y')] for v in self.partners],
+                            dtype=int).reshape(-1, 2)
+        self._speed = np.array([speed_bound(local.by_id[v]) for v in self.partners])
+        self._own_speed = speed_bound(self.vehicle)
+        model = self.vehicle.model
+        sl = local.state_slices[self.vid]
+        self._own_xy = (sl.start + model.index('x'), sl.start + model.index('y')) \
+            if model.has_states('x', 'y') else None
+        self._subs = {}                 # partner -> its state subscription while heard
+        self._ticks = {}                # lock-step: stamp -> {vid: state} of that tick
+        self.need = np.ones(len(self.partners), dtype=bool)
+        self.safe_u = np.clip(np.zeros(model.n_inputs), self.vehicle.input_lower,
+                              self.vehicle.input_upper)
+        self.last_u, self.commanded_stamp, self.t0_ns = None, None, None
+        self.goal = self.vehicle.nominal.get('goal') if 'goal' in dict(self.vehicle.nominal) \
+            else None
+        self.goal_tolerance, self.reached_at = scenario.goal_tolerance, None
+        self.counts = dict.fromkeys(LEVELS, 0)
+        self.counts[STALE] = 0
+        self.status, self.reason, self.rejected, self.last_diag = 'waiting', '', 0, -1e18
+        self.deadlock = ''
+        self.create_subscription(JointState, self._topic(self.vid),
+                                 lambda msg: self.on_state(self.vid, msg), STATE_QOS)
+        self.cmd_frame = f'{self.vid}/base_link'
+        if cv.has_twist_command(model):
+            pub = self.create_publisher(TwistStamped, 'cmd_vel', STATE_QOS)
+            self._send = lambda u, stamp: pub.publish(
+                cv.twist_message(model, u, stamp, self.cmd_frame))
+        else:
+            pub = self.create_publisher(JointState, 'cmd_inputs', STATE_QOS)
+            self._send = lambda u, stamp: pub.publish(cv.inputs_message(model, u, stamp))
+        for vid in self.partners:       # every partner is heard until first heard
+            self._hear(vid)
+        self.pub_diag = self.diagnostics_publisher()
+
+    def _topic(self, vid):
+        return self.peer(vid, 'lockstep/next_state' if self.lockstep else 'state')
+
+    def start(self):
+        self.t0_ns = None
+        self.received = dict.fromkeys(self.members)
+        for vid in self.partners:       # the partners left since a deactivation
+            if self.stamps[vid] is None:
+                self._hear(vid)
+        if not self.lockstep:
+            self.timer = self.rate_timer(None, self.rate, self.on_timer)
+
+    def hold(self):
+        self.timer = self.stop_timer(self.timer)
+        self._send(self.safe_u, self.get_clock().now().nanoseconds)
+        self._report('inactive', 'deactivated: commanding the safe inputs',
+                     self.get_clock().now().nanoseconds)
+
+    def _set_rate(self, value):
+        self.rate = float(value)
+        self.timer = self.retime(self.timer, self.rate, self.on_timer)
+
+    def _set_radius(self, value):
+        value = float(value)
+        if value > 0.0 and hasattr(self, 'floor') and value < self.floor:
+            raise CoordError(f'listen_radius {value:g} m is below the reach of '
+                             f"{self.vid}'s pair rows, {self.floor:.3g} m: a partner "
+                             'unheard there could bind its QP')
+        self.radius = value
+
+    # hearing partners ----------------------------------------------------------------------
+    def _hear(self, vid):
+        if vid not in self._subs:
+            self._subs[vid] = self.create_subscription(
+                JointState, self._topic(vid), lambda msg, v=vid: self.on_state(v, msg),
+                STATE_QOS)
+
+    def _stop_hearing(self, vid):
+        sub = self._subs.pop(vid, None)
+        if sub is not None:
+            self.destroy_subscription(sub)
+            if self._owned is not None and sub in self._owned:
+                self._owned.remove(sub)
+
+    def _listen(self, now_ns):
+        """Update whom this vehicle hears and needs at ROS time ``now_ns``
+        (:func:`coord_ros.core.listening.listening`)."""
+        radius = math.inf if self.radius <= 0.0 else self.radius
+        if not self.partners:
+            return
+        if not math.isfinite(radius) or self._own_xy is None:
+            self.need[:] = True
+            return
+        stamps = np.array([np.nan if self.stamps[v] is None else self.stamps[v]
+                           for v in self.partners], dtype=float)
+        age = np.where(np.isnan(stamps), np.inf, (now_ns - stamps) * 1e-9)
+        xy = np.where(self._xy >= 0, self.P[np.maximum(self._xy, 0)], np.nan)
+        heard = np.array([v in self._subs for v in self.partners])
+        own = self.P[list(self._own_xy)]
+        need, want = listening(own, self._own_speed, xy, age, self._speed, radius, self.lead,
+                               hold=1.0, heard=heard)
+        need |= np.isnan(stamps)         # never heard: where it is, is not known
+        want |= need
+        self.need = need
+        for vid, w, h in zip(self.partners, want.tolist(), heard.tolist()):
+            if w and not h:
+                self._hear(vid)
+            elif h and not w:
+                self._stop_hearing(vid)
+
+    # inputs --------------------------------------------------------------------------------
+    def on_state(self, vid, msg):
+        try:
+            p, pdot, stamp = cv.read_state(msg, self.local.by_id[vid].model)
+        except cv.MessageRejected as exc:
+            return self.reject(f'state of {vid}', exc)
+        old = self.stamps[vid]
+        if self.lockstep:
+            # by tick: a partner whose controller is a step ahead announces its state of the
+            # next tick before this vehicle has computed the current one
+            if self.commanded_stamp is None or stamp >= self.commanded_stamp:
+                self._ticks.setdefault(stamp, {})[vid] = p
+            self.stamps[vid] = stamp if old is None else max(old, stamp)
+            self.received[vid] = time.monotonic()
+            if self.active:
+                self._lockstep_try()
+            return
+        if old is not None and stamp < old:
+            return
+        sl = self.local.state_slices[vid]
+        self.P[sl] = p
+        self.V[sl] = 0.0 if pdot is None else pdot
+        self.stamps[vid], self.received[vid] = stamp, time.monotonic()
+
+    # control -------------------------------------------------------------------------------
+    def _needed(self):
+        return [v for v, n in zip(self.partners, self.need.tolist()) if n]
+
+    def _lockstep_try(self):
+        """Compute the oldest tick that has this vehicle's state and every needed
+        partner's; the tick already commanded (re-sent) gets its command again."""
+        while True:
+            mine = [s for s, states in self._ticks.items() if self.vid in states]
+            if not mine:
+                return
+            stamp = min(mine)
+            states = self._ticks[stamp]
+            if stamp == self.commanded_stamp:
+                self._send(self.last_u, stamp)      # a repeated tick: repeat the command
+                del self._ticks[stamp]
+                continue
+            if any(v not in states for v in self._needed()):
+                return                    # not every needed state of this tick is here yet
+            for vid, p in states.items():
+                self.P[self.local.state_slices[vid]] = p
+            for s in [s for s in self._ticks if s <= stamp]:
+                del self._ticks[s]
+            self._control(stamp, round(stamp / (self.dt * 1e9)) * self.dt)
+            self._listen(stamp)
+
+    def on_timer(self):
+        now = self.get_clock().now().nanoseconds
+        self._listen(now)
+        members = [self.vid, *self._needed()]
+        missing = [v for v in members if self.received[v] is None]
+        if missing:
+            return self._report('waiting', f'no state yet from {", ".join(missing[:4])}'
+                                f'{" ..." if len(missing) > 4 else ""}', now)
+        clock = time.monotonic()
+        stale = [(v, clock - self.received[v]) for v in members
+                 if clock - self.received[v] > self.timeout]
+        if stale:
+            self.last_u = self.safe_u
+            self._send(self.safe_u, now)
+            return self._report(STALE, ', '.join(f'{v} silent for {a:.2f} s'
+                                                 for v, a in stale[:4]) + '; safe inputs', now)
+        if self.t0_ns is None:
+            self.t0_ns = int(self.time_origin * 1e9) if self.time_origin > 0 else now
+        self._control(now, (now - self.t0_ns) * 1e-9, self._predicted(now, members))
+
+    def _predicted(self, now, members):
+        """``P`` with each heard member's state predicted to ``now`` from its stamp and
+        velocity (:func:`coord_ros.core.prediction.predict`, at most ``predict_horizon``): a
+        late message costs a prediction error instead of the whole delay."""
+        if self.horizon <= 0.0:
+            return self.P
+        P = self.P.copy()
+        for vid in members:
+            sl = self.local.state_slices[vid]
+            P[sl] = predict(self.local.by_id[vid].model, self.P[sl], self.V[sl],
+                            (now - self.stamps[vid]) * 1e-9, self.horizon)[0]
+        return P
+
+    def _control(self, stamp, t, P=None):
+        P = self.P if P is None else P
+        u, status, reason, _ = self.own.step(P, t)
+        self.last_u, self.commanded_stamp = u, stamp
+        self._send(u, stamp)
+        if status != 'optimal':
+            self.get_logger().warning(f'{status}: {reason}', throttle_duration_sec=2.0)
+        if self.goal is not None and self._own_xy is not None:
+            at = math.hypot(P[self._own_xy[0]] - self.goal[0],
+                            P[self._own_xy[1]] - self.goal[1]) <= self.goal_tolerance
+            self.reached_at = (self.reached_at if self.reached_at is not None else t) \
+                if at else None
+        handler = self.own.controller.deadlock
+        mine = [d for d in handler.log() if d.end is None and self.vid in d.vehicles]
+        self.deadlock = f'{mine[0].start:.2f}' if mine else ''
+        self._report(status, reason, stamp, t)
+
+    def _report(self, status, reason, stamp, t=None):
+        if status not in ('waiting', 'inactive'):
+            self.counts[status] = self.counts.get(status, 0) + 1
+        changed = status != self.status
+        if changed and status == STALE:
+            self.get_logger().warning(f'{status}: {reason}')
+        self.status, self.reason = status, reason
+        now = time.monotonic()
+        if not changed and now - self.last_diag < self.diag_period:
+            return
+        self.last_diag = now
+        level = DiagnosticStatus.STALE if status == STALE else LEVELS[status]
+        values = {'status': status, 'rejected_messages': self.rejected,
+                  'heard': len(self._subs), 'needed': int(self.need.sum()),
+                  'partners': len(self.partners),
+                  'goal': '' if self.goal is None else 'yes',
+                  'goal_reached_at': '' if self.reached_at is None else f'{self.reached_at:.3f}',
+                  'deadlock_start': self.deadlock,
+                  **{f'count_{k.replace(" ", "_")}': n for k, n in self.counts.items()}}
+        self.pub_diag.publish(status_array(stamp, self.status_name(self.vid, 'controller'),
+                                           self.vid, level, reason or status, values))
+
+
+def main(args=None):
+    return run_node(DistributedNode, 'distributed_node', args)
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())
