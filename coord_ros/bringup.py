@@ -77,10 +77,10 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     """Start, supervise and stop a scenario's graph; returns a :class:`RunResult`.
 
     ``distributed`` (default: the scenario's ``controller.distributed``): one controller node
-    per vehicle instead of the coordinator. ``report(result, nodes)``, if given, is called with the finished result (exit code set)
-    and this process's supervisor node once the children are stopped and the bag is closed,
-    before this process's own nodes are torn down (the ``coord`` command prints its summary
-    there and exits)."""
+    per vehicle instead of the coordinator. ``report(result, nodes)``, if given, is called
+    with the finished result (exit code set) and this process's supervisor node once the
+    children are stopped and the bag is closed, before this process's own nodes are torn
+    down (the ``coord`` command prints its summary there and exits)."""
     check_supported(scenario)
     env = ros_environment(domain_id, localhost)
     import rclpy

@@ -80,7 +80,7 @@ def _parser():
     p.add_argument('--composed', action='store_true',
                    help='all nodes in this process, one executor (see --executor)')
     p.add_argument('--distributed', action='store_true',
-                   help="no coordinator: every vehicle its own controller node (the "
+                   help='no coordinator: every vehicle its own controller node (the '
                    "scenario's controller.distributed does the same; README: Large fleets)")
     p.add_argument('--network', action='store_true', help='discover peers on the network '
                    '(default: localhost only)')

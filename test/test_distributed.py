@@ -171,7 +171,8 @@ def test_each_vehicles_own_controller_gives_the_bulk_step_at_every_step():
     """What a vehicle's own controller node runs (:class:`VehicleController`: its local task
     alone) equals the bulk distributed step for that vehicle, at every step of the shipped
     16-vehicle mixed swap (unicycles and single integrators, deadlock resolution turning
-    nominals in the crowd), to 1e-9, for two vehicles of each model; and the run keeps every pair apart and arrives."""
+    nominals in the crowd), to 1e-9, for two vehicles of each model; and the run keeps every
+    pair apart."""
     from coord_ros.core.distributed import listen_floor, local_task, VehicleController
     scenario = load_scenario(SCEN / 'swap_sixteen_mixed.yaml')
     task = scenario.task
@@ -195,7 +196,7 @@ def test_each_vehicles_own_controller_gives_the_bulk_step_at_every_step():
     assert turned > 50                   # the resolution acted on u00 for a while
     n = len(task.ids)
     xy = np.stack([rec.states[:rec.steps_done, task.state_slices[v]][:, :2]
-                                for v in task.ids], axis=1)
+                   for v in task.ids], axis=1)
     i, j = np.triu_indices(n, 1)
     assert np.hypot(*(xy[:, i] - xy[:, j]).transpose(2, 0, 1)).min() >= 0.3 - 1e-9
     sub = local_task(task, 's01')
