@@ -203,3 +203,42 @@ def test_each_vehicles_own_controller_gives_the_bulk_step_at_every_step():
     assert all('s01' in c.vehicles for c in sub.constraints)
     with pytest.raises(CoordError, match="'nobody' is not in the task"):
         local_task(task, 'nobody')
+
+
+def test_listening_hears_every_partner_that_can_bind_before_it_is_needed():
+    """Neighbour discovery by speed bounds (:mod:`coord_ros.core.listening`) along the
+    16-vehicle swap, for every vehicle with a listen radius just above its rows' reach: a
+    partner within the radius is always needed (its lower distance bound is sound), a needed
+    partner was already heard (subscribed ``lead`` seconds ahead, with the partner heard only
+    while subscribed), and far partners are dropped."""
+    from coord_ros.core.distributed import listen_floor
+    from coord_ros.core.listening import listening, lower_distance
+    from coord_ros.core.pruning import speed_bound
+    scenario = load_scenario(SCEN / 'swap_sixteen_mixed.yaml')
+    task = scenario.task
+    rec = Simulator.from_scenario(scenario).run(int(round(12.0 / scenario.dt)))
+    xy = np.stack([rec.states[:rec.steps_done, task.state_slices[v]][:, :2]
+                   for v in task.ids], axis=1)                       # (K, N, 2)
+    speed = np.array([speed_bound(v) for v in task.vehicles])
+    n, dropped = len(task.ids), 0
+    for i, vid in enumerate(task.ids):
+        others = np.array([k for k in range(n) if k != i])
+        radius = listen_floor(task, vid, scenario.options) + 0.2
+        heard = np.ones(others.size, dtype=bool)
+        last, when = xy[0, others].copy(), np.zeros(others.size)
+        for k in range(rec.steps_done):
+            t = rec.t[k]
+            last[heard], when[heard] = xy[k, others[heard]], t        # heard: fresh states
+            need, want = listening(xy[k, i], speed[i], last, t - when, speed[others], radius,
+                                   0.5, 1.0, heard)
+            true = np.hypot(*(xy[k, others] - xy[k, i]).T)
+            assert np.all(lower_distance(xy[k, i], last, t - when, speed[others])
+                          <= true + 1e-12)
+            assert np.all(need[true <= radius]), (vid, t)
+            assert np.all(heard[need]), (vid, t)          # subscribed before it was needed
+            heard = want
+            dropped = max(dropped, int((~heard).sum()))
+    assert dropped >= 5
+    need, want = listening(np.zeros(2), 1.0, np.array([[10.0, 0.0]]), np.array([0.0]),
+                           np.array([np.inf]), 2.0, 0.5, 1.0, np.array([False]))
+    assert need[0] and want[0]               # a partner without a speed bound: always heard

@@ -36,7 +36,8 @@ def lower_distance(own_xy, last_xy, age, speed):
     """``d_lb`` per partner: how close each can have come (module docstring). ``own_xy``
     (2,), ``last_xy`` (K, 2), ``age`` (K,) seconds since heard, ``speed`` (K,) bounds."""
     d = np.hypot(last_xy[:, 0] - own_xy[0], last_xy[:, 1] - own_xy[1])
-    moved = np.where(np.isfinite(speed), speed * np.maximum(age, 0.0), np.inf)
+    with np.errstate(invalid='ignore'):           # inf * 0: an unbounded partner, inf below
+        moved = np.where(np.isfinite(speed), speed * np.maximum(age, 0.0), np.inf)
     return np.where(np.isfinite(d), d - moved, -np.inf)
 
 
