@@ -10,14 +10,19 @@ exponents, and one JSON line.
    sparse solver), and the distributed filter (``distributed: true``, every vehicle's own QP
    in bulk; its step over the vehicles is the per-vehicle cost), median over a trajectory of
    explicit Euler steps of 0.02 s; the resident memory after each size.
+3. Memory (``--memory N``, also run by ``--crowd-only`` for the largest size): a fresh
+   process per model and controller builds the N-vehicle crowd, compiles the controller and
+   takes five steps; it prints the resident memory after the task, after compiling, after
+   the steps, and the process's peak.
 
-    python bench/bench_scale.py [--crowd-only] [--sizes 50 100 200 400 1000]
+    python bench/bench_scale.py [--crowd-only] [--sizes 50 100 200 400 1000] [--memory N]
 """
 import argparse
 import json
 from pathlib import Path
 import resource
 import statistics
+import subprocess
 import sys
 import time
 
@@ -94,14 +99,62 @@ def crowds(sizes):
     return out
 
 
+def _resident_mb():
+    with open('/proc/self/statm') as f:
+        return int(f.read().split()[1]) * resource.getpagesize() / 2 ** 20
+
+
+def memory_child(n, model, distributed):
+    """Part 3, in this (fresh) process: one JSON line of resident MB."""
+    from coord_ros.core.controller import make_controller
+    base = _resident_mb()
+    task = crowd(n, model)
+    after_task = _resident_mb()
+    ctl = make_controller(task, MotionOptions(distributed=distributed))
+    compiled = _resident_mb()
+    P = task.initial_state()
+    for k in range(5):
+        P = P + 0.02 * ctl.step(P, 0.02 * k).velocities
+    print(json.dumps({'imports_mb': round(base), 'task_mb': round(after_task),
+                      'compiled_mb': round(compiled), 'stepped_mb': round(_resident_mb()),
+                      'peak_mb': round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+                                       / 1024)}))
+
+
+def memory(n):
+    """Part 3: ``{model/controller: figures}``, each from a fresh process."""
+    out = {}
+    for model in ('single_integrator', 'unicycle'):
+        for distributed in (False, True):
+            proc = subprocess.run([sys.executable, __file__, '--memory-child', str(n), model,
+                                   str(int(distributed))], capture_output=True, text=True,
+                                  check=True)
+            row = json.loads(proc.stdout.strip().splitlines()[-1])
+            key = f'{model}/{"distributed" if distributed else "centralized"}'
+            out[key] = row
+            print(f'memory N={n} {key:>30s}: after imports {row["imports_mb"]} MB, task '
+                  f'{row["task_mb"]} MB, compiled {row["compiled_mb"]} MB, after 5 steps '
+                  f'{row["stepped_mb"]} MB, peak {row["peak_mb"]} MB', flush=True)
+    return out
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--crowd-only', action='store_true')
     parser.add_argument('--sizes', type=int, nargs='+', default=[50, 100, 200, 400, 1000])
+    parser.add_argument('--memory', type=int, default=None, metavar='N',
+                        help='only part 3 at N vehicles')
+    parser.add_argument('--memory-child', nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.memory_child:
+        n, model, distributed = args.memory_child
+        return memory_child(int(n), model, bool(int(distributed)))
+    if args.memory:
+        print(json.dumps({'memory': memory(args.memory)}))
+        return
     crowd_rows = crowds(args.sizes)
     if args.crowd_only:
-        print(json.dumps({'crowds': crowd_rows}))
+        print(json.dumps({'crowds': crowd_rows, 'memory': memory(max(args.sizes))}))
         return
     sizes = (10, 100, 1000)
     rows = {}

@@ -265,7 +265,7 @@ def test_conflict_levels_of_near_pairs_equal_those_of_every_pair(model):
     assert some > 0
 
 
-def test_the_k_d_tree_and_the_all_edges_pass_find_the_same_pairs():
+def test_the_k_d_tree_and_the_all_edges_pass_find_the_same_pairs(monkeypatch):
     """``PairPruner.within``: the k-d tree (large pair sets; its pairs mapped to edges by the
     table, or by binary search where the table would be too large) and the one pass over
     every edge (small ones) give the same edges, for one reach and for a reach per edge."""
@@ -274,6 +274,10 @@ def test_the_k_d_tree_and_the_all_edges_pass_find_the_same_pairs():
     program = MotionProgram(task, task.ids, options=MotionOptions())
     pruner = program.layout.pruner
     assert isinstance(pruner, PairPruner) and pruner._table is not None
+    from coord_ros.core import pruning
+    monkeypatch.setattr(pruning, 'TABLE_MAX', 0)       # the same edges, by binary search
+    searched = PairPruner(pruner.slot_i, pruner.slot_j, pruner.reach, pruner.pos)
+    assert searched._table is None and searched._keys is not None
     rng = np.random.default_rng(1)
     P = task.initial_state()
     found = 0
@@ -283,10 +287,6 @@ def test_the_k_d_tree_and_the_all_edges_pass_find_the_same_pairs():
             a = pruner.within(X, reach, tree=True)
             b = pruner.within(X, reach, tree=False)
             np.testing.assert_array_equal(a, b)
-            table, pruner._table = pruner._table, None
-            try:
-                np.testing.assert_array_equal(pruner.within(X, reach, tree=True), b)
-            finally:
-                pruner._table = table
+            np.testing.assert_array_equal(searched.within(X, reach, tree=True), b)
             found += a.size
     assert found > 0

@@ -162,31 +162,42 @@ class RowLayout:
         slot_of = {vid: k for k, vid in enumerate(self.slots)}
 
         # rows: equalities first, then inequalities, each in constraint order
-        eqs = [c for c in constraints if c.kind == EQUALITY]
-        ineqs = [c for c in constraints if c.kind != EQUALITY]
+        given_eq = np.array([c.kind == EQUALITY for c in constraints], dtype=bool)
+        eqs = [c for c, e in zip(constraints, given_eq) if e]
+        ineqs = [c for c, e in zip(constraints, given_eq) if not e]
         self.constraints = tuple(eqs + ineqs)
-        first_row, r = {}, 0
+        # per constraint (layout order) its row count and first row: arrays, not a dict by
+        # name (half a million pairs made two such dicts of ~40 MB each)
+        counts = np.array([c.n_rows for c in self.constraints], dtype=np.int64)
+        first = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+        r = int(counts.sum())
         names, kinds, orders, owner, units = [], [], [], [], []
         for c in self.constraints:
-            first_row[c.name] = r
+            n_c = c.n_rows
             names.extend(c.row_names)
-            kinds.extend([c.kind] * c.n_rows)
-            orders.extend([c.order] * c.n_rows)
-            owner.extend([c.name] * c.n_rows)
-            units.extend([c.units] * c.n_rows)
-            r += c.n_rows
+            kinds.extend([c.kind] * n_c)
+            orders.extend([c.order] * n_c)
+            owner.extend([c.name] * n_c)
+            units.extend([c.units] * n_c)
         self.n_rows = r
         self.n_eq = sum(c.n_rows for c in eqs)
         self.names = tuple(names)
         self.eq_names, self.ineq_names = self.names[:self.n_eq], self.names[self.n_eq:]
         self.kinds, self.units, self.constraint_of = tuple(kinds), tuple(units), tuple(owner)
+        del names, kinds, owner, units
         self.order = np.array(orders, dtype=int)
         self.is_eq = np.arange(r) < self.n_eq
-        task_order = [n for c in constraints for n in c.row_names]
-        position = {n: k for k, n in enumerate(self.names)}
+        # each given constraint's place in the layout order (equalities first, stably)
+        place = np.empty(len(constraints), dtype=np.int64)
+        place[given_eq] = np.arange(len(eqs))
+        place[~given_eq] = len(eqs) + np.arange(len(ineqs))
+        given_counts = counts[place]
         #: layout positions of the rows in the given constraint order
-        self.report = np.array([position[n] for n in task_order], dtype=int)
-        self.report_names = tuple(task_order)
+        self.report = (np.repeat(first[place] - np.concatenate(
+            [[0], np.cumsum(given_counts)[:-1]]), given_counts)
+            + np.arange(int(given_counts.sum()))).astype(int)
+        self.report_names = (self.names if np.array_equal(place, np.arange(place.size))
+                             else tuple(n for c in constraints for n in c.row_names))
 
         barrier = options is not None and options.mode == BARRIER
         gain, margin = np.zeros(r), np.zeros(r)
@@ -201,12 +212,14 @@ class RowLayout:
 
         # families: one batch kernel over all edges with equal batch keys
         groups = {}
-        for c in self.constraints:
-            groups.setdefault(c.batch_key(), []).append(c)
+        for k, c in enumerate(self.constraints):
+            groups.setdefault(c.batch_key(), []).append(k)
         families = []
-        for members in groups.values():
-            rows = np.array([np.arange(first_row[c.name], first_row[c.name] + c.n_rows)
-                             for c in members], dtype=int)
+        for ks in groups.values():
+            members = [self.constraints[k] for k in ks]
+            ks = np.array(ks, dtype=np.int64)
+            # every member of a family has the same rows (one batch key)
+            rows = (first[ks][:, None] + np.arange(members[0].n_rows)[None, :]).astype(int)
             sides = []
             for side in range(len(members[0].vehicles)):
                 slot = np.array([slot_of[c.vehicles[side]] for c in members], dtype=int)

@@ -83,22 +83,29 @@ class PairPruner:
     """
 
     def __init__(self, slot_i, slot_j, reach, pos, refresh=0.0):
-        self.slot_i = np.asarray(slot_i, dtype=np.int64)
-        self.slot_j = np.asarray(slot_j, dtype=np.int64)
+        # int32 (a fleet has far fewer than 2^31 vehicles): half the memory of the O(pairs)
+        # arrays, which at N = 1000 hold half a million edges
+        self.slot_i = np.asarray(slot_i, dtype=np.int32)
+        self.slot_j = np.asarray(slot_j, dtype=np.int32)
         self.reach = np.asarray(reach, dtype=float)
         self.pos = np.asarray(pos, dtype=np.int64)
         self.refresh = float(refresh)
         n = len(self.pos)
-        lo, hi = np.minimum(self.slot_i, self.slot_j), np.maximum(self.slot_i, self.slot_j)
-        keys = lo * n + hi
-        self._order = np.argsort(keys, kind='stable')
-        self._keys = keys[self._order]
+        lo = np.minimum(self.slot_i, self.slot_j).astype(np.int64)
+        keys = lo * n + np.maximum(self.slot_i, self.slot_j)
+        del lo
+        order = np.argsort(keys, kind='stable')
+        sorted_keys = keys[order]
         # one edge per pair and at most TABLE_MAX pairs of slots: a table from pair to edge
-        # (a lookup instead of two binary searches through every edge's key)
-        self._table = None
-        if n * n <= TABLE_MAX and (keys.size < 2 or np.all(np.diff(self._keys) > 0)):
+        # (a lookup instead of two binary searches through every edge's key); the sorted
+        # keys are kept only without one
+        self._table = self._keys = self._order = None
+        if n * n <= TABLE_MAX and (keys.size < 2 or np.all(np.diff(sorted_keys) > 0)):
             self._table = np.full(n * n, -1, dtype=np.int32)
             self._table[keys] = np.arange(keys.size, dtype=np.int32)
+        else:
+            self._keys, self._order = sorted_keys, order
+        del keys, order, sorted_keys
         self._always = np.flatnonzero(~np.isfinite(self.reach))
         finite = self.reach[np.isfinite(self.reach)]
         self.max_reach = float(finite.max()) if finite.size else 0.0
@@ -106,9 +113,11 @@ class PairPruner:
         every = np.zeros(n, dtype=bool)
         every[self.slot_i] = every[self.slot_j] = True
         self._every = np.flatnonzero(every)
-        # each edge's x and y positions in X, for the pass over every edge
-        self._xi, self._yi = self.pos[self.slot_i, 0], self.pos[self.slot_i, 1]
-        self._xj, self._yj = self.pos[self.slot_j, 0], self.pos[self.slot_j, 1]
+        # each edge's x and y positions in X, for the pass over every edge (up to BRUTE_MAX
+        # edges; above, the few candidates of the k-d tree find theirs through the slots)
+        self._ends = ((self.pos[self.slot_i, 0], self.pos[self.slot_i, 1],
+                       self.pos[self.slot_j, 0], self.pos[self.slot_j, 1])
+                      if self.slot_i.size <= BRUTE_MAX else None)
         self._t = None
         self._present = np.arange(self.slot_i.size)
         #: refreshes so far (a test and the benchmark read it)
@@ -173,7 +182,11 @@ class PairPruner:
     def _close_enough(self, X, reach, edges):
         """Whether each of ``edges`` (indices or a slice) is at most its ``reach`` long at
         ``X``: the one distance test of both ways of :meth:`within`."""
-        dx = X[self._xi[edges]] - X[self._xj[edges]]
-        dy = X[self._yi[edges]] - X[self._yj[edges]]
+        if self._ends is not None:
+            xi, yi, xj, yj = (e[edges] for e in self._ends)
+        else:
+            (xi, yi), (xj, yj) = self.pos[self.slot_i[edges]].T, self.pos[self.slot_j[edges]].T
+        dx = X[xi] - X[xj]
+        dy = X[yi] - X[yj]
         r = reach[edges]
         return dx * dx + dy * dy <= r * r

@@ -24,6 +24,7 @@ Two evaluations of the same formulas, tested against each other on every family
 ``compute_*`` return numpy arrays for users and tests.
 """
 from abc import ABC, abstractmethod
+import sys
 from typing import NamedTuple
 
 import numpy as np
@@ -110,7 +111,8 @@ class Constraint(ABC):
             raise ConstraintError(f'{name}: a constraint needs two different vehicles, '
                                   f'got {vehicles[0]!r} twice')
         self.name = str(name)
-        self.vehicles = tuple(vehicles)
+        # interned: the ids of a family of half a million pairs are the same few strings
+        self.vehicles = tuple(sys.intern(str(v)) for v in vehicles)
         self.models = _shared(tuple(models))
         #: the scenario line a pairwise family (``between: all``) was made from, or None
         self.family = None
