@@ -117,8 +117,15 @@ def memory_child(n, model, distributed):
         P = P + 0.02 * ctl.step(P, 0.02 * k).velocities
     print(json.dumps({'imports_mb': round(base), 'task_mb': round(after_task),
                       'compiled_mb': round(compiled), 'stepped_mb': round(_resident_mb()),
-                      'peak_mb': round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-                                       / 1024)}))
+                      'peak_mb': round(_peak_mb())}))
+
+
+def _peak_mb():
+    """VmHWM, this process image's peak resident memory (``ru_maxrss`` would carry the
+    parent's peak over the fork that started it)."""
+    with open('/proc/self/status') as f:
+        line = next(x for x in f if x.startswith('VmHWM:'))
+    return int(line.split()[1]) / 1024
 
 
 def memory(n):
