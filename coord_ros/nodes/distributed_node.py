@@ -324,7 +324,8 @@ class DistributedNode(ManagedNode):
         if status not in ('waiting', 'inactive'):
             self.counts[status] = self.counts.get(status, 0) + 1
         changed = status != self.status
-        if changed and status == STALE:
+        # (partners stopped first at the end of a run: no log once this context is down)
+        if changed and status == STALE and self.context.ok():
             self.get_logger().warning(f'{status}: {reason}')
         self.status, self.reason = status, reason
         now = time.monotonic()
