@@ -89,6 +89,26 @@ def test_a_lockstep_launch_equals_coord_sim_from_any_directory(installed, tmp_pa
         assert np.max(np.abs(P - rec.states[:, sl])) <= 1e-9, vid
 
 
+def test_a_distributed_launch_runs_a_controller_per_vehicle_and_equals_sim(installed, tmp_path):
+    """The launch file follows the scenario's ``controller.distributed``: 16 robot processes
+    of a vehicle and its own controller, no coordinator; lock-step equals ``coord sim``."""
+    domain = private_domain(81)
+    bag = tmp_path / 'bag'
+    proc = launch(installed, domain, tmp_path, 'scenario:=swap_sixteen_mixed',
+                  'lockstep:=true', 'duration:=1.0', f'record:={bag}')
+    out, _ = proc.communicate(timeout=400)
+    assert wait_no_processes(domain) == []
+    assert 'graph up and active' in out and 'Traceback' not in out, out
+    assert 'coordinator' not in out and len(re.findall(r'active: DistributedNode', out)) == 16
+    scenario = load_scenario(SCEN / 'swap_sixteen_mixed.yaml')
+    rec = simulate(scenario, duration=1.0)
+    for vid, msgs in read_states(bag, scenario.task).items():
+        sl = scenario.task.state_slices[vid]
+        assert len(msgs) == 26, vid
+        P = np.array([p for _, p, _ in msgs])
+        assert np.max(np.abs(P - rec.states[:, sl])) <= 1e-9, vid
+
+
 def test_ctrl_c_ends_a_launch_cleanly(installed, tmp_path):
     domain = private_domain(81)
     proc = launch(installed, domain, tmp_path, 'duration:=0')

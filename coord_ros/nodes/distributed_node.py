@@ -110,6 +110,7 @@ class DistributedNode(ManagedNode):
         self.V = np.zeros_like(self.P)         # the velocities that came with the states
         self.members = local.ids
         self.stamps = dict.fromkeys(self.members)      # newest state stamp per member [ns]
+        self.placed = dict.fromkeys(self.members)      # the stamp of its state in P
         self.received = dict.fromkeys(self.members)    # and its arrival (monotonic)
         self.partners = self.own.partners
         # per partner: where its x, y sit in P, its speed bound, whether it is heard
@@ -156,9 +157,8 @@ class DistributedNode(ManagedNode):
     def start(self):
         self.t0_ns = None
         self.received = dict.fromkeys(self.members)
-        for vid in self.partners:       # the partners left since a deactivation
-            if self.stamps[vid] is None:
-                self._hear(vid)
+        for vid in self.partners:       # after a deactivation: every partner heard again
+            self._hear(vid)
         if not self.lockstep:
             self.timer = self.rate_timer(None, self.rate, self.on_timer)
 
@@ -203,7 +203,8 @@ class DistributedNode(ManagedNode):
         if not math.isfinite(radius) or self._own_xy is None:
             self.need[:] = True
             return
-        stamps = np.array([np.nan if self.stamps[v] is None else self.stamps[v]
+        # the stamp of each partner's position in P (lock-step: of the tick last computed)
+        stamps = np.array([np.nan if self.placed[v] is None else self.placed[v]
                            for v in self.partners], dtype=float)
         age = np.where(np.isnan(stamps), np.inf, (now_ns - stamps) * 1e-9)
         xy = np.where(self._xy >= 0, self.P[np.maximum(self._xy, 0)], np.nan)
@@ -243,6 +244,7 @@ class DistributedNode(ManagedNode):
         self.P[sl] = p
         self.V[sl] = 0.0 if pdot is None else pdot
         self.stamps[vid], self.received[vid] = stamp, time.monotonic()
+        self.placed[vid] = stamp
 
     # control -------------------------------------------------------------------------------
     def _needed(self):
@@ -265,6 +267,7 @@ class DistributedNode(ManagedNode):
                 return                    # not every needed state of this tick is here yet
             for vid, p in states.items():
                 self.P[self.local.state_slices[vid]] = p
+                self.placed[vid] = stamp
             for s in [s for s in self._ticks if s <= stamp]:
                 del self._ticks[s]
             self._control(stamp, round(stamp / (self.dt * 1e9)) * self.dt)
