@@ -88,11 +88,27 @@ class DistributedController:
     """Every vehicle's own QP, solved in bulk (module docstring); the same interface as the
     other controllers (``step``, ``control``, ``check``, ``deadlock_log``, ``reset``)."""
 
-    def __init__(self, task, options=MotionOptions()):
+    def __init__(self, task, options=MotionOptions(), decide=None):
         check_distributable(task)
         self.task = task
         self.options = options
-        self.layout = RowLayout(task, task.constraints, task.ids, options=options, inputs=True)
+        # ``decide``: the vehicles whose QPs are solved (default all; one vehicle's own
+        # controller: itself, the others known); P, the nominal and the deadlock handling
+        # stay in task order, the layout works in its slot order (decided first)
+        decide = tuple(task.ids if decide is None else decide)
+        known = tuple(v for v in task.ids if v not in decide)
+        self.layout = RowLayout(task, task.constraints, decide, known=known, options=options,
+                                inputs=True)
+        whole = decide == task.ids
+        span = lambda slices, ids: np.concatenate(     # noqa: E731
+            [np.arange(slices[v].start, slices[v].stop) for v in ids]).astype(int)
+        #: task-order state indices in slot order (None: the same order), the decided
+        #: vehicles' input columns and states in task order (None: every vehicle decides)
+        self._perm = (None if self.layout.slots == task.ids
+                      else span(task.state_slices, self.layout.slots))
+        self._cols = None if whole else span(task.input_slices, decide)
+        self._states = None if whole else span(task.state_slices, decide)
+        self._task_columns = np.array([task.input_slices[v].start for v in decide], dtype=int)
         if self.layout.m_max > 2:
             raise CoordError('distributed: vehicles with more than two inputs are not '
                              'supported yet')
@@ -164,10 +180,14 @@ class DistributedController:
         start = time.perf_counter()
         lay = self.layout
         P = np.asarray(P, dtype=float)
-        u_nom = self.nominal_inputs(P, t) if nominal is None else np.asarray(nominal, float)
-        self.last_nominal = u_nom
-        u_ask = self.deadlock.nominal(P, t, u_nom)
-        f0, F = lay.fields(P)          # the layout's buffers: nothing below refills them
+        u_all = self.nominal_inputs(P, t) if nominal is None else np.asarray(nominal, float)
+        self.last_nominal = u_all
+        ask_all = self.deadlock.nominal(P, t, u_all)
+        cols = self._cols
+        u_nom = u_all if cols is None else u_all[cols]
+        u_ask = u_nom if ask_all is u_all else (ask_all if cols is None else ask_all[cols])
+        X = P if self._perm is None else P[self._perm]
+        f0, F = lay.fields(X)          # the layout's buffers: nothing below refills them
         nd, m = len(lay.decide), lay.m_max
         p_nom = lay.velocities(f0, F, u_nom)
         p_ask = p_nom if u_ask is u_nom else lay.velocities(f0, F, u_ask)
@@ -175,7 +195,7 @@ class DistributedController:
         nom.reshape(-1)[lay._state_pad] = p_ask
         H = np.einsum('snm,snk->smk', F, F) + self._eye
         f = np.einsum('snm,sn->sm', F, f0 - nom)
-        owner, A, rhs, ids = self._rows(P, t, f0, F)
+        owner, A, rhs, ids = self._rows(X, t, f0, F)
         counts = np.bincount(owner, minlength=nd)
         k = int(counts.max()) if counts.size else 0
         G = np.zeros((nd, k + 2 * m, m))
@@ -199,10 +219,22 @@ class DistributedController:
         u = lay.unpad_inputs(U)
         self.held = u
         v = lay.velocities(f0, F, u)
-        self.deadlocks = self.deadlock.observe(t, p_nom, v, lambda due: self._problem(
-            f, G, h, counts, ids[order]), u)
+        self.deadlocks = self.deadlock.observe(
+            t, self._in_task(p_nom, self._states, self.task.n_states),
+            self._in_task(v, self._states, self.task.n_states),
+            lambda due: self._problem(f, G, h, counts, ids[order]),
+            self._in_task(u, cols, self.task.n_inputs))
         return DistributedStep(u, v, tuple(status), reasons, counts,
                                time.perf_counter() - start, u_nom)
+
+    @staticmethod
+    def _in_task(x, where, size):
+        """The decided vehicles' ``x`` in a task-order vector (zeros for the others)."""
+        if where is None:
+            return x
+        out = np.zeros(size)
+        out[where] = x
+        return out
 
     def _relaxed(self, H, f, G, h, lb, ub):
         """One vehicle's QP with its rows ``G u <= h`` softened (its bounds stay hard):
@@ -228,11 +260,16 @@ class DistributedController:
         width = lay.n_slot_inputs[owner]
         keep = np.arange(m)[None, :] < width[:, None]
         r = np.broadcast_to(np.arange(owner.size)[:, None], keep.shape)[keep]
-        c = (lay.input_offset[owner][:, None] + np.arange(m)[None, :])[keep]
-        Gs = sp.csr_matrix((a[keep], (r, c)), shape=(owner.size, lay.n_u))
-        qp = QP(sp.identity(lay.n_u, format='csr'), lay.unpad_inputs(f),
-                sp.csr_matrix((0, lay.n_u)), np.zeros(0), Gs, h[owner, pos], lay.lower,
-                lay.upper)
+        # over the task's input columns (the deadlock handler's), the others' zero
+        n_u, cols = self.task.n_inputs, self._cols
+        c = (self._task_columns[owner][:, None] + np.arange(m)[None, :])[keep]
+        Gs = sp.csr_matrix((a[keep], (r, c)), shape=(owner.size, n_u))
+        lower, upper = lay.lower, lay.upper
+        if cols is not None:
+            lower, upper = np.full(n_u, -np.inf), np.full(n_u, np.inf)
+            lower[cols], upper[cols] = lay.lower, lay.upper
+        qp = QP(sp.identity(n_u, format='csr'), self._in_task(lay.unpad_inputs(f), cols, n_u),
+                sp.csr_matrix((0, n_u)), np.zeros(0), Gs, h[owner, pos], lower, upper)
         names = tuple(lay.names[k] for k in ids)
         return MotionProblem(qp, lay.decide, lay.columns, (), names, np.zeros(owner.size),
                              lay, None, None)
@@ -286,17 +323,18 @@ def listen_floor(task, vid, options=MotionOptions()):
 
 
 class VehicleController:
-    """One vehicle's share of the distributed step: its :func:`local_task` run by a
-    :class:`DistributedController` (the same rows and kernels as the bulk step), read for this
-    vehicle alone. ``P`` is the local task's stacked state (:attr:`task`'s order)."""
+    """One vehicle's share of the distributed step: a :class:`DistributedController` over its
+    :func:`local_task` that decides this vehicle alone (the partners are known states), with
+    the same rows, kernels and deadlock resolution as the bulk step; its cost grows with the
+    pairs in reach, not with the fleet. ``P`` is the local task's stacked state
+    (:attr:`task`'s order)."""
 
     def __init__(self, task, vid, options=MotionOptions()):
         check_distributable(task)
         self.vid = vid
         self.task = local_task(task, vid)
-        self.controller = DistributedController(self.task, options)
-        self.index = self.task.ids.index(vid)
-        self.inputs_slice = self.task.input_slices[vid]
+        # its QP alone: the partners are known states, not decided
+        self.controller = DistributedController(self.task, options, decide=(vid,))
         self.partners = tuple(v for v in self.task.ids if v != vid)
 
     def reset(self):
@@ -307,5 +345,4 @@ class VehicleController:
         its status (``optimal``/``relaxed``), the reason when not optimal, and the whole
         :class:`DistributedStep`."""
         s = self.controller.step(P, t)
-        return (s.inputs[self.inputs_slice], s.status[self.index],
-                s.reasons.get(self.vid, 'admissible motion found'), s)
+        return s.inputs, s.status[0], s.reasons.get(self.vid, 'admissible motion found'), s
