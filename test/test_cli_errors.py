@@ -45,6 +45,9 @@ def error_cases(tmp_path):
         (['bringup', THREE, '--record', a_dir], 'exists'),
         (['bringup', THREE, '--domain-id', '999'], '--domain-id'),
         (['bringup', THREE, '--lockstep', '--drop', '0.5'], 'fault injection'),
+        (['bringup', THREE, '--distributed'], 'leader-follower tree'),
+        (['bringup', THREE.parent / 'two_unicycles.yaml', '--distributed'],
+         'distance_12 is an equality between vehicles'),
         # issue 15, item 1: places that cannot be created or written, refused before any work
         (['sim', THREE, '--out', '/proc/forbidden'], 'cannot be created or written'),
         (['plot', a_dir, '--out', '/proc/figs'], 'cannot be created or written'),
