@@ -140,8 +140,9 @@ class RowLayout:
         self.decide, self.known = decide, known
         self.slots = decide + known
         vehicles = [task.by_id[v] for v in self.slots]
+        slot_set = set(self.slots)
         for c in constraints:
-            missing = [v for v in c.vehicles if v not in self.slots]
+            missing = [v for v in c.vehicles if v not in slot_set]
             if missing:
                 raise CoordError(f'{c.name}: vehicle {missing[0]} is neither deciding nor known')
         n_states = [v.model.n_states for v in vehicles]
@@ -280,8 +281,8 @@ class RowLayout:
             if not getattr(type(f.constraints[0]), 'prunable', False) or f.idx_j is None:
                 continue
             closing = speed[f.slot_i] + speed[f.slot_j]
-            r = np.array([reach_radius(c.bind_radius(s, options), s, options.prune_refresh)
-                          for c, s in zip(f.constraints, closing)])
+            d_bind = type(f.constraints[0]).bind_radii(f.constraints, closing, options)
+            r = reach_radius(np.asarray(d_bind, dtype=float), closing, options.prune_refresh)
             if not np.any(np.isfinite(r)):
                 continue                    # no speed bound: every row stays
             self.pruned[q] = True

@@ -46,17 +46,20 @@ def speed_bound(vehicle):
 def bind_radius(distance, closing_speed, options):
     """Beyond this distance [m] a separation row of ``distance`` cannot bind the QP of
     ``options`` (:class:`~coord_ros.core.motion.MotionOptions`) at closing speed bound
-    ``closing_speed`` [m/s] (module docstring)."""
-    if not math.isfinite(closing_speed):
-        return math.inf
-    if options.mode == BARRIER:
-        alpha = options.alpha
-        if alpha <= 0.0:
-            return math.inf
-        S = closing_speed
-        return (S + math.sqrt(S * S + alpha * alpha * (distance ** 2 + 2.0 * options.margin))
-                ) / alpha
-    return math.sqrt(distance ** 2 + 2.0 * options.active_tol)
+    ``closing_speed`` [m/s] (module docstring). Numbers, or arrays of them (a family's pairs
+    at once): a number in, a number out."""
+    d = np.asarray(distance, dtype=float)
+    S = np.asarray(closing_speed, dtype=float)
+    with np.errstate(invalid='ignore', over='ignore'):
+        if options.mode != BARRIER:
+            out = np.sqrt(d * d + 2.0 * options.active_tol) + 0.0 * S
+        elif options.alpha <= 0.0:
+            out = np.full(np.broadcast(d, S).shape, math.inf)
+        else:
+            alpha = options.alpha
+            out = (S + np.sqrt(S * S + alpha * alpha * (d * d + 2.0 * options.margin))) / alpha
+        out = np.where(np.isfinite(S), out, math.inf)
+    return float(out) if out.ndim == 0 else out
 
 
 def reach_radius(d_bind, closing_speed, refresh=0.0):

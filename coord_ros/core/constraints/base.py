@@ -90,8 +90,9 @@ class Constraint(ABC):
     kind = EQUALITY
     order = 0
     #: rows far-apart pairs cannot bind, left out of the motion QP by neighbour pruning
-    #: (:mod:`coord_ros.core.pruning`); such a class gives :meth:`bind_radius` and a kernel
-    #: that takes ``sel``
+    #: (:mod:`coord_ros.core.pruning`); such a class gives ``bind_radius(closing_speed,
+    #: options)`` and ``bind_radii(members, closing_speeds, options)`` (a family's at once)
+    #: and a kernel that takes ``sel``
     prunable = False
     type_name = 'constraint'
     units = ''

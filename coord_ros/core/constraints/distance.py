@@ -190,6 +190,12 @@ class Separation(_Planar):
         from coord_ros.core.pruning import bind_radius
         return bind_radius(self.distance, closing_speed, options)
 
+    @classmethod
+    def bind_radii(cls, members, closing_speeds, options):
+        """:meth:`bind_radius` of every member at once (one family's pairs)."""
+        from coord_ros.core.pruning import bind_radius
+        return bind_radius(np.array([c.distance for c in members]), closing_speeds, options)
+
     def report(self, values):
         """``min_distance`` [m]: ``|a| = sqrt(r^2 - 2 g)`` at the largest recorded ``g``."""
         g = float(np.nanmax(values))
