@@ -160,6 +160,16 @@ def test_a_silent_partner_stops_the_vehicle_and_a_listen_radius_drops_far_partne
         assert diags[-1].level == DiagnosticStatus.STALE and 's05 silent' in diags[-1].message
         run(0.5, everyone)                             # back: drives again
         assert max(cmds[-5:]) > 0.5 and diags[-1].level == DiagnosticStatus.OK
+        # a NaN in a partner's state is rejected (counted), never a NaN command
+        from sensor_msgs.msg import JointState
+        bad = probe.create_publisher(JointState, '/s01/state', 10)
+        for _ in range(3):
+            bad.publish(JointState(name=['x', 'y'], position=[float('nan'), 0.0],
+                                   velocity=[0.0, 0.0]))
+            run(0.1, everyone)
+        values = {kv.key: kv.value for kv in diags[-1].values}
+        assert int(values['rejected_messages']) >= 1, values
+        assert all(np.isfinite(cmds)) and diags[-1].level == DiagnosticStatus.OK
 
         # a listen radius: the far partners (the circle's other side, 4-6 m) are dropped
         client = probe.create_client(SetParameters, '/u00/controller/set_parameters')
