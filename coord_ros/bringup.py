@@ -73,11 +73,13 @@ def discovery_range(env):
 
 def run(scenario, scenario_path, duration=None, record=None, lockstep=False, domain_id=None,
         composed=False, localhost=True, rate_hz=None, log=print, startup_timeout=None,
-        executor_kind=EXECUTORS[0], faults=None, report=None, namespace='', distributed=None):
+        executor_kind=EXECUTORS[0], faults=None, report=None, namespace='', distributed=None,
+        listen_radius=0.0):
     """Start, supervise and stop a scenario's graph; returns a :class:`RunResult`.
 
     ``distributed`` (default: the scenario's ``controller.distributed``): one controller node
-    per vehicle instead of the coordinator. ``report(result, nodes)``, if given, is called
+    per vehicle instead of the coordinator (hearing its partners within ``listen_radius``
+    [m], 0: all). ``report(result, nodes)``, if given, is called
     with the finished result (exit code set) and this process's supervisor node once the
     children are stopped and the bag is closed, before this process's own nodes are torn
     down (the ``coord`` command prints its summary there and exits)."""
@@ -91,7 +93,8 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     duration = scenario.duration if duration is None else float(duration)
     namespace = run_namespace(namespace)
     specs = node_specs(scenario, scenario_path, lockstep, rate_hz, faults=faults,
-                       namespace=namespace, distributed=distributed)
+                       namespace=namespace, distributed=distributed,
+                       listen_radius=listen_radius)
     tmp = tempfile.TemporaryDirectory(prefix='coord_bringup_')
     params_file = write_params(specs, Path(tmp.name) / 'params.yaml')
     robots, central = robot_processes(specs)

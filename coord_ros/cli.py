@@ -82,6 +82,9 @@ def _parser():
     p.add_argument('--distributed', action='store_true',
                    help='no coordinator: every vehicle its own controller node (the '
                    "scenario's controller.distributed does the same; README: Large fleets)")
+    p.add_argument('--listen-radius', type=float, default=0.0, metavar='M',
+                   help='distributed: each controller hears only the partners that can come '
+                   "within M metres (at least its rows' reach; default 0: every partner)")
     p.add_argument('--network', action='store_true', help='discover peers on the network '
                    '(default: localhost only)')
     p.add_argument('--rate', type=float, default=None, help='node rate [Hz] (default 1/dt)')
@@ -300,6 +303,16 @@ def cmd_sim(args):
     if args.distributed:
         from coord_ros.core.distributed import check_distributable
         check_distributable(scenario.task)
+    if args.listen_radius:
+        from coord_ros.core.distributed import listen_floor
+        if not (args.distributed or scenario.options.distributed):
+            raise CoordError('--listen-radius applies to a distributed run (--distributed or '
+                             'controller.distributed: true)')
+        floor = max(listen_floor(scenario.task, v, scenario.options)
+                    for v in scenario.task.ids)
+        if not args.listen_radius >= floor:
+            raise CoordError(f'--listen-radius {args.listen_radius:g} m is below the reach '
+                             f'of the pair rows, {floor:.3g} m')
         changes['distributed'] = True
     if changes:
         scenario = dataclasses.replace(scenario,
@@ -364,6 +377,16 @@ def cmd_bringup(args):
     if args.distributed:
         from coord_ros.core.distributed import check_distributable
         check_distributable(scenario.task)
+    if args.listen_radius:
+        from coord_ros.core.distributed import listen_floor
+        if not (args.distributed or scenario.options.distributed):
+            raise CoordError('--listen-radius applies to a distributed run (--distributed or '
+                             'controller.distributed: true)')
+        floor = max(listen_floor(scenario.task, v, scenario.options)
+                    for v in scenario.task.ids)
+        if not args.listen_radius >= floor:
+            raise CoordError(f'--listen-radius {args.listen_radius:g} m is below the reach '
+                             f'of the pair rows, {floor:.3g} m')
 
     def report(result, nodes):
         for line in summary_lines(scenario, result):
@@ -378,7 +401,8 @@ def cmd_bringup(args):
                  localhost=not args.network, rate_hz=args.rate, executor_kind=args.executor,
                  faults={'drop': args.drop, 'delay': args.delay, 'jitter': args.jitter},
                  report=report, namespace=args.namespace,
-                 distributed=True if args.distributed else None)
+                 distributed=True if args.distributed else None,
+                 listen_radius=args.listen_radius)
     return result.exit_code
 
 

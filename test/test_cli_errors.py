@@ -48,6 +48,10 @@ def error_cases(tmp_path):
         (['bringup', THREE, '--distributed'], 'leader-follower tree'),
         (['bringup', THREE.parent / 'two_unicycles.yaml', '--distributed'],
          'distance_12 is an equality between vehicles'),
+        (['bringup', THREE.parent / 'swap_sixteen_mixed.yaml', '--listen-radius', '0.2'],
+         'below the reach of the pair rows'),
+        (['bringup', THREE.parent / 'swap_twenty.yaml', '--listen-radius', '2'],
+         'applies to a distributed run'),
         # issue 15, item 1: places that cannot be created or written, refused before any work
         (['sim', THREE, '--out', '/proc/forbidden'], 'cannot be created or written'),
         (['plot', a_dir, '--out', '/proc/figs'], 'cannot be created or written'),

@@ -195,3 +195,43 @@ def test_a_silent_partner_stops_the_vehicle_and_a_listen_radius_drops_far_partne
         for n in nodes:
             n.destroy_node()
         rclpy.shutdown(context=context)
+
+
+def test_a_listen_radius_keeps_every_qp_exact_in_lockstep(tmp_path):
+    """``coord bringup --listen-radius``: each controller hears only the partners that can
+    come within 1.2 m (its rows reach about 0.95 m). With the deadlock resolution only
+    reporting (it alone looks farther, over its 2 s horizon), lock-step still equals ``coord
+    sim`` to 1e-9 as one process per robot, although the controllers stopped hearing far
+    partners and heard them again as the crowd crossed."""
+    import yaml
+    from rosbags.highlevel import AnyReader
+    raw = yaml.safe_load(SWAP.read_text())
+    raw['controller']['deadlock'] = {'mode': 'report'}
+    path = tmp_path / 'swap_report.yaml'
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    scenario = load_scenario(path)
+    assert max(listen_floor(scenario.task, v, scenario.options)
+               for v in scenario.task.ids) < 1.2
+    domain = private_domain(45)
+    bag = tmp_path / 'bag'
+    code, out = finished(start_bringup(path, domain, '--lockstep', '--listen-radius', 1.2,
+                                       '--duration', DURATION, '--record', bag), timeout=400)
+    assert wait_no_processes(domain) == []
+    assert 'steps in' in out and 'Traceback' not in out, out
+    rec = simulate(scenario, duration=DURATION)
+    n = int(round(DURATION / scenario.dt))
+    for vid, msgs in read_states(bag, scenario.task).items():
+        sl = scenario.task.state_slices[vid]
+        assert len(msgs) == n + 1, vid
+        assert np.max(np.abs(np.array([p for _, p, _ in msgs]) - rec.states[:, sl])) <= 1e-9
+    heard = {}
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic == '/diagnostics']
+        for conn, _, data in reader.messages(connections=conns):
+            for status in reader.deserialize(data, conn.msgtype).status:
+                if re.fullmatch(r'coord_ros/\w+/controller', status.name):
+                    values = {kv.key: kv.value for kv in status.values}
+                    heard.setdefault(status.name, []).append(int(values['heard']))
+    assert len(heard) == 16
+    assert min(min(h) for h in heard.values()) < 15       # far partners dropped ...
+    assert all(max(h) == 15 for h in heard.values())      # ... after hearing every one

@@ -52,7 +52,7 @@ def run_namespace(text):
 
 def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origin=0.0,
                faults=None, autostart=False, portable=False, namespace='',
-               distributed=None):
+               distributed=None, listen_radius=0.0):
     """The nodes of a scenario with their parameters (what a params file would hold).
 
     ``time_origin`` [s, ROS time] is the ``t = 0`` of references and time-varying constraints
@@ -65,7 +65,7 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
     too (remapped), so that two runs share a domain without seeing each other.
     ``distributed`` (default: the scenario's ``controller.distributed``): an undirected task
     gets one ``distributed_node`` per vehicle (``/<id>/controller``) instead of the
-    coordinator.
+    coordinator, each hearing its partners within ``listen_radius`` [m] (0: all).
     """
     ns = run_namespace(namespace)
     task = scenario.task
@@ -124,7 +124,8 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
             specs.append(NodeSpec('distributed', f'{ns}/{v.id}', 'controller', {
                 'scenario_file': path, 'vehicle_id': v.id, 'rate_hz': rate,
                 'lockstep': bool(lockstep), 'dt': float(scenario.dt),
-                'neighbour_timeout': max(0.1, 10.0 / rate), 'time_origin': float(time_origin)}))
+                'neighbour_timeout': max(0.1, 10.0 / rate), 'time_origin': float(time_origin),
+                'listen_radius': float(listen_radius)}))
     else:                               # Theorems 1-2: one node decides for all
         specs.append(NodeSpec('coordinator', f'{ns}/coord', 'coordinator', {
             'scenario_file': path, 'rate_hz': rate, 'lockstep': bool(lockstep),
