@@ -303,16 +303,6 @@ def cmd_sim(args):
     if args.distributed:
         from coord_ros.core.distributed import check_distributable
         check_distributable(scenario.task)
-    if args.listen_radius:
-        from coord_ros.core.distributed import listen_floor
-        if not (args.distributed or scenario.options.distributed):
-            raise CoordError('--listen-radius applies to a distributed run (--distributed or '
-                             'controller.distributed: true)')
-        floor = max(listen_floor(scenario.task, v, scenario.options)
-                    for v in scenario.task.ids)
-        if not args.listen_radius >= floor:
-            raise CoordError(f'--listen-radius {args.listen_radius:g} m is below the reach '
-                             f'of the pair rows, {floor:.3g} m')
         changes['distributed'] = True
     if changes:
         scenario = dataclasses.replace(scenario,
