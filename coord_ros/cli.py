@@ -367,16 +367,8 @@ def cmd_bringup(args):
     if args.distributed:
         from coord_ros.core.distributed import check_distributable
         check_distributable(scenario.task)
-    if args.listen_radius:
-        from coord_ros.core.distributed import listen_floor
-        if not (args.distributed or scenario.options.distributed):
-            raise CoordError('--listen-radius applies to a distributed run (--distributed or '
-                             'controller.distributed: true)')
-        floor = max(listen_floor(scenario.task, v, scenario.options)
-                    for v in scenario.task.ids)
-        if not args.listen_radius >= floor:
-            raise CoordError(f'--listen-radius {args.listen_radius:g} m is below the reach '
-                             f'of the pair rows, {floor:.3g} m')
+    from coord_ros.orchestration.graph import check_listen_radius
+    check_listen_radius(scenario, args.listen_radius, True if args.distributed else None)
 
     def report(result, nodes):
         for line in summary_lines(scenario, result):

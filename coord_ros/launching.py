@@ -13,6 +13,8 @@ ARGUMENTS = (
     ('rate_hz', '0', 'free-running control and publish rate [Hz]; 0: 1/dt'),
     ('duration', '', "run length [s]; empty: the scenario's; 0: until Ctrl-C"),
     ('namespace', '', 'put every node and topic of the run under it (two runs in one domain)'),
+    ('listen_radius', '0', 'distributed: each controller hears only the partners that can '
+     'come within it [m]; 0: every partner'),
 )
 
 
@@ -39,14 +41,17 @@ def _number(config, name, what):
 def check_arguments(config):
     """The launch arguments checked before any node starts: one clear line (launch prints it
     as ``Caught exception in launch``, exit 1) instead of nodes started and then stopped
-    while still importing. Returns ``(lockstep, rate or None, duration or None)``."""
+    while still importing. Returns ``(lockstep, rate or None, duration or None, listen
+    radius)``."""
     lockstep = truthy(config['lockstep'])
     rate = _number(config, 'rate_hz', 'a rate >= 0 [Hz] (0: 1/dt)') or None
     duration = None
     if str(config['duration']).strip() != '':
         duration = _number(config, 'duration', 'seconds >= 0 (0: until Ctrl-C; empty: the '
                            "scenario's)")
-    return lockstep, rate, duration
+    radius = _number(config, 'listen_radius', 'a distance >= 0 [m] (0: every partner)') \
+        if str(config.get('listen_radius', '')).strip() else 0.0
+    return lockstep, rate, duration, radius
 
 
 def launch_actions(config):
@@ -57,19 +62,22 @@ def launch_actions(config):
     from launch.event_handlers import OnProcessExit, OnShutdown
     from launch_ros.actions import Node
 
-    from coord_ros.orchestration.graph import (check_supported, node_specs, robot_processes,
-                                               run_namespace, write_params)
+    from coord_ros.orchestration.graph import (check_listen_radius, check_supported,
+                                               node_specs, robot_processes, run_namespace,
+                                               write_params)
     from coord_ros.paths import load
     from coord_ros.stopping import SIGNAL_EXIT_ENV
     # launch ends a run with a SIGINT to each process and calls any exit code but 0 "process
     # has died": our processes exit 0 when launch stops them
     quiet = {SIGNAL_EXIT_ENV: 'zero'}
-    lockstep, rate, duration = check_arguments(config)
+    lockstep, rate, duration, radius = check_arguments(config)
     # namespace:= under the namespace an including launch file pushed (PushRosNamespace)
     ns = run_namespace(f"{config.get('ros_namespace') or ''}/{config.get('namespace') or ''}")
     scenario = load(config['scenario'])
     check_supported(scenario)
-    specs = node_specs(scenario, config['scenario'], lockstep, rate, namespace=ns)
+    check_listen_radius(scenario, radius)
+    specs = node_specs(scenario, config['scenario'], lockstep, rate, namespace=ns,
+                       listen_radius=radius)
     # one params file keyed by each node's full name (a robot process holds two nodes; a
     # launch_ros parameter dict would give both every parameter), removed when launch ends
     tmp = tempfile.mkdtemp(prefix='coord_launch_')

@@ -5,6 +5,10 @@ configures and activates them together once the graph is matched (lock-step cloc
     ros2 launch coord_ros bringup.launch.py scenario:=three_unicycles_leader_follower
     ros2 launch coord_ros bringup.launch.py scenario:=/path/to/mine.yaml lockstep:=true \\
         record:=run1 duration:=0
+    ros2 launch coord_ros bringup.launch.py scenario:=swap_sixteen_mixed listen_radius:=1.2
+
+A distributed scenario (``controller.distributed: true``) gets one controller per vehicle and
+no coordinator.
 
 The nodes are the ones ``coord bringup`` starts, from the same specification
 (``coord_ros.launching``); the launch ends when the manager does (``duration`` over; 0: never).

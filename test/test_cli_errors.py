@@ -198,9 +198,10 @@ def test_bad_launch_arguments_are_refused_before_any_node_starts():
     from coord_ros.launching import ARGUMENTS, check_arguments
     base = {name: default for name, default, _ in ARGUMENTS}
     for name, value in (('duration', 'abc'), ('duration', '-1'), ('duration', 'inf'),
-                        ('rate_hz', 'fast'), ('rate_hz', 'nan'), ('lockstep', 'maybe')):
+                        ('rate_hz', 'fast'), ('rate_hz', 'nan'), ('lockstep', 'maybe'),
+                        ('listen_radius', '-2'), ('listen_radius', 'far')):
         with pytest.raises(CoordError, match=f'^{name}:={value}: expected'):
             check_arguments({**base, name: value})
-    assert check_arguments(base) == (False, None, None)
-    assert check_arguments({**base, 'duration': '0', 'rate_hz': '50', 'lockstep': 'true'}) \
-        == (True, 50.0, 0.0)
+    assert check_arguments(base) == (False, None, None, 0.0)
+    assert check_arguments({**base, 'duration': '0', 'rate_hz': '50', 'lockstep': 'true',
+                            'listen_radius': '1.5'}) == (True, 50.0, 0.0, 1.5)

@@ -91,11 +91,13 @@ def test_a_lockstep_launch_equals_coord_sim_from_any_directory(installed, tmp_pa
 
 def test_a_distributed_launch_runs_a_controller_per_vehicle_and_equals_sim(installed, tmp_path):
     """The launch file follows the scenario's ``controller.distributed``: 16 robot processes
-    of a vehicle and its own controller, no coordinator; lock-step equals ``coord sim``."""
+    of a vehicle and its own controller, no coordinator, each hearing the partners within
+    ``listen_radius:=``; lock-step equals ``coord sim`` (in this first second every pair is
+    far apart, so the deadlock resolution has nothing to see either way)."""
     domain = private_domain(81)
     bag = tmp_path / 'bag'
     proc = launch(installed, domain, tmp_path, 'scenario:=swap_sixteen_mixed',
-                  'lockstep:=true', 'duration:=1.0', f'record:={bag}')
+                  'lockstep:=true', 'duration:=1.0', f'record:={bag}', 'listen_radius:=1.2')
     out, _ = proc.communicate(timeout=400)
     assert wait_no_processes(domain) == []
     assert 'graph up and active' in out and 'Traceback' not in out, out

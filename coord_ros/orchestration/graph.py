@@ -224,3 +224,19 @@ def check_supported(scenario):
             raise CoordError(f'{scenario.source}: vehicles: root {v.id!r} has a state-feedback '
                              'nominal; on ROS a root drives open loop by formulas of t (its '
                              'reference or nominal inputs): use coord sim for this scenario')
+
+
+def check_listen_radius(scenario, radius, distributed=None):
+    """Refuse a listen radius (``coord bringup --listen-radius``, ``listen_radius:=``) that
+    is not for a distributed run or is below the reach of some vehicle's pair rows
+    (:func:`~coord_ros.core.distributed.listen_floor`); 0 (every partner) is always fine."""
+    if not radius:
+        return
+    from coord_ros.core.distributed import listen_floor
+    if not (scenario.options.distributed if distributed is None else distributed):
+        raise CoordError('listen radius: applies to a distributed run (coord bringup '
+                         '--distributed, or controller.distributed: true)')
+    floor = max(listen_floor(scenario.task, v, scenario.options) for v in scenario.task.ids)
+    if not radius >= floor:
+        raise CoordError(f'listen radius {radius:g} m is below the reach of the pair rows, '
+                         f'{floor:.3g} m')
