@@ -92,17 +92,23 @@ def test_a_lockstep_launch_equals_coord_sim_from_any_directory(installed, tmp_pa
 def test_a_distributed_launch_runs_a_controller_per_vehicle_and_equals_sim(installed, tmp_path):
     """The launch file follows the scenario's ``controller.distributed``: 16 robot processes
     of a vehicle and its own controller, no coordinator, each hearing the partners within
-    ``listen_radius:=``; lock-step equals ``coord sim`` (in this first second every pair is
-    far apart, so the deadlock resolution has nothing to see either way)."""
+    ``listen_radius:=``; lock-step equals ``coord sim`` (the swap with its deadlock
+    resolution only reporting: the resolution alone looks beyond the listen radius, and with
+    it on the first second already differed by 3e-7)."""
+    import yaml
+    raw = yaml.safe_load((SCEN / 'swap_sixteen_mixed.yaml').read_text())
+    raw['controller']['deadlock'] = {'mode': 'report'}
+    path = tmp_path / 'swap_report.yaml'
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
     domain = private_domain(81)
     bag = tmp_path / 'bag'
-    proc = launch(installed, domain, tmp_path, 'scenario:=swap_sixteen_mixed',
-                  'lockstep:=true', 'duration:=1.0', f'record:={bag}', 'listen_radius:=1.2')
+    proc = launch(installed, domain, tmp_path, f'scenario:={path}', 'lockstep:=true',
+                  'duration:=1.0', f'record:={bag}', 'listen_radius:=1.2')
     out, _ = proc.communicate(timeout=400)
     assert wait_no_processes(domain) == []
     assert 'graph up and active' in out and 'Traceback' not in out, out
     assert 'coordinator' not in out and len(re.findall(r'active: DistributedNode', out)) == 16
-    scenario = load_scenario(SCEN / 'swap_sixteen_mixed.yaml')
+    scenario = load_scenario(path)
     rec = simulate(scenario, duration=1.0)
     for vid, msgs in read_states(bag, scenario.task).items():
         sl = scenario.task.state_slices[vid]
