@@ -242,3 +242,27 @@ def test_listening_hears_every_partner_that_can_bind_before_it_is_needed():
     need, want = listening(np.zeros(2), 1.0, np.array([[10.0, 0.0]]), np.array([0.0]),
                            np.array([np.inf]), 2.0, 0.5, 1.0, np.array([False]))
     assert need[0] and want[0]               # a partner without a speed bound: always heard
+
+
+def test_each_vehicles_own_controller_with_a_car_and_a_one_input_vehicle():
+    """The same equality with a car (four states) and a constant-speed unicycle (one input)
+    in the crowd, so that the vehicles' states and inputs have different widths in the local
+    layout's slot order and in the task's."""
+    from coord_ros.core.distributed import VehicleController
+    raw = yaml.safe_load((SCEN / 'swap_sixteen_mixed.yaml').read_text())
+    vs = raw['vehicles']
+    vs[1] = {'id': 'c01', 'model': 'car', 'wheelbase': 0.3,
+             'initial': vs[1]['initial'][:2] + [3.5, 0.0],
+             'limits': {'v': [-0.8, 0.8], 'steer_rate': [-2.0, 2.0]}}
+    vs[4] = {'id': 'k04', 'model': 'constant_speed', 'speed': 0.5,
+             'initial': vs[4]['initial'], 'limits': {'omega': [-2.0, 2.0]}}
+    scenario = parse_scenario(raw, 'mixed.yaml')
+    task = scenario.task
+    rec = Simulator.from_scenario(scenario).run(150)
+    own = {v: VehicleController(task, v, scenario.options) for v in ('c01', 'k04', 's03')}
+    assert own['k04'].controller.layout.m_max == 1
+    for k in range(rec.steps_done):
+        for vid, ctl in own.items():
+            np.testing.assert_allclose(ctl.step(rec.states[k], rec.t[k])[0],
+                                       rec.inputs[k][task.input_slices[vid]], atol=1e-9,
+                                       rtol=0, err_msg=f'{vid} at t = {rec.t[k]}')
