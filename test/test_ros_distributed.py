@@ -235,3 +235,29 @@ def test_a_listen_radius_keeps_every_qp_exact_in_lockstep(tmp_path):
     assert len(heard) == 16
     assert min(min(h) for h in heard.values()) < 15       # far partners dropped ...
     assert all(max(h) == 15 for h in heard.values())      # ... after hearing every one
+
+
+def test_a_distributed_runs_progress_comes_from_each_vehicles_own_report():
+    """What the supervisor makes of the controllers' reports: goals reached (and by when,
+    once all are), and the vehicles a deadlock holds with their rows, which fail the run."""
+    from coord_ros.nodes.supervisor import distributed_progress
+    from coord_ros.orchestration.judging import judge, RunResult
+    scenario = load_scenario(SWAP)
+    ids = scenario.task.ids
+    home = {v: {'goal_reached_at': '9.5', 'deadlock_start': ''} for v in ids}
+    home[ids[3]]['goal_reached_at'] = '11.25'
+    progress = distributed_progress(scenario.task, home)
+    assert progress['goals_reached'] == progress['goals_total'] == '16'
+    assert progress['last_time_reached'] == '11.25' and progress['deadlocks_open'] == '0'
+    assert judge(scenario, RunResult(0, steps=1, progress=progress), True) == []
+    stuck = {**home, 'u00': {'goal_reached_at': '', 'deadlock_start': '4.00',
+                             'deadlock_rows': 'sep_u00_s01 sep_u00_s15'},
+             's01': {'goal_reached_at': '', 'deadlock_start': '4.20',
+                     'deadlock_rows': 'sep_u00_s01'}}
+    progress = distributed_progress(scenario.task, stuck)
+    assert progress['goals_reached'] == '14' and progress['last_time_reached'] == ''
+    assert progress['deadlock_vehicles'] == 's01 u00' and progress['deadlock_start'] == '4.0'
+    assert progress['deadlock_rows'] == 'sep_u00_s01 sep_u00_s15'
+    problems = judge(scenario, RunResult(0, steps=1, progress=progress), True)
+    assert any('deadlock unresolved' in p and 'sep_u00_s15' in p for p in problems)
+    assert any('goals: 14 of 16' in p for p in problems)

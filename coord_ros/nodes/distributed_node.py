@@ -136,7 +136,7 @@ class DistributedNode(ManagedNode):
         self.counts = dict.fromkeys(LEVELS, 0)
         self.counts[STALE] = 0
         self.status, self.reason, self.rejected, self.last_diag = 'waiting', '', 0, -1e18
-        self.deadlock = ''
+        self.deadlock = self.deadlock_rows = ''
         self.create_subscription(JointState, self._topic(self.vid),
                                  lambda msg: self.on_state(self.vid, msg), STATE_QOS)
         self.cmd_frame = f'{self.vid}/base_link'
@@ -321,6 +321,7 @@ class DistributedNode(ManagedNode):
         handler = self.own.controller.deadlock
         mine = [d for d in handler.log() if d.end is None and self.vid in d.vehicles]
         self.deadlock = f'{mine[0].start:.2f}' if mine else ''
+        self.deadlock_rows = ' '.join(mine[0].rows[:6]) if mine else ''
         self._report(status, reason, stamp, t)
 
     def _report(self, status, reason, stamp, t=None):
@@ -341,7 +342,7 @@ class DistributedNode(ManagedNode):
                   'partners': len(self.partners),
                   'goal': '' if self.goal is None else 'yes',
                   'goal_reached_at': '' if self.reached_at is None else f'{self.reached_at:.3f}',
-                  'deadlock_start': self.deadlock,
+                  'deadlock_start': self.deadlock, 'deadlock_rows': self.deadlock_rows,
                   **{f'count_{k.replace(" ", "_")}': n for k, n in self.counts.items()}}
         self.pub_diag.publish(status_array(stamp, self.status_name(self.vid, 'controller'),
                                            self.vid, level, reason or status, values))

@@ -507,13 +507,14 @@ def distributed_progress(task, reports):
                if v in goals and r.get('goal_reached_at')}
     held = {v: float(r['deadlock_start']) for v, r in reports.items()
             if r.get('deadlock_start')}
+    rows = sorted({row for v in held for row in reports[v].get('deadlock_rows', '').split()})
     last = max(reached.values()) if len(reached) == len(goals) and reached else None
-    deadlocks = [{'vehicles': sorted(held), 'rows': [], 'start': min(held.values()),
+    deadlocks = [{'vehicles': sorted(held), 'rows': rows, 'start': min(held.values()),
                   'end': None}] if held else []
     message = goal_line({'total': len(goals), 'reached': len(reached),
                          'last_time_reached': last}, deadlocks) or 'no goals, no deadlock'
     return {'goals_reached': str(len(reached)), 'goals_total': str(len(goals)),
             'deadlocks_open': str(len(deadlocks)), 'deadlocks_resolved': '0',
             'last_time_reached': '' if last is None else str(last),
-            'deadlock_vehicles': ' '.join(sorted(held)), 'deadlock_rows': '(own rows)',
+            'deadlock_vehicles': ' '.join(sorted(held)), 'deadlock_rows': ' '.join(rows),
             'deadlock_start': str(min(held.values())) if held else '', 'message': message}
