@@ -310,3 +310,38 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
 
     def create_timer(self, *args, **kwargs):
         return self._own(super().create_timer(*args, **kwargs))
+
+
+class ControlNode(ManagedNode):
+    """A managed node that computes and commands: at ``rate_hz`` free-running, once per
+    ``/clock`` tick in lock-step (the follower, the coordinator, a vehicle's own controller).
+    :meth:`declare_control` declares the parameters they share and applies the live ones;
+    a subclass has ``on_timer`` (the free-running step) and keeps its timer in ``timer``."""
+
+    def declare_control(self, time_origin_use=''):
+        """``rate_hz``, ``diagnostics_period``, ``lockstep``, ``dt`` and ``time_origin``
+        (``time_origin_use``: what ``t = 0`` is for, in its description)."""
+        from coord_ros.nodes.params import declare
+        self.rate = declare(self, 'rate_hz', 100.0, 'control rate [Hz] (free-running)',
+                            low=0.1, high=10000.0)
+        self.diag_period = declare(self, 'diagnostics_period', 1.0, 'seconds between '
+                                   'diagnostics (and on every status change)', low=0.0)
+        self.lockstep = declare(self, 'lockstep', False, 'compute once per /clock tick',
+                                read_only=True)
+        if self.lockstep:
+            require_sim_time(self)
+        self.dt = declare(self, 'dt', 0.0, "lock-step period [s] (0: the scenario's dt)",
+                          low=0.0, high=10.0, read_only=True)
+        self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
+                                   f't = 0{time_origin_use}, read at activation (0: the '
+                                   'moment of activation)', low=0.0)
+        self.timer = None
+        self.apply_live({
+            'rate_hz': self._set_rate,
+            'diagnostics_period': lambda v: setattr(self, 'diag_period', float(v)),
+            'time_origin': lambda v: setattr(self, 'time_origin', float(v)),
+        })
+
+    def _set_rate(self, value):
+        self.rate = float(value)
+        self.timer = self.retime(self.timer, self.rate, self.on_timer)

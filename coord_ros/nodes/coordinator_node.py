@@ -26,40 +26,26 @@ from coord_ros.core.errors import CoordError
 from coord_ros.core.progress import goal_distances, goal_line, goals_of
 from coord_ros.core.task import LEADER_FOLLOWER
 from coord_ros.nodes import conversions as cv
-from coord_ros.nodes.base import ManagedNode, require_sim_time, STATE_QOS
+from coord_ros.nodes.base import ControlNode, STATE_QOS
 from coord_ros.nodes.diagnostics import LEVELS
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
 from coord_ros.paths import load as load_scenario
 
 
-class CoordinatorNode(ManagedNode):
+class CoordinatorNode(ControlNode):
     """Every member's state in, every member's command out (one QP a step)."""
 
     def __init__(self, scenario_file=None, **kwargs):
         super().__init__('coordinator', **kwargs)
         self.scenario_file = declare(self, 'scenario_file', scenario_file or '',
                                      'scenario YAML of an undirected task', read_only=True)
-        self.rate = declare(self, 'rate_hz', 100.0, 'control rate [Hz] (free-running)',
-                            low=0.1, high=10000.0)
+        self.declare_control()
         self.member_timeout = declare(self, 'member_timeout', 0.1, 'a member state older '
                                       'than this [s] is stale: every member gets its safe '
                                       'inputs', low=1e-3)
-        self.diag_period = declare(self, 'diagnostics_period', 1.0, 'seconds between '
-                                   'diagnostics (and on every status change)', low=0.0)
-        self.lockstep = declare(self, 'lockstep', False, 'compute once per /clock tick',
-                                read_only=True)
-        self.dt = declare(self, 'dt', 0.0, "lock-step period [s] (0: the scenario's dt)",
-                          low=0.0, high=10.0, read_only=True)
-        self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
-                                   't = 0, read at activation (0: the moment of activation)',
-                                   low=0.0)
-        self.timer = None
         self.apply_live({
-            'rate_hz': self._set_rate,
             'member_timeout': lambda v: setattr(self, 'member_timeout', float(v)),
-            'diagnostics_period': lambda v: setattr(self, 'diag_period', float(v)),
-            'time_origin': lambda v: setattr(self, 'time_origin', float(v)),
         })
         self.maybe_autostart()
 
@@ -74,8 +60,6 @@ class CoordinatorNode(ManagedNode):
         if task.graph == LEADER_FOLLOWER:
             raise CoordError(f'{self.scenario_file}: a leader-follower tree is controlled by '
                              'one follower_node per follower, not by a coordinator')
-        if self.lockstep:
-            require_sim_time(self)
         self.task = task
         self.dt = self.dt or scenario.dt
         self.controller = make_controller(task, scenario.options, scenario.gains)
@@ -117,10 +101,6 @@ class CoordinatorNode(ManagedNode):
     def hold(self):
         self.timer = self.stop_timer(self.timer)
         self._send(self.safe, self.get_clock().now().nanoseconds)
-
-    def _set_rate(self, value):
-        self.rate = float(value)
-        self.timer = self.retime(self.timer, self.rate, self.on_timer)
 
     # inputs --------------------------------------------------------------------------------
     def on_state(self, vid, msg):

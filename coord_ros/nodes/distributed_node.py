@@ -29,7 +29,7 @@ from coord_ros.core.listening import listening
 from coord_ros.core.prediction import HORIZON, predict
 from coord_ros.core.pruning import speed_bound
 from coord_ros.nodes import conversions as cv
-from coord_ros.nodes.base import ManagedNode, require_sim_time, STATE_QOS
+from coord_ros.nodes.base import ControlNode, STATE_QOS
 from coord_ros.nodes.diagnostics import LEVELS, status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
@@ -39,7 +39,7 @@ from coord_ros.paths import load as load_scenario
 STALE = 'neighbour stale'
 
 
-class DistributedNode(ManagedNode):
+class DistributedNode(ControlNode):
     """One vehicle's own QP: its state and its partners' in, its command out."""
 
     def __init__(self, vehicle_id=None, scenario_file=None, **kwargs):
@@ -51,8 +51,7 @@ class DistributedNode(ManagedNode):
         self.vid = declare(self, 'vehicle_id', vehicle_id or ns_id,
                            'the vehicle this node controls (default: the namespace)',
                            read_only=True)
-        self.rate = declare(self, 'rate_hz', 100.0, 'control rate [Hz] (free-running)',
-                            low=0.1, high=10000.0)
+        self.declare_control()
         self.timeout = declare(self, 'neighbour_timeout', 0.1, 'free-running: its own state '
                                'or a needed partner state older than this [s] is stale: the '
                                'vehicle holds its safe inputs', low=1e-3)
@@ -66,23 +65,10 @@ class DistributedNode(ManagedNode):
         self.lead = declare(self, 'listen_lead', 0.5, 'start hearing a partner this long [s] '
                             'before it can come within listen_radius', low=0.0, high=60.0,
                             read_only=True)
-        self.diag_period = declare(self, 'diagnostics_period', 1.0, 'seconds between '
-                                   'diagnostics (and on every status change)', low=0.0)
-        self.lockstep = declare(self, 'lockstep', False, 'compute once per /clock tick',
-                                read_only=True)
-        self.dt = declare(self, 'dt', 0.0, "lock-step period [s] (0: the scenario's dt)",
-                          low=0.0, high=10.0, read_only=True)
-        self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
-                                   't = 0, read at activation (0: the moment of activation)',
-                                   low=0.0)
-        self.timer = None
         self.apply_live({
-            'rate_hz': self._set_rate,
             'neighbour_timeout': lambda v: setattr(self, 'timeout', float(v)),
             'listen_radius': self._set_radius,
             'predict_horizon': lambda v: setattr(self, 'horizon', float(v)),
-            'diagnostics_period': lambda v: setattr(self, 'diag_period', float(v)),
-            'time_origin': lambda v: setattr(self, 'time_origin', float(v)),
         })
         self.maybe_autostart()
 
@@ -98,8 +84,6 @@ class DistributedNode(ManagedNode):
         if self.vid not in task.by_id:
             raise CoordError(f'vehicle {self.vid!r} is not in {self.scenario_file} '
                              f'(vehicles: {", ".join(task.ids)})')
-        if self.lockstep:
-            require_sim_time(self)
         self.dt = self.dt or scenario.dt
         self.own = VehicleController(task, self.vid, scenario.options)
         local = self.own.task
@@ -167,10 +151,6 @@ class DistributedNode(ManagedNode):
         self._send(self.safe_u, self.get_clock().now().nanoseconds)
         self._report('inactive', 'deactivated: commanding the safe inputs',
                      self.get_clock().now().nanoseconds)
-
-    def _set_rate(self, value):
-        self.rate = float(value)
-        self.timer = self.retime(self.timer, self.rate, self.on_timer)
 
     def _set_radius(self, value):
         value = float(value)

@@ -27,14 +27,14 @@ from coord_ros.core.errors import CoordError
 from coord_ros.core.leader_follower import make_follower_step
 from coord_ros.core.prediction import HORIZON, predict
 from coord_ros.nodes import conversions as cv
-from coord_ros.nodes.base import ManagedNode, require_sim_time, SENSOR_QOS, STATE_QOS
+from coord_ros.nodes.base import ControlNode, SENSOR_QOS, STATE_QOS
 from coord_ros.nodes.diagnostics import LEVELS, status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
 from coord_ros.paths import load as load_scenario
 
 
-class FollowerNode(ManagedNode):
+class FollowerNode(ControlNode):
     """One follower's controller: leader state + own state in, command out."""
 
     def __init__(self, vehicle_id=None, scenario_file=None, **kwargs):
@@ -46,8 +46,7 @@ class FollowerNode(ManagedNode):
         self.vid = declare(self, 'vehicle_id', vehicle_id or ns_id,
                            'the follower this node controls (default: the namespace)',
                            read_only=True)
-        self.rate = declare(self, 'rate_hz', 100.0, 'control rate [Hz] (free-running)',
-                            low=0.1, high=10000.0)
+        self.declare_control(' for time-varying constraints')
         self.leader_timeout = declare(self, 'leader_timeout', 0.5, 'free-running: after this '
                                       'long [s] without a leader state the leader is stale: '
                                       'the follower commands its safe inputs', low=1e-3)
@@ -56,12 +55,6 @@ class FollowerNode(ManagedNode):
                                'stamp and velocity, at most this far ahead [s] (0: off); a '
                                'late leader is tracked on the prediction until leader_timeout',
                                low=0.0, high=10.0)
-        self.diag_period = declare(self, 'diagnostics_period', 1.0, 'seconds between '
-                                   'diagnostics (and on every status change)', low=0.0)
-        self.lockstep = declare(self, 'lockstep', False, 'compute once per /clock tick',
-                                read_only=True)
-        if self.lockstep:
-            require_sim_time(self)
         self.trigger = declare(self, 'trigger', 'leader', 'free-running: compute on each new '
                                'leader state (leader: lowest latency) or on the timer (timer)',
                                read_only=True)
@@ -93,18 +86,9 @@ class FollowerNode(ManagedNode):
         self._delayed = collections.deque()
         self.dropped = 0
         self.scenario_file = path
-        self.dt = declare(self, 'dt', 0.0, "lock-step period [s] (0: the scenario's dt)",
-                          low=0.0, high=10.0, read_only=True)
-        self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
-                                   't = 0 for time-varying constraints, read at activation '
-                                   '(0: the moment of activation)', low=0.0)
-        self.timer = None
         self.apply_live({
-            'rate_hz': self._set_rate,
             'leader_timeout': lambda v: setattr(self, 'leader_timeout', float(v)),
             'predict_horizon': lambda v: setattr(self, 'horizon', float(v)),
-            'diagnostics_period': lambda v: setattr(self, 'diag_period', float(v)),
-            'time_origin': lambda v: setattr(self, 'time_origin', float(v)),
         })
         self.maybe_autostart()
 
@@ -183,10 +167,6 @@ class FollowerNode(ManagedNode):
         self._send(self.safe_u, self.get_clock().now().nanoseconds)
         self._report('inactive', 'deactivated: commanding the safe inputs',
                      self.get_clock().now().nanoseconds)
-
-    def _set_rate(self, value):
-        self.rate = float(value)
-        self.timer = self.retime(self.timer, self.rate, self.on_timer)
 
     # inputs ------------------------------------------------------------------------------
     def on_leader_link(self, msg):
