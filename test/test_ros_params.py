@@ -16,10 +16,12 @@ def values(node):
 
 
 @pytest.mark.parametrize('kind', ['vehicle:unicycle', 'vehicle:car', 'vehicle:generic',
-                                  'vehicle:root', 'follower', 'monitor', 'coordinator'])
+                                  'vehicle:root', 'follower', 'monitor', 'coordinator',
+                                  'distributed'])
 def test_every_parameter_is_set_and_loads_back(kind):
     from rclpy.parameter import Parameter
     from coord_ros.nodes.coordinator_node import CoordinatorNode
+    from coord_ros.nodes.distributed_node import DistributedNode
     from coord_ros.nodes.follower_node import FollowerNode
     from coord_ros.nodes.monitor_node import MonitorNode
     from coord_ros.nodes.vehicle_node import VehicleNode
@@ -34,6 +36,9 @@ def test_every_parameter_is_set_and_loads_back(kind):
                                     parameter_overrides=overrides)
             elif kind == 'coordinator':
                 node = CoordinatorNode(namespace='/coord', context=context,
+                                       parameter_overrides=overrides)
+            elif kind == 'distributed':
+                node = DistributedNode(namespace='/u00', context=context,
                                        parameter_overrides=overrides)
             else:
                 node = MonitorNode(namespace='/coord', context=context,
@@ -51,6 +56,8 @@ def test_every_parameter_is_set_and_loads_back(kind):
             'follower': [Parameter('scenario_file', value=str(THREE))],
             'monitor': [Parameter('scenario_file', value=str(THREE))],
             'coordinator': [Parameter('scenario_file', value=str(SCEN / 'two_unicycles.yaml'))],
+            'distributed': [Parameter('scenario_file',
+                                      value=str(SCEN / 'swap_sixteen_mixed.yaml'))],
         }[kind]
         node = make(first)
         dumped = values(node)
@@ -99,6 +106,7 @@ def test_live_parameters_take_effect():
     from sensor_msgs.msg import JointState
     from visualization_msgs.msg import MarkerArray
     from coord_ros.nodes.coordinator_node import CoordinatorNode
+    from coord_ros.nodes.distributed_node import DistributedNode
     from coord_ros.nodes.executor import LeanExecutor
     from coord_ros.nodes.follower_node import FollowerNode
     from coord_ros.nodes.monitor_node import MonitorNode
@@ -115,8 +123,10 @@ def test_live_parameters_take_effect():
             Parameter('scenario_file', value=str(THREE))])
         coordinator = CoordinatorNode(namespace='/coord', context=context, parameter_overrides=[
             Parameter('scenario_file', value=str(SCEN / 'two_unicycles.yaml'))])
+        own = DistributedNode(namespace='/u00', context=context, parameter_overrides=[
+            Parameter('scenario_file', value=str(SCEN / 'swap_sixteen_mixed.yaml'))])
         probe = rclpy.create_node('probe', context=context)
-        nodes += [follower, monitor, coordinator, probe]
+        nodes += [follower, monitor, coordinator, own, probe]
         for node in nodes:
             executor.add_node(node)
         states, markers = [], []
@@ -163,12 +173,20 @@ def test_live_parameters_take_effect():
                  follower),
                 ('/coord/monitor/set_parameters', 'time_origin', 5.0, 'time_origin', monitor),
                 ('/coord/coordinator/set_parameters', 'time_origin', 5.0, 'time_origin',
-                 coordinator)):
+                 coordinator),
+                ('/u00/controller/set_parameters', 'neighbour_timeout', 0.3, 'timeout', own),
+                ('/u00/controller/set_parameters', 'listen_radius', 2.0, 'radius', own),
+                ('/u00/controller/set_parameters', 'predict_horizon', 0.1, 'horizon', own),
+                ('/u00/controller/set_parameters', 'diagnostics_period', 2.0, 'diag_period',
+                 own),
+                ('/u00/controller/set_parameters', 'rate_hz', 20.0, 'rate', own),
+                ('/u00/controller/set_parameters', 'time_origin', 5.0, 'time_origin', own)):
             assert _set(executor, probe, service, name, value), name
             assert getattr(node, attr) == value, name
         assert abs(monitor.timer.timer_period_ns - 4e7) < 1       # 25 Hz
         assert abs(follower.timer.timer_period_ns - 2e7) < 1      # 50 Hz
         assert abs(coordinator.timer.timer_period_ns - 2.5e7) < 1  # 40 Hz
+        assert abs(own.timer.timer_period_ns - 5e7) < 1            # 20 Hz
         assert not _set(executor, probe, '/follower1/follower/set_parameters',
                         'fault_drop', 0.5)                          # read-only now
     finally:
