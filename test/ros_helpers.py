@@ -205,3 +205,21 @@ def colcon_build(tmp_path, colcon):
                            '--install-base', str(tmp_path / 'install')],
                           cwd=tmp_path, capture_output=True, text=True, timeout=600)
     return proc, tmp_path / 'install' / 'coord_ros'
+
+
+def assert_bag_equals_sim(bag, scenario, rec, steps=None, velocities=False):
+    """Every vehicle's recorded ``state`` in ``bag`` equals the offline run ``rec`` (states,
+    and velocities with ``velocities``) to 1e-9; with ``steps``, one committed state a step,
+    ``k = 0..steps``. What every lock-step test compares against ``coord sim``."""
+    import numpy as np
+    from coord_ros.bag import read_states
+    for vid, msgs in read_states(bag, scenario.task).items():
+        sl = scenario.task.state_slices[vid]
+        if steps is not None:
+            k = [round(s / (scenario.dt * 1e9)) for s, _, _ in msgs]
+            assert k == list(range(steps + 1)), vid        # one committed state a step
+        P = np.array([p for _, p, _ in msgs])
+        assert np.max(np.abs(P - rec.states[:, sl])) <= 1e-9, vid
+        if velocities:
+            D = np.array([d for _, _, d in msgs])
+            assert np.max(np.abs(D - rec.velocities[:, sl])) <= 1e-9, vid

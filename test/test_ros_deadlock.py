@@ -5,18 +5,16 @@ deadlock.
 
 Every test uses its own ROS_DOMAIN_ID with localhost-only discovery and checks that every
 process it started is gone at the end."""
-import numpy as np
 import pytest
 import yaml
 
 rclpy = pytest.importorskip('rclpy')
 
-from coord_ros.bag import read_states  # noqa: E402
 from coord_ros.core.scenario import load_scenario  # noqa: E402
 from coord_ros.core.simulation import simulate  # noqa: E402
 from coord_ros.swarms import antipodal_swap  # noqa: E402
 from ros_helpers import (  # noqa: E402
-    finished, private_domain, start_bringup, wait_no_processes)
+    assert_bag_equals_sim, finished, private_domain, start_bringup, wait_no_processes)
 
 
 def _lockstep_swap(tmp_path, doc, offset):
@@ -44,13 +42,7 @@ def test_lockstep_swap_with_resolution_equals_coord_sim_and_arrives(tmp_path):
     assert not [ln for ln in out.splitlines() if ln.startswith('  sep_')], out
     scenario = load_scenario(path)
     rec = simulate(scenario)
-    series = read_states(bag, scenario.task)
-    n = scenario.n_steps
-    for vid, msgs in series.items():
-        sl = scenario.task.state_slices[vid]
-        assert [round(s / (scenario.dt * 1e9)) for s, _, _ in msgs] == list(range(n + 1))
-        P = np.array([p for _, p, _ in msgs])
-        assert np.max(np.abs(P - rec.states[:, sl])) <= 1e-9, vid
+    assert_bag_equals_sim(bag, scenario, rec, steps=scenario.n_steps)
     # every pair in the bag's summary.json, as coord sim's summary.json has them
     import json
     summary = json.loads((bag / 'summary.json').read_text())

@@ -16,15 +16,14 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from coord_ros.bag import read_states  # noqa: E402
 from coord_ros.core.distributed import listen_floor  # noqa: E402
 from coord_ros.core.scenario import load_scenario  # noqa: E402
 from coord_ros.core.simulation import simulate  # noqa: E402
 from coord_ros.nodes.executor import LeanExecutor  # noqa: E402
 from coord_ros.orchestration.graph import node_specs, robot_processes  # noqa: E402
 from ros_helpers import (  # noqa: E402
-    finished, private_context, private_domain, SCEN, spin, start_bringup, wait_no_processes,
-    within)
+    assert_bag_equals_sim, finished, private_context, private_domain, SCEN, spin, start_bringup,
+    wait_no_processes, within)
 
 SWAP = SCEN / 'swap_sixteen_mixed.yaml'
 DURATION = 4.0                  # 100 steps: the crowd's rows bind from about 2 s on
@@ -59,15 +58,7 @@ def test_lockstep_distributed_run_equals_coord_sim(tmp_path, mode):
     assert code == 1, out                           # judged a failure, and so exit 1
     assert len(re.findall(r'problem: ', out)) == 1, out
     rec = simulate(scenario, duration=DURATION)
-    series = read_states(bag, scenario.task)
-    for vid, msgs in series.items():
-        sl = scenario.task.state_slices[vid]
-        k = [round(s / (scenario.dt * 1e9)) for s, _, _ in msgs]
-        assert k == list(range(n + 1)), vid             # one committed state a step
-        P = np.array([p for _, p, _ in msgs])
-        D = np.array([d for _, _, d in msgs])
-        assert np.max(np.abs(P - rec.states[:, sl])) <= 1e-9, vid
-        assert np.max(np.abs(D - rec.velocities[:, sl])) <= 1e-9, vid
+    assert_bag_equals_sim(bag, scenario, rec, steps=n, velocities=True)
     for vid in scenario.task.ids:     # every step optimal (the first few may be tallied
         # before the controller's first diagnostics arrive, among sixteen: waiting)
         m = re.search(rf'{vid}: (waiting (\d+), )?optimal (\d+) \(of {n + 1} steps\)', out)
@@ -219,11 +210,7 @@ def test_a_listen_radius_keeps_every_qp_exact_in_lockstep(tmp_path):
     assert wait_no_processes(domain) == []
     assert 'steps in' in out and 'Traceback' not in out, out
     rec = simulate(scenario, duration=DURATION)
-    n = int(round(DURATION / scenario.dt))
-    for vid, msgs in read_states(bag, scenario.task).items():
-        sl = scenario.task.state_slices[vid]
-        assert len(msgs) == n + 1, vid
-        assert np.max(np.abs(np.array([p for _, p, _ in msgs]) - rec.states[:, sl])) <= 1e-9
+    assert_bag_equals_sim(bag, scenario, rec, steps=int(round(DURATION / scenario.dt)))
     heard = {}
     with AnyReader([bag]) as reader:
         conns = [c for c in reader.connections if c.topic == '/diagnostics']

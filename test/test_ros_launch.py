@@ -15,7 +15,6 @@ import subprocess
 import sys
 import time
 
-import numpy as np
 import pytest
 
 pytest.importorskip('launch_ros')
@@ -24,11 +23,10 @@ ROS2 = shutil.which('ros2', path=str(Path(sys.executable).parent)) or shutil.whi
 if ROS2 is None:
     pytest.skip('the ros2 CLI is not installed', allow_module_level=True)
 
-from coord_ros.bag import read_states  # noqa: E402
 from coord_ros.core.scenario import load_scenario  # noqa: E402
 from coord_ros.core.simulation import simulate  # noqa: E402
 from ros_helpers import (  # noqa: E402
-    colcon_build, private_domain, ros_env, SCEN, wait_no_processes)
+    assert_bag_equals_sim, colcon_build, private_domain, ros_env, SCEN, wait_no_processes)
 
 
 @pytest.fixture(scope='module')
@@ -81,12 +79,7 @@ def test_a_lockstep_launch_equals_coord_sim_from_any_directory(installed, tmp_pa
     scenario = load_scenario(SCEN / 'two_unicycles.yaml')
     assert load_scenario(bag / 'scenario.yaml').raw == scenario.raw
     assert json.loads((bag / 'summary.json').read_text())['exit_code'] == 0
-    rec = simulate(scenario, duration=1.5)
-    for vid, msgs in read_states(bag, scenario.task).items():
-        sl = scenario.task.state_slices[vid]
-        assert len(msgs) == 151, vid
-        P = np.array([p for _, p, _ in msgs])
-        assert np.max(np.abs(P - rec.states[:, sl])) <= 1e-9, vid
+    assert_bag_equals_sim(bag, scenario, simulate(scenario, duration=1.5), steps=150)
 
 
 def test_a_distributed_launch_runs_a_controller_per_vehicle_and_equals_sim(installed, tmp_path):
@@ -109,12 +102,7 @@ def test_a_distributed_launch_runs_a_controller_per_vehicle_and_equals_sim(insta
     assert 'graph up and active' in out and 'Traceback' not in out, out
     assert 'coordinator' not in out and len(re.findall(r'active: DistributedNode', out)) == 16
     scenario = load_scenario(path)
-    rec = simulate(scenario, duration=1.0)
-    for vid, msgs in read_states(bag, scenario.task).items():
-        sl = scenario.task.state_slices[vid]
-        assert len(msgs) == 26, vid
-        P = np.array([p for _, p, _ in msgs])
-        assert np.max(np.abs(P - rec.states[:, sl])) <= 1e-9, vid
+    assert_bag_equals_sim(bag, scenario, simulate(scenario, duration=1.0), steps=25)
 
 
 def test_ctrl_c_ends_a_launch_cleanly(installed, tmp_path):

@@ -15,11 +15,10 @@ import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from coord_ros.bag import read_states  # noqa: E402
 from coord_ros.core.scenario import load_scenario  # noqa: E402
 from coord_ros.core.simulation import simulate  # noqa: E402
 from ros_helpers import (  # noqa: E402
-    finished, private_context, private_domain, SCEN, start_bringup,
+    assert_bag_equals_sim, finished, private_context, private_domain, SCEN, start_bringup,
     wait_no_processes, within)
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
@@ -34,15 +33,7 @@ def test_lockstep_run_equals_the_offline_simulation_and_records_every_topic(tmp_
     assert wait_no_processes(domain) == []
     scenario = load_scenario(THREE)
     rec = simulate(scenario)
-    series = read_states(bag, scenario.task)
-    for vid, msgs in series.items():
-        sl = scenario.task.state_slices[vid]
-        k = [round(s / (scenario.dt * 1e9)) for s, _, _ in msgs]
-        assert k == list(range(scenario.n_steps + 1)), vid      # one committed state a step
-        P = np.array([p for _, p, _ in msgs])
-        D = np.array([d for _, _, d in msgs])
-        assert np.max(np.abs(P - rec.states[:, sl])) <= 1e-9, vid
-        assert np.max(np.abs(D - rec.velocities[:, sl])) <= 1e-9, vid
+    assert_bag_equals_sim(bag, scenario, rec, steps=scenario.n_steps, velocities=True)
     counts = bag_counts(bag)
     # a tick re-sent after a stall repeats messages; every step is there at least once
     assert counts['/clock'] >= scenario.n_steps + 1
@@ -291,10 +282,7 @@ def test_a_heading_past_pi_is_published_wrapped_and_read_back_continuous(tmp_pat
         published = [reader.deserialize(raw_msg, c.msgtype).position[2]
                      for c, _, raw_msg in reader.messages(connections=conns)]
     assert published and all(-np.pi < th <= np.pi for th in published)
-    for vid, msgs in read_states(bag, scenario.task).items():
-        sl = scenario.task.state_slices[vid]
-        P = np.array([p for _, p, _ in msgs])
-        assert np.max(np.abs(P - rec.states[:, sl])) <= 1e-9, vid
+    assert_bag_equals_sim(bag, scenario, rec)
 
 
 def test_bringup_takes_its_domain_without_changing_its_own_environment():

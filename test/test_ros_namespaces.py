@@ -5,17 +5,15 @@ own topics.
 
 Every test uses its own ROS_DOMAIN_ID with localhost-only discovery and checks that every
 process it started is gone at the end."""
-import numpy as np
 import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from coord_ros.bag import read_states  # noqa: E402
 from coord_ros.core.scenario import load_scenario  # noqa: E402
 from coord_ros.core.simulation import simulate  # noqa: E402
 from coord_ros.orchestration.graph import node_specs, ros_arguments  # noqa: E402
-from ros_helpers import (finished, private_domain, SCEN, start_bringup,  # noqa: E402
-                         wait_no_processes)
+from ros_helpers import (assert_bag_equals_sim, finished, private_domain, SCEN,  # noqa: E402
+                         start_bringup, wait_no_processes)
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 
@@ -47,11 +45,7 @@ def test_two_namespaced_runs_share_a_domain_without_seeing_each_other(tmp_path):
             topics = {c.topic for c in reader.connections}
         assert f'/{ns}/leader/state' in topics and f'/{ns}/clock' in topics, topics
         assert not [t for t in topics if t != '/diagnostics' and not t.startswith(f'/{ns}/')]
-        for vid, msgs in read_states(tmp_path / ns, scenario.task).items():
-            sl = scenario.task.state_slices[vid]
-            assert len(msgs) == 151, vid                  # one state a step, 1.5 s
-            P = np.array([p for _, p, _ in msgs])
-            assert np.max(np.abs(P - rec.states[:, sl])) <= 1e-9, (ns, vid)
+        assert_bag_equals_sim(tmp_path / ns, scenario, rec, steps=150)   # a state a step
 
 
 def test_a_bad_namespace_is_one_line():

@@ -7,18 +7,16 @@ process it started is gone at the end."""
 import re
 import time
 
-import numpy as np
 import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from coord_ros.bag import read_states  # noqa: E402
 from coord_ros.core.scenario import load_scenario  # noqa: E402
 from coord_ros.core.simulation import simulate  # noqa: E402
 from coord_ros.nodes.executor import LeanExecutor  # noqa: E402
 from ros_helpers import (  # noqa: E402
-    finished, private_context, private_domain, SCEN, start_bringup, wait_no_processes,
-    within)
+    assert_bag_equals_sim, finished, private_context, private_domain, SCEN, start_bringup,
+    wait_no_processes, within)
 
 DURATION = 4.0
 
@@ -35,16 +33,8 @@ def test_lockstep_undirected_run_equals_coord_sim(tmp_path, name, mode):
     assert code == 0, out
     scenario = load_scenario(SCEN / f'{name}.yaml')
     rec = simulate(scenario, duration=DURATION)
-    series = read_states(bag, scenario.task)
     n = int(round(DURATION / scenario.dt))
-    for vid, msgs in series.items():
-        sl = scenario.task.state_slices[vid]
-        k = [round(s / (scenario.dt * 1e9)) for s, _, _ in msgs]
-        assert k == list(range(n + 1)), vid             # one committed state a step
-        P = np.array([p for _, p, _ in msgs])
-        D = np.array([d for _, _, d in msgs])
-        assert np.max(np.abs(P - rec.states[:, sl])) <= 1e-9, vid
-        assert np.max(np.abs(D - rec.velocities[:, sl])) <= 1e-9, vid
+    assert_bag_equals_sim(bag, scenario, rec, steps=n, velocities=True)
     for vid in scenario.task.ids:     # every step optimal (the first may be tallied before
         # the coordinator's first diagnostics arrive: waiting)
         m = re.search(rf'{vid}: (waiting (\d+), )?optimal (\d+) \(of {n + 1} steps\)', out)
