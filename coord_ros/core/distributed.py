@@ -307,19 +307,34 @@ def listen_floor(task, vid, options=MotionOptions()):
     (:func:`~coord_ros.core.pruning.reach_radius`: the bind radius, plus the refresh
     interval's travel), ``inf`` where a speed bound is unknown. A partner farther than this
     (counting how far it can have moved since last heard) has no row that binds."""
+    return listen_floors(task, options, (vid,))[vid]
+
+
+def listen_floors(task, options=MotionOptions(), vehicles=None):
+    """:func:`listen_floor` of every vehicle (or of ``vehicles``), in one pass over the pair
+    rows: each family's reach radii at once, as the layout's pruning computes them."""
     from coord_ros.core.pruning import reach_radius, speed_bound
-    own = speed_bound(task.by_id[vid])
-    floor = 0.0
+    ids = task.ids if vehicles is None else tuple(vehicles)
+    wanted = set(ids)
+    index = {v: k for k, v in enumerate(task.ids)}
+    floor = np.zeros(len(task.ids))
+    families = {}
     for c in task.constraints:
-        if vid not in c.vehicles or len(c.vehicles) != 2:
+        if len(c.vehicles) != 2 or wanted.isdisjoint(c.vehicles):
             continue
-        if not getattr(type(c), 'prunable', False):
-            return float('inf')          # a pair row without a bind radius: always heard
-        other = c.vehicles[1] if c.vehicles[0] == vid else c.vehicles[0]
-        closing = own + speed_bound(task.by_id[other])
-        floor = max(floor, reach_radius(c.bind_radius(closing, options), closing,
-                                        options.prune_refresh))
-    return floor
+        if getattr(type(c), 'prunable', False):
+            families.setdefault(type(c), []).append(c)
+        else:                            # a pair row without a bind radius: always heard
+            floor[[index[v] for v in c.vehicles]] = np.inf
+    speed = np.array([speed_bound(v) for v in task.vehicles])
+    for kind, members in families.items():
+        ends = np.array([[index[v] for v in c.vehicles] for c in members], dtype=int)
+        closing = speed[ends[:, 0]] + speed[ends[:, 1]]
+        reach = reach_radius(np.asarray(kind.bind_radii(members, closing, options), float),
+                             closing, options.prune_refresh)
+        np.maximum.at(floor, ends[:, 0], reach)
+        np.maximum.at(floor, ends[:, 1], reach)
+    return {v: float(floor[index[v]]) for v in ids}
 
 
 class VehicleController:

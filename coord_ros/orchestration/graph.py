@@ -232,11 +232,11 @@ def check_listen_radius(scenario, radius, distributed=None):
     (:func:`~coord_ros.core.distributed.listen_floor`); 0 (every partner) is always fine."""
     if not radius:
         return
-    from coord_ros.core.distributed import listen_floor
+    from coord_ros.core.distributed import listen_floors
     if not (scenario.options.distributed if distributed is None else distributed):
         raise CoordError('listen radius: applies to a distributed run (coord bringup '
                          '--distributed, or controller.distributed: true)')
-    floor = max(listen_floor(scenario.task, v, scenario.options) for v in scenario.task.ids)
+    floor = max(listen_floors(scenario.task, scenario.options).values())
     if not radius >= floor:
         raise CoordError(f'listen radius {radius:g} m is below the reach of the pair rows, '
                          f'{floor:.3g} m')
