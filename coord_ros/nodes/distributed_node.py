@@ -75,7 +75,8 @@ class DistributedNode(ControlNode):
     # lifecycle -----------------------------------------------------------------------------
     def setup(self):
         """Configure: the scenario, this vehicle's share of the distributed step, its own
-        subscription and command publisher (partners are heard from activation)."""
+        subscription and command publisher, and one subscription per partner (every partner
+        is heard until first heard)."""
         if not self.scenario_file:
             raise CoordError('parameter scenario_file is required')
         scenario = load_scenario(self.scenario_file)
@@ -93,9 +94,10 @@ class DistributedNode(ControlNode):
         self.P = local.initial_state().astype(float)
         self.V = np.zeros_like(self.P)         # the velocities that came with the states
         self.members = local.ids
-        self.stamps = dict.fromkeys(self.members)      # newest state stamp per member [ns]
-        self.placed = dict.fromkeys(self.members)      # the stamp of its state in P
-        self.received = dict.fromkeys(self.members)    # and its arrival (monotonic)
+        # per member: the stamp of its state in P [ns] (lock-step: of the tick computed last)
+        # and, free-running, when that state arrived (monotonic)
+        self.placed = dict.fromkeys(self.members)
+        self.received = dict.fromkeys(self.members)
         self.partners = self.own.partners
         # per partner: where its x, y sit in P, its speed bound, whether it is heard
         self._xy = np.array([[local.state_slices[v].start + local.by_id[v].model.index(s)
@@ -183,7 +185,6 @@ class DistributedNode(ControlNode):
         if not math.isfinite(radius) or self._own_xy is None:
             self.need[:] = True
             return
-        # the stamp of each partner's position in P (lock-step: of the tick last computed)
         stamps = np.array([np.nan if self.placed[v] is None else self.placed[v]
                            for v in self.partners], dtype=float)
         age = np.where(np.isnan(stamps), np.inf, (now_ns - stamps) * 1e-9)
@@ -207,24 +208,21 @@ class DistributedNode(ControlNode):
             p, pdot, stamp = cv.read_state(msg, self.local.by_id[vid].model)
         except cv.MessageRejected as exc:
             return self.reject(f'state of {vid}', exc)
-        old = self.stamps[vid]
         if self.lockstep:
             # by tick: a partner whose controller is a step ahead announces its state of the
             # next tick before this vehicle has computed the current one
             if self.commanded_stamp is None or stamp >= self.commanded_stamp:
                 self._ticks.setdefault(stamp, {})[vid] = p
-            self.stamps[vid] = stamp if old is None else max(old, stamp)
-            self.received[vid] = time.monotonic()
             if self.active:
                 self._lockstep_try()
             return
+        old = self.placed[vid]
         if old is not None and stamp < old:
             return
         sl = self.local.state_slices[vid]
         self.P[sl] = p
         self.V[sl] = 0.0 if pdot is None else pdot
-        self.stamps[vid], self.received[vid] = stamp, time.monotonic()
-        self.placed[vid] = stamp
+        self.placed[vid], self.received[vid] = stamp, time.monotonic()
 
     # control -------------------------------------------------------------------------------
     def _needed(self):
@@ -283,7 +281,7 @@ class DistributedNode(ControlNode):
         for vid in members:
             sl = self.local.state_slices[vid]
             P[sl] = predict(self.local.by_id[vid].model, self.P[sl], self.V[sl],
-                            (now - self.stamps[vid]) * 1e-9, self.horizon)[0]
+                            (now - self.placed[vid]) * 1e-9, self.horizon)[0]
         return P
 
     def _control(self, stamp, t, P=None):
