@@ -34,13 +34,21 @@ def exit_code(signum):
 
 
 def _quit(signum, frame):
-    raise SystemExit(exit_code(signum))
+    # at once, without unwinding: a SystemExit raised inside an extension module's import
+    # comes out as "ImportError: initialization failed" with a traceback; nothing has been
+    # started or written yet that would need cleaning up
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(exit_code(signum))
 
 
 def quiet_start():
-    """Until a command installs its own handling (:class:`Stopping`, rclpy's), SIGINT and
-    SIGTERM end the process at once, quietly (``SystemExit``, no traceback), with
-    :func:`exit_code`: for a signal that comes while the imports run."""
+    """Until a command installs its own handling (:class:`Stopping`), SIGINT and SIGTERM end
+    the process at once, quietly (no traceback), with :func:`exit_code`: for a signal that
+    comes while the imports run."""
     if threading.current_thread() is threading.main_thread():
         for s in SIGNALS:
             signal.signal(s, _quit)
@@ -100,6 +108,10 @@ class Stopping:
     @property
     def stopped(self):
         return self.signum is not None
+
+    def is_set(self):
+        """:attr:`stopped`, as a ``threading.Event`` says it (what a spin loop polls)."""
+        return self.stopped
 
     def code(self, default):
         """``128 + signal`` once a signal came, else ``default``."""

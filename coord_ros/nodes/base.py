@@ -192,6 +192,11 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
     def hold(self):
         """Deactivate: stop moving/commanding (the endpoints stay)."""
 
+    def halt(self):
+        """Send the vehicles this node commands their stop command, before its publishers go
+        (cleanup, shutdown, a SIGINT or SIGTERM to its process): a node that commands nothing
+        has nothing to send."""
+
     # lifecycle callbacks ------------------------------------------------------------------
     def on_configure(self, state):
         self._owned = []
@@ -286,7 +291,9 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
 
     def release(self):
         """Destroy every publisher, subscription and timer that :meth:`setup` (or
-        :meth:`start`) created."""
+        :meth:`start`) created, the vehicles commanded to stop first (:meth:`halt`)."""
+        if self._owned is not None and self.configure_error is None and self.context.ok():
+            self.halt()                  # (not after a failed configure: nothing to command)
         for entity in reversed(self._owned or []):
             if isinstance(entity, Publisher):
                 self.destroy_publisher(entity)
@@ -345,3 +352,20 @@ class ControlNode(ManagedNode):
     def _set_rate(self, value):
         self.rate = float(value)
         self.timer = self.retime(self.timer, self.rate, self.on_timer)
+
+    def send_safe(self, stamp):
+        """Command every vehicle of this node its safe inputs ``clip(0, lb, ub)`` (stop; a
+        constant-speed vehicle steers straight), stamped ``stamp``."""
+        raise NotImplementedError
+
+    def halt(self):
+        """The stop command (:meth:`send_safe`), each command publisher then given up to
+        0.2 s for its reliable readers to acknowledge it, so that it is delivered before the
+        publisher (or the whole process) goes."""
+        from rclpy.duration import Duration
+        self.send_safe(self.get_clock().now().nanoseconds)
+        for entity in self._owned or ():
+            if isinstance(entity, Publisher) and entity.topic_name.endswith(
+                    ('/cmd_vel', '/cmd_inputs')):
+                entity.wait_for_all_acked(Duration(seconds=0.2))
+        self.get_logger().info('stopping: the safe inputs commanded')

@@ -100,7 +100,10 @@ class CoordinatorNode(ControlNode):
 
     def hold(self):
         self.timer = self.stop_timer(self.timer)
-        self._send(self.safe, self.get_clock().now().nanoseconds)
+        self.send_safe(self.get_clock().now().nanoseconds)
+
+    def send_safe(self, stamp):
+        self._send(self.safe, stamp)
 
     # inputs --------------------------------------------------------------------------------
     def on_state(self, vid, msg):

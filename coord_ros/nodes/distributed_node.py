@@ -150,9 +150,12 @@ class DistributedNode(ControlNode):
 
     def hold(self):
         self.timer = self.stop_timer(self.timer)
-        self._send(self.safe_u, self.get_clock().now().nanoseconds)
+        self.send_safe(self.get_clock().now().nanoseconds)
         self._report('inactive', 'deactivated: commanding the safe inputs',
                      self.get_clock().now().nanoseconds)
+
+    def send_safe(self, stamp):
+        self._send(self.safe_u, stamp)
 
     def _set_radius(self, value):
         value = float(value)

@@ -2,11 +2,13 @@
 
 Bad parameters or a bad scenario end the process with a one-line message and exit code 2,
 never a traceback. SIGINT or SIGTERM (a terminal's Ctrl-C, ``kill PID``, ``timeout``, a
-supervisor) ends it cleanly, without a traceback, with 130 or 143 (0 under ``ros2 launch``:
+supervisor) ends it cleanly within a fraction of a second, its robots sent their stop
+command first, without a traceback, with 130 or 143 (0 under ``ros2 launch``:
 :data:`coord_ros.stopping.SIGNAL_EXIT_ENV`), also when the signal comes twice (as under
 ``ros2 launch`` in a terminal: the terminal's and launch's own). Spins with
 :class:`~coord_ros.nodes.executor.LeanExecutor` by default.
 """
+import os
 import signal
 import sys
 import textwrap
@@ -76,26 +78,33 @@ def run_node(factory, label, args=None):
 def run_nodes(factories, label, args=None, usage_args='', executor=EXECUTORS[0]):
     """Build one node per factory in this process and spin them all on one executor (one
     robot's vehicle and its controller: ``robot_node``), of kind ``executor``
-    (:func:`~coord_ros.nodes.executor.make_executor`)."""
+    (:func:`~coord_ros.nodes.executor.make_executor`).
+
+    SIGINT and SIGTERM are handled here, not by rclpy (whose handler shuts the context down
+    at once, after which nothing can be published): the spin ends, every node that commands
+    a vehicle sends its stop command (:meth:`~coord_ros.nodes.base.ManagedNode.halt`) while
+    the middleware is still up, the nodes are destroyed, and a process ends at once, without
+    the interpreter's teardown (about 2 s of CPU for an idle robot process, during which a
+    launch with twenty of them escalated to SIGTERM and SIGKILL)."""
     if wants_help(sys.argv if args is None else ['', *args]):
         return print_help(factories, label, usage_args)
-    # noted here; rclpy's handler (installed by init) shuts the context down, then calls ours
     stop = Stopping(label, interrupt=False).install()
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     nodes = []
+    code = 0
     try:
         for factory in factories:
-            if not stop.stopped:     # (a signal before rclpy's handler was in place)
+            if not stop.stopped:     # a signal while an earlier node was being built
                 nodes.append(factory())
         if not stop.stopped:
             chosen = make_executor(executor)
             for node in nodes:
                 chosen.add_node(node)
-            spin(chosen)
+            spin(chosen, stop)
     except (CoordError, ParameterException, ValueError) as exc:
         if not stop.stopped:
             print(f'{label}: error: {exc}', file=sys.stderr)
-            return 2
+            code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
@@ -106,9 +115,36 @@ def run_nodes(factories, label, args=None, usage_args='', executor=EXECUTORS[0])
         # interrupt the clean-up with a traceback
         for s in SIGNALS:
             signal.signal(s, signal.SIG_IGN)
+        halt(nodes)
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
         if args is not None:                     # called from Python, not as a process
             stop.restore()
-    return stop.code(0)
+    code = stop.code(code)
+    if args is None:
+        end_process(code)
+    return code
+
+
+def halt(nodes):
+    """Every node that commands a vehicle sends its stop command (the safe inputs), if the
+    middleware is still up: what a robot receives when its controller's process ends."""
+    for node in nodes:
+        try:
+            if node.context.ok():
+                getattr(node, 'halt', lambda: None)()
+        except Exception as exc:                 # a node half built or already released
+            print(f'{node.get_name()}: stop command not sent: {exc}', file=sys.stderr)
+
+
+def end_process(code):
+    """End this process now with ``code``: the streams flushed, the interpreter's teardown
+    (module and object finalisation, seconds of CPU with numpy, sympy and rclpy loaded)
+    skipped, since nothing of a node process is left to write."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)

@@ -336,13 +336,14 @@ def make_executor(kind=EXECUTORS[0], context=None):
 
 
 def spin(executor, stop=None):
-    """``executor.spin()``; for rclpy 7.1.6's EventsExecutor, whose ``spin()`` fires no timer
-    (BENCHMARKS.md), ``spin_once`` until its context is shut down or ``stop`` (a
-    ``threading.Event``) is set: its ``shutdown()`` does not end that loop."""
-    if isinstance(executor, Executor):         # LeanExecutor and rclpy's own
-        executor.spin()
-        return
-    while executor.context.ok() and not (stop is not None and stop.is_set()):
+    """Spin ``executor`` until its context is shut down or ``stop`` (anything with
+    ``is_set()``: a ``threading.Event``, a :class:`~coord_ros.stopping.Stopping`) is set,
+    waking at least every 0.1 s to look. A node process handles SIGINT and SIGTERM itself
+    (rclpy's handler would shut the context down first, and a robot could not be sent its
+    stop command); rclpy 7.1.6's EventsExecutor ``spin()`` fires no timer (BENCHMARKS.md),
+    and its ``shutdown()`` does not end a ``spin()``: the same loop serves all of them."""
+    while (executor.context.ok() and not getattr(executor, '_is_shutdown', False)
+           and not (stop is not None and stop.is_set())):
         executor.spin_once(timeout_sec=0.1)
 
 

@@ -164,7 +164,7 @@ class FollowerNode(ControlNode):
         """Deactivate: stop computing, command the safe inputs once (the vehicle holds them
         until its own cmd_timeout)."""
         self.timer = self.stop_timer(self.timer)
-        self._send(self.safe_u, self.get_clock().now().nanoseconds)
+        self.send_safe(self.get_clock().now().nanoseconds)
         self._report('inactive', 'deactivated: commanding the safe inputs',
                      self.get_clock().now().nanoseconds)
 
@@ -281,6 +281,9 @@ class FollowerNode(ControlNode):
         if motion.status != 'optimal':
             self.get_logger().warning(f'{motion.status}: {reason}', throttle_duration_sec=2.0)
         self._report(motion.status, reason, stamp, motion)
+
+    def send_safe(self, stamp):
+        self._send(self.safe_u, stamp)
 
     def _send(self, u, stamp):
         if self.pub_twist is not None:

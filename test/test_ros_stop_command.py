@@ -1,0 +1,146 @@
+"""A robot stops when its controller stops: every node that commands a vehicle sends it the
+safe inputs (``clip(0, lb, ub)``: zero for the three-unicycle case) before its publisher goes,
+on deactivate, cleanup and shutdown, and when its process gets SIGINT or SIGTERM; the process
+then ends within 2 s.
+
+The robots are stand-ins written here (:class:`test_ros_robots.StandInRobot`: Odometry out, a
+plain Twist in, as a real base takes it); each records what it received and when."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from processes import group_left  # noqa: E402
+from ros_helpers import in_process_rig, private_context, private_domain, ros_env, SCEN  # noqa
+from test_ros_robots import StandInRobot  # noqa: E402
+
+SCENARIO = str(SCEN / 'three_unicycles_leader_follower.yaml')
+
+
+class Recording(StandInRobot):
+    """A stand-in robot that keeps every command it receives, with its arrival time."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.received = []
+
+    def on_cmd(self, msg):
+        super().on_cmd(msg)
+        self.received.append((time.monotonic(), np.array([msg.linear.x, msg.angular.z])))
+
+    def moving(self):
+        return bool(self.received) and np.abs(self.received[-1][1]).max() > 1e-3
+
+    def after(self, t):
+        return [u for when, u in self.received if when >= t]
+
+
+def _world(node):
+    leader = StandInRobot(node, 'leader', [0.0, 0.0, 0.0],
+                          drive=lambda t: (2 * np.sin(t), 2 * np.cos(2 * t)))
+    return leader, Recording(node, 'follower1', [-1.5, 0.5, -0.32175])
+
+
+def _spin_until(executor, until, seconds):
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.01)
+        if until():
+            return True
+    return False
+
+
+@pytest.fixture()
+def rig():
+    yield from in_process_rig(71)
+
+
+@pytest.mark.parametrize('transition', ['deactivate', 'cleanup', 'shutdown'])
+def test_a_transition_out_of_active_sends_the_stop_command(rig, transition):
+    from rclpy.parameter import Parameter
+    from coord_ros.nodes.follower_node import FollowerNode
+    context, add, executor = rig
+    world = add(rclpy.create_node('robots', context=context))
+    _, robot = _world(world)
+    follower = add(FollowerNode(namespace='/follower1', context=context, parameter_overrides=[
+        Parameter('scenario_file', value=SCENARIO), Parameter('state_source', value='odometry'),
+        Parameter('cmd_vel_stamped', value=False)]))
+    assert _spin_until(executor, robot.moving, 30), 'the follower never drove the robot'
+    t = time.monotonic()
+    if transition == 'shutdown':
+        follower.trigger_shutdown()           # from active, straight to finalized
+    else:
+        follower.trigger_deactivate()
+        if transition == 'cleanup':
+            robot.received.clear()
+            t = time.monotonic()
+            follower.trigger_cleanup()
+    _spin_until(executor, lambda: bool(robot.after(t)), 5)
+    after = robot.after(t)
+    assert after, f'no command reached the robot after {transition}'
+    assert np.all(after[-1] == 0.0), after[-1]
+    assert np.all(robot.u == 0.0)
+
+
+def _wait(until, seconds, proc):
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline and proc.poll() is None:
+        if until():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+@pytest.mark.parametrize('executable', ['follower_node', 'robot_node'])
+def test_a_signal_to_the_controller_process_stops_the_robot(sig, executable):
+    """``kill -INT PID`` / ``kill -TERM PID`` to the process of a follower driving a robot:
+    the robot's last command is zero, it arrived after the signal, and the process is gone
+    within 2 s of it."""
+    offset = 72 + (sig == signal.SIGTERM) + 2 * (executable == 'robot_node')
+    context = private_context(offset)
+    node = rclpy.create_node('robots', context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    _, robot = _world(node)
+    kinds = ['follower'] if executable == 'robot_node' else []
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'coord_ros.nodes.start', executable, *kinds, '--ros-args',
+         '-r', '__ns:=/follower1', '-p', f'scenario_file:={SCENARIO}',
+         '-p', 'state_source:=odometry', '-p', 'cmd_vel_stamped:=false'],
+        env=ros_env(private_domain(offset)), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None and not robot.moving():
+            executor.spin_once(timeout_sec=0.01)
+        assert robot.moving(), proc.poll()
+        _spin_until(executor, lambda: False, 0.5)        # well under way
+        t = time.monotonic()
+        proc.send_signal(sig)
+        while proc.poll() is None and time.monotonic() - t < 10:
+            executor.spin_once(timeout_sec=0.01)
+        took = time.monotonic() - t
+        _spin_until(executor, lambda: False, 0.3)        # anything still in flight
+        out, err = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    assert not group_left(proc.pid)
+    assert proc.returncode == 128 + sig, (proc.returncode, err)
+    assert 'Traceback' not in out + err, err
+    assert took <= 2.0, f'ended {took:.2f} s after the signal'
+    after = robot.after(t)
+    assert after, 'no command reached the robot after the signal'
+    assert np.all(after[-1] == 0.0), after[-1]
+    assert np.all(robot.u == 0.0)
