@@ -17,7 +17,8 @@ import pytest
 rclpy = pytest.importorskip('rclpy')
 
 from processes import group_left  # noqa: E402
-from ros_helpers import in_process_rig, private_context, private_domain, ros_env, SCEN  # noqa
+from ros_helpers import (in_process_rig, private_context, private_domain, ros_env,  # noqa
+                         SCEN, within)
 from test_ros_robots import StandInRobot  # noqa: E402
 
 SCENARIO = str(SCEN / 'three_unicycles_leader_follower.yaml')
@@ -144,3 +145,64 @@ def test_a_signal_to_the_controller_process_stops_the_robot(sig, executable):
     assert after, 'no command reached the robot after the signal'
     assert np.all(after[-1] == 0.0), after[-1]
     assert np.all(robot.u == 0.0)
+
+
+def test_a_vehicle_whose_controller_is_starved_stops_within_a_few_periods():
+    """A follower's process paused (SIGSTOP: what a starved or hung controller looks like to
+    its vehicle): the vehicle, at its default ``cmd_timeout`` of a few periods, applies its
+    safe input instead of the last command, and drives again once the follower resumes."""
+    from sensor_msgs.msg import JointState
+    from coord_ros.nodes.vehicle_node import CMD_TIMEOUT_PERIODS
+    offset, rate = 76, 100.0
+    timeout = CMD_TIMEOUT_PERIODS / rate
+    context = private_context(offset)
+    node = rclpy.create_node('world', context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    StandInRobot(node, 'leader', [0.0, 0.0, 0.0],
+                 drive=lambda t: (2 * np.sin(t), 2 * np.cos(2 * t)))
+    states = []
+    node.create_subscription(JointState, '/follower1/state', lambda m: states.append(
+        (time.monotonic(), np.abs(np.asarray(m.velocity)).max())), 50)
+    env = ros_env(private_domain(offset))
+    common = ['-r', '__ns:=/follower1', '-p', f'rate_hz:={rate}']
+    procs = [subprocess.Popen([sys.executable, '-m', 'coord_ros.nodes.start', exe, '--ros-args',
+                               *common, *params], env=env, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True, start_new_session=True)
+             for exe, params in (
+                 ('vehicle_node', ['-p', 'initial_state:=[-1.5, 0.5, -0.32175]']),
+                 ('follower_node', ['-p', f'scenario_file:={SCENARIO}',
+                                    '-p', 'state_source:=odometry']))]
+    vehicle, follower = procs
+    try:
+        assert _spin_until(executor, lambda: states and states[-1][1] > 1e-3, 120), \
+            [p.poll() for p in procs]
+        _spin_until(executor, lambda: False, 1.0)
+        t = time.monotonic()
+        follower.send_signal(signal.SIGSTOP)
+        _spin_until(executor, lambda: False, 1.0)
+        moving = [when - t for when, v in states if when > t and v > 0.0]
+        still = [v for when, v in states if when > t + timeout + 0.1]
+        follower.send_signal(signal.SIGCONT)
+        resumed = time.monotonic()
+        _spin_until(executor, lambda: False, 1.0)
+        again = [v for when, v in states if when > resumed]
+    finally:
+        for proc in procs:
+            proc.send_signal(signal.SIGCONT)
+            proc.send_signal(signal.SIGINT)
+        for proc in procs:
+            try:
+                proc.communicate(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.communicate()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    # the last moving state: within the timeout and a period or so of the pause (beside two
+    # busy processes: see the measured spread in BENCHMARKS.md)
+    assert within('vehicle moving after its controller paused [s]', max(moving, default=0.0),
+                  high=timeout + 0.1)
+    assert still and max(still) == 0.0
+    assert again and max(again) > 1e-3, 'the vehicle did not drive again'

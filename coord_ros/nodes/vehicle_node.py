@@ -38,6 +38,13 @@ from coord_ros.nodes.diagnostics import status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare, frame
 
+#: free-running, a vehicle without a fresh command for this many of its periods applies its
+#: safe input: a controller that misses a few periods (late, starved by a loaded machine,
+#: stopped, gone) does not leave it on its last command, which was computed for a state
+#: that has moved on; a few periods ride out the scheduling jitter of a busy machine
+#: (milliseconds: the DDS floor's p99 under load is 3-4 ms)
+CMD_TIMEOUT_PERIODS = 5
+
 
 class VehicleNode(ManagedNode):
     """One vehicle: parameters in, ``state``/``odom`` out, commands in."""
@@ -98,14 +105,14 @@ class VehicleNode(ManagedNode):
         self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
                                    't = 0 for references, read at activation (0: the moment '
                                    'of activation)', low=0.0)
-        self.cmd_timeout = declare(self, 'cmd_timeout', max(1.0, 100.0 / self.rate),
+        self.cmd_timeout = declare(self, 'cmd_timeout', CMD_TIMEOUT_PERIODS / self.rate,
                                    'free-running: without a fresh command for this long [s] '
                                    'the vehicle applies its safe input (stop; a constant-speed '
                                    'vehicle steers straight) until the next command; 0 '
-                                   'disables. Default: 100 periods, at least 1 s (beyond '
-                                   "a follower's leader_timeout, whose own stop acts first, "
-                                   'and beyond the stalls of a loaded machine)',
-                                   low=0.0, high=3600.0)
+                                   f'disables. Default: {CMD_TIMEOUT_PERIODS} periods of '
+                                   'rate_hz, so that a controller that is late, starved or '
+                                   'gone leaves its vehicle on its last command for no longer '
+                                   'than that', low=0.0, high=3600.0)
         self.apply_live({
             'cmd_timeout': lambda v: setattr(self, 'cmd_timeout', float(v)),
             'frame_id': lambda v: setattr(self, 'frame_id', frame(v)),
@@ -248,7 +255,7 @@ class VehicleNode(ManagedNode):
             self.last_cmd_ns = self.get_clock().now().nanoseconds
             if self.timed_out:
                 self.timed_out = False
-                self.get_logger().info('commands again: resuming')
+                self.get_logger().info('commands again: resuming', throttle_duration_sec=2.0)
                 self._report(DiagnosticStatus.OK, 'commanded')
             return
         if self.u_k is None and stamp == self._stamp(self.k):
@@ -309,7 +316,8 @@ class VehicleNode(ManagedNode):
             self.u = self.safe_u.copy()
             self.get_logger().warning(
                 f'no command for {(now - self.last_cmd_ns) * 1e-9:.3f} s (cmd_timeout '
-                f'{self.cmd_timeout:g} s): applying the safe input {self.safe_u.tolist()}')
+                f'{self.cmd_timeout:g} s): applying the safe input {self.safe_u.tolist()} '
+                f'(timeout #{self.timeouts})', throttle_duration_sec=2.0)
             self._report(DiagnosticStatus.WARN, 'command timeout: safe input')
         self._publish(None, self.p, self.u, stamp=now)
 

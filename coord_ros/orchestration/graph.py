@@ -76,9 +76,8 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
     # portable (a params file to ship): a shipped scenario by its name, found in the package's
     # share directory wherever it is installed; else the absolute path of the file loaded
     path = path.stem if shipped is not None and shipped.resolve() == path else str(path)
-    # a silent leader stops its follower after this; a vehicle without commands stops only
-    # after twice that, so the follower's own stop acts first and a loaded machine's stalls do
-    # not stop a vehicle whose follower is alive
+    # a silent leader stops its follower after this (it predicts the leader until then); a
+    # vehicle without commands stops after a few of its own periods (its cmd_timeout default)
     leader_timeout = max(0.5, 50.0 / rate)
     specs = []
     for v in task.vehicles:
@@ -88,7 +87,6 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
             'rate_hz': rate, 'frame_id': 'map', 'child_frame_id': f'{v.id}/base_link',
             'lockstep': bool(lockstep), 'dt': float(scenario.dt),
             'time_origin': float(time_origin),
-            'cmd_timeout': max(1.0, 2.0 * leader_timeout),
         }
         d = v.model.describe()
         for p in type(v.model).params:           # the model's declared number parameters
