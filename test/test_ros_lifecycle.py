@@ -145,3 +145,34 @@ def test_bringup_records_every_vehicle_from_its_initial_state(tmp_path, hogs):
     # busy processes started by the test (5 runs, 2026-12-16)
     assert within(f'first states apart, {hogs} hogs [s]', (max(firsts) - min(firsts)) * 1e-9,
                   high=0.25), out
+
+
+def test_the_lifecycle_status_says_when_a_node_was_deactivated_after_running(rig):
+    """Configured and waiting: OK. Deactivated after it ran (``ros2 lifecycle set ...
+    deactivate`` during a run): WARN, since it no longer does its part of the run."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from rclpy.parameter import Parameter
+    from coord_ros.nodes.follower_node import FollowerNode
+    context, add, executor = rig
+    add(FollowerNode(namespace='/follower1', context=context, parameter_overrides=[
+        Parameter('scenario_file', value=SCENARIO), Parameter('autostart', value=False)]))
+    probe = add(rclpy.create_node('probe', context=context))
+    seen = []
+    probe.create_subscription(DiagnosticArray, '/diagnostics', lambda m: seen.extend(
+        s for s in m.status if s.name == 'coord_ros/lifecycle/follower1/follower'), 10)
+    fqn = '/follower1/follower'
+    assert change(executor, probe, fqn, 'configure') == (True, 'inactive')
+    assert spin(executor, 5.0, lambda: seen)
+    assert seen[-1].level == DiagnosticStatus.OK and 'waiting for activate' in seen[-1].message
+    assert seen[-1].hardware_id == 'follower1/follower'
+    assert change(executor, probe, fqn, 'activate') == (True, 'active')
+    assert change(executor, probe, fqn, 'deactivate') == (True, 'inactive')
+    seen.clear()
+    assert spin(executor, 5.0, lambda: seen)
+    assert seen[-1].level == DiagnosticStatus.WARN, seen[-1]
+    assert 'deactivated after running' in seen[-1].message
+    assert change(executor, probe, fqn, 'cleanup') == (True, 'unconfigured')
+    assert change(executor, probe, fqn, 'configure') == (True, 'inactive')
+    seen.clear()
+    assert spin(executor, 5.0, lambda: seen)
+    assert seen[-1].level == DiagnosticStatus.OK          # a fresh configure: waiting again

@@ -46,6 +46,30 @@ def test_two_namespaced_runs_share_a_domain_without_seeing_each_other(tmp_path):
         assert f'/{ns}/leader/state' in topics and f'/{ns}/clock' in topics, topics
         assert not [t for t in topics if t != '/diagnostics' and not t.startswith(f'/{ns}/')]
         assert_bag_equals_sim(tmp_path / ns, scenario, rec, steps=150)   # a state a step
+        _assert_only_own_names(tmp_path / ns, ns, other=({'fleet_a', 'fleet_b'} - {ns}).pop())
+
+
+def _assert_only_own_names(bag, ns, other):
+    """Every status name, ``hardware_id`` and frame in ``bag`` is of run ``ns``; none names
+    the ``other`` run sharing the domain."""
+    from rosbags.highlevel import AnyReader
+    names, ids, frames = set(), set(), set()
+    with AnyReader([bag]) as reader:
+        for conn, _, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == '/diagnostics':
+                names |= {s.name for s in msg.status}
+                ids |= {s.hardware_id for s in msg.status}
+            elif conn.topic.endswith(('/odom', '/cmd_vel')):
+                frames.add(msg.child_frame_id if conn.topic.endswith('/odom')
+                           else msg.header.frame_id)
+    assert f'coord_ros/{ns}/follower1/follower' in names, names
+    assert f'coord_ros/{ns}/monitor' in names and f'{ns}/follower1' in ids, (names, ids)
+    assert all(n.startswith(f'coord_ros/{ns}/') for n in names), names
+    assert all(i.startswith(f'{ns}/') for i in ids), ids
+    assert frames >= {f'{ns}/follower1/base_link', f'{ns}/leader/base_link'}, frames
+    assert all(f.startswith(f'{ns}/') for f in frames), frames
+    assert not [x for x in names | ids | frames if other in x]
 
 
 def test_a_bad_namespace_is_one_line():

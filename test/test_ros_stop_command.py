@@ -19,7 +19,7 @@ rclpy = pytest.importorskip('rclpy')
 from processes import group_left  # noqa: E402
 from ros_helpers import (in_process_rig, private_context, private_domain, ros_env,  # noqa
                          SCEN, within)
-from test_ros_robots import StandInRobot  # noqa: E402
+from test_ros_robots import StandInRobot  # noqa: E402, I100, I201
 
 SCENARIO = str(SCEN / 'three_unicycles_leader_follower.yaml')
 

@@ -92,6 +92,20 @@ class _CoordEndpoints:
         that two runs in one domain do not mix their statuses."""
         return '/'.join(('coord_ros' + self.run_namespace, *parts))
 
+    def scoped(self, name):
+        """``name`` (a vehicle id, ``<id>/base_link``) within this run: prefixed with the
+        run's namespace, without its leading slash (``fleetA/follower1/base_link``), as
+        frames and ``hardware_id`` need it; unchanged without a namespace."""
+        return f'{self.run_namespace.strip("/")}/{name}'.lstrip('/')
+
+    def body_frame(self, vid):
+        """Vehicle ``vid``'s body frame: ``<id>/base_link`` within this run (REP 105)."""
+        return self.scoped(f'{vid}/base_link')
+
+    def name_in_run(self):
+        """This node's full name without the run's namespace (``/follower1/follower``)."""
+        return self.get_fully_qualified_name()[len(self.run_namespace):]
+
     def rate_timer(self, timer, rate, callback):
         """A timer at ``rate`` [Hz] replacing ``timer`` (None: none before; rate 0: none)."""
         self.stop_timer(timer)
@@ -167,6 +181,7 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
             'unconfigured for ros2 lifecycle set / coord bringup / the launch file',
             read_only=True)
         self.active = False
+        self.was_active = False        # activated at least once since configure
         self.configure_error = None
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._owned = None             # the entities setup() created (released on cleanup)
@@ -214,7 +229,7 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
 
     def on_activate(self, state):
         self._stop_links()
-        self.active = True
+        self.active = self.was_active = True
         self.start()
         self.get_logger().info(f'active: {self.activity()}')
         return TransitionCallbackReturn.SUCCESS
@@ -251,13 +266,17 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
         from diagnostic_msgs.msg import DiagnosticStatus
         from coord_ros.nodes.diagnostics import status_array
         pub = self.diagnostics_publisher()
-        name = f'coord_ros/lifecycle{self.get_fully_qualified_name()}'
+        name = self.status_name('lifecycle') + self.name_in_run()
+        # a node deactivated after it ran is not doing its part of the run: WARN, not OK
+        level, message = ((DiagnosticStatus.WARN, 'inactive: deactivated after running; not '
+                           'computing or moving until activated again') if self.was_active
+                          else (DiagnosticStatus.OK, 'inactive: configured, waiting for '
+                                'activate'))
 
         def report():
             pub.publish(status_array(
-                self.get_clock().now().nanoseconds, name, self.get_name(),
-                DiagnosticStatus.OK, 'inactive: configured, waiting for activate',
-                self.links()))
+                self.get_clock().now().nanoseconds, name, self.get_fully_qualified_name()[1:],
+                level, message, self.links()))
         report()
         # on the steady clock: a lock-step node's own clock (/clock) stands still until the run
         self._links_timer = self.create_timer(0.2, report, clock=self._steady)
@@ -275,6 +294,7 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
 
     def on_cleanup(self, state):
         self.release()
+        self.was_active = False
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state):

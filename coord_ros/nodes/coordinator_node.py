@@ -82,7 +82,7 @@ class CoordinatorNode(ControlNode):
             sl = self.task.input_slices[v.id]
             if cv.has_twist_command(v.model):
                 pub = self.create_publisher(TwistStamped, self.peer(v.id, 'cmd_vel'), STATE_QOS)
-                frame = f'{v.id}/base_link'
+                frame = self.body_frame(v.id)
                 self.senders.append(lambda u, stamp, m=v.model, p=pub, sl=sl, f=frame:
                                     p.publish(cv.twist_message(m, u[sl], stamp, f)))
             else:
@@ -201,7 +201,8 @@ class CoordinatorNode(ControlNode):
             values = {'status': status, 'rejected_messages': self.rejected,
                       **{f'count_{k.replace(" ", "_")}': n for k, n in self.counts[vid].items()}}
             array.status.append(DiagnosticStatus(
-                level=LEVELS[status], name=self.status_name(vid, 'coordinator'), hardware_id=vid,
+                level=LEVELS[status], name=self.status_name(vid, 'coordinator'),
+                hardware_id=self.scoped(vid),
                 message=reasons.get(vid, ''),
                 values=[KeyValue(key=k, value=str(v)) for k, v in values.items()]))
         if progress is not None:
@@ -228,7 +229,8 @@ class CoordinatorNode(ControlNode):
                   'deadlock_start': min((d['start'] for d in opened), default='')}
         return DiagnosticStatus(
             level=DiagnosticStatus.WARN if opened else DiagnosticStatus.OK,
-            name=self.status_name('coordinator', 'progress'), hardware_id='coordinator',
+            name=self.status_name('coordinator', 'progress'),
+            hardware_id=self.scoped('coordinator'),
             message=message,
             values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
 

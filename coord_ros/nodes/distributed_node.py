@@ -125,7 +125,7 @@ class DistributedNode(ControlNode):
         self.deadlock = self.deadlock_rows = ''
         self.create_subscription(JointState, self._topic(self.vid),
                                  lambda msg: self.on_state(self.vid, msg), STATE_QOS)
-        self.cmd_frame = f'{self.vid}/base_link'
+        self.cmd_frame = self.body_frame(self.vid)
         if cv.has_twist_command(model):
             pub = self.create_publisher(TwistStamped, 'cmd_vel', STATE_QOS)
             self._send = lambda u, stamp: pub.publish(
@@ -326,7 +326,8 @@ class DistributedNode(ControlNode):
                   'deadlock_start': self.deadlock, 'deadlock_rows': self.deadlock_rows,
                   **{f'count_{k.replace(" ", "_")}': n for k, n in self.counts.items()}}
         self.pub_diag.publish(status_array(stamp, self.status_name(self.vid, 'controller'),
-                                           self.vid, level, reason or status, values))
+                                           self.scoped(self.vid), level, reason or status,
+                                           values))
 
 
 def main(args=None):

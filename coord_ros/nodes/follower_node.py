@@ -145,7 +145,7 @@ class FollowerNode(ControlNode):
         self.create_subscription(kind, own, self.on_own, qos)
         # the conventional command where one exists (cmd_vel), the generic one otherwise;
         # stamped in the body frame (REP 105)
-        self.cmd_frame = f'{self.vid}/base_link'
+        self.cmd_frame = self.body_frame(self.vid)
         self.pub_twist = (self.create_publisher(
             TwistStamped if self.cmd_vel_stamped else Twist, 'cmd_vel', STATE_QOS)
             if cv.has_twist_command(self.model) else None)
@@ -312,8 +312,9 @@ class FollowerNode(ControlNode):
         if motion is not None:
             values.update(solve_time_us=f'{motion.solve_time * 1e6:.1f}',
                           imposed=','.join(motion.imposed), solver=motion.solver)
-        self.pub_diag.publish(status_array(stamp, self.status_name(self.vid, 'follower'), self.vid,
-                                           LEVELS[status], reason, values))
+        self.pub_diag.publish(status_array(stamp, self.status_name(self.vid, 'follower'),
+                                           self.scoped(self.vid), LEVELS[status], reason,
+                                           values))
 
 
 def main(args=None):

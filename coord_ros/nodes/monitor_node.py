@@ -205,7 +205,7 @@ class MonitorNode(ManagedNode):
                 worst.update({f'state_age/{vid}': f'{(stamp - v[2]) * 1e-9:.3f}'
                               for vid, v in self.latest.items()})
             self.pub_diag.publish(status_array(
-                stamp, self.status_name('monitor'), 'monitor', level,
+                stamp, self.status_name('monitor'), self.scoped('monitor'), level,
                 f'{int(np.sum(self.violations > 0))} of {len(self.names)} rows violated so far',
                 {'evaluations': self.evaluations, 'rejected_messages': self.rejected, **worst}))
 

@@ -15,9 +15,14 @@ BAG_VERSION = 8
 
 
 class BagRecorder:
-    """Subscribe to ``topics`` ({name: message class}) on ``node`` and write them to ``path``."""
+    """Subscribe to ``topics`` ({name: message class}) on ``node`` and write them to ``path``.
 
-    def __init__(self, node, path, topics, qos, clock_ns):
+    ``filters`` ({name: fn(message) -> message or None}) passes a shared topic's messages
+    through ``fn`` first (``/diagnostics``, which every run in a domain publishes on: only
+    this run's statuses go into its bag); None drops the message, one returned unchanged is
+    written as the bytes that came."""
+
+    def __init__(self, node, path, topics, qos, clock_ns, filters=None):
         self.path = Path(path)
         if self.path.exists():
             raise FileExistsError(f'{self.path} exists; rosbag2 bags are written to new folders')
@@ -29,16 +34,26 @@ class BagRecorder:
         self.counts = {}
         self.closed = False
         self.connections = {}
+        self.filters = dict(filters or {})
         for topic, msg_class in topics.items():
             msgtype = _type_name(msg_class)
             self.connections[topic] = self.writer.add_connection(topic, msgtype,
                                                                  typestore=self.typestore)
             self.counts[topic] = 0
-            node.create_subscription(msg_class, topic,
-                                     lambda data, t=topic: self.on_message(t, data), qos,
-                                     raw=True)
+            node.create_subscription(
+                msg_class, topic, lambda data, t=topic, c=msg_class: self.on_message(t, data, c),
+                qos, raw=True)
 
-    def on_message(self, topic, data):
+    def on_message(self, topic, data, msg_class=None):
+        keep = self.filters.get(topic)
+        if keep is not None:
+            from rclpy.serialization import deserialize_message, serialize_message
+            msg = deserialize_message(data, msg_class)
+            kept = keep(msg)
+            if kept is None:
+                return
+            if kept is not msg:
+                data = serialize_message(kept)
         with self.lock:
             if self.closed:
                 return

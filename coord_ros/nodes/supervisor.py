@@ -31,6 +31,9 @@ HEARTBEAT_FIRST = 0.05
 #: coordinator and the monitor report on /diagnostics at least once a second
 #: (``diagnostics_period``), vehicles through the monitor's ``state_age/<id>``
 SILENCE = 3.0
+#: the status names of a run's own nodes (``coord_ros[/<ns>]/<this>/...``) beside its vehicles'
+#: (``coord_ros[/<ns>]/<id>/...``)
+RUN_STATUSES = ('vehicle', 'lifecycle', 'monitor', 'coordinator', 'supervisor')
 #: lock-step: a clock that has not advanced for this long is a stalled run [s] (a lost message
 #: only delays a step by a re-sent tick; a dead node stops it)
 STALL = 10.0
@@ -60,6 +63,7 @@ class Supervisor(CoordNode):
         super().__init__('supervisor', namespace=f'{namespace}/coord')
         self.ns = self.run_namespace    # the run's namespace ('' or '/fleetA')
         self._status_prefix = self.status_name('')     # its statuses' names start so
+        self._lifecycle_prefix = self.status_name('lifecycle', '')
         self._monitor_status = self.status_name('monitor')
         self._progress_status = self.status_name('coordinator', 'progress')
         self.task = scenario.task
@@ -117,7 +121,30 @@ class Supervisor(CoordNode):
         if record:
             from coord_ros.nodes.recorder import BagRecorder
             self.recorder = BagRecorder(self, record, coord_topics(self.task, lockstep, self.ns),
-                                        STATE_QOS, self._stamp_now)
+                                        STATE_QOS, self._stamp_now,
+                                        filters={'/diagnostics': self.own_statuses})
+
+    def owns_status(self, name):
+        """Whether ``/diagnostics`` status ``name`` belongs to this run: a coord_ros status of
+        its namespace about one of its vehicles or its own nodes (two runs in one domain share
+        ``/diagnostics``); statuses of other publishers than coord_ros (a robot's driver)
+        belong to no run and are kept."""
+        if not name.startswith('coord_ros'):
+            return True
+        if not name.startswith(self._status_prefix):
+            return False
+        first = name[len(self._status_prefix):].split('/', 1)[0]
+        return first in self.task.by_id or first in RUN_STATUSES
+
+    def own_statuses(self, msg):
+        """``msg`` (a DiagnosticArray) with only this run's statuses (:meth:`owns_status`):
+        itself if all are, None if none is."""
+        kept = [s for s in msg.status if self.owns_status(s.name)]
+        if len(kept) == len(msg.status):
+            return msg
+        if not kept:
+            return None
+        return DiagnosticArray(header=msg.header, status=kept)
 
     def _stamp_now(self):
         if self.lockstep:
@@ -317,7 +344,8 @@ class Supervisor(CoordNode):
             if spec is not None and spec.kind == 'follower':
                 self._count_gone(spec.namespace.rsplit('/', 1)[-1], self._heard[fqn])
             self._pub_stale.publish(status_array(
-                self.get_clock().now().nanoseconds, f'coord_ros/supervisor{fqn}', fqn,
+                self.get_clock().now().nanoseconds,
+                self.status_name('supervisor') + fqn[len(self.ns):], fqn.lstrip('/'),
                 DiagnosticStatus.STALE, f'{fqn} {why}', {'node': fqn}))
         return lines
 
@@ -419,8 +447,8 @@ class Supervisor(CoordNode):
         if self.stopped:                # shutting down: a follower outliving its leader's
             return                      # process would report it stale
         for status in msg.status:
-            if status.name.startswith('coord_ros/lifecycle/'):
-                self._links[status.name[len('coord_ros/lifecycle'):]] = {
+            if status.name.startswith(self._lifecycle_prefix):
+                self._links[self.ns + status.name[len(self._lifecycle_prefix) - 1:]] = {
                     kv.key: int(kv.value) for kv in status.values}
                 continue
             if self._watched:

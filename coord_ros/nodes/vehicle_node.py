@@ -87,8 +87,10 @@ class VehicleNode(ManagedNode):
         self.rate = declare(self, 'rate_hz', 100.0, 'integration and publish rate [Hz] '
                             '(free-running)', low=0.1, high=10000.0)
         self.frame_id = frame(declare(self, 'frame_id', 'map', 'fixed frame of state and odom'))
-        self.child_frame_id = frame(declare(self, 'child_frame_id', f'{self.vid}/base_link',
-                                            'body frame of odom'), 'child_frame_id')
+        self.child_frame_id = frame(declare(self, 'child_frame_id', self.body_frame(self.vid),
+                                            'body frame of odom (default <id>/base_link, '
+                                            "prefixed with the run's namespace if any)"),
+                                    'child_frame_id')
         reference = declare(self, 'reference', [], 'root only: reference inputs as '
                             '"input=formula of t", e.g. "v=2*sin(t)"', array_of=str,
                             read_only=True)
@@ -324,7 +326,8 @@ class VehicleNode(ManagedNode):
     # safety reports ----------------------------------------------------------------------
     def _report(self, level, message):
         self.pub_diag.publish(status_array(
-            self.get_clock().now().nanoseconds, f'coord_ros/vehicle/{self.vid}', self.vid,
+            self.get_clock().now().nanoseconds, self.status_name('vehicle', self.vid),
+            self.scoped(self.vid),
             level, message, {'cmd_timeout_s': self.cmd_timeout, 'timeouts': self.timeouts,
                              'rejected_commands': self.rejected,
                              'safe_input': self.safe_u.tolist()}))

@@ -84,7 +84,7 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
         params = {
             'vehicle_id': v.id, 'model': v.model.kind,
             'initial_state': [float(x) for x in v.initial],
-            'rate_hz': rate, 'frame_id': 'map', 'child_frame_id': f'{v.id}/base_link',
+            'rate_hz': rate, 'frame_id': 'map',
             'lockstep': bool(lockstep), 'dt': float(scenario.dt),
             'time_origin': float(time_origin),
         }
