@@ -20,6 +20,8 @@ from rclpy.timer import Timer
 
 from coord_ros.core.errors import CoordError
 
+#: seconds between an active node's lifecycle reports on /diagnostics: its heartbeat
+HEARTBEAT_PERIOD = 1.0
 #: state, command, clock and constraint topics: reliable, deep enough for a burst of steps
 STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 #: a robot's odometry: best effort matches both reliable and best-effort publishers
@@ -231,6 +233,7 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
         self._stop_links()
         self.active = self.was_active = True
         self.start()
+        self._report_lifecycle(HEARTBEAT_PERIOD)
         self.get_logger().info(f'active: {self.activity()}')
         return TransitionCallbackReturn.SUCCESS
 
@@ -243,6 +246,7 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
 
     def on_deactivate(self, state):
         self.active = False
+        self._stop_links()
         self.hold()
         self._report_links_while_inactive()
         return TransitionCallbackReturn.SUCCESS
@@ -263,23 +267,33 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
         (``coord bringup``, the launch file's manager) activates the graph only once every
         writer has matched its readers; a graph that one process sees is not yet matched in
         another, and a vehicle's first states would be lost to a late reader."""
+        self._report_lifecycle(0.2)
+
+    def _report_lifecycle(self, period):
+        """``coord_ros[/<ns>]/lifecycle/<node>`` on ``/diagnostics`` every ``period`` seconds
+        of the steady clock (a lock-step node's own clock, /clock, stands still until the run
+        and while it waits): the node's state with :meth:`links` as values. While active it
+        is the node's heartbeat (once a second), by which a supervisor tells a node that is
+        slow from one that is gone; deactivated after it ran, it is WARN (the node no longer
+        does its part of the run)."""
         from diagnostic_msgs.msg import DiagnosticStatus
         from coord_ros.nodes.diagnostics import status_array
         pub = self.diagnostics_publisher()
         name = self.status_name('lifecycle') + self.name_in_run()
-        # a node deactivated after it ran is not doing its part of the run: WARN, not OK
-        level, message = ((DiagnosticStatus.WARN, 'inactive: deactivated after running; not '
-                           'computing or moving until activated again') if self.was_active
-                          else (DiagnosticStatus.OK, 'inactive: configured, waiting for '
-                                'activate'))
+        if self.active:
+            level, message = DiagnosticStatus.OK, 'active'
+        elif self.was_active:
+            level, message = (DiagnosticStatus.WARN, 'inactive: deactivated after running; '
+                              'not computing or moving until activated again')
+        else:
+            level, message = DiagnosticStatus.OK, 'inactive: configured, waiting for activate'
 
         def report():
             pub.publish(status_array(
                 self.get_clock().now().nanoseconds, name, self.get_fully_qualified_name()[1:],
                 level, message, self.links()))
         report()
-        # on the steady clock: a lock-step node's own clock (/clock) stands still until the run
-        self._links_timer = self.create_timer(0.2, report, clock=self._steady)
+        self._links_timer = self.create_timer(period, report, clock=self._steady)
 
     def diagnostics_publisher(self):
         """This node's one ``/diagnostics`` publisher, created at configure and shared by the

@@ -27,15 +27,22 @@ HEARTBEAT_MIN = 0.02
 HEARTBEAT_FIRST = 0.05
 
 
-#: a node of the run not heard from for this long is reported as gone [s]: followers, the
-#: coordinator and the monitor report on /diagnostics at least once a second
-#: (``diagnostics_period``), vehicles through the monitor's ``state_age/<id>``
+#: a node of the run not heard from for this long is reported as gone [s]: every active node
+#: reports its lifecycle state on /diagnostics once a second (its heartbeat), followers, the
+#: coordinator and the monitor their statuses too (``diagnostics_period``), vehicles their
+#: states through the monitor's ``state_age/<id>``
 SILENCE = 3.0
+#: lock-step: a node not heard from for this long is gone [s]. A lock-step run waits for a
+#: slow node however long it takes (the clock advances only when every state of a step is
+#: in), and a loaded machine can starve a process for seconds: only a node whose heartbeat
+#: has stopped this long is taken for dead. A process that ``coord bringup`` started and that
+#: ended is reported at once.
+LOCKSTEP_SILENCE = 30.0
 #: the status names of a run's own nodes (``coord_ros[/<ns>]/<this>/...``) beside its vehicles'
 #: (``coord_ros[/<ns>]/<id>/...``)
 RUN_STATUSES = ('vehicle', 'lifecycle', 'monitor', 'coordinator', 'supervisor')
-#: lock-step: a clock that has not advanced for this long is a stalled run [s] (a lost message
-#: only delays a step by a re-sent tick; a dead node stops it)
+#: lock-step: a clock that has not advanced for this long is reported, each time, as a run
+#: waiting for slow nodes [s] (a warning, not a failure, while every node is heard)
 STALL = 10.0
 
 
@@ -280,6 +287,7 @@ class Supervisor(CoordNode):
         from lifecycle_msgs.msg import TransitionEvent
         now = time.monotonic()
         self._advanced = now            # lock-step: when the clock last advanced
+        self._waiting_said = now        # and when a wait for slow nodes was last reported
         self._watched = {s.fqn: s for s in specs}
         self._heard = {s.fqn: now for s in specs}
         self._gone, self._reported = {}, set()
@@ -313,27 +321,27 @@ class Supervisor(CoordNode):
 
     def gone(self):
         """The nodes of the run newly found gone, as ``problem:`` lines (each once); a STALE
-        status for each on /diagnostics. Lock-step: silence while the clock waits is one
-        stalled run, reported once, not a silence of every node."""
+        status for each on /diagnostics. Gone: deactivated, or not heard from (heartbeat,
+        statuses) for :data:`SILENCE` seconds, :data:`LOCKSTEP_SILENCE` in lock-step, where a
+        clock that waits for slow nodes is only reported (every :data:`STALL` seconds)."""
         if not self._watched or self.started is None or self.stopped:
             return []
         now = time.monotonic()
         if now - self._looked < 0.1:         # ten looks a second are enough (SILENCE 3 s)
             return []
         self._looked = now
-        if self.lockstep:
-            if now - self._advanced > STALL:
-                self._gone.setdefault('/clock', f'lock-step stalled at step {self.k}: no '
-                                      f'evaluated state for {STALL:g} s')
-        else:
-            monitor = [f for f, s in self._watched.items() if s.kind == 'monitor']
-            deaf = any(now - self._heard[f] > SILENCE for f in monitor)
-            for fqn, heard in self._heard.items():
-                if deaf and self._watched[fqn].kind == 'vehicle':
-                    continue               # heard through the monitor, which is gone
-                if now - heard > SILENCE:
-                    self._gone.setdefault(fqn, f'not heard from for {now - heard:.1f} s '
-                                          '(died or vanished)')
+        silence = LOCKSTEP_SILENCE if self.lockstep else SILENCE
+        if self.lockstep and now - max(self._advanced, self._waiting_said) > STALL:
+            self._waiting_said = now
+            oldest = max(self._heard.items(), key=lambda item: now - item[1])
+            self.get_logger().warning(
+                f'lock-step: step {self.k} waiting for {now - self._advanced:.0f} s for slow '
+                f'nodes; the longest silent, {oldest[0]}, was heard {now - oldest[1]:.1f} s '
+                f'ago (gone after {silence:g} s)')
+        for fqn, heard in self._heard.items():
+            if now - heard > silence:
+                self._gone.setdefault(fqn, f'not heard from for {now - heard:.1f} s '
+                                      '(died or vanished)')
         lines = []
         for fqn, why in list(self._gone.items()):
             if fqn in self._reported:
@@ -448,8 +456,10 @@ class Supervisor(CoordNode):
             return                      # process would report it stale
         for status in msg.status:
             if status.name.startswith(self._lifecycle_prefix):
-                self._links[self.ns + status.name[len(self._lifecycle_prefix) - 1:]] = {
-                    kv.key: int(kv.value) for kv in status.values}
+                fqn = self.ns + status.name[len(self._lifecycle_prefix) - 1:]
+                self._links[fqn] = {kv.key: int(kv.value) for kv in status.values}
+                if self._watched:           # an active node's heartbeat
+                    self._heard_from(fqn, time.monotonic())
                 continue
             if self._watched:
                 now = time.monotonic()
