@@ -159,46 +159,19 @@ def main(argv=None):
 
 
 def _check_outputs(args):
-    """Refuse an unusable output path before any work: a directory option naming a file, a
-    file option naming a directory, a place that cannot be created or written (``/proc/x``,
-    a read-only mount). ``bringup --record`` names a new folder: its parent is checked."""
+    """Refuse an unusable output path before any work (:func:`coord_ros.outputs.check_output`);
+    ``bringup --record`` names a new folder (:func:`coord_ros.outputs.check_new_bag`)."""
+    from coord_ros.outputs import check_file, check_new_bag, check_output
     kind = {'sim': 'dir', 'sweep': 'dir', 'plot': 'dir', 'params': 'file'}.get(args.command)
-    outputs = []
     if args.command == 'bringup':
-        outputs = [('file', option, Path(value)) for option, value in
-                   (('--record', args.record), ('--summary', args.summary)) if value]
+        if args.record:
+            check_new_bag('--record', args.record)
+        if args.summary:
+            check_file('--summary', args.summary)
+    elif kind == 'file' and getattr(args, 'out', None) is not None:
+        check_file('--out', args.out)
     elif kind is not None and getattr(args, 'out', None) is not None:
-        outputs = [(kind, '--out', Path(args.out))]
-    for kind, option, out in outputs:
-        if kind == 'dir' and out.exists() and not out.is_dir():
-            raise CoordError(f'{option} {out}: is a file; give a directory (it is created if '
-                             'needed)')
-        if kind == 'file' and out.is_dir() and option != '--record':
-            raise CoordError(f'{option} {out}: is a directory; give the file to write')
-        parent = out if kind == 'dir' else out.parent
-        existing = parent
-        while not existing.exists() and existing != existing.parent:
-            existing = existing.parent
-        if not existing.is_dir():
-            raise CoordError(f'{option} {out}: {existing} is a file, so {out} cannot be '
-                             'created')
-        _writable(parent, option, out)
-
-
-def _writable(directory, option, out):
-    """Create ``directory`` (and its parents) and write and remove a probe file in it, or
-    raise :class:`CoordError` saying why ``out`` cannot be written."""
-    import os
-    import tempfile
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(dir=directory, prefix='.coord-probe-')
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        reason = exc.strerror or str(exc)
-        raise CoordError(f'{option} {out}: cannot be created or written there ({reason})') \
-            from None
+        check_output(kind, '--out', args.out)
 
 
 # check ---------------------------------------------------------------------------------------
@@ -362,8 +335,6 @@ def cmd_bringup(args):
         raise CoordError('--drop must lie in [0, 1]; --delay and --jitter must be >= 0')
     if (args.drop or args.delay or args.jitter) and args.lockstep:
         raise CoordError('fault injection applies to free-running runs, not --lockstep')
-    if args.record and Path(args.record).exists():
-        raise CoordError(f'{args.record} exists; give a new folder for the bag')
     if args.distributed:
         from coord_ros.core.distributed import check_distributable
         check_distributable(scenario.task)

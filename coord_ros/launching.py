@@ -15,15 +15,42 @@ ARGUMENTS = (
     ('namespace', '', 'put every node and topic of the run under it (two runs in one domain)'),
     ('listen_radius', '0', 'distributed: each controller hears only the partners that can '
      'come within it [m]; 0: every partner'),
+    ('use_sim_time', 'false', 'every node on /clock (a simulator publishes it); lockstep:=true '
+     'implies it'),
+    ('params_file', '', 'a ROS 2 params file applied over the generated parameters (keys: '
+     'node full names such as /follower1/follower, or /** for every node)'),
+    ('log_level', 'info', 'log level of every node: debug, info, warn, error or fatal (debug: '
+     "each node's decisions, per step)"),
+    ('autostart', 'true', 'true: configure and activate the graph together once it is matched; '
+     'false: the nodes wait unconfigured for ros2 lifecycle set, and the run starts once '
+     'every node is active'),
+    ('use_composition', 'false', "true: every node in one process (the manager's), "
+     'false: one process per robot'),
+    ('discovery_range', 'LOCALHOST', 'ROS_AUTOMATIC_DISCOVERY_RANGE of every process: '
+     'LOCALHOST (this computer only, as coord bringup), SUBNET (robots on other computers), '
+     'SYSTEM_DEFAULT or OFF'),
 )
 
+#: log levels that ``--ros-args --log-level`` takes
+LOG_LEVELS = ('debug', 'info', 'warn', 'error', 'fatal')
+#: values of ``ROS_AUTOMATIC_DISCOVERY_RANGE``
+DISCOVERY_RANGES = ('LOCALHOST', 'SUBNET', 'SYSTEM_DEFAULT', 'OFF')
 
-def truthy(text):
+
+def truthy(text, name='lockstep'):
     value = str(text).strip().lower()
     if value not in ('true', 'false', '1', '0', 'yes', 'no'):
         from coord_ros.core.errors import CoordError
-        raise CoordError(f'lockstep:={text}: expected true or false')
+        raise CoordError(f'{name}:={text}: expected true or false')
     return value in ('true', '1', 'yes')
+
+
+def _choice(config, name, choices, fold=str.lower):
+    text = fold(str(config.get(name, '')).strip())
+    if text not in choices:
+        from coord_ros.core.errors import CoordError
+        raise CoordError(f'{name}:={config.get(name)}: one of {", ".join(choices)}')
+    return text
 
 
 def _number(config, name, what):
@@ -41,9 +68,13 @@ def _number(config, name, what):
 def check_arguments(config):
     """The launch arguments checked before any node starts: one clear line (launch prints it
     as ``Caught exception in launch``, exit 1) instead of nodes started and then stopped
-    while still importing. Returns ``(lockstep, rate or None, duration or None, listen
-    radius)``."""
+    while still importing (a bag folder that exists or cannot be written among them).
+    Returns ``(lockstep, rate or None, duration or None, listen radius)``; the other
+    arguments are read by :func:`options`."""
     lockstep = truthy(config['lockstep'])
+    if str(config.get('record', '')).strip():
+        from coord_ros.outputs import check_new_bag
+        check_new_bag('record:=', str(config['record']).strip())
     rate = _number(config, 'rate_hz', 'a rate >= 0 [Hz] (0: 1/dt)') or None
     duration = None
     if str(config['duration']).strip() != '':
@@ -52,6 +83,33 @@ def check_arguments(config):
     radius = _number(config, 'listen_radius', 'a distance >= 0 [m] (0: every partner)') \
         if str(config.get('listen_radius', '')).strip() else 0.0
     return lockstep, rate, duration, radius
+
+
+def options(config):
+    """The Nav2-style launch arguments, checked: ``{use_sim_time, params_file, log_level,
+    autostart, use_composition, discovery_range}``."""
+    from pathlib import Path
+    from coord_ros.core.errors import CoordError
+    params_file = str(config.get('params_file', '')).strip()
+    if params_file:
+        import yaml
+        if not Path(params_file).is_file():
+            raise CoordError(f'params_file:={params_file}: no such file')
+        try:
+            document = yaml.safe_load(Path(params_file).read_text())
+        except yaml.YAMLError as exc:
+            raise CoordError(f'params_file:={params_file}: not YAML ({exc})') from None
+        if not isinstance(document, dict) or not all(
+                isinstance(v, dict) and 'ros__parameters' in v for v in document.values()):
+            raise CoordError(f'params_file:={params_file}: not a ROS 2 params file (node '
+                             'name: ros__parameters: {...} entries)')
+    return {'use_sim_time': truthy(config.get('use_sim_time', 'false'), 'use_sim_time'),
+            'params_file': params_file,
+            'log_level': _choice(config, 'log_level', LOG_LEVELS),
+            'autostart': truthy(config.get('autostart', 'true'), 'autostart'),
+            'use_composition': truthy(config.get('use_composition', 'false'),
+                                      'use_composition'),
+            'discovery_range': _choice(config, 'discovery_range', DISCOVERY_RANGES, str.upper)}
 
 
 def launch_actions(config):
@@ -69,8 +127,13 @@ def launch_actions(config):
     from coord_ros.stopping import SIGNAL_EXIT_ENV
     # launch ends a run with a SIGINT to each process and calls any exit code but 0 "process
     # has died": our processes exit 0 when launch stops them
-    quiet = {SIGNAL_EXIT_ENV: 'zero'}
     lockstep, rate, duration, radius = check_arguments(config)
+    opts = options(config)
+    env = {SIGNAL_EXIT_ENV: 'zero', 'ROS_AUTOMATIC_DISCOVERY_RANGE': opts['discovery_range']}
+    ros_args = ['--log-level', opts['log_level']]
+    # the generated parameters, then use_sim_time for every node and the user's file on top
+    extra = [{'use_sim_time': True}] if opts['use_sim_time'] else []
+    extra += [opts['params_file']] if opts['params_file'] else []
     # namespace:= under the namespace an including launch file pushed (PushRosNamespace)
     ns = run_namespace(f"{config.get('ros_namespace') or ''}/{config.get('namespace') or ''}")
     scenario = load(config['scenario'])
@@ -84,13 +147,19 @@ def launch_actions(config):
     params = str(write_params(specs, f'{tmp}/params.yaml'))
     actions = [RegisterEventHandler(OnShutdown(
         on_shutdown=lambda event, context: shutil.rmtree(tmp, ignore_errors=True)))]
-    for robot in robot_processes(specs)[0]:       # as coord bringup starts them
+    robots = [] if opts['use_composition'] else robot_processes(specs)[0]
+    for robot in robots:                          # as coord bringup starts them
         # no name: a process-wide __node remapping would give its nodes one name
         actions.append(Node(package='coord_ros', executable='robot_node',
                             namespace=robot.namespace, arguments=list(robot.kinds),
-                            parameters=[params], output='screen',
-                            remappings=list(robot.nodes[0].remaps), additional_env=quiet))
+                            parameters=[params, *extra], output='screen',
+                            ros_arguments=ros_args, remappings=list(robot.nodes[0].remaps),
+                            additional_env=env))
     args = [config['scenario']] + (['--lockstep'] if lockstep else [])
+    args += ['--user-params', opts['params_file']] if opts['params_file'] else []
+    args += ['--use-sim-time'] if opts['use_sim_time'] else []
+    args += ['--composed'] if opts['use_composition'] else []
+    args += [] if opts['autostart'] else ['--no-autostart']
     if config['record']:
         args += ['--record', config['record']]
     if duration is not None:
@@ -99,8 +168,11 @@ def launch_actions(config):
         args += ['--rate', str(rate)]
     if ns:
         args += ['--namespace', ns]
-    manager = Node(package='coord_ros', executable='bringup_manager', namespace=f'{ns}/coord',
-                   arguments=args, output='screen', additional_env=quiet)
+    # composed, no process-wide namespace: it would move every node built there under it
+    manager = Node(package='coord_ros', executable='bringup_manager',
+                   namespace=None if opts['use_composition'] else f'{ns}/coord',
+                   arguments=args, output='screen', ros_arguments=ros_args,
+                   additional_env=env)
     actions.append(manager)
     actions.append(RegisterEventHandler(OnProcessExit(target_action=manager,
                                                       on_exit=_manager_ended)))

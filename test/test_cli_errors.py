@@ -205,3 +205,43 @@ def test_bad_launch_arguments_are_refused_before_any_node_starts():
     assert check_arguments(base) == (False, None, None, 0.0)
     assert check_arguments({**base, 'duration': '0', 'rate_hz': '50', 'lockstep': 'true',
                             'listen_radius': '1.5'}) == (True, 50.0, 0.0, 1.5)
+
+
+def test_launch_record_and_nav2_style_arguments_are_checked_before_any_node(tmp_path):
+    """``record:=`` that exists or cannot be written, and a bad ``log_level``,
+    ``autostart``, ``use_composition``, ``use_sim_time``, ``discovery_range`` or
+    ``params_file``, are one line before any node starts; good values come back parsed."""
+    from coord_ros.core.errors import CoordError
+    from coord_ros.launching import ARGUMENTS, check_arguments, options
+    base = {name: default for name, default, _ in ARGUMENTS}
+    (tmp_path / 'exists').mkdir()
+    with pytest.raises(CoordError, match=r'^record:=\S+exists: exists; give a new folder'):
+        check_arguments({**base, 'record': str(tmp_path / 'exists')})
+    with pytest.raises(CoordError, match=r'^record:=/proc/nope/bag: cannot be created'):
+        check_arguments({**base, 'record': '/proc/nope/bag'})
+    assert not (tmp_path / 'new').exists()
+    check_arguments({**base, 'record': str(tmp_path / 'new' / 'bag')})
+    assert not (tmp_path / 'new' / 'bag').exists()          # its parent made, itself not
+    assert options(base) == {'use_sim_time': False, 'params_file': '', 'log_level': 'info',
+                             'autostart': True, 'use_composition': False,
+                             'discovery_range': 'LOCALHOST'}
+    bad_yaml, not_params = tmp_path / 'bad.yaml', tmp_path / 'plain.yaml'
+    bad_yaml.write_text('a: [1,\n')
+    not_params.write_text('rate_hz: 50\n')
+    for name, value, says in (('log_level', 'loud', 'one of debug, info'),
+                              ('autostart', 'sometimes', 'expected true or false'),
+                              ('use_composition', '2', 'expected true or false'),
+                              ('use_sim_time', 'yes please', 'expected true or false'),
+                              ('discovery_range', 'planet', 'one of LOCALHOST, SUBNET'),
+                              ('params_file', str(tmp_path / 'none.yaml'), 'no such file'),
+                              ('params_file', str(bad_yaml), 'not YAML'),
+                              ('params_file', str(not_params), 'not a ROS 2 params file')):
+        with pytest.raises(CoordError, match=f'^{name}:=.*{says}'):
+            options({**base, name: value})
+    good = tmp_path / 'good.yaml'
+    good.write_text('/**:\n  ros__parameters:\n    diagnostics_period: 0.5\n')
+    assert options({**base, 'log_level': 'DEBUG', 'autostart': 'false',
+                    'use_composition': 'true', 'use_sim_time': 'true',
+                    'discovery_range': 'subnet', 'params_file': str(good)}) == {
+        'use_sim_time': True, 'params_file': str(good), 'log_level': 'debug',
+        'autostart': False, 'use_composition': True, 'discovery_range': 'SUBNET'}

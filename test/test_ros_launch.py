@@ -134,3 +134,84 @@ def test_a_killed_robot_fails_the_launch(installed, tmp_path):
     assert proc.returncode == 1, out
     assert re.search(r'problem: /follower2/(follower|vehicle) not heard from', out), out
     assert 'bringup_manager ended with exit code 1' in out, out
+
+
+def test_an_existing_record_folder_is_one_line_before_any_node(installed, tmp_path):
+    domain = private_domain(83)
+    (tmp_path / 'taken').mkdir()
+    proc = launch(installed, domain, tmp_path, f'record:={tmp_path / "taken"}')
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode != 0, out
+    assert 'exists; give a new folder for the bag' in out, out
+    assert 'process started' not in out and 'Traceback' not in out, out
+    assert list((tmp_path / 'taken').iterdir()) == []
+
+
+def test_a_twenty_robot_launch_ends_within_two_seconds_of_sigint(installed, tmp_path):
+    """SIGINT to ``ros2 launch`` (as ``kill -INT`` or a supervisor sends it) ends all 21
+    processes, each within launch's 5 s without escalating to SIGTERM, and the launch itself
+    within 2 s plus launch's own bookkeeping."""
+    domain = private_domain(84)
+    proc = launch(installed, domain, tmp_path, 'scenario:=swap_twenty', 'lockstep:=true',
+                  'duration:=0')
+    lines = until_active(proc, timeout=300)
+    assert any('graph up and active' in line for line in lines), ''.join(lines)
+    t = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    out = ''.join(lines) + proc.communicate(timeout=60)[0]
+    took = time.monotonic() - t
+    assert wait_no_processes(domain) == []
+    assert 'escalating' not in out and 'Traceback' not in out, out
+    assert len(re.findall(r'robot_node-\d+\]: process has finished cleanly', out)) == 20, out
+    assert took < 5.0, took
+
+
+def test_nav2_style_arguments_take_effect(installed, tmp_path):
+    """``use_composition:=true`` (every node in the manager's process: no robot_node) with
+    ``params_file:=`` over the generated parameters and ``log_level:=debug`` (each
+    follower's steps in the log); lock-step still equals ``coord sim``."""
+    domain = private_domain(85)
+    params = tmp_path / 'mine.yaml'
+    params.write_text('/follower1/follower:\n  ros__parameters:\n    leader_timeout: 0.321\n')
+    bag = tmp_path / 'bag'
+    proc = launch(installed, domain, tmp_path, 'scenario:=three_unicycles_leader_follower',
+                  'lockstep:=true', 'duration:=0.5', f'record:={bag}', 'use_composition:=true',
+                  f'params_file:={params}', 'log_level:=debug')
+    out, _ = proc.communicate(timeout=300)
+    assert wait_no_processes(domain) == []
+    assert proc.returncode == 0 and 'Traceback' not in out, out[-3000:]
+    assert 'robot_node' not in out, 'use_composition:=true started robot processes'
+    assert re.search(r'\[DEBUG\] \[[\d.]+\] \[follower1\.follower\]: t 0\.\d+ s: optimal', out)
+    scenario = load_scenario(SCEN / 'three_unicycles_leader_follower.yaml')
+    assert_bag_equals_sim(bag, scenario, simulate(scenario, duration=0.5), steps=50)
+
+
+def test_without_autostart_the_run_starts_once_every_node_is_activated_by_hand(installed,
+                                                                               tmp_path):
+    domain = private_domain(86)
+    proc = launch(installed, domain, tmp_path, 'scenario:=two_unicycles', 'lockstep:=true',
+                  'duration:=0.3', 'autostart:=false')
+    env = {**ros_env(domain), **{k: installed[k] for k in ('AMENT_PREFIX_PATH', 'PATH',
+                                                           'PYTHONPATH')}}
+    try:
+        time.sleep(10)
+        assert proc.poll() is None
+        for node in ('/uni1/vehicle', '/uni2/vehicle', '/coord/coordinator', '/coord/monitor'):
+            for label in ('configure', 'activate'):
+                deadline = time.monotonic() + 60
+                while True:             # the CLI's daemon needs a moment to see every node
+                    done = subprocess.run([ROS2, 'lifecycle', 'set', node, label], env=env,
+                                          capture_output=True, text=True, timeout=120)
+                    if 'Node not found' not in done.stderr or time.monotonic() > deadline:
+                        break
+                    time.sleep(1.0)
+                assert 'Transitioning successful' in done.stdout, (node, label, done)
+        out, _ = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+        subprocess.run([ROS2, 'daemon', 'stop'], env=env, capture_output=True, timeout=60)
+    assert wait_no_processes(domain) == []
+    assert proc.returncode == 0, out[-3000:]
+    assert 'two_unicycles: 31 steps' in out, out[-3000:]

@@ -8,9 +8,12 @@ third of a lock-step run's time (BENCHMARKS.md). Tools on the other end (``ros2 
 ``ros2 bag record``) still report an incompatible QoS on their side. Pass ``event_callbacks``
 to get handlers for one endpoint.
 """
+import time
+
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
@@ -183,6 +186,7 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
             'unconfigured for ros2 lifecycle set / coord bringup / the launch file',
             read_only=True)
         self.active = False
+        self.debug = False             # debug logging enabled (read at activation)
         self.was_active = False        # activated at least once since configure
         self.configure_error = None
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -225,6 +229,7 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
             self.release()
             return TransitionCallbackReturn.FAILURE
         self.configure_error = None
+        self.get_logger().debug(f'configured: {self.activity()}')
         if not self.autostart:
             self._report_links_while_inactive()
         return TransitionCallbackReturn.SUCCESS
@@ -232,6 +237,8 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
     def on_activate(self, state):
         self._stop_links()
         self.active = self.was_active = True
+        # per-step detail is logged at debug level only, and only formatted when enabled
+        self.debug = self.get_logger().is_enabled_for(LoggingSeverity.DEBUG)
         self.start()
         self._report_lifecycle(HEARTBEAT_PERIOD)
         self.get_logger().info(f'active: {self.activity()}')
@@ -386,6 +393,18 @@ class ControlNode(ManagedNode):
     def _set_rate(self, value):
         self.rate = float(value)
         self.timer = self.retime(self.timer, self.rate, self.on_timer)
+
+    @staticmethod
+    def state_age(now_ns, stamp_ns, received, by_stamp=True):
+        """Seconds since a state was taken, free-running: the larger of the time since it was
+        taken off the queue (``received``, the monotonic clock) and, ``by_stamp``, its age by
+        its stamp (``now_ns - stamp_ns``, ROS time: one clock on one computer, synchronised
+        clocks across robots; a node told not to trust stamps, ``predict_horizon: 0``, does
+        not). By the stamp, a controller that falls behind (its process starved, its queue
+        backed up) sees that the states it computes on are old, and commands the safe inputs
+        instead of motions computed for where the vehicles were."""
+        age = time.monotonic() - received
+        return max(age, (now_ns - stamp_ns) * 1e-9) if by_stamp else age
 
     def send_safe(self, stamp):
         """Command every vehicle of this node its safe inputs ``clip(0, lb, ub)`` (stop; a

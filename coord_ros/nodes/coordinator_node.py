@@ -136,7 +136,8 @@ class CoordinatorNode(ControlNode):
         if missing:
             return self._report(dict.fromkeys(self.task.ids, 'waiting'),
                                 {vid: 'no state yet' for vid in missing}, now)
-        ages = {vid: time.monotonic() - r for vid, r in self.received.items()}
+        ages = {vid: self.state_age(now, self.stamps[vid], r)
+                for vid, r in self.received.items()}
         stale = {vid: a for vid, a in ages.items() if a > self.member_timeout}
         if stale:
             self.last_u = self.safe
@@ -151,6 +152,10 @@ class CoordinatorNode(ControlNode):
     def _control(self, stamp, t):
         step = self.controller.control(self.P, t)
         self.last_u, self.commanded_stamp = step.inputs, stamp
+        if self.debug:
+            counts = {s: step.status.count(s) for s in set(step.status)}
+            self.get_logger().debug(f't {t:.3f} s: {counts}, {len(step.deadlocks)} '
+                                    'deadlocks open')
         self._send(step.inputs, stamp)
         statuses = dict(zip(self.task.ids, step.status))
         reasons = {vid: step.reasons.get(vid, 'admissible motion found')

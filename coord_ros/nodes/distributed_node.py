@@ -204,6 +204,8 @@ class DistributedNode(ControlNode):
                 self._hear(vid)
             elif h and not w:
                 self._stop_hearing(vid)
+            if w != h and self.debug:
+                self.get_logger().debug(f'{"hearing" if w else "no longer hearing"} {vid}')
 
     # inputs --------------------------------------------------------------------------------
     def on_state(self, vid, msg):
@@ -262,9 +264,9 @@ class DistributedNode(ControlNode):
         if missing:
             return self._report('waiting', f'no state yet from {", ".join(missing[:4])}'
                                 f'{" ..." if len(missing) > 4 else ""}', now)
-        clock = time.monotonic()
-        stale = [(v, clock - self.received[v]) for v in members
-                 if clock - self.received[v] > self.timeout]
+        ages = [(v, self.state_age(now, self.placed[v], self.received[v], self.horizon > 0.0))
+                for v in members]
+        stale = [(v, a) for v, a in ages if a > self.timeout]
         if stale:
             self.last_u = self.safe_u
             self._send(self.safe_u, now)
@@ -291,6 +293,10 @@ class DistributedNode(ControlNode):
         P = self.P if P is None else P
         u, status, reason, _ = self.own.step(P, t)
         self.last_u, self.commanded_stamp = u, stamp
+        if self.debug:
+            self.get_logger().debug(f't {t:.3f} s: {status}, u = {np.round(u, 4).tolist()}, '
+                                    f'{int(self.need.sum())} of {len(self.partners)} '
+                                    'partners needed')
         self._send(u, stamp)
         if status != 'optimal':
             self.get_logger().warning(f'{status}: {reason}', throttle_duration_sec=2.0)

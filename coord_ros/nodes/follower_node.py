@@ -240,9 +240,9 @@ class FollowerNode(ControlNode):
         if self.own is None or self.lead is None:
             return self._report('waiting', 'no state yet' if self.own is None
                                 else 'no leader state yet', self.get_clock().now().nanoseconds)
-        age = time.monotonic() - self.lead[3]
+        now = self.get_clock().now().nanoseconds
+        age = self.state_age(now, self.lead[2], self.lead[3], self.horizon > 0.0)
         if age > self.leader_timeout:
-            now = self.get_clock().now().nanoseconds
             self.last_u = self.safe_u
             self._send(self.safe_u, now)
             return self._report('leader stale', f'no state from {self.leader} for {age:.2f} s;'
@@ -273,6 +273,10 @@ class FollowerNode(ControlNode):
                               self.horizon)[0]
         motion = self.step({self.vid: own, self.leader: lead}, lead_v, t)
         self.last_u, self.commanded_stamp = motion.inputs, stamp
+        if self.debug:
+            self.get_logger().debug(
+                f't {t:.3f} s: {motion.status}, u = {np.round(motion.inputs, 4).tolist()}, '
+                f'leader age {self.lead_age * 1e3:.1f} ms, imposed {",".join(motion.imposed)}')
         self._send(motion.inputs, stamp)
         reason = motion.reason
         if motion.slack:

@@ -50,15 +50,28 @@ def node_class(kind):
     return getattr(importlib.import_module(entry.module), entry.cls)
 
 
-def compose(specs):
+def compose(specs, params_files=(), use_sim_time=False):
     """The nodes of ``specs`` built in this process (``coord bringup --composed``), each with
-    its parameters and remappings."""
-    from rclpy.parameter import Parameter
+    its parameters and remappings; ``params_files`` (ROS 2 params files: entries by node full
+    name or ``/**``) are applied over them, in order, and ``use_sim_time`` sets that for
+    every node (the launch file's ``params_file:=`` and ``use_sim_time:=``)."""
+    from rclpy.parameter import Parameter, parameter_dict_from_yaml_file
     nodes = []
     for spec in specs:
-        overrides = [Parameter(k, value=v) for k, v in spec.parameters.items()]
+        values = {k: Parameter(k, value=v) for k, v in spec.parameters.items()}
+        for path in params_files:
+            try:
+                found = parameter_dict_from_yaml_file(str(path), use_wildcard=True,
+                                                      target_nodes=[spec.fqn])
+            except RuntimeError as exc:     # rclpy's way of saying "no entry for this node"
+                if 'does not contain parameters for' not in str(exc):
+                    raise
+                found = {}
+            values.update({k: Parameter.from_parameter_msg(m) for k, m in found.items()})
+        if use_sim_time:
+            values['use_sim_time'] = Parameter('use_sim_time', value=True)
         remaps = spec.remap_arguments
         nodes.append(node_class(spec.kind)(
-            namespace=spec.namespace, parameter_overrides=overrides,
+            namespace=spec.namespace, parameter_overrides=list(values.values()),
             cli_args=['--ros-args', *remaps] if remaps else None))
     return nodes

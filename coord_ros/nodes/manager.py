@@ -34,6 +34,17 @@ def parse_args(argv):
     parser.add_argument('--supervise-only', action='store_true',
                         help='run only the supervisor: the monitor (and an undirected '
                         "task's coordinator) are started elsewhere")
+    parser.add_argument('--composed', action='store_true',
+                        help='every node of the run here, beside the supervisor '
+                        '(use_composition:=true)')
+    parser.add_argument('--no-autostart', action='store_true',
+                        help='do not configure and activate the nodes: the run starts once '
+                        'every node is active (autostart:=false)')
+    parser.add_argument('--user-params', action='append', default=[], metavar='FILE',
+                        help='a params file applied over the nodes built here '
+                        '(params_file:=)')
+    parser.add_argument('--use-sim-time', action='store_true',
+                        help='use_sim_time for the nodes built here (use_sim_time:=)')
     return parser.parse_args(argv)
 
 
@@ -71,8 +82,10 @@ def main(argv=None):
                             args.namespace)
     executor.add_node(supervisor)
     try:
-        nodes = [] if args.supervise_only else compose(graph.robot_processes(specs)[1].nodes)
-    except CoordError as exc:
+        built = (specs if args.composed else graph.robot_processes(specs)[1].nodes)
+        nodes = [] if args.supervise_only else compose(built, args.user_params,
+                                                       args.use_sim_time)
+    except (CoordError, ValueError, RuntimeError, OSError) as exc:
         print(f'bringup_manager: error: {exc}', file=sys.stderr)
         supervisor.destroy_node()
         rclpy.try_shutdown()
@@ -87,7 +100,7 @@ def main(argv=None):
     try:
         supervising.supervise(supervisor, specs, args.lockstep, result, stop, lambda: None,
                               lambda line: print(f'bringup_manager: {line}', flush=True),
-                              args.startup_timeout)
+                              args.startup_timeout, autostart=not args.no_autostart)
     finally:
         spinner.stop()
         supervising.collect(supervisor, result)

@@ -117,6 +117,7 @@ class Supervisor(CoordNode):
         self._tally_times = collections.deque(maxlen=4096)
         self._lifecycle_clients = {}
         self._links = {}                # fqn -> {topic: matched readers}, while inactive
+        self.lifecycle_states = {}      # fqn -> 'active' / 'inactive', as each last reported
         # a step is complete when the monitor has evaluated every vehicle's committed state
         # of it: one message a step instead of one per vehicle
         self.create_subscription(JointState, f'{self.ns}/coord/constraints', self.on_constraints,
@@ -458,6 +459,7 @@ class Supervisor(CoordNode):
             if status.name.startswith(self._lifecycle_prefix):
                 fqn = self.ns + status.name[len(self._lifecycle_prefix) - 1:]
                 self._links[fqn] = {kv.key: int(kv.value) for kv in status.values}
+                self.lifecycle_states[fqn] = status.message.split(':', 1)[0]
                 if self._watched:           # an active node's heartbeat
                     self._heard_from(fqn, time.monotonic())
                 continue

@@ -252,6 +252,8 @@ class VehicleNode(ManagedNode):
         if self.root_step is not None or not self.active:
             return                    # a root follows its reference; inactive: holds
         u = np.clip(u, self.lower, self.upper)
+        if self.debug:
+            self.get_logger().debug(f'command {np.round(u, 4).tolist()} (stamp {stamp})')
         if not self.lockstep:
             self.u = u
             self.last_cmd_ns = self.get_clock().now().nanoseconds

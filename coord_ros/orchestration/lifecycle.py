@@ -41,3 +41,22 @@ def activate_graph(supervisor, specs, lockstep, waiting, deadline):
             return f'activate failed on {", ".join(failed)} (its log says why)'
     supervisor.drop_clients()
     return None
+
+
+def wait_active(supervisor, specs, waiting, log, every=10.0):
+    """Without autostart: wait, however long it takes, until every node of ``specs`` reports
+    itself active (``ros2 lifecycle set <node> configure``, then ``activate``, by hand or by
+    a lifecycle manager of the user's), saying every ``every`` seconds which are not yet.
+    ``waiting()`` as for :func:`activate_graph`; returns a problem (one line) or None."""
+    said = time.monotonic()
+    while True:
+        pending = [s.fqn for s in specs if supervisor.lifecycle_states.get(s.fqn) != 'active']
+        if not pending:
+            return None
+        if waiting():
+            return 'stopped during start-up'
+        if time.monotonic() - said >= every:
+            said = time.monotonic()
+            log(f'waiting for {len(pending)} of {len(specs)} nodes to be activated (ros2 '
+                f'lifecycle set NODE configure, then activate): {", ".join(pending[:6])}'
+                f'{" ..." if len(pending) > 6 else ""}')

@@ -7,22 +7,27 @@ import sys
 import threading
 import time
 
-from coord_ros.orchestration.lifecycle import activate_graph
+from coord_ros.orchestration.lifecycle import activate_graph, wait_active
 
 
-def supervise(supervisor, specs, lockstep, result, stop, check, log, startup_timeout):
+def supervise(supervisor, specs, lockstep, result, stop, check, log, startup_timeout,
+              autostart=True):
     """Activate the graph (:func:`activate_graph`), run it until the supervisor is done, a
     check fails or a signal arrives (``stop``, a :class:`~coord_ros.stopping.Stopping` that
     only notes), and stop collecting. ``check()``
-    adds to ``result.problems`` (a child that died). Shared by ``coord bringup`` and the
-    launch file's manager (:mod:`coord_ros.nodes.manager`)."""
+    adds to ``result.problems`` (a child that died). ``autostart`` False: the nodes are
+    brought up by someone else and the run starts once all are active (:func:`wait_active`).
+    Shared by ``coord bringup`` and the launch file's manager (:mod:`coord_ros.nodes.manager`)."""
     start = time.monotonic()
 
     def waiting():
         time.sleep(0.02)
         check()
         return bool(result.problems) or stop.stopped
-    problem = activate_graph(supervisor, specs, lockstep, waiting, start + startup_timeout)
+    if autostart:
+        problem = activate_graph(supervisor, specs, lockstep, waiting, start + startup_timeout)
+    else:
+        problem = wait_active(supervisor, specs, waiting, log)
     if problem and stop.stopped and not result.problems:
         log(problem)                     # asked to stop: an interrupted run, not a failure
     elif problem:
