@@ -136,13 +136,15 @@ def test_package_xml_declares_every_import_of_the_package():
 
 def test_the_rviz_view_shows_what_the_monitor_latches():
     """config/rviz/coord.rviz (installed): a YAML RViz 2 config whose displays read the
-    monitor's latched topics with the QoS they are published with, in the vehicles' frame."""
+    monitor's latched topics with the QoS they are published with, in the vehicles' frame;
+    relative names, so that rviz2 started in a run's namespace (``-r __ns:=/fleetA``) reads
+    that run's (``/fleetA/coord/poses``), and without one ``/coord/poses``."""
     import yaml
     view = yaml.safe_load((ROOT / 'config/rviz/coord.rviz').read_text())
     manager = view['Visualization Manager']
     assert manager['Global Options']['Fixed Frame'] == 'map'
     topics = {d['Topic']['Value']: d for d in manager['Displays'] if 'Topic' in d}
-    assert set(topics) == {'/coord/poses', '/coord/markers'}
+    assert set(topics) == {'coord/poses', 'coord/markers'}
     latched = None
     if _has_rclpy():
         from coord_ros.nodes.base import LATCHED_QOS as latched

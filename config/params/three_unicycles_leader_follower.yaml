@@ -8,11 +8,9 @@
     - 0.0
     rate_hz: 100.0
     frame_id: map
-    child_frame_id: leader/base_link
     lockstep: false
     dt: 0.01
     time_origin: 0.0
-    cmd_timeout: 1.0
     reference:
     - v=2*sin(t)
     - omega=2*cos(2*t)
@@ -27,11 +25,9 @@
     - -0.32175
     rate_hz: 100.0
     frame_id: map
-    child_frame_id: follower1/base_link
     lockstep: false
     dt: 0.01
     time_origin: 0.0
-    cmd_timeout: 1.0
     input_lower:
     - -5.0
     - -8.0
@@ -49,11 +45,9 @@
     - 0.32175
     rate_hz: 100.0
     frame_id: map
-    child_frame_id: follower2/base_link
     lockstep: false
     dt: 0.01
     time_origin: 0.0
-    cmd_timeout: 1.0
     input_lower:
     - -5.0
     - -8.0

@@ -8,8 +8,6 @@ third of a lock-step run's time (BENCHMARKS.md). Tools on the other end (``ros2 
 ``ros2 bag record``) still report an incompatible QoS on their side. Pass ``event_callbacks``
 to get handlers for one endpoint.
 """
-import time
-
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
@@ -393,18 +391,6 @@ class ControlNode(ManagedNode):
     def _set_rate(self, value):
         self.rate = float(value)
         self.timer = self.retime(self.timer, self.rate, self.on_timer)
-
-    @staticmethod
-    def state_age(now_ns, stamp_ns, received, by_stamp=True):
-        """Seconds since a state was taken, free-running: the larger of the time since it was
-        taken off the queue (``received``, the monotonic clock) and, ``by_stamp``, its age by
-        its stamp (``now_ns - stamp_ns``, ROS time: one clock on one computer, synchronised
-        clocks across robots; a node told not to trust stamps, ``predict_horizon: 0``, does
-        not). By the stamp, a controller that falls behind (its process starved, its queue
-        backed up) sees that the states it computes on are old, and commands the safe inputs
-        instead of motions computed for where the vehicles were."""
-        age = time.monotonic() - received
-        return max(age, (now_ns - stamp_ns) * 1e-9) if by_stamp else age
 
     def send_safe(self, stamp):
         """Command every vehicle of this node its safe inputs ``clip(0, lb, ub)`` (stop; a

@@ -136,8 +136,7 @@ class CoordinatorNode(ControlNode):
         if missing:
             return self._report(dict.fromkeys(self.task.ids, 'waiting'),
                                 {vid: 'no state yet' for vid in missing}, now)
-        ages = {vid: self.state_age(now, self.stamps[vid], r)
-                for vid, r in self.received.items()}
+        ages = {vid: time.monotonic() - r for vid, r in self.received.items()}
         stale = {vid: a for vid, a in ages.items() if a > self.member_timeout}
         if stale:
             self.last_u = self.safe

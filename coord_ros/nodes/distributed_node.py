@@ -264,9 +264,9 @@ class DistributedNode(ControlNode):
         if missing:
             return self._report('waiting', f'no state yet from {", ".join(missing[:4])}'
                                 f'{" ..." if len(missing) > 4 else ""}', now)
-        ages = [(v, self.state_age(now, self.placed[v], self.received[v], self.horizon > 0.0))
-                for v in members]
-        stale = [(v, a) for v, a in ages if a > self.timeout]
+        clock = time.monotonic()
+        stale = [(v, clock - self.received[v]) for v in members
+                 if clock - self.received[v] > self.timeout]
         if stale:
             self.last_u = self.safe_u
             self._send(self.safe_u, now)

@@ -240,9 +240,9 @@ class FollowerNode(ControlNode):
         if self.own is None or self.lead is None:
             return self._report('waiting', 'no state yet' if self.own is None
                                 else 'no leader state yet', self.get_clock().now().nanoseconds)
-        now = self.get_clock().now().nanoseconds
-        age = self.state_age(now, self.lead[2], self.lead[3], self.horizon > 0.0)
+        age = time.monotonic() - self.lead[3]
         if age > self.leader_timeout:
+            now = self.get_clock().now().nanoseconds
             self.last_u = self.safe_u
             self._send(self.safe_u, now)
             return self._report('leader stale', f'no state from {self.leader} for {age:.2f} s;'
