@@ -115,10 +115,13 @@ def test_plot_draws_a_recorded_bag(tmp_path):
     assert (tmp_path / 'fig2' / 'trajectories.png').stat().st_size > 5000
 
 
-def test_a_dying_node_stops_the_run_with_its_exit_code():
+@pytest.mark.parametrize('mode', [(), ('--lockstep',)], ids=['free-running', 'lockstep'])
+def test_a_dying_node_stops_the_run_with_its_exit_code(mode):
+    """A robot process killed: the run ends at once with its exit code (lock-step too, which
+    otherwise waits for slow nodes however long they take)."""
     from ros_helpers import node_processes
-    domain = private_domain(8)
-    proc = start_bringup(THREE, domain, '--duration', 1000)
+    domain = private_domain(8 + len(mode))
+    proc = start_bringup(THREE, domain, '--duration', 1000, *mode)
     lines = []
     reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
     reader.start()
@@ -129,8 +132,10 @@ def test_a_dying_node_stops_the_run_with_its_exit_code():
         victims = [pid for pid in node_processes(domain)
                    if 'robot_node' in open(f'/proc/{pid}/cmdline').read()]
         assert victims
+        killed = time.monotonic()
         os.kill(victims[0], signal.SIGKILL)
         proc.wait(timeout=60)
+        took = time.monotonic() - killed
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -138,6 +143,7 @@ def test_a_dying_node_stops_the_run_with_its_exit_code():
     out = ''.join(lines)
     assert proc.returncode == 1, out
     assert 'exited with code -9' in out
+    assert took < 10.0, took           # the exit is seen at once; then the run is stopped
     assert wait_no_processes(domain) == []
 
 

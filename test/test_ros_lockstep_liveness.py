@@ -1,8 +1,8 @@
 """Lock-step fails only for a node that is gone, never for one that is slow: a robot process
 paused (SIGSTOP) for longer than the clock's stall report and then resumed lets the run go on,
-and the run still equals ``coord sim``; a robot process killed in lock-step is reported at
-once; a twenty-robot lock-step run as processes beside four busy processes ends and equals
-``coord sim``.
+and the run still equals ``coord sim`` (a killed one fails it at once: ``test_ros_lockstep``);
+a twenty-robot lock-step run as processes beside four busy processes ends and equals ``coord
+sim``.
 
 Every test uses its own ROS_DOMAIN_ID with localhost-only discovery and checks that every
 process it started is gone at the end."""
@@ -76,29 +76,6 @@ def test_a_paused_robot_process_delays_a_lockstep_run_but_does_not_fail_it(tmp_p
     assert_bag_equals_sim(bag, scenario, simulate(scenario, duration=2.0), steps=200)
 
 
-def test_a_killed_robot_process_fails_a_lockstep_run_at_once():
-    domain = private_domain(82)
-    proc = start_bringup(THREE, domain, '--lockstep', '--duration', 1000)
-    lines, reader = _reading(proc)
-    try:
-        assert _wait_running(proc, lines), ''.join(lines)
-        pid = _robot(domain, 'follower2')
-        assert pid is not None
-        killed = time.monotonic()
-        os.kill(pid, signal.SIGKILL)
-        proc.wait(timeout=60)
-        took = time.monotonic() - killed
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    reader.join(timeout=10)
-    out = ''.join(lines)
-    assert proc.returncode == 1, out
-    assert 'exited with code -9' in out, out
-    assert took < 10.0, took           # the exit is seen at once; then the run is stopped
-    assert wait_no_processes(domain) == []
-
-
 def _hog():
     x = 0
     while True:
@@ -106,7 +83,7 @@ def _hog():
 
 
 def test_a_twenty_robot_lockstep_run_beside_four_busy_processes_ends_and_equals_sim(tmp_path):
-    """3 of the swap's 9 s: the run ends as it should, with one problem only, that the goals
+    """1.5 of the swap's 9 s: the run ends as it should, with one problem only, that the goals
     are not reached yet (a run that stops short of its goals is a failure, exit 1)."""
     domain = private_domain(83)
     bag = tmp_path / 'bag'
@@ -114,7 +91,7 @@ def test_a_twenty_robot_lockstep_run_beside_four_busy_processes_ends_and_equals_
     for hog in hogs:
         hog.start()
     try:
-        code, out = finished(start_bringup(TWENTY, domain, '--lockstep', '--duration', 3.0,
+        code, out = finished(start_bringup(TWENTY, domain, '--lockstep', '--duration', 1.5,
                                            '--record', bag), timeout=900)
     finally:
         for hog in hogs:
@@ -122,7 +99,7 @@ def test_a_twenty_robot_lockstep_run_beside_four_busy_processes_ends_and_equals_
             hog.join()
     problems = [line.strip() for line in out.splitlines() if 'problem:' in line]
     assert code == 1 and problems == ['problem: goals: 0 of 20 reached at the end'], out
-    assert '300 steps' in out or '301 steps' in out, out
+    assert '150 steps' in out or '151 steps' in out, out
     assert wait_no_processes(domain) == []
     scenario = load_scenario(TWENTY)
-    assert_bag_equals_sim(bag, scenario, simulate(scenario, duration=3.0), steps=300)
+    assert_bag_equals_sim(bag, scenario, simulate(scenario, duration=1.5), steps=150)

@@ -206,3 +206,37 @@ def test_a_vehicle_whose_controller_is_starved_stops_within_a_few_periods():
                   high=timeout + 0.1)
     assert still and max(still) == 0.0
     assert again and max(again) > 1e-3, 'the vehicle did not drive again'
+
+
+@pytest.mark.parametrize('kind', ['coordinator', 'distributed'])
+def test_every_commanding_node_sends_the_stop_command_on_shutdown(rig, kind):
+    """The coordinator (every member) and a vehicle's own distributed controller share the
+    stop command: shut down, each vehicle they command receives its safe inputs, in its own
+    command type (TwistStamped for a unicycle, JointState for a single integrator)."""
+    from geometry_msgs.msg import TwistStamped
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    context, add, executor = rig
+    if kind == 'coordinator':
+        from coord_ros.nodes.coordinator_node import CoordinatorNode
+        node = add(CoordinatorNode(namespace='/coord', context=context, parameter_overrides=[
+            Parameter('scenario_file', value=str(SCEN / 'two_unicycles.yaml'))]))
+        topics = {'/uni1/cmd_vel': TwistStamped, '/uni2/cmd_vel': TwistStamped}
+    else:
+        from coord_ros.nodes.distributed_node import DistributedNode
+        node = add(DistributedNode(namespace='/s01', context=context, parameter_overrides=[
+            Parameter('scenario_file', value=str(SCEN / 'swap_sixteen_mixed.yaml'))]))
+        topics = {'/s01/cmd_inputs': JointState}
+    probe = add(rclpy.create_node('probe', context=context))
+    got = {t: [] for t in topics}
+    for topic, kind_of in topics.items():
+        probe.create_subscription(kind_of, topic, lambda m, t=topic: got[t].append(m), 50)
+    assert _spin_until(executor, lambda: all(probe.count_publishers(t) for t in topics), 10)
+    _spin_until(executor, lambda: False, 0.5)              # matched both ways
+    node.trigger_shutdown()
+    assert _spin_until(executor, lambda: all(got.values()), 5), got
+    for topic, msgs in got.items():
+        last = msgs[-1]
+        values = ([last.twist.linear.x, last.twist.angular.z] if topic.endswith('cmd_vel')
+                  else list(last.position))
+        assert values and all(v == 0.0 for v in values), (topic, last)

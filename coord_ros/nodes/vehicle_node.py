@@ -304,6 +304,11 @@ class VehicleNode(ManagedNode):
 
     def on_timer(self):
         now = self.get_clock().now().nanoseconds
+        # the watchdog judges the command's age at the previous tick: the commands that had
+        # arrived by then have been taken since (timers run before subscriptions in an
+        # executor's round, so a process starved for a moment would otherwise time out on a
+        # command that is waiting in its queue)
+        judged = self.last_ns
         if self.last_ns is None:
             self.last_ns = now
             self.t0_ns = int(self.time_origin * 1e9) if self.time_origin > 0 else now
@@ -314,7 +319,7 @@ class VehicleNode(ManagedNode):
         if self.root_step is not None:
             self.u = self._root_inputs((now - self.t0_ns) * 1e-9)
         elif (self.cmd_timeout > 0.0 and self.last_cmd_ns is not None and not self.timed_out
-              and now - self.last_cmd_ns > self.cmd_timeout * 1e9):
+              and judged is not None and judged - self.last_cmd_ns > self.cmd_timeout * 1e9):
             self.timed_out = True
             self.timeouts += 1
             self.u = self.safe_u.copy()
