@@ -33,14 +33,17 @@ def round_of(n, domain):
     t = time.monotonic()
     for p in procs:
         p.send_signal(signal.SIGINT)
-    ends = []
+    ends = {}
+    while len(ends) < n and time.monotonic() - t < 30:
+        for k, p in enumerate(procs):
+            if k not in ends and p.poll() is not None:
+                ends[k] = time.monotonic() - t
+        time.sleep(0.005)
     for p in procs:
-        try:
-            p.wait(timeout=30)
-        except subprocess.TimeoutExpired:
+        if p.poll() is None:
             p.kill()
             p.wait()
-        ends.append(time.monotonic() - t)
+    ends = list(ends.values()) + [30.0] * (n - len(ends))
     tracebacks = sum('Traceback' in p.stderr.read() for p in procs)
     return sorted(ends), tracebacks
 
