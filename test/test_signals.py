@@ -16,7 +16,7 @@ import time
 import pytest
 
 from processes import cpu_seconds, group_left, wait_cpu
-from ros_helpers import private_domain, probe_node, ros_env, SCEN
+from ros_helpers import private_domain, probe_node, ros_env, SCEN, within
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 SIGNALS = pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM],
@@ -81,6 +81,27 @@ def test_a_signal_during_the_imports_ends_quietly(sig, command, tmp_path):
     code, out, err = stopped(proc, sig)
     assert code == 128 + sig, (code, err)
     assert 'Traceback' not in out + err, err
+
+
+@pytest.mark.parametrize('cpu', [0.1, 0.3, 0.5, 0.7, 0.9, 1.2, 1.6])
+def test_a_signal_anywhere_in_a_robot_process_start_up_ends_it_quietly(cpu):
+    """SIGINT at any point of a robot process's start-up (imports, rclpy's initialisation,
+    building its nodes; reached by the CPU it has used, whatever the load): exit 130 within
+    2 s, no traceback (a SystemExit raised inside an extension's import came out as
+    ``ImportError: initialization failed``)."""
+    domain = private_domain(64)
+    proc = start('-m', 'coord_ros.nodes.start', 'robot_node', 'vehicle', 'follower',
+                 '--ros-args', '-r', '__ns:=/follower1', '-p', f'scenario_file:={THREE}',
+                 env=ros_env(domain))
+    if not wait_cpu(proc, cpu):
+        out, err = ended(proc)
+        pytest.fail(f'ended before {cpu} s of CPU: {proc.returncode} {err}')
+    t = time.monotonic()
+    code, out, err = stopped(proc, signal.SIGINT)
+    assert within('robot process start-up: exit after SIGINT [s]', time.monotonic() - t,
+                  high=2.0)
+    assert code == 130, (code, err)
+    assert 'Traceback' not in out + err and 'Error' not in err, err
 
 
 def _wait_publisher(node, topic, proc, timeout=120.0):

@@ -122,7 +122,10 @@ class Supervisor(CoordNode):
         # of it: one message a step instead of one per vehicle
         self.create_subscription(JointState, f'{self.ns}/coord/constraints', self.on_constraints,
                                  STATE_QOS)
-        self.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 50)
+        # deep: every node's heartbeat and status changes arrive in bursts (activation, a
+        # crowd switching status together) while this process also runs the monitor; a report
+        # dropped from a full queue would be a node taken for gone
+        self.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 1000)
         self.pub_clock = (self.create_publisher(Clock, f'{self.ns}/clock', STATE_QOS)
                           if lockstep else None)
         self.recorder = None
