@@ -2,7 +2,7 @@
 name: tree_twentyone
 description: 'A car leading a binary tree of twenty unicycles (depth 5): every follower
   keeps a distance band [1, 2.2] m to its leader and keeps it within 0.6 rad of its
-  heading. The scale case for the ROS stack (issue 4).'
+  heading. The scale case for the ROS stack.'
 graph: leader_follower
 dt: 0.05
 duration: 30.0

@@ -1,4 +1,4 @@
-"""Exact decomposition of the motion QP into independent blocks (issue 18, part 2).
+"""Exact decomposition of the motion QP into independent blocks.
 
 The motion QP of :mod:`coord_ros.core.motion` is separable by vehicle except through its rows:
 the cost is ``1/2 u' H u + f' u`` with ``H = blkdiag(F_v' F_v) + eps I`` (one block per
@@ -116,7 +116,7 @@ def worth_splitting(solver, n):
     """Whether :func:`solve_blocks` is used for a QP of ``n`` variables and ``solver``: when
     the whole QP would go to a sparse backend. A dense backend (DAQP, ``'auto'`` up to 600
     variables) solves the whole pruned QP faster than the split and the per-block calls cost
-    (measured: BENCHMARKS.md, issue 18)."""
+    (measured: BENCHMARKS.md)."""
     return n >= DECOMPOSE_MIN and not backend(solver, n).dense
 
 

@@ -1,4 +1,4 @@
-"""The distributed filter: each vehicle its own small QP over its own inputs (issue 18, part 3).
+"""The distributed filter: each vehicle its own small QP over its own inputs.
 
 For an undirected task whose constraints are all inequalities (separation between pairs and
 other pairwise or one-vehicle rows), the centralized motion QP (:mod:`coord_ros.core.motion`)

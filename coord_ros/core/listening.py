@@ -1,5 +1,4 @@
-"""Whom a vehicle's own controller must hear: neighbour discovery by speed bounds (issue 18,
-part 4).
+"""Whom a vehicle's own controller must hear: neighbour discovery by speed bounds.
 
 In the distributed filter (:mod:`coord_ros.core.distributed`) vehicle ``i``'s QP reads a
 partner ``j``'s state only through their pair rows, and a pair row farther apart than its

@@ -1,5 +1,5 @@
 """Neighbour pruning: the rows of a pairwise inequality family that can matter before the next
-look (issue 18, part 1).
+look.
 
 A separation row ``g = r^2/2 - |a|^2/2 <= 0`` (the lower side of the band I1, eq. (21)) of two
 vehicles far apart can neither be violated nor bind the motion QP. With ``S`` a bound on the

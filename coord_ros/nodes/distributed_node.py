@@ -1,4 +1,4 @@
-"""``distributed_node``: one vehicle's own controller in the distributed filter (issue 18).
+"""``distributed_node``: one vehicle's own controller in the distributed filter.
 
 No coordinator: each vehicle of an undirected task of inequalities (``controller:
 {distributed: true}``) gets one of these, in its namespace (``/<id>/controller``). It reads

@@ -29,7 +29,7 @@ This uses the wait-set binding that rclpy's own executors use
 tests (``test_ros_executor``) pin what it does on every executor: timers, subscriptions,
 services, tasks, guard conditions, a coroutine service callback, removed entities.
 
-Why it is still the default (issue 17, measured in one run, ``bench/bench_executors.py``):
+Why it is still the default (measured in one run, ``bench/bench_executors.py``):
 rclpy 7.1.6's ``experimental.EventsExecutor`` ties it on lock-step speed and latency, but is
 slower free-running (median follower latency 1.13 ms against 0.89), and it never fires the
 timers of a node added in place of one removed and destroyed while it spins (0 of 150 ticks;
