@@ -33,16 +33,23 @@ def exit_code(signum):
     return 128 + int(signum)
 
 
-def _quit(signum, frame):
-    # at once, without unwinding: a SystemExit raised inside an extension module's import
-    # comes out as "ImportError: initialization failed" with a traceback; nothing has been
-    # started or written yet that would need cleaning up
+def exit_now(code):
+    """End this process now with ``code``: the output streams flushed, nothing unwound and no
+    interpreter teardown (module finalisation takes about 0.5 s of CPU with numpy, sympy and
+    rclpy loaded). For a process with nothing left to write."""
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
         except (OSError, ValueError):
             pass
-    os._exit(exit_code(signum))
+    os._exit(code)
+
+
+def _quit(signum, frame):
+    # at once, without unwinding: a SystemExit raised inside an extension module's import
+    # comes out as "ImportError: initialization failed" with a traceback; nothing has been
+    # started or written yet that would need cleaning up
+    exit_now(exit_code(signum))
 
 
 def quiet_start():

@@ -8,7 +8,6 @@ command first, without a traceback, with 130 or 143 (0 under ``ros2 launch``:
 ``ros2 launch`` in a terminal: the terminal's and launch's own). Spins with
 :class:`~coord_ros.nodes.executor.LeanExecutor` by default.
 """
-import os
 import signal
 import sys
 import textwrap
@@ -20,7 +19,7 @@ from rclpy.executors import ExternalShutdownException
 from coord_ros.core.errors import CoordError
 from coord_ros.nodes.executor import make_executor, spin
 from coord_ros.nodes.kinds import EXECUTORS
-from coord_ros.stopping import SIGNALS, Stopping
+from coord_ros.stopping import exit_now, SIGNALS, Stopping
 
 
 def wants_help(argv):
@@ -84,8 +83,8 @@ def run_nodes(factories, label, args=None, usage_args='', executor=EXECUTORS[0])
     at once, after which nothing can be published): the spin ends, every node that commands
     a vehicle sends its stop command (:meth:`~coord_ros.nodes.base.ManagedNode.halt`) while
     the middleware is still up, the nodes are destroyed, and a process ends at once, without
-    the interpreter's teardown (about 2 s of CPU for an idle robot process, during which a
-    launch with twenty of them escalated to SIGTERM and SIGKILL)."""
+    the interpreter's teardown (about 0.5 s of CPU for an idle robot process: twenty of them
+    at once took 3-4 s on two cores, and a launch escalated to SIGTERM)."""
     if wants_help(sys.argv if args is None else ['', *args]):
         return print_help(factories, label, usage_args)
     stop = Stopping(label, interrupt=False).install()
@@ -122,8 +121,8 @@ def run_nodes(factories, label, args=None, usage_args='', executor=EXECUTORS[0])
         if args is not None:                     # called from Python, not as a process
             stop.restore()
     code = stop.code(code)
-    if args is None:
-        end_process(code)
+    if args is None:             # a process: nothing is left to write, skip the teardown
+        exit_now(code)
     return code
 
 
@@ -136,15 +135,3 @@ def halt(nodes):
                 getattr(node, 'halt', lambda: None)()
         except Exception as exc:                 # a node half built or already released
             print(f'{node.get_name()}: stop command not sent: {exc}', file=sys.stderr)
-
-
-def end_process(code):
-    """End this process now with ``code``: the streams flushed, the interpreter's teardown
-    (module and object finalisation, seconds of CPU with numpy, sympy and rclpy loaded)
-    skipped, since nothing of a node process is left to write."""
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (OSError, ValueError):
-            pass
-    os._exit(code)

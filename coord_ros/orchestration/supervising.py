@@ -1,13 +1,12 @@
 """The loop of a run (activate, run until done, a problem or a signal), collecting what the
 supervisor measured, and leaving the process (the executor it spins on:
 :func:`coord_ros.nodes.executor.make_executor`)."""
-import os
 import signal
-import sys
 import threading
 import time
 
 from coord_ros.orchestration.lifecycle import activate_graph, wait_active
+from coord_ros.stopping import exit_now
 
 
 def supervise(supervisor, specs, lockstep, result, stop, check, log, startup_timeout,
@@ -84,6 +83,4 @@ def leave(code, nodes=()):
         worker = threading.Thread(target=destroy, daemon=True)
         worker.start()
         worker.join(timeout=2.0)
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+    exit_now(code)
