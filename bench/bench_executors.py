@@ -1,4 +1,4 @@
-"""The executors against each other, in one run (issue 17): coord_ros's ``LeanExecutor`` and
+"""The executors against each other, in one run: coord_ros's ``LeanExecutor`` and
 rclpy 7.1.6's ``SingleThreadedExecutor`` and ``experimental.EventsExecutor``, on the
 three-unicycle graph. Needs rclpy. Prints a table, then one JSON object.
 

@@ -4,8 +4,8 @@ the run). Prints tables and one JSON line.
 
     python bench/bench_faults.py [--duration 10] [--quick]
 
-``--quick``: only the cells issue 9 names (no fault, 0.05 s delay, two hogs), split into
-band rows [m^2] and cone rows [m].
+``--quick``: only the cells the follower latency study needs (no fault, 0.05 s delay, two
+hogs), split into band rows [m^2] and cone rows [m].
 """
 import argparse
 import json

@@ -1,6 +1,6 @@
 """coord_ros beside the filter a user would otherwise pick: Robotarium's unicycle barrier
 certificate (``rps.utilities.barrier_certificates.create_uni_barrier_certificate``, CVXOPT), on
-the same all-pairs collision problem, interleaved in one process (issue 18).
+the same all-pairs collision problem, interleaved in one process.
 
 Needs the Robotarium simulator package (``rps``) and CVXOPT, which coord_ros does not depend
 on: ``pip install cvxopt`` and ``pip install --no-deps`` of a checkout of

@@ -179,7 +179,7 @@ def main():
     steps, wall = steps_and_time(out)
     result['tree_twelve_lockstep_composed_speed_x_real_time'] = round((steps - 1) * 0.05 / wall,
                                                                       2)
-    # one process per robot (issue 17): the 21-vehicle tree, 21 robot processes
+    # one process per robot: the 21-vehicle tree, 21 robot processes
     out, _ = bringup('tree_twentyone.yaml', '--lockstep', '--duration', dur)
     steps, wall = steps_and_time(out)
     result['tree_twentyone_lockstep_processes_speed_x_real_time'] = (

@@ -3,7 +3,7 @@ exponents, and one JSON line.
 
 1. N = 10, 100, 1000 unicycles in a chain of distance bands plus nearest-neighbour
    separation, sparse matrices end to end and the sparse backend that ``auto`` picks.
-2. Crowds (issue 18): N vehicles at about one per m^2 driving to random goals with
+2. Crowds: N vehicles at about one per m^2 driving to random goals with
    ``separation`` 0.3 m between every pair (single integrators and unicycles,
    ``fleet.crowd``), the step before (``prune: false, decompose: false``: every pair a row of
    one QP) and after (the defaults: neighbour pruning, blocks where the whole QP would go to a

@@ -60,7 +60,7 @@ def all_pairs_fleet(n=50, distance=0.2, spacing=1.0):
 def crowd(n, model='single_integrator', seed=0, distance=0.3, speed=0.5):
     """``n`` vehicles at about one per m^2 (a jittered 1 m grid), each driving to a random goal
     in the same square with ``separation`` ``|a_ij| >= distance`` between every pair (the
-    issue 18 fleet): single integrators (``|vx|, |vy| <= speed``) or unicycles
+    crowd fleet): single integrators (``|vx|, |vy| <= speed``) or unicycles
     (``|v| <= speed``, ``|omega| <= 2``)."""
     from coord_ros.core.models import SingleIntegrator
     rng = np.random.default_rng(seed)

@@ -146,7 +146,7 @@ def test_python_dash_m_entry_point():
 
 
 def test_a_degraded_run_prints_the_residual_beside_the_status(capsys, tmp_path):
-    """Summaries a user can trust (issue 10, part 6): a unicycle formation without a heading
+    """Summaries a user can trust: a unicycle formation without a heading
     equality starting misaligned is degraded; the summary says how large the residual was."""
     import yaml
     scen = tmp_path / 'formation.yaml'
@@ -168,7 +168,7 @@ def test_a_degraded_run_prints_the_residual_beside_the_status(capsys, tmp_path):
 
 
 def test_figures_show_every_row_distinctly_with_units_and_the_scenario(tmp_path):
-    """Figures that show everything (issue 10, part 4): 13+ margin rows each in their own
+    """Figures that show everything: 13+ margin rows each in their own
     colour and style, an equality-residual figure, titles naming the scenario, the sweep's
     whole sampled box."""
     import matplotlib

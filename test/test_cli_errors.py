@@ -1,4 +1,4 @@
-"""What a newcomer trips over on the command line (issue 10, part 2): every documented error
+"""What a newcomer trips over on the command line: every documented error
 case of every subcommand ends with one ``coord: error:`` line and exit code 2, checked before
 any work is done, never with a traceback; a closed pipe ends quietly."""
 import subprocess
@@ -52,7 +52,7 @@ def error_cases(tmp_path):
          'below the reach of the pair rows'),
         (['bringup', THREE.parent / 'swap_twenty.yaml', '--listen-radius', '2'],
          'applies to a distributed run'),
-        # issue 15, item 1: places that cannot be created or written, refused before any work
+        # places that cannot be created or written, refused before any work
         (['sim', THREE, '--out', '/proc/forbidden'], 'cannot be created or written'),
         (['plot', a_dir, '--out', '/proc/figs'], 'cannot be created or written'),
         (['params', THREE, '--out', '/proc/p.yaml'], 'cannot be created or written'),
@@ -65,8 +65,11 @@ def error_cases(tmp_path):
 
 
 def test_every_documented_error_is_one_line_and_exit_2(tmp_path):
-    for args, says in error_cases(tmp_path):
-        code, out, err, took = coord(*args)
+    from concurrent.futures import ThreadPoolExecutor
+    cases = error_cases(tmp_path)
+    with ThreadPoolExecutor(max_workers=3) as pool:     # each case its own process
+        results = list(pool.map(lambda case: coord(*case[0]), cases))
+    for (args, says), (code, out, err, took) in zip(cases, results):
         assert 'Traceback' not in err + out, (args, err)
         assert code == 2, (args, code, err)
         lines = [line for line in err.splitlines() if line.strip()]
@@ -109,7 +112,7 @@ def test_a_closed_pipe_ends_quietly():
                                          ('1.0e4', 1e4), ('1.0e+4', 1e4), ('-2.5e-1', -0.25),
                                          ('.5', 0.5), ('10000', 10000.0), ('1_000.5', 1000.5)])
 def test_numbers_in_every_form_are_numbers_in_a_scenario(tmp_path, text, value):
-    """Issue 15, item 2: PyYAML's YAML 1.1 reads 1e4 as a string; scenario files do not."""
+    """PyYAML's YAML 1.1 reads 1e4 as a string; scenario files do not."""
     import yaml
     from coord_ros.core.scenario import load_scenario
     path = tmp_path / 's.yaml'
@@ -122,7 +125,7 @@ def test_numbers_in_every_form_are_numbers_in_a_scenario(tmp_path, text, value):
 
 
 def test_trajectory_titles_name_only_what_is_drawn():
-    """Issue 15, item 8: a single integrator has no heading arrows."""
+    """A single integrator has no heading arrows."""
     from coord_ros.core.scenario import load_scenario, parse_scenario
     from coord_ros.plotting import trajectory_title
     from coord_ros.swarms import antipodal_swap
@@ -133,7 +136,7 @@ def test_trajectory_titles_name_only_what_is_drawn():
 
 
 def test_messages_read_as_sentences(tmp_path):
-    """Issue 15, item 6: names quoted as names, what a key allows, --vary named."""
+    """Names quoted as names, what a key allows, --vary named."""
     cases = [
         ('[{id: a, model: bicycle, initial: [0, 0, 0]}]', [],
          "vehicles[0].model: unknown model 'bicycle' (known: "),
@@ -156,7 +159,7 @@ def test_messages_read_as_sentences(tmp_path):
 
 
 def test_help_says_a_shipped_name_works_and_reference_rows_have_units():
-    """Issue 15, item 7 (in part)."""
+    """Every command's help names a shipped scenario that works, and gives units."""
     from coord_ros.core.scenario import load_scenario
     for command in ('check', 'sim', 'sweep', 'params', 'bringup'):
         code, out, _, _ = coord(command, '--help')
@@ -166,7 +169,7 @@ def test_help_says_a_shipped_name_works_and_reference_rows_have_units():
 
 
 def test_input_limits_are_not_reported_as_singular_rows():
-    """Issue 15, item 5: limit rows (always in the system, active or not) get no
+    """Limit rows (always in the system, active or not) get no
     constraint-geometry hint; the README says what a kinematics: row is."""
     from coord_ros.cli import check_scenario
     from coord_ros.paths import load
@@ -176,7 +179,7 @@ def test_input_limits_are_not_reported_as_singular_rows():
 
 
 def test_a_relaxed_step_names_the_input_limits_it_sits_on(tmp_path):
-    """Issue 15, item 7: coord sim's reason names the limits as coord check does."""
+    """Coord sim's reason names the limits as coord check does."""
     path = tmp_path / 'runaway.yaml'
     path.write_text(
         'graph: leader_follower\ndt: 0.01\nduration: 1.0\nvehicles:\n'
@@ -192,7 +195,7 @@ def test_a_relaxed_step_names_the_input_limits_it_sits_on(tmp_path):
 
 
 def test_bad_launch_arguments_are_refused_before_any_node_starts():
-    """Issue 17: ``ros2 launch coord_ros bringup.launch.py duration:=abc`` is one clear line
+    """``ros2 launch coord_ros bringup.launch.py duration:=abc`` is one clear line
     from the launch file's argument check, before any node is started."""
     from coord_ros.core.errors import CoordError
     from coord_ros.launching import ARGUMENTS, check_arguments

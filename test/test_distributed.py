@@ -1,4 +1,4 @@
-"""The distributed filter (issue 18, part 3): every vehicle its own QP, solved in bulk."""
+"""The distributed filter: every vehicle its own QP, solved in bulk."""
 from pathlib import Path
 import sys
 
@@ -54,7 +54,7 @@ def test_every_pair_row_holds_when_every_vehicle_keeps_its_half(model):
     brute force over every pair at every step, none closer than 0.3 m; every step optimal.
     Single integrators get most of the way (median distance to goal at most a third of the
     start; the centralized filter: about the same). Unicycles at this density do not (both
-    filters stall part of the crowd: BENCHMARKS.md, issue 18), so only safety is asserted."""
+    filters stall part of the crowd: BENCHMARKS.md), so only safety is asserted."""
     task = crowd(36, model, seed=3)
     rec = Simulator(task, MotionOptions(distributed=True), 0.02).run(400)
     assert isinstance(Simulator(task, MotionOptions(distributed=True), 0.02).controller,

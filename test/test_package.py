@@ -89,7 +89,7 @@ def test_lockstep_parameters_put_every_node_on_sim_time(lockstep):
 
 
 def test_setup_says_what_it_is_doing():
-    """Set-up output (issue 10, part 5): a newcomer sees a line a stage, not silence."""
+    """Set-up output: a newcomer sees a line a stage, not silence."""
     import subprocess
     proc = subprocess.run(['bash', str(ROOT / 'scripts' / 'setup.sh')], capture_output=True,
                           text=True, timeout=600, cwd=ROOT)
@@ -109,7 +109,7 @@ PYPI_ONLY = {'daqp', 'clarabel', 'osqp', 'dask', 'distributed'}
 
 
 def test_package_xml_declares_every_import_of_the_package():
-    """Issue 17: ``rosdep install`` gives a working install: every module the package
+    """``rosdep install`` gives a working install: every module the package
     imports outside the standard library is declared (its ROS package, or its rosdep key),
     or is one of the PyPI-only solvers setup.py installs."""
     import ast
@@ -166,7 +166,7 @@ def _has_rclpy():
 
 
 def test_one_table_of_node_kinds_gives_every_list():
-    """Issue 17: the console scripts, coord bringup's executables, the launch file's nodes and
+    """The console scripts, coord bringup's executables, the launch file's nodes and
     --composed's classes all come from coord_ros.nodes.kinds."""
     from importlib.metadata import entry_points
     from coord_ros.orchestration.graph import EXECUTABLES

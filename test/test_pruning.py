@@ -1,4 +1,4 @@
-"""Neighbour pruning and exact decomposition of the motion QP (issue 18, parts 1-2)."""
+"""Neighbour pruning and exact decomposition of the motion QP."""
 import dataclasses
 from pathlib import Path
 import sys

@@ -1,4 +1,4 @@
-"""Deadlocks on ROS (issue 14, part 4): the coordinator node resolves a crowd's deadlock the
+"""Deadlocks on ROS: the coordinator node resolves a crowd's deadlock the
 way coord sim does (lock-step equals it to 1e-9), reports a deadlock on /diagnostics (WARN,
 its vehicles and rows), and coord bringup prints goals reached and exits 1 on an unresolved
 deadlock.
@@ -34,7 +34,7 @@ def test_lockstep_swap_with_resolution_equals_coord_sim_and_arrives(tmp_path):
                                           91)
     assert code == 0, out
     assert 'goals: 8 of 8 reached by t = ' in out, out
-    # the 28 pairs of the one separation line are one summary line (issue 15, item 7)
+    # the 28 pairs of the one separation line are one summary line
     (line,) = [ln for ln in out.splitlines() if ln.startswith('  sep ')]
     assert 'max violation 0 m^2 over 28 pairs; worst pair sep_' in line, line
     distance = float(line.split('min distance ')[1].split()[0])

@@ -116,7 +116,7 @@ def test_coroutine_callbacks_and_tasks_run(ros):
 
 def test_a_coroutine_service_callback_that_awaits_a_client_answers(ros):
     """An ``async def`` service callback that awaits another service (in the same executor)
-    answers once it returns (issue 17: it was sent as a coroutine object)."""
+    answers once it returns (it had been sent as a coroutine object)."""
     from rcl_interfaces.srv import GetParameters
     from std_srvs.srv import Trigger
     executor, node = ros

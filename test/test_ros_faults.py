@@ -1,4 +1,4 @@
-"""Faults a follower survives (part of issue 4): a silent leader, malformed messages.
+"""Faults a follower survives: a silent leader, malformed messages.
 
 Nodes run in this test's process on one executor (the LeanExecutor the node processes use;
 the restart also on rclpy's single-threaded one), in a private domain, localhost only.

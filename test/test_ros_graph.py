@@ -70,7 +70,7 @@ def test_node_names_as_ros2_node_list_shows_them(live):
 
 
 def test_each_robot_is_one_process_with_its_vehicle_and_follower(live):
-    """Issue 17, part 3: a robot_node process per vehicle, holding its vehicle and its
+    """A robot_node process per vehicle, holding its vehicle and its
     follower (the leader: its vehicle alone); the monitor runs in coord bringup's process."""
     from ros_helpers import node_processes
     commands = {}

@@ -1,4 +1,4 @@
-"""Followers that tolerate latency (issue 9, part 6): a follower computes with its leader's
+"""Followers that tolerate latency: a follower computes with its leader's
 state predicted to its own control time from the stamp and velocity the message carries,
 keeps tracking on the prediction while messages are late, and goes STALE and stops only
 after ``leader_timeout``. In-process nodes on one LeanExecutor, private domain."""

@@ -1,4 +1,4 @@
-"""``ros2 launch coord_ros bringup.launch.py`` (issue 9, part 2): the launch file installed by
+"""``ros2 launch coord_ros bringup.launch.py``: the launch file installed by
 ``colcon build`` starts the same graph as ``coord bringup``, activates it together and ends
 with the run; a lock-step launch equals ``coord sim``; Ctrl-C in a terminal (SIGINT to every
 process of the group, then launch's own) ends every node without a traceback.
@@ -74,7 +74,7 @@ def test_a_lockstep_launch_equals_coord_sim_from_any_directory(installed, tmp_pa
     assert wait_no_processes(domain) == []
     assert 'graph up and active' in out and 'Traceback' not in out, out
     assert 'problem:' not in out and 'has died' not in out, out
-    # the bag carries its scenario and summary, as coord bringup's does (issue 17)
+    # the bag carries its scenario and summary, as coord bringup's does
     import json
     scenario = load_scenario(SCEN / 'two_unicycles.yaml')
     assert load_scenario(bag / 'scenario.yaml').raw == scenario.raw
@@ -117,7 +117,7 @@ def test_ctrl_c_ends_a_launch_cleanly(installed, tmp_path):
 
 
 def test_a_killed_robot_fails_the_launch(installed, tmp_path):
-    """Supervision through the graph (issue 17): a robot process (follower2's vehicle and
+    """Supervision through the graph: a robot process (follower2's vehicle and
     follower) killed under ros2 launch is reported by the manager, which ends the run; launch
     exits 1."""
     from ros_helpers import node_processes

@@ -1,4 +1,4 @@
-"""Managed start (issue 9, part 1): vehicle, follower and monitor are lifecycle nodes; nothing
+"""Managed start: vehicle, follower and monitor are lifecycle nodes; nothing
 moves or commands before activation; a bad configure leaves the node unconfigured and says
 why; ``coord bringup`` activates the graph together so the first recorded state of every
 vehicle is its initial state, also beside two busy processes. In-process nodes run on one

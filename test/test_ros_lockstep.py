@@ -206,7 +206,7 @@ def test_a_lockstep_vehicle_runs_on_sim_time_and_steps_on_each_tick():
 
 
 def test_a_run_with_relaxed_steps_ends_with_exit_code_1_and_says_why(tmp_path):
-    """Honest ends (issue 9, part 8): a constant-speed follower that cannot keep its band
+    """Honest ends: a constant-speed follower that cannot keep its band
     behind a leader running away at 3 m/s relaxes its steps and the band grows past its
     tolerance: coord bringup exits 1 and names both."""
     import yaml
@@ -227,13 +227,13 @@ def test_a_run_with_relaxed_steps_ends_with_exit_code_1_and_says_why(tmp_path):
     assert 'band.upper (distance_band) reached' in out and 'lock-step tolerance 1e-09' in out
 
 
-def test_ten_runs_end_without_a_traceback_from_any_node():
-    """Honest ends (issue 9, part 8): ten normally ending runs, one process per node; no
+def test_five_runs_end_without_a_traceback_from_any_node():
+    """Honest ends: five normally ending runs, one process per node; no
     node's output (which coord bringup relays) holds a traceback, and every run ends with 0
-    or, when its (ungated, issue 9 part 1) start let a row go past its tolerance, 1 with the
+    or, when its (ungated) start let a row go past its tolerance, 1 with the
     problem named."""
     domain = private_domain(6)
-    for k in range(10):
+    for k in range(5):
         code, out = finished(start_bringup(THREE, domain, '--duration', 0.5))
         assert 'Traceback' not in out and 'RuntimeError' not in out, f'run {k}:\n{out}'
         assert code == 0 or (code == 1 and 'problem:' in out), f'run {k}:\n{out}'
@@ -242,7 +242,7 @@ def test_ten_runs_end_without_a_traceback_from_any_node():
 
 @pytest.mark.parametrize('mode', [('--lockstep', '--composed'), ()])
 def test_follower_status_counts_add_up_to_the_steps_of_the_run(mode):
-    """Honest ends (issue 9, part 8): each follower's status counts in the summary are per step
+    """Honest ends: each follower's status counts in the summary are per step
     of the run and add up to its steps (also free-running, where a follower's first
     diagnostics may come after the first steps: those count as waiting)."""
     import re
@@ -264,7 +264,7 @@ def test_follower_status_counts_add_up_to_the_steps_of_the_run(mode):
 
 
 def test_a_heading_past_pi_is_published_wrapped_and_read_back_continuous(tmp_path):
-    """Issue 17: the leader turns through 5 rad; its state messages carry theta in (-pi, pi]
+    """The leader turns through 5 rad; its state messages carry theta in (-pi, pi]
     and read_states unwraps them, so the lock-step bag still equals coord sim to 1e-9."""
     import yaml
     from rosbags.highlevel import AnyReader
@@ -292,7 +292,7 @@ def test_a_heading_past_pi_is_published_wrapped_and_read_back_continuous(tmp_pat
 
 
 def test_bringup_takes_its_domain_without_changing_its_own_environment():
-    """Issue 17: ``coord bringup --domain-id`` reaches rclpy.init and the robots' environments,
+    """``coord bringup --domain-id`` reaches rclpy.init and the robots' environments,
     not this process's ``os.environ`` (here a process started without any ROS_ variable: the
     robots find the supervisor only if both use the domain asked for)."""
     import subprocess

@@ -1,4 +1,4 @@
-"""Namespaces (issue 17, part 4): ``coord bringup --namespace NS`` puts every node and topic of
+"""Namespaces: ``coord bringup --namespace NS`` puts every node and topic of
 a run under NS, its lock-step ``/clock`` too, so that two runs share a ROS domain without
 seeing each other: run at once in one domain, each equals ``coord sim`` and records only its
 own topics.

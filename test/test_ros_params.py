@@ -1,4 +1,4 @@
-"""Parameters that load back (issue 9, part 5): no parameter of any node is left "not set",
+"""Parameters that load back: no parameter of any node is left "not set",
 which `ros2 param dump` writes as null and a node then cannot load; a dump of every value
 loads back into a node of the same kind unchanged. Checked by hand with the real `ros2 param
 dump` (see the issue note); here through rclpy in this process."""
@@ -197,7 +197,7 @@ def test_live_parameters_take_effect():
 
 
 def test_what_ros2_param_set_sends_is_taken_or_refused_with_a_reason():
-    """Issue 17: ``ros2 param set /leader/vehicle rate_hz 50`` (an integer) sets the double
+    """``ros2 param set /leader/vehicle rate_hz 50`` (an integer) sets the double
     rate; an empty ``frame_id`` is refused, live and at start, and the frame stays."""
     from rclpy.parameter import Parameter
     from coord_ros.nodes.executor import LeanExecutor

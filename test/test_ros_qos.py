@@ -1,4 +1,4 @@
-"""Latched topics (issue 17, part 4): a viewer started late (RViz, ``ros2 topic echo``) gets the
+"""Latched topics: a viewer started late (RViz, ``ros2 topic echo``) gets the
 monitor's newest markers and constraint values at once, also after the monitor stopped
 publishing. In-process nodes on one LeanExecutor, private domain."""
 import math

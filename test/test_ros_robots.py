@@ -1,4 +1,4 @@
-"""Real robots (issue 9, part 3): a follower node drives any robot that publishes
+"""Real robots: a follower node drives any robot that publishes
 ``nav_msgs/Odometry`` and takes ``cmd_vel``. Two stand-in robots written here (unicycle
 integrators that publish only Odometry, best effort like many drivers, and take a plain
 ``geometry_msgs/Twist``; no coord_ros vehicle node) and one follower node with
@@ -93,7 +93,7 @@ def test_a_follower_drives_odometry_robots_and_keeps_band_and_cone(rig):
     # tolerance 0.05 [m^2, m]: measured beside two busy processes the band went over by at
     # most 0.020 m^2 (-0.003 to 0.020 in 4 runs, 2026-12-15; -0.015 to 0.001 in 5 runs,
     # 2026-12-16) and the cone held (g from -0.0025 to -0.0022);
-    # a full suite beside other work once read 0.157 m^2 (issue 15): a follower process
+    # a full suite beside other work once read 0.157 m^2: a follower process
     # that is not scheduled leaves its robot on its last command
     assert within('band under [m^2]', band.lower ** 2 - d2.min(), high=0.05)
     assert within('band over [m^2]', d2.max() - band.upper ** 2, high=0.05)

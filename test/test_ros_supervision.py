@@ -1,4 +1,4 @@
-"""Supervision through the graph (issue 17, part 2): whoever starts the node processes (here
+"""Supervision through the graph: whoever starts the node processes (here
 the test, as ``ros2 launch`` does: one ``robot_node`` per vehicle; or one process per node, as
 by hand with ``ros2 run``), the launch file's ``bringup_manager`` reports a node that was
 killed or deactivated during the run at once: a ``problem:`` line, a STALE status on

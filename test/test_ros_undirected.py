@@ -1,4 +1,4 @@
-"""Undirected tasks on ROS (issue 9, part 7): one coordinator node decides every member's motion
+"""Undirected tasks on ROS: one coordinator node decides every member's motion
 (Theorems 1-2) through the core's controller interface; in lock-step each shipped undirected
 scenario equals ``coord sim`` to 1e-9, and a member that falls silent stops every member.
 

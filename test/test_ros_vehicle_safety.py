@@ -1,4 +1,4 @@
-"""Safety on the vehicle side (issue 9, part 4): a vehicle whose commands stop applies its safe
+"""Safety on the vehicle side: a vehicle whose commands stop applies its safe
 input and says so, resumes on the next command; a root takes no commands; a publisher of the
 wrong type on a command topic is reported. Nodes run in this process on one LeanExecutor, in
 a private domain, localhost only."""
@@ -115,7 +115,7 @@ def test_a_root_takes_no_commands_and_a_wrong_type_is_reported(rig):
 
 
 def test_a_spinning_vehicle_publishes_its_heading_wrapped(rig):
-    """Issue 17: a vehicle turning on the spot publishes theta in (-pi, pi] (it had grown to
+    """A vehicle turning on the spot publishes theta in (-pi, pi] (it had grown to
     -15.55), while it integrates the continuous angle; its odometry's yaw agrees."""
     import math
     from nav_msgs.msg import Odometry

@@ -1,4 +1,4 @@
-"""Signals sent to the one process (issue 16), as ``timeout``, systemd, a job scheduler or
+"""Signals sent to the one process, as ``timeout``, systemd, a job scheduler or
 ``kill -INT PID`` send them (a terminal's Ctrl-C goes to the whole group): every long-running
 command stops promptly, writes what was done, marked interrupted, and exits 130 (SIGINT) or
 143 (SIGTERM), without a traceback and without leaving a process behind.

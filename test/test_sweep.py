@@ -79,7 +79,7 @@ def test_scenario_errors_survive_pickling():
 @pytest.mark.parametrize('jobs, how', [(1, 'group INT'), (2, 'group INT'), (1, 'TERM'),
                                        (2, 'TERM'), (1, 'INT'), (2, 'INT')])
 def test_ctrl_c_stops_the_whole_sweep_and_writes_what_finished(tmp_path, jobs, how):
-    """Issue 15, item 3: a terminal's Ctrl-C (SIGINT to the whole process group) stops the
+    """A terminal's Ctrl-C (SIGINT to the whole process group) stops the
     sweep, not a sample; the finished samples are written, marked interrupted; exit 130.
     SIGTERM or SIGINT to the one process (as timeout or a supervisor sends) does the same
     (exit 143 for SIGTERM), with no worker left and no traceback."""

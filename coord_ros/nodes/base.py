@@ -25,6 +25,10 @@ from coord_ros.core.errors import CoordError
 HEARTBEAT_PERIOD = 1.0
 #: state, command, clock and constraint topics: reliable, deep enough for a burst of steps
 STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+#: free-running, a controller's view of a state stream: only the newest sample counts (a
+#: process that was descheduled for a moment takes one message a partner, not the backlog
+#: of every partner); best effort, so the writer waits on no acknowledgement from it
+LATEST_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 #: a robot's odometry: best effort matches both reliable and best-effort publishers
 SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 #: what a viewer started late still wants (markers, constraint values and margins): transient

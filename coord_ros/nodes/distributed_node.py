@@ -29,7 +29,7 @@ from coord_ros.core.listening import listening
 from coord_ros.core.prediction import HORIZON, predict
 from coord_ros.core.pruning import speed_bound
 from coord_ros.nodes import conversions as cv
-from coord_ros.nodes.base import ControlNode, STATE_QOS
+from coord_ros.nodes.base import ControlNode, LATEST_QOS, STATE_QOS
 from coord_ros.nodes.diagnostics import LEVELS, status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
@@ -124,7 +124,7 @@ class DistributedNode(ControlNode):
         self.status, self.reason, self.rejected, self.last_diag = 'waiting', '', 0, -1e18
         self.deadlock = self.deadlock_rows = ''
         self.create_subscription(JointState, self._topic(self.vid),
-                                 lambda msg: self.on_state(self.vid, msg), STATE_QOS)
+                                 lambda msg: self.on_state(self.vid, msg), self._state_qos())
         self.cmd_frame = self.body_frame(self.vid)
         if cv.has_twist_command(model):
             pub = self.create_publisher(TwistStamped, 'cmd_vel', STATE_QOS)
@@ -136,6 +136,11 @@ class DistributedNode(ControlNode):
         for vid in self.partners:       # every partner is heard until first heard
             self._hear(vid)
         self.pub_diag = self.diagnostics_publisher()
+
+    def _state_qos(self):
+        """Lock-step needs every state of every tick (reliable, a queue); free-running only
+        the newest of each (:data:`~coord_ros.nodes.base.LATEST_QOS`)."""
+        return STATE_QOS if self.lockstep else LATEST_QOS
 
     def _topic(self, vid):
         return self.peer(vid, 'lockstep/next_state' if self.lockstep else 'state')
@@ -170,7 +175,7 @@ class DistributedNode(ControlNode):
         if vid not in self._subs:
             self._subs[vid] = self.create_subscription(
                 JointState, self._topic(vid), lambda msg, v=vid: self.on_state(v, msg),
-                STATE_QOS)
+                self._state_qos())
 
     def _stop_hearing(self, vid):
         sub = self._subs.pop(vid, None)
