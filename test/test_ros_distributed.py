@@ -2,9 +2,9 @@
 vehicle (``/<id>/controller``) hearing its partners' states and commanding only its vehicle.
 
 Lock-step, the 16-vehicle mixed swap equals ``coord sim`` (distributed) to 1e-9, composed and
-as one process per robot; free-running (the eight-vehicle swap: sixteen robot processes
-saturate two cores), every pair stays apart (the monitor) and every vehicle
-arrives; a controller whose partner falls silent holds its safe inputs and says whom it
+as one process per robot; free-running (two platoons of four passing on interleaved lanes:
+sixteen robot processes saturate two cores), every pair stays apart (the monitor) and every
+vehicle arrives; a controller whose partner falls silent holds its safe inputs and says whom it
 misses; with a listen radius it stops hearing far partners.
 
 Every test uses its own ROS_DOMAIN_ID with localhost-only discovery and checks that every
@@ -29,7 +29,7 @@ from ros_helpers import (  # noqa: E402
 SWAP = SCEN / 'swap_sixteen_mixed.yaml'
 #: free-running, a fleet that fits two cores (sixteen robot processes at 25 Hz saturate them:
 #: a saturated machine stalls a process for 0.4 s at a time, which no controller rides out)
-SWAP8 = SCEN / 'swap_eight_mixed.yaml'
+LANES = SCEN / 'lanes_eight_mixed.yaml'
 DURATION = 4.0                  # 100 steps: the crowd's rows bind from about 2 s on
 
 
@@ -74,18 +74,20 @@ def test_lockstep_distributed_run_equals_coord_sim(tmp_path, mode):
     assert np.hypot(*(xy[:, i] - xy[:, j]).transpose(2, 0, 1)).min() < 0.35
 
 
-def test_free_running_distributed_swap_keeps_every_pair_apart_and_arrives():
+def test_free_running_distributed_lanes_keep_every_pair_apart_and_arrive():
     """One process per robot at the scenario's 25 Hz: the monitor finds no pair beyond the
-    free-running tolerance, no vehicle relaxed, and every vehicle at its goal (exit 0)."""
+    free-running tolerance, no vehicle relaxed, and every vehicle at its goal (exit 0); the
+    pair rows bound (some pair came within 0.4 m: the platoons did pass close)."""
     domain = private_domain(43)
-    code, out = finished(start_bringup(SWAP8, domain), timeout=400)
+    code, out = finished(start_bringup(LANES, domain), timeout=400)
     assert wait_no_processes(domain) == []
     assert code == 0, out
     assert 'goals: 8 of 8 reached' in out, out
     m = re.search(r'sep +inequality max violation (\S+) m\^2 .* min distance (\S+) m', out)
     assert m, out
     # the monitor samples free-running states (0.3 m required; 0.05 m^2 the tolerance)
-    assert within('free-running distributed min distance [m]', float(m.group(2)), low=0.25)
+    assert within('free-running distributed min distance [m]', float(m.group(2)), low=0.25,
+                  high=0.4)
 
 
 def _states(node, scenario, xy=None):
