@@ -37,8 +37,9 @@ CASES = [
      "did you mean 'follower1'"),
     ('constraints[0].between', lambda d: d['constraints'][0].update(between=['leader']),
      'couples 2 vehicles'),
-    ('constraints', lambda d: d['constraints'][0].update(between=['follower1', 'follower2']),
-     'neither leads the other'),
+    ('constraints[4]', lambda d: d['constraints'].append(
+        {'type': 'distance', 'name': 'd12', 'between': ['follower1', 'follower2'],
+         'distance': 1.0}), 'an equality joins a follower to its leader'),
     ('constraints[2].angle', lambda d: d['constraints'][2].pop('angle'), 'missing'),
     ('constraints[0].type', lambda d: d['constraints'][0].update(type='distanceband'),
      "did you mean 'distance_band'"),

@@ -46,10 +46,14 @@ def test_between_a_listed_subset():
     assert pairs == [('r1', 'r3'), ('r1', 'r4'), ('r3', 'r4')]
 
 
-def test_in_a_tree_only_tree_edges_are_kept():
+def test_in_a_tree_every_pair_is_kept_edges_as_leader_follower():
     sc = ring(4, model='unicycle', graph='leader_follower')
     pairs = [c.vehicles for c in sc.task.constraints]
-    assert pairs == [('r0', 'r1'), ('r0', 'r2'), ('r0', 'r3')]
+    assert pairs == [('r0', 'r1'), ('r0', 'r2'), ('r0', 'r3'), ('r1', 'r2'), ('r1', 'r3'),
+                     ('r2', 'r3')]
+    # the siblings split their rows; the root's are on its edges
+    assert [(c.name, s, p) for c, s, p in sc.task.off_edge('r1')] == [
+        ('sep_r1_r2', 0.5, 'r2'), ('sep_r1_r3', 0.5, 'r3')]
 
 
 @pytest.mark.parametrize('between,message', [

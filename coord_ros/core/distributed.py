@@ -42,10 +42,10 @@ from coord_ros.core.layout import RowLayout
 from coord_ros.core.motion import MotionOptions
 from coord_ros.core.nominal import make_fleet_nominal
 from coord_ros.core.qp.batch import solve_batch
-from coord_ros.core.task import Task, UNDIRECTED
+from coord_ros.core.task import SPLIT_SHARE, Task, UNDIRECTED
 
-#: Each side's share of a pair row's allowance.
-SHARE = 0.5
+#: Each side's share of a pair row's allowance (the one value trees use too).
+SHARE = SPLIT_SHARE
 
 
 def check_distributable(task):

@@ -11,6 +11,12 @@ the bulk path on every constraint family and model.
 
 When DAQP finds no solution (an infeasible or singular step) the step falls back to the bulk
 path, which relaxes the problem and reports slack (:func:`~.motion.solve_motion`).
+
+A tree's pair rows off its edges (:meth:`~coord_ros.core.task.Task.off_edge`: separation
+between siblings, cousins, two subtrees) join the follower's QP with their partners as known
+vehicles: half a row with the partner's state only (the reciprocal split), or the whole row
+given the motion of a partner that cannot give way. Such a follower takes the bulk path (the
+generated step knows one leader).
 """
 import dataclasses
 import math
@@ -42,13 +48,16 @@ class FollowerProgram:
         vehicle = task.by_id[vid]
         self.model = vehicle.model
         self.leader = vehicle.leader
-        self.constraints = task.responsible(vid)
-        known = (self.leader,) if self.leader is not None else ()
+        #: its rows (:class:`~coord_ros.core.task.KeptRows`): with its leader, its own and
+        #: the tree's pair rows off its edges
+        self.kept = kept = task.kept(vid)
+        self.constraints = kept.constraints
+        self.partners, self.whole = kept.partners, kept.whole
         # one vehicle's handful of rows: no pruning, so the float path (every row) and the
         # bulk path build the same QP
         self.program = MotionProgram(task, (vid,), self.constraints,
-                                     dataclasses.replace(options, prune=False), known,
-                                     sparse=False)
+                                     dataclasses.replace(options, prune=False), kept.known,
+                                     sparse=False, shares=kept.shares)
         lay = self.layout = self.program.layout
         self.row_names = lay.names
         self.ineq_names = lay.ineq_names
@@ -89,20 +98,23 @@ class FollowerProgram:
         if self._direct:
             import daqp
             self._solve = daqp.solve
-            if rows and not self._discrete:
+            if rows and not self._discrete and not self.partners:
                 from coord_ros.core.follower_codegen import generate
                 self._fast = generate(self)
 
-    def __call__(self, states, leader_velocity, t, nominal=None):
+    def __call__(self, states, leader_velocity, t, nominal=None, partner_velocities=None):
         """The motion of this step; ``nominal`` (the vehicle's nominal inputs ``u_nom``, in
-        its model's input order) overrides the program's nominal for this step."""
+        its model's input order) overrides the program's nominal for this step;
+        ``partner_velocities``: ``{id: p'}`` of the partners in :attr:`whole` (the others'
+        states in ``states`` suffice)."""
         if self._fast is not None:
             motion = self._fast(states, leader_velocity, t, nominal)
             if motion is not None:
                 self.held = motion.inputs
                 return motion
         return self.bulk(states, leader_velocity, t,
-                         self.nominal_velocity(states, leader_velocity, t, nominal))
+                         self.nominal_velocity(states, leader_velocity, t, nominal),
+                         partner_velocities)
 
     def nominal_velocity(self, states, leader_velocity, t, nominal=None):
         """``p'_nom`` of this step: ``f0 + F u_nom`` for given inputs, else the program's."""
@@ -118,11 +130,16 @@ class FollowerProgram:
     def _hessian(self, Ft):
         return np.array([[sum(map(mul, a, b)) for b in Ft] for a in Ft]) + self._reg
 
-    def bulk(self, states, leader_velocity, t, nom):
+    def known_velocity(self, leader_velocity, partner_velocities=None):
+        """The known slots' velocities stacked (:meth:`KeptRows.known_velocity
+        <coord_ros.core.task.KeptRows.known_velocity>`)."""
+        return self.kept.known_velocity(leader_velocity, partner_velocities)
+
+    def bulk(self, states, leader_velocity, t, nom, partner_velocities=None):
         """The general path on the same layout: numpy fill, solver by name, relaxation."""
         lay = self.layout
         X = lay.stack(states)
-        kv = None if self.leader is None else np.asarray(leader_velocity, dtype=float)
+        kv = self.known_velocity(leader_velocity, partner_velocities)
         motion = self.program.step(X, t, np.asarray(nom, dtype=float), kv, self.held)
         self.held = motion.inputs
         return motion

@@ -132,7 +132,7 @@ class RowLayout:
     SPARSE_MIN = 150
 
     def __init__(self, task, constraints=None, decide=None, known=(), options=None,
-                 inputs=True, sparse=None):
+                 inputs=True, sparse=None, shares=None):
         self.task = task
         constraints = tuple(task.constraints if constraints is None else constraints)
         decide = tuple(task.ids if decide is None else decide)
@@ -207,6 +207,17 @@ class RowLayout:
             if barrier:
                 gain[self.n_eq:] = options.alpha
                 margin[self.n_eq:] = options.margin
+        #: per row, the share of its allowance ``-(dt + gain (g + margin))`` the row imposes:
+        #: 1 whole, 1/2 one side of a split pair row (``shares``: constraint name -> share;
+        #: the partner's velocity then enters as zero); None when every row is whole
+        self.share = None
+        if shares:
+            share = np.ones(r)
+            for k, c in enumerate(self.constraints):
+                if c.name in shares:
+                    share[first[k]:first[k] + counts[k]] = float(shares[c.name])
+            self.share = share
+            gain = gain * share
         self.gain, self.margin = gain, margin
         self.mode = None if options is None else options.mode
         self.active_tol = 0.0 if options is None else options.active_tol
@@ -308,6 +319,10 @@ class RowLayout:
             out[q] = present[lo:hi] - first
         return out
 
+    def _rate(self, dt, rows):
+        """The explicit time derivative ``dt`` of ``rows``, times each row's share."""
+        return dt if self.share is None else dt * self.share[rows]
+
     def _pair_fill(self, X, t, V, F, values, const):
         """The pruned families' edges in reach: their values and constants into the row
         buffers, their input rows as COO triplets (see :class:`RowFill`)."""
@@ -321,7 +336,7 @@ class RowLayout:
             b = f.kernel(X[f.idx_i[sel]], X[f.idx_j[sel]], t, sel)
             rows = f.rows[sel]                                   # (E', r)
             values[rows] = b.value
-            c = b.dt + np.einsum('erk,ek->er', b.jac_i, V[f.idx_i[sel]])
+            c = self._rate(b.dt, rows) + np.einsum('erk,ek->er', b.jac_i, V[f.idx_i[sel]])
             const[rows] = c + np.einsum('erk,ek->er', b.jac_j, V[f.idx_j[sel]])
             E, r = rows.shape
             local = base + np.arange(E * r).reshape(E, r)
@@ -505,7 +520,7 @@ class RowLayout:
             Xj = None if f.idx_j is None else X[f.idx_j]
             b = f.kernel(Xi, Xj, t)
             values[f.rows] = b.value
-            c = b.dt + np.einsum('erk,ek->er', b.jac_i, V[f.idx_i])
+            c = self._rate(b.dt, f.rows) + np.einsum('erk,ek->er', b.jac_i, V[f.idx_i])
             if f.idx_j is not None:
                 c = c + np.einsum('erk,ek->er', b.jac_j, V[f.idx_j])
             const[f.rows] = c

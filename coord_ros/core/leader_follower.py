@@ -1,7 +1,11 @@
 """Theorem 3: a leader-follower tree, decided one vehicle at a time from the root down.
 
-Each vehicle keeps only the constraints with its leader (and its own), given the leader's
-motion: the decentralized problem that one follower node solves. :func:`check_tree` runs the
+Each vehicle keeps the constraints with its leader (and its own), given the leader's motion:
+the decentralized problem that one follower node solves. A pair row off the tree's edges
+(``separation between: all`` in a tree) is kept by the reciprocal split, each side half of
+its allowance, or whole by the side that can give way when the other cannot
+(:meth:`~coord_ros.core.task.Task.off_edge`); the tree's deciding order puts such a partner
+first (:attr:`~coord_ros.core.task.Task.order`). :func:`check_tree` runs the
 feasibility recursion from the root to the leaves; :func:`make_follower_step` builds one
 vehicle's per-period step (the hot path); :class:`LeaderFollowerController` chains them.
 """
@@ -77,7 +81,9 @@ class LeaderFollowerController:
         for vid in task.order:
             leader = task.by_id[vid].leader
             own = None if nominal is None else nominal[task.input_slices[vid]]
-            motion = self.steps[vid](states, velocities.get(leader), t, own)
+            step = self.steps[vid]
+            motion = step(states, velocities.get(leader), t, own,
+                          {p: velocities[p] for p in step.whole} if step.whole else None)
             motions[vid] = motion
             velocities[vid] = motion.velocities
         return motions
@@ -116,8 +122,9 @@ class LeaderFollowerController:
             follower = self.steps[vid]
             leader = task.by_id[vid].leader
             lv = None if leader is None else motions[leader].velocities
+            kv = follower.known_velocity(lv, {p: motions[p].velocities for p in follower.whole})
             problem = follower.program.build(follower.layout.stack(states), t,
-                                             np.asarray(motions[vid].nominal, float), lv)
+                                             np.asarray(motions[vid].nominal, float), kv)
             cols = task.input_slices[vid]
             G = np.zeros((problem.qp.h.size, task.n_inputs))
             G[:, cols] = np.asarray(problem.qp.G)
@@ -153,8 +160,10 @@ def check_tree(task, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, options=Mo
     for vid in task.order:
         leader = task.by_id[vid].leader
         lv = motions[leader].velocities if leader else None
-        plain = follower_system(task, vid, P, lv, t, active_tol)
+        pv = {p: motions[p].velocities for _, share, p in task.off_edge(vid) if share == 1.0}
+        plain = follower_system(task, vid, P, lv, t, active_tol, partner_velocities=pv)
         results[vid] = (check_with_limits(follower_system(task, vid, P, lv, t, active_tol,
-                                                          limits=True), plain, method)
+                                                          limits=True, partner_velocities=pv),
+                                          plain, method)
                         if limits else check(plain, method))
     return results

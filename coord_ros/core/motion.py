@@ -205,10 +205,13 @@ class MotionProgram:
         options: :class:`MotionOptions`.
         known: ids of the vehicles whose motion is given (leaders, Theorem 3).
         sparse: build scipy.sparse matrices (default: when the solver would be sparse).
+        shares: constraint name -> the share of its allowance it imposes (the reciprocal
+            split of a pair row off a tree's edges: 1/2, the partner's velocity given as
+            zero); default every row whole.
     """
 
     def __init__(self, task, decide, constraints=None, options=MotionOptions(), known=(),
-                 sparse=None):
+                 sparse=None, shares=None):
         from coord_ros.core.layout import RowLayout
         n_u = sum(task.by_id[v].model.n_inputs for v in decide)
         self.options = options
@@ -216,7 +219,7 @@ class MotionProgram:
         if sparse is None:
             sparse = not is_dense(self.solver, n_u)
         self.layout = RowLayout(task, constraints, decide, known, options, inputs=True,
-                                sparse=sparse)
+                                sparse=sparse, shares=shares)
         lay = self.layout
         nd, m = len(lay.decide), lay.m_max
         # Hessian blkdiag(F_v' F_v) + eps I: entries (slot, a, b) with a, b < m_slot

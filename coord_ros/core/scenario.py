@@ -230,7 +230,7 @@ def parse_scenario(data, source='<scenario>'):
     models = {v.id: v.model for v in vehicles}
     constraints = list(extra)
     names = {c.name for c in constraints}
-    explicit = []
+    keys = {}                      # constraint name -> where in the file it was written
     leader_of = {v.id: v.leader for v in vehicles}
     for k, raw in enumerate(r.sequence(data.get('constraints', []) or [], 'constraints')):
         key = f'constraints[{k}]'
@@ -245,15 +245,17 @@ def parse_scenario(data, source='<scenario>'):
             if c.name in names:
                 r.fail(f'{key}.name', f'duplicate constraint name {c.name!r}')
             names.add(c.name)
+            keys[c.name] = key
             constraints.append(c)
-            if pairs is None:
-                explicit.append(c)
     if graph == LEADER_FOLLOWER:
-        _check_tree_edges(r, vehicles, explicit)
+        _check_leaders(r, vehicles)
     try:
         task = Task(vehicles, constraints, graph)
     except CoordError as exc:
-        r.fail('vehicles', str(exc))
+        # a constraint the tree cannot keep is reported where it was written
+        where = next((key for c, key in keys.items() if f'constraint {c} ' in str(exc)),
+                     'vehicles')
+        r.fail(where, str(exc))
     _check_initial(r, task)
     if options.distributed:
         from coord_ros.core.distributed import check_distributable
@@ -271,8 +273,9 @@ def parse_scenario(data, source='<scenario>'):
 def _all_pairs(r, raw, key, models, leader_of, graph):
     """``between: all`` (every pair of vehicles) or ``between: {all: [a, b, ...]}`` (every
     pair of those): the pairs, in order; ``None`` for an ordinary constraint. In a
-    leader-follower tree only the pairs that join a follower to its leader are kept (each
-    pair as ``[leader, follower]``)."""
+    leader-follower tree every pair too: a pair that joins a follower to its leader as
+    ``[leader, follower]``, the others kept by the split
+    (:meth:`~coord_ros.core.task.Task.off_edge`)."""
     if not isinstance(raw, dict) or 'between' not in raw:
         return None
     between = raw['between']
@@ -301,29 +304,20 @@ def _all_pairs(r, raw, key, models, leader_of, graph):
         r.fail(_join(key, 'between'), f"'all' pairs vehicles; a {ctype} constraint is on "
                'one vehicle')
     pairs = [(a, b) for k, a in enumerate(ids) for b in ids[k + 1:]]
-    if graph == LEADER_FOLLOWER:
-        pairs = [(a, b) if leader_of[b] == a else (b, a) for a, b in pairs
-                 if leader_of[b] == a or leader_of[a] == b]
+    if graph == LEADER_FOLLOWER:     # every pair; an edge's as [leader, follower]
+        pairs = [(b, a) if leader_of[a] == b else (a, b) for a, b in pairs]
     if not pairs:
         r.fail(_join(key, 'between'), 'no pair of vehicles to constrain')
     return pairs
 
 
-def _check_tree_edges(r, vehicles, constraints):
+def _check_leaders(r, vehicles):
     ids = {v.id for v in vehicles}
     for k, v in enumerate(vehicles):
         if v.leader is not None and v.leader not in ids:
             hint = difflib.get_close_matches(v.leader, sorted(ids), n=1)
             extra = f"; did you mean '{hint[0]}'?" if hint else ''
             r.fail(f'vehicles[{k}].leader', f'unknown leader {v.leader!r}{extra}')
-    leader_of = {v.id: v.leader for v in vehicles}
-    for k, c in enumerate(constraints):
-        if len(c.vehicles) == 2:
-            a, b = c.vehicles
-            if leader_of[b] != a and leader_of[a] != b:
-                r.fail(f'constraints[{k}]', f'{c.name} couples {a} and {b}, but neither leads '
-                       'the other (in a leader-follower tree every edge joins a follower to '
-                       'its leader)')
 
 
 def _controller(r, raw, dt):

@@ -139,16 +139,20 @@ def centralized_system(task, P, t=0.0, active_tol=ACTIVE_TOL, limits=False):
 
 
 def follower_system(task, vid, P, leader_velocity=None, t=0.0, active_tol=ACTIVE_TOL,
-                    limits=False):
+                    limits=False, partner_velocities=None):
     """Theorem 3's system of vehicle ``vid`` given its leader's velocity ``p_i'`` (``limits``:
     with its input limits, :func:`limit_rows`).
 
-    For a root (no leader) only its own constraints (e.g. references) appear.
+    For a root (no leader) only its own constraints (e.g. references) appear. The tree's pair
+    rows off its edges that ``vid`` keeps (:meth:`~coord_ros.core.task.Task.off_edge`) are
+    rows like the others: a split row's half (``Omega_I p' <= -dt / 2``, the partner's motion
+    its own half's business), a whole row given the partner's velocity in
+    ``partner_velocities``.
     """
     from coord_ros.core.layout import RowLayout
-    leader = task.by_id[vid].leader
-    known = (leader,) if leader is not None else ()
-    layout = RowLayout(task, task.responsible(vid), (vid,), known, inputs=False, sparse=False)
+    kept = task.kept(vid)
+    layout = RowLayout(task, kept.constraints, (vid,), kept.known, inputs=False, sparse=False,
+                       shares=kept.shares)
     states = task.split(np.asarray(P, dtype=float))
-    kv = None if leader is None else np.asarray(leader_velocity, dtype=float)
+    kv = kept.known_velocity(leader_velocity, partner_velocities)
     return layout_system(layout, layout.stack(states), t, kv, active_tol, limits=limits)

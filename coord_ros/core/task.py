@@ -15,6 +15,9 @@ from coord_ros.core.models import VehicleModel
 
 UNDIRECTED = 'undirected'
 LEADER_FOLLOWER = 'leader_follower'
+#: each side's share of a pair row's allowance in the reciprocal split (Wang, Ames and
+#: Egerstedt 2017): both halves kept, the row holds
+SPLIT_SHARE = 0.5
 
 
 @dataclass(frozen=True)
@@ -46,6 +49,41 @@ class Vehicle:
             object.__setattr__(self, 'input_upper', (np.inf,) * m)
 
 
+@dataclass(frozen=True)
+class KeptRows:
+    """What one vehicle of a tree keeps (Theorem 3, and the pair rows off the tree's edges):
+    its constraints, the known vehicles they read (its leader first, then its partners), each
+    split row's share, and the partners whose motion it is given (whole rows)."""
+
+    vid: str
+    constraints: tuple
+    leader: Optional[str]
+    partners: tuple
+    shares: dict
+    whole: frozenset
+    n_states: dict
+
+    @property
+    def known(self):
+        return ((self.leader,) if self.leader is not None else ()) + self.partners
+
+    def known_velocity(self, leader_velocity, partner_velocities=None):
+        """The known vehicles' velocities stacked: the leader's, then each partner's (zero
+        for a split row's partner, whose motion its own half covers); None without any."""
+        if not self.known:
+            return None
+        parts = [] if self.leader is None else [np.asarray(leader_velocity, dtype=float)]
+        for p in self.partners:
+            if p in self.whole:
+                if partner_velocities is None or p not in partner_velocities:
+                    raise CoordError(f'{self.vid} keeps whole rows with {p}: its velocity '
+                                     'is needed')
+                parts.append(np.asarray(partner_velocities[p], dtype=float))
+            else:
+                parts.append(np.zeros(self.n_states[p]))
+        return np.concatenate(parts)
+
+
 class Task:
     """Vehicles + constraints + graph kind (``'undirected'`` or ``'leader_follower'``)."""
 
@@ -74,6 +112,12 @@ class Task:
         names = [n for c in self.constraints for n in c.row_names]
         if len(set(names)) != len(names):
             raise CoordError('constraint names must be unique')
+        # each vehicle's constraints (what the tree's rules read, in constraint order)
+        self._naming = {vid: [] for vid in self.ids}
+        for c in self.constraints:
+            for vid in dict.fromkeys(c.vehicles):
+                self._naming[vid].append(c)
+        self._yields = {}
         self.order = self._tree_order() if graph == LEADER_FOLLOWER else self.ids
 
     @property
@@ -102,6 +146,9 @@ class Task:
 
     # leader-follower structure -------------------------------------------------------------
     def _tree_order(self):
+        """The vehicles in deciding order: each after its leader and after every partner
+        whose motion it needs (a pair row off the tree's edges that the partner cannot give
+        way on, :meth:`off_edge`); a root first. Checks the tree's edges."""
         children = {vid: [] for vid in self.ids}
         roots = []
         for v in self.vehicles:
@@ -124,19 +171,104 @@ class Task:
             cyc = sorted(set(self.ids) - set(order))
             raise CoordError(f'the leader relation has a cycle through {", ".join(cyc)}')
         for c in self.constraints:
-            if len(c.vehicles) == 2:
-                a, b = c.vehicles
-                if self.by_id[b].leader != a and self.by_id[a].leader != b:
-                    raise CoordError(f'constraint {c.name} couples {a} and {b}, but neither '
-                                     f'leads the other (in a leader-follower tree every edge '
-                                     f'joins a follower to its leader)')
+            if len(c.vehicles) != 2 or self._on_edge(c):
+                continue
+            a, b = c.vehicles
+            if c.kind == EQUALITY:
+                raise CoordError(f'constraint {c.name} couples {a} and {b}, but neither '
+                                 'leads the other: in a leader-follower tree an equality '
+                                 'joins a follower to its leader (an inequality between '
+                                 'other vehicles is split between them)')
+            if not (self.can_yield(a) or self.can_yield(b)):
+                raise CoordError(f'constraint {c.name} couples {a} and {b}, and neither can '
+                                 'give way (a root, or inputs fixed by a reference): no '
+                                 'vehicle of the tree can keep it')
+        return self._deciding_order(order)
+
+    def _on_edge(self, c):
+        a, b = c.vehicles
+        return self.by_id[b].leader == a or self.by_id[a].leader == b
+
+    def _deciding_order(self, dfs):
+        """``dfs`` (roots first, each subtree in turn) reordered so that a vehicle comes after
+        the partners it takes whole rows from (Kahn's algorithm, ties in ``dfs`` order)."""
+        rank = {vid: k for k, vid in enumerate(dfs)}
+        after = {vid: set() for vid in dfs}
+        for vid in dfs:
+            leader = self.by_id[vid].leader
+            if leader is not None:
+                after[vid].add(leader)
+            after[vid].update(p for _, share, p in self.off_edge(vid) if share == 1.0)
+        if not any(len(a) > (self.by_id[v].leader is not None) for v, a in after.items()):
+            return tuple(dfs)
+        import heapq
+        waiting = {vid: len(a) for vid, a in after.items()}
+        before = {vid: [] for vid in dfs}
+        for vid, a in after.items():
+            for p in a:
+                before[p].append(vid)
+        ready = [rank[v] for v, n in waiting.items() if n == 0]
+        heapq.heapify(ready)
+        order = []
+        while ready:
+            vid = dfs[heapq.heappop(ready)]
+            order.append(vid)
+            for nxt in before[vid]:
+                waiting[nxt] -= 1
+                if waiting[nxt] == 0:
+                    heapq.heappush(ready, rank[nxt])
+        if len(order) != len(dfs):
+            stuck = sorted(set(dfs) - set(order))
+            raise CoordError('the pair rows off the edges of the tree make a cycle of '
+                             'vehicles that each need the motion of another first: '
+                             f'{", ".join(stuck)}')
         return tuple(order)
 
+    def can_yield(self, vid):
+        """Whether vehicle ``vid`` gives way on a pair row off the tree's edges: not a root
+        (its motion is what its subtree follows) and not a vehicle whose inputs its own
+        equalities fix (a reference)."""
+        if vid not in self._yields:
+            v = self.by_id[vid]
+            fixed = sum(c.n_rows for c in self._naming[vid]
+                        if c.vehicles == (vid,) and c.kind == EQUALITY)
+            self._yields[vid] = v.leader is not None and fixed < v.model.n_inputs
+        return self._yields[vid]
+
+    def off_edge(self, vid):
+        """The pair rows of a tree that name ``vid`` but join no follower to its leader, as
+        ``(constraint, share, partner)`` for the ones ``vid`` keeps: ``share`` 1/2 when both
+        give way (the reciprocal split: each keeps half of the row's allowance, the
+        partner's state known, its motion not), 1 when the partner cannot
+        (:meth:`can_yield`; ``vid`` then keeps the whole row given the partner's motion).
+        Empty in an undirected task."""
+        if self.graph != LEADER_FOLLOWER or not self.can_yield(vid):
+            return ()
+        out = []
+        for c in self._naming[vid]:
+            if len(c.vehicles) != 2 or self._on_edge(c):
+                continue
+            other = c.vehicles[0] if c.vehicles[1] == vid else c.vehicles[1]
+            out.append((c, SPLIT_SHARE if self.can_yield(other) else 1.0, other))
+        return tuple(out)
+
+    def kept(self, vid):
+        """The :class:`KeptRows` of vehicle ``vid`` in a tree: :meth:`responsible` and
+        :meth:`off_edge` together."""
+        off = self.off_edge(vid)
+        leader = self.by_id[vid].leader
+        partners = tuple(dict.fromkeys(p for _, _, p in off if p != leader))
+        return KeptRows(vid, self.responsible(vid) + tuple(c for c, _, _ in off), leader,
+                        partners, {c.name: s for c, s, _ in off if s != 1.0},
+                        frozenset(p for _, s, p in off if s == 1.0),
+                        {p: self.by_id[p].model.n_states for p in partners})
+
     def responsible(self, vid):
-        """Constraints vehicle ``vid`` keeps in a tree: those with its leader and its own."""
+        """Constraints vehicle ``vid`` keeps whole in a tree (Theorem 3): those with its
+        leader and its own; the rows off the tree's edges are :meth:`off_edge`."""
         v = self.by_id[vid]
         out = []
-        for c in self.constraints:
+        for c in self._naming[vid]:
             if c.vehicles == (vid,):
                 out.append(c)
             elif vid in c.vehicles and len(c.vehicles) == 2:

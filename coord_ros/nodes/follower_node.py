@@ -31,6 +31,7 @@ from coord_ros.nodes.base import ControlNode, SENSOR_QOS, STATE_QOS
 from coord_ros.nodes.diagnostics import LEVELS, status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
+from coord_ros.orchestration.graph import unkept_on_ros
 from coord_ros.paths import load as load_scenario
 
 
@@ -119,6 +120,9 @@ class FollowerNode(ControlNode):
             cv.check_odometry_model(self.model, self.vid)
             cv.check_odometry_model(self.leader_model, self.leader)
         self._read = cv.read_odometry if odometry else cv.read_state
+        off = tuple(c.name for c, _, _ in task.off_edge(self.vid))
+        if off:
+            raise CoordError(f'{self.vid}: {unkept_on_ros(off)}')
         self.step = make_follower_step(task, self.vid, scenario.options, scenario.gains)
         self.safe_u = np.clip(np.zeros(self.model.n_inputs), vehicle.input_lower,
                               vehicle.input_upper)
