@@ -42,10 +42,10 @@ def test_a_late_leader_is_predicted_tracked_and_only_then_stale():
     calls = []
     step = follower.step
 
-    def spy(states, lead_v, t):          # what the follower hands the core step
+    def spy(states, lead_v, t, *rest):   # what the follower hands the core step
         calls.append((time.monotonic(), {k: np.array(v) for k, v in states.items()},
                       np.array(lead_v)))
-        return step(states, lead_v, t)
+        return step(states, lead_v, t, *rest)
     follower.step = spy
     sent = {'last': 0.0}
     v_lead = np.array([1.0, 0.0, 0.5])          # a unicycle leader turning: v = 1, omega = .5

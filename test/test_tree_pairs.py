@@ -3,7 +3,7 @@ pairs off the tree's edges too (siblings, cousins, two subtrees), by the recipro
 whole by the side that can give way when the other (a root, a reference) cannot.
 
 Brute force over all pairs at every step of ``coord sim``; the loader's one-line refusals;
-the summary's count; ``coord bringup``'s refusal (a follower node hears only its leader)."""
+the summary's count (on ROS: ``test_ros_tree_pairs.py``)."""
 import json
 from pathlib import Path
 import subprocess
@@ -20,41 +20,8 @@ from coord_ros.core.simulation import simulate
 
 SCEN = Path(__file__).parents[1] / 'config' / 'scenarios'
 
-#: two trees whose followers cross each other's paths: root r1 drives east on y = 0.6, root
-#: r2 west on y = -0.6; each leads two single integrators that start ahead of the other
-#: tree and whose nominals aim them straight through it
-TWO_TREES = """
-name: two_trees
-graph: leader_follower
-dt: 0.05
-duration: 8.0
-controller: {mode: barrier, alpha: 5.0, margin: 0.001}
-vehicles:
-  - {id: r1, model: single_integrator, initial: [-3.0, 0.6], reference: {vx: '0.5', vy: '0'}}
-  - {id: r2, model: single_integrator, initial: [3.0, -0.6], reference: {vx: '-0.5', vy: '0'}}
-  - {id: a1, model: single_integrator, initial: [-1.0, 1.2], leader: r1,
-     nominal: {vx: '0.9', vy: '-0.3'}, limits: {vx: [-1.5, 1.5], vy: [-1.5, 1.5]}}
-  - {id: b1, model: single_integrator, initial: [-1.0, 0.0], leader: r1,
-     nominal: {vx: '0.9', vy: '0.1'}, limits: {vx: [-1.5, 1.5], vy: [-1.5, 1.5]}}
-  - {id: a2, model: single_integrator, initial: [1.0, -1.2], leader: r2,
-     nominal: {vx: '-0.9', vy: '0.3'}, limits: {vx: [-1.5, 1.5], vy: [-1.5, 1.5]}}
-  - {id: b2, model: single_integrator, initial: [1.0, 0.0], leader: r2,
-     nominal: {vx: '-0.9', vy: '-0.1'}, limits: {vx: [-1.5, 1.5], vy: [-1.5, 1.5]}}
-constraints:
-  - {type: distance_band, name: band1a, between: [r1, a1], lower: 0.3, upper: 4.0}
-  - {type: distance_band, name: band1b, between: [r1, b1], lower: 0.3, upper: 4.0}
-  - {type: distance_band, name: band2a, between: [r2, a2], lower: 0.3, upper: 4.0}
-  - {type: distance_band, name: band2b, between: [r2, b2], lower: 0.3, upper: 4.0}
-  - {type: separation, name: sep, between: {all: [a1, b1, a2, b2]}, distance: 0.4}
-  - {type: separation, name: r1_a1, between: [r1, a1], distance: 0.4}
-  - {type: separation, name: r1_b1, between: [r1, b1], distance: 0.4}
-  - {type: separation, name: r1_a2, between: [r1, a2], distance: 0.4}
-  - {type: separation, name: r1_b2, between: [r1, b2], distance: 0.4}
-  - {type: separation, name: r2_a1, between: [r2, a1], distance: 0.4}
-  - {type: separation, name: r2_b1, between: [r2, b1], distance: 0.4}
-  - {type: separation, name: r2_a2, between: [r2, a2], distance: 0.4}
-  - {type: separation, name: r2_b2, between: [r2, b2], distance: 0.4}
-"""
+#: two trees whose followers cross each other's paths (the scenario's header says how)
+TWO_TREES = (SCEN / 'two_trees_crossing.yaml').read_text()
 
 
 def _write(tmp_path, text, name='s.yaml'):
@@ -206,13 +173,3 @@ def test_check_tree_decides_with_the_pairs_off_the_edges(tmp_path):
     system = follower_system(task, 'a1', P, np.array([0.5, 0.0]),
                              partner_velocities={'r2': np.array([-0.5, 0.0])})
     assert any('sep_a1_b2' in n for n in system.ineq_names), system.ineq_names
-
-
-def test_bringup_refuses_a_tree_with_pairs_off_its_edges_in_one_line(tmp_path):
-    path = _tree_twelve_with_separation(tmp_path)
-    proc = subprocess.run([sys.executable, '-m', 'coord_ros', 'bringup', str(path)],
-                          capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2, proc.stdout + proc.stderr
-    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and '55 pair rows off the edges' in lines[0], proc.stderr
-    assert 'Traceback' not in proc.stderr

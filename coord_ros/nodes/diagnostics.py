@@ -9,6 +9,7 @@ LEVELS = {
     'degraded': DiagnosticStatus.ERROR,
     'failed': DiagnosticStatus.ERROR,
     'leader stale': DiagnosticStatus.STALE,
+    'partner stale': DiagnosticStatus.STALE,
     'waiting': DiagnosticStatus.STALE,
     'inactive': DiagnosticStatus.STALE,
 }

@@ -13,6 +13,13 @@ and velocities (:func:`coord_ros.core.prediction.predict`, at most ``predict_hor
 ahead): a late message costs a prediction error instead of the whole delay; when no new
 leader state came for 1.5 periods, it computes on the timer with the prediction, and stops
 only after ``leader_timeout``.
+
+A tree's pair rows off its edges (``separation between: all``: siblings, other subtrees) name
+*partners*: the follower hears each one's ``state`` too (lock-step: ``lockstep/next_state``
+for a split row's partner, whose position alone it needs; ``state``, with the velocity, for a
+partner that cannot give way). A needed partner silent for ``leader_timeout`` makes it
+``partner stale``: it holds its safe inputs and names the partner (its own half of each row
+then holds: stopped, it asks nothing of the pair).
 """
 import collections
 import random
@@ -31,8 +38,11 @@ from coord_ros.nodes.base import ControlNode, SENSOR_QOS, STATE_QOS
 from coord_ros.nodes.diagnostics import LEVELS, status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
-from coord_ros.orchestration.graph import unkept_on_ros
 from coord_ros.paths import load as load_scenario
+
+
+#: the status of a follower a needed partner of its rows off the tree's edges is silent to
+PARTNER_STALE = 'partner stale'
 
 
 class FollowerNode(ControlNode):
@@ -120,10 +130,11 @@ class FollowerNode(ControlNode):
             cv.check_odometry_model(self.model, self.vid)
             cv.check_odometry_model(self.leader_model, self.leader)
         self._read = cv.read_odometry if odometry else cv.read_state
-        off = tuple(c.name for c, _, _ in task.off_edge(self.vid))
-        if off:
-            raise CoordError(f'{self.vid}: {unkept_on_ros(off)}')
         self.step = make_follower_step(task, self.vid, scenario.options, scenario.gains)
+        #: the partners of its rows off the tree's edges, and those whose motion it needs
+        self.partners, self.whole = self.step.partners, self.step.whole
+        self.heard = {}                # partner -> {stamp: (p, pdot)} (the last few)
+        self.heard_at = {}             # partner -> monotonic time of its last state
         self.safe_u = np.clip(np.zeros(self.model.n_inputs), vehicle.input_lower,
                               vehicle.input_upper)
         self.t0_ns = None
@@ -147,6 +158,12 @@ class FollowerNode(ControlNode):
         self.create_subscription(kind, lead, self.on_leader_link if faults and not self.lockstep
                                  else self.on_leader, qos)
         self.create_subscription(kind, own, self.on_own, qos)
+        for pid in self.partners:
+            topic = (self.peer(pid, 'odom') if odometry else self.peer(
+                pid, 'lockstep/next_state' if self.lockstep and pid not in self.whole
+                else 'state'))
+            self.create_subscription(kind, topic, lambda msg, v=pid: self.on_partner(v, msg),
+                                     qos)
         # the conventional command where one exists (cmd_vel), the generic one otherwise;
         # stamped in the body frame (REP 105)
         self.cmd_frame = self.body_frame(self.vid)
@@ -161,6 +178,7 @@ class FollowerNode(ControlNode):
         """Activate: compute and command (free-running: the timer watches the leader)."""
         self.t0_ns = None
         self.lead = None               # what arrived while inactive is old
+        self.heard, self.heard_at = {}, {}
         if not self.lockstep:
             self.timer = self.rate_timer(None, self.rate, self.on_timer)
 
@@ -224,6 +242,57 @@ class FollowerNode(ControlNode):
         if self.lockstep and self.active:
             self._lockstep_try()
 
+    #: how many of a partner's latest states are kept (lock-step: a partner a tick ahead)
+    KEEP = 4
+
+    def on_partner(self, vid, msg):
+        model = self.task.by_id[vid].model
+        try:
+            p, pdot, stamp = self._read(msg, model)
+        except cv.MessageRejected as exc:
+            return self.reject(f'state of {vid}', exc)
+        if vid in self.whole and pdot is None:
+            return self.reject(f'state of {vid}', 'state without velocity')
+        states = self.heard.setdefault(vid, {})
+        if states and not self.lockstep and stamp <= max(states):
+            return self.reject(f'state of {vid}', f'out-of-order stamp {stamp}')
+        states[stamp] = (p, pdot)
+        while len(states) > self.KEEP:
+            del states[min(states)]
+        self.heard_at[vid] = time.monotonic()
+        if self.lockstep and self.active:
+            self._lockstep_try()
+
+    def _partner_states(self, stamp):
+        """``({id: p}, {id: p'})`` of every partner at ``stamp`` (lock-step: exactly that
+        tick, or None while one is missing; free-running: its newest, predicted to
+        ``stamp``)."""
+        states, velocities = {}, {}
+        for vid in self.partners:
+            heard = self.heard.get(vid)
+            if not heard:
+                return None
+            if self.lockstep:
+                if stamp not in heard:
+                    return None
+                p, pdot = heard[stamp]
+            else:
+                at = max(heard)
+                p, pdot = heard[at]
+                if self.horizon > 0.0 and pdot is not None:
+                    p, pdot = predict(self.task.by_id[vid].model, p, pdot,
+                                      (stamp - at) * 1e-9, self.horizon)
+            states[vid] = p
+            if vid in self.whole:
+                velocities[vid] = pdot
+        return states, velocities
+
+    def _silent_partners(self):
+        now = time.monotonic()
+        return [(v, now - self.heard_at[v] if v in self.heard_at else None)
+                for v in self.partners
+                if v not in self.heard_at or now - self.heard_at[v] > self.leader_timeout]
+
     # control -----------------------------------------------------------------------------
     def _lockstep_try(self):
         if self.own is None or self.lead is None:
@@ -231,6 +300,9 @@ class FollowerNode(ControlNode):
         stamp = self.own[2]
         if self.lead[2] != stamp:
             return
+        if self.partners and self.commanded_stamp != stamp and \
+                self._partner_states(stamp) is None:
+            return                     # a partner's state of this tick is not here yet
         if self.commanded_stamp == stamp:
             self._send(self.last_u, stamp)      # a repeated tick: repeat the command
             return
@@ -251,6 +323,8 @@ class FollowerNode(ControlNode):
             self._send(self.safe_u, now)
             return self._report('leader stale', f'no state from {self.leader} for {age:.2f} s;'
                                 ' holding the safe inputs', now)
+        if self._hold_for_partners():
+            return
         if self.trigger == 'timer':
             self._free_running_control()
         elif age > 1.5 / self.rate:
@@ -258,7 +332,28 @@ class FollowerNode(ControlNode):
             self.predicted += 1
             self._free_running_control()
 
+    def _hold_for_partners(self):
+        """Free-running: hold the safe inputs (and say why) while a partner it needs has
+        not been heard yet or not for ``leader_timeout``; True when holding."""
+        silent = self._silent_partners() if self.partners else ()
+        if not silent:
+            return False
+        now = self.get_clock().now().nanoseconds
+        self.last_u = self.safe_u
+        self._send(self.safe_u, now)
+        unheard = [v for v, a in silent if a is None]
+        if unheard:
+            self._report('waiting', f'no state from {", ".join(unheard[:4])} yet; holding '
+                         'the safe inputs', now)
+        else:
+            self._report(PARTNER_STALE, ', '.join(f'{v} silent for {a:.2f} s'
+                                                  for v, a in silent[:4]) +
+                         '; holding the safe inputs', now)
+        return True
+
     def _free_running_control(self):
+        if self._hold_for_partners():
+            return
         now = self.get_clock().now().nanoseconds
         if self.t0_ns is None:
             self.t0_ns = int(self.time_origin * 1e9) if self.time_origin > 0 else now
@@ -275,7 +370,12 @@ class FollowerNode(ControlNode):
             if self.own[1] is not None:
                 own = predict(self.model, own, self.own[1], (stamp - self.own[2]) * 1e-9,
                               self.horizon)[0]
-        motion = self.step({self.vid: own, self.leader: lead}, lead_v, t)
+        states, partner_v = {self.vid: own, self.leader: lead}, None
+        if self.partners:
+            heard = self._partner_states(stamp)
+            states.update(heard[0])
+            partner_v = heard[1]
+        motion = self.step(states, lead_v, t, None, partner_v)
         self.last_u, self.commanded_stamp = motion.inputs, stamp
         if self.debug:
             self.get_logger().debug(
@@ -304,7 +404,7 @@ class FollowerNode(ControlNode):
         counted = status not in ('waiting', 'inactive')
         self.counts[status] = self.counts.get(status, 0) + counted
         changed = status != self.status
-        if changed and status == 'leader stale':
+        if changed and status in ('leader stale', PARTNER_STALE):
             self.get_logger().warning(f'{status}: {reason}')
         elif changed and self.status == 'leader stale':
             self.get_logger().info(f'leader {self.leader} heard again: {status}')

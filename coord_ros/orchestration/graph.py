@@ -50,25 +50,6 @@ def run_namespace(text):
     return ''.join(f'/{p}' for p in parts)
 
 
-def check_tree_on_ros(task):
-    """Raise :class:`CoordError` (one line) for a tree with pair rows off its edges: on ROS a
-    follower node hears its leader alone, so such rows (which ``coord sim`` and the API keep,
-    :meth:`~coord_ros.core.task.Task.off_edge`) would silently go unkept there."""
-    if task.graph != LEADER_FOLLOWER:
-        return
-    off = tuple(dict.fromkeys(c.name for v in task.ids for c, _, _ in task.off_edge(v)))
-    if off:
-        raise CoordError(unkept_on_ros(off))
-
-
-def unkept_on_ros(names):
-    """The one line refusing a tree's pair rows off its edges on ROS."""
-    return (f'{len(names)} pair row{"s" if len(names) > 1 else ""} off the edges of the tree '
-            f'({", ".join(names[:3])}{" ..." if len(names) > 3 else ""}): a follower node on '
-            'ROS hears only its leader, so it cannot keep them; coord sim and the Python API '
-            'do (or give the pairs as edges of the tree)')
-
-
 def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origin=0.0,
                faults=None, autostart=False, portable=False, namespace='',
                distributed=None, listen_radius=0.0):
@@ -88,7 +69,6 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
     """
     ns = run_namespace(namespace)
     task = scenario.task
-    check_tree_on_ros(task)
     rate = float(rate_hz or 1.0 / scenario.dt)
     from coord_ros.paths import find_scenario, shipped_scenarios
     path = find_scenario(scenario_path).resolve()

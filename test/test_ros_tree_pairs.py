@@ -1,0 +1,127 @@
+"""A tree's pairs off its edges on ROS: each follower node hears its partners' states and
+keeps its share of their rows.
+
+Lock-step, ``two_trees_crossing`` (every pair but the roots' 0.4 m apart, split off the edges)
+equals ``coord sim`` to 1e-9, composed and one process per robot; a follower whose partner
+falls silent goes ``partner stale``, names it and holds its safe inputs.
+
+Every test uses its own ROS_DOMAIN_ID with localhost-only discovery and checks that every
+process it started is gone at the end."""
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from coord_ros.core.scenario import load_scenario  # noqa: E402
+from coord_ros.core.simulation import simulate  # noqa: E402
+from ros_helpers import (  # noqa: E402
+    assert_bag_equals_sim, finished, private_context, private_domain, SCEN, start_bringup,
+    wait_no_processes)
+
+TREES = SCEN / 'two_trees_crossing.yaml'
+DURATION = 4.0         # the followers cross the other tree from about 1.5 s on
+
+
+@pytest.mark.parametrize('mode', [('--composed',), ()], ids=['composed', 'processes'])
+def test_lockstep_tree_with_pairs_off_its_edges_equals_coord_sim(tmp_path, mode):
+    domain = private_domain(60 + len(mode))
+    bag = tmp_path / 'bag'
+    code, out = finished(start_bringup(TREES, domain, '--lockstep', *mode, '--duration',
+                                       DURATION, '--record', bag), timeout=400)
+    assert wait_no_processes(domain) == []
+    assert code == 0, out
+    scenario = load_scenario(TREES)
+    rec = simulate(scenario, duration=DURATION)
+    n = int(round(DURATION / scenario.dt))
+    assert_bag_equals_sim(bag, scenario, rec, steps=n, velocities=True)
+    # and the run pressed the pairs off the edges: some follower pair of the two trees came
+    # within 0.45 m, none closer than 0.4 m
+    task = scenario.task
+    xy = {v: rec.states[:, task.state_slices[v]][:, :2] for v in task.ids}
+    cross = [np.hypot(*(xy[a] - xy[b]).T).min() for a in ('a1', 'b1') for b in ('a2', 'b2')]
+    assert min(cross) < 0.45 and min(cross) >= 0.4 - 1e-6, cross
+    assert 'sep' in out and 'over 6 pairs' in out, out
+
+
+def test_a_silent_partner_makes_a_follower_stale_and_hold_its_safe_inputs():
+    """a1's partners off its tree's edges are b1 (a sibling), a2, b2 (the other tree) and r2
+    (the other root, whose motion it needs). Until b2 is first heard a1 waits, naming it;
+    when b2 falls silent a1 reports ``partner stale`` naming b2 and commands zero; once b2 is
+    heard again it computes again."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from coord_ros.nodes.executor import make_executor
+    from coord_ros.nodes.follower_node import FollowerNode
+    scenario = load_scenario(TREES)
+    task = scenario.task
+    context = private_context(62)
+    follower = FollowerNode(namespace='/a1', context=context, parameter_overrides=[
+        Parameter('scenario_file', value=str(TREES)), Parameter('leader_timeout', value=0.2),
+        Parameter('diagnostics_period', value=0.0)])
+    assert set(follower.partners) == {'b1', 'a2', 'b2', 'r2'}
+    assert follower.whole == {'r2'}
+    probe = rclpy.create_node('probe', context=context)
+    executor = make_executor('lean', context)
+    executor.add_node(follower)
+    executor.add_node(probe)
+    pubs = {v: probe.create_publisher(JointState, f'/{v}/state', 10) for v in task.ids}
+    cmds, diags = [], []
+    probe.create_subscription(JointState, '/a1/cmd_inputs',       # vx, vy
+                              lambda m: cmds.append((time.monotonic(), *m.position)), 100)
+    probe.create_subscription(DiagnosticArray, '/diagnostics',
+                              lambda m: diags.extend((time.monotonic(), s) for s in m.status
+                                                     if s.name == 'coord_ros/a1/follower'),
+                              100)
+    last = {'t': 0.0}
+
+    def publish(silent=()):
+        now = time.monotonic()
+        if now - last['t'] < 0.02:
+            return
+        last['t'] = now
+        stamp = probe.get_clock().now().to_msg()
+        for v in task.vehicles:
+            if v.id in silent:
+                continue
+            msg = JointState(name=['x', 'y'], position=list(v.initial),
+                             velocity=[0.5 if v.id == 'r1' else -0.5 if v.id == 'r2'
+                                       else 0.0, 0.0])
+            msg.header.stamp = stamp
+            pubs[v.id].publish(msg)
+
+    def spin(seconds, **kw):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.005)
+            publish(**kw)
+
+    def status(s):
+        return [kv.value for kv in s.values if kv.key == 'status'][0]
+
+    try:
+        spin(1.5, silent=('b2',))
+        waiting = [s for _, s in diags if status(s) == 'waiting']
+        assert waiting and 'no state from b2 yet' in waiting[-1].message, waiting[-1:]
+        spin(1.5)
+        silent_from = time.monotonic()
+        spin(1.5, silent=('b2',))
+        stale = [s for t, s in diags if t > silent_from and s.level == DiagnosticStatus.STALE
+                 and status(s) == 'partner stale']
+        assert stale, [(s.level, s.message) for _, s in diags[-5:]]
+        assert 'b2' in stale[-1].message and 'safe inputs' in stale[-1].message
+        assert cmds and all(abs(vx) < 1e-12 and abs(vy) < 1e-12 for _, vx, vy in cmds[-5:])
+        heard_at = time.monotonic()
+        spin(2.0)
+        after = [s for t, s in diags if t > heard_at + 0.5]
+        assert after and all(s.level == DiagnosticStatus.OK for s in after), \
+            [(s.level, s.message) for s in after[-3:]]
+        moving = [vx for t, vx, _ in cmds if t > heard_at + 0.5]
+        assert moving and max(moving) > 0.1            # its nominal: 0.9 m/s east
+    finally:
+        executor.shutdown()
+        follower.destroy_node()
+        probe.destroy_node()
+        rclpy.shutdown(context=context)
