@@ -11,8 +11,8 @@ import time
 
 import numpy as np
 
-from coord_ros.core.feasibility import FeasibilityResult, structural_singularities
 from coord_ros.core.null_space import solve_equalities
+from coord_ros.core.verdict import FeasibilityResult, structural_singularities
 
 _TOL = 1e-12
 

@@ -6,6 +6,7 @@
 import numpy as np
 
 from coord_ros.core.active_set import ACTIVE_TOL
+from coord_ros.core.control_step import ControlStep
 from coord_ros.core.deadlock import make_handler
 from coord_ros.core.feasibility import check, check_with_limits
 from coord_ros.core.motion import MotionOptions, MotionProgram
@@ -87,7 +88,6 @@ class CentralizedController:
     def control(self, P, t, nominal=None):
         """The :class:`~coord_ros.core.controller.ControlStep` at ``(P, t)``: the columns of
         the one motion are the task's own order (``task.input_names``, ``task.variables``)."""
-        from coord_ros.core.controller import ControlStep
         m = self.step(P, t, nominal)
         n = len(self.task.ids)
         reasons = {} if m.status == 'optimal' else {v: m.reason for v in self.task.ids}

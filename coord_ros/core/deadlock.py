@@ -43,6 +43,7 @@ from typing import Optional
 import numpy as np
 
 from coord_ros.core.nominal import GoalGains
+from coord_ros.core.pruning import PairPruner
 
 RESOLVE, REPORT, OFF = 'resolve', 'report', 'off'
 MODES = (RESOLVE, REPORT, OFF)
@@ -229,7 +230,6 @@ def near_pairs(crowd):
     :func:`conflict_levels` on large crowds (``None`` below :data:`NEAR_PAIRS` pairs)."""
     if crowd.pair_i.size < NEAR_PAIRS:
         return None
-    from coord_ros.core.pruning import PairPruner
     return PairPruner(crowd.pair_i, crowd.pair_j, np.full(crowd.pair_i.size, np.inf),
                       np.stack([crowd.ix, crowd.iy], axis=1))
 

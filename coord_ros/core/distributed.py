@@ -35,16 +35,22 @@ import time
 
 import numpy as np
 
+from coord_ros.core.active_set import ACTIVE_TOL
+from coord_ros.core.centralized import check_centralized
 from coord_ros.core.constraints import EQUALITY
+from coord_ros.core.control_step import ControlStep
 from coord_ros.core.deadlock import make_handler
 from coord_ros.core.errors import CoordError
 from coord_ros.core.layout import RowLayout
-from coord_ros.core.motion import MotionOptions
+from coord_ros.core.motion import MotionOptions, MotionProblem, relax
 from coord_ros.core.nominal import make_fleet_nominal
+from coord_ros.core.pruning import reach_radius, speed_bound
+from coord_ros.core.qp import QP, solve
 from coord_ros.core.qp.batch import solve_batch
-from coord_ros.core.task import SPLIT_SHARE, Task, UNDIRECTED
+from coord_ros.core.row_rule import allowance, nagumo_active, SPLIT_SHARE
+from coord_ros.core.task import Task, UNDIRECTED
 
-#: Each side's share of a pair row's allowance (the one value trees use too).
+#: Each side's share of a pair row's allowance (the row rule's, trees use it too).
 SHARE = SPLIT_SHARE
 
 
@@ -152,8 +158,9 @@ class DistributedController:
         nagumo = lay.mode != 'barrier'
         for f, sel, b in lay.inequality_edges(X, t):
             rows = f.rows[sel]
-            allowance = -lay.gain[rows] * (b.value + lay.margin[rows]) - b.dt     # (E, r)
-            keep = (b.value >= -options.active_tol) if nagumo else np.ones(rows.shape, bool)
+            room = allowance(lay.gain[rows], b.value, lay.margin[rows], b.dt)     # (E, r)
+            keep = (nagumo_active(b.value, options.active_tol) if nagumo
+                    else np.ones(rows.shape, bool))
             sides = [(b.jac_i, f.slot_i[sel])]
             if f.idx_j is not None:
                 sides.append((b.jac_j, f.slot_j[sel]))
@@ -167,7 +174,7 @@ class DistributedController:
                 ok = keep & dec[:, None]
                 owners.append(np.broadcast_to(s[:, None], rows.shape)[ok])
                 A.append(JF[ok])
-                rhs.append((share * allowance - Jf0)[ok])
+                rhs.append((share * room - Jf0)[ok])
                 ids.append(rows[ok])
         if not owners:
             return (np.zeros(0, dtype=np.int64), np.zeros((0, m)), np.zeros(0),
@@ -239,8 +246,6 @@ class DistributedController:
     def _relaxed(self, H, f, G, h, lb, ub):
         """One vehicle's QP with its rows ``G u <= h`` softened (its bounds stay hard):
         through DAQP."""
-        from coord_ros.core.motion import relax
-        from coord_ros.core.qp import QP, solve
         m = H.shape[0]
         qp = QP(H, f, np.zeros((0, m)), np.zeros(0), G, h, lb, ub)
         sol = solve(relax(qp, False, self.options.slack_weight), 'daqp')
@@ -250,8 +255,6 @@ class DistributedController:
         """Every vehicle's kept rows stacked over all inputs (owner order), for deadlock
         detection; built only when a vehicle has been held for a window."""
         import scipy.sparse as sp
-        from coord_ros.core.motion import MotionProblem
-        from coord_ros.core.qp import QP
         lay = self.layout
         nd, m = len(lay.decide), lay.m_max
         owner = np.repeat(np.arange(nd), counts)
@@ -276,15 +279,12 @@ class DistributedController:
 
     def control(self, P, t, nominal=None):
         """The :class:`~coord_ros.core.controller.ControlStep` at ``(P, t)``."""
-        from coord_ros.core.controller import ControlStep
         s = self.step(P, t, nominal)
         return ControlStep(s.inputs, s.velocities, s.status, s.reasons, {'distributed': s},
                            self.last_nominal, self.deadlocks)
 
     def check(self, P, t=0.0, method='exact', active_tol=None, limits=True):
         """Feasibility as the centralized test decides it (Theorem 2 on all rows)."""
-        from coord_ros.core.active_set import ACTIVE_TOL
-        from coord_ros.core.centralized import check_centralized
         return {'all vehicles': check_centralized(self.task, P, t, method,
                                                   ACTIVE_TOL if active_tol is None
                                                   else active_tol, limits)}
@@ -313,7 +313,6 @@ def listen_floor(task, vid, options=MotionOptions()):
 def listen_floors(task, options=MotionOptions(), vehicles=None):
     """:func:`listen_floor` of every vehicle (or of ``vehicles``), in one pass over the pair
     rows: each family's reach radii at once, as the layout's pruning computes them."""
-    from coord_ros.core.pruning import reach_radius, speed_bound
     ids = task.ids if vehicles is None else tuple(vehicles)
     wanted = set(ids)
     index = {v: k for k, v in enumerate(task.ids)}

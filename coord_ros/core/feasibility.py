@@ -12,91 +12,18 @@ Given a :class:`~coord_ros.core.system.MixedSystem` ``A x = b, G x <= h`` (activ
 
 The paper's Algorithm 1 (one ``K_l`` at a time) is in :mod:`coord_ros.core.algorithm1`.
 """
-from dataclasses import dataclass, field
 import time
 
 import numpy as np
 from scipy.optimize import linprog
 
+from coord_ros.core.algorithm1 import algorithm1
 from coord_ros.core.null_space import CONSISTENCY_TOL, RANK_RTOL, solve_equalities
+from coord_ros.core.verdict import (  # noqa: F401 (the result type, here too)
+    CONTROL_TOL, FeasibilityResult, structural_singularities)
 
 #: An LP margin ``s* >= -FEAS_TOL`` counts as feasible.
 FEAS_TOL = 1e-9
-#: Active rows whose gradient along every admissible direction is below this are uncontrollable.
-CONTROL_TOL = 1e-9
-
-
-@dataclass(frozen=True)
-class FeasibilityResult:
-    """The verdict on a mixed system, with everything that explains it.
-
-    Attributes:
-        feasible: whether an admissible motion exists.
-        method: ``'exact'`` or ``'algorithm1'``.
-        variables: names of the entries of the motion ``x``.
-        rank: rank of the equality rows; ``n_equations`` their number.
-        equalities_consistent: whether the equality rows alone have a solution.
-        particular_solution: ``Kbar`` (minimum norm).
-        null_space: orthonormal basis, shape ``(n, kappa)``.
-        active: names of the active inequality rows.
-        margin: LP margin ``s*`` (``> 0``: strictly feasible; ``nan`` when not computed).
-        witness: a feasible motion (least norm) or ``None``.
-        weights: ``w`` of the witness in the null-space basis, or ``None``.
-        conflict: names of an irreducible conflicting set of rows (empty when feasible).
-        singularities: sentences naming singular configurations hit (rank drop, zero distance,
-            an active row no admissible motion can change).
-        reason: one-line explanation.
-        solve_time: seconds spent.
-        limits: whether the vehicles' input limits were part of the system (``coord check``'s
-            default) or not (the paper's test, ``--no-limits``).
-        feasible_without_limits: when infeasible within the limits, whether the paper's test
-            (no limits) finds a motion; ``None`` when not asked.
-    """
-
-    feasible: bool
-    method: str
-    variables: tuple
-    rank: int
-    n_equations: int
-    equalities_consistent: bool
-    particular_solution: np.ndarray
-    null_space: np.ndarray
-    active: tuple
-    margin: float
-    witness: object
-    weights: object
-    conflict: tuple
-    singularities: tuple
-    reason: str
-    solve_time: float = 0.0
-    details: dict = field(default_factory=dict)
-    limits: bool = False
-    feasible_without_limits: object = None
-
-    def to_dict(self):
-        """JSON-ready dict (lists, not arrays)."""
-        return {
-            'feasible': bool(self.feasible),
-            'method': self.method,
-            'variables': list(self.variables),
-            'rank': int(self.rank),
-            'n_equations': int(self.n_equations),
-            'equalities_consistent': bool(self.equalities_consistent),
-            'particular_solution': _list(self.particular_solution),
-            'null_space': [_list(col) for col in np.asarray(self.null_space).T],
-            'active': list(self.active),
-            'margin': None if not np.isfinite(self.margin) else float(self.margin),
-            'witness': None if self.witness is None else _list(self.witness),
-            'conflict': list(self.conflict),
-            'singularities': list(self.singularities),
-            'reason': self.reason,
-            'limits': bool(self.limits),
-            'feasible_without_limits': self.feasible_without_limits,
-        }
-
-
-def _list(a):
-    return [float(v) for v in np.asarray(a, dtype=float).ravel()]
 
 
 def inequality_margin(Gk, c):
@@ -167,38 +94,6 @@ def find_conflict(system):
             + tuple(system.ineq_names[r] for r in keep_in))
 
 
-def _dependent_rows(A, names, rank):
-    """Names of the rows whose removal keeps the rank (the rows in a linear dependency)."""
-    out = []
-    for k in range(A.shape[0]):
-        if np.linalg.matrix_rank(np.delete(A, k, axis=0), tol=None) == rank:
-            out.append(names[k])
-    return out
-
-
-def structural_singularities(system, eq):
-    """Rank drops and active rows that no admissible motion can change. Input-limit rows
-    are not active-set rows (they are in the system whether or not they bind) and have no
-    constraint geometry: they are left out here (a limit that forbids the motion is named in
-    the conflict instead)."""
-    out = list(system.singularities)
-    limits = set(system.limit_names)
-    if eq.rank < system.A.shape[0]:
-        dep = _dependent_rows(system.A, system.eq_names, eq.rank)
-        out.append(f'rank drop: the {system.A.shape[0]} equality rows have rank {eq.rank} '
-                   f'(dependent: {", ".join(dep)})')
-    if system.G.shape[0] and eq.consistent:
-        gk = system.G @ eq.basis
-        for k, name in enumerate(system.ineq_names):
-            if name in limits:
-                continue
-            if np.linalg.norm(gk[k]) <= CONTROL_TOL * max(1.0, np.linalg.norm(system.G[k])):
-                out.append(f'{name}: no admissible motion changes this row '
-                           f'(its gradient is orthogonal to every kinematically feasible '
-                           f'direction, e.g. <a_ij, b_j> = 0)')
-    return tuple(out)
-
-
 def check_with_limits(limited, plain, method='exact'):
     """Decide the system with the input limits (``limited``); when it has no motion, decide
     the paper's system (``plain``, no limits) too and say whether only the limits forbid it.
@@ -229,7 +124,6 @@ def check(system, method='exact'):
         A :class:`FeasibilityResult`.
     """
     if method == 'algorithm1':
-        from coord_ros.core.algorithm1 import algorithm1
         return algorithm1(system)
     if method != 'exact':
         raise ValueError(f"method must be 'exact' or 'algorithm1', got {method!r}")

@@ -19,12 +19,13 @@ given the motion of a partner that cannot give way. Such a follower takes the bu
 generated step knows one leader).
 """
 import dataclasses
-import math
 from operator import mul
 
 import numpy as np
 
+from coord_ros.core.follower_codegen import generate
 from coord_ros.core.motion import BARRIER, MotionProgram
+from coord_ros.core.qp.solvers import BACKENDS
 
 _BIG = 1e30
 
@@ -61,7 +62,6 @@ class FollowerProgram:
         lay = self.layout = self.program.layout
         self.row_names = lay.names
         self.ineq_names = lay.ineq_names
-        from coord_ros.core.qp.solvers import BACKENDS
         self._direct = options.solver in ('auto', 'daqp') and 'daqp' in BACKENDS
         self._items = []          # (constraint, own is first, unary), layout order
         for c in lay.constraints:
@@ -99,7 +99,6 @@ class FollowerProgram:
             import daqp
             self._solve = daqp.solve
             if rows and not self._discrete and not self.partners:
-                from coord_ros.core.follower_codegen import generate
                 self._fast = generate(self)
 
     def __call__(self, states, leader_velocity, t, nominal=None, partner_velocities=None):
@@ -147,24 +146,3 @@ class FollowerProgram:
     def reset(self):
         """Forget the inputs held over the last period (a new run)."""
         self.held = None
-
-
-def _solve_square(rows, rhs):
-    """``x`` with ``rows x = rhs`` for a small square system on floats (Gaussian elimination
-    with partial pivoting), or ``None`` when it is (nearly) singular."""
-    n = len(rows)
-    a = [list(r) + [b] for r, b in zip(rows, rhs)]
-    scale = max(max(abs(v) for v in r[:n]) for r in a) or 1.0
-    for k in range(n):
-        piv = max(range(k, n), key=lambda i: abs(a[i][k]))
-        if abs(a[piv][k]) <= 1e-10 * scale:
-            return None
-        a[k], a[piv] = a[piv], a[k]
-        for i in range(k + 1, n):
-            f = a[i][k] / a[k][k]
-            if f:
-                a[i] = [x - f * y for x, y in zip(a[i], a[k])]
-    x = [0.0] * n
-    for k in range(n - 1, -1, -1):
-        x[k] = (a[k][n] - sum(a[k][j] * x[j] for j in range(k + 1, n))) / a[k][k]
-    return x if all(map(math.isfinite, x)) else None

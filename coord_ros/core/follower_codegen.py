@@ -162,13 +162,12 @@ def generate(program):
         'imposed, solver, elapsed, nom)')
     source = '\n'.join(L) + '\n'
     import time
-    from coord_ros.core.follower import _solve_square
     namespace = {
         'VID': P.vid, 'LEADER': leader, 'FIELDS': P.model.vector_fields_floats,
         'NOMINAL': P.nominal, 'LB': P._lb, 'UB': P._ub, 'TOL': P._nagumo_tol, 'BIG': _BIG,
         'UPPER': P._upper_rows, 'LOWER': P._lower_rows, 'UPPER_ALL': P._upper,
         'LOWER_ALL': P._lower, 'SENSE': P._sense, 'ARRAY': np.array, 'HYPOT': math.hypot,
-        'ISFINITE': math.isfinite, 'PERF': time.perf_counter, 'SOLVE_SQUARE': _solve_square,
+        'ISFINITE': math.isfinite, 'PERF': time.perf_counter, 'SOLVE_SQUARE': solve_square,
         'DAQP': P._solve, 'HESS': (lambda Ft, g=P._gram: g) if P._gram is not None
         else P._hessian, 'MOTION': assemble_motion, 'VEHICLES': P._vehicles,
         'COLUMNS': P._columns, 'NAMES': P.ineq_names, 'FLOATS': _floats,
@@ -180,3 +179,24 @@ def generate(program):
     fn = namespace['step']
     fn.source = source
     return fn
+
+
+def solve_square(rows, rhs):
+    """``x`` with ``rows x = rhs`` for a small square system on floats (Gaussian elimination
+    with partial pivoting), or ``None`` when it is (nearly) singular."""
+    n = len(rows)
+    a = [list(r) + [b] for r, b in zip(rows, rhs)]
+    scale = max(max(abs(v) for v in r[:n]) for r in a) or 1.0
+    for k in range(n):
+        piv = max(range(k, n), key=lambda i: abs(a[i][k]))
+        if abs(a[piv][k]) <= 1e-10 * scale:
+            return None
+        a[k], a[piv] = a[piv], a[k]
+        for i in range(k + 1, n):
+            f = a[i][k] / a[k][k]
+            if f:
+                a[i] = [x - f * y for x, y in zip(a[i], a[k])]
+    x = [0.0] * n
+    for k in range(n - 1, -1, -1):
+        x[k] = (a[k][n] - sum(a[k][j] * x[j] for j in range(k + 1, n))) / a[k][k]
+    return x if all(map(math.isfinite, x)) else None

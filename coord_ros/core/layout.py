@@ -28,8 +28,9 @@ import scipy.sparse as sp
 
 from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.errors import CoordError
-
-BARRIER = 'barrier'
+from coord_ros.core.integrators import rk4_batch
+from coord_ros.core.pruning import PairPruner, reach_radius, speed_bound
+from coord_ros.core.row_rule import BARRIER
 
 
 @dataclass(frozen=True)
@@ -275,7 +276,6 @@ class RowLayout:
     # neighbour pruning -------------------------------------------------------------------
     def _compile_pruning(self, task, options, inputs):
         """Which families are pruned, each edge's reach radius, the pruner over them."""
-        from coord_ros.core.pruning import PairPruner, reach_radius, speed_bound
         self.pruned = np.zeros(len(self.families), dtype=bool)
         self.pruner = None
         self._pair_edges = ()
@@ -603,7 +603,6 @@ class RowLayout:
         """The slots' states after ``dt`` [s]: each vehicle's own step map (RK4) under held
         inputs; the deciding vehicles' ``held`` (stacked), the known vehicles' from their
         velocity (``u = W (p' - f0)``, exact for a vehicle that holds its input)."""
-        from coord_ros.core.integrators import rk4_batch
         X = np.asarray(X, dtype=float)
         out = X.copy()
         U = self.pad_inputs(np.asarray(held, dtype=float))
@@ -625,7 +624,6 @@ class RowLayout:
         """``dp+/du``: the sensitivity of each deciding vehicle's RK4 step map to its held
         inputs (forward differences, every vehicle of a model at once), block diagonal
         ``(n_x_decided, n_u)``: dense, or CSR when the layout is sparse."""
-        from coord_ros.core.integrators import rk4_batch
         X = np.asarray(X, dtype=float)
         U = self.pad_inputs(np.asarray(held, dtype=float)).copy()
         rows, cols, vals = [], [], []

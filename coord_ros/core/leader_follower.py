@@ -15,6 +15,7 @@ import numpy as np
 
 from coord_ros.core.active_set import ACTIVE_TOL
 from coord_ros.core.constraints import Distance, DistanceBand, RelativePosition
+from coord_ros.core.control_step import ControlStep
 from coord_ros.core.deadlock import make_handler
 from coord_ros.core.feasibility import check, check_with_limits
 from coord_ros.core.follower import FollowerProgram
@@ -90,7 +91,6 @@ class LeaderFollowerController:
 
     def control(self, P, t, nominal=None):
         """The :class:`~coord_ros.core.controller.ControlStep` at ``(P, t)``."""
-        from coord_ros.core.controller import ControlStep
         task = self.task
         P = np.asarray(P, dtype=float)
         motions = self.step(P, t, nominal)

@@ -43,10 +43,12 @@ import scipy.sparse as sp
 from coord_ros.core.deadlock import DeadlockOptions
 from coord_ros.core.decomposition import (solve_blocks, solve_relaxing, STATUS_ORDER,
                                           worth_splitting)
-from coord_ros.core.layout import _Pattern, BARRIER
+from coord_ros.core.layout import _Pattern, RowLayout
 from coord_ros.core.qp import QP, resolve
+from coord_ros.core.qp.solvers import backend
+from coord_ros.core.row_rule import allowance, BARRIER, NAGUMO, nagumo_active
+from coord_ros.core.system import limit_name
 
-NAGUMO = 'nagumo'
 #: Trust region of the sampled-equality correction [input units along each row].
 TRUST = 0.5
 #: An input change [input units] from the held inputs above which the correction is refined.
@@ -212,7 +214,6 @@ class MotionProgram:
 
     def __init__(self, task, decide, constraints=None, options=MotionOptions(), known=(),
                  sparse=None, shares=None):
-        from coord_ros.core.layout import RowLayout
         n_u = sum(task.by_id[v].model.n_inputs for v in decide)
         self.options = options
         self.solver = resolve(options.solver, n_u)
@@ -274,7 +275,7 @@ class MotionProgram:
         Hb = np.einsum('snm,snk->smk', F, F) + options.regularization * self._eye
         self._H.flat[self._H.pos] = Hb.reshape(-1)[self._h_src]
         f = lay.unpad_inputs(np.einsum('snm,sn->sm', F, f0 - nom))
-        rhs = -fill.const - lay.gain * (fill.values + lay.margin)
+        rhs = allowance(lay.gain, fill.values, lay.margin, fill.const)
         if discrete:
             rows = self._discrete
             A = fill.A
@@ -300,7 +301,7 @@ class MotionProgram:
         else:                                   # pruning: the rows in reach after the rest
             G, h, values, names = self._with_pairs(fill, rhs)
         if lay.mode != BARRIER:
-            keep = values >= -options.active_tol
+            keep = nagumo_active(values, options.active_tol)
             if not np.all(keep):
                 G, h, values = G[keep], h[keep], values[keep]
                 names = tuple(n for n, k in zip(names, keep) if k)
@@ -357,7 +358,6 @@ class MotionProgram:
 def is_dense(solver, n=0):
     """Whether a backend takes dense matrices (the layout then fills dense buffers): from the
     backend's own declaration (:mod:`coord_ros.core.qp.solvers`)."""
-    from coord_ros.core.qp.solvers import backend
     return backend(solver, n).dense
 
 
@@ -449,7 +449,6 @@ def make_motion(problem, u, status, solver, solve_time):
 def _limits_hit(problem, u):
     """Names of the input limits a solution sits on (``'fol.v <= 0.5'``, as ``coord check``
     names them): with the rows, what the relaxed motion could not get past."""
-    from coord_ros.core.system import limit_name
     qp, task = problem.qp, problem.layout.task
     out = []
     for vid in problem.vehicles:

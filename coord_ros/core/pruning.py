@@ -33,7 +33,7 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
-from coord_ros.core.layout import BARRIER
+from coord_ros.core.row_rule import BARRIER
 
 
 def speed_bound(vehicle):

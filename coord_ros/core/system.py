@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from coord_ros.core.active_set import active_set, ACTIVE_TOL
+from coord_ros.core.layout import RowLayout
 
 
 @dataclass(frozen=True)
@@ -132,7 +133,6 @@ def layout_system(layout, X, t, known_velocity=None, active_tol=ACTIVE_TOL, vari
 def centralized_system(task, P, t=0.0, active_tol=ACTIVE_TOL, limits=False):
     """Theorem 2's system for all vehicles of ``task`` at stacked state ``P`` (``limits``:
     with the input limits, :func:`limit_rows`)."""
-    from coord_ros.core.layout import RowLayout
     layout = RowLayout(task, task.constraints, task.ids, inputs=False, sparse=False)
     return layout_system(layout, np.asarray(P, dtype=float), t, None, active_tol,
                          task.variables, limits)
@@ -149,7 +149,6 @@ def follower_system(task, vid, P, leader_velocity=None, t=0.0, active_tol=ACTIVE
     its own half's business), a whole row given the partner's velocity in
     ``partner_velocities``.
     """
-    from coord_ros.core.layout import RowLayout
     kept = task.kept(vid)
     layout = RowLayout(task, kept.constraints, (vid,), kept.known, inputs=False, sparse=False,
                        shares=kept.shares)

@@ -12,12 +12,10 @@ import numpy as np
 from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.errors import CoordError
 from coord_ros.core.models import VehicleModel
+from coord_ros.core.row_rule import SPLIT_SHARE
 
 UNDIRECTED = 'undirected'
 LEADER_FOLLOWER = 'leader_follower'
-#: each side's share of a pair row's allowance in the reciprocal split (Wang, Ames and
-#: Egerstedt 2017): both halves kept, the row holds
-SPLIT_SHARE = 0.5
 
 
 @dataclass(frozen=True)
@@ -112,12 +110,7 @@ class Task:
         names = [n for c in self.constraints for n in c.row_names]
         if len(set(names)) != len(names):
             raise CoordError('constraint names must be unique')
-        # each vehicle's constraints (what the tree's rules read, in constraint order)
-        self._naming = {vid: [] for vid in self.ids}
-        for c in self.constraints:
-            for vid in dict.fromkeys(c.vehicles):
-                self._naming[vid].append(c)
-        self._yields = {}
+        self._by_vehicle, self._yields = None, {}
         self.order = self._tree_order() if graph == LEADER_FOLLOWER else self.ids
 
     @property
@@ -223,6 +216,17 @@ class Task:
                              'vehicles that each need the motion of another first: '
                              f'{", ".join(stuck)}')
         return tuple(order)
+
+    @property
+    def _naming(self):
+        """Each vehicle's constraints, in constraint order (what a tree's rules read; built
+        on first use, so that a large undirected task does not pay for it)."""
+        if self._by_vehicle is None:
+            self._by_vehicle = {vid: [] for vid in self.ids}
+            for c in self.constraints:
+                for vid in dict.fromkeys(c.vehicles):
+                    self._by_vehicle[vid].append(c)
+        return self._by_vehicle
 
     def can_yield(self, vid):
         """Whether vehicle ``vid`` gives way on a pair row off the tree's edges: not a root

@@ -8,6 +8,7 @@ from coord_ros.core.constraints.base import (
     state_indices, zeros)
 from coord_ros.core.declarations import Param
 from coord_ros.core.errors import ConstraintError
+from coord_ros.core.pruning import bind_radius
 
 _D = dict(unit='m', low=0.0, open_low=True)
 
@@ -187,13 +188,11 @@ class Separation(_Planar):
     def bind_radius(self, closing_speed, options):
         """Beyond this distance [m] the row cannot bind the motion QP
         (:func:`coord_ros.core.pruning.bind_radius`)."""
-        from coord_ros.core.pruning import bind_radius
         return bind_radius(self.distance, closing_speed, options)
 
     @classmethod
     def bind_radii(cls, members, closing_speeds, options):
         """:meth:`bind_radius` of every member at once (one family's pairs)."""
-        from coord_ros.core.pruning import bind_radius
         return bind_radius(np.array([c.distance for c in members]), closing_speeds, options)
 
     def report(self, values):
