@@ -27,6 +27,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from coord_ros.core.qp import QP, resolve, solve
+from coord_ros.core.qp.backend import BIG, DAQP_EQUALITY, daqp_stacked, finite
 from coord_ros.core.qp.solvers import backend
 
 #: Below this many variables the QP is solved whole (the split costs more than it saves).
@@ -168,7 +169,7 @@ def solve_blocks(qp, solver, relax, settings=None):
     groups = {'H': _grouped(hr, hc, hv, b.labels[hr], local[hr], local),
               'A': _grouped(ar, ac, av * a_scale[ar], b.a_block[ar], a_local[ar], local),
               'G': _grouped(gr, gc, gv * g_scale[gr], b.g_block[gr], g_local[gr], local)}
-    lb, ub = np.clip(qp.lb, -_BIG, _BIG), np.clip(qp.ub, -_BIG, _BIG)
+    lb, ub = finite(qp.lb), finite(qp.ub)
     bs, hs = qp.b * a_scale, qp.h * g_scale
     largest = 0
     for k in blocks:
@@ -190,13 +191,9 @@ def solve_blocks(qp, solver, relax, settings=None):
     return x, STATUS_ORDER[status], used, total
 
 
-_BIG = 1e30
-
-
 def _daqp_block(k, c, ra, rg, groups, f, lb, ub, bs, hs, settings):
-    """One block through ``daqp.solve``: ``(x or None, seconds)``."""
-    import daqp
-    import time
+    """One block through DAQP (:func:`~coord_ros.core.qp.backend.daqp_stacked`):
+    ``(x or None, seconds)``."""
     nb, na, ng = c.size, ra.size, rg.size
     H = np.zeros((nb, nb))
     r, cc, v = groups['H'].get(k, _NONE)
@@ -207,16 +204,11 @@ def _daqp_block(k, c, ra, rg, groups, f, lb, ub, bs, hs, settings):
     r, cc, v = groups['G'].get(k, _NONE)
     M[na + r, cc] = v
     bupper = np.concatenate([ub[c], bs[ra], hs[rg]])
-    blower = np.concatenate([lb[c], bs[ra], np.full(ng, -_BIG)])
+    blower = np.concatenate([lb[c], bs[ra], np.full(ng, -BIG)])
     sense = np.zeros(nb + na + ng, dtype=np.int32)
-    sense[nb:nb + na] = 5
-    start = time.perf_counter()
-    xk, _, flag, _ = daqp.solve(H, np.ascontiguousarray(f[c]), M, bupper, blower, sense,
-                                **settings)
-    elapsed = time.perf_counter() - start
-    if flag >= 1 and np.all(np.isfinite(xk)):
-        return np.asarray(xk), elapsed
-    return None, elapsed
+    sense[nb:nb + na] = DAQP_EQUALITY
+    xk, elapsed, _ = daqp_stacked(H, f[c], M, bupper, blower, sense, settings)
+    return xk, elapsed
 
 
 def _block_qp(k, c, ra, rg, groups, qp, a_scale, g_scale, solver):

@@ -19,6 +19,7 @@ from scipy.optimize import linprog
 
 from coord_ros.core.algorithm1 import algorithm1
 from coord_ros.core.null_space import CONSISTENCY_TOL, RANK_RTOL, solve_equalities
+from coord_ros.core.qp.backend import BIG, daqp_stacked
 from coord_ros.core.verdict import (  # noqa: F401 (the result type, here too)
     CONTROL_TOL, FeasibilityResult, structural_singularities)
 
@@ -47,17 +48,13 @@ def inequality_margin(Gk, c):
 
 def _least_norm_weights(Gk, c, fallback):
     """``min |w|^2  s.t. Gk w <= c`` (the least-norm feasible motion, since Kbar is ⟂ K)."""
+    kappa = Gk.shape[1]
     try:
-        import daqp
-        kappa = Gk.shape[1]
-        x, _, flag, _ = daqp.solve(np.eye(kappa), np.zeros(kappa), np.ascontiguousarray(Gk),
-                                   np.ascontiguousarray(c), np.full(c.shape, -1e30),
-                                   np.zeros(c.shape, dtype=np.int32))
-        if flag >= 1 and np.all(np.isfinite(x)):
-            return np.asarray(x)
+        x, _, _ = daqp_stacked(np.eye(kappa), np.zeros(kappa), Gk, c, np.full(c.shape, -BIG),
+                               np.zeros(c.shape, dtype=np.int32))
     except ImportError:
-        pass
-    return fallback
+        return fallback
+    return fallback if x is None else x
 
 
 def _rows_feasible(A, b, G, h):

@@ -25,9 +25,8 @@ import numpy as np
 
 from coord_ros.core.follower_codegen import generate
 from coord_ros.core.motion import BARRIER, MotionProgram
+from coord_ros.core.qp.backend import BIG as _BIG, DAQP_EQUALITY
 from coord_ros.core.qp.solvers import BACKENDS
-
-_BIG = 1e30
 
 
 class FollowerProgram:
@@ -73,7 +72,7 @@ class FollowerProgram:
         self._upper = np.concatenate([np.clip(vehicle.input_upper, -_BIG, _BIG),
                                       np.zeros(rows)])
         self._sense = np.zeros(m + rows, dtype=np.int32)
-        self._sense[m:m + lay.n_eq] = 5
+        self._sense[m:m + lay.n_eq] = DAQP_EQUALITY
         self._reg = options.regularization * np.eye(m)
         self._columns = {vid: slice(0, m)}
         self._vehicles = (vid,)

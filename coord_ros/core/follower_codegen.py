@@ -28,8 +28,7 @@ import math
 import numpy as np
 
 from coord_ros.core.motion import assemble_motion
-
-_BIG = 1e30
+from coord_ros.core.qp.backend import BIG as _BIG
 
 
 def _floats(x):

@@ -1,5 +1,6 @@
 """What a QP backend declares about itself (the registry of :mod:`.solvers` reads it)."""
 from dataclasses import dataclass
+import time
 
 import numpy as np
 import scipy.sparse as sp
@@ -31,9 +32,34 @@ def dense(m):
     return m.toarray() if sp.issparse(m) else np.asarray(m, dtype=float)
 
 
-def finite(v, big=1e30):
+#: what DAQP and proxsuite take for "no bound"
+BIG = 1e30
+#: DAQP's sense flag of an equality row (``lower = upper``)
+DAQP_EQUALITY = 5
+
+
+def finite(v, big=BIG):
     """Infinite bounds as +-big (what DAQP and proxsuite take for 'no bound')."""
     return np.clip(v, -big, big)
+
+
+def daqp_stacked(H, f, M, upper, lower, sense, settings=None):
+    """One dense DAQP call on rows already stacked as DAQP takes them (simple bounds first,
+    then ``lower <= M x <= upper``, equalities flagged :data:`DAQP_EQUALITY`, rows scaled to
+    unit norm by the caller, :func:`row_scale`): ``(x or None, seconds, exit flag)``, ``x``
+    only when DAQP found a finite solution. Every caller of DAQP goes through here: the
+    motion QP's backend, the decomposition's blocks, feasibility's least-norm witness."""
+    import daqp
+    start = time.perf_counter()
+    x, _, flag, _ = daqp.solve(np.ascontiguousarray(H, dtype=float),
+                               np.ascontiguousarray(f, dtype=float),
+                               np.ascontiguousarray(M, dtype=float),
+                               np.ascontiguousarray(upper, dtype=float),
+                               np.ascontiguousarray(lower, dtype=float),
+                               np.ascontiguousarray(sense, dtype=np.int32), **(settings or {}))
+    elapsed = time.perf_counter() - start
+    found = flag >= 1 and bool(np.all(np.isfinite(x)))
+    return (np.asarray(x) if found else None), elapsed, flag
 
 
 def row_scale(A):

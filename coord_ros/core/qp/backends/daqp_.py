@@ -2,15 +2,13 @@
 fleet problems (``qpsolvers``' generic wrapper would cost tens of µs a call). Rows are scaled
 to unit norm (its tolerances are absolute)."""
 import threading
-import time
 
-import daqp
+import daqp  # noqa: F401 (this backend exists only where DAQP imports)
 import numpy as np
 
-from coord_ros.core.qp.backend import Backend, dense as _dense, finite as _finite, row_scale
+from coord_ros.core.qp.backend import (
+    Backend, BIG, DAQP_EQUALITY, daqp_stacked, dense as _dense, finite as _finite, row_scale)
 from coord_ros.core.qp.problem import QPSolution
-
-_BIG = 1e30
 #: per thread, the stacked-row buffer of the last shape: a fresh 1 MB array each call costs
 #: more in first-touch page faults than the solve (measured on the 1,225-row fleet QP)
 _WORK = threading.local()
@@ -38,18 +36,13 @@ def solve(qp, warm_start=None, **settings):
     up_b = _finite(qp.ub) if has_bounds else np.zeros(0)
     b, h = qp.b * scale[:nb], qp.h * scale[nb:]
     bupper = np.concatenate([up_b, b, h])
-    blower = np.concatenate([lo_b, b, np.full(nh, -_BIG)])
+    blower = np.concatenate([lo_b, b, np.full(nh, -BIG)])
     sense = np.zeros(bupper.shape, dtype=np.int32)
-    sense[lo_b.size:lo_b.size + nb] = 5
+    sense[lo_b.size:lo_b.size + nb] = DAQP_EQUALITY
     if warm_start is not None:
         settings['primal_start'] = np.asarray(warm_start, dtype=float)
-    start = time.perf_counter()
-    x, _, flag, _ = daqp.solve(np.ascontiguousarray(_dense(qp.H)), np.ascontiguousarray(qp.f),
-                               A, bupper, blower, sense, **settings)
-    elapsed = time.perf_counter() - start
-    found = flag >= 1 and bool(np.all(np.isfinite(x)))
-    return QPSolution(np.asarray(x) if found else None, found, 'daqp', f'exitflag {flag}',
-                      elapsed)
+    x, elapsed, flag = daqp_stacked(_dense(qp.H), qp.f, A, bupper, blower, sense, settings)
+    return QPSolution(x, x is not None, 'daqp', f'exitflag {flag}', elapsed)
 
 
 BACKEND = Backend('daqp', solve, dense=True, sparse=False, finite_bounds=True,
