@@ -21,6 +21,25 @@ from ros_helpers import (  # noqa: E402
     wait_no_processes)
 
 TREES = SCEN / 'two_trees_crossing.yaml'
+#: two siblings pushed into each other by their nominals, their leader still: their split
+#: separation row holds them, balanced (coord sim: a deadlock from t = 1.1 s, exit 1)
+HELD = """
+name: held_siblings
+graph: leader_follower
+dt: 0.05
+duration: 4.0
+controller: {mode: barrier, alpha: 5.0, margin: 0.001}
+vehicles:
+  - {id: r, model: single_integrator, initial: [0, 0], reference: {vx: '0', vy: '0'}}
+  - {id: a, model: single_integrator, initial: [-1, 1], leader: r,
+     nominal: {vx: '0', vy: '-1'}, limits: {vx: [-2, 2], vy: [-2, 2]}}
+  - {id: b, model: single_integrator, initial: [-1, -1], leader: r,
+     nominal: {vx: '0', vy: '1'}, limits: {vx: [-2, 2], vy: [-2, 2]}}
+constraints:
+  - {type: distance_band, name: band_a, between: [r, a], lower: 0.5, upper: 3}
+  - {type: distance_band, name: band_b, between: [r, b], lower: 0.5, upper: 3}
+  - {type: separation, name: sep, between: all, distance: 0.5}
+"""
 DURATION = 4.0         # the followers cross the other tree from about 1.5 s on
 
 
@@ -43,6 +62,24 @@ def test_lockstep_tree_with_pairs_off_its_edges_equals_coord_sim(tmp_path, mode)
     cross = [np.hypot(*(xy[a] - xy[b]).T).min() for a in ('a1', 'b1') for b in ('a2', 'b2')]
     assert min(cross) < 0.45 and min(cross) >= 0.4 - 1e-6, cross
     assert 'sep' in out and 'over 6 pairs' in out, out
+
+
+@pytest.mark.parametrize('mode', [('--lockstep', '--composed'), ()],
+                         ids=['lockstep', 'free-running'])
+def test_a_deadlock_in_a_tree_is_reported_and_fails_the_run(tmp_path, mode):
+    """Each follower's node finds itself held against its rows (the core's detection on its
+    own rows) and says so on /diagnostics; the run's summary names the deadlock, the vehicles
+    and the row, and exits 1, as coord sim does."""
+    path = tmp_path / 'held.yaml'
+    path.write_text(HELD)
+    domain = private_domain(63 + len(mode))
+    code, out = finished(start_bringup(path, domain, *mode), timeout=300)
+    assert wait_no_processes(domain) == []
+    assert code == 1, out
+    assert 'deadlock unresolved at the end: a b held since' in out and 'sep_a_b' in out, out
+    rec = simulate(load_scenario(path))
+    assert rec.summary(load_scenario(path).task.constraints,
+                       load_scenario(path))['deadlocks'], 'coord sim finds it too'
 
 
 def test_a_silent_partner_makes_a_follower_stale_and_hold_its_safe_inputs():

@@ -10,6 +10,7 @@ feasibility recursion from the root to the leaves; :func:`make_follower_step` bu
 vehicle's per-period step (the hot path); :class:`LeaderFollowerController` chains them.
 """
 import math
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -23,6 +24,7 @@ from coord_ros.core.motion import MotionOptions
 from coord_ros.core.nominal import (
     make_input_nominal, make_nominal_inputs, make_pursuit, PursuitGains)
 from coord_ros.core.system import follower_system
+from coord_ros.core.task import Task, UNDIRECTED
 
 
 def pursuit_distance(task, vid):
@@ -111,7 +113,6 @@ class LeaderFollowerController:
     def _held_problem(self, P, t, motions, held):
         """The held followers' motion QPs (their inequality rows and linear cost terms)
         placed side by side over the task's inputs: what deadlock detection reads."""
-        from types import SimpleNamespace
         task = self.task
         states = task.split(P)
         blocks, h, names = [], [], []
@@ -144,6 +145,46 @@ class LeaderFollowerController:
     def check(self, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, limits=True):
         """Theorem 3's recursion (:func:`check_tree`): ``{id: FeasibilityResult}``."""
         return check_tree(self.task, P, t, method, active_tol, self.options, self.gains, limits)
+
+
+class FollowerWatch:
+    """Deadlock detection for one follower alone (what its node runs): the core's detection
+    (:mod:`~coord_ros.core.deadlock`) over the follower and the vehicles its rows name, whose
+    motion is given. It finds the follower held against its rows, balanced (KKT), as
+    :class:`LeaderFollowerController` finds it for the whole tree; the episodes of the
+    followers of one deadlock join in whoever reads them all (the supervisor on ROS)."""
+
+    def __init__(self, task, step, options=MotionOptions()):
+        self.step, self.vid = step, step.vid
+        ids = (step.vid,) + step.kept.known
+        #: the follower first (its inputs are the first columns), then the known vehicles
+        self.local = Task([task.by_id[v] for v in ids], step.kept.constraints, UNDIRECTED)
+        self.handler = make_handler(self.local, options.deadlock)
+        self._m = step.model.n_inputs
+
+    def observe(self, t, states, motion, leader_velocity=None, partner_velocities=None):
+        """The deadlocks open at ``t`` that hold this follower, after its step ``motion`` at
+        ``states`` (``{id: p}`` of it and the vehicles its rows name)."""
+        local, m = self.local, self._m
+        sl = local.state_slices[self.vid]
+        p_nom, p = np.zeros(local.n_states), np.zeros(local.n_states)
+        p_nom[sl], p[sl] = motion.nominal, motion.velocities
+        u = np.zeros(local.n_inputs)
+        u[:m] = motion.inputs
+
+        def problem(held):
+            step = self.step
+            kv = step.known_velocity(leader_velocity, partner_velocities)
+            built = step.program.build(step.layout.stack(states), t,
+                                       np.asarray(motion.nominal, float), kv)
+            G = np.zeros((built.qp.h.size, local.n_inputs))
+            G[:, :m] = np.asarray(built.qp.G)
+            f = np.zeros(local.n_inputs)
+            f[:m] = built.qp.f
+            return SimpleNamespace(qp=SimpleNamespace(G=G, h=built.qp.h, f=f),
+                                   ineq_names=built.ineq_names)
+        return tuple(d for d in self.handler.observe(t, p_nom, p, problem, u)
+                     if self.vid in d.vehicles)
 
 
 def check_tree(task, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, options=MotionOptions(),

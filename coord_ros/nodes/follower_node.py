@@ -25,13 +25,14 @@ import collections
 import random
 import time
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import JointState
 
 from coord_ros.core.errors import CoordError
-from coord_ros.core.leader_follower import make_follower_step
+from coord_ros.core.leader_follower import FollowerWatch, make_follower_step
 from coord_ros.core.prediction import HORIZON, predict
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import ControlNode, SENSOR_QOS, STATE_QOS
@@ -135,6 +136,9 @@ class FollowerNode(ControlNode):
         self.partners, self.whole = self.step.partners, self.step.whole
         self.heard = {}                # partner -> {stamp: (p, pdot)} (the last few)
         self.heard_at = {}             # partner -> monotonic time of its last state
+        #: deadlock detection for this follower (the core's, on its own rows)
+        self.watch = FollowerWatch(task, self.step, scenario.options)
+        self.deadlock = self.deadlock_rows = self._reported_deadlock = ''
         self.safe_u = np.clip(np.zeros(self.model.n_inputs), vehicle.input_lower,
                               vehicle.input_upper)
         self.t0_ns = None
@@ -179,6 +183,8 @@ class FollowerNode(ControlNode):
         self.t0_ns = None
         self.lead = None               # what arrived while inactive is old
         self.heard, self.heard_at = {}, {}
+        self.watch.handler.reset()
+        self.deadlock = self.deadlock_rows = self._reported_deadlock = ''
         if not self.lockstep:
             self.timer = self.rate_timer(None, self.rate, self.on_timer)
 
@@ -377,6 +383,13 @@ class FollowerNode(ControlNode):
             partner_v = heard[1]
         motion = self.step(states, lead_v, t, None, partner_v)
         self.last_u, self.commanded_stamp = motion.inputs, stamp
+        held = self.watch.observe(t, states, motion, lead_v, partner_v)
+        if held and not self.deadlock:
+            self.get_logger().warning(f'held by a deadlock since t = '
+                                      f'{min(d.start for d in held):.2f} s against '
+                                      f'{", ".join(sorted({r for d in held for r in d.rows}))}')
+        self.deadlock = f'{min(d.start for d in held):.2f}' if held else ''
+        self.deadlock_rows = ' '.join(sorted({r for d in held for r in d.rows})[:6])
         if self.debug:
             self.get_logger().debug(
                 f't {t:.3f} s: {motion.status}, u = {np.round(motion.inputs, 4).tolist()}, '
@@ -410,19 +423,26 @@ class FollowerNode(ControlNode):
             self.get_logger().info(f'leader {self.leader} heard again: {status}')
         self.status, self.reason = status, reason
         now = time.monotonic()
+        if self.deadlock != self._reported_deadlock:    # a deadlock began or ended: say so
+            changed, self._reported_deadlock = True, self.deadlock
         if not changed and now - self.last_diag < self.diag_period:
             return
         self.last_diag = now
         values = {'status': status, 'leader': self.leader, 'rejected_messages': self.rejected,
                   'dropped_messages': self.dropped, 'predicted_steps': self.predicted,
-                  'leader_age_ms': f'{self.lead_age * 1e3:.2f}'}
+                  'leader_age_ms': f'{self.lead_age * 1e3:.2f}',
+                  'deadlock_start': self.deadlock, 'deadlock_rows': self.deadlock_rows}
         values.update({f'count_{k.replace(" ", "_")}': v for k, v in self.counts.items()})
         if motion is not None:
             values.update(solve_time_us=f'{motion.solve_time * 1e6:.1f}',
                           imposed=','.join(motion.imposed), solver=motion.solver)
+        level = LEVELS[status]
+        if self.deadlock and level == DiagnosticStatus.OK:    # every row kept, going nowhere
+            level = DiagnosticStatus.WARN
+            reason = (f'held by a deadlock since t = {self.deadlock} s against '
+                      f'{self.deadlock_rows}')
         self.pub_diag.publish(status_array(stamp, self.status_name(self.vid, 'follower'),
-                                           self.scoped(self.vid), LEVELS[status], reason,
-                                           values))
+                                           self.scoped(self.vid), level, reason, values))
 
 
 def main(args=None):

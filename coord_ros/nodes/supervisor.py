@@ -492,7 +492,7 @@ class Supervisor(CoordNode):
             for kv in status.values:
                 if kv.key == 'status':
                     self._latest[vid] = kv.value
-            if rest[1] == 'controller':       # a distributed run: progress, vehicle by vehicle
+            if rest[1] in ('controller', 'follower'):   # progress, vehicle by vehicle
                 self._own_reports[vid] = {kv.key: kv.value for kv in status.values}
                 self.progress = distributed_progress(self.task, self._own_reports)
 
@@ -541,8 +541,9 @@ class Supervisor(CoordNode):
 
 
 def distributed_progress(task, reports):
-    """A distributed run's progress (what a coordinator's ``progress`` status says), from
-    each vehicle's own controller's newest report: the goals reached, the vehicles a
+    """The progress of a run without a coordinator (distributed controllers, a tree's
+    followers; what a coordinator's ``progress`` status says), from each vehicle's own
+    controller's newest report: the goals reached, the vehicles a
     deadlock holds (``reports``: vid -> its diagnostics values)."""
     from coord_ros.core.progress import goal_line, goals_of
     goals = goals_of(task)
