@@ -173,3 +173,37 @@ def test_check_tree_decides_with_the_pairs_off_the_edges(tmp_path):
     system = follower_system(task, 'a1', P, np.array([0.5, 0.0]),
                              partner_velocities={'r2': np.array([-0.5, 0.0])})
     assert any('sep_a1_b2' in n for n in system.ineq_names), system.ineq_names
+
+
+CONFLICT = """
+name: conflict
+graph: leader_follower
+dt: 0.05
+duration: 1.0
+controller: {mode: barrier, alpha: 5.0, margin: 0.001}
+vehicles:
+  - {id: r, model: single_integrator, initial: [0, 0], reference: {vx: '1', vy: '0'}}
+  - {id: a, model: single_integrator, initial: [-3, 0], leader: r,
+     limits: {vx: [-2, 2], vy: [-2, 2]}}
+  - {id: b, model: single_integrator, initial: [-2.5, 0], leader: r,
+     limits: {vx: [-2, 2], vy: [-2, 2]}}
+constraints:
+  - {type: distance_band, name: band_a, between: [r, a], lower: 0.5, upper: 3}
+  - {type: distance_band, name: band_b, between: [r, b], lower: 0.5, upper: 3}
+  - {type: separation, name: sep, between: all, distance: 0.5}
+"""
+
+
+def test_coord_check_names_a_pair_off_the_edges_in_a_conflict(tmp_path):
+    """a, at its band's far end behind a leader driving away, must close on it; its sibling b
+    sits between them, 0.5 m from a: a's half of their row forbids closing on b."""
+    path = _write(tmp_path, CONFLICT)
+    proc = subprocess.run([sys.executable, '-m', 'coord_ros', 'check', str(path), '--json'],
+                          capture_output=True, text=True, timeout=120)
+    out = json.loads(proc.stdout)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    blocks = out['vehicles']
+    assert out['feasible'] is False and 'sep_a_b' in out['conflict'], out['conflict']
+    a = blocks['a']
+    assert a['feasible'] is False and set(a['conflict']) == {'band_a.upper', 'sep_a_b'}, a
+    assert blocks['b']['feasible'] is True and 'sep_a_b' in blocks['b']['active']
