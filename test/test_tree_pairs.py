@@ -207,3 +207,38 @@ def test_coord_check_names_a_pair_off_the_edges_in_a_conflict(tmp_path):
     a = blocks['a']
     assert a['feasible'] is False and set(a['conflict']) == {'band_a.upper', 'sep_a_b'}, a
     assert blocks['b']['feasible'] is True and 'sep_a_b' in blocks['b']['active']
+
+
+@pytest.mark.parametrize('which', ['two_trees', 'tree_twelve'])
+def test_the_generated_step_equals_the_bulk_path_with_pairs_off_the_edges(tmp_path, which):
+    """A follower with split and whole rows off its tree's edges takes the generated float
+    step; at random states near its partners it returns the bulk path's motion."""
+    from coord_ros.core.leader_follower import make_follower_step
+    path = (_write(tmp_path, TWO_TREES) if which == 'two_trees'
+            else _tree_twelve_with_separation(tmp_path))
+    scenario = load_scenario(path)
+    task = scenario.task
+    rng = np.random.default_rng(3)
+    compared = bound = 0
+    for vid in task.ids:
+        step = make_follower_step(task, vid, scenario.options, scenario.gains)
+        if not step.partners:
+            continue
+        assert step._fast is not None
+        for _ in range(25):
+            P = task.initial_state().copy()
+            centre = P[task.state_slices[vid]][:2]
+            for v in (vid, step.leader, *step.partners):       # all within about 2 m
+                sl = task.state_slices[v]
+                P[sl.start:sl.start + 2] = centre + rng.uniform(-1.2, 1.2, 2)
+            states = task.split(P)
+            lv = rng.uniform(-0.5, 0.5, task.by_id[step.leader].model.n_states)
+            pv = {p: rng.uniform(-0.5, 0.5, task.by_id[p].model.n_states) for p in step.whole}
+            t = float(rng.uniform(0, 5))
+            fast = step(states, lv, t, None, pv)
+            bulk = step.bulk(states, lv, t, step.nominal_velocity(states, lv, t), pv)
+            if fast.status == bulk.status == 'optimal':
+                assert np.allclose(fast.inputs, bulk.inputs, atol=1e-6), (vid, fast, bulk)
+                compared += 1
+                bound += fast.solver == 'daqp'          # some row bound: the QP was solved
+    assert compared >= 20 and bound >= 5, (compared, bound)

@@ -15,8 +15,7 @@ path, which relaxes the problem and reports slack (:func:`~.motion.solve_motion`
 A tree's pair rows off its edges (:meth:`~coord_ros.core.task.Task.off_edge`: separation
 between siblings, cousins, two subtrees) join the follower's QP with their partners as known
 vehicles: half a row with the partner's state only (the reciprocal split), or the whole row
-given the motion of a partner that cannot give way. Such a follower takes the bulk path (the
-generated step knows one leader).
+given the motion of a partner that cannot give way; the generated step reads them too.
 """
 import dataclasses
 from operator import mul
@@ -62,9 +61,14 @@ class FollowerProgram:
         self.row_names = lay.names
         self.ineq_names = lay.ineq_names
         self._direct = options.solver in ('auto', 'daqp') and 'daqp' in BACKENDS
-        self._items = []          # (constraint, own is first, unary), layout order
+        #: per constraint in layout order: (constraint, own side is first, unary, the other
+        #: vehicle or None, the share of its allowance the row imposes)
+        self._items = []
         for c in lay.constraints:
-            self._items.append((c, c.vehicles[0] == vid, len(c.vehicles) == 1))
+            other = None if len(c.vehicles) == 1 else (
+                c.vehicles[1] if c.vehicles[0] == vid else c.vehicles[0])
+            self._items.append((c, c.vehicles[0] == vid, len(c.vehicles) == 1, other,
+                                float(kept.shares.get(c.name, 1.0))))
         m = self.model.n_inputs
         rows = lay.n_rows
         self._lower = np.concatenate([np.clip(vehicle.input_lower, -_BIG, _BIG),
@@ -97,7 +101,7 @@ class FollowerProgram:
         if self._direct:
             import daqp
             self._solve = daqp.solve
-            if rows and not self._discrete and not self.partners:
+            if rows and not self._discrete:
                 self._fast = generate(self)
 
     def __call__(self, states, leader_velocity, t, nominal=None, partner_velocities=None):
@@ -106,7 +110,7 @@ class FollowerProgram:
         ``partner_velocities``: ``{id: p'}`` of the partners in :attr:`whole` (the others'
         states in ``states`` suffice)."""
         if self._fast is not None:
-            motion = self._fast(states, leader_velocity, t, nominal)
+            motion = self._fast(states, leader_velocity, t, nominal, partner_velocities)
             if motion is not None:
                 self.held = motion.inputs
                 return motion

@@ -54,13 +54,22 @@ def generate(program):
     nagumo = P._nagumo
     L = []
     add = L.append
-    add('def step(states, leader_velocity, t, nominal):')
+    add('def step(states, leader_velocity, t, nominal, partner_velocities=None):')
     add('    p = FLOATS(states[VID])')
     if leader is not None:
         add('    pl = FLOATS(states[LEADER])')
         add('    lvl = FLOATS(leader_velocity)')
     else:
         add('    pl = lvl = None')
+    # the partners of the rows off a tree's edges: their states, and the velocities of those
+    # whose motion is given (a split row's partner's motion is its own half's business)
+    state_of, velocity_of, n_of = {leader: 'pl'}, {leader: 'lvl'}, {leader: n_lead}
+    for k, pid in enumerate(P.partners):
+        state_of[pid], n_of[pid] = f'pp{k}', P.task.by_id[pid].model.n_states
+        add(f'    pp{k} = FLOATS(states[PARTNERS[{k}]])')
+        if pid in P.whole:
+            velocity_of[pid] = f'pv{k}'
+            add(f'    pv{k} = FLOATS(partner_velocities[PARTNERS[{k}]])')
     add('    f0l, Ft = FIELDS(p)')
     add(f'    {", ".join(f"c{q}" for q in range(m))}, = Ft')
     add('    if nominal is None:')
@@ -73,21 +82,23 @@ def generate(program):
     add(f'        nom = [{", ".join(terms)}]')
     add('    t = float(t)')
     r = 0
-    for q, (c, first, unary) in enumerate(P._items):
-        args = '(p, None, t)' if unary else ('(p, pl, t)' if first else '(pl, p, t)')
+    for q, (c, first, unary, other, share) in enumerate(P._items):
+        o_state = None if unary else state_of[other]
+        args = ('(p, None, t)' if unary else
+                (f'(p, {o_state}, t)' if first else f'({o_state}, p, t)'))
         add(f'    e{q} = C{q}.evaluate{args}')
         own = 'jac_i' if (unary or first) else 'jac_j'
-        other = None if unary else ('jac_j' if first else 'jac_i')
+        side = None if unary else ('jac_j' if first else 'jac_i')
         add(f'    J, V, D = e{q}.{own}, e{q}.value, e{q}.dt')
-        if other is not None:
-            add(f'    O = e{q}.{other}')
+        if side is not None:
+            add(f'    O = e{q}.{side}')
         for k in range(c.n_rows):
             add(f'    j = J[{k}]')
             for col in range(m):
                 add(f'    a{r}_{col} = {_dot("j", f"c{col}", n)}')
-            const = f'D[{k}]'
-            if other is not None:
-                const += f' + {_dot(f"O[{k}]", "lvl", n_lead)}'
+            const = f'D[{k}]' if share == 1.0 else f'{share!r}*D[{k}]'
+            if other is not None and velocity_of.get(other) is not None:
+                const += f' + {_dot(f"O[{k}]", velocity_of[other], n_of[other])}'
             if drift:
                 const += f' + {_dot("j", "f0l", n)}'
             add(f'    v{r} = V[{k}]')
@@ -170,8 +181,9 @@ def generate(program):
         'DAQP': P._solve, 'HESS': (lambda Ft, g=P._gram: g) if P._gram is not None
         else P._hessian, 'MOTION': assemble_motion, 'VEHICLES': P._vehicles,
         'COLUMNS': P._columns, 'NAMES': P.ineq_names, 'FLOATS': _floats,
+        'PARTNERS': P.partners,
     }
-    for q, (c, _, _) in enumerate(P._items):
+    for q, (c, *_) in enumerate(P._items):
         namespace[f'C{q}'] = c
     code = compile(source, f'<coord_ros follower step of {P.vid!r}>', 'exec')
     exec(code, namespace)            # our own generated text only (see the module docstring)
