@@ -22,9 +22,8 @@ from operator import mul
 
 import numpy as np
 
-from coord_ros.core.follower_codegen import generate
-from coord_ros.core.motion import BARRIER, MotionProgram
-from coord_ros.core.qp.backend import BIG as _BIG, DAQP_EQUALITY
+from coord_ros.core.follower_codegen import generate, plan_of
+from coord_ros.core.motion import MotionProgram
 from coord_ros.core.qp.solvers import BACKENDS
 
 
@@ -61,48 +60,18 @@ class FollowerProgram:
         self.row_names = lay.names
         self.ineq_names = lay.ineq_names
         self._direct = options.solver in ('auto', 'daqp') and 'daqp' in BACKENDS
-        #: per constraint in layout order: (constraint, own side is first, unary, the other
-        #: vehicle or None, the share of its allowance the row imposes)
-        self._items = []
-        for c in lay.constraints:
-            other = None if len(c.vehicles) == 1 else (
-                c.vehicles[1] if c.vehicles[0] == vid else c.vehicles[0])
-            self._items.append((c, c.vehicles[0] == vid, len(c.vehicles) == 1, other,
-                                float(kept.shares.get(c.name, 1.0))))
-        m = self.model.n_inputs
-        rows = lay.n_rows
-        self._lower = np.concatenate([np.clip(vehicle.input_lower, -_BIG, _BIG),
-                                      np.full(rows, -_BIG)])
-        self._upper = np.concatenate([np.clip(vehicle.input_upper, -_BIG, _BIG),
-                                      np.zeros(rows)])
-        self._sense = np.zeros(m + rows, dtype=np.int32)
-        self._sense[m:m + lay.n_eq] = DAQP_EQUALITY
-        self._reg = options.regularization * np.eye(m)
-        self._columns = {vid: slice(0, m)}
-        self._vehicles = (vid,)
-        self._nagumo_tol = -options.active_tol
-        self._nagumo = options.mode != BARRIER
-        self._drift_free = getattr(self.model, 'drift_free', False)
-        gram = getattr(self.model, 'constant_gram', None)
-        self._gram = None if gram is None else np.asarray(gram) + self._reg
-        self._hinv = None if gram is None else np.linalg.inv(self._gram).tolist()
-        self._lb, self._ub = list(vehicle.input_lower), list(vehicle.input_upper)
-        self._square = lay.n_eq == rows == m and m <= 4
-        self._gain = lay.gain.tolist()
-        self._gm = (lay.gain * lay.margin).tolist()
-        self._upper_rows = self._upper[m:]
-        self._lower_rows = self._lower[m:]
+        self._reg = options.regularization * np.eye(self.model.n_inputs)
+        #: the frozen description of its problem that the float step is generated from
+        self.plan = plan_of(task, vid, options, lay, kept)
         #: the inputs this vehicle held over the last period (the sampled-equality predictor)
         self.held = None
         # with state equalities and a sample time the step takes the bulk path, where the
         # zero-order-hold correction lives (motion.MotionProgram.build)
         self._discrete = self.program.discrete
         self._fast = None
-        if self._direct:
+        if self._direct and lay.n_rows and not self._discrete:
             import daqp
-            self._solve = daqp.solve
-            if rows and not self._discrete:
-                self._fast = generate(self)
+            self._fast = generate(self.plan, nominal, self._hessian, daqp.solve)
 
     def __call__(self, states, leader_velocity, t, nominal=None, partner_velocities=None):
         """The motion of this step; ``nominal`` (the vehicle's nominal inputs ``u_nom``, in

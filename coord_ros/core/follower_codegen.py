@@ -23,12 +23,102 @@ The step returns ``None`` when DAQP finds nothing or returns non-finite values; 
 takes the layout's bulk path, which relaxes the problem. ``test/test_layout.py`` compares this
 path with the bulk path on every constraint family and model, in both modes.
 """
+from dataclasses import dataclass
 import math
+import time
 
 import numpy as np
 
 from coord_ros.core.motion import assemble_motion
-from coord_ros.core.qp.backend import BIG as _BIG
+from coord_ros.core.qp.backend import BIG, DAQP_EQUALITY
+from coord_ros.core.row_rule import BARRIER
+
+
+@dataclass(frozen=True)
+class FollowerPlan:
+    """Everything the generated step of one follower is written from, fixed when its layout
+    is compiled (:func:`plan_of`): who it reads, its rows in layout order and their numbers,
+    how its QP is solved, and the buffers DAQP's bounds are written into.
+
+    Attributes:
+        vid, leader: the follower and its leader (None for a root); ``model``: its model.
+        partners, whole, n_states: the partners of its rows off the tree's edges, those whose
+            velocity it is given, and every known vehicle's state size.
+        items: per constraint in layout order ``(constraint, own side first, unary, the other
+            vehicle or None, the share of its allowance the row imposes)``.
+        gain, gm: per row its gain and gain times margin (the row rule's, share included).
+        n_eq, n_rows: its equality rows and all its rows; ``names``: the inequality rows.
+        nagumo, tol: Nagumo mode and ``-active_tol``; ``drift_free``: ``f0 = 0``.
+        square: as many equality rows as inputs and nothing else (one admissible ``u``);
+        gram, hinv: the model's constant ``F'F + eps I`` and its inverse, or None.
+        lb, ub: input bounds (floats); ``lower``, ``upper``, ``sense``: DAQP's stacked bounds
+            and flags (simple bounds, then rows), ``lower_rows`` and ``upper_rows`` their
+            rows' part (views, filled each step).
+    """
+
+    vid: str
+    leader: object
+    model: object
+    partners: tuple
+    whole: frozenset
+    n_states: dict
+    items: tuple
+    gain: tuple
+    gm: tuple
+    n_eq: int
+    n_rows: int
+    names: tuple
+    nagumo: bool
+    tol: float
+    drift_free: bool
+    square: bool
+    gram: object
+    hinv: object
+    lb: tuple
+    ub: tuple
+    lower: np.ndarray
+    upper: np.ndarray
+    sense: np.ndarray
+
+    @property
+    def lower_rows(self):
+        return self.lower[self.model.n_inputs:]
+
+    @property
+    def upper_rows(self):
+        return self.upper[self.model.n_inputs:]
+
+
+def plan_of(task, vid, options, layout, kept):
+    """The :class:`FollowerPlan` of follower ``vid`` on its compiled ``layout`` (one deciding
+    vehicle, its known ones as in ``kept``, a :class:`~coord_ros.core.task.KeptRows`)."""
+    vehicle = task.by_id[vid]
+    model = vehicle.model
+    m, rows = model.n_inputs, layout.n_rows
+    items = []
+    for c in layout.constraints:
+        other = None if len(c.vehicles) == 1 else (
+            c.vehicles[1] if c.vehicles[0] == vid else c.vehicles[0])
+        items.append((c, c.vehicles[0] == vid, len(c.vehicles) == 1, other,
+                      float(kept.shares.get(c.name, 1.0))))
+    sense = np.zeros(m + rows, dtype=np.int32)
+    sense[m:m + layout.n_eq] = DAQP_EQUALITY
+    gram = getattr(model, 'constant_gram', None)
+    gram = None if gram is None else np.asarray(gram) + options.regularization * np.eye(m)
+    known = {v: task.by_id[v].model.n_states for v in kept.known}
+    return FollowerPlan(
+        vid=vid, leader=vehicle.leader, model=model, partners=kept.partners,
+        whole=kept.whole, n_states=known, items=tuple(items),
+        gain=tuple(layout.gain.tolist()), gm=tuple((layout.gain * layout.margin).tolist()),
+        n_eq=layout.n_eq, n_rows=rows, names=layout.ineq_names,
+        nagumo=options.mode != BARRIER, tol=-options.active_tol,
+        drift_free=getattr(model, 'drift_free', False),
+        square=layout.n_eq == rows == m and m <= 4, gram=gram,
+        hinv=None if gram is None else np.linalg.inv(gram).tolist(),
+        lb=tuple(vehicle.input_lower), ub=tuple(vehicle.input_upper),
+        lower=np.concatenate([np.clip(vehicle.input_lower, -BIG, BIG), np.full(rows, -BIG)]),
+        upper=np.concatenate([np.clip(vehicle.input_upper, -BIG, BIG), np.zeros(rows)]),
+        sense=sense)
 
 
 def _floats(x):
@@ -41,17 +131,18 @@ def _dot(a, b, n):
     return ' + '.join(f'{a}[{k}]*{b}[{k}]' for k in range(n)) if n else '0.0'
 
 
-def generate(program):
-    """The generated ``step(states, leader_velocity, t, nominal) -> Motion | None`` of a
-    :class:`~coord_ros.core.follower.FollowerProgram`."""
-    P = program
-    lay = P.layout
+def generate(plan, nominal, hessian, solve):
+    """The generated ``step(states, leader_velocity, t, nominal, partner_velocities) ->
+    Motion | None`` of a :class:`FollowerPlan`; ``nominal(p, p_leader, v_leader, t)`` gives
+    ``p'_nom`` when a step is given no nominal inputs, ``hessian(Ft)`` ``F'F + eps I`` when
+    the model has no constant one, ``solve`` is ``daqp.solve``."""
+    P = plan
     n, m = P.model.n_states, P.model.n_inputs
     leader = P.leader
-    n_lead = P.task.by_id[leader].model.n_states if leader is not None else 0
-    drift = not P._drift_free
-    n_eq, rows = lay.n_eq, lay.n_rows
-    nagumo = P._nagumo
+    n_lead = P.n_states[leader] if leader is not None else 0
+    drift = not P.drift_free
+    n_eq, rows = P.n_eq, P.n_rows
+    nagumo = P.nagumo
     L = []
     add = L.append
     add('def step(states, leader_velocity, t, nominal, partner_velocities=None):')
@@ -65,7 +156,7 @@ def generate(program):
     # whose motion is given (a split row's partner's motion is its own half's business)
     state_of, velocity_of, n_of = {leader: 'pl'}, {leader: 'lvl'}, {leader: n_lead}
     for k, pid in enumerate(P.partners):
-        state_of[pid], n_of[pid] = f'pp{k}', P.task.by_id[pid].model.n_states
+        state_of[pid], n_of[pid] = f'pp{k}', P.n_states[pid]
         add(f'    pp{k} = FLOATS(states[PARTNERS[{k}]])')
         if pid in P.whole:
             velocity_of[pid] = f'pv{k}'
@@ -82,7 +173,7 @@ def generate(program):
     add(f'        nom = [{", ".join(terms)}]')
     add('    t = float(t)')
     r = 0
-    for q, (c, first, unary, other, share) in enumerate(P._items):
+    for q, (c, first, unary, other, share) in enumerate(P.items):
         o_state = None if unary else state_of[other]
         args = ('(p, None, t)' if unary else
                 (f'(p, {o_state}, t)' if first else f'({o_state}, p, t)'))
@@ -102,7 +193,7 @@ def generate(program):
             if drift:
                 const += f' + {_dot("j", "f0l", n)}'
             add(f'    v{r} = V[{k}]')
-            add(f'    h{r} = -({const}) - {P._gain[r]!r}*v{r} - {P._gm[r]!r}')
+            add(f'    h{r} = -({const}) - {P.gain[r]!r}*v{r} - {P.gm[r]!r}')
             r += 1
     # f = F' (f0 - p'_nom)
     if drift:
@@ -116,15 +207,15 @@ def generate(program):
     add('    xs = None')
     row_a = (lambda k: f'[{", ".join(f"a{k}_{col}" for col in range(m))}]')
     bounds_ok = ' and '.join(f'LB[{q}] <= xs[{q}] <= UB[{q}]' for q in range(m))
-    if P._square:
+    if P.square:
         add(f'    xs = SOLVE_SQUARE([{", ".join(row_a(k) for k in range(rows))}], '
             f'[{", ".join(f"h{k}" for k in range(rows))}])')
         add(f'    if xs is not None and not ({bounds_ok}):')
         add('        xs = None')
         add("    solver = 'unique'")
-    elif P._hinv is not None and not n_eq:
+    elif P.hinv is not None and not n_eq:
         for q in range(m):
-            add(f'    u{q} = -({" + ".join(f"{P._hinv[q][k]!r}*f{k}" for k in range(m))})')
+            add(f'    u{q} = -({" + ".join(f"{P.hinv[q][k]!r}*f{k}" for k in range(m))})')
         checks = [f'LB[{q}] <= u{q} <= UB[{q}]' for q in range(m)]
         for k in range(rows):
             lhs = ' + '.join(f'a{k}_{col}*u{col}' for col in range(m))
@@ -171,19 +262,18 @@ def generate(program):
     add("    return MOTION(VEHICLES, COLUMNS, ARRAY(xs), ARRAY(vel), 'optimal', {}, res, "
         'imposed, solver, elapsed, nom)')
     source = '\n'.join(L) + '\n'
-    import time
     namespace = {
         'VID': P.vid, 'LEADER': leader, 'FIELDS': P.model.vector_fields_floats,
-        'NOMINAL': P.nominal, 'LB': P._lb, 'UB': P._ub, 'TOL': P._nagumo_tol, 'BIG': _BIG,
-        'UPPER': P._upper_rows, 'LOWER': P._lower_rows, 'UPPER_ALL': P._upper,
-        'LOWER_ALL': P._lower, 'SENSE': P._sense, 'ARRAY': np.array, 'HYPOT': math.hypot,
+        'NOMINAL': nominal, 'LB': list(P.lb), 'UB': list(P.ub), 'TOL': P.tol, 'BIG': BIG,
+        'UPPER': P.upper_rows, 'LOWER': P.lower_rows, 'UPPER_ALL': P.upper,
+        'LOWER_ALL': P.lower, 'SENSE': P.sense, 'ARRAY': np.array, 'HYPOT': math.hypot,
         'ISFINITE': math.isfinite, 'PERF': time.perf_counter, 'SOLVE_SQUARE': solve_square,
-        'DAQP': P._solve, 'HESS': (lambda Ft, g=P._gram: g) if P._gram is not None
-        else P._hessian, 'MOTION': assemble_motion, 'VEHICLES': P._vehicles,
-        'COLUMNS': P._columns, 'NAMES': P.ineq_names, 'FLOATS': _floats,
+        'DAQP': solve, 'HESS': (lambda Ft, g=P.gram: g) if P.gram is not None else hessian,
+        'MOTION': assemble_motion, 'VEHICLES': (P.vid,),
+        'COLUMNS': {P.vid: slice(0, m)}, 'NAMES': P.names, 'FLOATS': _floats,
         'PARTNERS': P.partners,
     }
-    for q, (c, *_) in enumerate(P._items):
+    for q, (c, *_) in enumerate(P.items):
         namespace[f'C{q}'] = c
     code = compile(source, f'<coord_ros follower step of {P.vid!r}>', 'exec')
     exec(code, namespace)            # our own generated text only (see the module docstring)
