@@ -42,7 +42,7 @@ from coord_ros.core.control_step import ControlStep
 from coord_ros.core.deadlock import make_handler
 from coord_ros.core.errors import CoordError
 from coord_ros.core.layout import RowLayout
-from coord_ros.core.motion import MotionOptions, MotionProblem, relax
+from coord_ros.core.motion import input_hessians, MotionOptions, MotionProblem, relax
 from coord_ros.core.nominal import make_fleet_nominal
 from coord_ros.core.pruning import reach_radius, speed_bound
 from coord_ros.core.qp import QP, solve
@@ -200,7 +200,7 @@ class DistributedController:
         p_ask = p_nom if u_ask is u_nom else lay.velocities(f0, F, u_ask)
         nom = self._nom
         nom.reshape(-1)[lay._state_pad] = p_ask
-        H = np.einsum('snm,snk->smk', F, F) + self._eye
+        H = input_hessians(F, self._eye)
         f = np.einsum('snm,sn->sm', F, f0 - nom)
         owner, A, rhs, ids = self._rows(X, t, f0, F)
         counts = np.bincount(owner, minlength=nd)

@@ -272,7 +272,7 @@ class MotionProgram:
         f0, F = fill.f0, fill.F
         nom = self._nom
         nom.reshape(-1)[lay._state_pad] = nominal
-        Hb = np.einsum('snm,snk->smk', F, F) + options.regularization * self._eye
+        Hb = input_hessians(F, options.regularization * self._eye)
         self._H.flat[self._H.pos] = Hb.reshape(-1)[self._h_src]
         f = lay.unpad_inputs(np.einsum('snm,sn->sm', F, f0 - nom))
         rhs = allowance(lay.gain, fill.values, lay.margin, fill.const)
@@ -353,6 +353,14 @@ class MotionProgram:
                 motion = solve_motion(self.build(X, t, nominal, known_velocity, held),
                                       self.options)._replace(nominal=nominal)
         return motion
+
+
+def input_hessians(F, reg):
+    """Each deciding vehicle's block of the cost's Hessian, ``F_v' F_v + eps I`` (``F``:
+    ``(N, n_max, m_max)`` zero-padded, ``reg``: ``eps I``): the one formula the centralized
+    QP and the distributed filter both use (a follower's float step: its model's constant
+    ``F'F`` plus the same ``eps I``, or this product on floats)."""
+    return np.einsum('snm,snk->smk', F, F) + reg
 
 
 def is_dense(solver, n=0):
