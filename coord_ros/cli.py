@@ -83,8 +83,9 @@ def _parser():
                    help='no coordinator: every vehicle its own controller node (the '
                    "scenario's controller.distributed does the same; README: Large fleets)")
     p.add_argument('--listen-radius', type=float, default=0.0, metavar='M',
-                   help='distributed: each controller hears only the partners that can come '
-                   "within M metres (at least its rows' reach; default 0: every partner)")
+                   help='distributed, or a tree with pairs off its edges: each controller '
+                   'needs only the partners that can come within M metres (at least its '
+                   "rows' reach; default 0: every partner)")
     p.add_argument('--network', action='store_true', help='discover peers on the network '
                    '(default: localhost only)')
     p.add_argument('--rate', type=float, default=None, help='node rate [Hz] (default 1/dt)')

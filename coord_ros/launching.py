@@ -13,8 +13,8 @@ ARGUMENTS = (
     ('rate_hz', '0', 'free-running control and publish rate [Hz]; 0: 1/dt'),
     ('duration', '', "run length [s]; empty: the scenario's; 0: until Ctrl-C"),
     ('namespace', '', 'put every node and topic of the run under it (two runs in one domain)'),
-    ('listen_radius', '0', 'distributed: each controller hears only the partners that can '
-     'come within it [m]; 0: every partner'),
+    ('listen_radius', '0', 'distributed, or a tree with pairs off its edges: each controller '
+     'needs only the partners that can come within it [m]; 0: every partner'),
     ('use_sim_time', 'false', 'every node on /clock (a simulator publishes it); lockstep:=true '
      'implies it'),
     ('params_file', '', 'a ROS 2 params file applied over the generated parameters (keys: '

@@ -82,6 +82,23 @@ def test_a_deadlock_in_a_tree_is_reported_and_fails_the_run(tmp_path, mode):
                        load_scenario(path))['deadlocks'], 'coord sim finds it too'
 
 
+def test_a_listen_radius_keeps_the_tree_exact_in_lockstep(tmp_path):
+    """``--listen-radius 1.8`` (the rows off the edges reach 1.79 m): each follower needs a
+    partner only while it can be that close, so it computes without waiting for far ones,
+    and lock-step as processes still equals ``coord sim`` to 1e-9."""
+    from coord_ros.core.leader_follower import partner_floors
+    scenario = load_scenario(TREES)
+    assert max(partner_floors(scenario.task, scenario.options).values()) < 1.8
+    domain = private_domain(66)
+    bag = tmp_path / 'bag'
+    code, out = finished(start_bringup(TREES, domain, '--lockstep', '--listen-radius', 1.8,
+                                       '--duration', DURATION, '--record', bag), timeout=400)
+    assert wait_no_processes(domain) == []
+    assert code == 0, out
+    rec = simulate(scenario, duration=DURATION)
+    assert_bag_equals_sim(bag, scenario, rec, steps=int(round(DURATION / scenario.dt)))
+
+
 def test_a_silent_partner_makes_a_follower_stale_and_hold_its_safe_inputs():
     """a1's partners off its tree's edges are b1 (a sibling), a2, b2 (the other tree) and r2
     (the other root, whose motion it needs). Until b2 is first heard a1 waits, naming it;
@@ -157,6 +174,77 @@ def test_a_silent_partner_makes_a_follower_stale_and_hold_its_safe_inputs():
             [(s.level, s.message) for s in after[-3:]]
         moving = [vx for t, vx, _ in cmds if t > heard_at + 0.5]
         assert moving and max(moving) > 0.1            # its nominal: 0.9 m/s east
+    finally:
+        executor.shutdown()
+        follower.destroy_node()
+        probe.destroy_node()
+        rclpy.shutdown(context=context)
+
+
+def test_with_a_listen_radius_a_far_silent_partner_is_not_needed():
+    """a1 with ``listen_radius`` 1.8: the other tree's a2, b2 and r2 start 2.3-4.4 m away, so
+    a1 needs only its sibling b1, and computes (OK) while the far root r2 (at most 0.71 m/s)
+    is silent for a second; a silent partner is needed again once it could have come within
+    reach. b2 brought within reach is needed, and when it falls silent a1 holds, naming it."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from coord_ros.nodes.executor import make_executor
+    from coord_ros.nodes.follower_node import FollowerNode
+    task = load_scenario(TREES).task
+    context = private_context(67)
+    follower = FollowerNode(namespace='/a1', context=context, parameter_overrides=[
+        Parameter('scenario_file', value=str(TREES)), Parameter('leader_timeout', value=0.2),
+        Parameter('diagnostics_period', value=0.0), Parameter('listen_radius', value=1.8)])
+    probe = rclpy.create_node('probe', context=context)
+    executor = make_executor('lean', context)
+    executor.add_node(follower)
+    executor.add_node(probe)
+    pubs = {v: probe.create_publisher(JointState, f'/{v}/state', 10) for v in task.ids}
+    diags = []
+    probe.create_subscription(DiagnosticArray, '/diagnostics',
+                              lambda m: diags.extend((time.monotonic(), s) for s in m.status
+                                                     if s.name == 'coord_ros/a1/follower'),
+                              100)
+    where = {v.id: list(v.initial) for v in task.vehicles}
+    last = {'t': 0.0}
+
+    def publish(silent=()):
+        now = time.monotonic()
+        if now - last['t'] < 0.02:
+            return
+        last['t'] = now
+        stamp = probe.get_clock().now().to_msg()
+        for vid, p in where.items():
+            if vid not in silent:
+                msg = JointState(name=['x', 'y'], position=p, velocity=[0.0, 0.0])
+                msg.header.stamp = stamp
+                pubs[vid].publish(msg)
+
+    def spin(seconds, **kw):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.005)
+            publish(**kw)
+
+    def values(s):
+        return {kv.key: kv.value for kv in s.values}
+
+    try:
+        spin(1.0)                               # everyone heard once, far ones included
+        spin(1.0, silent=('r2',))               # r2 far and silent: not needed
+        recent = [s for t, s in diags if t > time.monotonic() - 0.5]
+        assert recent and all(s.level == DiagnosticStatus.OK for s in recent), \
+            [(s.level, s.message) for s in recent[-3:]]
+        assert follower.need == {'b1': True, 'a2': False, 'b2': False, 'r2': False}
+        where['b2'] = [where['a1'][0] + 1.0, where['a1'][1]]    # b2 comes within reach
+        spin(1.0)
+        assert follower.need['b2'] is True
+        silent_from = time.monotonic()
+        spin(1.0, silent=('b2',))
+        stale = [s for t, s in diags if t > silent_from and values(s)['status'] ==
+                 'partner stale']
+        assert stale and 'b2' in stale[-1].message, [(s.level, s.message) for _, s in diags[-3:]]
     finally:
         executor.shutdown()
         follower.destroy_node()

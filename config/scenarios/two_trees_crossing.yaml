@@ -14,8 +14,10 @@ dt: 0.05
 duration: 8.0
 controller: {mode: barrier, alpha: 5.0, margin: 0.001}
 vehicles:
-  - {id: r1, model: single_integrator, initial: [-3.0, 0.6], reference: {vx: '0.5', vy: '0'}}
-  - {id: r2, model: single_integrator, initial: [3.0, -0.6], reference: {vx: '-0.5', vy: '0'}}
+  - {id: r1, model: single_integrator, initial: [-3.0, 0.6], reference: {vx: '0.5', vy: '0'},
+     limits: {vx: [-0.5, 0.5], vy: [-0.5, 0.5]}}
+  - {id: r2, model: single_integrator, initial: [3.0, -0.6], reference: {vx: '-0.5', vy: '0'},
+     limits: {vx: [-0.5, 0.5], vy: [-0.5, 0.5]}}
   - {id: a1, model: single_integrator, initial: [-1.0, 1.2], leader: r1,
      nominal: {vx: '0.9', vy: '-0.3'}, limits: {vx: [-1.5, 1.5], vy: [-1.5, 1.5]}}
   - {id: b1, model: single_integrator, initial: [-1.0, 0.0], leader: r1,

@@ -18,6 +18,7 @@ from coord_ros.core.active_set import ACTIVE_TOL
 from coord_ros.core.constraints import Distance, DistanceBand, RelativePosition
 from coord_ros.core.control_step import ControlStep
 from coord_ros.core.deadlock import make_handler
+from coord_ros.core.distributed import listen_floors
 from coord_ros.core.feasibility import check, check_with_limits
 from coord_ros.core.follower import FollowerProgram
 from coord_ros.core.motion import MotionOptions
@@ -145,6 +146,20 @@ class LeaderFollowerController:
     def check(self, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, limits=True):
         """Theorem 3's recursion (:func:`check_tree`): ``{id: FeasibilityResult}``."""
         return check_tree(self.task, P, t, method, active_tol, self.options, self.gains, limits)
+
+
+def partner_floors(task, options=MotionOptions()):
+    """Per follower of a tree with pairs off its edges, the smallest listen radius [m] within
+    which it must have its partners' states for its QP to be exact (the reach of those rows,
+    :func:`~coord_ros.core.distributed.listen_floors`; its leader is always heard, so its
+    edge's rows do not count); only the followers with such partners."""
+    out = {}
+    for vid in task.ids:
+        off = task.off_edge(vid)
+        if off:
+            rows = Task(task.vehicles, [c for c, _, _ in off], UNDIRECTED)
+            out[vid] = listen_floors(rows, options, (vid,))[vid]
+    return out
 
 
 class FollowerWatch:

@@ -32,8 +32,10 @@ import numpy as np
 from sensor_msgs.msg import JointState
 
 from coord_ros.core.errors import CoordError
-from coord_ros.core.leader_follower import FollowerWatch, make_follower_step
+from coord_ros.core.leader_follower import FollowerWatch, make_follower_step, partner_floors
+from coord_ros.core.listening import listening
 from coord_ros.core.prediction import HORIZON, predict
+from coord_ros.core.pruning import speed_bound
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import ControlNode, SENSOR_QOS, STATE_QOS
 from coord_ros.nodes.diagnostics import LEVELS, status_array
@@ -95,6 +97,10 @@ class FollowerNode(ControlNode):
             self, 'cmd_vel_stamped', True, 'cmd_vel as geometry_msgs/TwistStamped (true, '
             "Jazzy's convention) or plain geometry_msgs/Twist (false: teleop, many drivers)",
             read_only=True)
+        self.radius = declare(self, 'listen_radius', 0.0, 'need the partners of the rows off '
+                              "the tree's edges only while they can be within this distance "
+                              "[m] (0: every partner, exactly coord sim's run; otherwise at "
+                              "least those rows' reach radius)", low=0.0, read_only=True)
         self._delayed = collections.deque()
         self.dropped = 0
         self.scenario_file = path
@@ -138,6 +144,20 @@ class FollowerNode(ControlNode):
         self.heard_at = {}             # partner -> monotonic time of its last state
         #: deadlock detection for this follower (the core's, on its own rows)
         self.watch = FollowerWatch(task, self.step, scenario.options)
+        # listening: whom it needs (coord_ros.core.listening), from where each partner was
+        # last heard and how fast it can move
+        self.need = dict.fromkeys(self.partners, True)
+        if self.partners:
+            floor = partner_floors(task, scenario.options)[self.vid]
+            if 0.0 < self.radius < floor:
+                raise CoordError(f'listen_radius {self.radius:g} m is below the reach of '
+                                 f"{self.vid}'s pair rows, {floor:.3g} m: a partner unheard "
+                                 'there could bind its QP')
+            self._xy_of = {v: ((task.by_id[v].model.index('x'), task.by_id[v].model.index('y'))
+                               if task.by_id[v].model.has_states('x', 'y') else None)
+                           for v in self.partners}
+            self._speeds = np.array([speed_bound(task.by_id[v]) for v in self.partners])
+            self._own_speed = speed_bound(vehicle)
         self.deadlock = self.deadlock_rows = self._reported_deadlock = ''
         self.safe_u = np.clip(np.zeros(self.model.n_inputs), vehicle.input_lower,
                               vehicle.input_upper)
@@ -269,19 +289,47 @@ class FollowerNode(ControlNode):
         if self.lockstep and self.active:
             self._lockstep_try()
 
+    def _listen(self, stamp):
+        """Which partners it needs at ``stamp`` (:func:`coord_ros.core.listening.listening`:
+        those that can be within ``listen_radius`` now; every one with radius 0, and one
+        never heard or without a position or speed bound)."""
+        if self.radius <= 0.0 or self.own is None or not self.model.has_states('x', 'y'):
+            return
+        own = self.own[0]
+        own_xy = (own[self.model.index('x')], own[self.model.index('y')])
+        last, age, known = [], [], []
+        for vid in self.partners:
+            heard, xy = self.heard.get(vid), self._xy_of[vid]
+            if not heard or xy is None:
+                last.append((np.nan, np.nan))
+                age.append(np.inf)
+                known.append(False)
+                continue
+            at = max(heard)
+            last.append((heard[at][0][xy[0]], heard[at][0][xy[1]]))
+            age.append(max((stamp - at) * 1e-9, 0.0))
+            known.append(True)
+        need, _ = listening(np.array(own_xy), self._own_speed, np.array(last, dtype=float),
+                            np.array(age), self._speeds, self.radius, 0.0, 0.0,
+                            np.ones(len(self.partners), dtype=bool))
+        self.need = {v: bool(n) or not k for v, n, k in zip(self.partners, need, known)}
+
     def _partner_states(self, stamp):
         """``({id: p}, {id: p'})`` of every partner at ``stamp`` (lock-step: exactly that
-        tick, or None while one is missing; free-running: its newest, predicted to
-        ``stamp``)."""
+        tick for a needed partner, or None while one is missing; free-running, and a partner
+        not needed: its newest, predicted to ``stamp``)."""
         states, velocities = {}, {}
         for vid in self.partners:
             heard = self.heard.get(vid)
             if not heard:
                 return None
-            if self.lockstep:
+            if self.lockstep and self.need[vid]:
                 if stamp not in heard:
                     return None
                 p, pdot = heard[stamp]
+            elif self.lockstep:           # far: its newest state up to this tick
+                older = [s for s in heard if s <= stamp]
+                p, pdot = heard[max(older) if older else min(heard)]
             else:
                 at = max(heard)
                 p, pdot = heard[at]
@@ -294,10 +342,11 @@ class FollowerNode(ControlNode):
         return states, velocities
 
     def _silent_partners(self):
+        """The needed partners not heard yet (age None) or not for ``leader_timeout``."""
         now = time.monotonic()
         return [(v, now - self.heard_at[v] if v in self.heard_at else None)
-                for v in self.partners
-                if v not in self.heard_at or now - self.heard_at[v] > self.leader_timeout]
+                for v in self.partners if self.need[v] and (
+                    v not in self.heard_at or now - self.heard_at[v] > self.leader_timeout)]
 
     # control -----------------------------------------------------------------------------
     def _lockstep_try(self):
@@ -306,9 +355,10 @@ class FollowerNode(ControlNode):
         stamp = self.own[2]
         if self.lead[2] != stamp:
             return
-        if self.partners and self.commanded_stamp != stamp and \
-                self._partner_states(stamp) is None:
-            return                     # a partner's state of this tick is not here yet
+        if self.partners and self.commanded_stamp != stamp:
+            self._listen(stamp)
+            if self._partner_states(stamp) is None:
+                return                 # a needed partner's state of this tick is not here yet
         if self.commanded_stamp == stamp:
             self._send(self.last_u, stamp)      # a repeated tick: repeat the command
             return
@@ -341,7 +391,10 @@ class FollowerNode(ControlNode):
     def _hold_for_partners(self):
         """Free-running: hold the safe inputs (and say why) while a partner it needs has
         not been heard yet or not for ``leader_timeout``; True when holding."""
-        silent = self._silent_partners() if self.partners else ()
+        if not self.partners:
+            return False
+        self._listen(self.get_clock().now().nanoseconds)
+        silent = self._silent_partners()
         if not silent:
             return False
         now = self.get_clock().now().nanoseconds
@@ -431,7 +484,9 @@ class FollowerNode(ControlNode):
         values = {'status': status, 'leader': self.leader, 'rejected_messages': self.rejected,
                   'dropped_messages': self.dropped, 'predicted_steps': self.predicted,
                   'leader_age_ms': f'{self.lead_age * 1e3:.2f}',
-                  'deadlock_start': self.deadlock, 'deadlock_rows': self.deadlock_rows}
+                  'deadlock_start': self.deadlock, 'deadlock_rows': self.deadlock_rows,
+                  'partners': len(self.partners),
+                  'needed': sum(1 for v in self.partners if self.need[v])}
         values.update({f'count_{k.replace(" ", "_")}': v for k, v in self.counts.items()})
         if motion is not None:
             values.update(solve_time_us=f'{motion.solve_time * 1e6:.1f}',

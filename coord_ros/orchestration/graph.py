@@ -114,6 +114,7 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
                     'scenario_file': path, 'vehicle_id': v.id, 'rate_hz': rate,
                     'lockstep': bool(lockstep), 'dt': float(scenario.dt),
                     'leader_timeout': leader_timeout, 'time_origin': float(time_origin),
+                    'listen_radius': float(listen_radius),
                     **{f'fault_{k}': float(v) for k, v in (faults or {}).items()}}))
     elif scenario.options.distributed if distributed is None else distributed:
         from coord_ros.core.distributed import check_distributable
@@ -226,15 +227,24 @@ def check_supported(scenario):
 
 def check_listen_radius(scenario, radius, distributed=None):
     """Refuse a listen radius (``coord bringup --listen-radius``, ``listen_radius:=``) that
-    is not for a distributed run or is below the reach of some vehicle's pair rows
-    (:func:`~coord_ros.core.distributed.listen_floor`); 0 (every partner) is always fine."""
+    is not for a distributed run or a tree with pairs off its edges, or is below the reach of
+    some vehicle's pair rows (:func:`~coord_ros.core.distributed.listen_floor`); 0 (every
+    partner) is always fine."""
     if not radius:
         return
     from coord_ros.core.distributed import listen_floors
-    if not (scenario.options.distributed if distributed is None else distributed):
+    task = scenario.task
+    tree_pairs = task.graph == LEADER_FOLLOWER and any(task.off_edge(v) for v in task.ids)
+    if not (tree_pairs or (scenario.options.distributed if distributed is None
+                           else distributed)):
         raise CoordError('listen radius: applies to a distributed run (coord bringup '
-                         '--distributed, or controller.distributed: true)')
-    floor = max(listen_floors(scenario.task, scenario.options).values())
+                         '--distributed, or controller.distributed: true) or to a tree with '
+                         'pair rows off its edges')
+    if tree_pairs:
+        from coord_ros.core.leader_follower import partner_floors
+        floor = max(partner_floors(task, scenario.options).values())
+    else:
+        floor = max(listen_floors(task, scenario.options).values())
     if not radius >= floor:
         raise CoordError(f'listen radius {radius:g} m is below the reach of the pair rows, '
                          f'{floor:.3g} m')
