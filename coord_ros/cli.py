@@ -50,7 +50,10 @@ def _parser():
 
     p = sub.add_parser('sim', help='run the offline simulator')
     p.add_argument('scenario', help=SCENARIO_HELP)
-    p.add_argument('--out', required=True, help='run directory to write')
+    p.add_argument('--out', required=True, help='run directory to write (a new one, or '
+                   'with --overwrite)')
+    p.add_argument('--overwrite', action='store_true',
+                   help='replace what an existing --out folder holds')
     p.add_argument('--duration', type=float, default=None, help='override duration [s]')
     p.add_argument('--dt', type=float, default=None, help='override the period dt [s]')
     p.add_argument('--mode', choices=('barrier', 'nagumo'), default=None,
@@ -105,7 +108,10 @@ def _parser():
     p.add_argument('--vary', action='append', required=True, metavar='VEHICLE.STATE=LOW:HIGH',
                    help='an initial-state entry to sample uniformly (repeatable)')
     p.add_argument('--jobs', type=int, default=1, help='worker processes (default 1)')
-    p.add_argument('--out', required=True, help='directory for sweep.csv and the plot')
+    p.add_argument('--out', required=True, help='directory for sweep.csv and the plot (a new '
+                   'one, or with --overwrite)')
+    p.add_argument('--overwrite', action='store_true',
+                   help='replace what an existing --out folder holds')
     p.add_argument('--duration', type=float, default=None, help='simulated seconds per sample')
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--dask', default=None, metavar='ADDRESS',
@@ -114,12 +120,17 @@ def _parser():
 
     p = sub.add_parser('params', help='write a ros__parameters file for running nodes by hand')
     p.add_argument('scenario', help=SCENARIO_HELP)
-    p.add_argument('--out', required=True, help='parameter file to write')
+    p.add_argument('--out', required=True, help='parameter file to write (a new one, or with '
+                   '--overwrite)')
+    p.add_argument('--overwrite', action='store_true', help='replace an existing --out file')
     p.add_argument('--lockstep', action='store_true')
 
     p = sub.add_parser('plot', help='draw the figures of a run directory or a rosbag2 bag')
     p.add_argument('run', help='run directory written by coord sim, or a bag folder')
-    p.add_argument('--out', required=True, help='directory for the PNG figures')
+    p.add_argument('--out', required=True, help='directory for the PNG figures (a new one, '
+                   'or with --overwrite, which removes its earlier figures)')
+    p.add_argument('--overwrite', action='store_true',
+                   help='replace the figures an existing --out folder holds')
     p.add_argument('--scenario', default=None, help='scenario (a file or a shipped name) of a '
                    'bag recorded by ros2 bag record (bags of coord bringup --record and the '
                    "launch file's record:= carry theirs)")
@@ -162,7 +173,7 @@ def main(argv=None):
 def _check_outputs(args):
     """Refuse an unusable output path before any work (:func:`coord_ros.outputs.check_output`);
     ``bringup --record`` names a new folder (:func:`coord_ros.outputs.check_new_bag`)."""
-    from coord_ros.outputs import check_file, check_new_bag, check_output
+    from coord_ros.outputs import check_file, check_fresh_dir, check_new_bag
     kind = {'sim': 'dir', 'sweep': 'dir', 'plot': 'dir', 'params': 'file'}.get(args.command)
     if args.command == 'bringup':
         if args.record:
@@ -170,9 +181,9 @@ def _check_outputs(args):
         if args.summary:
             check_file('--summary', args.summary)
     elif kind == 'file' and getattr(args, 'out', None) is not None:
-        check_file('--out', args.out)
+        check_file('--out', args.out, getattr(args, 'overwrite', False))
     elif kind is not None and getattr(args, 'out', None) is not None:
-        check_output(kind, '--out', args.out)
+        check_fresh_dir('--out', args.out, getattr(args, 'overwrite', False))
 
 
 # check ---------------------------------------------------------------------------------------
@@ -409,6 +420,9 @@ def cmd_plot(args):
         raise CoordError(f'{run_dir}: neither a run directory (no {TIMESERIES}; write one '
                          'with coord sim SCENARIO --out DIR) nor a rosbag2 bag (no '
                          'metadata.yaml)')
+    if args.overwrite:       # the folder holds only this run's figures afterwards
+        for old in Path(args.out).glob('*.png'):
+            old.unlink()
     paths = plot_run(run, args.out)
     for p in paths:
         print(p)

@@ -32,10 +32,32 @@ def check_output(kind, option, out):
     _writable(parent, option, out)
 
 
-def check_file(option, out):
-    """A file to write: not a directory, and its folder writable."""
+def check_fresh_dir(option, out, overwrite=False):
+    """A directory a command writes its outputs into: refused when it already holds files
+    (an earlier run, figures, a bag) unless ``overwrite`` (``--overwrite``) says to replace
+    them; a bag folder is never written into. Then as :func:`check_output`."""
+    out = Path(out)
+    if out.is_dir():
+        if (out / 'metadata.yaml').is_file():
+            raise CoordError(f'{_named(option, out)}: is a rosbag2 bag; write into another '
+                             'folder (nothing in a bag is overwritten)')
+        held = sorted(p.name for p in out.iterdir() if not p.name.startswith('.'))
+        if held and not overwrite:
+            shown = ', '.join(held[:3]) + (' ...' if len(held) > 3 else '')
+            raise CoordError(f'{_named(option, out)}: holds {len(held)} file'
+                             f'{"s" if len(held) > 1 else ""} already ({shown}); give a new '
+                             'folder, or --overwrite to replace them')
+    check_output('dir', option, out)
+
+
+def check_file(option, out, overwrite=True):
+    """A file to write: not a directory, and its folder writable; an existing file only with
+    ``overwrite``."""
     if Path(out).is_dir():
         raise CoordError(f'{_named(option, out)}: is a directory; give the file to write')
+    if not overwrite and Path(out).exists():
+        raise CoordError(f'{_named(option, out)}: exists; give a new file, or --overwrite to '
+                         'replace it')
     check_output('file', option, out)
 
 

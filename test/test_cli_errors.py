@@ -1,6 +1,7 @@
 """What a newcomer trips over on the command line: every documented error
 case of every subcommand ends with one ``coord: error:`` line and exit code 2, checked before
 any work is done, never with a traceback; a closed pipe ends quietly."""
+import json
 import subprocess
 import sys
 import time
@@ -248,3 +249,43 @@ def test_launch_record_and_nav2_style_arguments_are_checked_before_any_node(tmp_
                     'discovery_range': 'subnet', 'params_file': str(good)}) == {
         'use_sim_time': True, 'params_file': str(good), 'log_level': 'debug',
         'autostart': False, 'use_composition': True, 'discovery_range': 'SUBNET'}
+
+
+def test_an_earlier_run_is_not_overwritten_without_being_asked(tmp_path):
+    """``coord sim --out`` into a folder holding an earlier run: one line, exit 2, the run
+    untouched; ``--overwrite`` replaces it. A bag folder is never written into."""
+    out = tmp_path / 'run'
+    code, _, err, _ = coord('sim', THREE, '--out', out, '--duration', '0.2', '--no-progress')
+    assert code == 0, err
+    before = (out / 'summary.json').read_text()
+    code, _, err, took = coord('sim', THREE, '--out', out, '--duration', '0.4',
+                               '--no-progress')
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert code == 2 and len(lines) == 1 and 'holds' in lines[0] and '--overwrite' in lines[0]
+    assert (out / 'summary.json').read_text() == before and took < 10
+    code, _, err, _ = coord('sim', THREE, '--out', out, '--duration', '0.4', '--no-progress',
+                            '--overwrite')
+    assert code == 0, err
+    assert json.loads((out / 'summary.json').read_text())['steps'] == 41
+    bag = tmp_path / 'bag'
+    bag.mkdir()
+    (bag / 'metadata.yaml').write_text('rosbag2_bagfile_information: {}\n')
+    code, _, err, _ = coord('sim', THREE, '--out', bag, '--overwrite', '--no-progress')
+    assert code == 2 and 'is a rosbag2 bag' in err, err
+    params = tmp_path / 'p.yaml'
+    params.write_text('keep me')
+    code, _, err, _ = coord('params', THREE, '--out', params)
+    assert code == 2 and 'exists' in err and params.read_text() == 'keep me', err
+
+
+def test_plot_overwrite_leaves_only_the_new_figures(tmp_path):
+    out, figures = tmp_path / 'run', tmp_path / 'figures'
+    assert coord('sim', THREE, '--out', out, '--duration', '0.2', '--no-progress')[0] == 0
+    figures.mkdir()
+    (figures / 'stale_from_before.png').write_bytes(b'old')
+    code, _, err, _ = coord('plot', out, '--out', figures)
+    assert code == 2 and 'stale_from_before.png' in err, err
+    code, _, err, _ = coord('plot', out, '--out', figures, '--overwrite')
+    assert code == 0, err
+    names = {p.name for p in figures.glob('*.png')}
+    assert names and 'stale_from_before.png' not in names

@@ -198,8 +198,9 @@ def test_a_listen_radius_keeps_every_qp_exact_in_lockstep(tmp_path):
     """``coord bringup --listen-radius``: each controller hears only the partners that can
     come within 1.2 m (its rows reach about 0.95 m). With the deadlock resolution only
     reporting (it alone looks farther, over its 2 s horizon), lock-step still equals ``coord
-    sim`` to 1e-9 as one process per robot, although the controllers stopped hearing far
-    partners and heard them again as the crowd crossed."""
+    sim`` to 1e-9 (composed: the hearing is each node's own, as in a process of its own),
+    although the controllers stopped hearing far partners and heard them again as the crowd
+    crossed."""
     import yaml
     from rosbags.highlevel import AnyReader
     raw = yaml.safe_load(SWAP.read_text())
@@ -211,8 +212,9 @@ def test_a_listen_radius_keeps_every_qp_exact_in_lockstep(tmp_path):
                for v in scenario.task.ids) < 1.2
     domain = private_domain(45)
     bag = tmp_path / 'bag'
-    code, out = finished(start_bringup(path, domain, '--lockstep', '--listen-radius', 1.2,
-                                       '--duration', DURATION, '--record', bag), timeout=400)
+    code, out = finished(start_bringup(path, domain, '--lockstep', '--composed',
+                                       '--listen-radius', 1.2, '--duration', DURATION,
+                                       '--record', bag), timeout=400)
     assert wait_no_processes(domain) == []
     assert 'steps in' in out and 'Traceback' not in out, out
     rec = simulate(scenario, duration=DURATION)

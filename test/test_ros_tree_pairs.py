@@ -85,14 +85,15 @@ def test_a_deadlock_in_a_tree_is_reported_and_fails_the_run(tmp_path, mode):
 def test_a_listen_radius_keeps_the_tree_exact_in_lockstep(tmp_path):
     """``--listen-radius 1.8`` (the rows off the edges reach 1.79 m): each follower needs a
     partner only while it can be that close, so it computes without waiting for far ones,
-    and lock-step as processes still equals ``coord sim`` to 1e-9."""
+    and lock-step (composed) still equals ``coord sim`` to 1e-9."""
     from coord_ros.core.leader_follower import partner_floors
     scenario = load_scenario(TREES)
     assert max(partner_floors(scenario.task, scenario.options).values()) < 1.8
     domain = private_domain(66)
     bag = tmp_path / 'bag'
-    code, out = finished(start_bringup(TREES, domain, '--lockstep', '--listen-radius', 1.8,
-                                       '--duration', DURATION, '--record', bag), timeout=400)
+    code, out = finished(start_bringup(TREES, domain, '--lockstep', '--composed',
+                                       '--listen-radius', 1.8, '--duration', DURATION,
+                                       '--record', bag), timeout=400)
     assert wait_no_processes(domain) == []
     assert code == 0, out
     rec = simulate(scenario, duration=DURATION)

@@ -95,7 +95,7 @@ def test_ctrl_c_stops_the_whole_sweep_and_writes_what_finished(tmp_path, jobs, h
          str(jobs), '--no-progress'], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
         text=True, start_new_session=True)
     try:
-        time.sleep(8.0)                          # imports, then samples of ~0.05-0.2 s each
+        time.sleep(5.0)                          # imports, then samples of ~0.05-0.2 s each
         if how == 'group INT':
             os.killpg(proc.pid, signal.SIGINT)
         else:

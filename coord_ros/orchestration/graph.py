@@ -114,7 +114,7 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
                     'scenario_file': path, 'vehicle_id': v.id, 'rate_hz': rate,
                     'lockstep': bool(lockstep), 'dt': float(scenario.dt),
                     'leader_timeout': leader_timeout, 'time_origin': float(time_origin),
-                    'listen_radius': float(listen_radius),
+                    **({'listen_radius': float(listen_radius)} if listen_radius else {}),
                     **{f'fault_{k}': float(v) for k, v in (faults or {}).items()}}))
     elif scenario.options.distributed if distributed is None else distributed:
         from coord_ros.core.distributed import check_distributable
