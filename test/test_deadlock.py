@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from shipped_runs import shipped_run
 import yaml
 
 from coord_ros.cli import main
@@ -15,7 +16,7 @@ from coord_ros.core.motion import MotionOptions
 from coord_ros.core.progress import goal_distances, GOAL_TOLERANCE
 from coord_ros.core.scenario import parse_scenario
 from coord_ros.core.simulation import simulate, Simulator
-from coord_ros.paths import load, shipped_scenarios
+from coord_ros.paths import shipped_scenarios
 from coord_ros.swarms import antipodal_swap, turn_then_drive
 
 
@@ -119,8 +120,7 @@ def test_no_shipped_scenario_reports_a_deadlock():
     """The paper's cases (trees and undirected tasks) and the shipped swarms: no deadlock;
     the shipped goals are all reached."""
     for name in shipped_scenarios():
-        scenario = load(name)
-        rec = simulate(scenario)
+        scenario, rec = shipped_run(name)
         summary = rec.summary(scenario.task.constraints, scenario)
         assert summary['deadlocks'] == [], name
         goals = summary['goals']

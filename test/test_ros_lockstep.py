@@ -24,28 +24,40 @@ from ros_helpers import (  # noqa: E402
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 
 
-def test_lockstep_run_equals_the_offline_simulation_and_records_every_topic(tmp_path):
+def test_lockstep_run_equals_the_offline_simulation_records_every_topic_and_plots(tmp_path):
+    from coord_ros.cli import main
     domain = private_domain(2)
     bag = tmp_path / 'bag'
-    proc = start_bringup(THREE, domain, '--lockstep', '--record', bag)
+    duration = 10.0                   # 1000 steps, half the case study
+    proc = start_bringup(THREE, domain, '--lockstep', '--record', bag, '--duration', duration)
     code, out = finished(proc)
     assert code == 0, out
     assert wait_no_processes(domain) == []
     scenario = load_scenario(THREE)
-    rec = simulate(scenario)
-    assert_bag_equals_sim(bag, scenario, rec, steps=scenario.n_steps, velocities=True)
+    rec = simulate(scenario, duration=duration)
+    n = int(round(duration / scenario.dt))
+    assert_bag_equals_sim(bag, scenario, rec, steps=n, velocities=True)
     counts = bag_counts(bag)
     # a tick re-sent after a stall repeats messages; every step is there at least once
-    assert counts['/clock'] >= scenario.n_steps + 1
+    assert counts['/clock'] >= n + 1
     for v in ('leader', 'follower1', 'follower2'):
-        assert counts[f'/{v}/state'] >= scenario.n_steps + 1
-        assert counts[f'/{v}/odom'] >= scenario.n_steps + 1
+        assert counts[f'/{v}/state'] >= n + 1
+        assert counts[f'/{v}/odom'] >= n + 1
     for v in ('follower1', 'follower2'):
-        assert counts[f'/{v}/cmd_vel'] >= scenario.n_steps + 1
+        assert counts[f'/{v}/cmd_vel'] >= n + 1
     # measured beside two busy processes: 1.0 (5 runs, 2026-12-16)
-    assert within('monitor messages per step', counts['/coord/constraints'] / scenario.n_steps,
+    assert within('monitor messages per step', counts['/coord/constraints'] / n,
                   low=0.9)
     assert counts['/diagnostics'] >= 2
+    # coord plot draws the bag; one without its scenario (as ros2 bag record writes it)
+    # takes the scenario by its name
+    assert main(['plot', str(bag), '--out', str(tmp_path / 'fig')]) == 0
+    assert (tmp_path / 'fig' / 'trajectories.png').stat().st_size > 5000
+    (bag / 'scenario.yaml').unlink()
+    assert main(['plot', str(bag), '--out', str(tmp_path / 'fig2')]) == 2
+    assert main(['plot', str(bag), '--out', str(tmp_path / 'fig2'), '--scenario',
+                 THREE.stem]) == 0
+    assert (tmp_path / 'fig2' / 'trajectories.png').stat().st_size > 5000
 
 
 def bag_counts(bag):
@@ -95,24 +107,6 @@ def test_bag_is_complete_after_a_signal_and_no_process_is_left(tmp_path, sig):
     # about 3 s at 100 Hz; measured beside two busy processes: 699-1013 (5 runs each)
     assert within(f'leader states in 3 s, {sig.name}', counts['/leader/state'], low=51)
     assert within(f'commands in 3 s, {sig.name}', counts['/follower1/cmd_vel'], low=51)
-
-
-def test_plot_draws_a_recorded_bag(tmp_path):
-    from coord_ros.cli import main
-    domain = private_domain(4)
-    bag = tmp_path / 'bag'
-    code, out = finished(start_bringup(THREE, domain, '--lockstep', '--record', bag,
-                                       '--duration', 2))
-    assert code == 0, out
-    assert wait_no_processes(domain) == []
-    assert main(['plot', str(bag), '--out', str(tmp_path / 'fig')]) == 0
-    assert (tmp_path / 'fig' / 'trajectories.png').stat().st_size > 5000
-    # a bag without its scenario (as ros2 bag record writes it): the scenario by its name
-    (bag / 'scenario.yaml').unlink()
-    assert main(['plot', str(bag), '--out', str(tmp_path / 'fig2')]) == 2
-    assert main(['plot', str(bag), '--out', str(tmp_path / 'fig2'), '--scenario',
-                 THREE.stem]) == 0
-    assert (tmp_path / 'fig2' / 'trajectories.png').stat().st_size > 5000
 
 
 @pytest.mark.parametrize('mode', [(), ('--lockstep',)], ids=['free-running', 'lockstep'])

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from shipped_runs import shipped_run
 
 from coord_ros.core.scenario import load_scenario
 from coord_ros.core.simulation import simulate
@@ -27,8 +28,7 @@ def test_the_papers_five_case_studies_are_shipped():
 
 @pytest.mark.parametrize('path', SCENARIOS, ids=[p.stem for p in SCENARIOS])
 def test_scenario_stays_feasible_for_its_whole_duration(path):
-    scenario = load_scenario(path)
-    rec = simulate(scenario)
+    scenario, rec = shipped_run(path.stem)
     summary = rec.summary(scenario.task.constraints, scenario)
     assert summary['steps'] == scenario.n_steps + 1
     assert summary['feasible_steps'] == summary['steps'], summary['reasons']
@@ -45,8 +45,7 @@ def test_scenario_stays_feasible_for_its_whole_duration(path):
 def test_sampled_equalities_hold_to_1e6_away_from_singularities(name):
     """The zero-order-hold correction: |Phi| <= 1e-6 m^2 at every step, far below the
     continuous-time condition's residual (dt Phi'' / (2 k)) on the same run."""
-    scenario = load_scenario(next(p for p in SCENARIOS if p.stem == name))
-    sampled = simulate(scenario)
+    scenario, sampled = shipped_run(name)
     rows = [k for k, kind in enumerate(sampled.row_kinds) if kind == 'equality']
     continuous = dataclasses.replace(
         scenario, options=dataclasses.replace(scenario.options, sample_time=0.0))
