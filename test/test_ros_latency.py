@@ -86,10 +86,12 @@ def test_a_late_leader_is_predicted_tracked_and_only_then_stale():
         n, predicted = len(calls), follower.predicted
         quiet = time.monotonic()
         spin(0.3, False)
-        # 30 at 100 Hz; measured beside two busy processes: 21-29 predicted and 21-30 steps
-        # (5 runs)
-        assert within('predicted steps in 0.3 s', follower.predicted - predicted, low=15)
-        assert within('steps in 0.3 s', len(calls) - n, low=15)
+        # every step of the silence is computed on the prediction: 30 at 100 Hz; measured
+        # beside two busy processes 21-29 (5 runs) and 28-29 (4 runs), once 14 in a full
+        # suite run (the rate is the machine's; the property is one prediction a step)
+        assert follower.predicted - predicted >= len(calls) - n - 1
+        assert within('predicted steps in 0.3 s', follower.predicted - predicted, low=10)
+        assert within('steps in 0.3 s', len(calls) - n, low=10)
         assert follower.status != 'leader stale'
         assert max(c[1]['leader'][0] for c in calls[n:]) > ahead[-1][0]   # predicted on
         # silent past leader_timeout: stale, then safe

@@ -100,86 +100,103 @@ def test_a_listen_radius_keeps_the_tree_exact_in_lockstep(tmp_path):
     assert_bag_equals_sim(bag, scenario, rec, steps=int(round(DURATION / scenario.dt)))
 
 
+class _FollowerA1:
+    """Follower a1 of ``two_trees_crossing`` in this process (``leader_timeout`` 0.2 s,
+    diagnostics on every step, ``params`` besides), and a probe that publishes every
+    vehicle's state at 50 Hz from :attr:`where` with :attr:`velocity`, recording a1's
+    commands (``vx, vy``) and its statuses."""
+
+    def __init__(self, offset, **params):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.parameter import Parameter
+        from sensor_msgs.msg import JointState
+        from coord_ros.nodes.executor import make_executor
+        from coord_ros.nodes.follower_node import FollowerNode
+        self.JointState = JointState
+        task = load_scenario(TREES).task
+        self.context = private_context(offset)
+        self.follower = FollowerNode(namespace='/a1', context=self.context, parameter_overrides=[
+            Parameter('scenario_file', value=str(TREES)),
+            Parameter('leader_timeout', value=0.2), Parameter('diagnostics_period', value=0.0),
+            *(Parameter(k, value=v) for k, v in params.items())])
+        self.probe = rclpy.create_node('probe', context=self.context)
+        self.executor = make_executor('lean', self.context)
+        self.executor.add_node(self.follower)
+        self.executor.add_node(self.probe)
+        self.pubs = {v: self.probe.create_publisher(JointState, f'/{v}/state', 10)
+                     for v in task.ids}
+        self.where = {v.id: list(v.initial) for v in task.vehicles}
+        self.velocity = {v: [0.0, 0.0] for v in task.ids}
+        self.cmds, self.diags, self.last = [], [], 0.0
+        self.probe.create_subscription(
+            JointState, '/a1/cmd_inputs',
+            lambda m: self.cmds.append((time.monotonic(), *m.position)), 100)
+        self.probe.create_subscription(
+            DiagnosticArray, '/diagnostics',
+            lambda m: self.diags.extend((time.monotonic(), s) for s in m.status
+                                        if s.name == 'coord_ros/a1/follower'), 100)
+
+    def _publish(self, silent):
+        now = time.monotonic()
+        if now - self.last < 0.02:
+            return
+        self.last = now
+        stamp = self.probe.get_clock().now().to_msg()
+        for vid, p in self.where.items():
+            if vid not in silent:
+                msg = self.JointState(name=['x', 'y'], position=p, velocity=self.velocity[vid])
+                msg.header.stamp = stamp
+                self.pubs[vid].publish(msg)
+
+    def spin(self, seconds, silent=()):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.005)
+            self._publish(silent)
+
+    def close(self):
+        self.executor.shutdown()
+        self.follower.destroy_node()
+        self.probe.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def _status(s):
+    return {kv.key: kv.value for kv in s.values}['status']
+
+
 def test_a_silent_partner_makes_a_follower_stale_and_hold_its_safe_inputs():
     """a1's partners off its tree's edges are b1 (a sibling), a2, b2 (the other tree) and r2
     (the other root, whose motion it needs). Until b2 is first heard a1 waits, naming it;
     when b2 falls silent a1 reports ``partner stale`` naming b2 and commands zero; once b2 is
     heard again it computes again."""
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-    from rclpy.parameter import Parameter
-    from sensor_msgs.msg import JointState
-    from coord_ros.nodes.executor import make_executor
-    from coord_ros.nodes.follower_node import FollowerNode
-    scenario = load_scenario(TREES)
-    task = scenario.task
-    context = private_context(62)
-    follower = FollowerNode(namespace='/a1', context=context, parameter_overrides=[
-        Parameter('scenario_file', value=str(TREES)), Parameter('leader_timeout', value=0.2),
-        Parameter('diagnostics_period', value=0.0)])
-    assert set(follower.partners) == {'b1', 'a2', 'b2', 'r2'}
-    assert follower.whole == {'r2'}
-    probe = rclpy.create_node('probe', context=context)
-    executor = make_executor('lean', context)
-    executor.add_node(follower)
-    executor.add_node(probe)
-    pubs = {v: probe.create_publisher(JointState, f'/{v}/state', 10) for v in task.ids}
-    cmds, diags = [], []
-    probe.create_subscription(JointState, '/a1/cmd_inputs',       # vx, vy
-                              lambda m: cmds.append((time.monotonic(), *m.position)), 100)
-    probe.create_subscription(DiagnosticArray, '/diagnostics',
-                              lambda m: diags.extend((time.monotonic(), s) for s in m.status
-                                                     if s.name == 'coord_ros/a1/follower'),
-                              100)
-    last = {'t': 0.0}
-
-    def publish(silent=()):
-        now = time.monotonic()
-        if now - last['t'] < 0.02:
-            return
-        last['t'] = now
-        stamp = probe.get_clock().now().to_msg()
-        for v in task.vehicles:
-            if v.id in silent:
-                continue
-            msg = JointState(name=['x', 'y'], position=list(v.initial),
-                             velocity=[0.5 if v.id == 'r1' else -0.5 if v.id == 'r2'
-                                       else 0.0, 0.0])
-            msg.header.stamp = stamp
-            pubs[v.id].publish(msg)
-
-    def spin(seconds, **kw):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.005)
-            publish(**kw)
-
-    def status(s):
-        return [kv.value for kv in s.values if kv.key == 'status'][0]
-
+    from diagnostic_msgs.msg import DiagnosticStatus
+    rig = _FollowerA1(62)
     try:
-        spin(1.5, silent=('b2',))
-        waiting = [s for _, s in diags if status(s) == 'waiting']
+        assert set(rig.follower.partners) == {'b1', 'a2', 'b2', 'r2'}
+        assert rig.follower.whole == {'r2'}
+        rig.velocity.update(r1=[0.5, 0.0], r2=[-0.5, 0.0])
+        rig.spin(1.5, silent=('b2',))
+        waiting = [s for _, s in rig.diags if _status(s) == 'waiting']
         assert waiting and 'no state from b2 yet' in waiting[-1].message, waiting[-1:]
-        spin(1.5)
+        rig.spin(1.5)
         silent_from = time.monotonic()
-        spin(1.5, silent=('b2',))
-        stale = [s for t, s in diags if t > silent_from and s.level == DiagnosticStatus.STALE
-                 and status(s) == 'partner stale']
-        assert stale, [(s.level, s.message) for _, s in diags[-5:]]
+        rig.spin(1.5, silent=('b2',))
+        stale = [s for t, s in rig.diags if t > silent_from
+                 and s.level == DiagnosticStatus.STALE and _status(s) == 'partner stale']
+        assert stale, [(s.level, s.message) for _, s in rig.diags[-5:]]
         assert 'b2' in stale[-1].message and 'safe inputs' in stale[-1].message
-        assert cmds and all(abs(vx) < 1e-12 and abs(vy) < 1e-12 for _, vx, vy in cmds[-5:])
+        assert rig.cmds and all(abs(vx) < 1e-12 and abs(vy) < 1e-12
+                                for _, vx, vy in rig.cmds[-5:])
         heard_at = time.monotonic()
-        spin(2.0)
-        after = [s for t, s in diags if t > heard_at + 0.5]
+        rig.spin(2.0)
+        after = [s for t, s in rig.diags if t > heard_at + 0.5]
         assert after and all(s.level == DiagnosticStatus.OK for s in after), \
             [(s.level, s.message) for s in after[-3:]]
-        moving = [vx for t, vx, _ in cmds if t > heard_at + 0.5]
+        moving = [vx for t, vx, _ in rig.cmds if t > heard_at + 0.5]
         assert moving and max(moving) > 0.1            # its nominal: 0.9 m/s east
     finally:
-        executor.shutdown()
-        follower.destroy_node()
-        probe.destroy_node()
-        rclpy.shutdown(context=context)
+        rig.close()
 
 
 def test_with_a_listen_radius_a_far_silent_partner_is_not_needed():
@@ -187,67 +204,23 @@ def test_with_a_listen_radius_a_far_silent_partner_is_not_needed():
     a1 needs only its sibling b1, and computes (OK) while the far root r2 (at most 0.71 m/s)
     is silent for a second; a silent partner is needed again once it could have come within
     reach. b2 brought within reach is needed, and when it falls silent a1 holds, naming it."""
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-    from rclpy.parameter import Parameter
-    from sensor_msgs.msg import JointState
-    from coord_ros.nodes.executor import make_executor
-    from coord_ros.nodes.follower_node import FollowerNode
-    task = load_scenario(TREES).task
-    context = private_context(67)
-    follower = FollowerNode(namespace='/a1', context=context, parameter_overrides=[
-        Parameter('scenario_file', value=str(TREES)), Parameter('leader_timeout', value=0.2),
-        Parameter('diagnostics_period', value=0.0), Parameter('listen_radius', value=1.8)])
-    probe = rclpy.create_node('probe', context=context)
-    executor = make_executor('lean', context)
-    executor.add_node(follower)
-    executor.add_node(probe)
-    pubs = {v: probe.create_publisher(JointState, f'/{v}/state', 10) for v in task.ids}
-    diags = []
-    probe.create_subscription(DiagnosticArray, '/diagnostics',
-                              lambda m: diags.extend((time.monotonic(), s) for s in m.status
-                                                     if s.name == 'coord_ros/a1/follower'),
-                              100)
-    where = {v.id: list(v.initial) for v in task.vehicles}
-    last = {'t': 0.0}
-
-    def publish(silent=()):
-        now = time.monotonic()
-        if now - last['t'] < 0.02:
-            return
-        last['t'] = now
-        stamp = probe.get_clock().now().to_msg()
-        for vid, p in where.items():
-            if vid not in silent:
-                msg = JointState(name=['x', 'y'], position=p, velocity=[0.0, 0.0])
-                msg.header.stamp = stamp
-                pubs[vid].publish(msg)
-
-    def spin(seconds, **kw):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.005)
-            publish(**kw)
-
-    def values(s):
-        return {kv.key: kv.value for kv in s.values}
-
+    from diagnostic_msgs.msg import DiagnosticStatus
+    rig = _FollowerA1(67, listen_radius=1.8)
     try:
-        spin(1.0)                               # everyone heard once, far ones included
-        spin(1.0, silent=('r2',))               # r2 far and silent: not needed
-        recent = [s for t, s in diags if t > time.monotonic() - 0.5]
+        rig.spin(1.0)                           # everyone heard once, far ones included
+        rig.spin(1.0, silent=('r2',))           # r2 far and silent: not needed
+        recent = [s for t, s in rig.diags if t > time.monotonic() - 0.5]
         assert recent and all(s.level == DiagnosticStatus.OK for s in recent), \
             [(s.level, s.message) for s in recent[-3:]]
-        assert follower.need == {'b1': True, 'a2': False, 'b2': False, 'r2': False}
-        where['b2'] = [where['a1'][0] + 1.0, where['a1'][1]]    # b2 comes within reach
-        spin(1.0)
-        assert follower.need['b2'] is True
+        assert rig.follower.need == {'b1': True, 'a2': False, 'b2': False, 'r2': False}
+        a1 = rig.where['a1']
+        rig.where['b2'] = [a1[0] + 1.0, a1[1]]  # b2 comes within reach
+        rig.spin(1.0)
+        assert rig.follower.need['b2'] is True
         silent_from = time.monotonic()
-        spin(1.0, silent=('b2',))
-        stale = [s for t, s in diags if t > silent_from and values(s)['status'] ==
-                 'partner stale']
-        assert stale and 'b2' in stale[-1].message, [(s.level, s.message) for _, s in diags[-3:]]
+        rig.spin(1.0, silent=('b2',))
+        stale = [s for t, s in rig.diags if t > silent_from and _status(s) == 'partner stale']
+        assert stale and 'b2' in stale[-1].message, \
+            [(s.level, s.message) for _, s in rig.diags[-3:]]
     finally:
-        executor.shutdown()
-        follower.destroy_node()
-        probe.destroy_node()
-        rclpy.shutdown(context=context)
+        rig.close()
