@@ -382,11 +382,11 @@ class FollowerNode(ControlNode):
         if self._hold_for_partners():
             return
         if self.trigger == 'timer':
-            self._free_running_control()
+            self._free_running_control(partners_checked=True)
         elif age > 1.5 / self.rate:
             # the leader is late: track its prediction on every tick until leader_timeout
             self.predicted += 1
-            self._free_running_control()
+            self._free_running_control(partners_checked=True)
 
     def _hold_for_partners(self):
         """Free-running: hold the safe inputs (and say why) while a partner it needs has
@@ -410,8 +410,10 @@ class FollowerNode(ControlNode):
                          '; holding the safe inputs', now)
         return True
 
-    def _free_running_control(self):
-        if self._hold_for_partners():
+    def _free_running_control(self, partners_checked=False):
+        """Compute now (free-running); ``partners_checked``: the caller has just found every
+        needed partner heard (:meth:`_hold_for_partners`), so it is not looked at twice."""
+        if not partners_checked and self._hold_for_partners():
             return
         now = self.get_clock().now().nanoseconds
         if self.t0_ns is None:
