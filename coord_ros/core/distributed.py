@@ -42,12 +42,12 @@ from coord_ros.core.control_step import ControlStep
 from coord_ros.core.deadlock import make_handler
 from coord_ros.core.errors import CoordError
 from coord_ros.core.layout import RowLayout
-from coord_ros.core.motion import input_hessians, MotionOptions, MotionProblem, relax
+from coord_ros.core.motion import input_hessians, MotionProblem, relax
 from coord_ros.core.nominal import make_fleet_nominal
 from coord_ros.core.pruning import reach_radius, speed_bound
 from coord_ros.core.qp import QP, solve
 from coord_ros.core.qp.batch import solve_batch
-from coord_ros.core.row_rule import allowance, nagumo_active, SPLIT_SHARE
+from coord_ros.core.row_rule import assemble, MotionOptions, SPLIT_SHARE
 from coord_ros.core.task import Task, UNDIRECTED
 
 #: Each side's share of a pair row's allowance (the row rule's, trees use it too).
@@ -151,16 +151,13 @@ class DistributedController:
 
     # the rows of every vehicle's own QP -------------------------------------------------------
     def _rows(self, X, t, f0, F):
-        """Each kept half (or own) row: ``(owner slot, a (m,), rhs, layout row)``, stacked."""
+        """Each kept half (or own) row: ``(owner slot, a (m,), rhs, layout row)``, stacked;
+        assembled by the row rule with each side's share in its gain and rate."""
         lay, options = self.layout, self.options
         nd, m = len(lay.decide), lay.m_max
-        owners, A, rhs, ids = [], [], [], []
-        nagumo = lay.mode != 'barrier'
+        owners, A, values, rate, gain, margin, ids = [], [], [], [], [], [], []
         for f, sel, b in lay.inequality_edges(X, t):
             rows = f.rows[sel]
-            room = allowance(lay.gain[rows], b.value, lay.margin[rows], b.dt)     # (E, r)
-            keep = (nagumo_active(b.value, options.active_tol) if nagumo
-                    else np.ones(rows.shape, bool))
             sides = [(b.jac_i, f.slot_i[sel])]
             if f.idx_j is not None:
                 sides.append((b.jac_j, f.slot_j[sel]))
@@ -171,16 +168,24 @@ class DistributedController:
                 n_s = J.shape[2]
                 JF = np.einsum('erk,ekm->erm', J, F[s, :n_s, :m])
                 Jf0 = np.einsum('erk,ek->er', J, f0[s, :n_s])
-                ok = keep & dec[:, None]
+                ok = np.broadcast_to(dec[:, None], rows.shape)
                 owners.append(np.broadcast_to(s[:, None], rows.shape)[ok])
                 A.append(JF[ok])
-                rhs.append((share * room - Jf0)[ok])
+                values.append(b.value[ok])
+                rate.append((share * b.dt + Jf0)[ok])
+                gain.append(share * lay.gain[rows][ok])
+                margin.append(lay.margin[rows][ok])
                 ids.append(rows[ok])
         if not owners:
             return (np.zeros(0, dtype=np.int64), np.zeros((0, m)), np.zeros(0),
                     np.zeros(0, dtype=np.int64))
-        return (np.concatenate(owners), np.concatenate(A), np.concatenate(rhs),
-                np.concatenate(ids))
+        owners, ids = np.concatenate(owners), np.concatenate(ids)
+        out = assemble(None, np.concatenate(A), np.concatenate(values), np.concatenate(rate),
+                       np.concatenate(gain), np.concatenate(margin), 0, lay.mode,
+                       options.active_tol)
+        if out.keep is not None:
+            owners, ids = owners[out.keep], ids[out.keep]
+        return owners, out.G, out.h, ids
 
     def step(self, P, t, nominal=None):
         """Every vehicle's own QP at ``(P, t)``: a :class:`DistributedStep`."""

@@ -5,7 +5,8 @@ leader's motion is given, on the same compiled :class:`~coord_ros.core.layout.Ro
 (same rows, order, names, gains and margins). For its handful of rows the layout is filled on
 Python floats by a step generated once for this layout (:mod:`.follower_codegen`: each
 constraint's scalar ``evaluate``, then straight-line row products, closed forms when no solver
-is needed, else DAQP called directly on preallocated arrays; ``BENCHMARKS.md``: the generic
+is needed, else DAQP on preallocated arrays through
+:func:`~coord_ros.core.qp.backend.daqp_stacked`; ``BENCHMARKS.md``: the generic
 wrapper alone would cost more than the step). ``test/test_layout.py`` compares this path with
 the bulk path on every constraint family and model.
 
@@ -70,8 +71,7 @@ class FollowerProgram:
         self._discrete = self.program.discrete
         self._fast = None
         if self._direct and lay.n_rows and not self._discrete:
-            import daqp
-            self._fast = generate(self.plan, nominal, self._hessian, daqp.solve)
+            self._fast = generate(self.plan, nominal, self._hessian)
 
     def __call__(self, states, leader_velocity, t, nominal=None, partner_velocities=None):
         """The motion of this step; ``nominal`` (the vehicle's nominal inputs ``u_nom``, in

@@ -30,8 +30,8 @@ import time
 import numpy as np
 
 from coord_ros.core.motion import assemble_motion
-from coord_ros.core.qp.backend import BIG, DAQP_EQUALITY
-from coord_ros.core.row_rule import BARRIER
+from coord_ros.core.qp.backend import BIG, DAQP_EQUALITY, daqp_stacked
+from coord_ros.core.row_rule import allowance, BARRIER, nagumo_active, Source
 
 
 @dataclass(frozen=True)
@@ -46,9 +46,9 @@ class FollowerPlan:
             velocity it is given, and every known vehicle's state size.
         items: per constraint in layout order ``(constraint, own side first, unary, the other
             vehicle or None, the share of its allowance the row imposes)``.
-        gain, gm: per row its gain and gain times margin (the row rule's, share included).
+        gain, margin: per row its gain (the row rule's, share included) and margin.
         n_eq, n_rows: its equality rows and all its rows; ``names``: the inequality rows.
-        nagumo, tol: Nagumo mode and ``-active_tol``; ``drift_free``: ``f0 = 0``.
+        nagumo, active_tol: Nagumo mode and its active-set width; ``drift_free``: ``f0 = 0``.
         square: as many equality rows as inputs and nothing else (one admissible ``u``);
         gram, hinv: the model's constant ``F'F + eps I`` and its inverse, or None.
         lb, ub: input bounds (floats); ``lower``, ``upper``, ``sense``: DAQP's stacked bounds
@@ -64,12 +64,12 @@ class FollowerPlan:
     n_states: dict
     items: tuple
     gain: tuple
-    gm: tuple
+    margin: tuple
     n_eq: int
     n_rows: int
     names: tuple
     nagumo: bool
-    tol: float
+    active_tol: float
     drift_free: bool
     square: bool
     gram: object
@@ -109,9 +109,9 @@ def plan_of(task, vid, options, layout, kept):
     return FollowerPlan(
         vid=vid, leader=vehicle.leader, model=model, partners=kept.partners,
         whole=kept.whole, n_states=known, items=tuple(items),
-        gain=tuple(layout.gain.tolist()), gm=tuple((layout.gain * layout.margin).tolist()),
+        gain=tuple(layout.gain.tolist()), margin=tuple(layout.margin.tolist()),
         n_eq=layout.n_eq, n_rows=rows, names=layout.ineq_names,
-        nagumo=options.mode != BARRIER, tol=-options.active_tol,
+        nagumo=options.mode != BARRIER, active_tol=options.active_tol,
         drift_free=getattr(model, 'drift_free', False),
         square=layout.n_eq == rows == m and m <= 4, gram=gram,
         hinv=None if gram is None else np.linalg.inv(gram).tolist(),
@@ -131,11 +131,12 @@ def _dot(a, b, n):
     return ' + '.join(f'{a}[{k}]*{b}[{k}]' for k in range(n)) if n else '0.0'
 
 
-def generate(plan, nominal, hessian, solve):
+def generate(plan, nominal, hessian):
     """The generated ``step(states, leader_velocity, t, nominal, partner_velocities) ->
     Motion | None`` of a :class:`FollowerPlan`; ``nominal(p, p_leader, v_leader, t)`` gives
     ``p'_nom`` when a step is given no nominal inputs, ``hessian(Ft)`` ``F'F + eps I`` when
-    the model has no constant one, ``solve`` is ``daqp.solve``."""
+    the model has no constant one (DAQP through
+    :func:`~coord_ros.core.qp.backend.daqp_stacked`)."""
     P = plan
     n, m = P.model.n_states, P.model.n_inputs
     leader = P.leader
@@ -193,7 +194,7 @@ def generate(plan, nominal, hessian, solve):
             if drift:
                 const += f' + {_dot("j", "f0l", n)}'
             add(f'    v{r} = V[{k}]')
-            add(f'    h{r} = -({const}) - {P.gain[r]!r}*v{r} - {P.gm[r]!r}')
+            add(f'    h{r} = {allowance(P.gain[r], Source(f"v{r}"), P.margin[r], Source(const))}')
             r += 1
     # f = F' (f0 - p'_nom)
     if drift:
@@ -203,7 +204,10 @@ def generate(plan, nominal, hessian, solve):
     else:
         for col in range(m):
             add(f'    f{col} = -({_dot(f"c{col}", "nom", n)})')
-    imposed = (lambda k: f'v{n_eq + k} >= TOL') if nagumo else None
+
+    def imposed(k):       # the row rule's active set, as text
+        return nagumo_active(Source(f'v{n_eq + k}'), P.active_tol)
+
     add('    xs = None')
     row_a = (lambda k: f'[{", ".join(f"a{k}_{col}" for col in range(m))}]')
     bounds_ok = ' and '.join(f'LB[{q}] <= xs[{q}] <= UB[{q}]' for q in range(m))
@@ -220,7 +224,8 @@ def generate(plan, nominal, hessian, solve):
         for k in range(rows):
             lhs = ' + '.join(f'a{k}_{col}*u{col}' for col in range(m))
             cond = f'{lhs} <= h{k}'
-            checks.append(f'(v{k} < TOL or {cond})' if nagumo else cond)
+            checks.append(f'(not {imposed(k - n_eq)} or {cond})' if nagumo and k >= n_eq
+                          else cond)
         add(f'    if {" and ".join(checks)}:')
         add(f'        xs = [{", ".join(f"u{q}" for q in range(m))}]')
         add("    solver = 'unconstrained'")
@@ -233,17 +238,17 @@ def generate(plan, nominal, hessian, solve):
         if k < n_eq:
             add(f'        UPPER[{k}] = LOWER[{k}] = h{k}*s{k}')
         elif nagumo:
-            add(f'        UPPER[{k}] = h{k}*s{k} if v{k} >= TOL else BIG')
+            add(f'        UPPER[{k}] = h{k}*s{k} if {imposed(k - n_eq)} else BIG')
         else:
             add(f'        UPPER[{k}] = h{k}*s{k}')
     scaled = ', '.join('[' + ', '.join(f'a{k}_{col}*s{k}' for col in range(m)) + ']'
                        for k in range(rows))
     fvec = ', '.join(f'f{c}' for c in range(m))
-    add(f'        x, _, flag, _ = DAQP(HESS(Ft), ARRAY([{fvec}]), ARRAY([{scaled}]), UPPER_ALL, '
+    add(f'        x, _, _ = DAQP(HESS(Ft), ARRAY([{fvec}]), ARRAY([{scaled}]), UPPER_ALL, '
         'LOWER_ALL, SENSE)')
-    add('        xs = x.tolist()')
-    add('        if flag < 1 or not all(map(ISFINITE, xs)):')
+    add('        if x is None:')
     add('            return None')
+    add('        xs = x.tolist()')
     add('    elapsed = PERF() - start')
     if n_eq:
         res = ', '.join(f'abs({" + ".join(f"a{k}_{c}*xs[{c}]" for c in range(m))} - h{k})'
@@ -264,11 +269,11 @@ def generate(plan, nominal, hessian, solve):
     source = '\n'.join(L) + '\n'
     namespace = {
         'VID': P.vid, 'LEADER': leader, 'FIELDS': P.model.vector_fields_floats,
-        'NOMINAL': nominal, 'LB': list(P.lb), 'UB': list(P.ub), 'TOL': P.tol, 'BIG': BIG,
+        'NOMINAL': nominal, 'LB': list(P.lb), 'UB': list(P.ub), 'BIG': BIG,
         'UPPER': P.upper_rows, 'LOWER': P.lower_rows, 'UPPER_ALL': P.upper,
         'LOWER_ALL': P.lower, 'SENSE': P.sense, 'ARRAY': np.array, 'HYPOT': math.hypot,
-        'ISFINITE': math.isfinite, 'PERF': time.perf_counter, 'SOLVE_SQUARE': solve_square,
-        'DAQP': solve, 'HESS': (lambda Ft, g=P.gram: g) if P.gram is not None else hessian,
+        'PERF': time.perf_counter, 'SOLVE_SQUARE': solve_square,
+        'DAQP': daqp_stacked, 'HESS': (lambda Ft, g=P.gram: g) if P.gram is not None else hessian,
         'MOTION': assemble_motion, 'VEHICLES': (P.vid,),
         'COLUMNS': {P.vid: slice(0, m)}, 'NAMES': P.names, 'FLOATS': _floats,
         'PARTNERS': P.partners,

@@ -32,7 +32,7 @@ stay hard; status ``'relaxed'``), then the equalities too (``'degraded'``): the 
 motion, with the slack reported per row. If every solver call fails the inputs are the safe
 ``clip(0, lb, ub)`` and the status says ``'failed'``. Never a silent zero or NaN.
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 import time
 from typing import NamedTuple
@@ -40,82 +40,18 @@ from typing import NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
-from coord_ros.core.deadlock import DeadlockOptions
 from coord_ros.core.decomposition import (solve_blocks, solve_relaxing, STATUS_ORDER,
                                           worth_splitting)
 from coord_ros.core.layout import _Pattern, RowLayout
 from coord_ros.core.qp import QP, resolve
 from coord_ros.core.qp.solvers import backend
-from coord_ros.core.row_rule import allowance, BARRIER, NAGUMO, nagumo_active
+from coord_ros.core.row_rule import assemble, MotionOptions  # noqa: F401 (API)
 from coord_ros.core.system import limit_name
 
 #: Trust region of the sampled-equality correction [input units along each row].
 TRUST = 0.5
 #: An input change [input units] from the held inputs above which the correction is refined.
 REFINE_JUMP = 0.0
-
-
-@dataclass(frozen=True)
-class MotionOptions:
-    """Settings of the motion QP.
-
-    Attributes:
-        mode: ``'barrier'`` (``dg/dt <= -alpha (g + margin)`` on every row) or ``'nagumo'``
-            (the paper: ``dg/dt <= 0`` on rows with ``g >= -active_tol``).
-        alpha: barrier gain [1/s].
-        margin: barrier back-off: rows are driven to ``g <= -margin`` [row units], which absorbs
-            the sampling error of a zero-order hold.
-        active_tol: Nagumo mode's active-set width [row units].
-        drift_gain: ``k`` in ``dPhi/dt = -k Phi`` [1/s].
-        slack_weight: weight of the squared slack in the relaxed QP.
-        regularization: ``eps``, keeps the Hessian positive definite.
-        sample_time: the period [s] over which inputs are held; ``> 0`` imposes the state
-            equality rows on the end of the held step (module docstring); 0: continuous time.
-        sample_iterations: Newton steps of that correction (each one QP solve).
-        solver: QP solver name (the registry of :mod:`coord_ros.core.qp.solvers`).
-        solver_settings: forwarded to the solver.
-        deadlock: :class:`~coord_ros.core.deadlock.DeadlockOptions` (detection and
-            resolution of a crowd's deadlock, centralized steps).
-        prune: leave out of the QP the rows of far-apart pairs of a prunable family
-            (separation), which cannot bind it (:mod:`coord_ros.core.pruning`); the motion
-            is the same.
-        prune_refresh: seconds between looks at which pairs are in reach (0: every step);
-            a longer interval widens the reach radius by the pair's closing speed times it.
-        decompose: solve the QP as its independent blocks (the vehicles coupled by its
-            rows, :mod:`coord_ros.core.decomposition`); the motion is the same.
-        distributed: an undirected task of inequalities only is run by the distributed
-            filter instead (:mod:`coord_ros.core.distributed`: each vehicle its own QP with
-            half of each pair row's allowance).
-    """
-
-    mode: str = BARRIER
-    alpha: float = 5.0
-    margin: float = 1e-3
-    active_tol: float = 1e-3
-    drift_gain: float = 5.0
-    slack_weight: float = 1e4
-    regularization: float = 1e-6
-    sample_time: float = 0.0
-    sample_iterations: int = 2
-    solver: str = 'auto'
-    solver_settings: dict = field(default_factory=dict)
-    deadlock: DeadlockOptions = DeadlockOptions()
-    prune: bool = True
-    prune_refresh: float = 0.0
-    decompose: bool = True
-    distributed: bool = False
-
-    def __post_init__(self):
-        if not (isinstance(self.sample_iterations, int) and self.sample_iterations >= 1):
-            raise ValueError(f'sample_iterations must be a whole number >= 1, '
-                             f'got {self.sample_iterations!r}')
-        if self.mode not in (BARRIER, NAGUMO):
-            raise ValueError(f"mode must be '{BARRIER}' or '{NAGUMO}', got {self.mode!r}")
-        for name in ('alpha', 'margin', 'active_tol', 'drift_gain', 'slack_weight',
-                     'regularization', 'sample_time', 'prune_refresh'):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0.0):
-                raise ValueError(f'{name} must be a finite number >= 0, got {value!r}')
 
 
 @dataclass(frozen=True)
@@ -275,45 +211,40 @@ class MotionProgram:
         Hb = input_hessians(F, options.regularization * self._eye)
         self._H.flat[self._H.pos] = Hb.reshape(-1)[self._h_src]
         f = lay.unpad_inputs(np.einsum('snm,sn->sm', F, f0 - nom))
-        rhs = allowance(lay.gain, fill.values, lay.margin, fill.const)
+        if fill.pair_rows is None:
+            G, order, names = fill.G, None, lay.ineq_names
+        else:                                   # pruning: the rows in reach after the rest
+            G, order, names = self._with_pairs(fill)
+        rows = assemble(fill.A, G, fill.values, fill.const, lay.gain, lay.margin, ne,
+                        lay.mode, options.active_tol, order)
+        A, b = rows.A, rows.b
         if discrete:
-            rows = self._discrete
-            A = fill.A
+            sel = self._discrete
             if sp.issparse(A):
                 A = A.tolil()
-                A[rows] = A_d
+                A[sel] = A_d
                 A = A.tocsc()
             else:
-                A[rows] = A_d
-            fill.A = A
-            rhs[rows] = A_d @ held
-            target = rhs[rows] + (self._decay * fill.values[rows] - phi_next) / options.sample_time
+                A[sel] = A_d
+            b[sel] = A_d @ held
+            target = b[sel] + (self._decay * fill.values[sel] - phi_next) / options.sample_time
             # trust region: the correction may ask for at most TRUST [input units] of extra
             # input along the row (near a singular configuration, where |A_k| -> 0, the
             # second-order drift cannot be cancelled through the first-order channel)
             norm = (np.sqrt(np.asarray(A.multiply(A).sum(axis=1)).ravel()) if sp.issparse(A)
-                    else np.sqrt(np.einsum('ij,ij->i', A, A)))[rows]
+                    else np.sqrt(np.einsum('ij,ij->i', A, A)))[sel]
             bound = TRUST * norm
-            rhs[rows] = rhs[rows] + np.clip(target - rhs[rows], -bound, bound)
-        if fill.pair_rows is None:
-            G, h, values = fill.G, rhs[ne:], fill.values[ne:]
-            names = lay.ineq_names
-        else:                                   # pruning: the rows in reach after the rest
-            G, h, values, names = self._with_pairs(fill, rhs)
-        if lay.mode != BARRIER:
-            keep = nagumo_active(values, options.active_tol)
-            if not np.all(keep):
-                G, h, values = G[keep], h[keep], values[keep]
-                names = tuple(n for n, k in zip(names, keep) if k)
-        qp = QP(self._H.matrix(), f, fill.A, rhs[:ne].copy(), G, h.copy(), lay.lower,
-                lay.upper)
+            b[sel] = b[sel] + np.clip(target - b[sel], -bound, bound)
+        if rows.keep is not None:
+            names = tuple(n for n, k in zip(names, rows.keep) if k)
+        qp = QP(self._H.matrix(), f, A, b.copy(), rows.G, rows.h.copy(), lay.lower, lay.upper)
         #: the problem of the last build (what deadlock detection reads after a step)
         self.problem = MotionProblem(qp, lay.decide, lay.columns, lay.eq_names, names,
-                                     values.copy(), lay, f0, F, time.perf_counter() - start)
+                                     rows.values, lay, f0, F, time.perf_counter() - start)
         return self.problem
 
-    def _with_pairs(self, fill, rhs):
-        """``G``, ``h``, ``g`` and names of the inequality rows when pruning: the other
+    def _with_pairs(self, fill):
+        """``G``, its rows among the layout's and their names when pruning: the other
         families' rows (``layout.fixed_in``), then the pruned families' edges in reach."""
         lay = self.layout
         rows = fill.pair_rows
@@ -329,7 +260,7 @@ class MotionProgram:
             G = np.vstack([fill.G, Gp]) if fixed.size else Gp
         order = np.concatenate([fixed, rows])
         names = lay.fixed_in_names + tuple(lay.names[k] for k in rows)
-        return G, rhs[order], fill.values[order], names
+        return G, order, names
 
     @property
     def discrete(self):

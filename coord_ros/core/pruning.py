@@ -33,8 +33,6 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
-from coord_ros.core.row_rule import BARRIER
-
 
 def speed_bound(vehicle):
     """The planar speed bound [m/s] of a task vehicle within its input limits (``inf`` when
@@ -51,7 +49,7 @@ def bind_radius(distance, closing_speed, options):
     d = np.asarray(distance, dtype=float)
     S = np.asarray(closing_speed, dtype=float)
     with np.errstate(invalid='ignore', over='ignore'):
-        if options.mode != BARRIER:
+        if options.nagumo:
             out = np.sqrt(d * d + 2.0 * options.active_tol) + 0.0 * S
         elif options.alpha <= 0.0:
             out = np.full(np.broadcast(d, S).shape, math.inf)

@@ -14,9 +14,9 @@ from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.controller import make_controller
 from coord_ros.core.integrators import rk4_batch
 from coord_ros.core.layout import RowLayout
-from coord_ros.core.motion import BARRIER
 from coord_ros.core.nominal import PursuitGains
 from coord_ros.core.progress import goal_report, GOAL_TOLERANCE, nominal_deviation
+from coord_ros.core.row_rule import BARRIER
 
 STATUSES = ('optimal', 'relaxed', 'degraded', 'failed')
 

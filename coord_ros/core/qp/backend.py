@@ -48,7 +48,8 @@ def daqp_stacked(H, f, M, upper, lower, sense, settings=None):
     then ``lower <= M x <= upper``, equalities flagged :data:`DAQP_EQUALITY`, rows scaled to
     unit norm by the caller, :func:`row_scale`): ``(x or None, seconds, exit flag)``, ``x``
     only when DAQP found a finite solution. Every caller of DAQP goes through here: the
-    motion QP's backend, the decomposition's blocks, feasibility's least-norm witness."""
+    motion QP's backend, the decomposition's blocks, feasibility's least-norm witness, the
+    follower's generated step."""
     import daqp
     start = time.perf_counter()
     x, _, flag, _ = daqp.solve(np.ascontiguousarray(H, dtype=float),
