@@ -187,6 +187,16 @@ def _check_outputs(args):
 
 
 # check ---------------------------------------------------------------------------------------
+def _load(text):
+    """The scenario ``text`` names; a placed initial state is said on stderr."""
+    from coord_ros.core.placement import describe
+    from coord_ros.paths import load
+    scenario = load(text)
+    if scenario.placement is not None:
+        print(f'coord: note: {describe(scenario.placement)}', file=sys.stderr)
+    return scenario
+
+
 def check_scenario(scenario, t=0.0, method='exact', active_tol=None, limits=True):
     """The ``coord check`` report as a dict (also the ``--json`` output).
 
@@ -196,6 +206,7 @@ def check_scenario(scenario, t=0.0, method='exact', active_tol=None, limits=True
     """
     from coord_ros.core.active_set import ACTIVE_TOL
     from coord_ros.core.controller import make_controller
+    from coord_ros.core.placement import as_dict
     task = scenario.task
     tol = ACTIVE_TOL if active_tol is None else active_tol
     P = task.initial_state()
@@ -222,7 +233,8 @@ def check_scenario(scenario, t=0.0, method='exact', active_tol=None, limits=True
               'feasible_without_limits': (
                   None if feasible or not limits else
                   all(r.feasible or r.feasible_without_limits for r in results.values())),
-              'vehicles': {name: r.to_dict() for name, r in results.items()}}
+              'vehicles': {name: r.to_dict() for name, r in results.items()},
+              'placement': as_dict(scenario.placement)}
     if len(results) == 1 and 'all vehicles' in results:      # one block: its figures on top
         d = report['vehicles']['all vehicles']
         keys = ('reason', 'rank', 'n_equations', 'equalities_consistent', 'margin', 'witness')
@@ -255,10 +267,9 @@ def _print_check(report):
 
 
 def cmd_check(args):
-    from coord_ros.paths import load
     if args.active_tol is not None and not args.active_tol >= 0:
         raise CoordError(f'--active-tol must be >= 0, got {args.active_tol}')
-    scenario = load(args.scenario)
+    scenario = _load(args.scenario)
     report = check_scenario(scenario, args.time, args.method, args.active_tol,
                             not args.no_limits)
     if args.json:
@@ -272,10 +283,9 @@ def cmd_check(args):
 def cmd_sim(args):
     import dataclasses
     from tqdm import tqdm
-    from coord_ros.paths import load
     from coord_ros.core.simulation import Simulator
     from coord_ros.timeseries import write_run
-    scenario = load(args.scenario)
+    scenario = _load(args.scenario)
     changes = {}
     if args.mode:
         changes['mode'] = args.mode
@@ -310,9 +320,10 @@ def cmd_sim(args):
         if STOP.stopped and 'simulator' in rec.reasons:
             rec.reasons['simulator'] += f' ({signal.Signals(STOP.signum).name})'
         summary = write_run(args.out, rec, scenario)
-    print(f"{scenario.name}: {summary['steps']} steps in {rec.wall_time:.2f} s, "
-          f"{summary['feasible_steps']} feasible, max violation {summary['max_violation']:.3g}"
-          f' -> {args.out}')
+    simulated = max(summary['steps'] - 1, 0) * scenario.dt
+    print(f"{scenario.name}: {summary['steps']} steps ({simulated:.4g} s simulated) in "
+          f"{rec.wall_time:.2f} s wall time, {summary['feasible_steps']} feasible, max "
+          f"violation {summary['max_violation']:.3g} -> {args.out}")
     for status, w in summary['status_residuals'].items():
         print(f"  {status}: {w['steps']} steps; on them and the next the largest equality "
               f"residual {w['max_equality_residual']:.3g}, inequality violation "
@@ -332,8 +343,7 @@ def cmd_sim(args):
 
 # bringup -------------------------------------------------------------------------------------
 def cmd_bringup(args):
-    from coord_ros.paths import load
-    scenario = load(args.scenario)
+    scenario = _load(args.scenario)
     from coord_ros.bringup import require_ros, run
     from coord_ros.orchestration.graph import check_supported, run_namespace
     from coord_ros.orchestration.summary import summary_lines, write_summary
@@ -373,9 +383,8 @@ def cmd_bringup(args):
 
 def cmd_sweep(args):
     from tqdm import tqdm
-    from coord_ros.paths import load
     from coord_ros.sweep import parse_range, sweep, write_sweep
-    scenario = load(args.scenario)
+    scenario = _load(args.scenario)
     ranges = [parse_range(v) for v in args.vary]
     if args.samples < 1 or args.jobs < 1:
         raise CoordError('--samples and --jobs must be at least 1')
@@ -394,8 +403,7 @@ def cmd_sweep(args):
 
 def cmd_params(args):
     from coord_ros.orchestration.graph import node_specs, write_params
-    from coord_ros.paths import load
-    scenario = load(args.scenario)
+    scenario = _load(args.scenario)
     # for ros2 run by hand: every node starts itself (autostart); coord bringup and the
     # launch file start them unconfigured and activate them together instead
     write_params(node_specs(scenario, args.scenario, args.lockstep, autostart=True,

@@ -77,7 +77,8 @@ def test_coord_sim_says_the_goals_were_not_reached_and_exits_1(tmp_path, capsys)
     code = main(['sim', str(path), '--out', str(tmp_path / 'run'), '--no-progress'])
     out = capsys.readouterr().out
     assert code == 1
-    assert 'goals: 0 of 8 reached; deadlock from t = ' in out and 's0, s1' in out
+    assert 'goals: 0 of 8 reached (all within ' in out and 's0, s1' in out
+    assert ' m of their goals); deadlock from t = ' in out, out
     import json
     summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
     (d,) = summary['deadlocks']

@@ -5,6 +5,8 @@ deadlock.
 
 Every test uses its own ROS_DOMAIN_ID with localhost-only discovery and checks that every
 process it started is gone at the end."""
+import re
+
 import pytest
 import yaml
 
@@ -65,7 +67,8 @@ def test_an_unresolved_deadlock_is_reported_and_fails_the_run(tmp_path):
     doc = antipodal_swap(8, 'single_integrator', duration=5.0, deadlock='report')
     _, code, out, bag = _lockstep_swap(tmp_path, doc, 92)
     assert code == 1, out
-    assert 'goals: 0 of 8 reached; deadlock from t = ' in out, out
+    assert re.search(r'goals: 0 of 8 reached \(all within \d+\.\d\d m of their goals\); '
+                     'deadlock from t = ', out), out
     assert 'problem: deadlock unresolved at the end: s0 s1 s2 s3 s4 s5 s6 s7' in out, out
     # the coordinator's WARN on /diagnostics, recorded in the bag
     from rosbags.highlevel import AnyReader

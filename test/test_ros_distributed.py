@@ -216,7 +216,7 @@ def test_a_listen_radius_keeps_every_qp_exact_in_lockstep(tmp_path):
                                        '--listen-radius', 1.2, '--duration', DURATION,
                                        '--record', bag), timeout=400)
     assert wait_no_processes(domain) == []
-    assert 'steps in' in out and 'Traceback' not in out, out
+    assert 's wall time' in out and 'Traceback' not in out, out
     rec = simulate(scenario, duration=DURATION)
     assert_bag_equals_sim(bag, scenario, rec, steps=int(round(DURATION / scenario.dt)))
     heard = {}

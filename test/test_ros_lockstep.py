@@ -244,7 +244,7 @@ def test_follower_status_counts_add_up_to_the_steps_of_the_run(mode):
     code, out = finished(start_bringup(THREE, domain, *mode, '--duration', 2))
     assert wait_no_processes(domain) == []
     assert code in (0, 1), out
-    steps = int(re.search(r': (\d+) steps in', out).group(1))
+    steps = int(re.search(r': (\d+) steps \(', out).group(1))
     if mode:
         assert steps == 201
     else:                 # 2 s at 100 Hz; measured beside two busy processes: 200-201 (5 runs)

@@ -237,6 +237,8 @@ def test_help_prints_the_parameters_and_starts_no_node(executable):
     assert proc.stdout.startswith(f'usage: ros2 run coord_ros {executable}'), proc.stdout
     assert '  rate_hz (double, live; default ' in proc.stdout, proc.stdout
     assert 'Traceback' not in proc.stderr and '[INFO]' not in proc.stderr, proc.stderr
+    # plain words: no Sphinx markup in what a terminal shows
+    assert '``' not in proc.stdout and ':class:' not in proc.stdout, proc.stdout
     if executable == 'robot_node':       # both of a robot's nodes, each with its parameters
         assert '\n/vehicle: ' in proc.stdout and '\n/follower: ' in proc.stdout, proc.stdout
         assert '  leader_timeout (double' in proc.stdout and '  cmd_timeout (' in proc.stdout

@@ -152,7 +152,7 @@ def test_bringup_manager_stops_with_the_signal_code_and_its_summary(sig):
     code, out, err = stopped(proc, sig)
     assert code == 128 + sig, (code, out, err)
     assert 'Traceback' not in out + err, err
-    assert 'three_unicycles_leader_follower: 0 steps in' in out, out
+    assert 'three_unicycles_leader_follower: 0 steps (0 s simulated) in' in out, out
 
 
 def test_sweep_on_dask_stops_cancels_and_writes_what_finished(tmp_path):

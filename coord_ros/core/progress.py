@@ -8,7 +8,11 @@ distance to the goal over the run and whether it ended within ``goal_tolerance``
 :data:`GOAL_TOLERANCE`); for any nominal, :func:`nominal_deviation` measures
 ``|u - u_nom|`` per vehicle.
 """
+import math
+
 import numpy as np
+
+from coord_ros.core.constraints import INEQUALITY
 
 #: Distance to its goal [m] within which a vehicle has arrived (scenario key ``goal_tolerance``).
 GOAL_TOLERANCE = 0.05
@@ -18,6 +22,39 @@ def goals_of(task):
     """``{id: (x, y)}`` of the vehicles whose nominal is a goal, in task order."""
     return {v.id: tuple(float(g) for g in v.nominal['goal']) for v in task.vehicles
             if 'goal' in dict(v.nominal)}
+
+
+def unreachable_goals(task, tolerance=GOAL_TOLERANCE):
+    """The goals no motion can reach: ``[(vehicle id, row name, value, gap)]`` for each goal
+    at which a vehicle's own time-invariant state row is violated (``value > 0``: inside an
+    obstacle written as its rows, outside a state band), farther than ``tolerance`` [m] from
+    the row's boundary by the first-order estimate ``gap = value / |d value / d(x, y)|``
+    (``inf`` where the row does not change with position). The goal state is the initial
+    state with the goal's ``x, y``."""
+    out = []
+    goals = goals_of(task)
+    if not goals:
+        return out
+    own = {}
+    for c in task.constraints:
+        if len(c.vehicles) == 1 and c.kind == INEQUALITY and c.order == 0:
+            own.setdefault(c.vehicles[0], []).append(c)
+    for vid, (gx, gy) in goals.items():
+        model = task.by_id[vid].model
+        p = np.asarray(task.by_id[vid].initial, dtype=float).copy()
+        ix, iy = model.index('x'), model.index('y')
+        p[ix], p[iy] = gx, gy
+        for c in own.get(vid, ()):
+            ev = c.evaluate(p, None, 0.0)
+            for k, name in enumerate(c.row_names):
+                value, rate = float(ev.value[k]), float(ev.dt[k])
+                if not (value > 0.0) or rate != 0.0:
+                    continue
+                slope = math.hypot(float(ev.jac_i[k][ix]), float(ev.jac_i[k][iy]))
+                gap = value / slope if slope > 0.0 else math.inf
+                if gap > tolerance:
+                    out.append((vid, name, value, gap))
+    return out
 
 
 def goal_distances(task, states):
@@ -79,13 +116,17 @@ def nominal_deviation(task, inputs, nominal):
 
 def goal_line(goals, deadlocks, limit=6):
     """The one line ``coord sim`` and ``coord bringup`` print about arrival, e.g.
-    ``goals: 16 of 16 reached by t = 9.4 s`` or ``goals: 0 of 8 reached; deadlock from
-    t = 2.9 s: s0, s1, ... (sep_s0_s1, ...)``; ``None`` without goals or deadlocks."""
+    ``goals: 16 of 16 reached by t = 9.4 s`` or ``goals: 6 of 8 reached (the rest within
+    0.41 m of their goals); deadlock from t = 2.9 s: s0, s1 (sep_s0_s1)``; ``None`` without
+    goals or deadlocks."""
     parts = []
     if goals and goals['total']:
         text = f"goals: {goals['reached']} of {goals['total']} reached"
         if goals['reached'] == goals['total'] and goals['last_time_reached'] is not None:
             text += f" by t = {goals['last_time_reached']:.1f} s"
+        rest = unreached_line(goals)
+        if rest:
+            text += f' ({rest})'
         parts.append(text)
     for d in deadlocks:
         if d['end'] is not None:
@@ -100,6 +141,23 @@ def goal_line(goals, deadlocks, limit=6):
     if not parts:
         return None
     return parts[0] if len(parts) == 1 else parts[0] + '; ' + '; '.join(parts[1:])
+
+
+def unreached_line(goals):
+    """How close the vehicles that did not arrive came, e.g. ``the rest within 0.32 m of
+    their goals`` (``None`` when every one arrived or no distances are known)."""
+    missing = [v['final_distance'] for v in (goals or {}).get('vehicles', {}).values()
+               if not v['reached'] and v.get('final_distance') is not None]
+    if not missing:
+        return None
+    far = max(missing)
+    if goals['total'] == 1:
+        return f'{far:.2f} m from its goal'
+    if goals['reached'] == 0:
+        return f'all within {far:.2f} m of their goals'
+    if len(missing) == 1:
+        return f'the other within {far:.2f} m of its goal'
+    return f'the rest within {far:.2f} m of their goals'
 
 
 def run_failed_to_arrive(goals, deadlocks):

@@ -23,11 +23,12 @@ from coord_ros.core.expressions import parse
 from coord_ros.core.models import make_model, REGISTRY as MODELS
 from coord_ros.core.motion import MotionOptions
 from coord_ros.core.nominal import PursuitGains
-from coord_ros.core.progress import GOAL_TOLERANCE
+from coord_ros.core.placement import place, PLACE_TOL, residuals
+from coord_ros.core.progress import GOAL_TOLERANCE, unreachable_goals
 from coord_ros.core.task import LEADER_FOLLOWER, Task, UNDIRECTED, Vehicle
 
 TOP_KEYS = ('name', 'description', 'graph', 'dt', 'duration', 'substeps', 'goal_tolerance',
-            'controller', 'vehicles', 'constraints')
+            'place_initial', 'controller', 'vehicles', 'constraints')
 #: A vehicle's own keys; each model's declared parameters come on top (``MODEL_KEYS``).
 BASE_VEHICLE_KEYS = ('id', 'model', 'initial', 'leader', 'limits', 'state_limits', 'reference',
                      'nominal')
@@ -58,6 +59,8 @@ class Scenario:
         dt: control period [s]; duration: run length [s]; substeps: RK4 steps per period.
         raw: the parsed YAML document.
         goal_tolerance: distance to its goal [m] within which a vehicle has arrived.
+        placement: how the initial state was placed on its equality rows (a
+            :class:`~coord_ros.core.placement.Placement`), or None when it was on them.
     """
 
     name: str
@@ -71,6 +74,7 @@ class Scenario:
     substeps: int = 1
     raw: dict = field(default_factory=dict)
     goal_tolerance: float = GOAL_TOLERANCE
+    placement: object = None
 
     @property
     def n_steps(self):
@@ -235,13 +239,21 @@ def parse_scenario(data, source='<scenario>'):
     for k, raw in enumerate(r.sequence(data.get('constraints', []) or [], 'constraints')):
         key = f'constraints[{k}]'
         pairs = _all_pairs(r, raw, key, models, leader_of, graph)
-        made = ([_constraint(r, raw, key, models)] if pairs is None else
-                [_constraint(r, {**raw, 'between': list(pair),
-                                 'name': f'{raw.get("name") or raw.get("type")}_{"_".join(pair)}'},
-                             key, models) for pair in pairs])
+        each = _all_vehicles(r, raw, key, models) if pairs is None else None
+        base = raw.get('name') or raw.get('type') if isinstance(raw, dict) else None
+        if pairs is not None:
+            made = [_constraint(r, {**raw, 'between': list(pair),
+                                    'name': f'{base}_{"_".join(pair)}'}, key, models)
+                    for pair in pairs]
+            _check_couples(r, made, key)
+        elif each is not None:
+            made = [_constraint(r, {**raw, 'vehicle': vid, 'name': f'{base}_{vid}'}, key,
+                                models) for vid in each]
+        else:
+            made = [_constraint(r, raw, key, models)]
         for c in made:
-            if pairs is not None:
-                c.family = str(raw.get('name') or raw.get('type'))
+            if pairs is not None or each is not None:
+                c.family = str(base)
             if c.name in names:
                 r.fail(f'{key}.name', f'duplicate constraint name {c.name!r}')
             names.add(c.name)
@@ -256,7 +268,16 @@ def parse_scenario(data, source='<scenario>'):
         where = next((key for c, key in keys.items() if f'constraint {c} ' in str(exc)),
                      'vehicles')
         r.fail(where, str(exc))
-    _check_initial(r, task)
+    place_initial = data.get('place_initial', True)
+    if not isinstance(place_initial, bool):
+        r.fail('place_initial', f'expected true or false, got {_kind(place_initial)}')
+    task, placement = _check_initial(r, task, place_initial)
+    for vid, row, value, gap in unreachable_goals(task, goal_tolerance):
+        k = task.ids.index(vid)
+        goal = ', '.join(f'{g:g}' for g in task.by_id[vid].nominal['goal'])
+        far = '' if gap == math.inf else f', about {gap:.2g} m past its boundary'
+        r.fail(f'vehicles[{k}].nominal.goal', f'{vid} cannot reach its goal [{goal}]: '
+               f'{row}, a row {vid} keeps, is violated there (value {value:.3g} > 0{far})')
     if options.distributed:
         from coord_ros.core.distributed import check_distributable
         try:
@@ -267,7 +288,7 @@ def parse_scenario(data, source='<scenario>'):
     return Scenario(name=str(name), description=str(data.get('description', '')),
                     source=str(source), task=task, options=options, gains=gains, dt=dt,
                     duration=duration, substeps=substeps, raw=data,
-                    goal_tolerance=goal_tolerance)
+                    goal_tolerance=goal_tolerance, placement=placement)
 
 
 def _all_pairs(r, raw, key, models, leader_of, graph):
@@ -282,18 +303,7 @@ def _all_pairs(r, raw, key, models, leader_of, graph):
     if between == 'all':
         ids = list(models)
     elif isinstance(between, dict):
-        r.mapping(between, _join(key, 'between'), ('all',))
-        if 'all' not in between:
-            r.fail(_join(key, 'between'), "expected 'all' or {all: [a, b, ...]}")
-        ids = [r.string(v, f'{key}.between.all[{k}]')
-               for k, v in enumerate(r.sequence(between['all'], f'{key}.between.all'))]
-        for vid in ids:
-            if vid not in models:
-                hint = difflib.get_close_matches(str(vid), list(models), n=1)
-                extra = f"; did you mean '{hint[0]}'?" if hint else ''
-                r.fail(f'{key}.between.all', f'unknown vehicle {vid!r}{extra}')
-        if len(set(ids)) != len(ids):
-            r.fail(f'{key}.between.all', 'lists a vehicle twice')
+        ids = _listed(r, between, _join(key, 'between'), models)
     elif isinstance(between, str):
         r.fail(_join(key, 'between'), f"expected a list [a, b], 'all' or {{all: [a, b, ...]}}, "
                f'got {_kind(between)}')
@@ -302,13 +312,64 @@ def _all_pairs(r, raw, key, models, leader_of, graph):
     ctype = raw.get('type')
     if isinstance(ctype, str) and ctype in CONSTRAINTS and len(CONSTRAINTS[ctype].roles) != 2:
         r.fail(_join(key, 'between'), f"'all' pairs vehicles; a {ctype} constraint is on "
-               'one vehicle')
+               'one vehicle: write vehicle: all to give it to every vehicle')
     pairs = [(a, b) for k, a in enumerate(ids) for b in ids[k + 1:]]
     if graph == LEADER_FOLLOWER:     # every pair; an edge's as [leader, follower]
         pairs = [(b, a) if leader_of[a] == b else (a, b) for a, b in pairs]
     if not pairs:
         r.fail(_join(key, 'between'), 'no pair of vehicles to constrain')
     return pairs
+
+
+def _listed(r, value, where, models):
+    """The ids of ``{all: [a, b, ...]}`` at ``where``: known vehicles, each once."""
+    r.mapping(value, where, ('all',))
+    if 'all' not in value:
+        r.fail(where, "expected 'all' or {all: [a, b, ...]}")
+    ids = [r.string(v, f'{where}.all[{k}]')
+           for k, v in enumerate(r.sequence(value['all'], f'{where}.all'))]
+    for vid in ids:
+        if vid not in models:
+            hint = difflib.get_close_matches(str(vid), list(models), n=1)
+            extra = f"; did you mean '{hint[0]}'?" if hint else ''
+            r.fail(f'{where}.all', f'unknown vehicle {vid!r}{extra}')
+    if len(set(ids)) != len(ids):
+        r.fail(f'{where}.all', 'lists a vehicle twice')
+    return ids
+
+
+def _all_vehicles(r, raw, key, models):
+    """``vehicle: all`` (every vehicle) or ``vehicle: {all: [a, b, ...]}`` (each of those) of
+    a one-vehicle constraint: the ids, in order; ``None`` for an ordinary constraint."""
+    if not isinstance(raw, dict) or 'vehicle' not in raw:
+        return None
+    vehicle = raw['vehicle']
+    where = _join(key, 'vehicle')
+    if vehicle == 'all':
+        ids = list(models)
+    elif isinstance(vehicle, dict):
+        ids = _listed(r, vehicle, where, models)
+        if not ids:
+            r.fail(f'{where}.all', 'no vehicle to constrain')
+    else:
+        return None
+    ctype = raw.get('type')
+    cls = CONSTRAINTS.get(ctype) if isinstance(ctype, str) else None
+    if cls is not None and getattr(cls, 'min_vehicles', len(cls.roles)) != 1:
+        r.fail(where, f'a {ctype} constraint couples two vehicles: use between: all for '
+               'every pair')
+    return ids
+
+
+def _check_couples(r, made, key):
+    """Refuse ``between: all`` for a constraint that reads one vehicle of each pair only (an
+    ``expression`` in ``_i`` states alone): every pair would constrain its first vehicle, and
+    the fleet's last vehicle none."""
+    c = made[0]
+    if getattr(c, 'couples', True):
+        return
+    r.fail(_join(key, 'between'), "'all' pairs vehicles, but this formula reads only the "
+           "first vehicle's states (_i): write vehicle: all to give it to every vehicle")
 
 
 def _check_leaders(r, vehicles):
@@ -512,6 +573,14 @@ def _nominal(r, raw, key, model):
             if k in raw:
                 out[k] = r.number(raw[k], _join(key, k), positive=k != 'bias')
         return out
+    if isinstance(raw, dict) and model.kind in GOAL_MODELS:
+        inputs = tuple(model.input_names)
+        for k in raw:
+            if isinstance(k, str) and k not in inputs:
+                hint = difflib.get_close_matches(k, inputs + GOAL_KEYS, n=1)
+                extra = f"; did you mean '{hint[0]}'?" if hint else ''
+                r.fail(_join(key, k), f'unknown key (allowed: {", ".join(inputs)} as '
+                       f'formulas, or goal: [x, y] with {", ".join(GOAL_KEYS[1:])}){extra}')
     return _input_formulas(r, raw, key, model, tuple(model.state_names) + ('t',))
 
 
@@ -614,7 +683,32 @@ def _param_value(r, p, value, key, model=None):
     raise AssertionError(f'undeclared parameter kind {p.kind!r}')
 
 
-def _check_initial(r, task):
+def _check_initial(r, task, place_initial):
+    """The initial state keeps every state row; one a little off its equality rows (within
+    :data:`~coord_ros.core.placement.PLACE_TOL`) is placed on them when ``place_initial``:
+    ``(task, Placement or None)``."""
+    P = task.initial_state()
+    placement = None
+    off = [(name, value) for name, value in residuals(task, P)
+           if not (abs(value) <= INITIAL_TOL)]
+    if off:
+        name, value = max(off, key=lambda nv: abs(nv[1]) if math.isfinite(nv[1]) else math.inf)
+        far = not (abs(value) <= PLACE_TOL)
+        if far or not place_initial:
+            why = (f'beyond {PLACE_TOL:g}, within which it is placed on its equality rows'
+                   if far else 'place_initial is false')
+            r.fail('vehicles', f'the initial state violates {name} (equality): value '
+                   f'{value:.6g}, needs = 0 (tolerance {INITIAL_TOL:g}; {why})')
+        placement = place(task, P, tol=INITIAL_TOL / 10)
+        if placement.state is None:
+            r.fail('vehicles', f'the initial state violates {name} (equality): value '
+                   f'{value:.6g}, and no nearby state keeps every equality row '
+                   f'(still {placement.after:.3g} after placing)')
+        X = placement.state
+        vehicles = [dataclasses.replace(v, initial=tuple(float(x) for x in
+                                                         X[task.state_slices[v.id]]))
+                    for v in task.vehicles]
+        task = Task(vehicles, task.constraints, task.graph)
     states = task.split(task.initial_state())
     for k, c in enumerate(task.constraints):
         if c.order != 0:
@@ -624,5 +718,8 @@ def _check_initial(r, task):
             bad = abs(value) > INITIAL_TOL if c.kind == EQUALITY else value > INITIAL_TOL
             if bad or not math.isfinite(value):
                 what = '= 0' if c.kind == EQUALITY else '<= 0'
-                r.fail('vehicles', f'the initial state violates {name} ({c.type_name}): '
-                       f'value {value:.6g}, needs {what} (tolerance {INITIAL_TOL:g})')
+                moved = ' after placing it on its equality rows' if placement else ''
+                r.fail('vehicles', f'the initial state{moved} violates {name} '
+                       f'({c.type_name}): value {value:.6g}, needs {what} (tolerance '
+                       f'{INITIAL_TOL:g})')
+    return task, placement

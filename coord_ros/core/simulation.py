@@ -15,6 +15,7 @@ from coord_ros.core.controller import make_controller
 from coord_ros.core.integrators import rk4_batch
 from coord_ros.core.layout import RowLayout
 from coord_ros.core.nominal import PursuitGains
+from coord_ros.core.placement import as_dict
 from coord_ros.core.progress import goal_report, GOAL_TOLERANCE, nominal_deviation
 from coord_ros.core.row_rule import BARRIER
 
@@ -116,6 +117,8 @@ class Recording:
             'reasons': dict(self.reasons),
             'wall_time_s': float(self.wall_time),
         }
+        if scenario is not None and scenario.placement is not None:
+            out['placement'] = as_dict(scenario.placement)
         seps = [e for e in per_constraint if 'min_distance' in e]
         if seps:
             closest = min(seps, key=lambda e: e['min_distance'])

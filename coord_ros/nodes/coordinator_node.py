@@ -23,7 +23,7 @@ from sensor_msgs.msg import JointState
 
 from coord_ros.core.controller import make_controller
 from coord_ros.core.errors import CoordError
-from coord_ros.core.progress import goal_distances, goal_line, goals_of
+from coord_ros.core.progress import goal_distances, goal_line, goals_of, unreached_line
 from coord_ros.core.task import LEADER_FOLLOWER
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import ControlNode, STATE_QOS
@@ -168,7 +168,8 @@ class CoordinatorNode(ControlNode):
 
     def _progress(self, t, open_deadlocks):
         """Goals reached at ``(P, t)`` and the deadlocks of the controller so far."""
-        inside = goal_distances(self.task, self.P[None, :])[0] <= self.goal_tolerance
+        dist = goal_distances(self.task, self.P[None, :])[0]
+        inside = dist <= self.goal_tolerance
         since = self.progress.get('since', {})
         since = {vid: since.get(vid, t) for vid, ok in zip(self.goals, inside) if ok}
         log = self.controller.deadlock_log()
@@ -179,7 +180,8 @@ class CoordinatorNode(ControlNode):
         self.progress = {
             'since': since, 'open': [d.to_dict() for d in open_deadlocks],
             'resolved': sum(d.end is not None for d in log),
-            'turning': int(np.sum(self.controller.deadlock.beta > 0.01))}
+            'turning': int(np.sum(self.controller.deadlock.beta > 0.01)),
+            'distance': {vid: float(d) for vid, d in zip(self.goals, dist)}}
 
     def _send(self, u, stamp):
         if u is None:
@@ -224,10 +226,16 @@ class CoordinatorNode(ControlNode):
                  'last_time_reached': max(since.values()) if since else None}
         deadlocks = opened + [{'end': 0.0}] * self.progress['resolved']
         message = goal_line(goals, deadlocks) or 'no goals, no deadlock'
+        # how close the others are changes every step: a value, not the message (which is
+        # published when it changes)
+        rest = unreached_line(dict(goals, vehicles={
+            vid: {'reached': vid in since, 'final_distance': d}
+            for vid, d in self.progress['distance'].items()})) or ''
         values = {'goals_reached': len(since), 'goals_total': len(self.goals),
                   'deadlocks_open': len(opened), 'deadlocks_resolved': self.progress['resolved'],
                   'turning': self.progress['turning'],
                   'last_time_reached': goals['last_time_reached'] or '',
+                  'goals_rest': rest,
                   'deadlock_vehicles': ' '.join(v for d in opened for v in d['vehicles']),
                   'deadlock_rows': ' '.join(r for d in opened for r in d['rows']),
                   'deadlock_start': min((d['start'] for d in opened), default='')}

@@ -17,6 +17,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 
 from coord_ros.core.errors import CoordError
+from coord_ros.helptext import plain, summary
 from coord_ros.nodes.executor import make_executor, spin
 from coord_ros.nodes.kinds import EXECUTORS
 from coord_ros.stopping import exit_now, SIGNALS, Stopping
@@ -53,7 +54,7 @@ def _print_parameters(factory, context):
     from rclpy.parameter import Parameter
     node = factory(context=context, parameter_overrides=[Parameter('autostart', value=False)])
     try:
-        doc = (sys.modules[factory.__module__].__doc__ or '').strip().split('\n\n')[0]
+        doc = summary(sys.modules[factory.__module__].__doc__)
         print(f'\n{node.get_fully_qualified_name()}: {doc}\n\nparameters:')
         for name in sorted(node.list_parameters([], 0).names):
             if name == 'use_sim_time':
@@ -63,7 +64,7 @@ def _print_parameters(factory, context):
             access = 'read-only' if desc.read_only else 'live'
             default = True if name == 'autostart' else param.value    # (overridden here)
             print(f'  {name} ({kind}, {access}; default {default!r})')
-            print(textwrap.fill(desc.description, width=96, initial_indent=' ' * 6,
+            print(textwrap.fill(plain(desc.description), width=96, initial_indent=' ' * 6,
                                 subsequent_indent=' ' * 6))
     finally:
         node.destroy_node()

@@ -20,9 +20,11 @@ exits 0 like the nodes, so that launch reports a clean end.
 import argparse
 import sys
 
+from coord_ros.helptext import summary
+
 
 def parse_args(argv):
-    parser = argparse.ArgumentParser(prog='bringup_manager', description=__doc__.split('\n')[0])
+    parser = argparse.ArgumentParser(prog='bringup_manager', description=summary(__doc__))
     parser.add_argument('scenario', help='a shipped scenario name or a YAML path')
     parser.add_argument('--lockstep', action='store_true')
     parser.add_argument('--record', default='', help='bag directory (MCAP); empty: none')

@@ -40,6 +40,7 @@ def summary_document(scenario, result):
     constraint as in ``coord sim``'s ``summary.json`` (every row of a pairwise family, its
     ``family`` named; from the monitor's largest value of each row), the followers' status
     counts per step, the coordinator's goals and deadlocks, the problems and the exit code."""
+    from coord_ros.core.placement import as_dict
     from coord_ros.core.simulation import constraint_entry
     nan = float('nan')
 
@@ -60,7 +61,8 @@ def summary_document(scenario, result):
                   else signal.Signals(result.signal).name,
                   'constraints': constraints, 'status_counts': result.statuses,
                   'progress': dict(result.progress), 'recorded': dict(result.recorded),
-                  'problems': list(result.problems)})
+                  'problems': list(result.problems),
+                  'placement': as_dict(scenario.placement)})
 
 
 def write_summary(scenario, result, record=None, summary=None):
@@ -81,7 +83,9 @@ def write_summary(scenario, result, record=None, summary=None):
 
 def summary_lines(scenario, result):
     """The human summary printed at the end of a run."""
-    head = f'{scenario.name}: {result.steps} steps in {result.wall_time:.2f} s'
+    head = (f'{scenario.name}: {result.steps} steps '
+            f'({max(result.steps - 1, 0) * scenario.dt:.4g} s simulated) in '
+            f'{result.wall_time:.2f} s wall time')
     if result.handshake is not None and result.steps > 1 and result.wall_time > 0:
         speed = (result.steps - 1) * scenario.dt / result.wall_time
         head += (f' after tick 0 ({speed:.2f}x real time; every node answered tick 0 '
@@ -99,7 +103,10 @@ def summary_lines(scenario, result):
     progress = result.progress
     shown = ('goals_total', 'deadlocks_open', 'deadlocks_resolved')
     if any(progress.get(k, '0') != '0' for k in shown):
-        lines.append(f"  {progress['message']}")
+        message = progress['message']
+        if progress.get('goals_rest') and ' reached' in message:
+            message = message.replace(' reached', f" reached ({progress['goals_rest']})", 1)
+        lines.append(f'  {message}')
     for topic, n in result.recorded.items():
         lines.append(f'  recorded {topic}: {n} messages')
     for p in result.problems:

@@ -118,6 +118,15 @@ class Constraint(ABC):
         #: the scenario line a pairwise family (``between: all``) was made from, or None
         self.family = None
 
+    @classmethod
+    def of(cls, *vehicles, name=None, **params):
+        """This constraint on task :class:`~coord_ros.core.task.Vehicle` objects, their models
+        taken from them: ``Separation.of(a, b, distance=0.5)`` is ``Separation('separation_a_b',
+        ('a', 'b'), (a.model, b.model), distance=0.5)``."""
+        ids = tuple(v.id for v in vehicles)
+        name = name if name is not None else '_'.join((cls.type_name,) + ids)
+        return cls(name, ids, tuple(v.model for v in vehicles), **params)
+
     @property
     def n_rows(self):
         return len(self.row_labels)

@@ -27,6 +27,12 @@ def _compile(text, symbols):
     return compile_vector(exprs, symbols), sympy.lambdify(syms, tuple(exprs), modules='numpy')
 
 
+@functools.lru_cache(maxsize=1024)
+def _reads(text, symbols):
+    """The symbols a formula reads (a set of names)."""
+    return {str(s) for s in parse(text, symbols).free_symbols}
+
+
 class ExpressionConstraint(Constraint):
     """One row ``expr(p_i, p_j, t) = 0`` or ``<= 0`` [user units]."""
 
@@ -54,6 +60,9 @@ class ExpressionConstraint(Constraint):
         except ExpressionError as exc:
             raise ConstraintError(f'{name}: {exc}') from None
         self._sizes = [len(g) for g in names]
+        #: whether the formula reads the second vehicle's states (a pair's formula does)
+        self.couples = len(vehicles) == 2 and bool(
+            set(names[1]) & _reads(self.expr_text, tuple(symbols)))
 
     def evaluate(self, p_i, p_j=None, t=0.0):
         args = list(p_i) + ([] if p_j is None else list(p_j)) + [t]
