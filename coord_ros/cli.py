@@ -73,7 +73,9 @@ def _parser():
     p.add_argument('--summary', default=None, metavar='FILE',
                    help='write the run summary as JSON to FILE: every constraint row, the '
                    "followers' status counts, goals, problems (default with --record: "
-                   'DIR/summary.json)')
+                   'DIR/summary.json); an existing FILE only with --overwrite')
+    p.add_argument('--overwrite', action='store_true', help='replace an existing --summary '
+                   'file (a --record bag always takes a new folder)')
     p.add_argument('--lockstep', action='store_true', help='deterministic: a /clock that '
                    'advances only when every vehicle and follower has reported')
     p.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID for every node')
@@ -179,7 +181,7 @@ def _check_outputs(args):
         if args.record:
             check_new_bag('--record', args.record)
         if args.summary:
-            check_file('--summary', args.summary)
+            check_file('--summary', args.summary, args.overwrite)
     elif kind == 'file' and getattr(args, 'out', None) is not None:
         check_file('--out', args.out, getattr(args, 'overwrite', False))
     elif kind is not None and getattr(args, 'out', None) is not None:

@@ -7,8 +7,12 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 VENV=${VENV:-.venv}
 SCENARIO=config/scenarios/three_unicycles_leader_follower.yaml
-rm -rf out/demo
 mkdir -p out
+if [ -e out/demo ]; then      # an earlier demo's bag and figures are kept, moved aside
+  kept="out/demo-$(date +%Y%m%d-%H%M%S)"
+  mv out/demo "$kept"
+  echo "demo: the earlier demo's output is kept in $kept/"
+fi
 "$VENV/bin/coord" check "$SCENARIO"
 code=0
 "$VENV/bin/coord" bringup "$SCENARIO" --record out/demo/bag --domain-id "${ROS_DOMAIN_ID:-42}" \

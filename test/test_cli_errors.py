@@ -62,6 +62,7 @@ def error_cases(tmp_path):
         (['bringup', THREE, '--record', '/proc/bag'], 'cannot be created or written'),
         (['bringup', THREE, '--summary', '/proc/s.json'], 'cannot be created or written'),
         (['bringup', THREE, '--summary', a_dir], 'is a directory'),
+        (['bringup', THREE, '--summary', a_file], 'exists; give a new file, or --overwrite'),
     ]
 
 
