@@ -28,3 +28,19 @@ def test_no_issue_number_in_the_package():
 
 def test_the_pattern_finds_one():
     assert ISSUE.search('the core after issue 8') and not ISSUE.search('an issue of timing')
+
+
+DATE = re.compile(r'\b20\d\d-[01]\d-[0-3]\d\b')
+
+
+def test_no_dated_figure_in_code_or_docs():
+    """Code, tests and docs say what a figure is, not the day it was measured (BENCHMARKS.md,
+    a log of measurements, dates its runs)."""
+    places = [p for p in _files() if p.name != 'BENCHMARKS.md']
+    places += sorted((ROOT / 'test').glob('*.py'))
+    found = [f'{p.relative_to(ROOT)}:{k}: {line.strip()[:80]}'
+             for p in places for k, line in enumerate(p.read_text().splitlines(), 1)
+             if DATE.search(line) and 'strftime' not in line]
+    assert found == []
+    day = '-'.join(('2026', '12', '16'))          # not written out: this file is checked too
+    assert DATE.search(f'5 runs, {day}') and not DATE.search('version 2026.1')

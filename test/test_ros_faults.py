@@ -75,7 +75,7 @@ def test_silent_leader_is_noticed_reported_and_recovered_from(graph):
     stale = [t for t, lv in levels if lv == DiagnosticStatus.STALE and t > silent_from]
     assert stale, levels[-5:]
     # within the timeout and a period; measured beside two busy processes: 0.094-0.105 s
-    # (5 runs, 2026-12-16)
+    # (5 runs)
     assert within('stale after silence [s]', stale[0] - silent_from, high=0.1 + 0.1)
     silent_cmds = [(v, w) for t, v, w in cmds if stale[0] < t < back_at]
     assert silent_cmds and all(v == 0.0 and w == 0.0 for v, w in silent_cmds)

@@ -18,7 +18,7 @@ from ros_helpers import (  # noqa: E402
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 #: Free-running tolerance on inequality rows [row units]; measured beside two busy processes:
-#: -0.0020 to -0.0019, 5 runs, 2026-12-16; (README: about 0.01 on a quiet machine).
+#: -0.0020 to -0.0019, 5 runs (README: about 0.01 on a quiet machine).
 FREE_RUNNING_TOL = 0.05
 
 

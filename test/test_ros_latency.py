@@ -71,7 +71,7 @@ def test_a_late_leader_is_predicted_tracked_and_only_then_stale():
                 publish_leader()
     try:
         spin(2.0, True)
-        # measured beside two busy processes: 180-186 (5 runs, 2026-12-16)
+        # measured beside two busy processes: 180-186 (5 runs)
         assert within('steps in 2 s', len(calls), low=51)
         # the leader's state reached the step predicted by about LAG (plus transport)
         model = follower.leader_model

@@ -68,7 +68,7 @@ def test_a_vehicle_moves_only_while_active(rig):
     spin(executor, 0.2)
     moved = states[-1].copy()
     # commanded along x (1 m/s for about 0.5 s); measured beside two busy processes:
-    # 1.500-1.527 m (5 runs, 2026-12-16)
+    # 1.500-1.527 m (5 runs)
     assert within('x after commands [m]', moved[0], low=1.1)
     assert change(executor, probe, '/rover/vehicle', 'deactivate') == (True, 'inactive')
     n = len(states)
@@ -142,7 +142,7 @@ def test_bringup_records_every_vehicle_from_its_initial_state(tmp_path, hogs):
     # activated together: the vehicles' first states are within a few periods of each other
     firsts = [states[v.id][0][0] for v in scenario.task.vehicles]
     # measured beside two busy processes: 3-5 ms apart, also with two more
-    # busy processes started by the test (5 runs, 2026-12-16)
+    # busy processes started by the test (5 runs)
     assert within(f'first states apart, {hogs} hogs [s]', (max(firsts) - min(firsts)) * 1e-9,
                   high=0.25), out
 

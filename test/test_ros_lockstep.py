@@ -45,7 +45,7 @@ def test_lockstep_run_equals_the_offline_simulation_records_every_topic_and_plot
         assert counts[f'/{v}/odom'] >= n + 1
     for v in ('follower1', 'follower2'):
         assert counts[f'/{v}/cmd_vel'] >= n + 1
-    # measured beside two busy processes: 1.0 (5 runs, 2026-12-16)
+    # measured beside two busy processes: 1.0 (5 runs)
     assert within('monitor messages per step', counts['/coord/constraints'] / n,
                   low=0.9)
     assert counts['/diagnostics'] >= 2

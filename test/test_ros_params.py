@@ -136,7 +136,7 @@ def test_live_parameters_take_effect():
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.005)
         # 100 Hz by default, then 20 Hz; measured beside two busy processes: 100 Hz, then 16-21 Hz;
-        # markers at 20 Hz 15-20 Hz (5 runs, 2026-12-16)
+        # markers at 20 Hz 15-20 Hz (5 runs)
         assert within('state rate at 100 Hz [Hz]', _rate(executor, states), low=60)
         assert _set(executor, probe, '/leader/vehicle/set_parameters', 'rate_hz', 20.0)
         assert within('state rate at 20 Hz [Hz]', _rate(executor, states), 10, 30)

@@ -82,7 +82,7 @@ def test_a_follower_drives_odometry_robots_and_keeps_band_and_cone(rig):
     while time.monotonic() < end:
         executor.spin_once(timeout_sec=0.005)
     n = min(len(leader.trace), len(robot.trace))
-    # 8 s at 50 and 100 Hz; measured beside two busy processes: 800-802 (5 runs, 2026-12-16)
+    # 8 s at 50 and 100 Hz; measured beside two busy processes: 800-802 (5 runs)
     assert within('robot poses in 8 s', n, low=301)
     assert within('optimal steps in 8 s', follower.counts['optimal'], low=301), follower.counts
     band = next(c for c in scenario.task.constraints if c.name == 'band_1')
@@ -91,8 +91,8 @@ def test_a_follower_drives_odometry_robots_and_keeps_band_and_cone(rig):
     d2 = np.sum((L[:, :2] - F[:, :2]) ** 2, axis=1)
     assert np.max(np.abs(F[-50:, :2] - F[-51:-1, :2])) > 0     # it was driven
     # tolerance 0.05 [m^2, m]: measured beside two busy processes the band went over by at
-    # most 0.020 m^2 (-0.003 to 0.020 in 4 runs, 2026-12-15; -0.015 to 0.001 in 5 runs,
-    # 2026-12-16) and the cone held (g from -0.0025 to -0.0022);
+    # most 0.020 m^2 (-0.003 to 0.020 in 4 runs; -0.015 to 0.001 in 5 runs)
+    # and the cone held (g from -0.0025 to -0.0022);
     # a full suite beside other work once read 0.157 m^2: a follower process
     # that is not scheduled leaves its robot on its last command
     assert within('band under [m^2]', band.lower ** 2 - d2.min(), high=0.05)

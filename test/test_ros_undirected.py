@@ -95,7 +95,7 @@ def test_a_silent_member_stops_every_member():
         run(1.0, {'uni1'})                                       # uni2 falls silent
         assert all(x == 0.0 for x in cmds['uni1'][n1 + 20:])      # after the timeout: stopped
         assert all(x == 0.0 for x in cmds['uni2'][n2 + 20:])
-        # 100 in 1 s at 100 Hz; measured beside two busy processes: 100-101 (5 runs, 2026-12-16)
+        # 100 in 1 s at 100 Hz; measured beside two busy processes: 100-101 (5 runs)
         assert within('uni1 commands in 1 s', len(cmds['uni1']) - n1, low=31)
         stale = [s for s in diags if s.level == DiagnosticStatus.STALE
                  and 'uni2 silent' in s.message]

@@ -53,7 +53,7 @@ def test_a_vehicle_without_commands_stops_reports_and_resumes(rig):
     spin(executor, 0.5)
     after = [(t - stopped_at, v) for t, v in states if t > stopped_at]
     # stopped within the timeout and a period; measured beside two busy processes:
-    # 0.080-0.100 s (5 runs, 2026-12-16)
+    # 0.080-0.100 s (5 runs)
     moving = [t for t, v in after if v != 0.0]
     assert after and within('last moving state after commands end [s]',
                             max(moving, default=0.0), high=0.1 + 0.05)
