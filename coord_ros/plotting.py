@@ -60,7 +60,7 @@ def plot_run(run, out_dir):
     t = run['t']
     global _NAME
     _NAME = scenario.name
-    written = [_trajectories(run, task, out / 'trajectories.png')]
+    written = [_trajectories(run, task, out / 'trajectories.png', scenario.obstacles)]
     if goals_of(task):
         written.append(_goals(run, scenario, out / 'goals.png'))
     by_type = {}
@@ -99,8 +99,48 @@ def _title(text):
     return f'{_NAME}: {text}' if _NAME else text
 
 
-def _trajectories(run, task, path):
+def _obstacles(ax, run, task, obstacles):
+    """Each obstacle filled grey, and dashed the boundary its nearest vehicle may not cross
+    (the obstacle grown by the smallest clearance any vehicle keeps from it); a moving
+    obstacle where it started and ended, its centre's path dotted."""
+    from matplotlib.patches import Circle, Polygon
+    from coord_ros.core.constraints.obstacle import ObstacleClearance
+    clear = {}
+    for c in task.constraints:
+        if isinstance(c, ObstacleClearance):
+            clear[c.obstacle.name] = min(clear.get(c.obstacle.name, np.inf), c.clearance)
+    t = run['t']
+    for k, ob in enumerate(obstacles):
+        c = clear.get(ob.name, 0.0)
+        label = 'obstacles (dashed: clearance)' if k == 0 else None
+        if ob.shape == 'circle':
+            times = (t[0], t[-1]) if ob.moving else (t[-1],)
+            for j, when in enumerate(times):
+                (cx, cy), _ = ob.center_at(float(when))
+                alpha = 0.5 if j == len(times) - 1 else 0.2
+                ax.add_patch(Circle((cx, cy), ob.radius, color='0.5', alpha=alpha, lw=0,
+                                    label=label if j == len(times) - 1 else None))
+                ax.add_patch(Circle((cx, cy), ob.radius + c, fill=False, ls='--',
+                                    color='0.4', lw=0.8))
+            if ob.moving:
+                path = np.array([ob.center_at(float(s))[0] for s in t])
+                ax.plot(path[:, 0], path[:, 1], ':', color='0.4', lw=1)
+            ax.annotate(ob.name, ob.center_at(float(t[-1]))[0], fontsize=7, ha='center',
+                        va='center')
+            continue
+        v = np.asarray(ob.vertices, dtype=float)
+        ax.add_patch(Polygon(v, closed=True, color='0.5', alpha=0.5, lw=0, label=label))
+        lo, hi = v.min(axis=0) - 1.5 * c - 0.05, v.max(axis=0) + 1.5 * c + 0.05
+        gx, gy = np.meshgrid(np.linspace(lo[0], hi[0], 160), np.linspace(lo[1], hi[1], 160))
+        d = ob.distance(np.column_stack([gx.ravel(), gy.ravel()])).reshape(gx.shape)
+        if c > 0:
+            ax.contour(gx, gy, d, levels=[c], colors='0.4', linestyles='--', linewidths=0.8)
+        ax.annotate(ob.name, v.mean(axis=0), fontsize=7, ha='center', va='center')
+
+
+def _trajectories(run, task, path, obstacles=()):
     fig, ax = plt.subplots(figsize=(7, 6))
+    _obstacles(ax, run, task, obstacles)
     colors = _COLORS if len(task.vehicles) <= len(_COLORS) else [
         plt.cm.tab20(k % 20) for k in range(len(task.vehicles))]
     for k, v in enumerate(task.vehicles):

@@ -279,6 +279,7 @@ class RowLayout:
         self.pruned = np.zeros(len(self.families), dtype=bool)
         self.pruner = None
         self._pair_edges = ()
+        self._anchor_xy = None
         if not (inputs and options is not None and options.prune):
             return
         speed = np.array([speed_bound(task.by_id[v]) for v in self.slots])
@@ -288,10 +289,22 @@ class RowLayout:
             if model.has_states('x', 'y'):
                 pos[k] = self.state_offset[k] + np.array([model.index('x'), model.index('y')])
         slot_i, slot_j, reach, edges = [], [], [], []
+        # a prunable one-vehicle family (an obstacle's rows) is pruned by its distance to a
+        # point of the world, its anchor: the pruner sees each anchor as one more slot whose
+        # position follows the states in the stacked vector it is given (_in_reach)
+        anchors = []
         for q, f in enumerate(self.families):
-            if not getattr(type(f.constraints[0]), 'prunable', False) or f.idx_j is None:
+            if not getattr(type(f.constraints[0]), 'prunable', False):
                 continue
-            closing = speed[f.slot_i] + speed[f.slot_j]
+            if f.idx_j is None:
+                anchor = f.constraints[0].obstacle
+                if anchor not in anchors:
+                    anchors.append(anchor)
+                other = np.full(f.slot_i.shape, len(self.slots) + anchors.index(anchor))
+                closing = speed[f.slot_i]
+            else:
+                other = f.slot_j
+                closing = speed[f.slot_i] + speed[f.slot_j]
             d_bind = type(f.constraints[0]).bind_radii(f.constraints, closing, options)
             r = reach_radius(np.asarray(d_bind, dtype=float), closing, options.prune_refresh)
             if not np.any(np.isfinite(r)):
@@ -299,10 +312,15 @@ class RowLayout:
             self.pruned[q] = True
             edges.append((q, sum(e.size for e in slot_i), len(f.constraints)))
             slot_i.append(f.slot_i)
-            slot_j.append(f.slot_j)
+            slot_j.append(other)
             reach.append(r)
         if not edges:
             return
+        #: the anchors' positions, appended to the stacked states for the pruner
+        self._anchor_xy = np.concatenate([a.anchor(0.0) for a in anchors]) if anchors else None
+        if anchors:
+            at = self.n_x + 2 * np.arange(len(anchors))
+            pos = np.vstack([pos, np.column_stack([at, at + 1])])
         #: (family, first global edge, edge count) of each pruned family
         self._pair_edges = tuple(edges)
         #: every deciding vehicle has m_max inputs (the pair rows' input columns need no mask)
@@ -312,6 +330,8 @@ class RowLayout:
 
     def _in_reach(self, X, t):
         """``{family index: its edges in reach}`` at ``(X, t)`` (the pruned families')."""
+        if self._anchor_xy is not None:
+            X = np.concatenate([X, self._anchor_xy])
         present = self.pruner.present(X, t)
         out = {}
         for q, first, count in self._pair_edges:
@@ -333,15 +353,18 @@ class RowLayout:
             f = self.families[q]
             if not sel.size:
                 continue
-            b = f.kernel(X[f.idx_i[sel]], X[f.idx_j[sel]], t, sel)
+            unary = f.idx_j is None
+            b = f.kernel(X[f.idx_i[sel]], None if unary else X[f.idx_j[sel]], t, sel)
             rows = f.rows[sel]                                   # (E', r)
             values[rows] = b.value
             c = self._rate(b.dt, rows) + np.einsum('erk,ek->er', b.jac_i, V[f.idx_i[sel]])
-            const[rows] = c + np.einsum('erk,ek->er', b.jac_j, V[f.idx_j[sel]])
+            const[rows] = c if unary else c + np.einsum('erk,ek->er', b.jac_j,
+                                                        V[f.idx_j[sel]])
             E, r = rows.shape
             local = base + np.arange(E * r).reshape(E, r)
             m = self.m_max
-            for J, slot in ((b.jac_i, f.slot_i[sel]), (b.jac_j, f.slot_j[sel])):
+            sides = ((b.jac_i, f.slot_i[sel]),) + (() if unary else ((b.jac_j, f.slot_j[sel]),))
+            for J, slot in sides:
                 dec = slot < nd
                 if dec.all() and self._uniform_inputs:      # every edge's side decides, m wide
                     JF = np.einsum('erk,ekm->erm', J, F[slot, :J.shape[2], :])
@@ -381,7 +404,8 @@ class RowLayout:
             if self.pruned[q]:
                 sel = reach[q]
                 if sel.size:
-                    yield f, sel, f.kernel(X[f.idx_i[sel]], X[f.idx_j[sel]], t, sel)
+                    yield f, sel, f.kernel(X[f.idx_i[sel]], None if f.idx_j is None
+                                           else X[f.idx_j[sel]], t, sel)
                 continue
             sel = np.arange(len(f.constraints))
             yield f, sel, f.kernel(X[f.idx_i], None if f.idx_j is None else X[f.idx_j], t)

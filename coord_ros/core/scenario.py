@@ -15,6 +15,7 @@ import numpy as np
 import yaml
 
 from coord_ros.core.constraints import EQUALITY, REGISTRY as CONSTRAINTS
+from coord_ros.core.constraints.obstacle import ObstacleClearance
 from coord_ros.core.constraints.reference import InputReference
 from coord_ros.core.constraints.state_bounds import StateBand
 from coord_ros.core.deadlock import DeadlockOptions, MODES as DEADLOCK_MODES
@@ -23,15 +24,16 @@ from coord_ros.core.expressions import parse
 from coord_ros.core.models import make_model, REGISTRY as MODELS
 from coord_ros.core.motion import MotionOptions
 from coord_ros.core.nominal import PursuitGains
+from coord_ros.core.obstacles import CIRCLE, CLEARANCE, Obstacle, POLYGON
 from coord_ros.core.placement import place, PLACE_TOL, residuals
 from coord_ros.core.progress import GOAL_TOLERANCE, unreachable_goals
 from coord_ros.core.task import LEADER_FOLLOWER, Task, UNDIRECTED, Vehicle
 
 TOP_KEYS = ('name', 'description', 'graph', 'dt', 'duration', 'substeps', 'goal_tolerance',
-            'place_initial', 'controller', 'vehicles', 'constraints')
+            'place_initial', 'controller', 'vehicles', 'obstacles', 'clearance', 'constraints')
 #: A vehicle's own keys; each model's declared parameters come on top (``MODEL_KEYS``).
 BASE_VEHICLE_KEYS = ('id', 'model', 'initial', 'leader', 'limits', 'state_limits', 'reference',
-                     'nominal')
+                     'nominal', 'clearance')
 MODEL_KEYS = tuple(dict.fromkeys(p.name for cls in MODELS.values() for p in cls.params))
 VEHICLE_KEYS = BASE_VEHICLE_KEYS + MODEL_KEYS
 CONTROLLER_KEYS = ('mode', 'alpha', 'margin', 'active_tol', 'drift_gain', 'slack_weight',
@@ -61,6 +63,7 @@ class Scenario:
         goal_tolerance: distance to its goal [m] within which a vehicle has arrived.
         placement: how the initial state was placed on its equality rows (a
             :class:`~coord_ros.core.placement.Placement`), or None when it was on them.
+        obstacles: the world's :class:`~coord_ros.core.obstacles.Obstacle` s.
     """
 
     name: str
@@ -75,6 +78,7 @@ class Scenario:
     raw: dict = field(default_factory=dict)
     goal_tolerance: float = GOAL_TOLERANCE
     placement: object = None
+    obstacles: tuple = ()
 
     @property
     def n_steps(self):
@@ -232,7 +236,8 @@ def parse_scenario(data, source='<scenario>'):
         vehicles.append(vehicle)
         extra.extend(constraints)
     models = {v.id: v.model for v in vehicles}
-    constraints = list(extra)
+    obstacles = _obstacles(r, data)
+    constraints = list(extra) + _clearances(r, data, vehicles_raw, vehicles, obstacles)
     names = {c.name for c in constraints}
     keys = {}                      # constraint name -> where in the file it was written
     leader_of = {v.id: v.leader for v in vehicles}
@@ -288,7 +293,86 @@ def parse_scenario(data, source='<scenario>'):
     return Scenario(name=str(name), description=str(data.get('description', '')),
                     source=str(source), task=task, options=options, gains=gains, dt=dt,
                     duration=duration, substeps=substeps, raw=data,
-                    goal_tolerance=goal_tolerance, placement=placement)
+                    goal_tolerance=goal_tolerance, placement=placement,
+                    obstacles=tuple(obstacles))
+
+
+def _obstacles(r, data):
+    """The top-level ``obstacles:`` list: :class:`~coord_ros.core.obstacles.Obstacle` s."""
+    out, names = [], set()
+    for k, raw in enumerate(r.sequence(data.get('obstacles', []) or [], 'obstacles')):
+        key = f'obstacles[{k}]'
+        r.mapping(raw, key, ('name', CIRCLE, POLYGON))
+        if 'name' not in raw:
+            r.fail(_join(key, 'name'), 'missing (every obstacle is named)')
+        name = r.string(raw['name'], _join(key, 'name'))
+        if not re.fullmatch(r'[A-Za-z][A-Za-z0-9_]*', name):
+            r.fail(_join(key, 'name'), f'{name!r} must start with a letter and hold only '
+                   'letters, digits and _')
+        if name in names:
+            r.fail(_join(key, 'name'), f'duplicate obstacle name {name!r}')
+        names.add(name)
+        shapes = [s for s in (CIRCLE, POLYGON) if s in raw]
+        if len(shapes) != 1:
+            r.fail(key, f'give one shape: {CIRCLE}: {{center: [x, y], radius: r}} or '
+                   f'{POLYGON}: [[x, y], ...]')
+        try:
+            if shapes[0] == CIRCLE:
+                circle = r.mapping(raw[CIRCLE], _join(key, CIRCLE), ('center', 'radius'))
+                for part in ('center', 'radius'):
+                    if part not in circle:
+                        r.fail(f'{key}.circle.{part}', 'missing (required)')
+                center = []
+                for j, c in enumerate(r.sequence(circle['center'], f'{key}.circle.center', 2)):
+                    where = f'{key}.circle.center[{j}]'
+                    if isinstance(c, str):
+                        try:
+                            parse(c, ('t',))
+                        except ExpressionError as exc:
+                            r.fail(where, str(exc))
+                        center.append(c)
+                    else:
+                        center.append(r.number(c, where))
+                radius = r.number(circle['radius'], f'{key}.circle.radius', positive=True)
+                out.append(Obstacle(name, CIRCLE, center=tuple(center), radius=radius))
+            else:
+                points = r.sequence(raw[POLYGON], _join(key, POLYGON))
+                if len(points) < 3:
+                    r.fail(_join(key, POLYGON), f'needs three or more vertices, got '
+                           f'{len(points)}')
+                vertices = tuple(tuple(r.number(v, f'{key}.polygon[{j}][{q}]') for q, v in
+                                       enumerate(r.sequence(pt, f'{key}.polygon[{j}]', 2)))
+                                 for j, pt in enumerate(points))
+                out.append(Obstacle(name, POLYGON, vertices=vertices))
+        except CoordError as exc:
+            r.fail(key, str(exc))
+    return out
+
+
+def _clearances(r, data, vehicles_raw, vehicles, obstacles):
+    """Each vehicle with planar states keeps its clearance (its own ``clearance``, else the
+    top-level one, default :data:`~coord_ros.core.obstacles.CLEARANCE`) from every
+    obstacle: one :class:`~coord_ros.core.constraints.obstacle.ObstacleClearance` each."""
+    if 'clearance' in data:
+        default = r.number(data['clearance'], 'clearance', nonneg=True)
+    else:
+        default = CLEARANCE
+    out = []
+    for k, (raw, v) in enumerate(zip(vehicles_raw, vehicles)):
+        clearance = default
+        if isinstance(raw, dict) and 'clearance' in raw:
+            clearance = r.number(raw['clearance'], f'vehicles[{k}].clearance', nonneg=True)
+        if not obstacles or not v.model.has_states('x', 'y'):
+            continue
+        for ob in obstacles:
+            if ob.shape == POLYGON and clearance <= 0.0:
+                r.fail(f'vehicles[{k}].clearance' if isinstance(raw, dict) and 'clearance'
+                       in raw else 'clearance', f'must be > 0 from a polygon ({ob.name})')
+            c = ObstacleClearance(f'obstacle:{ob.name}:{v.id}', (v.id,), (v.model,), ob,
+                                  clearance)
+            c.family = f'obstacle:{ob.name}'
+            out.append(c)
+    return out
 
 
 def _all_pairs(r, raw, key, models, leader_of, graph):

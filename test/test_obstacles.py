@@ -1,0 +1,239 @@
+"""Obstacles in the world: their rows' Jacobians, the bulk kernels against the scalar rows,
+pruning that changes no motion, the loader's refusals, and runs in which every vehicle keeps
+its clearance from every obstacle at every step (checked by brute force on the geometry)."""
+import math
+
+from hypothesis import given, settings, strategies as st
+import numpy as np
+import pytest
+
+from coord_ros.core.constraints.obstacle import ObstacleClearance
+from coord_ros.core.errors import ScenarioError
+from coord_ros.core.models import SingleIntegrator, Unicycle
+from coord_ros.core.motion import MotionOptions
+from coord_ros.core.obstacles import CIRCLE, Obstacle, POLYGON
+from coord_ros.core.scenario import parse_scenario
+from coord_ros.core.simulation import simulate
+from helpers import finite_difference
+
+U = Unicycle()
+MOVING = Obstacle('m', CIRCLE, center=('1 + 0.5*sin(t)', '-0.3*t'), radius=0.4)
+ROUND = Obstacle('r', CIRCLE, center=(0.5, -1.0), radius=0.6)
+#: an L (concave): its notch is the classic place where a distance to the whole set kinks
+ELL = Obstacle('l', POLYGON, vertices=((0, 0), (2, 0), (2, 0.5), (0.5, 0.5), (0.5, 2),
+                                       (0, 2)))
+SHAPES = (MOVING, ROUND, ELL)
+
+
+def rows(ob, clearance=0.2, model=U):
+    return ObstacleClearance(f'obstacle:{ob.name}:a', ('a',), (model,), ob, clearance)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(-4, 4), st.floats(-4, 4), st.floats(-3, 3), st.floats(0, 5))
+def test_jacobians_and_time_derivatives_match_finite_differences(x, y, theta, t):
+    p = np.array([x, y, theta])
+    for ob in SHAPES:
+        c = rows(ob)
+        J, _ = c.compute_jacobian(p, None, t)
+        fd = finite_difference(lambda q: c.compute_value(q, None, t), p)
+        assert np.allclose(J, fd, atol=1e-5), (ob.name, J, fd)
+        dt = finite_difference(lambda s: c.compute_value(p, None, s[0]), [t])[:, 0]
+        assert np.allclose(c.compute_time_derivative(p, None, t), dt, atol=1e-5), ob.name
+
+
+def test_rows_measure_the_clearance_left():
+    c = rows(ROUND, 0.2)
+    # 1 m from the centre: 0.4 m from the surface, 0.2 m beyond the clearance
+    assert c.compute_value([1.5, -1.0, 0.0])[0] == pytest.approx(0.5 * (0.8 ** 2 - 1.0))
+    ell = rows(ELL, 0.2)
+    g = ell.compute_value([1.0, 0.7, 0.0])           # 0.2 m above the L's inner top edge
+    assert g.max() == pytest.approx(0.0, abs=1e-12) and len(g) == 6
+    assert ell.row_names[2] == 'obstacle:l:a.e2'
+
+
+def test_bulk_kernel_equals_the_scalar_rows():
+    rng = np.random.default_rng(4)
+    X = rng.uniform(-3, 3, size=(9, 3))
+    for ob in SHAPES:
+        members = [ObstacleClearance(f'o{k}', (f'v{k}',), (U,), ob, 0.1 + 0.05 * k)
+                   for k in range(9)]
+        kernel = ObstacleClearance.compile_batch(members)
+        for sel in (None, np.array([1, 4, 8])):
+            chosen = range(9) if sel is None else sel
+            b = kernel(X if sel is None else X[sel], None, 0.7, sel)
+            for e, k in enumerate(chosen):
+                ev = members[k].evaluate(X[k], None, 0.7)
+                np.testing.assert_allclose(b.value[e], ev.value, atol=1e-12)
+                np.testing.assert_allclose(b.jac_i[e], ev.jac_i, atol=1e-12)
+                np.testing.assert_allclose(b.dt[e], ev.dt, atol=1e-12)
+
+
+def crowd_doc(n=12, seed=2):
+    """``n`` single integrators crossing a field of pillars and a wall to random goals."""
+    rng = np.random.default_rng(seed)
+    obstacles = [{'name': f'p{k}', 'circle': {'center': [float(x), float(y)], 'radius': 0.3}}
+                 for k, (x, y) in enumerate(rng.uniform(-2.5, 2.5, size=(6, 2)))]
+    obstacles.append({'name': 'wall', 'polygon': [[-1, 3.5], [1, 3.5], [1, 3.6], [-1, 3.6]]})
+    vehicles, k = [], 0
+    while len(vehicles) < n:
+        start, goal = rng.uniform(-4, 4, size=2), rng.uniform(-4, 4, size=2)
+        k += 1
+        if any(min(np.hypot(*(np.array(o['circle']['center']) - p)) for o in obstacles[:-1])
+               < 0.7 for p in (start, goal)) or any(
+                np.hypot(*(start - np.array(v['initial']))) < 0.5 for v in vehicles):
+            continue
+        vehicles.append({'id': f'v{len(vehicles)}', 'model': 'single_integrator',
+                         'initial': start.tolist(), 'nominal': {'goal': goal.tolist()},
+                         'limits': {'vx': [-0.6, 0.6], 'vy': [-0.6, 0.6]}})
+    return {'name': 'field', 'dt': 0.05, 'duration': 3.0, 'obstacles': obstacles,
+            'clearance': 0.1, 'vehicles': vehicles,
+            'constraints': [{'type': 'separation', 'between': 'all', 'distance': 0.3}]}
+
+
+def test_pruning_changes_no_motion_with_obstacles():
+    from coord_ros.core.controller import make_controller
+    scenario = parse_scenario(crowd_doc())
+    task = scenario.task
+    assert sum(isinstance(c, ObstacleClearance) for c in task.constraints) == 12 * 7
+    full = make_controller(task, MotionOptions(prune=False, decompose=False))
+    pruned = make_controller(task, MotionOptions())
+    assert pruned.program.layout.pruner is not None
+    P = task.initial_state()
+    kept = []
+    for k in range(40):
+        a, b = full.step(P, 0.05 * k), pruned.step(P, 0.05 * k)
+        np.testing.assert_allclose(b.inputs, a.inputs, atol=1e-7)
+        kept.append(sum(name.startswith('obstacle:') for name in b.imposed))
+        P = P + 0.05 * a.velocities
+    # far obstacles are left out: at most half of all 120 rows (the wall has 4 a vehicle)
+    assert 0 < max(kept) <= 60, kept
+
+
+def brute_force_clearance(scenario, rec):
+    """The smallest distance from any vehicle to any obstacle's surface over the run, less
+    that vehicle's clearance, from the geometry (not from the rows)."""
+    task, X = scenario.task, rec.states[:rec.steps_done + 1]
+    t = rec.t[:rec.steps_done + 1]
+    worst = math.inf
+    clearance = {c.vehicles[0]: c.clearance for c in task.constraints
+                 if isinstance(c, ObstacleClearance)}
+    for v in task.vehicles:
+        sl = task.state_slices[v.id]
+        ix, iy = v.model.index('x'), v.model.index('y')
+        xy = X[:, [sl.start + ix, sl.start + iy]]
+        for ob in scenario.obstacles:
+            d = np.array([ob.distance(xy[k], t[k])[0] for k in range(len(t))])
+            if ob.shape == POLYGON:
+                assert not np.any(ob.inside(xy)), (v.id, ob.name)
+            worst = min(worst, float(np.min(d)) - clearance[v.id])
+    return worst
+
+
+def test_a_crowd_keeps_its_clearance_from_every_obstacle_at_every_step():
+    scenario = parse_scenario(crowd_doc())
+    rec = simulate(scenario)
+    assert brute_force_clearance(scenario, rec) >= -1e-6
+    summary = rec.summary(scenario.task.constraints, scenario)
+    near = [e for e in summary['constraints'] if e.get('obstacle')]
+    assert len(near) == 12 * 7 and all('closest_approach' in e for e in near)
+    assert min(e['closest_approach'] for e in near) >= 0.1 - 1e-6
+
+
+def pillar_doc(goal_y=0.05, **extra):
+    return {'name': 'pillar', 'dt': 0.05, 'duration': 12.0,
+            'obstacles': [{'name': 'pillar', 'circle': {'center': [1.5, 0.0], 'radius': 0.4}}],
+            'vehicles': [{'id': 'a', 'model': 'unicycle', 'initial': [0.0, 0.0, 0.0],
+                          'nominal': {'goal': [3.0, goal_y]},
+                          'limits': {'v': [-0.5, 0.5], 'omega': [-2, 2]}}], **extra}
+
+
+def test_a_moving_obstacle_crossing_the_path_is_avoided():
+    doc = pillar_doc(goal_y=0.0)
+    # on a collision course: the vehicle (0.6 m/s along y = 0) and the cart (0.4 m/s down
+    # x = 1.5) reach (1.5, 0) together at t = 2.5 s
+    doc['obstacles'] = [{'name': 'cart', 'circle': {'center': ['1.5', '1 - 0.4*t'],
+                                                    'radius': 0.3}}]
+    doc['vehicles'][0]['model'] = 'single_integrator'
+    doc['vehicles'][0]['initial'] = [0.0, 0.0]
+    doc['vehicles'][0]['limits'] = {'vx': [-0.6, 0.6], 'vy': [-0.6, 0.6]}
+    scenario = parse_scenario(doc)
+    rec = simulate(scenario)
+    assert brute_force_clearance(scenario, rec) >= -1e-6
+    X = rec.states[:rec.steps_done + 1]
+    # the cart came to the vehicle: the row bound (closest surface distance near 0.15)
+    cart = scenario.obstacles[0]
+    d = [cart.distance(X[k, :2], rec.t[k])[0] for k in range(len(X))]
+    assert min(d) < 0.25
+    goals = rec.summary(scenario.task.constraints, scenario)['goals']
+    assert goals['reached'] == 1, goals
+
+
+@pytest.mark.parametrize('change, where, says', [
+    (lambda d: d['vehicles'][0].update(initial=[1.5, 0.5, 0.0]), 'vehicles',
+     'violates obstacle:pillar:a'),
+    (lambda d: d['vehicles'][0]['nominal'].update(goal=[1.6, 0.1]),
+     'vehicles[0].nominal.goal', 'obstacle:pillar:a, a row a keeps, is violated there'),
+    (lambda d: d['obstacles'].append(
+        {'name': 'pillar', 'circle': {'center': [0, 3], 'radius': 1}}),
+     'obstacles[1].name', 'duplicate obstacle name'),
+    (lambda d: d['obstacles'].append({'name': 'x', 'polygon': [[0, 3], [1, 3]]}),
+     'obstacles[1].polygon', 'needs three or more vertices'),
+    (lambda d: d['obstacles'].append({'name': 'x'}), 'obstacles[1]', 'give one shape'),
+    (lambda d: d['obstacles'].append({'name': 'x', 'circle': {'center': [0, 3]}}),
+     'obstacles[1].circle.radius', 'missing'),
+    (lambda d: d['obstacles'].append(
+        {'name': 'x', 'circle': {'center': ['sinn(t)', 3], 'radius': 1}}),
+     'obstacles[1].circle.center[0]', "did you mean 'sin'"),
+    (lambda d: d.update(clearance=-1), 'clearance', '>= 0'),
+])
+def test_bad_obstacles_are_refused_in_one_line(change, where, says):
+    doc = pillar_doc()
+    change(doc)
+    with pytest.raises(ScenarioError) as err:
+        parse_scenario(doc)
+    text = str(err.value)
+    assert f': {where}: ' in text and says in text and '\n' not in text, text
+
+
+def test_a_vehicle_clearance_overrides_the_default_and_models_without_a_plane_get_none():
+    doc = pillar_doc(clearance=0.3)
+    doc['vehicles'].append({'id': 'b', 'model': 'single_integrator', 'initial': [0, -2],
+                            'clearance': 0.05})
+    task = parse_scenario(doc).task
+    got = {c.vehicles[0]: c.clearance for c in task.constraints
+           if isinstance(c, ObstacleClearance)}
+    assert got == {'a': 0.3, 'b': 0.05}
+    si = SingleIntegrator()
+    assert rows(ROUND, 0.1, si).n == 2
+
+
+def test_the_distributed_filter_keeps_obstacle_rows_whole():
+    doc = crowd_doc()
+    doc['controller'] = {'distributed': True}
+    scenario = parse_scenario(doc)
+    assert scenario.options.distributed
+    rec = simulate(scenario)
+    assert brute_force_clearance(scenario, rec) >= -1e-6
+    summary = rec.summary(scenario.task.constraints, scenario)
+    assert summary['min_separation']['distance'] >= 0.3 - 1e-6
+
+
+def test_the_trajectory_figure_draws_every_obstacle_and_its_clearance():
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from coord_ros.plotting import _obstacles
+    doc = pillar_doc(clearance=0.2)
+    doc['obstacles'] += [{'name': 'cart', 'circle': {'center': ['t', '2'], 'radius': 0.2}},
+                         {'name': 'ell', 'polygon': [[x + 3, y + 3] for x, y in ELL.vertices]}]
+    scenario = parse_scenario(doc)
+    fig, ax = plt.subplots()
+    _obstacles(ax, {'t': np.linspace(0.0, 2.0, 5)}, scenario.task, scenario.obstacles)
+    circles = [p for p in ax.patches if type(p).__name__ == 'Circle']
+    # the pillar and its clearance ring; the cart at its start and end, each with a ring
+    assert len(circles) == 2 + 4
+    assert sorted(round(p.radius, 6) for p in circles if not p.fill) == [0.4, 0.4, 0.6]
+    assert any(type(p).__name__ == 'Polygon' for p in ax.patches)
+    assert len(ax.collections) >= 1                   # the L's clearance contour
+    plt.close(fig)
