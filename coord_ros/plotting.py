@@ -130,11 +130,9 @@ def _obstacles(ax, run, task, obstacles):
             continue
         v = np.asarray(ob.vertices, dtype=float)
         ax.add_patch(Polygon(v, closed=True, color='0.5', alpha=0.5, lw=0, label=label))
-        lo, hi = v.min(axis=0) - 1.5 * c - 0.05, v.max(axis=0) + 1.5 * c + 0.05
-        gx, gy = np.meshgrid(np.linspace(lo[0], hi[0], 160), np.linspace(lo[1], hi[1], 160))
-        d = ob.distance(np.column_stack([gx.ravel(), gy.ravel()])).reshape(gx.shape)
-        if c > 0:
-            ax.contour(gx, gy, d, levels=[c], colors='0.4', linestyles='--', linewidths=0.8)
+        ring = np.array(ob.grown_outline(c))
+        if ring.size:
+            ax.plot(ring[:, 0], ring[:, 1], '--', color='0.4', lw=0.8)
         ax.annotate(ob.name, v.mean(axis=0), fontsize=7, ha='center', va='center')
 
 

@@ -135,7 +135,7 @@ def test_a_crowd_keeps_its_clearance_from_every_obstacle_at_every_step():
     rec = simulate(scenario)
     assert brute_force_clearance(scenario, rec) >= -1e-6
     summary = rec.summary(scenario.task.constraints, scenario)
-    near = [e for e in summary['constraints'] if e.get('obstacle')]
+    near = [e for e in summary['constraints'] if e['type'] == 'obstacle']
     assert len(near) == 12 * 7 and all('closest_approach' in e for e in near)
     assert min(e['closest_approach'] for e in near) >= 0.1 - 1e-6
 
@@ -235,5 +235,17 @@ def test_the_trajectory_figure_draws_every_obstacle_and_its_clearance():
     assert len(circles) == 2 + 4
     assert sorted(round(p.radius, 6) for p in circles if not p.fill) == [0.4, 0.4, 0.6]
     assert any(type(p).__name__ == 'Polygon' for p in ax.patches)
-    assert len(ax.collections) >= 1                   # the L's clearance contour
+    assert len(ax.lines) >= 2               # the cart's path and the L's clearance outline
     plt.close(fig)
+
+
+def test_the_grown_outline_is_the_clearance_boundary():
+    """What plots and markers draw: points at exactly the clearance from the obstacle, on the
+    edges' moved lines and the convex corners' arcs, and the concave corner where the moved
+    edges meet (also at the clearance from the nearest edge)."""
+    for ob, c in ((ROUND, 0.2), (ELL, 0.2), (ELL, 0.05)):
+        ring = np.array(ob.grown_outline(c))
+        d = ob.distance(ring) if ob.shape == POLYGON else ob.distance(ring, 0.0)
+        np.testing.assert_allclose(d, c, atol=1e-9)
+        assert not np.any(ob.inside(ring))
+    assert ELL.grown_outline(0.0) == []

@@ -144,7 +144,7 @@ def test_the_rviz_view_shows_what_the_monitor_latches():
     manager = view['Visualization Manager']
     assert manager['Global Options']['Fixed Frame'] == 'map'
     topics = {d['Topic']['Value']: d for d in manager['Displays'] if 'Topic' in d}
-    assert set(topics) == {'coord/poses', 'coord/markers'}
+    assert set(topics) == {'coord/poses', 'coord/markers', 'coord/obstacles'}
     latched = None
     if _has_rclpy():
         from coord_ros.nodes.base import LATCHED_QOS as latched

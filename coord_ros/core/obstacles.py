@@ -119,6 +119,40 @@ class Obstacle:
             return np.hypot(*(xy - c).T) - self.radius
         return np.sqrt(np.min(segment_sq_distance(xy[:, None, :], *self.edges)[0], axis=1))
 
+    def grown_outline(self, clearance, n=24):
+        """The boundary vehicles keep outside of, as a closed list of points (what plots and
+        markers draw): a circle of ``radius + clearance``; a polygon's edges moved out by
+        ``clearance``, each convex corner rounded by an arc (a concave corner joins the two
+        moved edges' ends). Empty for a polygon without a clearance."""
+        if self.shape == CIRCLE:
+            (cx, cy), _ = self.center_at(0.0)
+            r = self.radius + clearance
+            return [(cx + r * math.cos(a), cy + r * math.sin(a))
+                    for a in np.linspace(0.0, 2.0 * math.pi, 2 * n + 1)]
+        if clearance <= 0.0:
+            return []
+        v = np.asarray(self.vertices, dtype=float)
+        area2 = np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1])
+        if area2 < 0:                     # counter-clockwise, so that the right is outside
+            v = v[::-1]
+        pts, k = [], len(v)
+        for i in range(k):
+            a, b, c = v[i - 1], v[i], v[(i + 1) % k]
+            n_in = np.array([(b - a)[1], -(b - a)[0]]) / np.hypot(*(b - a))
+            n_out = np.array([(c - b)[1], -(c - b)[0]]) / np.hypot(*(c - b))
+            a0, a1 = math.atan2(n_in[1], n_in[0]), math.atan2(n_out[1], n_out[0])
+            turn = (a1 - a0 + math.pi) % (2.0 * math.pi) - math.pi
+            if turn <= 0.0:               # a concave corner: where the moved edges meet
+                m = b + clearance * (n_in + n_out) / (1.0 + float(n_in @ n_out))
+                pts.append((float(m[0]), float(m[1])))
+                continue
+            steps = max(2, int(turn / (2.0 * math.pi) * n) + 2)
+            for s in np.linspace(0.0, 1.0, steps):
+                ang = a0 + s * turn
+                pts.append((float(b[0] + clearance * math.cos(ang)),
+                            float(b[1] + clearance * math.sin(ang))))
+        return pts + pts[:1]
+
     def inside(self, xy):
         """Whether points ``xy`` ``(K, 2)`` lie inside a polygon (even-odd rule) or a circle
         (at ``t = 0``)."""
@@ -142,3 +176,14 @@ def segment_sq_distance(p, a, b):
     q = a + s[..., None] * ab
     e = p - q
     return np.sum(e * e, axis=-1), q
+
+
+def obstacles_of(task):
+    """The obstacles a task's vehicles keep clear of, each once, in the order first met, with
+    the smallest clearance any vehicle keeps from it: ``[(obstacle, clearance)]``."""
+    out = {}
+    for c in task.constraints:
+        ob = getattr(c, 'obstacle', None)
+        if isinstance(ob, Obstacle):
+            out[ob] = min(out.get(ob, math.inf), c.clearance)
+    return list(out.items())

@@ -4,8 +4,11 @@ Publishes ``/coord/constraints`` (``sensor_msgs/JointState``, one entry per cons
 ``name`` = row name, ``position`` = value ``g`` or ``Phi`` in the row's units, ``velocity`` =
 margin (``-g`` for an inequality, ``-|Phi|`` for an equality: >= 0 holds), ``effort`` = how many
 evaluations violated the row so far), ``/coord/markers`` (``visualization_msgs/MarkerArray``:
-distance bands as circles around the first vehicle, visibility cones from the observer) and a
-summary on ``/diagnostics``. Velocity-level rows (references) are evaluated as the tracking
+distance bands as circles around the first vehicle, visibility cones from the observer),
+``/coord/obstacles`` (``visualization_msgs/MarkerArray``, latched: each obstacle grey, a
+circle as a cylinder, a polygon as its outline, and dashed-grey the boundary its clearance
+keeps vehicles outside of; republished with the markers, moving obstacles where they are) and
+a summary on ``/diagnostics``. Velocity-level rows (references) are evaluated as the tracking
 residual of the motion the vehicle reports.
 
 Free-running, the vehicles' newest states carry different stamps (up to a period apart): each
@@ -26,6 +29,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.errors import CoordError
 from coord_ros.core.layout import RowLayout
+from coord_ros.core.obstacles import obstacles_of
 from coord_ros.core.prediction import HORIZON, predict
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import (LATCHED_QOS, LATCHED_STATE_QOS, ManagedNode, require_sim_time,
@@ -105,6 +109,9 @@ class MonitorNode(ManagedNode):
         self.pub = self.create_publisher(JointState, 'constraints', LATCHED_STATE_QOS)
         self.pub_markers = self.create_publisher(MarkerArray, 'markers', LATCHED_QOS)
         self.pub_poses = self.create_publisher(PoseArray, 'poses', LATCHED_QOS)
+        self.obstacles = obstacles_of(self.task)
+        self.pub_obstacles = (self.create_publisher(MarkerArray, 'obstacles', LATCHED_QOS)
+                              if self.obstacles else None)
         self.pub_diag = self.diagnostics_publisher()
 
     def start(self):
@@ -209,11 +216,41 @@ class MonitorNode(ManagedNode):
                 f'{int(np.sum(self.violations > 0))} of {len(self.names)} rows violated so far',
                 {'evaluations': self.evaluations, 'rejected_messages': self.rejected, **worst}))
 
+    def publish_obstacles(self, stamp, t):
+        """The obstacles at time ``t`` [s] on ``obstacles`` (module docstring)."""
+        array = MarkerArray()
+        for k, (ob, clearance) in enumerate(self.obstacles):
+            ns = f'obstacle/{ob.name}'
+            if ob.shape == 'circle':
+                (cx, cy), _ = ob.center_at(t)
+                m = Marker()
+                m.header.frame_id, m.header.stamp = self.frame_id, stamp
+                m.ns, m.id, m.type, m.action = ns, 0, Marker.CYLINDER, Marker.ADD
+                m.pose.position.x, m.pose.position.y = float(cx), float(cy)
+                m.pose.orientation.w = 1.0
+                m.scale.x = m.scale.y = 2.0 * ob.radius
+                m.scale.z = 0.05
+                m.color.r = m.color.g = m.color.b = 0.5
+                m.color.a = 0.6
+                array.markers.append(m)
+                ring = ob.radius + clearance
+                pts = [(cx + ring * math.cos(a), cy + ring * math.sin(a))
+                       for a in np.linspace(0, 2 * math.pi, 49)]
+            else:
+                v = [tuple(map(float, p)) for p in ob.vertices]
+                array.markers.append(self._line(0, ns, stamp, v + v[:1], (0.5, 0.5, 0.5)))
+                pts = ob.grown_outline(clearance)
+            if pts:
+                array.markers.append(self._line(1, ns, stamp, pts, (0.35, 0.35, 0.35)))
+        self.pub_obstacles.publish(array)
+
     def publish_markers(self):
+        stamp = cv.ns_to_stamp(self.get_clock().now().nanoseconds)
+        if self.pub_obstacles is not None:
+            self.publish_obstacles(stamp, self.get_clock().now().nanoseconds * 1e-9)
         if len(self.latest) < len(self.task.ids):
             return
         array = MarkerArray()
-        stamp = cv.ns_to_stamp(self.get_clock().now().nanoseconds)
         for k, c in enumerate(self.task.constraints):
             if c.type_name not in ('distance', 'distance_band', 'visibility'):
                 continue

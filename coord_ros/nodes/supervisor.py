@@ -14,6 +14,7 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from coord_ros.core.constraints import EQUALITY
+from coord_ros.core.obstacles import obstacles_of
 from coord_ros.core.task import LEADER_FOLLOWER
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import CoordNode, STATE_QOS
@@ -61,6 +62,8 @@ def coord_topics(task, lockstep, namespace=''):
             topics[f'{ns}/{v.id}/cmd_vel'] = TwistStamped
     topics[f'{ns}/coord/constraints'] = JointState
     topics[f'{ns}/coord/markers'] = MarkerArray
+    if obstacles_of(task):
+        topics[f'{ns}/coord/obstacles'] = MarkerArray
     topics['/diagnostics'] = DiagnosticArray
     return topics
 

@@ -26,12 +26,12 @@ def _constraint_line(name, members, result):
     known = [s for s in scored if s[0] == s[0]]
     top = max(known, key=lambda s: s[0])[1] if known else members[0]
     worst = max(worst_of(m) for m in members)
+    what, which = ('pairs', 'worst pair') if len(c.vehicles) == 2 else ('vehicles', 'worst')
     line = (f'  {name:<28s} {c.kind:<10s} max violation {worst:.3g} {c.units} over '
-            f'{len(members)} pairs; worst pair {top.name}')
+            f'{len(members)} {what}; {which} {top.name}')
     if known and hasattr(top, 'report') and c.kind != 'equality':
         shown = top.report(np.array([[largest(top)]]))
-        line += ''.join(f', {k.replace("_", " ")} {v:.3g}' + (' m' if 'distance' in k else '')
-                        for k, v in shown.items())
+        line += ''.join(f', {k.replace("_", " ")} {v:.3g} m' for k, v in shown.items())
     return line
 
 

@@ -119,7 +119,7 @@ class ObstacleClearance(Constraint):
         d = math.sqrt(max(self.reach_distance ** 2 - 2.0 * g, 0.0))
         if self.obstacle.shape == CIRCLE:
             d -= self.obstacle.radius
-        return {'closest_approach': d, 'obstacle': self.obstacle.name}
+        return {'closest_approach': d}
 
     def describe(self):
         return {**super().describe(), 'obstacle': self.obstacle.name,
