@@ -14,8 +14,12 @@ exponents, and one JSON line.
    process per model and controller builds the N-vehicle crowd, compiles the controller and
    takes five steps; it prints the resident memory after the task, after compiling, after
    the steps, and the process's peak.
+4. Obstacles (``--obstacles M``): the crowd of the largest size with and without ``M`` round
+   obstacles (``fleet.with_obstacles``: N x M obstacle rows, pruned like the pairs),
+   alternating three times, centralized and distributed: the ratio of the median steps.
 
     python bench/bench_scale.py [--crowd-only] [--sizes 50 100 200 400 1000] [--memory N]
+                                [--obstacles M]
 """
 import argparse
 import json
@@ -34,7 +38,7 @@ sys.path.insert(0, str(ROOT / 'bench'))
 
 from coord_ros.core.centralized import CentralizedController  # noqa: E402
 from coord_ros.core.motion import MotionOptions  # noqa: E402
-from fleet import crowd, fleet  # noqa: E402
+from fleet import crowd, fleet, with_obstacles  # noqa: E402
 
 
 #: Above this size the step before pruning is not run (N = 400 already takes 0.6-0.8 s a
@@ -99,6 +103,27 @@ def crowds(sizes):
     return out
 
 
+def obstacle_crowds(n, m, rounds=3):
+    """The crowd of ``n`` with and without ``m`` round obstacles, alternating, centralized and
+    distributed: ``{controller: {'without_ms': [...], 'with_ms': [...]}}``."""
+    out = {}
+    for model in ('single_integrator', 'unicycle'):
+        plain = crowd(n, model)
+        among = with_obstacles(plain, m)
+        for distributed in (False, True):
+            key = f'{model}/{"distributed" if distributed else "centralized"}'
+            row = out[key] = {'without_ms': [], 'with_ms': []}
+            for _ in range(rounds):
+                for name, task in (('without_ms', plain), ('with_ms', among)):
+                    step, _ = crowd_steps(task, MotionOptions(distributed=distributed), 15)
+                    row[name].append(round(step * 1e3, 2))
+            ratio = statistics.median(row['with_ms']) / statistics.median(row['without_ms'])
+            row['ratio'] = round(ratio, 2)
+            print(f'obstacles N={n} M={m} {key:>30s}: without {row["without_ms"]} ms, with '
+                  f'{row["with_ms"]} ms, ratio of medians {ratio:.2f}', flush=True)
+    return out
+
+
 def _resident_mb():
     with open('/proc/self/statm') as f:
         return int(f.read().split()[1]) * resource.getpagesize() / 2 ** 20
@@ -152,7 +177,13 @@ def main():
     parser.add_argument('--memory', type=int, default=None, metavar='N',
                         help='only part 3 at N vehicles')
     parser.add_argument('--memory-child', nargs=3, help=argparse.SUPPRESS)
+    parser.add_argument('--obstacles', type=int, default=None, metavar='M',
+                        help='only the crowd of the largest --sizes among M round obstacles, '
+                        'against the same crowd without them')
     args = parser.parse_args()
+    if args.obstacles:
+        print(json.dumps({'obstacles': obstacle_crowds(max(args.sizes), args.obstacles)}))
+        return
     if args.memory_child:
         n, model, distributed = args.memory_child
         return memory_child(int(n), model, bool(int(distributed)))

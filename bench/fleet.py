@@ -84,3 +84,23 @@ def crowd(n, model='single_integrator', seed=0, distance=0.3, speed=0.5):
     constraints = [Separation(f'sep_v{a}_v{b}', (f'v{a}', f'v{b}'), (m, m), distance)
                    for a in range(n) for b in range(a + 1, n)]
     return Task(vehicles, constraints, UNDIRECTED)
+
+
+def with_obstacles(task, m=50, seed=1, radius=0.2, clearance=0.1):
+    """``task`` with ``m`` round obstacles of ``radius`` scattered over its vehicles' square
+    (none within 0.45 m of a start), every vehicle keeping ``clearance`` from each: the crowd
+    among obstacles."""
+    from coord_ros.core.constraints.obstacle import ObstacleClearance
+    from coord_ros.core.obstacles import CIRCLE, Obstacle
+    rng = np.random.default_rng(seed)
+    starts = np.array([v.initial[:2] for v in task.vehicles])
+    lo, hi = starts.min(axis=0), starts.max(axis=0)
+    obstacles = []
+    while len(obstacles) < m:
+        c = rng.uniform(lo, hi)
+        if np.min(np.hypot(*(starts - c).T)) > radius + clearance + 0.15:
+            obstacles.append(Obstacle(f'o{len(obstacles)}', CIRCLE, center=tuple(c),
+                                      radius=radius))
+    rows = [ObstacleClearance(f'obstacle:{ob.name}:{v.id}', (v.id,), (v.model,), ob,
+                              clearance) for ob in obstacles for v in task.vehicles]
+    return Task(list(task.vehicles), list(task.constraints) + rows, task.graph)
