@@ -148,8 +148,11 @@ def pillar_doc(goal_y=0.05, **extra):
                           'limits': {'v': [-0.5, 0.5], 'omega': [-2, 2]}}], **extra}
 
 
-def test_a_moving_obstacle_crossing_the_path_is_avoided():
-    doc = pillar_doc(goal_y=0.0)
+@pytest.mark.parametrize('mode', ['report', 'resolve'])
+def test_a_moving_obstacle_crossing_the_path_is_avoided(mode):
+    """Reported only, the filter alone lets the cart pass (its row binds); resolved, the
+    vehicle also turns away early. Both keep the clearance and arrive."""
+    doc = pillar_doc(goal_y=0.0, controller={'deadlock': mode})
     # on a collision course: the vehicle (0.6 m/s along y = 0) and the cart (0.4 m/s down
     # x = 1.5) reach (1.5, 0) together at t = 2.5 s
     doc['obstacles'] = [{'name': 'cart', 'circle': {'center': ['1.5', '1 - 0.4*t'],
@@ -164,7 +167,7 @@ def test_a_moving_obstacle_crossing_the_path_is_avoided():
     # the cart came to the vehicle: the row bound (closest surface distance near 0.15)
     cart = scenario.obstacles[0]
     d = [cart.distance(X[k, :2], rec.t[k])[0] for k in range(len(X))]
-    assert min(d) < 0.25
+    assert min(d) < (0.25 if mode == 'report' else 1.0)
     goals = rec.summary(scenario.task.constraints, scenario)['goals']
     assert goals['reached'] == 1, goals
 
@@ -249,3 +252,70 @@ def test_the_grown_outline_is_the_clearance_boundary():
         np.testing.assert_allclose(d, c, atol=1e-9)
         assert not np.any(ob.inside(ring))
     assert ELL.grown_outline(0.0) == []
+
+
+@pytest.mark.parametrize('model, initial, limits', [
+    ('single_integrator', [0.0, 0.0], {'vx': [-0.5, 0.5], 'vy': [-0.5, 0.5]}),
+    ('unicycle', [0.0, 0.0, 0.0], {'v': [-0.5, 0.5], 'omega': [-2, 2]})])
+def test_a_goal_straight_behind_a_pillar_is_reached(model, initial, limits):
+    """The classic undesired equilibrium of a CBF filter: the goal exactly behind a round
+    obstacle. Resolved, the vehicle turns round it and arrives; reported only, it is held
+    for good and the run says so."""
+    for mode, arrives in (('resolve', True), ('report', False)):
+        doc = pillar_doc(goal_y=0.0, controller={'deadlock': mode})
+        doc['duration'] = 20.0
+        doc['vehicles'][0].update(model=model, initial=initial, limits=limits)
+        scenario = parse_scenario(doc)
+        rec = simulate(scenario)
+        assert brute_force_clearance(scenario, rec) >= -1e-6
+        summary = rec.summary(scenario.task.constraints, scenario)
+        assert (summary['goals']['reached'] == 1) is arrives, (mode, summary['goals'])
+        if not arrives:
+            (held,) = summary['deadlocks']
+            assert held['end'] is None and held['rows'] == ['obstacle:pillar:a']
+
+
+WALLS = [{'name': 'west', 'polygon': [[-3, -0.1], [-0.25, -0.1], [-0.25, 0.1], [-3, 0.1]]},
+         {'name': 'east', 'polygon': [[0.25, -0.1], [3, -0.1], [3, 0.1], [0.25, 0.1]]}]
+
+
+def test_the_router_heads_for_the_door_and_then_the_goal():
+    from coord_ros.core.routing import Router
+    walls = parse_scenario({'name': 'w', 'dt': 0.1, 'duration': 1, 'obstacles': WALLS,
+                            'vehicles': [{'id': 'a', 'model': 'single_integrator',
+                                          'initial': [0, -2]}]}).obstacles
+    router = Router(walls, 0.1)
+    # the convex corners, moved out by the clearance and the margin (0.15 m)
+    assert len(router.nodes) == 8
+    assert any(np.allclose(n, [-0.1, -0.25]) for n in router.nodes)
+    assert not router.clear([[-1.0, -1.0]], [[-1.0, 1.0]])[0]        # through the wall
+    assert router.clear([[0.0, -1.0]], [[0.0, 1.0]])[0]              # through the door
+    target = router.targets(np.array([[-0.8, -1.0], [0.0, -1.0], [-2.0, -1.0]]),
+                            np.array([[-0.8, 1.0], [0.0, 1.0], [-2.0, 1.0]]))
+    # behind the wall near the door: the door's near corner; in line with the door: the
+    # goal itself; far along the wall: round its end, the shorter way
+    assert np.allclose(target[0], [-0.1, -0.25]), target[0]
+    assert np.allclose(target[1], [0.0, 1.0])
+    assert np.allclose(target[2], [-3.15, -0.25]), target[2]
+    # every node it heads for keeps the clearance from every wall
+    for ob in walls:
+        assert np.all(ob.distance(router.nodes) >= 0.1)
+
+
+def test_goals_behind_a_wall_are_reached_through_its_door():
+    doc = {'name': 'door', 'dt': 0.05, 'duration': 30.0, 'clearance': 0.1, 'obstacles': WALLS,
+           'vehicles': [
+               {'id': 'a', 'model': 'single_integrator', 'initial': [-1, -1.5],
+                'nominal': {'goal': [0.5, 1.5]}, 'limits': {'vx': [-0.5, 0.5],
+                                                            'vy': [-0.5, 0.5]}},
+               {'id': 'b', 'model': 'unicycle', 'initial': [0.6, -1.5, 1.2],
+                'nominal': {'goal': [-0.5, 1.5]}, 'limits': {'v': [0, 0.5],
+                                                             'omega': [-2, 2]}}],
+           'constraints': [{'type': 'separation', 'between': 'all', 'distance': 0.3}]}
+    scenario = parse_scenario(doc)
+    rec = simulate(scenario)
+    assert brute_force_clearance(scenario, rec) >= -1e-6
+    summary = rec.summary(scenario.task.constraints, scenario)
+    assert summary['goals']['reached'] == 2, summary['goals']
+    assert summary['min_separation']['distance'] >= 0.3 - 1e-6
+    assert summary['max_violation'] <= 1e-9

@@ -32,7 +32,16 @@ nominal velocity is rotated by ``-beta``; on a unicycle (turn, then drive, headi
 ``k_h``) ``w`` points ``omega_nom / k_h`` off the heading at the speed it would drive facing
 that way, the turn adds ``-k_h beta`` to ``omega`` and gives ``v`` the speed it would have
 facing the turned direction; a constant-speed unicycle only turns. Other models are
-detected but not turned. The turn fades once a vehicle's pairs no longer close in. The
+detected but not turned. The turn fades once a vehicle's pairs no longer close in.
+
+Among obstacles (:mod:`coord_ros.core.obstacles`): a round obstacle counts like a pair, its
+time to contact the time until the vehicle reaches its clearance from it (relative to a
+moving obstacle's centre), so a vehicle whose goal lies straight behind a pillar turns round
+it. Polygons (walls, doorways) are not turned round: the goal law routes round them
+(:mod:`coord_ros.core.routing`), and a vehicle held by an obstacle's rows alone, with no
+partner within :data:`TOUCH` of its distance, is not turned (its goal law's own turn frees
+it). Vehicles queueing at a bottleneck from both sides are not ordered: they can hold each
+other, and detection reports it. The
 state is the turns, the held timers and the episodes, advanced only by ``t`` (no randomness):
 the same run gives the same motion, in ``coord sim`` and in lock-step on ROS.
 """
@@ -43,6 +52,7 @@ from typing import Optional
 import numpy as np
 
 from coord_ros.core.nominal import GoalGains
+from coord_ros.core.obstacles import CIRCLE, Obstacle
 from coord_ros.core.pruning import PairPruner
 
 RESOLVE, REPORT, OFF = 'resolve', 'report', 'off'
@@ -61,8 +71,8 @@ class DeadlockOptions:
     """Detection and resolution settings (``controller: {deadlock: ...}`` in a scenario).
 
     Attributes:
-        mode: ``'resolve'`` (detect and turn nominals; acts only where separation rows
-            exist), ``'report'`` (detect only) or ``'off'``.
+        mode: ``'resolve'`` (detect and turn nominals; acts where separation rows or
+            obstacles exist), ``'report'`` (detect only) or ``'off'``.
         pull_min: planar nominal speed [m/s] from which a vehicle's nominal asks for motion.
         still_ratio: filtered planar speed, as a fraction of the nominal's, below which a
             vehicle is held.
@@ -153,6 +163,8 @@ class Crowd:
     xy: np.ndarray              # (2, N) positions of x and y in P (0 without planar states)
     is_planar: np.ndarray       # (N,) whether the vehicle has planar states
     xy_floats: tuple            # the same as (ix, iy, planar) per vehicle, on Python values
+    #: per obstacle: (obstacle, vehicle indices (V,), their clearances (V,))
+    obstacles: tuple = ()
 
 
 def compile_crowd(task, options=DeadlockOptions()):
@@ -186,12 +198,19 @@ def compile_crowd(task, options=DeadlockOptions()):
     ends = np.concatenate([ints(pi), ints(pj)])
     order = np.argsort(ends, kind='stable')
     vehicles, start = np.unique(ends[order], return_index=True)
+    near = {}
+    for c in task.constraints:
+        ob = getattr(c, 'obstacle', None)
+        if isinstance(ob, Obstacle):
+            near.setdefault(ob, []).append((index[c.vehicles[0]], c.clearance))
+    obstacles = tuple((ob, ints([k for k, _ in rows]), np.array([c for _, c in rows], float))
+                      for ob, rows in near.items())
     return Crowd(tuple(ids), ints(ix), ints(iy), ints(ith), iu, ints(nu), tuple(kind),
                  np.asarray(gain, float), np.asarray(speed, float), ints(pi), ints(pj),
                  np.asarray(pr, float), planar_sel, steer_sel, steer_v, steer_omega,
                  order, ints(start), ints(vehicles),
                  np.maximum(np.stack([ints(ix), ints(iy)]), 0), ints(ix) >= 0,
-                 tuple((max(a, 0), max(b, 0), a >= 0) for a, b in zip(ix, iy)))
+                 tuple((max(a, 0), max(b, 0), a >= 0) for a, b in zip(ix, iy)), obstacles)
 
 
 def _steer_intent(crowd, u):
@@ -234,6 +253,32 @@ def near_pairs(crowd):
                       np.stack([crowd.ix, crowd.iy], axis=1))
 
 
+def obstacle_levels(crowd, P, w, horizon, t=0.0):
+    """Per vehicle, ``max over the round obstacles of clip(1 - tau / horizon, 0, 1)`` with
+    ``tau`` the time until the vehicle, moving at its intended velocity ``w`` (relative to a
+    moving obstacle's centre), reaches its clearance from the obstacle. (Polygons are not
+    turned round: the goal law routes round them, :mod:`coord_ros.core.routing`.)"""
+    level = np.zeros(len(crowd.ids))
+    if horizon <= 0.0:
+        return level
+    for ob, k, clearance in crowd.obstacles:
+        if ob.shape != CIRCLE:
+            continue
+        xy = np.column_stack([P[crowd.ix[k]], P[crowd.iy[k]]])
+        center, velocity = ob.center_at(t)
+        d = xy - np.array(center)
+        reach = ob.radius + clearance
+        rel = w[k] - np.array(velocity)
+        dist = np.hypot(d[:, 0], d[:, 1])
+        approach = -(rel[:, 0] * d[:, 0] + rel[:, 1] * d[:, 1])        # closing speed * dist
+        gap = np.maximum(dist - reach, 0.0)
+        row = 1.0 - gap * dist / np.maximum(approach * horizon, 1e-300)
+        np.clip(row, 0.0, 1.0, out=row)
+        row[approach <= 0.0] = 0.0
+        np.maximum.at(level, k, row)
+    return level
+
+
 def conflict_levels(crowd, P, w, horizon, near=None):
     """Per vehicle, ``max over its separation pairs of clip(1 - tau / horizon, 0, 1)`` with
     ``tau`` the time to contact of the pair moving at their intended velocities ``w``.
@@ -273,6 +318,27 @@ def conflict_levels(crowd, P, w, horizon, near=None):
         start = np.flatnonzero(np.r_[True, ends[1:] != ends[:-1]])
         level[ends[start]] = np.maximum.reduceat(np.concatenate([pair, pair])[order], start)
     return level
+
+
+#: A held vehicle within this much [m] of a separation partner's distance is held by the pair
+#: (turned); one held only by obstacle rows is left to the route (:mod:`.routing`).
+TOUCH = 0.1
+
+
+def touching(crowd, P, near=None):
+    """Per vehicle, whether some separation partner is within its distance plus
+    :data:`TOUCH`."""
+    out = np.zeros(len(crowd.ids), dtype=bool)
+    if crowd.pair_i.size == 0:
+        return out
+    i, j, r = crowd.pair_i, crowd.pair_j, crowd.pair_r
+    if near is not None:
+        edges = near.within(P, r + TOUCH)
+        i, j, r = i[edges], j[edges], r[edges]
+    dx, dy = P[crowd.ix[i]] - P[crowd.ix[j]], P[crowd.iy[i]] - P[crowd.iy[j]]
+    close = dx * dx + dy * dy <= (r + TOUCH) ** 2
+    out[i[close]] = out[j[close]] = True
+    return out
 
 
 def turn_nominal(crowd, P, u, beta):
@@ -359,7 +425,8 @@ class DeadlockHandler:
         self.held_since = np.full(n, np.nan)
         self._held, self._any_held = np.zeros(n, dtype=bool), False
         self._recheck = np.full(n, -np.inf)
-        self._resolving = (self.options.mode == RESOLVE and self.crowd.pair_i.size > 0)
+        self._resolving = (self.options.mode == RESOLVE
+                           and (self.crowd.pair_i.size > 0 or bool(self.crowd.obstacles)))
         self._rows_of = (None, None, None)
         self._near = near_pairs(self.crowd)
 
@@ -385,9 +452,16 @@ class DeadlockHandler:
             return u
         dt = 0.0 if self._t is None else max(t - self._t, 0.0)
         o = self.options
-        level = conflict_levels(self.crowd, P, intended_velocity(self.crowd, P, u), o.horizon,
-                                self._near)
-        level = np.where(self._held, 1.0, level)
+        w = intended_velocity(self.crowd, P, u)
+        level = conflict_levels(self.crowd, P, w, o.horizon, self._near)
+        if self.crowd.obstacles:
+            level = np.maximum(level, obstacle_levels(self.crowd, P, w, o.horizon, t))
+        if self._any_held and not self.crowd.obstacles:
+            level = np.where(self._held, 1.0, level)
+        elif self._any_held:      # held by a partner: turn at once; held by an obstacle
+            # alone: no turn (the goal law's own turn, and the route, free it)
+            by_pair = touching(self.crowd, P, self._near)
+            level = np.where(self._held, np.where(by_pair, 1.0, 0.0), level)
         target = o.turn_max * level
         tau = np.where(target > self.beta, o.rise, o.fade)
         self.beta += np.minimum(dt / np.maximum(tau, 1e-9), 1.0) * (target - self.beta)

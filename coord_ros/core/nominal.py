@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from coord_ros.core.angles import wrap, wrap_array
+from coord_ros.core.routing import Router
 
 
 @dataclass(frozen=True)
@@ -122,10 +123,12 @@ def make_nominal_inputs(vehicle):
     return u_nom
 
 
-def goal_batch(model, goals, gains=GoalGains()):
+def goal_batch(model, goals, gains=GoalGains(), route=None):
     """The law of :func:`make_goal_nominal` for ``N`` vehicles of one model at once: ``goals``
-    ``(N, 2)``, returns ``u_nom(X, t)`` with ``X`` ``(N, n)`` -> ``(N, m)``."""
-    goals = np.asarray(goals, dtype=float)
+    ``(N, 2)``, returns ``u_nom(X, t)`` with ``X`` ``(N, n)`` -> ``(N, m)``. ``route``
+    (:meth:`~coord_ros.core.routing.Router.targets`): where each vehicle heads on its way
+    round walls, instead of straight for its goal."""
+    final = goals = np.asarray(goals, dtype=float)
     kp, kh, vmax, bias = gains.position, gains.heading, gains.speed, gains.bias
     kind = model.kind
     if kind not in GOAL_MODELS:
@@ -135,6 +138,7 @@ def goal_batch(model, goals, gains=GoalGains()):
     ith = model.index('theta') if 'theta' in model.state_names else None
 
     def u_nom(X, t):
+        goals = final if route is None else route(X[:, [ix, iy]], final)
         ex, ey = goals[:, 0] - X[:, ix], goals[:, 1] - X[:, iy]
         dist = np.hypot(ex, ey)
         if bias:
@@ -161,13 +165,21 @@ def make_fleet_nominal(task):
     ``task.input_names`` order (:func:`make_nominal_inputs` for a whole task): vehicles with
     the same model and the same formulas (or the same goal law) are evaluated together."""
     from coord_ros.core.expressions import compiled_formula_numpy, parse
+    # each vehicle's clearance from the walls its goal law routes round
+    walls, clearance = {}, {}
+    for c in task.constraints:
+        ob = getattr(c, 'obstacle', None)
+        if ob is not None and ob.shape == 'polygon':
+            walls[ob] = None
+            clearance[c.vehicles[0]] = c.clearance
+    routers = {}
     groups = {}
     for v in task.vehicles:
         spec = dict(v.nominal)
         if 'goal' in spec:
             gains = tuple(float(spec.get(k, getattr(GoalGains(), k)))
                           for k in ('position', 'heading', 'speed', 'bias'))
-            key = ('goal', v.model.batch_key(), gains)
+            key = ('goal', v.model.batch_key(), gains, clearance.get(v.id))
         else:
             key = ('formula', v.model.batch_key(),
                    tuple(str(spec.get(u, '0')) for u in v.model.input_names))
@@ -179,8 +191,13 @@ def make_fleet_nominal(task):
         uidx = np.array([np.arange(task.input_slices[v.id].start, task.input_slices[v.id].stop)
                          for v in members])
         if key[0] == 'goal':
+            route = None
+            if key[3] is not None:
+                if key[3] not in routers:
+                    routers[key[3]] = Router(list(walls), key[3])
+                route = routers[key[3]].targets
             fn = goal_batch(model, [members[k].nominal['goal'] for k in range(len(members))],
-                            GoalGains(*key[2]))
+                            GoalGains(*key[2]), route)
         else:
             symbols = tuple(model.state_names) + ('t',)
             exprs = [parse(text, symbols) for text in key[2]]

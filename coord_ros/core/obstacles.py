@@ -172,7 +172,8 @@ def segment_sq_distance(p, a, b):
     ``(d^2, q)``; shapes broadcast over the last axis of 2 (``p (..., 2)``, ``a, b (k, 2)``)."""
     ab = b - a
     w = p - a
-    s = np.clip(np.sum(w * ab, axis=-1) / np.sum(ab * ab, axis=-1), 0.0, 1.0)
+    s = np.clip(np.sum(w * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-300),
+                0.0, 1.0)                        # a point (a = b): its distance
     q = a + s[..., None] * ab
     e = p - q
     return np.sum(e * e, axis=-1), q
