@@ -13,7 +13,6 @@ import math
 import numpy as np
 
 from coord_ros.core.angles import wrap, wrap_array
-from coord_ros.core.routing import Router
 
 
 @dataclass(frozen=True)
@@ -165,21 +164,15 @@ def make_fleet_nominal(task):
     ``task.input_names`` order (:func:`make_nominal_inputs` for a whole task): vehicles with
     the same model and the same formulas (or the same goal law) are evaluated together."""
     from coord_ros.core.expressions import compiled_formula_numpy, parse
-    # each vehicle's clearance from the walls its goal law routes round
-    walls, clearance = {}, {}
-    for c in task.constraints:
-        ob = getattr(c, 'obstacle', None)
-        if ob is not None and ob.shape == 'polygon':
-            walls[ob] = None
-            clearance[c.vehicles[0]] = c.clearance
-    routers = {}
     groups = {}
     for v in task.vehicles:
         spec = dict(v.nominal)
         if 'goal' in spec:
             gains = tuple(float(spec.get(k, getattr(GoalGains(), k)))
                           for k in ('position', 'heading', 'speed', 'bias'))
-            key = ('goal', v.model.batch_key(), gains, clearance.get(v.id))
+            # the route round walls is the vehicle's own (the scenario gave it), so that a
+            # controller that knows only some of the task's rows routes it the same way
+            key = ('goal', v.model.batch_key(), gains, spec.get('route'))
         else:
             key = ('formula', v.model.batch_key(),
                    tuple(str(spec.get(u, '0')) for u in v.model.input_names))
@@ -191,13 +184,8 @@ def make_fleet_nominal(task):
         uidx = np.array([np.arange(task.input_slices[v.id].start, task.input_slices[v.id].stop)
                          for v in members])
         if key[0] == 'goal':
-            route = None
-            if key[3] is not None:
-                if key[3] not in routers:
-                    routers[key[3]] = Router(list(walls), key[3])
-                route = routers[key[3]].targets
             fn = goal_batch(model, [members[k].nominal['goal'] for k in range(len(members))],
-                            GoalGains(*key[2]), route)
+                            GoalGains(*key[2]), None if key[3] is None else key[3].targets)
         else:
             symbols = tuple(model.state_names) + ('t',)
             exprs = [parse(text, symbols) for text in key[2]]

@@ -27,6 +27,7 @@ from coord_ros.core.nominal import PursuitGains
 from coord_ros.core.obstacles import CIRCLE, CLEARANCE, Obstacle, POLYGON
 from coord_ros.core.placement import place, PLACE_TOL, residuals
 from coord_ros.core.progress import GOAL_TOLERANCE, unreachable_goals
+from coord_ros.core.routing import Router
 from coord_ros.core.task import LEADER_FOLLOWER, Task, UNDIRECTED, Vehicle
 
 TOP_KEYS = ('name', 'description', 'graph', 'dt', 'duration', 'substeps', 'goal_tolerance',
@@ -357,7 +358,7 @@ def _clearances(r, data, vehicles_raw, vehicles, obstacles):
         default = r.number(data['clearance'], 'clearance', nonneg=True)
     else:
         default = CLEARANCE
-    out = []
+    out, routers = [], {}
     for k, (raw, v) in enumerate(zip(vehicles_raw, vehicles)):
         clearance = default
         if isinstance(raw, dict) and 'clearance' in raw:
@@ -372,6 +373,11 @@ def _clearances(r, data, vehicles_raw, vehicles, obstacles):
                                   clearance)
             c.family = f'obstacle:{ob.name}'
             out.append(c)
+        walls = [ob for ob in obstacles if ob.shape == POLYGON]
+        if walls and 'goal' in v.nominal:       # its goal law routes round the walls
+            if clearance not in routers:
+                routers[clearance] = Router(walls, clearance)
+            v.nominal['route'] = routers[clearance]
     return out
 
 
