@@ -119,6 +119,23 @@ class Obstacle:
             return np.hypot(*(xy - c).T) - self.radius
         return np.sqrt(np.min(segment_sq_distance(xy[:, None, :], *self.edges)[0], axis=1))
 
+    def corners(self):
+        """A polygon's corners in counter-clockwise order: ``(vertex, outward normal of the
+        edge into it, of the edge out of it, the turn between them [rad])``; the turn is > 0
+        at a convex corner, <= 0 at a concave one."""
+        v = np.asarray(self.vertices, dtype=float)
+        area2 = np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1])
+        if area2 < 0:                     # counter-clockwise, so that the right is outside
+            v = v[::-1]
+        out, k = [], len(v)
+        for i in range(k):
+            a, b, c = v[i - 1], v[i], v[(i + 1) % k]
+            n_in = np.array([(b - a)[1], -(b - a)[0]]) / np.hypot(*(b - a))
+            n_out = np.array([(c - b)[1], -(c - b)[0]]) / np.hypot(*(c - b))
+            turn = math.atan2(n_in[0] * n_out[1] - n_in[1] * n_out[0], float(n_in @ n_out))
+            out.append((b, n_in, n_out, turn))
+        return out
+
     def grown_outline(self, clearance, n=24):
         """The boundary vehicles keep outside of, as a closed list of points (what plots and
         markers draw): a circle of ``radius + clearance``; a polygon's edges moved out by
@@ -131,17 +148,9 @@ class Obstacle:
                     for a in np.linspace(0.0, 2.0 * math.pi, 2 * n + 1)]
         if clearance <= 0.0:
             return []
-        v = np.asarray(self.vertices, dtype=float)
-        area2 = np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1])
-        if area2 < 0:                     # counter-clockwise, so that the right is outside
-            v = v[::-1]
-        pts, k = [], len(v)
-        for i in range(k):
-            a, b, c = v[i - 1], v[i], v[(i + 1) % k]
-            n_in = np.array([(b - a)[1], -(b - a)[0]]) / np.hypot(*(b - a))
-            n_out = np.array([(c - b)[1], -(c - b)[0]]) / np.hypot(*(c - b))
-            a0, a1 = math.atan2(n_in[1], n_in[0]), math.atan2(n_out[1], n_out[0])
-            turn = (a1 - a0 + math.pi) % (2.0 * math.pi) - math.pi
+        pts = []
+        for b, n_in, n_out, turn in self.corners():
+            a0 = math.atan2(n_in[1], n_in[0])
             if turn <= 0.0:               # a concave corner: where the moved edges meet
                 m = b + clearance * (n_in + n_out) / (1.0 + float(n_in @ n_out))
                 pts.append((float(m[0]), float(m[1])))

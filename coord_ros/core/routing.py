@@ -130,16 +130,5 @@ class Router:
 def _convex_corners(ob, offset):
     """A polygon's convex corners moved out by ``offset``: where its two edges, each moved out
     by ``offset``, meet."""
-    v = np.asarray(ob.vertices, dtype=float)
-    area2 = np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1])
-    if area2 < 0:
-        v = v[::-1]
-    out, k = [], len(v)
-    for i in range(k):
-        a, b, c = v[i - 1], v[i], v[(i + 1) % k]
-        n_in = np.array([(b - a)[1], -(b - a)[0]]) / np.hypot(*(b - a))
-        n_out = np.array([(c - b)[1], -(c - b)[0]]) / np.hypot(*(c - b))
-        turn = math.atan2(n_in[0] * n_out[1] - n_in[1] * n_out[0], float(n_in @ n_out))
-        if turn > 1e-9:                   # convex: the outline turns right round it
-            out.append(b + offset * (n_in + n_out) / (1.0 + float(n_in @ n_out)))
-    return out
+    return [b + offset * (n_in + n_out) / (1.0 + float(n_in @ n_out))
+            for b, n_in, n_out, turn in ob.corners() if turn > 1e-9]
