@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 import pytest
-from test_cli_errors import coord
 import yaml
 
+from coord_ros.cli import main
 from coord_ros.core.errors import ScenarioError
 from coord_ros.core.placement import PLACE_TOL, residuals
 from coord_ros.core.progress import goal_line
@@ -16,6 +16,13 @@ from coord_ros.core.scenario import parse_scenario
 from coord_ros.core.simulation import simulate
 
 PILLAR = '0.25 - (x_i - 1.5)**2 - (y_i - 1.0)**2'
+
+
+def coord(capsys, *args):
+    """``coord ARGS`` in this process (the same main as the command): ``(code, out, err)``."""
+    code = main([str(a) for a in args])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
 
 
 def pillar_fleet(**constraint):
@@ -76,12 +83,12 @@ def test_a_pair_formula_still_takes_between_all():
     assert len(parse_scenario(doc).task.constraints) == 3
 
 
-def test_an_unreachable_goal_is_named_by_coord_check(tmp_path):
+def test_an_unreachable_goal_is_named_by_coord_check(tmp_path, capsys):
     doc = pillar_fleet(vehicle='all')
     doc['vehicles'][1]['nominal'] = {'goal': [1.6, 1.1]}              # inside the pillar
     path = tmp_path / 'inside.yaml'
     path.write_text(yaml.safe_dump(doc))
-    code, out, err, _ = coord('check', path)
+    code, out, err = coord(capsys, 'check', path)
     assert code == 2 and err.count('\n') == 1, err
     assert 'vehicles[1].nominal.goal: b cannot reach its goal [1.6, 1.1]: pillar_b' in err, err
     band = pillar_fleet(vehicle='all')
@@ -89,7 +96,7 @@ def test_an_unreachable_goal_is_named_by_coord_check(tmp_path):
     band['constraints'].append({'type': 'state_band', 'name': 'lane', 'vehicle': 'a',
                                 'state': 'y', 'lower': 0.0, 'upper': 2.0})
     path.write_text(yaml.safe_dump(band))
-    code, out, err, _ = coord('check', path)
+    code, out, err = coord(capsys, 'check', path)
     assert code == 2 and 'a cannot reach its goal [3, 2.5]: lane.upper' in err, err
     assert 'about 0.5 m past its boundary' in err, err
     # a goal on the boundary, within the goal tolerance, is reachable: not refused
@@ -107,7 +114,7 @@ def triangle(y_top=0.866, **top):
                             for n, pair in (('ab', 'ab'), ('bc', 'bc'), ('ca', 'ca'))]}
 
 
-def test_an_initial_state_a_rounding_off_is_placed_and_the_move_reported(tmp_path):
+def test_an_initial_state_a_rounding_off_is_placed_and_the_move_reported(tmp_path, capsys):
     scenario = parse_scenario(triangle())
     placed = scenario.placement
     assert placed is not None and 1e-5 < placed.before <= PLACE_TOL
@@ -119,11 +126,11 @@ def test_an_initial_state_a_rounding_off_is_placed_and_the_move_reported(tmp_pat
     assert math.isclose(P[5], math.sqrt(3) / 2, abs_tol=2e-4)
     path = tmp_path / 'triangle.yaml'
     path.write_text(yaml.safe_dump(triangle()))
-    code, out, err, _ = coord('check', path)
+    code, out, err = coord(capsys, 'check', path)
     assert code == 0 and err.startswith('coord: note: placed the initial state on its '
                                         'equality rows'), err
     assert all(f'{vid} ' in err for vid in placed.moved), err
-    code, out, err, _ = coord('sim', path, '--out', tmp_path / 'run', '--no-progress')
+    code, out, err = coord(capsys, 'sim', path, '--out', tmp_path / 'run', '--no-progress')
     assert code == 0, err
     summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
     assert summary['placement']['moved'] == pytest.approx(placed.moved)
@@ -154,16 +161,16 @@ def test_the_goal_line_says_how_close_the_rest_came():
                                             'deadlock from t = 2.0 s: b (sep_a_b)')
 
 
-def test_a_misspelt_goal_is_offered_and_the_summary_says_wall_time(tmp_path):
+def test_a_misspelt_goal_is_offered_and_the_summary_says_wall_time(tmp_path, capsys):
     doc = pillar_fleet(vehicle='all')
     doc['vehicles'][0]['nominal'] = {'gaol': [3, 0.7]}
     path = tmp_path / 'gaol.yaml'
     path.write_text(yaml.safe_dump(doc))
-    code, out, err, _ = coord('check', path)
+    code, out, err = coord(capsys, 'check', path)
     assert code == 2 and ('or goal: [x, y] with position, heading, speed, bias); did you '
                           "mean 'goal'?") in err, err
     path.write_text(yaml.safe_dump(triangle()))
-    code, out, err, _ = coord('sim', path, '--out', tmp_path / 'r', '--no-progress')
+    code, out, err = coord(capsys, 'sim', path, '--out', tmp_path / 'r', '--no-progress')
     assert 'triangle: 21 steps (1 s simulated) in ' in out and ' s wall time, ' in out, out
 
 
