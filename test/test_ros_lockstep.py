@@ -222,16 +222,18 @@ def test_a_run_with_relaxed_steps_ends_with_exit_code_1_and_says_why(tmp_path):
 
 
 def test_five_runs_end_without_a_traceback_from_any_node():
-    """Honest ends: five normally ending runs, one process per node; no
-    node's output (which coord bringup relays) holds a traceback, and every run ends with 0
-    or, when its (ungated) start let a row go past its tolerance, 1 with the
-    problem named."""
+    """Honest ends: five normally ending runs at once (each in its own namespace of one
+    domain), one process per node; no node's output (which coord bringup relays) holds a
+    traceback, and every run ends with 0 or, when its (ungated) start let a row go past its
+    tolerance (likelier with five runs sharing the machine), 1 with the problem named."""
     domain = private_domain(6)
-    for k in range(5):
-        code, out = finished(start_bringup(THREE, domain, '--duration', 0.5))
+    runs = [start_bringup(THREE, domain, '--duration', 0.5, '--namespace', f'/end{k}')
+            for k in range(5)]
+    for k, proc in enumerate(runs):
+        code, out = finished(proc)
         assert 'Traceback' not in out and 'RuntimeError' not in out, f'run {k}:\n{out}'
         assert code == 0 or (code == 1 and 'problem:' in out), f'run {k}:\n{out}'
-        assert wait_no_processes(domain) == []
+    assert wait_no_processes(domain) == []
 
 
 @pytest.mark.parametrize('mode', [('--lockstep', '--composed'), ()])
