@@ -7,18 +7,19 @@ Gauss-Newton steps of least norm,
 
     P <- P - J(P)^+ Phi(P),
 
-(``J^+`` the pseudo-inverse of the rows' Jacobian, computed as the least-norm least-squares
-solution by LSQR over the sparse Jacobian), the smallest move that puts a linearised row on
+(``J^+`` the pseudo-inverse of the rows' Jacobian, filled by the compiled
+:class:`~coord_ros.core.layout.RowLayout`, computed as the least-norm least-squares solution
+by LSQR), the smallest move that puts a linearised row on
 zero; a few steps reach ``INITIAL_TOL``. The caller reports each vehicle's move and refuses a
 state farther off than ``PLACE_TOL`` (a typo, not a rounding).
 """
 from typing import NamedTuple
 
 import numpy as np
-import scipy.sparse as sp
 from scipy.sparse.linalg import lsqr
 
 from coord_ros.core.constraints import EQUALITY
+from coord_ros.core.layout import RowLayout
 
 #: Up to this residual [row units] an initial state is placed on its equality rows.
 PLACE_TOL = 1e-2
@@ -56,30 +57,6 @@ def residuals(task, P, t=0.0, constraints=None):
     return out
 
 
-def _rows(task, constraints, P, t):
-    """``Phi(P)`` and its sparse Jacobian over the stacked state."""
-    states = task.split(P)
-    values, r, c, d = [], [], [], []
-    row = 0
-    for con in constraints:
-        ev = task.evaluate_states(con, states, t)
-        sides = [(ev.jac_i, con.vehicles[0])]
-        if ev.jac_j is not None:
-            sides.append((ev.jac_j, con.vehicles[1]))
-        for jac, vid in sides:
-            start = task.state_slices[vid].start
-            J = np.asarray(jac, dtype=float)
-            k, n = np.nonzero(np.ones_like(J, dtype=bool))
-            r.append(row + k)
-            c.append(start + n)
-            d.append(J[k, n])
-        values.extend(float(v) for v in ev.value)
-        row += len(ev.value)
-    J = sp.csr_matrix((np.concatenate(d), (np.concatenate(r), np.concatenate(c))),
-                      shape=(row, task.n_states))
-    return np.array(values), J
-
-
 def place(task, P, t=0.0, tol=1e-9, steps=PLACE_STEPS):
     """Move ``P`` onto the task's state equality rows (module docstring): a
     :class:`Placement`."""
@@ -87,8 +64,16 @@ def place(task, P, t=0.0, tol=1e-9, steps=PLACE_STEPS):
     constraints = state_equalities(task)
     if not constraints:
         return Placement(P0.copy(), 0.0, 0.0, {})
+    # the rows and their sparse Jacobian over the stacked state, as every consumer of rows
+    # fills them (slots in task order: the layout's X is the task's P)
+    layout = RowLayout(task, constraints, task.ids, inputs=False, sparse=True)
+
+    def rows(X):
+        fill = layout.fill(X, t, jac=True)
+        return fill.values.copy(), fill.jac
+
     X = P0.copy()
-    phi, J = _rows(task, constraints, X, t)
+    phi, J = rows(X)
     before = float(np.max(np.abs(phi)))
     for _ in range(steps):
         if np.max(np.abs(phi)) <= tol:
@@ -97,7 +82,7 @@ def place(task, P, t=0.0, tol=1e-9, steps=PLACE_STEPS):
         if not np.all(np.isfinite(step)):
             break
         X = X - step
-        phi, J = _rows(task, constraints, X, t)
+        phi, J = rows(X)
     after = float(np.max(np.abs(phi)))
     moved = {}
     for vid, sl in task.state_slices.items():
