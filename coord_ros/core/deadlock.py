@@ -253,6 +253,17 @@ def near_pairs(crowd):
                       np.stack([crowd.ix, crowd.iy], axis=1))
 
 
+def contact_level(dist, reach, approach, horizon):
+    """``clip(1 - tau / horizon, 0, 1)`` with ``tau = (dist - reach) / closing`` the time to
+    contact, ``approach`` the closing speed times ``dist`` (0 where it does not close in),
+    written without a division by 0."""
+    gap = np.maximum(dist - reach, 0.0)
+    level = 1.0 - gap * dist / np.maximum(approach * horizon, 1e-300)
+    np.clip(level, 0.0, 1.0, out=level)
+    level[approach <= 0.0] = 0.0
+    return level
+
+
 def obstacle_levels(crowd, P, w, horizon, t=0.0):
     """Per vehicle, ``max over the round obstacles of clip(1 - tau / horizon, 0, 1)`` with
     ``tau`` the time until the vehicle, moving at its intended velocity ``w`` (relative to a
@@ -271,11 +282,7 @@ def obstacle_levels(crowd, P, w, horizon, t=0.0):
         rel = w[k] - np.array(velocity)
         dist = np.hypot(d[:, 0], d[:, 1])
         approach = -(rel[:, 0] * d[:, 0] + rel[:, 1] * d[:, 1])        # closing speed * dist
-        gap = np.maximum(dist - reach, 0.0)
-        row = 1.0 - gap * dist / np.maximum(approach * horizon, 1e-300)
-        np.clip(row, 0.0, 1.0, out=row)
-        row[approach <= 0.0] = 0.0
-        np.maximum.at(level, k, row)
+        np.maximum.at(level, k, contact_level(dist, reach, approach, horizon))
     return level
 
 
@@ -303,11 +310,7 @@ def conflict_levels(crowd, P, w, horizon, near=None):
     dist = np.sqrt(dx * dx + dy * dy)
     wx, wy = w[:, 0], w[:, 1]
     approach = (wx[j] - wx[i]) * dx + (wy[j] - wy[i]) * dy          # closing speed * dist
-    # 1 - tau / horizon with tau = (dist - r) / closing, written without a division by 0
-    gap = np.maximum(dist - r, 0.0)
-    pair = 1.0 - gap * dist / np.maximum(approach * horizon, 1e-300)
-    np.clip(pair, 0.0, 1.0, out=pair)
-    pair[approach <= 0.0] = 0.0
+    pair = contact_level(dist, r, approach, horizon)
     if i.size == crowd.pair_i.size:
         both = np.concatenate([pair, pair])[crowd.ends_order]
         level[crowd.ends_vehicle] = np.maximum.reduceat(both, crowd.ends_start)
