@@ -1,9 +1,10 @@
 """Crowd scenarios built in code: the antipodal swap, the classic deadlock test of a safety
-filter (every vehicle heads through the centre of a circle to the opposite point).
+filter (every vehicle heads through the centre of a circle to the opposite point), and a
+dense crowd with random goals.
 
-:func:`antipodal_swap` returns a scenario *document* (the dict a YAML file would hold), for
-:func:`~coord_ros.core.scenario.parse_scenario`, ``coord sim`` (write it with ``yaml``) or a
-study that edits it; ``bench/bench_deadlock.py`` and the tests use it.
+:func:`antipodal_swap` and :func:`random_crowd` return a scenario *document* (the dict a YAML
+file would hold), for :func:`~coord_ros.core.scenario.parse_scenario`, ``coord sim`` (write
+it with ``yaml``) or a study that edits it; ``bench/bench_deadlock.py`` and the tests use it.
 """
 import math
 
@@ -49,6 +50,47 @@ def antipodal_swap(n, mix='mixed', radius=None, separation=0.3, bias=0.0, durati
     return {'name': f'swap_{n}_{mix}', 'graph': 'undirected', 'dt': dt, 'duration': duration,
             'description': f'{n} vehicles ({mix}) swap to the antipodal points of a circle '
                            f'of radius {radius:.2f} m, {separation} m between all pairs',
+            'controller': {'mode': 'barrier', 'alpha': 5.0, 'margin': 0.001,
+                           'deadlock': deadlock},
+            'vehicles': vehicles,
+            'constraints': [{'type': 'separation', 'name': 'sep', 'between': 'all',
+                             'distance': separation}]}
+
+
+def random_crowd(n, mix='unicycle', area=1.2, separation=0.3, spacing=0.6, seed=0,
+                 speed=0.5, duration=60.0, dt=0.05, deadlock='resolve'):
+    """``n`` vehicles at one per ``area`` m^2 in a square, each driving to a random goal in
+    the same square, ``separation`` [m] between every pair. Starts, and goals, are drawn
+    uniformly at least ``spacing`` apart (so every goal can be reached with the pair rows
+    kept); headings are random. ``mix`` as in :func:`antipodal_swap`; ``seed`` makes it
+    reproducible. Ids ``s<k>`` and ``u<k>``."""
+    models = MIXES[mix]
+    rng = np.random.default_rng(seed)
+    side = math.sqrt(n * area)
+
+    def spread():
+        points = []
+        while len(points) < n:
+            c = rng.uniform(0.0, side, 2)
+            if all(math.hypot(*(c - q)) >= spacing for q in points):
+                points.append(c)
+        return points
+    starts, goals, headings = spread(), spread(), rng.uniform(-math.pi, math.pi, n)
+    vehicles = []
+    for k in range(n):
+        (x, y), goal = (float(c) for c in starts[k]), [float(c) for c in goals[k]]
+        if models[k % len(models)] == 'unicycle':
+            vehicles.append({'id': f'u{k}', 'model': 'unicycle',
+                             'initial': [x, y, float(headings[k])],
+                             'limits': {'v': [-speed, speed], 'omega': [-2.0, 2.0]},
+                             'nominal': {'goal': goal, 'speed': speed}})
+        else:
+            vehicles.append({'id': f's{k}', 'model': 'single_integrator', 'initial': [x, y],
+                             'limits': {'vx': [-speed, speed], 'vy': [-speed, speed]},
+                             'nominal': {'goal': goal, 'speed': speed}})
+    return {'name': f'crowd_{n}_{mix}', 'graph': 'undirected', 'dt': dt, 'duration': duration,
+            'description': f'{n} vehicles ({mix}) at one per {area} m^2 drive to random '
+                           f'goals, {separation} m between all pairs',
             'controller': {'mode': 'barrier', 'alpha': 5.0, 'margin': 0.001,
                            'deadlock': deadlock},
             'vehicles': vehicles,

@@ -9,15 +9,16 @@ import yaml
 
 from coord_ros.cli import main
 from coord_ros.core.centralized import CentralizedController
-from coord_ros.core.deadlock import (compile_crowd, DeadlockOptions, HEADING, PLANAR,
-                                     turn_nominal)
+from coord_ros.core.deadlock import (compile_crowd, contact_normals, DeadlockOptions, HEADING,
+                                     intended_velocity, PLANAR, slide_turns, turn_nominal,
+                                     turned_velocity)
 from coord_ros.core.errors import ScenarioError
 from coord_ros.core.motion import MotionOptions
 from coord_ros.core.progress import goal_distances, GOAL_TOLERANCE
 from coord_ros.core.scenario import parse_scenario
 from coord_ros.core.simulation import simulate, Simulator
 from coord_ros.paths import shipped_scenarios
-from coord_ros.swarms import antipodal_swap, turn_then_drive
+from coord_ros.swarms import antipodal_swap, random_crowd, turn_then_drive
 
 
 def _min_pair_distance(task, states):
@@ -44,6 +45,63 @@ def test_resolution_gets_every_vehicle_of_a_swap_home_and_keeps_every_pair_apart
     assert summary['deadlocks'] == []
     assert summary['feasible_steps'] == summary['steps']
     assert _min_pair_distance(scenario.task, rec.states[:rec.steps_done]).min() >= 0.3 - 1e-6
+
+
+@pytest.mark.parametrize('seed', [0, 1])
+def test_a_dense_crowd_of_unicycles_with_random_goals_all_arrive(seed):
+    """30 unicycles at one per 1.2 m^2, random headings and goals: every one arrives, and
+    every pair keeps its distance at every step (brute force)."""
+    scenario = parse_scenario(random_crowd(30, 'unicycle', area=1.2, seed=seed,
+                                           duration=40.0))
+    rec = simulate(scenario)
+    summary = rec.summary(scenario.task.constraints, scenario)
+    assert summary['goals']['reached'] == 30, summary['goals']
+    assert not [d for d in summary['deadlocks'] if d['end'] is None]
+    assert summary['feasible_steps'] == summary['steps']
+    assert _min_pair_distance(scenario.task, rec.states[:rec.steps_done]).min() >= 0.3 - 1e-6
+
+
+def test_the_distributed_swap_of_forty_arrives_within_1_5x_the_centralized_one():
+    """Half unicycles, each vehicle deciding its own motion from its own rows: its deadlock
+    resolution gets all 40 home, the last no later than 1.5 times the centralized run's
+    last arrival."""
+    last = {}
+    for distributed in (False, True):
+        doc = antipodal_swap(40, 'mixed', duration=25.0)
+        doc['controller']['distributed'] = distributed
+        scenario = parse_scenario(doc)
+        rec = simulate(scenario)
+        summary = rec.summary(scenario.task.constraints, scenario)
+        assert summary['goals']['reached'] == 40, (distributed, summary['goals'])
+        assert (_min_pair_distance(scenario.task, rec.states[:rec.steps_done]).min()
+                >= 0.3 - 1e-6)
+        last[distributed] = summary['goals']['last_time_reached']
+    assert last[True] <= 1.5 * last[False], last
+
+
+def test_a_unicycle_pointed_at_its_partner_is_steered_along_the_tangent():
+    """Two unicycles touching head-on: turned right by beta, each still points into the
+    other, which the filter cancels and the heading law does not see. The slide turn points
+    each along the tangent (at right angles to its partner), on the side it leans to."""
+    doc = antipodal_swap(2, 'unicycle', radius=0.1505)
+    task = parse_scenario(doc).task
+    crowd = compile_crowd(task)
+    P = task.initial_state()
+    P[2] += 0.5                                     # u0 faces 0.5 rad left of u1
+    u = np.array([1.0, 0.0, 1.0, 0.0])              # each drives straight on
+    beta = np.array([0.3, 0.3])
+    w = intended_velocity(crowd, P, u)
+    psi = contact_normals(crowd, P, turned_velocity(crowd, P, u, w, beta))
+    assert np.allclose(psi[:, 0], [math.pi, 0.0], atol=1e-9)     # towards each other
+    extra = slide_turns(crowd, P, u, beta, psi)
+    heading = P[[2, 5]] - beta - extra              # where the turned nominals now head
+    assert np.allclose(np.cos(heading - psi[:, 0]), 0.0, atol=1e-9)
+    # u0, 0.2 rad left of its partner after the turn, goes left; u1 (0.3 rad right) right
+    assert math.isclose(math.sin(heading[0] - psi[0, 0]), 1.0)
+    assert math.isclose(math.sin(heading[1] - psi[1, 0]), -1.0)
+    # a vehicle whose turned direction already runs free is not turned further
+    assert np.array_equal(slide_turns(crowd, P, u, beta, np.full_like(psi, np.nan)),
+                          np.zeros(2))
 
 
 def test_without_resolution_the_eight_swap_deadlocks_and_is_reported_within_a_second():
@@ -117,13 +175,22 @@ def test_resolution_works_on_the_users_own_nominal_through_the_api(mix):
     assert safety.deadlock.log() == []
 
 
+#: Shipped scenarios whose vehicles hold each other for a while (and are turned free).
+MEET_HEAD_ON = {'doorway_six'}
+
+
 def test_no_shipped_scenario_reports_a_deadlock():
     """The paper's cases (trees and undirected tasks) and the shipped swarms: no deadlock;
-    the shipped goals are all reached."""
+    the shipped goals are all reached. In a door that admits one vehicle at a time, holds
+    are detected and every one of them ends."""
     for name in shipped_scenarios():
         scenario, rec = shipped_run(name)
         summary = rec.summary(scenario.task.constraints, scenario)
-        assert summary['deadlocks'] == [], name
+        if name in MEET_HEAD_ON:
+            assert summary['deadlocks'], name
+            assert all(d['end'] is not None for d in summary['deadlocks']), name
+        else:
+            assert summary['deadlocks'] == [], name
         goals = summary['goals']
         assert goals['reached'] == goals['total'], (name, goals)
 

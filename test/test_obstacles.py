@@ -6,6 +6,7 @@ import math
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
+from shipped_runs import shipped_run
 
 from coord_ros.core.constraints.obstacle import ObstacleClearance
 from coord_ros.core.errors import ScenarioError
@@ -319,3 +320,28 @@ def test_goals_behind_a_wall_are_reached_through_its_door():
     assert summary['goals']['reached'] == 2, summary['goals']
     assert summary['min_separation']['distance'] >= 0.3 - 1e-6
     assert summary['max_violation'] <= 1e-9
+
+
+def test_six_vehicles_cross_a_half_metre_door_from_both_sides():
+    """The shipped doorway: three single integrators and unicycles from each side of a wall
+    of two polygons with a 0.5 m door between them, through which one vehicle fits at a
+    time. All six arrive; every pair keeps 0.3 m and every vehicle 0.1 m from both
+    polygons at every step (brute force on the geometry)."""
+    scenario, rec = shipped_run('doorway_six')
+    doors = [ob for ob in scenario.obstacles if ob.shape == POLYGON]
+    assert len(doors) == 2 and {v.model.kind for v in scenario.task.vehicles} == {
+        'single_integrator', 'unicycle'}
+    west, east = (np.asarray(ob.vertices) for ob in doors)
+    assert math.isclose(east[:, 0].min() - west[:, 0].max(), 0.5)
+    assert brute_force_clearance(scenario, rec) >= -1e-6
+    summary = rec.summary(scenario.task.constraints, scenario)
+    assert summary['goals']['reached'] == 6, summary['goals']
+    X = rec.states[:rec.steps_done + 1]
+    xy = np.stack([X[:, [scenario.task.state_slices[v].start,
+                         scenario.task.state_slices[v].start + 1]]
+                   for v in scenario.task.ids], axis=1)
+    d = np.linalg.norm(xy[:, :, None] - xy[:, None], axis=-1)
+    d[:, np.arange(6), np.arange(6)] = np.inf
+    assert d.min() >= 0.3 - 1e-6
+    # they did cross: every vehicle ends on the other side of the wall from its start
+    assert np.all(np.sign(xy[0, :, 1]) == -np.sign(xy[-1, :, 1]))

@@ -30,9 +30,17 @@ vehicle keeps right, so a crowd circulates counter-clockwise about its centre, t
 right-hand rule; a head-on pair passes left side to left side). On a single integrator the
 nominal velocity is rotated by ``-beta``; on a unicycle (turn, then drive, heading gain
 ``k_h``) ``w`` points ``omega_nom / k_h`` off the heading at the speed it would drive facing
-that way, the turn adds ``-k_h beta`` to ``omega`` and gives ``v`` the speed it would have
-facing the turned direction; a constant-speed unicycle only turns. Other models are
-detected but not turned. The turn fades once a vehicle's pairs no longer close in.
+that way (a goal nominal's own speed ``min(k |e|, speed)``, known even while the vehicle
+still faces away), the turn adds ``-k_h beta`` to ``omega`` and gives ``v`` the speed it
+would have facing the turned direction; a constant-speed unicycle only turns. Other models
+are detected but not turned. The turn fades once a vehicle's pairs no longer close in.
+
+A heading model cannot move sideways: where its turned direction still runs into what it
+touches (a partner or an obstacle within :data:`TOUCH`, closing in), the filter cancels its
+speed and nothing turns it, since its heading does not enter the rows. Such a vehicle is
+turned further, onto the free direction nearest the turned one among its contacts'
+tangents (:func:`slide_turns`), and so slides round its partner as a single integrator's
+filter would slide it.
 
 Among obstacles (:mod:`coord_ros.core.obstacles`): a round obstacle counts like a pair, its
 time to contact the time until the vehicle reaches its clearance from it (relative to a
@@ -40,8 +48,10 @@ moving obstacle's centre), so a vehicle whose goal lies straight behind a pillar
 it. Polygons (walls, doorways) are not turned round: the goal law routes round them
 (:mod:`coord_ros.core.routing`), and a vehicle held by an obstacle's rows alone, with no
 partner within :data:`TOUCH` of its distance, is not turned (its goal law's own turn frees
-it). Vehicles queueing at a bottleneck from both sides are not ordered: they can hold each
-other, and detection reports it. The
+it). Vehicles meeting in a door from both sides are not ordered by a rule of their own: the
+turns and the slide let them pass each other in the shipped ``doorway_six`` (six vehicles,
+a 0.5 m door, seven holds, each ended), but a jam at a bottleneck is not guaranteed to
+clear; detection reports one that stays. The
 state is the turns, the held timers and the episodes, advanced only by ``t`` (no randomness):
 the same run gives the same motion, in ``coord sim`` and in lock-step on ROS.
 """
@@ -51,8 +61,9 @@ from typing import Optional
 
 import numpy as np
 
+from coord_ros.core.angles import wrap_array
 from coord_ros.core.nominal import GoalGains
-from coord_ros.core.obstacles import CIRCLE, Obstacle
+from coord_ros.core.obstacles import CIRCLE, Obstacle, segment_sq_distance
 from coord_ros.core.pruning import PairPruner
 
 RESOLVE, REPORT, OFF = 'resolve', 'report', 'off'
@@ -165,6 +176,9 @@ class Crowd:
     xy_floats: tuple            # the same as (ix, iy, planar) per vehicle, on Python values
     #: per obstacle: (obstacle, vehicle indices (V,), their clearances (V,))
     obstacles: tuple = ()
+    goal: np.ndarray = None     # (N, 2) a goal nominal's point, nan without one
+    goal_gain: np.ndarray = None    # (N,) its position gain and its largest speed
+    goal_speed: np.ndarray = None
 
 
 def compile_crowd(task, options=DeadlockOptions()):
@@ -172,6 +186,7 @@ def compile_crowd(task, options=DeadlockOptions()):
     ids = task.ids
     index = {v: k for k, v in enumerate(ids)}
     ix, iy, ith, iu, nu, kind, gain, speed = [], [], [], [], [], [], [], []
+    goal_xy, goal_gain, goal_speed = [], [], []
     for v in task.vehicles:
         names, start = v.model.state_names, task.state_slices[v.id].start
         planar = 'x' in names and 'y' in names
@@ -184,6 +199,9 @@ def compile_crowd(task, options=DeadlockOptions()):
         goal = dict(v.nominal) if 'goal' in dict(v.nominal) else None
         gain.append(float(goal.get('heading', GoalGains.heading)) if goal
                     else options.heading_gain)
+        goal_xy.append([float(c) for c in goal['goal'][:2]] if goal else [np.nan, np.nan])
+        goal_gain.append(float(goal.get('position', GoalGains.position)) if goal else np.nan)
+        goal_speed.append(float(goal.get('speed', GoalGains.speed)) if goal else np.nan)
         speed.append(float(getattr(v.model, 'speed', 0.0)) if kind[-1] == TURN_ONLY else 0.0)
     pairs = [(index[c.vehicles[0]], index[c.vehicles[1]], c.distance)
              for c in task.constraints if c.type_name == 'separation']
@@ -210,18 +228,28 @@ def compile_crowd(task, options=DeadlockOptions()):
                  np.asarray(pr, float), planar_sel, steer_sel, steer_v, steer_omega,
                  order, ints(start), ints(vehicles),
                  np.maximum(np.stack([ints(ix), ints(iy)]), 0), ints(ix) >= 0,
-                 tuple((max(a, 0), max(b, 0), a >= 0) for a, b in zip(ix, iy)), obstacles)
+                 tuple((max(a, 0), max(b, 0), a >= 0) for a, b in zip(ix, iy)), obstacles,
+                 np.array(goal_xy, float).reshape(-1, 2), np.array(goal_gain, float),
+                 np.array(goal_speed, float))
 
 
-def _steer_intent(crowd, u):
+def _steer_intent(crowd, P, u):
     """For the HEADING / TURN_ONLY vehicles: the angle ``alpha = omega / k_h`` off the heading
     that the nominal turns to, its speed input ``v`` (a constant-speed unicycle's speed) and
-    the speed it would drive at facing that way."""
+    the speed it would drive at facing that way: a goal nominal's ``min(k |e|, speed)``
+    (known even while the vehicle still faces away, when its ``v`` is 0), else
+    ``v / cos alpha``."""
     sel = crowd.steer_sel
     alpha = np.clip(u[crowd.steer_omega] / np.maximum(crowd.heading_gain[sel], 1e-9),
-                    -1.4, 1.4)
+                    -math.pi, math.pi)
     v = np.where(crowd.steer_v >= 0, u[np.maximum(crowd.steer_v, 0)], crowd.speed[sel])
     speed = np.where(v > 0.0, v / np.maximum(np.cos(alpha), 0.2), 0.0)
+    goal = crowd.goal[sel]
+    has = np.isfinite(goal[:, 0]) & (crowd.steer_v >= 0)
+    if has.any():
+        k = sel[has]
+        dist = np.hypot(goal[has, 0] - P[crowd.ix[k]], goal[has, 1] - P[crowd.iy[k]])
+        speed[has] = np.minimum(crowd.goal_gain[k] * dist, crowd.goal_speed[k])
     return alpha, speed, v
 
 
@@ -233,7 +261,7 @@ def intended_velocity(crowd, P, u):
     w[sel, 0], w[sel, 1] = u[crowd.iu[sel]], u[crowd.iu[sel] + 1]
     sel = crowd.steer_sel
     if sel.size:
-        alpha, speed, _ = _steer_intent(crowd, u)
+        alpha, speed, _ = _steer_intent(crowd, P, u)
         angle = P[crowd.ith[sel]] + alpha
         w[sel, 0], w[sel, 1] = speed * np.cos(angle), speed * np.sin(angle)
     return w
@@ -344,6 +372,99 @@ def touching(crowd, P, near=None):
     return out
 
 
+def turned_velocity(crowd, P, u, w, beta):
+    """``w`` (:func:`intended_velocity`) with each vehicle's turned right by ``beta``."""
+    c, s = np.cos(beta), np.sin(beta)
+    return np.column_stack([c * w[:, 0] + s * w[:, 1], -s * w[:, 0] + c * w[:, 1]])
+
+
+#: A contact beyond a vehicle's nearest counts from this gap [m] on (one that presses on it).
+PRESSED = 0.02
+#: How many of its nearest contacts :func:`slide_turns` steers a heading vehicle clear of.
+CONTACTS = 3
+
+
+def contact_normals(crowd, P, w, t=0.0, near=None):
+    """Per vehicle, the directions ``psi`` [rad] ``(N, CONTACTS)`` from it to the nearest
+    things it touches and closes in on, nearest first: separation partners within their
+    distance plus :data:`TOUCH` whose relative intended velocity (``w``) closes the pair, and
+    obstacles within the clearance plus :data:`TOUCH` that its intended velocity moves
+    towards; ``nan`` where there are fewer."""
+    n = len(crowd.ids)
+    ks, gs, angs = [np.zeros(0, int)], [np.zeros(0)], [np.zeros(0)]
+    if crowd.pair_i.size:
+        i, j, r = crowd.pair_i, crowd.pair_j, crowd.pair_r
+        if near is not None:
+            edges = near.within(P, r + TOUCH)
+            i, j, r = i[edges], j[edges], r[edges]
+        dx, dy = P[crowd.ix[j]] - P[crowd.ix[i]], P[crowd.iy[j]] - P[crowd.iy[i]]
+        dist = np.hypot(dx, dy)
+        closing = (w[i, 0] - w[j, 0]) * dx + (w[i, 1] - w[j, 1]) * dy > 0.0
+        close = (dist <= r + TOUCH) & closing
+        i, j, dx, dy, g = i[close], j[close], dx[close], dy[close], (dist - r)[close]
+        ks += [i, j]
+        gs += [g, g]
+        angs += [np.arctan2(dy, dx), np.arctan2(-dy, -dx)]
+    for ob, k, clearance in crowd.obstacles:
+        xy = np.column_stack([P[crowd.ix[k]], P[crowd.iy[k]]])
+        if ob.shape == CIRCLE:
+            center, _ = ob.center_at(t)
+            toward = np.asarray(center, dtype=float) - xy
+            g = np.hypot(toward[:, 0], toward[:, 1]) - ob.radius - clearance
+        else:
+            d2, q = segment_sq_distance(xy[:, None, :], *ob.edges)
+            nearest = np.argmin(d2, axis=1)
+            toward = q[np.arange(len(k)), nearest] - xy
+            g = np.sqrt(d2[np.arange(len(k)), nearest]) - clearance
+        close = (g <= TOUCH) & (np.sum(w[k] * toward, axis=1) > 0.0)
+        ks.append(k[close])
+        gs.append(g[close])
+        angs.append(np.arctan2(toward[close, 1], toward[close, 0]))
+    k, g, ang = np.concatenate(ks), np.concatenate(gs), np.concatenate(angs)
+    psi = np.full((n, CONTACTS), np.nan)
+    if k.size:
+        order = np.lexsort((g, k))
+        k, g, ang = k[order], g[order], ang[order]
+        first = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])
+        rank = np.arange(k.size) - np.repeat(first, np.diff(np.r_[first, k.size]))
+        keep = (rank < CONTACTS) & ((rank == 0) | (g <= PRESSED))
+        psi[k[keep], rank[keep]] = ang[keep]
+    return psi
+
+
+def slide_turns(crowd, P, u, beta, psi):
+    """For the heading models (HEADING / TURN_ONLY): the turn that, added to ``beta``, points
+    a vehicle whose turned direction runs into what it touches (``psi``,
+    :func:`contact_normals`) along a free direction instead: the nearest to the turned one
+    among the tangents of its contacts that run into none of them (the right one first on a
+    tie; none where it is boxed in). A unicycle cannot move sideways, so without it a
+    vehicle whose turned direction points at its partner stands still: the filter cancels
+    its speed, and its heading error, which the filter cannot see, stays 0. A planar vehicle
+    needs none (its filter slides it along the boundary)."""
+    sel = crowd.steer_sel
+    extra = np.zeros(len(crowd.ids))
+    if not sel.size:
+        return extra
+    psi = psi[sel]
+    touched = np.isfinite(psi[:, 0])
+    if not touched.any():
+        return extra
+    sel, psi = sel[touched], psi[touched]
+    alpha, _, _ = _steer_intent(crowd, P, u)
+    phi = (P[crowd.ith[sel]] + alpha[touched] - beta[sel])[:, None]  # the turned direction
+    # candidates: the turned direction, then each contact's right and left tangent
+    cand = np.concatenate([phi, psi - 0.5 * math.pi, psi + 0.5 * math.pi], axis=1)
+    into = np.cos(cand[:, :, None] - psi[:, None, :]) > 1e-9          # runs into a contact
+    free = ~np.any(into & np.isfinite(psi)[:, None, :], axis=2) & np.isfinite(cand)
+    cost = np.where(free, np.abs(wrap_array(cand - phi)), np.inf)
+    cost[:, 1 + CONTACTS:] += 1e-6                                  # a tie goes right
+    best = np.argmin(cost, axis=1)
+    pick = np.take_along_axis(cand, best[:, None], axis=1)[:, 0]
+    ok = np.isfinite(cost[np.arange(len(sel)), best])
+    extra[sel[ok]] = wrap_array(phi[ok, 0] - pick[ok])
+    return extra
+
+
 def turn_nominal(crowd, P, u, beta):
     """Nominal inputs ``u`` with each vehicle's nominal turned right by ``beta`` [rad] (see
     the module docstring; vehicles of other models keep theirs)."""
@@ -356,7 +477,7 @@ def turn_nominal(crowd, P, u, beta):
         out[cx], out[cy] = c * vx + s * vy, -s * vx + c * vy
     sel = crowd.steer_sel
     if sel.size:
-        alpha, speed, v = _steer_intent(crowd, u)
+        alpha, speed, v = _steer_intent(crowd, P, u)
         b = beta[sel]
         facing = speed * (np.maximum(np.cos(alpha - b), 0.0) - np.maximum(np.cos(alpha), 0.0))
         drive = crowd.steer_v >= 0
@@ -469,9 +590,14 @@ class DeadlockHandler:
         tau = np.where(target > self.beta, o.rise, o.fade)
         self.beta += np.minimum(dt / np.maximum(tau, 1e-9), 1.0) * (target - self.beta)
         self._t = t
-        if not self.beta.any():
+        beta = self.beta
+        if self.crowd.steer_sel.size and (self.beta.any() or self._any_held):
+            psi = contact_normals(self.crowd, P, turned_velocity(self.crowd, P, u, w, beta),
+                                  t, self._near)
+            beta = beta + slide_turns(self.crowd, P, u, beta, psi)
+        if not beta.any():
             return u                 # nothing turned: the caller's own array, unchanged
-        return turn_nominal(self.crowd, P, u, self.beta)
+        return turn_nominal(self.crowd, P, u, beta)
 
     def observe(self, t, p_nom, p, problem, u):
         """Read the QP's answer: held vehicles, and for those held for ``window`` seconds
