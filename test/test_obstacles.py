@@ -345,3 +345,38 @@ def test_six_vehicles_cross_a_half_metre_door_from_both_sides():
     assert d.min() >= 0.3 - 1e-6
     # they did cross: every vehicle ends on the other side of the wall from its start
     assert np.all(np.sign(xy[0, :, 1]) == -np.sign(xy[-1, :, 1]))
+
+
+def corridor_doc(give_way):
+    limits = {'vx': [-0.5, 0.5], 'vy': [-0.5, 0.5]}
+    return {'name': 'corridor', 'dt': 0.05, 'duration': 40.0, 'clearance': 0.1,
+            'controller': {'deadlock': {'mode': 'resolve', 'give_way': give_way}},
+            'obstacles': [
+                {'name': 'north', 'polygon': [[-1, 0.25], [1, 0.25], [1, 0.45], [-1, 0.45]]},
+                {'name': 'south', 'polygon': [[-1, -0.45], [1, -0.45], [1, -0.25],
+                                              [-1, -0.25]]}],
+            'vehicles': [
+                {'id': 'a', 'model': 'single_integrator', 'initial': [-2.0, 0.0],
+                 'limits': limits, 'nominal': {'goal': [2.0, 0.0], 'speed': 0.5}},
+                {'id': 'b', 'model': 'single_integrator', 'initial': [2.0, 0.02],
+                 'limits': limits, 'nominal': {'goal': [-2.0, 0.0], 'speed': 0.5}}],
+            'constraints': [{'type': 'separation', 'between': 'all', 'distance': 0.3}]}
+
+
+@pytest.mark.parametrize('give_way', [0.0, 2.0])
+def test_head_on_in_a_corridor_one_vehicle_gives_way(give_way):
+    """Two vehicles meet head-on in a corridor 2 m long that fits one (0.5 m between the
+    walls, 0.1 m clearance, 0.3 m apart). Without giving way they hold each other for good,
+    reported; with it one turns back out of the corridor, the other goes through, and both
+    arrive. Every step keeps the pair and the walls (brute force)."""
+    scenario = parse_scenario(corridor_doc(give_way))
+    rec = simulate(scenario)
+    assert brute_force_clearance(scenario, rec) >= -1e-6
+    summary = rec.summary(scenario.task.constraints, scenario)
+    assert summary['min_separation']['distance'] >= 0.3 - 1e-6
+    open_ = [d for d in summary['deadlocks'] if d['end'] is None]
+    if give_way:
+        assert summary['goals']['reached'] == 2 and not open_, summary['goals']
+    else:
+        assert summary['goals']['reached'] == 0
+        assert [d['vehicles'] for d in open_] == [['a', 'b']]

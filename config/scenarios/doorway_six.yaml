@@ -4,8 +4,9 @@ description: >
   from each side, each to the point opposite its start. The door admits one vehicle at a
   time, and vehicles meet in it head-on from both sides: the go-to-point nominals route
   through the door, and the deadlock resolution turns the vehicles that hold each other so
-  that they slide past (a unicycle along its partner's tangent). 0.3 m between every pair
-  and 0.1 m from the wall at every step, all six home by t = 47 s.
+  that they slide past (a unicycle along its partner's tangent) or, head-on, one gives way
+  and the other goes. 0.3 m between every pair and 0.1 m from the wall at every step, all
+  six home by t = 25.7 s.
 graph: undirected
 dt: 0.05
 duration: 60.0

@@ -36,11 +36,17 @@ would have facing the turned direction; a constant-speed unicycle only turns. Ot
 are detected but not turned. The turn fades once a vehicle's pairs no longer close in.
 
 A heading model cannot move sideways: where its turned direction still runs into what it
-touches (a partner or an obstacle within :data:`TOUCH`, closing in), the filter cancels its
-speed and nothing turns it, since its heading does not enter the rows. Such a vehicle is
-turned further, onto the free direction nearest the turned one among its contacts'
-tangents (:func:`slide_turns`), and so slides round its partner as a single integrator's
-filter would slide it.
+touches (a partner or an obstacle within :data:`SLIDE_REACH` that it heads towards), the
+filter cancels its speed and nothing turns it, since its heading does not enter the rows.
+Such a vehicle, once it is turned or held and drives at less than :data:`SLOW` of its
+intended speed, is turned further for a window: onto the free direction nearest the turned
+one among its contacts' tangents (:func:`slide_turns`), so it slides round its partner as a
+single integrator's filter would slide it.
+
+**Giving way.** Where a vehicle held for a window touches a partner whose intended velocity
+opposes its own (two vehicles meeting head-on in a passage one wide), one of them turns
+back (its nominal turned by pi) for ``give_way`` seconds: the held one, or the later in task
+order when both are held; the other goes on.
 
 Among obstacles (:mod:`coord_ros.core.obstacles`): a round obstacle counts like a pair, its
 time to contact the time until the vehicle reaches its clearance from it (relative to a
@@ -48,11 +54,11 @@ moving obstacle's centre), so a vehicle whose goal lies straight behind a pillar
 it. Polygons (walls, doorways) are not turned round: the goal law routes round them
 (:mod:`coord_ros.core.routing`), and a vehicle held by an obstacle's rows alone, with no
 partner within :data:`TOUCH` of its distance, is not turned (its goal law's own turn frees
-it). Vehicles meeting in a door from both sides are not ordered by a rule of their own: the
-turns and the slide let them pass each other in the shipped ``doorway_six`` (six vehicles,
-a 0.5 m door, seven holds, each ended), but a jam at a bottleneck is not guaranteed to
-clear; detection reports one that stays. The
-state is the turns, the held timers and the episodes, advanced only by ``t`` (no randomness):
+it). Vehicles meeting in a door from both sides give way to each other as above: in the
+shipped ``doorway_six`` (six vehicles, a 0.5 m door) every hold ends, but a jam at a
+bottleneck is not guaranteed to clear; detection reports one that stays. The
+state is the turns, the held, slide and give-way timers and the episodes, advanced only by
+``t`` (no randomness):
 the same run gives the same motion, in ``coord sim`` and in lock-step on ROS.
 """
 from dataclasses import dataclass, field
@@ -94,6 +100,8 @@ class DeadlockOptions:
         rise, fade: time constants [s] of the turn going up and going down.
         heading_gain: ``k_h`` [1/s] of a heading model's nominal when it has no goal of its own
             (a scenario goal gives its ``heading`` gain); set it to your controller's gain.
+        give_way: seconds a vehicle of a deadlocked group turns back when it opposes the
+            group's first vehicle (0: never).
     """
 
     mode: str = RESOLVE
@@ -106,13 +114,14 @@ class DeadlockOptions:
     rise: float = 0.3
     fade: float = 1.0
     heading_gain: float = 2.0
+    give_way: float = 2.0
 
     def __post_init__(self):
         if self.mode not in MODES:
             raise ValueError(f'deadlock mode must be one of {", ".join(MODES)}, '
                              f'got {self.mode!r}')
         for name in ('pull_min', 'still_ratio', 'window', 'kkt_tol', 'horizon', 'turn_max',
-                     'rise', 'fade', 'heading_gain'):
+                     'rise', 'fade', 'heading_gain', 'give_way'):
             value = getattr(self, name)
             if isinstance(value, bool) or not (np.isfinite(value) and value >= 0.0):
                 raise ValueError(f'deadlock {name} must be a finite number >= 0, '
@@ -378,6 +387,8 @@ def turned_velocity(crowd, P, u, w, beta):
     return np.column_stack([c * w[:, 0] + s * w[:, 1], -s * w[:, 0] + c * w[:, 1]])
 
 
+#: How near [m] a partner or an obstacle is a contact that :func:`slide_turns` steers along.
+SLIDE_REACH = 0.1
 #: A contact beyond a vehicle's nearest counts from this gap [m] on (one that presses on it).
 PRESSED = 0.02
 #: How many of its nearest contacts :func:`slide_turns` steers a heading vehicle clear of.
@@ -386,25 +397,27 @@ CONTACTS = 3
 
 def contact_normals(crowd, P, w, t=0.0, near=None):
     """Per vehicle, the directions ``psi`` [rad] ``(N, CONTACTS)`` from it to the nearest
-    things it touches and closes in on, nearest first: separation partners within their
-    distance plus :data:`TOUCH` whose relative intended velocity (``w``) closes the pair, and
-    obstacles within the clearance plus :data:`TOUCH` that its intended velocity moves
-    towards; ``nan`` where there are fewer."""
+    things it touches and heads towards, nearest first: separation partners within their
+    distance plus :data:`SLIDE_REACH` and obstacles within the clearance plus
+    :data:`SLIDE_REACH` that its own intended velocity (``w``) moves towards (whatever the
+    partner does: a distributed filter gives each side only its own share of the pair);
+    ``nan`` where there are fewer."""
     n = len(crowd.ids)
     ks, gs, angs = [np.zeros(0, int)], [np.zeros(0)], [np.zeros(0)]
     if crowd.pair_i.size:
         i, j, r = crowd.pair_i, crowd.pair_j, crowd.pair_r
         if near is not None:
-            edges = near.within(P, r + TOUCH)
+            edges = near.within(P, r + SLIDE_REACH)
             i, j, r = i[edges], j[edges], r[edges]
         dx, dy = P[crowd.ix[j]] - P[crowd.ix[i]], P[crowd.iy[j]] - P[crowd.iy[i]]
         dist = np.hypot(dx, dy)
-        closing = (w[i, 0] - w[j, 0]) * dx + (w[i, 1] - w[j, 1]) * dy > 0.0
-        close = (dist <= r + TOUCH) & closing
-        i, j, dx, dy, g = i[close], j[close], dx[close], dy[close], (dist - r)[close]
-        ks += [i, j]
-        gs += [g, g]
-        angs += [np.arctan2(dy, dx), np.arctan2(-dy, -dx)]
+        near_ = dist <= r + SLIDE_REACH
+        into_i = near_ & (w[i, 0] * dx + w[i, 1] * dy > 0.0)       # i heads towards j
+        into_j = near_ & (w[j, 0] * dx + w[j, 1] * dy < 0.0)
+        g = dist - r
+        ks += [i[into_i], j[into_j]]
+        gs += [g[into_i], g[into_j]]
+        angs += [np.arctan2(dy[into_i], dx[into_i]), np.arctan2(-dy[into_j], -dx[into_j])]
     for ob, k, clearance in crowd.obstacles:
         xy = np.column_stack([P[crowd.ix[k]], P[crowd.iy[k]]])
         if ob.shape == CIRCLE:
@@ -416,7 +429,7 @@ def contact_normals(crowd, P, w, t=0.0, near=None):
             nearest = np.argmin(d2, axis=1)
             toward = q[np.arange(len(k)), nearest] - xy
             g = np.sqrt(d2[np.arange(len(k)), nearest]) - clearance
-        close = (g <= TOUCH) & (np.sum(w[k] * toward, axis=1) > 0.0)
+        close = (g <= SLIDE_REACH) & (np.sum(w[k] * toward, axis=1) > 0.0)
         ks.append(k[close])
         gs.append(g[close])
         angs.append(np.arctan2(toward[close, 1], toward[close, 0]))
@@ -511,6 +524,11 @@ def held_vehicles(crowd, p_nom, p, options, bulk=None):
     return np.array(out, dtype=bool)
 
 
+#: A heading vehicle moving at less than this fraction of its intended planar speed is slowed:
+#: the slide turns (:func:`slide_turns`) act on slowed vehicles only.
+SLOW = 0.8
+
+
 def kkt_residual(G, f, rows, cols):
     """``min_{lambda >= 0} |G[rows, cols]' lambda + f[cols]| / |f[cols]|``: how far the tight
     rows' multipliers are from balancing the nominal's pull ``-f`` (0: balanced)."""
@@ -548,6 +566,10 @@ class DeadlockHandler:
         self.beta = np.zeros(n)
         self.held_since = np.full(n, np.nan)
         self._held, self._any_held = np.zeros(n, dtype=bool), False
+        self._moved2 = np.full(n, np.inf)     # filtered planar speed^2 at the last step
+        self._w, self._P = np.zeros((n, 2)), None  # intended planar velocities, state
+        self.giving_way = np.full(n, -np.inf)     # until when each vehicle gives way [s]
+        self._slide_until = np.full(n, -np.inf)   # and slides along its contacts
         self._recheck = np.full(n, -np.inf)
         self._resolving = (self.options.mode == RESOLVE
                            and (self.crowd.pair_i.size > 0 or bool(self.crowd.obstacles)))
@@ -577,6 +599,7 @@ class DeadlockHandler:
         dt = 0.0 if self._t is None else max(t - self._t, 0.0)
         o = self.options
         w = intended_velocity(self.crowd, P, u)
+        self._w, self._P = w, P
         level = conflict_levels(self.crowd, P, w, o.horizon, self._near)
         if self.crowd.obstacles:
             level = np.maximum(level, obstacle_levels(self.crowd, P, w, o.horizon, t))
@@ -591,10 +614,21 @@ class DeadlockHandler:
         self.beta += np.minimum(dt / np.maximum(tau, 1e-9), 1.0) * (target - self.beta)
         self._t = t
         beta = self.beta
-        if self.crowd.steer_sel.size and (self.beta.any() or self._any_held):
-            psi = contact_normals(self.crowd, P, turned_velocity(self.crowd, P, u, w, beta),
-                                  t, self._near)
-            beta = beta + slide_turns(self.crowd, P, u, beta, psi)
+        if self.crowd.steer_sel.size:
+            w2 = np.einsum('nk,nk->n', w, w)
+            slow = ((w2 >= o.pull_min ** 2) & (self._moved2 <= SLOW ** 2 * w2)
+                    & ((beta > 0.0) | self._held))
+            # a vehicle slides from when it slows for a window on (not on and off by step)
+            self._slide_until[slow] = t + o.window
+            slow = (t < self._slide_until) & (t >= self.giving_way)
+            if slow.any():
+                psi = contact_normals(self.crowd, P, turned_velocity(self.crowd, P, u, w, beta),
+                                      t, self._near)
+                psi[~slow] = np.nan
+                beta = beta + slide_turns(self.crowd, P, u, beta, psi)
+        back = t < self.giving_way
+        if back.any():
+            beta = np.where(back, math.pi, beta)
         if not beta.any():
             return u                 # nothing turned: the caller's own array, unchanged
         return turn_nominal(self.crowd, P, u, beta)
@@ -611,6 +645,10 @@ class DeadlockHandler:
         if o.mode == OFF:
             return ()
         held = held_vehicles(self.crowd, p_nom, p, o)
+        if self._resolving and self.crowd.steer_sel.size:
+            moved = p[self.crowd.xy]
+            self._moved2 = np.where(self.crowd.is_planar, np.einsum('kn,kn->n', moved, moved),
+                                    np.inf)
         any_held, was_held = bool(held.any()), self._any_held
         self._held, self._any_held = held, any_held
         if not (any_held or was_held or self._open):
@@ -618,6 +656,8 @@ class DeadlockHandler:
         self.held_since = np.where(held, np.where(np.isnan(self.held_since), t,
                                                   self.held_since), np.nan)
         due = held & (t - np.nan_to_num(self.held_since, nan=t) >= o.window - 1e-9)
+        if due.any():
+            self._give_way(t, due)
         # a vehicle found unbalanced (held by its kinematics or its limits, not by rows: a
         # unicycle pulled sideways) is looked at again RECHECK windows later, not every step
         self._recheck = np.where(held, self._recheck, -np.inf)
@@ -648,6 +688,43 @@ class DeadlockHandler:
             else:
                 self._recheck[members] = t + RECHECK * o.window
         return self._episodes(t, groups, problem.ineq_names)
+
+    def _give_way(self, t, due):
+        """Where a vehicle held for a window touches a partner (within their distance plus
+        :data:`TOUCH`) whose intended velocity opposes its own, one of them turns back for
+        ``give_way`` seconds: the held one, or the later in task order when both are held;
+        and of two held vehicles that touch each other, one of them against an obstacle
+        (jammed at a door's mouth whichever way they head), the later. So a jam in a
+        passage one vehicle wide (a door met from both sides) clears: the other goes on."""
+        o, crowd = self.options, self.crowd
+        if o.mode != RESOLVE or o.give_way <= 0.0 or self._P is None or crowd.pair_i.size == 0:
+            return
+        i, j, r = crowd.pair_i, crowd.pair_j, crowd.pair_r
+        one = due[i] | due[j]
+        i, j, r = i[one], j[one], r[one]
+        P, w = self._P, self._w
+        dx, dy = P[crowd.ix[i]] - P[crowd.ix[j]], P[crowd.iy[i]] - P[crowd.iy[j]]
+        walled = self._by_obstacle(P, due)
+        both = due[i] & due[j] & (walled[i] | walled[j])
+        meet = ((dx * dx + dy * dy <= (r + TOUCH) ** 2)
+                & (both | (np.einsum('nk,nk->n', w[i], w[j]) < 0.0)))
+        i, j, both = i[meet], j[meet], both[meet]
+        # head-on: the held one, or the later of two held; two held against a wall, jammed
+        # at its mouth whichever way they head: the later
+        back = np.where(both | (due[i] & due[j]), np.maximum(i, j), np.where(due[i], i, j))
+        back = back[t >= self.giving_way[back]]
+        self.giving_way[back] = t + o.give_way
+
+    def _by_obstacle(self, P, which):
+        """Per vehicle: one of ``which`` within its clearance plus :data:`TOUCH` of an
+        obstacle."""
+        out = np.zeros(len(self.crowd.ids), dtype=bool)
+        for ob, k, clearance in self.crowd.obstacles:
+            k, clearance = k[which[k]], clearance[which[k]]
+            if k.size:
+                xy = np.column_stack([P[self.crowd.ix[k]], P[self.crowd.iy[k]]])
+                out[k[ob.distance(xy, self._t or 0.0) <= clearance + TOUCH]] = True
+        return out
 
     def _episodes(self, t, groups, names):
         """Join this step's balanced groups with the open episodes they share a vehicle with
