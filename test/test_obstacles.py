@@ -380,3 +380,28 @@ def test_head_on_in_a_corridor_one_vehicle_gives_way(give_way):
     else:
         assert summary['goals']['reached'] == 0
         assert [d['vehicles'] for d in open_] == [['a', 'b']]
+
+
+def test_each_vehicles_own_controller_gives_way_as_the_bulk_step_does():
+    """Who gives way is decided from states and nominals that a robot's own controller hears
+    of its partners: in the corridor with the distributed filter, each vehicle's own
+    controller (its local task alone) equals the bulk step at every step, to 1e-9, while
+    one of them gives way for a while."""
+    from coord_ros.core.distributed import VehicleController
+    from coord_ros.core.simulation import Simulator
+    doc = corridor_doc(2.0)
+    doc['controller']['distributed'] = True
+    doc['duration'] = 12.0
+    scenario = parse_scenario(doc)
+    task = scenario.task
+    rec = Simulator.from_scenario(scenario).run(int(round(12.0 / scenario.dt)))
+    own = {vid: VehicleController(task, vid, scenario.options) for vid in task.ids}
+    giving = 0
+    for k in range(rec.steps_done):
+        P, t = rec.states[k], rec.t[k]
+        for vid, ctl in own.items():
+            u, _, _, _ = ctl.step(P, t)
+            np.testing.assert_allclose(u, rec.inputs[k][task.input_slices[vid]], atol=1e-9,
+                                       rtol=0, err_msg=f'{vid} at t = {t}')
+        giving += bool(np.any(own['b'].controller.deadlock.giving_way > t))
+    assert giving > 20                   # b turned back for over a second

@@ -43,10 +43,14 @@ intended speed, is turned further for a window: onto the free direction nearest 
 one among its contacts' tangents (:func:`slide_turns`), so it slides round its partner as a
 single integrator's filter would slide it.
 
-**Giving way.** Where a vehicle held for a window touches a partner whose intended velocity
-opposes its own (two vehicles meeting head-on in a passage one wide), one of them turns
-back (its nominal turned by pi) for ``give_way`` seconds: the held one, or the later in task
-order when both are held; the other goes on.
+**Giving way.** A vehicle is *stuck* when for a window it has moved less than :data:`STALL`
+of its intended planar speed (judged from the states it went through). Where a stuck vehicle
+touches a partner whose intended velocity opposes its own (two vehicles meeting head-on in a
+passage one wide), one of them turns back (its nominal turned by pi) for ``give_way``
+seconds: the stuck one, or the later in task order when both are stuck; so does the later of
+two stuck vehicles that touch where one of them is against an obstacle (jammed at a door's
+mouth whichever way they head). The other goes on. This reads only states and nominals,
+which each robot's own controller hears of its partners, so it decides as the bulk step does.
 
 Among obstacles (:mod:`coord_ros.core.obstacles`): a round obstacle counts like a pair, its
 time to contact the time until the vehicle reaches its clearance from it (relative to a
@@ -524,6 +528,9 @@ def held_vehicles(crowd, p_nom, p, options, bulk=None):
     return np.array(out, dtype=bool)
 
 
+#: A vehicle moving at less than this fraction of its intended planar speed has stalled (for
+#: giving way, :meth:`DeadlockHandler._give_way`).
+STALL = 0.1
 #: A heading vehicle moving at less than this fraction of its intended planar speed is slowed:
 #: the slide turns (:func:`slide_turns`) act on slowed vehicles only.
 SLOW = 0.8
@@ -567,7 +574,8 @@ class DeadlockHandler:
         self.held_since = np.full(n, np.nan)
         self._held, self._any_held = np.zeros(n, dtype=bool), False
         self._moved2 = np.full(n, np.inf)     # filtered planar speed^2 at the last step
-        self._w, self._P = np.zeros((n, 2)), None  # intended planar velocities, state
+        self._P, self._w = None, np.zeros((n, 2))  # the state, intended velocities, last step
+        self._stalled_since = np.full(n, np.inf)  # since when each has barely moved [s]
         self.giving_way = np.full(n, -np.inf)     # until when each vehicle gives way [s]
         self._slide_until = np.full(n, -np.inf)   # and slides along its contacts
         self._recheck = np.full(n, -np.inf)
@@ -599,7 +607,9 @@ class DeadlockHandler:
         dt = 0.0 if self._t is None else max(t - self._t, 0.0)
         o = self.options
         w = intended_velocity(self.crowd, P, u)
-        self._w, self._P = w, P
+        if o.give_way > 0.0:
+            self._stalls(P, t, w, dt)
+            self._give_way(P, t)
         level = conflict_levels(self.crowd, P, w, o.horizon, self._near)
         if self.crowd.obstacles:
             level = np.maximum(level, obstacle_levels(self.crowd, P, w, o.horizon, t))
@@ -656,8 +666,6 @@ class DeadlockHandler:
         self.held_since = np.where(held, np.where(np.isnan(self.held_since), t,
                                                   self.held_since), np.nan)
         due = held & (t - np.nan_to_num(self.held_since, nan=t) >= o.window - 1e-9)
-        if due.any():
-            self._give_way(t, due)
         # a vehicle found unbalanced (held by its kinematics or its limits, not by rows: a
         # unicycle pulled sideways) is looked at again RECHECK windows later, not every step
         self._recheck = np.where(held, self._recheck, -np.inf)
@@ -689,41 +697,59 @@ class DeadlockHandler:
                 self._recheck[members] = t + RECHECK * o.window
         return self._episodes(t, groups, problem.ineq_names)
 
-    def _give_way(self, t, due):
-        """Where a vehicle held for a window touches a partner (within their distance plus
-        :data:`TOUCH`) whose intended velocity opposes its own, one of them turns back for
-        ``give_way`` seconds: the held one, or the later in task order when both are held;
-        and of two held vehicles that touch each other, one of them against an obstacle
-        (jammed at a door's mouth whichever way they head), the later. So a jam in a
-        passage one vehicle wide (a door met from both sides) clears: the other goes on."""
+    def _stalls(self, P, t, w, dt):
+        """Track, from the states the vehicles went through, since when each has moved less
+        than :data:`STALL` of its intended planar speed ``|w|``: what a robot's own
+        controller, which hears its partners' states, can tell of them."""
         o, crowd = self.options, self.crowd
-        if o.mode != RESOLVE or o.give_way <= 0.0 or self._P is None or crowd.pair_i.size == 0:
+        self._w = w
+        if self._P is not None and dt > 0.0:
+            step = (P - self._P)[crowd.xy] / dt
+            moved2 = np.einsum('kn,kn->n', step, step)
+            w2 = np.einsum('nk,nk->n', w, w)
+            stalled = crowd.is_planar & (w2 >= o.pull_min ** 2) & (moved2 <= STALL ** 2 * w2)
+            self._stalled_since = np.where(stalled, np.fmin(self._stalled_since, t), np.inf)
+        self._P = np.array(P, dtype=float, copy=True)
+
+    def _give_way(self, P, t):
+        """Who gives way at ``(P, t)``. A vehicle is *stuck* when for a window it has moved
+        less than :data:`STALL` of its intended planar speed (:meth:`_stalls`). Where a stuck
+        vehicle touches a partner (within their distance plus :data:`TOUCH`) whose intended
+        velocity opposes its own (met head-on in a passage one vehicle wide), one of them
+        turns back (its nominal turned by pi) for ``give_way`` seconds: the stuck one, or the
+        later in task order when both are stuck; and of two stuck vehicles that touch, one
+        of them against an obstacle (jammed at a door's mouth whichever way they head), the
+        later. The other goes on. All of it comes from the vehicles' states and nominals,
+        which a robot's own controller hears of its partners, so it decides as the bulk
+        step does."""
+        o, crowd = self.options, self.crowd
+        w = self._w
+        stuck = t - self._stalled_since >= o.window - 1e-9
+        if not stuck.any() or crowd.pair_i.size == 0:
             return
         i, j, r = crowd.pair_i, crowd.pair_j, crowd.pair_r
-        one = due[i] | due[j]
+        one = stuck[i] | stuck[j]
         i, j, r = i[one], j[one], r[one]
-        P, w = self._P, self._w
         dx, dy = P[crowd.ix[i]] - P[crowd.ix[j]], P[crowd.iy[i]] - P[crowd.iy[j]]
-        walled = self._by_obstacle(P, due)
-        both = due[i] & due[j] & (walled[i] | walled[j])
+        walled = self._by_obstacle(P, t, stuck)
+        both = stuck[i] & stuck[j]
         meet = ((dx * dx + dy * dy <= (r + TOUCH) ** 2)
-                & (both | (np.einsum('nk,nk->n', w[i], w[j]) < 0.0)))
+                & ((np.einsum('nk,nk->n', w[i], w[j]) < 0.0)
+                   | (both & (walled[i] | walled[j]))))
         i, j, both = i[meet], j[meet], both[meet]
-        # head-on: the held one, or the later of two held; two held against a wall, jammed
-        # at its mouth whichever way they head: the later
-        back = np.where(both | (due[i] & due[j]), np.maximum(i, j), np.where(due[i], i, j))
+        back = np.where(both, np.maximum(i, j), np.where(stuck[i], i, j))
         back = back[t >= self.giving_way[back]]
         self.giving_way[back] = t + o.give_way
 
-    def _by_obstacle(self, P, which):
+    def _by_obstacle(self, P, t, which):
         """Per vehicle: one of ``which`` within its clearance plus :data:`TOUCH` of an
-        obstacle."""
+        obstacle at ``(P, t)``."""
         out = np.zeros(len(self.crowd.ids), dtype=bool)
         for ob, k, clearance in self.crowd.obstacles:
             k, clearance = k[which[k]], clearance[which[k]]
             if k.size:
                 xy = np.column_stack([P[self.crowd.ix[k]], P[self.crowd.iy[k]]])
-                out[k[ob.distance(xy, self._t or 0.0) <= clearance + TOUCH]] = True
+                out[k[ob.distance(xy, t) <= clearance + TOUCH]] = True
         return out
 
     def _episodes(self, t, groups, names):
