@@ -405,3 +405,48 @@ def test_each_vehicles_own_controller_gives_way_as_the_bulk_step_does():
                                        rtol=0, err_msg=f'{vid} at t = {t}')
         giving += bool(np.any(own['b'].controller.deadlock.giving_way > t))
     assert giving > 20                   # b turned back for over a second
+
+
+def test_the_obstacle_rules_of_a_crowd_look_only_at_the_vehicles_near_each(monkeypatch):
+    """Among many obstacles a large crowd's turn levels and contacts are computed only for
+    the vehicles near each obstacle (a k-d tree): the same numbers as over every vehicle."""
+    from coord_ros.core import deadlock
+    from coord_ros.swarms import random_crowd
+    doc = random_crowd(120, 'mixed', area=1.5, seed=3)
+    rng = np.random.default_rng(5)
+    obstacles = [{'name': f'c{k}', 'circle': {'center': [float(c) for c in rng.uniform(1, 12, 2)],
+                                              'radius': 0.2}} for k in range(20)]
+    obstacles += [{'name': 'cart', 'circle': {'center': ['6 + 0.5*t', '6'], 'radius': 0.3}},
+                  {'name': 'wall', 'polygon': [[3, 3], [7, 3.2], [7, 3.4], [3, 3.2]]}]
+    doc['obstacles'], doc['clearance'] = obstacles, 0.05
+    keep = []
+    for v in doc['vehicles']:                    # drop the few that start or end too close
+        xy, goal = np.array(v['initial'][:2]), np.array(v['nominal']['goal'])
+        ok = True
+        for ob in obstacles:
+            if 'circle' in ob:
+                c = np.array([6.0, 6.0]) if ob['name'] == 'cart' else np.array(
+                    ob['circle']['center'])
+                ok &= min(np.hypot(*(xy - c)), np.hypot(*(goal - c))) > 0.8
+            else:
+                ok &= not (2.5 < xy[0] < 7.5 and 2.5 < xy[1] < 3.9)
+                ok &= not (2.5 < goal[0] < 7.5 and 2.5 < goal[1] < 3.9)
+        if ok:
+            keep.append(v)
+    doc['vehicles'] = keep
+    task = parse_scenario(doc).task
+    crowd = deadlock.compile_crowd(task)
+    assert len(crowd.ids) >= deadlock.NEAR_OBSTACLES and len(crowd.obstacles) == 22
+    for trial in range(5):
+        P = task.initial_state() + rng.normal(0.0, 0.3, task.initial_state().shape)
+        w = rng.uniform(-0.5, 0.5, (len(crowd.ids), 2))
+        t = float(trial)
+        levels = deadlock.obstacle_levels(crowd, P, w, 2.0, t)
+        psi = deadlock.contact_normals(crowd, P, w, t)
+        with monkeypatch.context() as m:
+            m.setattr(deadlock, 'NEAR_OBSTACLES', 10 ** 9)
+            np.testing.assert_array_equal(levels, deadlock.obstacle_levels(crowd, P, w, 2.0, t))
+            np.testing.assert_array_equal(psi, deadlock.contact_normals(crowd, P, w, t))
+        assert levels.any()                  # some vehicle is turned by some obstacle
+        near = deadlock.near_obstacles(crowd, P, t, 0.1)
+        assert sum(len(sel) for sel in near) < 0.5 * sum(len(k) for _, k, _ in crowd.obstacles)

@@ -305,17 +305,48 @@ def contact_level(dist, reach, approach, horizon):
     return level
 
 
-def obstacle_levels(crowd, P, w, horizon, t=0.0):
+#: From this many vehicles on, the obstacle rules look only at the vehicles near each
+#: obstacle (found by a k-d tree over the positions) instead of at every vehicle.
+NEAR_OBSTACLES = 64
+
+
+def near_obstacles(crowd, P, t, margin):
+    """Per obstacle of ``crowd.obstacles``, the positions (into its ``(V,)`` arrays) of the
+    vehicles within ``margin`` [m] of its clearance (all of them for a small crowd): the
+    only ones its rules below can act on, which keeps a crowd among many obstacles out of
+    the N x M cost (a test compares both ways)."""
+    if len(crowd.ids) < NEAR_OBSTACLES or not crowd.obstacles:
+        return [slice(None)] * len(crowd.obstacles)
+    from scipy.spatial import cKDTree
+    tree = cKDTree(np.column_stack([P[crowd.ix], P[crowd.iy]]))
+    out = []
+    for ob, k, clearance in crowd.obstacles:
+        reach = ob.extent + (float(clearance.max()) if clearance.size else 0.0) + margin
+        hits = np.zeros(len(crowd.ids), dtype=bool)
+        hits[tree.query_ball_point(ob.anchor(t), reach)] = True
+        out.append(np.flatnonzero(hits[k]))
+    return out
+
+
+def obstacle_levels(crowd, P, w, horizon, t=0.0, near=None):
     """Per vehicle, ``max over the round obstacles of clip(1 - tau / horizon, 0, 1)`` with
     ``tau`` the time until the vehicle, moving at its intended velocity ``w`` (relative to a
     moving obstacle's centre), reaches its clearance from the obstacle. (Polygons are not
-    turned round: the goal law routes round them, :mod:`coord_ros.core.routing`.)"""
+    turned round: the goal law routes round them, :mod:`coord_ros.core.routing`.) A vehicle
+    farther than the horizon's travel from an obstacle's clearance has level 0 from it, so
+    only the vehicles ``near`` each (:func:`near_obstacles`) are evaluated."""
     level = np.zeros(len(crowd.ids))
     if horizon <= 0.0:
         return level
-    for ob, k, clearance in crowd.obstacles:
+    if near is None:
+        speed = max((float(np.hypot(*ob.center_at(t)[1])) for ob, _, _ in crowd.obstacles
+                     if ob.shape == CIRCLE), default=0.0) + float(
+            np.max(np.hypot(w[:, 0], w[:, 1])))
+        near = near_obstacles(crowd, P, t, speed * horizon * (1.0 + 1e-9) + 1e-9)
+    for (ob, k, clearance), sel in zip(crowd.obstacles, near):
         if ob.shape != CIRCLE:
             continue
+        k, clearance = k[sel], clearance[sel]
         xy = np.column_stack([P[crowd.ix[k]], P[crowd.iy[k]]])
         center, velocity = ob.center_at(t)
         d = xy - np.array(center)
@@ -327,7 +358,16 @@ def obstacle_levels(crowd, P, w, horizon, t=0.0):
     return level
 
 
-def conflict_levels(crowd, P, w, horizon, near=None):
+def conflict_reach(crowd, w, horizon, margin=0.0):
+    """Per separation pair, the distance beyond which it cannot close its gap within the
+    horizon at the intended velocities ``w``: ``r + 2 max|w| horizon`` (at least
+    ``r + margin``)."""
+    reach = crowd.pair_r + max(2.0 * float(np.max(np.hypot(w[:, 0], w[:, 1]))) * horizon,
+                               margin)
+    return reach * (1.0 + 1e-9) + 1e-12
+
+
+def conflict_levels(crowd, P, w, horizon, near=None, edges=None):
     """Per vehicle, ``max over its separation pairs of clip(1 - tau / horizon, 0, 1)`` with
     ``tau`` the time to contact of the pair moving at their intended velocities ``w``.
 
@@ -340,9 +380,9 @@ def conflict_levels(crowd, P, w, horizon, near=None):
         return level
     i, j = crowd.pair_i, crowd.pair_j
     r = crowd.pair_r
-    if near is not None:
-        reach = r + 2.0 * float(np.max(np.hypot(w[:, 0], w[:, 1]))) * horizon
-        edges = near.within(P, reach * (1.0 + 1e-9) + 1e-12)
+    if near is not None or edges is not None:
+        if edges is None:
+            edges = near.within(P, conflict_reach(crowd, w, horizon))
         i, j, r = i[edges], j[edges], r[edges]
         if not edges.size:
             return level
@@ -369,15 +409,16 @@ def conflict_levels(crowd, P, w, horizon, near=None):
 TOUCH = 0.1
 
 
-def touching(crowd, P, near=None):
+def touching(crowd, P, near=None, edges=None):
     """Per vehicle, whether some separation partner is within its distance plus
     :data:`TOUCH`."""
     out = np.zeros(len(crowd.ids), dtype=bool)
     if crowd.pair_i.size == 0:
         return out
     i, j, r = crowd.pair_i, crowd.pair_j, crowd.pair_r
-    if near is not None:
-        edges = near.within(P, r + TOUCH)
+    if near is not None or edges is not None:
+        if edges is None:
+            edges = near.within(P, r + TOUCH)
         i, j, r = i[edges], j[edges], r[edges]
     dx, dy = P[crowd.ix[i]] - P[crowd.ix[j]], P[crowd.iy[i]] - P[crowd.iy[j]]
     close = dx * dx + dy * dy <= (r + TOUCH) ** 2
@@ -399,20 +440,27 @@ PRESSED = 0.02
 CONTACTS = 3
 
 
-def contact_normals(crowd, P, w, t=0.0, near=None):
+def contact_normals(crowd, P, w, t=0.0, near=None, which=None, edges=None):
     """Per vehicle, the directions ``psi`` [rad] ``(N, CONTACTS)`` from it to the nearest
     things it touches and heads towards, nearest first: separation partners within their
     distance plus :data:`SLIDE_REACH` and obstacles within the clearance plus
     :data:`SLIDE_REACH` that its own intended velocity (``w``) moves towards (whatever the
     partner does: a distributed filter gives each side only its own share of the pair);
-    ``nan`` where there are fewer."""
+    ``nan`` where there are fewer. ``which``: only for these vehicles (a mask; all by
+    default); ``edges``: the separation pairs to look at (a superset of those in reach,
+    e.g. from ``near``)."""
     n = len(crowd.ids)
+    if which is None:
+        which = np.ones(n, dtype=bool)
     ks, gs, angs = [np.zeros(0, int)], [np.zeros(0)], [np.zeros(0)]
     if crowd.pair_i.size:
         i, j, r = crowd.pair_i, crowd.pair_j, crowd.pair_r
-        if near is not None:
-            edges = near.within(P, r + SLIDE_REACH)
+        if near is not None or edges is not None:
+            if edges is None:
+                edges = near.within(P, r + SLIDE_REACH)
             i, j, r = i[edges], j[edges], r[edges]
+        mine = which[i] | which[j]
+        i, j, r = i[mine], j[mine], r[mine]
         dx, dy = P[crowd.ix[j]] - P[crowd.ix[i]], P[crowd.iy[j]] - P[crowd.iy[i]]
         dist = np.hypot(dx, dy)
         near_ = dist <= r + SLIDE_REACH
@@ -422,7 +470,12 @@ def contact_normals(crowd, P, w, t=0.0, near=None):
         ks += [i[into_i], j[into_j]]
         gs += [g[into_i], g[into_j]]
         angs += [np.arctan2(dy[into_i], dx[into_i]), np.arctan2(-dy[into_j], -dx[into_j])]
-    for ob, k, clearance in crowd.obstacles:
+    for (ob, k, clearance), sel in zip(crowd.obstacles,
+                                       near_obstacles(crowd, P, t, SLIDE_REACH + 1e-9)):
+        k, clearance = k[sel], clearance[sel]
+        k, clearance = k[which[k]], clearance[which[k]]
+        if not k.size:
+            continue
         xy = np.column_stack([P[crowd.ix[k]], P[crowd.iy[k]]])
         if ob.shape == CIRCLE:
             center, _ = ob.center_at(t)
@@ -607,17 +660,20 @@ class DeadlockHandler:
         dt = 0.0 if self._t is None else max(t - self._t, 0.0)
         o = self.options
         w = intended_velocity(self.crowd, P, u)
+        # a large crowd: the pairs that can matter to any of the below, found once
+        edges = (None if self._near is None else self._near.within(
+            P, conflict_reach(self.crowd, w, o.horizon, max(TOUCH, SLIDE_REACH))))
         if o.give_way > 0.0:
             self._stalls(P, t, w, dt)
-            self._give_way(P, t)
-        level = conflict_levels(self.crowd, P, w, o.horizon, self._near)
+            self._give_way(P, t, edges)
+        level = conflict_levels(self.crowd, P, w, o.horizon, self._near, edges)
         if self.crowd.obstacles:
             level = np.maximum(level, obstacle_levels(self.crowd, P, w, o.horizon, t))
         if self._any_held and not self.crowd.obstacles:
             level = np.where(self._held, 1.0, level)
         elif self._any_held:      # held by a partner: turn at once; held by an obstacle
             # alone: no turn (the goal law's own turn, and the route, free it)
-            by_pair = touching(self.crowd, P, self._near)
+            by_pair = touching(self.crowd, P, self._near, edges)
             level = np.where(self._held, np.where(by_pair, 1.0, 0.0), level)
         target = o.turn_max * level
         tau = np.where(target > self.beta, o.rise, o.fade)
@@ -633,7 +689,7 @@ class DeadlockHandler:
             slow = (t < self._slide_until) & (t >= self.giving_way)
             if slow.any():
                 psi = contact_normals(self.crowd, P, turned_velocity(self.crowd, P, u, w, beta),
-                                      t, self._near)
+                                      t, self._near, slow, edges)
                 psi[~slow] = np.nan
                 beta = beta + slide_turns(self.crowd, P, u, beta, psi)
         back = t < self.giving_way
@@ -711,7 +767,7 @@ class DeadlockHandler:
             self._stalled_since = np.where(stalled, np.fmin(self._stalled_since, t), np.inf)
         self._P = np.array(P, dtype=float, copy=True)
 
-    def _give_way(self, P, t):
+    def _give_way(self, P, t, edges=None):
         """Who gives way at ``(P, t)``. A vehicle is *stuck* when for a window it has moved
         less than :data:`STALL` of its intended planar speed (:meth:`_stalls`). Where a stuck
         vehicle touches a partner (within their distance plus :data:`TOUCH`) whose intended
@@ -728,6 +784,8 @@ class DeadlockHandler:
         if not stuck.any() or crowd.pair_i.size == 0:
             return
         i, j, r = crowd.pair_i, crowd.pair_j, crowd.pair_r
+        if edges is not None:                 # a large crowd: only the pairs in reach
+            i, j, r = i[edges], j[edges], r[edges]
         one = stuck[i] | stuck[j]
         i, j, r = i[one], j[one], r[one]
         dx, dy = P[crowd.ix[i]] - P[crowd.ix[j]], P[crowd.iy[i]] - P[crowd.iy[j]]
@@ -745,7 +803,9 @@ class DeadlockHandler:
         """Per vehicle: one of ``which`` within its clearance plus :data:`TOUCH` of an
         obstacle at ``(P, t)``."""
         out = np.zeros(len(self.crowd.ids), dtype=bool)
-        for ob, k, clearance in self.crowd.obstacles:
+        for (ob, k, clearance), sel in zip(self.crowd.obstacles,
+                                           near_obstacles(self.crowd, P, t, TOUCH + 1e-9)):
+            k, clearance = k[sel], clearance[sel]
             k, clearance = k[which[k]], clearance[which[k]]
             if k.size:
                 xy = np.column_stack([P[self.crowd.ix[k]], P[self.crowd.iy[k]]])
