@@ -37,19 +37,29 @@ def antipodal_swap(n, mix='mixed', radius=None, separation=0.3, bias=0.0, durati
         nominal = {'goal': [-x, -y], 'speed': speed}
         if bias:
             nominal['bias'] = bias
-        model = models[k % len(models)]
-        if model == 'unicycle':
-            vehicles.append({'id': f'u{k}', 'model': 'unicycle',
-                             'initial': [x, y, angle + math.pi],
-                             'limits': {'v': [-speed, speed], 'omega': [-3.0, 3.0]},
-                             'nominal': dict(nominal, heading=heading)})
+        if models[k % len(models)] == 'unicycle':
+            vehicles.append(_vehicle(f'u{k}', 'unicycle', [x, y, angle + math.pi], speed, 3.0,
+                                     dict(nominal, heading=heading)))
         else:
-            vehicles.append({'id': f's{k}', 'model': 'single_integrator', 'initial': [x, y],
-                             'limits': {'vx': [-speed, speed], 'vy': [-speed, speed]},
-                             'nominal': nominal})
-    return {'name': f'swap_{n}_{mix}', 'graph': 'undirected', 'dt': dt, 'duration': duration,
-            'description': f'{n} vehicles ({mix}) swap to the antipodal points of a circle '
-                           f'of radius {radius:.2f} m, {separation} m between all pairs',
+            vehicles.append(_vehicle(f's{k}', 'single_integrator', [x, y], speed, 0.0, nominal))
+    return _crowd_doc(f'swap_{n}_{mix}', f'{n} vehicles ({mix}) swap to the antipodal points '
+                      f'of a circle of radius {radius:.2f} m', vehicles, separation, dt,
+                      duration, deadlock)
+
+
+def _vehicle(vid, model, initial, speed, turn, nominal):
+    """A vehicle entry: a unicycle (``|v| <= speed``, ``|omega| <= turn``) or a single
+    integrator (``|vx|, |vy| <= speed``)."""
+    limits = ({'v': [-speed, speed], 'omega': [-turn, turn]} if model == 'unicycle'
+              else {'vx': [-speed, speed], 'vy': [-speed, speed]})
+    return {'id': vid, 'model': model, 'initial': [float(c) for c in initial],
+            'limits': limits, 'nominal': nominal}
+
+
+def _crowd_doc(name, description, vehicles, separation, dt, duration, deadlock):
+    """The scenario document of a crowd: barrier mode, ``separation`` between all pairs."""
+    return {'name': name, 'graph': 'undirected', 'dt': dt, 'duration': duration,
+            'description': f'{description}, {separation} m between all pairs',
             'controller': {'mode': 'barrier', 'alpha': 5.0, 'margin': 0.001,
                            'deadlock': deadlock},
             'vehicles': vehicles,
@@ -79,23 +89,14 @@ def random_crowd(n, mix='unicycle', area=1.2, separation=0.3, spacing=0.6, seed=
     vehicles = []
     for k in range(n):
         (x, y), goal = (float(c) for c in starts[k]), [float(c) for c in goals[k]]
+        nominal = {'goal': goal, 'speed': speed}
         if models[k % len(models)] == 'unicycle':
-            vehicles.append({'id': f'u{k}', 'model': 'unicycle',
-                             'initial': [x, y, float(headings[k])],
-                             'limits': {'v': [-speed, speed], 'omega': [-2.0, 2.0]},
-                             'nominal': {'goal': goal, 'speed': speed}})
+            vehicles.append(_vehicle(f'u{k}', 'unicycle', [x, y, headings[k]], speed, 2.0,
+                                     nominal))
         else:
-            vehicles.append({'id': f's{k}', 'model': 'single_integrator', 'initial': [x, y],
-                             'limits': {'vx': [-speed, speed], 'vy': [-speed, speed]},
-                             'nominal': {'goal': goal, 'speed': speed}})
-    return {'name': f'crowd_{n}_{mix}', 'graph': 'undirected', 'dt': dt, 'duration': duration,
-            'description': f'{n} vehicles ({mix}) at one per {area} m^2 drive to random '
-                           f'goals, {separation} m between all pairs',
-            'controller': {'mode': 'barrier', 'alpha': 5.0, 'margin': 0.001,
-                           'deadlock': deadlock},
-            'vehicles': vehicles,
-            'constraints': [{'type': 'separation', 'name': 'sep', 'between': 'all',
-                             'distance': separation}]}
+            vehicles.append(_vehicle(f's{k}', 'single_integrator', [x, y], speed, 0.0, nominal))
+    return _crowd_doc(f'crowd_{n}_{mix}', f'{n} vehicles ({mix}) at one per {area} m^2 drive '
+                      'to random goals', vehicles, separation, dt, duration, deadlock)
 
 
 def turn_then_drive(task, goals, heading_gain=4.0, speed=1.0):

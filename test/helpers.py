@@ -1,4 +1,5 @@
-"""Shared test helpers: finite differences and small tasks built in code."""
+"""Shared test helpers: finite differences, small tasks built in code, and the check that
+each vehicle's own distributed controller equals the bulk step."""
 import numpy as np
 
 from coord_ros.core.constraints import DistanceBand, VisibilityCone
@@ -32,3 +33,19 @@ def leader_follower_pair(leader_state, follower_state, follower_model=None, lowe
 
 
 __all__ = ['finite_difference', 'leader_follower_pair', 'ConstantSpeedUnicycle']
+
+
+def each_vehicle_equals_bulk(task, options, rec, controllers, watch=None):
+    """Step each of ``controllers`` (``{vid: VehicleController}``) along the recorded bulk
+    run ``rec`` and assert its inputs equal the bulk step's for its vehicle at every step,
+    to 1e-9; ``watch(k, t)`` is called after each step (to count what the controllers did).
+    """
+    for k in range(rec.steps_done):
+        P, t = rec.states[k], rec.t[k]
+        for vid, ctl in controllers.items():
+            u, status, _, _ = ctl.step(P, t)
+            np.testing.assert_allclose(u, rec.inputs[k][task.input_slices[vid]], atol=1e-9,
+                                       rtol=0, err_msg=f'{vid} at t = {t}')
+            assert status == 'optimal', (vid, t, status)
+        if watch is not None:
+            watch(k, t)

@@ -16,6 +16,7 @@ from coord_ros.core.scenario import load_scenario, parse_scenario
 from coord_ros.core.simulation import Simulator
 sys.path.insert(0, str(Path(__file__).parents[1] / 'bench'))
 from fleet import crowd  # noqa: E402
+from helpers import each_vehicle_equals_bulk  # noqa: E402
 
 SCEN = Path(__file__).parents[1] / 'config' / 'scenarios'
 
@@ -184,16 +185,10 @@ def test_each_vehicles_own_controller_gives_the_bulk_step_at_every_step():
     for vid, ctl in own.items():
         assert ctl.task.ids == task.ids and len(ctl.task.constraints) == len(task.ids) - 1
         assert np.isfinite(listen_floor(task, vid, scenario.options))
-    turned = 0
-    for k in range(rec.steps_done):
-        P, t = rec.states[k], rec.t[k]
-        for vid, ctl in own.items():
-            u, status, _, step = ctl.step(P, t)
-            np.testing.assert_allclose(u, rec.inputs[k][task.input_slices[vid]], atol=1e-9,
-                                       rtol=0, err_msg=f'{vid} at t = {t}')
-            assert status == 'optimal'
-        turned += bool(own['u00'].controller.deadlock.beta[0] > 0.01)
-    assert turned > 50                   # the resolution acted on u00 for a while
+    turned = []
+    each_vehicle_equals_bulk(task, scenario.options, rec, own, lambda k, t: turned.append(
+        own['u00'].controller.deadlock.beta[0] > 0.01))
+    assert sum(turned) > 50              # the resolution acted on u00 for a while
     n = len(task.ids)
     xy = np.stack([rec.states[:rec.steps_done, task.state_slices[v]][:, :2]
                    for v in task.ids], axis=1)

@@ -15,7 +15,7 @@ from coord_ros.core.motion import MotionOptions
 from coord_ros.core.obstacles import CIRCLE, Obstacle, POLYGON
 from coord_ros.core.scenario import parse_scenario
 from coord_ros.core.simulation import simulate
-from helpers import finite_difference
+from helpers import each_vehicle_equals_bulk, finite_difference
 
 U = Unicycle()
 MOVING = Obstacle('m', CIRCLE, center=('1 + 0.5*sin(t)', '-0.3*t'), radius=0.4)
@@ -396,15 +396,10 @@ def test_each_vehicles_own_controller_gives_way_as_the_bulk_step_does():
     task = scenario.task
     rec = Simulator.from_scenario(scenario).run(int(round(12.0 / scenario.dt)))
     own = {vid: VehicleController(task, vid, scenario.options) for vid in task.ids}
-    giving = 0
-    for k in range(rec.steps_done):
-        P, t = rec.states[k], rec.t[k]
-        for vid, ctl in own.items():
-            u, _, _, _ = ctl.step(P, t)
-            np.testing.assert_allclose(u, rec.inputs[k][task.input_slices[vid]], atol=1e-9,
-                                       rtol=0, err_msg=f'{vid} at t = {t}')
-        giving += bool(np.any(own['b'].controller.deadlock.giving_way > t))
-    assert giving > 20                   # b turned back for over a second
+    giving = []
+    each_vehicle_equals_bulk(task, scenario.options, rec, own, lambda k, t: giving.append(
+        np.any(own['b'].controller.deadlock.giving_way > t)))
+    assert sum(giving) > 20              # b turned back for over a second
 
 
 def test_the_obstacle_rules_of_a_crowd_look_only_at_the_vehicles_near_each(monkeypatch):
