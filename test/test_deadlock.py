@@ -91,7 +91,7 @@ def test_a_unicycle_pointed_at_its_partner_is_steered_along_the_tangent():
     u = np.array([1.0, 0.0, 1.0, 0.0])              # each drives straight on
     beta = np.array([0.3, 0.3])
     w = intended_velocity(crowd, P, u)
-    psi = contact_normals(crowd, P, turned_velocity(crowd, P, u, w, beta))
+    psi = contact_normals(crowd, P, turned_velocity(w, beta))
     assert np.allclose(psi[:, 0], [math.pi, 0.0], atol=1e-9)     # towards each other
     extra = slide_turns(crowd, P, u, beta, psi)
     heading = P[[2, 5]] - beta - extra              # where the turned nominals now head

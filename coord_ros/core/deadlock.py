@@ -104,8 +104,8 @@ class DeadlockOptions:
         rise, fade: time constants [s] of the turn going up and going down.
         heading_gain: ``k_h`` [1/s] of a heading model's nominal when it has no goal of its own
             (a scenario goal gives its ``heading`` gain); set it to your controller's gain.
-        give_way: seconds a vehicle of a deadlocked group turns back when it opposes the
-            group's first vehicle (0: never).
+        give_way: seconds a stuck vehicle turns back to let a partner it meets head-on (or
+            jams with against a wall) go first (0: never; :meth:`DeadlockHandler._give_way`).
     """
 
     mode: str = RESOLVE
@@ -426,7 +426,7 @@ def touching(crowd, P, near=None, edges=None):
     return out
 
 
-def turned_velocity(crowd, P, u, w, beta):
+def turned_velocity(w, beta):
     """``w`` (:func:`intended_velocity`) with each vehicle's turned right by ``beta``."""
     c, s = np.cos(beta), np.sin(beta)
     return np.column_stack([c * w[:, 0] + s * w[:, 1], -s * w[:, 0] + c * w[:, 1]])
@@ -688,7 +688,7 @@ class DeadlockHandler:
             self._slide_until[slow] = t + o.window
             slow = (t < self._slide_until) & (t >= self.giving_way)
             if slow.any():
-                psi = contact_normals(self.crowd, P, turned_velocity(self.crowd, P, u, w, beta),
+                psi = contact_normals(self.crowd, P, turned_velocity(w, beta),
                                       t, self._near, slow, edges)
                 psi[~slow] = np.nan
                 beta = beta + slide_turns(self.crowd, P, u, beta, psi)
