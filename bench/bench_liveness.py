@@ -36,7 +36,6 @@ sys.path.insert(0, str(ROOT))
 
 from coord_ros.core.centralized import CentralizedController  # noqa: E402
 from coord_ros.core.progress import GOAL_TOLERANCE, goals_of  # noqa: E402
-from coord_ros.core.routing import Router  # noqa: E402
 from coord_ros.core.scenario import parse_scenario  # noqa: E402
 from coord_ros.core.simulation import Simulator  # noqa: E402
 from coord_ros.swarms import antipodal_swap  # noqa: E402
@@ -129,15 +128,13 @@ def run_orca(doc, perturb=0.0, seed=0):
     scenario = parse_scenario(doc)          # the same starts, goals and walls
     walls = scenario.obstacles
     sim = rvo2.PyRVOSimulator(DT, 2.0, 10, 2.0, 1.0, RADIUS, SPEED)
-    for ob in walls:
-        v = np.asarray(ob.vertices, dtype=float)
-        area2 = np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1])
-        sim.addObstacle([tuple(p) for p in (v if area2 > 0 else v[::-1])])  # counter-clockwise
+    for ob in walls:                        # RVO2 takes a polygon counter-clockwise
+        sim.addObstacle([(float(b[0]), float(b[1])) for b, _, _, _ in ob.corners()])
     sim.processObstacles()
     vehicles = scenario.task.vehicles
     ids = [sim.addAgent(tuple(v.initial[:2])) for v in vehicles]
     G = np.array([v.nominal['goal'] for v in vehicles], dtype=float)
-    router = Router(walls, RADIUS) if walls else None
+    router = vehicles[0].nominal.get('route')   # the route coord_ros's goal law follows
     arrived = np.full(len(ids), np.nan)
     closest, wall, steps = math.inf, math.inf, []
     t0 = time.perf_counter()

@@ -328,6 +328,16 @@ def near_obstacles(crowd, P, t, margin):
     return out
 
 
+def obstacle_reach(crowd, w, horizon, t=0.0, margin=0.0):
+    """How far [m] beyond its clearance a vehicle can be from an obstacle and still reach it
+    within the horizon at the intended velocities ``w`` (relative to the fastest moving
+    obstacle): the margin :func:`obstacle_levels` asks of :func:`near_obstacles` (at least
+    ``margin``)."""
+    speed = max((float(np.hypot(*ob.center_at(t)[1])) for ob, _, _ in crowd.obstacles
+                 if ob.shape == CIRCLE), default=0.0) + float(np.max(np.hypot(w[:, 0], w[:, 1])))
+    return max(speed * horizon * (1.0 + 1e-9), margin) + 1e-9
+
+
 def obstacle_levels(crowd, P, w, horizon, t=0.0, near=None):
     """Per vehicle, ``max over the round obstacles of clip(1 - tau / horizon, 0, 1)`` with
     ``tau`` the time until the vehicle, moving at its intended velocity ``w`` (relative to a
@@ -339,10 +349,7 @@ def obstacle_levels(crowd, P, w, horizon, t=0.0, near=None):
     if horizon <= 0.0:
         return level
     if near is None:
-        speed = max((float(np.hypot(*ob.center_at(t)[1])) for ob, _, _ in crowd.obstacles
-                     if ob.shape == CIRCLE), default=0.0) + float(
-            np.max(np.hypot(w[:, 0], w[:, 1])))
-        near = near_obstacles(crowd, P, t, speed * horizon * (1.0 + 1e-9) + 1e-9)
+        near = near_obstacles(crowd, P, t, obstacle_reach(crowd, w, horizon, t))
     for (ob, k, clearance), sel in zip(crowd.obstacles, near):
         if ob.shape != CIRCLE:
             continue
@@ -440,7 +447,8 @@ PRESSED = 0.02
 CONTACTS = 3
 
 
-def contact_normals(crowd, P, w, t=0.0, near=None, which=None, edges=None):
+def contact_normals(crowd, P, w, t=0.0, near=None, which=None, edges=None,
+                    near_obstacle=None):
     """Per vehicle, the directions ``psi`` [rad] ``(N, CONTACTS)`` from it to the nearest
     things it touches and heads towards, nearest first: separation partners within their
     distance plus :data:`SLIDE_REACH` and obstacles within the clearance plus
@@ -448,7 +456,8 @@ def contact_normals(crowd, P, w, t=0.0, near=None, which=None, edges=None):
     partner does: a distributed filter gives each side only its own share of the pair);
     ``nan`` where there are fewer. ``which``: only for these vehicles (a mask; all by
     default); ``edges``: the separation pairs to look at (a superset of those in reach,
-    e.g. from ``near``)."""
+    e.g. from ``near``); ``near_obstacle``: per obstacle, the vehicles to look at (a superset
+    of those within :data:`SLIDE_REACH`, :func:`near_obstacles`)."""
     n = len(crowd.ids)
     if which is None:
         which = np.ones(n, dtype=bool)
@@ -470,8 +479,9 @@ def contact_normals(crowd, P, w, t=0.0, near=None, which=None, edges=None):
         ks += [i[into_i], j[into_j]]
         gs += [g[into_i], g[into_j]]
         angs += [np.arctan2(dy[into_i], dx[into_i]), np.arctan2(-dy[into_j], -dx[into_j])]
-    for (ob, k, clearance), sel in zip(crowd.obstacles,
-                                       near_obstacles(crowd, P, t, SLIDE_REACH + 1e-9)):
+    if near_obstacle is None:
+        near_obstacle = near_obstacles(crowd, P, t, SLIDE_REACH + 1e-9)
+    for (ob, k, clearance), sel in zip(crowd.obstacles, near_obstacle):
         k, clearance = k[sel], clearance[sel]
         k, clearance = k[which[k]], clearance[which[k]]
         if not k.size:
@@ -663,12 +673,17 @@ class DeadlockHandler:
         # a large crowd: the pairs that can matter to any of the below, found once
         edges = (None if self._near is None else self._near.within(
             P, conflict_reach(self.crowd, w, o.horizon, max(TOUCH, SLIDE_REACH))))
+        # and, per obstacle, the vehicles near enough to matter to any of them
+        near_obstacle = (near_obstacles(self.crowd, P, t, obstacle_reach(
+            self.crowd, w, o.horizon, t, max(TOUCH, SLIDE_REACH)))
+            if self.crowd.obstacles else [])
         if o.give_way > 0.0:
             self._stalls(P, t, w, dt)
-            self._give_way(P, t, edges)
+            self._give_way(P, t, edges, near_obstacle)
         level = conflict_levels(self.crowd, P, w, o.horizon, self._near, edges)
         if self.crowd.obstacles:
-            level = np.maximum(level, obstacle_levels(self.crowd, P, w, o.horizon, t))
+            level = np.maximum(level, obstacle_levels(self.crowd, P, w, o.horizon, t,
+                                                      near_obstacle))
         if self._any_held and not self.crowd.obstacles:
             level = np.where(self._held, 1.0, level)
         elif self._any_held:      # held by a partner: turn at once; held by an obstacle
@@ -689,7 +704,7 @@ class DeadlockHandler:
             slow = (t < self._slide_until) & (t >= self.giving_way)
             if slow.any():
                 psi = contact_normals(self.crowd, P, turned_velocity(w, beta),
-                                      t, self._near, slow, edges)
+                                      t, self._near, slow, edges, near_obstacle)
                 psi[~slow] = np.nan
                 beta = beta + slide_turns(self.crowd, P, u, beta, psi)
         back = t < self.giving_way
@@ -767,7 +782,7 @@ class DeadlockHandler:
             self._stalled_since = np.where(stalled, np.fmin(self._stalled_since, t), np.inf)
         self._P = np.array(P, dtype=float, copy=True)
 
-    def _give_way(self, P, t, edges=None):
+    def _give_way(self, P, t, edges, near_obstacle):
         """Who gives way at ``(P, t)``. A vehicle is *stuck* when for a window it has moved
         less than :data:`STALL` of its intended planar speed (:meth:`_stalls`). Where a stuck
         vehicle touches a partner (within their distance plus :data:`TOUCH`) whose intended
@@ -789,7 +804,7 @@ class DeadlockHandler:
         one = stuck[i] | stuck[j]
         i, j, r = i[one], j[one], r[one]
         dx, dy = P[crowd.ix[i]] - P[crowd.ix[j]], P[crowd.iy[i]] - P[crowd.iy[j]]
-        walled = self._by_obstacle(P, t, stuck)
+        walled = self._by_obstacle(P, t, stuck, near_obstacle)
         both = stuck[i] & stuck[j]
         meet = ((dx * dx + dy * dy <= (r + TOUCH) ** 2)
                 & ((np.einsum('nk,nk->n', w[i], w[j]) < 0.0)
@@ -799,12 +814,12 @@ class DeadlockHandler:
         back = back[t >= self.giving_way[back]]
         self.giving_way[back] = t + o.give_way
 
-    def _by_obstacle(self, P, t, which):
+    def _by_obstacle(self, P, t, which, near):
         """Per vehicle: one of ``which`` within its clearance plus :data:`TOUCH` of an
-        obstacle at ``(P, t)``."""
+        obstacle at ``(P, t)`` (``near``: per obstacle, a superset of the vehicles within
+        that, :func:`near_obstacles`)."""
         out = np.zeros(len(self.crowd.ids), dtype=bool)
-        for (ob, k, clearance), sel in zip(self.crowd.obstacles,
-                                           near_obstacles(self.crowd, P, t, TOUCH + 1e-9)):
+        for (ob, k, clearance), sel in zip(self.crowd.obstacles, near):
             k, clearance = k[sel], clearance[sel]
             k, clearance = k[which[k]], clearance[which[k]]
             if k.size:
