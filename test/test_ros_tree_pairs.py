@@ -127,7 +127,7 @@ class _FollowerA1:
                      for v in task.ids}
         self.where = {v.id: list(v.initial) for v in task.vehicles}
         self.velocity = {v: [0.0, 0.0] for v in task.ids}
-        self.cmds, self.diags, self.last = [], [], 0.0
+        self.cmds, self.diags, self.last, self.sent = [], [], 0.0, []
         self.probe.create_subscription(
             JointState, '/a1/cmd_inputs',
             lambda m: self.cmds.append((time.monotonic(), *m.position)), 100)
@@ -141,6 +141,7 @@ class _FollowerA1:
         if now - self.last < 0.02:
             return
         self.last = now
+        self.sent.append(now)
         stamp = self.probe.get_clock().now().to_msg()
         for vid, p in self.where.items():
             if vid not in silent:
@@ -190,9 +191,17 @@ def test_a_silent_partner_makes_a_follower_stale_and_hold_its_safe_inputs():
                                 for _, vx, vy in rig.cmds[-5:])
         heard_at = time.monotonic()
         rig.spin(2.0)
-        after = [s for t, s in rig.diags if t > heard_at + 0.5]
-        assert after and all(s.level == DiagnosticStatus.OK for s in after), \
-            [(s.level, s.message) for s in after[-3:]]
+        after = [(t, s) for t, s in rig.diags if t > heard_at + 0.5]
+        assert after and after[-1][1].level == DiagnosticStatus.OK, after[-1:]
+        # anything but OK once b2 is heard again is a partner stale after a real gap: this
+        # one process stalled (a busy machine) and sent nothing for over the 0.2 s timeout
+        sent = np.array(rig.sent)
+        for t, s in after:
+            if s.level != DiagnosticStatus.OK:
+                assert _status(s) == 'partner stale', (s.level, s.message)
+                before = sent[(sent <= t) & (sent > heard_at)]
+                assert before.size and np.max(np.diff(np.r_[before, t])) > 0.2, \
+                    (s.message, np.diff(before[-5:]))
         moving = [vx for t, vx, _ in rig.cmds if t > heard_at + 0.5]
         assert moving and max(moving) > 0.1            # its nominal: 0.9 m/s east
     finally:
