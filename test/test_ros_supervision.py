@@ -142,3 +142,71 @@ def test_a_deactivated_follower_is_reported_at_once(tmp_path):
     assert code == 1, out
     assert 'problem: /follower1/follower left the active state during the run' in out, out
     assert took < 2.0, took
+
+
+def test_a_transition_whose_answer_is_lost_counts_by_the_state_the_node_reached():
+    """On a loaded machine a lifecycle server can drop its reply ("failed to send response
+    (timeout)") after the transition ran: the start-up asks the node's state then, and
+    counts it done only if it reached the goal state; a node that really failed still
+    fails, and a lost answer to ``set_parameters`` is asked again."""
+    from types import SimpleNamespace
+    from lifecycle_msgs.srv import ChangeState, GetState
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+    from coord_ros.nodes.executor import make_executor, Spinner
+    from coord_ros.nodes.supervisor import Supervisor
+    from ros_helpers import private_context
+
+    class Node(LifecycleNode):
+        def __init__(self, name, ok, context):
+            super().__init__(name, namespace='/lost', context=context)
+            self.ok = ok
+            self.declare_parameter('time_origin', 0.0)
+
+        def on_configure(self, state):
+            return TransitionCallbackReturn.SUCCESS if self.ok else \
+                TransitionCallbackReturn.FAILURE
+
+    context = private_context(37)
+    try:
+        supervisor = Supervisor(load(THREE), False, None, 1.0, '/lost', context=context)
+        good, bad = Node('good', True, context), Node('bad', False, context)
+        executor = make_executor(context=context)
+        for node in (supervisor, good, bad):
+            executor.add_node(node)
+        spinner = Spinner(executor)
+        specs = [SimpleNamespace(fqn='/lost/good', kind='vehicle'),
+                 SimpleNamespace(fqn='/lost/bad', kind='vehicle')]
+        deadline = time.monotonic() + 20
+        while not supervisor.services_up(specs) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        dropped = {'change': 0, 'set': 0, 'get': 0}
+        call_all = supervisor._call_all
+
+        def lossy(requests, timeout):
+            """Every change_state answer lost; the first get_state and set_parameters
+            answer of each node lost too."""
+            answers = call_all(requests, timeout)
+            for spec, client, _ in requests:
+                if client.srv_type is ChangeState:
+                    dropped['change'] += 1
+                    answers[spec.fqn] = None
+                elif client.srv_type in (GetState, SetParameters):
+                    key = 'get' if client.srv_type is GetState else 'set'
+                    if dropped[key] < len(specs):
+                        dropped[key] += 1
+                        answers[spec.fqn] = None
+            return answers
+        supervisor._call_all = lossy
+        failed = supervisor.transition(specs, 'configure', timeout=5.0)
+        assert failed == ['/lost/bad']
+        assert dropped == {'change': 2, 'get': 2, 'set': 0}
+        assert supervisor.set_parameter(specs, 'time_origin', 12.5, timeout=10.0) == []
+        assert dropped['set'] == 2
+        assert good.get_parameter('time_origin').value == 12.5
+        assert bad.get_parameter('time_origin').value == 12.5
+        spinner.stop()
+        for node in (supervisor, good, bad):
+            node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)

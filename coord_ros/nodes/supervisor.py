@@ -69,8 +69,8 @@ def coord_topics(task, lockstep, namespace=''):
 
 
 class Supervisor(CoordNode):
-    def __init__(self, scenario, lockstep, record, duration, namespace=''):
-        super().__init__('supervisor', namespace=f'{namespace}/coord')
+    def __init__(self, scenario, lockstep, record, duration, namespace='', context=None):
+        super().__init__('supervisor', namespace=f'{namespace}/coord', context=context)
         self.ns = self.run_namespace    # the run's namespace ('' or '/fleetA')
         self._status_prefix = self.status_name('')     # its statuses' names start so
         self._lifecycle_prefix = self.status_name('lifecycle', '')
@@ -192,9 +192,18 @@ class Supervisor(CoordNode):
             time.sleep(0.002)
         return {s.fqn: (f.result() if f.done() else None) for s, f in futures}
 
+    #: the state each lifecycle transition ends in when it succeeds
+    GOAL_STATES = {'configure': 'inactive', 'activate': 'active', 'deactivate': 'inactive',
+                   'cleanup': 'unconfigured'}
+
     def transition(self, specs, label, timeout=30.0):
         """Take every node of ``specs`` through the lifecycle transition ``label``
-        (``configure``, ``activate``...), all at once; the names of those that failed."""
+        (``configure``, ``activate``...), all at once; the names of those that failed.
+
+        A response can be lost on a loaded machine (the node's server finds the reply
+        reader not yet matched and logs "failed to send response"), while the transition
+        itself ran: a node whose answer did not come is asked its state, and counts as
+        done if it is in the transition's goal state."""
         from lifecycle_msgs.msg import Transition
         from lifecycle_msgs.srv import ChangeState
         requests = []
@@ -202,18 +211,50 @@ class Supervisor(CoordNode):
             req = ChangeState.Request(transition=Transition(label=label))
             requests.append((spec, self._client(ChangeState, f'{spec.fqn}/change_state'), req))
         answers = self._call_all(requests, timeout)
+        lost = [s for s in specs if answers[s.fqn] is None]
+        if lost and label in self.GOAL_STATES:
+            states = self.states(lost, timeout)
+            for spec in lost:
+                if states.get(spec.fqn) == self.GOAL_STATES[label]:
+                    answers[spec.fqn] = ChangeState.Response(success=True)
         return [fqn for fqn, resp in answers.items() if resp is None or not resp.success]
 
-    def set_parameter(self, specs, name, value, timeout=10.0):
-        """Set one parameter on every node of ``specs``; the names of those that refused."""
+    def states(self, specs, timeout=10.0, attempt=2.0):
+        """``{fqn: lifecycle state label}`` of the nodes of ``specs`` that answered
+        ``get_state`` within ``timeout``; a node whose answer is lost is asked again every
+        ``attempt`` seconds."""
+        from lifecycle_msgs.srv import GetState
+        deadline, found = time.monotonic() + timeout, {}
+        while True:
+            pending = [s for s in specs if s.fqn not in found]
+            left = deadline - time.monotonic()
+            if not pending or left <= 0:
+                return found
+            answers = self._call_all(
+                [(s, self._client(GetState, f'{s.fqn}/get_state'), GetState.Request())
+                 for s in pending], min(attempt, left))
+            found.update({fqn: r.current_state.label for fqn, r in answers.items()
+                          if r is not None})
+
+    def set_parameter(self, specs, name, value, timeout=10.0, attempt=2.0):
+        """Set one parameter on every node of ``specs``; the names of those that refused.
+        Setting a value is idempotent, so a node whose answer is lost is asked again every
+        ``attempt`` seconds until ``timeout``."""
         from rcl_interfaces.srv import SetParameters
         from rclpy.parameter import Parameter
         msg = Parameter(name, value=value).to_parameter_msg()
-        requests = [(spec, self._client(SetParameters, f'{spec.fqn}/set_parameters'),
-                     SetParameters.Request(parameters=[msg])) for spec in specs]
-        answers = self._call_all(requests, timeout)
-        return [fqn for fqn, resp in answers.items()
-                if resp is None or not all(r.successful for r in resp.results)]
+        deadline, answers = time.monotonic() + timeout, {}
+        while True:
+            pending = [s for s in specs if answers.get(s.fqn) is None]
+            left = deadline - time.monotonic()
+            if not pending or left <= 0:
+                break
+            answers.update(self._call_all(
+                [(s, self._client(SetParameters, f'{s.fqn}/set_parameters'),
+                  SetParameters.Request(parameters=[msg])) for s in pending],
+                min(attempt, left)))
+        return [s.fqn for s in specs if answers.get(s.fqn) is None
+                or not all(r.successful for r in answers[s.fqn].results)]
 
     # graph readiness ---------------------------------------------------------------------
     def ready(self, specs):
