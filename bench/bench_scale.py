@@ -16,7 +16,7 @@ exponents, and one JSON line.
    the steps, and the process's peak.
 4. Obstacles (``--obstacles M``): the crowd of the largest size with and without ``M`` round
    obstacles (``fleet.with_obstacles``: N x M obstacle rows, pruned like the pairs),
-   alternating three times, centralized and distributed: the ratio of the median steps.
+   centralized and distributed, the two stepped in turn: the ratio of the median steps.
 
     python bench/bench_scale.py [--crowd-only] [--sizes 50 100 200 400 1000] [--memory N]
                                 [--obstacles M]
@@ -103,24 +103,38 @@ def crowds(sizes):
     return out
 
 
-def obstacle_crowds(n, m, rounds=3):
-    """The crowd of ``n`` with and without ``m`` round obstacles, alternating, centralized and
-    distributed: ``{controller: {'without_ms': [...], 'with_ms': [...]}}``."""
+def obstacle_crowds(n, m, steps=40):
+    """The crowd of ``n`` with and without ``m`` round obstacles, centralized and distributed,
+    the two controllers stepped in turn (with, without, with, ...) along their own
+    trajectories, so that the machine's drift falls on both alike: ``{controller:
+    {'without_ms': median, 'with_ms': median, 'ratio': of the medians, 'pair_ratio': median
+    of the step by step ratios}}``."""
+    from coord_ros.core.controller import make_controller
     out = {}
     for model in ('single_integrator', 'unicycle'):
         plain = crowd(n, model)
         among = with_obstacles(plain, m)
         for distributed in (False, True):
             key = f'{model}/{"distributed" if distributed else "centralized"}'
-            row = out[key] = {'without_ms': [], 'with_ms': []}
-            for _ in range(rounds):
-                for name, task in (('without_ms', plain), ('with_ms', among)):
-                    step, _ = crowd_steps(task, MotionOptions(distributed=distributed), 15)
-                    row[name].append(round(step * 1e3, 2))
-            ratio = statistics.median(row['with_ms']) / statistics.median(row['without_ms'])
-            row['ratio'] = round(ratio, 2)
+            runs = {}
+            for name, task in (('with_ms', among), ('without_ms', plain)):
+                runs[name] = [make_controller(task, MotionOptions(distributed=distributed)),
+                              task.initial_state(), []]
+            for k in range(steps + 2):
+                for name, run in runs.items():
+                    ctl, P, times = run
+                    t0 = time.perf_counter()
+                    motion = ctl.step(P, 0.02 * k)
+                    times.append(time.perf_counter() - t0)
+                    run[1] = P + 0.02 * motion.velocities
+            with_, without = (np.array(runs[name][2][2:]) for name in ('with_ms', 'without_ms'))
+            row = out[key] = {'without_ms': round(float(np.median(without)) * 1e3, 2),
+                              'with_ms': round(float(np.median(with_)) * 1e3, 2)}
+            row['ratio'] = round(row['with_ms'] / row['without_ms'], 2)
+            row['pair_ratio'] = round(float(np.median(with_ / without)), 2)
             print(f'obstacles N={n} M={m} {key:>30s}: without {row["without_ms"]} ms, with '
-                  f'{row["with_ms"]} ms, ratio of medians {ratio:.2f}', flush=True)
+                  f'{row["with_ms"]} ms (medians of {steps} steps in turn), ratio '
+                  f'{row["ratio"]:.2f}, step by step {row["pair_ratio"]:.2f}', flush=True)
     return out
 
 

@@ -403,9 +403,10 @@ def test_each_vehicles_own_controller_gives_way_as_the_bulk_step_does():
 
 
 def test_the_obstacle_rules_of_a_crowd_look_only_at_the_vehicles_near_each(monkeypatch):
-    """Among many obstacles a large crowd's turn levels and contacts are computed only for
-    the vehicles near each obstacle (a k-d tree): the same numbers as over every vehicle."""
-    from coord_ros.core import deadlock
+    """Among many obstacles a large crowd's turn levels, contacts and walled vehicles are
+    computed only for the rows whose vehicle is near its obstacle (one k-d tree query): the
+    same numbers as over every row, and every row within reach is among them."""
+    from coord_ros.core import deadlock, obstacle_table
     from coord_ros.swarms import random_crowd
     doc = random_crowd(120, 'mixed', area=1.5, seed=3)
     rng = np.random.default_rng(5)
@@ -431,17 +432,42 @@ def test_the_obstacle_rules_of_a_crowd_look_only_at_the_vehicles_near_each(monke
     doc['vehicles'] = keep
     task = parse_scenario(doc).task
     crowd = deadlock.compile_crowd(task)
-    assert len(crowd.ids) >= deadlock.NEAR_OBSTACLES and len(crowd.obstacles) == 22
+    table = crowd.obstacles
+    assert len(crowd.ids) >= obstacle_table.NEAR_OBSTACLES
+    assert len(table.circles) + len(table.polygons) == 22 and table.moving.size == 1
+    handler = deadlock.DeadlockHandler(crowd, deadlock.DeadlockOptions())
+    walls = 0
     for trial in range(5):
         P = task.initial_state() + rng.normal(0.0, 0.3, task.initial_state().shape)
         w = rng.uniform(-0.5, 0.5, (len(crowd.ids), 2))
         t = float(trial)
+        which = rng.uniform(size=len(crowd.ids)) < 0.5
+        # and one of them 0.05 m outside its clearance from a pillar
+        P[crowd.ix[trial]], P[crowd.iy[trial]] = table.circles[trial].center_at(t)[0]
+        P[crowd.ix[trial]] += table.circles[trial].radius + 0.05 + 0.05
+        which[trial] = True
         levels = deadlock.obstacle_levels(crowd, P, w, 2.0, t)
         psi = deadlock.contact_normals(crowd, P, w, t)
+        near = deadlock.near_obstacles(crowd, P, t, deadlock.TOUCH + 1e-9)
+        walled = handler._by_obstacle(P, t, which, near)
         with monkeypatch.context() as m:
-            m.setattr(deadlock, 'NEAR_OBSTACLES', 10 ** 9)
+            m.setattr(obstacle_table, 'NEAR_OBSTACLES', 10 ** 9)
             np.testing.assert_array_equal(levels, deadlock.obstacle_levels(crowd, P, w, 2.0, t))
             np.testing.assert_array_equal(psi, deadlock.contact_normals(crowd, P, w, t))
-        assert levels.any()                  # some vehicle is turned by some obstacle
-        near = deadlock.near_obstacles(crowd, P, t, 0.1)
-        assert sum(len(sel) for sel in near) < 0.5 * sum(len(k) for _, k, _ in crowd.obstacles)
+            every = deadlock.near_obstacles(crowd, P, t, 0.0)
+            np.testing.assert_array_equal(walled, handler._by_obstacle(P, t, which, every))
+        assert levels.any()                      # some vehicle is turned by some obstacle
+        walls += int(walled.sum())
+        # brute force: every row's gap; those within 0.1 m of their clearance are found
+        pos = np.column_stack([P[crowd.ix], P[crowd.iy]])
+        gap = {(table.circles[o].name, k): float(table.circles[o].distance(pos[k], t)[0]) - c
+               for o, k, c in zip(table.o, table.k, table.clearance)}
+        for ob, ks, cs in table.polygons:
+            gap.update({(ob.name, k): float(ob.distance(pos[k], t)[0]) - c
+                        for k, c in zip(ks, cs)})
+        close = {key for key, d in gap.items() if d <= deadlock.TOUCH}
+        found = {(table.circles[o].name, k) for o, k in zip(near.o, near.k)}
+        found |= {(ob.name, k) for ob, ks, _ in near.polygons for k in ks}
+        assert close and close <= found
+        assert every.size == len(gap) and near.size < 0.5 * len(gap)
+    assert walls > 0

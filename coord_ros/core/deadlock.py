@@ -73,7 +73,8 @@ import numpy as np
 
 from coord_ros.core.angles import wrap_array
 from coord_ros.core.nominal import GoalGains
-from coord_ros.core.obstacles import CIRCLE, Obstacle, segment_sq_distance
+from coord_ros.core.obstacle_table import compile_obstacles, ObstacleTable
+from coord_ros.core.obstacles import segment_sq_distance
 from coord_ros.core.pruning import PairPruner
 
 RESOLVE, REPORT, OFF = 'resolve', 'report', 'off'
@@ -187,8 +188,7 @@ class Crowd:
     xy: np.ndarray              # (2, N) positions of x and y in P (0 without planar states)
     is_planar: np.ndarray       # (N,) whether the vehicle has planar states
     xy_floats: tuple            # the same as (ix, iy, planar) per vehicle, on Python values
-    #: per obstacle: (obstacle, vehicle indices (V,), their clearances (V,))
-    obstacles: tuple = ()
+    obstacles: ObstacleTable = None     # every obstacle clearance row
     goal: np.ndarray = None     # (N, 2) a goal nominal's point, nan without one
     goal_gain: np.ndarray = None    # (N,) its position gain and its largest speed
     goal_speed: np.ndarray = None
@@ -229,13 +229,7 @@ def compile_crowd(task, options=DeadlockOptions()):
     ends = np.concatenate([ints(pi), ints(pj)])
     order = np.argsort(ends, kind='stable')
     vehicles, start = np.unique(ends[order], return_index=True)
-    near = {}
-    for c in task.constraints:
-        ob = getattr(c, 'obstacle', None)
-        if isinstance(ob, Obstacle):
-            near.setdefault(ob, []).append((index[c.vehicles[0]], c.clearance))
-    obstacles = tuple((ob, ints([k for k, _ in rows]), np.array([c for _, c in rows], float))
-                      for ob, rows in near.items())
+    obstacles = compile_obstacles(task, index)
     return Crowd(tuple(ids), ints(ix), ints(iy), ints(ith), iu, ints(nu), tuple(kind),
                  np.asarray(gain, float), np.asarray(speed, float), ints(pi), ints(pj),
                  np.asarray(pr, float), planar_sel, steer_sel, steer_v, steer_omega,
@@ -305,27 +299,11 @@ def contact_level(dist, reach, approach, horizon):
     return level
 
 
-#: From this many vehicles on, the obstacle rules look only at the vehicles near each
-#: obstacle (found by a k-d tree over the positions) instead of at every vehicle.
-NEAR_OBSTACLES = 64
-
-
 def near_obstacles(crowd, P, t, margin):
-    """Per obstacle of ``crowd.obstacles``, the positions (into its ``(V,)`` arrays) of the
-    vehicles within ``margin`` [m] of its clearance (all of them for a small crowd): the
-    only ones its rules below can act on, which keeps a crowd among many obstacles out of
-    the N x M cost (a test compares both ways)."""
-    if len(crowd.ids) < NEAR_OBSTACLES or not crowd.obstacles:
-        return [slice(None)] * len(crowd.obstacles)
-    from scipy.spatial import cKDTree
-    tree = cKDTree(np.column_stack([P[crowd.ix], P[crowd.iy]]))
-    out = []
-    for ob, k, clearance in crowd.obstacles:
-        reach = ob.extent + (float(clearance.max()) if clearance.size else 0.0) + margin
-        hits = np.zeros(len(crowd.ids), dtype=bool)
-        hits[tree.query_ball_point(ob.anchor(t), reach)] = True
-        out.append(np.flatnonzero(hits[k]))
-    return out
+    """The obstacle rows (:class:`~coord_ros.core.obstacle_table.NearObstacles`) whose vehicle
+    may be within ``margin`` [m] of its clearance at ``(P, t)``: the only ones the rules below
+    can act on (:meth:`~coord_ros.core.obstacle_table.ObstacleTable.near`)."""
+    return crowd.obstacles.near(np.column_stack([P[crowd.xy[0]], P[crowd.xy[1]]]), t, margin)
 
 
 def obstacle_reach(crowd, w, horizon, t=0.0, margin=0.0):
@@ -333,8 +311,7 @@ def obstacle_reach(crowd, w, horizon, t=0.0, margin=0.0):
     within the horizon at the intended velocities ``w`` (relative to the fastest moving
     obstacle): the margin :func:`obstacle_levels` asks of :func:`near_obstacles` (at least
     ``margin``)."""
-    speed = max((float(np.hypot(*ob.center_at(t)[1])) for ob, _, _ in crowd.obstacles
-                 if ob.shape == CIRCLE), default=0.0) + float(np.max(np.hypot(w[:, 0], w[:, 1])))
+    speed = crowd.obstacles.max_speed(t) + float(np.max(np.hypot(w[:, 0], w[:, 1])))
     return max(speed * horizon * (1.0 + 1e-9), margin) + 1e-9
 
 
@@ -344,24 +321,20 @@ def obstacle_levels(crowd, P, w, horizon, t=0.0, near=None):
     moving obstacle's centre), reaches its clearance from the obstacle. (Polygons are not
     turned round: the goal law routes round them, :mod:`coord_ros.core.routing`.) A vehicle
     farther than the horizon's travel from an obstacle's clearance has level 0 from it, so
-    only the vehicles ``near`` each (:func:`near_obstacles`) are evaluated."""
+    only the rows ``near`` (:func:`near_obstacles`) are evaluated, all at once."""
     level = np.zeros(len(crowd.ids))
-    if horizon <= 0.0:
+    if horizon <= 0.0 or not crowd.obstacles:
         return level
     if near is None:
         near = near_obstacles(crowd, P, t, obstacle_reach(crowd, w, horizon, t))
-    for (ob, k, clearance), sel in zip(crowd.obstacles, near):
-        if ob.shape != CIRCLE:
-            continue
-        k, clearance = k[sel], clearance[sel]
-        xy = np.column_stack([P[crowd.ix[k]], P[crowd.iy[k]]])
-        center, velocity = ob.center_at(t)
-        d = xy - np.array(center)
-        reach = ob.radius + clearance
-        rel = w[k] - np.array(velocity)
+    k = near.k
+    if k.size:
+        d = np.column_stack([P[crowd.ix[k]], P[crowd.iy[k]]]) - near.center
+        rel = w[k] - near.velocity
         dist = np.hypot(d[:, 0], d[:, 1])
         approach = -(rel[:, 0] * d[:, 0] + rel[:, 1] * d[:, 1])        # closing speed * dist
-        np.maximum.at(level, k, contact_level(dist, reach, approach, horizon))
+        np.maximum.at(level, k, contact_level(dist, near.radius + near.clearance, approach,
+                                              horizon))
     return level
 
 
@@ -479,24 +452,23 @@ def contact_normals(crowd, P, w, t=0.0, near=None, which=None, edges=None,
         ks += [i[into_i], j[into_j]]
         gs += [g[into_i], g[into_j]]
         angs += [np.arctan2(dy[into_i], dx[into_i]), np.arctan2(-dy[into_j], -dx[into_j])]
-    if near_obstacle is None:
-        near_obstacle = near_obstacles(crowd, P, t, SLIDE_REACH + 1e-9)
-    for (ob, k, clearance), sel in zip(crowd.obstacles, near_obstacle):
-        k, clearance = k[sel], clearance[sel]
-        k, clearance = k[which[k]], clearance[which[k]]
-        if not k.size:
-            continue
-        xy = np.column_stack([P[crowd.ix[k]], P[crowd.iy[k]]])
-        if ob.shape == CIRCLE:
-            center, _ = ob.center_at(t)
-            toward = np.asarray(center, dtype=float) - xy
-            g = np.hypot(toward[:, 0], toward[:, 1]) - ob.radius - clearance
-        else:
-            d2, q = segment_sq_distance(xy[:, None, :], *ob.edges)
-            nearest = np.argmin(d2, axis=1)
-            toward = q[np.arange(len(k)), nearest] - xy
-            g = np.sqrt(d2[np.arange(len(k)), nearest]) - clearance
-        close = (g <= SLIDE_REACH) & (np.sum(w[k] * toward, axis=1) > 0.0)
+    contacts = []                                  # (vehicles, gaps, towards the obstacle)
+    if crowd.obstacles:
+        if near_obstacle is None:
+            near_obstacle = near_obstacles(crowd, P, t, SLIDE_REACH + 1e-9)
+        rows = near_obstacle.only(which)
+        k = rows.k                                     # the round obstacles, all at once
+        toward = rows.center - np.column_stack([P[crowd.ix[k]], P[crowd.iy[k]]])
+        gap = np.hypot(toward[:, 0], toward[:, 1]) - rows.radius - rows.clearance
+        contacts.append((k, gap, toward))
+        for ob, k, clearance in rows.polygons:
+            if k.size:
+                xy = np.column_stack([P[crowd.ix[k]], P[crowd.iy[k]]])
+                d2, q = segment_sq_distance(xy[:, None, :], *ob.edges)
+                nearest = (np.arange(len(k)), np.argmin(d2, axis=1))
+                contacts.append((k, np.sqrt(d2[nearest]) - clearance, q[nearest] - xy))
+    for k, g, toward in contacts:
+        close = (g <= SLIDE_REACH) & (np.einsum('nk,nk->n', w[k], toward) > 0.0)
         ks.append(k[close])
         gs.append(g[close])
         angs.append(np.arctan2(toward[close, 1], toward[close, 0]))
@@ -676,7 +648,7 @@ class DeadlockHandler:
         # and, per obstacle, the vehicles near enough to matter to any of them
         near_obstacle = (near_obstacles(self.crowd, P, t, obstacle_reach(
             self.crowd, w, o.horizon, t, max(TOUCH, SLIDE_REACH)))
-            if self.crowd.obstacles else [])
+            if self.crowd.obstacles else None)
         if o.give_way > 0.0:
             self._stalls(P, t, w, dt)
             self._give_way(P, t, edges, near_obstacle)
@@ -816,14 +788,19 @@ class DeadlockHandler:
 
     def _by_obstacle(self, P, t, which, near):
         """Per vehicle: one of ``which`` within its clearance plus :data:`TOUCH` of an
-        obstacle at ``(P, t)`` (``near``: per obstacle, a superset of the vehicles within
-        that, :func:`near_obstacles`)."""
-        out = np.zeros(len(self.crowd.ids), dtype=bool)
-        for (ob, k, clearance), sel in zip(self.crowd.obstacles, near):
-            k, clearance = k[sel], clearance[sel]
-            k, clearance = k[which[k]], clearance[which[k]]
+        obstacle at ``(P, t)`` (``near``: a superset of the rows within that,
+        :func:`near_obstacles`)."""
+        crowd = self.crowd
+        out = np.zeros(len(crowd.ids), dtype=bool)
+        if not crowd.obstacles:
+            return out
+        near = near.only(which)
+        k = near.k
+        d = np.column_stack([P[crowd.ix[k]], P[crowd.iy[k]]]) - near.center
+        out[k[np.hypot(d[:, 0], d[:, 1]) - near.radius <= near.clearance + TOUCH]] = True
+        for ob, k, clearance in near.polygons:
             if k.size:
-                xy = np.column_stack([P[self.crowd.ix[k]], P[self.crowd.iy[k]]])
+                xy = np.column_stack([P[crowd.ix[k]], P[crowd.iy[k]]])
                 out[k[ob.distance(xy, t) <= clearance + TOUCH]] = True
         return out
 
