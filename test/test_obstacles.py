@@ -1,19 +1,20 @@
 """Obstacles in the world: their rows' Jacobians, the bulk kernels against the scalar rows,
 pruning that changes no motion, the loader's refusals, and runs in which every vehicle keeps
 its clearance from every obstacle at every step (checked by brute force on the geometry)."""
+import dataclasses
 import math
 
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
-from shipped_runs import shipped_run
+from shipped_runs import SCENARIO_DIR, shipped_run
 
 from coord_ros.core.constraints.obstacle import ObstacleClearance
 from coord_ros.core.errors import ScenarioError
 from coord_ros.core.models import SingleIntegrator, Unicycle
 from coord_ros.core.motion import MotionOptions
 from coord_ros.core.obstacles import CIRCLE, Obstacle, POLYGON
-from coord_ros.core.scenario import parse_scenario
+from coord_ros.core.scenario import load_scenario, parse_scenario
 from coord_ros.core.simulation import simulate
 from helpers import each_vehicle_equals_bulk, finite_difference
 
@@ -322,12 +323,20 @@ def test_goals_behind_a_wall_are_reached_through_its_door():
     assert summary['max_violation'] <= 1e-9
 
 
-def test_six_vehicles_cross_a_half_metre_door_from_both_sides():
+@pytest.mark.parametrize('distributed', [False, True])
+def test_six_vehicles_cross_a_half_metre_door_from_both_sides(distributed):
     """The shipped doorway: three single integrators and unicycles from each side of a wall
     of two polygons with a 0.5 m door between them, through which one vehicle fits at a
-    time. All six arrive; every pair keeps 0.3 m and every vehicle 0.1 m from both
-    polygons at every step (brute force on the geometry)."""
-    scenario, rec = shipped_run('doorway_six')
+    time. All six arrive, with the centralized filter and with each vehicle's own QP
+    (distributed); every pair keeps 0.3 m and every vehicle 0.1 m from both polygons at
+    every step (brute force on the geometry)."""
+    if distributed:
+        scenario = load_scenario(SCENARIO_DIR / 'doorway_six.yaml')
+        scenario = dataclasses.replace(scenario, options=dataclasses.replace(
+            scenario.options, distributed=True))
+        rec = simulate(scenario)
+    else:
+        scenario, rec = shipped_run('doorway_six')
     doors = [ob for ob in scenario.obstacles if ob.shape == POLYGON]
     assert len(doors) == 2 and {v.model.kind for v in scenario.task.vehicles} == {
         'single_integrator', 'unicycle'}
@@ -363,13 +372,17 @@ def corridor_doc(give_way):
             'constraints': [{'type': 'separation', 'between': 'all', 'distance': 0.3}]}
 
 
-@pytest.mark.parametrize('give_way', [0.0, 2.0])
-def test_head_on_in_a_corridor_one_vehicle_gives_way(give_way):
+@pytest.mark.parametrize('give_way, distributed', [(0.0, False), (2.0, False), (2.0, True)])
+def test_head_on_in_a_corridor_one_vehicle_gives_way(give_way, distributed):
     """Two vehicles meet head-on in a corridor 2 m long that fits one (0.5 m between the
     walls, 0.1 m clearance, 0.3 m apart). Without giving way they hold each other for good,
     reported; with it one turns back out of the corridor, the other goes through, and both
-    arrive. Every step keeps the pair and the walls (brute force)."""
-    scenario = parse_scenario(corridor_doc(give_way))
+    arrive, with the centralized filter and with each vehicle's own QP (where the one that
+    waits cannot follow the one giving way closely, and must not give way in turn). Every
+    step keeps the pair and the walls (brute force)."""
+    doc = corridor_doc(give_way)
+    doc['controller']['distributed'] = distributed
+    scenario = parse_scenario(doc)
     rec = simulate(scenario)
     assert brute_force_clearance(scenario, rec) >= -1e-6
     summary = rec.summary(scenario.task.constraints, scenario)
@@ -380,6 +393,61 @@ def test_head_on_in_a_corridor_one_vehicle_gives_way(give_way):
     else:
         assert summary['goals']['reached'] == 0
         assert [d['vehicles'] for d in open_] == [['a', 'b']]
+
+
+def queue_at_a_wall(models):
+    """Two vehicles against a wall (its clearance 0.1 m), ``r`` behind ``f``, both with goals
+    far ahead along it (``models``: theirs, task order r, f) and held still by the test."""
+    limits = {'single_integrator': {'vx': [-0.5, 0.5], 'vy': [-0.5, 0.5]},
+              'unicycle': {'v': [-0.5, 0.5], 'omega': [-2, 2]}}
+    vehicles = []
+    for vid, x, model in (('r', -0.3, models[0]), ('f', 0.0, models[1])):
+        initial = [x, 0.2] + ([0.0] if model == 'unicycle' else [])
+        vehicles.append({'id': vid, 'model': model, 'initial': initial,
+                         'limits': limits[model], 'nominal': {'goal': [5.0, 0.25]}})
+    doc = {'name': 'queue', 'dt': 0.05, 'duration': 5.0, 'clearance': 0.1,
+           'controller': {'deadlock': 'resolve'},
+           'obstacles': [{'name': 'wall', 'polygon': [[-3, -0.1], [3, -0.1], [3, 0.1],
+                                                      [-3, 0.1]]}],
+           'vehicles': vehicles,
+           'constraints': [{'type': 'separation', 'between': 'all', 'distance': 0.3}]}
+    return parse_scenario(doc)
+
+
+def test_of_two_stuck_in_a_queue_at_a_wall_the_one_behind_gives_way():
+    """Two vehicles stuck one behind the other against a wall, both heading the same way:
+    the one behind, which heads into the other, gives way (turns back), not the later in
+    task order, which would back into it."""
+    from coord_ros.core.deadlock import make_handler
+    scenario = queue_at_a_wall(('single_integrator', 'single_integrator'))
+    task = scenario.task
+    handler = make_handler(task, scenario.options.deadlock)
+    P = task.initial_state()
+    u = np.array([0.5, 0.0, 0.5, 0.0])
+    for k in range(40):                       # held where they are for 2 s
+        handler.nominal(P, k * 0.05, u)
+    assert handler.giving_way[0] > 2.0 - 0.05 and handler.giving_way[1] == -np.inf
+
+
+def test_a_unicycle_turning_on_the_spot_towards_its_way_has_not_stalled():
+    """A unicycle facing away from where it intends to go turns on the spot: its position
+    does not change, but it is on its way and is not counted stuck (nor made to give way);
+    once it faces its way, standing still is a stall."""
+    from coord_ros.core.deadlock import make_handler
+    scenario = queue_at_a_wall(('single_integrator', 'unicycle'))
+    task = scenario.task
+    handler = make_handler(task, scenario.options.deadlock)
+    P = task.initial_state()
+    gain = handler.crowd.heading_gain[1]      # the goal law: omega = k_h (heading error)
+    for k in range(40):                       # f faces back, towards r, turning 0.05 rad a
+        P[4] = math.pi - 0.05 * k             # step, still facing away after 2 s
+        omega = gain * math.remainder(math.atan2(0.05, 5.0) - P[4], 2 * math.pi)
+        handler.nominal(P, k * 0.05, np.array([0.5, 0.0, 0.0, omega]))
+    assert handler._stalled_since[1] == np.inf and handler.giving_way[1] == -np.inf
+    P[4] = 0.0                                # faces its way, and does not move
+    for k in range(40, 60):
+        handler.nominal(P, k * 0.05, np.array([0.5, 0.0, 0.5, 0.0]))
+    assert handler._stalled_since[1] < 3.0
 
 
 def test_each_vehicles_own_controller_gives_way_as_the_bulk_step_does():

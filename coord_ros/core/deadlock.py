@@ -566,6 +566,9 @@ def held_vehicles(crowd, p_nom, p, options, bulk=None):
 #: A vehicle moving at less than this fraction of its intended planar speed has stalled (for
 #: giving way, :meth:`DeadlockHandler._give_way`).
 STALL = 0.1
+#: A heading vehicle stalls only while it faces within this angle [rad] of its intended
+#: velocity (one turning on the spot towards it is on its way).
+FACING = math.pi / 3
 #: A heading vehicle moving at less than this fraction of its intended planar speed is slowed:
 #: the slide turns (:func:`slide_turns`) act on slowed vehicles only.
 SLOW = 0.8
@@ -751,6 +754,11 @@ class DeadlockHandler:
             moved2 = np.einsum('kn,kn->n', step, step)
             w2 = np.einsum('nk,nk->n', w, w)
             stalled = crowd.is_planar & (w2 >= o.pull_min ** 2) & (moved2 <= STALL ** 2 * w2)
+            sel = crowd.steer_sel
+            if sel.size:               # turning on the spot towards its way is no stall
+                th = P[crowd.ith[sel]]
+                along = w[sel, 0] * np.cos(th) + w[sel, 1] * np.sin(th)
+                stalled[sel] &= along >= math.cos(FACING) * np.sqrt(w2[sel])
             self._stalled_since = np.where(stalled, np.fmin(self._stalled_since, t), np.inf)
         self._P = np.array(P, dtype=float, copy=True)
 
@@ -778,12 +786,18 @@ class DeadlockHandler:
         dx, dy = P[crowd.ix[i]] - P[crowd.ix[j]], P[crowd.iy[i]] - P[crowd.iy[j]]
         walled = self._by_obstacle(P, t, stuck, near_obstacle)
         both = stuck[i] & stuck[j]
-        meet = ((dx * dx + dy * dy <= (r + TOUCH) ** 2)
-                & ((np.einsum('nk,nk->n', w[i], w[j]) < 0.0)
-                   | (both & (walled[i] | walled[j]))))
-        i, j, both = i[meet], j[meet], both[meet]
-        back = np.where(both, np.maximum(i, j), np.where(stuck[i], i, j))
-        back = back[t >= self.giving_way[back]]
+        # a pair one of which gives way already: the other is waiting for the way it clears
+        free = (t >= self.giving_way[i]) & (t >= self.giving_way[j])
+        opposed = np.einsum('nk,nk->n', w[i], w[j]) < 0.0
+        into_i = w[i, 0] * dx + w[i, 1] * dy < 0.0             # i heads into j
+        into_j = w[j, 0] * dx + w[j, 1] * dy > 0.0
+        jam = both & (walled[i] | walled[j]) & (into_i | into_j)
+        meet = free & (dx * dx + dy * dy <= (r + TOUCH) ** 2) & (opposed | jam)
+        i, j, both, opposed = i[meet], j[meet], both[meet], opposed[meet]
+        into_i, into_j = into_i[meet], into_j[meet]
+        later = np.maximum(i, j)
+        back = np.where(opposed, np.where(both, later, np.where(stuck[i], i, j)),
+                        np.where(into_i & into_j, later, np.where(into_i, i, j)))
         self.giving_way[back] = t + o.give_way
 
     def _by_obstacle(self, P, t, which, near):
