@@ -6,7 +6,7 @@ description: >
   through the door, and the deadlock resolution turns the vehicles that hold each other so
   that they slide past (a unicycle along its partner's tangent) or, head-on, one gives way
   and the other goes. 0.3 m between every pair and 0.1 m from the wall at every step, all
-  six home by t = 32.4 s.
+  six home by t = 25.55 s (41.95 s with distributed: true).
 graph: undirected
 dt: 0.05
 duration: 60.0

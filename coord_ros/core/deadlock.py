@@ -44,12 +44,16 @@ one among its contacts' tangents (:func:`slide_turns`), so it slides round its p
 single integrator's filter would slide it.
 
 **Giving way.** A vehicle is *stuck* when for a window it has moved less than :data:`STALL`
-of its intended planar speed (judged from the states it went through). Where a stuck vehicle
-touches a partner whose intended velocity opposes its own (two vehicles meeting head-on in a
-passage one wide), one of them turns back (its nominal turned by pi) for ``give_way``
-seconds: the stuck one, or the later in task order when both are stuck; so does the later of
-two stuck vehicles that touch where one of them is against an obstacle (jammed at a door's
-mouth whichever way they head). The other goes on. This reads only states and nominals,
+of its intended planar speed (judged from the states it went through; a heading vehicle only
+while it faces within :data:`FACING` of its intended velocity, since turning on the spot
+towards it is progress). Where a stuck vehicle touches a partner whose intended velocity
+opposes its own (two vehicles meeting head-on in a passage one wide), one of them turns back
+(its nominal turned by pi) for ``give_way`` seconds: the stuck one, or the later in task
+order when both are stuck. Of two stuck vehicles that touch where one of them is against an
+obstacle (jammed at a door's mouth, or queued along a wall), the one heading into the other
+turns back (the later when both do). The other goes on, and while one of a pair gives way
+the other is not made to (with each vehicle's own QP it can follow only at a distance, and
+would otherwise count as stuck and turn back too). This reads only states and nominals,
 which each robot's own controller hears of its partners, so it decides as the bulk step does.
 
 Among obstacles (:mod:`coord_ros.core.obstacles`): a round obstacle counts like a pair, its
@@ -763,16 +767,10 @@ class DeadlockHandler:
         self._P = np.array(P, dtype=float, copy=True)
 
     def _give_way(self, P, t, edges, near_obstacle):
-        """Who gives way at ``(P, t)``. A vehicle is *stuck* when for a window it has moved
-        less than :data:`STALL` of its intended planar speed (:meth:`_stalls`). Where a stuck
-        vehicle touches a partner (within their distance plus :data:`TOUCH`) whose intended
-        velocity opposes its own (met head-on in a passage one vehicle wide), one of them
-        turns back (its nominal turned by pi) for ``give_way`` seconds: the stuck one, or the
-        later in task order when both are stuck; and of two stuck vehicles that touch, one
-        of them against an obstacle (jammed at a door's mouth whichever way they head), the
-        later. The other goes on. All of it comes from the vehicles' states and nominals,
-        which a robot's own controller hears of its partners, so it decides as the bulk
-        step does."""
+        """Who gives way at ``(P, t)``: the rules of the module docstring ("Giving way") over
+        the touching pairs with a stuck vehicle (:meth:`_stalls`) of which neither already
+        gives way. All of it comes from the vehicles' states and nominals, which a robot's own
+        controller hears of its partners, so it decides as the bulk step does."""
         o, crowd = self.options, self.crowd
         w = self._w
         stuck = t - self._stalled_since >= o.window - 1e-9
