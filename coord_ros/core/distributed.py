@@ -359,9 +359,10 @@ class VehicleController:
     def reset(self):
         self.controller.reset()
 
-    def step(self, P, t):
+    def step(self, P, t, nominal=None):
         """``(u, status, reason, step)``: this vehicle's inputs at the local state ``(P, t)``,
         its status (``optimal``/``relaxed``), the reason when not optimal, and the whole
-        :class:`DistributedStep`."""
-        s = self.controller.step(P, t)
+        :class:`DistributedStep`. ``nominal``: the local task's nominal inputs (default: the
+        scenario's; with commands from outside, :func:`coord_ros.core.commands.overlay`)."""
+        s = self.controller.step(P, t, nominal)
         return s.inputs, s.status[0], s.reasons.get(self.vid, 'admissible motion found'), s

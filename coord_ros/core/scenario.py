@@ -647,9 +647,19 @@ GOAL_KEYS = ('goal', 'position', 'heading', 'speed', 'bias')
 
 
 def _nominal(r, raw, key, model):
-    """A vehicle's ``nominal``: formulas of its own state and ``t`` by input name, or a
-    go-to-point law ``{goal: [x, y], position: k, heading: k_h, speed: v_max}``."""
+    """A vehicle's ``nominal``: formulas of its own state and ``t`` by input name, a
+    go-to-point law ``{goal: [x, y], position: k, heading: k_h, speed: v_max}``, or ``topic``:
+    commands from outside (:mod:`coord_ros.core.commands`; zero inputs until one comes)."""
+    from coord_ros.core.commands import TOPIC, TWIST_MODELS
     from coord_ros.core.nominal import GOAL_MODELS
+    if isinstance(raw, str):
+        if raw != TOPIC:
+            r.fail(key, f'unknown nominal {raw!r} (a mapping of formulas or a goal, or '
+                   f"'{TOPIC}': commands from the vehicle's nominal_cmd_vel topic)")
+        if model.kind not in TWIST_MODELS:
+            r.fail(key, f'nominal: {TOPIC} takes a twist command, which only the models '
+                   f'{", ".join(TWIST_MODELS)} have, not {model.kind!r}')
+        return {'source': TOPIC}
     if isinstance(raw, dict) and 'goal' in raw:
         r.mapping(raw, key, GOAL_KEYS)
         if model.kind not in GOAL_MODELS:

@@ -6,6 +6,7 @@ from coord_ros.nodes.conversions import ns_to_stamp
 LEVELS = {
     'optimal': DiagnosticStatus.OK,
     'relaxed': DiagnosticStatus.WARN,
+    'no command': DiagnosticStatus.WARN,
     'degraded': DiagnosticStatus.ERROR,
     'failed': DiagnosticStatus.ERROR,
     'leader stale': DiagnosticStatus.STALE,

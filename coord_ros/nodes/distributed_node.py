@@ -19,10 +19,11 @@ import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import TwistStamped
+from geometry_msgs.msg import Twist, TwistStamped
 import numpy as np
 from sensor_msgs.msg import JointState
 
+from coord_ros.core.commands import commanded, overlay
 from coord_ros.core.distributed import check_distributable, listen_floor, VehicleController
 from coord_ros.core.errors import CoordError
 from coord_ros.core.listening import listening
@@ -65,7 +66,15 @@ class DistributedNode(ControlNode):
         self.lead = declare(self, 'listen_lead', 0.5, 'start hearing a partner this long [s] '
                             'before it can come within listen_radius', low=0.0, high=60.0,
                             read_only=True)
+        self.nominal_timeout = declare(
+            self, 'nominal_timeout', 0.5, 'a vehicle with nominal: topic whose latest command '
+            'is older than this [s] counts as commanded zero: its robot stops', low=1e-3)
+        self.nominal_stamped = declare(
+            self, 'nominal_stamped', True, 'nominal_cmd_vel is a geometry_msgs/TwistStamped '
+            "(Jazzy's convention, Nav2's default); false: a plain Twist (teleops)",
+            read_only=True)
         self.apply_live({
+            'nominal_timeout': lambda v: setattr(self, 'nominal_timeout', float(v)),
             'neighbour_timeout': lambda v: setattr(self, 'timeout', float(v)),
             'listen_radius': self._set_radius,
             'predict_horizon': lambda v: setattr(self, 'horizon', float(v)),
@@ -135,7 +144,27 @@ class DistributedNode(ControlNode):
             self._send = lambda u, stamp: pub.publish(cv.inputs_message(model, u, stamp))
         for vid in self.partners:       # every partner is heard until first heard
             self._hear(vid)
+        # commands from outside (nominal: topic): its own on the relative nominal_cmd_vel
+        # (remappable, e.g. to Nav2's cmd_vel_nav), a partner's where it publishes it, so
+        # that the deadlock rules know what each intends as the bulk step does
+        self.commands, self.commanded = {}, [v.id for v in local.vehicles if commanded(v)]
+        kind = TwistStamped if self.nominal_stamped else Twist
+        for vid in self.commanded:
+            name = 'nominal_cmd_vel' if vid == self.vid else self.peer(vid, 'nominal_cmd_vel')
+            self.create_subscription(kind, name, lambda msg, v=vid: self.on_command(v, msg),
+                                     LATEST_QOS)
+        self.nominal_stale = []
         self.pub_diag = self.diagnostics_publisher()
+
+    def on_command(self, vid, msg):
+        """A nominal command (twist) of ``vid``: kept with the time it arrived (this node's
+        clock); a non-finite one is refused and counted."""
+        twist = msg.twist if hasattr(msg, 'twist') else msg
+        values = (twist.linear.x, twist.linear.y, twist.angular.z)
+        if not all(math.isfinite(v) for v in values):
+            return self.reject(f'nominal_cmd_vel of {vid}',
+                               cv.MessageRejected('a non-finite value'))
+        self.commands[vid] = (values, self.get_clock().now().nanoseconds * 1e-9)
 
     def _state_qos(self):
         """Lock-step needs every state of every tick (reliable, a queue); free-running only
@@ -296,7 +325,16 @@ class DistributedNode(ControlNode):
 
     def _control(self, stamp, t, P=None):
         P = self.P if P is None else P
-        u, status, reason, _ = self.own.step(P, t)
+        nominal = None
+        if self.commanded:
+            nominal, self.nominal_stale = overlay(
+                self.own.controller.nominal_inputs(P, t), self.local, P, self.commands,
+                stamp * 1e-9, self.nominal_timeout)
+        u, status, reason, _ = self.own.step(P, t, nominal)
+        if self.vid in self.nominal_stale and status == 'optimal':
+            status = 'no command'
+            reason = (f'no nominal command within {self.nominal_timeout:g} s: commanded '
+                      'zero (stopping)')
         self.last_u, self.commanded_stamp = u, stamp
         if self.debug:
             self.get_logger().debug(f't {t:.3f} s: {status}, u = {np.round(u, 4).tolist()}, '

@@ -50,11 +50,12 @@ def node_class(kind):
     return getattr(importlib.import_module(entry.module), entry.cls)
 
 
-def compose(specs, params_files=(), use_sim_time=False):
+def compose(specs, params_files=(), use_sim_time=False, context=None):
     """The nodes of ``specs`` built in this process (``coord bringup --composed``), each with
     its parameters and remappings; ``params_files`` (ROS 2 params files: entries by node full
     name or ``/**``) are applied over them, in order, and ``use_sim_time`` sets that for
-    every node (the launch file's ``params_file:=`` and ``use_sim_time:=``)."""
+    every node (the launch file's ``params_file:=`` and ``use_sim_time:=``); ``context``: the
+    rclpy context they belong to (the default one if None)."""
     from rclpy.parameter import Parameter, parameter_dict_from_yaml_file
     nodes = []
     for spec in specs:
@@ -73,5 +74,5 @@ def compose(specs, params_files=(), use_sim_time=False):
         remaps = spec.remap_arguments
         nodes.append(node_class(spec.kind)(
             namespace=spec.namespace, parameter_overrides=list(values.values()),
-            cli_args=['--ros-args', *remaps] if remaps else None))
+            cli_args=['--ros-args', *remaps] if remaps else None, context=context))
     return nodes

@@ -1,0 +1,78 @@
+"""Nominal inputs commanded from outside: a planner's or a teleop's velocity command, which
+the safety filter stays closest to instead of a scenario formula (``nominal: topic``).
+
+A command is a twist: a forward speed ``linear_x``, a sideways one ``linear_y`` and a turn rate
+``angular_z`` (``geometry_msgs/Twist`` on ROS, what Nav2's controller and teleops publish).
+:func:`twist_inputs` maps it to a model's inputs:
+
+* ``unicycle``: ``v = linear_x``, ``omega = angular_z``;
+* ``constant_speed``: ``omega = angular_z`` (its speed is the model's);
+* ``single_integrator``: ``vx = linear_x``, ``vy = linear_y`` in the world frame (it has no
+  heading, so no body frame);
+* ``car``: ``v = linear_x``, and the steering rate that turns the wheels towards the angle
+  giving the turn rate asked for, ``phi* = atan(l angular_z / v)`` (0 at ``v = 0``):
+  ``steer_rate = STEER_GAIN (phi* - phi)``.
+
+Other models (a ``generic`` one a user wrote) have no agreed twist and are refused when the
+scenario is read. :func:`overlay` puts each commanded vehicle's latest command into the stacked
+nominal inputs of a step, and a command older than its timeout counts as zero: a vehicle whose
+planner stops, or is late, stops (as safely as the filter allows).
+"""
+import math
+
+import numpy as np
+
+#: ``nominal: topic`` maps a twist to these models' inputs.
+TWIST_MODELS = ('unicycle', 'constant_speed', 'single_integrator', 'car')
+#: A car's steering-rate gain [1/s] towards the angle that gives the commanded turn rate.
+STEER_GAIN = 2.0
+#: The scenario's word for a nominal that comes from outside.
+TOPIC = 'topic'
+
+
+def commanded(vehicle):
+    """Whether ``vehicle``'s nominal comes from outside (``nominal: topic``)."""
+    return dict(vehicle.nominal).get('source') == TOPIC
+
+
+def twist_inputs(model, p, linear_x, linear_y, angular_z):
+    """The inputs of ``model`` at state ``p`` that a twist command asks for (module
+    docstring); ``ValueError`` for a model without one or a non-finite value."""
+    values = (float(linear_x), float(linear_y), float(angular_z))
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError('the command has a non-finite value')
+    vx, vy, wz = values
+    if model.kind == 'unicycle':
+        return np.array([vx, wz])
+    if model.kind == 'constant_speed':
+        return np.array([wz])
+    if model.kind == 'single_integrator':
+        return np.array([vx, vy])
+    if model.kind == 'car':
+        phi = float(p[model.index('phi')])
+        target = math.atan(model.wheelbase * wz / vx) if vx != 0.0 else 0.0
+        return np.array([vx, STEER_GAIN * (target - phi)])
+    raise ValueError(f'a {model.kind} model takes no twist command (models: '
+                     f'{", ".join(TWIST_MODELS)})')
+
+
+def overlay(u, task, P, commands, now, timeout):
+    """``u`` (stacked nominal inputs in ``task.input_names`` order, at the stacked state ``P``)
+    with every commanded vehicle's inputs replaced by what its latest twist asks for:
+    ``commands`` maps a vehicle id to ``((linear_x, linear_y, angular_z), received)``
+    (``received`` on the clock of ``now`` [s]); a vehicle with no command, or one older than
+    ``timeout`` [s], gets zeros. Returns ``(u, stale)``, ``stale`` the commanded vehicles
+    that got zeros."""
+    out = np.array(u, dtype=float, copy=True)
+    stale = []
+    for v in task.vehicles:
+        if not commanded(v):
+            continue
+        sl = task.input_slices[v.id]
+        got = commands.get(v.id)
+        if got is None or now - got[1] > timeout:
+            out[sl] = 0.0
+            stale.append(v.id)
+        else:
+            out[sl] = twist_inputs(v.model, P[task.state_slices[v.id]], *got[0])
+    return out, stale

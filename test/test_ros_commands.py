@@ -1,0 +1,180 @@
+"""Under a planner: vehicles whose nominal is ``nominal: topic`` take their planner's twist on
+``nominal_cmd_vel`` and the distributed controller filters it. Planners written here drive two
+robots straight at each other's starts; the filter keeps the pair apart at every state the
+robots publish, the deadlock resolution turns the head-on commands so that they pass, and
+both get home; a planner that stops publishing has its robot stop within the
+``nominal_timeout`` plus a period. The robots are the package's simulated vehicle nodes; all
+nodes run in this process, in a private domain with localhost-only discovery.
+"""
+import math
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from coord_ros.core.commands import overlay, twist_inputs  # noqa: E402
+from coord_ros.core.models import Car, SingleIntegrator, Unicycle  # noqa: E402
+from coord_ros.core.scenario import parse_scenario  # noqa: E402
+from ros_helpers import private_context, within  # noqa: E402
+
+SPEED = 0.4
+TIMEOUT = 0.3
+RADIUS = 1.5
+
+
+def head_on_doc(n=2):
+    """``n`` single integrators on a circle of ``RADIUS``, each taking its planner's command."""
+    limits = {'vx': [-0.5, 0.5], 'vy': [-0.5, 0.5]}
+    angles = [2 * math.pi * k / n for k in range(n)]
+    return {'name': 'under_a_planner', 'graph': 'undirected', 'dt': 0.05, 'duration': 0.0,
+            'controller': {'distributed': True, 'deadlock': 'resolve'},
+            'vehicles': [{'id': f'r{k}', 'model': 'single_integrator',
+                          'initial': [round(-RADIUS * math.cos(a), 9),
+                                      round(-RADIUS * math.sin(a), 9)],
+                          'limits': limits, 'nominal': 'topic'}
+                         for k, a in enumerate(angles)],
+            'constraints': [{'type': 'separation', 'between': 'all', 'distance': 0.3}]}
+
+
+def goals_of(doc):
+    """Each robot's goal: the start opposite its own (its planner drives straight at it)."""
+    return {v['id']: (-v['initial'][0], -v['initial'][1]) for v in doc['vehicles']}
+
+
+def test_a_twist_maps_to_each_models_inputs_and_a_stale_command_is_zero():
+    assert np.allclose(twist_inputs(Unicycle(), np.zeros(3), 0.4, 9.0, -0.2), [0.4, -0.2])
+    assert np.allclose(twist_inputs(SingleIntegrator(), np.zeros(2), 0.4, -0.1, 3.0),
+                       [0.4, -0.1])
+    car = Car(wheelbase=0.5)
+    u = twist_inputs(car, np.array([0.0, 0.0, 0.0, 0.1]), 1.0, 0.0, 0.2)
+    # steering towards the angle whose turn rate v tan(phi) / l is the one asked for
+    assert math.isclose(u[0], 1.0) and math.isclose(u[1], 2.0 * (math.atan(0.5 * 0.2) - 0.1))
+    with pytest.raises(ValueError, match='non-finite'):
+        twist_inputs(Unicycle(), np.zeros(3), float('nan'), 0.0, 0.0)
+    task = parse_scenario(head_on_doc()).task
+    P = task.initial_state()
+    got = {'r0': ((0.3, 0.1, 0.0), 10.0)}
+    u, stale = overlay(np.full(4, 9.0), task, P, got, 10.2, TIMEOUT)
+    assert np.allclose(u, [0.3, 0.1, 0.0, 0.0]) and stale == ['r1']      # r1: no command
+    u, stale = overlay(np.full(4, 9.0), task, P, got, 10.4, TIMEOUT)
+    assert np.allclose(u, 0.0) and stale == ['r0', 'r1']                 # r0's: too old
+
+
+def test_nominal_topic_is_refused_where_no_node_reads_it():
+    from coord_ros.core.errors import CoordError
+    from coord_ros.orchestration.graph import check_supported
+    doc = head_on_doc()
+    doc['controller'] = {'deadlock': 'resolve'}
+    with pytest.raises(CoordError, match='distributed: true'):
+        check_supported(parse_scenario(doc, source='head_on.yaml'))
+    doc['vehicles'][0]['nominal'] = 'topics'
+    with pytest.raises(Exception, match="unknown nominal 'topics'"):
+        parse_scenario(doc)
+
+
+class Planner:
+    """The robots' planners: each publishes at 20 Hz a twist straight at its goal at
+    ``SPEED`` (slowing within 0.2 m), from the states its robot publishes; ``silent`` ones
+    publish nothing."""
+
+    def __init__(self, node, goals):
+        from geometry_msgs.msg import TwistStamped
+        from sensor_msgs.msg import JointState
+        self.node, self.goals, self.xy, self.speed, self.silent = node, goals, {}, {}, set()
+        self.track = []                       # {vid: (x, y)} as heard, one per state
+        self.pubs = {v: node.create_publisher(TwistStamped, f'/{v}/nominal_cmd_vel', 10)
+                     for v in goals}
+        for v in goals:
+            node.create_subscription(JointState, f'/{v}/state',
+                                     lambda msg, v=v: self.on_state(v, msg), 10)
+        node.create_timer(0.05, self.tick)
+
+    def on_state(self, vid, msg):
+        self.xy[vid] = (msg.position[0], msg.position[1])
+        self.speed[vid] = math.hypot(msg.velocity[0], msg.velocity[1]) if msg.velocity else 0.0
+        if len(self.xy) == len(self.pubs):
+            self.track.append(dict(self.xy))
+
+    def home(self):
+        return len(self.xy) == len(self.goals) and all(
+            math.dist(self.xy[v], g) <= 0.05 for v, g in self.goals.items())
+
+    def tick(self):
+        from geometry_msgs.msg import TwistStamped
+        for vid, pub in self.pubs.items():
+            if vid in self.silent or vid not in self.xy:
+                continue
+            e = np.subtract(self.goals[vid], self.xy[vid])
+            d = float(np.hypot(*e))
+            v = e / d * min(SPEED, d) if d > 1e-9 else np.zeros(2)
+            msg = TwistStamped()
+            msg.header.stamp = self.node.get_clock().now().to_msg()
+            msg.twist.linear.x, msg.twist.linear.y = float(v[0]), float(v[1])
+            pub.publish(msg)
+
+
+@pytest.mark.parametrize('n', [2, 8])
+def test_robots_under_head_on_planners_pass_and_a_silent_planner_stops_its_robot(
+        tmp_path, n):
+    """``n`` robots whose planners drive each straight at the start opposite its own: every
+    pair of states heard keeps 0.3 m, every robot gets home (the resolution turns the
+    planners' head-on commands); then one planner, while its robot drives, goes silent, and
+    the robot stops within ``nominal_timeout`` plus a period."""
+    import yaml
+    from rclpy.lifecycle import TransitionCallbackReturn
+    from coord_ros.nodes.executor import make_executor, Spinner
+    from coord_ros.nodes.kinds import compose
+    from coord_ros.orchestration.graph import node_specs
+    doc = head_on_doc(n)
+    path = tmp_path / 'under_a_planner.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    scenario = parse_scenario(doc)
+    specs = [s for s in node_specs(scenario, str(path)) if s.kind in ('vehicle', 'distributed')]
+    context = private_context(53 + n)
+    nodes, spinner = [], None
+    try:
+        nodes = compose(specs, context=context)
+        for node in nodes:
+            if node.get_name() == 'controller':
+                node.set_parameters([rclpy.parameter.Parameter('nominal_timeout',
+                                                               value=TIMEOUT)])
+        planner_node = rclpy.create_node('planner', context=context)
+        planner = Planner(planner_node, goals_of(doc))
+        executor = make_executor(context=context)
+        for node in (*nodes, planner_node):
+            executor.add_node(node)
+        for node in nodes:
+            assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        for node in nodes:
+            assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        spinner = Spinner(executor)
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and not planner.home():
+            time.sleep(0.1)
+        track = list(planner.track)
+        assert planner.home(), f'not home: {planner.xy}'
+        ids = sorted(planner.goals)
+        closest = min(math.dist(xy[a], xy[b]) for xy in track
+                      for i, a in enumerate(ids) for b in ids[i + 1:])
+        # every pair of states heard (at most one robot period apart) keeps 0.3 m
+        assert within(f'closest pair of {n} under head-on planners [m]', closest, 0.3 - 0.02)
+        # a planner that goes silent while its robot drives: the robot stops
+        planner.goals['r0'] = tuple(doc['vehicles'][0]['initial'])
+        time.sleep(1.0)
+        assert planner.speed['r0'] > 0.2
+        planner.silent.add('r0')
+        silent_at = time.monotonic()
+        while time.monotonic() < silent_at + 5.0 and planner.speed['r0'] > 1e-9:
+            time.sleep(0.01)
+        stopped = time.monotonic() - silent_at
+        assert planner.speed['r0'] <= 1e-9
+        # within the timeout plus a control period and a robot period, on a busy machine
+        assert within('stop after the planner went silent [s]', stopped, 0.0, TIMEOUT + 0.3)
+    finally:
+        if spinner is not None:
+            spinner.stop()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.shutdown(context=context)
