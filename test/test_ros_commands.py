@@ -178,3 +178,74 @@ def test_robots_under_head_on_planners_pass_and_a_silent_planner_stops_its_robot
         for node in nodes:
             node.destroy_node()
         rclpy.shutdown(context=context)
+
+
+def test_a_goal_pose_drives_a_robot_there_and_a_goal_inside_an_obstacle_is_refused(tmp_path):
+    """A ``goal_pose`` (``PoseStamped``, what RViz's goal tool sends) makes a robot's nominal
+    the go-to-point law to it: the robot gets there and its latched ``goal_status`` reads
+    SUCCEEDED; a goal inside an obstacle's clearance is refused (ABORTED), and the robot
+    keeps the goal it had."""
+    import yaml
+    from action_msgs.msg import GoalStatus
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.lifecycle import TransitionCallbackReturn
+    from coord_ros.nodes.base import LATCHED_QOS
+    from coord_ros.nodes.executor import make_executor, Spinner
+    from coord_ros.nodes.kinds import compose
+    from coord_ros.orchestration.graph import node_specs
+    doc = head_on_doc(2)
+    doc['obstacles'] = [{'name': 'pillar', 'circle': {'center': [0.0, 1.0], 'radius': 0.2}}]
+    path = tmp_path / 'goals.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    specs = [s for s in node_specs(parse_scenario(doc), str(path))
+             if s.kind in ('vehicle', 'distributed')]
+    context = private_context(61)
+    nodes, spinner = [], None
+    try:
+        nodes = compose(specs, context=context)
+        probe = rclpy.create_node('probe', context=context)
+        planner = Planner(probe, {'r0': (0.0, 0.0), 'r1': (0.0, 0.0)})
+        planner.silent |= {'r0', 'r1'}            # no commands: both hold still
+        statuses = []
+        probe.create_subscription(GoalStatus, '/r0/goal_status',
+                                  lambda msg: statuses.append(msg.status), LATCHED_QOS)
+        goal = probe.create_publisher(PoseStamped, '/r0/goal_pose', 10)
+        executor = make_executor(context=context)
+        for node in (*nodes, probe):
+            executor.add_node(node)
+        for node in nodes:
+            assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        for node in nodes:
+            assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        spinner = Spinner(executor)
+
+        def send(x, y):
+            msg = PoseStamped()
+            msg.header.frame_id = 'map'
+            msg.pose.position.x, msg.pose.position.y = x, y
+            deadline = time.monotonic() + 10.0
+            while goal.get_subscription_count() < 1 and time.monotonic() < deadline:
+                time.sleep(0.05)
+            goal.publish(msg)
+
+        def wait(condition, timeout):
+            deadline = time.monotonic() + timeout
+            while time.monotonic() < deadline and not condition():
+                time.sleep(0.05)
+            return condition()
+        assert wait(lambda: len(planner.xy) == 2, 10.0)
+        send(-1.5, 1.2)
+        assert wait(lambda: GoalStatus.STATUS_SUCCEEDED in statuses, 20.0), statuses
+        assert math.dist(planner.xy['r0'], (-1.5, 1.2)) <= 0.05
+        assert statuses[0] == GoalStatus.STATUS_EXECUTING
+        assert math.dist(planner.xy['r1'], (1.5, 0.0)) <= 1e-6      # no command: still
+        send(0.05, 1.0)                              # inside the pillar's clearance
+        assert wait(lambda: statuses[-1] == GoalStatus.STATUS_ABORTED, 5.0), statuses
+        time.sleep(0.5)
+        assert math.dist(planner.xy['r0'], (-1.5, 1.2)) <= 0.05
+    finally:
+        if spinner is not None:
+            spinner.stop()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.shutdown(context=context)

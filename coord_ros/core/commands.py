@@ -1,5 +1,6 @@
-"""Nominal inputs commanded from outside: a planner's or a teleop's velocity command, which
-the safety filter stays closest to instead of a scenario formula (``nominal: topic``).
+"""Nominals from outside: a planner's or a teleop's velocity command, which the safety
+filter stays closest to instead of a scenario formula (``nominal: topic``), and goals set
+while a run goes on (:func:`with_goal`).
 
 A command is a twist: a forward speed ``linear_x``, a sideways one ``linear_y`` and a turn rate
 ``angular_z`` (``geometry_msgs/Twist`` on ROS, what Nav2's controller and teleops publish).
@@ -18,9 +19,12 @@ scenario is read. :func:`overlay` puts each commanded vehicle's latest command i
 nominal inputs of a step, and a command older than its timeout counts as zero: a vehicle whose
 planner stops, or is late, stops (as safely as the filter allows).
 """
+from dataclasses import replace
 import math
 
 import numpy as np
+
+from coord_ros.core.errors import CoordError
 
 #: ``nominal: topic`` maps a twist to these models' inputs.
 TWIST_MODELS = ('unicycle', 'constant_speed', 'single_integrator', 'car')
@@ -76,3 +80,37 @@ def overlay(u, task, P, commands, now, timeout):
         else:
             out[sl] = twist_inputs(v.model, P[task.state_slices[v.id]], *got[0])
     return out, stale
+
+
+#: The keys of a goal nominal that a new goal keeps: its gains and its route round walls.
+KEPT = ('position', 'heading', 'speed', 'bias', 'route')
+
+
+def with_goal(task, vid, goal, tolerance):
+    """``task`` with vehicle ``vid``'s nominal the go-to-point law to ``goal`` ``(x, y)``
+    (keeping the gains and route of a goal it had), whatever its nominal was. Raises
+    :class:`CoordError` (one line) for a model without a goal law, a non-finite goal, or one
+    no motion can reach: where a row the vehicle keeps alone is violated (inside an
+    obstacle's clearance, outside a state band; :func:`~coord_ros.core.progress.
+    unreachable_goals`, ``tolerance`` [m])."""
+    from coord_ros.core.nominal import GOAL_MODELS
+    from coord_ros.core.progress import unreachable_goals
+    from coord_ros.core.task import Task
+    v = task.by_id[vid]
+    if v.model.kind not in GOAL_MODELS:
+        raise CoordError(f'{vid}: a {v.model.kind} has no go-to-point law (models: '
+                         f'{", ".join(GOAL_MODELS)})')
+    goal = [float(g) for g in goal]
+    if len(goal) != 2 or not all(math.isfinite(g) for g in goal):
+        raise CoordError(f'{vid}: the goal must be two finite numbers, got {goal}')
+    spec = {k: x for k, x in dict(v.nominal).items() if k in KEPT}
+    spec['goal'] = goal
+    vehicles = [replace(w, nominal=spec) if w.id == vid else w for w in task.vehicles]
+    out = Task(vehicles, task.constraints, task.graph)
+    for _, row, value, gap in unreachable_goals(Task(
+            [vehicles[task.ids.index(vid)]],
+            [c for c in task.constraints if c.vehicles == (vid,)], task.graph), tolerance):
+        far = '' if gap == math.inf else f', about {gap:.2g} m past its boundary'
+        raise CoordError(f'{vid} cannot reach the goal [{goal[0]:g}, {goal[1]:g}]: {row}, a '
+                         f'row {vid} keeps, is violated there (value {value:.3g} > 0{far})')
+    return out

@@ -39,7 +39,7 @@ from coord_ros.core.active_set import ACTIVE_TOL
 from coord_ros.core.centralized import check_centralized
 from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.control_step import ControlStep
-from coord_ros.core.deadlock import make_handler
+from coord_ros.core.deadlock import compile_crowd, make_handler
 from coord_ros.core.errors import CoordError
 from coord_ros.core.layout import RowLayout
 from coord_ros.core.motion import input_hessians, MotionProblem, relax
@@ -148,6 +148,14 @@ class DistributedController:
 
     def nominal_inputs(self, P, t):
         return self._nominal(P, t)
+
+    def set_nominals(self, task):
+        """Take the nominals of ``task``: this controller's task with other nominals (a goal
+        set during the run, :func:`coord_ros.core.commands.with_goal`); rows, vehicles and
+        the deadlock handling's state stay."""
+        self.task = task
+        self._nominal = make_fleet_nominal(task)
+        self.deadlock.crowd = compile_crowd(task, self.options.deadlock)
 
     # the rows of every vehicle's own QP -------------------------------------------------------
     def _rows(self, X, t, f0, F):
@@ -358,6 +366,13 @@ class VehicleController:
 
     def reset(self):
         self.controller.reset()
+
+    def set_goal(self, vid, goal, tolerance):
+        """Drive ``vid`` (this vehicle or a partner) to ``goal`` from now on
+        (:func:`coord_ros.core.commands.with_goal`, whose :class:`CoordError` it raises)."""
+        from coord_ros.core.commands import with_goal
+        self.task = with_goal(self.task, vid, goal, tolerance)
+        self.controller.set_nominals(self.task)
 
     def step(self, P, t, nominal=None):
         """``(u, status, reason, step)``: this vehicle's inputs at the local state ``(P, t)``,

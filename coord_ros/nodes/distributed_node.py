@@ -19,7 +19,8 @@ import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import Twist, TwistStamped
+from action_msgs.msg import GoalStatus
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 import numpy as np
 from sensor_msgs.msg import JointState
 
@@ -30,7 +31,7 @@ from coord_ros.core.listening import listening
 from coord_ros.core.prediction import HORIZON, predict
 from coord_ros.core.pruning import speed_bound
 from coord_ros.nodes import conversions as cv
-from coord_ros.nodes.base import ControlNode, LATEST_QOS, STATE_QOS
+from coord_ros.nodes.base import ControlNode, LATCHED_QOS, LATEST_QOS, STATE_QOS
 from coord_ros.nodes.diagnostics import LEVELS, status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
@@ -154,7 +155,44 @@ class DistributedNode(ControlNode):
             self.create_subscription(kind, name, lambda msg, v=vid: self.on_command(v, msg),
                                      LATEST_QOS)
         self.nominal_stale = []
+        # goals set during the run: its own on goal_pose (RViz's and Foxglove's goal tools),
+        # a partner's where that partner hears it, so both controllers know the same goal
+        for vid in local.ids:
+            name = 'goal_pose' if vid == self.vid else self.peer(vid, 'goal_pose')
+            self.create_subscription(PoseStamped, name,
+                                     lambda msg, v=vid: self.on_goal(v, msg), 10)
+        self.pub_goal = self.create_publisher(GoalStatus, 'goal_status', LATCHED_QOS)
+        self.goal_accepted_ns = None
         self.pub_diag = self.diagnostics_publisher()
+
+    def on_goal(self, vid, msg):
+        """A goal for ``vid``: its nominal becomes the go-to-point law to it (the route round
+        walls as the scenario's); one no motion can reach, or not a finite point, is
+        refused with the reason logged (and, for its own, an ABORTED ``goal_status``)."""
+        p = msg.pose.position
+        try:
+            self.own.set_goal(vid, (p.x, p.y), self.goal_tolerance)
+        except CoordError as exc:
+            if vid == self.vid:
+                self.get_logger().error(f'goal refused: {exc}')
+                self._goal_status(GoalStatus.STATUS_ABORTED, msg.header.stamp)
+            return
+        self.local = self.own.task
+        if vid == self.vid:
+            self.goal, self.reached_at = (float(p.x), float(p.y)), None
+            self.get_logger().info(f'goal accepted: [{p.x:g}, {p.y:g}]')
+            self.goal_accepted_ns = self.get_clock().now().nanoseconds
+            self._goal_status(GoalStatus.STATUS_EXECUTING)
+
+    def _goal_status(self, status, stamp=None):
+        """The latched ``goal_status`` of this vehicle's goal set over ``goal_pose``
+        (``action_msgs/GoalStatus``: EXECUTING, SUCCEEDED on arrival, ABORTED if refused)."""
+        msg = GoalStatus(status=status)
+        if stamp is not None:
+            msg.goal_info.stamp = stamp
+        elif self.goal_accepted_ns is not None:
+            msg.goal_info.stamp = cv.ns_to_stamp(self.goal_accepted_ns)
+        self.pub_goal.publish(msg)
 
     def on_command(self, vid, msg):
         """A nominal command (twist) of ``vid``: kept with the time it arrived (this node's
@@ -328,7 +366,7 @@ class DistributedNode(ControlNode):
         nominal = None
         if self.commanded:
             nominal, self.nominal_stale = overlay(
-                self.own.controller.nominal_inputs(P, t), self.local, P, self.commands,
+                self.own.controller.nominal_inputs(P, t), self.own.task, P, self.commands,
                 stamp * 1e-9, self.nominal_timeout)
         u, status, reason, _ = self.own.step(P, t, nominal)
         if self.vid in self.nominal_stale and status == 'optimal':
@@ -346,6 +384,8 @@ class DistributedNode(ControlNode):
         if self.goal is not None and self._own_xy is not None:
             at = math.hypot(P[self._own_xy[0]] - self.goal[0],
                             P[self._own_xy[1]] - self.goal[1]) <= self.goal_tolerance
+            if at and self.reached_at is None and self.goal_accepted_ns is not None:
+                self._goal_status(GoalStatus.STATUS_SUCCEEDED)
             self.reached_at = (self.reached_at if self.reached_at is not None else t) \
                 if at else None
         handler = self.own.controller.deadlock
