@@ -18,8 +18,8 @@ arrived. A lifecycle node like the others (configure, activate, ``autostart``).
 import math
 import time
 
-from diagnostic_msgs.msg import DiagnosticStatus
 from action_msgs.msg import GoalStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 import numpy as np
 from sensor_msgs.msg import JointState
