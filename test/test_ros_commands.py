@@ -74,6 +74,21 @@ def test_nominal_topic_is_refused_where_no_node_reads_it():
         parse_scenario(doc)
 
 
+def test_a_goal_set_during_the_run_counts_in_its_progress():
+    """The run's progress (what its summary and exit code read) counts a goal a controller
+    reports, set over goal_pose, beside the scenario's: reached, or not."""
+    from coord_ros.nodes.supervisor import distributed_progress
+    task = parse_scenario(head_on_doc(2)).task                  # no goal in the scenario
+    assert distributed_progress(task, {})['goals_total'] == '0'
+    reports = {'r0': {'goal': 'yes', 'goal_reached_at': ''}, 'r1': {'goal': ''}}
+    progress = distributed_progress(task, reports)
+    assert (progress['goals_reached'], progress['goals_total']) == ('0', '1')
+    reports['r0']['goal_reached_at'] = '4.250'
+    progress = distributed_progress(task, reports)
+    assert (progress['goals_reached'], progress['goals_total']) == ('1', '1')
+    assert progress['last_time_reached'] == '4.25'
+
+
 class Planner:
     """The robots' planners: each publishes at 20 Hz a twist straight at its goal at
     ``SPEED`` (slowing within 0.2 m), from the states its robot publishes; ``silent`` ones

@@ -587,10 +587,11 @@ class Supervisor(CoordNode):
 def distributed_progress(task, reports):
     """The progress of a run without a coordinator (distributed controllers, a tree's
     followers; what a coordinator's ``progress`` status says), from each vehicle's own
-    controller's newest report: the goals reached, the vehicles a
-    deadlock holds (``reports``: vid -> its diagnostics values)."""
+    controller's newest report: the goals reached (the scenario's, and those set during the
+    run, which a controller reports as ``goal: yes``), the vehicles a deadlock holds
+    (``reports``: vid -> its diagnostics values)."""
     from coord_ros.core.progress import goal_line, goals_of
-    goals = goals_of(task)
+    goals = set(goals_of(task)) | {v for v, r in reports.items() if r.get('goal') == 'yes'}
     reached = {v: float(r['goal_reached_at']) for v, r in reports.items()
                if v in goals and r.get('goal_reached_at')}
     held = {v: float(r['deadlock_start']) for v, r in reports.items()
