@@ -372,7 +372,7 @@ def cmd_bringup(args):
         if summary:
             print(f'  summary of every row: {summary}')
         if _FROM_COMMAND_LINE:
-            leave(result.exit_code, nodes)
+            leave(result.exit_code)
     result = run(scenario, args.scenario, duration=args.duration, record=args.record,
                  lockstep=args.lockstep, domain_id=args.domain_id, composed=args.composed,
                  localhost=not args.network, rate_hz=args.rate, executor_kind=args.executor,

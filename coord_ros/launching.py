@@ -88,6 +88,17 @@ def check_arguments(config):
 def options(config):
     """The Nav2-style launch arguments, checked: ``{use_sim_time, params_file, log_level,
     autostart, use_composition, discovery_range}``."""
+    return {'use_sim_time': truthy(config.get('use_sim_time', 'false'), 'use_sim_time'),
+            'params_file': _params_file(config),
+            'log_level': _choice(config, 'log_level', LOG_LEVELS),
+            'autostart': truthy(config.get('autostart', 'true'), 'autostart'),
+            'use_composition': truthy(config.get('use_composition', 'false'),
+                                      'use_composition'),
+            'discovery_range': _choice(config, 'discovery_range', DISCOVERY_RANGES, str.upper)}
+
+
+def _params_file(config):
+    """``params_file:=`` checked: a ROS 2 params file that exists, or ''."""
     from pathlib import Path
     from coord_ros.core.errors import CoordError
     params_file = str(config.get('params_file', '')).strip()
@@ -103,13 +114,7 @@ def options(config):
                 isinstance(v, dict) and 'ros__parameters' in v for v in document.values()):
             raise CoordError(f'params_file:={params_file}: not a ROS 2 params file (node '
                              'name: ros__parameters: {...} entries)')
-    return {'use_sim_time': truthy(config.get('use_sim_time', 'false'), 'use_sim_time'),
-            'params_file': params_file,
-            'log_level': _choice(config, 'log_level', LOG_LEVELS),
-            'autostart': truthy(config.get('autostart', 'true'), 'autostart'),
-            'use_composition': truthy(config.get('use_composition', 'false'),
-                                      'use_composition'),
-            'discovery_range': _choice(config, 'discovery_range', DISCOVERY_RANGES, str.upper)}
+    return params_file
 
 
 def launch_actions(config):
@@ -190,3 +195,83 @@ def _manager_ended(event, context):
         raise CoordError(f'bringup_manager ended with exit code {event.returncode}: the run '
                          'failed (its problem: lines say why)')
     return [EmitEvent(event=Shutdown(reason='run over'))]
+
+
+#: (name, default, description) of ``safety_layer.launch.py``'s arguments
+SAFETY_ARGUMENTS = (
+    ('scenario', '', 'a shipped scenario name or a YAML path: the vehicles and their rows '
+     '(controller: {distributed: true})'),
+    ('vehicles', '', "comma-separated ids whose controllers this launch starts (one robot's "
+     'computer: its own); empty: every vehicle'),
+    ('namespace', '', 'the run namespace the robots are under'),
+    ('state_source', 'odometry', "odometry: each robot's nav_msgs/Odometry on <id>/odom; "
+     'coord: coord_ros state topics'),
+    ('cmd_vel_stamped', 'true', 'the filtered cmd_vel as TwistStamped (false: Twist)'),
+    ('nominal_stamped', 'true', "a planner's nominal_cmd_vel as TwistStamped (false: Twist)"),
+    ('nominal_timeout', '0.5', 'a planner command older than this [s] counts as zero'),
+    ('listen_radius', '0', 'each controller needs only the partners that can come within it '
+     '[m]; 0: every partner'),
+    ('rate_hz', '0', 'control rate [Hz]; 0: 1/dt of the scenario'),
+    ('params_file', '', 'a ROS 2 params file applied over the generated parameters'),
+    ('log_level', 'info', 'debug, info, warn, error or fatal'),
+    ('discovery_range', 'SUBNET', 'ROS_AUTOMATIC_DISCOVERY_RANGE: SUBNET (robots on other '
+     'computers), LOCALHOST, SYSTEM_DEFAULT or OFF'),
+)
+
+
+def safety_layer_nodes(config):
+    """The controllers ``launch/safety_layer.launch.py`` starts, for robots whose bases and
+    planners already run: each vehicle's own controller (``distributed_node``, autostarted,
+    ``/<namespace>/<id>/controller``), which reads its robot's odometry and its planner's
+    ``nominal_cmd_vel`` and sends the filtered ``cmd_vel`` to the base; no simulated vehicle,
+    monitor or manager. Returns ``(nodes, log_level, discovery_range)``, ``nodes`` a list of
+    ``(namespace, parameters, params_file)``. Refused in one line: a scenario that is not
+    distributed, a model that odometry does not carry, an unknown vehicle, a bad number."""
+    from coord_ros.core.errors import CoordError
+    from coord_ros.nodes import conversions as cv
+    from coord_ros.orchestration.graph import check_listen_radius, run_namespace
+    from coord_ros.paths import find_scenario, load
+    if not str(config.get('scenario', '')).strip():
+        raise CoordError('scenario:= is required (a shipped scenario name or a YAML path)')
+    scenario = load(config['scenario'])
+    if not scenario.options.distributed:
+        raise CoordError(f"{scenario.source}: the safety layer is each vehicle's own "
+                         'controller: the scenario needs controller: {distributed: true}')
+    source = _choice(config, 'state_source', ('odometry', 'coord'))
+    wanted = [v.strip() for v in str(config.get('vehicles', '')).split(',') if v.strip()]
+    unknown = [v for v in wanted if v not in scenario.task.by_id]
+    if unknown:
+        raise CoordError(f'vehicles:={config["vehicles"]}: no vehicle {unknown[0]!r} in '
+                         f'{scenario.source} (vehicles: {", ".join(scenario.task.ids)})')
+    if source == 'odometry':
+        for v in scenario.task.vehicles:
+            cv.check_odometry_model(v.model, v.id)
+    radius = _number(config, 'listen_radius', 'a distance >= 0 [m] (0: every partner)')
+    check_listen_radius(scenario, radius, distributed=True)
+    rate = _number(config, 'rate_hz', 'a rate >= 0 [Hz] (0: 1/dt)') or 1.0 / scenario.dt
+    timeout = _number(config, 'nominal_timeout', 'seconds > 0')
+    if timeout <= 0.0:
+        raise CoordError(f'nominal_timeout:={config["nominal_timeout"]}: expected seconds > 0')
+    stamped = {k: truthy(config.get(k, 'true'), k)
+               for k in ('cmd_vel_stamped', 'nominal_stamped')}
+    params_file = _params_file(config)
+    ns = run_namespace(str(config.get('namespace') or ''))
+    path = str(find_scenario(config['scenario']).resolve())
+    nodes = [(f'{ns}/{v.id}', {'scenario_file': path, 'vehicle_id': v.id, 'autostart': True,
+                               'state_source': source, 'rate_hz': float(rate),
+                               'listen_radius': float(radius),
+                               'nominal_timeout': float(timeout), **stamped}, params_file)
+             for v in scenario.task.vehicles if not wanted or v.id in wanted]
+    return (nodes, _choice(config, 'log_level', LOG_LEVELS),
+            _choice(config, 'discovery_range', DISCOVERY_RANGES, str.upper))
+
+
+def safety_layer_actions(config):
+    """The launch actions of :func:`safety_layer_nodes`: one ``distributed_node`` each."""
+    from launch_ros.actions import Node
+    nodes, log_level, discovery = safety_layer_nodes(config)
+    return [Node(package='coord_ros', executable='distributed_node', name='controller',
+                 namespace=namespace, parameters=[params, *([extra] if extra else [])],
+                 output='screen', ros_arguments=['--log-level', log_level],
+                 additional_env={'ROS_AUTOMATIC_DISCOVERY_RANGE': discovery})
+            for namespace, params, extra in nodes]

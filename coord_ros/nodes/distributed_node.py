@@ -21,6 +21,7 @@ import time
 from action_msgs.msg import GoalStatus
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
+from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import JointState
 
@@ -67,6 +68,18 @@ class DistributedNode(ControlNode):
         self.lead = declare(self, 'listen_lead', 0.5, 'start hearing a partner this long [s] '
                             'before it can come within listen_radius', low=0.0, high=60.0,
                             read_only=True)
+        self.state_source = declare(
+            self, 'state_source', 'coord', "where states come from: 'coord' (the vehicles' "
+            "state topics, JointState) or 'odometry' (any robot's nav_msgs/Odometry: its own "
+            "odom and each partner's /<id>/odom; remap them to a robot's topics)",
+            read_only=True)
+        if self.state_source not in ('coord', 'odometry'):
+            raise CoordError("parameter state_source must be 'coord' or 'odometry', got "
+                             f'{self.state_source!r}')
+        self.cmd_vel_stamped = declare(
+            self, 'cmd_vel_stamped', True, 'cmd_vel as geometry_msgs/TwistStamped (true, '
+            "Jazzy's convention) or plain geometry_msgs/Twist (false: teleop, many drivers)",
+            read_only=True)
         self.nominal_timeout = declare(
             self, 'nominal_timeout', 0.5, 'a vehicle with nominal: topic whose latest command '
             'is older than this [s] counts as commanded zero: its robot stops', low=1e-3)
@@ -133,13 +146,24 @@ class DistributedNode(ControlNode):
         self.counts[STALE] = 0
         self.status, self.reason, self.rejected, self.last_diag = 'waiting', '', 0, -1e18
         self.deadlock = self.deadlock_rows = ''
-        self.create_subscription(JointState, self._topic(self.vid),
+        self.odometry = self.state_source == 'odometry'
+        if self.odometry:
+            if self.lockstep:
+                raise CoordError('state_source odometry runs free (a robot does not step on '
+                                 '/clock): lockstep needs the vehicles of coord_ros')
+            for v in local.vehicles:
+                cv.check_odometry_model(v.model, v.id)
+        self._read = cv.read_odometry if self.odometry else cv.read_state
+        self._state_type = Odometry if self.odometry else JointState
+        self.create_subscription(self._state_type,
+                                 'odom' if self.odometry else self._topic(self.vid),
                                  lambda msg: self.on_state(self.vid, msg), self._state_qos())
         self.cmd_frame = self.body_frame(self.vid)
         if cv.has_twist_command(model):
-            pub = self.create_publisher(TwistStamped, 'cmd_vel', STATE_QOS)
+            pub = self.create_publisher(TwistStamped if self.cmd_vel_stamped else Twist,
+                                        'cmd_vel', STATE_QOS)
             self._send = lambda u, stamp: pub.publish(
-                cv.twist_message(model, u, stamp, self.cmd_frame))
+                cv.twist_message(model, u, stamp, self.cmd_frame, self.cmd_vel_stamped))
         else:
             pub = self.create_publisher(JointState, 'cmd_inputs', STATE_QOS)
             self._send = lambda u, stamp: pub.publish(cv.inputs_message(model, u, stamp))
@@ -206,10 +230,13 @@ class DistributedNode(ControlNode):
 
     def _state_qos(self):
         """Lock-step needs every state of every tick (reliable, a queue); free-running only
-        the newest of each (:data:`~coord_ros.nodes.base.LATEST_QOS`)."""
+        the newest of each (:data:`~coord_ros.nodes.base.LATEST_QOS`; best effort, which a
+        robot's odometry, reliable or not, matches)."""
         return STATE_QOS if self.lockstep else LATEST_QOS
 
     def _topic(self, vid):
+        if self.odometry:
+            return self.peer(vid, 'odom')
         return self.peer(vid, 'lockstep/next_state' if self.lockstep else 'state')
 
     def start(self):
@@ -241,7 +268,7 @@ class DistributedNode(ControlNode):
     def _hear(self, vid):
         if vid not in self._subs:
             self._subs[vid] = self.create_subscription(
-                JointState, self._topic(vid), lambda msg, v=vid: self.on_state(v, msg),
+                self._state_type, self._topic(vid), lambda msg, v=vid: self.on_state(v, msg),
                 self._state_qos())
 
     def _stop_hearing(self, vid):
@@ -282,7 +309,7 @@ class DistributedNode(ControlNode):
     # inputs --------------------------------------------------------------------------------
     def on_state(self, vid, msg):
         try:
-            p, pdot, stamp = cv.read_state(msg, self.local.by_id[vid].model)
+            p, pdot, stamp = self._read(msg, self.local.by_id[vid].model)
         except cv.MessageRejected as exc:
             return self.reject(f'state of {vid}', exc)
         if self.lockstep:

@@ -115,7 +115,7 @@ def main(argv=None):
     # stopped by a signal without a problem: 128 + signal (0 under the launch file)
     code = stop.code(0) if stop.stopped and not result.problems else result.exit_code
     if hard_exit:
-        supervising.leave(code, [supervisor, *nodes])
+        supervising.leave(code)
     for node in (supervisor, *nodes):
         node.destroy_node()
     rclpy.try_shutdown()

@@ -2,7 +2,6 @@
 supervisor measured, and leaving the process (the executor it spins on:
 :func:`coord_ros.nodes.executor.make_executor`)."""
 import signal
-import threading
 import time
 
 from coord_ros.orchestration.lifecycle import activate_graph, wait_active
@@ -67,20 +66,12 @@ def collect(supervisor, result):
     result.progress = dict(supervisor.progress)
 
 
-def leave(code, nodes=()):
-    """End this process with ``code`` once the run is over, the bag closed and the summary out.
-    ``nodes`` (the supervisor) are destroyed first, so that they leave the graph at once
-    (``ros2 node list`` showed ``/coord/supervisor`` for 15 s after a run otherwise), but in a
-    thread given 2 s: Fast DDS 2.14 deadlocked destroying a publisher after 41-process runs
-    (BENCHMARKS.md), and the process must end anyway."""
-    def destroy():
-        for node in nodes:
-            try:
-                node.destroy_node()
-            except Exception:           # already destroyed, or its context gone
-                pass
-    if nodes:
-        worker = threading.Thread(target=destroy, daemon=True)
-        worker.start()
-        worker.join(timeout=2.0)
+def leave(code):
+    """End this process with ``code`` once the run is over, the bag closed and the summary out,
+    without destroying its nodes: Fast DDS 2.14 can block destroying one, holding the GIL,
+    on a shared-memory port lock that a process which has ended left held (seen with
+    py-spy at the end of a lock-step run of 16 robot processes: ``rcl_subscription_fini`` in
+    ``SharedMemManager::Port::regenerate_port``), and then no timeout in Python can end
+    the process. Peers see it leave the graph when its DDS lease runs out (about 15 s of
+    ``/coord/supervisor`` in ``ros2 node list``)."""
     exit_now(code)

@@ -1,0 +1,26 @@
+"""coord_ros as the safety layer of robots whose bases and planners already run: one
+controller per vehicle (``distributed_node``), between each robot's planner and its base.
+
+    ros2 launch coord_ros safety_layer.launch.py scenario:=/path/to/fleet.yaml
+    ros2 launch coord_ros safety_layer.launch.py scenario:=fleet.yaml vehicles:=r0 \\
+        state_source:=odometry
+
+Each controller reads its robot's ``<id>/odom`` (nav_msgs/Odometry) and its partners', its
+planner's ``<id>/nominal_cmd_vel`` (for vehicles with ``nominal: topic``) and goals on
+``<id>/goal_pose``, and publishes the filtered ``<id>/cmd_vel``. The scenario names the
+vehicles, their models and limits, and the rows to keep (``controller: {distributed:
+true}``). No simulated vehicle, monitor or manager is started (``bringup.launch.py`` does
+that). The actions come from ``coord_ros.launching.safety_layer_actions``.
+"""
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+
+from coord_ros.launching import SAFETY_ARGUMENTS, safety_layer_actions
+
+
+def generate_launch_description():
+    return LaunchDescription(
+        [DeclareLaunchArgument(name, default_value=default, description=doc)
+         for name, default, doc in SAFETY_ARGUMENTS]
+        + [OpaqueFunction(function=lambda context: safety_layer_actions(
+            {name: context.launch_configurations[name] for name, _, _ in SAFETY_ARGUMENTS}))])
