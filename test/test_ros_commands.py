@@ -264,3 +264,157 @@ def test_a_goal_pose_drives_a_robot_there_and_a_goal_inside_an_obstacle_is_refus
         for node in nodes:
             node.destroy_node()
         rclpy.shutdown(context=context)
+
+
+def unicycle_doc(n=2):
+    """``n`` unicycles on a circle, facing the centre, each under its planner."""
+    doc = head_on_doc(n)
+    for v in doc['vehicles']:
+        x, y = v['initial']
+        v['model'], v['initial'] = 'unicycle', [x, y, math.atan2(-y, -x)]
+        v['limits'] = {'v': [-0.5, 0.5], 'omega': [-2.0, 2.0]}
+    return doc
+
+
+def test_the_safety_layer_starts_one_controller_per_robot_and_refuses_in_one_line(tmp_path):
+    """``safety_layer.launch.py``'s nodes: one autostarted ``distributed_node`` per vehicle
+    (or per vehicle named), on odometry; a scenario it cannot serve is refused in one line."""
+    import yaml
+    from coord_ros.core.errors import CoordError
+    from coord_ros.launching import safety_layer_nodes, SAFETY_ARGUMENTS
+    path = tmp_path / 'fleet.yaml'
+    path.write_text(yaml.safe_dump(unicycle_doc(3)))
+    config = {name: default for name, default, _ in SAFETY_ARGUMENTS}
+    nodes, level, discovery = safety_layer_nodes({**config, 'scenario': str(path)})
+    assert [ns for ns, _, _ in nodes] == ['/r0', '/r1', '/r2'] and discovery == 'SUBNET'
+    assert all(p['autostart'] and p['state_source'] == 'odometry' and p['vehicle_id'] == ns[1:]
+               and p['nominal_timeout'] == 0.5 for ns, p, _ in nodes)
+    nodes, _, _ = safety_layer_nodes({**config, 'scenario': str(path), 'vehicles': 'r1',
+                                      'namespace': 'fleetA'})
+    assert [ns for ns, _, _ in nodes] == ['/fleetA/r1']
+    for change, says in (({'vehicles': 'r9'}, "no vehicle 'r9'"),
+                         ({'nominal_timeout': '0'}, 'seconds > 0'),
+                         ({'state_source': 'gps'}, 'one of odometry, coord')):
+        with pytest.raises(CoordError, match=says):
+            safety_layer_nodes({**config, 'scenario': str(path), **change})
+    doc = head_on_doc(2)                       # single integrators: odometry has no vx, vy
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(CoordError, match='state_source odometry'):
+        safety_layer_nodes({**config, 'scenario': str(path)})
+    doc['controller'] = {}
+    doc['vehicles'] = unicycle_doc(2)['vehicles']
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(CoordError, match='distributed: true'):
+        safety_layer_nodes({**config, 'scenario': str(path)})
+
+
+class Base:
+    """A robot's base, written here: a unicycle that integrates the newest ``cmd_vel``
+    (TwistStamped) at 50 Hz, stops on none for 0.2 s, and publishes ``nav_msgs/Odometry``
+    on ``odom`` (pose in ``map``, twist in the body frame)."""
+
+    def __init__(self, node, vid, pose):
+        from geometry_msgs.msg import TwistStamped
+        from nav_msgs.msg import Odometry
+        self.node, self.vid, self.pose = node, vid, list(pose)
+        self.cmd, self.heard = (0.0, 0.0), -1e9
+        self.pub = node.create_publisher(Odometry, f'/{vid}/odom', 10)
+        node.create_subscription(TwistStamped, f'/{vid}/cmd_vel', self.on_cmd, 10)
+        node.create_timer(0.02, self.tick)
+
+    def on_cmd(self, msg):
+        self.cmd, self.heard = (msg.twist.linear.x, msg.twist.angular.z), time.monotonic()
+
+    def tick(self):
+        from nav_msgs.msg import Odometry
+        v, w = self.cmd if time.monotonic() - self.heard < 0.2 else (0.0, 0.0)
+        x, y, th = self.pose
+        self.pose = [x + 0.02 * v * math.cos(th), y + 0.02 * v * math.sin(th), th + 0.02 * w]
+        msg = Odometry()
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.header.frame_id, msg.child_frame_id = 'map', f'{self.vid}/base_link'
+        msg.pose.pose.position.x, msg.pose.pose.position.y = self.pose[0], self.pose[1]
+        msg.pose.pose.orientation.z = math.sin(self.pose[2] / 2)
+        msg.pose.pose.orientation.w = math.cos(self.pose[2] / 2)
+        msg.twist.twist.linear.x, msg.twist.twist.angular.z = v, w
+        self.pub.publish(msg)
+
+
+class UnicyclePlanner:
+    """Turn-then-drive planners straight at each robot's goal (``TwistStamped`` on
+    ``nominal_cmd_vel``, 20 Hz), reading the bases' poses."""
+
+    def __init__(self, node, bases, goals):
+        from geometry_msgs.msg import TwistStamped
+        self.node, self.bases, self.goals = node, bases, goals
+        self.pubs = {v: node.create_publisher(TwistStamped, f'/{v}/nominal_cmd_vel', 10)
+                     for v in goals}
+        node.create_timer(0.05, self.tick)
+
+    def tick(self):
+        from geometry_msgs.msg import TwistStamped
+        for vid, pub in self.pubs.items():
+            x, y, th = self.bases[vid].pose
+            gx, gy = self.goals[vid]
+            d = math.hypot(gx - x, gy - y)
+            err = math.remainder(math.atan2(gy - y, gx - x) - th, 2 * math.pi)
+            msg = TwistStamped()
+            msg.header.stamp = self.node.get_clock().now().to_msg()
+            msg.twist.linear.x = min(SPEED, d) * max(math.cos(err), 0.0) if d > 0.01 else 0.0
+            msg.twist.angular.z = 2.0 * err if d > 0.01 else 0.0
+            pub.publish(msg)
+
+
+def test_the_safety_layer_between_planners_and_bases_passes_head_on_robots(tmp_path):
+    """Robots whose bases (Odometry out, cmd_vel in) and planners (straight at the start
+    opposite) are written here, with only the safety layer's controllers between them
+    (state_source odometry, as ``safety_layer.launch.py`` starts them): every pair of poses
+    keeps 0.3 m and every robot gets within 0.1 m of its goal."""
+    import yaml
+    from rclpy.lifecycle import TransitionCallbackReturn
+    from rclpy.parameter import Parameter
+    from coord_ros.launching import safety_layer_nodes, SAFETY_ARGUMENTS
+    from coord_ros.nodes.distributed_node import DistributedNode
+    from coord_ros.nodes.executor import make_executor, Spinner
+    doc = unicycle_doc(4)
+    path = tmp_path / 'fleet.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    config = {name: default for name, default, _ in SAFETY_ARGUMENTS}
+    specs, _, _ = safety_layer_nodes({**config, 'scenario': str(path)})
+    context = private_context(67)
+    nodes, spinner = [], None
+    try:
+        for namespace, params, _ in specs:   # built here with its parameters, unstarted
+            params = {**params, 'autostart': False}
+            nodes.append(DistributedNode(namespace=namespace, context=context,
+                                         parameter_overrides=[Parameter(k, value=v)
+                                                              for k, v in params.items()]))
+        world = rclpy.create_node('world', context=context)
+        bases = {v['id']: Base(world, v['id'], v['initial']) for v in doc['vehicles']}
+        goals = {v: (-b.pose[0], -b.pose[1]) for v, b in bases.items()}
+        UnicyclePlanner(world, bases, goals)
+        executor = make_executor(context=context)
+        for node in (*nodes, world):
+            executor.add_node(node)
+        for node in nodes:
+            assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+            assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        spinner = Spinner(executor)
+        closest, deadline = math.inf, time.monotonic() + 60.0
+        ids = sorted(bases)
+        while time.monotonic() < deadline:
+            xy = {v: tuple(bases[v].pose[:2]) for v in ids}
+            closest = min(closest, min(math.dist(xy[a], xy[b]) for i, a in enumerate(ids)
+                                       for b in ids[i + 1:]))
+            if all(math.dist(xy[v], goals[v]) <= 0.1 for v in ids):
+                break
+            time.sleep(0.02)
+        assert all(math.dist(bases[v].pose[:2], goals[v]) <= 0.1 for v in ids), \
+            {v: bases[v].pose for v in ids}
+        assert within('closest pair of bases under the safety layer [m]', closest, 0.3 - 0.02)
+    finally:
+        if spinner is not None:
+            spinner.stop()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.shutdown(context=context)
