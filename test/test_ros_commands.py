@@ -18,8 +18,8 @@ from coord_ros.core.commands import overlay, twist_inputs  # noqa: E402
 from coord_ros.core.models import Car, SingleIntegrator, Unicycle  # noqa: E402
 from coord_ros.core.scenario import parse_scenario  # noqa: E402
 from ros_helpers import private_context, within  # noqa: E402
+from standins import Base, Planner, UnicyclePlanner  # noqa: E402
 
-SPEED = 0.4
 TIMEOUT = 0.3
 RADIUS = 1.5
 
@@ -87,47 +87,6 @@ def test_a_goal_set_during_the_run_counts_in_its_progress():
     progress = distributed_progress(task, reports)
     assert (progress['goals_reached'], progress['goals_total']) == ('1', '1')
     assert progress['last_time_reached'] == '4.25'
-
-
-class Planner:
-    """The robots' planners: each publishes at 20 Hz a twist straight at its goal at
-    ``SPEED`` (slowing within 0.2 m), from the states its robot publishes; ``silent`` ones
-    publish nothing."""
-
-    def __init__(self, node, goals):
-        from geometry_msgs.msg import TwistStamped
-        from sensor_msgs.msg import JointState
-        self.node, self.goals, self.xy, self.speed, self.silent = node, goals, {}, {}, set()
-        self.track = []                       # {vid: (x, y)} as heard, one per state
-        self.pubs = {v: node.create_publisher(TwistStamped, f'/{v}/nominal_cmd_vel', 10)
-                     for v in goals}
-        for v in goals:
-            node.create_subscription(JointState, f'/{v}/state',
-                                     lambda msg, v=v: self.on_state(v, msg), 10)
-        node.create_timer(0.05, self.tick)
-
-    def on_state(self, vid, msg):
-        self.xy[vid] = (msg.position[0], msg.position[1])
-        self.speed[vid] = math.hypot(msg.velocity[0], msg.velocity[1]) if msg.velocity else 0.0
-        if len(self.xy) == len(self.pubs):
-            self.track.append(dict(self.xy))
-
-    def home(self):
-        return len(self.xy) == len(self.goals) and all(
-            math.dist(self.xy[v], g) <= 0.05 for v, g in self.goals.items())
-
-    def tick(self):
-        from geometry_msgs.msg import TwistStamped
-        for vid, pub in self.pubs.items():
-            if vid in self.silent or vid not in self.xy:
-                continue
-            e = np.subtract(self.goals[vid], self.xy[vid])
-            d = float(np.hypot(*e))
-            v = e / d * min(SPEED, d) if d > 1e-9 else np.zeros(2)
-            msg = TwistStamped()
-            msg.header.stamp = self.node.get_clock().now().to_msg()
-            msg.twist.linear.x, msg.twist.linear.y = float(v[0]), float(v[1])
-            pub.publish(msg)
 
 
 @pytest.mark.parametrize('n', [2, 8])
@@ -306,63 +265,6 @@ def test_the_safety_layer_starts_one_controller_per_robot_and_refuses_in_one_lin
     path.write_text(yaml.safe_dump(doc))
     with pytest.raises(CoordError, match='distributed: true'):
         safety_layer_nodes({**config, 'scenario': str(path)})
-
-
-class Base:
-    """A robot's base, written here: a unicycle that integrates the newest ``cmd_vel``
-    (TwistStamped) at 50 Hz, stops on none for 0.2 s, and publishes ``nav_msgs/Odometry``
-    on ``odom`` (pose in ``map``, twist in the body frame)."""
-
-    def __init__(self, node, vid, pose):
-        from geometry_msgs.msg import TwistStamped
-        from nav_msgs.msg import Odometry
-        self.node, self.vid, self.pose = node, vid, list(pose)
-        self.cmd, self.heard = (0.0, 0.0), -1e9
-        self.pub = node.create_publisher(Odometry, f'/{vid}/odom', 10)
-        node.create_subscription(TwistStamped, f'/{vid}/cmd_vel', self.on_cmd, 10)
-        node.create_timer(0.02, self.tick)
-
-    def on_cmd(self, msg):
-        self.cmd, self.heard = (msg.twist.linear.x, msg.twist.angular.z), time.monotonic()
-
-    def tick(self):
-        from nav_msgs.msg import Odometry
-        v, w = self.cmd if time.monotonic() - self.heard < 0.2 else (0.0, 0.0)
-        x, y, th = self.pose
-        self.pose = [x + 0.02 * v * math.cos(th), y + 0.02 * v * math.sin(th), th + 0.02 * w]
-        msg = Odometry()
-        msg.header.stamp = self.node.get_clock().now().to_msg()
-        msg.header.frame_id, msg.child_frame_id = 'map', f'{self.vid}/base_link'
-        msg.pose.pose.position.x, msg.pose.pose.position.y = self.pose[0], self.pose[1]
-        msg.pose.pose.orientation.z = math.sin(self.pose[2] / 2)
-        msg.pose.pose.orientation.w = math.cos(self.pose[2] / 2)
-        msg.twist.twist.linear.x, msg.twist.twist.angular.z = v, w
-        self.pub.publish(msg)
-
-
-class UnicyclePlanner:
-    """Turn-then-drive planners straight at each robot's goal (``TwistStamped`` on
-    ``nominal_cmd_vel``, 20 Hz), reading the bases' poses."""
-
-    def __init__(self, node, bases, goals):
-        from geometry_msgs.msg import TwistStamped
-        self.node, self.bases, self.goals = node, bases, goals
-        self.pubs = {v: node.create_publisher(TwistStamped, f'/{v}/nominal_cmd_vel', 10)
-                     for v in goals}
-        node.create_timer(0.05, self.tick)
-
-    def tick(self):
-        from geometry_msgs.msg import TwistStamped
-        for vid, pub in self.pubs.items():
-            x, y, th = self.bases[vid].pose
-            gx, gy = self.goals[vid]
-            d = math.hypot(gx - x, gy - y)
-            err = math.remainder(math.atan2(gy - y, gx - x) - th, 2 * math.pi)
-            msg = TwistStamped()
-            msg.header.stamp = self.node.get_clock().now().to_msg()
-            msg.twist.linear.x = min(SPEED, d) * max(math.cos(err), 0.0) if d > 0.01 else 0.0
-            msg.twist.angular.z = 2.0 * err if d > 0.01 else 0.0
-            pub.publish(msg)
 
 
 def test_the_safety_layer_between_planners_and_bases_passes_head_on_robots(tmp_path):

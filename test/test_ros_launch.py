@@ -215,3 +215,68 @@ def test_without_autostart_the_run_starts_once_every_node_is_activated_by_hand(i
     assert wait_no_processes(domain) == []
     assert proc.returncode == 0, out[-3000:]
     assert 'two_unicycles: 31 steps' in out, out[-3000:]
+
+
+def test_the_safety_layer_launch_drives_a_base_to_a_goal_sent_with_the_ros2_cli(
+        installed, tmp_path):
+    """``safety_layer.launch.py`` starts only the controllers, which take the robots'
+    odometry: bases written in the test (Odometry out, cmd_vel in) stand still without a
+    command; a ``goal_pose`` sent with ``ros2 topic pub`` drives one there, and its latched
+    ``goal_status`` reads SUCCEEDED. Ctrl-C ends the launch, no process left."""
+    import math
+    import yaml
+    import rclpy
+    from action_msgs.msg import GoalStatus
+    from coord_ros.nodes.base import LATCHED_QOS
+    from coord_ros.nodes.executor import make_executor, Spinner
+    from ros_helpers import private_context
+    from standins import Base
+    doc = {'name': 'fleet', 'graph': 'undirected', 'dt': 0.05, 'duration': 0.0,
+           'controller': {'distributed': True, 'deadlock': 'resolve'},
+           'vehicles': [{'id': vid, 'model': 'unicycle', 'initial': initial,
+                         'limits': {'v': [-0.5, 0.5], 'omega': [-2, 2]}, 'nominal': 'topic'}
+                        for vid, initial in (('r0', [-1.0, 0.0, 0.0]),
+                                             ('r1', [1.0, 0.0, 3.14159]))],
+           'constraints': [{'type': 'separation', 'between': 'all', 'distance': 0.3}]}
+    path = tmp_path / 'fleet.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    domain = private_domain(91)
+    keep = ('AMENT_PREFIX_PATH', 'PATH', 'PYTHONPATH')
+    env = {**ros_env(domain), **{k: installed[k] for k in keep}}
+    proc = subprocess.Popen([ROS2, 'launch', 'coord_ros', 'safety_layer.launch.py',
+                             f'scenario:={path}', 'discovery_range:=LOCALHOST'], env=env,
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True)
+    context = private_context(91)              # the same domain as the launch
+    spinner = None
+    try:
+        world = rclpy.create_node('world', context=context)
+        bases = {v['id']: Base(world, v['id'], v['initial']) for v in doc['vehicles']}
+        statuses = []
+        world.create_subscription(GoalStatus, '/r0/goal_status',
+                                  lambda msg: statuses.append(msg.status), LATCHED_QOS)
+        executor = make_executor(context=context)
+        executor.add_node(world)
+        spinner = Spinner(executor)
+        time.sleep(8.0)                          # the controllers started; no command yet
+        assert math.dist(bases['r0'].pose[:2], (-1.0, 0.0)) <= 1e-9
+        pub = subprocess.run([ROS2, 'topic', 'pub', '--once', '-w', '1', '/r0/goal_pose',
+                              'geometry_msgs/msg/PoseStamped',
+                              '{header: {frame_id: map}, pose: {position: {x: -1.0, y: 1.0}}}'],
+                             env=env, capture_output=True, text=True, timeout=60)
+        assert pub.returncode == 0, pub.stdout + pub.stderr
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and GoalStatus.STATUS_SUCCEEDED not in statuses:
+            time.sleep(0.1)
+        assert GoalStatus.STATUS_SUCCEEDED in statuses, statuses
+        assert math.dist(bases['r0'].pose[:2], (-1.0, 1.0)) <= 0.06
+        assert math.dist(bases['r1'].pose[:2], (1.0, 0.0)) <= 1e-9      # no command: still
+    finally:
+        if spinner is not None:
+            spinner.stop()
+        os.killpg(proc.pid, signal.SIGINT)
+        out = proc.communicate(timeout=60)[0]
+        rclpy.shutdown(context=context)
+    assert wait_no_processes(domain) == []
+    assert 'goal accepted: [-1, 1]' in out, out
+    assert 'Traceback' not in out, out
