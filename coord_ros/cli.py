@@ -62,6 +62,13 @@ def _parser():
     p.add_argument('--distributed', action='store_true',
                    help='run the distributed filter: every vehicle its own QP (undirected '
                         'tasks of inequalities; README: Large fleets)')
+    p.add_argument('--commands', default=None, metavar='CSV',
+                   help='replay recorded planner commands into the vehicles with nominal: '
+                   'topic (columns t,vehicle,linear_x,linear_y,angular_z; t from the start): '
+                   'what the filter would have made of them')
+    p.add_argument('--command-timeout', type=float, default=0.5, metavar='S',
+                   help='a command older than this [s] counts as zero, as nominal_timeout '
+                   'on ROS (default 0.5)')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
 
     p = sub.add_parser('bringup', help='start the scenario as a ROS 2 graph')
@@ -314,7 +321,18 @@ def cmd_sim(args):
         raw['controller'] = dict(raw.get('controller') or {}, **changes)
     scenario = dataclasses.replace(scenario, dt=dt, duration=duration, raw=raw)
     n_steps = int(round(duration / dt))
-    sim = Simulator.from_scenario(scenario)
+    commands = None
+    if args.commands:
+        from coord_ros.core.commands import read_command_log
+        if not (np.isfinite(args.command_timeout) and args.command_timeout > 0):
+            raise CoordError(f'--command-timeout must be > 0 seconds, got '
+                             f'{args.command_timeout}')
+        if scenario.task.graph != 'undirected':
+            raise CoordError('--commands: a leader-follower tree takes no commands (its '
+                             'followers pursue their leaders)')
+        commands = read_command_log(args.commands, scenario.task)
+    sim = Simulator(scenario.task, scenario.options, scenario.dt, scenario.gains,
+                    scenario.substeps, commands, args.command_timeout)
     with tqdm(total=n_steps + 1, unit='step', desc=scenario.name,
               disable=True if args.no_progress else None, file=sys.stderr) as bar:
         rec = sim.run(n_steps, progress=lambda k: bar.update(1))

@@ -8,6 +8,31 @@ import numpy as np
 
 #: the planners' cruising speed [m/s]
 SPEED = 0.4
+RADIUS = 1.5
+
+
+def head_on_doc(n=2):
+    """``n`` single integrators on a circle of ``RADIUS``, each taking its planner's command."""
+    limits = {'vx': [-0.5, 0.5], 'vy': [-0.5, 0.5]}
+    angles = [2 * math.pi * k / n for k in range(n)]
+    return {'name': 'under_a_planner', 'graph': 'undirected', 'dt': 0.05, 'duration': 0.0,
+            'controller': {'distributed': True, 'deadlock': 'resolve'},
+            'vehicles': [{'id': f'r{k}', 'model': 'single_integrator',
+                          'initial': [round(-RADIUS * math.cos(a), 9),
+                                      round(-RADIUS * math.sin(a), 9)],
+                          'limits': limits, 'nominal': 'topic'}
+                         for k, a in enumerate(angles)],
+            'constraints': [{'type': 'separation', 'between': 'all', 'distance': 0.3}]}
+
+
+def unicycle_doc(n=2):
+    """``n`` unicycles on a circle, facing the centre, each under its planner."""
+    doc = head_on_doc(n)
+    for v in doc['vehicles']:
+        x, y = v['initial']
+        v['model'], v['initial'] = 'unicycle', [x, y, math.atan2(-y, -x)]
+        v['limits'] = {'v': [-0.5, 0.5], 'omega': [-2.0, 2.0]}
+    return doc
 
 
 class Planner:

@@ -9,69 +9,20 @@ nodes run in this process, in a private domain with localhost-only discovery.
 import math
 import time
 
-import numpy as np
 import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
-from coord_ros.core.commands import overlay, twist_inputs  # noqa: E402
-from coord_ros.core.models import Car, SingleIntegrator, Unicycle  # noqa: E402
 from coord_ros.core.scenario import parse_scenario  # noqa: E402
 from ros_helpers import private_context, within  # noqa: E402
-from standins import Base, Planner, UnicyclePlanner  # noqa: E402
+from standins import Base, head_on_doc, Planner, unicycle_doc, UnicyclePlanner  # noqa: E402
 
 TIMEOUT = 0.3
-RADIUS = 1.5
-
-
-def head_on_doc(n=2):
-    """``n`` single integrators on a circle of ``RADIUS``, each taking its planner's command."""
-    limits = {'vx': [-0.5, 0.5], 'vy': [-0.5, 0.5]}
-    angles = [2 * math.pi * k / n for k in range(n)]
-    return {'name': 'under_a_planner', 'graph': 'undirected', 'dt': 0.05, 'duration': 0.0,
-            'controller': {'distributed': True, 'deadlock': 'resolve'},
-            'vehicles': [{'id': f'r{k}', 'model': 'single_integrator',
-                          'initial': [round(-RADIUS * math.cos(a), 9),
-                                      round(-RADIUS * math.sin(a), 9)],
-                          'limits': limits, 'nominal': 'topic'}
-                         for k, a in enumerate(angles)],
-            'constraints': [{'type': 'separation', 'between': 'all', 'distance': 0.3}]}
 
 
 def goals_of(doc):
     """Each robot's goal: the start opposite its own (its planner drives straight at it)."""
     return {v['id']: (-v['initial'][0], -v['initial'][1]) for v in doc['vehicles']}
-
-
-def test_a_twist_maps_to_each_models_inputs_and_a_stale_command_is_zero():
-    assert np.allclose(twist_inputs(Unicycle(), np.zeros(3), 0.4, 9.0, -0.2), [0.4, -0.2])
-    assert np.allclose(twist_inputs(SingleIntegrator(), np.zeros(2), 0.4, -0.1, 3.0),
-                       [0.4, -0.1])
-    car = Car(wheelbase=0.5)
-    u = twist_inputs(car, np.array([0.0, 0.0, 0.0, 0.1]), 1.0, 0.0, 0.2)
-    # steering towards the angle whose turn rate v tan(phi) / l is the one asked for
-    assert math.isclose(u[0], 1.0) and math.isclose(u[1], 2.0 * (math.atan(0.5 * 0.2) - 0.1))
-    with pytest.raises(ValueError, match='non-finite'):
-        twist_inputs(Unicycle(), np.zeros(3), float('nan'), 0.0, 0.0)
-    task = parse_scenario(head_on_doc()).task
-    P = task.initial_state()
-    got = {'r0': ((0.3, 0.1, 0.0), 10.0)}
-    u, stale = overlay(np.full(4, 9.0), task, P, got, 10.2, TIMEOUT)
-    assert np.allclose(u, [0.3, 0.1, 0.0, 0.0]) and stale == ['r1']      # r1: no command
-    u, stale = overlay(np.full(4, 9.0), task, P, got, 10.4, TIMEOUT)
-    assert np.allclose(u, 0.0) and stale == ['r0', 'r1']                 # r0's: too old
-
-
-def test_nominal_topic_is_refused_where_no_node_reads_it():
-    from coord_ros.core.errors import CoordError
-    from coord_ros.orchestration.graph import check_supported
-    doc = head_on_doc()
-    doc['controller'] = {'deadlock': 'resolve'}
-    with pytest.raises(CoordError, match='distributed: true'):
-        check_supported(parse_scenario(doc, source='head_on.yaml'))
-    doc['vehicles'][0]['nominal'] = 'topics'
-    with pytest.raises(Exception, match="unknown nominal 'topics'"):
-        parse_scenario(doc)
 
 
 def test_a_goal_set_during_the_run_counts_in_its_progress():
@@ -223,16 +174,6 @@ def test_a_goal_pose_drives_a_robot_there_and_a_goal_inside_an_obstacle_is_refus
         for node in nodes:
             node.destroy_node()
         rclpy.shutdown(context=context)
-
-
-def unicycle_doc(n=2):
-    """``n`` unicycles on a circle, facing the centre, each under its planner."""
-    doc = head_on_doc(n)
-    for v in doc['vehicles']:
-        x, y = v['initial']
-        v['model'], v['initial'] = 'unicycle', [x, y, math.atan2(-y, -x)]
-        v['limits'] = {'v': [-0.5, 0.5], 'omega': [-2.0, 2.0]}
-    return doc
 
 
 def test_the_safety_layer_starts_one_controller_per_robot_and_refuses_in_one_line(tmp_path):

@@ -114,3 +114,77 @@ def with_goal(task, vid, goal, tolerance):
         raise CoordError(f'{vid} cannot reach the goal [{goal[0]:g}, {goal[1]:g}]: {row}, a '
                          f'row {vid} keeps, is violated there (value {value:.3g} > 0{far})')
     return out
+
+
+#: The columns of a command log (``coord sim --commands``): one command a row.
+LOG_COLUMNS = ('t', 'vehicle', 'linear_x', 'linear_y', 'angular_z')
+
+
+class CommandLog:
+    """Recorded commands (a planner's output) per vehicle, in time order: replayed through
+    the filter, at each step every commanded vehicle takes its latest command at or before
+    that time (:meth:`latest`), as its controller on ROS takes the latest one heard."""
+
+    def __init__(self, rows):
+        """``rows``: ``(t, vehicle, linear_x, linear_y, angular_z)`` in any order."""
+        by = {}
+        for t, vid, lx, ly, az in rows:
+            by.setdefault(vid, []).append((float(t), float(lx), float(ly), float(az)))
+        self._times, self._twists = {}, {}
+        for vid, entries in by.items():
+            entries.sort(key=lambda e: e[0])
+            self._times[vid] = np.array([e[0] for e in entries])
+            self._twists[vid] = [e[1:] for e in entries]
+
+    @property
+    def vehicles(self):
+        return tuple(self._times)
+
+    def latest(self, t):
+        """``{vehicle: (twist, its time)}`` of the latest command of each at or before
+        ``t``, the form :func:`overlay` takes."""
+        out = {}
+        for vid, times in self._times.items():
+            k = int(np.searchsorted(times, t + 1e-12, side='right')) - 1
+            if k >= 0:
+                out[vid] = (self._twists[vid][k], float(times[k]))
+        return out
+
+
+def read_command_log(path, task):
+    """A :class:`CommandLog` from a CSV file with the header :data:`LOG_COLUMNS` (time [s]
+    from the run's start, vehicle id, the twist); :class:`CoordError` (one line, with the
+    row) for a malformed row, a vehicle not in ``task`` or one whose nominal is not
+    ``topic``."""
+    import csv
+    rows = []
+    try:
+        with open(path, newline='') as f:
+            reader = csv.reader(f)
+            header = [h.strip() for h in next(reader, [])]
+            if tuple(header) != LOG_COLUMNS:
+                raise CoordError(f'{path}: the first row must be the header '
+                                 f'{",".join(LOG_COLUMNS)}, got {",".join(header) or "nothing"}')
+            for n, row in enumerate(reader, start=2):
+                if not row or not ''.join(row).strip():
+                    continue
+                if len(row) != len(LOG_COLUMNS):
+                    raise CoordError(f'{path}:{n}: expected {len(LOG_COLUMNS)} values, got '
+                                     f'{len(row)}')
+                vid = row[1].strip()
+                if vid not in task.by_id:
+                    raise CoordError(f'{path}:{n}: unknown vehicle {vid!r} (vehicles: '
+                                     f'{", ".join(task.ids)})')
+                if not commanded(task.by_id[vid]):
+                    raise CoordError(f'{path}:{n}: {vid} does not take commands (its '
+                                     'scenario nominal is not topic)')
+                try:
+                    numbers = [float(row[k]) for k in (0, 2, 3, 4)]
+                except ValueError:
+                    raise CoordError(f'{path}:{n}: not a number in {",".join(row)}') from None
+                if not all(math.isfinite(x) for x in numbers):
+                    raise CoordError(f'{path}:{n}: a non-finite value in {",".join(row)}')
+                rows.append((numbers[0], vid, *numbers[1:]))
+    except OSError as exc:
+        raise CoordError(f'{path}: cannot read it ({exc.strerror})') from None
+    return CommandLog(rows)

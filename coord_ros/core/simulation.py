@@ -164,8 +164,13 @@ def constraint_entry(c, violations, values=None):
 class Simulator:
     """Steps a task under its controller; state lives here, the mathematics in the core."""
 
-    def __init__(self, task, options, dt, gains=None, substeps=1):
+    def __init__(self, task, options, dt, gains=None, substeps=1, commands=None,
+                 command_timeout=0.5):
+        """``commands``: a :class:`~coord_ros.core.commands.CommandLog` replayed into the
+        nominals of its vehicles (``nominal: topic``), a command older than
+        ``command_timeout`` [s] counting as zero, as on ROS."""
         self.task = task
+        self.commands, self.command_timeout = commands, float(command_timeout)
         self.options = options
         self.dt = float(dt)
         self.substeps = int(substeps)
@@ -228,7 +233,7 @@ class Simulator:
         try:
             for k in range(K):
                 t = t0 + k * self.dt
-                step = self.controller.control(P, t)
+                step = self.controller.control(P, t, self._commanded(P, t))
                 rec.t[k] = t
                 rec.states[k] = P
                 rec.inputs[k] = step.inputs
@@ -253,6 +258,16 @@ class Simulator:
         rec.wall_time = time.perf_counter() - start
         rec.deadlocks = self.controller.deadlock_log()
         return rec
+
+    def _commanded(self, P, t):
+        """The nominal inputs at ``(P, t)`` with the replayed commands in (None: the
+        scenario's own)."""
+        if self.commands is None:
+            return None
+        from coord_ros.core.commands import overlay
+        u, _ = overlay(self.controller.nominal_inputs(P, t), self.task, P,
+                       self.commands.latest(t), t, self.command_timeout)
+        return u
 
     def _reference_columns(self):
         """Velocity-level constraints and their first column in the recording."""
