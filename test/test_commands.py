@@ -2,6 +2,7 @@
 counted as zero, a goal set during the run, and recorded commands replayed through the filter
 (``coord sim --commands``), with the refusals of a malformed log."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +13,8 @@ from coord_ros.core.models import Car, SingleIntegrator, Unicycle
 from coord_ros.core.scenario import parse_scenario
 from coord_ros.core.simulation import Simulator
 from standins import head_on_doc
+
+SCENARIOS = Path(__file__).parents[1] / 'config' / 'scenarios'
 
 TIMEOUT = 0.3
 
@@ -36,13 +39,21 @@ def test_a_twist_maps_to_each_models_inputs_and_a_stale_command_is_zero():
 
 
 def test_nominal_topic_is_refused_where_no_node_reads_it():
+    """A tree's followers pursue their leaders: commands there are refused in one line; an
+    undirected task takes them, centralized or distributed; a misspelt source is named."""
+    import yaml
     from coord_ros.orchestration.graph import check_supported
     doc = head_on_doc()
-    doc['controller'] = {'deadlock': 'resolve'}
-    with pytest.raises(CoordError, match='distributed: true'):
-        check_supported(parse_scenario(doc, source='head_on.yaml'))
+    for controller in ({'deadlock': 'resolve'}, {'distributed': True}):
+        doc['controller'] = controller
+        check_supported(parse_scenario(doc))
+    tree = yaml.safe_load((SCENARIOS / 'three_unicycles_leader_follower.yaml').read_text())
+    tree['vehicles'][0].pop('reference')
+    tree['vehicles'][0]['nominal'] = 'topic'
+    with pytest.raises(CoordError, match="nominal: topic .* a tree's followers pursue"):
+        check_supported(parse_scenario(tree, source='tree.yaml'))
     doc['vehicles'][0]['nominal'] = 'topics'
-    with pytest.raises(Exception, match="unknown nominal 'topics'"):
+    with pytest.raises(CoordError, match="unknown nominal 'topics'"):
         parse_scenario(doc)
 
 

@@ -40,29 +40,34 @@ def test_a_goal_set_during_the_run_counts_in_its_progress():
     assert progress['last_time_reached'] == '4.25'
 
 
-@pytest.mark.parametrize('n', [2, 8])
+@pytest.mark.parametrize('n, distributed', [(2, True), (8, True), (2, False)],
+                         ids=['two-distributed', 'eight-distributed', 'two-coordinator'])
 def test_robots_under_head_on_planners_pass_and_a_silent_planner_stops_its_robot(
-        tmp_path, n):
+        tmp_path, n, distributed):
     """``n`` robots whose planners drive each straight at the start opposite its own: every
     pair of states heard keeps 0.3 m, every robot gets home (the resolution turns the
     planners' head-on commands); then one planner, while its robot drives, goes silent, and
-    the robot stops within ``nominal_timeout`` plus a period."""
+    the robot stops within ``nominal_timeout`` plus a period. With each vehicle's own
+    controller (distributed) and with one coordinator for all."""
     import yaml
     from rclpy.lifecycle import TransitionCallbackReturn
     from coord_ros.nodes.executor import make_executor, Spinner
     from coord_ros.nodes.kinds import compose
     from coord_ros.orchestration.graph import node_specs
     doc = head_on_doc(n)
+    if not distributed:
+        doc['controller'] = {'deadlock': 'resolve'}
     path = tmp_path / 'under_a_planner.yaml'
     path.write_text(yaml.safe_dump(doc))
     scenario = parse_scenario(doc)
-    specs = [s for s in node_specs(scenario, str(path)) if s.kind in ('vehicle', 'distributed')]
-    context = private_context(53 + n)
+    specs = [s for s in node_specs(scenario, str(path))
+             if s.kind in ('vehicle', 'distributed', 'coordinator')]
+    context = private_context(53 + n + 3 * distributed)
     nodes, spinner = [], None
     try:
         nodes = compose(specs, context=context)
         for node in nodes:
-            if node.get_name() == 'controller':
+            if node.get_name() in ('controller', 'coordinator'):
                 node.set_parameters([rclpy.parameter.Parameter('nominal_timeout',
                                                                value=TIMEOUT)])
         planner_node = rclpy.create_node('planner', context=context)

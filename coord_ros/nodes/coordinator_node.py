@@ -27,6 +27,7 @@ from coord_ros.core.progress import goal_distances, goal_line, goals_of, unreach
 from coord_ros.core.task import LEADER_FOLLOWER
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import ControlNode, STATE_QOS
+from coord_ros.nodes.commanded import CommandInputs
 from coord_ros.nodes.diagnostics import LEVELS
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
@@ -44,8 +45,15 @@ class CoordinatorNode(ControlNode):
         self.member_timeout = declare(self, 'member_timeout', 0.1, 'a member state older '
                                       'than this [s] is stale: every member gets its safe '
                                       'inputs', low=1e-3)
+        self.nominal_timeout = declare(
+            self, 'nominal_timeout', 0.5, 'a vehicle with nominal: topic whose latest command '
+            'is older than this [s] counts as commanded zero: its robot stops', low=1e-3)
+        self.nominal_stamped = declare(
+            self, 'nominal_stamped', True, 'nominal_cmd_vel is a geometry_msgs/TwistStamped; '
+            'false: a plain Twist', read_only=True)
         self.apply_live({
             'member_timeout': lambda v: setattr(self, 'member_timeout', float(v)),
+            'nominal_timeout': lambda v: setattr(self, 'nominal_timeout', float(v)),
         })
         self.maybe_autostart()
 
@@ -90,6 +98,8 @@ class CoordinatorNode(ControlNode):
                                             STATE_QOS)
                 self.senders.append(lambda u, stamp, m=v.model, p=pub, sl=sl:
                                     p.publish(cv.inputs_message(m, u[sl], stamp)))
+        # planners' commands (nominal: topic), each on its vehicle's nominal_cmd_vel
+        self.commands = CommandInputs(self, task, None, self.nominal_stamped)
         self.pub_diag = self.diagnostics_publisher()
 
     def start(self):
@@ -149,7 +159,11 @@ class CoordinatorNode(ControlNode):
         self._control(now, (now - self.t0_ns) * 1e-9)
 
     def _control(self, stamp, t):
-        step = self.controller.control(self.P, t)
+        nominal = None
+        if self.commands:
+            nominal = self.commands.nominal(self.controller.nominal_inputs(self.P, t),
+                                            self.task, self.P, stamp, self.nominal_timeout)
+        step = self.controller.control(self.P, t, nominal)
         self.last_u, self.commanded_stamp = step.inputs, stamp
         if self.debug:
             counts = {s: step.status.count(s) for s in set(step.status)}
@@ -159,6 +173,11 @@ class CoordinatorNode(ControlNode):
         statuses = dict(zip(self.task.ids, step.status))
         reasons = {vid: step.reasons.get(vid, 'admissible motion found')
                    for vid in self.task.ids}
+        for vid in self.commands.stale if self.commands else ():
+            if statuses[vid] == 'optimal':
+                statuses[vid] = 'no command'
+                reasons[vid] = (f'no nominal command within {self.nominal_timeout:g} s: '
+                                'commanded zero (stopping)')
         for vid, status in statuses.items():
             if status != 'optimal':
                 self.get_logger().warning(f'{vid}: {status}: {reasons[vid]}',

@@ -25,7 +25,6 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import JointState
 
-from coord_ros.core.commands import commanded, overlay
 from coord_ros.core.distributed import check_distributable, listen_floor, VehicleController
 from coord_ros.core.errors import CoordError
 from coord_ros.core.listening import listening
@@ -33,6 +32,7 @@ from coord_ros.core.prediction import HORIZON, predict
 from coord_ros.core.pruning import speed_bound
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import ControlNode, LATCHED_QOS, LATEST_QOS, STATE_QOS
+from coord_ros.nodes.commanded import CommandInputs
 from coord_ros.nodes.diagnostics import LEVELS, status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
@@ -169,16 +169,9 @@ class DistributedNode(ControlNode):
             self._send = lambda u, stamp: pub.publish(cv.inputs_message(model, u, stamp))
         for vid in self.partners:       # every partner is heard until first heard
             self._hear(vid)
-        # commands from outside (nominal: topic): its own on the relative nominal_cmd_vel
-        # (remappable, e.g. to Nav2's cmd_vel_nav), a partner's where it publishes it, so
-        # that the deadlock rules know what each intends as the bulk step does
-        self.commands, self.commanded = {}, [v.id for v in local.vehicles if commanded(v)]
-        kind = TwistStamped if self.nominal_stamped else Twist
-        for vid in self.commanded:
-            name = 'nominal_cmd_vel' if vid == self.vid else self.peer(vid, 'nominal_cmd_vel')
-            self.create_subscription(kind, name, lambda msg, v=vid: self.on_command(v, msg),
-                                     LATEST_QOS)
-        self.nominal_stale = []
+        # commands from outside (nominal: topic): its own, and its partners' so that the
+        # deadlock rules know what each intends as the bulk step does
+        self.commands = CommandInputs(self, local, self.vid, self.nominal_stamped)
         # goals set during the run: its own on goal_pose (RViz's and Foxglove's goal tools),
         # a partner's where that partner hears it, so both controllers know the same goal
         for vid in local.ids:
@@ -391,12 +384,11 @@ class DistributedNode(ControlNode):
     def _control(self, stamp, t, P=None):
         P = self.P if P is None else P
         nominal = None
-        if self.commanded:
-            nominal, self.nominal_stale = overlay(
-                self.own.controller.nominal_inputs(P, t), self.own.task, P, self.commands,
-                stamp * 1e-9, self.nominal_timeout)
+        if self.commands:
+            nominal = self.commands.nominal(self.own.controller.nominal_inputs(P, t),
+                                            self.own.task, P, stamp, self.nominal_timeout)
         u, status, reason, _ = self.own.step(P, t, nominal)
-        if self.vid in self.nominal_stale and status == 'optimal':
+        if self.vid in self.commands.stale and status == 'optimal':
             status = 'no command'
             reason = (f'no nominal command within {self.nominal_timeout:g} s: commanded '
                       'zero (stopping)')

@@ -208,13 +208,14 @@ def write_params(specs, path):
 def check_supported(scenario):
     """What ``coord bringup`` cannot run: a leader-follower root whose nominal is a state
     feedback (on ROS a root drives open loop by formulas of ``t``), and a ``nominal: topic``
-    outside the distributed filter (each vehicle's own controller node reads its command)."""
+    in a tree (its followers pursue their leaders; the coordinator and the distributed
+    controllers read commands)."""
     from coord_ros.core.commands import commanded
     topic = [v.id for v in scenario.task.vehicles if commanded(v)]
-    if topic and not scenario.options.distributed:
+    if topic and scenario.task.graph == LEADER_FOLLOWER:
         raise CoordError(f'{scenario.source}: vehicles {", ".join(topic[:4])}: nominal: topic '
-                         "is read on ROS by each vehicle's own controller: set controller: "
-                         '{distributed: true} (an undirected task of inequalities)')
+                         'is read by the coordinator or the distributed controllers of an '
+                         "undirected task; a tree's followers pursue their leaders")
     if scenario.task.graph != LEADER_FOLLOWER:
         return                          # the coordinator runs any undirected task
     from coord_ros.core.expressions import parse
