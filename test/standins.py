@@ -44,6 +44,8 @@ class Planner:
         from geometry_msgs.msg import TwistStamped
         from sensor_msgs.msg import JointState
         self.node, self.goals, self.xy, self.speed, self.silent = node, goals, {}, {}, set()
+        self.speeds = {}                      # vid -> [(state stamp [s], planar speed)]
+        self.sent = {}                        # vid -> stamp [s] of its last command
         self.track = []                       # {vid: (x, y)} as heard, one per state
         self.pubs = {v: node.create_publisher(TwistStamped, f'/{v}/nominal_cmd_vel', 10)
                      for v in goals}
@@ -55,6 +57,8 @@ class Planner:
     def on_state(self, vid, msg):
         self.xy[vid] = (msg.position[0], msg.position[1])
         self.speed[vid] = math.hypot(msg.velocity[0], msg.velocity[1]) if msg.velocity else 0.0
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.speeds.setdefault(vid, []).append((stamp, self.speed[vid]))
         if len(self.xy) == len(self.pubs):
             self.track.append(dict(self.xy))
 
@@ -71,9 +75,11 @@ class Planner:
             d = float(np.hypot(*e))
             v = e / d * min(SPEED, d) if d > 1e-9 else np.zeros(2)
             msg = TwistStamped()
-            msg.header.stamp = self.node.get_clock().now().to_msg()
+            now = self.node.get_clock().now()
+            msg.header.stamp = now.to_msg()
             msg.twist.linear.x, msg.twist.linear.y = float(v[0]), float(v[1])
             pub.publish(msg)
+            self.sent[vid] = now.nanoseconds * 1e-9
 
 
 class Base:

@@ -95,13 +95,17 @@ def test_robots_under_head_on_planners_pass_and_a_silent_planner_stops_its_robot
         time.sleep(1.0)
         assert planner.speed['r0'] > 0.2
         planner.silent.add('r0')
-        silent_at = time.monotonic()
-        while time.monotonic() < silent_at + 5.0 and planner.speed['r0'] > 1e-9:
+        time.sleep(0.2)                       # (a command being sent is sent)
+        last = planner.sent['r0']
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline and planner.speed['r0'] > 1e-9:
             time.sleep(0.01)
-        stopped = time.monotonic() - silent_at
         assert planner.speed['r0'] <= 1e-9
-        # within the timeout plus a control period and a robot period, on a busy machine
-        assert within('stop after the planner went silent [s]', stopped, 0.0, TIMEOUT + 0.3)
+        # from its last command's stamp to the stamp of the first state at rest: the
+        # timeout, a control period and a robot period (the nodes' own clocks, so a test
+        # thread that lags on a busy machine does not count)
+        stopped = min(t for t, v in planner.speeds['r0'] if t > last and v <= 1e-9) - last
+        assert within('stop after the planner went silent [s]', stopped, 0.0, TIMEOUT + 0.2)
     finally:
         if spinner is not None:
             spinner.stop()

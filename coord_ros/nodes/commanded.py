@@ -11,6 +11,19 @@ from coord_ros.nodes.base import LATEST_QOS
 from coord_ros.nodes.conversions import MessageRejected
 
 
+def declare_command_parameters(node):
+    """Declare ``nominal_timeout`` and ``nominal_stamped`` on a controller node; returns
+    their values."""
+    from coord_ros.nodes.params import declare
+    timeout = declare(node, 'nominal_timeout', 0.5, 'a vehicle with nominal: topic whose '
+                      'latest command is older than this [s] counts as commanded zero: its '
+                      'robot stops', low=1e-3)
+    stamped = declare(node, 'nominal_stamped', True, 'nominal_cmd_vel is a '
+                      "geometry_msgs/TwistStamped (Jazzy's convention, Nav2's default); "
+                      'false: a plain Twist (teleops)', read_only=True)
+    return timeout, stamped
+
+
 class CommandInputs:
     """Subscriptions to the ``nominal_cmd_vel`` of each commanded vehicle of ``task`` on
     ``node``: ``own`` (a vehicle id) on the node's relative ``nominal_cmd_vel`` (remappable,

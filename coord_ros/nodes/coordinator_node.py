@@ -27,7 +27,7 @@ from coord_ros.core.progress import goal_distances, goal_line, goals_of, unreach
 from coord_ros.core.task import LEADER_FOLLOWER
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import ControlNode, STATE_QOS
-from coord_ros.nodes.commanded import CommandInputs
+from coord_ros.nodes.commanded import CommandInputs, declare_command_parameters
 from coord_ros.nodes.diagnostics import LEVELS
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
@@ -45,12 +45,7 @@ class CoordinatorNode(ControlNode):
         self.member_timeout = declare(self, 'member_timeout', 0.1, 'a member state older '
                                       'than this [s] is stale: every member gets its safe '
                                       'inputs', low=1e-3)
-        self.nominal_timeout = declare(
-            self, 'nominal_timeout', 0.5, 'a vehicle with nominal: topic whose latest command '
-            'is older than this [s] counts as commanded zero: its robot stops', low=1e-3)
-        self.nominal_stamped = declare(
-            self, 'nominal_stamped', True, 'nominal_cmd_vel is a geometry_msgs/TwistStamped; '
-            'false: a plain Twist', read_only=True)
+        self.nominal_timeout, self.nominal_stamped = declare_command_parameters(self)
         self.apply_live({
             'member_timeout': lambda v: setattr(self, 'member_timeout', float(v)),
             'nominal_timeout': lambda v: setattr(self, 'nominal_timeout', float(v)),

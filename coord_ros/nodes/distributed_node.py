@@ -32,7 +32,7 @@ from coord_ros.core.prediction import HORIZON, predict
 from coord_ros.core.pruning import speed_bound
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import ControlNode, LATCHED_QOS, LATEST_QOS, STATE_QOS
-from coord_ros.nodes.commanded import CommandInputs
+from coord_ros.nodes.commanded import CommandInputs, declare_command_parameters
 from coord_ros.nodes.diagnostics import LEVELS, status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
@@ -80,13 +80,7 @@ class DistributedNode(ControlNode):
             self, 'cmd_vel_stamped', True, 'cmd_vel as geometry_msgs/TwistStamped (true, '
             "Jazzy's convention) or plain geometry_msgs/Twist (false: teleop, many drivers)",
             read_only=True)
-        self.nominal_timeout = declare(
-            self, 'nominal_timeout', 0.5, 'a vehicle with nominal: topic whose latest command '
-            'is older than this [s] counts as commanded zero: its robot stops', low=1e-3)
-        self.nominal_stamped = declare(
-            self, 'nominal_stamped', True, 'nominal_cmd_vel is a geometry_msgs/TwistStamped '
-            "(Jazzy's convention, Nav2's default); false: a plain Twist (teleops)",
-            read_only=True)
+        self.nominal_timeout, self.nominal_stamped = declare_command_parameters(self)
         self.apply_live({
             'nominal_timeout': lambda v: setattr(self, 'nominal_timeout', float(v)),
             'neighbour_timeout': lambda v: setattr(self, 'timeout', float(v)),
@@ -210,16 +204,6 @@ class DistributedNode(ControlNode):
         elif self.goal_accepted_ns is not None:
             msg.goal_info.stamp = cv.ns_to_stamp(self.goal_accepted_ns)
         self.pub_goal.publish(msg)
-
-    def on_command(self, vid, msg):
-        """A nominal command (twist) of ``vid``: kept with the time it arrived (this node's
-        clock); a non-finite one is refused and counted."""
-        twist = msg.twist if hasattr(msg, 'twist') else msg
-        values = (twist.linear.x, twist.linear.y, twist.angular.z)
-        if not all(math.isfinite(v) for v in values):
-            return self.reject(f'nominal_cmd_vel of {vid}',
-                               cv.MessageRejected('a non-finite value'))
-        self.commands[vid] = (values, self.get_clock().now().nanoseconds * 1e-9)
 
     def _state_qos(self):
         """Lock-step needs every state of every tick (reliable, a queue); free-running only
