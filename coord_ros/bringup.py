@@ -74,12 +74,14 @@ def discovery_range(env):
 def run(scenario, scenario_path, duration=None, record=None, lockstep=False, domain_id=None,
         composed=False, localhost=True, rate_hz=None, log=print, startup_timeout=None,
         executor_kind=EXECUTORS[0], faults=None, report=None, namespace='', distributed=None,
-        listen_radius=0.0):
+        listen_radius=0.0, commands=None, command_timeout=0.5):
     """Start, supervise and stop a scenario's graph; returns a :class:`RunResult`.
 
     ``distributed`` (default: the scenario's ``controller.distributed``): one controller node
     per vehicle instead of the coordinator (hearing its partners within ``listen_radius``
-    [m], 0: all). ``report(result, nodes)``, if given, is called
+    [m], 0: all). ``commands`` (a :class:`~coord_ros.core.commands.CommandLog`, lock-step):
+    played to the commanded vehicles' controllers one per tick (stale after
+    ``command_timeout`` [s]). ``report(result, nodes)``, if given, is called
     with the finished result (exit code set) and this process's supervisor node once the
     children are stopped and the bag is closed, before this process's own nodes are torn
     down (the ``coord`` command prints its summary there and exits)."""
@@ -113,7 +115,8 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     spinner = None
     completed = False
     try:
-        supervisor = Supervisor(scenario, lockstep, record, duration, namespace)
+        supervisor = Supervisor(scenario, lockstep, record, duration, namespace,
+                                commands=commands, command_timeout=command_timeout)
         executor.add_node(supervisor)
         # processes: one per robot (its vehicle and follower), the monitor (and an undirected
         # task's coordinator) here beside the supervisor; composed: every node here

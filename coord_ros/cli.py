@@ -107,6 +107,11 @@ def _parser():
                    help='fault injection: delay leader states by S seconds')
     p.add_argument('--jitter', type=float, default=0.0, metavar='S',
                    help='fault injection: extra random delay up to S seconds')
+    p.add_argument('--commands', default=None, metavar='CSV',
+                   help='with --lockstep: play recorded planner commands to the vehicles with '
+                   'nominal: topic, one per tick (as coord sim --commands replays them)')
+    p.add_argument('--command-timeout', type=float, default=0.5, metavar='S',
+                   help='a played command older than this [s] counts as zero (default 0.5)')
     p.add_argument('--executor', choices=EXECUTORS, default=EXECUTORS[0],
                    help='executor of every node process, of --composed and of this process: '
                    "lean (coord_ros's), or rclpy's single, events (experimental) or multi")
@@ -382,6 +387,17 @@ def cmd_bringup(args):
         check_distributable(scenario.task)
     from coord_ros.orchestration.graph import check_listen_radius
     check_listen_radius(scenario, args.listen_radius, True if args.distributed else None)
+    commands = None
+    if args.commands:
+        from coord_ros.core.commands import read_command_log
+        if not args.lockstep:
+            raise CoordError('--commands plays recorded commands tick by tick: it needs '
+                             '--lockstep (free-running, a planner or a bag player publishes '
+                             'nominal_cmd_vel)')
+        if not (np.isfinite(args.command_timeout) and args.command_timeout > 0):
+            raise CoordError(f'--command-timeout must be > 0 seconds, got '
+                             f'{args.command_timeout}')
+        commands = read_command_log(args.commands, scenario.task)
 
     def report(result, nodes):
         for line in summary_lines(scenario, result):
@@ -397,7 +413,8 @@ def cmd_bringup(args):
                  faults={'drop': args.drop, 'delay': args.delay, 'jitter': args.jitter},
                  report=report, namespace=args.namespace,
                  distributed=True if args.distributed else None,
-                 listen_radius=args.listen_radius)
+                 listen_radius=args.listen_radius, commands=commands,
+                 command_timeout=args.command_timeout)
     return result.exit_code
 
 

@@ -35,6 +35,18 @@ def unicycle_doc(n=2):
     return doc
 
 
+def straight_log(doc, speed=0.4, until=6.0, every=0.05):
+    """What a straight-line planner sent: each vehicle at ``speed`` straight at the start
+    opposite its own from t = 0, every ``every`` s until ``until``."""
+    rows = []
+    for v in doc['vehicles']:
+        x, y = v['initial']
+        d = math.hypot(x, y)
+        for k in range(int(round(until / every)) + 1):
+            rows.append((k * every, v['id'], -speed * x / d, -speed * y / d, 0.0))
+    return rows
+
+
 class Planner:
     """The robots' planners: each publishes at 20 Hz a twist straight at its goal at
     ``SPEED`` (slowing within 0.2 m), from the states its robot publishes; ``silent`` ones

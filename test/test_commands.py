@@ -12,7 +12,7 @@ from coord_ros.core.errors import CoordError
 from coord_ros.core.models import Car, SingleIntegrator, Unicycle
 from coord_ros.core.scenario import parse_scenario
 from coord_ros.core.simulation import Simulator
-from standins import head_on_doc
+from standins import head_on_doc, straight_log
 
 SCENARIOS = Path(__file__).parents[1] / 'config' / 'scenarios'
 
@@ -55,18 +55,6 @@ def test_nominal_topic_is_refused_where_no_node_reads_it():
     doc['vehicles'][0]['nominal'] = 'topics'
     with pytest.raises(CoordError, match="unknown nominal 'topics'"):
         parse_scenario(doc)
-
-
-def straight_log(doc, speed=0.4, until=6.0, every=0.05):
-    """What a straight-line planner sent: each vehicle at ``speed`` straight at the start
-    opposite its own from t = 0, every ``every`` s until ``until``."""
-    rows = []
-    for v in doc['vehicles']:
-        x, y = v['initial']
-        d = math.hypot(x, y)
-        for k in range(int(round(until / every)) + 1):
-            rows.append((k * every, v['id'], -speed * x / d, -speed * y / d, 0.0))
-    return rows
 
 
 def test_replayed_commands_are_the_nominal_and_the_filter_keeps_the_pair():

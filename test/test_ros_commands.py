@@ -9,13 +9,16 @@ nodes run in this process, in a private domain with localhost-only discovery.
 import math
 import time
 
+import numpy as np
 import pytest
 
 rclpy = pytest.importorskip('rclpy')
 
 from coord_ros.core.scenario import parse_scenario  # noqa: E402
-from ros_helpers import private_context, within  # noqa: E402
-from standins import Base, head_on_doc, Planner, unicycle_doc, UnicyclePlanner  # noqa: E402
+from ros_helpers import (assert_bag_equals_sim, finished, private_context,  # noqa: E402
+                         private_domain, start_bringup, wait_no_processes, within)
+from standins import (Base, head_on_doc, Planner, straight_log,  # noqa: E402
+                      unicycle_doc, UnicyclePlanner)
 
 TIMEOUT = 0.3
 
@@ -270,3 +273,38 @@ def test_the_safety_layer_between_planners_and_bases_passes_head_on_robots(tmp_p
         for node in nodes:
             node.destroy_node()
         rclpy.shutdown(context=context)
+
+
+@pytest.mark.parametrize('distributed', [True, False], ids=['distributed', 'coordinator'])
+def test_lockstep_with_played_commands_equals_coord_sim_replaying_them(tmp_path, distributed):
+    """``coord bringup --lockstep --commands log.csv`` plays a recorded planner's commands to
+    the controllers one per tick; the recorded run equals ``coord sim --commands`` of the
+    same log to 1e-9 at every step, the commands' staleness (the log ends at 3 s) included,
+    with each vehicle's own controller and with one coordinator."""
+    import yaml
+    from coord_ros.core.commands import read_command_log
+    from coord_ros.core.simulation import Simulator
+    doc = head_on_doc(2)
+    doc['duration'] = 5.0
+    if not distributed:
+        doc['controller'] = {'deadlock': 'resolve'}
+    path = tmp_path / 'head_on.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    log = tmp_path / 'commands.csv'
+    log.write_text('t,vehicle,linear_x,linear_y,angular_z\n' + ''.join(
+        f'{t!r},{vid},{lx!r},{ly!r},{az!r}\n'
+        for t, vid, lx, ly, az in straight_log(doc, until=3.0)))
+    domain = private_domain(71 + distributed)
+    bag = tmp_path / 'bag'
+    code, out = finished(start_bringup(path, domain, '--lockstep', '--commands', log,
+                                       '--command-timeout', 0.3, '--record', bag),
+                         timeout=300)
+    assert wait_no_processes(domain) == []
+    assert code == 0, out
+    scenario = parse_scenario(doc)
+    sim = Simulator(scenario.task, scenario.options, scenario.dt,
+                    commands=read_command_log(log, scenario.task), command_timeout=0.3)
+    rec = sim.run(int(round(5.0 / scenario.dt)))
+    assert_bag_equals_sim(bag, scenario, rec, steps=100, velocities=True)
+    # the commands drove them, and stopped them once the log had ended
+    assert rec.states[60, 0] > -1.5 + 0.5 and np.allclose(rec.inputs[70:], 0.0)

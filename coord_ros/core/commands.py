@@ -16,8 +16,8 @@ A command is a twist: a forward speed ``linear_x``, a sideways one ``linear_y`` 
 
 Other models (a ``generic`` one a user wrote) have no agreed twist and are refused when the
 scenario is read. :func:`overlay` puts each commanded vehicle's latest command into the stacked
-nominal inputs of a step, and a command older than its timeout counts as zero: a vehicle whose
-planner stops, or is late, stops (as safely as the filter allows).
+nominal inputs of a step, and a command older than its timeout counts as a zero twist: a
+vehicle whose planner stops, or is late, stops (as safely as the filter allows).
 """
 from dataclasses import replace
 import math
@@ -65,8 +65,8 @@ def overlay(u, task, P, commands, now, timeout):
     with every commanded vehicle's inputs replaced by what its latest twist asks for:
     ``commands`` maps a vehicle id to ``((linear_x, linear_y, angular_z), received)``
     (``received`` on the clock of ``now`` [s]); a vehicle with no command, or one older than
-    ``timeout`` [s], gets zeros. Returns ``(u, stale)``, ``stale`` the commanded vehicles
-    that got zeros."""
+    ``timeout`` [s], gets a zero twist (zero inputs; a car steers its wheels straight).
+    Returns ``(u, stale)``, ``stale`` the commanded vehicles that got none."""
     out = np.array(u, dtype=float, copy=True)
     stale = []
     for v in task.vehicles:
@@ -75,10 +75,9 @@ def overlay(u, task, P, commands, now, timeout):
         sl = task.input_slices[v.id]
         got = commands.get(v.id)
         if got is None or now - got[1] > timeout:
-            out[sl] = 0.0
+            got = ((0.0, 0.0, 0.0), None)      # a zero twist: stop (a car's wheels straight)
             stale.append(v.id)
-        else:
-            out[sl] = twist_inputs(v.model, P[task.state_slices[v.id]], *got[0])
+        out[sl] = twist_inputs(v.model, P[task.state_slices[v.id]], *got[0])
     return out, stale
 
 

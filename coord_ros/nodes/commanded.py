@@ -7,8 +7,8 @@ import math
 from geometry_msgs.msg import Twist, TwistStamped
 
 from coord_ros.core.commands import commanded, overlay
-from coord_ros.nodes.base import LATEST_QOS
-from coord_ros.nodes.conversions import MessageRejected
+from coord_ros.nodes.base import LATEST_QOS, STATE_QOS
+from coord_ros.nodes.conversions import MessageRejected, stamp_to_ns
 
 
 def declare_command_parameters(node):
@@ -30,15 +30,23 @@ class CommandInputs:
     e.g. onto Nav2's ``cmd_vel_nav``), the others where each publishes it;
     ``stamped``: TwistStamped, else Twist."""
 
-    def __init__(self, node, task, own=None, stamped=True):
-        self.node, self.commands = node, {}
+    def __init__(self, node, task, own=None, stamped=True, lockstep=False, on_tick=None):
+        """``lockstep``: a command is the one stamped with the tick (a player of recorded
+        commands, ``coord bringup --lockstep --commands``, sends one per tick and vehicle),
+        and a tick is computed only once every commanded vehicle's has come
+        (:meth:`ready`); ``on_tick()`` is called when one comes."""
+        self.node, self.commands, self.lockstep, self.on_tick = node, {}, lockstep, on_tick
         self.vehicles = [v.id for v in task.vehicles if commanded(v)]
-        self.stale = []
+        self.stale, self._ticks = [], {}
+        if lockstep and not stamped and self.vehicles:
+            from coord_ros.core.errors import CoordError
+            raise CoordError('lock-step takes nominal_cmd_vel as TwistStamped (the stamp says '
+                             'which tick a command is for): nominal_stamped must be true')
         kind = TwistStamped if stamped else Twist
         for vid in self.vehicles:
             name = 'nominal_cmd_vel' if vid == own else node.peer(vid, 'nominal_cmd_vel')
             node.create_subscription(kind, name, lambda msg, v=vid: self.on_command(v, msg),
-                                     LATEST_QOS)
+                                     STATE_QOS if lockstep else LATEST_QOS)
 
     def __bool__(self):
         return bool(self.vehicles)
@@ -51,11 +59,27 @@ class CommandInputs:
         if not all(math.isfinite(v) for v in values):
             return self.node.reject(f'nominal_cmd_vel of {vid}',
                                     MessageRejected('a non-finite value'))
+        if self.lockstep:
+            self._ticks.setdefault(stamp_to_ns(msg.header.stamp), {})[vid] = values
+            if self.on_tick is not None:
+                self.on_tick()
+            return
         self.commands[vid] = (values, self.node.get_clock().now().nanoseconds * 1e-9)
+
+    def ready(self, stamp_ns):
+        """Lock-step: whether every commanded vehicle's command for the tick ``stamp_ns`` has
+        come (always, free-running)."""
+        return not self.lockstep or len(self._ticks.get(stamp_ns, ())) == len(self.vehicles)
 
     def nominal(self, u, task, P, stamp_ns, timeout):
         """``u`` (the task's nominal inputs at ``P``) with each commanded vehicle's newest
         command in, zero for one without a command within ``timeout`` [s] of ``stamp_ns``
         (those are :attr:`stale` after the call)."""
-        u, self.stale = overlay(u, task, P, self.commands, stamp_ns * 1e-9, timeout)
+        commands = self.commands
+        if self.lockstep:                 # the tick's own, then the older ones are done
+            tick = self._ticks.get(stamp_ns, {})
+            commands = {vid: (values, stamp_ns * 1e-9) for vid, values in tick.items()}
+            for old in [k for k in self._ticks if k <= stamp_ns]:
+                del self._ticks[old]
+        u, self.stale = overlay(u, task, P, commands, stamp_ns * 1e-9, timeout)
         return u

@@ -94,7 +94,8 @@ class CoordinatorNode(ControlNode):
                 self.senders.append(lambda u, stamp, m=v.model, p=pub, sl=sl:
                                     p.publish(cv.inputs_message(m, u[sl], stamp)))
         # planners' commands (nominal: topic), each on its vehicle's nominal_cmd_vel
-        self.commands = CommandInputs(self, task, None, self.nominal_stamped)
+        self.commands = CommandInputs(self, task, None, self.nominal_stamped, self.lockstep,
+                                      self._command_came)
         self.pub_diag = self.diagnostics_publisher()
 
     def start(self):
@@ -125,11 +126,17 @@ class CoordinatorNode(ControlNode):
             self._lockstep_try()
 
     # control -------------------------------------------------------------------------------
+    def _command_came(self):
+        if self.active:
+            self._lockstep_try()
+
     def _lockstep_try(self):
         stamps = set(self.stamps.values())
         if len(stamps) != 1 or None in stamps:
             return                       # not every member has reported this tick yet
         stamp = stamps.pop()
+        if self.commanded_stamp != stamp and not self.commands.ready(stamp):
+            return                       # a commanded vehicle's command has not come yet
         if self.commanded_stamp == stamp:
             self._send(self.last_u, stamp)      # a repeated tick: repeat the commands
             return

@@ -165,7 +165,8 @@ class DistributedNode(ControlNode):
             self._hear(vid)
         # commands from outside (nominal: topic): its own, and its partners' so that the
         # deadlock rules know what each intends as the bulk step does
-        self.commands = CommandInputs(self, local, self.vid, self.nominal_stamped)
+        self.commands = CommandInputs(self, local, self.vid, self.nominal_stamped,
+                                      self.lockstep, self._command_came)
         # goals set during the run: its own on goal_pose (RViz's and Foxglove's goal tools),
         # a partner's where that partner hears it, so both controllers know the same goal
         for vid in local.ids:
@@ -175,6 +176,10 @@ class DistributedNode(ControlNode):
         self.pub_goal = self.create_publisher(GoalStatus, 'goal_status', LATCHED_QOS)
         self.goal_accepted_ns = None
         self.pub_diag = self.diagnostics_publisher()
+
+    def _command_came(self):
+        if self.active:
+            self._lockstep_try()
 
     def on_goal(self, vid, msg):
         """A goal for ``vid``: its nominal becomes the go-to-point law to it (the route round
@@ -322,8 +327,8 @@ class DistributedNode(ControlNode):
                 self._send(self.last_u, stamp)      # a repeated tick: repeat the command
                 del self._ticks[stamp]
                 continue
-            if any(v not in states for v in self._needed()):
-                return                    # not every needed state of this tick is here yet
+            if any(v not in states for v in self._needed()) or not self.commands.ready(stamp):
+                return                    # not every needed state (or command) is here yet
             for vid, p in states.items():
                 self.P[self.local.state_slices[vid]] = p
                 self.placed[vid] = stamp

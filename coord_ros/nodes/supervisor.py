@@ -69,7 +69,12 @@ def coord_topics(task, lockstep, namespace=''):
 
 
 class Supervisor(CoordNode):
-    def __init__(self, scenario, lockstep, record, duration, namespace='', context=None):
+    def __init__(self, scenario, lockstep, record, duration, namespace='', context=None,
+                 commands=None, command_timeout=0.5):
+        """``commands``: a :class:`~coord_ros.core.commands.CommandLog` played in lock-step,
+        one ``nominal_cmd_vel`` per tick and commanded vehicle, stamped with the tick: its
+        latest command at the tick, zero once older than ``command_timeout`` [s] (what
+        ``coord sim --commands`` replays)."""
         super().__init__('supervisor', namespace=f'{namespace}/coord', context=context)
         self.ns = self.run_namespace    # the run's namespace ('' or '/fleetA')
         self._status_prefix = self.status_name('')     # its statuses' names start so
@@ -119,6 +124,14 @@ class Supervisor(CoordNode):
         #: (when, steps) at the recent tallies: the steps since a gone node was last heard
         self._tally_times = collections.deque(maxlen=4096)
         self._lifecycle_clients = {}
+        self.commands, self.command_timeout = commands, float(command_timeout)
+        self._command_pubs = {}
+        if commands is not None:
+            from geometry_msgs.msg import TwistStamped
+            from coord_ros.core.commands import commanded
+            self._command_pubs = {v.id: self.create_publisher(
+                TwistStamped, self.peer(v.id, 'nominal_cmd_vel'), STATE_QOS)
+                for v in self.task.vehicles if commanded(v)}
         self._links = {}                # fqn -> {topic: matched readers}, while inactive
         self.lifecycle_states = {}      # fqn -> 'active' / 'inactive', as each last reported
         # a step is complete when the monitor has evaluated every vehicle's committed state
@@ -280,6 +293,10 @@ class Supervisor(CoordNode):
                 return False
             if own and self.lockstep and self.count_subscribers(own_topic) < 1 + heard:
                 return False
+        # played commands: each commanded vehicle's is heard by at least its controller
+        if any(self.count_subscribers(self.peer(vid, 'nominal_cmd_vel')) < 1
+               for vid in self._command_pubs):
+            return False
         # lock-step: every node's clock (use_sim_time) listens to /clock
         if self.lockstep and self.count_subscribers(f'{self.ns}/clock') < len(specs):
             return False
@@ -434,9 +451,25 @@ class Supervisor(CoordNode):
         forward jump (what the vehicles step on) and sim time never runs backwards."""
         self.offset = self.offset + 1 if repeat else int(self.k == 0)
         self.repeats += repeat and self.k > 0
+        self._play_commands(int(round(self.k * self.dt * 1e9)))
         ns = int(round(self.k * self.dt * 1e9)) + self.offset
         self.pub_clock.publish(Clock(clock=cv.ns_to_stamp(ns)))
         self.last_clock = time.monotonic()
+
+    def _play_commands(self, stamp_ns):
+        """The recorded commands of the tick at ``stamp_ns``, one per commanded vehicle."""
+        if not self._command_pubs:
+            return
+        from geometry_msgs.msg import TwistStamped
+        t = stamp_ns * 1e-9
+        latest = self.commands.latest(t)
+        for vid, pub in self._command_pubs.items():
+            msg = TwistStamped()
+            msg.header.stamp = cv.ns_to_stamp(stamp_ns)
+            got = latest.get(vid)
+            if got is not None and t - got[1] <= self.command_timeout:
+                msg.twist.linear.x, msg.twist.linear.y, msg.twist.angular.z = got[0]
+            pub.publish(msg)
 
     def stop(self):
         self.stopped = True
