@@ -118,3 +118,42 @@ def read_bag(path, scenario_file=None):
             if refs:
                 columns[f'reference:{name}'] = np.array(refs)[:, k]
     return Run(path, columns, {}, raw)
+
+
+def read_command_bag(path, task):
+    """The planner commands recorded in a bag (each commanded vehicle's ``nominal_cmd_vel``,
+    TwistStamped) as a :class:`~coord_ros.core.commands.CommandLog`, timed from the run's
+    start: the first recorded ``state`` stamp (0 in lock-step), else the first command's.
+    Raises :class:`CoordError` when the bag holds none."""
+    from rosbags.highlevel import AnyReader
+    from coord_ros.core.commands import commanded, CommandLog
+    wanted = [v.id for v in task.vehicles if commanded(v)]
+    rows, first_state = [], None
+    with AnyReader([Path(path)]) as reader:
+        names = {c.topic for c in reader.connections}
+        ns = next((t[:-len(f'/{wanted[0]}/nominal_cmd_vel')] for t in sorted(names)
+                   if wanted and t.endswith(f'/{wanted[0]}/nominal_cmd_vel')), '')
+        topics = {f'{ns}/{vid}/nominal_cmd_vel': vid for vid in wanted}
+        states = {f'{ns}/{v.id}/state' for v in task.vehicles}
+        conns = [c for c in reader.connections if c.topic in topics or c.topic in states]
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+            if conn.topic in states:
+                first_state = stamp if first_state is None else min(first_state, stamp)
+                continue
+            t = msg.twist
+            rows.append((stamp, topics[conn.topic], t.linear.x, t.linear.y, t.angular.z))
+    if not rows:
+        raise CoordError(f'{path}: no nominal_cmd_vel of a vehicle with nominal: topic in the '
+                         f'bag (vehicles that take commands: {", ".join(wanted) or "none"})')
+    origin = first_state if first_state is not None else min(r[0] for r in rows)
+    return CommandLog([((s - origin) * 1e-9, vid, lx, ly, az) for s, vid, lx, ly, az in rows])
+
+
+def read_commands(path, task):
+    """A command log from a CSV file or a bag directory (:func:`read_command_bag`)."""
+    if is_bag(path):
+        return read_command_bag(path, task)
+    from coord_ros.core.commands import read_command_log
+    return read_command_log(path, task)

@@ -62,10 +62,10 @@ def _parser():
     p.add_argument('--distributed', action='store_true',
                    help='run the distributed filter: every vehicle its own QP (undirected '
                         'tasks of inequalities; README: Large fleets)')
-    p.add_argument('--commands', default=None, metavar='CSV',
+    p.add_argument('--commands', default=None, metavar='CSV|BAG',
                    help='replay recorded planner commands into the vehicles with nominal: '
-                   'topic (columns t,vehicle,linear_x,linear_y,angular_z; t from the start): '
-                   'what the filter would have made of them')
+                   'topic (a CSV t,vehicle,linear_x,linear_y,angular_z, t from the start, or '
+                   "a bag's nominal_cmd_vel topics): what the filter would have made of them")
     p.add_argument('--command-timeout', type=float, default=0.5, metavar='S',
                    help='a command older than this [s] counts as zero, as nominal_timeout '
                    'on ROS (default 0.5)')
@@ -107,7 +107,7 @@ def _parser():
                    help='fault injection: delay leader states by S seconds')
     p.add_argument('--jitter', type=float, default=0.0, metavar='S',
                    help='fault injection: extra random delay up to S seconds')
-    p.add_argument('--commands', default=None, metavar='CSV',
+    p.add_argument('--commands', default=None, metavar='CSV|BAG',
                    help='with --lockstep: play recorded planner commands to the vehicles with '
                    'nominal: topic, one per tick (as coord sim --commands replays them)')
     p.add_argument('--command-timeout', type=float, default=0.5, metavar='S',
@@ -328,14 +328,14 @@ def cmd_sim(args):
     n_steps = int(round(duration / dt))
     commands = None
     if args.commands:
-        from coord_ros.core.commands import read_command_log
+        from coord_ros.bag import read_commands
         if not (np.isfinite(args.command_timeout) and args.command_timeout > 0):
             raise CoordError(f'--command-timeout must be > 0 seconds, got '
                              f'{args.command_timeout}')
         if scenario.task.graph != 'undirected':
             raise CoordError('--commands: a leader-follower tree takes no commands (its '
                              'followers pursue their leaders)')
-        commands = read_command_log(args.commands, scenario.task)
+        commands = read_commands(args.commands, scenario.task)
     sim = Simulator(scenario.task, scenario.options, scenario.dt, scenario.gains,
                     scenario.substeps, commands, args.command_timeout)
     with tqdm(total=n_steps + 1, unit='step', desc=scenario.name,
@@ -389,7 +389,7 @@ def cmd_bringup(args):
     check_listen_radius(scenario, args.listen_radius, True if args.distributed else None)
     commands = None
     if args.commands:
-        from coord_ros.core.commands import read_command_log
+        from coord_ros.bag import read_commands
         if not args.lockstep:
             raise CoordError('--commands plays recorded commands tick by tick: it needs '
                              '--lockstep (free-running, a planner or a bag player publishes '
@@ -397,7 +397,7 @@ def cmd_bringup(args):
         if not (np.isfinite(args.command_timeout) and args.command_timeout > 0):
             raise CoordError(f'--command-timeout must be > 0 seconds, got '
                              f'{args.command_timeout}')
-        commands = read_command_log(args.commands, scenario.task)
+        commands = read_commands(args.commands, scenario.task)
 
     def report(result, nodes):
         for line in summary_lines(scenario, result):

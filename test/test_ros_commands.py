@@ -280,7 +280,8 @@ def test_lockstep_with_played_commands_equals_coord_sim_replaying_them(tmp_path,
     """``coord bringup --lockstep --commands log.csv`` plays a recorded planner's commands to
     the controllers one per tick; the recorded run equals ``coord sim --commands`` of the
     same log to 1e-9 at every step, the commands' staleness (the log ends at 3 s) included,
-    with each vehicle's own controller and with one coordinator."""
+    with each vehicle's own controller and with one coordinator; the bag records the
+    commands, and replayed from it the run is the same again."""
     import yaml
     from coord_ros.core.commands import read_command_log
     from coord_ros.core.simulation import Simulator
@@ -306,5 +307,10 @@ def test_lockstep_with_played_commands_equals_coord_sim_replaying_them(tmp_path,
                     commands=read_command_log(log, scenario.task), command_timeout=0.3)
     rec = sim.run(int(round(5.0 / scenario.dt)))
     assert_bag_equals_sim(bag, scenario, rec, steps=100, velocities=True)
+    # the bag holds the commands as played: replayed from it, the same run again
+    from coord_ros.bag import read_command_bag
+    again = Simulator(scenario.task, scenario.options, scenario.dt,
+                      commands=read_command_bag(bag, scenario.task), command_timeout=0.3)
+    assert_bag_equals_sim(bag, scenario, again.run(100), steps=100, velocities=True)
     # the commands drove them, and stopped them once the log had ended
     assert rec.states[60, 0] > -1.5 + 0.5 and np.allclose(rec.inputs[70:], 0.0)

@@ -13,6 +13,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
+from coord_ros.core.commands import commanded
 from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.obstacles import obstacles_of
 from coord_ros.core.task import LEADER_FOLLOWER
@@ -60,6 +61,8 @@ def coord_topics(task, lockstep, namespace=''):
         topics[f'{ns}/{v.id}/cmd_inputs'] = JointState
         if cv.has_twist_command(v.model):
             topics[f'{ns}/{v.id}/cmd_vel'] = TwistStamped
+        if commanded(v):                # what its planner asked for (coord sim --commands)
+            topics[f'{ns}/{v.id}/nominal_cmd_vel'] = TwistStamped
     topics[f'{ns}/coord/constraints'] = JointState
     topics[f'{ns}/coord/markers'] = MarkerArray
     if obstacles_of(task):
@@ -128,7 +131,6 @@ class Supervisor(CoordNode):
         self._command_pubs = {}
         if commands is not None:
             from geometry_msgs.msg import TwistStamped
-            from coord_ros.core.commands import commanded
             self._command_pubs = {v.id: self.create_publisher(
                 TwistStamped, self.peer(v.id, 'nominal_cmd_vel'), STATE_QOS)
                 for v in self.task.vehicles if commanded(v)}
