@@ -39,8 +39,9 @@ def test_a_twist_maps_to_each_models_inputs_and_a_stale_command_is_zero():
 
 
 def test_nominal_topic_is_refused_where_no_node_reads_it():
-    """A tree's followers pursue their leaders: commands there are refused in one line; an
-    undirected task takes them, centralized or distributed; a misspelt source is named."""
+    """Every controller node takes commands (coordinator, distributed, a tree's followers); a
+    tree's root, which drives open loop on ROS, is refused in one line; a misspelt source
+    is named."""
     import yaml
     from coord_ros.orchestration.graph import check_supported
     doc = head_on_doc()
@@ -48,9 +49,11 @@ def test_nominal_topic_is_refused_where_no_node_reads_it():
         doc['controller'] = controller
         check_supported(parse_scenario(doc))
     tree = yaml.safe_load((SCENARIOS / 'three_unicycles_leader_follower.yaml').read_text())
+    tree['vehicles'][1]['nominal'] = 'topic'          # a follower: its follower node reads it
+    check_supported(parse_scenario(tree))
     tree['vehicles'][0].pop('reference')
-    tree['vehicles'][0]['nominal'] = 'topic'
-    with pytest.raises(CoordError, match="nominal: topic .* a tree's followers pursue"):
+    tree['vehicles'][0]['nominal'] = 'topic'          # the root: no node of the tree would
+    with pytest.raises(CoordError, match="root 'leader': nominal: topic"):
         check_supported(parse_scenario(tree, source='tree.yaml'))
     doc['vehicles'][0]['nominal'] = 'topics'
     with pytest.raises(CoordError, match="unknown nominal 'topics'"):

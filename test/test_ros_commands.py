@@ -314,3 +314,74 @@ def test_lockstep_with_played_commands_equals_coord_sim_replaying_them(tmp_path,
     assert_bag_equals_sim(bag, scenario, again.run(100), steps=100, velocities=True)
     # the commands drove them, and stopped them once the log had ended
     assert rec.states[60, 0] > -1.5 + 0.5 and np.allclose(rec.inputs[70:], 0.0)
+
+
+def test_a_followers_planner_commands_it_and_a_silent_one_stops_it(tmp_path):
+    """A follower of a tree with ``nominal: topic``: its follower node filters its planner's
+    twist instead of pursuing its leader (where no row binds, the command goes through as
+    asked), and with the planner silent its command is zero within the timeout."""
+    import yaml
+    from geometry_msgs.msg import TwistStamped
+    from rclpy.lifecycle import TransitionCallbackReturn
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from coord_ros.core.models import Unicycle
+    from coord_ros.nodes import conversions as cv
+    from coord_ros.nodes.executor import make_executor, Spinner
+    from coord_ros.nodes.follower_node import FollowerNode
+    doc = {'name': 'tree', 'graph': 'leader_follower', 'dt': 0.05, 'duration': 0.0,
+           'vehicles': [
+               {'id': 'lead', 'model': 'unicycle', 'initial': [0.0, 0.0, 0.0],
+                'reference': {'v': '0', 'omega': '0'}},
+               {'id': 'f', 'model': 'unicycle', 'leader': 'lead', 'initial': [-1.5, 0.0, 1.5708],
+                'limits': {'v': [-0.5, 0.5], 'omega': [-2, 2]}, 'nominal': 'topic'}],
+           'constraints': [{'type': 'distance_band', 'between': ['lead', 'f'],
+                            'lower': 0.5, 'upper': 3.0}]}
+    path = tmp_path / 'tree.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    context = private_context(73)
+    follower, spinner = None, None
+    try:
+        follower = FollowerNode(namespace='/f', context=context, parameter_overrides=[
+            Parameter('scenario_file', value=str(path)), Parameter('autostart', value=False),
+            Parameter('nominal_timeout', value=TIMEOUT)])
+        probe = rclpy.create_node('probe', context=context)
+        model, cmds = Unicycle(), []
+        states = {v: probe.create_publisher(JointState, f'/{v}/state', 10) for v in ('lead', 'f')}
+        nominal = probe.create_publisher(TwistStamped, '/f/nominal_cmd_vel', 10)
+        probe.create_subscription(TwistStamped, '/f/cmd_vel', lambda m: cmds.append(
+            (time.monotonic(), m.twist.linear.x, m.twist.angular.z)), 100)
+        sending = {'on': True}
+
+        def tick():
+            now = probe.get_clock().now().nanoseconds
+            for vid, p in (('lead', [0.0, 0.0, 0.0]), ('f', [-1.5, 0.0, 1.5708])):
+                states[vid].publish(cv.state_message(model, np.array(p), np.zeros(3), now,
+                                                     'map'))
+            if sending['on']:
+                msg = TwistStamped()
+                msg.header.stamp = probe.get_clock().now().to_msg()
+                msg.twist.linear.x, msg.twist.angular.z = 0.2, 0.3
+                nominal.publish(msg)
+        probe.create_timer(0.05, tick)
+        executor = make_executor(context=context)
+        for node in (follower, probe):
+            executor.add_node(node)
+        assert follower.trigger_configure() == TransitionCallbackReturn.SUCCESS
+        assert follower.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        spinner = Spinner(executor)
+        time.sleep(2.0)
+        recent = [c for c in cmds if c[0] > time.monotonic() - 0.5]
+        assert recent and all(math.isclose(v, 0.2, abs_tol=1e-6) and
+                              math.isclose(w, 0.3, abs_tol=1e-6) for _, v, w in recent), recent
+        sending['on'] = False
+        silent = time.monotonic()
+        time.sleep(TIMEOUT + 0.5)
+        late = [c for c in cmds if c[0] > silent + TIMEOUT + 0.2]
+        assert late and all(abs(v) <= 1e-9 and abs(w) <= 1e-9 for _, v, w in late), late
+    finally:
+        if spinner is not None:
+            spinner.stop()
+        if follower is not None:
+            follower.destroy_node()
+        rclpy.shutdown(context=context)

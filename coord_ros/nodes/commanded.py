@@ -5,6 +5,7 @@ distributed per-vehicle controller and the coordinator read them the same way.""
 import math
 
 from geometry_msgs.msg import Twist, TwistStamped
+import numpy as np
 
 from coord_ros.core.commands import commanded, overlay
 from coord_ros.nodes.base import LATEST_QOS, STATE_QOS
@@ -30,13 +31,16 @@ class CommandInputs:
     e.g. onto Nav2's ``cmd_vel_nav``), the others where each publishes it;
     ``stamped``: TwistStamped, else Twist."""
 
-    def __init__(self, node, task, own=None, stamped=True, lockstep=False, on_tick=None):
+    def __init__(self, node, task, own=None, stamped=True, lockstep=False, on_tick=None,
+                 only=None):
         """``lockstep``: a command is the one stamped with the tick (a player of recorded
         commands, ``coord bringup --lockstep --commands``, sends one per tick and vehicle),
         and a tick is computed only once every commanded vehicle's has come
-        (:meth:`ready`); ``on_tick()`` is called when one comes."""
+        (:meth:`ready`); ``on_tick()`` is called when one comes. ``only``: hear these
+        vehicles alone."""
         self.node, self.commands, self.lockstep, self.on_tick = node, {}, lockstep, on_tick
-        self.vehicles = [v.id for v in task.vehicles if commanded(v)]
+        self.vehicles = [v.id for v in task.vehicles
+                         if commanded(v) and (only is None or v.id in only)]
         self.stale, self._ticks = [], {}
         if lockstep and not stamped and self.vehicles:
             from coord_ros.core.errors import CoordError
@@ -83,3 +87,12 @@ class CommandInputs:
                 del self._ticks[old]
         u, self.stale = overlay(u, task, P, commands, stamp_ns * 1e-9, timeout)
         return u
+
+    def inputs_of(self, vehicle, p, stamp_ns, timeout):
+        """The inputs ``vehicle``'s newest command asks for at its state ``p``
+        (:meth:`nominal` for one vehicle); None for a vehicle that takes no commands."""
+        if vehicle.id not in self.vehicles:
+            return None
+        from coord_ros.core.task import Task, UNDIRECTED
+        one = Task([vehicle], (), UNDIRECTED)
+        return self.nominal(np.zeros(vehicle.model.n_inputs), one, p, stamp_ns, timeout)

@@ -38,6 +38,7 @@ from coord_ros.core.prediction import HORIZON, predict
 from coord_ros.core.pruning import speed_bound
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import ControlNode, SENSOR_QOS, STATE_QOS
+from coord_ros.nodes.commanded import CommandInputs, declare_command_parameters
 from coord_ros.nodes.diagnostics import LEVELS, status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
@@ -104,9 +105,11 @@ class FollowerNode(ControlNode):
         self._delayed = collections.deque()
         self.dropped = 0
         self.scenario_file = path
+        self.nominal_timeout, self.nominal_stamped = declare_command_parameters(self)
         self.apply_live({
             'leader_timeout': lambda v: setattr(self, 'leader_timeout', float(v)),
             'predict_horizon': lambda v: setattr(self, 'horizon', float(v)),
+            'nominal_timeout': lambda v: setattr(self, 'nominal_timeout', float(v)),
         })
         self.maybe_autostart()
 
@@ -196,6 +199,9 @@ class FollowerNode(ControlNode):
             if cv.has_twist_command(self.model) else None)
         self.pub_inputs = (None if self.pub_twist is not None else
                            self.create_publisher(JointState, 'cmd_inputs', STATE_QOS))
+        # its planner's commands (nominal: topic): its nominal instead of the pursuit
+        self.commands = CommandInputs(self, task, self.vid, self.nominal_stamped,
+                                      self.lockstep, self._command_came, only=(self.vid,))
         self.pub_diag = self.diagnostics_publisher()
 
     def start(self):
@@ -362,7 +368,13 @@ class FollowerNode(ControlNode):
         if self.commanded_stamp == stamp:
             self._send(self.last_u, stamp)      # a repeated tick: repeat the command
             return
+        if not self.commands.ready(stamp):
+            return                     # its planner's command of this tick is not here yet
         self._control(stamp, round(stamp / (self.dt * 1e9)) * self.dt)
+
+    def _command_came(self):
+        if self.active:
+            self._lockstep_try()
 
     def on_timer(self):
         """Free-running: release delayed messages, watch the leader's age, and (with
@@ -436,7 +448,9 @@ class FollowerNode(ControlNode):
             heard = self._partner_states(stamp)
             states.update(heard[0])
             partner_v = heard[1]
-        motion = self.step(states, lead_v, t, None, partner_v)
+        commanded = self.commands.inputs_of(self.vehicle, own, stamp, self.nominal_timeout) \
+            if self.commands else None
+        motion = self.step(states, lead_v, t, commanded, partner_v)
         self.last_u, self.commanded_stamp = motion.inputs, stamp
         held = self.watch.observe(t, states, motion, lead_v, partner_v)
         if held and not self.deadlock:

@@ -207,15 +207,14 @@ def write_params(specs, path):
 
 def check_supported(scenario):
     """What ``coord bringup`` cannot run: a leader-follower root whose nominal is a state
-    feedback (on ROS a root drives open loop by formulas of ``t``), and a ``nominal: topic``
-    in a tree (its followers pursue their leaders; the coordinator and the distributed
-    controllers read commands)."""
+    feedback or ``nominal: topic`` (on ROS a root drives open loop by formulas of ``t``; the
+    followers, the coordinator and the distributed controllers read commands)."""
     from coord_ros.core.commands import commanded
-    topic = [v.id for v in scenario.task.vehicles if commanded(v)]
-    if topic and scenario.task.graph == LEADER_FOLLOWER:
-        raise CoordError(f'{scenario.source}: vehicles {", ".join(topic[:4])}: nominal: topic '
-                         'is read by the coordinator or the distributed controllers of an '
-                         "undirected task; a tree's followers pursue their leaders")
+    roots = [v.id for v in scenario.task.vehicles if commanded(v) and v.leader is None]
+    if roots and scenario.task.graph == LEADER_FOLLOWER:
+        raise CoordError(f'{scenario.source}: root {roots[0]!r}: nominal: topic is read by a '
+                         "vehicle's controller; on ROS a tree's root drives open loop by "
+                         'formulas of t (its reference or nominal inputs)')
     if scenario.task.graph != LEADER_FOLLOWER:
         return                          # the coordinator runs any undirected task
     from coord_ros.core.expressions import parse
