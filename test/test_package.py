@@ -181,4 +181,6 @@ def test_one_table_of_node_kinds_gives_every_list():
     launch = (ROOT / 'coord_ros' / 'launching.py').read_text()
     import re
     started = re.findall(r"executable='(\w+)'", launch)
-    assert started == ['robot_node', 'bringup_manager'] and set(started) <= set(MODULES)
+    # bringup.launch.py's robots and manager, safety_layer.launch.py's controllers
+    assert started == ['robot_node', 'bringup_manager', 'distributed_node']
+    assert set(started) <= set(MODULES)

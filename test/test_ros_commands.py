@@ -117,7 +117,9 @@ def test_robots_under_head_on_planners_pass_and_a_silent_planner_stops_its_robot
         rclpy.shutdown(context=context)
 
 
-def test_a_goal_pose_drives_a_robot_there_and_a_goal_inside_an_obstacle_is_refused(tmp_path):
+@pytest.mark.parametrize('distributed', [True, False], ids=['distributed', 'coordinator'])
+def test_a_goal_pose_drives_a_robot_there_and_a_goal_inside_an_obstacle_is_refused(
+        tmp_path, distributed):
     """A ``goal_pose`` (``PoseStamped``, what RViz's goal tool sends) makes a robot's nominal
     the go-to-point law to it: the robot gets there and its latched ``goal_status`` reads
     SUCCEEDED; a goal inside an obstacle's clearance is refused (ABORTED), and the robot
@@ -132,11 +134,13 @@ def test_a_goal_pose_drives_a_robot_there_and_a_goal_inside_an_obstacle_is_refus
     from coord_ros.orchestration.graph import node_specs
     doc = head_on_doc(2)
     doc['obstacles'] = [{'name': 'pillar', 'circle': {'center': [0.0, 1.0], 'radius': 0.2}}]
+    if not distributed:
+        doc['controller'] = {'deadlock': 'resolve'}
     path = tmp_path / 'goals.yaml'
     path.write_text(yaml.safe_dump(doc))
     specs = [s for s in node_specs(parse_scenario(doc), str(path))
-             if s.kind in ('vehicle', 'distributed')]
-    context = private_context(61)
+             if s.kind in ('vehicle', 'distributed', 'coordinator')]
+    context = private_context(61 + distributed)
     nodes, spinner = [], None
     try:
         nodes = compose(specs, context=context)

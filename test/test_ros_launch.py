@@ -278,5 +278,5 @@ def test_the_safety_layer_launch_drives_a_base_to_a_goal_sent_with_the_ros2_cli(
         out = proc.communicate(timeout=60)[0]
         rclpy.shutdown(context=context)
     assert wait_no_processes(domain) == []
-    assert 'goal accepted: [-1, 1]' in out, out
+    assert 'goal of r0 accepted: [-1, 1]' in out, out
     assert 'Traceback' not in out, out

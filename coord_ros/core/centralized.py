@@ -6,6 +6,7 @@
 import numpy as np
 
 from coord_ros.core.active_set import ACTIVE_TOL
+from coord_ros.core.commands import SettableNominals
 from coord_ros.core.control_step import ControlStep
 from coord_ros.core.deadlock import make_handler
 from coord_ros.core.feasibility import check, check_with_limits
@@ -26,7 +27,7 @@ def check_centralized(task, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, lim
                              centralized_system(task, P, t, active_tol), method)
 
 
-class CentralizedController:
+class CentralizedController(SettableNominals):
     """One QP over all vehicles' inputs per step (the motion layer of Theorem 2), on one
     compiled :class:`~coord_ros.core.motion.MotionProgram`. It remembers the inputs it
     returned last (``held``, the predictor of sampled equalities) and the state of deadlock

@@ -81,6 +81,20 @@ def overlay(u, task, P, commands, now, timeout):
     return out, stale
 
 
+class SettableNominals:
+    """What the centralized and the distributed controller share for goals set during a run:
+    :meth:`set_nominals` takes another task's nominals (:func:`with_goal`)."""
+
+    def set_nominals(self, task):
+        """Take the nominals of ``task``: this controller's task with other nominals; rows,
+        vehicles and the deadlock handling's state stay."""
+        from coord_ros.core.deadlock import compile_crowd
+        from coord_ros.core.nominal import make_fleet_nominal
+        self.task = task
+        self._nominal = make_fleet_nominal(task)
+        self.deadlock.crowd = compile_crowd(task, self.options.deadlock)
+
+
 #: The keys of a goal nominal that a new goal keeps: its gains and its route round walls.
 KEPT = ('position', 'heading', 'speed', 'bias', 'route')
 

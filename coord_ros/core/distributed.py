@@ -37,9 +37,10 @@ import numpy as np
 
 from coord_ros.core.active_set import ACTIVE_TOL
 from coord_ros.core.centralized import check_centralized
+from coord_ros.core.commands import SettableNominals
 from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.control_step import ControlStep
-from coord_ros.core.deadlock import compile_crowd, make_handler
+from coord_ros.core.deadlock import make_handler
 from coord_ros.core.errors import CoordError
 from coord_ros.core.layout import RowLayout
 from coord_ros.core.motion import input_hessians, MotionProblem, relax
@@ -90,7 +91,7 @@ class DistributedStep:
         self.nominal = nominal
 
 
-class DistributedController:
+class DistributedController(SettableNominals):
     """Every vehicle's own QP, solved in bulk (module docstring); the same interface as the
     other controllers (``step``, ``control``, ``check``, ``deadlock_log``, ``reset``)."""
 
@@ -148,14 +149,6 @@ class DistributedController:
 
     def nominal_inputs(self, P, t):
         return self._nominal(P, t)
-
-    def set_nominals(self, task):
-        """Take the nominals of ``task``: this controller's task with other nominals (a goal
-        set during the run, :func:`coord_ros.core.commands.with_goal`); rows, vehicles and
-        the deadlock handling's state stay."""
-        self.task = task
-        self._nominal = make_fleet_nominal(task)
-        self.deadlock.crowd = compile_crowd(task, self.options.deadlock)
 
     # the rows of every vehicle's own QP -------------------------------------------------------
     def _rows(self, X, t, f0, F):

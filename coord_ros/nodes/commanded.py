@@ -96,3 +96,53 @@ class CommandInputs:
         from coord_ros.core.task import Task, UNDIRECTED
         one = Task([vehicle], (), UNDIRECTED)
         return self.nominal(np.zeros(vehicle.model.n_inputs), one, p, stamp_ns, timeout)
+
+
+class GoalTopics:
+    """Goals set during a run: a ``geometry_msgs/PoseStamped`` on a vehicle's ``goal_pose``
+    (what RViz's and Foxglove's goal tools publish) calls ``apply(vid, (x, y))``, which sets
+    it or raises :class:`~coord_ros.core.errors.CoordError` with the reason; for the
+    vehicles this node ``reports`` on, the reason is logged and each keeps a latched
+    ``goal_status`` (``action_msgs/GoalStatus``: EXECUTING, SUCCEEDED on :meth:`arrived`,
+    ABORTED if refused). ``own``: the vehicle whose topics are the node's relative ones."""
+
+    def __init__(self, node, vehicles, apply, reports, own=None):
+        from action_msgs.msg import GoalStatus
+        from geometry_msgs.msg import PoseStamped
+        from coord_ros.nodes.base import LATCHED_QOS
+        self.node, self.apply, self.accepted = node, apply, {}
+        self._status = GoalStatus
+        relative = lambda vid, topic: topic if vid == own else node.peer(vid, topic)  # noqa
+        for vid in vehicles:
+            node.create_subscription(PoseStamped, relative(vid, 'goal_pose'),
+                                     lambda msg, v=vid: self.on_goal(v, msg), 10)
+        self.pubs = {vid: node.create_publisher(GoalStatus, relative(vid, 'goal_status'),
+                                                LATCHED_QOS) for vid in reports}
+
+    def on_goal(self, vid, msg):
+        from coord_ros.core.errors import CoordError
+        p = msg.pose.position
+        try:
+            self.apply(vid, (p.x, p.y))
+        except CoordError as exc:
+            if vid in self.pubs:
+                self.node.get_logger().error(f'goal refused: {exc}')
+                self._publish(vid, self._status.STATUS_ABORTED, msg.header.stamp)
+            return
+        if vid in self.pubs:
+            self.node.get_logger().info(f'goal of {vid} accepted: [{p.x:g}, {p.y:g}]')
+            self.accepted[vid] = self.node.get_clock().now().to_msg()
+            self._publish(vid, self._status.STATUS_EXECUTING)
+
+    def arrived(self, vid):
+        """``vid`` has reached the goal set over ``goal_pose`` (SUCCEEDED)."""
+        if vid in self.accepted:
+            self._publish(vid, self._status.STATUS_SUCCEEDED)
+
+    def _publish(self, vid, status, stamp=None):
+        msg = self._status(status=status)
+        if stamp is not None:
+            msg.goal_info.stamp = stamp
+        elif vid in self.accepted:
+            msg.goal_info.stamp = self.accepted[vid]
+        self.pubs[vid].publish(msg)

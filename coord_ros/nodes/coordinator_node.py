@@ -21,13 +21,14 @@ from geometry_msgs.msg import TwistStamped
 import numpy as np
 from sensor_msgs.msg import JointState
 
+from coord_ros.core.commands import with_goal
 from coord_ros.core.controller import make_controller
 from coord_ros.core.errors import CoordError
 from coord_ros.core.progress import goal_distances, goal_line, goals_of, unreached_line
 from coord_ros.core.task import LEADER_FOLLOWER
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import ControlNode, STATE_QOS
-from coord_ros.nodes.commanded import CommandInputs, declare_command_parameters
+from coord_ros.nodes.commanded import CommandInputs, declare_command_parameters, GoalTopics
 from coord_ros.nodes.diagnostics import LEVELS
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
@@ -96,6 +97,8 @@ class CoordinatorNode(ControlNode):
         # planners' commands (nominal: topic), each on its vehicle's nominal_cmd_vel
         self.commands = CommandInputs(self, task, None, self.nominal_stamped, self.lockstep,
                                       self._command_came)
+        # goals set during the run, each on its vehicle's goal_pose
+        self.goal_topics = GoalTopics(self, task.ids, self._set_goal, task.ids)
         self.pub_diag = self.diagnostics_publisher()
 
     def start(self):
@@ -126,6 +129,13 @@ class CoordinatorNode(ControlNode):
             self._lockstep_try()
 
     # control -------------------------------------------------------------------------------
+    def _set_goal(self, vid, goal):
+        """Drive ``vid`` to ``goal`` from now on (CoordError if no motion can reach it)."""
+        self.task = with_goal(self.task, vid, goal, self.goal_tolerance)
+        self.controller.set_nominals(self.task)
+        self.goals = goals_of(self.task)
+        self.progress.get('since', {}).pop(vid, None)
+
     def _command_came(self):
         if self.active:
             self._lockstep_try()
@@ -193,6 +203,8 @@ class CoordinatorNode(ControlNode):
         inside = dist <= self.goal_tolerance
         since = self.progress.get('since', {})
         since = {vid: since.get(vid, t) for vid, ok in zip(self.goals, inside) if ok}
+        for vid in since.keys() - self.progress.get('since', {}).keys():
+            self.goal_topics.arrived(vid)
         log = self.controller.deadlock_log()
         if open_deadlocks and not self.progress.get('open'):
             d = open_deadlocks[0]

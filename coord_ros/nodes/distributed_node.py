@@ -18,9 +18,8 @@ arrived. A lifecycle node like the others (configure, activate, ``autostart``).
 import math
 import time
 
-from action_msgs.msg import GoalStatus
 from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
+from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import JointState
@@ -31,8 +30,8 @@ from coord_ros.core.listening import listening
 from coord_ros.core.prediction import HORIZON, predict
 from coord_ros.core.pruning import speed_bound
 from coord_ros.nodes import conversions as cv
-from coord_ros.nodes.base import ControlNode, LATCHED_QOS, LATEST_QOS, STATE_QOS
-from coord_ros.nodes.commanded import CommandInputs, declare_command_parameters
+from coord_ros.nodes.base import ControlNode, LATEST_QOS, STATE_QOS
+from coord_ros.nodes.commanded import CommandInputs, declare_command_parameters, GoalTopics
 from coord_ros.nodes.diagnostics import LEVELS, status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
@@ -167,48 +166,23 @@ class DistributedNode(ControlNode):
         # deadlock rules know what each intends as the bulk step does
         self.commands = CommandInputs(self, local, self.vid, self.nominal_stamped,
                                       self.lockstep, self._command_came)
-        # goals set during the run: its own on goal_pose (RViz's and Foxglove's goal tools),
-        # a partner's where that partner hears it, so both controllers know the same goal
-        for vid in local.ids:
-            name = 'goal_pose' if vid == self.vid else self.peer(vid, 'goal_pose')
-            self.create_subscription(PoseStamped, name,
-                                     lambda msg, v=vid: self.on_goal(v, msg), 10)
-        self.pub_goal = self.create_publisher(GoalStatus, 'goal_status', LATCHED_QOS)
-        self.goal_accepted_ns = None
+        # a goal set during the run on its own goal_pose (a partner's live goal is not heard:
+        # that would be a subscription per partner on every robot; its deadlock rules read
+        # the partner's scenario nominal, and no row depends on it)
+        self.goals = GoalTopics(self, (self.vid,), self._set_goal, (self.vid,), self.vid)
         self.pub_diag = self.diagnostics_publisher()
 
     def _command_came(self):
         if self.active:
             self._lockstep_try()
 
-    def on_goal(self, vid, msg):
-        """A goal for ``vid``: its nominal becomes the go-to-point law to it (the route round
-        walls as the scenario's); one no motion can reach, or not a finite point, is
-        refused with the reason logged (and, for its own, an ABORTED ``goal_status``)."""
-        p = msg.pose.position
-        try:
-            self.own.set_goal(vid, (p.x, p.y), self.goal_tolerance)
-        except CoordError as exc:
-            if vid == self.vid:
-                self.get_logger().error(f'goal refused: {exc}')
-                self._goal_status(GoalStatus.STATUS_ABORTED, msg.header.stamp)
-            return
+    def _set_goal(self, vid, goal):
+        """Drive ``vid`` to ``goal`` from now on (the go-to-point law; CoordError if none
+        can reach it)."""
+        self.own.set_goal(vid, goal, self.goal_tolerance)
         self.local = self.own.task
         if vid == self.vid:
-            self.goal, self.reached_at = (float(p.x), float(p.y)), None
-            self.get_logger().info(f'goal accepted: [{p.x:g}, {p.y:g}]')
-            self.goal_accepted_ns = self.get_clock().now().nanoseconds
-            self._goal_status(GoalStatus.STATUS_EXECUTING)
-
-    def _goal_status(self, status, stamp=None):
-        """The latched ``goal_status`` of this vehicle's goal set over ``goal_pose``
-        (``action_msgs/GoalStatus``: EXECUTING, SUCCEEDED on arrival, ABORTED if refused)."""
-        msg = GoalStatus(status=status)
-        if stamp is not None:
-            msg.goal_info.stamp = stamp
-        elif self.goal_accepted_ns is not None:
-            msg.goal_info.stamp = cv.ns_to_stamp(self.goal_accepted_ns)
-        self.pub_goal.publish(msg)
+            self.goal, self.reached_at = (float(goal[0]), float(goal[1])), None
 
     def _state_qos(self):
         """Lock-step needs every state of every tick (reliable, a queue); free-running only
@@ -392,8 +366,8 @@ class DistributedNode(ControlNode):
         if self.goal is not None and self._own_xy is not None:
             at = math.hypot(P[self._own_xy[0]] - self.goal[0],
                             P[self._own_xy[1]] - self.goal[1]) <= self.goal_tolerance
-            if at and self.reached_at is None and self.goal_accepted_ns is not None:
-                self._goal_status(GoalStatus.STATUS_SUCCEEDED)
+            if at and self.reached_at is None:
+                self.goals.arrived(self.vid)
             self.reached_at = (self.reached_at if self.reached_at is not None else t) \
                 if at else None
         handler = self.own.controller.deadlock
