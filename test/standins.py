@@ -8,7 +8,7 @@ import numpy as np
 
 #: the planners' cruising speed [m/s]
 SPEED = 0.4
-RADIUS = 1.5
+RADIUS = 1.0
 
 
 def head_on_doc(n=2):

@@ -17,7 +17,7 @@ rclpy = pytest.importorskip('rclpy')
 from coord_ros.core.scenario import parse_scenario  # noqa: E402
 from ros_helpers import (assert_bag_equals_sim, finished, private_context,  # noqa: E402
                          private_domain, start_bringup, wait_no_processes, within)
-from standins import (Base, head_on_doc, Planner, straight_log,  # noqa: E402
+from standins import (Base, head_on_doc, Planner, RADIUS, straight_log,  # noqa: E402
                       unicycle_doc, UnicyclePlanner)
 
 TIMEOUT = 0.3
@@ -175,15 +175,15 @@ def test_a_goal_pose_drives_a_robot_there_and_a_goal_inside_an_obstacle_is_refus
                 time.sleep(0.05)
             return condition()
         assert wait(lambda: len(planner.xy) == 2, 10.0)
-        send(-1.5, 1.2)
+        send(-1.0, 0.8)
         assert wait(lambda: GoalStatus.STATUS_SUCCEEDED in statuses, 20.0), statuses
-        assert math.dist(planner.xy['r0'], (-1.5, 1.2)) <= 0.05
+        assert math.dist(planner.xy['r0'], (-1.0, 0.8)) <= 0.05
         assert statuses[0] == GoalStatus.STATUS_EXECUTING
-        assert math.dist(planner.xy['r1'], (1.5, 0.0)) <= 1e-6      # no command: still
+        assert math.dist(planner.xy['r1'], (RADIUS, 0.0)) <= 1e-6     # no command: still
         send(0.05, 1.0)                              # inside the pillar's clearance
         assert wait(lambda: statuses[-1] == GoalStatus.STATUS_ABORTED, 5.0), statuses
         time.sleep(0.5)
-        assert math.dist(planner.xy['r0'], (-1.5, 1.2)) <= 0.05
+        assert math.dist(planner.xy['r0'], (-1.0, 0.8)) <= 0.05
     finally:
         if spinner is not None:
             spinner.stop()
@@ -317,7 +317,7 @@ def test_lockstep_with_played_commands_equals_coord_sim_replaying_them(tmp_path,
                       commands=read_command_bag(bag, scenario.task), command_timeout=0.3)
     assert_bag_equals_sim(bag, scenario, again.run(100), steps=100, velocities=True)
     # the commands drove them, and stopped them once the log had ended
-    assert rec.states[60, 0] > -1.5 + 0.5 and np.allclose(rec.inputs[70:], 0.0)
+    assert rec.states[60, 0] > -RADIUS + 0.5 and np.allclose(rec.inputs[70:], 0.0)
 
 
 def test_a_followers_planner_commands_it_and_a_silent_one_stops_it(tmp_path):
