@@ -383,9 +383,64 @@ def test_a_followers_planner_commands_it_and_a_silent_one_stops_it(tmp_path):
         time.sleep(TIMEOUT + 0.5)
         late = [c for c in cmds if c[0] > silent + TIMEOUT + 0.2]
         assert late and all(abs(v) <= 1e-9 and abs(w) <= 1e-9 for _, v, w in late), late
+        assert follower.status == 'no command' and 'no nominal command' in follower.reason
     finally:
         if spinner is not None:
             spinner.stop()
         if follower is not None:
             follower.destroy_node()
+        rclpy.shutdown(context=context)
+
+
+def test_nominal_source_makes_a_vehicle_take_commands_whatever_the_scenario_says(tmp_path):
+    """``nominal_source: topic`` on a vehicle's controller: its planner's twist is its nominal
+    though the scenario gives it a goal (across, to the other side; the command sends it
+    up)."""
+    import yaml
+    from geometry_msgs.msg import TwistStamped
+    from rclpy.lifecycle import TransitionCallbackReturn
+    from coord_ros.nodes.executor import make_executor, Spinner
+    from coord_ros.nodes.kinds import compose
+    from coord_ros.orchestration.graph import node_specs
+    doc = head_on_doc(2)
+    doc['vehicles'][0]['nominal'] = {'goal': [RADIUS, 0.0]}      # r0: to r1's side
+    doc['vehicles'][1]['nominal'] = {'goal': [RADIUS, 0.0]}      # r1: where it is
+    path = tmp_path / 'goals.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    params = tmp_path / 'params.yaml'
+    params.write_text(yaml.safe_dump({'/r0/controller': {'ros__parameters': {
+        'nominal_source': 'topic'}}}))
+    specs = [s for s in node_specs(parse_scenario(doc), str(path))
+             if s.kind in ('vehicle', 'distributed')]
+    context = private_context(79)
+    nodes, spinner = [], None
+    try:
+        nodes = compose(specs, [params], context=context)
+        probe = rclpy.create_node('probe', context=context)
+        planner = Planner(probe, {'r0': (0.0, 0.0), 'r1': (0.0, 0.0)})
+        planner.silent.add('r1')
+        up = probe.create_publisher(TwistStamped, '/r0/nominal_cmd_vel', 10)
+
+        def command():
+            msg = TwistStamped()
+            msg.header.stamp = probe.get_clock().now().to_msg()
+            msg.twist.linear.y = 0.3
+            up.publish(msg)
+        planner.silent.add('r0')
+        probe.create_timer(0.05, command)
+        executor = make_executor(context=context)
+        for node in (*nodes, probe):
+            executor.add_node(node)
+        for node in nodes:
+            assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+            assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+        spinner = Spinner(executor)
+        time.sleep(2.0)
+        x, y = planner.xy['r0']
+        assert y > 0.3 and abs(x + RADIUS) < 0.01, planner.xy       # up, not to its goal
+    finally:
+        if spinner is not None:
+            spinner.stop()
+        for node in nodes:
+            node.destroy_node()
         rclpy.shutdown(context=context)

@@ -95,6 +95,19 @@ class SettableNominals:
         self.deadlock.crowd = compile_crowd(task, self.options.deadlock)
 
 
+def with_commands(task, vid):
+    """``task`` with vehicle ``vid``'s nominal from outside (``nominal: topic``), whatever
+    the scenario gave it; :class:`CoordError` (one line) for a model without a twist."""
+    from coord_ros.core.task import Task
+    v = task.by_id[vid]
+    if v.model.kind not in TWIST_MODELS:
+        raise CoordError(f'{vid}: nominal_source topic takes a twist command, which only the '
+                         f'models {", ".join(TWIST_MODELS)} have, not {v.model.kind!r}')
+    vehicles = [replace(w, nominal={'source': TOPIC}) if w.id == vid else w
+                for w in task.vehicles]
+    return Task(vehicles, task.constraints, task.graph)
+
+
 #: The keys of a goal nominal that a new goal keeps: its gains and its route round walls.
 KEPT = ('position', 'heading', 'speed', 'bias', 'route')
 

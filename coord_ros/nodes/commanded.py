@@ -25,6 +25,22 @@ def declare_command_parameters(node):
     return timeout, stamped
 
 
+def declare_nominal_source(node):
+    """Declare ``nominal_source`` on the node that controls a vehicle; its value, checked:
+    ``topic`` makes the vehicle take its planner's commands whatever the scenario says
+    (:func:`~coord_ros.core.commands.with_commands`, applied at configure), '' keeps the
+    scenario's nominal."""
+    from coord_ros.core.commands import TOPIC
+    from coord_ros.core.errors import CoordError
+    from coord_ros.nodes.params import declare
+    source = declare(node, 'nominal_source', '', "'topic': this vehicle's nominal is its "
+                     "planner's twist on nominal_cmd_vel, whatever the scenario says; '': the "
+                     "scenario's (its partners' controllers read the scenario)", read_only=True)
+    if source not in ('', TOPIC):
+        raise CoordError(f"parameter nominal_source must be '' or '{TOPIC}', got {source!r}")
+    return source
+
+
 class CommandInputs:
     """Subscriptions to the ``nominal_cmd_vel`` of each commanded vehicle of ``task`` on
     ``node``: ``own`` (a vehicle id) on the node's relative ``nominal_cmd_vel`` (remappable,

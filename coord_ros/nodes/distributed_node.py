@@ -24,6 +24,7 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import JointState
 
+from coord_ros.core.commands import with_commands
 from coord_ros.core.distributed import check_distributable, listen_floor, VehicleController
 from coord_ros.core.errors import CoordError
 from coord_ros.core.listening import listening
@@ -31,7 +32,8 @@ from coord_ros.core.prediction import HORIZON, predict
 from coord_ros.core.pruning import speed_bound
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import ControlNode, LATEST_QOS, STATE_QOS
-from coord_ros.nodes.commanded import CommandInputs, declare_command_parameters, GoalTopics
+from coord_ros.nodes.commanded import (CommandInputs, declare_command_parameters,
+                                       declare_nominal_source, GoalTopics)
 from coord_ros.nodes.diagnostics import LEVELS, status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
@@ -80,6 +82,7 @@ class DistributedNode(ControlNode):
             "Jazzy's convention) or plain geometry_msgs/Twist (false: teleop, many drivers)",
             read_only=True)
         self.nominal_timeout, self.nominal_stamped = declare_command_parameters(self)
+        self.nominal_source = declare_nominal_source(self)
         self.apply_live({
             'nominal_timeout': lambda v: setattr(self, 'nominal_timeout', float(v)),
             'neighbour_timeout': lambda v: setattr(self, 'timeout', float(v)),
@@ -102,6 +105,8 @@ class DistributedNode(ControlNode):
             raise CoordError(f'vehicle {self.vid!r} is not in {self.scenario_file} '
                              f'(vehicles: {", ".join(task.ids)})')
         self.dt = self.dt or scenario.dt
+        if self.nominal_source:
+            task = with_commands(task, self.vid)
         self.own = VehicleController(task, self.vid, scenario.options)
         local = self.own.task
         self.local, self.vehicle = local, task.by_id[self.vid]

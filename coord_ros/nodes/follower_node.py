@@ -31,6 +31,7 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import JointState
 
+from coord_ros.core.commands import with_commands
 from coord_ros.core.errors import CoordError
 from coord_ros.core.leader_follower import FollowerWatch, make_follower_step, partner_floors
 from coord_ros.core.listening import listening
@@ -38,7 +39,8 @@ from coord_ros.core.prediction import HORIZON, predict
 from coord_ros.core.pruning import speed_bound
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import ControlNode, SENSOR_QOS, STATE_QOS
-from coord_ros.nodes.commanded import CommandInputs, declare_command_parameters
+from coord_ros.nodes.commanded import (CommandInputs, declare_command_parameters,
+                                       declare_nominal_source)
 from coord_ros.nodes.diagnostics import LEVELS, status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare
@@ -106,6 +108,7 @@ class FollowerNode(ControlNode):
         self.dropped = 0
         self.scenario_file = path
         self.nominal_timeout, self.nominal_stamped = declare_command_parameters(self)
+        self.nominal_source = declare_nominal_source(self)
         self.apply_live({
             'leader_timeout': lambda v: setattr(self, 'leader_timeout', float(v)),
             'predict_horizon': lambda v: setattr(self, 'horizon', float(v)),
@@ -125,6 +128,8 @@ class FollowerNode(ControlNode):
         if self.vid not in task.by_id:
             raise CoordError(f'vehicle {self.vid!r} is not in {path} '
                              f'(vehicles: {", ".join(task.ids)})')
+        if self.nominal_source:
+            task = with_commands(task, self.vid)
         vehicle = task.by_id[self.vid]
         if vehicle.leader is None:
             raise CoordError(f'{self.vid} has no leader in {path}: a root needs no follower '
@@ -468,9 +473,14 @@ class FollowerNode(ControlNode):
         if motion.slack:
             slack = ', '.join(f'{k}={v:.3g}' for k, v in motion.slack.items())
             reason += f' (slack: {slack})'
-        if motion.status != 'optimal':
-            self.get_logger().warning(f'{motion.status}: {reason}', throttle_duration_sec=2.0)
-        self._report(motion.status, reason, stamp, motion)
+        status = motion.status
+        if status == 'optimal' and self.vid in self.commands.stale:
+            status = 'no command'
+            reason = (f'no nominal command within {self.nominal_timeout:g} s: commanded '
+                      'zero (stopping)')
+        if status != 'optimal':
+            self.get_logger().warning(f'{status}: {reason}', throttle_duration_sec=2.0)
+        self._report(status, reason, stamp, motion)
 
     def send_safe(self, stamp):
         self._send(self.safe_u, stamp)
