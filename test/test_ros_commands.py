@@ -6,6 +6,7 @@ both get home; a planner that stops publishing has its robot stop within the
 ``nominal_timeout`` plus a period. The robots are the package's simulated vehicle nodes; all
 nodes run in this process, in a private domain with localhost-only discovery.
 """
+from contextlib import contextmanager
 import math
 import time
 
@@ -21,6 +22,37 @@ from standins import (Base, head_on_doc, Planner, RADIUS, straight_log,  # noqa:
                       unicycle_doc, UnicyclePlanner)
 
 TIMEOUT = 0.3
+
+
+@contextmanager
+def running(offset, build):
+    """The nodes ``build(context)`` makes and a ``probe`` node, in a private context
+    (``private_context(offset)``): ``with running(k, build) as (nodes, probe, start):``;
+    ``start()`` configures and activates the nodes and spins them with the probe on one
+    executor. Every node and the context are gone afterwards."""
+    from rclpy.lifecycle import TransitionCallbackReturn
+    from coord_ros.nodes.executor import make_executor, Spinner
+    context = private_context(offset)
+    nodes, spinners = [], []
+    try:
+        nodes = build(context)
+        probe = rclpy.create_node('probe', context=context)
+
+        def start():
+            executor = make_executor(context=context)
+            for node in (*nodes, probe):
+                executor.add_node(node)
+            for node in nodes:
+                assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+                assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
+            spinners.append(Spinner(executor))
+        yield nodes, probe, start
+    finally:
+        for spinner in spinners:
+            spinner.stop()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.shutdown(context=context)
 
 
 def goals_of(doc):
@@ -53,8 +85,6 @@ def test_robots_under_head_on_planners_pass_and_a_silent_planner_stops_its_robot
     the robot stops within ``nominal_timeout`` plus a period. With each vehicle's own
     controller (distributed) and with one coordinator for all."""
     import yaml
-    from rclpy.lifecycle import TransitionCallbackReturn
-    from coord_ros.nodes.executor import make_executor, Spinner
     from coord_ros.nodes.kinds import compose
     from coord_ros.orchestration.graph import node_specs
     doc = head_on_doc(n)
@@ -65,24 +95,14 @@ def test_robots_under_head_on_planners_pass_and_a_silent_planner_stops_its_robot
     scenario = parse_scenario(doc)
     specs = [s for s in node_specs(scenario, str(path))
              if s.kind in ('vehicle', 'distributed', 'coordinator')]
-    context = private_context(53 + n + 3 * distributed)
-    nodes, spinner = [], None
-    try:
-        nodes = compose(specs, context=context)
+    with running(53 + n + 3 * distributed, lambda c: compose(specs, context=c)) as (
+            nodes, probe, start):
         for node in nodes:
             if node.get_name() in ('controller', 'coordinator'):
                 node.set_parameters([rclpy.parameter.Parameter('nominal_timeout',
                                                                value=TIMEOUT)])
-        planner_node = rclpy.create_node('planner', context=context)
-        planner = Planner(planner_node, goals_of(doc))
-        executor = make_executor(context=context)
-        for node in (*nodes, planner_node):
-            executor.add_node(node)
-        for node in nodes:
-            assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
-        for node in nodes:
-            assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
-        spinner = Spinner(executor)
+        planner = Planner(probe, goals_of(doc))
+        start()
         deadline = time.monotonic() + 60.0
         while time.monotonic() < deadline and not planner.home():
             time.sleep(0.1)
@@ -109,12 +129,6 @@ def test_robots_under_head_on_planners_pass_and_a_silent_planner_stops_its_robot
         # thread that lags on a busy machine does not count)
         stopped = min(t for t, v in planner.speeds['r0'] if t > last and v <= 1e-9) - last
         assert within('stop after the planner went silent [s]', stopped, 0.0, TIMEOUT + 0.2)
-    finally:
-        if spinner is not None:
-            spinner.stop()
-        for node in nodes:
-            node.destroy_node()
-        rclpy.shutdown(context=context)
 
 
 @pytest.mark.parametrize('distributed', [True, False], ids=['distributed', 'coordinator'])
@@ -127,9 +141,7 @@ def test_a_goal_pose_drives_a_robot_there_and_a_goal_inside_an_obstacle_is_refus
     import yaml
     from action_msgs.msg import GoalStatus
     from geometry_msgs.msg import PoseStamped
-    from rclpy.lifecycle import TransitionCallbackReturn
     from coord_ros.nodes.base import LATCHED_QOS
-    from coord_ros.nodes.executor import make_executor, Spinner
     from coord_ros.nodes.kinds import compose
     from coord_ros.orchestration.graph import node_specs
     doc = head_on_doc(2)
@@ -140,25 +152,15 @@ def test_a_goal_pose_drives_a_robot_there_and_a_goal_inside_an_obstacle_is_refus
     path.write_text(yaml.safe_dump(doc))
     specs = [s for s in node_specs(parse_scenario(doc), str(path))
              if s.kind in ('vehicle', 'distributed', 'coordinator')]
-    context = private_context(61 + distributed)
-    nodes, spinner = [], None
-    try:
-        nodes = compose(specs, context=context)
-        probe = rclpy.create_node('probe', context=context)
+    with running(61 + distributed, lambda c: compose(specs, context=c)) as (
+            nodes, probe, start):
         planner = Planner(probe, {'r0': (0.0, 0.0), 'r1': (0.0, 0.0)})
         planner.silent |= {'r0', 'r1'}            # no commands: both hold still
         statuses = []
         probe.create_subscription(GoalStatus, '/r0/goal_status',
                                   lambda msg: statuses.append(msg.status), LATCHED_QOS)
         goal = probe.create_publisher(PoseStamped, '/r0/goal_pose', 10)
-        executor = make_executor(context=context)
-        for node in (*nodes, probe):
-            executor.add_node(node)
-        for node in nodes:
-            assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
-        for node in nodes:
-            assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
-        spinner = Spinner(executor)
+        start()
 
         def send(x, y):
             msg = PoseStamped()
@@ -184,12 +186,6 @@ def test_a_goal_pose_drives_a_robot_there_and_a_goal_inside_an_obstacle_is_refus
         assert wait(lambda: statuses[-1] == GoalStatus.STATUS_ABORTED, 5.0), statuses
         time.sleep(0.5)
         assert math.dist(planner.xy['r0'], (-1.0, 0.8)) <= 0.05
-    finally:
-        if spinner is not None:
-            spinner.stop()
-        for node in nodes:
-            node.destroy_node()
-        rclpy.shutdown(context=context)
 
 
 def test_the_safety_layer_starts_one_controller_per_robot_and_refuses_in_one_line(tmp_path):
@@ -230,35 +226,24 @@ def test_the_safety_layer_between_planners_and_bases_passes_head_on_robots(tmp_p
     (state_source odometry, as ``safety_layer.launch.py`` starts them): every pair of poses
     keeps 0.3 m and every robot gets within 0.1 m of its goal."""
     import yaml
-    from rclpy.lifecycle import TransitionCallbackReturn
     from rclpy.parameter import Parameter
     from coord_ros.launching import safety_layer_nodes, SAFETY_ARGUMENTS
     from coord_ros.nodes.distributed_node import DistributedNode
-    from coord_ros.nodes.executor import make_executor, Spinner
     doc = unicycle_doc(4)
     path = tmp_path / 'fleet.yaml'
     path.write_text(yaml.safe_dump(doc))
     config = {name: default for name, default, _ in SAFETY_ARGUMENTS}
     specs, _, _ = safety_layer_nodes({**config, 'scenario': str(path)})
-    context = private_context(67)
-    nodes, spinner = [], None
-    try:
-        for namespace, params, _ in specs:   # built here with its parameters, unstarted
-            params = {**params, 'autostart': False}
-            nodes.append(DistributedNode(namespace=namespace, context=context,
-                                         parameter_overrides=[Parameter(k, value=v)
-                                                              for k, v in params.items()]))
-        world = rclpy.create_node('world', context=context)
+
+    def build(context):                  # built here with their parameters, unstarted
+        return [DistributedNode(namespace=namespace, context=context, parameter_overrides=[
+            Parameter(k, value=v) for k, v in {**params, 'autostart': False}.items()])
+            for namespace, params, _ in specs]
+    with running(67, build) as (nodes, world, start):
         bases = {v['id']: Base(world, v['id'], v['initial']) for v in doc['vehicles']}
         goals = {v: (-b.pose[0], -b.pose[1]) for v, b in bases.items()}
         UnicyclePlanner(world, bases, goals)
-        executor = make_executor(context=context)
-        for node in (*nodes, world):
-            executor.add_node(node)
-        for node in nodes:
-            assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
-            assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
-        spinner = Spinner(executor)
+        start()
         closest, deadline = math.inf, time.monotonic() + 60.0
         ids = sorted(bases)
         while time.monotonic() < deadline:
@@ -271,12 +256,6 @@ def test_the_safety_layer_between_planners_and_bases_passes_head_on_robots(tmp_p
         assert all(math.dist(bases[v].pose[:2], goals[v]) <= 0.1 for v in ids), \
             {v: bases[v].pose for v in ids}
         assert within('closest pair of bases under the safety layer [m]', closest, 0.3 - 0.02)
-    finally:
-        if spinner is not None:
-            spinner.stop()
-        for node in nodes:
-            node.destroy_node()
-        rclpy.shutdown(context=context)
 
 
 @pytest.mark.parametrize('distributed', [True, False], ids=['distributed', 'coordinator'])
@@ -326,12 +305,10 @@ def test_a_followers_planner_commands_it_and_a_silent_one_stops_it(tmp_path):
     asked), and with the planner silent its command is zero within the timeout."""
     import yaml
     from geometry_msgs.msg import TwistStamped
-    from rclpy.lifecycle import TransitionCallbackReturn
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
     from coord_ros.core.models import Unicycle
     from coord_ros.nodes import conversions as cv
-    from coord_ros.nodes.executor import make_executor, Spinner
     from coord_ros.nodes.follower_node import FollowerNode
     doc = {'name': 'tree', 'graph': 'leader_follower', 'dt': 0.05, 'duration': 0.0,
            'vehicles': [
@@ -343,13 +320,12 @@ def test_a_followers_planner_commands_it_and_a_silent_one_stops_it(tmp_path):
                             'lower': 0.5, 'upper': 3.0}]}
     path = tmp_path / 'tree.yaml'
     path.write_text(yaml.safe_dump(doc))
-    context = private_context(73)
-    follower, spinner = None, None
-    try:
-        follower = FollowerNode(namespace='/f', context=context, parameter_overrides=[
+
+    def build(context):
+        return [FollowerNode(namespace='/f', context=context, parameter_overrides=[
             Parameter('scenario_file', value=str(path)), Parameter('autostart', value=False),
-            Parameter('nominal_timeout', value=TIMEOUT)])
-        probe = rclpy.create_node('probe', context=context)
+            Parameter('nominal_timeout', value=TIMEOUT)])]
+    with running(73, build) as ((follower,), probe, start):
         model, cmds = Unicycle(), []
         states = {v: probe.create_publisher(JointState, f'/{v}/state', 10) for v in ('lead', 'f')}
         nominal = probe.create_publisher(TwistStamped, '/f/nominal_cmd_vel', 10)
@@ -368,12 +344,7 @@ def test_a_followers_planner_commands_it_and_a_silent_one_stops_it(tmp_path):
                 msg.twist.linear.x, msg.twist.angular.z = 0.2, 0.3
                 nominal.publish(msg)
         probe.create_timer(0.05, tick)
-        executor = make_executor(context=context)
-        for node in (follower, probe):
-            executor.add_node(node)
-        assert follower.trigger_configure() == TransitionCallbackReturn.SUCCESS
-        assert follower.trigger_activate() == TransitionCallbackReturn.SUCCESS
-        spinner = Spinner(executor)
+        start()
         time.sleep(2.0)
         recent = [c for c in cmds if c[0] > time.monotonic() - 0.5]
         assert recent and all(math.isclose(v, 0.2, abs_tol=1e-6) and
@@ -384,12 +355,6 @@ def test_a_followers_planner_commands_it_and_a_silent_one_stops_it(tmp_path):
         late = [c for c in cmds if c[0] > silent + TIMEOUT + 0.2]
         assert late and all(abs(v) <= 1e-9 and abs(w) <= 1e-9 for _, v, w in late), late
         assert follower.status == 'no command' and 'no nominal command' in follower.reason
-    finally:
-        if spinner is not None:
-            spinner.stop()
-        if follower is not None:
-            follower.destroy_node()
-        rclpy.shutdown(context=context)
 
 
 def test_nominal_source_makes_a_vehicle_take_commands_whatever_the_scenario_says(tmp_path):
@@ -398,8 +363,6 @@ def test_nominal_source_makes_a_vehicle_take_commands_whatever_the_scenario_says
     up)."""
     import yaml
     from geometry_msgs.msg import TwistStamped
-    from rclpy.lifecycle import TransitionCallbackReturn
-    from coord_ros.nodes.executor import make_executor, Spinner
     from coord_ros.nodes.kinds import compose
     from coord_ros.orchestration.graph import node_specs
     doc = head_on_doc(2)
@@ -412,13 +375,9 @@ def test_nominal_source_makes_a_vehicle_take_commands_whatever_the_scenario_says
         'nominal_source': 'topic'}}}))
     specs = [s for s in node_specs(parse_scenario(doc), str(path))
              if s.kind in ('vehicle', 'distributed')]
-    context = private_context(79)
-    nodes, spinner = [], None
-    try:
-        nodes = compose(specs, [params], context=context)
-        probe = rclpy.create_node('probe', context=context)
+    with running(79, lambda c: compose(specs, [params], context=c)) as (nodes, probe, start):
         planner = Planner(probe, {'r0': (0.0, 0.0), 'r1': (0.0, 0.0)})
-        planner.silent.add('r1')
+        planner.silent |= {'r0', 'r1'}          # r0's commands come from command() below
         up = probe.create_publisher(TwistStamped, '/r0/nominal_cmd_vel', 10)
 
         def command():
@@ -426,21 +385,8 @@ def test_nominal_source_makes_a_vehicle_take_commands_whatever_the_scenario_says
             msg.header.stamp = probe.get_clock().now().to_msg()
             msg.twist.linear.y = 0.3
             up.publish(msg)
-        planner.silent.add('r0')
         probe.create_timer(0.05, command)
-        executor = make_executor(context=context)
-        for node in (*nodes, probe):
-            executor.add_node(node)
-        for node in nodes:
-            assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
-            assert node.trigger_activate() == TransitionCallbackReturn.SUCCESS
-        spinner = Spinner(executor)
+        start()
         time.sleep(2.0)
         x, y = planner.xy['r0']
         assert y > 0.3 and abs(x + RADIUS) < 0.01, planner.xy       # up, not to its goal
-    finally:
-        if spinner is not None:
-            spinner.stop()
-        for node in nodes:
-            node.destroy_node()
-        rclpy.shutdown(context=context)

@@ -36,7 +36,7 @@ from coord_ros.nodes.commanded import (CommandInputs, declare_command_parameters
                                        declare_nominal_source, GoalTopics)
 from coord_ros.nodes.diagnostics import LEVELS, status_array
 from coord_ros.nodes.entry import run_node
-from coord_ros.nodes.params import declare
+from coord_ros.nodes.params import declare, declare_robot_interface
 from coord_ros.paths import load as load_scenario
 
 #: diagnostics status of a vehicle whose own state or a needed partner's is too old
@@ -69,18 +69,7 @@ class DistributedNode(ControlNode):
         self.lead = declare(self, 'listen_lead', 0.5, 'start hearing a partner this long [s] '
                             'before it can come within listen_radius', low=0.0, high=60.0,
                             read_only=True)
-        self.state_source = declare(
-            self, 'state_source', 'coord', "where states come from: 'coord' (the vehicles' "
-            "state topics, JointState) or 'odometry' (any robot's nav_msgs/Odometry: its own "
-            "odom and each partner's /<id>/odom; remap them to a robot's topics)",
-            read_only=True)
-        if self.state_source not in ('coord', 'odometry'):
-            raise CoordError("parameter state_source must be 'coord' or 'odometry', got "
-                             f'{self.state_source!r}')
-        self.cmd_vel_stamped = declare(
-            self, 'cmd_vel_stamped', True, 'cmd_vel as geometry_msgs/TwistStamped (true, '
-            "Jazzy's convention) or plain geometry_msgs/Twist (false: teleop, many drivers)",
-            read_only=True)
+        self.state_source, self.cmd_vel_stamped = declare_robot_interface(self)
         self.nominal_timeout, self.nominal_stamped = declare_command_parameters(self)
         self.nominal_source = declare_nominal_source(self)
         self.apply_live({

@@ -43,7 +43,7 @@ from coord_ros.nodes.commanded import (CommandInputs, declare_command_parameters
                                        declare_nominal_source)
 from coord_ros.nodes.diagnostics import LEVELS, status_array
 from coord_ros.nodes.entry import run_node
-from coord_ros.nodes.params import declare
+from coord_ros.nodes.params import declare, declare_robot_interface
 from coord_ros.paths import load as load_scenario
 
 
@@ -88,18 +88,8 @@ class FollowerNode(ControlNode):
                                     'random delay up to this [s]', low=0.0, read_only=True)
         self._rng = random.Random(declare(self, 'fault_seed', 0, 'fault injection seed',
                                           read_only=True))
-        self.state_source = declare(
-            self, 'state_source', 'coord', "where states come from: 'coord' (the vehicles' "
-            "state topics, JointState) or 'odometry' (any robot's nav_msgs/Odometry: its own "
-            "odom and its leader's /<leader>/odom; remap them to a robot's topics)",
-            read_only=True)
-        if self.state_source not in ('coord', 'odometry'):
-            raise CoordError("parameter state_source must be 'coord' or 'odometry', got "
-                             f'{self.state_source!r}')
-        self.cmd_vel_stamped = declare(
-            self, 'cmd_vel_stamped', True, 'cmd_vel as geometry_msgs/TwistStamped (true, '
-            "Jazzy's convention) or plain geometry_msgs/Twist (false: teleop, many drivers)",
-            read_only=True)
+        self.state_source, self.cmd_vel_stamped = declare_robot_interface(
+            self, "its leader's /<leader>/odom")
         self.radius = declare(self, 'listen_radius', 0.0, 'need the partners of the rows off '
                               "the tree's edges only while they can be within this distance "
                               "[m] (0: every partner, exactly coord sim's run; otherwise at "

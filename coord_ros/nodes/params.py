@@ -40,3 +40,22 @@ def frame(value, name='frame_id'):
         raise ValueError(f'{name} must not be empty (a frame such as map, odom or '
                          '<id>/base_link)')
     return text
+
+
+def declare_robot_interface(node, partners="each partner's /<id>/odom"):
+    """``state_source`` and ``cmd_vel_stamped`` of a node that controls a robot: where its
+    states come from (``coord``: the vehicles' JointState state topics; ``odometry``: any
+    robot's nav_msgs/Odometry, its own ``odom`` and ``partners``'), and whether its
+    ``cmd_vel`` is a TwistStamped. Returns both, checked."""
+    from coord_ros.core.errors import CoordError
+    source = declare(node, 'state_source', 'coord', "where states come from: 'coord' (the "
+                     "vehicles' state topics, JointState) or 'odometry' (any robot's "
+                     f'nav_msgs/Odometry: its own odom and {partners}; remap them to a '
+                     "robot's topics)", read_only=True)
+    if source not in ('coord', 'odometry'):
+        raise CoordError("parameter state_source must be 'coord' or 'odometry', got "
+                         f'{source!r}')
+    stamped = declare(node, 'cmd_vel_stamped', True, 'cmd_vel as geometry_msgs/TwistStamped '
+                      "(true, Jazzy's convention) or plain geometry_msgs/Twist (false: "
+                      'teleop, many drivers)', read_only=True)
+    return source, stamped
