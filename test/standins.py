@@ -61,10 +61,17 @@ class Planner:
         self.track = []                       # {vid: (x, y)} as heard, one per state
         self.pubs = {v: node.create_publisher(TwistStamped, f'/{v}/nominal_cmd_vel', 10)
                      for v in goals}
+        self.commanded = {}                   # vid -> [(stamp [s], |u|)] its controller sent
         for v in goals:
             node.create_subscription(JointState, f'/{v}/state',
                                      lambda msg, v=v: self.on_state(v, msg), 10)
+            node.create_subscription(JointState, f'/{v}/cmd_inputs',
+                                     lambda msg, v=v: self.on_inputs(v, msg), 10)
         node.create_timer(0.05, self.tick)
+
+    def on_inputs(self, vid, msg):
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.commanded.setdefault(vid, []).append((stamp, float(np.hypot(*msg.position))))
 
     def on_state(self, vid, msg):
         self.xy[vid] = (msg.position[0], msg.position[1])

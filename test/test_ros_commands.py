@@ -75,8 +75,8 @@ def test_a_goal_set_during_the_run_counts_in_its_progress():
     assert progress['last_time_reached'] == '4.25'
 
 
-@pytest.mark.parametrize('n, distributed', [(2, True), (8, True), (2, False)],
-                         ids=['two-distributed', 'eight-distributed', 'two-coordinator'])
+@pytest.mark.parametrize('n, distributed', [(2, True), (2, False)],
+                         ids=['two-distributed', 'two-coordinator'])
 def test_robots_under_head_on_planners_pass_and_a_silent_planner_stops_its_robot(
         tmp_path, n, distributed):
     """``n`` robots whose planners drive each straight at the start opposite its own: every
@@ -124,10 +124,13 @@ def test_robots_under_head_on_planners_pass_and_a_silent_planner_stops_its_robot
         while time.monotonic() < deadline and planner.speed['r0'] > 1e-9:
             time.sleep(0.01)
         assert planner.speed['r0'] <= 1e-9
-        # from its last command's stamp to the stamp of the first state at rest: the
-        # timeout, a control period and a robot period (the nodes' own clocks, so a test
-        # thread that lags on a busy machine does not count)
+        # from its last command's stamp (the nodes' own clocks, so a test thread that lags
+        # on a busy machine does not count): its controller commands zero within the
+        # timeout and a control period (0.05 s), and its robot is at rest a period later
+        zeroed = min(t for t, u in planner.commanded['r0'] if t > last and u <= 1e-9) - last
         stopped = min(t for t, v in planner.speeds['r0'] if t > last and v <= 1e-9) - last
+        assert within('zero command after the planner went silent [s]', zeroed, TIMEOUT,
+                      TIMEOUT + 0.05 + 0.05)
         assert within('stop after the planner went silent [s]', stopped, 0.0, TIMEOUT + 0.2)
 
 
@@ -220,8 +223,9 @@ def test_the_safety_layer_starts_one_controller_per_robot_and_refuses_in_one_lin
         safety_layer_nodes({**config, 'scenario': str(path)})
 
 
-def test_the_safety_layer_between_planners_and_bases_passes_head_on_robots(tmp_path):
-    """Robots whose bases (Odometry out, cmd_vel in) and planners (straight at the start
+@pytest.mark.parametrize('n', [2, 8])
+def test_the_safety_layer_between_planners_and_bases_passes_head_on_robots(tmp_path, n):
+    """``n`` robots whose bases (Odometry out, cmd_vel in) and planners (straight at the start
     opposite) are written here, with only the safety layer's controllers between them
     (state_source odometry, as ``safety_layer.launch.py`` starts them): every pair of poses
     keeps 0.3 m and every robot gets within 0.1 m of its goal."""
@@ -229,7 +233,7 @@ def test_the_safety_layer_between_planners_and_bases_passes_head_on_robots(tmp_p
     from rclpy.parameter import Parameter
     from coord_ros.launching import safety_layer_nodes, SAFETY_ARGUMENTS
     from coord_ros.nodes.distributed_node import DistributedNode
-    doc = unicycle_doc(4)
+    doc = unicycle_doc(n)
     path = tmp_path / 'fleet.yaml'
     path.write_text(yaml.safe_dump(doc))
     config = {name: default for name, default, _ in SAFETY_ARGUMENTS}
@@ -239,7 +243,7 @@ def test_the_safety_layer_between_planners_and_bases_passes_head_on_robots(tmp_p
         return [DistributedNode(namespace=namespace, context=context, parameter_overrides=[
             Parameter(k, value=v) for k, v in {**params, 'autostart': False}.items()])
             for namespace, params, _ in specs]
-    with running(67, build) as (nodes, world, start):
+    with running(67 + n, build) as (nodes, world, start):
         bases = {v['id']: Base(world, v['id'], v['initial']) for v in doc['vehicles']}
         goals = {v: (-b.pose[0], -b.pose[1]) for v, b in bases.items()}
         UnicyclePlanner(world, bases, goals)
@@ -255,7 +259,8 @@ def test_the_safety_layer_between_planners_and_bases_passes_head_on_robots(tmp_p
             time.sleep(0.02)
         assert all(math.dist(bases[v].pose[:2], goals[v]) <= 0.1 for v in ids), \
             {v: bases[v].pose for v in ids}
-        assert within('closest pair of bases under the safety layer [m]', closest, 0.3 - 0.02)
+        assert within(f'closest pair of {n} bases under the safety layer [m]', closest,
+                      0.3 - 0.02)
 
 
 @pytest.mark.parametrize('distributed', [True, False], ids=['distributed', 'coordinator'])
