@@ -182,7 +182,9 @@ def test_a_goal_pose_drives_a_robot_there_and_a_goal_inside_an_obstacle_is_refus
         assert wait(lambda: len(planner.xy) == 2, 10.0)
         send(-1.0, 0.8)
         assert wait(lambda: GoalStatus.STATUS_SUCCEEDED in statuses, 20.0), statuses
-        assert math.dist(planner.xy['r0'], (-1.0, 0.8)) <= 0.05
+        # within the goal tolerance (0.05 m) as the controller saw it, the state it
+        # predicted to its control time; the last state heard here is up to a period off
+        assert math.dist(planner.xy['r0'], (-1.0, 0.8)) <= 0.05 + 0.5 * 0.05
         assert statuses[0] == GoalStatus.STATUS_EXECUTING
         assert math.dist(planner.xy['r1'], (RADIUS, 0.0)) <= 1e-6     # no command: still
         send(0.05, 1.0)                              # inside the pillar's clearance
@@ -307,13 +309,17 @@ def test_lockstep_with_played_commands_equals_coord_sim_replaying_them(tmp_path,
 def test_a_followers_planner_commands_it_and_a_silent_one_stops_it(tmp_path):
     """A follower of a tree with ``nominal: topic``: its follower node filters its planner's
     twist instead of pursuing its leader (where no row binds, the command goes through as
-    asked), and with the planner silent its command is zero within the timeout."""
+    asked), and with the planner silent its command is zero within the timeout; a
+    ``goal_pose`` then sets the go-to-point law, which drives it (EXECUTING)."""
     import yaml
     from geometry_msgs.msg import TwistStamped
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
+    from action_msgs.msg import GoalStatus
+    from geometry_msgs.msg import PoseStamped
     from coord_ros.core.models import Unicycle
     from coord_ros.nodes import conversions as cv
+    from coord_ros.nodes.base import LATCHED_QOS
     from coord_ros.nodes.follower_node import FollowerNode
     doc = {'name': 'tree', 'graph': 'leader_follower', 'dt': 0.05, 'duration': 0.0,
            'vehicles': [
@@ -360,6 +366,20 @@ def test_a_followers_planner_commands_it_and_a_silent_one_stops_it(tmp_path):
         late = [c for c in cmds if c[0] > silent + TIMEOUT + 0.2]
         assert late and all(abs(v) <= 1e-9 and abs(w) <= 1e-9 for _, v, w in late), late
         assert follower.status == 'no command' and 'no nominal command' in follower.reason
+        # a goal_pose: the follower drives to it (the go-to-point law) and reports it
+        statuses = []
+        probe.create_subscription(GoalStatus, '/f/goal_status',
+                                  lambda msg: statuses.append(msg.status), LATCHED_QOS)
+        goal = probe.create_publisher(PoseStamped, '/f/goal_pose', 10)
+        while goal.get_subscription_count() < 1:
+            time.sleep(0.05)
+        msg = PoseStamped()
+        msg.pose.position.x, msg.pose.position.y = -1.5, 1.0
+        goal.publish(msg)
+        time.sleep(1.0)
+        assert statuses == [GoalStatus.STATUS_EXECUTING] and follower.goal == (-1.5, 1.0)
+        moving = [c for c in cmds if c[0] > time.monotonic() - 0.3]
+        assert moving and all(abs(w) > 0.1 or v > 0.1 for _, v, w in moving), moving
 
 
 def test_nominal_source_makes_a_vehicle_take_commands_whatever_the_scenario_says(tmp_path):

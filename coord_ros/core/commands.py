@@ -121,7 +121,7 @@ def with_goal(task, vid, goal, tolerance):
     unreachable_goals`, ``tolerance`` [m])."""
     from coord_ros.core.nominal import GOAL_MODELS
     from coord_ros.core.progress import unreachable_goals
-    from coord_ros.core.task import Task
+    from coord_ros.core.task import Task, UNDIRECTED
     v = task.by_id[vid]
     if v.model.kind not in GOAL_MODELS:
         raise CoordError(f'{vid}: a {v.model.kind} has no go-to-point law (models: '
@@ -133,9 +133,9 @@ def with_goal(task, vid, goal, tolerance):
     spec['goal'] = goal
     vehicles = [replace(w, nominal=spec) if w.id == vid else w for w in task.vehicles]
     out = Task(vehicles, task.constraints, task.graph)
-    for _, row, value, gap in unreachable_goals(Task(
-            [vehicles[task.ids.index(vid)]],
-            [c for c in task.constraints if c.vehicles == (vid,)], task.graph), tolerance):
+    alone = Task([vehicles[task.ids.index(vid)]],      # its own rows, nothing of its leader
+                 [c for c in task.constraints if c.vehicles == (vid,)], UNDIRECTED)
+    for _, row, value, gap in unreachable_goals(alone, tolerance):
         far = '' if gap == math.inf else f', about {gap:.2g} m past its boundary'
         raise CoordError(f'{vid} cannot reach the goal [{goal[0]:g}, {goal[1]:g}]: {row}, a '
                          f'row {vid} keeps, is violated there (value {value:.3g} > 0{far})')

@@ -107,7 +107,7 @@ class CommandInputs:
     def inputs_of(self, vehicle, p, stamp_ns, timeout):
         """The inputs ``vehicle``'s newest command asks for at its state ``p``
         (:meth:`nominal` for one vehicle); None for a vehicle that takes no commands."""
-        if vehicle.id not in self.vehicles:
+        if vehicle.id not in self.vehicles or not commanded(vehicle):   # (a goal replaced it)
             return None
         from coord_ros.core.task import Task, UNDIRECTED
         one = Task([vehicle], (), UNDIRECTED)

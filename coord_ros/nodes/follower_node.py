@@ -22,6 +22,7 @@ partner that cannot give way). A needed partner silent for ``leader_timeout`` ma
 then holds: stopped, it asks nothing of the pair).
 """
 import collections
+import math
 import random
 import time
 
@@ -31,7 +32,7 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import JointState
 
-from coord_ros.core.commands import with_commands
+from coord_ros.core.commands import with_commands, with_goal
 from coord_ros.core.errors import CoordError
 from coord_ros.core.leader_follower import FollowerWatch, make_follower_step, partner_floors
 from coord_ros.core.listening import listening
@@ -40,7 +41,7 @@ from coord_ros.core.pruning import speed_bound
 from coord_ros.nodes import conversions as cv
 from coord_ros.nodes.base import ControlNode, SENSOR_QOS, STATE_QOS
 from coord_ros.nodes.commanded import (CommandInputs, declare_command_parameters,
-                                       declare_nominal_source)
+                                       declare_nominal_source, GoalTopics)
 from coord_ros.nodes.diagnostics import LEVELS, status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare, declare_robot_interface
@@ -136,6 +137,10 @@ class FollowerNode(ControlNode):
             cv.check_odometry_model(self.leader_model, self.leader)
         self._read = cv.read_odometry if odometry else cv.read_state
         self.step = make_follower_step(task, self.vid, scenario.options, scenario.gains)
+        self._options, self._gains = scenario.options, scenario.gains
+        self.goal_tolerance, self.reached_at = scenario.goal_tolerance, None
+        self.goal = (tuple(float(g) for g in vehicle.nominal['goal'])
+                     if 'goal' in dict(vehicle.nominal) else None)
         #: the partners of its rows off the tree's edges, and those whose motion it needs
         self.partners, self.whole = self.step.partners, self.step.whole
         self.heard = {}                # partner -> {stamp: (p, pdot)} (the last few)
@@ -197,6 +202,9 @@ class FollowerNode(ControlNode):
         # its planner's commands (nominal: topic): its nominal instead of the pursuit
         self.commands = CommandInputs(self, task, self.vid, self.nominal_stamped,
                                       self.lockstep, self._command_came, only=(self.vid,))
+        # a goal set during the run on its goal_pose: the go-to-point law instead
+        self.goal_topics = GoalTopics(self, (self.vid,), self._set_goal, (self.vid,),
+                                      self.vid)
         self.pub_diag = self.diagnostics_publisher()
 
     def start(self):
@@ -367,6 +375,15 @@ class FollowerNode(ControlNode):
             return                     # its planner's command of this tick is not here yet
         self._control(stamp, round(stamp / (self.dt * 1e9)) * self.dt)
 
+    def _set_goal(self, vid, goal):
+        """Drive this follower to ``goal`` (the go-to-point law, its rows with its leader
+        kept) instead of its nominal; CoordError if no motion can reach it."""
+        self.task = with_goal(self.task, vid, goal, self.goal_tolerance)
+        self.vehicle = self.task.by_id[vid]
+        self.step = make_follower_step(self.task, vid, self._options, self._gains)
+        self.watch.step = self.step
+        self.goal, self.reached_at = (float(goal[0]), float(goal[1])), None
+
     def _command_came(self):
         if self.active:
             self._lockstep_try()
@@ -463,6 +480,13 @@ class FollowerNode(ControlNode):
         if motion.slack:
             slack = ', '.join(f'{k}={v:.3g}' for k, v in motion.slack.items())
             reason += f' (slack: {slack})'
+        if self.goal is not None:
+            at = math.dist((own[self.model.index('x')], own[self.model.index('y')]),
+                           self.goal) <= self.goal_tolerance
+            if at and self.reached_at is None:
+                self.goal_topics.arrived(self.vid)
+            self.reached_at = (self.reached_at if self.reached_at is not None else t) \
+                if at else None
         status = motion.status
         if status == 'optimal' and self.vid in self.commands.stale:
             status = 'no command'
@@ -502,7 +526,9 @@ class FollowerNode(ControlNode):
                   'leader_age_ms': f'{self.lead_age * 1e3:.2f}',
                   'deadlock_start': self.deadlock, 'deadlock_rows': self.deadlock_rows,
                   'partners': len(self.partners),
-                  'needed': sum(1 for v in self.partners if self.need[v])}
+                  'needed': sum(1 for v in self.partners if self.need[v]),
+                  'goal': '' if self.goal is None else 'yes',
+                  'goal_reached_at': '' if self.reached_at is None else f'{self.reached_at:.3f}'}
         values.update({f'count_{k.replace(" ", "_")}': v for k, v in self.counts.items()})
         if motion is not None:
             values.update(solve_time_us=f'{motion.solve_time * 1e6:.1f}',
