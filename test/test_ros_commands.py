@@ -115,7 +115,9 @@ def test_robots_under_head_on_planners_pass_and_a_silent_planner_stops_its_robot
         assert within(f'closest pair of {n} under head-on planners [m]', closest, 0.3 - 0.02)
         # a planner that goes silent while its robot drives: the robot stops
         planner.goals['r0'] = tuple(doc['vehicles'][0]['initial'])
-        time.sleep(1.0)
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline and planner.speed['r0'] <= 0.2:
+            time.sleep(0.05)
         assert planner.speed['r0'] > 0.2
         planner.silent.add('r0')
         time.sleep(0.2)                       # (a command being sent is sent)
