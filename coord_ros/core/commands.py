@@ -60,24 +60,37 @@ def twist_inputs(model, p, linear_x, linear_y, angular_z):
                      f'{", ".join(TWIST_MODELS)})')
 
 
+def stale(got, now, timeout):
+    """Whether a command ``got`` (``(twist, received)`` or None) is none or older than
+    ``timeout`` [s] at ``now``: a zero twist then."""
+    return got is None or now - got[1] > timeout
+
+
+def command_inputs(vehicle, p, got, now, timeout):
+    """``(inputs, stale)`` of a commanded ``vehicle`` at its state ``p``: what its latest
+    twist ``got`` (``((linear_x, linear_y, angular_z), received)`` or None) asks for, or, with
+    none or one older than ``timeout`` [s] at ``now``, a zero twist (zero inputs; a car steers
+    its wheels straight), ``stale`` True."""
+    old = stale(got, now, timeout)
+    return twist_inputs(vehicle.model, p, *((0.0, 0.0, 0.0) if old else got[0])), old
+
+
 def overlay(u, task, P, commands, now, timeout):
     """``u`` (stacked nominal inputs in ``task.input_names`` order, at the stacked state ``P``)
-    with every commanded vehicle's inputs replaced by what its latest twist asks for:
-    ``commands`` maps a vehicle id to ``((linear_x, linear_y, angular_z), received)``
-    (``received`` on the clock of ``now`` [s]); a vehicle with no command, or one older than
-    ``timeout`` [s], gets a zero twist (zero inputs; a car steers its wheels straight).
-    Returns ``(u, stale)``, ``stale`` the commanded vehicles that got none."""
+    with every commanded vehicle's inputs replaced by what its latest twist asks for
+    (:func:`command_inputs`): ``commands`` maps a vehicle id to ``((linear_x, linear_y,
+    angular_z), received)`` (``received`` on the clock of ``now`` [s]). Returns ``(u,
+    stale)``, ``stale`` the commanded vehicles with no command within ``timeout``."""
     out = np.array(u, dtype=float, copy=True)
     stale = []
     for v in task.vehicles:
         if not commanded(v):
             continue
-        sl = task.input_slices[v.id]
-        got = commands.get(v.id)
-        if got is None or now - got[1] > timeout:
-            got = ((0.0, 0.0, 0.0), None)      # a zero twist: stop (a car's wheels straight)
+        inputs, old = command_inputs(v, P[task.state_slices[v.id]], commands.get(v.id), now,
+                                     timeout)
+        out[task.input_slices[v.id]] = inputs
+        if old:
             stale.append(v.id)
-        out[sl] = twist_inputs(v.model, P[task.state_slices[v.id]], *got[0])
     return out, stale
 
 
@@ -98,14 +111,18 @@ class SettableNominals:
 def with_commands(task, vid):
     """``task`` with vehicle ``vid``'s nominal from outside (``nominal: topic``), whatever
     the scenario gave it; :class:`CoordError` (one line) for a model without a twist."""
-    from coord_ros.core.task import Task
     v = task.by_id[vid]
     if v.model.kind not in TWIST_MODELS:
         raise CoordError(f'{vid}: nominal_source topic takes a twist command, which only the '
                          f'models {", ".join(TWIST_MODELS)} have, not {v.model.kind!r}')
-    vehicles = [replace(w, nominal={'source': TOPIC}) if w.id == vid else w
-                for w in task.vehicles]
-    return Task(vehicles, task.constraints, task.graph)
+    return _with_nominal(task, vid, {'source': TOPIC})
+
+
+def _with_nominal(task, vid, nominal):
+    """``task`` with vehicle ``vid``'s nominal ``nominal`` (the rest as it is)."""
+    from coord_ros.core.task import Task
+    return Task([replace(w, nominal=nominal) if w.id == vid else w for w in task.vehicles],
+                task.constraints, task.graph)
 
 
 #: The keys of a goal nominal that a new goal keeps: its gains and its route round walls.
@@ -131,9 +148,8 @@ def with_goal(task, vid, goal, tolerance):
         raise CoordError(f'{vid}: the goal must be two finite numbers, got {goal}')
     spec = {k: x for k, x in dict(v.nominal).items() if k in KEPT}
     spec['goal'] = goal
-    vehicles = [replace(w, nominal=spec) if w.id == vid else w for w in task.vehicles]
-    out = Task(vehicles, task.constraints, task.graph)
-    alone = Task([vehicles[task.ids.index(vid)]],      # its own rows, nothing of its leader
+    out = _with_nominal(task, vid, spec)
+    alone = Task([out.by_id[vid]],                      # its own rows, nothing of its leader
                  [c for c in task.constraints if c.vehicles == (vid,)], UNDIRECTED)
     for _, row, value, gap in unreachable_goals(alone, tolerance):
         far = '' if gap == math.inf else f', about {gap:.2g} m past its boundary'
@@ -161,10 +177,6 @@ class CommandLog:
             entries.sort(key=lambda e: e[0])
             self._times[vid] = np.array([e[0] for e in entries])
             self._twists[vid] = [e[1:] for e in entries]
-
-    @property
-    def vehicles(self):
-        return tuple(self._times)
 
     def latest(self, t):
         """``{vehicle: (twist, its time)}`` of the latest command of each at or before

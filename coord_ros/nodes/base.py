@@ -396,6 +396,13 @@ class ControlNode(ManagedNode):
         self.rate = float(value)
         self.timer = self.retime(self.timer, self.rate, self.on_timer)
 
+    def _command_came(self):
+        """Lock-step: a planner's command of a tick came (:mod:`coord_ros.nodes.commanded`);
+        compute the tick if everything else of it is here (the subclass's
+        ``_lockstep_try``)."""
+        if self.active:
+            self._lockstep_try()
+
     def send_safe(self, stamp):
         """Command every vehicle of this node its safe inputs ``clip(0, lb, ub)`` (stop; a
         constant-speed vehicle steers straight), stamped ``stamp``."""

@@ -5,9 +5,8 @@ distributed per-vehicle controller and the coordinator read them the same way.""
 import math
 
 from geometry_msgs.msg import Twist, TwistStamped
-import numpy as np
 
-from coord_ros.core.commands import commanded, overlay
+from coord_ros.core.commands import command_inputs, commanded, overlay
 from coord_ros.nodes.base import LATEST_QOS, STATE_QOS
 from coord_ros.nodes.conversions import MessageRejected, stamp_to_ns
 
@@ -95,13 +94,7 @@ class CommandInputs:
         """``u`` (the task's nominal inputs at ``P``) with each commanded vehicle's newest
         command in, zero for one without a command within ``timeout`` [s] of ``stamp_ns``
         (those are :attr:`stale` after the call)."""
-        commands = self.commands
-        if self.lockstep:                 # the tick's own, then the older ones are done
-            tick = self._ticks.get(stamp_ns, {})
-            commands = {vid: (values, stamp_ns * 1e-9) for vid, values in tick.items()}
-            for old in [k for k in self._ticks if k <= stamp_ns]:
-                del self._ticks[old]
-        u, self.stale = overlay(u, task, P, commands, stamp_ns * 1e-9, timeout)
+        u, self.stale = overlay(u, task, P, self._current(stamp_ns), stamp_ns * 1e-9, timeout)
         return u
 
     def inputs_of(self, vehicle, p, stamp_ns, timeout):
@@ -109,9 +102,20 @@ class CommandInputs:
         (:meth:`nominal` for one vehicle); None for a vehicle that takes no commands."""
         if vehicle.id not in self.vehicles or not commanded(vehicle):   # (a goal replaced it)
             return None
-        from coord_ros.core.task import Task, UNDIRECTED
-        one = Task([vehicle], (), UNDIRECTED)
-        return self.nominal(np.zeros(vehicle.model.n_inputs), one, p, stamp_ns, timeout)
+        inputs, stale = command_inputs(vehicle, p, self._current(stamp_ns).get(vehicle.id),
+                                       stamp_ns * 1e-9, timeout)
+        self.stale = [vehicle.id] if stale else []
+        return inputs
+
+    def _current(self, stamp_ns):
+        """The commands to control with at ``stamp_ns``: the newest heard (free-running), or
+        in lock-step those stamped with the tick (the older ones are then done)."""
+        if not self.lockstep:
+            return self.commands
+        tick = self._ticks.get(stamp_ns, {})
+        for old in [k for k in self._ticks if k <= stamp_ns]:
+            del self._ticks[old]
+        return {vid: (values, stamp_ns * 1e-9) for vid, values in tick.items()}
 
 
 class GoalTopics:

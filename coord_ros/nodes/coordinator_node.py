@@ -136,10 +136,6 @@ class CoordinatorNode(ControlNode):
         self.goals = goals_of(self.task)
         self.progress.get('since', {}).pop(vid, None)
 
-    def _command_came(self):
-        if self.active:
-            self._lockstep_try()
-
     def _lockstep_try(self):
         stamps = set(self.stamps.values())
         if len(stamps) != 1 or None in stamps:

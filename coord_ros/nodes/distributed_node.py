@@ -166,10 +166,6 @@ class DistributedNode(ControlNode):
         self.goals = GoalTopics(self, (self.vid,), self._set_goal, (self.vid,), self.vid)
         self.pub_diag = self.diagnostics_publisher()
 
-    def _command_came(self):
-        if self.active:
-            self._lockstep_try()
-
     def _set_goal(self, vid, goal):
         """Drive ``vid`` to ``goal`` from now on (the go-to-point law; CoordError if none
         can reach it)."""

@@ -384,10 +384,6 @@ class FollowerNode(ControlNode):
         self.watch.step = self.step
         self.goal, self.reached_at = (float(goal[0]), float(goal[1])), None
 
-    def _command_came(self):
-        if self.active:
-            self._lockstep_try()
-
     def on_timer(self):
         """Free-running: release delayed messages, watch the leader's age, and (with
         ``trigger: timer``) compute."""

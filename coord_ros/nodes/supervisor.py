@@ -13,7 +13,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
-from coord_ros.core.commands import commanded
+from coord_ros.core.commands import commanded, stale
 from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.obstacles import obstacles_of
 from coord_ros.core.task import LEADER_FOLLOWER
@@ -469,7 +469,7 @@ class Supervisor(CoordNode):
             msg = TwistStamped()
             msg.header.stamp = cv.ns_to_stamp(stamp_ns)
             got = latest.get(vid)
-            if got is not None and t - got[1] <= self.command_timeout:
+            if not stale(got, t, self.command_timeout):    # else a zero twist, as replayed
                 msg.twist.linear.x, msg.twist.linear.y, msg.twist.angular.z = got[0]
             pub.publish(msg)
 
