@@ -10,9 +10,19 @@ import math
 
 import numpy as np
 
-#: Models of a swap, by the name of its mix.
+from coord_ros.core.nominal import GoalGains
+
+#: Models of a swap, by the name of its mix: ``car`` the kinematic car (steering within
+#: +-0.6 rad), ``boat`` a ``generic`` unicycle in a current, steered by formulas (no goal
+#: law: its nominal is written out, as a user's own model's would be).
 MIXES = {'single_integrator': ('single_integrator',), 'unicycle': ('unicycle',),
-         'mixed': ('single_integrator', 'unicycle')}
+         'mixed': ('single_integrator', 'unicycle'), 'car': ('car',),
+         'car_and_single_integrator': ('single_integrator', 'car'),
+         'car_and_boat': ('car', 'boat'), 'boat': ('boat',)}
+#: ``id`` prefixes of the vehicles of a swap or a crowd, by model.
+PREFIX = {'single_integrator': 's', 'unicycle': 'u', 'car': 'c', 'boat': 'b'}
+#: The boats' current [m/s] (along +x, their drift).
+CURRENT = 0.02
 
 
 def swap_radius(n, spacing=0.9, smallest=3.0):
@@ -26,8 +36,9 @@ def antipodal_swap(n, mix='mixed', radius=None, separation=0.3, bias=0.0, durati
     """``n`` vehicles evenly on a circle of ``radius`` (default :func:`swap_radius`), each
     with the go-to-point nominal to its antipodal point (no ``bias`` unless given: the
     hand-tuned roundabout), ``separation`` [m] between every pair. ``mix``: a key of
-    :data:`MIXES`, whose models alternate around the circle; ids ``s<k>`` (single
-    integrators) and ``u<k>`` (unicycles, facing the centre)."""
+    :data:`MIXES`, whose models alternate around the circle; ids by :data:`PREFIX`
+    (``s<k>`` single integrators, ``u<k>`` unicycles, ``c<k>`` cars, ``b<k>`` boats; all
+    but the single integrators face the centre)."""
     models = MIXES[mix]
     radius = swap_radius(n) if radius is None else float(radius)
     vehicles = []
@@ -37,23 +48,51 @@ def antipodal_swap(n, mix='mixed', radius=None, separation=0.3, bias=0.0, durati
         nominal = {'goal': [-x, -y], 'speed': speed}
         if bias:
             nominal['bias'] = bias
-        if models[k % len(models)] == 'unicycle':
-            vehicles.append(_vehicle(f'u{k}', 'unicycle', [x, y, angle + math.pi], speed, 3.0,
-                                     dict(nominal, heading=heading)))
-        else:
-            vehicles.append(_vehicle(f's{k}', 'single_integrator', [x, y], speed, 0.0, nominal))
+        model = models[k % len(models)]
+        if model != 'single_integrator':
+            nominal['heading'] = heading
+        vehicles.append(_vehicle(f'{PREFIX[model]}{k}', model, [x, y, angle + math.pi],
+                                 speed, 3.0, nominal))
     return _crowd_doc(f'swap_{n}_{mix}', f'{n} vehicles ({mix}) swap to the antipodal points '
                       f'of a circle of radius {radius:.2f} m', vehicles, separation, dt,
                       duration, deadlock)
 
 
 def _vehicle(vid, model, initial, speed, turn, nominal):
-    """A vehicle entry: a unicycle (``|v| <= speed``, ``|omega| <= turn``) or a single
-    integrator (``|vx|, |vy| <= speed``)."""
-    limits = ({'v': [-speed, speed], 'omega': [-turn, turn]} if model == 'unicycle'
-              else {'vx': [-speed, speed], 'vy': [-speed, speed]})
-    return {'id': vid, 'model': model, 'initial': [float(c) for c in initial],
-            'limits': limits, 'nominal': nominal}
+    """A vehicle entry: a unicycle or a boat (``|v| <= speed``, ``|omega| <= turn``), a car
+    (``|v| <= speed``, steering rate within ``turn``, steering angle within 0.6 rad) or a
+    single integrator (``|vx|, |vy| <= speed``); ``initial``: ``x, y`` and a heading (unused
+    by a single integrator). A boat's goal nominal is written out as formulas."""
+    x, y, heading = (float(c) for c in initial)
+    entry = {'id': vid, 'model': model}
+    if model == 'single_integrator':
+        entry.update(initial=[x, y], limits={'vx': [-speed, speed], 'vy': [-speed, speed]})
+    elif model == 'car':
+        entry.update(wheelbase=0.3, initial=[x, y, heading, 0.0],
+                     limits={'v': [-speed, speed], 'steer_rate': [-turn, turn]},
+                     state_limits={'phi': [-0.6, 0.6]})
+    else:
+        entry.update(initial=[x, y, heading],
+                     limits={'v': [-speed, speed], 'omega': [-turn, turn]})
+    if model == 'boat':
+        entry.update(model='generic', states=['x', 'y', 'theta'], inputs=['v', 'omega'],
+                     fields=[['cos(theta)', '0'], ['sin(theta)', '0'], ['0', '1']],
+                     drift=[str(CURRENT), '0', '0'])
+        nominal = boat_nominal(nominal['goal'], nominal.get('speed', 1.0),
+                               nominal.get('heading', GoalGains.heading))
+    entry['nominal'] = nominal
+    return entry
+
+
+def boat_nominal(goal, speed=1.0, heading=2.0):
+    """Turn, then drive, to ``goal`` as formulas of a boat's own state (what a user writes
+    for a model of their own): ``v = min(|e|, speed) max(cos err, 0)``, ``omega = heading
+    err``, ``err`` the wrapped angle from its heading to the goal."""
+    gx, gy = (float(c) for c in goal)
+    ex, ey = f'({gx!r} - x)', f'({gy!r} - y)'
+    err = f'atan2(sin(atan2({ey}, {ex}) - theta), cos(atan2({ey}, {ex}) - theta))'
+    return {'v': f'min(sqrt({ex}*{ex} + {ey}*{ey}), {speed!r})*max(cos({err}), 0)',
+            'omega': f'{heading!r}*{err}'}
 
 
 def _crowd_doc(name, description, vehicles, separation, dt, duration, deadlock):
@@ -90,11 +129,9 @@ def random_crowd(n, mix='unicycle', area=1.2, separation=0.3, spacing=0.6, seed=
     for k in range(n):
         (x, y), goal = (float(c) for c in starts[k]), [float(c) for c in goals[k]]
         nominal = {'goal': goal, 'speed': speed}
-        if models[k % len(models)] == 'unicycle':
-            vehicles.append(_vehicle(f'u{k}', 'unicycle', [x, y, headings[k]], speed, 2.0,
-                                     nominal))
-        else:
-            vehicles.append(_vehicle(f's{k}', 'single_integrator', [x, y], speed, 0.0, nominal))
+        model = models[k % len(models)]
+        vehicles.append(_vehicle(f'{PREFIX[model]}{k}', model, [x, y, headings[k]], speed, 2.0,
+                                 nominal))
     return _crowd_doc(f'crowd_{n}_{mix}', f'{n} vehicles ({mix}) at one per {area} m^2 drive '
                       'to random goals', vehicles, separation, dt, duration, deadlock)
 

@@ -9,10 +9,11 @@ import yaml
 
 from coord_ros.cli import main
 from coord_ros.core.centralized import CentralizedController
-from coord_ros.core.deadlock import (compile_crowd, contact_normals, DeadlockOptions, HEADING,
-                                     intended_velocity, PLANAR, slide_turns, turn_nominal,
+from coord_ros.core.deadlock import (compile_crowd, contact_normals, DeadlockOptions,
+                                     intended_velocity, intent, slide_turns, turn_nominal,
                                      turned_velocity)
 from coord_ros.core.errors import ScenarioError
+from coord_ros.core.models.planar import HEADING, HOLONOMIC
 from coord_ros.core.motion import MotionOptions
 from coord_ros.core.progress import goal_distances, GOAL_TOLERANCE
 from coord_ros.core.scenario import parse_scenario
@@ -93,15 +94,16 @@ def test_a_unicycle_pointed_at_its_partner_is_steered_along_the_tangent():
     w = intended_velocity(crowd, P, u)
     psi = contact_normals(crowd, P, turned_velocity(w, beta))
     assert np.allclose(psi[:, 0], [math.pi, 0.0], atol=1e-9)     # towards each other
-    extra = slide_turns(crowd, P, u, beta, psi)
+    heading = intent(crowd, P, u)
+    extra = slide_turns(crowd, P, heading, beta, psi)
     heading = P[[2, 5]] - beta - extra              # where the turned nominals now head
+    free = np.full_like(psi, np.nan)
     assert np.allclose(np.cos(heading - psi[:, 0]), 0.0, atol=1e-9)
     # u0, 0.2 rad left of its partner after the turn, goes left; u1 (0.3 rad right) right
     assert math.isclose(math.sin(heading[0] - psi[0, 0]), 1.0)
     assert math.isclose(math.sin(heading[1] - psi[1, 0]), -1.0)
     # a vehicle whose turned direction already runs free is not turned further
-    assert np.array_equal(slide_turns(crowd, P, u, beta, np.full_like(psi, np.nan)),
-                          np.zeros(2))
+    assert np.array_equal(slide_turns(crowd, P, intent(crowd, P, u), beta, free), np.zeros(2))
 
 
 def test_without_resolution_the_eight_swap_deadlocks_and_is_reported_within_a_second():
@@ -204,7 +206,7 @@ def test_a_run_is_deterministic():
 def test_turning_a_nominal_right():
     task = parse_scenario(antipodal_swap(2, 'mixed')).task
     crowd = compile_crowd(task, DeadlockOptions(heading_gain=4.0))
-    assert crowd.kind == (PLANAR, HEADING)
+    assert crowd.way == (HOLONOMIC, HEADING)
     P = task.initial_state()
     u = np.array([-1.0, 0.0, 1.0, 0.0])          # s0 at (3, 0) heading left; u1 drives
     assert np.array_equal(turn_nominal(crowd, P, u, np.zeros(2)), u)   # beta 0: unchanged

@@ -53,7 +53,7 @@ def test_bad_nominal_is_one_clear_error(nominal, message):
 
 
 def test_goal_needs_a_known_model():
-    with pytest.raises(ScenarioError, match='a goal nominal needs one of the models'):
+    with pytest.raises(ScenarioError, match='generic model has no goal law: its inputs carry no'):
         one({'id': 'a', 'model': 'generic', 'states': ['x', 'y'], 'inputs': ['u'],
              'fields': [['1'], ['0']], 'initial': [0, 0], 'nominal': {'goal': [1, 1]}})
 

@@ -11,7 +11,7 @@ from coord_ros.core.control_step import ControlStep
 from coord_ros.core.deadlock import make_handler
 from coord_ros.core.feasibility import check, check_with_limits
 from coord_ros.core.motion import MotionOptions, MotionProgram
-from coord_ros.core.nominal import make_fleet_nominal
+from coord_ros.core.nominal import make_fleet_nominal, nominal_now
 from coord_ros.core.system import centralized_system
 
 
@@ -68,16 +68,18 @@ class CentralizedController(SettableNominals):
 
         Args:
             nominal: nominal inputs ``u_nom`` for this step, stacked in ``task.input_names``
-                order (a user's controller to filter); default: the scenario's. Where
+                order (a user's controller to filter), or the user's controller itself as
+                a law ``nominal(P, t) -> u_nom`` (then deadlock resolution reads the way
+                it heads for whatever its gains); default: the scenario's. Where
                 separation rows exist, deadlock resolution (``options.deadlock``) may turn it
                 before the QP; the deadlocks open after the step are ``self.deadlocks``.
         """
         P = np.asarray(P, dtype=float)
-        u_nom = self.nominal_inputs(P, t) if nominal is None else np.asarray(nominal, float)
+        u_nom, law, given = nominal_now(nominal, self._nominal, P, t)
         self.last_nominal = u_nom
         lay = self.program.layout
         f0, F = lay.fields(P)
-        u_ask = self.deadlock.nominal(P, t, u_nom)
+        u_ask = self.deadlock.nominal(P, t, u_nom, law, given)
         p_nom = lay.velocities(f0, F, u_nom)
         p_ask = p_nom if u_ask is u_nom else lay.velocities(f0, F, u_ask)
         motion = self.program.step(P, t, p_ask, held=self.held)

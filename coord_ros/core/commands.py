@@ -4,18 +4,19 @@ while a run goes on (:func:`with_goal`).
 
 A command is a twist: a forward speed ``linear_x``, a sideways one ``linear_y`` and a turn rate
 ``angular_z`` (``geometry_msgs/Twist`` on ROS, what Nav2's controller and teleops publish).
-:func:`twist_inputs` maps it to a model's inputs:
+:func:`twist_inputs` maps it to a model's inputs by how they carry planar motion
+(:meth:`~coord_ros.core.models.planar.PlanarMotion.inputs_for`), not by the model's name:
 
-* ``unicycle``: ``v = linear_x``, ``omega = angular_z``;
-* ``constant_speed``: ``omega = angular_z`` (its speed is the model's);
-* ``single_integrator``: ``vx = linear_x``, ``vy = linear_y`` in the world frame (it has no
+* along a heading (``unicycle``, a generic model of that form): speed ``linear_x`` and turn
+  rate ``angular_z``; a constant-speed one (``constant_speed``) keeps its speed and turns;
+* holonomic (``single_integrator``): ``linear_x, linear_y`` in the world frame (it has no
   heading, so no body frame);
-* ``car``: ``v = linear_x``, and the steering rate that turns the wheels towards the angle
-  giving the turn rate asked for, ``phi* = atan(l angular_z / v)`` (0 at ``v = 0``):
+* steered (``car``): speed ``linear_x``, and the steering rate that turns the wheels towards
+  the angle giving the turn rate asked for, ``phi* = atan(l angular_z / v)`` (0 at ``v = 0``):
   ``steer_rate = STEER_GAIN (phi* - phi)``.
 
-Other models (a ``generic`` one a user wrote) have no agreed twist and are refused when the
-scenario is read. :func:`overlay` puts each commanded vehicle's latest command into the stacked
+A model of none of these forms has no agreed twist and is refused when the scenario is read.
+:func:`overlay` puts each commanded vehicle's latest command into the stacked
 nominal inputs of a step, and a command older than its timeout counts as a zero twist: a
 vehicle whose planner stops, or is late, stops (as safely as the filter allows).
 """
@@ -25,11 +26,8 @@ import math
 import numpy as np
 
 from coord_ros.core.errors import CoordError
+from coord_ros.core.models.planar import UNKNOWN
 
-#: ``nominal: topic`` maps a twist to these models' inputs.
-TWIST_MODELS = ('unicycle', 'constant_speed', 'single_integrator', 'car')
-#: A car's steering-rate gain [1/s] towards the angle that gives the commanded turn rate.
-STEER_GAIN = 2.0
 #: The scenario's word for a nominal that comes from outside.
 TOPIC = 'topic'
 
@@ -39,25 +37,21 @@ def commanded(vehicle):
     return dict(vehicle.nominal).get('source') == TOPIC
 
 
+def takes_twist(model):
+    """Whether a twist command maps to ``model``'s inputs (module docstring)."""
+    return model.planar_motion() is not None
+
+
 def twist_inputs(model, p, linear_x, linear_y, angular_z):
     """The inputs of ``model`` at state ``p`` that a twist command asks for (module
     docstring); ``ValueError`` for a model without one or a non-finite value."""
     values = (float(linear_x), float(linear_y), float(angular_z))
     if not all(math.isfinite(v) for v in values):
         raise ValueError('the command has a non-finite value')
-    vx, vy, wz = values
-    if model.kind == 'unicycle':
-        return np.array([vx, wz])
-    if model.kind == 'constant_speed':
-        return np.array([wz])
-    if model.kind == 'single_integrator':
-        return np.array([vx, vy])
-    if model.kind == 'car':
-        phi = float(p[model.index('phi')])
-        target = math.atan(model.wheelbase * wz / vx) if vx != 0.0 else 0.0
-        return np.array([vx, STEER_GAIN * (target - phi)])
-    raise ValueError(f'a {model.kind} model takes no twist command (models: '
-                     f'{", ".join(TWIST_MODELS)})')
+    motion = model.planar_motion()
+    if motion is None:
+        raise ValueError(f'a {model.kind} model takes no twist command: {UNKNOWN}')
+    return motion.inputs_for(model.n_inputs, p, *values)
 
 
 def stale(got, now, timeout):
@@ -112,9 +106,9 @@ def with_commands(task, vid):
     """``task`` with vehicle ``vid``'s nominal from outside (``nominal: topic``), whatever
     the scenario gave it; :class:`CoordError` (one line) for a model without a twist."""
     v = task.by_id[vid]
-    if v.model.kind not in TWIST_MODELS:
-        raise CoordError(f'{vid}: nominal_source topic takes a twist command, which only the '
-                         f'models {", ".join(TWIST_MODELS)} have, not {v.model.kind!r}')
+    if not takes_twist(v.model):
+        raise CoordError(f'{vid}: nominal_source topic takes a twist command, and the '
+                         f'{v.model.kind} model has none: {UNKNOWN}')
     return _with_nominal(task, vid, {'source': TOPIC})
 
 
@@ -136,13 +130,13 @@ def with_goal(task, vid, goal, tolerance):
     no motion can reach: where a row the vehicle keeps alone is violated (inside an
     obstacle's clearance, outside a state band; :func:`~coord_ros.core.progress.
     unreachable_goals`, ``tolerance`` [m])."""
-    from coord_ros.core.nominal import GOAL_MODELS
+    from coord_ros.core.nominal import has_goal_law, NO_GOAL_LAW
     from coord_ros.core.progress import unreachable_goals
     from coord_ros.core.task import Task, UNDIRECTED
     v = task.by_id[vid]
-    if v.model.kind not in GOAL_MODELS:
-        raise CoordError(f'{vid}: a {v.model.kind} has no go-to-point law (models: '
-                         f'{", ".join(GOAL_MODELS)})')
+    if not has_goal_law(v.model):
+        raise CoordError(f'{vid}: the {v.model.kind} model has no go-to-point law: '
+                         f'{NO_GOAL_LAW}')
     goal = [float(g) for g in goal]
     if len(goal) != 2 or not all(math.isfinite(g) for g in goal):
         raise CoordError(f'{vid}: the goal must be two finite numbers, got {goal}')

@@ -76,6 +76,7 @@ from typing import Optional
 import numpy as np
 
 from coord_ros.core.angles import wrap_array
+from coord_ros.core.models.planar import HOLONOMIC
 from coord_ros.core.nominal import GoalGains
 from coord_ros.core.obstacle_table import compile_obstacles, ObstacleTable
 from coord_ros.core.obstacles import segment_sq_distance
@@ -83,9 +84,6 @@ from coord_ros.core.pruning import PairPruner
 
 RESOLVE, REPORT, OFF = 'resolve', 'report', 'off'
 MODES = (RESOLVE, REPORT, OFF)
-#: Models whose nominal the resolution turns, by kind: how their inputs carry planar motion.
-PLANAR, HEADING, TURN_ONLY = 'planar', 'heading', 'turn_only'
-TURNED_KINDS = {'single_integrator': PLANAR, 'unicycle': HEADING, 'constant_speed': TURN_ONLY}
 #: A QP inequality row is tight when ``G u - h >= -TIGHT`` [row units / s].
 TIGHT = 1e-6
 #: A held vehicle found unbalanced is checked again this many windows later.
@@ -166,26 +164,34 @@ class Deadlock:
 @dataclass(frozen=True)
 class Crowd:
     """The compiled description of the vehicles that deadlock handling reads: where each
-    vehicle's ``x, y`` (and ``theta``) sit in the stacked state, its input columns, how its
-    inputs carry planar motion, and the pairs of its separation rows, as index arrays for
-    bulk numpy. Built once per task (:func:`compile_crowd`)."""
+    vehicle's ``x, y`` (and heading) sit in the stacked state, its input columns, how its
+    inputs carry planar motion (:meth:`~coord_ros.core.models.base.VehicleModel.
+    planar_motion`, by what the model can do, not by its name), and the pairs of its
+    separation rows, as index arrays for bulk numpy. Built once per task
+    (:func:`compile_crowd`)."""
 
     ids: tuple
     ix: np.ndarray              # (N,) position of x in P, -1 without planar states
     iy: np.ndarray
-    ith: np.ndarray             # (N,) position of theta, -1 without
+    ith: np.ndarray             # (N,) position of the heading, -1 without
     iu: np.ndarray              # (N,) first input column
     nu: np.ndarray              # (N,) number of inputs
-    kind: tuple                 # PLANAR / HEADING / TURN_ONLY / '' per vehicle
-    heading_gain: np.ndarray    # (N,) k_h
-    speed: np.ndarray           # (N,) constant speed of TURN_ONLY vehicles, else 0
+    way: tuple                  # HOLONOMIC / HEADING / STEERED, '' (not turned) per vehicle
+    heading_gain: np.ndarray    # (N,) k_h of a nominal given as numbers (no law to probe)
     pair_i: np.ndarray          # (E,) vehicle indices of separation pairs
     pair_j: np.ndarray
     pair_r: np.ndarray          # (E,) their distances
-    planar_sel: np.ndarray      # vehicles of kind PLANAR
-    steer_sel: np.ndarray       # vehicles of kind HEADING or TURN_ONLY
-    steer_v: np.ndarray         # (S,) their speed column, -1 for TURN_ONLY
-    steer_omega: np.ndarray     # (S,) their turn-rate column
+    planar_sel: np.ndarray      # (H,) the holonomic vehicles
+    planar_cols: np.ndarray     # (H, 2) their two planar input columns
+    planar_B: np.ndarray        # (H, 2, 2) (x', y') = B u[planar_cols]
+    planar_inv: np.ndarray      # (H, 2, 2) B^-1
+    steer_sel: np.ndarray       # (S,) the vehicles with a heading (HEADING or STEERED)
+    steer_v: np.ndarray         # (S,) their speed column, -1 for a constant speed
+    steer_turn: np.ndarray      # (S,) their turn (or steering-rate) column
+    speed_scale: np.ndarray     # (S,) planar speed per unit of the speed input
+    turn_scale: np.ndarray      # (S,) heading (steering) rate per unit of the turn input
+    drift_speed: np.ndarray     # (S,) the constant speed of those without a speed input
+    steer_phi: np.ndarray       # (S,) position of a steered vehicle's steering angle, -1
     ends_order: np.ndarray      # (2E,) pair ends sorted by vehicle (for the per-vehicle max)
     ends_start: np.ndarray      # first position of each vehicle with a pair in ends_order
     ends_vehicle: np.ndarray    # those vehicles
@@ -193,88 +199,170 @@ class Crowd:
     is_planar: np.ndarray       # (N,) whether the vehicle has planar states
     xy_floats: tuple            # the same as (ix, iy, planar) per vehicle, on Python values
     obstacles: ObstacleTable = None     # every obstacle clearance row
-    goal: np.ndarray = None     # (N, 2) a goal nominal's point, nan without one
-    goal_gain: np.ndarray = None    # (N,) its position gain and its largest speed
-    goal_speed: np.ndarray = None
+
+    def lawful(self, u, law_u):
+        """Per vehicle, whether its inputs in ``u`` are exactly those of the law (``law_u``,
+        both stacked): a vehicle whose nominal came from the law can be probed through it."""
+        same = (np.asarray(u) == np.asarray(law_u)).astype(int)
+        out = np.ones(len(self.ids), dtype=bool)
+        has = self.nu > 0
+        out[has] = np.add.reduceat(same, self.iu[has]) >= self.nu[has]
+        return out
 
 
 def compile_crowd(task, options=DeadlockOptions()):
-    """The :class:`Crowd` of ``task``: its vehicles, and every separation row's pair."""
+    """The :class:`Crowd` of ``task``: its vehicles, how each one's inputs carry planar
+    motion, and every separation row's pair."""
     ids = task.ids
     index = {v: k for k, v in enumerate(ids)}
-    ix, iy, ith, iu, nu, kind, gain, speed = [], [], [], [], [], [], [], []
-    goal_xy, goal_gain, goal_speed = [], [], []
-    for v in task.vehicles:
-        names, start = v.model.state_names, task.state_slices[v.id].start
-        planar = 'x' in names and 'y' in names
-        ix.append(start + names.index('x') if planar else -1)
-        iy.append(start + names.index('y') if planar else -1)
-        ith.append(start + names.index('theta') if planar and 'theta' in names else -1)
-        iu.append(task.input_slices[v.id].start)
+    ix, iy, ith, iu, nu, way, gain = [], [], [], [], [], [], []
+    planar, steer = [], []
+    for k, v in enumerate(task.vehicles):
+        motion = v.model.planar_motion()
+        start, col = task.state_slices[v.id].start, task.input_slices[v.id].start
+        ix.append(-1 if motion is None else start + motion.x)
+        iy.append(-1 if motion is None else start + motion.y)
+        ith.append(start + motion.heading if motion is not None and motion.turns else -1)
+        iu.append(col)
         nu.append(v.model.n_inputs)
-        kind.append(TURNED_KINDS.get(v.model.kind, '') if planar else '')
-        goal = dict(v.nominal) if 'goal' in dict(v.nominal) else None
-        gain.append(float(goal.get('heading', GoalGains.heading)) if goal
+        way.append('' if motion is None else motion.way)
+        goal = dict(v.nominal)
+        gain.append(float(goal.get('heading', GoalGains.heading)) if 'goal' in goal
                     else options.heading_gain)
-        goal_xy.append([float(c) for c in goal['goal'][:2]] if goal else [np.nan, np.nan])
-        goal_gain.append(float(goal.get('position', GoalGains.position)) if goal else np.nan)
-        goal_speed.append(float(goal.get('speed', GoalGains.speed)) if goal else np.nan)
-        speed.append(float(getattr(v.model, 'speed', 0.0)) if kind[-1] == TURN_ONLY else 0.0)
+        if motion is None:
+            continue
+        if motion.way == HOLONOMIC:
+            planar.append((k, col + motion.speed, col + motion.turn, motion.planar))
+        else:
+            steer.append((k, -1 if motion.speed is None else col + motion.speed,
+                          col + motion.turn, motion.speed_scale, motion.turn_scale,
+                          motion.drift_speed,
+                          -1 if motion.steer is None else start + motion.steer))
     pairs = [(index[c.vehicles[0]], index[c.vehicles[1]], c.distance)
              for c in task.constraints if c.type_name == 'separation']
     pi, pj, pr = (np.array(col) for col in zip(*pairs)) if pairs else (
         np.zeros(0, int), np.zeros(0, int), np.zeros(0))
     ints = lambda a: np.asarray(a, dtype=int).reshape(-1)     # noqa: E731
-    iu = ints(iu)
-    planar_sel = ints([k for k, c in enumerate(kind) if c == PLANAR])
-    steer_sel = ints([k for k, c in enumerate(kind) if c in (HEADING, TURN_ONLY)])
-    steer_v = ints([iu[k] if kind[k] == HEADING else -1 for k in steer_sel])
-    steer_omega = ints([iu[k] + 1 if kind[k] == HEADING else iu[k] for k in steer_sel])
+    column = lambda rows, k, kind=float: np.array([r[k] for r in rows], kind)  # noqa: E731
+    B = np.array([r[3] for r in planar], float).reshape(-1, 2, 2)
     ends = np.concatenate([ints(pi), ints(pj)])
     order = np.argsort(ends, kind='stable')
     vehicles, start = np.unique(ends[order], return_index=True)
     obstacles = compile_obstacles(task, index)
-    return Crowd(tuple(ids), ints(ix), ints(iy), ints(ith), iu, ints(nu), tuple(kind),
-                 np.asarray(gain, float), np.asarray(speed, float), ints(pi), ints(pj),
-                 np.asarray(pr, float), planar_sel, steer_sel, steer_v, steer_omega,
+    return Crowd(tuple(ids), ints(ix), ints(iy), ints(ith), ints(iu), ints(nu), tuple(way),
+                 np.asarray(gain, float), ints(pi), ints(pj), np.asarray(pr, float),
+                 ints(column(planar, 0, int)),
+                 np.stack([ints(column(planar, 1, int)), ints(column(planar, 2, int))],
+                          axis=1), B, np.linalg.inv(B) if len(B) else B,
+                 ints(column(steer, 0, int)), ints(column(steer, 1, int)),
+                 ints(column(steer, 2, int)), column(steer, 3), column(steer, 4),
+                 column(steer, 5), ints(column(steer, 6, int)),
                  order, ints(start), ints(vehicles),
                  np.maximum(np.stack([ints(ix), ints(iy)]), 0), ints(ix) >= 0,
-                 tuple((max(a, 0), max(b, 0), a >= 0) for a, b in zip(ix, iy)), obstacles,
-                 np.array(goal_xy, float).reshape(-1, 2), np.array(goal_gain, float),
-                 np.array(goal_speed, float))
+                 tuple((max(a, 0), max(b, 0), a >= 0) for a, b in zip(ix, iy)), obstacles)
 
 
-def _steer_intent(crowd, P, u):
-    """For the HEADING / TURN_ONLY vehicles: the angle ``alpha = omega / k_h`` off the heading
-    that the nominal turns to, its speed input ``v`` (a constant-speed unicycle's speed) and
-    the speed it would drive at facing that way: a goal nominal's ``min(k |e|, speed)``
-    (known even while the vehicle still faces away, when its ``v`` is 0), else
-    ``v / cos alpha``."""
+#: Heading offsets [rad] at which :func:`intent` evaluates a nominal law, in increasing order
+#: round the circle: where the law's turn input changes sign from turning left to turning
+#: right is the direction it turns the vehicle to.
+PROBES = np.linspace(-0.75 * math.pi, math.pi, 8)
+
+
+@dataclass(frozen=True)
+class Intent:
+    """What the nominal of each vehicle with a heading (``crowd.steer_sel``) asks for:
+    ``alpha`` [rad] the direction it turns to, off the heading; ``speed`` [m/s] the planar
+    speed it would drive at facing that way; ``v`` its speed input now; ``probed`` whether it
+    was read from the nominal's law (else from the numbers, with ``heading_gain``)."""
+
+    alpha: np.ndarray
+    speed: np.ndarray
+    v: np.ndarray
+    probed: np.ndarray
+
+
+def _probe_states(crowd, P, sel, offsets):
+    """``P`` with the heading of each vehicle ``sel`` (of ``crowd.steer_sel``) turned by
+    ``offsets`` and a steered one's steering angle centred: where a law is asked which way
+    it would drive straight."""
+    out = np.array(P, dtype=float, copy=True)
+    k = crowd.steer_sel[sel]
+    out[crowd.ith[k]] += offsets
+    phi = crowd.steer_phi[sel]
+    out[phi[phi >= 0]] = 0.0
+    return out
+
+
+def _at_headings(crowd, P, t, law, offsets):
+    """``law`` at ``P`` with every heading turned by each of ``offsets`` (and the wheels
+    straight, :func:`_probe_states`): ``(K, n_inputs)``, in one call of a law that takes
+    stacked states (``law.batched``, the scenario's), else one call per offset."""
+    states = np.stack([_probe_states(crowd, P, slice(None), a) for a in offsets])
+    if getattr(law, 'batched', False):
+        return np.asarray(law(states, t), dtype=float)
+    return np.stack([np.asarray(law(q, t), dtype=float) for q in states])
+
+
+def intent(crowd, P, u, t=0.0, law=None, lawful=None):
+    """The :class:`Intent` of the heading vehicles under nominal inputs ``u`` at ``(P, t)``.
+
+    With the nominal's ``law`` (``law(P, t) -> u``, stacked), for each vehicle whose inputs
+    came from it (``lawful``, default all): the law is evaluated with the vehicle's heading
+    turned by each of :data:`PROBES` (a steered vehicle's wheels straight), and the offset
+    where its turn input goes from turning left to turning right (linear between probes; the
+    one nearest the heading) is the direction it asks for, whatever its gain; its speed is
+    the law's at that heading. A law without such a change (a planner's command, a constant)
+    and a nominal given as numbers: ``alpha = c u_turn / k_h`` (``heading_gain``; a steered
+    vehicle's steering angle added), clipped to ``[-pi, pi]``, at the speed ``v / cos
+    alpha``."""
     sel = crowd.steer_sel
-    alpha = np.clip(u[crowd.steer_omega] / np.maximum(crowd.heading_gain[sel], 1e-9),
-                    -math.pi, math.pi)
-    v = np.where(crowd.steer_v >= 0, u[np.maximum(crowd.steer_v, 0)], crowd.speed[sel])
+    S = sel.size
+    v = np.where(crowd.steer_v >= 0, u[np.maximum(crowd.steer_v, 0)] * crowd.speed_scale,
+                 crowd.drift_speed)
+    turn = u[crowd.steer_turn] * crowd.turn_scale
+    alpha = turn / np.maximum(crowd.heading_gain[sel], 1e-9)
+    steered = crowd.steer_phi >= 0
+    alpha[steered] += P[crowd.steer_phi[steered]]
+    alpha = np.clip(alpha, -math.pi, math.pi)
     speed = np.where(v > 0.0, v / np.maximum(np.cos(alpha), 0.2), 0.0)
-    goal = crowd.goal[sel]
-    has = np.isfinite(goal[:, 0]) & (crowd.steer_v >= 0)
-    if has.any():
-        k = sel[has]
-        dist = np.hypot(goal[has, 0] - P[crowd.ix[k]], goal[has, 1] - P[crowd.iy[k]])
-        speed[has] = np.minimum(crowd.goal_gain[k] * dist, crowd.goal_speed[k])
-    return alpha, speed, v
+    probed = np.zeros(S, dtype=bool)
+    if law is not None and S:
+        ask = np.ones(S, dtype=bool) if lawful is None else lawful[sel]
+        if ask.any():
+            g = _at_headings(crowd, P, t, law, PROBES)[:, crowd.steer_turn]
+            g *= np.sign(crowd.turn_scale)
+            nxt = np.roll(g, -1, axis=0)
+            step = np.diff(np.r_[PROBES, PROBES[0] + 2.0 * math.pi])[:, None]
+            cross = (g > 0.0) & (nxt <= 0.0)
+            root = wrap_array(PROBES[:, None] + step * g / np.where(cross, g - nxt, 1.0))
+            cost = np.where(cross, np.abs(root), np.inf)
+            best = np.argmin(cost, axis=0)
+            found = ask & np.isfinite(cost[best, np.arange(S)])
+            if found.any():
+                a = np.where(found, root[best, np.arange(S)], 0.0)
+                at = law(_probe_states(crowd, P, slice(None), a), t)
+                drive = np.where(crowd.steer_v >= 0,
+                                 at[np.maximum(crowd.steer_v, 0)] * crowd.speed_scale,
+                                 crowd.drift_speed)
+                alpha = np.where(found, a, alpha)
+                speed = np.where(found, np.maximum(drive, 0.0), speed)
+                probed = found
+    return Intent(alpha, speed, v, probed)
 
 
-def intended_velocity(crowd, P, u):
+def intended_velocity(crowd, P, u, t=0.0, law=None, lawful=None, heading=None):
     """``w``: each vehicle's intended planar velocity ``(N, 2)`` under nominal inputs ``u``
-    (0 for vehicles whose inputs do not carry planar motion in a known way)."""
+    (0 for vehicles whose inputs carry no planar motion in a known way). ``heading``: the
+    :func:`intent` of its heading vehicles, if already known."""
     w = np.zeros((len(crowd.ids), 2))
     sel = crowd.planar_sel
-    w[sel, 0], w[sel, 1] = u[crowd.iu[sel]], u[crowd.iu[sel] + 1]
+    if sel.size:
+        w[sel] = np.einsum('hij,hj->hi', crowd.planar_B, u[crowd.planar_cols])
     sel = crowd.steer_sel
     if sel.size:
-        alpha, speed, _ = _steer_intent(crowd, P, u)
-        angle = P[crowd.ith[sel]] + alpha
-        w[sel, 0], w[sel, 1] = speed * np.cos(angle), speed * np.sin(angle)
+        heading = intent(crowd, P, u, t, law, lawful) if heading is None else heading
+        angle = P[crowd.ith[sel]] + heading.alpha
+        w[sel, 0], w[sel, 1] = heading.speed * np.cos(angle), heading.speed * np.sin(angle)
     return w
 
 
@@ -488,15 +576,15 @@ def contact_normals(crowd, P, w, t=0.0, near=None, which=None, edges=None,
     return psi
 
 
-def slide_turns(crowd, P, u, beta, psi):
-    """For the heading models (HEADING / TURN_ONLY): the turn that, added to ``beta``, points
-    a vehicle whose turned direction runs into what it touches (``psi``,
-    :func:`contact_normals`) along a free direction instead: the nearest to the turned one
-    among the tangents of its contacts that run into none of them (the right one first on a
-    tie; none where it is boxed in). A unicycle cannot move sideways, so without it a
-    vehicle whose turned direction points at its partner stands still: the filter cancels
-    its speed, and its heading error, which the filter cannot see, stays 0. A planar vehicle
-    needs none (its filter slides it along the boundary)."""
+def slide_turns(crowd, P, heading, beta, psi):
+    """For the vehicles with a heading (``heading``: their :func:`intent`): the turn that,
+    added to ``beta``, points a vehicle whose turned direction runs into what it touches
+    (``psi``, :func:`contact_normals`) along a free direction instead: the nearest to the
+    turned one among the tangents of its contacts that run into none of them (the right one
+    first on a tie; none where it is boxed in). A unicycle cannot move sideways, so without
+    it a vehicle whose turned direction points at its partner stands still: the filter
+    cancels its speed, and its heading error, which the filter cannot see, stays 0. A
+    holonomic vehicle needs none (its filter slides it along the boundary)."""
     sel = crowd.steer_sel
     extra = np.zeros(len(crowd.ids))
     if not sel.size:
@@ -506,8 +594,7 @@ def slide_turns(crowd, P, u, beta, psi):
     if not touched.any():
         return extra
     sel, psi = sel[touched], psi[touched]
-    alpha, _, _ = _steer_intent(crowd, P, u)
-    phi = (P[crowd.ith[sel]] + alpha[touched] - beta[sel])[:, None]  # the turned direction
+    phi = (P[crowd.ith[sel]] + heading.alpha[touched] - beta[sel])[:, None]   # turned way
     # candidates: the turned direction, then each contact's right and left tangent
     cand = np.concatenate([phi, psi - 0.5 * math.pi, psi + 0.5 * math.pi], axis=1)
     into = np.cos(cand[:, :, None] - psi[:, None, :]) > 1e-9          # runs into a contact
@@ -521,24 +608,40 @@ def slide_turns(crowd, P, u, beta, psi):
     return extra
 
 
-def turn_nominal(crowd, P, u, beta):
+def turn_nominal(crowd, P, u, beta, heading=None, t=0.0, law=None):
     """Nominal inputs ``u`` with each vehicle's nominal turned right by ``beta`` [rad] (see
-    the module docstring; vehicles of other models keep theirs)."""
+    the module docstring; vehicles whose inputs carry no known planar motion keep theirs).
+    A holonomic vehicle's planar velocity is rotated. A vehicle with a heading whose
+    :func:`intent` (``heading``) was read from its ``law``: the law at its heading turned by
+    ``beta`` (what it asks for when the way it heads for lies ``beta`` to the right), for
+    any gain. Else its turn input gets ``-k_h beta`` (``heading_gain``) and its speed input
+    the speed it would have facing the turned direction."""
     out = np.array(u, dtype=float, copy=True)
     sel = crowd.planar_sel
     if sel.size:
         c, s = np.cos(beta[sel]), np.sin(beta[sel])
-        cx, cy = crowd.iu[sel], crowd.iu[sel] + 1
-        vx, vy = u[cx], u[cy]
-        out[cx], out[cy] = c * vx + s * vy, -s * vx + c * vy
+        vel = np.einsum('hij,hj->hi', crowd.planar_B, u[crowd.planar_cols])
+        turned = np.stack([c * vel[:, 0] + s * vel[:, 1], -s * vel[:, 0] + c * vel[:, 1]],
+                          axis=1)
+        out[crowd.planar_cols] = np.einsum('hij,hj->hi', crowd.planar_inv, turned)
     sel = crowd.steer_sel
     if sel.size:
-        alpha, speed, v = _steer_intent(crowd, P, u)
-        b = beta[sel]
-        facing = speed * (np.maximum(np.cos(alpha - b), 0.0) - np.maximum(np.cos(alpha), 0.0))
+        heading = intent(crowd, P, u, t, law) if heading is None else heading
+        alpha, b = heading.alpha, beta[sel]
+        facing = heading.speed * (np.maximum(np.cos(alpha - b), 0.0)
+                                  - np.maximum(np.cos(alpha), 0.0))
         drive = crowd.steer_v >= 0
-        out[crowd.steer_v[drive]] = (v + facing)[drive]
-        out[crowd.steer_omega] = u[crowd.steer_omega] - crowd.heading_gain[sel] * b
+        out[crowd.steer_v[drive]] = u[crowd.steer_v[drive]] + (
+            facing / crowd.speed_scale)[drive]
+        out[crowd.steer_turn] = (u[crowd.steer_turn]
+                                 - crowd.heading_gain[sel] * b / crowd.turn_scale)
+        by_law = heading.probed & (b != 0.0)
+        if by_law.any():
+            turned = np.array(P, dtype=float, copy=True)
+            turned[crowd.ith[sel]] += np.where(by_law, b, 0.0)
+            asked = law(turned, t)
+            cols = np.concatenate([crowd.steer_turn[by_law], crowd.steer_v[by_law & drive]])
+            out[cols] = asked[cols]
     return out
 
 
@@ -641,14 +744,22 @@ class DeadlockHandler:
         self.__post_init__()
         self.episodes, self._open, self._t = [], [], None
 
-    def nominal(self, P, t, u):
+    def nominal(self, P, t, u, law=None, given=False):
         """The nominal inputs the QP is to stay closest to at ``(P, t)``: ``u`` turned by
-        each vehicle's ``beta`` (resolution), or ``u`` itself."""
+        each vehicle's ``beta`` (resolution), or ``u`` itself. ``law``: the nominal as a law,
+        ``law(P, t) -> u`` (stacked), through which the way a vehicle with a heading heads
+        for, and its turn, are read whatever its gain (:func:`intent`); ``given``: ``u`` was
+        given by the caller, so only the vehicles whose inputs in it are the law's are read
+        through it."""
         if not self._resolving:
             return u
         dt = 0.0 if self._t is None else max(t - self._t, 0.0)
         o = self.options
-        w = intended_velocity(self.crowd, P, u)
+        lawful = None
+        if law is not None and given and self.crowd.steer_sel.size:
+            lawful = self.crowd.lawful(u, law(P, t))
+        heading = intent(self.crowd, P, u, t, law, lawful)
+        w = intended_velocity(self.crowd, P, u, heading=heading)
         # a large crowd: the pairs that can matter to any of the below, found once
         edges = (None if self._near is None else self._near.within(
             P, conflict_reach(self.crowd, w, o.horizon, max(TOUCH, SLIDE_REACH))))
@@ -685,13 +796,13 @@ class DeadlockHandler:
                 psi = contact_normals(self.crowd, P, turned_velocity(w, beta),
                                       t, self._near, slow, edges, near_obstacle)
                 psi[~slow] = np.nan
-                beta = beta + slide_turns(self.crowd, P, u, beta, psi)
+                beta = beta + slide_turns(self.crowd, P, heading, beta, psi)
         back = t < self.giving_way
         if back.any():
             beta = np.where(back, math.pi, beta)
         if not beta.any():
             return u                 # nothing turned: the caller's own array, unchanged
-        return turn_nominal(self.crowd, P, u, beta)
+        return turn_nominal(self.crowd, P, u, beta, heading, t, law)
 
     def observe(self, t, p_nom, p, problem, u):
         """Read the QP's answer: held vehicles, and for those held for ``window`` seconds

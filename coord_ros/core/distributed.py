@@ -44,7 +44,7 @@ from coord_ros.core.deadlock import make_handler
 from coord_ros.core.errors import CoordError
 from coord_ros.core.layout import RowLayout
 from coord_ros.core.motion import input_hessians, MotionProblem, relax
-from coord_ros.core.nominal import make_fleet_nominal
+from coord_ros.core.nominal import make_fleet_nominal, nominal_now
 from coord_ros.core.pruning import reach_radius, speed_bound
 from coord_ros.core.qp import QP, solve
 from coord_ros.core.qp.batch import solve_batch
@@ -193,9 +193,9 @@ class DistributedController(SettableNominals):
         start = time.perf_counter()
         lay = self.layout
         P = np.asarray(P, dtype=float)
-        u_all = self.nominal_inputs(P, t) if nominal is None else np.asarray(nominal, float)
+        u_all, law, given = nominal_now(nominal, self._nominal, P, t)
         self.last_nominal = u_all
-        ask_all = self.deadlock.nominal(P, t, u_all)
+        ask_all = self.deadlock.nominal(P, t, u_all, law, given)
         cols = self._cols
         u_nom = u_all if cols is None else u_all[cols]
         u_ask = u_nom if ask_all is u_all else (ask_all if cols is None else ask_all[cols])

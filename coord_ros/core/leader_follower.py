@@ -78,8 +78,11 @@ class LeaderFollowerController:
 
     def step(self, P, t, nominal=None):
         """``{id: Motion}`` for every vehicle at ``(P, t)``; ``nominal``: nominal inputs
-        stacked in ``task.input_names`` order (a user's controller to filter), optional."""
+        stacked in ``task.input_names`` order (a user's controller to filter), or a law
+        ``nominal(P, t)`` giving them, optional."""
         task = self.task
+        if callable(nominal):
+            nominal = np.asarray(nominal(P, t), dtype=float)
         states = task.split(np.asarray(P, dtype=float))
         velocities, motions = {}, {}
         for vid in task.order:
@@ -96,6 +99,8 @@ class LeaderFollowerController:
         """The :class:`~coord_ros.core.controller.ControlStep` at ``(P, t)``."""
         task = self.task
         P = np.asarray(P, dtype=float)
+        if callable(nominal):
+            nominal = np.asarray(nominal(P, t), dtype=float)
         motions = self.step(P, t, nominal)
         inputs = np.empty(task.n_inputs)
         velocities = np.empty(task.n_states)

@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from coord_ros.core.angles import wrap, wrap_array
+from coord_ros.core.models.planar import HEADING, HOLONOMIC, UNKNOWN
 
 
 @dataclass(frozen=True)
@@ -29,17 +30,33 @@ def input_nominal(model, p, u_nom):
     return f0 + F @ np.asarray(u_nom, dtype=float)
 
 
+def nominal_now(nominal, law, P, t):
+    """``(u, law, given)`` of a controller's step: its own ``law`` (the scenario's) when
+    ``nominal`` is None; a user's nominal law (a callable ``nominal(P, t) -> u``, stacked in
+    ``task.input_names`` order), which deadlock resolution can read whatever its gains; or
+    a user's numbers (``given`` True: where they are not the scenario law's, the resolution
+    has only them)."""
+    if nominal is None:
+        return law(P, t), law, False
+    if callable(nominal):
+        u = np.asarray(nominal(P, t), dtype=float)
+        return u, nominal, False
+    return np.asarray(nominal, dtype=float), law, True
+
+
 def make_pursuit(leader_model, model, distance, gains=PursuitGains()):
     """A follower's pursuit nominal as ``nominal(p, p_leader, v_leader, t) -> p'_nom``.
 
     With ``a = p_leader - p`` (positions), the follower's planar velocity is the leader's plus
     ``gains.position * a (1 - d*/|a|)`` (closing on the point at distance ``d*`` on the line of
-    sight) and its heading rate ``gains.heading * wrap(angle(a) - th)`` (turning to face the
+    sight) and its heading's rate (a model with one, :meth:`~coord_ros.core.models.base.
+    VehicleModel.planar_motion`) ``gains.heading * wrap(angle(a) - th)`` (turning to face the
     leader); other states get 0. State indices are resolved once (this runs every step).
     """
     ix, iy = model.index('x'), model.index('y')
     lx, ly = leader_model.index('x'), leader_model.index('y')
-    ith = model.index('theta') if 'theta' in model.state_names else None
+    motion = model.planar_motion()
+    ith = motion.heading if motion is not None and motion.turns else None
     n = model.n_states
     kp, kh = gains.position, gains.heading
 
@@ -77,20 +94,28 @@ class GoalGains:
     bias: float = 0.0
 
 
-#: Models the go-to-point law knows, by kind.
-GOAL_MODELS = ('single_integrator', 'unicycle', 'constant_speed', 'car')
+def has_goal_law(model):
+    """Whether the go-to-point law can drive ``model``: its inputs carry planar motion in a
+    known way (:meth:`~coord_ros.core.models.base.VehicleModel.planar_motion`)."""
+    return model.planar_motion() is not None
+
+
+#: Why a model without :func:`has_goal_law` has none (the end of a one-line error).
+NO_GOAL_LAW = f'{UNKNOWN}; write its nominal inputs as formulas'
 
 
 def make_goal_nominal(model, goal, gains=GoalGains()):
     """``u_nom(p, t)`` driving a vehicle to the point ``goal = (x, y)`` [m].
 
-    Single integrator: ``u = k e`` (``e = goal - p``), its length at most ``speed``.
-    Unicycle and car (turn, then drive): with ``alpha = wrap(angle(e) - theta)``,
+    By how its inputs carry planar motion (:mod:`coord_ros.core.models.planar`), not by
+    its name. Holonomic (the single integrator): the planar velocity ``k e`` (``e = goal -
+    p``), its length at most ``speed``. Along a heading (unicycle) or steered (car): turn,
+    then drive: with ``alpha = wrap(angle(e) - theta)``,
     ``v = min(k |e|, speed) max(cos alpha, 0)``; the unicycle turns at ``omega = k_h alpha``,
     (with a ``bias``, ``alpha`` is taken from the direction ``angle(e) - bias tanh(|e|)``),
     the car (which cannot turn on the spot) drives at ``min(k |e|, speed) max(cos alpha, 1/4)``
     and steers towards ``phi_d = clip(alpha, -0.6, 0.6)`` at ``k_h (phi_d - phi)``.
-    A constant-speed unicycle only turns.
+    A heading model without a speed input (the constant-speed unicycle) only turns.
     """
     batch = goal_batch(model, [goal], gains)      # one law, written once (in numpy)
 
@@ -124,45 +149,56 @@ def make_nominal_inputs(vehicle):
 
 def goal_batch(model, goals, gains=GoalGains(), route=None):
     """The law of :func:`make_goal_nominal` for ``N`` vehicles of one model at once: ``goals``
-    ``(N, 2)``, returns ``u_nom(X, t)`` with ``X`` ``(N, n)`` -> ``(N, m)``. ``route``
+    ``(N, 2)``, returns ``u_nom(X, t)`` with ``X`` ``(N, n)`` -> ``(N, m)`` (or ``(K N, n)``:
+    ``K`` states of each vehicle, the vehicles in order within each). ``route``
     (:meth:`~coord_ros.core.routing.Router.targets`): where each vehicle heads on its way
     round walls, instead of straight for its goal."""
     final = goals = np.asarray(goals, dtype=float)
     kp, kh, vmax, bias = gains.position, gains.heading, gains.speed, gains.bias
-    kind = model.kind
-    if kind not in GOAL_MODELS:
-        raise ValueError(f'a goal nominal needs one of the models {", ".join(GOAL_MODELS)}, '
-                         f'not {kind!r}')
-    ix, iy = model.index('x'), model.index('y')
-    ith = model.index('theta') if 'theta' in model.state_names else None
+    motion = model.planar_motion()
+    if motion is None:
+        raise ValueError(f'the {model.kind} model has no goal law: {NO_GOAL_LAW}')
+    ix, iy, m = motion.x, motion.y, model.n_inputs
+    planar = np.linalg.inv(np.array(motion.planar)).T      # planar velocity -> inputs
 
     def u_nom(X, t):
-        goals = final if route is None else route(X[:, [ix, iy]], final)
+        reps = X.shape[0] // max(len(final), 1)       # several states of each vehicle at once
+        goals = final if reps == 1 else np.tile(final, (reps, 1))
+        goals = goals if route is None else route(X[:, [ix, iy]], goals)
         ex, ey = goals[:, 0] - X[:, ix], goals[:, 1] - X[:, iy]
         dist = np.hypot(ex, ey)
         if bias:
             turn = -bias * np.tanh(dist)
             c, s = np.cos(turn), np.sin(turn)
             ex, ey = c * ex - s * ey, s * ex + c * ey
-        if kind == 'single_integrator':
+        out = np.zeros((X.shape[0], m))
+        if motion.way == HOLONOMIC:
             scale = np.where(kp * dist <= vmax, kp, vmax / np.maximum(dist, 1e-12))
-            return np.stack([scale * ex, scale * ey], axis=1)
-        alpha = np.where(dist > 1e-9, wrap_array(np.arctan2(ey, ex) - X[:, ith]), 0.0)
+            out[:, [motion.speed, motion.turn]] = np.stack([scale * ex, scale * ey],
+                                                           axis=1) @ planar
+            return out
+        alpha = np.where(dist > 1e-9, wrap_array(np.arctan2(ey, ex) - X[:, motion.heading]),
+                         0.0)
         speed = np.minimum(kp * dist, vmax)
-        if kind == 'unicycle':
-            return np.stack([speed * np.maximum(np.cos(alpha), 0.0), kh * alpha], axis=1)
-        if kind == 'constant_speed':
-            return (kh * alpha)[:, None]
-        phi = X[:, model.index('phi')]
-        return np.stack([speed * np.maximum(np.cos(alpha), 0.25),
-                         kh * (np.clip(alpha, -0.6, 0.6) - phi)], axis=1)
+        if motion.way == HEADING:
+            if motion.speed is not None:
+                out[:, motion.speed] = speed * np.maximum(np.cos(alpha), 0.0) / \
+                    motion.speed_scale
+            out[:, motion.turn] = kh * alpha / motion.turn_scale
+            return out
+        out[:, motion.speed] = speed * np.maximum(np.cos(alpha), 0.25) / motion.speed_scale
+        out[:, motion.turn] = kh * (np.clip(alpha, -0.6, 0.6) - X[:, motion.steer]) / \
+            motion.turn_scale
+        return out
     return u_nom
 
 
 def make_fleet_nominal(task):
     """``u_nom(P, t)``: every vehicle's scenario nominal at once, stacked in
     ``task.input_names`` order (:func:`make_nominal_inputs` for a whole task): vehicles with
-    the same model and the same formulas (or the same goal law) are evaluated together."""
+    the same model and the same formulas (or the same goal law) are evaluated together. ``P``
+    may also be ``(K, n_states)``: ``K`` stacked states at once, ``(K, n_inputs)`` out
+    (``u_nom.batched``), as deadlock resolution asks a law at several headings."""
     from coord_ros.core.expressions import compiled_formula_numpy, parse
     groups = {}
     for v in task.vehicles:
@@ -208,9 +244,17 @@ def make_fleet_nominal(task):
     n = task.n_inputs
 
     def u_nom(P, t):
-        out = np.zeros(n)
         P = np.asarray(P, dtype=float)
+        if P.ndim == 2:                           # K stacked states at once -> (K, n)
+            out = np.zeros((P.shape[0], n))
+            for fn, sidx, uidx in compiled:
+                X = P[:, sidx]
+                out[:, uidx] = fn(X.reshape(-1, X.shape[-1]), t).reshape(
+                    P.shape[0], *uidx.shape)
+            return out
+        out = np.zeros(n)
         for fn, sidx, uidx in compiled:
             out[uidx] = fn(P[sidx], t)
         return out
+    u_nom.batched = True
     return u_nom

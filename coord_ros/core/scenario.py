@@ -650,22 +650,22 @@ def _nominal(r, raw, key, model):
     """A vehicle's ``nominal``: formulas of its own state and ``t`` by input name, a
     go-to-point law ``{goal: [x, y], position: k, heading: k_h, speed: v_max}``, or ``topic``:
     commands from outside (:mod:`coord_ros.core.commands`; zero inputs until one comes)."""
-    from coord_ros.core.commands import TOPIC, TWIST_MODELS
-    from coord_ros.core.nominal import GOAL_MODELS
+    from coord_ros.core.commands import takes_twist, TOPIC
+    from coord_ros.core.models.planar import UNKNOWN
+    from coord_ros.core.nominal import has_goal_law, NO_GOAL_LAW
     if isinstance(raw, str):
         if raw != TOPIC:
             r.fail(key, f'unknown nominal {raw!r} (a mapping of formulas or a goal, or '
                    f"'{TOPIC}': commands from the vehicle's nominal_cmd_vel topic)")
-        if model.kind not in TWIST_MODELS:
-            r.fail(key, f'nominal: {TOPIC} takes a twist command, which only the models '
-                   f'{", ".join(TWIST_MODELS)} have, not {model.kind!r}')
+        if not takes_twist(model):
+            r.fail(key, f'nominal: {TOPIC} takes a twist command, and the {model.kind} '
+                   f'model has none: {UNKNOWN}')
         return {'source': TOPIC}
     if isinstance(raw, dict) and 'goal' in raw:
         r.mapping(raw, key, GOAL_KEYS)
-        if model.kind not in GOAL_MODELS:
-            r.fail(_join(key, 'goal'), f'a goal nominal needs one of the models '
-                   f'{", ".join(GOAL_MODELS)}, not {model.kind!r} (write its nominal inputs '
-                   'as formulas instead)')
+        if not has_goal_law(model):
+            r.fail(_join(key, 'goal'), f'the {model.kind} model has no goal law: '
+                   f'{NO_GOAL_LAW}')
         goal = [r.number(v, f'{key}.goal[{k}]')
                 for k, v in enumerate(r.sequence(raw['goal'], _join(key, 'goal'), 2))]
         out = {'goal': goal}
@@ -673,7 +673,7 @@ def _nominal(r, raw, key, model):
             if k in raw:
                 out[k] = r.number(raw[k], _join(key, k), positive=k != 'bias')
         return out
-    if isinstance(raw, dict) and model.kind in GOAL_MODELS:
+    if isinstance(raw, dict) and has_goal_law(model):
         inputs = tuple(model.input_names)
         for k in raw:
             if isinstance(k, str) and k not in inputs:

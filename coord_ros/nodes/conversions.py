@@ -5,8 +5,10 @@ Conventions (documented in the README):
 * ``<vehicle>/state`` is a ``sensor_msgs/JointState``: ``name`` = the model's state names,
   ``position`` = the state, ``velocity`` = the velocity ``p'`` the vehicle applies from this
   instant on (empty in a position-only update, see lock-step), ``header.stamp`` = the state's time.
-* ``<vehicle>/cmd_vel`` is a ``geometry_msgs/TwistStamped`` (unicycle: ``linear.x = v``,
-  ``angular.z = omega``; constant-speed: ``angular.z``); ``<vehicle>/cmd_inputs`` is a
+* ``<vehicle>/cmd_vel`` is a ``geometry_msgs/TwistStamped`` for a model driven along its
+  heading with a turn rate (:attr:`~coord_ros.core.models.planar.PlanarMotion.takes_twist`:
+  unicycle ``linear.x = v``, ``angular.z = omega``; constant-speed ``angular.z``; a generic
+  model of that form); ``<vehicle>/cmd_inputs`` is a
   ``sensor_msgs/JointState`` with ``name`` = the model's input names and ``position`` = inputs,
   for every model (the car's ``v, steer_rate``, generic models).
 """
@@ -39,18 +41,25 @@ def ns_to_stamp(ns):
     return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
 
 
+def heading_index(model):
+    """The position of ``model``'s heading in its state (the state its planar motion runs
+    along, :meth:`~coord_ros.core.models.base.VehicleModel.planar_motion`), or None."""
+    motion = model.planar_motion()
+    return motion.heading if motion is not None and motion.turns else None
+
+
 def state_message(model, p, pdot, stamp_ns, frame_id):
     """The ``state`` JointState of a vehicle (``pdot=None`` for a position-only update). A
-    heading (``theta``) goes out wrapped to (-pi, pi], as a viewer expects; the core keeps
-    its continuous angle, and every consumer uses headings through sines, cosines and
+    heading (:func:`heading_index`) goes out wrapped to (-pi, pi], as a viewer expects; the core
+    keeps its continuous angle, and every consumer uses headings through sines, cosines and
     wrapped differences (``coord_ros.bag.read_states`` unwraps a recorded one)."""
     msg = JointState()
     msg.header.stamp = ns_to_stamp(stamp_ns)
     msg.header.frame_id = frame_id
     msg.name = list(model.state_names)
     position = [float(v) for v in p]
-    if 'theta' in model.state_names:
-        k = model.index('theta')
+    k = heading_index(model)
+    if k is not None:
         if not -math.pi < position[k] <= math.pi:      # in range: the very same float
             position[k] = wrap(position[k])
     msg.position = position
@@ -90,7 +99,8 @@ def planar_pose(model, p, pose, position='position', orientation='orientation'):
     """Fill a ``geometry_msgs/Pose`` (or, with ``translation``/``rotation``, a ``Transform``)
     with a vehicle's planar pose (x, y and, when it has one, its heading as a yaw
     quaternion); returns the heading (0 without one)."""
-    th = p[model.index('theta')] if 'theta' in model.state_names else 0.0
+    k = heading_index(model)
+    th = 0.0 if k is None else p[k]
     where, turn = getattr(pose, position), getattr(pose, orientation)
     where.x = float(p[model.index('x')])
     where.y = float(p[model.index('y')])
@@ -133,26 +143,25 @@ def odometry_message(model, p, pdot, stamp_ns, frame_id, child_frame_id):
         c, s = math.cos(th), math.sin(th)
         msg.twist.twist.linear.x = float(c * pdot[ix] + s * pdot[iy])
         msg.twist.twist.linear.y = float(-s * pdot[ix] + c * pdot[iy])
-        if 'theta' in model.state_names:
-            msg.twist.twist.angular.z = float(pdot[model.index('theta')])
+        k = heading_index(model)
+        if k is not None:
+            msg.twist.twist.angular.z = float(pdot[k])
     return msg
 
 
-#: the models that take the conventional ``cmd_vel``; their whole state is a planar pose, so
-#: a ``nav_msgs/Odometry`` carries it too (what ``state_source: odometry`` needs)
-TWIST_MODELS = ('unicycle', 'constant_speed')
-
-
 def check_odometry_model(model, vid):
-    """Raise :class:`CoordError` with the reason when ``model`` cannot be read from Odometry."""
-    if not has_twist_command(model):
+    """Raise :class:`CoordError` with the reason when ``model`` cannot be read from Odometry:
+    its whole state must be a planar pose ``(x, y, heading)`` and it must take ``cmd_vel``
+    (:func:`has_twist_command`)."""
+    if not (has_twist_command(model) and model.n_states == 3):
         from coord_ros.core.errors import CoordError
         raise CoordError(
             f'state_source odometry: {vid} is a {model.kind} model with state '
             f'({", ".join(model.state_names)}); nav_msgs/Odometry carries a planar pose '
-            f'(x, y, theta) only, and real robots take cmd_vel: use a model of '
-            f'{", ".join(TWIST_MODELS)}, or state_source coord with a vehicle_node that '
-            'publishes the whole state')
+            f'(x, y, heading) only, and real robots take cmd_vel: use a model whose state is '
+            'that pose and which is driven along its heading at a turn rate (unicycle, '
+            'constant_speed), or state_source coord with a vehicle_node that publishes the '
+            'whole state')
 
 
 def read_odometry(msg, model):
@@ -169,11 +178,12 @@ def read_odometry(msg, model):
         raise MessageRejected('odometry has a zero quaternion')
     th = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
     c, s = math.cos(th), math.sin(th)
-    world = {'x': pos.x, 'y': pos.y, 'theta': th}
-    rates = {'x': c * tw.linear.x - s * tw.linear.y, 'y': s * tw.linear.x + c * tw.linear.y,
-             'theta': tw.angular.z}
-    p = np.array([world[n] for n in model.state_names])
-    pdot = np.array([rates[n] for n in model.state_names])
+    motion = model.planar_motion()
+    p, pdot = np.zeros(3), np.zeros(3)
+    p[[motion.x, motion.y, motion.heading]] = pos.x, pos.y, th
+    pdot[[motion.x, motion.y, motion.heading]] = (c * tw.linear.x - s * tw.linear.y,
+                                                  s * tw.linear.x + c * tw.linear.y,
+                                                  tw.angular.z)
     return p, pdot, stamp_to_ns(msg.header.stamp)
 
 
@@ -193,20 +203,17 @@ def read_inputs(msg, model):
 
 
 def has_twist_command(model):
-    """Whether the model takes the conventional ``cmd_vel`` (a unicycle or constant speed)."""
-    return model.kind in TWIST_MODELS
+    """Whether the model takes the conventional ``cmd_vel``: it is driven along its heading
+    at a turn rate (:attr:`~coord_ros.core.models.planar.PlanarMotion.takes_twist`)."""
+    motion = model.planar_motion()
+    return motion is not None and motion.takes_twist
 
 
 def twist_message(model, u, stamp_ns, frame_id='', stamped=True):
     """``cmd_vel``: a ``TwistStamped`` in the body frame ``frame_id`` (REP 105; Jazzy's
     convention), or with ``stamped=False`` a plain ``Twist`` (teleop, many robot drivers)."""
     twist = Twist()
-    if model.kind == 'unicycle':
-        twist.linear.x = float(u[0])
-        twist.angular.z = float(u[1])
-    else:
-        twist.linear.x = float(model.speed)
-        twist.angular.z = float(u[0])
+    twist.linear.x, twist.angular.z = model.planar_motion().body_twist(u)
     if not stamped:
         return twist
     msg = TwistStamped()
@@ -222,8 +229,5 @@ def read_twist(msg, model):
     values = [t.linear.x, t.angular.z]
     if not all(math.isfinite(v) for v in values):
         raise MessageRejected('cmd_vel has a non-finite value')
-    if model.kind == 'unicycle':
-        u = np.array(values)
-    else:
-        u = np.array([t.angular.z])
+    u = model.planar_motion().inputs_for(model.n_inputs, None, t.linear.x, 0.0, t.angular.z)
     return u, stamp_to_ns(msg.header.stamp)

@@ -5,6 +5,7 @@ import numpy as np
 
 from coord_ros.core.codistribution import affine_codistribution
 from coord_ros.core.errors import ModelError
+from coord_ros.core.models.planar import find_planar_motion
 
 
 class VehicleModel(ABC):
@@ -91,11 +92,32 @@ class VehicleModel(ABC):
         """Vehicles whose models have equal keys share one :meth:`vector_fields_batch` call."""
         return (type(self), repr(sorted(self.describe().items())))
 
+    def planar_motion(self):
+        """How its inputs carry planar motion (:class:`~coord_ros.core.models.planar.
+        PlanarMotion`), or ``None``: what the go-to-point law, the deadlock resolution and
+        twist commands read. Default: found from the vector fields
+        (:func:`~coord_ros.core.models.planar.find_planar_motion`), once."""
+        try:
+            return self._planar_motion
+        except AttributeError:
+            self._planar_motion = find_planar_motion(self, self.heading_state())
+            return self._planar_motion
+
+    def heading_state(self):
+        """The name of the state the model declares its heading, or ``None`` (then every
+        state but ``x, y`` is tried)."""
+        return None
+
     def planar_speed_bound(self, lower, upper):
         """An upper bound on the planar speed ``|(x', y')|`` at any state, over the inputs
         in ``[lower, upper]`` (what neighbour pruning, :mod:`coord_ros.core.pruning`, needs);
-        ``inf`` when it is not known (a user's model) or the inputs are unbounded."""
-        return float('inf')
+        from :meth:`planar_motion` where the model has one and no planar drift but a
+        constant speed, else ``inf`` (or where the inputs are unbounded)."""
+        motion = self.planar_motion()
+        drift = not self.drift_free and (motion is None or motion.speed is not None)
+        if motion is None or drift:
+            return float('inf')
+        return motion.speed_bound(lower, upper)
 
     def codistribution(self, p):
         """``(Omega_K, T_K)`` with ``Omega_K F = 0``, ``Omega_K f0 = T_K`` (paper eq. (8))."""

@@ -6,6 +6,7 @@ import numpy as np
 from coord_ros.core.declarations import Param
 from coord_ros.core.errors import ModelError
 from coord_ros.core.models.base import VehicleModel
+from coord_ros.core.models.planar import PlanarMotion, STEERED
 
 
 class Car(VehicleModel):
@@ -46,15 +47,16 @@ class Car(VehicleModel):
         return None, [[math.cos(p[2]), math.sin(p[2]), math.tan(p[3]) / self.wheelbase, 0.0],
                       [0.0, 0.0, 0.0, 1.0]]
 
-    def planar_speed_bound(self, lower, upper):
-        return float(max(abs(lower[0]), abs(upper[0])))     # |(x', y')| = |v|
-
     def vector_fields_batch(self, X):
         N = X.shape[0]
         F = np.zeros((N, 4, 2))
         F[:, 0, 0], F[:, 1, 0] = np.cos(X[:, 2]), np.sin(X[:, 2])
         F[:, 2, 0], F[:, 3, 1] = np.tan(X[:, 3]) / self.wheelbase, 1.0
         return np.zeros((N, 4)), F
+
+    def planar_motion(self):
+        return PlanarMotion(STEERED, 0, 1, heading=2, speed=0, turn=1, steer=3,
+                            wheelbase=self.wheelbase)
 
     def codistribution(self, p):
         th, phi = p[2], p[3]

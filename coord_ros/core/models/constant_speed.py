@@ -6,6 +6,7 @@ import numpy as np
 from coord_ros.core.declarations import Param
 from coord_ros.core.errors import ModelError
 from coord_ros.core.models.base import VehicleModel
+from coord_ros.core.models.planar import HEADING, PlanarMotion
 
 
 class ConstantSpeedUnicycle(VehicleModel):
@@ -38,9 +39,6 @@ class ConstantSpeedUnicycle(VehicleModel):
         v = self.speed
         return [v * math.cos(p[2]), v * math.sin(p[2]), 0.0], [[0.0, 0.0, 1.0]]
 
-    def planar_speed_bound(self, lower, upper):
-        return abs(self.speed)
-
     def vector_fields_batch(self, X):
         N = X.shape[0]
         f0 = np.zeros((N, 3))
@@ -48,6 +46,9 @@ class ConstantSpeedUnicycle(VehicleModel):
         F = np.zeros((N, 3, 1))
         F[:, 2, 0] = 1.0
         return f0, F
+
+    def planar_motion(self):
+        return PlanarMotion(HEADING, 0, 1, heading=2, turn=0, drift_speed=self.speed)
 
     def codistribution(self, p):
         c, s = math.cos(p[2]), math.sin(p[2])

@@ -8,7 +8,7 @@ import functools
 
 import numpy as np
 
-from coord_ros.core.declarations import FORMULA_LIST, FORMULA_ROWS, NAMES, Param
+from coord_ros.core.declarations import FORMULA_LIST, FORMULA_ROWS, NAMES, Param, STRING
 from coord_ros.core.errors import ExpressionError, ModelError
 from coord_ros.core.expressions import compile_vector, parse
 from coord_ros.core.models.base import VehicleModel
@@ -32,16 +32,22 @@ class GenericModel(VehicleModel):
         inputs: input names, e.g. ``['v', 'omega']``.
         fields: the input matrix ``F`` as ``n`` rows of ``l`` formulas.
         drift: ``n`` formulas for ``f0`` (default: zeros).
+        heading: the name of its heading state, if it has one: how its inputs carry planar
+            motion (:mod:`coord_ros.core.models.planar`) is then looked for along it;
+            default: found from the fields.
     """
 
     kind = 'generic'
     params = (Param('states', NAMES, doc='state names'), Param('inputs', NAMES, doc='input names'),
               Param('fields', FORMULA_ROWS, doc='F: one row per state, one formula per input'),
               Param('drift', FORMULA_LIST, default=None, default_text='zeros',
-                    doc='f0: one formula per state'))
+                    doc='f0: one formula per state'),
+              Param('heading', STRING, default=None, default_text='found',
+                    doc='the state its motion runs along, if it has one (else found from '
+                        'the fields)'))
     doc = "`p' = f0(p) + F(p) u` written as formulas of its states (below)"
 
-    def __init__(self, states, inputs, fields, drift=None):
+    def __init__(self, states, inputs, fields, drift=None, heading=None):
         states = tuple(str(s) for s in states)
         inputs = tuple(str(u) for u in inputs)
         if not states:
@@ -59,6 +65,10 @@ class GenericModel(VehicleModel):
             raise ModelError(f'generic: drift needs {n} entries (one per state), got {len(drift)}')
         if len(fields) != n or any(len(row) != m for row in fields):
             raise ModelError(f'generic: fields must be {n} rows (states) of {m} entries (inputs)')
+        if heading is not None and heading not in states:
+            raise ModelError(f'generic: heading {heading!r} is not one of its states '
+                             f'({", ".join(states)})')
+        self._heading = heading
         self.state_names = states
         self.input_names = inputs
         self._text = {'drift': [str(d) for d in drift],
@@ -75,6 +85,9 @@ class GenericModel(VehicleModel):
             raise ModelError(f'generic: the input vector fields are linearly dependent '
                              f'(rank {rank} < {m} inputs) at a test state')
 
+    def heading_state(self):
+        return self._heading
+
     def drift(self, p):
         return np.array(self._f0(*p), dtype=float)
 
@@ -82,5 +95,8 @@ class GenericModel(VehicleModel):
         return np.array(self._F(*p), dtype=float).reshape(self._shape)
 
     def describe(self):
-        return {'model': self.kind, 'states': list(self.state_names),
-                'inputs': list(self.input_names), **self._text}
+        out = {'model': self.kind, 'states': list(self.state_names),
+               'inputs': list(self.input_names), **self._text}
+        if self._heading is not None:
+            out['heading'] = self._heading
+        return out

@@ -7,6 +7,7 @@ empty (``Omega_K`` has no rows, paper eq. (8) with ``Delta = T M``).
 import numpy as np
 
 from coord_ros.core.models.base import VehicleModel
+from coord_ros.core.models.planar import HOLONOMIC, PlanarMotion
 
 
 class SingleIntegrator(VehicleModel):
@@ -31,6 +32,9 @@ class SingleIntegrator(VehicleModel):
     def vector_fields_batch(self, X):
         N = X.shape[0]
         return np.zeros((N, 2)), np.broadcast_to(np.eye(2), (N, 2, 2)).copy()
+
+    def planar_motion(self):
+        return PlanarMotion(HOLONOMIC, 0, 1, speed=0, turn=1)
 
     def codistribution(self, p):
         return np.zeros((0, 2)), np.zeros(0)

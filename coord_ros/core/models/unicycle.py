@@ -4,6 +4,7 @@ import math
 import numpy as np
 
 from coord_ros.core.models.base import VehicleModel
+from coord_ros.core.models.planar import HEADING, PlanarMotion
 
 
 class Unicycle(VehicleModel):
@@ -32,9 +33,6 @@ class Unicycle(VehicleModel):
     def vector_fields_floats(self, p):
         return None, [[math.cos(p[2]), math.sin(p[2]), 0.0], [0.0, 0.0, 1.0]]
 
-    def planar_speed_bound(self, lower, upper):
-        return float(max(abs(lower[0]), abs(upper[0])))     # |(x', y')| = |v|
-
     def vector_fields_batch(self, X):
         N = X.shape[0]
         F = np.zeros((N, 3, 2))
@@ -48,6 +46,9 @@ class Unicycle(VehicleModel):
         np.multiply(v, np.sin(X[:, 2]), out=out[:, 1])
         out[:, 2] = U[:, 1]
         return out
+
+    def planar_motion(self):
+        return PlanarMotion(HEADING, 0, 1, heading=2, speed=0, turn=1)
 
     def codistribution(self, p):
         c, s = math.cos(p[2]), math.sin(p[2])
