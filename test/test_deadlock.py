@@ -48,6 +48,37 @@ def test_resolution_gets_every_vehicle_of_a_swap_home_and_keeps_every_pair_apart
     assert _min_pair_distance(scenario.task, rec.states[:rec.steps_done]).min() >= 0.3 - 1e-6
 
 
+@pytest.mark.parametrize('mix, distributed', [
+    ('car_and_single_integrator', False), ('car', False), ('car_and_boat', False),
+    ('car_and_boat', True)])
+def test_resolution_turns_cars_and_a_users_own_model_by_what_their_inputs_do(mix,
+                                                                            distributed):
+    """Cars (steering rate inputs, steering within 0.6 rad) and boats written as a generic
+    model (a unicycle in a current, steered by formulas of its own: no goal key) are turned
+    through how their inputs carry planar motion: every one gets within the goal tolerance
+    of its antipodal point, and every pair keeps its distance at every step (brute force).
+    Without resolution the same swap deadlocks, and detection says which vehicles."""
+    doc = antipodal_swap(8, mix, duration=12.0)
+    doc['controller']['distributed'] = distributed
+    goals = np.array([[-v['initial'][0], -v['initial'][1]] for v in doc['vehicles']])
+    scenario = parse_scenario(doc)
+    rec = simulate(scenario)
+    task, states = scenario.task, rec.states[:rec.steps_done]
+    xy = np.array([states[-1][task.state_slices[v.id]][:2] for v in task.vehicles])
+    assert np.max(np.linalg.norm(xy - goals, axis=1)) <= GOAL_TOLERANCE
+    summary = rec.summary(task.constraints, scenario)
+    assert summary['deadlocks'] == [] and summary['feasible_steps'] == summary['steps']
+    assert _min_pair_distance(task, states).min() >= 0.3 - 1e-6
+    if distributed:
+        return
+    doc.update(duration=4.0)
+    doc['controller']['deadlock'] = 'report'
+    scenario = parse_scenario(doc)
+    held = simulate(scenario).summary(scenario.task.constraints, scenario)['deadlocks']
+    assert sorted(v for d in held for v in d['vehicles']) == sorted(task.ids)
+    assert all(d['end'] is None for d in held)
+
+
 @pytest.mark.parametrize('seed', [0, 1])
 def test_a_dense_crowd_of_unicycles_with_random_goals_all_arrive(seed):
     """30 unicycles at one per 1.2 m^2, random headings and goals: every one arrives, and
@@ -153,21 +184,29 @@ def test_coord_sim_says_the_goals_were_not_reached_and_exits_1(tmp_path, capsys)
     assert code == 0 and 'goals: 8 of 8 reached by t = ' in out
 
 
-@pytest.mark.parametrize('mix', ['unicycle', 'mixed'])
-def test_resolution_works_on_the_users_own_nominal_through_the_api(mix):
-    doc = antipodal_swap(8, mix)
+@pytest.mark.parametrize('n, mix, gain, given', [
+    (8, 'unicycle', 4.0, 'law'), (8, 'mixed', 4.0, 'numbers'), (16, 'unicycle', 8.0, 'law'),
+    (16, 'unicycle', 8.0, 'numbers')])
+def test_resolution_works_on_the_users_own_nominal_through_the_api(n, mix, gain, given):
+    """A user's own turn-then-drive controller with a heading gain the resolution is not
+    told (its setting stays the default 2): given as a law ``nominal(P, t)``, the way it
+    heads for is read from it; given as numbers each step, its gain is read from how its
+    turn rate answers the heading. Either way every vehicle arrives."""
+    doc = antipodal_swap(n, mix)
     for v in doc['vehicles']:          # no scenario nominal: the user's controller drives
         del v['nominal']
     task = parse_scenario(doc).task
     goals = {v.id: (-v.initial[0], -v.initial[1]) for v in task.vehicles}
-    user = turn_then_drive(task, goals, heading_gain=4.0)
-    options = MotionOptions(deadlock=DeadlockOptions(heading_gain=4.0))
+    user = turn_then_drive(task, goals, heading_gain=gain)
+    options = MotionOptions()
+    assert options.deadlock.heading_gain == 2.0
     safety = CentralizedController(task, options)
     sim = Simulator(task, options, 0.01)
     P = task.initial_state()
     closest = np.inf
     for k in range(1400):
-        motion = safety.step(P, 0.01 * k, nominal=user(P))
+        nominal = (lambda P, t: user(P)) if given == 'law' else user(P)
+        motion = safety.step(P, 0.01 * k, nominal=nominal)
         P = sim.advance(P, motion.inputs)
         closest = min(closest, _min_pair_distance(task, P[None, :])[0])
     goals = np.array([(-v.initial[0], -v.initial[1]) for v in task.vehicles])

@@ -273,12 +273,14 @@ class Intent:
     """What the nominal of each vehicle with a heading (``crowd.steer_sel``) asks for:
     ``alpha`` [rad] the direction it turns to, off the heading; ``speed`` [m/s] the planar
     speed it would drive at facing that way; ``v`` its speed input now; ``probed`` whether it
-    was read from the nominal's law (else from the numbers, with ``heading_gain``)."""
+    was read from the nominal's law (else from the numbers, with the heading gain ``gain``
+    [1/s], :class:`GainEstimate`)."""
 
     alpha: np.ndarray
     speed: np.ndarray
     v: np.ndarray
     probed: np.ndarray
+    gain: np.ndarray
 
 
 def _probe_states(crowd, P, sel, offsets):
@@ -303,7 +305,7 @@ def _at_headings(crowd, P, t, law, offsets):
     return np.stack([np.asarray(law(q, t), dtype=float) for q in states])
 
 
-def intent(crowd, P, u, t=0.0, law=None, lawful=None):
+def intent(crowd, P, u, t=0.0, law=None, lawful=None, gain=None, drive=None):
     """The :class:`Intent` of the heading vehicles under nominal inputs ``u`` at ``(P, t)``.
 
     With the nominal's ``law`` (``law(P, t) -> u``, stacked), for each vehicle whose inputs
@@ -312,19 +314,25 @@ def intent(crowd, P, u, t=0.0, law=None, lawful=None):
     where its turn input goes from turning left to turning right (linear between probes; the
     one nearest the heading) is the direction it asks for, whatever its gain; its speed is
     the law's at that heading. A law without such a change (a planner's command, a constant)
-    and a nominal given as numbers: ``alpha = c u_turn / k_h`` (``heading_gain``; a steered
-    vehicle's steering angle added), clipped to ``[-pi, pi]``, at the speed ``v / cos
-    alpha``."""
+    and a nominal given as numbers: ``alpha = c u_turn / k_h`` (``gain``, per vehicle of
+    ``steer_sel``: the gain :class:`GainEstimate` read from the nominal's response, else
+    ``heading_gain``; a steered vehicle's steering angle added), clipped to ``[-pi, pi]``,
+    at the speed ``v / cos alpha``, or, while it faces away (``cos alpha <``
+    :data:`FACING_SPEED`), at least ``drive`` (the speed it drove at when it last faced its
+    way, :class:`GainEstimate`)."""
     sel = crowd.steer_sel
     S = sel.size
+    gain = crowd.heading_gain[sel] if gain is None else np.asarray(gain, dtype=float)
     v = np.where(crowd.steer_v >= 0, u[np.maximum(crowd.steer_v, 0)] * crowd.speed_scale,
                  crowd.drift_speed)
     turn = u[crowd.steer_turn] * crowd.turn_scale
-    alpha = turn / np.maximum(crowd.heading_gain[sel], 1e-9)
+    alpha = turn / np.maximum(gain, 1e-9)
     steered = crowd.steer_phi >= 0
     alpha[steered] += P[crowd.steer_phi[steered]]
     alpha = np.clip(alpha, -math.pi, math.pi)
     speed = np.where(v > 0.0, v / np.maximum(np.cos(alpha), 0.2), 0.0)
+    if drive is not None:          # facing away, a turn-then-drive nominal's speed input is 0
+        speed = np.where(np.cos(alpha) < FACING_SPEED, np.maximum(speed, drive), speed)
     probed = np.zeros(S, dtype=bool)
     if law is not None and S:
         ask = np.ones(S, dtype=bool) if lawful is None else lawful[sel]
@@ -347,7 +355,62 @@ def intent(crowd, P, u, t=0.0, law=None, lawful=None):
                 alpha = np.where(found, a, alpha)
                 speed = np.where(found, np.maximum(drive, 0.0), speed)
                 probed = found
-    return Intent(alpha, speed, v, probed)
+    return Intent(alpha, speed, v, probed, gain)
+
+
+#: A heading vehicle facing within ``acos`` of this of the way it heads for drives at the
+#: speed it asks for; farther off, its nominal may hold its speed back while it turns.
+FACING_SPEED = 0.5
+#: :class:`GainEstimate`: the memory [s] of its sums, the excitation [rad^2/s] (``int
+#: theta'^2 dt`` over that memory) from which it trusts them, and the range it keeps to.
+GAIN_MEMORY, GAIN_EXCITED, GAIN_RANGE = 1.0, 0.01, (0.25, 25.0)
+
+
+@dataclass
+class GainEstimate:
+    """The heading gain ``k_h`` of each heading vehicle's nominal (``crowd.steer_sel``),
+    read from how its turn input answers its heading: for a nominal given as numbers (a
+    planner's commands, a user's array) there is no law to ask at other headings, but from
+    step to step ``d(c u_turn) = -k_h d(theta)`` for a turn-then-drive law (the way it
+    heads for moves little in a step). The least-squares slope over the last
+    :data:`GAIN_MEMORY` seconds, ``k_h = -sum d(c u_turn) d(theta) / sum d(theta)^2``
+    (each term over ``dt``, exponentially forgotten), once the heading has turned by
+    :data:`GAIN_EXCITED` (``int theta'^2 dt``), clipped to :data:`GAIN_RANGE`; before,
+    ``heading_gain``. It also keeps the speed each drove at when it last faced its way
+    (``drive``, :func:`intent`). It reads only states and nominals, so every controller that
+    hears the vehicle's states and nominal estimates the same."""
+
+    prior: np.ndarray
+    theta: np.ndarray = None
+    turn: np.ndarray = None
+    sxy: np.ndarray = None
+    sxx: np.ndarray = None
+
+    drive: np.ndarray = None
+
+    def __post_init__(self):
+        self.sxy, self.sxx = np.zeros_like(self.prior), np.zeros_like(self.prior)
+        self.drive = np.zeros_like(self.prior)
+
+    def facing(self, heading):
+        """Remember the speed of the vehicles that face their way in ``heading`` (their
+        :class:`Intent`, read from numbers)."""
+        seen = ~heading.probed & (np.cos(heading.alpha) >= FACING_SPEED)
+        self.drive = np.where(seen, heading.speed, self.drive)
+
+    def update(self, crowd, P, u, dt):
+        """Take the step to ``(P, u)`` after ``dt`` [s]; returns the gains ``(S,)``."""
+        sel = crowd.steer_sel
+        theta = P[crowd.ith[sel]]
+        turn = u[crowd.steer_turn] * crowd.turn_scale
+        if self.theta is not None and dt > 0.0:
+            d_theta, d_turn = theta - self.theta, turn - self.turn
+            keep = math.exp(-dt / GAIN_MEMORY)
+            self.sxy = keep * self.sxy - d_turn * d_theta / dt
+            self.sxx = keep * self.sxx + d_theta * d_theta / dt
+        self.theta, self.turn = theta, turn
+        slope = self.sxy / np.maximum(self.sxx, 1e-300)
+        return np.where(self.sxx >= GAIN_EXCITED, np.clip(slope, *GAIN_RANGE), self.prior)
 
 
 def intended_velocity(crowd, P, u, t=0.0, law=None, lawful=None, heading=None):
@@ -614,8 +677,9 @@ def turn_nominal(crowd, P, u, beta, heading=None, t=0.0, law=None):
     A holonomic vehicle's planar velocity is rotated. A vehicle with a heading whose
     :func:`intent` (``heading``) was read from its ``law``: the law at its heading turned by
     ``beta`` (what it asks for when the way it heads for lies ``beta`` to the right), for
-    any gain. Else its turn input gets ``-k_h beta`` (``heading_gain``) and its speed input
-    the speed it would have facing the turned direction."""
+    any gain. Else its turn input gets ``-k_h beta`` (``heading.gain``: the nominal's own
+    gain, :class:`GainEstimate`) and its speed input the speed it would have facing the
+    turned direction."""
     out = np.array(u, dtype=float, copy=True)
     sel = crowd.planar_sel
     if sel.size:
@@ -633,8 +697,7 @@ def turn_nominal(crowd, P, u, beta, heading=None, t=0.0, law=None):
         drive = crowd.steer_v >= 0
         out[crowd.steer_v[drive]] = u[crowd.steer_v[drive]] + (
             facing / crowd.speed_scale)[drive]
-        out[crowd.steer_turn] = (u[crowd.steer_turn]
-                                 - crowd.heading_gain[sel] * b / crowd.turn_scale)
+        out[crowd.steer_turn] = u[crowd.steer_turn] - heading.gain * b / crowd.turn_scale
         by_law = heading.probed & (b != 0.0)
         if by_law.any():
             turned = np.array(P, dtype=float, copy=True)
@@ -728,6 +791,7 @@ class DeadlockHandler:
                            and (self.crowd.pair_i.size > 0 or bool(self.crowd.obstacles)))
         self._rows_of = (None, None, None)
         self._near = near_pairs(self.crowd)
+        self._gain = GainEstimate(self.crowd.heading_gain[self.crowd.steer_sel])
 
     def _row_pairs(self, names):
         """``(row_i, row_j)`` vehicle indices of the QP inequality rows ``names`` (cached for
@@ -758,7 +822,9 @@ class DeadlockHandler:
         lawful = None
         if law is not None and given and self.crowd.steer_sel.size:
             lawful = self.crowd.lawful(u, law(P, t))
-        heading = intent(self.crowd, P, u, t, law, lawful)
+        gain = self._gain.update(self.crowd, P, u, dt)
+        heading = intent(self.crowd, P, u, t, law, lawful, gain, self._gain.drive)
+        self._gain.facing(heading)
         w = intended_velocity(self.crowd, P, u, heading=heading)
         # a large crowd: the pairs that can matter to any of the below, found once
         edges = (None if self._near is None else self._near.within(

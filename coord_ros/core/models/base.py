@@ -111,13 +111,10 @@ class VehicleModel(ABC):
     def planar_speed_bound(self, lower, upper):
         """An upper bound on the planar speed ``|(x', y')|`` at any state, over the inputs
         in ``[lower, upper]`` (what neighbour pruning, :mod:`coord_ros.core.pruning`, needs);
-        from :meth:`planar_motion` where the model has one and no planar drift but a
-        constant speed, else ``inf`` (or where the inputs are unbounded)."""
+        from :meth:`planar_motion` where the model has one, else ``inf`` (as where the
+        inputs are unbounded, or it drifts in a current)."""
         motion = self.planar_motion()
-        drift = not self.drift_free and (motion is None or motion.speed is not None)
-        if motion is None or drift:
-            return float('inf')
-        return motion.speed_bound(lower, upper)
+        return float('inf') if motion is None else motion.speed_bound(lower, upper)
 
     def codistribution(self, p):
         """``(Omega_K, T_K)`` with ``Omega_K F = 0``, ``Omega_K f0 = T_K`` (paper eq. (8))."""

@@ -51,6 +51,8 @@ class PlanarMotion:
         steer: the steering-angle state of a steered model; ``wheelbase``: its ``l``.
         planar: a holonomic model's ``B`` as ``((b11, b12), (b21, b22))``.
         drift_speed: a heading model without a speed input: its constant planar speed.
+        current: whether a model with a speed input drifts in the plane besides (a boat in
+            a current; its planar speed has no bound from its inputs alone).
     """
 
     way: str
@@ -65,6 +67,7 @@ class PlanarMotion:
     wheelbase: float = 1.0
     planar: tuple = ((1.0, 0.0), (0.0, 1.0))
     drift_speed: float = 0.0
+    current: bool = False
 
     @property
     def turns(self):
@@ -93,8 +96,7 @@ class PlanarMotion:
         if self.way == HEADING:
             u[self.turn] = angular_z / self.turn_scale
             return u
-        target = (math.atan(self.wheelbase * angular_z / (self.speed_scale * linear_x))
-                  if linear_x != 0.0 else 0.0)
+        target = math.atan(self.wheelbase * angular_z / linear_x) if linear_x != 0.0 else 0.0
         u[self.turn] = STEER_GAIN * (target - float(p[self.steer])) / self.turn_scale
         return u
 
@@ -104,8 +106,10 @@ class PlanarMotion:
         return v, self.turn_scale * float(u[self.turn])
 
     def speed_bound(self, lower, upper):
-        """An upper bound on ``|(x', y')|`` over inputs in ``[lower, upper]`` when the model
-        has no planar drift beyond a constant speed; ``inf`` where an input is unbounded."""
+        """An upper bound on ``|(x', y')|`` over inputs in ``[lower, upper]``; ``inf`` where an
+        input is unbounded or the model drifts in a current."""
+        if self.current:
+            return float('inf')
         if self.way == HOLONOMIC:
             a = max(abs(lower[self.speed]), abs(upper[self.speed]))
             b = max(abs(lower[self.turn]), abs(upper[self.turn]))
@@ -193,7 +197,8 @@ def _heading_form(model, X, f0, F, ix, iy, h, along, moving, planar_drift):
             and (speed is None or _close(F[:, h, speed], 0.0))):
         return PlanarMotion(HEADING, ix, iy, heading=h, speed=speed, turn=t,
                             speed_scale=scale, turn_scale=float(turn_col[0, h]),
-                            drift_speed=drift_speed)
+                            drift_speed=drift_speed,
+                            current=speed is not None and planar_drift)
     # steered: the turn input moves a steering state phi alone, and the speed input turns
     # the heading at s tan(phi) / l
     if speed is None or not _close(turn_col[:, h], 0.0):
@@ -208,5 +213,6 @@ def _heading_form(model, X, f0, F, ix, iy, h, along, moving, planar_drift):
         if np.all(np.isfinite(ratio)) and _close(ratio, ratio[0]) and abs(ratio[0]) > 1e-9:
             return PlanarMotion(STEERED, ix, iy, heading=h, speed=speed, turn=t,
                                 speed_scale=scale, turn_scale=float(turn_col[0, phi]),
-                                steer=phi, wheelbase=float(scale / ratio[0]))
+                                steer=phi, wheelbase=float(scale / ratio[0]),
+                                current=planar_drift)
     return None
