@@ -51,8 +51,8 @@ def test_resolution_gets_every_vehicle_of_a_swap_home_and_keeps_every_pair_apart
 @pytest.mark.parametrize('mix, distributed', [
     ('car_and_single_integrator', False), ('car', False), ('car_and_boat', False),
     ('car_and_boat', True)])
-def test_resolution_turns_cars_and_a_users_own_model_by_what_their_inputs_do(mix,
-                                                                            distributed):
+def test_resolution_turns_cars_and_a_users_own_model_by_what_their_inputs_do(
+        mix, distributed):
     """Cars (steering rate inputs, steering within 0.6 rad) and boats written as a generic
     model (a unicycle in a current, steered by formulas of its own: no goal key) are turned
     through how their inputs carry planar motion: every one gets within the goal tolerance
@@ -71,12 +71,11 @@ def test_resolution_turns_cars_and_a_users_own_model_by_what_their_inputs_do(mix
     assert _min_pair_distance(task, states).min() >= 0.3 - 1e-6
     if distributed:
         return
-    doc.update(duration=4.0)
+    doc.update(duration=5.0)
     doc['controller']['deadlock'] = 'report'
     scenario = parse_scenario(doc)
-    held = simulate(scenario).summary(scenario.task.constraints, scenario)['deadlocks']
-    assert sorted(v for d in held for v in d['vehicles']) == sorted(task.ids)
-    assert all(d['end'] is None for d in held)
+    (held,) = simulate(scenario).summary(scenario.task.constraints, scenario)['deadlocks']
+    assert held['vehicles'] == list(task.ids) and held['end'] is None and held['start'] < 3.0
 
 
 @pytest.mark.parametrize('seed', [0, 1])

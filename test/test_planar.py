@@ -37,8 +37,8 @@ def test_a_built_in_model_states_the_planar_motion_its_fields_have(model):
     (['a', 'b'], [['2', '0'], ['0', '-1'], ['0', '0']], None, HOLONOMIC,
      {'planar': ((2, 0), (0, -1))}),
 ])
-def test_a_generic_model_gets_its_planar_motion_from_its_fields(inputs, fields, drift, way,
-                                                               expect):
+def test_a_generic_model_gets_its_planar_motion_from_its_fields(
+        inputs, fields, drift, way, expect):
     model = GenericModel(['x', 'y', 'theta'], inputs, fields, drift)
     motion = model.planar_motion()
     assert motion.way == way
