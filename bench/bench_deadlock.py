@@ -1,19 +1,21 @@
 """Crowds that must get home: antipodal swaps of 8, 16, 32 and 50 vehicles (single
-integrators, unicycles, half of each), 0.3 m between every pair, go-to-point nominals.
+integrators, unicycles, half of each; with ``--models`` also cars, cars beside single
+integrators, cars beside boats and boats alone, ``coord_ros.swarms.MIXES``), 0.3 m between
+every pair, go-to-point nominals (a boat's written as formulas of its own state).
 
-For each swap, three runs of the centralized filter (Theorems 1-2, one QP a step):
+For each swap, up to three runs of the centralized filter (Theorems 1-2, one QP a step):
 * ``bias 0.5``: the hand-tuned roundabout in the nominal, deadlock handling off (how
-  ``swap_twenty`` arrived before deadlock resolution);
-* ``resolve``: no bias, the default deadlock resolution, the scenario's goal nominals;
-* ``api``: no bias, the default resolution, a user's own nominal passed to
-  ``CentralizedController.step`` (``coord_ros.swarms.turn_then_drive``).
+  ``swap_twenty`` arrived before deadlock resolution; not for boats, whose nominal has none);
+* ``resolve``: no bias, the default deadlock resolution, the scenario's nominals;
+* ``api``: no bias, the default resolution (not told the user's heading gain), a user's own
+  nominal with heading gain 4 passed as numbers to ``CentralizedController.step``
+  (``coord_ros.swarms.turn_then_drive``; single integrators and unicycles only).
 Each prints the time the last vehicle came within 0.05 m of its goal (run until all have, at
 most ``LIMIT`` s), the closest any pair came (brute force at every step), the median step,
 and the ratio of the resolved arrival to the biased one. One JSON line at the end.
 
-    python bench/bench_deadlock.py [--quick]
+    python bench/bench_deadlock.py [--quick] [--models]
 """
-import dataclasses
 import json
 from pathlib import Path
 import statistics
@@ -26,8 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from coord_ros.core.centralized import CentralizedController  # noqa: E402
-from coord_ros.core.deadlock import DeadlockOptions  # noqa: E402
-from coord_ros.core.progress import GOAL_TOLERANCE, goals_of  # noqa: E402
+from coord_ros.core.progress import GOAL_TOLERANCE  # noqa: E402
 from coord_ros.core.scenario import parse_scenario  # noqa: E402
 from coord_ros.core.simulation import Simulator  # noqa: E402
 from coord_ros.swarms import antipodal_swap, turn_then_drive  # noqa: E402
@@ -41,12 +42,10 @@ def run(n, mix, how):
     scenario = parse_scenario(doc)
     task, dt = scenario.task, scenario.dt
     options = scenario.options
-    if how == 'api':
-        options = dataclasses.replace(options, deadlock=DeadlockOptions(heading_gain=4.0))
     sim = Simulator(task, options, dt)
     controller = CentralizedController(task, options)
-    goals = goals_of(task)
-    user = turn_then_drive(task, goals, heading_gain=4.0)
+    goals = {v['id']: (-v['initial'][0], -v['initial'][1]) for v in doc['vehicles']}
+    user = turn_then_drive(task, goals, heading_gain=4.0) if how == 'api' else None
     G = np.array(list(goals.values()))
     ix = np.array([task.state_slices[v].start for v in goals])
     P = task.initial_state()
@@ -70,10 +69,15 @@ def run(n, mix, how):
             'open_deadlocks': sum(e.end is None for e in controller.deadlock.log())}
 
 
+#: The mixes that ``--models`` adds, and those the ``api`` runs' user controller drives.
+MODELS = ('car', 'car_and_single_integrator', 'car_and_boat', 'boat')
+USERS = ('single_integrator', 'unicycle', 'mixed')
+
+
 def main():
     quick = '--quick' in sys.argv
     sizes = (8, 16) if quick else (8, 16, 32, 50)
-    mixes = ('single_integrator', 'unicycle', 'mixed')
+    mixes = USERS + (MODELS if '--models' in sys.argv else ())
     out = {}
     print(f'{"N":>3s} {"mix":>17s} {"run":>9s} {"last arrival [s]":>17s} {"closest [m]":>12s} '
           f'{"step [ms]":>10s} {"ratio":>6s}')
@@ -81,6 +85,9 @@ def main():
         for mix in mixes:
             base = None
             for how in ('bias 0.5', 'resolve', 'api'):
+                if (how == 'api' and mix not in USERS) or (how == 'bias 0.5'
+                                                           and 'boat' in mix):
+                    continue
                 r = run(n, mix, how)
                 out[f'{n} {mix} {how}'] = r
                 if how == 'bias 0.5':

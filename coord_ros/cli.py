@@ -359,6 +359,12 @@ def cmd_sim(args):
     line = goal_line(summary.get('goals'), summary['deadlocks'])
     if line:
         print(line)
+    from coord_ros.core.deadlock import unturned
+    from coord_ros.core.models.planar import UNKNOWN
+    left = unturned(scenario.task, scenario.options.deadlock)
+    if left:
+        print(f'  deadlock resolution cannot turn {", ".join(left)}: {UNKNOWN}; they are '
+              'detected only')
     if STOP.stopped or 'interrupted' in summary['reasons'].get('simulator', ''):
         return STOP.code(EXIT_INTERRUPTED)
     arrived = not run_failed_to_arrive(summary.get('goals'), summary['deadlocks'])

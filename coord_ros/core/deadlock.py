@@ -27,13 +27,20 @@ contact ``tau = (|a| - r) / closing speed``; a vehicle's conflict level is
 ``beta`` follows ``turn_max * c`` (first order, time constant ``rise`` going up, ``fade``
 going down), and its nominal is turned to the right by ``beta`` (clockwise about +z: every
 vehicle keeps right, so a crowd circulates counter-clockwise about its centre, the
-right-hand rule; a head-on pair passes left side to left side). On a single integrator the
-nominal velocity is rotated by ``-beta``; on a unicycle (turn, then drive, heading gain
-``k_h``) ``w`` points ``omega_nom / k_h`` off the heading at the speed it would drive facing
-that way (a goal nominal's own speed ``min(k |e|, speed)``, known even while the vehicle
-still faces away), the turn adds ``-k_h beta`` to ``omega`` and gives ``v`` the speed it
-would have facing the turned direction; a constant-speed unicycle only turns. Other models
-are detected but not turned. The turn fades once a vehicle's pairs no longer close in.
+right-hand rule; a head-on pair passes left side to left side). What it does to a vehicle
+follows from how its inputs carry planar motion
+(:meth:`~coord_ros.core.models.base.VehicleModel.planar_motion`), never from its model's
+name. A holonomic vehicle's nominal planar velocity is rotated by ``-beta``. For a vehicle
+with a heading (turn, then drive: unicycles, constant-speed unicycles, cars, a user's
+generic model of those forms) ``w`` points the way its nominal heads for, read from the
+nominal's law where there is one (asked at other headings, :func:`intent`: whatever its
+gains, and known even while the vehicle still faces away), else ``omega_nom / k_h`` off the
+heading with ``k_h`` read from the numbers (:class:`GainEstimate`), at the speed it would
+drive facing that way; its turn is the law at the heading turned by ``beta``, or adds
+``-k_h beta`` to its turn input and gives its speed input the speed it would have facing
+the turned direction (a constant-speed one only turns). A vehicle with planar states whose
+inputs fit no known form is detected but not turned (:func:`unturned`). The turn fades once
+a vehicle's pairs no longer close in.
 
 A heading model cannot move sideways: where its turned direction still runs into what it
 touches (a partner or an obstacle within :data:`SLIDE_REACH` that it heads towards), the
@@ -79,7 +86,7 @@ from coord_ros.core.angles import wrap_array
 from coord_ros.core.models.planar import HOLONOMIC
 from coord_ros.core.nominal import GoalGains
 from coord_ros.core.obstacle_table import compile_obstacles, ObstacleTable
-from coord_ros.core.obstacles import segment_sq_distance
+from coord_ros.core.obstacles import Obstacle, segment_sq_distance
 from coord_ros.core.pruning import PairPruner
 
 RESOLVE, REPORT, OFF = 'resolve', 'report', 'off'
@@ -105,8 +112,9 @@ class DeadlockOptions:
         horizon: time to contact [s] at which a pair's conflict starts to turn its vehicles.
         turn_max: the largest turn [rad] of a nominal.
         rise, fade: time constants [s] of the turn going up and going down.
-        heading_gain: ``k_h`` [1/s] of a heading model's nominal when it has no goal of its own
-            (a scenario goal gives its ``heading`` gain); set it to your controller's gain.
+        heading_gain: ``k_h`` [1/s] of a heading model's nominal given as numbers (a
+            planner's twist, a user's array), until its own is read from how its turn rate
+            answers its heading (:class:`GainEstimate`); a nominal law needs none.
         give_way: seconds a stuck vehicle turns back to let a partner it meets head-on (or
             jams with against a wall) go first (0: never; :meth:`DeadlockHandler._give_way`).
     """
@@ -283,25 +291,19 @@ class Intent:
     gain: np.ndarray
 
 
-def _probe_states(crowd, P, sel, offsets):
-    """``P`` with the heading of each vehicle ``sel`` (of ``crowd.steer_sel``) turned by
-    ``offsets`` and a steered one's steering angle centred: where a law is asked which way
-    it would drive straight."""
-    out = np.array(P, dtype=float, copy=True)
-    k = crowd.steer_sel[sel]
-    out[crowd.ith[k]] += offsets
-    phi = crowd.steer_phi[sel]
-    out[phi[phi >= 0]] = 0.0
-    return out
-
-
-def _at_headings(crowd, P, t, law, offsets):
-    """``law`` at ``P`` with every heading turned by each of ``offsets`` (and the wheels
-    straight, :func:`_probe_states`): ``(K, n_inputs)``, in one call of a law that takes
-    stacked states (``law.batched``, the scenario's), else one call per offset."""
-    states = np.stack([_probe_states(crowd, P, slice(None), a) for a in offsets])
-    if getattr(law, 'batched', False):
-        return np.asarray(law(states, t), dtype=float)
+def _at_headings(crowd, P, t, law, offsets, straight=True):
+    """``law`` at ``P`` with every heading turned by each of ``offsets`` and, with
+    ``straight``, a steered vehicle's wheels straight (where a law is asked which way it
+    would drive straight): ``(K, n_inputs)``, the inputs of the vehicles with a heading in
+    one call where the law has ``at_headings`` (the scenario's, :func:`~coord_ros.core.
+    nominal.make_fleet_nominal`), else one call per offset."""
+    states = np.repeat(np.asarray(P, dtype=float)[None, :], len(offsets), axis=0)
+    states[:, crowd.ith[crowd.steer_sel]] += np.asarray(offsets).reshape(len(offsets), -1)
+    if straight:
+        states[:, crowd.steer_phi[crowd.steer_phi >= 0]] = 0.0
+    fast = getattr(law, 'at_headings', None)
+    if fast is not None:
+        return fast(states, t)
     return np.stack([np.asarray(law(q, t), dtype=float) for q in states])
 
 
@@ -313,13 +315,14 @@ def intent(crowd, P, u, t=0.0, law=None, lawful=None, gain=None, drive=None):
     turned by each of :data:`PROBES` (a steered vehicle's wheels straight), and the offset
     where its turn input goes from turning left to turning right (linear between probes; the
     one nearest the heading) is the direction it asks for, whatever its gain; its speed is
-    the law's at that heading. A law without such a change (a planner's command, a constant)
-    and a nominal given as numbers: ``alpha = c u_turn / k_h`` (``gain``, per vehicle of
-    ``steer_sel``: the gain :class:`GainEstimate` read from the nominal's response, else
-    ``heading_gain``; a steered vehicle's steering angle added), clipped to ``[-pi, pi]``,
-    at the speed ``v / cos alpha``, or, while it faces away (``cos alpha <``
-    :data:`FACING_SPEED`), at least ``drive`` (the speed it drove at when it last faced its
-    way, :class:`GainEstimate`)."""
+    the speed input at the nearer probe over the cosine of that probe's offset from it (the
+    law's speed facing that way, for a law that drives at ``s max(cos error, 0)``). A law
+    without such a change (a planner's command, a constant) and a nominal given as numbers:
+    ``alpha = c u_turn / k_h`` (``gain``, per vehicle of ``steer_sel``: the gain
+    :class:`GainEstimate` read from the nominal's response, else ``heading_gain``; a steered
+    vehicle's steering angle added), clipped to ``[-pi, pi]``, at the speed ``v / cos
+    alpha``, or, while it faces away (``cos alpha <`` :data:`FACING_SPEED`), at least
+    ``drive`` (the speed it drove at when it last faced its way, :class:`GainEstimate`)."""
     sel = crowd.steer_sel
     S = sel.size
     gain = crowd.heading_gain[sel] if gain is None else np.asarray(gain, dtype=float)
@@ -337,22 +340,27 @@ def intent(crowd, P, u, t=0.0, law=None, lawful=None, gain=None, drive=None):
     if law is not None and S:
         ask = np.ones(S, dtype=bool) if lawful is None else lawful[sel]
         if ask.any():
-            g = _at_headings(crowd, P, t, law, PROBES)[:, crowd.steer_turn]
-            g *= np.sign(crowd.turn_scale)
+            probes = _at_headings(crowd, P, t, law, PROBES)
+            g = probes[:, crowd.steer_turn] * np.sign(crowd.turn_scale)
             nxt = np.roll(g, -1, axis=0)
             step = np.diff(np.r_[PROBES, PROBES[0] + 2.0 * math.pi])[:, None]
             cross = (g > 0.0) & (nxt <= 0.0)
-            root = wrap_array(PROBES[:, None] + step * g / np.where(cross, g - nxt, 1.0))
+            frac = g / np.where(cross, g - nxt, 1.0)
+            root = wrap_array(PROBES[:, None] + step * frac)
             cost = np.where(cross, np.abs(root), np.inf)
             best = np.argmin(cost, axis=0)
-            found = ask & np.isfinite(cost[best, np.arange(S)])
+            cols = np.arange(S)
+            found = ask & np.isfinite(cost[best, cols])
             if found.any():
-                a = np.where(found, root[best, np.arange(S)], 0.0)
-                at = law(_probe_states(crowd, P, slice(None), a), t)
+                # the speed facing that way: the nearer probe's over the cosine of its offset
+                # from there (exact for a law that drives at s max(cos error, 0))
+                near = np.where(frac[best, cols] <= 0.5, best, (best + 1) % PROBES.size)
+                off = np.where(near == best, frac[best, cols], frac[best, cols] - 1.0) * \
+                    step[best, 0]
                 drive = np.where(crowd.steer_v >= 0,
-                                 at[np.maximum(crowd.steer_v, 0)] * crowd.speed_scale,
-                                 crowd.drift_speed)
-                alpha = np.where(found, a, alpha)
+                                 probes[near, np.maximum(crowd.steer_v, 0)] * crowd.speed_scale,
+                                 crowd.drift_speed) / np.cos(off)
+                alpha = np.where(found, root[best, cols], alpha)
                 speed = np.where(found, np.maximum(drive, 0.0), speed)
                 probed = found
     return Intent(alpha, speed, v, probed, gain)
@@ -700,9 +708,7 @@ def turn_nominal(crowd, P, u, beta, heading=None, t=0.0, law=None):
         out[crowd.steer_turn] = u[crowd.steer_turn] - heading.gain * b / crowd.turn_scale
         by_law = heading.probed & (b != 0.0)
         if by_law.any():
-            turned = np.array(P, dtype=float, copy=True)
-            turned[crowd.ith[sel]] += np.where(by_law, b, 0.0)
-            asked = law(turned, t)
+            asked = _at_headings(crowd, P, t, law, [np.where(by_law, b, 0.0)], False)[0]
             cols = np.concatenate([crowd.steer_turn[by_law], crowd.steer_v[by_law & drive]])
             out[cols] = asked[cols]
     return out
@@ -1034,6 +1040,18 @@ class DeadlockHandler:
     def log(self):
         """Every episode so far, closed ones first, then those still open (``end`` None)."""
         return list(self.episodes) + [e for e, _ in self._open]
+
+
+def unturned(task, options=DeadlockOptions()):
+    """The vehicles that resolution would turn but cannot, in task order: those with planar
+    states ``x, y`` (so they are held and detected) whose inputs carry planar motion in no
+    known way (:mod:`coord_ros.core.models.planar`), where it acts (``mode: resolve``, with
+    separation rows or obstacles). ``coord sim`` names them in one line."""
+    acts = options.mode == RESOLVE and any(
+        c.type_name == 'separation' or isinstance(getattr(c, 'obstacle', None), Obstacle)
+        for c in task.constraints)
+    return tuple(v.id for v in task.vehicles if acts and v.model.planar_motion() is None
+                 and v.model.has_states('x', 'y'))
 
 
 def make_handler(task, options=DeadlockOptions()):

@@ -196,9 +196,9 @@ def goal_batch(model, goals, gains=GoalGains(), route=None):
 def make_fleet_nominal(task):
     """``u_nom(P, t)``: every vehicle's scenario nominal at once, stacked in
     ``task.input_names`` order (:func:`make_nominal_inputs` for a whole task): vehicles with
-    the same model and the same formulas (or the same goal law) are evaluated together. ``P``
-    may also be ``(K, n_states)``: ``K`` stacked states at once, ``(K, n_inputs)`` out
-    (``u_nom.batched``), as deadlock resolution asks a law at several headings."""
+    the same model and the same formulas (or the same goal law) are evaluated together.
+    ``u_nom.at_headings(states, t)``: the vehicles with a heading at several stacked states
+    at once, as deadlock resolution asks a law at other headings."""
     from coord_ros.core.expressions import compiled_formula_numpy, parse
     groups = {}
     for v in task.vehicles:
@@ -240,21 +240,27 @@ def make_fleet_nominal(task):
                         cols = list(X.T) + [t] if cols is None else cols
                         out[:, k] = f(*cols)
                 return out
-        compiled.append((fn, sidx, uidx))
+        motion = model.planar_motion()
+        compiled.append((fn, sidx, uidx, motion is not None and motion.turns))
     n = task.n_inputs
 
     def u_nom(P, t):
-        P = np.asarray(P, dtype=float)
-        if P.ndim == 2:                           # K stacked states at once -> (K, n)
-            out = np.zeros((P.shape[0], n))
-            for fn, sidx, uidx in compiled:
-                X = P[:, sidx]
-                out[:, uidx] = fn(X.reshape(-1, X.shape[-1]), t).reshape(
-                    P.shape[0], *uidx.shape)
-            return out
         out = np.zeros(n)
-        for fn, sidx, uidx in compiled:
+        P = np.asarray(P, dtype=float)
+        for fn, sidx, uidx, _ in compiled:
             out[uidx] = fn(P[sidx], t)
         return out
-    u_nom.batched = True
+
+    def at_headings(states, t):
+        """The nominal inputs of the vehicles with a heading at ``K`` stacked states at once
+        (``(K, n_states)`` -> ``(K, n_inputs)``, the others' columns 0): how deadlock
+        resolution asks a law at other headings (:func:`~coord_ros.core.deadlock.intent`)."""
+        out = np.zeros((states.shape[0], n))
+        for fn, sidx, uidx, turns in compiled:
+            if turns:
+                X = states[:, sidx]
+                out[:, uidx] = fn(X.reshape(-1, X.shape[-1]), t).reshape(
+                    states.shape[0], *uidx.shape)
+        return out
+    u_nom.at_headings = at_headings
     return u_nom
