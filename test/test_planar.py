@@ -137,3 +137,25 @@ def test_the_way_a_users_law_heads_for_is_read_whatever_its_gain(gain):
         Q[2::3] += 0.3 * math.sin(0.1 * k)
         found = estimate.update(crowd, Q, user(Q), 0.01)
     assert np.allclose(found, gain, rtol=1e-6)
+
+
+def test_coord_sim_names_a_vehicle_resolution_cannot_turn(tmp_path, capsys):
+    """A model of no known form among separation rows is held and detected like any other,
+    but nothing can turn it: the run says so in one line. A boat that names its heading in
+    the scenario is turned, and not named."""
+    from coord_ros.cli import main
+    import yaml
+    doc = {'name': 'odd', 'graph': 'undirected', 'dt': 0.05, 'duration': 0.5, 'vehicles': [
+        {'id': 'a', 'model': 'single_integrator', 'initial': [0, 0], 'nominal': {'goal': [1, 0]}},
+        {'id': 'w', 'model': 'generic', 'states': ['x', 'y', 'z'], 'inputs': ['u', 'k'],
+         'fields': [['1', '0'], ['1', '0'], ['0', '1']], 'initial': [2, 0, 0]},
+        {'id': 'b', 'model': 'generic', 'heading': 'theta', 'initial': [0, 2, 0],
+         **{k: UNICYCLE[k] for k in ('states', 'inputs', 'fields')}}],
+        'constraints': [{'type': 'separation', 'between': 'all', 'distance': 0.3}]}
+    path = tmp_path / 'odd.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    main(['sim', str(path), '--out', str(tmp_path / 'run'), '--no-progress'])
+    lines = [line for line in capsys.readouterr().out.splitlines() if 'cannot turn' in line]
+    assert lines == ['  deadlock resolution cannot turn w: its inputs carry no planar motion in a '
+                     'known way (two inputs moving x, y; a speed along a heading and a turn '
+                     "rate; or a car's speed and steering rate); they are detected only"]
