@@ -98,10 +98,12 @@ def main():
                 print(f'{n:3d} {mix:>17s} {how:>9s} {arrival:>17s} {r["closest_m"]:12.4f} '
                       f'{r["step_ms"]:10.3f} {"" if ratio is None else f"{ratio:.2f}":>6s}',
                       flush=True)
-    ratios = [r['ratio'] for k, r in out.items() if not k.endswith('bias 0.5')]
-    worst = max(x if x is not None else np.inf for x in ratios)
-    print(f'worst ratio resolved / biased: {worst:.2f}'
-          f' (target <= 1.5); closest pair over all runs: '
+    resolved = {k: r for k, r in out.items() if not k.endswith('bias 0.5')}
+    ratios = [r['ratio'] for r in resolved.values() if r['ratio'] is not None]
+    short = [k for k, r in resolved.items() if r['arrival_s'] is None]
+    print(f'worst ratio resolved / biased, where the biased run arrived: '
+          f'{max(ratios, default=np.nan):.2f} (target <= 1.5); resolved runs not all home: '
+          f'{", ".join(short) or "none"}; closest pair over all runs: '
           f'{min(r["closest_m"] for r in out.values()):.4f} m (separation 0.3 m)')
     print(json.dumps(out))
 
