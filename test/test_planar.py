@@ -159,3 +159,29 @@ def test_coord_sim_names_a_vehicle_resolution_cannot_turn(tmp_path, capsys):
     assert lines == ['  deadlock resolution cannot turn w: its inputs carry no planar motion in a '
                      'known way (two inputs moving x, y; a speed along a heading and a turn '
                      "rate; or a car's speed and steering rate); they are detected only"]
+
+
+def test_cmd_vel_and_odometry_follow_the_form_not_the_name():
+    """A user's unicycle takes ``cmd_vel`` and is read from Odometry as the built-in one is,
+    its states in its own order; a car, whose state is more than a pose, is refused."""
+    from coord_ros.core.errors import CoordError
+    from coord_ros.nodes import conversions as cv
+    mine = GenericModel(['theta', 'x', 'y'], ['omega', 'v'],
+                        [['1', '0'], ['0', 'cos(theta)'], ['0', 'sin(theta)']])
+    for model, u in ((Unicycle(), [0.4, -0.2]), (mine, [-0.2, 0.4]),
+                     (ConstantSpeedUnicycle(0.7), [-0.2])):
+        assert cv.has_twist_command(model)
+        msg = cv.twist_message(model, u, 5, 'base_link')
+        assert [msg.twist.linear.x, msg.twist.angular.z] == pytest.approx(
+            [0.7 if len(u) == 1 else 0.4, -0.2], abs=1e-12)
+        back, stamp = cv.read_twist(msg, model)
+        assert np.allclose(back, u) and stamp == 5
+    p = np.array([0.3, 1.0, -2.0])                   # theta, x, y
+    odom = cv.odometry_message(mine, p, np.array([0.1, 0.4 * math.cos(0.3),
+                                                  0.4 * math.sin(0.3)]), 7, 'map', 'base')
+    q, qdot, _ = cv.read_odometry(odom, mine)
+    assert np.allclose(q, p) and np.allclose(qdot, [0.1, 0.4 * math.cos(0.3),
+                                                    0.4 * math.sin(0.3)])
+    cv.check_odometry_model(mine, 'mine')
+    with pytest.raises(CoordError, match='car model with state'):
+        cv.check_odometry_model(Car(), 'c')
