@@ -85,3 +85,20 @@ def test_the_core_imports_no_ros():
     for name, path in paths.items():
         ros = {m for m in _imports(path, name) if m.split('.')[0] in ('rclpy', 'rosbags')}
         assert not ros, (name, ros)
+
+
+def test_a_scenario_without_formulas_does_not_import_sympy():
+    """sympy costs about half a second of every process that imports it (each robot's, on a
+    fleet's shared machine): a node and a scenario of numbers and goals do without it; the
+    first formula brings it in."""
+    import subprocess
+    import sys
+    code = ('import sys, coord_ros.cli, coord_ros.nodes.distributed_node\n'
+            'from coord_ros.core.scenario import load_scenario\n'
+            "load_scenario('config/scenarios/swap_sixteen_mixed.yaml')\n"
+            "print('sympy' in sys.modules)\n"
+            "load_scenario('config/scenarios/two_unicycles.yaml')\n"
+            "print('sympy' in sys.modules)\n")
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         cwd=Path(__file__).resolve().parents[1], check=True).stdout.split()
+    assert out == ['False', 'True']

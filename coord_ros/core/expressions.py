@@ -5,26 +5,43 @@ Here a string is parsed with :mod:`ast` and walked node by node; only numbers, t
 symbols, arithmetic (``+ - * / **``) and a fixed list of math functions are turned into sympy
 objects. Anything else (attributes, subscripts, lambdas, strings, unknown names) is rejected
 with an :class:`~coord_ros.core.errors.ExpressionError` that says what and where.
+
+sympy is imported when the first formula is parsed, not with this module: it takes about
+half a second, which a robot's process whose scenario has no formula does not pay.
 """
 import ast
 import difflib
 import functools
 import math
 
-import sympy
-
 from coord_ros.core.errors import ExpressionError
 
-#: Functions a formula may call, by the name it uses.
-FUNCTIONS = {
-    'sin': sympy.sin, 'cos': sympy.cos, 'tan': sympy.tan,
-    'asin': sympy.asin, 'acos': sympy.acos, 'atan': sympy.atan, 'atan2': sympy.atan2,
-    'sinh': sympy.sinh, 'cosh': sympy.cosh, 'tanh': sympy.tanh,
-    'exp': sympy.exp, 'log': sympy.log, 'sqrt': sympy.sqrt,
-    'abs': sympy.Abs, 'sign': sympy.sign, 'min': sympy.Min, 'max': sympy.Max,
-}
-#: Named constants a formula may use.
-CONSTANTS = {'pi': sympy.pi, 'e': sympy.E}
+#: Functions a formula may call: its name -> sympy's (:func:`functions`).
+_FUNCTIONS = {'sin': 'sin', 'cos': 'cos', 'tan': 'tan', 'asin': 'asin', 'acos': 'acos',
+              'atan': 'atan', 'atan2': 'atan2', 'sinh': 'sinh', 'cosh': 'cosh',
+              'tanh': 'tanh', 'exp': 'exp', 'log': 'log', 'sqrt': 'sqrt', 'abs': 'Abs',
+              'sign': 'sign', 'min': 'Min', 'max': 'Max'}
+#: Named constants a formula may use: its name -> sympy's.
+_CONSTANTS = {'pi': 'pi', 'e': 'E'}
+#: The names of the functions a formula may call.
+FUNCTIONS = tuple(sorted(_FUNCTIONS))
+#: The names of the constants a formula may use.
+CONSTANTS = tuple(sorted(_CONSTANTS))
+
+
+def sympy():
+    """The sympy module (imported on first use)."""
+    import sympy as module
+    return module
+
+
+@functools.lru_cache(maxsize=1)
+def _table():
+    """``(functions, constants)``: the whitelist as sympy objects, by formula name."""
+    sp = sympy()
+    return ({k: getattr(sp, v) for k, v in _FUNCTIONS.items()},
+            {k: getattr(sp, v) for k, v in _CONSTANTS.items()})
+
 
 _BINARY = {
     ast.Add: lambda a, b: a + b,
@@ -55,7 +72,7 @@ def parse(text, symbols):
     if isinstance(text, (int, float)):
         if not math.isfinite(text):
             raise ExpressionError(f'the number {text!r} is not finite')
-        return sympy.Float(text) if isinstance(text, float) else sympy.Integer(text)
+        return sympy().Float(text) if isinstance(text, float) else sympy().Integer(text)
     if not isinstance(text, str):
         raise ExpressionError(f'expected a formula or a number, got {type(text).__name__}')
     if len(text) > _MAX_LENGTH:
@@ -66,7 +83,7 @@ def parse(text, symbols):
         tree = ast.parse(text.strip(), mode='eval')
     except SyntaxError as exc:
         raise ExpressionError(f'{text!r} does not parse: {exc.msg}') from None
-    table = {name: sympy.Symbol(name, real=True) for name in symbols}
+    table = {name: sympy().Symbol(name, real=True) for name in symbols}
     return _Builder(text, table).visit(tree.body)
 
 
@@ -85,7 +102,7 @@ class _Builder:
             value = node.value
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 self.fail(f'only numbers are allowed as literals, not {value!r}')
-            return sympy.Integer(value) if isinstance(value, int) else sympy.Float(value)
+            return sympy().Integer(value) if isinstance(value, int) else sympy().Float(value)
         if isinstance(node, ast.Name):
             return self.name(node.id)
         if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
@@ -104,15 +121,15 @@ class _Builder:
     def name(self, ident):
         if ident in self.table:
             return self.table[ident]
-        if ident in CONSTANTS:
-            return CONSTANTS[ident]
+        if ident in _CONSTANTS:
+            return _table()[1][ident]
         known = sorted(self.table) + sorted(CONSTANTS)
         hint = difflib.get_close_matches(ident, known + sorted(FUNCTIONS), n=1)
         extra = f"; did you mean '{hint[0]}'?" if hint else ''
         self.fail(f"unknown symbol '{ident}' (allowed: {', '.join(known)}){extra}")
 
     def call(self, node):
-        if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
+        if not isinstance(node.func, ast.Name) or node.func.id not in _FUNCTIONS:
             shown = node.func.id if isinstance(node.func, ast.Name) else ast.unparse(node.func)
             hint = difflib.get_close_matches(shown, sorted(FUNCTIONS), n=1)
             extra = f"; did you mean '{hint[0]}'?" if hint else ''
@@ -121,7 +138,7 @@ class _Builder:
             self.fail('keyword arguments are not allowed')
         args = [self.visit(arg) for arg in node.args]
         try:
-            return FUNCTIONS[node.func.id](*args)
+            return _table()[0][node.func.id](*args)
         except TypeError:
             self.fail(f"wrong number of arguments to '{node.func.id}'")
 
@@ -131,15 +148,14 @@ def compile_scalar(expr, symbols):
 
     The function takes the values of ``symbols`` positionally and returns a float.
     """
-    args = [sympy.Symbol(name, real=True) for name in symbols]
-    fn = sympy.lambdify(args, expr, modules='math')
-    return fn
+    args = [sympy().Symbol(name, real=True) for name in symbols]
+    return sympy().lambdify(args, expr, modules='math')
 
 
 def compile_vector(exprs, symbols):
     """Compile a list of expressions into one function returning a tuple of floats."""
-    args = [sympy.Symbol(name, real=True) for name in symbols]
-    return sympy.lambdify(args, tuple(exprs), modules='math')
+    args = [sympy().Symbol(name, real=True) for name in symbols]
+    return sympy().lambdify(args, tuple(exprs), modules='math')
 
 
 def time_function(text, name='formula'):
@@ -151,8 +167,8 @@ def time_function(text, name='formula'):
         expr = parse(text, ('t',))
     except ExpressionError as exc:
         raise ExpressionError(f'{name}: {exc}') from None
-    t = sympy.Symbol('t', real=True)
-    return compile_scalar(expr, ('t',)), compile_scalar(sympy.diff(expr, t), ('t',))
+    t = sympy().Symbol('t', real=True)
+    return compile_scalar(expr, ('t',)), compile_scalar(sympy().diff(expr, t), ('t',))
 
 
 @functools.lru_cache(maxsize=4096)
@@ -166,5 +182,5 @@ def compiled_formula(text, symbols):
 def compiled_formula_numpy(text, symbols):
     """The same formula as :func:`compiled_formula`, compiled for numpy arrays (evaluated
     for a whole group of vehicles at once)."""
-    args = [sympy.Symbol(name, real=True) for name in symbols]
-    return sympy.lambdify(args, parse(text, symbols), modules='numpy')
+    args = [sympy().Symbol(name, real=True) for name in symbols]
+    return sympy().lambdify(args, parse(text, symbols), modules='numpy')

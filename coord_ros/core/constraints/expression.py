@@ -9,22 +9,22 @@ floats (one edge) and for numpy arrays (every edge of the formula at once).
 import functools
 
 import numpy as np
-import sympy
 
 from coord_ros.core.constraints.base import (
     Batch, Constraint, EQUALITY, Evaluation, INEQUALITY)
 from coord_ros.core.declarations import FORMULA, Param, STRING
 from coord_ros.core.errors import ConstraintError, ExpressionError
-from coord_ros.core.expressions import compile_vector, parse
+from coord_ros.core.expressions import compile_vector, parse, sympy
 
 
 @functools.lru_cache(maxsize=1024)
 def _compile(text, symbols):
     """``(float function, numpy function)`` of ``[expr, d expr / d symbol...]``."""
     expr = parse(text, symbols)
-    syms = [sympy.Symbol(n, real=True) for n in symbols]
-    exprs = [expr] + [sympy.diff(expr, s) for s in syms]
-    return compile_vector(exprs, symbols), sympy.lambdify(syms, tuple(exprs), modules='numpy')
+    sp = sympy()
+    syms = [sp.Symbol(n, real=True) for n in symbols]
+    exprs = [expr] + [sp.diff(expr, s) for s in syms]
+    return compile_vector(exprs, symbols), sp.lambdify(syms, tuple(exprs), modules='numpy')
 
 
 @functools.lru_cache(maxsize=1024)
