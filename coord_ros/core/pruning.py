@@ -31,7 +31,6 @@ its own edge's reach.
 import math
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 
 def speed_bound(vehicle):
@@ -159,6 +158,7 @@ class PairPruner:
         if pts.size < 2:
             return np.zeros(0, dtype=np.int64)
         xy = X[self.pos[pts]]
+        from scipy.spatial import cKDTree      # on first use: a few tenths of a second
         pairs = cKDTree(xy).query_pairs(radius, output_type='ndarray')
         n = len(self.pos)
         a, b = pts[pairs[:, 0]], pts[pairs[:, 1]]

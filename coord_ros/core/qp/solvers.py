@@ -41,6 +41,19 @@ def _register():
             MISSING[module.rstrip('_')] = str(exc)
             continue
         BACKENDS[backend.name] = backend
+
+
+_register()
+_WRAPPED = []
+
+
+def _wrap():
+    """Register the solvers ``qpsolvers`` has here, on first need: importing it imports
+    every solver it wraps (about 0.2 s), which a process that solves with DAQP alone need
+    not pay."""
+    if _WRAPPED:
+        return
+    _WRAPPED.append(True)
     try:
         wrapper = importlib.import_module('coord_ros.core.qp.backends.qpsolvers_')
     except ImportError as exc:
@@ -51,15 +64,15 @@ def _register():
         BACKENDS.setdefault(backend.name, backend)
 
 
-_register()
-
-
 def resolve(name, n):
     """The backend name ``solve`` would use for ``name`` on ``n`` variables."""
     if name != 'auto':
+        if name not in BACKENDS:
+            _wrap()
         return name
     if n <= AUTO_DENSE_MAX and AUTO_DENSE in BACKENDS:
         return AUTO_DENSE
+    _wrap()
     for candidate in AUTO_SPARSE:
         if candidate in BACKENDS:
             return candidate
@@ -122,4 +135,5 @@ def _non_finite(qp):
 
 def available():
     """Names ``solve`` accepts on this machine (only backends that import)."""
+    _wrap()
     return (['auto'] if BACKENDS else []) + list(BACKENDS)
