@@ -357,11 +357,11 @@ def intent(crowd, P, u, t=0.0, law=None, lawful=None, gain=None, drive=None):
                 near = np.where(frac[best, cols] <= 0.5, best, (best + 1) % PROBES.size)
                 off = np.where(near == best, frac[best, cols], frac[best, cols] - 1.0) * \
                     step[best, 0]
-                drive = np.where(crowd.steer_v >= 0,
-                                 probes[near, np.maximum(crowd.steer_v, 0)] * crowd.speed_scale,
-                                 crowd.drift_speed) / np.cos(off)
+                facing = np.where(crowd.steer_v >= 0,
+                                  probes[near, np.maximum(crowd.steer_v, 0)]
+                                  * crowd.speed_scale, crowd.drift_speed) / np.cos(off)
                 alpha = np.where(found, root[best, cols], alpha)
-                speed = np.where(found, np.maximum(drive, 0.0), speed)
+                speed = np.where(found, np.maximum(facing, 0.0), speed)
                 probed = found
     return Intent(alpha, speed, v, probed, gain)
 
@@ -393,7 +393,6 @@ class GainEstimate:
     turn: np.ndarray = None
     sxy: np.ndarray = None
     sxx: np.ndarray = None
-
     drive: np.ndarray = None
 
     def __post_init__(self):
