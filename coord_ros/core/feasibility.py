@@ -15,6 +15,7 @@ The paper's Algorithm 1 (one ``K_l`` at a time) is in :mod:`coord_ros.core.algor
 import time
 
 import numpy as np
+from scipy.optimize import linprog
 
 from coord_ros.core.algorithm1 import algorithm1
 from coord_ros.core.null_space import CONSISTENCY_TOL, RANK_RTOL, solve_equalities
@@ -37,7 +38,6 @@ def inequality_margin(Gk, c):
     cost[-1] = -1.0
     A_ub = np.hstack([Gk, np.ones((m, 1))])
     bounds = [(None, None)] * kappa + [(None, 1.0)]
-    from scipy.optimize import linprog         # on first use: a few tenths of a second
     res = linprog(cost, A_ub=A_ub, b_ub=c, bounds=bounds, method='highs')
     if res.status == 0:
         return float(res.x[-1]), res.x[:-1]

@@ -90,6 +90,10 @@ class PairPruner:
         self.reach = np.asarray(reach, dtype=float)
         self.pos = np.asarray(pos, dtype=np.int64)
         self.refresh = float(refresh)
+        # scipy.spatial (a few tenths of a second to import) with the first pruner, when a
+        # controller is built: a process without one does not pay it, no step does
+        from scipy.spatial import cKDTree
+        self._tree = cKDTree
         n = len(self.pos)
         lo = np.minimum(self.slot_i, self.slot_j).astype(np.int64)
         keys = lo * n + np.maximum(self.slot_i, self.slot_j)
@@ -158,8 +162,7 @@ class PairPruner:
         if pts.size < 2:
             return np.zeros(0, dtype=np.int64)
         xy = X[self.pos[pts]]
-        from scipy.spatial import cKDTree      # on first use: a few tenths of a second
-        pairs = cKDTree(xy).query_pairs(radius, output_type='ndarray')
+        pairs = self._tree(xy).query_pairs(radius, output_type='ndarray')
         n = len(self.pos)
         a, b = pts[pairs[:, 0]], pts[pairs[:, 1]]
         q = np.minimum(a, b) * n + np.maximum(a, b)
