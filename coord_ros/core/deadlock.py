@@ -72,9 +72,9 @@ partner within :data:`TOUCH` of its distance, is not turned (its goal law's own 
 it). Vehicles meeting in a door from both sides give way to each other as above: in the
 shipped ``doorway_six`` (six vehicles, a 0.5 m door) every hold ends, but a jam at a
 bottleneck is not guaranteed to clear; detection reports one that stays. The
-state is the turns, the held, slide and give-way timers and the episodes, advanced only by
-``t`` (no randomness):
-the same run gives the same motion, in ``coord sim`` and in lock-step on ROS.
+state is the turns, the held, slide and give-way timers, the gain estimates and the
+episodes, advanced only by the states, nominals and ``t`` it is given (no randomness): the
+same run gives the same motion, in ``coord sim`` and in lock-step on ROS.
 """
 from dataclasses import dataclass, field
 import math
