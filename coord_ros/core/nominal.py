@@ -161,10 +161,27 @@ def goal_batch(model, goals, gains=GoalGains(), route=None):
     ix, iy, m = motion.x, motion.y, model.n_inputs
     planar = np.linalg.inv(np.array(motion.planar)).T      # planar velocity -> inputs
 
+    last = {}                 # the positions last routed, and their targets
+
+    def routed(xy):
+        """``route`` at positions ``xy`` of the vehicles in order, the last answer again for
+        the same positions (a step asks the law at other headings too, where the route,
+        which reads positions alone, is the same)."""
+        key = xy.tobytes()
+        if last.get('key') != key:
+            last['key'], last['goals'] = key, route(xy, final)
+        return last['goals']
+
     def u_nom(X, t):
         reps = X.shape[0] // max(len(final), 1)       # several states of each vehicle at once
         goals = final if reps == 1 else np.tile(final, (reps, 1))
-        goals = goals if route is None else route(X[:, [ix, iy]], goals)
+        if route is not None:
+            xy = X[:, [ix, iy]]
+            n = len(final)
+            if reps == 1 or np.array_equal(xy, np.tile(xy[:n], (reps, 1))):
+                goals = np.tile(routed(xy[:n]), (reps, 1))
+            else:
+                goals = route(xy, goals)
         ex, ey = goals[:, 0] - X[:, ix], goals[:, 1] - X[:, iy]
         dist = np.hypot(ex, ey)
         if bias:
