@@ -83,7 +83,7 @@ from typing import Optional
 import numpy as np
 
 from coord_ros.core.angles import wrap_array
-from coord_ros.core.models.planar import HOLONOMIC
+from coord_ros.core.models.planar import heading_index, HOLONOMIC
 from coord_ros.core.nominal import GoalGains
 from coord_ros.core.obstacle_table import compile_obstacles, ObstacleTable
 from coord_ros.core.obstacles import Obstacle, segment_sq_distance
@@ -230,7 +230,8 @@ def compile_crowd(task, options=DeadlockOptions()):
         start, col = task.state_slices[v.id].start, task.input_slices[v.id].start
         ix.append(-1 if motion is None else start + motion.x)
         iy.append(-1 if motion is None else start + motion.y)
-        ith.append(start + motion.heading if motion is not None and motion.turns else -1)
+        heading = heading_index(v.model)
+        ith.append(-1 if heading is None else start + heading)
         iu.append(col)
         nu.append(v.model.n_inputs)
         way.append('' if motion is None else motion.way)
@@ -280,13 +281,12 @@ PROBES = np.linspace(-0.75 * math.pi, math.pi, 8)
 class Intent:
     """What the nominal of each vehicle with a heading (``crowd.steer_sel``) asks for:
     ``alpha`` [rad] the direction it turns to, off the heading; ``speed`` [m/s] the planar
-    speed it would drive at facing that way; ``v`` its speed input now; ``probed`` whether it
+    speed it would drive at facing that way; ``probed`` whether it
     was read from the nominal's law (else from the numbers, with the heading gain ``gain``
     [1/s], :class:`GainEstimate`)."""
 
     alpha: np.ndarray
     speed: np.ndarray
-    v: np.ndarray
     probed: np.ndarray
     gain: np.ndarray
 
@@ -363,7 +363,7 @@ def intent(crowd, P, u, t=0.0, law=None, lawful=None, gain=None, drive=None):
                 alpha = np.where(found, root[best, cols], alpha)
                 speed = np.where(found, np.maximum(facing, 0.0), speed)
                 probed = found
-    return Intent(alpha, speed, v, probed, gain)
+    return Intent(alpha, speed, probed, gain)
 
 
 #: A heading vehicle facing within ``acos`` of this of the way it heads for drives at the

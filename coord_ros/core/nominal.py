@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from coord_ros.core.angles import wrap, wrap_array
-from coord_ros.core.models.planar import HEADING, HOLONOMIC, UNKNOWN
+from coord_ros.core.models.planar import HEADING, heading_index, HOLONOMIC, UNKNOWN
 
 
 @dataclass(frozen=True)
@@ -55,8 +55,7 @@ def make_pursuit(leader_model, model, distance, gains=PursuitGains()):
     """
     ix, iy = model.index('x'), model.index('y')
     lx, ly = leader_model.index('x'), leader_model.index('y')
-    motion = model.planar_motion()
-    ith = motion.heading if motion is not None and motion.turns else None
+    ith = heading_index(model)
     n = model.n_states
     kp, kh = gains.position, gains.heading
 

@@ -27,6 +27,7 @@ except ImportError:         # the PyPI wheels lack tf2_msgs; a sourced ROS 2 ins
     TFMessage = None
 
 from coord_ros.core.angles import wrap
+from coord_ros.core.models.planar import heading_index
 
 
 class MessageRejected(ValueError):
@@ -39,13 +40,6 @@ def stamp_to_ns(stamp):
 
 def ns_to_stamp(ns):
     return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
-
-
-def heading_index(model):
-    """The position of ``model``'s heading in its state (the state its planar motion runs
-    along, :meth:`~coord_ros.core.models.base.VehicleModel.planar_motion`), or None."""
-    motion = model.planar_motion()
-    return motion.heading if motion is not None and motion.turns else None
 
 
 def state_message(model, p, pdot, stamp_ns, frame_id):

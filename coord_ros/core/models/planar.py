@@ -120,12 +120,19 @@ class PlanarMotion:
                                                  abs(upper[self.speed])))
 
 
+def heading_index(model):
+    """The position of ``model``'s heading in its state (the state its planar motion runs
+    along), or None (a holonomic model, or one with no known planar motion)."""
+    motion = model.planar_motion()
+    return motion.heading if motion is not None and motion.turns else None
+
+
 #: Test states per detection, and the relative tolerance of its checks.
 _PROBES, _TOL = 7, 1e-9
 
 
-def _close(a, b, scale=1.0):
-    return np.allclose(a, b, rtol=0.0, atol=_TOL * max(1.0, scale))
+def _close(a, b):
+    return np.allclose(a, b, rtol=0.0, atol=_TOL)
 
 
 def find_planar_motion(model, heading=None):
