@@ -17,6 +17,7 @@ import numpy as np
 
 from coord_ros import __version__
 from coord_ros.core.errors import CoordError
+from coord_ros.core.recording import ALL_ROWS_MAX
 from coord_ros.nodes.kinds import EXECUTORS
 from coord_ros.stopping import Stopping
 
@@ -69,6 +70,23 @@ def _parser():
     p.add_argument('--command-timeout', type=float, default=0.5, metavar='S',
                    help='a command older than this [s] counts as zero, as nominal_timeout '
                    'on ROS (default 0.5)')
+    p.add_argument('--record-rows', default='auto', choices=('auto', 'all', 'families', 'none'),
+                   help="how the constraint rows are recorded: 'all' every row at every "
+                   "step; 'families' each pair family (between: all) as its closest pair, "
+                   "largest violation and active rows per step and each pair's closest "
+                   "approach over the run, the other rows in full; 'none' no row per step "
+                   "(the summary still covers every step); 'auto' (default): 'all' up to "
+                   f'{ALL_ROWS_MAX} rows, else families (README: Recording)')
+    p.add_argument('--record-every', type=int, default=1, metavar='K',
+                   help='record every K-th step and the last (default 1); the summary still '
+                   'covers every step')
+    p.add_argument('--format', default='auto', choices=('auto', 'csv', 'npz'),
+                   help="timeseries.csv or timeseries.npz (numpy's binary columns, read by "
+                   "coord plot, the sweep and coord_ros.timeseries.read_run); 'auto' "
+                   '(default): the CSV when every row is recorded')
+    p.add_argument('--summary-pairs', action='store_true',
+                   help='summary.json gets an entry per pair of each pair family besides the '
+                   "family's own (default: only when every row is recorded)")
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
 
     p = sub.add_parser('bringup', help='start the scenario as a ROS 2 graph')
@@ -219,20 +237,21 @@ def check_scenario(scenario, t=0.0, method='exact', active_tol=None, limits=True
     block's ``Kbar`` and null space are placed into the stacked state's variables.
     """
     from coord_ros.core.active_set import ACTIVE_TOL
-    from coord_ros.core.controller import make_controller
+    from coord_ros.core.controller import check_task
     from coord_ros.core.placement import as_dict
     task = scenario.task
     tol = ACTIVE_TOL if active_tol is None else active_tol
     P = task.initial_state()
-    results = make_controller(task, scenario.options, scenario.gains).check(
-        P, t, method, tol, limits)
+    results = check_task(task, P, t, method, tol, limits, scenario.options, scenario.gains)
     column = {name: k for k, name in enumerate(task.variables)}
     kbar = np.zeros(task.n_states)
-    basis = []
+    kappa = sum(np.asarray(r.null_space).shape[1] for r in results.values())
+    with_basis = kappa * task.n_states <= NULL_SPACE_MAX
+    basis = [] if with_basis else None
     for r in results.values():
         cols = [column[v] for v in r.variables]
         kbar[cols] = r.particular_solution
-        for vec in np.asarray(r.null_space).T:
+        for vec in (np.asarray(r.null_space).T if with_basis else ()):
             full = np.zeros(task.n_states)
             full[cols] = vec
             basis.append(full.tolist())
@@ -241,13 +260,16 @@ def check_scenario(scenario, t=0.0, method='exact', active_tol=None, limits=True
               'limits': bool(limits), 'variables': list(task.variables),
               'state': [float(x) for x in P], 'feasible': feasible,
               'particular_solution': kbar.tolist(), 'null_space': basis,
+              'null_space_dimension': int(kappa),
               'active': [a for r in results.values() for a in r.active],
               'conflict': [c for r in results.values() for c in r.conflict],
               'singularities': [s for r in results.values() for s in r.singularities],
               'feasible_without_limits': (
                   None if feasible or not limits else
                   all(r.feasible or r.feasible_without_limits for r in results.values())),
-              'vehicles': {name: r.to_dict() for name, r in results.items()},
+              'vehicles': {name: r.to_dict(with_basis) for name, r in results.items()},
+              'families': active_families(task, [a for r in results.values()
+                                                 for a in r.active]),
               'placement': as_dict(scenario.placement)}
     if len(results) == 1 and 'all vehicles' in results:      # one block: its figures on top
         d = report['vehicles']['all vehicles']
@@ -258,21 +280,55 @@ def check_scenario(scenario, t=0.0, method='exact', active_tol=None, limits=True
     return report
 
 
+#: ``coord check --json`` carries the null-space basis up to this many numbers (its
+#: dimension always): a thousand vehicles' basis is six million.
+NULL_SPACE_MAX = 100_000
+#: ``coord check`` prints the state and the active rows by name up to this many, and
+#: summarises them by family beyond.
+PRINT_MAX = 30
+
+
+def active_families(task, active):
+    """Per family of rows with an ``active`` row (a ``between: all`` or ``vehicle: all``
+    line, else one constraint): how many rows it has and how many are active,
+    ``{name: {'rows': n, 'active': k}}``."""
+    wanted = set(active)
+    rows, hit = {}, {}
+    for c in task.constraints:
+        name = c.family or c.name
+        rows[name] = rows.get(name, 0) + c.n_rows
+        if wanted:
+            k = sum(row in wanted for row in c.row_names)
+            if k:
+                hit[name] = hit.get(name, 0) + k
+    return {name: {'rows': rows[name], 'active': k} for name, k in hit.items()}
+
+
 def _print_check(report):
     verdict = 'FEASIBLE' if report['feasible'] else 'INFEASIBLE'
     limits = ('within the input limits' if report.get('limits')
               else "without input limits (the paper's test)")
     print(f"{report['scenario']}: {verdict} at t = {report['time']:g} "
           f"({report['graph']} graph, method {report['method']}, {limits})")
-    state = ', '.join(f'{n}={v:.4g}' for n, v in zip(report['variables'], report['state']))
-    print(f'  state P = [{state}]')
+    if len(report['variables']) <= PRINT_MAX:
+        state = ', '.join(f'{n}={v:.4g}' for n, v in zip(report['variables'],
+                                                         report['state']))
+        print(f'  state P = [{state}]')
+    else:
+        print(f"  state P: {len(report['variables'])} values (--json gives them)")
     blocks = report['vehicles'].items()
     for name, r in blocks:
         print(f'  {name}:')
         print(f"    equality rows: {r['n_equations']}, rank {r['rank']}, "
               f"{'consistent' if r['equalities_consistent'] else 'INCONSISTENT'}; "
-              f"null space dimension {len(r['null_space'])}")
-        print(f"    active inequalities: {', '.join(r['active']) or 'none'}")
+              f"null space dimension {r['null_space_dimension']}")
+        if len(r['active']) <= PRINT_MAX:
+            print(f"    active inequalities: {', '.join(r['active']) or 'none'}")
+        else:
+            fams = report.get('families', {})
+            parts = [f"{k}: {v['active']} of {v['rows']} rows" for k, v in
+                     sorted(fams.items(), key=lambda kv: -kv[1]['active']) if v['active']]
+            print(f"    active inequalities: {len(r['active'])} ({'; '.join(parts)})")
         if r.get('conflict'):
             print(f"    conflict: {', '.join(r['conflict'])}")
         for s in r.get('singularities', []):
@@ -336,15 +392,23 @@ def cmd_sim(args):
             raise CoordError('--commands: a leader-follower tree takes no commands (its '
                              'followers pursue their leaders)')
         commands = read_commands(args.commands, scenario.task)
+    if args.record_every < 1:
+        raise CoordError(f'--record-every must be a whole number >= 1, got {args.record_every}')
     sim = Simulator(scenario.task, scenario.options, scenario.dt, scenario.gains,
-                    scenario.substeps, commands, args.command_timeout)
+                    scenario.substeps, commands, args.command_timeout, rows=args.record_rows,
+                    every=args.record_every)
     with tqdm(total=n_steps + 1, unit='step', desc=scenario.name,
               disable=True if args.no_progress else None, file=sys.stderr) as bar:
         rec = sim.run(n_steps, progress=lambda k: bar.update(1))
     with STOP.holding():
         if STOP.stopped and 'simulator' in rec.reasons:
             rec.reasons['simulator'] += f' ({signal.Signals(STOP.signum).name})'
-        summary = write_run(args.out, rec, scenario)
+        with tqdm(total=100, unit='%', desc='writing', leave=False,
+                  disable=True if args.no_progress else None, file=sys.stderr) as bar:
+            def written(fraction):
+                bar.update(int(100 * fraction) - bar.n)
+            summary = write_run(args.out, rec, scenario, args.format,
+                                True if args.summary_pairs else None, written)
     simulated = max(summary['steps'] - 1, 0) * scenario.dt
     print(f"{scenario.name}: {summary['steps']} steps ({simulated:.4g} s simulated) in "
           f"{rec.wall_time:.2f} s wall time, {summary['feasible_steps']} feasible, max "

@@ -136,6 +136,31 @@ def random_crowd(n, mix='unicycle', area=1.2, separation=0.3, spacing=0.6, seed=
                       'to random goals', vehicles, separation, dt, duration, deadlock)
 
 
+def grid(n, mix='unicycle', spacing=1.0, turn=15.0, separation=0.3, speed=0.5,
+         duration=20.0, dt=0.05, deadlock='resolve'):
+    """``n`` vehicles on a square grid ``spacing`` [m] apart, each driving to its start
+    turned by ``turn`` degrees about the grid's centre (a slow swirl: every vehicle moves,
+    its neighbours beside it), ``separation`` [m] between every pair: the fleet a user
+    with a thousand robots tries first. ``mix`` as in :func:`antipodal_swap`; headings
+    face along the swirl."""
+    models = MIXES[mix]
+    side = int(math.ceil(math.sqrt(n)))
+    centre = 0.5 * (side - 1) * spacing
+    c, s = math.cos(math.radians(turn)), math.sin(math.radians(turn))
+    vehicles = []
+    for k in range(n):
+        x, y = (k % side) * spacing - centre, (k // side) * spacing - centre
+        gx, gy = c * x - s * y, s * x + c * y
+        model = models[k % len(models)]
+        nominal = {'goal': [round(gx, 9), round(gy, 9)], 'speed': speed}
+        heading = math.atan2(gy - y, gx - x) if (gx, gy) != (x, y) else 0.0
+        vehicles.append(_vehicle(f'{PREFIX[model]}{k}', model, [x, y, heading], speed, 2.0,
+                                 nominal))
+    return _crowd_doc(f'grid_{n}_{mix}', f'{n} vehicles ({mix}) on a {side} x {side} grid '
+                      f'{spacing} m apart turn by {turn} degrees about its centre', vehicles,
+                      separation, dt, duration, deadlock)
+
+
 def turn_then_drive(task, goals, heading_gain=4.0, speed=1.0):
     """A stand-in for a user's own controller, written apart from coord_ros's goal law (plain
     Python, one vehicle at a time): ``u_nom(P) -> inputs`` in ``task.input_names`` order. A

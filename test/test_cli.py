@@ -234,3 +234,28 @@ def test_sim_distributed_runs_every_vehicle_on_its_own_and_judges_the_run(capsys
     code, out, err = run_cli(capsys, 'sim', 'three_unicycles_leader_follower', '--out',
                              tmp_path / 'tree', '--distributed', '--no-progress')
     assert code == 2 and 'leader-follower tree' in err and 'Traceback' not in err
+
+
+def test_check_of_a_large_fleet_summarises_families(capsys, tmp_path):
+    """A grid of 200 vehicles with separation between all 19,900 pairs, two of them placed
+    close enough to bind: the report says FEASIBLE, names the family's active rows by count
+    instead of printing 500 state values, and the JSON carries the null space's dimension
+    (rank + dimension = the states) without its 200,000-number basis."""
+    from coord_ros.swarms import grid
+    doc = grid(200, 'mixed', spacing=1.0)
+    doc['vehicles'][1]['initial'][:2] = [doc['vehicles'][0]['initial'][0] + 0.3,
+                                         doc['vehicles'][0]['initial'][1]]
+    path = tmp_path / 'grid.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    code, out, _ = run_cli(capsys, 'check', path, '--json')
+    report = json.loads(out)
+    assert code == 0 and report['feasible'] is True
+    n = len(report['variables'])
+    assert report['null_space'] is None and report['vehicles']['all vehicles']['null_space'] \
+        is None
+    assert report['rank'] + report['null_space_dimension'] == n
+    assert report['active'] == ['sep_s0_u1']
+    assert report['families'] == {'sep': {'rows': 200 * 199 // 2, 'active': 1}}
+    code, out, _ = run_cli(capsys, 'check', path)
+    assert code == 0 and 'FEASIBLE' in out and f'state P: {n} values' in out
+    assert len(out.splitlines()) < 10

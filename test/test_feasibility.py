@@ -106,3 +106,29 @@ def test_no_active_inequality_gives_particular_solution():
     assert result.feasible and result.active == ()
     assert result.null_space.shape == (3, 2)
     assert np.allclose(system.A @ result.null_space, 0.0)
+
+
+def test_the_null_space_block_by_block_equals_one_svd():
+    """A fleet's rows decompose into blocks of the variables they couple; deciding them
+    block by block gives one SVD's rank, consistency, Kbar and null space (its projector),
+    on random block systems with dependent rows, free columns and inconsistent right sides."""
+    from coord_ros.core.null_space import solve_equalities
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        m, n = int(rng.integers(0, 12)), int(rng.integers(1, 20))
+        A = np.zeros((m, n))
+        for r in range(m):
+            cols = rng.choice(n, size=min(n, int(rng.integers(0, 3))), replace=False)
+            A[r, cols] = rng.normal(size=cols.size)
+        if m > 1 and rng.random() < 0.3:
+            A[-1] = A[0]                                   # a dependent row
+        b = rng.normal(size=m) if rng.random() < 0.5 else A @ rng.normal(size=n)
+        one, blocks = (solve_equalities(A, b, blocks=k) for k in (False, True))
+        assert (one.rank, one.consistent) == (blocks.rank, blocks.consistent)
+        np.testing.assert_allclose(blocks.particular, one.particular, atol=1e-9)
+        np.testing.assert_allclose(blocks.basis @ blocks.basis.T, one.basis @ one.basis.T,
+                                   atol=1e-9)
+        np.testing.assert_allclose(blocks.basis.T @ blocks.basis, np.eye(blocks.kappa),
+                                   atol=1e-9)
+        if m:
+            np.testing.assert_allclose(A @ blocks.basis, 0.0, atol=1e-9)

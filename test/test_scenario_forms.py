@@ -206,3 +206,27 @@ def test_a_constraint_takes_its_models_from_the_vehicles():
     ev, ew = sep.evaluate([0.0, 0.0], [0.3, 0.1]), written.evaluate([0.0, 0.0], [0.3, 0.1])
     assert ev.value == ew.value and ev.jac_i == ew.jac_i
     assert task.by_id['a'].model is m
+
+
+def test_a_pair_family_of_two_models_equals_one_constraint_per_pair():
+    """``between: all`` over single integrators and unicycles reads the line once per pair
+    of models and renames it for the other pairs: every pair's constraint has its own name
+    and vehicles and evaluates exactly as a constraint built for that pair alone."""
+    import numpy as np
+    from coord_ros.core.constraints import Separation
+    from coord_ros.core.scenario import parse_scenario
+    from coord_ros.swarms import grid
+    scenario = parse_scenario(grid(9, 'mixed'), 'grid')
+    task = scenario.task
+    pairs = [c for c in task.constraints if c.family == 'sep']
+    assert len(pairs) == 36 and len({c.name for c in pairs}) == 36
+    states = task.split(task.initial_state())
+    for c in pairs:
+        a, b = c.vehicles
+        assert c.name == f'sep_{a}_{b}'
+        alone = Separation(c.name, (a, b), (task.by_id[a].model, task.by_id[b].model), 0.3)
+        assert c.batch_key() == alone.batch_key()
+        got, want = (x.evaluate(states[a], states[b]) for x in (c, alone))
+        np.testing.assert_array_equal(got.value, want.value)
+        np.testing.assert_array_equal(got.jac_i, want.jac_i)
+        np.testing.assert_array_equal(got.jac_j, want.jac_j)

@@ -12,7 +12,7 @@ from coord_ros.core.deadlock import make_handler
 from coord_ros.core.feasibility import check, check_with_limits
 from coord_ros.core.motion import MotionOptions, MotionProgram
 from coord_ros.core.nominal import make_fleet_nominal, nominal_now
-from coord_ros.core.system import centralized_system
+from coord_ros.core.system import centralized_system, without_limits
 
 
 def check_centralized(task, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, limits=True):
@@ -23,8 +23,8 @@ def check_centralized(task, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, lim
     """
     if not limits:
         return check(centralized_system(task, P, t, active_tol), method)
-    return check_with_limits(centralized_system(task, P, t, active_tol, limits=True),
-                             centralized_system(task, P, t, active_tol), method)
+    limited = centralized_system(task, P, t, active_tol, limits=True)
+    return check_with_limits(limited, without_limits(limited), method)
 
 
 class CentralizedController(SettableNominals):

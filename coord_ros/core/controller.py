@@ -13,10 +13,11 @@ velocities stacked in the task's order, per-vehicle status and reason, the deadl
 episode so far, :mod:`~coord_ros.core.deadlock`); :func:`make_controller` picks the one for a
 task, so the simulator and the CLI never branch on the graph type.
 """
-from coord_ros.core.centralized import CentralizedController
+from coord_ros.core.active_set import ACTIVE_TOL
+from coord_ros.core.centralized import CentralizedController, check_centralized
 from coord_ros.core.control_step import ControlStep  # noqa: F401 (the result type, here too)
 from coord_ros.core.distributed import DistributedController
-from coord_ros.core.leader_follower import LeaderFollowerController
+from coord_ros.core.leader_follower import check_tree, LeaderFollowerController
 from coord_ros.core.motion import MotionOptions
 from coord_ros.core.nominal import PursuitGains
 from coord_ros.core.task import LEADER_FOLLOWER
@@ -29,3 +30,14 @@ def make_controller(task, options=MotionOptions(), gains=PursuitGains()):
     if options.distributed:
         return DistributedController(task, options)
     return CentralizedController(task, options)
+
+
+def check_task(task, P, t=0.0, method='exact', active_tol=ACTIVE_TOL, limits=True,
+               options=MotionOptions(), gains=PursuitGains()):
+    """What the controller of ``task`` decides at ``P`` (its ``check``), without compiling
+    its motion program: Theorem 2 on all rows for an undirected graph, centralized or
+    distributed (``{'all vehicles': result}``), Theorem 3's recursion for a tree
+    (``{id: result}``)."""
+    if task.graph == LEADER_FOLLOWER:
+        return check_tree(task, P, t, method, active_tol, options, gains, limits)
+    return {'all vehicles': check_centralized(task, P, t, method, active_tol, limits)}

@@ -46,6 +46,19 @@ def inequality_margin(Gk, c):
     return -np.inf, None
 
 
+#: Above this many entries ``G K`` is formed as a sparse product: a fleet's input-limit rows
+#: touch one vehicle each, its null space is block by block (thousands of columns).
+SPARSE_PRODUCT = 200_000
+
+
+def rows_times(G, K):
+    """``G @ K`` (dense), through sparse matrices when both are large and mostly zero."""
+    if G.shape[0] * K.shape[1] <= SPARSE_PRODUCT or not K.size:
+        return G @ K
+    import scipy.sparse as sp
+    return (sp.csr_matrix(G) @ sp.csc_matrix(K)).toarray()
+
+
 def _least_norm_weights(Gk, c, fallback):
     """``min |w|^2  s.t. Gk w <= c`` (the least-norm feasible motion, since Kbar is ⟂ K)."""
     kappa = Gk.shape[1]
@@ -139,7 +152,7 @@ def check(system, method='exact'):
             reason=(f'the equality rows are inconsistent (residual {eq.residual:.3g}, '
                     f'rank {eq.rank}); conflicting: {", ".join(conflict)}'),
             solve_time=time.perf_counter() - start, **common)
-    gk = system.G @ eq.basis
+    gk = rows_times(system.G, eq.basis)
     c = system.h - system.G @ eq.particular
     margin, w_lp = inequality_margin(gk, c)
     if margin >= -FEAS_TOL:

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from coord_ros.core.constraints import EQUALITY
+from coord_ros.core.constraints import EQUALITY, INEQUALITY
 from coord_ros.core.errors import CoordError
 from coord_ros.core.integrators import rk4_batch
 from coord_ros.core.pruning import PairPruner, reach_radius, speed_bound
@@ -141,11 +141,6 @@ class RowLayout:
         self.decide, self.known = decide, known
         self.slots = decide + known
         vehicles = [task.by_id[v] for v in self.slots]
-        slot_set = set(self.slots)
-        for c in constraints:
-            missing = [v for v in c.vehicles if v not in slot_set]
-            if missing:
-                raise CoordError(f'{c.name}: vehicle {missing[0]} is neither deciding nor known')
         n_states = [v.model.n_states for v in vehicles]
         n_inputs = [v.model.n_inputs for v in vehicles[:len(decide)]]
         self.state_offset = np.concatenate([[0], np.cumsum(n_states)]).astype(int)
@@ -163,36 +158,44 @@ class RowLayout:
         self.n_slot_states = np.array(n_states, dtype=int)
         slot_of = {vid: k for k, vid in enumerate(self.slots)}
 
+        # one pass over the constraints: each one's family (equal batch keys) and slots; the
+        # rest is per family (its members share kind, order and rows), in bulk, since a pair
+        # family has half a million members
+        n_c = len(constraints)
+        key_ids, reps, slot_pairs, names_of = _grouping(task, constraints, self.slots)
+        rep_eq = np.array([c.kind == EQUALITY for c in reps], dtype=bool)
+        rep_rows = np.array([c.n_rows for c in reps], dtype=np.int64)
+        rep_order = np.array([c.order for c in reps], dtype=np.int64)
+        unknown = np.flatnonzero((slot_pairs == -1).any(axis=1))
+        if unknown.size:
+            c = constraints[int(unknown[0])]
+            missing = [v for v in c.vehicles if v not in slot_of]
+            raise CoordError(f'{c.name}: vehicle {missing[0]} is neither deciding nor known')
+
         # rows: equalities first, then inequalities, each in constraint order
-        given_eq = np.array([c.kind == EQUALITY for c in constraints], dtype=bool)
-        eqs = [c for c, e in zip(constraints, given_eq) if e]
-        ineqs = [c for c, e in zip(constraints, given_eq) if not e]
-        self.constraints = tuple(eqs + ineqs)
+        given_eq = rep_eq[key_ids] if key_ids.size else np.zeros(0, dtype=bool)
+        place_order = np.concatenate([np.flatnonzero(given_eq), np.flatnonzero(~given_eq)])
+        self.constraints = (tuple(constraints) if np.array_equal(place_order, np.arange(n_c))
+                            else tuple(constraints[k] for k in place_order))
+        lay_keys = key_ids[place_order]
         # per constraint (layout order) its row count and first row: arrays, not a dict by
         # name (half a million pairs made two such dicts of ~40 MB each)
-        counts = np.array([c.n_rows for c in self.constraints], dtype=np.int64)
+        counts = rep_rows[lay_keys] if lay_keys.size else np.zeros(0, dtype=np.int64)
         first = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
         r = int(counts.sum())
-        names, kinds, orders, owner, units = [], [], [], [], []
-        for c in self.constraints:
-            n_c = c.n_rows
-            names.extend(c.row_names)
-            kinds.extend([c.kind] * n_c)
-            orders.extend([c.order] * n_c)
-            owner.extend([c.name] * n_c)
-            units.extend([c.units] * n_c)
         self.n_rows = r
-        self.n_eq = sum(c.n_rows for c in eqs)
-        self.names = tuple(names)
+        self.n_eq = int(counts[given_eq[place_order]].sum()) if counts.size else 0
+        self.names = names_of(self.constraints)
         self.eq_names, self.ineq_names = self.names[:self.n_eq], self.names[self.n_eq:]
-        self.kinds, self.units, self.constraint_of = tuple(kinds), tuple(units), tuple(owner)
-        del names, kinds, owner, units
-        self.order = np.array(orders, dtype=int)
+        self.order = np.repeat(rep_order[lay_keys], counts).astype(int) if r else \
+            np.zeros(0, dtype=int)
         self.is_eq = np.arange(r) < self.n_eq
+        #: per row, the index in :attr:`constraints` of the constraint it belongs to
+        self.row_owner = np.repeat(np.arange(len(self.constraints)), counts)
+        self.kinds = (EQUALITY,) * self.n_eq + (INEQUALITY,) * (r - self.n_eq)
         # each given constraint's place in the layout order (equalities first, stably)
         place = np.empty(len(constraints), dtype=np.int64)
-        place[given_eq] = np.arange(len(eqs))
-        place[~given_eq] = len(eqs) + np.arange(len(ineqs))
+        place[place_order] = np.arange(len(constraints))
         given_counts = counts[place]
         #: layout positions of the rows in the given constraint order
         self.report = (np.repeat(first[place] - np.concatenate(
@@ -224,18 +227,26 @@ class RowLayout:
         self.active_tol = 0.0 if options is None else options.active_tol
 
         # families: one batch kernel over all edges with equal batch keys
-        groups = {}
-        for k, c in enumerate(self.constraints):
-            groups.setdefault(c.batch_key(), []).append(k)
         families = []
-        for ks in groups.values():
-            members = [self.constraints[k] for k in ks]
-            ks = np.array(ks, dtype=np.int64)
+        layout_slots = slot_pairs[place_order]
+        # in the order each family first appears in the layout
+        _, seen = np.unique(lay_keys, return_index=True)
+        rank = np.empty(len(reps), dtype=np.int64)
+        rank[lay_keys[np.sort(seen)]] = np.arange(seen.size)
+        order_in = np.argsort(rank[lay_keys], kind='stable') if lay_keys.size else lay_keys
+        bounds = np.flatnonzero(np.r_[True, np.diff(rank[lay_keys][order_in]) != 0, True]) \
+            if lay_keys.size else np.zeros(1, dtype=int)
+        for lo, hi in zip(bounds[:-1], bounds[1:]):
+            ks = order_in[lo:hi]
+            members = (self.constraints[ks[0]:ks[-1] + 1]
+                       if ks[-1] - ks[0] + 1 == ks.size else
+                       tuple(self.constraints[k] for k in ks))
             # every member of a family has the same rows (one batch key)
             rows = (first[ks][:, None] + np.arange(members[0].n_rows)[None, :]).astype(int)
+            slots = layout_slots[ks]
             sides = []
             for side in range(len(members[0].vehicles)):
-                slot = np.array([slot_of[c.vehicles[side]] for c in members], dtype=int)
+                slot = slots[:, side].astype(int)
                 n = members[0].models[side].n_states
                 idx = self.state_offset[slot][:, None] + np.arange(n)[None, :]
                 sides.append((slot, idx))
@@ -243,6 +254,7 @@ class RowLayout:
             sj, ij = rest[0] if rest else (None, None)
             families.append(_Family(type(members[0]).compile_batch(members), tuple(members),
                                     rows, ii, ij, si, sj))
+        del layout_slots
         self.families = tuple(families)
         self._given = constraints
         self._compile_pruning(task, options, inputs)
@@ -280,8 +292,21 @@ class RowLayout:
         self.pruner = None
         self._pair_edges = ()
         self._anchor_xy = None
+        self._near = None
         if not (inputs and options is not None and options.prune):
             return
+        plan = self._plan_pruning(task, options, options.prune_refresh)
+        if plan is None:
+            return
+        self.pruned, self._pair_edges, self._anchor_xy, self.pruner = plan
+        #: every deciding vehicle has m_max inputs (the pair rows' input columns need no mask)
+        self._uniform_inputs = bool(np.all(self.n_slot_inputs == self.m_max))
+
+    def _plan_pruning(self, task, options, refresh):
+        """``(pruned families, (family, first edge, count) of each, anchors' positions,
+        PairPruner)`` over the prunable families' edges with reach radii for ``refresh``
+        (0: the bind radius alone), or None when no family has a finite reach."""
+        pruned = np.zeros(len(self.families), dtype=bool)
         speed = np.array([speed_bound(task.by_id[v]) for v in self.slots])
         pos = -np.ones((len(self.slots), 2), dtype=np.int64)
         for k, v in enumerate(self.slots):
@@ -306,38 +331,62 @@ class RowLayout:
                 other = f.slot_j
                 closing = speed[f.slot_i] + speed[f.slot_j]
             d_bind = type(f.constraints[0]).bind_radii(f.constraints, closing, options)
-            r = reach_radius(np.asarray(d_bind, dtype=float), closing, options.prune_refresh)
+            r = reach_radius(np.asarray(d_bind, dtype=float), closing, refresh)
             if not np.any(np.isfinite(r)):
                 continue                    # no speed bound: every row stays
-            self.pruned[q] = True
+            pruned[q] = True
             edges.append((q, sum(e.size for e in slot_i), len(f.constraints)))
             slot_i.append(f.slot_i)
             slot_j.append(other)
             reach.append(r)
         if not edges:
-            return
-        #: the anchors' positions, appended to the stacked states for the pruner
-        self._anchor_xy = np.concatenate([a.anchor(0.0) for a in anchors]) if anchors else None
+            return None
+        anchor_xy = np.concatenate([a.anchor(0.0) for a in anchors]) if anchors else None
         if anchors:
             at = self.n_x + 2 * np.arange(len(anchors))
             pos = np.vstack([pos, np.column_stack([at, at + 1])])
-        #: (family, first global edge, edge count) of each pruned family
-        self._pair_edges = tuple(edges)
-        #: every deciding vehicle has m_max inputs (the pair rows' input columns need no mask)
-        self._uniform_inputs = bool(np.all(self.n_slot_inputs == self.m_max))
-        self.pruner = PairPruner(np.concatenate(slot_i), np.concatenate(slot_j),
-                                 np.concatenate(reach), pos, options.prune_refresh)
+        pruner = PairPruner(np.concatenate(slot_i), np.concatenate(slot_j),
+                            np.concatenate(reach), pos, refresh)
+        return pruned, tuple(edges), anchor_xy, pruner
 
-    def _in_reach(self, X, t):
-        """``{family index: its edges in reach}`` at ``(X, t)`` (the pruned families')."""
-        if self._anchor_xy is not None:
-            X = np.concatenate([X, self._anchor_xy])
-        present = self.pruner.present(X, t)
+    def _in_reach(self, X, t, plan=None):
+        """``{family index: its edges in reach}`` at ``(X, t)`` (the pruned families', or
+        those of ``plan``, a :meth:`_plan_pruning`)."""
+        _, pair_edges, anchor_xy, pruner = plan or (None, self._pair_edges, self._anchor_xy,
+                                                    self.pruner)
+        if anchor_xy is not None:
+            X = np.concatenate([X, anchor_xy])
+        present = pruner.present(X, t)
         out = {}
-        for q, first, count in self._pair_edges:
+        for q, first, count in pair_edges:
             lo, hi = np.searchsorted(present, [first, first + count])
             out[q] = present[lo:hi] - first
         return out
+
+    def near(self, X, t, options):
+        """The rows that can bind at ``(X, t)`` under ``options``: ``(prunable, rows,
+        values)``, ``prunable`` the families (a mask) whose edges are looked at by distance,
+        ``rows`` those of their edges within the bind radius (layout positions) and
+        ``values`` their values. A row of such a family left out is farther than its bind
+        radius: below its active tolerance, not violated, and below every row found of its
+        family's distance. What a long run records of a pair family (one k-d tree query a
+        step, not half a million rows)."""
+        if self._near is None:
+            self._near = self._plan_pruning(self.task, options, 0.0) or ()
+        if not self._near:
+            return np.zeros(len(self.families), dtype=bool), np.zeros(0, dtype=int), \
+                np.zeros(0)
+        X = np.asarray(X, dtype=float)
+        rows, vals = [], []
+        for q, sel in self._in_reach(X, t, self._near).items():
+            if not sel.size:
+                continue
+            f = self.families[q]
+            b = f.kernel(X[f.idx_i[sel]], None if f.idx_j is None else X[f.idx_j[sel]], t, sel)
+            rows.append(f.rows[sel].reshape(-1))
+            vals.append(np.asarray(b.value, dtype=float).reshape(-1))
+        cat = (lambda parts, dt: np.concatenate(parts) if parts else np.zeros(0, dtype=dt))
+        return self._near[0], cat(rows, np.int64), cat(vals, float)
 
     def _rate(self, dt, rows):
         """The explicit time derivative ``dt`` of ``rows``, times each row's share."""
@@ -513,7 +562,7 @@ class RowLayout:
             self._F[g.slots, :n, :m] = F
         return self._f0, self._F
 
-    def fill(self, X, t, known_velocity=None, jac=False, inputs=None):
+    def fill(self, X, t, known_velocity=None, jac=False, inputs=None, skip=None):
         """Evaluate every row at ``X`` (see :class:`RowFill`).
 
         Args:
@@ -522,6 +571,8 @@ class RowLayout:
             known_velocity: stacked velocities of the known slots (in slot order), or None.
             jac: also fill the Jacobian in the deciding slots' states.
             inputs: also map the rows to the deciding slots' inputs (default: if compiled so).
+            skip: a mask over :attr:`families` not to evaluate (their rows keep what the
+                buffers held; without inputs only).
         """
         inputs = self._inputs if inputs is None else inputs
         X = np.asarray(X, dtype=float)
@@ -540,6 +591,8 @@ class RowLayout:
         for q, (f, jsc, isc) in enumerate(scatters):
             if pruning and self.pruned[q]:
                 continue                     # in reach only: _pair_fill below
+            if skip is not None and skip[q]:
+                continue
             Xi = X[f.idx_i]
             Xj = None if f.idx_j is None else X[f.idx_j]
             b = f.kernel(Xi, Xj, t)
@@ -579,26 +632,30 @@ class RowLayout:
     #: per-family numpy kernels for a handful of rows; ``test/test_layout.py`` compares them).
     FLOAT_ROWS = 16
 
-    def record(self, X, V, t, bulk=None):
+    def record(self, X, V, t, bulk=None, rows=None, skip=None):
         """What the simulator and the monitor record, in the given constraint order: each
         state row's value and each velocity-level row's tracking residual ``J V + dt``
         (``V``: stacked velocities of the deciding slots, ``None``: NaN for those rows).
 
         ``bulk``: force the numpy kernels (True) or the float loop (False); default by size.
+        ``rows``: layout positions to return instead (in that order), ``skip``: families
+        not to evaluate (:meth:`fill`), none of whose rows is in ``rows``.
         """
-        if not (self.n_rows > self.FLOAT_ROWS if bulk is None else bulk):
+        if rows is None and skip is None and not (self.n_rows > self.FLOAT_ROWS
+                                                  if bulk is None else bulk):
             if self._float_items is None:
                 self._float_items = [(c, tuple(self.state_slices[v] for v in c.vehicles))
                                      for c in self._given]
             return self._record_floats(X, V, t)
-        has_rate = bool(np.any(self.order))
-        fill = self.fill(X, t, jac=has_rate and V is not None, inputs=False)
-        out = fill.values.copy()
+        rows = self.report if rows is None else rows
+        has_rate = bool(np.any(self.order[rows]))
+        fill = self.fill(X, t, jac=has_rate and V is not None, inputs=False, skip=skip)
+        out = fill.values[rows]
         if has_rate:
-            rate = (fill.const + fill.jac @ np.asarray(V, dtype=float) if V is not None
-                    else np.nan)
-            out = np.where(self.order == 0, out, rate)
-        return out[self.report]
+            rate = (fill.const[rows] + fill.jac[rows] @ np.asarray(V, dtype=float)
+                    if V is not None else np.nan)
+            out = np.where(self.order[rows] == 0, out, rate)
+        return out
 
     def _record_floats(self, X, V, t):
         """:meth:`record` on Python floats, one constraint's scalar ``evaluate`` at a time."""
@@ -688,3 +745,61 @@ class RowLayout:
     def velocities(self, f0, F, u):
         """Stacked ``p' = f0 + F u`` of the deciding slots (in slot order)."""
         return self.unpad_states(f0 + np.einsum('snm,sm->sn', F, self.pad_inputs(u)))
+
+
+def _grouping(task, constraints, slots):
+    """The pass over every constraint a layout starts with: each one's family (equal batch
+    keys: ``(key ids, one member per family)``), its vehicles' slots ``(n, 2)`` (-1 not a
+    slot, -2 no second vehicle), and a function giving the row names of the constraints in
+    an order. Kept on the task per (constraints, slots): the state layout and a controller's
+    layout read the same half a million pairs once."""
+    memo = task.__dict__.setdefault('_groupings', {})
+    key = (id(constraints), slots)
+    hit = memo.get(key)
+    if hit is not None and hit[0] is constraints:
+        return hit[1]
+    slot_of = {vid: k for k, vid in enumerate(slots)}
+    group_of, reps, key_ids = {}, [], []
+    for c in constraints:
+        k = c.batch_key()
+        g = group_of.get(k)
+        if g is None:
+            g = group_of[k] = len(reps)
+            reps.append(c)
+        key_ids.append(g)
+    key_ids = np.array(key_ids, dtype=np.int64)
+    n_c = len(constraints)
+    get = slot_of.get
+    slot_pairs = np.empty((n_c, 2), dtype=np.int64)
+    slot_pairs[:, 0] = np.fromiter((get(c.vehicles[0], -1) for c in constraints), np.int64, n_c)
+    slot_pairs[:, 1] = np.fromiter((get(c.vehicles[1], -1) if len(c.vehicles) == 2 else -2
+                                    for c in constraints), np.int64, n_c)
+    names = {}
+
+    def names_of(ordered):
+        """Every row name of ``ordered`` (these constraints in some order), in order."""
+        k = id(ordered)
+        if k not in names or names[k][0] is not ordered:
+            out = []
+            for c in ordered:
+                if c.row_labels == ('',):
+                    out.append(c.name)
+                else:
+                    out.extend(c.row_names)
+            names[k] = (ordered, tuple(out))
+        return names[k][1]
+    result = (key_ids, reps, slot_pairs, names_of)
+    memo[key] = (constraints, result)
+    return result
+
+
+def state_layout(task):
+    """The rows of every constraint of ``task`` over all its vehicles' states (no inputs,
+    sparse), compiled once per task and shared by what reads the task's rows at a state:
+    the scenario's check of the initial state, ``coord check``, the simulator's recording.
+    Its fill buffers are reused: read a fill before the next one, in one thread."""
+    layout = getattr(task, '_state_layout', None)
+    if layout is None:
+        layout = RowLayout(task, task.constraints, task.ids, inputs=False, sparse=True)
+        task._state_layout = layout
+    return layout

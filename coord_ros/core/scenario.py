@@ -21,6 +21,7 @@ from coord_ros.core.constraints.state_bounds import StateBand
 from coord_ros.core.deadlock import DeadlockOptions, MODES as DEADLOCK_MODES
 from coord_ros.core.errors import CoordError, ExpressionError, ScenarioError
 from coord_ros.core.expressions import parse
+from coord_ros.core.layout import state_layout
 from coord_ros.core.models import make_model, REGISTRY as MODELS
 from coord_ros.core.motion import MotionOptions
 from coord_ros.core.nominal import PursuitGains
@@ -152,7 +153,7 @@ def _join(key, sub):
     return f'{key}.{sub}' if key else str(sub)
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
+class _UniqueKeyLoader(getattr(yaml, 'CSafeLoader', yaml.SafeLoader)):
     """A safe YAML loader that refuses a key given twice in one mapping (PyYAML would keep
     the last one silently, e.g. two ``leader`` keys: two parents)."""
 
@@ -240,7 +241,7 @@ def parse_scenario(data, source='<scenario>'):
     obstacles = _obstacles(r, data)
     constraints = list(extra) + _clearances(r, data, vehicles_raw, vehicles, obstacles)
     names = {c.name for c in constraints}
-    keys = {}                      # constraint name -> where in the file it was written
+    keys = []                      # (where in the file, the constraint names it made)
     leader_of = {v.id: v.leader for v in vehicles}
     for k, raw in enumerate(r.sequence(data.get('constraints', []) or [], 'constraints')):
         key = f'constraints[{k}]'
@@ -248,31 +249,35 @@ def parse_scenario(data, source='<scenario>'):
         each = _all_vehicles(r, raw, key, models) if pairs is None else None
         base = raw.get('name') or raw.get('type') if isinstance(raw, dict) else None
         if pairs is not None:
-            made = [_constraint(r, {**raw, 'between': list(pair),
-                                    'name': f'{base}_{"_".join(pair)}'}, key, models)
-                    for pair in pairs]
+            made = _pair_family(r, raw, key, models, pairs, base)
             _check_couples(r, made, key)
         elif each is not None:
             made = [_constraint(r, {**raw, 'vehicle': vid, 'name': f'{base}_{vid}'}, key,
                                 models) for vid in each]
         else:
             made = [_constraint(r, raw, key, models)]
-        for c in made:
-            if pairs is not None or each is not None:
-                c.family = str(base)
-            if c.name in names:
-                r.fail(f'{key}.name', f'duplicate constraint name {c.name!r}')
-            names.add(c.name)
-            keys[c.name] = key
-            constraints.append(c)
+        if pairs is not None or each is not None:
+            family = str(base)
+            for c in made:
+                c.family = family
+        new = [c.name for c in made]
+        if len(set(new)) < len(new) or not names.isdisjoint(new):
+            seen = set(names)
+            for name in new:
+                if name in seen:
+                    r.fail(f'{key}.name', f'duplicate constraint name {name!r}')
+                seen.add(name)
+        names.update(new)
+        keys.append((key, new))
+        constraints.extend(made)
     if graph == LEADER_FOLLOWER:
         _check_leaders(r, vehicles)
     try:
         task = Task(vehicles, constraints, graph)
     except CoordError as exc:
         # a constraint the tree cannot keep is reported where it was written
-        where = next((key for c, key in keys.items() if f'constraint {c} ' in str(exc)),
-                     'vehicles')
+        where = next((key for key, new in keys for c in new
+                      if f'constraint {c} ' in str(exc)), 'vehicles')
         r.fail(where, str(exc))
     place_initial = data.get('place_initial', True)
     if not isinstance(place_initial, bool):
@@ -722,6 +727,29 @@ def _constraint(r, raw, key, models):
         r.fail(key, str(exc))
 
 
+def _pair_family(r, raw, key, models, pairs, base):
+    """The constraints of a pair family (``between: all``), one per pair, named
+    ``<base>_<a>_<b>``. A constraint depends on its vehicles only through their models: the
+    line is read and checked once per pair of models (equal ``batch_key``: the same
+    dynamics), and every other pair of the same models is that constraint renamed
+    (``Constraint.renamer``): half a million pairs in a second instead of half a minute."""
+    made, first, keys = [], {}, {}
+    # equal batch keys: equal models; each key as a small number, hashed once
+    kind = {vid: keys.setdefault(m.batch_key(), len(keys)) for vid, m in models.items()}
+    for a, b in pairs:
+        name = f'{base}_{a}_{b}'
+        shape = (kind[a], kind[b])
+        like = first.get(shape)
+        if like is None:
+            c = _constraint(r, {**raw, 'between': [a, b], 'name': name}, key, models)
+            c.batch_key()                       # asked once, kept by every renamed copy
+            like = first[shape] = c.renamer()
+            made.append(c)
+        else:
+            made.append(like(name, (a, b)))
+    return made
+
+
 def _role_keys(cls):
     """Keys that name a constraint's vehicles besides ``between`` and ``vehicle``: its roles
     when they have names of their own (target, observer)."""
@@ -809,17 +837,25 @@ def _check_initial(r, task, place_initial):
                                                          X[task.state_slices[v.id]]))
                     for v in task.vehicles]
         task = Task(vehicles, task.constraints, task.graph)
-    states = task.split(task.initial_state())
-    for k, c in enumerate(task.constraints):
-        if c.order != 0:
-            continue
-        ev = task.evaluate_states(c, states, 0.0)
-        for name, value in zip(c.row_names, ev.value):
-            bad = abs(value) > INITIAL_TOL if c.kind == EQUALITY else value > INITIAL_TOL
-            if bad or not math.isfinite(value):
-                what = '= 0' if c.kind == EQUALITY else '<= 0'
-                moved = ' after placing it on its equality rows' if placement else ''
-                r.fail('vehicles', f'the initial state{moved} violates {name} '
-                       f'({c.type_name}): value {value:.6g}, needs {what} (tolerance '
-                       f'{INITIAL_TOL:g})')
+    # every state row at once (a pair family's half a million in one call per family)
+    layout = state_layout(task)
+    eq = layout.is_eq[layout.report]
+    state_row = (layout.order == 0)[layout.report]
+    with np.errstate(invalid='ignore'):          # a non-finite value is reported below
+        values = layout.evaluate(task.initial_state(), 0.0)
+        bad = state_row & ~(np.where(eq, np.abs(values), values) <= INITIAL_TOL)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        name, value = layout.report_names[k], float(values[k])
+        c = task.constraints[_constraint_index(task, name)]
+        what = '= 0' if c.kind == EQUALITY else '<= 0'
+        moved = ' after placing it on its equality rows' if placement else ''
+        r.fail('vehicles', f'the initial state{moved} violates {name} '
+               f'({c.type_name}): value {value:.6g}, needs {what} (tolerance '
+               f'{INITIAL_TOL:g})')
     return task, placement
+
+
+def _constraint_index(task, row):
+    """The index of the constraint of ``task`` that has the row named ``row``."""
+    return next(k for k, c in enumerate(task.constraints) if row in c.row_names)

@@ -10,13 +10,14 @@ import time
 
 import numpy as np
 
-from coord_ros.core.constraints import EQUALITY
+from coord_ros.core.constraints import EQUALITY, INEQUALITY
 from coord_ros.core.controller import make_controller
 from coord_ros.core.integrators import rk4_batch
-from coord_ros.core.layout import RowLayout
+from coord_ros.core.layout import state_layout
 from coord_ros.core.nominal import PursuitGains
 from coord_ros.core.placement import as_dict
 from coord_ros.core.progress import goal_report, GOAL_TOLERANCE, nominal_deviation
+from coord_ros.core.recording import RowRecorder
 from coord_ros.core.row_rule import BARRIER
 
 STATUSES = ('optimal', 'relaxed', 'degraded', 'failed')
@@ -42,6 +43,16 @@ class Recording:
         nominal: the nominal inputs each step was asked to stay closest to, like ``inputs``
             (NaN where the nominal is a velocity: a follower's pursuit).
         deadlocks: the controller's :class:`~coord_ros.core.deadlock.Deadlock` episodes.
+
+    A run recorded every ``every`` steps (``coord sim --record-every``) holds
+    ``t``, ``states``, ``velocities``, ``inputs``, ``nominal``, ``values``, ``active``,
+    ``references`` and the family series at steps ``0, every, 2 every, ...`` and the last
+    (``recorded`` rows, step numbers ``step_of``); ``status``, ``step_eq``, ``step_ineq``
+    and ``peak`` cover every step (``steps_done``). With ``rows`` other than ``'all'``
+    (:mod:`coord_ros.core.recording`), ``values`` and ``active`` hold the rows
+    ``value_rows`` only, and each pair family is recorded as ``family_best`` (its largest
+    row value per recorded step), ``family_row`` (the row holding it, -1: none within
+    reach) and ``family_active`` (its active rows).
     """
 
     variables: tuple
@@ -63,49 +74,60 @@ class Recording:
     steps_done: int = 0
     nominal: np.ndarray = None
     deadlocks: list = field(default_factory=list)
+    rows: str = 'all'
+    every: int = 1
+    recorded: int = 0
+    step_of: np.ndarray = None
+    value_rows: np.ndarray = None
+    reference_rows: np.ndarray = None
+    peak: np.ndarray = None
+    step_eq: np.ndarray = None
+    step_ineq: np.ndarray = None
+    families: object = None
+    family_best: np.ndarray = None
+    family_row: np.ndarray = None
+    family_active: np.ndarray = None
 
     def violations(self):
-        """Per row: the largest positive ``g`` (inequalities) or ``|Phi|`` (equalities)."""
-        vals = self.values[:self.steps_done]
-        kinds = np.array([k == EQUALITY for k in self.row_kinds])
-        if vals.size == 0:
+        """Per row: the largest positive ``g`` (inequalities) or ``|Phi|`` (equalities),
+        over every step."""
+        if not self.steps_done:
             return np.zeros(len(self.row_names))
-        v = np.where(kinds[None, :], np.abs(vals), np.maximum(vals, 0.0))
-        return np.nanmax(v, axis=0)
+        is_eq = np.array([k == EQUALITY for k in self.row_kinds], dtype=bool)
+        peak = np.where(np.isfinite(self.peak), self.peak, np.nan)
+        with np.errstate(invalid='ignore'):
+            out = np.where(is_eq, peak, np.maximum(peak, 0.0))
+        return np.where(np.isnan(out) & ~np.isnan(self.peak), 0.0, out)
 
     def feasible_steps(self):
         done = self.status[:self.steps_done]
         return int(np.sum(np.all(done == 0, axis=1)))
 
-    def summary(self, constraints, scenario=None, task=None):
+    def summary(self, constraints, scenario=None, task=None, pairs=None):
         """The ``summary.json`` content (see the README). ``task`` (or the scenario's) gives
-        the goals of :func:`~coord_ros.core.progress.goal_report`."""
+        the goals of :func:`~coord_ros.core.progress.goal_report`. ``pairs``: an entry per
+        pair of each pair family besides the family's own (default: when every row was
+        recorded)."""
         viol = self.violations()
-        rows = dict(zip(self.row_names, viol))
-        done = self.values[:self.steps_done]
-        column = {n: k for k, n in enumerate(self.row_names)}
-        per_constraint = [
-            constraint_entry(c, rows, done[:, [column[n] for n in c.row_names]]
-                             if done.size else None) for c in constraints]
+        per_constraint = constraint_entries(constraints, self, viol, pairs)
         counts = {s: int(np.sum(self.status[:self.steps_done] == k))
                   for k, s in enumerate(STATUSES)}
         # beside each status that is not optimal: the largest equality residual and
         # inequality violation over the steps with that status and the steps right after
         # them (where the motion decided then shows), to weigh the status by its size
-        is_eq = np.array([k == EQUALITY for k in self.row_kinds], dtype=bool)
         worst_by_status = {}
         for k, name in enumerate(STATUSES):
             steps = np.any(self.status[:self.steps_done] == k, axis=1)
-            if name == 'optimal' or not np.any(steps) or not done.size:
+            if name == 'optimal' or not np.any(steps) or not self.row_names:
                 continue
             after = np.concatenate([[False], steps[:-1]])
-            vals = done[steps | after]
-            eq = np.abs(vals[:, is_eq]) if np.any(is_eq) else np.zeros((1, 0))
-            ineq = np.maximum(vals[:, ~is_eq], 0.0) if np.any(~is_eq) else np.zeros((1, 0))
+            pick = steps | after
+            eq, ineq = self.step_eq[:self.steps_done][pick], self.step_ineq[:self.steps_done][pick]
             worst_by_status[name] = {
                 'steps': int(np.sum(steps)),
-                'max_equality_residual': float(np.nanmax(eq)) if eq.size else 0.0,
-                'max_inequality_violation': float(np.nanmax(ineq)) if ineq.size else 0.0}
+                'max_equality_residual': float(np.max(eq)) if eq.size else 0.0,
+                'max_inequality_violation': float(max(np.max(ineq), 0.0)) if ineq.size
+                else 0.0}
         out = {
             'scenario': None if scenario is None else scenario.name,
             'steps': int(self.steps_done),
@@ -119,27 +141,91 @@ class Recording:
         }
         if scenario is not None and scenario.placement is not None:
             out['placement'] = as_dict(scenario.placement)
-        seps = [e for e in per_constraint if 'min_distance' in e]
-        if seps:
-            closest = min(seps, key=lambda e: e['min_distance'])
-            out['min_separation'] = {'distance': closest['min_distance'],
-                                     'constraint': closest['name'],
-                                     'vehicles': closest['vehicles'],
-                                     'pairs': len(seps)}
+        out['families'] = family_entries(self, constraints)
+        seps = [e for e in per_constraint if e.get('min_distance') is not None
+                and e.get('type') == 'separation' and 'pairs' not in e]
+        seps += [e for e in out['families'] if e.get('min_distance') is not None
+                 and e['type'] == 'separation']
+        if seps or any(e['type'] == 'separation' for e in out['families']):
+            n_pairs = (sum(e['rows'] for e in out['families'] if e['type'] == 'separation')
+                       + sum(1 for e in per_constraint if e['type'] == 'separation'
+                             and e.get('family') is None))
+            if seps:
+                closest = min(seps, key=lambda e: e['min_distance'])
+                out['min_separation'] = {'distance': closest['min_distance'],
+                                         'constraint': closest.get('closest', closest['name']),
+                                         'vehicles': closest['vehicles'],
+                                         'pairs': n_pairs}
+            else:
+                out['min_separation'] = {'distance': None, 'constraint': None,
+                                         'vehicles': None, 'pairs': n_pairs}
         task = task if task is not None or scenario is None else scenario.task
         tolerance = GOAL_TOLERANCE if scenario is None else scenario.goal_tolerance
+        k = self.recorded
         if task is not None:
-            out['goals'] = goal_report(task, self.t[:self.steps_done],
-                                       self.states[:self.steps_done], tolerance)
+            out['goals'] = goal_report(task, self.t[:k], self.states[:k], tolerance)
         out['deadlocks'] = [d.to_dict() for d in self.deadlocks]
         if self.nominal is not None and task is not None:
             out['nominal_deviation'] = nominal_deviation(
-                task, self.inputs[:self.steps_done], self.nominal[:self.steps_done])
+                task, self.inputs[:k], self.nominal[:k])
+        out['recording'] = {'rows': self.rows, 'every': int(self.every),
+                            'recorded_steps': int(k)}
         if scenario is not None:
-            out.update(dt=scenario.dt, duration=float(self.t[self.steps_done - 1])
-                       if self.steps_done else 0.0, mode=scenario.options.mode,
-                       graph=scenario.task.graph)
+            out.update(dt=scenario.dt, duration=float(self.t[k - 1]) if k else 0.0,
+                       mode=scenario.options.mode, graph=scenario.task.graph)
         return out
+
+
+def constraint_entries(constraints, rec, violations, pairs=None):
+    """Every constraint's ``summary.json`` entry (:func:`constraint_entry`) from the run's
+    per-row peaks; a pair family's members only with ``pairs`` (default: when every row was
+    recorded), the family itself being summarised by :func:`family_entries`."""
+    pairs = rec.rows == 'all' if pairs is None else pairs
+    fam_of = rec.families.of_row if rec.families is not None else None
+    skip = not pairs and fam_of is not None
+    out = []
+    at = 0
+    for c in constraints:
+        n = c.n_rows
+        sl = slice(at, at + n)
+        at += n
+        if skip and c.family is not None and fam_of[sl.start] >= 0:
+            continue
+        rows = dict(zip(c.row_names, violations[sl]))
+        peak = rec.peak[sl]
+        out.append(constraint_entry(c, rows, peak[None, :] if rec.steps_done and
+                                    np.any(np.isfinite(peak)) else None))
+    return out
+
+
+def family_entries(rec, constraints):
+    """Per pair family (recorded by family or not): its type, row count, largest violation
+    and smallest margin over the run, its type's report (a separation's ``min_distance``)
+    and which pair came closest (``closest``, ``vehicles``); ``None`` figures when no pair
+    ever came within reach."""
+    fams = rec.families
+    if fams is None or not fams.names:
+        return []
+    out = []
+    for k, (name, c) in enumerate(zip(fams.names, fams.constraint)):
+        rows = np.flatnonzero(fams.of_row == k)
+        peak = rec.peak[rows]
+        entry = {'name': name, 'type': c.type_name, 'kind': c.kind, 'units': c.units,
+                 'rows': int(rows.size), 'max_violation': 0.0, 'min_margin': None,
+                 'closest': None, 'vehicles': None}
+        finite = np.isfinite(peak)
+        if rec.steps_done and finite.any():
+            j = int(np.argmax(np.where(finite, peak, -np.inf)))
+            g = float(peak[j])
+            owner = rec.row_constraints[rows[j]]
+            pair = next(x for x in constraints if x.name == owner)
+            entry.update(max_violation=max(g, 0.0), min_margin=-g, closest=owner,
+                         vehicles=list(pair.vehicles), within_reach=int(finite.sum()))
+            entry.update(c.report(np.array([[g]])))
+        else:
+            entry['within_reach'] = 0
+        out.append(entry)
+    return out
 
 
 def constraint_entry(c, violations, values=None):
@@ -165,10 +251,15 @@ class Simulator:
     """Steps a task under its controller; state lives here, the mathematics in the core."""
 
     def __init__(self, task, options, dt, gains=None, substeps=1, commands=None,
-                 command_timeout=0.5):
+                 command_timeout=0.5, rows='auto', every=1):
         """``commands``: a :class:`~coord_ros.core.commands.CommandLog` replayed into the
         nominals of its vehicles (``nominal: topic``), a command older than
-        ``command_timeout`` [s] counting as zero, as on ROS."""
+        ``command_timeout`` [s] counting as zero, as on ROS. ``rows``: how the constraint
+        rows are recorded (:data:`~coord_ros.core.recording.ROW_MODES`); ``every``: record
+        every that many steps (and the last), the summary's figures still every step's."""
+        if not (isinstance(every, (int, np.integer)) and every >= 1):
+            raise ValueError(f'every must be a whole number >= 1, got {every!r}')
+        self.every = int(every)
         self.task = task
         self.commands, self.command_timeout = commands, float(command_timeout)
         self.options = options
@@ -177,7 +268,8 @@ class Simulator:
         self.controller = make_controller(task, options, gains or PursuitGains())
         self.active_tol = options.active_tol + (options.margin if options.mode == BARRIER
                                                 else 0.0)
-        self.rows = RowLayout(task, task.constraints, task.ids, inputs=False)
+        self.rows = state_layout(task)
+        self.recorder = RowRecorder(task, options, self.active_tol, rows)
         groups = {}
         for v in task.vehicles:
             sl, ul = task.state_slices[v.id], task.input_slices[v.id]
@@ -186,8 +278,6 @@ class Simulator:
             g[2].append(range(ul.start, ul.stop))
         self._model_groups = [(m, np.array(s, dtype=int), np.array(u, dtype=int))
                               for m, s, u in groups.values()]
-        is_ineq = np.array([k != EQUALITY for k in self.rows.kinds], dtype=bool)
-        self._is_ineq = is_ineq[self.rows.report]
         self._refs = list(zip(*self._reference_columns()))
 
     @classmethod
@@ -213,48 +303,70 @@ class Simulator:
             A :class:`Recording` (``steps_done < n_steps + 1`` if interrupted by Ctrl-C or a
             non-finite state; ``reasons`` then says why).
         """
-        task = self.task
+        task, lay, recorder = self.task, self.rows, self.recorder
         K = int(n_steps) + 1
-        rows = [(c, n) for c in task.constraints for n in c.row_names]
-        n_rows = len(rows)
+        every = self.every
+        S = (K - 1) // every + 2 if every > 1 else K       # recorded slots, the last too
+        owner = lay.row_owner[lay.report]
+        ref_rows = np.array([col + r for c, col in self._refs for r in range(c.n_rows)],
+                            dtype=np.int64)
+        fams = recorder.families
+        F = len(fams.names)
         rec = Recording(
             variables=task.variables, input_names=task.input_names,
-            row_names=tuple(n for _, n in rows), row_kinds=tuple(c.kind for c, _ in rows),
-            row_constraints=tuple(c.name for c, _ in rows), vehicles=task.ids,
-            t=np.zeros(K), states=np.zeros((K, task.n_states)),
-            velocities=np.zeros((K, task.n_states)), inputs=np.zeros((K, task.n_inputs)),
-            values=np.zeros((K, n_rows)), active=np.zeros((K, n_rows), dtype=bool),
-            references=np.full((K, n_rows), np.nan),
+            row_names=lay.report_names,
+            row_kinds=tuple(EQUALITY if e else INEQUALITY for e in lay.is_eq[lay.report]),
+            row_constraints=tuple(lay.constraints[k].name for k in owner), vehicles=task.ids,
+            t=np.zeros(S), states=np.zeros((S, task.n_states)),
+            velocities=np.zeros((S, task.n_states)), inputs=np.zeros((S, task.n_inputs)),
+            values=np.zeros((S, recorder.value_rows.size)),
+            active=np.zeros((S, recorder.value_rows.size), dtype=bool),
+            references=np.full((S, ref_rows.size), np.nan),
             status=np.zeros((K, len(task.ids)), dtype=np.int8), reasons={},
-            nominal=np.full((K, task.n_inputs), np.nan))
+            nominal=np.full((S, task.n_inputs), np.nan),
+            rows=recorder.mode, every=every, step_of=np.zeros(S, dtype=np.int64),
+            value_rows=recorder.value_rows, reference_rows=ref_rows, peak=recorder.peak,
+            step_eq=np.zeros(K), step_ineq=np.full(K, -np.inf), families=fams,
+            family_best=np.full((S, F), -np.inf), family_row=np.full((S, F), -1, np.int64),
+            family_active=np.zeros((S, F), dtype=np.int64))
         P = task.initial_state() if P0 is None else np.asarray(P0, dtype=float).copy()
         start = time.perf_counter()
         status_code = {s: k for k, s in enumerate(STATUSES)}
+        slot, held = 0, False          # the slot written, and whether it holds a whole step
         try:
             for k in range(K):
                 t = t0 + k * self.dt
                 step = self.controller.control(P, t, self._commanded(P, t))
-                rec.t[k] = t
-                rec.states[k] = P
-                rec.inputs[k] = step.inputs
-                rec.velocities[k] = step.velocities
+                held = False
+                rec.t[slot] = t
+                rec.step_of[slot] = k
+                rec.states[slot] = P
+                rec.inputs[slot] = step.inputs
+                rec.velocities[slot] = step.velocities
                 if step.nominal is not None:
-                    rec.nominal[k] = step.nominal
+                    rec.nominal[slot] = step.nominal
                 for idx, (vid, status) in enumerate(zip(task.ids, step.status)):
                     rec.status[k, idx] = status_code[status]
                     if status != 'optimal':
                         rec.reasons[vid] = f't={t:.3f}: {step.reasons[vid]}'
-                self._record_rows(rec, k, P, t)
+                self._record_rows(rec, k, slot, P, t, step.velocities)
                 rec.steps_done = k + 1
+                held = True
+                if k % every == 0 or k == K - 1:
+                    slot += 1
+                    held = False
+                rec.recorded = slot
                 if progress is not None:
                     progress(k)
                 if k + 1 < K:
-                    P = self.advance(P, rec.inputs[k])
+                    P = self.advance(P, step.inputs)
                     if not np.all(np.isfinite(P)):
                         rec.reasons['simulator'] = f't={t:.3f}: the state became non-finite'
                         break
         except KeyboardInterrupt:
             rec.reasons['simulator'] = f'interrupted after {rec.steps_done} steps'
+        if held:                        # the last step, not on the grid of every: kept too
+            rec.recorded = slot + 1
         rec.wall_time = time.perf_counter() - start
         rec.deadlocks = self.controller.deadlock_log()
         return rec
@@ -279,17 +391,23 @@ class Simulator:
             col += c.n_rows
         return out, cols
 
-    def _record_rows(self, rec, k, P, t):
-        values = self.rows.record(P, rec.velocities[k], t)
-        rec.values[k] = values
-        rec.active[k] = self._is_ineq & (values >= -self.active_tol)
+    def _record_rows(self, rec, k, slot, P, t, V):
+        values, active, (best, row, count), worst_eq, worst_in = self.recorder.step(P, V, t)
+        rec.values[slot] = values
+        rec.active[slot] = active
+        rec.family_best[slot], rec.family_row[slot], rec.family_active[slot] = best, row, count
+        rec.step_eq[k], rec.step_ineq[k] = worst_eq, worst_in
+        at = 0
         for c, col in self._refs:
-            rec.references[k, col:col + c.n_rows] = c.reference(t)
+            rec.references[slot, at:at + c.n_rows] = c.reference(t)
+            at += c.n_rows
 
 
-def simulate(scenario, duration=None, dt=None, progress=None):
-    """Run a :class:`~coord_ros.core.scenario.Scenario` (optionally overriding duration, dt)."""
+def simulate(scenario, duration=None, dt=None, progress=None, rows='auto', every=1):
+    """Run a :class:`~coord_ros.core.scenario.Scenario` (optionally overriding duration, dt;
+    ``rows``, ``every``: how it is recorded, :class:`Simulator`)."""
     dt = scenario.dt if dt is None else float(dt)
     duration = scenario.duration if duration is None else float(duration)
-    sim = Simulator(scenario.task, scenario.options, dt, scenario.gains, scenario.substeps)
+    sim = Simulator(scenario.task, scenario.options, dt, scenario.gains, scenario.substeps,
+                    rows=rows, every=every)
     return sim.run(int(round(duration / dt)), progress=progress)

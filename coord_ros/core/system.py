@@ -17,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from coord_ros.core.active_set import active_set, ACTIVE_TOL
-from coord_ros.core.layout import RowLayout
+from coord_ros.core.constraints.base import Constraint
+from coord_ros.core.layout import RowLayout, state_layout
 
 
 @dataclass(frozen=True)
@@ -97,26 +98,38 @@ def layout_system(layout, X, t, known_velocity=None, active_tol=ACTIVE_TOL, vari
     :func:`limit_rows`), over the deciding vehicles' stacked velocity."""
     task = layout.task
     fill = layout.fill(X, t, known_velocity, jac=True, inputs=False)
-    J = fill.jac.toarray() if hasattr(fill.jac, 'toarray') else np.array(fill.jac)
     rhs = -fill.const
     n = layout.n_x_decided
+    ne = layout.n_eq
+    mask = active_set(fill.values[ne:], active_tol)
+    # only the equality rows and the active inequality rows become dense: a pair family's
+    # rows are mostly far from binding (half a million rows over thousands of states)
+    J = fill.jac.tocsr() if hasattr(fill.jac, 'tocsr') else np.asarray(fill.jac)
+    keep = np.concatenate([np.arange(ne), ne + np.flatnonzero(mask)])
+    J = J[keep]
+    J = J.toarray() if hasattr(J, 'toarray') else np.array(J)
+    rhs = np.concatenate([rhs[:ne], rhs[ne:][mask]])
     states = {vid: X[sl] for vid, sl in layout.state_slices.items()}
     blocks, tk, names = _kinematic_rows(task, layout.decide, states, n,
                                         [layout.state_slices[v].start for v in layout.decide])
-    ne = layout.n_eq
     A = np.vstack(blocks + [J[:ne]]) if blocks or ne else np.zeros((0, n))
     b = np.concatenate([np.asarray(tk, dtype=float), rhs[:ne]])
-    mask = active_set(fill.values[ne:], active_tol)
-    ineq = np.array(layout.ineq_names, dtype=object)
+    ineq = layout.ineq_names
     sing = []
-    for c in layout.constraints:
+    # a singular configuration matters for the rows in the system only (an inactive pair's
+    # cannot be one: a separation at zero distance is violated, so active)
+    for k in np.unique(layout.row_owner[keep]):
+        c = layout.constraints[k]
+        if type(c).singularity is Constraint.singularity:
+            continue
         sl = [X[layout.state_slices[v]] for v in c.vehicles]
         msg = c.singularity(sl[0], sl[1] if len(sl) == 2 else None, t)
         if msg:
             sing.append(msg)
     variables = variables or tuple(f'{v}.{s}' for v in layout.decide
                                    for s in task.by_id[v].model.state_names)
-    G, h, gnames = J[ne:][mask].reshape(-1, n), rhs[ne:][mask], tuple(ineq[mask])
+    G, h = J[ne:].reshape(-1, n), rhs[ne:]
+    gnames = tuple(ineq[k] for k in np.flatnonzero(mask))
     lnames = ()
     if limits:
         rows, lrhs, lnames = limit_rows(task, layout.decide, states, n,
@@ -127,15 +140,35 @@ def layout_system(layout, X, t, known_velocity=None, active_tol=ACTIVE_TOL, vari
             gnames = gnames + tuple(lnames)
         lnames = tuple(lnames)
     return MixedSystem(variables, A.reshape(-1, n), b, tuple(names) + layout.eq_names,
-                       G, h, gnames, tuple(ineq[~mask]), tuple(sing), lnames)
+                       G, h, gnames, tuple(ineq[k] for k in np.flatnonzero(~mask)),
+                       tuple(sing), lnames)
 
 
-def centralized_system(task, P, t=0.0, active_tol=ACTIVE_TOL, limits=False):
+def centralized_layout(task):
+    """The rows of every constraint of ``task`` over all vehicles' states, sparse: a pair
+    family's half a million rows are never one dense matrix."""
+    return state_layout(task)
+
+
+def centralized_system(task, P, t=0.0, active_tol=ACTIVE_TOL, limits=False, layout=None):
     """Theorem 2's system for all vehicles of ``task`` at stacked state ``P`` (``limits``:
-    with the input limits, :func:`limit_rows`)."""
-    layout = RowLayout(task, task.constraints, task.ids, inputs=False, sparse=False)
+    with the input limits, :func:`limit_rows`; ``layout``: a :func:`centralized_layout`
+    of ``task`` to reuse)."""
+    layout = centralized_layout(task) if layout is None else layout
     return layout_system(layout, np.asarray(P, dtype=float), t, None, active_tol,
                          task.variables, limits)
+
+
+def without_limits(system):
+    """``system`` (built with ``limits``) with its input-limit rows left out: the paper's
+    system at the same state (the limit rows are the last rows of ``G``)."""
+    import dataclasses
+    k = len(system.limit_names)
+    if not k:
+        return system
+    m = system.G.shape[0] - k
+    return dataclasses.replace(system, G=system.G[:m], h=system.h[:m],
+                               ineq_names=system.ineq_names[:m], limit_names=())
 
 
 def follower_system(task, vid, P, leader_velocity=None, t=0.0, active_tol=ACTIVE_TOL,

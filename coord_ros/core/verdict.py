@@ -56,8 +56,10 @@ class FeasibilityResult:
     limits: bool = False
     feasible_without_limits: object = None
 
-    def to_dict(self):
-        """JSON-ready dict (lists, not arrays)."""
+    def to_dict(self, null_space=True):
+        """JSON-ready dict (lists, not arrays); without ``null_space`` the basis is left out
+        (``null_space_dimension`` is always there)."""
+        basis = np.asarray(self.null_space)
         return {
             'feasible': bool(self.feasible),
             'method': self.method,
@@ -66,7 +68,8 @@ class FeasibilityResult:
             'n_equations': int(self.n_equations),
             'equalities_consistent': bool(self.equalities_consistent),
             'particular_solution': _list(self.particular_solution),
-            'null_space': [_list(col) for col in np.asarray(self.null_space).T],
+            'null_space': ([_list(col) for col in basis.T] if null_space else None),
+            'null_space_dimension': int(basis.shape[1]) if basis.ndim == 2 else 0,
             'active': list(self.active),
             'margin': None if not np.isfinite(self.margin) else float(self.margin),
             'witness': None if self.witness is None else _list(self.witness),
@@ -102,12 +105,12 @@ def structural_singularities(system, eq):
         dep = _dependent_rows(system.A, system.eq_names, eq.rank)
         out.append(f'rank drop: the {system.A.shape[0]} equality rows have rank {eq.rank} '
                    f'(dependent: {", ".join(dep)})')
-    if system.G.shape[0] and eq.consistent:
-        gk = system.G @ eq.basis
-        for k, name in enumerate(system.ineq_names):
-            if name in limits:
-                continue
-            if np.linalg.norm(gk[k]) <= CONTROL_TOL * max(1.0, np.linalg.norm(system.G[k])):
+    rows = [k for k, name in enumerate(system.ineq_names) if name not in limits]
+    if rows and eq.consistent:
+        gk = system.G[rows] @ eq.basis
+        for q, k in enumerate(rows):
+            name = system.ineq_names[k]
+            if np.linalg.norm(gk[q]) <= CONTROL_TOL * max(1.0, np.linalg.norm(system.G[k])):
                 out.append(f'{name}: no admissible motion changes this row '
                            f'(its gradient is orthogonal to every kinematically feasible '
                            f'direction, e.g. <a_ij, b_j> = 0)')

@@ -85,7 +85,7 @@ class Constraint(ABC):
     # the attributes every constraint sets in slots; '__dict__' keeps any other attribute a
     # subclass sets working (its dict is made on first use), so a family made of hundreds of
     # thousands of pairs (``between: all``) costs no dict per pair where its class has slots
-    __slots__ = ('name', 'vehicles', 'models', 'family', '__dict__')
+    __slots__ = ('name', 'vehicles', 'models', 'family', '_key', '__dict__')
 
     kind = EQUALITY
     order = 0
@@ -118,6 +118,38 @@ class Constraint(ABC):
         #: the scenario line a pairwise family (``between: all``) was made from, or None
         self.family = None
 
+    def renamed(self, name, vehicles):
+        """This constraint on other vehicles of the same models, as ``name``: what a pair
+        family makes of its first pair of each pair of models (no attribute but the name and
+        the vehicles depends on the vehicles themselves)."""
+        return self.renamer()(name, vehicles)
+
+    def renamer(self):
+        """A function ``(name, vehicles) -> constraint`` making :meth:`renamed` copies of this
+        one: its attributes are read once and stored by code made for its slots (as
+        ``dataclasses`` makes its ``__init__``), 0.4 us a copy instead of 2 for a loop of
+        ``setattr``, for a family of half a million."""
+        cls = type(self)
+        state = [(slot, getattr(self, slot)) for slot in _slots(cls)
+                 if slot not in ('name', 'vehicles', 'family') and hasattr(self, slot)]
+        extra = dict(self.__dict__)
+        args = ''.join(f', _v{k}=_v{k}' for k in range(len(state)))
+        body = ''.join(f'    out.{slot} = _v{k}\n' for k, (slot, _) in enumerate(state))
+        source = (f'def make(name, vehicles, _new=_new, _cls=_cls, _extra=_extra{args}):\n'
+                  '    if len(vehicles) == 2 and vehicles[0] == vehicles[1]:\n'
+                  '        _twice(name, vehicles)\n'
+                  '    out = _new(_cls)\n' + body +
+                  '    if _extra:\n'
+                  '        out.__dict__.update(_extra)\n'
+                  '    out.name = str(name)\n'
+                  '    out.vehicles = tuple(vehicles)\n'
+                  '    out.family = None\n'
+                  '    return out\n')
+        scope = {'_new': cls.__new__, '_cls': cls, '_extra': extra, '_twice': _twice,
+                 **{f'_v{k}': value for k, (_, value) in enumerate(state)}}
+        exec(source, scope)
+        return scope['make']
+
     @classmethod
     def of(cls, *vehicles, name=None, **params):
         """This constraint on task :class:`~coord_ros.core.task.Vehicle` objects, their models
@@ -134,6 +166,8 @@ class Constraint(ABC):
     @property
     def row_names(self):
         """Full row names: ``name`` or ``name.label``."""
+        if self.row_labels == ('',):
+            return (self.name,)
         return tuple(self.name if not lab else f'{self.name}.{lab}' for lab in self.row_labels)
 
     @abstractmethod
@@ -142,9 +176,14 @@ class Constraint(ABC):
 
     def batch_key(self):
         """Constraints with equal keys are evaluated together by one :meth:`compile_batch`
-        kernel: the class, the vehicles' state layouts and the row labels by default."""
-        return (type(self), tuple(m.state_names for m in self.models), self.row_labels,
-                self.kind)
+        kernel: the class, the vehicles' state layouts and the row labels by default (kept
+        once asked: a pair family's half a million members share it)."""
+        try:
+            return self._key
+        except AttributeError:
+            self._key = (type(self), tuple(m.state_names for m in self.models),
+                         self.row_labels, self.kind)
+            return self._key
 
     @classmethod
     def compile_batch(cls, members):
@@ -209,6 +248,25 @@ class Constraint(ABC):
 
 
 _SHARED = {}
+
+
+def _twice(name, vehicles):
+    raise ConstraintError(f'{name}: a constraint needs two different vehicles, '
+                          f'got {vehicles[0]!r} twice')
+
+
+_SLOTS = {}
+
+
+def _slots(cls):
+    """Every slot of ``cls`` and its bases but ``__dict__`` (what :meth:`Constraint.renamed`
+    copies)."""
+    try:
+        return _SLOTS[cls]
+    except KeyError:
+        names = [n for k in cls.__mro__ for n in getattr(k, '__slots__', ())
+                 if n not in ('__dict__', '__weakref__')]
+        return _SLOTS.setdefault(cls, tuple(dict.fromkeys(names)))
 
 
 def _shared(value):

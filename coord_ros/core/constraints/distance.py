@@ -180,8 +180,8 @@ class Separation(_Planar):
 
     @classmethod
     def compile_batch(cls, members):
-        const = np.array([[0.5 * c.distance ** 2] for c in members])
-        return cls.planar_kernel(members, const, (-1.0,))
+        d = np.fromiter((c.distance for c in members), float, len(members))
+        return cls.planar_kernel(members, 0.5 * d[:, None] ** 2, (-1.0,))
 
     singularity = Distance.singularity
 
@@ -193,7 +193,8 @@ class Separation(_Planar):
     @classmethod
     def bind_radii(cls, members, closing_speeds, options):
         """:meth:`bind_radius` of every member at once (one family's pairs)."""
-        return bind_radius(np.array([c.distance for c in members]), closing_speeds, options)
+        return bind_radius(np.fromiter((c.distance for c in members), float, len(members)),
+                           closing_speeds, options)
 
     def report(self, values):
         """``min_distance`` [m]: ``|a| = sqrt(r^2 - 2 g)`` at the largest recorded ``g``."""

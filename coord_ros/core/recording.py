@@ -1,0 +1,213 @@
+"""What a run records of its constraint rows, step by step.
+
+A small task records every row at every step (``rows: all``). A fleet's pair family (a
+``between: all`` line of separation, or a ``vehicle: all`` line of obstacle clearance) has
+``N (N - 1) / 2`` rows, almost all of them far from binding at any instant: recorded row by
+row it is the whole cost of a long run (half a million rows at N = 1000). With
+``rows: families`` such a family is recorded as what users read of it:
+
+* per recorded step: its largest row value ``g`` (the closest pair; for a separation
+  ``|a| = sqrt(r^2 - 2 g)``), which row that is, and how many of its rows are active;
+* per row, over every step of the run: its largest value (each pair's closest approach).
+
+Only the rows within their bind radius are evaluated at a step
+(:meth:`~coord_ros.core.layout.RowLayout.near`, one k-d tree query): a row left out is
+farther apart than its bind radius, so below its active tolerance, not violated, and below
+every row of its family that was found. A family with no row within reach at a step has no
+closest pair that step (``-inf``); a pair never within reach has no closest approach
+(``-inf``). The rows of every other constraint are recorded in full, as with ``rows: all``;
+``rows: none`` records no row per step (the summary's figures are still every step's).
+
+:func:`family_stats` is the one reduction of rows to a family's figures: both ways of
+recording use it, and ``coord plot`` applies it to a run recorded with every row.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+#: ``coord sim --record-rows``: every row, the pair families summarised, or no row.
+ROW_MODES = ('auto', 'all', 'families', 'none')
+#: ``auto`` records every row up to this many rows (a fleet of about 100 with separation
+#: between all pairs), the families beyond.
+ALL_ROWS_MAX = 5000
+
+
+def rows_mode(mode, n_rows):
+    """The way ``mode`` (one of :data:`ROW_MODES`) records a task of ``n_rows`` rows."""
+    if mode not in ROW_MODES:
+        raise ValueError(f"rows must be one of {', '.join(ROW_MODES)}, got {mode!r}")
+    if mode == 'auto':
+        return 'all' if n_rows <= ALL_ROWS_MAX else 'families'
+    return mode
+
+
+def family_stats(family, rows, values, n_families, active_tol):
+    """A family's figures from some of its rows: per family the largest value (``-inf``
+    where none is given), the row holding it (``-1``) and how many are at least
+    ``-active_tol`` (active). ``family``: the family index of each given row, ``rows``: the
+    rows (any numbering), ``values``: their values (NaN counts as not given)."""
+    best = np.full(n_families, -np.inf)
+    arg = np.full(n_families, -1, dtype=np.int64)
+    active = np.zeros(n_families, dtype=np.int64)
+    values = np.asarray(values, dtype=float)
+    ok = ~np.isnan(values)
+    family, rows, values = family[ok], rows[ok], values[ok]
+    if values.size:
+        order = np.lexsort((values, family))           # by family, then by value
+        f = family[order]
+        last = np.r_[f[1:] != f[:-1], True]            # each family's largest
+        best[f[last]] = values[order][last]
+        arg[f[last]] = rows[order][last]
+        active = np.bincount(family[values >= -active_tol], minlength=n_families)
+    return best, arg, active
+
+
+@dataclass(frozen=True)
+class FamilyLayout:
+    """Which rows of a task are recorded as families.
+
+    Attributes:
+        names: the families (a scenario line's ``family`` name).
+        constraint: per family, one of its constraints (its type's ``report`` reads a
+            value of any of them: a line has one distance).
+        of_row: per row (the task's row order) its family index, ``-1`` for a row recorded
+            in full.
+        size: per family, its row count.
+    """
+
+    names: tuple
+    constraint: tuple
+    of_row: np.ndarray
+    size: np.ndarray
+
+
+def family_layout(task, prunable):
+    """The families of ``task`` whose rows are recorded by family: the rows of a pair or
+    every-vehicle line (``Constraint.family``) of a prunable layout family
+    (``prunable``: a mask over :func:`~coord_ros.core.layout.state_layout`'s families)."""
+    from coord_ros.core.layout import state_layout
+    layout = state_layout(task)
+    names, first, index = [], [], {}
+    of_layout = np.full(layout.n_rows, -1, dtype=np.int64)
+    for q, f in enumerate(layout.families):
+        if not prunable[q]:
+            continue
+        ids = np.empty(len(f.constraints), dtype=np.int64)
+        for e, c in enumerate(f.constraints):
+            if c.family is None:
+                ids[e] = -1
+                continue
+            k = index.get(c.family)
+            if k is None:
+                k = index[c.family] = len(names)
+                names.append(c.family)
+                first.append(c)
+            ids[e] = k
+        of_layout[f.rows] = ids[:, None]
+    of_row = of_layout[layout.report]
+    size = np.bincount(of_row[of_row >= 0], minlength=len(names))
+    return FamilyLayout(tuple(names), tuple(first), of_row, size)
+
+
+class RowRecorder:
+    """Evaluates and reduces a task's rows each step for the simulator's
+    :class:`~coord_ros.core.simulation.Recording` (module docstring).
+
+    Args:
+        task: the task.
+        options: the controller's :class:`~coord_ros.core.motion.MotionOptions` (the bind
+            radii of the pair families).
+        active_tol: the row value from which a row counts as active.
+        rows: one of :data:`ROW_MODES`.
+    """
+
+    def __init__(self, task, options, active_tol, rows='auto'):
+        from coord_ros.core.layout import state_layout
+        self.layout = layout = state_layout(task)
+        self.mode = rows_mode(rows, layout.n_rows)
+        self.active_tol = float(active_tol)
+        n = layout.n_rows
+        self.is_eq = layout.is_eq[layout.report]
+        if self.mode == 'all':
+            prunable = np.array([getattr(type(f.constraints[0]), 'prunable', False)
+                                 for f in layout.families], dtype=bool)
+        else:
+            prunable, _, _ = layout.near(task.initial_state(), 0.0, options)
+        self.options = options
+        self.families = family_layout(task, prunable)
+        of_row = self.families.of_row
+        compact = of_row >= 0 if self.mode != 'all' else np.zeros(n, dtype=bool)
+        #: the rows recorded in full at each recorded step (the task's row order)
+        self.value_rows = (np.arange(n) if self.mode == 'all' else
+                           np.zeros(0, dtype=np.int64) if self.mode == 'none' else
+                           np.flatnonzero(~compact))
+        # the rows evaluated in full each step: every one not found by distance
+        self._full = np.flatnonzero(~compact)
+        self._full_pos = layout.report[self._full]
+        # families evaluated by distance whose rows are not all compact: their other rows
+        # (a pair written out) come from the family kernel on those edges alone
+        self._skip = None
+        self._extra = []
+        if self.mode != 'all':
+            self._skip = np.asarray(prunable, dtype=bool)
+            col = {int(p): k for k, p in enumerate(self._full_pos)}
+            of_layout = np.full(n, -1, dtype=np.int64)
+            of_layout[layout.report] = of_row
+            for q, f in enumerate(layout.families):
+                if not self._skip[q]:
+                    continue
+                sel = np.flatnonzero(of_layout[f.rows[:, 0]] < 0)
+                if sel.size:
+                    self._extra.append((q, sel, np.array([[col[int(p)] for p in r]
+                                                          for r in f.rows[sel]])))
+            self._from_layout = np.full(n, -1, dtype=np.int64)
+            self._from_layout[layout.report] = np.arange(n)
+        #: per row, the largest value over the run (``|Phi|`` for an equality)
+        self.peak = np.full(n, -np.inf)
+        self._family_rows = np.flatnonzero(of_row >= 0)
+        self._eq_full = self.is_eq[self._full]
+
+    @property
+    def n_families(self):
+        return len(self.families.names)
+
+    def step(self, X, V, t):
+        """Evaluate the rows at ``(X, t)`` with velocities ``V``: ``(values of value_rows,
+        their active flags, (family best, its row, active count), largest equality
+        residual, largest inequality value)``; updates :attr:`peak`."""
+        lay, of_row = self.layout, self.families.of_row
+        if self.mode == 'all':
+            full = lay.record(X, V, t)
+            rows = self._family_rows
+            vals = full[rows]
+        else:
+            full = lay.record(X, V, t, rows=self._full_pos, skip=self._skip)
+            for q, sel, cols in self._extra:
+                f = lay.families[q]
+                b = f.kernel(X[f.idx_i[sel]], None if f.idx_j is None else X[f.idx_j[sel]],
+                             t, sel)
+                full[cols] = b.value
+            _, near_rows, near_vals = lay.near(X, t, self.options)
+            rows = self._from_layout[near_rows]
+            keep = of_row[rows] >= 0
+            rows, vals = rows[keep], near_vals[keep]
+            self.peak[rows] = np.fmax(self.peak[rows], vals)
+        eq = self._eq_full
+        with np.errstate(invalid='ignore'):
+            size = np.where(eq, np.abs(full), full)
+        self.peak[self._full] = np.fmax(self.peak[self._full], size)
+        families = family_stats(of_row[rows], rows, vals, self.n_families, self.active_tol)
+        worst_eq = _nanmax(size[eq], 0.0)
+        worst_in = max(_nanmax(size[~eq], -np.inf), _nanmax(vals, -np.inf))
+        values = full if self.mode != 'none' else full[:0]
+        with np.errstate(invalid='ignore'):
+            active = ~self.is_eq[self.value_rows] & (values >= -self.active_tol)
+        return values, active, families, worst_eq, worst_in
+
+
+def _nanmax(a, empty):
+    """The largest non-NaN entry of ``a``, or ``empty``."""
+    if not a.size:
+        return empty
+    m = np.nanmax(a) if not np.all(np.isnan(a)) else empty
+    return float(m)
