@@ -166,6 +166,11 @@ def _parser():
     p.add_argument('--scenario', default=None, help='scenario (a file or a shipped name) of a '
                    'bag recorded by ros2 bag record (bags of coord bringup --record and the '
                    "launch file's record:= carry theirs)")
+    p.add_argument('--animate', action='store_true',
+                   help='also write the run as an animation: animation.mp4 where ffmpeg is '
+                   'installed, else animation.gif (the vehicles coloured by model in discs of '
+                   'half their separation, with the obstacles)')
+    p.add_argument('--no-progress', action='store_true', help='no progress bar')
     return parser
 
 
@@ -522,23 +527,29 @@ def cmd_params(args):
 # plot ----------------------------------------------------------------------------------------
 def cmd_plot(args):
     from coord_ros.plotting import plot_run
-    from coord_ros.timeseries import read_run, TIMESERIES
+    from coord_ros.timeseries import read_run, TIMESERIES, TIMESERIES_NPZ
     from coord_ros.bag import is_bag, read_bag
     run_dir = Path(args.run)
     if not run_dir.exists():
         raise CoordError(f'{run_dir}: no such run directory or bag')
     if is_bag(run_dir):
         run = read_bag(run_dir, args.scenario)
-    elif (run_dir / TIMESERIES).is_file():
+    elif (run_dir / TIMESERIES).is_file() or (run_dir / TIMESERIES_NPZ).is_file():
         run = read_run(run_dir)
     else:
-        raise CoordError(f'{run_dir}: neither a run directory (no {TIMESERIES}; write one '
-                         'with coord sim SCENARIO --out DIR) nor a rosbag2 bag (no '
-                         'metadata.yaml)')
+        raise CoordError(f'{run_dir}: neither a run directory (no {TIMESERIES} or '
+                         f'{TIMESERIES_NPZ}; write one with coord sim SCENARIO --out DIR) nor a '
+                         'rosbag2 bag (no metadata.yaml)')
     if args.overwrite:       # the folder holds only this run's figures afterwards
         for old in Path(args.out).glob('*.png'):
             old.unlink()
-    paths = plot_run(run, args.out)
+    from tqdm import tqdm
+    with tqdm(unit='frame', desc='animation', file=sys.stderr, leave=False,
+              disable=True if args.no_progress or not args.animate else None) as bar:
+        def drawn(done, total):
+            bar.total = total
+            bar.update(done - bar.n)
+        paths = plot_run(run, args.out, animate=args.animate, progress=drawn)
     for p in paths:
         print(p)
     return EXIT_OK

@@ -85,7 +85,7 @@ def run_sample(raw, ranges, values, duration):
     summary = rec.summary(scenario.task.constraints, scenario)
     worst_eq = max([c['max_violation'] for c in summary['constraints']
                     if c['kind'] == 'equality'] or [0.0])
-    worst_in = max([c['max_violation'] for c in summary['constraints']
+    worst_in = max([c['max_violation'] for c in summary['constraints'] + summary['families']
                     if c['kind'] == 'inequality'] or [0.0])
     viable = (summary['feasible_steps'] == summary['steps'] and worst_in <= INEQ_TOL
               and worst_eq <= EQ_TOL)

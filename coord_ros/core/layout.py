@@ -292,7 +292,7 @@ class RowLayout:
         self.pruner = None
         self._pair_edges = ()
         self._anchor_xy = None
-        self._near = None
+        self._near, self._near_radius = None, 0.0
         if not (inputs and options is not None and options.prune):
             return
         plan = self._plan_pruning(task, options, options.prune_refresh)
@@ -364,29 +364,57 @@ class RowLayout:
         return out
 
     def near(self, X, t, options):
-        """The rows that can bind at ``(X, t)`` under ``options``: ``(prunable, rows,
-        values)``, ``prunable`` the families (a mask) whose edges are looked at by distance,
-        ``rows`` those of their edges within the bind radius (layout positions) and
-        ``values`` their values. A row of such a family left out is farther than its bind
-        radius: below its active tolerance, not violated, and below every row found of its
-        family's distance. What a long run records of a pair family (one k-d tree query a
-        step, not half a million rows)."""
+        """The rows of the prunable families worth recording at ``(X, t)`` under
+        ``options``: ``(prunable, rows, values)``, ``prunable`` the families (a mask) looked at
+        by distance, ``rows`` (layout positions) and ``values`` every row of theirs whose
+        vehicles are at most ``R`` apart, ``R`` at least the largest bind radius (one k-d
+        tree query; the radius the last call needed, shrinking back), and, for a family with
+        none that close, every row within the smallest doubling of ``R`` that finds one.
+        ``near_inside`` then tells which of the rows are of pairs within the largest bind
+        radius itself (every call finds those: their values each call are exact). A row left out is farther apart than its bind radius: below its
+        active tolerance and not violated. A family whose rows fall with distance (a
+        separation line: one ``r``) has its largest row among those found. What a long run
+        records of a pair family, instead of half a million rows a step."""
         if self._near is None:
             self._near = self._plan_pruning(self.task, options, 0.0) or ()
         if not self._near:
             return np.zeros(len(self.families), dtype=bool), np.zeros(0, dtype=int), \
                 np.zeros(0)
         X = np.asarray(X, dtype=float)
-        rows, vals = [], []
-        for q, sel in self._in_reach(X, t, self._near).items():
+        mask, pair_edges, anchor_xy, pruner = self._near
+        Xa = X if anchor_xy is None else np.concatenate([X, anchor_xy])
+        # the radius the last step needed, shrinking back towards R: one query a step
+        radius = max(pruner.max_reach, self._near_radius / 1.25)
+        found = pruner.within(Xa, radius, radius)
+        if pruner._always.size:
+            found = np.union1d(found, pruner._always)
+        xy = Xa[pruner.pos[pruner._every]]
+        span = float(np.hypot(*(xy.max(axis=0) - xy.min(axis=0)))) if xy.size else 0.0
+        rows, vals, inside = [], [], []
+        needed = radius
+        R = np.broadcast_to(pruner.max_reach, pruner.slot_i.shape)
+        for q, first, count in pair_edges:
+            lo, hi = np.searchsorted(found, [first, first + count])
+            sel = found[lo:hi] - first
+            wide = radius
+            while not sel.size and 0.0 < wide <= span:
+                wide *= 2.0
+                more = pruner.within(Xa, wide, wide, tree=True)
+                lo, hi = np.searchsorted(more, [first, first + count])
+                sel = more[lo:hi] - first
+            needed = max(needed, wide)
             if not sel.size:
                 continue
             f = self.families[q]
             b = f.kernel(X[f.idx_i[sel]], None if f.idx_j is None else X[f.idx_j[sel]], t, sel)
             rows.append(f.rows[sel].reshape(-1))
             vals.append(np.asarray(b.value, dtype=float).reshape(-1))
+            close = pruner._close_enough(Xa, R, first + sel)
+            inside.append(np.repeat(close, f.rows.shape[1]))
+        self._near_radius = needed
         cat = (lambda parts, dt: np.concatenate(parts) if parts else np.zeros(0, dtype=dt))
-        return self._near[0], cat(rows, np.int64), cat(vals, float)
+        self.near_inside = cat(inside, bool)
+        return mask, cat(rows, np.int64), cat(vals, float)
 
     def _rate(self, dt, rows):
         """The explicit time derivative ``dt`` of ``rows``, times each row's share."""

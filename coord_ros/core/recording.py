@@ -8,14 +8,17 @@ row it is the whole cost of a long run (half a million rows at N = 1000). With
 
 * per recorded step: its largest row value ``g`` (the closest pair; for a separation
   ``|a| = sqrt(r^2 - 2 g)``), which row that is, and how many of its rows are active;
-* per row, over every step of the run: its largest value (each pair's closest approach).
+* per family, over every step: its largest row value and the row holding it (the run's
+  closest pair);
+* per row, over every step: its largest value (each pair's closest approach) where that
+  pair came within the largest bind radius of the family (``-inf`` where it never did).
 
-Only the rows within their bind radius are evaluated at a step
-(:meth:`~coord_ros.core.layout.RowLayout.near`, one k-d tree query): a row left out is
-farther apart than its bind radius, so below its active tolerance, not violated, and below
-every row of its family that was found. A family with no row within reach at a step has no
-closest pair that step (``-inf``); a pair never within reach has no closest approach
-(``-inf``). The rows of every other constraint are recorded in full, as with ``rows: all``;
+Only the rows of pairs close together are evaluated at a step
+(:meth:`~coord_ros.core.layout.RowLayout.near`: within the largest bind radius, or the
+smallest doubling of it that finds a pair of the family; one k-d tree query, rarely two or
+three): a row left out is farther apart than its bind radius, so below its active tolerance
+and not violated, and, for a separation line (one ``r``: its rows fall with distance), below
+the family's closest pair, which is exact. The rows of every other constraint are recorded in full, as with ``rows: all``;
 ``rows: none`` records no row per step (the summary's figures are still every step's).
 
 :func:`family_stats` is the one reduction of rows to a family's figures: both ways of
@@ -43,7 +46,8 @@ def rows_mode(mode, n_rows):
 
 def family_stats(family, rows, values, n_families, active_tol):
     """A family's figures from some of its rows: per family the largest value (``-inf``
-    where none is given), the row holding it (``-1``) and how many are at least
+    where none is given), the row holding it (the first of equal ones; ``-1``: none) and
+    how many are at least
     ``-active_tol`` (active). ``family``: the family index of each given row, ``rows``: the
     rows (any numbering), ``values``: their values (NaN counts as not given)."""
     best = np.full(n_families, -np.inf)
@@ -53,7 +57,9 @@ def family_stats(family, rows, values, n_families, active_tol):
     ok = ~np.isnan(values)
     family, rows, values = family[ok], rows[ok], values[ok]
     if values.size:
-        order = np.lexsort((values, family))           # by family, then by value
+        # by family, then by value, then the first row among equal values (ties: a
+        # symmetric crowd has many pairs at one distance)
+        order = np.lexsort((-rows, values, family))
         f = family[order]
         last = np.r_[f[1:] != f[:-1], True]            # each family's largest
         best[f[last]] = values[order][last]
@@ -162,10 +168,17 @@ class RowRecorder:
                                                           for r in f.rows[sel]])))
             self._from_layout = np.full(n, -1, dtype=np.int64)
             self._from_layout[layout.report] = np.arange(n)
-        #: per row, the largest value over the run (``|Phi|`` for an equality)
-        self.peak = np.full(n, -np.inf)
         self._family_rows = np.flatnonzero(of_row >= 0)
+        self.reset()
         self._eq_full = self.is_eq[self._full]
+
+    def reset(self):
+        """Forget the run so far (new arrays: a finished run's recording keeps its own)."""
+        #: per row, the largest value over the run (``|Phi|`` for an equality)
+        self.peak = np.full(self.layout.n_rows, -np.inf)
+        #: per family, its largest row value over the run and the row holding it
+        self.family_peak = np.full(self.n_families, -np.inf)
+        self.family_peak_row = np.full(self.n_families, -1, dtype=np.int64)
 
     @property
     def n_families(self):
@@ -191,12 +204,19 @@ class RowRecorder:
             rows = self._from_layout[near_rows]
             keep = of_row[rows] >= 0
             rows, vals = rows[keep], near_vals[keep]
-            self.peak[rows] = np.fmax(self.peak[rows], vals)
+            # a pair's closest approach: from the steps it is within the bind radius, where
+            # every step looks at it (farther, only the steps that widen the search do)
+            inside = lay.near_inside[keep]
+            sure = rows[inside]
+            self.peak[sure] = np.fmax(self.peak[sure], vals[inside])
         eq = self._eq_full
         with np.errstate(invalid='ignore'):
             size = np.where(eq, np.abs(full), full)
         self.peak[self._full] = np.fmax(self.peak[self._full], size)
         families = family_stats(of_row[rows], rows, vals, self.n_families, self.active_tol)
+        best, arg, _ = families
+        higher = best > self.family_peak
+        self.family_peak[higher], self.family_peak_row[higher] = best[higher], arg[higher]
         worst_eq = _nanmax(size[eq], 0.0)
         worst_in = max(_nanmax(size[~eq], -np.inf), _nanmax(vals, -np.inf))
         values = full if self.mode != 'none' else full[:0]

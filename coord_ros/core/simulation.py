@@ -87,6 +87,8 @@ class Recording:
     family_best: np.ndarray = None
     family_row: np.ndarray = None
     family_active: np.ndarray = None
+    family_peak: np.ndarray = None
+    family_peak_row: np.ndarray = None
 
     def violations(self):
         """Per row: the largest positive ``g`` (inequalities) or ``|Phi|`` (equalities),
@@ -201,29 +203,23 @@ def constraint_entries(constraints, rec, violations, pairs=None):
 def family_entries(rec, constraints):
     """Per pair family (recorded by family or not): its type, row count, largest violation
     and smallest margin over the run, its type's report (a separation's ``min_distance``)
-    and which pair came closest (``closest``, ``vehicles``); ``None`` figures when no pair
-    ever came within reach."""
+    and which pair came closest (``closest``, ``vehicles``)."""
     fams = rec.families
     if fams is None or not fams.names:
         return []
     out = []
     for k, (name, c) in enumerate(zip(fams.names, fams.constraint)):
         rows = np.flatnonzero(fams.of_row == k)
-        peak = rec.peak[rows]
         entry = {'name': name, 'type': c.type_name, 'kind': c.kind, 'units': c.units,
                  'rows': int(rows.size), 'max_violation': 0.0, 'min_margin': None,
                  'closest': None, 'vehicles': None}
-        finite = np.isfinite(peak)
-        if rec.steps_done and finite.any():
-            j = int(np.argmax(np.where(finite, peak, -np.inf)))
-            g = float(peak[j])
-            owner = rec.row_constraints[rows[j]]
+        if rec.steps_done and rec.family_peak_row[k] >= 0:
+            g = float(rec.family_peak[k])
+            owner = rec.row_constraints[rec.family_peak_row[k]]
             pair = next(x for x in constraints if x.name == owner)
             entry.update(max_violation=max(g, 0.0), min_margin=-g, closest=owner,
-                         vehicles=list(pair.vehicles), within_reach=int(finite.sum()))
+                         vehicles=list(pair.vehicles))
             entry.update(c.report(np.array([[g]])))
-        else:
-            entry['within_reach'] = 0
         out.append(entry)
     return out
 
@@ -312,6 +308,7 @@ class Simulator:
                             dtype=np.int64)
         fams = recorder.families
         F = len(fams.names)
+        recorder.reset()
         rec = Recording(
             variables=task.variables, input_names=task.input_names,
             row_names=lay.report_names,
@@ -328,7 +325,8 @@ class Simulator:
             value_rows=recorder.value_rows, reference_rows=ref_rows, peak=recorder.peak,
             step_eq=np.zeros(K), step_ineq=np.full(K, -np.inf), families=fams,
             family_best=np.full((S, F), -np.inf), family_row=np.full((S, F), -1, np.int64),
-            family_active=np.zeros((S, F), dtype=np.int64))
+            family_active=np.zeros((S, F), dtype=np.int64),
+            family_peak=recorder.family_peak, family_peak_row=recorder.family_peak_row)
         P = task.initial_state() if P0 is None else np.asarray(P0, dtype=float).copy()
         start = time.perf_counter()
         status_code = {s: k for k, s in enumerate(STATUSES)}

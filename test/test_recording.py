@@ -1,0 +1,164 @@
+"""Recording a run: every row, or each pair family as what users read of it, decimated or
+not, as CSV or npz: the compact recording gives what the full one gives (the closest pair,
+the largest violation, the active rows, each pair's closest approach), read back by the plot
+and the summary."""
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from coord_ros.cli import main
+from coord_ros.core.recording import family_stats, RowRecorder
+from coord_ros.core.scenario import parse_scenario
+from coord_ros.core.simulation import simulate
+from coord_ros.swarms import antipodal_swap, grid
+from coord_ros.timeseries import read_run, write_run
+
+
+def _swap(n=16, duration=9.0):
+    return parse_scenario(antipodal_swap(n, 'mixed', duration=duration, dt=0.05), 'swap')
+
+
+def test_the_family_reduction_is_the_largest_row_and_the_active_count():
+    family = np.array([0, 0, 1, 1, 1, 0])
+    rows = np.array([10, 11, 12, 13, 14, 15])
+    values = np.array([-0.5, 0.2, -1e-9, np.nan, -3.0, 0.1])
+    best, arg, active = family_stats(family, rows, values, 3, 1e-6)
+    np.testing.assert_array_equal(best, [0.2, -1e-9, -np.inf])
+    np.testing.assert_array_equal(arg, [11, 12, -1])
+    np.testing.assert_array_equal(active, [2, 1, 0])
+
+
+def test_families_equal_every_row_on_states_with_violations_and_contacts():
+    """The two recorders fed the same states, among them two vehicles inside each other's
+    separation and pairs just touching: per step the same largest row, pair, active count,
+    equality and inequality extremes; per row the same peak wherever the compact one looked,
+    and wherever it did not the full peak is below the bind radius's value."""
+    scenario = parse_scenario(grid(40, 'mixed', spacing=0.8), 'grid')
+    task, options = scenario.task, scenario.options
+    tol = options.active_tol + options.margin
+    full = RowRecorder(task, options, tol, 'all')
+    compact = RowRecorder(task, options, tol, 'families')
+    assert compact.mode == 'families' and compact.families.names == ('sep',)
+    rng = np.random.default_rng(3)
+    P0 = task.initial_state()
+    xs = [task.state_slices[v].start for v in task.ids]
+    for k in range(25):
+        P = P0 + rng.normal(scale=0.15, size=P0.size)
+        if k % 5 == 0:                    # vehicle 1 onto vehicle 0: a violated pair
+            P[xs[1]:xs[1] + 2] = P[xs[0]:xs[0] + 2] + [0.1, 0.0]
+        if k % 5 == 1:                    # vehicle 3 at exactly r from vehicle 2: active
+            P[xs[3]:xs[3] + 2] = P[xs[2]:xs[2] + 2] + [0.3, 0.0]
+        V = rng.normal(size=P0.size)
+        a, b = full.step(P, V, 0.05 * k), compact.step(P, V, 0.05 * k)
+        (fb, fr, fa), (cb, cr, ca) = a[2], b[2]
+        np.testing.assert_allclose(cb, fb, rtol=0, atol=1e-15)
+        np.testing.assert_array_equal(cr, fr)
+        np.testing.assert_array_equal(ca, fa)
+        assert b[3] == pytest.approx(a[3], abs=1e-15)
+        assert b[4] == pytest.approx(a[4], abs=1e-15)
+        if k % 5 == 0:
+            assert a[4] > 0.039 and b[4] > 0.039         # the violation is seen
+    np.testing.assert_allclose(compact.family_peak, full.family_peak, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(compact.family_peak_row, full.family_peak_row)
+    seen = np.isfinite(compact.peak)
+    assert 0 < seen.sum() < seen.size // 2               # far pairs never looked at
+    np.testing.assert_allclose(compact.peak[seen], full.peak[seen], rtol=0, atol=1e-15)
+    R = compact.layout._near[3].max_reach                # never within the bind radius
+    assert np.all(full.peak[~seen] <= 0.5 * (0.3 ** 2 - R ** 2) + 1e-12)
+
+
+def test_a_run_recorded_by_family_summarises_and_plots_as_the_full_one(tmp_path):
+    """The swap of 16 recorded with every row and by family: the same trajectory, the same
+    summary (closest pair and its distance, largest violation, margins, status residuals),
+    the family's closest pair at every step equal to the largest of the recorded rows; written
+    as npz, read back, plotted with an animation."""
+    scenario = _swap()
+    rows_all = simulate(scenario, rows='all')
+    fams = simulate(scenario, rows='families')
+    np.testing.assert_array_equal(fams.states, rows_all.states)
+    sa = rows_all.summary(scenario.task.constraints, scenario)
+    sf = fams.summary(scenario.task.constraints, scenario)
+    assert sf['min_separation'] == sa['min_separation']
+    assert sf['max_violation'] == sa['max_violation']
+    assert sf['families'] == sa['families']
+    assert sf['status_residuals'] == sa['status_residuals']
+    assert len(sa['constraints']) == 120 and sf['constraints'] == []
+    sep = [j for j, n in enumerate(rows_all.row_names) if n.startswith('sep_')]
+    full_best = rows_all.values[:, sep].max(axis=1)
+    np.testing.assert_allclose(fams.family_best[:, 0], full_best, rtol=0, atol=1e-15)
+    owner = [rows_all.row_names[sep[j]] for j in rows_all.values[:, sep].argmax(axis=1)]
+    assert [fams.row_names[r] for r in fams.family_row[:, 0]] == owner
+    write_run(tmp_path / 'fam', fams, scenario)
+    assert (tmp_path / 'fam' / 'timeseries.npz').is_file()
+    assert not (tmp_path / 'fam' / 'timeseries.csv').exists()
+    run = read_run(tmp_path / 'fam')
+    np.testing.assert_array_equal(run['u1.x'], fams.states[:, scenario.task.variables.index(
+        'u1.x')])
+    assert list(run['family:sep.pair']) == owner
+    d = run['family:sep.min_distance']
+    assert np.nanmin(d) == pytest.approx(sa['min_separation']['distance'], abs=1e-12)
+    assert run.row_peak[sa['min_separation']['constraint']] == pytest.approx(
+        max(v for k, v in run.row_peak.items()), abs=0)
+    from coord_ros import plotting
+    paths = plotting.plot_run(run, tmp_path / 'figs')
+    names = {p.name for p in paths}
+    assert {'separation.png', 'margins.png', 'trajectories.png'} <= names
+    gif = plotting.animate_run(run, scenario, tmp_path / 'figs', frames=12)
+    from PIL import Image
+    with Image.open(gif) as im:
+        assert im.format in ('GIF', 'MPEG') and getattr(im, 'n_frames', 12) == 12
+    # the CSV of the same recording holds the same columns
+    write_run(tmp_path / 'csv', fams, scenario, fmt='csv')
+    again = read_run(tmp_path / 'csv')
+    assert set(again.columns) == set(run.columns)
+    np.testing.assert_array_equal(again['family:sep.g'], run['family:sep.g'])
+
+
+def test_recording_every_kth_step_keeps_the_summary_of_every_step(tmp_path, capsys):
+    """``--record-every 4``: steps 0, 4, 8, ... and the last are written; the summary still
+    counts every step and has the same largest violation and closest pair."""
+    doc = antipodal_swap(8, 'mixed', duration=4.05, dt=0.05)
+    path = tmp_path / 'swap.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    for every in (1, 4):
+        code = main(['sim', str(path), '--out', str(tmp_path / f'e{every}'), '--no-progress',
+                     '--record-every', str(every)])
+        assert code in (0, 1)
+    capsys.readouterr()
+    one, four = (read_run(tmp_path / f'e{k}') for k in (1, 4))
+    assert len(one['t']) == 82
+    np.testing.assert_allclose(four['t'], np.r_[one['t'][::4], one['t'][-1]])
+    np.testing.assert_array_equal(four['u1.x'], np.r_[one['u1.x'][::4], one['u1.x'][-1]])
+    for key in ('steps', 'feasible_steps', 'max_violation', 'min_separation', 'status_counts'):
+        assert four.summary[key] == one.summary[key], key
+    assert four.summary['recording'] == {'rows': 'all', 'every': 4, 'recorded_steps': 22}
+    code = main(['sim', str(path), '--out', str(tmp_path / 'bad'), '--record-every', '0'])
+    assert code == 2 and 'record-every' in capsys.readouterr().err
+
+
+def test_a_fleet_is_drawn_by_model_with_the_spread_to_goal(tmp_path):
+    """Thirty vehicles of two models: one legend entry per model in the paths, the distance
+    to goal as a spread with the count arrived, the separation as the family's closest."""
+    import matplotlib
+    matplotlib.use('Agg')
+    from coord_ros import plotting
+    scenario = parse_scenario(grid(30, 'mixed', duration=2.0), 'grid')
+    write_run(tmp_path / 'run', simulate(scenario), scenario)
+    seen = []
+    real_save = plotting._save
+    plotting._save = lambda fig, path: (seen.append((path.name, fig)), real_save(fig, path))[1]
+    try:
+        plotting.plot_run(read_run(tmp_path / 'run'), tmp_path / 'figs')
+    finally:
+        plotting._save = real_save
+    figs = dict(seen)
+    labels = figs['trajectories.png'].axes[0].get_legend_handles_labels()[1]
+    assert labels == ['single_integrator (15)', 'unicycle (15)']
+    goal_labels = [t.get_text() for t in figs['goals.png'].axes[0].get_legend().get_texts()]
+    assert 'median' in goal_labels and 'within tolerance (of 30)' in goal_labels
+    sep = figs['separation.png'].axes[0].get_legend_handles_labels()[1]
+    assert sep[0] == 'sep: closest of 435 pairs'
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    assert summary['families'][0]['rows'] == 435
