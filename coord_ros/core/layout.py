@@ -371,10 +371,10 @@ class RowLayout:
         tree query; the radius the last call needed, shrinking back), and, for a family with
         none that close, every row within the smallest doubling of ``R`` that finds one.
         ``near_inside`` then tells which of the rows are of pairs within the largest bind
-        radius itself (every call finds those: their values each call are exact). A row left out is farther apart than its bind radius: below its
-        active tolerance and not violated. A family whose rows fall with distance (a
-        separation line: one ``r``) has its largest row among those found. What a long run
-        records of a pair family, instead of half a million rows a step."""
+        radius itself (every call finds those). A row left out is farther apart than its
+        bind radius: below its active tolerance and not violated. A family whose rows fall
+        with distance (a separation line: one ``r``) has its largest row among those found.
+        What a long run records of a pair family, instead of half a million rows a step."""
         if self._near is None:
             self._near = self._plan_pruning(self.task, options, 0.0) or ()
         if not self._near:

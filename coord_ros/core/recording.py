@@ -18,8 +18,9 @@ Only the rows of pairs close together are evaluated at a step
 smallest doubling of it that finds a pair of the family; one k-d tree query, rarely two or
 three): a row left out is farther apart than its bind radius, so below its active tolerance
 and not violated, and, for a separation line (one ``r``: its rows fall with distance), below
-the family's closest pair, which is exact. The rows of every other constraint are recorded in full, as with ``rows: all``;
-``rows: none`` records no row per step (the summary's figures are still every step's).
+the family's closest pair, which is exact. The rows of every other constraint are recorded
+in full, as with ``rows: all``; ``rows: none`` records no row per step (the summary's
+figures are still every step's).
 
 :func:`family_stats` is the one reduction of rows to a family's figures: both ways of
 recording use it, and ``coord plot`` applies it to a run recorded with every row.
