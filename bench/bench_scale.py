@@ -17,9 +17,16 @@ exponents, and one JSON line.
 4. Obstacles (``--obstacles M``): the crowd of the largest size with and without ``M`` round
    obstacles (``fleet.with_obstacles``: N x M obstacle rows, pruned like the pairs),
    centralized and distributed, the two stepped in turn: the ratio of the median steps.
+5. The commands users run (``--workload``, sizes 100, 400, 1000 unless ``--sizes``): the grid
+   of ``bench/grid.py`` (N unicycles 1 m apart turning by 15 degrees, separation 0.3 m between
+   all pairs, 20 s at dt 0.05 s), each size in turn ``coord check`` and ``coord sim`` with
+   the default recording as their own processes: wall time, peak memory (the child's
+   ``ru_maxrss``), the seconds of stepping ``coord sim`` reports and the ratio of its wall
+   time to them, the run directory's size on disk; ``--rounds R`` repeats the sizes and
+   prints medians.
 
     python bench/bench_scale.py [--crowd-only] [--sizes 50 100 200 400 1000] [--memory N]
-                                [--obstacles M]
+                                [--obstacles M] [--workload [--rounds R]]
 """
 import argparse
 import json
@@ -184,6 +191,66 @@ def memory(n):
     return out
 
 
+#: Runs a command and prints its peak resident memory [KB] (``ru_maxrss`` of its child).
+_PEAK = ('import resource, subprocess, sys; '
+         'code = subprocess.run(sys.argv[1:]).returncode; '
+         'print("peak_kb", resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, '
+         'file=sys.stderr); sys.exit(code)')
+
+
+def _timed(argv):
+    """``(wall seconds, peak MB, exit code, stdout)`` of a command run as its own process."""
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, '-c', _PEAK, *argv], capture_output=True,
+                          text=True)
+    wall = time.perf_counter() - t0
+    peak = next((int(line.split()[1]) for line in proc.stderr.splitlines()
+                 if line.startswith('peak_kb')), 0)
+    return wall, peak / 1024.0, proc.returncode, proc.stdout
+
+
+def workload(sizes, rounds=1):
+    """Part 5 (module docstring): ``{N: {...}}`` medians over ``rounds``."""
+    import re
+    import tempfile
+    coord = [sys.executable, '-m', 'coord_ros']
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        for n in sizes:
+            subprocess.run([sys.executable, str(ROOT / 'bench' / 'grid.py'), str(n), '--out',
+                            str(tmp / f'grid{n}.yaml')], check=True)
+        runs = {n: [] for n in sizes}
+        for r in range(rounds):
+            for n in sizes:
+                scen = str(tmp / f'grid{n}.yaml')
+                c_wall, c_mb, c_code, _ = _timed(coord + ['check', scen])
+                run_dir = tmp / f'run{n}_{r}'
+                s_wall, s_mb, s_code, text = _timed(coord + ['sim', scen, '--out', str(run_dir),
+                                                             '--no-progress'])
+                stepped = float(re.search(r'in ([0-9.]+) s wall time', text).group(1))
+                disk = sum(p.stat().st_size for p in run_dir.iterdir()) / 2 ** 20
+                runs[n].append((c_wall, c_mb, c_code, s_wall, s_mb, s_code, stepped, disk,
+                                text.splitlines()[-1] if text else ''))
+                print(f'round {r + 1} N = {n}: check {c_wall:.2f} s {c_mb:.0f} MB (exit '
+                      f'{c_code}); sim {s_wall:.2f} s wall, {stepped:.2f} s stepping, '
+                      f'{s_mb:.0f} MB, {disk:.1f} MB on disk (exit {s_code})', flush=True)
+    med = statistics.median
+    print(f'\n{"N":>6s} {"check [s]":>10s} {"check [MB]":>11s} {"sim [s]":>8s} '
+          f'{"stepping [s]":>13s} {"sim/stepping":>13s} {"sim [MB]":>9s} {"disk [MB]":>10s}')
+    for n, rs in runs.items():
+        row = {'check_s': med(x[0] for x in rs), 'check_mb': med(x[1] for x in rs),
+               'sim_s': med(x[3] for x in rs), 'stepping_s': med(x[6] for x in rs),
+               'ratio': med(x[3] / x[6] for x in rs), 'sim_mb': med(x[4] for x in rs),
+               'disk_mb': med(x[7] for x in rs), 'goals': rs[-1][8],
+               'exit': [x[2] for x in rs] + [x[5] for x in rs]}
+        out[n] = row
+        print(f'{n:6d} {row["check_s"]:10.2f} {row["check_mb"]:11.0f} {row["sim_s"]:8.2f} '
+              f'{row["stepping_s"]:13.2f} {row["ratio"]:13.2f} {row["sim_mb"]:9.0f} '
+              f'{row["disk_mb"]:10.1f}')
+    return out
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--crowd-only', action='store_true')
@@ -194,7 +261,15 @@ def main():
     parser.add_argument('--obstacles', type=int, default=None, metavar='M',
                         help='only the crowd of the largest --sizes among M round obstacles, '
                         'against the same crowd without them')
+    parser.add_argument('--workload', action='store_true',
+                        help='only part 5: coord check and coord sim of the grid of '
+                        'bench/grid.py at --sizes (default 100 400 1000)')
+    parser.add_argument('--rounds', type=int, default=1, help='rounds of --workload')
     args = parser.parse_args()
+    if args.workload:
+        sizes = args.sizes if '--sizes' in sys.argv else [100, 400, 1000]
+        print(json.dumps({'workload': workload(sizes, args.rounds)}))
+        return
     if args.obstacles:
         print(json.dumps({'obstacles': obstacle_crowds(max(args.sizes), args.obstacles)}))
         return

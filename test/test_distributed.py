@@ -49,6 +49,46 @@ def test_the_bulk_solver_equals_daqp_on_many_small_qps(m):
     assert active > 100 and found.sum() > 500 and (~found).sum() > 10
 
 
+@pytest.mark.parametrize('m', [1, 2])
+def test_the_solver_in_rounds_equals_every_candidate_at_once(m):
+    """4,000 random problems of 0-14 real rows with padding rows anywhere among them: the
+    rounds (unconstrained, one row, the vertices of a broken row) give the enumeration's
+    answer exactly, and say infeasible where it does."""
+    from coord_ros.core.qp.batch import enumerate_batch
+    rng = np.random.default_rng(10 + m)
+    N, K = 4000, 14
+    L = rng.normal(size=(N, m, m))
+    H = np.einsum('nij,nkj->nik', L, L) + 0.1 * np.eye(m)
+    f = rng.normal(size=(N, m)) * 2
+    G = rng.normal(size=(N, K, m))
+    h = rng.normal(size=(N, K)) * 0.5 + 0.3
+    for n in range(N):
+        pad = rng.choice(K, size=int(rng.integers(0, K + 1)), replace=False)
+        G[n, pad], h[n, pad] = 0.0, 1.0
+    (u, found), (ref, ref_found) = solve_batch(H, f, G, h), enumerate_batch(H, f, G, h)
+    np.testing.assert_array_equal(found, ref_found)
+    np.testing.assert_allclose(u[found], ref[found], atol=1e-12, rtol=0)
+    assert 0.3 < found.mean() < 0.9
+
+
+def test_the_kkt_residual_by_blocks_equals_one_nnls():
+    """The balance test of a held group, split into the blocks of inputs its rows couple,
+    equals one NNLS over the whole group (random block patterns, 400 cases)."""
+    from scipy.optimize import nnls
+    from coord_ros.core.deadlock import kkt_residual
+    rng = np.random.default_rng(5)
+    for _ in range(400):
+        R, C = int(rng.integers(1, 12)), int(rng.integers(1, 10))
+        G = np.zeros((R, C))
+        for r in range(R):
+            cols = rng.choice(C, size=min(C, int(rng.integers(1, 3))), replace=False)
+            G[r, cols] = rng.normal(size=cols.size)
+        f = rng.normal(size=C)
+        _, res = nnls(G.T, -f)
+        assert kkt_residual(G, f, np.arange(R), np.arange(C)) == pytest.approx(
+            res / np.linalg.norm(f), abs=1e-9)
+
+
 @pytest.mark.parametrize('model', ['single_integrator', 'unicycle'])
 def test_every_pair_row_holds_when_every_vehicle_keeps_its_half(model):
     """A 36-vehicle crowd driving to random goals for 8 s under the distributed filter: by

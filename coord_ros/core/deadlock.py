@@ -751,8 +751,12 @@ SLOW = 0.8
 
 def kkt_residual(G, f, rows, cols):
     """``min_{lambda >= 0} |G[rows, cols]' lambda + f[cols]| / |f[cols]|``: how far the tight
-    rows' multipliers are from balancing the nominal's pull ``-f`` (0: balanced)."""
+    rows' multipliers are from balancing the nominal's pull ``-f`` (0: balanced). The
+    problem falls apart into the blocks of inputs the rows couple (each vehicle's own rows
+    in the distributed filter, each jam's in the centralized one): one small NNLS each, not
+    one of the whole crowd's."""
     from scipy.optimize import nnls
+    from coord_ros.core.null_space import _blocks
     pull = -np.asarray(f, dtype=float)[cols]
     norm = float(np.linalg.norm(pull))
     if norm == 0.0:
@@ -761,8 +765,17 @@ def kkt_residual(G, f, rows, cols):
         return 1.0
     sub = G[rows][:, cols]
     sub = sub.toarray() if hasattr(sub, 'toarray') else np.asarray(sub)
-    _, res = nnls(sub.T, pull)
-    return float(res) / norm
+    res2 = 0.0
+    for r, c in _blocks(sub):
+        if not c.size:
+            continue
+        if not r.size:                     # inputs no tight row touches: all of their pull
+            res2 += float(pull[c] @ pull[c])
+            continue
+        block = sub[r][:, c]
+        _, res = nnls(block.T, pull[c])
+        res2 += float(res) ** 2
+    return float(np.sqrt(res2)) / norm
 
 
 @dataclass

@@ -82,13 +82,13 @@ def _blocks(A):
     order = np.argsort(col_label, kind='stable')
     starts = np.flatnonzero(np.r_[True, np.diff(col_label[order]) != 0])
     col_groups = np.split(order, starts[1:])
-    rows_of = {}
-    for k in np.argsort(row_label, kind='stable'):
-        rows_of.setdefault(int(row_label[k]), []).append(int(k))
-    out = [(np.array(rows_of.pop(int(col_label[c[0]]), []), dtype=int), c)
-           for c in col_groups]
+    by_row = np.argsort(row_label, kind='stable')
+    cut = np.flatnonzero(np.r_[True, np.diff(row_label[by_row]) != 0])
+    rows_of = dict(zip(row_label[by_row][cut].tolist(), np.split(by_row, cut[1:])))
+    empty = np.zeros(0, dtype=int)
+    out = [(rows_of.pop(int(col_label[c[0]]), empty), c) for c in col_groups]
     # a row with no entry (0 = b_k) is a block with no columns
-    out += [(np.array(r, dtype=int), np.zeros(0, dtype=int)) for r in rows_of.values()]
+    out += [(r, empty) for r in rows_of.values()]
     return sorted(out, key=lambda rc: rc[1][0] if rc[1].size else n)
 
 

@@ -31,9 +31,10 @@ import numpy as np
 
 #: ``coord sim --record-rows``: every row, the pair families summarised, or no row.
 ROW_MODES = ('auto', 'all', 'families', 'none')
-#: ``auto`` records every row up to this many rows (a fleet of about 100 with separation
-#: between all pairs), the families beyond.
-ALL_ROWS_MAX = 5000
+#: ``auto`` records every row up to this many rows (a fleet of about 60 with separation
+#: between all pairs; 100 vehicles' 4950 rows made a 51 MB CSV of 20 s that took 8 s to
+#: write), the families beyond.
+ALL_ROWS_MAX = 2000
 
 
 def rows_mode(mode, n_rows):

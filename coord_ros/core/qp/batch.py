@@ -10,6 +10,21 @@ much). ``K`` rows give ``1 + K + K(K-1)/2`` candidates, each checked against all
 with ``K = 12`` and ``N = 1000``, about a million multiply-adds, a few microseconds a problem.
 Rows that are all zero pad problems to one ``K``; a problem with no feasible candidate is
 reported (``found`` False) for the caller to relax.
+
+The candidates are taken in three rounds, each for the problems the one before left open, so
+that a crowd pays for the many-row vertices only where the optimum is one (:func:`solve_batch`;
+:func:`enumerate_batch` takes every candidate at once, the reference a test compares with):
+
+1. the unconstrained minimiser ``u0``: where it keeps every row it is the optimum;
+2. the minimiser on the line of each row ``u0`` breaks: its multiplier is positive, so where
+   it keeps every row it satisfies the KKT conditions and is the optimum (strictly convex:
+   the only one); ``K`` candidates, ``K^2`` checks;
+3. the rest: the vertices (two rows) one of whose rows ``u0`` breaks, the feasible one of
+   least cost (:func:`_vertices`); ``K`` per broken row.
+
+Each round runs on problems grouped by their number of real rows (the padding rows moved to
+the end and cut to the group's largest count): one vehicle pressed by twenty neighbours
+does not make every other vehicle's problem twenty rows long.
 """
 import numpy as np
 
@@ -17,7 +32,7 @@ import numpy as np
 TOL = 1e-9
 
 
-def solve_batch(H, f, G, h):
+def enumerate_batch(H, f, G, h):
     """Solve ``N`` problems: ``H (N, m, m)`` positive definite, ``f (N, m)``, ``G (N, K, m)``,
     ``h (N, K)``; returns ``(u (N, m), found (N,))``."""
     H, f, G, h = (np.asarray(a, dtype=float) for a in (H, f, G, h))
@@ -63,3 +78,126 @@ def solve_batch(H, f, G, h):
     best = np.argmin(cost, axis=1)
     found = np.isfinite(cost[np.arange(N), best])
     return U[np.arange(N), best], found
+
+
+def _inverse(H):
+    """``H^-1`` of ``(N, m, m)`` positive definite matrices, ``m`` 1 or 2."""
+    m = H.shape[1]
+    if m == 1:
+        return 1.0 / H
+    if m != 2:
+        raise ValueError(f'solve_batch takes one or two variables per problem, got {m}')
+    det = H[:, 0, 0] * H[:, 1, 1] - H[:, 0, 1] * H[:, 1, 0]
+    Hinv = np.empty_like(H)
+    Hinv[:, 0, 0], Hinv[:, 1, 1] = H[:, 1, 1] / det, H[:, 0, 0] / det
+    Hinv[:, 0, 1], Hinv[:, 1, 0] = -H[:, 0, 1] / det, -H[:, 1, 0] / det
+    return Hinv
+
+
+def _keeps(G, h, U):
+    """Whether each candidate ``U (N, C, m)`` keeps every row ``G (N, K, m) u <= h``."""
+    slack = np.einsum('nkm,ncm->nck', G, U) - h[:, None, :]
+    return np.all(slack <= TOL * (1.0 + np.abs(h))[:, None, :], axis=2)
+
+
+def _grouped(real):
+    """Problems grouped by their count of real rows, as ``[(problems, K)]``: counts rounded
+    up to a power of two, so that there are few groups."""
+    count = real.sum(axis=1)
+    width = np.where(count > 0, 2 ** np.ceil(np.log2(np.maximum(count, 1))), 0).astype(int)
+    return [(np.flatnonzero(width == w), int(w)) for w in np.unique(width)]
+
+
+def solve_batch(H, f, G, h):
+    """Solve ``N`` problems: ``H (N, m, m)`` positive definite, ``f (N, m)``, ``G (N, K, m)``,
+    ``h (N, K)``; returns ``(u (N, m), found (N,))``: the answers of
+    :func:`enumerate_batch`, in rounds (module docstring)."""
+    H, f, G, h = (np.asarray(a, dtype=float) for a in (H, f, G, h))
+    N, K, m = G.shape
+    Hinv = _inverse(H)
+    u0 = -np.einsum('nij,nj->ni', Hinv, f)
+    u = u0.copy()
+    found = np.zeros(N, dtype=bool)
+    if not K:
+        return u, np.ones(N, dtype=bool)
+    # real rows first in each problem; a padding row (all zero) holds anywhere if 0 <= h
+    # and nowhere otherwise
+    real = np.any(G != 0.0, axis=2)
+    possible = np.all(real | (h >= -TOL * (1.0 + np.abs(h))), axis=1)
+    order = np.argsort(~real, axis=1, kind='stable')
+    G = np.take_along_axis(G, order[:, :, None], axis=1)
+    h = np.take_along_axis(h, order, axis=1)
+    real = np.take_along_axis(real, order, axis=1) & possible[:, None]
+    for idx, w in _grouped(real):
+        idx = idx[possible[idx]]
+        if not idx.size:
+            continue
+        if not w:                                  # no real row: the minimiser
+            found[idx] = True
+            continue
+        g, hh, hi, z = G[idx, :w], h[idx, :w], Hinv[idx], u0[idx]
+        # 1: the unconstrained minimiser
+        ok = _keeps(g, hh, z[:, None, :])[:, 0]
+        found[idx[ok]] = True
+        rest = np.flatnonzero(~ok)
+        if not rest.size:
+            continue
+        g, hh, hi, z = g[rest], hh[rest], hi[rest], z[rest]
+        # 2: the minimiser on the line of each row u0 breaks
+        Ha = np.einsum('nij,nkj->nki', hi, g)
+        aHa = np.einsum('nki,nki->nk', g, Ha)
+        step = (np.einsum('nki,ni->nk', g, z) - hh) / np.where(aHa > 1e-14, aHa, 1.0)
+        P = z[:, None, :] - Ha * step[:, :, None]
+        cand = (aHa > 1e-14) & (step > 0.0) & _keeps(g, hh, P)
+        hit = cand.any(axis=1)
+        if hit.any():
+            rows = np.flatnonzero(hit)
+            target = idx[rest[rows]]
+            Pr = P[rows]
+            cost = (0.5 * np.einsum('ncm,nmj,ncj->nc', Pr, H[target], Pr)
+                    + np.einsum('ncm,nm->nc', Pr, f[target]))
+            best = np.argmin(np.where(cand[rows], cost, np.inf), axis=1)
+            u[target] = Pr[np.arange(rows.size), best]
+            found[target] = True
+        # 3: the vertices, for the problems still open
+        left = np.flatnonzero(~hit)
+        if left.size and m == 2:
+            target = idx[rest[left]]
+            u[target], found[target] = _vertices(H[target], f[target], g[left], hh[left],
+                                                 step[left] > 0.0)
+    return u, found
+
+
+def _vertices(H, f, G, h, broken):
+    """Round 3 (module docstring) for two variables: the feasible vertex of least cost, over
+    the vertices of a row ``u0`` breaks (``broken (N, K)``) and any other row. At the optimum
+    ``sum_k lambda_k (a_k u0 - h_k) = |sum_k lambda_k a_k|^2_{H^-1} > 0``, so one of its two
+    rows is broken at ``u0``: the other vertices need no look."""
+    N, K, _ = G.shape
+    p, i = np.nonzero(broken)                        # (problem, broken row)
+    p = np.repeat(p, K)
+    i = np.repeat(i, K)
+    j = np.tile(np.arange(K), p.size // K if K else 0)
+    keep = i != j
+    p, i, j = p[keep], i[keep], j[keep]
+    a1, a2 = G[p, i], G[p, j]
+    det = a1[:, 0] * a2[:, 1] - a1[:, 1] * a2[:, 0]
+    scale = np.hypot(a1[:, 0], a1[:, 1]) * np.hypot(a2[:, 0], a2[:, 1])
+    ok = (np.abs(det) > 1e-12 * np.maximum(scale, 1e-300)) & (scale > 0)
+    d = np.where(ok, det, 1.0)
+    h1, h2 = h[p, i], h[p, j]
+    v = np.stack([(h1 * a2[:, 1] - h2 * a1[:, 1]) / d, (a1[:, 0] * h2 - a2[:, 0] * h1) / d],
+                 axis=-1)
+    slack = np.einsum('tkm,tm->tk', G[p], v) - h[p]
+    ok &= np.all(slack <= TOL * (1.0 + np.abs(h[p])), axis=1)
+    cost = 0.5 * np.einsum('tm,tmj,tj->t', v, H[p], v) + np.einsum('tm,tm->t', v, f[p])
+    cost = np.where(ok, cost, np.inf)
+    u = np.zeros((N, 2))
+    found = np.zeros(N, dtype=bool)
+    if p.size:
+        order = np.lexsort((cost, p))                 # by problem, then by cost
+        first = np.r_[True, p[order][1:] != p[order][:-1]]
+        pick = order[first]
+        u[p[pick]] = v[pick]
+        found[p[pick]] = np.isfinite(cost[pick])
+    return u, found
