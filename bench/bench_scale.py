@@ -25,8 +25,14 @@ exponents, and one JSON line.
    time to them, the run directory's size on disk; ``--rounds R`` repeats the sizes and
    prints medians.
 
+6. The distributed filter at crowd density (``--dense``): the antipodal swap of 200 (half
+   single integrators, half unicycles, 0.3 m between every pair, dt 0.05 s) under
+   ``distributed: true`` for 600 steps: the median step [ms] and per vehicle [us] over steps
+   0-100 (spread on the circle, few partners in reach) and 500-600 (the centre crossing,
+   every vehicle with several partners in reach), and their ratio.
+
     python bench/bench_scale.py [--crowd-only] [--sizes 50 100 200 400 1000] [--memory N]
-                                [--obstacles M] [--workload [--rounds R]]
+                                [--obstacles M] [--workload [--rounds R]] [--dense]
 """
 import argparse
 import json
@@ -251,6 +257,34 @@ def workload(sizes, rounds=1):
     return out
 
 
+def dense(n=200, steps=600):
+    """Part 6 (module docstring): ``{'sparse_ms', 'dense_ms', 'sparse_us', 'dense_us',
+    'ratio'}``."""
+    from coord_ros.core.scenario import parse_scenario
+    from coord_ros.core.simulation import Simulator
+    from coord_ros.swarms import antipodal_swap
+    doc = antipodal_swap(n, 'mixed', duration=steps * 0.05, dt=0.05)
+    doc['controller']['distributed'] = True
+    scenario = parse_scenario(doc, 'dense')
+    sim = Simulator.from_scenario(scenario)
+    P = scenario.task.initial_state()
+    times = []
+    for k in range(steps):
+        t0 = time.perf_counter()
+        step = sim.controller.control(P, 0.05 * k)
+        times.append(time.perf_counter() - t0)
+        P = sim.advance(P, step.inputs)
+    sparse, crowded = statistics.median(times[:100]), statistics.median(times[-100:])
+    out = {'sparse_ms': sparse * 1e3, 'dense_ms': crowded * 1e3,
+           'sparse_us': sparse / n * 1e6, 'dense_us': crowded / n * 1e6,
+           'ratio': crowded / sparse}
+    print(f'distributed swap of {n}: steps 0-100 {out["sparse_ms"]:.2f} ms '
+          f'({out["sparse_us"]:.0f} us a vehicle), steps {steps - 100}-{steps} '
+          f'{out["dense_ms"]:.2f} ms ({out["dense_us"]:.0f} us a vehicle), ratio '
+          f'{out["ratio"]:.2f}')
+    return out
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--crowd-only', action='store_true')
@@ -265,7 +299,12 @@ def main():
                         help='only part 5: coord check and coord sim of the grid of '
                         'bench/grid.py at --sizes (default 100 400 1000)')
     parser.add_argument('--rounds', type=int, default=1, help='rounds of --workload')
+    parser.add_argument('--dense', action='store_true',
+                        help='only part 6: the distributed filter in the swap of 200')
     args = parser.parse_args()
+    if args.dense:
+        print(json.dumps({'dense': dense()}))
+        return
     if args.workload:
         sizes = args.sizes if '--sizes' in sys.argv else [100, 400, 1000]
         print(json.dumps({'workload': workload(sizes, args.rounds)}))

@@ -4,9 +4,11 @@ The format is documented in ``docs/scenarios.md``. Every problem in a file is re
 :class:`~coord_ros.core.errors.ScenarioError` naming the file, the key (a path such as
 ``vehicles[1].initial``) and what is wrong.
 """
+import contextlib
 import dataclasses
 from dataclasses import dataclass, field
 import difflib
+import gc
 import math
 from pathlib import Path
 import re
@@ -209,7 +211,13 @@ def load_scenario(path):
 
 
 def parse_scenario(data, source='<scenario>'):
-    """Validate a parsed YAML document into a :class:`Scenario`."""
+    """Validate a parsed YAML document into a :class:`Scenario` (the garbage collector
+    paused while it builds a fleet's objects, :func:`_no_collection`)."""
+    with _no_collection():
+        return _parse_scenario(data, source)
+
+
+def _parse_scenario(data, source):
     r = _Reader(str(source))
     r.mapping(data, '', TOP_KEYS)
     for required in ('vehicles', 'dt', 'duration'):
@@ -733,21 +741,42 @@ def _pair_family(r, raw, key, models, pairs, base):
     line is read and checked once per pair of models (equal ``batch_key``: the same
     dynamics), and every other pair of the same models is that constraint renamed
     (``Constraint.renamer``): half a million pairs in a second instead of half a minute."""
-    made, first, keys = [], {}, {}
+    keys = {}
     # equal batch keys: equal models; each key as a small number, hashed once
     kind = {vid: keys.setdefault(m.batch_key(), len(keys)) for vid, m in models.items()}
-    for a, b in pairs:
-        name = f'{base}_{a}_{b}'
-        shape = (kind[a], kind[b])
-        like = first.get(shape)
-        if like is None:
-            c = _constraint(r, {**raw, 'between': [a, b], 'name': name}, key, models)
-            c.batch_key()                       # asked once, kept by every renamed copy
-            like = first[shape] = c.renamer()
-            made.append(c)
-        else:
-            made.append(like(name, (a, b)))
-    return made
+    width = len(keys)
+    shape = np.fromiter((kind[a] * width + kind[b] for a, b in pairs), np.int64, len(pairs))
+    made = np.empty(len(pairs), dtype=object)
+    _fill_family(r, raw, key, models, pairs, base, shape, made)
+    return made.tolist()
+
+
+@contextlib.contextmanager
+def _no_collection():
+    """The cyclic garbage collector paused: making half a million objects (a pair family's
+    constraints, their names and rows) otherwise sets it off every 700 allocations, each
+    pass over everything made so far (measured: 3 s of the 4 the family of 499,500 pairs
+    took). Nothing made here holds a cycle that would need it."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
+def _fill_family(r, raw, key, models, pairs, base, shape, made):
+    """:func:`_pair_family`'s constraints into ``made``, pairs of one ``shape`` at a time."""
+    for s in np.unique(shape):
+        idx = np.flatnonzero(shape == s)
+        a, b = pairs[idx[0]]
+        c = _constraint(r, {**raw, 'between': [a, b], 'name': f'{base}_{a}_{b}'}, key, models)
+        c.batch_key()                           # asked once, kept by every renamed copy
+        make = c.renamer()
+        made[idx[0]] = c
+        rest = [pairs[k] for k in idx[1:]]
+        made[idx[1:]] = [make(f'{base}_{a}_{b}', (a, b)) for a, b in rest]
 
 
 def _role_keys(cls):
