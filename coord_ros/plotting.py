@@ -8,7 +8,8 @@
   bearing against its bounds);
 * ``headings.png``: each heading difference against its band or offset;
 * ``references.png``: reference inputs against the achieved ones (and the achieved speed);
-* ``separation.png``: the smallest distance over all ``separation`` pairs against ``r``;
+* ``separation.png``: each separation family's closest pair over time (and the closest of the
+  separations written out one by one) against ``r``;
 * ``margins.png``: every inequality row's value ``g`` (``<= 0`` holds; the separation rows
   of a fleet as one line, their largest ``g``), every row its own colour and line style;
 * ``equalities.png``: every equality row's residual ``Phi`` (formations, headings, distances,
@@ -96,7 +97,7 @@ def plot_run(run, out_dir, animate=False, progress=None):
                               [_heading_series(run, c) for c in head]))
     seps = by_type.get('separation', [])
     if seps:
-        written.append(_separation(run, seps, out / 'separation.png', task))
+        written.append(_separation(run, task, seps, out / 'separation.png'))
     refs = by_type.get('reference', [])
     if refs:
         written.append(_references(run, task, refs, out / 'references.png'))
@@ -396,9 +397,11 @@ def _references(run, task, refs, path):
     return _save(fig, path)
 
 
-def _fleet_separation(run, task, seps, path):
-    """Each separation family's closest pair over time (from :func:`family_series`), and
-    the separations not in a family, against each distance ``r`` kept."""
+def _separation(run, task, seps, path):
+    """Each separation family's closest pair over time (from :func:`family_series`: its
+    recorded closest, or the largest of its recorded rows), and the closest of the
+    separations not in a family, against each distance ``r`` kept; ``None`` for a run
+    recorded with neither."""
     series = family_series(run, task)
     single = [c for c in seps if c.family is None]
     if not single and not any(c.family in series for c in seps):
@@ -438,31 +441,6 @@ def _fleet_separation(run, task, seps, path):
         d, when, pair = worst
         ax.plot(when, d, 'o', color='tab:red',
                 label=f'minimum {d:.3f} m ({pair[0]}, {pair[1]}, t = {when:.2f} s)')
-    ax.set_xlabel('t [s]')
-    ax.set_ylabel('distance [m]')
-    ax.set_title(_title('separation: the closest pair of each family (dashed: kept distance)'))
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc='best', fontsize=8)
-    return _save(fig, path)
-
-
-def _separation(run, seps, path, task=None):
-    """The closest pair over time: ``min_ij |a_ij|`` against each distance ``r`` kept."""
-    if task is not None and (len(task.vehicles) > FLEET
-                             or any(f'value:{c.name}' not in run for c in seps)):
-        return _fleet_separation(run, task, seps, path)
-    fig, ax = plt.subplots(figsize=(8, 4))
-    t = run['t']
-    gaps = np.array([np.hypot(*_offset(run, c)) for c in seps])
-    closest = np.argmin(gaps, axis=0)
-    ax.plot(t, gaps.min(axis=0), color='tab:blue', lw=1.3,
-            label=f'closest of {len(seps)} pairs')
-    for r in sorted({c.distance for c in seps}):
-        ax.axhline(r, color='k', ls='--', lw=0.9, label=f'r = {r:g} m')
-    k = int(np.argmin(gaps.min(axis=0)))
-    pair = seps[closest[k]].vehicles
-    ax.plot(t[k], gaps[closest[k], k], 'o', color='tab:red',
-            label=f'minimum {gaps[closest[k], k]:.3f} m ({pair[0]}, {pair[1]}, t = {t[k]:.2f} s)')
     ax.set_xlabel('t [s]')
     ax.set_ylabel('distance [m]')
     ax.set_title(_title('separation: the closest pair (dashed: kept distance)'))
