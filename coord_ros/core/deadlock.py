@@ -778,6 +778,26 @@ def kkt_residual(G, f, rows, cols):
     return float(np.sqrt(res2)) / norm
 
 
+class RowNames:
+    """The names of some of a layout's rows (``names[ids]``), looked up only when asked for,
+    with each row's vehicle pair known (``pair_i``, ``pair_j``: indices of the handler's
+    crowd, -1 for none): what the distributed filter's stacked problem hands the deadlock
+    handler each step instead of thousands of new name strings to look up again."""
+
+    def __init__(self, names, ids, pair_i, pair_j):
+        self._names, self._ids = names, np.asarray(ids)
+        self.pair_i, self.pair_j = np.asarray(pair_i), np.asarray(pair_j)
+
+    def __len__(self):
+        return int(self._ids.size)
+
+    def __getitem__(self, k):
+        return self._names[int(self._ids[k])]
+
+    def __iter__(self):
+        return (self._names[int(k)] for k in self._ids)
+
+
 @dataclass
 class DeadlockHandler:
     """The state of deadlock handling in one controller: each vehicle's turn and held timer,
@@ -813,7 +833,10 @@ class DeadlockHandler:
 
     def _row_pairs(self, names):
         """``(row_i, row_j)`` vehicle indices of the QP inequality rows ``names`` (cached for
-        the one tuple a barrier-mode program passes every step)."""
+        the one tuple a barrier-mode program passes every step; read off a
+        :class:`RowNames`)."""
+        if isinstance(names, RowNames):
+            return names.pair_i, names.pair_j
         if self._rows_of[0] is not names:
             if callable(self.row_vehicles):
                 self.row_vehicles = self.row_vehicles()

@@ -40,7 +40,7 @@ from coord_ros.core.centralized import check_centralized
 from coord_ros.core.commands import SettableNominals
 from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.control_step import ControlStep
-from coord_ros.core.deadlock import make_handler
+from coord_ros.core.deadlock import make_handler, RowNames
 from coord_ros.core.errors import CoordError
 from coord_ros.core.layout import RowLayout
 from coord_ros.core.motion import input_hessians, MotionProblem, relax
@@ -121,6 +121,7 @@ class DistributedController(SettableNominals):
                              'supported yet')
         self._nominal = make_fleet_nominal(task)
         self.deadlock = make_handler(task, options.deadlock)
+        self._row_pair = None          # each layout row's vehicle pair, on first use
         self.deadlocks, self.last_nominal, self.held = (), None, None
         lay = self.layout
         n, m = len(lay.decide), lay.m_max
@@ -279,7 +280,12 @@ class DistributedController(SettableNominals):
             lower[cols], upper[cols] = lay.lower, lay.upper
         qp = QP(sp.identity(n_u, format='csr'), self._in_task(lay.unpad_inputs(f), cols, n_u),
                 sp.csr_matrix((0, n_u)), np.zeros(0), Gs, h[owner, pos], lower, upper)
-        names = tuple(lay.names[k] for k in ids)
+        if self._row_pair is None:        # each layout row's pair in the handler's crowd
+            rv = self.deadlock.row_vehicles
+            rv = self.deadlock.row_vehicles = rv() if callable(rv) else rv
+            pairs = np.array([rv.get(n, (-1, -1)) for n in lay.names], dtype=int)
+            self._row_pair = pairs.reshape(-1, 2)
+        names = RowNames(lay.names, ids, self._row_pair[ids, 0], self._row_pair[ids, 1])
         return MotionProblem(qp, lay.decide, lay.columns, (), names, np.zeros(owner.size),
                              lay, None, None)
 
