@@ -76,13 +76,13 @@ def _parser():
                    "largest violation and active rows per step and each pair's closest "
                    "approach over the run, the other rows in full; 'none' no row per step "
                    "(the summary still covers every step); 'auto' (default): 'all' up to "
-                   f'{ALL_ROWS_MAX} rows, else families (README: Recording)')
+                   f'{ALL_ROWS_MAX} rows, else families (README: Recording a fleet)')
     p.add_argument('--record-every', type=int, default=1, metavar='K',
                    help='record every K-th step and the last (default 1); the summary still '
                    'covers every step')
     p.add_argument('--format', default='auto', choices=('auto', 'csv', 'npz'),
                    help="timeseries.csv or timeseries.npz (numpy's binary columns, read by "
-                   "coord plot, the sweep and coord_ros.timeseries.read_run); 'auto' "
+                   "coord plot and coord_ros.timeseries.read_run); 'auto' "
                    '(default): the CSV when every row is recorded')
     p.add_argument('--summary-pairs', action='store_true',
                    help='summary.json gets an entry per pair of each pair family besides the '
