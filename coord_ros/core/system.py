@@ -70,8 +70,9 @@ def limit_rows(task, vids, states, n, offsets):
     """The deciding vehicles' input limits ``lb <= u <= ub`` as rows in their velocities:
     for an admissible ``p'``, ``u = W (p' - f0)`` with ``W F = I`` (the model's input map),
     so ``W_k p' <= ub_k + W_k f0`` and ``-W_k p' <= -lb_k - W_k f0``. Named
-    ``'<id>.<input> <= ub'`` / ``'<id>.<input> >= lb'`` (infinite bounds give no row)."""
-    rows, rhs, names = [], [], []
+    ``'<id>.<input> <= ub'`` / ``'<id>.<input> >= lb'`` (infinite bounds give no row).
+    Returns ``(rows (R, n), right sides, names)``."""
+    parts, rhs, names = [], [], []          # (first column, the row's entries there)
     for vid, off in zip(vids, offsets):
         v = task.by_id[vid]
         p = states[vid]
@@ -82,11 +83,14 @@ def limit_rows(task, vids, states, n, offsets):
                                     (-1.0, v.input_lower[k], '>=')):
                 if not np.isfinite(bound):
                     continue
-                row = np.zeros(n)
-                row[off:off + W.shape[1]] = sign * W[k]
-                rows.append(row)
+                parts.append((off, sign * W[k]))
                 rhs.append(sign * (bound - w0[k]))
                 names.append(limit_name(vid, name, op, bound))
+    # one array, filled in place: a fleet's 4,000 limit rows over 3,000 states are 96 MB,
+    # not three copies of it
+    rows = np.zeros((len(parts), n))
+    for r, (off, entries) in enumerate(parts):
+        rows[r, off:off + entries.size] = entries
     return rows, rhs, names
 
 
@@ -134,8 +138,8 @@ def layout_system(layout, X, t, known_velocity=None, active_tol=ACTIVE_TOL, vari
     if limits:
         rows, lrhs, lnames = limit_rows(task, layout.decide, states, n,
                                         [layout.state_slices[v].start for v in layout.decide])
-        if rows:
-            G = np.vstack([G, np.array(rows)])
+        if len(rows):
+            G = np.vstack([G, rows]) if G.shape[0] else rows
             h = np.concatenate([h, lrhs])
             gnames = gnames + tuple(lnames)
         lnames = tuple(lnames)
