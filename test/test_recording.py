@@ -162,3 +162,19 @@ def test_a_fleet_is_drawn_by_model_with_the_spread_to_goal(tmp_path):
     assert sep[0] == 'sep: closest of 435 pairs'
     summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
     assert summary['families'][0]['rows'] == 435
+
+
+def test_obstacle_families_recorded_by_family_equal_every_row():
+    """``doorway_two``'s obstacle lines (``vehicle: all`` against a wall and a pillar):
+    recorded by family, each family's largest row at every step and its summary entry equal
+    those of the recording of every row."""
+    from coord_ros.paths import load
+    scenario = load('doorway_two')
+    full = simulate(scenario, duration=6.0, rows='all')
+    fams = simulate(scenario, duration=6.0, rows='families')
+    assert fams.families.names == full.families.names and len(fams.families.names) >= 2
+    np.testing.assert_array_equal(fams.family_best, full.family_best)
+    np.testing.assert_array_equal(fams.family_row, full.family_row)
+    sf = fams.summary(scenario.task.constraints, scenario)
+    sa = full.summary(scenario.task.constraints, scenario)
+    assert sf['families'] == sa['families'] and sf['max_violation'] == sa['max_violation']
