@@ -49,3 +49,23 @@ def each_vehicle_equals_bulk(task, options, rec, controllers, watch=None):
             assert status == 'optimal', (vid, t, status)
         if watch is not None:
             watch(k, t)
+
+
+def sparse_rows(rng, rows, cols, most=2, fewest=0):
+    """A random ``(rows, cols)`` matrix whose every row has between ``fewest`` and ``most``
+    non-zero entries at random columns: the block patterns a fleet's rows make."""
+    A = np.zeros((rows, cols))
+    for r in range(rows):
+        picked = rng.choice(cols, size=min(cols, int(rng.integers(fewest, most + 1))),
+                            replace=False)
+        A[r, picked] = rng.normal(size=picked.size)
+    return A
+
+
+def random_small_qps(rng, N, K, m):
+    """``N`` random QPs of ``m`` variables and ``K`` rows, ``(H, f, G, h)``: ``H`` positive
+    definite, rows ``G u <= h`` that often bind."""
+    L = rng.normal(size=(N, m, m))
+    H = np.einsum('nij,nkj->nik', L, L) + 0.1 * np.eye(m)
+    return (H, rng.normal(size=(N, m)) * 2, rng.normal(size=(N, K, m)),
+            rng.normal(size=(N, K)) * 0.5 + 0.3)

@@ -16,7 +16,7 @@ from coord_ros.core.scenario import load_scenario, parse_scenario
 from coord_ros.core.simulation import Simulator
 sys.path.insert(0, str(Path(__file__).parents[1] / 'bench'))
 from fleet import crowd  # noqa: E402
-from helpers import each_vehicle_equals_bulk  # noqa: E402
+from helpers import each_vehicle_equals_bulk, random_small_qps, sparse_rows  # noqa: E402
 
 SCEN = Path(__file__).parents[1] / 'config' / 'scenarios'
 
@@ -28,11 +28,7 @@ def test_the_bulk_solver_equals_daqp_on_many_small_qps(m):
     are reported, and DAQP finds none for them either."""
     rng = np.random.default_rng(m)
     N, K = 1000, 9
-    L = rng.normal(size=(N, m, m))
-    H = np.einsum('nij,nkj->nik', L, L) + 0.1 * np.eye(m)
-    f = rng.normal(size=(N, m)) * 2
-    G = rng.normal(size=(N, K, m))
-    h = rng.normal(size=(N, K)) * 0.5 + 0.3
+    H, f, G, h = random_small_qps(rng, N, K, m)
     rows = rng.integers(0, K + 1, N)
     for n in range(N):
         G[n, rows[n]:] = 0.0
@@ -57,11 +53,7 @@ def test_the_solver_in_rounds_equals_every_candidate_at_once(m):
     from coord_ros.core.qp.batch import enumerate_batch
     rng = np.random.default_rng(10 + m)
     N, K = 4000, 14
-    L = rng.normal(size=(N, m, m))
-    H = np.einsum('nij,nkj->nik', L, L) + 0.1 * np.eye(m)
-    f = rng.normal(size=(N, m)) * 2
-    G = rng.normal(size=(N, K, m))
-    h = rng.normal(size=(N, K)) * 0.5 + 0.3
+    H, f, G, h = random_small_qps(rng, N, K, m)
     for n in range(N):
         pad = rng.choice(K, size=int(rng.integers(0, K + 1)), replace=False)
         G[n, pad], h[n, pad] = 0.0, 1.0
@@ -79,10 +71,7 @@ def test_the_kkt_residual_by_blocks_equals_one_nnls():
     rng = np.random.default_rng(5)
     for _ in range(400):
         R, C = int(rng.integers(1, 12)), int(rng.integers(1, 10))
-        G = np.zeros((R, C))
-        for r in range(R):
-            cols = rng.choice(C, size=min(C, int(rng.integers(1, 3))), replace=False)
-            G[r, cols] = rng.normal(size=cols.size)
+        G = sparse_rows(rng, R, C, fewest=1)
         f = rng.normal(size=C)
         _, res = nnls(G.T, -f)
         assert kkt_residual(G, f, np.arange(R), np.arange(C)) == pytest.approx(

@@ -9,7 +9,7 @@ from coord_ros.core.feasibility import check
 from coord_ros.core.models import ConstantSpeedUnicycle, Unicycle
 from coord_ros.core.system import centralized_system, follower_system
 from coord_ros.core.task import Task, Vehicle
-from helpers import leader_follower_pair
+from helpers import leader_follower_pair, sparse_rows
 
 
 def assert_witness_admissible(system, result, tol=1e-9):
@@ -116,10 +116,7 @@ def test_the_null_space_block_by_block_equals_one_svd():
     rng = np.random.default_rng(7)
     for _ in range(300):
         m, n = int(rng.integers(0, 12)), int(rng.integers(1, 20))
-        A = np.zeros((m, n))
-        for r in range(m):
-            cols = rng.choice(n, size=min(n, int(rng.integers(0, 3))), replace=False)
-            A[r, cols] = rng.normal(size=cols.size)
+        A = sparse_rows(rng, m, n)
         if m > 1 and rng.random() < 0.3:
             A[-1] = A[0]                                   # a dependent row
         b = rng.normal(size=m) if rng.random() < 0.5 else A @ rng.normal(size=n)
