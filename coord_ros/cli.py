@@ -17,7 +17,7 @@ import numpy as np
 
 from coord_ros import __version__
 from coord_ros.core.errors import CoordError
-from coord_ros.core.recording import ALL_ROWS_MAX
+from coord_ros.core.recording import ALL_ROWS_MAX, ROW_MODES
 from coord_ros.nodes.kinds import EXECUTORS
 from coord_ros.stopping import Stopping
 
@@ -70,7 +70,7 @@ def _parser():
     p.add_argument('--command-timeout', type=float, default=0.5, metavar='S',
                    help='a command older than this [s] counts as zero, as nominal_timeout '
                    'on ROS (default 0.5)')
-    p.add_argument('--record-rows', default='auto', choices=('auto', 'all', 'families', 'none'),
+    p.add_argument('--record-rows', default='auto', choices=ROW_MODES,
                    help="how the constraint rows are recorded: 'all' every row at every "
                    "step; 'families' each pair family (between: all) as its closest pair, "
                    "largest violation and active rows per step and each pair's closest "

@@ -365,12 +365,12 @@ class RowLayout:
 
     def near(self, X, t, options):
         """The rows of the prunable families worth recording at ``(X, t)`` under
-        ``options``: ``(prunable, rows, values)``, ``prunable`` the families (a mask) looked at
-        by distance, ``rows`` (layout positions) and ``values`` every row of theirs whose
-        vehicles are at most ``R`` apart, ``R`` at least the largest bind radius (one k-d
-        tree query; the radius the last call needed, shrinking back), and, for a family with
-        none that close, every row within the smallest doubling of ``R`` that finds one.
-        ``near_inside`` then tells which of the rows are of pairs within the largest bind
+        ``options``: ``(prunable, rows, values, inside)``. ``prunable``: the families (a
+        mask) looked at by distance; ``rows`` (layout positions) and ``values``: every row
+        of theirs whose vehicles are at most ``R`` apart, ``R`` at least the largest bind
+        radius (one k-d tree query; the radius the last call needed, shrinking back), and,
+        for a family with none that close, every row within the smallest doubling of ``R``
+        that finds one; ``inside``: which of the rows are of pairs within the largest bind
         radius itself (every call finds those). A row left out is farther apart than its
         bind radius: below its active tolerance and not violated. A family whose rows fall
         with distance (a separation line: one ``r``) has its largest row among those found.
@@ -378,8 +378,8 @@ class RowLayout:
         if self._near is None:
             self._near = self._plan_pruning(self.task, options, 0.0) or ()
         if not self._near:
-            return np.zeros(len(self.families), dtype=bool), np.zeros(0, dtype=int), \
-                np.zeros(0)
+            return (np.zeros(len(self.families), dtype=bool), np.zeros(0, dtype=int),
+                    np.zeros(0), np.zeros(0, dtype=bool))
         X = np.asarray(X, dtype=float)
         mask, pair_edges, anchor_xy, pruner = self._near
         Xa = X if anchor_xy is None else np.concatenate([X, anchor_xy])
@@ -413,8 +413,7 @@ class RowLayout:
             inside.append(np.repeat(close, f.rows.shape[1]))
         self._near_radius = needed
         cat = (lambda parts, dt: np.concatenate(parts) if parts else np.zeros(0, dtype=dt))
-        self.near_inside = cat(inside, bool)
-        return mask, cat(rows, np.int64), cat(vals, float)
+        return mask, cat(rows, np.int64), cat(vals, float), cat(inside, bool)
 
     def _rate(self, dt, rows):
         """The explicit time derivative ``dt`` of ``rows``, times each row's share."""

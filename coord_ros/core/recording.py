@@ -140,7 +140,7 @@ class RowRecorder:
             prunable = np.array([getattr(type(f.constraints[0]), 'prunable', False)
                                  for f in layout.families], dtype=bool)
         else:
-            prunable, _, _ = layout.near(task.initial_state(), 0.0, options)
+            prunable = layout.near(task.initial_state(), 0.0, options)[0]
         self.options = options
         self.families = family_layout(task, prunable)
         of_row = self.families.of_row
@@ -202,13 +202,13 @@ class RowRecorder:
                 b = f.kernel(X[f.idx_i[sel]], None if f.idx_j is None else X[f.idx_j[sel]],
                              t, sel)
                 full[cols] = b.value
-            _, near_rows, near_vals = lay.near(X, t, self.options)
+            _, near_rows, near_vals, inside = lay.near(X, t, self.options)
             rows = self._from_layout[near_rows]
             keep = of_row[rows] >= 0
             rows, vals = rows[keep], near_vals[keep]
             # a pair's closest approach: from the steps it is within the bind radius, where
             # every step looks at it (farther, only the steps that widen the search do)
-            inside = lay.near_inside[keep]
+            inside = inside[keep]
             sure = rows[inside]
             self.peak[sure] = np.fmax(self.peak[sure], vals[inside])
         eq = self._eq_full

@@ -95,11 +95,9 @@ class Recording:
         over every step."""
         if not self.steps_done:
             return np.zeros(len(self.row_names))
-        is_eq = np.array([k == EQUALITY for k in self.row_kinds], dtype=bool)
-        peak = np.where(np.isfinite(self.peak), self.peak, np.nan)
-        with np.errstate(invalid='ignore'):
-            out = np.where(is_eq, peak, np.maximum(peak, 0.0))
-        return np.where(np.isnan(out) & ~np.isnan(self.peak), 0.0, out)
+        # ``peak`` holds |Phi| for an equality and g for an inequality, -inf where a row was
+        # never evaluated (a far pair): the violation is its positive part either way
+        return np.maximum(self.peak, 0.0)
 
     def feasible_steps(self):
         done = self.status[:self.steps_done]
@@ -145,7 +143,7 @@ class Recording:
             out['placement'] = as_dict(scenario.placement)
         out['families'] = family_entries(self, constraints)
         seps = [e for e in per_constraint if e.get('min_distance') is not None
-                and e.get('type') == 'separation' and 'pairs' not in e]
+                and e.get('type') == 'separation']
         seps += [e for e in out['families'] if e.get('min_distance') is not None
                  and e['type'] == 'separation']
         if seps or any(e['type'] == 'separation' for e in out['families']):
@@ -209,9 +207,8 @@ def family_entries(rec, constraints):
         return []
     out = []
     for k, (name, c) in enumerate(zip(fams.names, fams.constraint)):
-        rows = np.flatnonzero(fams.of_row == k)
         entry = {'name': name, 'type': c.type_name, 'kind': c.kind, 'units': c.units,
-                 'rows': int(rows.size), 'max_violation': 0.0, 'min_margin': None,
+                 'rows': int(fams.size[k]), 'max_violation': 0.0, 'min_margin': None,
                  'closest': None, 'vehicles': None}
         if rec.steps_done and rec.family_peak_row[k] >= 0:
             g = float(rec.family_peak[k])
