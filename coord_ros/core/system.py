@@ -148,18 +148,12 @@ def layout_system(layout, X, t, known_velocity=None, active_tol=ACTIVE_TOL, vari
                        tuple(sing), lnames)
 
 
-def centralized_layout(task):
-    """The rows of every constraint of ``task`` over all vehicles' states, sparse: a pair
-    family's half a million rows are never one dense matrix."""
-    return state_layout(task)
-
-
-def centralized_system(task, P, t=0.0, active_tol=ACTIVE_TOL, limits=False, layout=None):
+def centralized_system(task, P, t=0.0, active_tol=ACTIVE_TOL, limits=False):
     """Theorem 2's system for all vehicles of ``task`` at stacked state ``P`` (``limits``:
-    with the input limits, :func:`limit_rows`; ``layout``: a :func:`centralized_layout`
-    of ``task`` to reuse)."""
-    layout = centralized_layout(task) if layout is None else layout
-    return layout_system(layout, np.asarray(P, dtype=float), t, None, active_tol,
+    with the input limits, :func:`limit_rows`), over the task's shared sparse
+    :func:`~coord_ros.core.layout.state_layout`: a pair family's half a million rows are
+    never one dense matrix."""
+    return layout_system(state_layout(task), np.asarray(P, dtype=float), t, None, active_tol,
                          task.variables, limits)
 
 
