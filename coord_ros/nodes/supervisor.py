@@ -24,9 +24,16 @@ from coord_ros.nodes.diagnostics import status_array
 #: a stalled lock-step tick is re-sent after 20 typical step times, within these bounds [s]
 HEARTBEAT = 0.25
 HEARTBEAT_MIN = 0.02
-#: tick 0 is re-sent every 0.05 s: until discovery has matched every reader, the first messages
+#: tick 0 is re-sent after 0.05 s: until discovery has matched every reader, the first messages
 #: on a link can be lost (volatile durability); later ticks only stall if a message is lost
 HEARTBEAT_FIRST = 0.05
+#: each re-send of the same tick waits twice as long as the one before, up to this [s]. A
+#: re-send makes every vehicle answer again (its state, its controller's command): on a machine
+#: where one round of answers takes longer than the wait (twenty robot processes on one core
+#: take 0.3-0.5 s), re-sending at a fixed rate queues rounds faster than they drain, and the
+#: run stalls for good (measured: 265 re-sends for 11 steps in 70 s, then a node's heartbeat
+#: starved for 30 s behind them)
+HEARTBEAT_MAX = 2.0
 
 
 #: a node of the run not heard from for this long is reported as gone [s]: every active node
@@ -70,6 +77,21 @@ def coord_topics(task, lockstep, namespace=''):
     topics['/diagnostics'] = DiagnosticArray
     return topics
 
+
+def resend_wait(first, sent, typical):
+    """Seconds without progress after which a lock-step tick is re-sent, after ``sent``
+    re-sends of it: 20 ``typical`` step times (within ``HEARTBEAT_MIN`` and ``HEARTBEAT``;
+    ``HEARTBEAT`` while none is known, ``HEARTBEAT_FIRST`` for the ``first`` tick) and never
+    fewer than three, doubled for each re-send, up to ``HEARTBEAT_MAX`` (or three typical
+    steps, if longer)."""
+    typical = typical or 0.0
+    if first:
+        wait = HEARTBEAT_FIRST
+    elif not typical:
+        wait = HEARTBEAT
+    else:
+        wait = max(3.0 * typical, min(HEARTBEAT, max(HEARTBEAT_MIN, 20.0 * typical)))
+    return min(max(HEARTBEAT_MAX, 3.0 * typical), wait * 2.0 ** min(sent, 32))
 
 class Supervisor(CoordNode):
     def __init__(self, scenario, lockstep, record, duration, namespace='', context=None,
@@ -495,8 +517,8 @@ class Supervisor(CoordNode):
                     self.first_done = now
                 if self.k >= self.n_steps:
                     return
-                if self.k > 0 and not self.offset:     # a step without re-sends: time it
-                    took = now - self.last_clock
+                if self.k > 0:          # from the tick's first send, re-sends and all
+                    took = now - self._advanced
                     self.step_time = took if self.step_time is None else (
                         0.9 * self.step_time + 0.1 * took)
                 self.k += 1
@@ -506,12 +528,9 @@ class Supervisor(CoordNode):
                 self._publish_clock(repeat=True)
 
     def heartbeat(self):
-        """Seconds without progress after which the current tick is re-sent."""
-        if self.k == 0:
-            return HEARTBEAT_FIRST
-        if self.step_time is None:
-            return HEARTBEAT
-        return min(HEARTBEAT, max(HEARTBEAT_MIN, 20.0 * self.step_time))
+        """Seconds without progress after which the current tick is re-sent
+        (:func:`resend_wait`)."""
+        return resend_wait(self.k == 0, self.offset - int(self.k == 0), self.step_time)
 
     def done(self):
         if self.started is None:
