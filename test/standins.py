@@ -103,14 +103,17 @@ class Planner:
 
 class Base:
     """A robot's base, written for the tests: a unicycle that integrates the newest ``cmd_vel``
-    (TwistStamped) at 50 Hz, stops on none for 0.2 s, and publishes ``nav_msgs/Odometry``
-    on ``odom`` (pose in ``map``, twist in the body frame)."""
+    (TwistStamped) at 50 Hz over the time that really passed since its last tick (a busy
+    executor ticks it late: a base counting 0.02 s a tick would then drive slower than
+    commanded, and its partners' controllers, which predict it on the wall clock, would
+    misplace it), stops on none for 0.2 s, and publishes ``nav_msgs/Odometry`` on ``odom``
+    (pose in ``map``, twist in the body frame)."""
 
     def __init__(self, node, vid, pose):
         from geometry_msgs.msg import TwistStamped
         from nav_msgs.msg import Odometry
         self.node, self.vid, self.pose = node, vid, list(pose)
-        self.cmd, self.heard = (0.0, 0.0), -1e9
+        self.cmd, self.heard, self.ticked = (0.0, 0.0), -1e9, None
         self.pub = node.create_publisher(Odometry, f'/{vid}/odom', 10)
         node.create_subscription(TwistStamped, f'/{vid}/cmd_vel', self.on_cmd, 10)
         node.create_timer(0.02, self.tick)
@@ -120,9 +123,12 @@ class Base:
 
     def tick(self):
         from nav_msgs.msg import Odometry
-        v, w = self.cmd if time.monotonic() - self.heard < 0.2 else (0.0, 0.0)
+        now = time.monotonic()
+        dt = 0.02 if self.ticked is None else min(now - self.ticked, 0.1)
+        self.ticked = now
+        v, w = self.cmd if now - self.heard < 0.2 else (0.0, 0.0)
         x, y, th = self.pose
-        self.pose = [x + 0.02 * v * math.cos(th), y + 0.02 * v * math.sin(th), th + 0.02 * w]
+        self.pose = [x + dt * v * math.cos(th), y + dt * v * math.sin(th), th + dt * w]
         msg = Odometry()
         msg.header.stamp = self.node.get_clock().now().to_msg()
         msg.header.frame_id, msg.child_frame_id = 'map', f'{self.vid}/base_link'

@@ -9,9 +9,10 @@ import yaml
 
 from coord_ros.cli import main
 from coord_ros.core.centralized import CentralizedController
+from coord_ros.core.commands import overlay
 from coord_ros.core.deadlock import (compile_crowd, contact_normals, DeadlockOptions,
-                                     intended_velocity, intent, slide_turns, turn_nominal,
-                                     turned_velocity)
+                                     intended_velocity, intent, SLIDE_LEAD, slide_turns,
+                                     turn_nominal, turned_velocity)
 from coord_ros.core.errors import ScenarioError
 from coord_ros.core.models.planar import HEADING, HOLONOMIC
 from coord_ros.core.motion import MotionOptions
@@ -113,7 +114,9 @@ def test_the_distributed_swap_of_forty_arrives_within_1_5x_the_centralized_one()
 def test_a_unicycle_pointed_at_its_partner_is_steered_along_the_tangent():
     """Two unicycles touching head-on: turned right by beta, each still points into the
     other, which the filter cancels and the heading law does not see. The slide turn points
-    each along the tangent (at right angles to its partner), on the side it leans to."""
+    each ``SLIDE_LEAD`` past the tangent (at right angles to its partner), away from it, on
+    the side it leans to: a heading that turns onto the tangent itself nears it from the
+    side the filter blocks and never gets past it."""
     doc = antipodal_swap(2, 'unicycle', radius=0.1505)
     task = parse_scenario(doc).task
     crowd = compile_crowd(task)
@@ -128,12 +131,66 @@ def test_a_unicycle_pointed_at_its_partner_is_steered_along_the_tangent():
     extra = slide_turns(crowd, P, heading, beta, psi)
     heading = P[[2, 5]] - beta - extra              # where the turned nominals now head
     free = np.full_like(psi, np.nan)
-    assert np.allclose(np.cos(heading - psi[:, 0]), 0.0, atol=1e-9)
+    assert 0.0 < SLIDE_LEAD < 0.5
+    assert np.allclose(np.cos(heading - psi[:, 0]), -math.sin(SLIDE_LEAD), atol=1e-9)
     # u0, 0.2 rad left of its partner after the turn, goes left; u1 (0.3 rad right) right
-    assert math.isclose(math.sin(heading[0] - psi[0, 0]), 1.0)
-    assert math.isclose(math.sin(heading[1] - psi[1, 0]), -1.0)
+    assert math.isclose(math.sin(heading[0] - psi[0, 0]), math.cos(SLIDE_LEAD))
+    assert math.isclose(math.sin(heading[1] - psi[1, 0]), -math.cos(SLIDE_LEAD))
     # a vehicle whose turned direction already runs free is not turned further
     assert np.array_equal(slide_turns(crowd, P, intent(crowd, P, u), beta, free), np.zeros(2))
+
+
+class _LatePlanner(Simulator):
+    """A turn-then-drive planner's commands (``nominal: topic``; straight at each goal, speed
+    ``min(0.4, d) max(cos err, 0)``, turn ``2 err``), computed from the state ``late`` steps
+    before, as a planner on another computer sends them."""
+
+    def __init__(self, scenario, goals, late):
+        super().__init__(scenario.task, scenario.options, scenario.dt)
+        self.goals, self.late, self.seen = goals, late, []
+
+    def _commanded(self, P, t):
+        self.seen.append(np.array(P, dtype=float))
+        Q = self.seen[max(0, len(self.seen) - 1 - self.late)]
+        commands = {}
+        for v in self.task.vehicles:
+            x, y, th = Q[self.task.state_slices[v.id]]
+            gx, gy = self.goals[v.id]
+            d = math.hypot(gx - x, gy - y)
+            err = math.remainder(math.atan2(gy - y, gx - x) - th, 2 * math.pi)
+            twist = (min(0.4, d) * max(math.cos(err), 0.0), 0.0, 2.0 * err) if d > 0.01 \
+                else (0.0, 0.0, 0.0)
+            commands[v.id] = (twist, t)
+        return overlay(self.controller.nominal_inputs(P, t), self.task, P, commands, t,
+                       0.5)[0]
+
+
+@pytest.mark.parametrize('late', [0, 1, 2, 4])
+@pytest.mark.parametrize('side', [-0.5, -0.8])
+def test_a_unicycle_behind_a_partner_parked_at_its_goal_slides_round_it(side, late):
+    """A unicycle whose way runs through a partner parked at its goal, touching it on its
+    right, its planner's commands ``late`` steps (of 50 ms) late: the slide turns it past the
+    partner's tangent and it gets home, both keeping their distance. Aimed at the tangent
+    itself it stood there for good once its commands came a step late."""
+    goal = (-0.707, 0.707)
+    x, y = 0.303 * math.cos(side), 1.0 + 0.303 * math.sin(side)
+    doc = {'name': 'parked', 'graph': 'undirected', 'dt': 0.05, 'duration': 20.0,
+           'controller': {'distributed': True, 'deadlock': 'resolve'},
+           'vehicles': [{'id': 'r1', 'model': 'unicycle', 'nominal': 'topic',
+                         'initial': [x, y, math.atan2(goal[1] - y, goal[0] - x)],
+                         'limits': {'v': [-0.5, 0.5], 'omega': [-2.0, 2.0]}},
+                        {'id': 'r2', 'model': 'unicycle', 'nominal': 'topic',
+                         'initial': [0.0, 1.0, 0.0],
+                         'limits': {'v': [-0.5, 0.5], 'omega': [-2.0, 2.0]}}],
+           'constraints': [{'type': 'separation', 'between': 'all', 'distance': 0.3}]}
+    scenario = parse_scenario(doc)
+    sim = _LatePlanner(scenario, {'r1': goal, 'r2': (0.0, 1.0)}, late)
+    rec = sim.run(int(round(20.0 / scenario.dt)))
+    S = np.asarray(rec.states)
+    home = np.hypot(S[:, 0] - goal[0], S[:, 1] - goal[1]) <= 0.1
+    assert home.any(), S[-1]
+    assert np.asarray(rec.t)[np.argmax(home)] <= 12.0
+    assert _min_pair_distance(scenario.task, S).min() >= 0.3 - 1e-3
 
 
 def test_without_resolution_the_eight_swap_deadlocks_and_is_reported_within_a_second():

@@ -646,12 +646,21 @@ def contact_normals(crowd, P, w, t=0.0, near=None, which=None, edges=None,
     return psi
 
 
+#: :func:`slide_turns` aims this far [rad] past a contact's tangent, away from it. A heading
+#: that turns onto the tangent itself nears it from the side that runs into the contact, as a
+#: first-order turn does, without reaching it, and the filter lets no speed through on that
+#: side: the vehicle stood facing almost along its partner, turned and still (measured: a
+#: unicycle behind a partner parked at its goal, its planner's commands 50 ms late, stood for
+#: good; with the lead it passes)
+SLIDE_LEAD = 0.2
+
+
 def slide_turns(crowd, P, heading, beta, psi):
     """For the vehicles with a heading (``heading``: their :func:`intent`): the turn that,
     added to ``beta``, points a vehicle whose turned direction runs into what it touches
     (``psi``, :func:`contact_normals`) along a free direction instead: the nearest to the
-    turned one among the tangents of its contacts that run into none of them (the right one
-    first on a tie; none where it is boxed in). A unicycle cannot move sideways, so without
+    turned one among the tangents of its contacts, each :data:`SLIDE_LEAD` past it, that run
+    into none of them (the right one first on a tie; none where it is boxed in). A unicycle cannot move sideways, so without
     it a vehicle whose turned direction points at its partner stands still: the filter
     cancels its speed, and its heading error, which the filter cannot see, stays 0. A
     holonomic vehicle needs none (its filter slides it along the boundary)."""
@@ -665,8 +674,10 @@ def slide_turns(crowd, P, heading, beta, psi):
         return extra
     sel, psi = sel[touched], psi[touched]
     phi = (P[crowd.ith[sel]] + heading.alpha[touched] - beta[sel])[:, None]   # turned way
-    # candidates: the turned direction, then each contact's right and left tangent
-    cand = np.concatenate([phi, psi - 0.5 * math.pi, psi + 0.5 * math.pi], axis=1)
+    # candidates: the turned direction, then each contact's right and left tangent, each
+    # SLIDE_LEAD past it, away from the contact
+    side = 0.5 * math.pi + SLIDE_LEAD
+    cand = np.concatenate([phi, psi - side, psi + side], axis=1)
     into = np.cos(cand[:, :, None] - psi[:, None, :]) > 1e-9          # runs into a contact
     free = ~np.any(into & np.isfinite(psi)[:, None, :], axis=2) & np.isfinite(cand)
     cost = np.where(free, np.abs(wrap_array(cand - phi)), np.inf)
