@@ -47,8 +47,8 @@ touches (a partner or an obstacle within :data:`SLIDE_REACH` that it heads towar
 filter cancels its speed and nothing turns it, since its heading does not enter the rows.
 Such a vehicle, once it is turned or held and drives at less than :data:`SLOW` of its
 intended speed, is turned further for a window: onto the free direction nearest the turned
-one among its contacts' tangents (:func:`slide_turns`), so it slides round its partner as a
-single integrator's filter would slide it.
+one among its contacts' tangents, :data:`SLIDE_LEAD` past each (:func:`slide_turns`), so it
+slides round its partner as a single integrator's filter would slide it.
 
 **Giving way.** A vehicle is *stuck* when for a window it has moved less than :data:`STALL`
 of its intended planar speed (judged from the states it went through; a heading vehicle only
