@@ -660,10 +660,11 @@ def slide_turns(crowd, P, heading, beta, psi):
     added to ``beta``, points a vehicle whose turned direction runs into what it touches
     (``psi``, :func:`contact_normals`) along a free direction instead: the nearest to the
     turned one among the tangents of its contacts, each :data:`SLIDE_LEAD` past it, that run
-    into none of them (the right one first on a tie; none where it is boxed in). A unicycle cannot move sideways, so without
-    it a vehicle whose turned direction points at its partner stands still: the filter
-    cancels its speed, and its heading error, which the filter cannot see, stays 0. A
-    holonomic vehicle needs none (its filter slides it along the boundary)."""
+    into none of them (the right one first on a tie; none where it is boxed in). A unicycle
+    cannot move sideways, so without it a vehicle whose turned direction points at its
+    partner stands still: the filter cancels its speed, and its heading error, which the
+    filter cannot see, stays 0. A holonomic vehicle needs none (its filter slides it along
+    the boundary)."""
     sel = crowd.steer_sel
     extra = np.zeros(len(crowd.ids))
     if not sel.size:

@@ -93,6 +93,7 @@ def resend_wait(first, sent, typical):
         wait = max(3.0 * typical, min(HEARTBEAT, max(HEARTBEAT_MIN, 20.0 * typical)))
     return min(max(HEARTBEAT_MAX, 3.0 * typical), wait * 2.0 ** min(sent, 32))
 
+
 class Supervisor(CoordNode):
     def __init__(self, scenario, lockstep, record, duration, namespace='', context=None,
                  commands=None, command_timeout=0.5):
