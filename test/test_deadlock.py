@@ -166,12 +166,14 @@ class _LatePlanner(Simulator):
 
 
 @pytest.mark.parametrize('late', [0, 1, 2, 4])
-@pytest.mark.parametrize('side', [-0.5, -0.8])
+@pytest.mark.parametrize('side', [-0.5, -0.8, -1.1])
 def test_a_unicycle_behind_a_partner_parked_at_its_goal_slides_round_it(side, late):
     """A unicycle whose way runs through a partner parked at its goal, touching it on its
     right, its planner's commands ``late`` steps (of 50 ms) late: the slide turns it past the
     partner's tangent and it gets home, both keeping their distance. Aimed at the tangent
-    itself it stood there for good once its commands came a step late."""
+    itself it stood there for good once its commands came a step late; with its planner's
+    gain read at no lag (0.25-0.6 for 2) it swung between turning into its partner and
+    sliding, and stood too (the side -1.1)."""
     goal = (-0.707, 0.707)
     x, y = 0.303 * math.cos(side), 1.0 + 0.303 * math.sin(side)
     doc = {'name': 'parked', 'graph': 'undirected', 'dt': 0.05, 'duration': 20.0,

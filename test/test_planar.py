@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from coord_ros.core.commands import twist_inputs
-from coord_ros.core.deadlock import compile_crowd, GainEstimate, intent, turn_nominal
+from coord_ros.core.deadlock import (compile_crowd, GAIN_LAGS, GAIN_RANGE, GainEstimate, intent,
+                                     turn_nominal)
 from coord_ros.core.models import Car, ConstantSpeedUnicycle, GenericModel, SingleIntegrator, \
     Unicycle
 from coord_ros.core.models.planar import find_planar_motion, HEADING, HOLONOMIC, STEERED
@@ -137,6 +138,15 @@ def test_the_way_a_users_law_heads_for_is_read_whatever_its_gain(gain):
         Q[2::3] += 0.3 * math.sin(0.1 * k)
         found = estimate.update(crowd, Q, user(Q), 0.01)
     assert np.allclose(found, gain, rtol=1e-6)
+    # a planner's numbers from the state two steps old: the same gain, not one near 0
+    for late in (1, 2, GAIN_LAGS):
+        estimate, seen = GainEstimate(np.full(4, 2.0)), []
+        for k in range(200):
+            Q = P.copy()
+            Q[2::3] += 0.3 * np.sign(math.sin(0.7 * k)) * min(k, 3) / 3    # a swinging heading
+            seen.append(Q)
+            found = estimate.update(crowd, Q, user(seen[max(0, k - late)]), 0.05)
+        assert np.allclose(found, np.clip(gain, *GAIN_RANGE), rtol=1e-6), (late, found)
 
 
 def test_coord_sim_names_a_vehicle_resolution_cannot_turn(tmp_path, capsys):

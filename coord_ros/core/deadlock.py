@@ -374,6 +374,12 @@ FACING_SPEED = 0.5
 GAIN_MEMORY, GAIN_EXCITED, GAIN_RANGE = 1.0, 0.01, (0.25, 25.0)
 
 
+#: :class:`GainEstimate` also fits the turn to the heading changes this many steps before,
+#: for a nominal computed from a state that late (a planner on another computer, its
+#: commands a step or two behind the state the filter sees)
+GAIN_LAGS = 4
+
+
 @dataclass
 class GainEstimate:
     """The heading gain ``k_h`` of each heading vehicle's nominal (``crowd.steer_sel``),
@@ -384,7 +390,11 @@ class GainEstimate:
     :data:`GAIN_MEMORY` seconds, ``k_h = -sum d(c u_turn) d(theta) / sum d(theta)^2``
     (each term over ``dt``, exponentially forgotten), once the heading has turned by
     :data:`GAIN_EXCITED` (``int theta'^2 dt``), clipped to :data:`GAIN_RANGE`; before,
-    ``heading_gain``. It also keeps the speed each drove at when it last faced its way
+    ``heading_gain``. A nominal computed from a state ``l`` steps old answers the heading
+    change of ``l`` steps before: the slope is fitted for each lag up to :data:`GAIN_LAGS`
+    and the lag whose fit explains most of the turn's changes is taken (fitted at lag 0, a
+    late planner's answer to a heading that swings reads as a gain near 0, which misreads
+    where it heads for). It also keeps the speed each drove at when it last faced its way
     (``drive``, :func:`intent`). It reads only states and nominals, so every controller that
     hears the vehicle's states and nominal estimates the same."""
 
@@ -396,7 +406,9 @@ class GainEstimate:
     drive: np.ndarray = None
 
     def __post_init__(self):
-        self.sxy, self.sxx = np.zeros_like(self.prior), np.zeros_like(self.prior)
+        lags = (GAIN_LAGS + 1,) + np.shape(self.prior)
+        self.sxy, self.sxx = np.zeros(lags), np.zeros(lags)
+        self._past = np.zeros(lags)           # the heading changes of the last steps
         self.drive = np.zeros_like(self.prior)
 
     def facing(self, heading):
@@ -412,12 +424,19 @@ class GainEstimate:
         turn = u[crowd.steer_turn] * crowd.turn_scale
         if self.theta is not None and dt > 0.0:
             d_theta, d_turn = theta - self.theta, turn - self.turn
+            self._past = np.roll(self._past, 1, axis=0)
+            self._past[0] = d_theta
             keep = math.exp(-dt / GAIN_MEMORY)
-            self.sxy = keep * self.sxy - d_turn * d_theta / dt
-            self.sxx = keep * self.sxx + d_theta * d_theta / dt
+            self.sxy = keep * self.sxy - d_turn * self._past / dt
+            self.sxx = keep * self.sxx + self._past * self._past / dt
         self.theta, self.turn = theta, turn
-        slope = self.sxy / np.maximum(self.sxx, 1e-300)
-        return np.where(self.sxx >= GAIN_EXCITED, np.clip(slope, *GAIN_RANGE), self.prior)
+        sxx = np.maximum(self.sxx, 1e-300)
+        explained = np.where(self.sxy > 0.0, self.sxy * self.sxy / sxx, -1.0)
+        lag = np.argmax(explained, axis=0)[None, :]          # the first on a tie
+        sxy = np.take_along_axis(self.sxy, lag, axis=0)[0]
+        sxx = np.take_along_axis(self.sxx, lag, axis=0)[0]
+        slope = sxy / np.maximum(sxx, 1e-300)
+        return np.where(sxx >= GAIN_EXCITED, np.clip(slope, *GAIN_RANGE), self.prior)
 
 
 def intended_velocity(crowd, P, u, t=0.0, law=None, lawful=None, heading=None):
