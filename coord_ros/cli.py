@@ -298,14 +298,15 @@ def active_families(task, active):
     line, else one constraint): how many rows it has and how many are active,
     ``{name: {'rows': n, 'active': k}}``."""
     wanted = set(active)
+    if not wanted:                      # no family to name: no pass over every constraint
+        return {}
     rows, hit = {}, {}
     for c in task.constraints:
         name = c.family or c.name
         rows[name] = rows.get(name, 0) + c.n_rows
-        if wanted:
-            k = sum(row in wanted for row in c.row_names)
-            if k:
-                hit[name] = hit.get(name, 0) + k
+        k = sum(row in wanted for row in c.row_names)
+        if k:
+            hit[name] = hit.get(name, 0) + k
     return {name: {'rows': rows[name], 'active': k} for name, k in hit.items()}
 
 

@@ -15,7 +15,6 @@ The paper's Algorithm 1 (one ``K_l`` at a time) is in :mod:`coord_ros.core.algor
 import time
 
 import numpy as np
-from scipy.optimize import linprog
 
 from coord_ros.core.algorithm1 import algorithm1
 from coord_ros.core.null_space import CONSISTENCY_TOL, RANK_RTOL, solve_equalities
@@ -34,6 +33,7 @@ def inequality_margin(Gk, c):
         return 1.0, np.zeros(kappa)
     if kappa == 0:
         return float(min(1.0, np.min(c))), np.zeros(0)
+    from scipy.optimize import linprog          # here: 0.4 s to import, only for an LP
     cost = np.zeros(kappa + 1)
     cost[-1] = -1.0
     A_ub = np.hstack([Gk, np.ones((m, 1))])
