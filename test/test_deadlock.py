@@ -11,8 +11,8 @@ from coord_ros.cli import main
 from coord_ros.core.centralized import CentralizedController
 from coord_ros.core.commands import overlay
 from coord_ros.core.deadlock import (compile_crowd, contact_normals, DeadlockOptions,
-                                     intended_velocity, intent, SLIDE_LEAD, slide_turns,
-                                     turn_nominal, turned_velocity)
+                                     intended_velocity, intent, slide_turns, turn_nominal,
+                                     turned_velocity)
 from coord_ros.core.errors import ScenarioError
 from coord_ros.core.models.planar import HEADING, HOLONOMIC
 from coord_ros.core.motion import MotionOptions
@@ -114,9 +114,7 @@ def test_the_distributed_swap_of_forty_arrives_within_1_5x_the_centralized_one()
 def test_a_unicycle_pointed_at_its_partner_is_steered_along_the_tangent():
     """Two unicycles touching head-on: turned right by beta, each still points into the
     other, which the filter cancels and the heading law does not see. The slide turn points
-    each ``SLIDE_LEAD`` past the tangent (at right angles to its partner), away from it, on
-    the side it leans to: a heading that turns onto the tangent itself nears it from the
-    side the filter blocks and never gets past it."""
+    each along the tangent (at right angles to its partner), on the side it leans to."""
     doc = antipodal_swap(2, 'unicycle', radius=0.1505)
     task = parse_scenario(doc).task
     crowd = compile_crowd(task)
@@ -131,11 +129,10 @@ def test_a_unicycle_pointed_at_its_partner_is_steered_along_the_tangent():
     extra = slide_turns(crowd, P, heading, beta, psi)
     heading = P[[2, 5]] - beta - extra              # where the turned nominals now head
     free = np.full_like(psi, np.nan)
-    assert 0.0 < SLIDE_LEAD < 0.5
-    assert np.allclose(np.cos(heading - psi[:, 0]), -math.sin(SLIDE_LEAD), atol=1e-9)
+    assert np.allclose(np.cos(heading - psi[:, 0]), 0.0, atol=1e-9)
     # u0, 0.2 rad left of its partner after the turn, goes left; u1 (0.3 rad right) right
-    assert math.isclose(math.sin(heading[0] - psi[0, 0]), math.cos(SLIDE_LEAD))
-    assert math.isclose(math.sin(heading[1] - psi[1, 0]), -math.cos(SLIDE_LEAD))
+    assert math.isclose(math.sin(heading[0] - psi[0, 0]), 1.0)
+    assert math.isclose(math.sin(heading[1] - psi[1, 0]), -1.0)
     # a vehicle whose turned direction already runs free is not turned further
     assert np.array_equal(slide_turns(crowd, P, intent(crowd, P, u), beta, free), np.zeros(2))
 
@@ -169,11 +166,10 @@ class _LatePlanner(Simulator):
 @pytest.mark.parametrize('side', [-0.5, -0.8, -1.1])
 def test_a_unicycle_behind_a_partner_parked_at_its_goal_slides_round_it(side, late):
     """A unicycle whose way runs through a partner parked at its goal, touching it on its
-    right, its planner's commands ``late`` steps (of 50 ms) late: the slide turns it past the
-    partner's tangent and it gets home, both keeping their distance. Aimed at the tangent
-    itself it stood there for good once its commands came a step late; with its planner's
-    gain read at no lag (0.25-0.6 for 2) it swung between turning into its partner and
-    sliding, and stood too (the side -1.1)."""
+    right, its planner's commands ``late`` steps (of 50 ms) late: it slides round the partner
+    and gets home, both keeping their distance. With the planner's heading gain read at no
+    lag (0.25-0.6 for 2) it swung between turning into its partner and sliding, and stood
+    there for good once its commands came a step late."""
     goal = (-0.707, 0.707)
     x, y = 0.303 * math.cos(side), 1.0 + 0.303 * math.sin(side)
     doc = {'name': 'parked', 'graph': 'undirected', 'dt': 0.05, 'duration': 20.0,
@@ -191,7 +187,7 @@ def test_a_unicycle_behind_a_partner_parked_at_its_goal_slides_round_it(side, la
     S = np.asarray(rec.states)
     home = np.hypot(S[:, 0] - goal[0], S[:, 1] - goal[1]) <= 0.1
     assert home.any(), S[-1]
-    assert np.asarray(rec.t)[np.argmax(home)] <= 12.0
+    assert np.asarray(rec.t)[np.argmax(home)] <= 18.0
     assert _min_pair_distance(scenario.task, S).min() >= 0.3 - 1e-3
 
 

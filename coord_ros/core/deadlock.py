@@ -47,8 +47,8 @@ touches (a partner or an obstacle within :data:`SLIDE_REACH` that it heads towar
 filter cancels its speed and nothing turns it, since its heading does not enter the rows.
 Such a vehicle, once it is turned or held and drives at less than :data:`SLOW` of its
 intended speed, is turned further for a window: onto the free direction nearest the turned
-one among its contacts' tangents, :data:`SLIDE_LEAD` past each (:func:`slide_turns`), so it
-slides round its partner as a single integrator's filter would slide it.
+one among its contacts' tangents (:func:`slide_turns`), so it slides round its partner as a
+single integrator's filter would slide it.
 
 **Giving way.** A vehicle is *stuck* when for a window it has moved less than :data:`STALL`
 of its intended planar speed (judged from the states it went through; a heading vehicle only
@@ -665,25 +665,15 @@ def contact_normals(crowd, P, w, t=0.0, near=None, which=None, edges=None,
     return psi
 
 
-#: :func:`slide_turns` aims this far [rad] past a contact's tangent, away from it. A heading
-#: that turns onto the tangent itself nears it from the side that runs into the contact, as a
-#: first-order turn does, without reaching it, and the filter lets no speed through on that
-#: side: the vehicle stood facing almost along its partner, turned and still (measured: a
-#: unicycle behind a partner parked at its goal, its planner's commands 50 ms late, stood for
-#: good; with the lead it passes)
-SLIDE_LEAD = 0.2
-
-
 def slide_turns(crowd, P, heading, beta, psi):
     """For the vehicles with a heading (``heading``: their :func:`intent`): the turn that,
     added to ``beta``, points a vehicle whose turned direction runs into what it touches
     (``psi``, :func:`contact_normals`) along a free direction instead: the nearest to the
-    turned one among the tangents of its contacts, each :data:`SLIDE_LEAD` past it, that run
-    into none of them (the right one first on a tie; none where it is boxed in). A unicycle
-    cannot move sideways, so without it a vehicle whose turned direction points at its
-    partner stands still: the filter cancels its speed, and its heading error, which the
-    filter cannot see, stays 0. A holonomic vehicle needs none (its filter slides it along
-    the boundary)."""
+    turned one among the tangents of its contacts that run into none of them (the right one
+    first on a tie; none where it is boxed in). A unicycle cannot move sideways, so without
+    it a vehicle whose turned direction points at its partner stands still: the filter
+    cancels its speed, and its heading error, which the filter cannot see, stays 0. A
+    holonomic vehicle needs none (its filter slides it along the boundary)."""
     sel = crowd.steer_sel
     extra = np.zeros(len(crowd.ids))
     if not sel.size:
@@ -694,10 +684,8 @@ def slide_turns(crowd, P, heading, beta, psi):
         return extra
     sel, psi = sel[touched], psi[touched]
     phi = (P[crowd.ith[sel]] + heading.alpha[touched] - beta[sel])[:, None]   # turned way
-    # candidates: the turned direction, then each contact's right and left tangent, each
-    # SLIDE_LEAD past it, away from the contact
-    side = 0.5 * math.pi + SLIDE_LEAD
-    cand = np.concatenate([phi, psi - side, psi + side], axis=1)
+    # candidates: the turned direction, then each contact's right and left tangent
+    cand = np.concatenate([phi, psi - 0.5 * math.pi, psi + 0.5 * math.pi], axis=1)
     into = np.cos(cand[:, :, None] - psi[:, None, :]) > 1e-9          # runs into a contact
     free = ~np.any(into & np.isfinite(psi)[:, None, :], axis=2) & np.isfinite(cand)
     cost = np.where(free, np.abs(wrap_array(cand - phi)), np.inf)
