@@ -15,6 +15,9 @@ The paper's Algorithm 1 (one ``K_l`` at a time) is in :mod:`coord_ros.core.algor
 import time
 
 import numpy as np
+# at load, not where used: importing it (0.4 s) inside a follower's first free-running
+# control step stalled that step, and its leader drove out of its visibility cone
+from scipy.optimize import linprog
 
 from coord_ros.core.algorithm1 import algorithm1
 from coord_ros.core.null_space import CONSISTENCY_TOL, RANK_RTOL, solve_equalities
@@ -33,7 +36,6 @@ def inequality_margin(Gk, c):
         return 1.0, np.zeros(kappa)
     if kappa == 0:
         return float(min(1.0, np.min(c))), np.zeros(0)
-    from scipy.optimize import linprog          # here: 0.4 s to import, only for an LP
     cost = np.zeros(kappa + 1)
     cost[-1] = -1.0
     A_ub = np.hstack([Gk, np.ones((m, 1))])

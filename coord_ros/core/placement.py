@@ -16,6 +16,7 @@ state farther off than ``PLACE_TOL`` (a typo, not a rounding).
 from typing import NamedTuple
 
 import numpy as np
+from scipy.sparse.linalg import lsqr
 
 from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.layout import RowLayout
@@ -71,7 +72,6 @@ def place(task, P, t=0.0, tol=1e-9, steps=PLACE_STEPS):
         fill = layout.fill(X, t, jac=True)
         return fill.values.copy(), fill.jac
 
-    from scipy.sparse.linalg import lsqr       # here: 0.3-0.5 s to import, only to place
     X = P0.copy()
     phi, J = rows(X)
     before = float(np.max(np.abs(phi)))
