@@ -20,9 +20,8 @@ import time
 
 import numpy as np
 
-from coord_ros.core.commands import overlay
 from coord_ros.core.scenario import parse_scenario
-from coord_ros.core.simulation import Simulator
+from coord_ros.swarms import late_planner
 
 LIMITS = {'v': [-0.5, 0.5], 'omega': [-2.0, 2.0]}
 
@@ -54,34 +53,11 @@ def swap(n, duration):
     return _doc(vehicles, duration), goals
 
 
-class LatePlanner(Simulator):
-    """The planners' commands from the state ``late`` steps before."""
-
-    def __init__(self, scenario, goals, late):
-        super().__init__(scenario.task, scenario.options, scenario.dt)
-        self.goals, self.late, self.seen = goals, late, []
-
-    def _commanded(self, P, t):
-        self.seen.append(np.array(P, dtype=float))
-        Q = self.seen[max(0, len(self.seen) - 1 - self.late)]
-        commands = {}
-        for v in self.task.vehicles:
-            x, y, th = Q[self.task.state_slices[v.id]]
-            gx, gy = self.goals[v.id]
-            d = math.hypot(gx - x, gy - y)
-            err = math.remainder(math.atan2(gy - y, gx - x) - th, 2 * math.pi)
-            twist = (min(0.4, d) * max(math.cos(err), 0.0), 0.0, 2.0 * err) if d > 0.01 \
-                else (0.0, 0.0, 0.0)
-            commands[v.id] = (twist, t)
-        return overlay(self.controller.nominal_inputs(P, t), self.task, P, commands, t,
-                       0.5)[0]
-
-
 def run(doc, goals, late):
     """(last arrival [s] or None, closest pair [m], wall time [s])."""
     scenario = parse_scenario(doc)
     task = scenario.task
-    sim = LatePlanner(scenario, goals, late)
+    sim = late_planner(scenario, goals, late)
     start = time.perf_counter()
     rec = sim.run(int(round(doc['duration'] / scenario.dt)))
     wall = time.perf_counter() - start

@@ -188,3 +188,34 @@ def turn_then_drive(task, goals, heading_gain=4.0, speed=1.0):
                 u[c], u[c + 1] = go * max(math.cos(error), 0.0), heading_gain * error
         return u
     return u_nom
+
+
+def late_planner(scenario, goals, late, speed=0.4, heading_gain=2.0):
+    """A :class:`~coord_ros.core.simulation.Simulator` of ``scenario`` whose unicycles take
+    the commands (``nominal: topic``) of a turn-then-drive planner straight at ``goals``
+    (``{id: (x, y)}``; speed ``min(speed, d) max(cos err, 0)``, turn ``heading_gain err``,
+    none within 0.01 m) computed from the state ``late`` steps before, as a planner on another
+    computer sends them (the test stand-ins' planner)."""
+    from coord_ros.core.commands import overlay
+    from coord_ros.core.simulation import Simulator
+
+    class LatePlanner(Simulator):
+        def __init__(self):
+            super().__init__(scenario.task, scenario.options, scenario.dt)
+            self.seen = []
+
+        def _commanded(self, P, t):
+            self.seen.append(np.array(P, dtype=float))
+            Q = self.seen[max(0, len(self.seen) - 1 - late)]
+            commands = {}
+            for v in self.task.vehicles:
+                x, y, th = Q[self.task.state_slices[v.id]]
+                gx, gy = goals[v.id]
+                d = math.hypot(gx - x, gy - y)
+                err = math.remainder(math.atan2(gy - y, gx - x) - th, 2 * math.pi)
+                twist = (min(speed, d) * max(math.cos(err), 0.0), 0.0, heading_gain * err) \
+                    if d > 0.01 else (0.0, 0.0, 0.0)
+                commands[v.id] = (twist, t)
+            return overlay(self.controller.nominal_inputs(P, t), self.task, P, commands, t,
+                           0.5)[0]
+    return LatePlanner()

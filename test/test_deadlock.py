@@ -9,7 +9,6 @@ import yaml
 
 from coord_ros.cli import main
 from coord_ros.core.centralized import CentralizedController
-from coord_ros.core.commands import overlay
 from coord_ros.core.deadlock import (compile_crowd, contact_normals, DeadlockOptions,
                                      intended_velocity, intent, slide_turns, turn_nominal,
                                      turned_velocity)
@@ -20,7 +19,7 @@ from coord_ros.core.progress import goal_distances, GOAL_TOLERANCE
 from coord_ros.core.scenario import parse_scenario
 from coord_ros.core.simulation import simulate, Simulator
 from coord_ros.paths import shipped_scenarios
-from coord_ros.swarms import antipodal_swap, random_crowd, turn_then_drive
+from coord_ros.swarms import antipodal_swap, late_planner, random_crowd, turn_then_drive
 
 
 def _min_pair_distance(task, states):
@@ -137,31 +136,6 @@ def test_a_unicycle_pointed_at_its_partner_is_steered_along_the_tangent():
     assert np.array_equal(slide_turns(crowd, P, intent(crowd, P, u), beta, free), np.zeros(2))
 
 
-class _LatePlanner(Simulator):
-    """A turn-then-drive planner's commands (``nominal: topic``; straight at each goal, speed
-    ``min(0.4, d) max(cos err, 0)``, turn ``2 err``), computed from the state ``late`` steps
-    before, as a planner on another computer sends them."""
-
-    def __init__(self, scenario, goals, late):
-        super().__init__(scenario.task, scenario.options, scenario.dt)
-        self.goals, self.late, self.seen = goals, late, []
-
-    def _commanded(self, P, t):
-        self.seen.append(np.array(P, dtype=float))
-        Q = self.seen[max(0, len(self.seen) - 1 - self.late)]
-        commands = {}
-        for v in self.task.vehicles:
-            x, y, th = Q[self.task.state_slices[v.id]]
-            gx, gy = self.goals[v.id]
-            d = math.hypot(gx - x, gy - y)
-            err = math.remainder(math.atan2(gy - y, gx - x) - th, 2 * math.pi)
-            twist = (min(0.4, d) * max(math.cos(err), 0.0), 0.0, 2.0 * err) if d > 0.01 \
-                else (0.0, 0.0, 0.0)
-            commands[v.id] = (twist, t)
-        return overlay(self.controller.nominal_inputs(P, t), self.task, P, commands, t,
-                       0.5)[0]
-
-
 @pytest.mark.parametrize('late', [0, 1, 2, 4])
 @pytest.mark.parametrize('side', [-0.5, -0.8, -1.1])
 def test_a_unicycle_behind_a_partner_parked_at_its_goal_slides_round_it(side, late):
@@ -182,7 +156,7 @@ def test_a_unicycle_behind_a_partner_parked_at_its_goal_slides_round_it(side, la
                          'limits': {'v': [-0.5, 0.5], 'omega': [-2.0, 2.0]}}],
            'constraints': [{'type': 'separation', 'between': 'all', 'distance': 0.3}]}
     scenario = parse_scenario(doc)
-    sim = _LatePlanner(scenario, {'r1': goal, 'r2': (0.0, 1.0)}, late)
+    sim = late_planner(scenario, {'r1': goal, 'r2': (0.0, 1.0)}, late)
     rec = sim.run(int(round(20.0 / scenario.dt)))
     S = np.asarray(rec.states)
     home = np.hypot(S[:, 0] - goal[0], S[:, 1] - goal[1]) <= 0.1
