@@ -195,3 +195,40 @@ def test_a_spinner_runs_callbacks_and_stops_at_once(kind):
     finally:
         node.destroy_node()
         rclpy.shutdown(context=context)
+
+
+def test_the_lean_executor_drains_a_deep_queue_in_one_iteration():
+    """A deep queue (the supervisor's ``/diagnostics``) filled while nothing spun is taken
+    whole in one iteration; a shallow one (a state topic's) keeps one message a wait, in
+    order. Taken one a wait, a backlog built while the process was starved never caught up."""
+    from std_msgs.msg import Int64
+    from coord_ros.nodes.executor import DRAIN_DEPTH, make_executor
+    context = private_context(18)
+    executor = make_executor('lean', context)
+    a = rclpy.create_node('talker', context=context)
+    b = rclpy.create_node('listener', context=context)
+    executor.add_node(a)
+    executor.add_node(b)
+    try:
+        deep, shallow = [], []
+        b.create_subscription(Int64, 'deep', lambda m: deep.append(m.data), 4 * DRAIN_DEPTH)
+        b.create_subscription(Int64, 'shallow', lambda m: shallow.append(m.data), DRAIN_DEPTH)
+        pub_deep = a.create_publisher(Int64, 'deep', 4 * DRAIN_DEPTH)
+        pub_shallow = a.create_publisher(Int64, 'shallow', DRAIN_DEPTH)
+        assert spin_until(executor, lambda: pub_deep.get_subscription_count() == 1
+                          and pub_shallow.get_subscription_count() == 1)
+        for i in range(3 * DRAIN_DEPTH):
+            pub_deep.publish(Int64(data=i))
+        for i in range(DRAIN_DEPTH):
+            pub_shallow.publish(Int64(data=i))
+        time.sleep(0.5)                 # every message in the readers' queues
+        executor.spin_once(timeout_sec=1.0)
+        assert deep == list(range(3 * DRAIN_DEPTH))
+        assert shallow == [0]
+        assert spin_until(executor, lambda: len(shallow) == DRAIN_DEPTH)
+        assert shallow == list(range(DRAIN_DEPTH))
+    finally:
+        executor.shutdown()
+        a.destroy_node()
+        b.destroy_node()
+        rclpy.shutdown(context=context)

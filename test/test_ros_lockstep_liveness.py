@@ -6,6 +6,7 @@ equals ``coord sim``.
 
 Every test uses its own ROS_DOMAIN_ID with localhost-only discovery and checks that every
 process it started is gone at the end."""
+import json
 import multiprocessing
 import os
 import signal
@@ -107,9 +108,9 @@ def test_a_stalled_tick_is_re_sent_ever_more_rarely():
 def test_a_twenty_robot_lockstep_run_beside_four_busy_processes_ends_and_equals_sim(tmp_path):
     """1.5 of the swap's 9 s, every process on one core: the run ends as it should, with one
     problem only, that the goals are not reached yet (a run that stops short of its goals is a
-    failure, exit 1). A round of twenty answers takes longer there than a fixed re-send
-    interval: re-sending at that rate stalled the run for good (7 steps in 70 s, then a node
-    starved for 30 s); the re-sends back off."""
+    failure, exit 1), and every step's status read as it came. A round of twenty answers
+    takes longer there than a fixed re-send interval: re-sending at that rate stalled the run
+    for good (7 steps in 70 s, then a node starved for 30 s); the re-sends back off."""
     domain = private_domain(83)
     bag = tmp_path / 'bag'
     cores = os.sched_getaffinity(0)
@@ -131,5 +132,10 @@ def test_a_twenty_robot_lockstep_run_beside_four_busy_processes_ends_and_equals_
     assert code == 1 and problems == ['problem: goals: 0 of 20 reached at the end'], out
     assert '150 steps' in out or '151 steps' in out, out
     assert wait_no_processes(domain) == []
+    # the supervisor read the coordinator's statuses as they came, not a backlog behind
+    # (read one a wait, a queue filled during startup left every step 'waiting')
+    counts = json.loads((bag / 'summary.json').read_text())['status_counts']
+    assert sorted(counts) == [f'u{i:02d}' for i in range(20)]
+    assert all(c.get('optimal', 0) >= 148 for c in counts.values()), counts
     scenario = load_scenario(TWENTY)
     assert_bag_equals_sim(bag, scenario, simulate(scenario, duration=1.5), steps=150)

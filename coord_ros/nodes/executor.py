@@ -17,6 +17,14 @@ subscriptions, timers and services) and tasks from :meth:`create_task` run as rc
 objects. An exception in a callback
 propagates out of :meth:`spin_once`, as in rclpy.
 
+A subscription with a deep queue (more than :data:`DRAIN_DEPTH` messages, as the
+supervisor's ``/diagnostics``) is drained in one iteration, every waiting message taken, where
+rclpy's executors take one a wait. One a wait, a queue that filled while the process was
+starved drains no faster than it fills: on one core beside four busy processes, the
+supervisor of twenty robots read each status 28 steps late, and on a slower machine not once
+in a whole run. Shallow queues (states and commands, 50 deep) keep one take a wait: an
+empty take costs 2.5 us, and a lock-step step has tens of ready subscriptions.
+
 Services and clients (parameter and lifecycle services, ~12 a node) are polled at most every
 :data:`SERVICE_POLL` seconds instead of on every iteration: each entity in the wait set costs
 a Python call per iteration, and with the lifecycle services they were the larger part of a
@@ -53,6 +61,9 @@ from coord_ros.nodes.kinds import EXECUTORS
 #: services and clients are added to the wait set at most this often [s]
 SERVICE_POLL = 0.05
 
+#: a subscription whose queue is deeper than this is drained in one iteration (up to its depth)
+DRAIN_DEPTH = 100
+
 
 class _Collection:
     """The entities of a set of nodes, their handles entered (so that destroying one is
@@ -61,6 +72,7 @@ class _Collection:
     def __init__(self, nodes, own_guards, context):
         self.stack = ExitStack()
         self.subs, self.timers, self.services, self.clients = {}, {}, {}, {}
+        self.drain = {}                 # deep subscriptions: pointer -> messages per iteration
         self.guards, self.waitables = {}, []
         try:
             for node in nodes:
@@ -72,6 +84,10 @@ class _Collection:
                     for entity in entities:
                         if self._enter(entity.handle):
                             kind[entity.handle.pointer] = entity
+                for sub in node.subscriptions:
+                    depth = _depth(sub)
+                    if depth > DRAIN_DEPTH and sub.handle.pointer in self.subs:
+                        self.drain[sub.handle.pointer] = depth
                 for waitable in node.waitables:
                     if self._enter(waitable):
                         self.waitables.append(waitable)
@@ -97,6 +113,13 @@ class _Collection:
 
     def close(self):
         self.stack.close()
+
+
+def _depth(sub):
+    """How many messages ``sub``'s queue holds (a large number for KEEP_ALL)."""
+    from rclpy.qos import HistoryPolicy
+    qos = sub.qos_profile
+    return 1 << 16 if qos.history == HistoryPolicy.KEEP_ALL else int(qos.depth)
 
 
 class LeanExecutor(Executor):
@@ -215,13 +238,14 @@ class LeanExecutor(Executor):
             sub = col.subs.get(ptr)
             if sub is None:
                 continue
-            msg_info = self._take(None, sub.handle.take_message, sub.msg_type, sub.raw)
-            if msg_info is None:
-                continue
-            if sub._callback_type is Subscription.CallbackType.MessageOnly:
-                self._call(sub.callback, msg_info[0])
-            else:
-                self._call(sub.callback, *msg_info)
+            for _ in range(col.drain.get(ptr, 1)):
+                msg_info = self._take(None, sub.handle.take_message, sub.msg_type, sub.raw)
+                if msg_info is None:
+                    break
+                if sub._callback_type is Subscription.CallbackType.MessageOnly:
+                    self._call(sub.callback, msg_info[0])
+                else:
+                    self._call(sub.callback, *msg_info)
         for ptr in ws.get_ready_entities('service'):
             srv = col.services.get(ptr)
             if srv is None:
