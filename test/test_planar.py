@@ -147,6 +147,17 @@ def test_the_way_a_users_law_heads_for_is_read_whatever_its_gain(gain):
             seen.append(Q)
             found = estimate.update(crowd, Q, user(seen[max(0, k - late)]), 0.05)
         assert np.allclose(found, np.clip(gain, *GAIN_RANGE), rtol=1e-6), (late, found)
+    # the planner and the filter each read the heading with an error of its own (a planner
+    # on its own timer, a state predicted over a late message): the gain still, where the
+    # least-squares slope read about half of it
+    noise, estimate = np.random.default_rng(3), GainEstimate(np.full(4, 2.0))
+    for k in range(200):
+        swing = 0.3 * np.sin(0.35 * k + np.arange(4))
+        Q, seen = P.copy(), P.copy()
+        Q[2::3] += swing + noise.normal(0.0, 0.05, 4)
+        seen[2::3] += swing + noise.normal(0.0, 0.05, 4)
+        found = estimate.update(crowd, Q, user(seen), 0.05)
+    assert np.allclose(found, gain, rtol=0.12), found
 
 
 def test_coord_sim_names_a_vehicle_resolution_cannot_turn(tmp_path, capsys):

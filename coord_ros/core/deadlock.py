@@ -379,6 +379,10 @@ GAIN_MEMORY, GAIN_EXCITED, GAIN_RANGE = 1.0, 0.01, (0.25, 25.0)
 #: commands a step or two behind the state the filter sees)
 GAIN_LAGS = 4
 
+#: :class:`GainEstimate` takes a fit only where it explains this much of the turn's changes
+#: (``r^2``); else it keeps the gain it last took
+GAIN_FIT = 0.5
+
 
 @dataclass
 class GainEstimate:
@@ -394,9 +398,16 @@ class GainEstimate:
     change of ``l`` steps before: the slope is fitted for each lag up to :data:`GAIN_LAGS`
     and the lag whose fit explains most of the turn's changes is taken (fitted at lag 0, a
     late planner's answer to a heading that swings reads as a gain near 0, which misreads
-    where it heads for). It also keeps the speed each drove at when it last faced its way
-    (``drive``, :func:`intent`). It reads only states and nominals, so every controller that
-    hears the vehicle's states and nominal estimates the same."""
+    where it heads for). The heading a planner answers is not the one the filter sees at its
+    step (a planner on its own timer reads the robot a few ms earlier or later), and that
+    noise in ``d(theta)`` pulls a least-squares slope towards 0 (errors in the variables:
+    0.3-1.5 for a true 2, on a busy machine). So the gain taken is the reduced major axis,
+    ``sqrt(sum d(c u_turn)^2 / sum d(theta)^2)``, which a clean fit (``r^2 = 1``) gives
+    the same as the slope, and only where the fit explains at least :data:`GAIN_FIT`
+    of the turn's changes; else the gain last taken stays. It also keeps the speed each
+    drove at when it last faced its way (``drive``, :func:`intent`). It reads only states
+    and nominals, so every controller that hears the vehicle's states and nominal estimates
+    the same."""
 
     prior: np.ndarray
     theta: np.ndarray = None
@@ -408,8 +419,10 @@ class GainEstimate:
     def __post_init__(self):
         lags = (GAIN_LAGS + 1,) + np.shape(self.prior)
         self.sxy, self.sxx = np.zeros(lags), np.zeros(lags)
+        self.syy = np.zeros(np.shape(self.prior))
         self._past = np.zeros(lags)           # the heading changes of the last steps
         self.drive = np.zeros_like(self.prior)
+        self.gain = np.array(self.prior, dtype=float)      # the gain last taken
 
     def facing(self, heading):
         """Remember the speed of the vehicles that face their way in ``heading`` (their
@@ -429,14 +442,18 @@ class GainEstimate:
             keep = math.exp(-dt / GAIN_MEMORY)
             self.sxy = keep * self.sxy - d_turn * self._past / dt
             self.sxx = keep * self.sxx + self._past * self._past / dt
+            self.syy = keep * self.syy + d_turn * d_turn / dt
         self.theta, self.turn = theta, turn
         sxx = np.maximum(self.sxx, 1e-300)
         explained = np.where(self.sxy > 0.0, self.sxy * self.sxy / sxx, -1.0)
         lag = np.argmax(explained, axis=0)[None, :]          # the first on a tie
         sxy = np.take_along_axis(self.sxy, lag, axis=0)[0]
         sxx = np.take_along_axis(self.sxx, lag, axis=0)[0]
-        slope = sxy / np.maximum(sxx, 1e-300)
-        return np.where(sxx >= GAIN_EXCITED, np.clip(slope, *GAIN_RANGE), self.prior)
+        fits = ((sxx >= GAIN_EXCITED) & (sxy > 0.0)
+                & (sxy * sxy >= GAIN_FIT * sxx * self.syy))
+        axis = np.sqrt(self.syy / np.maximum(sxx, 1e-300))
+        self.gain = np.where(fits, np.clip(axis, *GAIN_RANGE), self.gain)
+        return self.gain
 
 
 def intended_velocity(crowd, P, u, t=0.0, law=None, lawful=None, heading=None):
