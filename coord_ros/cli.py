@@ -133,6 +133,9 @@ def _parser():
     p.add_argument('--executor', choices=EXECUTORS, default=EXECUTORS[0],
                    help='executor of every node process, of --composed and of this process: '
                    "lean (coord_ros's), or rclpy's single, events (experimental) or multi")
+    p.add_argument('--startup-timeout', type=float, default=None, metavar='S',
+                   help='seconds for every node to come up, configure and match (default 30, '
+                   'plus 2 a robot process: a node process takes about 0.5 s of CPU to start)')
 
     p = sub.add_parser('sweep', help='simulate sampled initial states in parallel')
     p.add_argument('scenario', help=SCENARIO_HELP)
@@ -456,6 +459,9 @@ def cmd_bringup(args):
         raise CoordError(f'--domain-id must be within 0..232, got {args.domain_id}')
     if not 0.0 <= args.drop <= 1.0 or args.delay < 0 or args.jitter < 0:
         raise CoordError('--drop must lie in [0, 1]; --delay and --jitter must be >= 0')
+    if args.startup_timeout is not None and not (np.isfinite(args.startup_timeout)
+                                                 and args.startup_timeout > 0):
+        raise CoordError(f'--startup-timeout must be > 0 seconds, got {args.startup_timeout}')
     if (args.drop or args.delay or args.jitter) and args.lockstep:
         raise CoordError('fault injection applies to free-running runs, not --lockstep')
     if args.distributed:
@@ -490,7 +496,7 @@ def cmd_bringup(args):
                  report=report, namespace=args.namespace,
                  distributed=True if args.distributed else None,
                  listen_radius=args.listen_radius, commands=commands,
-                 command_timeout=args.command_timeout)
+                 command_timeout=args.command_timeout, startup_timeout=args.startup_timeout)
     return result.exit_code
 
 

@@ -46,6 +46,8 @@ def error_cases(tmp_path):
         (['bringup', THREE, '--record', a_dir], 'exists'),
         (['bringup', THREE, '--domain-id', '999'], '--domain-id'),
         (['bringup', THREE, '--lockstep', '--drop', '0.5'], 'fault injection'),
+        (['bringup', THREE, '--startup-timeout', '0'], '--startup-timeout must be > 0'),
+        (['bringup', THREE, '--startup-timeout', 'nan'], '--startup-timeout must be > 0'),
         (['bringup', THREE, '--distributed'], 'leader-follower tree'),
         (['bringup', THREE.parent / 'two_unicycles.yaml', '--distributed'],
          'distance_12 is an equality between vehicles'),

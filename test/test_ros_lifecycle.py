@@ -176,3 +176,18 @@ def test_the_lifecycle_status_says_when_a_node_was_deactivated_after_running(rig
     seen.clear()
     assert spin(executor, 5.0, lambda: seen)
     assert seen[-1].level == DiagnosticStatus.OK          # a fresh configure: waiting again
+
+
+def test_a_graph_slower_than_the_startup_timeout_names_the_nodes_it_waited_for():
+    """A start-up timeout too short for the robot processes to start: the run fails in one
+    problem line that names the nodes not up yet and the flag that gives them longer, exit 1,
+    and every process it started is ended."""
+    domain = private_domain(46)
+    code, out = finished(start_bringup(SCENARIO, domain, '--startup-timeout', 0.2))
+    problems = [line.strip() for line in out.splitlines() if 'problem:' in line]
+    assert code == 1 and 'Traceback' not in out, out
+    assert len(problems) == 1, out
+    assert problems[0].startswith('problem: the nodes did not offer their lifecycle services '
+                                  'within the start-up timeout ('), problems
+    assert ' missing: /' in problems[0] and 'raise --startup-timeout' in problems[0], problems
+    assert wait_no_processes(domain) == []

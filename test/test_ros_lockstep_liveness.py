@@ -120,8 +120,11 @@ def test_a_twenty_robot_lockstep_run_beside_four_busy_processes_ends_and_equals_
         for hog in hogs:
             hog.start()
         try:
+            # twenty node processes starting on one core beside four busy ones took
+            # 41-53 s here and over 70 s on a CI machine (the default start-up timeout)
             code, out = finished(start_bringup(TWENTY, domain, '--lockstep', '--duration',
-                                               1.5, '--record', bag), timeout=900)
+                                               1.5, '--record', bag, '--startup-timeout',
+                                               300), timeout=900)
         finally:
             for hog in hogs:
                 hog.kill()

@@ -212,9 +212,13 @@ class Supervisor(CoordNode):
 
     def services_up(self, specs):
         """Whether every node of ``specs`` offers its lifecycle ``change_state`` service."""
+        return not self.services_missing(specs)
+
+    def services_missing(self, specs):
+        """The nodes of ``specs`` (their names) that do not offer it yet."""
         from lifecycle_msgs.srv import ChangeState
-        return all(self._client(ChangeState, f'{s.fqn}/change_state').service_is_ready()
-                   for s in specs)
+        return [s.fqn for s in specs
+                if not self._client(ChangeState, f'{s.fqn}/change_state').service_is_ready()]
 
     def drop_clients(self):
         """Destroy the lifecycle and parameter clients (needed only to start the graph)."""

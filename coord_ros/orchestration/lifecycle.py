@@ -21,7 +21,10 @@ def activate_graph(supervisor, specs, lockstep, waiting, deadline):
     problem = until(lambda: supervisor.services_up(specs),
                     'the nodes did not offer their lifecycle services')
     if problem:
-        return problem
+        missing = supervisor.services_missing(specs)
+        return problem + (f' ({len(missing)} of {len(specs)} missing: '
+                          f'{", ".join(missing[:4])}{" ..." if len(missing) > 4 else ""}; '
+                          'a slow machine: raise --startup-timeout)' if missing else '')
     failed = supervisor.transition(specs, 'configure')
     if failed:
         return (f'configure failed on {", ".join(failed)} (its log says why; '
