@@ -160,6 +160,29 @@ def test_the_way_a_users_law_heads_for_is_read_whatever_its_gain(gain):
     assert np.allclose(found, gain, rtol=0.12), found
 
 
+def test_the_speed_kept_for_a_planner_facing_away_survives_a_misread_gain():
+    """A planner's numbers carry no speed while its unicycle faces away (turn-then-drive:
+    ``v = s max(cos error, 0)``), so the speed it drove at when it last faced its way is kept.
+    Read through a gain estimated half again too high, a unicycle turning away from its way
+    kept an eighth of its speed (last seen 'facing' 1.5 rad off); kept only while it faces
+    closely, the speed is within 15 % of the planner's 0.4 m/s."""
+    task = _unicycles(4)
+    crowd = compile_crowd(task)
+    P = task.initial_state()
+    goals = {v.id: (P[3 * k] + 5.0, P[3 * k + 1]) for k, v in enumerate(task.vehicles)}
+    user = turn_then_drive(task, goals, heading_gain=2.0, speed=0.4)
+    estimate = GainEstimate(np.full(4, 2.0))
+    misread = np.full(4, 3.0)
+    for error in [*np.linspace(1.5, 0.0, 16), *np.linspace(0.0, 2.0, 21)]:
+        Q = P.copy()
+        Q[2::3] = -error                          # its goal lies straight along +x
+        heading = intent(crowd, Q, user(Q), gain=misread, drive=estimate.drive)
+        estimate.facing(heading)
+    away = intent(crowd, Q, user(Q), gain=misread, drive=estimate.drive)
+    assert np.all(user(Q)[0::2] == 0.0)           # facing 2 rad off: no speed in its numbers
+    assert np.allclose(away.speed, 0.4, rtol=0.15), away.speed
+
+
 def test_coord_sim_names_a_vehicle_resolution_cannot_turn(tmp_path, capsys):
     """A model of no known form among separation rows is held and detected like any other,
     but nothing can turn it: the run says so in one line. A boat that names its heading in

@@ -369,6 +369,10 @@ def intent(crowd, P, u, t=0.0, law=None, lawful=None, gain=None, drive=None):
 #: A heading vehicle facing within ``acos`` of this of the way it heads for drives at the
 #: speed it asks for; farther off, its nominal may hold its speed back while it turns.
 FACING_SPEED = 0.5
+#: :class:`GainEstimate` keeps the speed a vehicle drove at while it faced within ``acos`` of
+#: this of its way (read through the gain estimated: a gain misread by half again leaves the
+#: speed read within 15 %, where at :data:`FACING_SPEED` it could read next to nothing)
+DRIVE_FACING = 0.9
 #: :class:`GainEstimate`: the memory [s] of its sums, the excitation [rad^2/s] (``int
 #: theta'^2 dt`` over that memory) from which it trusts them, and the range it keeps to.
 GAIN_MEMORY, GAIN_EXCITED, GAIN_RANGE = 1.0, 0.01, (0.25, 25.0)
@@ -427,7 +431,7 @@ class GainEstimate:
     def facing(self, heading):
         """Remember the speed of the vehicles that face their way in ``heading`` (their
         :class:`Intent`, read from numbers)."""
-        seen = ~heading.probed & (np.cos(heading.alpha) >= FACING_SPEED)
+        seen = ~heading.probed & (np.cos(heading.alpha) >= DRIVE_FACING)
         self.drive = np.where(seen, heading.speed, self.drive)
 
     def update(self, crowd, P, u, dt):
