@@ -84,10 +84,8 @@ class _Collection:
                     for entity in entities:
                         if self._enter(entity.handle):
                             kind[entity.handle.pointer] = entity
-                for sub in node.subscriptions:
-                    depth = _depth(sub)
-                    if depth > DRAIN_DEPTH and sub.handle.pointer in self.subs:
-                        self.drain[sub.handle.pointer] = depth
+                            if kind is self.subs and _depth(entity) > DRAIN_DEPTH:
+                                self.drain[entity.handle.pointer] = _depth(entity)
                 for waitable in node.waitables:
                     if self._enter(waitable):
                         self.waitables.append(waitable)

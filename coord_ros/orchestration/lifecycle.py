@@ -24,7 +24,8 @@ def activate_graph(supervisor, specs, lockstep, waiting, deadline):
         missing = supervisor.services_missing(specs)
         return problem + (f' ({len(missing)} of {len(specs)} missing: '
                           f'{", ".join(missing[:4])}{" ..." if len(missing) > 4 else ""}; '
-                          'a slow machine: raise --startup-timeout)' if missing else '')
+                          'a slow machine: give them longer, coord bringup --startup-timeout S)'
+                          if missing else '')
     failed = supervisor.transition(specs, 'configure')
     if failed:
         return (f'configure failed on {", ".join(failed)} (its log says why; '
