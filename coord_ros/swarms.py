@@ -196,17 +196,18 @@ def late_planner(scenario, goals, late, speed=0.4, heading_gain=2.0):
     (``{id: (x, y)}``; speed ``min(speed, d) max(cos err, 0)``, turn ``heading_gain err``,
     none within 0.01 m) computed from the state ``late`` steps before, as a planner on another
     computer sends them (the test stand-ins' planner)."""
+    from collections import deque
     from coord_ros.core.commands import overlay
     from coord_ros.core.simulation import Simulator
 
     class LatePlanner(Simulator):
         def __init__(self):
             super().__init__(scenario.task, scenario.options, scenario.dt)
-            self.seen = []
+            self.seen = deque(maxlen=late + 1)      # the states of the last late + 1 steps
 
         def _commanded(self, P, t):
             self.seen.append(np.array(P, dtype=float))
-            Q = self.seen[max(0, len(self.seen) - 1 - late)]
+            Q = self.seen[0]
             commands = {}
             for v in self.task.vehicles:
                 x, y, th = Q[self.task.state_slices[v.id]]

@@ -84,8 +84,9 @@ class _Collection:
                     for entity in entities:
                         if self._enter(entity.handle):
                             kind[entity.handle.pointer] = entity
-                            if kind is self.subs and _depth(entity) > DRAIN_DEPTH:
-                                self.drain[entity.handle.pointer] = _depth(entity)
+                            depth = _depth(entity) if kind is self.subs else 0
+                            if depth > DRAIN_DEPTH:
+                                self.drain[entity.handle.pointer] = depth
                 for waitable in node.waitables:
                     if self._enter(waitable):
                         self.waitables.append(waitable)
