@@ -43,7 +43,7 @@ def algorithm1(system, basis=None):
     common = dict(method='algorithm1', variables=system.variables, rank=eq.rank,
                   n_equations=system.A.shape[0], equalities_consistent=eq.consistent,
                   particular_solution=eq.particular, null_space=K,
-                  active=tuple(n for n in system.ineq_names if n not in system.limit_names),
+                  active=system.ineq_names[:len(system.ineq_names) - len(system.limit_names)],
                   singularities=structural_singularities(system, eq), margin=np.nan)
     if not eq.consistent:
         return FeasibilityResult(feasible=False, witness=None, weights=None, conflict=(),

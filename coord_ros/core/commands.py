@@ -116,7 +116,7 @@ def _with_nominal(task, vid, nominal):
     """``task`` with vehicle ``vid``'s nominal ``nominal`` (the rest as it is)."""
     from coord_ros.core.task import Task
     return Task([replace(w, nominal=nominal) if w.id == vid else w for w in task.vehicles],
-                task.constraints, task.graph)
+                task.constraints, task.graph, task.families)
 
 
 #: The keys of a goal nominal that a new goal keeps: its gains and its route round walls.

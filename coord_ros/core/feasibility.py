@@ -145,7 +145,7 @@ def check(system, method='exact'):
     common = dict(method='exact', variables=system.variables, rank=eq.rank,
                   n_equations=system.A.shape[0], equalities_consistent=eq.consistent,
                   particular_solution=eq.particular, null_space=eq.basis,
-                  active=tuple(n for n in system.ineq_names if n not in system.limit_names),
+                  active=system.ineq_names[:len(system.ineq_names) - len(system.limit_names)],
                   singularities=sing)
     if not eq.consistent:
         conflict = find_conflict(system)

@@ -29,6 +29,7 @@ import scipy.sparse as sp
 from coord_ros.core.constraints import EQUALITY, INEQUALITY
 from coord_ros.core.errors import CoordError
 from coord_ros.core.integrators import rk4_batch
+from coord_ros.core.pair_family import runs
 from coord_ros.core.pruning import PairPruner, reach_radius, speed_bound
 from coord_ros.core.row_rule import BARRIER
 
@@ -786,21 +787,39 @@ def _grouping(task, constraints, slots):
     if hit is not None and hit[0] is constraints:
         return hit[1]
     slot_of = {vid: k for k, vid in enumerate(slots)}
-    group_of, reps, key_ids = {}, [], []
-    for c in constraints:
+    get = slot_of.get
+    n_c = len(constraints)
+    group_of, reps = {}, []
+    key_ids = np.empty(n_c, dtype=np.int64)
+    slot_pairs = np.empty((n_c, 2), dtype=np.int64)
+
+    def group(c):
         k = c.batch_key()
         g = group_of.get(k)
         if g is None:
             g = group_of[k] = len(reps)
             reps.append(c)
-        key_ids.append(g)
-    key_ids = np.array(key_ids, dtype=np.int64)
-    n_c = len(constraints)
-    get = slot_of.get
-    slot_pairs = np.empty((n_c, 2), dtype=np.int64)
-    slot_pairs[:, 0] = np.fromiter((get(c.vehicles[0], -1) for c in constraints), np.int64, n_c)
-    slot_pairs[:, 1] = np.fromiter((get(c.vehicles[1], -1) if len(c.vehicles) == 2 else -2
-                                    for c in constraints), np.int64, n_c)
+        return g
+    # a pair family of the task's own constraints is read from its arrays, the rest member
+    # by member (test_pair_family compares the two)
+    families = task.families if constraints is task.constraints else ()
+    spans = runs(families, n_c)
+    for lo, hi, family in spans:
+        if family is not None:
+            shape_group = np.empty(len(family.reps), dtype=np.int64)
+            for k in np.argsort(family.first_of_shape()):     # in order of appearance
+                shape_group[k] = group(family.reps[k])
+            key_ids[lo:hi] = shape_group[family.shape]
+            slot = np.array([get(vid, -1) for vid in family.ids], dtype=np.int64)
+            slot_pairs[lo:hi, 0] = slot[family.i]
+            slot_pairs[lo:hi, 1] = slot[family.j]
+            continue
+        part = constraints[lo:hi]
+        key_ids[lo:hi] = np.fromiter((group(c) for c in part), np.int64, hi - lo)
+        slot_pairs[lo:hi, 0] = np.fromiter((get(c.vehicles[0], -1) for c in part), np.int64,
+                                           hi - lo)
+        slot_pairs[lo:hi, 1] = np.fromiter((get(c.vehicles[1], -1) if len(c.vehicles) == 2
+                                            else -2 for c in part), np.int64, hi - lo)
     names = {}
 
     def names_of(ordered):
@@ -808,11 +827,16 @@ def _grouping(task, constraints, slots):
         k = id(ordered)
         if k not in names or names[k][0] is not ordered:
             out = []
-            for c in ordered:
-                if c.row_labels == ('',):
-                    out.append(c.name)
-                else:
-                    out.extend(c.row_names)
+            for lo, hi, family in (spans if ordered is constraints else
+                                   [(0, len(ordered), None)]):
+                if family is not None:
+                    out.extend(family.row_names())
+                    continue
+                for c in ordered[lo:hi]:
+                    if c.row_labels == ('',):
+                        out.append(c.name)
+                    else:
+                        out.extend(c.row_names)
             names[k] = (ordered, tuple(out))
         return names[k][1]
     result = (key_ids, reps, slot_pairs, names_of)

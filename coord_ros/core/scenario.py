@@ -28,6 +28,7 @@ from coord_ros.core.models import make_model, REGISTRY as MODELS
 from coord_ros.core.motion import MotionOptions
 from coord_ros.core.nominal import PursuitGains
 from coord_ros.core.obstacles import CIRCLE, CLEARANCE, Obstacle, POLYGON
+from coord_ros.core.pair_family import PairFamily
 from coord_ros.core.placement import place, PLACE_TOL, residuals
 from coord_ros.core.progress import GOAL_TOLERANCE, unreachable_goals
 from coord_ros.core.routing import Router
@@ -250,6 +251,7 @@ def _parse_scenario(data, source):
     constraints = list(extra) + _clearances(r, data, vehicles_raw, vehicles, obstacles)
     names = {c.name for c in constraints}
     keys = []                      # (where in the file, the constraint names it made)
+    families = []                  # the between: all lines, as arrays
     leader_of = {v.id: v.leader for v in vehicles}
     for k, raw in enumerate(r.sequence(data.get('constraints', []) or [], 'constraints')):
         key = f'constraints[{k}]'
@@ -257,18 +259,20 @@ def _parse_scenario(data, source):
         each = _all_vehicles(r, raw, key, models) if pairs is None else None
         base = raw.get('name') or raw.get('type') if isinstance(raw, dict) else None
         if pairs is not None:
-            made = _pair_family(r, raw, key, models, pairs, base)
+            made, family = _pair_family(r, raw, key, models, pairs, base, len(constraints))
             _check_couples(r, made, key)
+            families.append(family)
+            new = list(family.names)
         elif each is not None:
             made = [_constraint(r, {**raw, 'vehicle': vid, 'name': f'{base}_{vid}'}, key,
                                 models) for vid in each]
         else:
             made = [_constraint(r, raw, key, models)]
-        if pairs is not None or each is not None:
-            family = str(base)
+        if each is not None:
             for c in made:
-                c.family = family
-        new = [c.name for c in made]
+                c.family = str(base)
+        if pairs is None:
+            new = [c.name for c in made]
         if len(set(new)) < len(new) or not names.isdisjoint(new):
             seen = set(names)
             for name in new:
@@ -281,7 +285,7 @@ def _parse_scenario(data, source):
     if graph == LEADER_FOLLOWER:
         _check_leaders(r, vehicles)
     try:
-        task = Task(vehicles, constraints, graph)
+        task = Task(vehicles, constraints, graph, families)
     except CoordError as exc:
         # a constraint the tree cannot keep is reported where it was written
         where = next((key for key, new in keys for c in new
@@ -735,20 +739,35 @@ def _constraint(r, raw, key, models):
         r.fail(key, str(exc))
 
 
-def _pair_family(r, raw, key, models, pairs, base):
+def _pair_family(r, raw, key, models, pairs, base, start):
     """The constraints of a pair family (``between: all``), one per pair, named
-    ``<base>_<a>_<b>``. A constraint depends on its vehicles only through their models: the
-    line is read and checked once per pair of models (equal ``batch_key``: the same
-    dynamics), and every other pair of the same models is that constraint renamed
-    (``Constraint.renamer``): half a million pairs in a second instead of half a minute."""
+    ``<base>_<a>_<b>``, and their :class:`~coord_ros.core.pair_family.PairFamily` (the
+    members to stand at ``start`` in the task's constraints). A constraint depends on its
+    vehicles only through their models: the line is read and checked once per pair of models
+    (equal ``batch_key``: the same dynamics), and every other pair of the same models is that
+    constraint renamed (``Constraint.renamer``): half a million pairs in a second instead of
+    half a minute."""
+    every = tuple(models)
+    at = {vid: k for k, vid in enumerate(every)}
+    i = np.fromiter((at[a] for a, _ in pairs), np.int64, len(pairs))
+    j = np.fromiter((at[b] for _, b in pairs), np.int64, len(pairs))
+    used = np.zeros(len(every), dtype=bool)     # the family's ids: the vehicles it pairs
+    used[i] = used[j] = True
+    renumber = np.cumsum(used) - 1
+    ids = tuple(vid for vid, u in zip(every, used) if u)
+    i, j = renumber[i], renumber[j]
     keys = {}
     # equal batch keys: equal models; each key as a small number, hashed once
-    kind = {vid: keys.setdefault(m.batch_key(), len(keys)) for vid, m in models.items()}
-    width = len(keys)
-    shape = np.fromiter((kind[a] * width + kind[b] for a, b in pairs), np.int64, len(pairs))
+    kind = np.array([keys.setdefault(models[vid].batch_key(), len(keys)) for vid in ids],
+                    dtype=np.int64)
+    pair_kind = kind[i] * len(keys) + kind[j]
+    _, shape = np.unique(pair_kind, return_inverse=True)
     made = np.empty(len(pairs), dtype=object)
-    _fill_family(r, raw, key, models, pairs, base, shape, made)
-    return made.tolist()
+    names = np.empty(len(pairs), dtype=object)
+    reps = _fill_family(r, raw, key, models, pairs, str(base), shape, made, names)
+    family = PairFamily(str(base), start, ids, i, j, shape.astype(np.int64), reps,
+                        tuple(names.tolist()))
+    return made.tolist(), family
 
 
 @contextlib.contextmanager
@@ -766,17 +785,23 @@ def _no_collection():
             gc.enable()
 
 
-def _fill_family(r, raw, key, models, pairs, base, shape, made):
-    """:func:`_pair_family`'s constraints into ``made``, pairs of one ``shape`` at a time."""
-    for s in np.unique(shape):
+def _fill_family(r, raw, key, models, pairs, base, shape, made, names):
+    """:func:`_pair_family`'s constraints into ``made`` and their names into ``names``,
+    pairs of one ``shape`` at a time: the representative of each shape, in shape order."""
+    reps = []
+    for s in range(int(shape.max()) + 1 if shape.size else 0):
         idx = np.flatnonzero(shape == s)
-        a, b = pairs[idx[0]]
-        c = _constraint(r, {**raw, 'between': [a, b], 'name': f'{base}_{a}_{b}'}, key, models)
+        rest = [pairs[k] for k in idx]
+        names[idx] = [f'{base}_{a}_{b}' for a, b in rest]
+        a, b = rest[0]
+        c = _constraint(r, {**raw, 'between': [a, b], 'name': names[idx[0]]}, key, models)
         c.batch_key()                           # asked once, kept by every renamed copy
-        make = c.renamer()
+        c.family = base
+        make = c.renamer(base)
         made[idx[0]] = c
-        rest = [pairs[k] for k in idx[1:]]
-        made[idx[1:]] = [make(f'{base}_{a}_{b}', (a, b)) for a, b in rest]
+        made[idx[1:]] = [make(n, ab) for n, ab in zip(names[idx[1:]], rest[1:])]
+        reps.append(c)
+    return tuple(reps)
 
 
 def _role_keys(cls):
@@ -865,7 +890,7 @@ def _check_initial(r, task, place_initial):
         vehicles = [dataclasses.replace(v, initial=tuple(float(x) for x in
                                                          X[task.state_slices[v.id]]))
                     for v in task.vehicles]
-        task = Task(vehicles, task.constraints, task.graph)
+        task = Task(vehicles, task.constraints, task.graph, task.families)
     # every state row at once (a pair family's half a million in one call per family)
     layout = state_layout(task)
     eq = layout.is_eq[layout.report]

@@ -29,7 +29,6 @@ class MixedSystem:
         variables: names of the entries of ``x`` (a velocity ``P'``).
         A, b, eq_names: the equality rows (kinematics first, then coordination equalities).
         G, h, ineq_names: the *active* inequality rows.
-        inactive: names of the inequality rows left out (not active).
         constraint_of: row name -> constraint name (kinematics rows map to themselves).
         singularities: sentences from constraints that hit a singular configuration.
         limit_names: the rows of ``G`` that are input limits (the last ones), not active rows.
@@ -42,7 +41,6 @@ class MixedSystem:
     G: np.ndarray
     h: np.ndarray
     ineq_names: tuple
-    inactive: tuple = ()
     singularities: tuple = ()
     limit_names: tuple = ()
 
@@ -144,8 +142,7 @@ def layout_system(layout, X, t, known_velocity=None, active_tol=ACTIVE_TOL, vari
             gnames = gnames + tuple(lnames)
         lnames = tuple(lnames)
     return MixedSystem(variables, A.reshape(-1, n), b, tuple(names) + layout.eq_names,
-                       G, h, gnames, tuple(ineq[k] for k in np.flatnonzero(~mask)),
-                       tuple(sing), lnames)
+                       G, h, gnames, tuple(sing), lnames)
 
 
 def centralized_system(task, P, t=0.0, active_tol=ACTIVE_TOL, limits=False):

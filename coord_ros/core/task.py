@@ -12,6 +12,7 @@ import numpy as np
 from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.errors import CoordError
 from coord_ros.core.models import VehicleModel
+from coord_ros.core.pair_family import families_of, runs
 from coord_ros.core.row_rule import SPLIT_SHARE
 
 UNDIRECTED = 'undirected'
@@ -83,9 +84,14 @@ class KeptRows:
 
 
 class Task:
-    """Vehicles + constraints + graph kind (``'undirected'`` or ``'leader_follower'``)."""
+    """Vehicles + constraints + graph kind (``'undirected'`` or ``'leader_follower'``).
 
-    def __init__(self, vehicles, constraints, graph=UNDIRECTED):
+    ``families``: :class:`~coord_ros.core.pair_family.PairFamily` descriptions of runs of
+    ``constraints`` (a ``between: all`` line's pairs), read instead of their members by what
+    passes over every constraint; one that does not describe ``constraints`` is dropped.
+    """
+
+    def __init__(self, vehicles, constraints, graph=UNDIRECTED, families=()):
         if graph not in (UNDIRECTED, LEADER_FOLLOWER):
             raise CoordError(f"graph must be '{UNDIRECTED}' or '{LEADER_FOLLOWER}', got {graph!r}")
         self.vehicles = tuple(vehicles)
@@ -103,11 +109,21 @@ class Task:
             s += v.model.n_states
             u += v.model.n_inputs
         self.n_states, self.n_inputs = s, u
-        for c in self.constraints:
-            for vid in c.vehicles:
-                if vid not in self.by_id:
-                    raise CoordError(f'constraint {c.name} names unknown vehicle {vid!r}')
-        names = [n for c in self.constraints for n in c.row_names]
+        self.families = families_of(families, self.constraints)
+        names = []
+        for lo, hi, family in runs(self.families, len(self.constraints)):
+            if family is not None:
+                unknown = [vid for vid in family.ids if vid not in self.by_id]
+                if unknown:
+                    raise CoordError(f'constraint {family.names[0]} names unknown vehicle '
+                                     f'{unknown[0]!r}')
+                names.extend(family.row_names())
+                continue
+            for c in self.constraints[lo:hi]:
+                for vid in c.vehicles:
+                    if vid not in self.by_id:
+                        raise CoordError(f'constraint {c.name} names unknown vehicle {vid!r}')
+                names.extend(c.row_names)
         if len(set(names)) != len(names):
             raise CoordError('constraint names must be unique')
         self._by_vehicle, self._yields = None, {}

@@ -124,18 +124,19 @@ class Constraint(ABC):
         the vehicles depends on the vehicles themselves)."""
         return self.renamer()(name, vehicles)
 
-    def renamer(self):
+    def renamer(self, family=None):
         """A function ``(name, vehicles) -> constraint`` making :meth:`renamed` copies of this
-        one: its attributes are read once and stored by code made for its slots (as
-        ``dataclasses`` makes its ``__init__``), 0.4 us a copy instead of 2 for a loop of
-        ``setattr``, for a family of half a million."""
+        one, each of ``family``: its attributes are read once and stored by code made for its
+        slots (as ``dataclasses`` makes its ``__init__``), 0.4 us a copy instead of 2 for a
+        loop of ``setattr``, for a family of half a million."""
         cls = type(self)
         state = [(slot, getattr(self, slot)) for slot in _slots(cls)
                  if slot not in ('name', 'vehicles', 'family') and hasattr(self, slot)]
         extra = dict(self.__dict__)
         args = ''.join(f', _v{k}=_v{k}' for k in range(len(state)))
         body = ''.join(f'    out.{slot} = _v{k}\n' for k, (slot, _) in enumerate(state))
-        source = (f'def make(name, vehicles, _new=_new, _cls=_cls, _extra=_extra{args}):\n'
+        source = (f'def make(name, vehicles, _new=_new, _cls=_cls, _extra=_extra, '
+                  f'_family=_family{args}):\n'
                   '    if len(vehicles) == 2 and vehicles[0] == vehicles[1]:\n'
                   '        _twice(name, vehicles)\n'
                   '    out = _new(_cls)\n' + body +
@@ -143,9 +144,10 @@ class Constraint(ABC):
                   '        out.__dict__.update(_extra)\n'
                   '    out.name = str(name)\n'
                   '    out.vehicles = tuple(vehicles)\n'
-                  '    out.family = None\n'
+                  '    out.family = _family\n'
                   '    return out\n')
         scope = {'_new': cls.__new__, '_cls': cls, '_extra': extra, '_twice': _twice,
+                 '_family': family,
                  **{f'_v{k}': value for k, (_, value) in enumerate(state)}}
         exec(source, scope)
         return scope['make']

@@ -1,0 +1,111 @@
+"""A pair family read as arrays gives what its members give read one by one.
+
+Each case is parsed (the task keeps its ``between: all`` lines as
+:class:`~coord_ros.core.pair_family.PairFamily`) and rebuilt from the same constraints
+without them (every consumer's general path); the two must agree on everything the task and
+the row layout derive from the constraints.
+"""
+import numpy as np
+import pytest
+
+from coord_ros.core.errors import CoordError
+from coord_ros.core.layout import _grouping, RowLayout, state_layout
+from coord_ros.core.pair_family import check_against
+from coord_ros.core.scenario import parse_scenario
+from coord_ros.core.task import Task
+
+MODELS = ('single_integrator', 'unicycle', 'constant_speed')
+
+
+def fleet(n, models=MODELS, graph='undirected'):
+    """``n`` vehicles of ``models`` in turn on a line 1 m apart (a leader-follower chain in
+    a tree), with constraints before, between and after two pair families."""
+    vehicles = []
+    for k in range(n):
+        model = models[k % len(models)]
+        v = {'id': f'v{k}', 'model': model}
+        if model == 'single_integrator':
+            v.update(initial=[float(k), 0.0], nominal={'vx': '0', 'vy': '0'})
+        elif model == 'unicycle':
+            v.update(initial=[float(k), 0.0, 0.0], nominal={'v': '0', 'omega': '0'})
+        else:
+            v.update(initial=[float(k), 0.0, 0.0], speed=0.5, nominal={'omega': '0'})
+        if graph == 'leader_follower' and k:
+            v['leader'] = f'v{k - 1}'
+        vehicles.append(v)
+    constraints = [
+        {'type': 'distance_band', 'name': 'band', 'between': ['v0', 'v1'], 'lower': 0.5,
+         'upper': 2.0},
+        {'type': 'separation', 'name': 'sep', 'between': 'all', 'distance': 0.3},
+        {'type': 'expression', 'name': 'wall', 'vehicle': 'all', 'expr': 'y_i - 5'},
+        {'type': 'separation', 'name': 'close', 'distance': 0.2,
+         'between': {'all': [f'v{k}' for k in range(n - 1, 0, -2)]}},
+        {'type': 'distance_band', 'name': 'tail', 'between': [f'v{n - 2}', f'v{n - 1}'],
+         'lower': 0.5, 'upper': 2.0},
+    ]
+    if graph == 'leader_follower':
+        constraints = constraints[1:4]
+    doc = {'name': 'families', 'graph': graph, 'dt': 0.05, 'duration': 1.0,
+           'vehicles': vehicles, 'constraints': constraints}
+    return parse_scenario(doc, 'families')
+
+
+CASES = [('mixed', dict(n=9)), ('one model', dict(n=7, models=('unicycle',))),
+         ('tree', dict(n=8, graph='leader_follower')),
+         ('two models', dict(n=4, models=('single_integrator', 'unicycle')))]
+
+
+@pytest.mark.parametrize('name,kwargs', CASES, ids=[c[0] for c in CASES])
+def test_the_arrays_describe_the_members_and_every_consumer_reads_the_same(name, kwargs):
+    task = fleet(**kwargs).task
+    assert [f.name for f in task.families] == ['sep', 'close']
+    for family in task.families:
+        check_against(family, task.constraints)           # every member, as described
+        members = task.constraints[family.start:family.stop]
+        assert {c.family for c in members} == {family.name}
+    general = Task(task.vehicles, task.constraints, task.graph)
+    assert general.families == ()
+    assert general.row_names() == task.row_names()
+
+    # the layout's grouping: the same batch keys, representatives, slots and row names
+    for slots in (task.ids, tuple(reversed(task.ids)), task.ids[1:]):
+        fast = _grouping(task, task.constraints, slots)
+        slow = _grouping(general, general.constraints, slots)
+        assert np.array_equal(fast[0], slow[0])
+        assert [id(c) for c in fast[1]] == [id(c) for c in slow[1]]
+        assert np.array_equal(fast[2], slow[2])
+        assert fast[3](task.constraints) == slow[3](general.constraints)
+
+    # the state layout and a motion layout: the same rows, in the same order, same values
+    P = task.initial_state() + 0.01 * np.arange(task.n_states)
+    for make in (state_layout, lambda t: RowLayout(t, inputs=True)):
+        a, b = make(task), make(general)
+        assert a.names == b.names and a.report_names == b.report_names
+        assert np.array_equal(a.report, b.report)
+        assert np.array_equal(a.row_owner, b.row_owner)
+        fa, fb = a.fill(P, 0.3, jac=False, inputs=False), b.fill(P, 0.3, jac=False,
+                                                                 inputs=False)
+        assert np.array_equal(fa.values, fb.values)
+        assert np.array_equal(fa.const, fb.const)
+
+
+def test_a_family_that_does_not_describe_the_constraints_is_dropped():
+    task = fleet(9).task
+    shuffled = task.constraints[:1] + task.constraints[2:] + task.constraints[1:2]
+    assert Task(task.vehicles, shuffled, task.graph, task.families).families == ()
+    # kept where it still describes them: fewer vehicles are refused by the family's ids
+    assert len(Task(task.vehicles, task.constraints, task.graph, task.families).families) == 2
+    with pytest.raises(CoordError, match="names unknown vehicle 'v[0-9]'"):
+        Task(task.vehicles[:-1], task.constraints, task.graph, task.families)
+    with pytest.raises(CoordError, match="names unknown vehicle 'v[0-9]'"):
+        Task(task.vehicles[:-1], task.constraints, task.graph)
+
+
+def test_a_member_that_differs_from_the_description_is_named():
+    task = fleet(5).task
+    family = task.families[0]
+    changed = list(task.constraints)
+    k = family.start + 2
+    changed[k] = changed[k].renamed('sep_other', changed[k].vehicles)
+    with pytest.raises(AssertionError, match='member 2 of sep'):
+        check_against(family, changed)
