@@ -38,7 +38,11 @@ def inequality_margin(Gk, c):
         return float(min(1.0, np.min(c))), np.zeros(0)
     cost = np.zeros(kappa + 1)
     cost[-1] = -1.0
-    A_ub = np.hstack([Gk, np.ones((m, 1))])
+    if m * kappa > SPARSE_PRODUCT:     # a fleet's limit rows: a few entries each, as sparse
+        import scipy.sparse as sp
+        A_ub = sp.hstack([sp.csr_matrix(Gk), np.ones((m, 1))], format='csr')
+    else:
+        A_ub = np.hstack([Gk, np.ones((m, 1))])
     bounds = [(None, None)] * kappa + [(None, 1.0)]
     res = linprog(cost, A_ub=A_ub, b_ub=c, bounds=bounds, method='highs')
     if res.status == 0:

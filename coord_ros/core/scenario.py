@@ -400,9 +400,10 @@ def _clearances(r, data, vehicles_raw, vehicles, obstacles):
 
 def _all_pairs(r, raw, key, models, leader_of, graph):
     """``between: all`` (every pair of vehicles) or ``between: {all: [a, b, ...]}`` (every
-    pair of those): the pairs, in order; ``None`` for an ordinary constraint. In a
-    leader-follower tree every pair too: a pair that joins a follower to its leader as
-    ``[leader, follower]``, the others kept by the split
+    pair of those): ``(ids, i, j)``, pair ``k`` coupling ``ids[i[k]]`` and ``ids[j[k]]``, in
+    order; ``None`` for an ordinary constraint. In a leader-follower tree every pair too: a
+    pair that joins a follower to its leader as ``[leader, follower]``, the others kept by
+    the split
     (:meth:`~coord_ros.core.task.Task.off_edge`)."""
     if not isinstance(raw, dict) or 'between' not in raw:
         return None
@@ -420,12 +421,15 @@ def _all_pairs(r, raw, key, models, leader_of, graph):
     if isinstance(ctype, str) and ctype in CONSTRAINTS and len(CONSTRAINTS[ctype].roles) != 2:
         r.fail(_join(key, 'between'), f"'all' pairs vehicles; a {ctype} constraint is on "
                'one vehicle: write vehicle: all to give it to every vehicle')
-    pairs = [(a, b) for k, a in enumerate(ids) for b in ids[k + 1:]]
-    if graph == LEADER_FOLLOWER:     # every pair; an edge's as [leader, follower]
-        pairs = [(b, a) if leader_of[a] == b else (a, b) for a, b in pairs]
-    if not pairs:
+    if len(ids) < 2:
         r.fail(_join(key, 'between'), 'no pair of vehicles to constrain')
-    return pairs
+    i, j = np.triu_indices(len(ids), 1)           # (a, b) for a before b, in that order
+    if graph == LEADER_FOLLOWER:     # every pair; an edge's as [leader, follower]
+        at = {vid: k for k, vid in enumerate(ids)}
+        leader = np.array([at.get(leader_of[vid], -1) for vid in ids], dtype=np.int64)
+        flip = leader[i] == j
+        i, j = np.where(flip, j, i), np.where(flip, i, j)
+    return tuple(ids), i.astype(np.int64), j.astype(np.int64)
 
 
 def _listed(r, value, where, models):
@@ -740,31 +744,26 @@ def _constraint(r, raw, key, models):
 
 
 def _pair_family(r, raw, key, models, pairs, base, start):
-    """The constraints of a pair family (``between: all``), one per pair, named
-    ``<base>_<a>_<b>``, and their :class:`~coord_ros.core.pair_family.PairFamily` (the
-    members to stand at ``start`` in the task's constraints). A constraint depends on its
+    """The constraints of a pair family (``between: all``; ``pairs`` as :func:`_all_pairs`
+    gives them), one per pair, named ``<base>_<a>_<b>``, and their
+    :class:`~coord_ros.core.pair_family.PairFamily` (the members to stand at ``start`` in
+    the task's constraints). A constraint depends on its
     vehicles only through their models: the line is read and checked once per pair of models
     (equal ``batch_key``: the same dynamics), and every other pair of the same models is that
     constraint renamed (``Constraint.renamer``): half a million pairs in a second instead of
     half a minute."""
-    every = tuple(models)
-    at = {vid: k for k, vid in enumerate(every)}
-    i = np.fromiter((at[a] for a, _ in pairs), np.int64, len(pairs))
-    j = np.fromiter((at[b] for _, b in pairs), np.int64, len(pairs))
-    used = np.zeros(len(every), dtype=bool)     # the family's ids: the vehicles it pairs
-    used[i] = used[j] = True
-    renumber = np.cumsum(used) - 1
-    ids = tuple(vid for vid, u in zip(every, used) if u)
-    i, j = renumber[i], renumber[j]
+    ids, i, j = pairs
     keys = {}
     # equal batch keys: equal models; each key as a small number, hashed once
     kind = np.array([keys.setdefault(models[vid].batch_key(), len(keys)) for vid in ids],
                     dtype=np.int64)
     pair_kind = kind[i] * len(keys) + kind[j]
     _, shape = np.unique(pair_kind, return_inverse=True)
-    made = np.empty(len(pairs), dtype=object)
-    names = np.empty(len(pairs), dtype=object)
-    reps = _fill_family(r, raw, key, models, pairs, str(base), shape, made, names)
+    made = np.empty(len(i), dtype=object)
+    names = np.empty(len(i), dtype=object)
+    column = np.array(ids, dtype=object)
+    vehicles = list(zip(column[i].tolist(), column[j].tolist()))
+    reps = _fill_family(r, raw, key, models, vehicles, str(base), shape, made, names)
     family = PairFamily(str(base), start, ids, i, j, shape.astype(np.int64), reps,
                         tuple(names.tolist()))
     return made.tolist(), family
