@@ -8,10 +8,13 @@ the row layout derive from the constraints.
 import numpy as np
 import pytest
 
+from coord_ros.core.deadlock import compile_crowd
 from coord_ros.core.errors import CoordError
 from coord_ros.core.layout import _grouping, RowLayout, state_layout
 from coord_ros.core.pair_family import check_against
+from coord_ros.core.recording import family_layout
 from coord_ros.core.scenario import parse_scenario
+from coord_ros.core.simulation import Simulator
 from coord_ros.core.task import Task
 
 MODELS = ('single_integrator', 'unicycle', 'constant_speed')
@@ -30,6 +33,7 @@ def fleet(n, models=MODELS, graph='undirected'):
             v.update(initial=[float(k), 0.0, 0.0], nominal={'v': '0', 'omega': '0'})
         else:
             v.update(initial=[float(k), 0.0, 0.0], speed=0.5, nominal={'omega': '0'})
+        v['nominal'] = {'goal': [float(k) + 0.5 * (-1) ** k, 0.3]}
         if graph == 'leader_follower' and k:
             v['leader'] = f'v{k - 1}'
         vehicles.append(v)
@@ -40,6 +44,9 @@ def fleet(n, models=MODELS, graph='undirected'):
         {'type': 'expression', 'name': 'wall', 'vehicle': 'all', 'expr': 'y_i - 5'},
         {'type': 'separation', 'name': 'close', 'distance': 0.2,
          'between': {'all': [f'v{k}' for k in range(n - 1, 0, -2)]}},
+        {'type': 'reference', 'name': 'ref', 'vehicle': 'v0',
+         'inputs': {'single_integrator': {'vx': '0.1'}, 'unicycle': {'v': '0.1'},
+                    'constant_speed': {'omega': '0'}}[models[0]]},
         {'type': 'distance_band', 'name': 'tail', 'between': [f'v{n - 2}', f'v{n - 1}'],
          'lower': 0.5, 'upper': 2.0},
     ]
@@ -87,6 +94,34 @@ def test_the_arrays_describe_the_members_and_every_consumer_reads_the_same(name,
                                                                  inputs=False)
         assert np.array_equal(fa.values, fb.values)
         assert np.array_equal(fa.const, fb.const)
+
+    # what the simulator and its recording read: the crowd's pairs, the families' rows, the
+    # reference columns, the summary (every entry, the closest pair of each family)
+    crowd, slow_crowd = compile_crowd(task), compile_crowd(general)
+    for name in ('pair_i', 'pair_j', 'pair_r'):
+        assert np.array_equal(getattr(crowd, name), getattr(slow_crowd, name)), name
+    assert crowd.pair_i.size == sum(c.type_name == 'separation' for c in task.constraints)
+    prunable = np.ones(len(state_layout(task).families), dtype=bool)
+    fa, fb = family_layout(task, prunable), family_layout(general, prunable)
+    assert fa.names == fb.names and np.array_equal(fa.of_row, fb.of_row)
+    assert [id(c) for c in fa.constraint] == [id(c) for c in fb.constraint]
+    assert np.array_equal(fa.size, fb.size)
+    scenario = fleet(**kwargs)
+    for rows in ('all', 'families'):
+        runs = []
+        for t in (task, general):
+            sim = Simulator(t, scenario.options, scenario.dt, rows=rows)
+            refs = [(c.name, k) for c, k in zip(*sim._reference_columns())]
+            assert refs == ([] if t.graph == 'leader_follower' else
+                            [('ref', len(t.row_names()) - 3)])
+            rec = sim.run(8)
+            runs.append((rec, rec.summary(t.constraints, scenario, task=t)))
+        (ra, sa), (rb, sb) = runs
+        assert ra.row_constraints == rb.row_constraints
+        assert sa == {**sb, 'wall_time_s': sa['wall_time_s']}, rows
+        assert all(e['closest'] in task.constraint_names() for e in sa['families'])
+        if name == 'mixed':         # its vehicles' speeds are bounded: both families found
+            assert [e['name'] for e in sa['families']] == ['sep', 'close']
 
 
 def test_a_family_that_does_not_describe_the_constraints_is_dropped():

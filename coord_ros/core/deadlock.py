@@ -87,6 +87,7 @@ from coord_ros.core.models.planar import heading_index, HOLONOMIC
 from coord_ros.core.nominal import GoalGains
 from coord_ros.core.obstacle_table import compile_obstacles, ObstacleTable
 from coord_ros.core.obstacles import Obstacle, segment_sq_distance
+from coord_ros.core.pair_family import pair_columns
 from coord_ros.core.pruning import PairPruner
 
 RESOLVE, REPORT, OFF = 'resolve', 'report', 'off'
@@ -247,10 +248,8 @@ def compile_crowd(task, options=DeadlockOptions()):
                           col + motion.turn, motion.speed_scale, motion.turn_scale,
                           motion.drift_speed,
                           -1 if motion.steer is None else start + motion.steer))
-    pairs = [(index[c.vehicles[0]], index[c.vehicles[1]], c.distance)
-             for c in task.constraints if c.type_name == 'separation']
-    pi, pj, pr = (np.array(col) for col in zip(*pairs)) if pairs else (
-        np.zeros(0, int), np.zeros(0, int), np.zeros(0))
+    pi, pj, pr = pair_columns(task, lambda c: c.type_name == 'separation',
+                              lambda c: c.distance)
     ints = lambda a: np.asarray(a, dtype=int).reshape(-1)     # noqa: E731
     column = lambda rows, k, kind=float: np.array([r[k] for r in rows], kind)  # noqa: E731
     B = np.array([r[3] for r in planar], float).reshape(-1, 2, 2)

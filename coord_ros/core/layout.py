@@ -498,30 +498,23 @@ class RowLayout:
         input_pad = [k * self.m_max + q for k in range(nd) for q in range(self.n_slot_inputs[k])]
         self._input_pad = np.array(input_pad, dtype=int)     # (n_u,) into (nd*m_max)
         self._U = np.zeros(nd * self.m_max)
-        jac_src, jac_rows, jac_cols = [], [], []
+        #: the state Jacobian's pattern, compiled when first filled (:meth:`_compile_jac`):
+        #: a recording's layout never is (3 million entries for half a million pairs)
+        self._jac, self._jac_scatter = None, None
         in_src, in_rows, in_cols = [], [], []
         for q, f in enumerate(self.families):
             E, r = f.rows.shape
             sides = [(f.slot_i, f.idx_i)] + ([(f.slot_j, f.idx_j)] if f.idx_j is not None
                                              else [])
-            js, ins = [], []
-            if self.pruned[q]:
+            ins = []
+            if self.pruned[q] or not inputs:
                 # a pruned family (order-0 inequalities, a motion QP's layout): its input rows
-                # come from _pair_fill, and the state Jacobian, which only the sampled
-                # equalities read, leaves it out (half a million pairs' worth of indices)
-                jac_src.append(js)
+                # come from _pair_fill
                 in_src.append(ins)
                 continue
             for slot, idx in sides:
-                n = idx.shape[1]
-                dec = slot < nd
-                keep = np.broadcast_to(dec[:, None, None], (E, r, n))
-                js.append(np.arange(E * r * n).reshape(E, r, n)[keep])
-                jac_rows.append(np.broadcast_to(f.rows[:, :, None], (E, r, n))[keep])
-                jac_cols.append(np.broadcast_to(idx[:, None, :], (E, r, n))[keep])
-                if not inputs:
-                    continue
                 m = self.m_max
+                dec = slot < nd
                 dslot = np.where(dec, slot, 0)
                 width = np.where(dec, self.n_slot_inputs[dslot] if nd else 0, 0)
                 keep = np.broadcast_to((np.arange(m)[None, :] < width[:, None])[:, None, :],
@@ -531,25 +524,12 @@ class RowLayout:
                 in_rows.append(np.broadcast_to(f.rows[:, :, None], (E, r, m))[keep])
                 in_cols.append(np.broadcast_to((base[:, None] + np.arange(m))[:, None, :],
                                                (E, r, m))[keep])
-            jac_src.append(js)
             in_src.append(ins)
-        cat = (lambda parts: np.concatenate(parts) if parts else np.zeros(0, dtype=int))
-        self._jac = _Pattern((self.n_rows, self.n_x_decided), cat(jac_rows), cat(jac_cols),
-                             self.sparse)
-        # per family and side: (source index in the kernel's jacobian, position in the data)
-        start = 0
-        self._jac_scatter = []
-        for js in jac_src:
-            fam = []
-            for src in js:
-                fam.append((src, self._jac.pos[start:start + src.size]))
-                start += src.size
-            self._jac_scatter.append(fam)
         self._inputs = inputs
         self._in_scatter = [[] for _ in self.families]
         if not inputs:
             return
-        ir, ic = cat(in_rows), cat(in_cols)
+        ir, ic = _cat(in_rows), _cat(in_cols)
         eq = ir < self.n_eq
         self._A = _Pattern((self.n_eq, self.n_u), ir[eq], ic[eq], self.sparse)
         # the inequality rows of G: every one, or with pruning those of the other families
@@ -590,6 +570,36 @@ class RowLayout:
             self._F[g.slots, :n, :m] = F
         return self._f0, self._F
 
+    def _compile_jac(self):
+        """Where each state-Jacobian entry of each family lands (:meth:`fill` with ``jac``):
+        per family and side, ``(source index in the kernel's Jacobian, position in the
+        data)``. A pruned family is left out: only the sampled equalities read it."""
+        nd = len(self.decide)
+        jac_src, jac_rows, jac_cols = [], [], []
+        for q, f in enumerate(self.families):
+            E, r = f.rows.shape
+            js = []
+            jac_src.append(js)
+            if self.pruned[q]:
+                continue
+            for slot, idx in [(f.slot_i, f.idx_i)] + ([(f.slot_j, f.idx_j)]
+                                                      if f.idx_j is not None else []):
+                n = idx.shape[1]
+                keep = np.broadcast_to((slot < nd)[:, None, None], (E, r, n))
+                js.append(np.arange(E * r * n).reshape(E, r, n)[keep])
+                jac_rows.append(np.broadcast_to(f.rows[:, :, None], (E, r, n))[keep])
+                jac_cols.append(np.broadcast_to(idx[:, None, :], (E, r, n))[keep])
+        self._jac = _Pattern((self.n_rows, self.n_x_decided), _cat(jac_rows), _cat(jac_cols),
+                             self.sparse)
+        start = 0
+        self._jac_scatter = []
+        for js in jac_src:
+            fam = []
+            for src in js:
+                fam.append((src, self._jac.pos[start:start + src.size]))
+                start += src.size
+            self._jac_scatter.append(fam)
+
     def fill(self, X, t, known_velocity=None, jac=False, inputs=None, skip=None):
         """Evaluate every row at ``X`` (see :class:`RowFill`).
 
@@ -613,9 +623,12 @@ class RowLayout:
             f0, F = self.fields(X)
             V[:self.n_x_decided] = f0.reshape(-1)[self._state_pad]
         values, const = self._values, self._const
-        jflat = self._jac.flat
+        if jac and self._jac is None:
+            self._compile_jac()
+        jflat = self._jac.flat if jac else None
         pruning = inputs and self.pruner is not None
-        scatters = zip(self.families, self._jac_scatter, self._in_scatter)
+        scatters = zip(self.families, self._jac_scatter if jac else [()] * len(self.families),
+                       self._in_scatter)
         for q, (f, jsc, isc) in enumerate(scatters):
             if pruning and self.pruned[q]:
                 continue                     # in reach only: _pair_fill below
@@ -773,6 +786,11 @@ class RowLayout:
     def velocities(self, f0, F, u):
         """Stacked ``p' = f0 + F u`` of the deciding slots (in slot order)."""
         return self.unpad_states(f0 + np.einsum('snm,sm->sn', F, self.pad_inputs(u)))
+
+
+def _cat(parts):
+    """``parts`` concatenated (integer indices; none: an empty array)."""
+    return np.concatenate(parts) if parts else np.zeros(0, dtype=int)
 
 
 def _grouping(task, constraints, slots):

@@ -119,10 +119,14 @@ def compile_obstacles(task, index):
     """The :class:`ObstacleTable` of ``task``'s obstacle rows (``index``: vehicle id ->
     position)."""
     rows = {}
-    for c in task.constraints:
-        ob = getattr(c, 'obstacle', None)
-        if isinstance(ob, Obstacle):
-            rows.setdefault(ob, []).append((index[c.vehicles[0]], float(c.clearance)))
+    for lo, hi, family in task.spans():
+        if family is not None and not isinstance(getattr(family.reps[0], 'obstacle', None),
+                                                 Obstacle):
+            continue                # a pair family of no obstacle's rows
+        for c in task.constraints[lo:hi]:       # (any family of obstacle rows: its members)
+            ob = getattr(c, 'obstacle', None)
+            if isinstance(ob, Obstacle):
+                rows.setdefault(ob, []).append((index[c.vehicles[0]], float(c.clearance)))
     circles = tuple(ob for ob in rows if ob.shape == CIRCLE)
     table = sorted((m, k, c) for m, ob in enumerate(circles) for k, c in rows[ob])
     o, k, clearance = (np.array(col) for col in zip(*table)) if table else (

@@ -51,6 +51,15 @@ class PairFamily:
         _, first = np.unique(self.shape, return_index=True)
         return first
 
+    def member_rows(self):
+        """``(M,)`` every member's row count."""
+        return np.array([rep.n_rows for rep in self.reps], dtype=np.int64)[self.shape]
+
+    def members_with(self, key):
+        """The indices of the members whose ``batch_key`` is ``key``, in order."""
+        shapes = [s for s, rep in enumerate(self.reps) if rep.batch_key() == key]
+        return np.flatnonzero(np.isin(self.shape, shapes))
+
     def row_names(self):
         """Every member's row names, in order (``name`` or ``name.label``)."""
         labels = self.reps[0].row_labels
@@ -115,3 +124,28 @@ def runs(families, n):
     if at < n:
         out.append((at, n, None))
     return out
+
+
+def pair_columns(task, accept, value):
+    """The two-vehicle constraints of ``task`` that ``accept(c)`` takes, in task order, as
+    arrays: their vehicles' positions in ``task.ids`` ``(i, j)`` and ``value(c)`` of each; a
+    family's members from its arrays (``accept`` and ``value`` asked of its
+    representatives, which its members share but for the name and vehicles)."""
+    index = {vid: k for k, vid in enumerate(task.ids)}
+    ii, jj, vv = [], [], []
+    for lo, hi, family in task.spans():
+        if family is not None:
+            if accept(family.reps[0]):
+                at = np.array([index[vid] for vid in family.ids], dtype=np.int64)
+                ii.append(at[family.i])
+                jj.append(at[family.j])
+                vv.append(np.array([value(rep) for rep in family.reps], dtype=float)
+                          [family.shape])
+            continue
+        part = [c for c in task.constraints[lo:hi] if len(c.vehicles) == 2 and accept(c)]
+        ii.append(np.array([index[c.vehicles[0]] for c in part], dtype=np.int64))
+        jj.append(np.array([index[c.vehicles[1]] for c in part], dtype=np.int64))
+        vv.append(np.array([value(c) for c in part], dtype=float))
+    if not ii:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
+    return np.concatenate(ii), np.concatenate(jj), np.concatenate(vv)

@@ -97,13 +97,30 @@ def family_layout(task, prunable):
     layout = state_layout(task)
     names, first, index = [], [], {}
     of_layout = np.full(layout.n_rows, -1, dtype=np.int64)
+    # a pair family of the task's own order: its members' family read from its arrays
+    fast = {}
+    if task.families and layout.constraints is task.constraints:
+        fast = {f.start: f for f in task.families}
+        owner = layout.row_owner
     for q, f in enumerate(layout.families):
         if not prunable[q]:
             continue
-        ids = np.empty(len(f.constraints), dtype=np.int64)
+        ids = np.full(len(f.constraints), -1, dtype=np.int64)
+        family = fast.get(int(owner[f.rows[0, 0]])) if fast else None
+        if family is not None and np.array_equal(
+                owner[f.rows[:, 0]] - family.start,
+                family.members_with(f.constraints[0].batch_key())):
+            # the layout family is this family's members of its batch key, in order
+            k = index.get(family.name)
+            if k is None:
+                k = index[family.name] = len(names)
+                names.append(family.name)
+                first.append(f.constraints[0])
+            ids[:] = k
+            of_layout[f.rows] = ids[:, None]
+            continue
         for e, c in enumerate(f.constraints):
             if c.family is None:
-                ids[e] = -1
                 continue
             k = index.get(c.family)
             if k is None:

@@ -109,7 +109,10 @@ class Recording:
         pair of each pair family besides the family's own (default: when every row was
         recorded)."""
         viol = self.violations()
-        per_constraint = constraint_entries(constraints, self, viol, pairs)
+        task = task if task is not None or scenario is None else scenario.task
+        spans = (task.spans() if task is not None and task.constraints is constraints
+                 else None)
+        per_constraint = constraint_entries(constraints, self, viol, pairs, spans)
         counts = {s: int(np.sum(self.status[:self.steps_done] == k))
                   for k, s in enumerate(STATUSES)}
         # beside each status that is not optimal: the largest equality residual and
@@ -141,7 +144,7 @@ class Recording:
         }
         if scenario is not None and scenario.placement is not None:
             out['placement'] = as_dict(scenario.placement)
-        out['families'] = family_entries(self, constraints)
+        out['families'] = family_entries(self, constraints, spans)
         seps = [e for e in per_constraint if e.get('min_distance') is not None
                 and e.get('type') == 'separation']
         seps += [e for e in out['families'] if e.get('min_distance') is not None
@@ -159,7 +162,6 @@ class Recording:
             else:
                 out['min_separation'] = {'distance': None, 'constraint': None,
                                          'vehicles': None, 'pairs': n_pairs}
-        task = task if task is not None or scenario is None else scenario.task
         tolerance = GOAL_TOLERANCE if scenario is None else scenario.goal_tolerance
         k = self.recorded
         if task is not None:
@@ -176,32 +178,41 @@ class Recording:
         return out
 
 
-def constraint_entries(constraints, rec, violations, pairs=None):
+def constraint_entries(constraints, rec, violations, pairs=None, spans=None):
     """Every constraint's ``summary.json`` entry (:func:`constraint_entry`) from the run's
     per-row peaks; a pair family's members only with ``pairs`` (default: when every row was
-    recorded), the family itself being summarised by :func:`family_entries`."""
+    recorded), the family itself being summarised by :func:`family_entries`. ``spans``:
+    the constraints as :meth:`~coord_ros.core.task.Task.spans` (a family recorded as one
+    passed over at once)."""
     pairs = rec.rows == 'all' if pairs is None else pairs
     fam_of = rec.families.of_row if rec.families is not None else None
     skip = not pairs and fam_of is not None
     out = []
     at = 0
-    for c in constraints:
-        n = c.n_rows
-        sl = slice(at, at + n)
-        at += n
-        if skip and c.family is not None and fam_of[sl.start] >= 0:
-            continue
-        rows = dict(zip(c.row_names, violations[sl]))
-        peak = rec.peak[sl]
-        out.append(constraint_entry(c, rows, peak[None, :] if rec.steps_done and
-                                    np.any(np.isfinite(peak)) else None))
+    for lo, hi, family in (spans if spans is not None else [(0, len(constraints), None)]):
+        if family is not None:
+            n = int(family.member_rows().sum())
+            if skip and np.all(fam_of[at:at + n] >= 0):
+                at += n
+                continue
+        for c in constraints[lo:hi]:
+            n = c.n_rows
+            sl = slice(at, at + n)
+            at += n
+            if skip and c.family is not None and fam_of[sl.start] >= 0:
+                continue
+            rows = dict(zip(c.row_names, violations[sl]))
+            peak = rec.peak[sl]
+            out.append(constraint_entry(c, rows, peak[None, :] if rec.steps_done and
+                                        np.any(np.isfinite(peak)) else None))
     return out
 
 
-def family_entries(rec, constraints):
+def family_entries(rec, constraints, spans=None):
     """Per pair family (recorded by family or not): its type, row count, largest violation
     and smallest margin over the run, its type's report (a separation's ``min_distance``)
-    and which pair came closest (``closest``, ``vehicles``)."""
+    and which pair came closest (``closest``, ``vehicles``); ``spans`` as for
+    :func:`constraint_entries`."""
     fams = rec.families
     if fams is None or not fams.names:
         return []
@@ -213,12 +224,24 @@ def family_entries(rec, constraints):
         if rec.steps_done and rec.family_peak_row[k] >= 0:
             g = float(rec.family_peak[k])
             owner = rec.row_constraints[rec.family_peak_row[k]]
-            pair = next(x for x in constraints if x.name == owner)
             entry.update(max_violation=max(g, 0.0), min_margin=-g, closest=owner,
-                         vehicles=list(pair.vehicles))
+                         vehicles=list(_vehicles_of(owner, constraints, spans)))
             entry.update(c.report(np.array([[g]])))
         out.append(entry)
     return out
+
+
+def _vehicles_of(name, constraints, spans=None):
+    """The vehicles of the constraint named ``name`` (a family member's from its arrays)."""
+    for lo, hi, family in (spans if spans is not None else [(0, len(constraints), None)]):
+        if family is None:
+            c = next((x for x in constraints[lo:hi] if x.name == name), None)
+            if c is not None:
+                return c.vehicles
+        elif name in family.names:
+            k = family.names.index(name)
+            return family.ids[family.i[k]], family.ids[family.j[k]]
+    raise KeyError(name)
 
 
 def constraint_entry(c, violations, values=None):
@@ -238,6 +261,15 @@ def constraint_entry(c, violations, values=None):
         entry['min_margin'] = float(np.nanmin(-np.asarray(values)))
         entry.update(c.report(np.asarray(values)))
     return entry
+
+
+def _names(task, layout):
+    """The names of ``layout``'s constraints (its order), as an object array."""
+    names = (task.constraint_names() if layout.constraints is task.constraints
+             else [c.name for c in layout.constraints])
+    out = np.empty(len(names), dtype=object)
+    out[:] = names
+    return out
 
 
 class Simulator:
@@ -310,7 +342,7 @@ class Simulator:
             variables=task.variables, input_names=task.input_names,
             row_names=lay.report_names,
             row_kinds=tuple(EQUALITY if e else INEQUALITY for e in lay.is_eq[lay.report]),
-            row_constraints=tuple(lay.constraints[k].name for k in owner), vehicles=task.ids,
+            row_constraints=tuple(_names(task, lay)[owner].tolist()), vehicles=task.ids,
             t=np.zeros(S), states=np.zeros((S, task.n_states)),
             velocities=np.zeros((S, task.n_states)), inputs=np.zeros((S, task.n_inputs)),
             values=np.zeros((S, recorder.value_rows.size)),
@@ -379,11 +411,16 @@ class Simulator:
     def _reference_columns(self):
         """Velocity-level constraints and their first column in the recording."""
         out, cols, col = [], [], 0
-        for c in self.task.constraints:
-            if c.order != 0:
-                out.append(c)
-                cols.append(col)
-            col += c.n_rows
+        task = self.task
+        for lo, hi, family in task.spans():
+            if family is not None and all(rep.order == 0 for rep in family.reps):
+                col += int(family.member_rows().sum())
+                continue
+            for c in task.constraints[lo:hi]:
+                if c.order != 0:
+                    out.append(c)
+                    cols.append(col)
+                col += c.n_rows
         return out, cols
 
     def _record_rows(self, rec, k, slot, P, t, V):

@@ -150,6 +150,20 @@ class Task:
         p_j = states[c.vehicles[1]] if len(c.vehicles) == 2 else None
         return c.evaluate(states[c.vehicles[0]], p_j, t)
 
+    def spans(self):
+        """The constraints as runs ``(lo, hi, family)``: a
+        :class:`~coord_ros.core.pair_family.PairFamily` whose members ``constraints[lo:hi]``
+        are read as its arrays, or ``family`` None for a stretch to read one by one."""
+        return runs(self.families, len(self.constraints))
+
+    def constraint_names(self):
+        """Every constraint's name, in order."""
+        out = []
+        for lo, hi, family in self.spans():
+            out.extend(family.names if family is not None else
+                       [c.name for c in self.constraints[lo:hi]])
+        return out
+
     def row_names(self, kind=None):
         return tuple(n for c in self.constraints if kind in (None, c.kind) for n in c.row_names)
 
