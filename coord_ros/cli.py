@@ -228,10 +228,23 @@ def _check_outputs(args):
 
 # check ---------------------------------------------------------------------------------------
 def _load(text):
-    """The scenario ``text`` names; a placed initial state is said on stderr."""
+    """The scenario ``text`` names; a placed initial state is said on stderr.
+
+    What the scenario made lives as long as the command, so it is moved out of the cyclic
+    garbage collector's generations (``gc.freeze``): the collector's full passes during a
+    run otherwise walk a fleet's half a million constraints each time (measured over a
+    20 s run of a thousand vehicles: 0.56 s in the collector, 0.13 s frozen)."""
+    import gc
     from coord_ros.core.placement import describe
     from coord_ros.paths import load
-    scenario = load(text)
+    was = gc.isenabled()
+    gc.disable()                # (not one pass over them before they are frozen either)
+    try:
+        scenario = load(text)
+        gc.freeze()
+    finally:
+        if was:
+            gc.enable()
     if scenario.placement is not None:
         print(f'coord: note: {describe(scenario.placement)}', file=sys.stderr)
     return scenario
