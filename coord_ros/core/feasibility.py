@@ -15,9 +15,6 @@ The paper's Algorithm 1 (one ``K_l`` at a time) is in :mod:`coord_ros.core.algor
 import time
 
 import numpy as np
-# at load, not where used: importing it (0.4 s) inside a follower's first free-running
-# control step stalled that step, and its leader drove out of its visibility cone
-from scipy.optimize import linprog
 
 from coord_ros.core.algorithm1 import algorithm1
 from coord_ros.core.null_space import CONSISTENCY_TOL, RANK_RTOL, solve_equalities
@@ -44,6 +41,10 @@ def inequality_margin(Gk, c):
     else:
         A_ub = np.hstack([Gk, np.ones((m, 1))])
     bounds = [(None, None)] * kappa + [(None, 1.0)]
+    # imported where used (0.4-0.9 s of scipy.optimize that coord sim never needs); every
+    # node process imports it at load instead (coord_ros.nodes.base), since importing it
+    # inside a follower's first free-running control step stalled that step
+    from scipy.optimize import linprog
     res = linprog(cost, A_ub=A_ub, b_ub=c, bounds=bounds, method='highs')
     if res.status == 0:
         return float(res.x[-1]), res.x[:-1]

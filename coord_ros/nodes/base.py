@@ -18,6 +18,11 @@ from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 from rclpy.timer import Timer
+# at load, not where first used: the feasibility checks' LP and the deadlock observation's
+# NNLS import scipy.optimize (0.4-0.9 s) where they run; inside a follower's first
+# free-running control step that import stalled the step, and its leader drove out of its
+# visibility cone
+import scipy.optimize  # noqa: F401
 
 from coord_ros.core.errors import CoordError
 
