@@ -130,10 +130,9 @@ def test_a_family_that_does_not_describe_the_constraints_is_dropped():
     assert Task(task.vehicles, shuffled, task.graph, task.families).families == ()
     # kept where it still describes them: fewer vehicles are refused by the family's ids
     assert len(Task(task.vehicles, task.constraints, task.graph, task.families).families) == 2
-    with pytest.raises(CoordError, match="names unknown vehicle 'v[0-9]'"):
-        Task(task.vehicles[:-1], task.constraints, task.graph, task.families)
-    with pytest.raises(CoordError, match="names unknown vehicle 'v[0-9]'"):
-        Task(task.vehicles[:-1], task.constraints, task.graph)
+    for families in (task.families, ()):     # the same first member named, both ways
+        with pytest.raises(CoordError, match="sep_v0_v8 names unknown vehicle 'v8'"):
+            Task(task.vehicles[:-1], task.constraints, task.graph, families)
 
 
 def test_a_member_that_differs_from_the_description_is_named():

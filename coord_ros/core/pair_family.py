@@ -4,9 +4,12 @@ A line such as ``separation`` between all pairs of a thousand vehicles gives hal
 constraints that differ only in their vehicles (and, between models, in the batch kernel
 that evaluates them). They are still made, one object each, for the consumers that ask for
 one; what reads all of them (the task's checks of names and vehicles, the row layout's
-grouping of constraints into batch kernels and slots) reads this description instead: which
-vehicles each member couples, as index arrays, and which representative it is a renamed copy
-of. :func:`check_against` compares the description with the members it describes;
+grouping of constraints into batch kernels and slots, the deadlock crowd's pair table, the
+recording's family layout, the simulator's row owners and the summary) reads this
+description instead: which vehicles each member couples, as index arrays, and which
+representative it is a renamed copy of. A consumer walks a task's constraints as
+:meth:`~coord_ros.core.task.Task.spans`: each family's members at once, the rest one by one.
+:func:`check_against` compares the description with the members it describes;
 ``test_pair_family.py`` compares every consumer's fast path with its general path.
 """
 from dataclasses import dataclass

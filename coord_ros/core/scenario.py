@@ -403,8 +403,7 @@ def _all_pairs(r, raw, key, models, leader_of, graph):
     pair of those): ``(ids, i, j)``, pair ``k`` coupling ``ids[i[k]]`` and ``ids[j[k]]``, in
     order; ``None`` for an ordinary constraint. In a leader-follower tree every pair too: a
     pair that joins a follower to its leader as ``[leader, follower]``, the others kept by
-    the split
-    (:meth:`~coord_ros.core.task.Task.off_edge`)."""
+    the split (:meth:`~coord_ros.core.task.Task.off_edge`)."""
     if not isinstance(raw, dict) or 'between' not in raw:
         return None
     between = raw['between']
@@ -747,11 +746,10 @@ def _pair_family(r, raw, key, models, pairs, base, start):
     """The constraints of a pair family (``between: all``; ``pairs`` as :func:`_all_pairs`
     gives them), one per pair, named ``<base>_<a>_<b>``, and their
     :class:`~coord_ros.core.pair_family.PairFamily` (the members to stand at ``start`` in
-    the task's constraints). A constraint depends on its
-    vehicles only through their models: the line is read and checked once per pair of models
-    (equal ``batch_key``: the same dynamics), and every other pair of the same models is that
-    constraint renamed (``Constraint.renamer``): half a million pairs in a second instead of
-    half a minute."""
+    the task's constraints). A constraint depends on its vehicles only through their models:
+    the line is read and checked once per pair of models (equal ``batch_key``: the same
+    dynamics), and every other pair of the same models is that constraint renamed
+    (``Constraint.renamer``): half a million pairs in a second instead of half a minute."""
     ids, i, j = pairs
     keys = {}
     # equal batch keys: equal models; each key as a small number, hashed once

@@ -113,10 +113,12 @@ class Task:
         names = []
         for lo, hi, family in runs(self.families, len(self.constraints)):
             if family is not None:
-                unknown = [vid for vid in family.ids if vid not in self.by_id]
+                unknown = [k for k, vid in enumerate(family.ids) if vid not in self.by_id]
                 if unknown:
-                    raise CoordError(f'constraint {family.names[0]} names unknown vehicle '
-                                     f'{unknown[0]!r}')
+                    k = int(np.flatnonzero((family.i == unknown[0])
+                                           | (family.j == unknown[0]))[0])
+                    raise CoordError(f'constraint {family.names[k]} names unknown vehicle '
+                                     f'{family.ids[unknown[0]]!r}')
                 names.extend(family.row_names())
                 continue
             for c in self.constraints[lo:hi]:
