@@ -252,7 +252,9 @@ def constraint_entry(c, violations, values=None):
     vals = [violations.get(n, float('nan')) for n in c.row_names]
     entry = {'name': c.name, 'type': c.type_name, 'kind': c.kind, 'units': c.units,
              'vehicles': list(c.vehicles),
-             'max_violation': float(max(vals)) if vals else 0.0,
+             # NaN (null in JSON) only when no row of it was evaluated
+             'max_violation': float(max((v for v in vals if v == v),
+                                        default=float('nan') if vals else 0.0)),
              'rows': {n: float(v) for n, v in zip(c.row_names, vals)}}
     if c.family is not None:
         entry['family'] = c.family

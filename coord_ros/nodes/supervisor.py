@@ -131,7 +131,8 @@ class Supervisor(CoordNode):
         self.rows = [n for c in self.task.constraints for n in c.row_names]
         self.row_eq = np.array([c.kind == EQUALITY for c in self.task.constraints
                                 for _ in c.row_names])
-        self._worst = np.zeros(len(self.rows))
+        #: per row, its largest violation the monitor reported; NaN until it reports one
+        self._worst = np.full(len(self.rows), np.nan)
         self._largest = np.full(len(self.rows), np.nan)
         self.monitor_messages = 0
         self._monitor_at_start = 0

@@ -24,9 +24,14 @@ class RunResult:
 
 
 def finish(scenario, result, lockstep, signum):
-    """The exit code: 1 with problems (:func:`judge`), 128 + signal when stopped, else 0."""
-    if result.steps and signum is None and not result.judged:
-        result.problems.extend(judge(scenario, result, lockstep))
+    """The exit code: 1 with problems (:func:`judge`; a run that ended by itself with no
+    step the monitor evaluated is one), 128 + signal when stopped, else 0."""
+    if signum is None and not result.judged:
+        if result.steps:
+            result.problems.extend(judge(scenario, result, lockstep))
+        elif not result.problems:
+            result.problems.append('no step was evaluated: the monitor reported no '
+                                   'constraint values during the run')
         result.judged = True
     result.signal = None if signum is None else int(signum)
     if result.problems:

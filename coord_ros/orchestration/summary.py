@@ -7,16 +7,26 @@ import numpy as np
 import yaml
 
 
+def _violation(worst, units):
+    """``max violation W units``, or that no step evaluated the rows (``worst`` NaN: a run
+    that ended before the monitor's first report is not reported as keeping them)."""
+    if worst != worst:
+        return 'not evaluated (no step reached the monitor)'
+    return f'max violation {worst:.3g} {units}'
+
+
 def _constraint_line(name, members, result):
     """One summary line: a constraint's largest violation, or a pairwise family's (one
     ``between: all`` line) with its pairs and its worst pair (for separation, the closest
     distance it came to)."""
-    def worst_of(c):
-        return max((result.worst.get(n, float('nan')) for n in c.row_names), default=0.0)
+    nan = float('nan')
+
+    def worst_of(c):                        # NaN when none of its rows was evaluated
+        values = [result.worst.get(n, nan) for n in c.row_names]
+        return max((v for v in values if v == v), default=nan if values else 0.0)
     c = members[0]
     if len(members) == 1 and c.family is None:
-        return f'  {c.name:<28s} {c.kind:<10s} max violation {worst_of(c):.3g} {c.units}'
-    nan = float('nan')
+        return f'  {c.name:<28s} {c.kind:<10s} {_violation(worst_of(c), c.units)}'
 
     def largest(m):
         values = [result.largest.get(n, nan) for n in m.row_names]
@@ -25,9 +35,9 @@ def _constraint_line(name, members, result):
     scored = [(largest(m), m) for m in members]
     known = [s for s in scored if s[0] == s[0]]
     top = max(known, key=lambda s: s[0])[1] if known else members[0]
-    worst = max(worst_of(m) for m in members)
+    worst = max((w for w in map(worst_of, members) if w == w), default=nan)
     what, which = ('pairs', 'worst pair') if len(c.vehicles) == 2 else ('vehicles', 'worst')
-    line = (f'  {name:<28s} {c.kind:<10s} max violation {worst:.3g} {c.units} over '
+    line = (f'  {name:<28s} {c.kind:<10s} {_violation(worst, c.units)} over '
             f'{len(members)} {what}; {which} {top.name}')
     if known and hasattr(top, 'report') and c.kind != 'equality':
         shown = top.report(np.array([[largest(top)]]))
