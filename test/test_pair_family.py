@@ -73,6 +73,10 @@ def test_the_arrays_describe_the_members_and_every_consumer_reads_the_same(name,
     general = Task(task.vehicles, task.constraints, task.graph)
     assert general.families == ()
     assert general.row_names() == task.row_names()
+    assert task.constraint_names() == [c.name for c in task.constraints]
+    for test in (lambda c: c.kind == 'inequality', lambda c: len(c.vehicles) == 1,
+                 lambda c: c.type_name == 'separation' and c.distance < 0.25):
+        assert task.select(test) == [c for c in task.constraints if test(c)]
 
     # the layout's grouping: the same batch keys, representatives, slots and row names
     for slots in (task.ids, tuple(reversed(task.ids)), task.ids[1:]):

@@ -44,7 +44,7 @@ class Placement(NamedTuple):
 
 def state_equalities(task):
     """The task's state equality constraints (order 0), the rows a placement puts on zero."""
-    return [c for c in task.constraints if c.kind == EQUALITY and c.order == 0]
+    return task.select(lambda c: c.kind == EQUALITY and c.order == 0)
 
 
 def residuals(task, P, t=0.0, constraints=None):

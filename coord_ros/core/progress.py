@@ -36,9 +36,9 @@ def unreachable_goals(task, tolerance=GOAL_TOLERANCE):
     if not goals:
         return out
     own = {}
-    for c in task.constraints:
-        if len(c.vehicles) == 1 and c.kind == INEQUALITY and c.order == 0:
-            own.setdefault(c.vehicles[0], []).append(c)
+    for c in task.select(lambda c: len(c.vehicles) == 1 and c.kind == INEQUALITY
+                         and c.order == 0):
+        own.setdefault(c.vehicles[0], []).append(c)
     for vid, (gx, gy) in goals.items():
         model = task.by_id[vid].model
         p = np.asarray(task.by_id[vid].initial, dtype=float).copy()

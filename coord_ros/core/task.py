@@ -158,6 +158,17 @@ class Task:
         are read as its arrays, or ``family`` None for a stretch to read one by one."""
         return runs(self.families, len(self.constraints))
 
+    def select(self, test):
+        """The constraints ``test(c)`` accepts, in order. A family's members are looked at
+        only when ``test`` accepts one of its representatives: ``test`` must not tell
+        members apart by their names or vehicle ids (their lengths, kinds, types and
+        parameters it may read)."""
+        out = []
+        for lo, hi, family in self.spans():
+            if family is None or any(test(rep) for rep in family.reps):
+                out.extend(c for c in self.constraints[lo:hi] if test(c))
+        return out
+
     def constraint_names(self):
         """Every constraint's name, in order."""
         out = []
