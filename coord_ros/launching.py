@@ -29,6 +29,9 @@ ARGUMENTS = (
     ('discovery_range', 'LOCALHOST', 'ROS_AUTOMATIC_DISCOVERY_RANGE of every process: '
      'LOCALHOST (this computer only, as coord bringup), SUBNET (robots on other computers), '
      'SYSTEM_DEFAULT or OFF'),
+    ('startup_timeout', '120', 'seconds for every node to come up, configure and match '
+     "before the run fails naming the nodes it waited for (a slow machine's twenty robot "
+     'processes took over 70 s)'),
 )
 
 #: log levels that ``--ros-args --log-level`` takes
@@ -87,14 +90,28 @@ def check_arguments(config):
 
 def options(config):
     """The Nav2-style launch arguments, checked: ``{use_sim_time, params_file, log_level,
-    autostart, use_composition, discovery_range}``."""
+    autostart, use_composition, discovery_range, startup_timeout}``."""
     return {'use_sim_time': truthy(config.get('use_sim_time', 'false'), 'use_sim_time'),
             'params_file': _params_file(config),
             'log_level': _choice(config, 'log_level', LOG_LEVELS),
             'autostart': truthy(config.get('autostart', 'true'), 'autostart'),
             'use_composition': truthy(config.get('use_composition', 'false'),
                                       'use_composition'),
-            'discovery_range': _choice(config, 'discovery_range', DISCOVERY_RANGES, str.upper)}
+            'discovery_range': _choice(config, 'discovery_range', DISCOVERY_RANGES, str.upper),
+            'startup_timeout': _positive(config, 'startup_timeout', '120')}
+
+
+def _positive(config, name, default):
+    """A launch argument that must be a number of seconds > 0."""
+    text = str(config.get(name, default)).strip()
+    try:
+        value = float(text)
+    except ValueError:
+        value = float('nan')
+    if not (0.0 < value < float('inf')):
+        from coord_ros.core.errors import CoordError
+        raise CoordError(f'{name}:={text}: expected seconds > 0')
+    return value
 
 
 def _params_file(config):
@@ -165,6 +182,7 @@ def launch_actions(config):
     args += ['--use-sim-time'] if opts['use_sim_time'] else []
     args += ['--composed'] if opts['use_composition'] else []
     args += [] if opts['autostart'] else ['--no-autostart']
+    args += ['--startup-timeout', repr(opts['startup_timeout'])]
     if config['record']:
         args += ['--record', config['record']]
     if duration is not None:

@@ -231,7 +231,7 @@ def test_launch_record_and_nav2_style_arguments_are_checked_before_any_node(tmp_
     assert not (tmp_path / 'new' / 'bag').exists()          # its parent made, itself not
     assert options(base) == {'use_sim_time': False, 'params_file': '', 'log_level': 'info',
                              'autostart': True, 'use_composition': False,
-                             'discovery_range': 'LOCALHOST'}
+                             'discovery_range': 'LOCALHOST', 'startup_timeout': 120.0}
     bad_yaml, not_params = tmp_path / 'bad.yaml', tmp_path / 'plain.yaml'
     bad_yaml.write_text('a: [1,\n')
     not_params.write_text('rate_hz: 50\n')
@@ -242,16 +242,21 @@ def test_launch_record_and_nav2_style_arguments_are_checked_before_any_node(tmp_
                               ('discovery_range', 'planet', 'one of LOCALHOST, SUBNET'),
                               ('params_file', str(tmp_path / 'none.yaml'), 'no such file'),
                               ('params_file', str(bad_yaml), 'not YAML'),
-                              ('params_file', str(not_params), 'not a ROS 2 params file')):
+                              ('params_file', str(not_params), 'not a ROS 2 params file'),
+                              ('startup_timeout', '0', 'expected seconds > 0'),
+                              ('startup_timeout', 'soon', 'expected seconds > 0'),
+                              ('startup_timeout', 'nan', 'expected seconds > 0')):
         with pytest.raises(CoordError, match=f'^{name}:=.*{says}'):
             options({**base, name: value})
     good = tmp_path / 'good.yaml'
     good.write_text('/**:\n  ros__parameters:\n    diagnostics_period: 0.5\n')
     assert options({**base, 'log_level': 'DEBUG', 'autostart': 'false',
                     'use_composition': 'true', 'use_sim_time': 'true',
-                    'discovery_range': 'subnet', 'params_file': str(good)}) == {
+                    'discovery_range': 'subnet', 'params_file': str(good),
+                    'startup_timeout': '300'}) == {
         'use_sim_time': True, 'params_file': str(good), 'log_level': 'debug',
-        'autostart': False, 'use_composition': True, 'discovery_range': 'SUBNET'}
+        'autostart': False, 'use_composition': True, 'discovery_range': 'SUBNET',
+        'startup_timeout': 300.0}
 
 
 def test_an_earlier_run_is_not_overwritten_without_being_asked(tmp_path):

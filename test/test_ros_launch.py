@@ -147,6 +147,27 @@ def test_an_existing_record_folder_is_one_line_before_any_node(installed, tmp_pa
     assert list((tmp_path / 'taken').iterdir()) == []
 
 
+def test_a_startup_timeout_too_short_fails_the_launch_saying_so(installed, tmp_path):
+    """``startup_timeout:=0.2``: the manager gives the nodes 0.2 s and fails the run saying
+    what it waited for and how to give them longer, and the launch fails;
+    ``startup_timeout:=0`` is refused before any node starts."""
+    domain = private_domain(84)
+    proc = launch(installed, domain, tmp_path, 'startup_timeout:=0')
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode != 0 and 'startup_timeout:=0: expected seconds > 0' in out, out
+    assert 'process started' not in out, out
+    proc = launch(installed, domain, tmp_path, 'startup_timeout:=0.2')
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode != 0, out
+    # the nodes of three robots may offer their services within 0.2 s, not match
+    assert '--startup-timeout 0.2 ' in out, out
+    assert re.search(r'problem: the (nodes did not offer their lifecycle services|graph was '
+                     r'not matched) within the start-up timeout \(.*startup_timeout:=S\)',
+                     out), out
+    assert 'not evaluated (no step reached the monitor)' in out and 'Traceback' not in out
+    assert wait_no_processes(domain) == []
+
+
 def test_a_twenty_robot_launch_ends_within_two_seconds_of_sigint(installed, tmp_path):
     """SIGINT to ``ros2 launch`` (as ``kill -INT`` or a supervisor sends it) ends all 21
     processes, each within launch's 5 s without escalating to SIGTERM, and the launch itself

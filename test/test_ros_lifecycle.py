@@ -189,5 +189,6 @@ def test_a_graph_slower_than_the_startup_timeout_names_the_nodes_it_waited_for()
     assert len(problems) == 1, out
     assert problems[0].startswith('problem: the nodes did not offer their lifecycle services '
                                   'within the start-up timeout ('), problems
-    assert ' missing: /' in problems[0] and '--startup-timeout S)' in problems[0], problems
+    assert ' missing: /' in problems[0] and '--startup-timeout S or' in problems[0], problems
+    assert problems[0].endswith('startup_timeout:=S)'), problems
     assert wait_no_processes(domain) == []

@@ -23,6 +23,17 @@ import sys
 from coord_ros.helptext import summary
 
 
+def _seconds(text):
+    """A number of seconds > 0 (argparse refuses anything else in one line)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float('nan')
+    if not (0.0 < value < float('inf')):
+        raise argparse.ArgumentTypeError(f'expected seconds > 0, got {text}')
+    return value
+
+
 def parse_args(argv):
     parser = argparse.ArgumentParser(prog='bringup_manager', description=summary(__doc__))
     parser.add_argument('scenario', help='a shipped scenario name or a YAML path')
@@ -31,7 +42,8 @@ def parse_args(argv):
     parser.add_argument('--duration', type=float, default=None,
                         help="[s] (default: the scenario's; 0: until Ctrl-C)")
     parser.add_argument('--rate', type=float, default=0.0, help='[Hz] (0: 1/dt)')
-    parser.add_argument('--startup-timeout', type=float, default=120.0)
+    parser.add_argument('--startup-timeout', type=_seconds, default=120.0,
+                        help='[s] for every node to come up, configure and match (> 0)')
     parser.add_argument('--namespace', default='', help='the run namespace (namespace:=)')
     parser.add_argument('--supervise-only', action='store_true',
                         help='run only the supervisor: the monitor (and an undirected '

@@ -2,6 +2,11 @@
 import time
 
 
+#: what a start-up timeout's problem line ends with
+LONGER = ('a slow machine: give them longer, coord bringup --startup-timeout S or ros2 launch '
+          '... startup_timeout:=S')
+
+
 def activate_graph(supervisor, specs, lockstep, waiting, deadline):
     """Bring every node of ``specs`` up through its lifecycle, together: wait for their
     lifecycle services, configure them all, wait until the graph (and the recorder) is
@@ -24,8 +29,7 @@ def activate_graph(supervisor, specs, lockstep, waiting, deadline):
         missing = supervisor.services_missing(specs)
         return problem + (f' ({len(missing)} of {len(specs)} missing: '
                           f'{", ".join(missing[:4])}{" ..." if len(missing) > 4 else ""}; '
-                          'a slow machine: give them longer, coord bringup --startup-timeout S)'
-                          if missing else '')
+                          f'{LONGER})' if missing else '')
     failed = supervisor.transition(specs, 'configure')
     if failed:
         return (f'configure failed on {", ".join(failed)} (its log says why; '
@@ -33,7 +37,7 @@ def activate_graph(supervisor, specs, lockstep, waiting, deadline):
     problem = until(lambda: supervisor.ready(specs), 'the graph was not matched')
     if problem:
         waits = supervisor.unmatched(specs)
-        return problem + (f' ({"; ".join(waits[:4])})' if waits else '')
+        return problem + f' ({"; ".join(waits[:4] + [LONGER])})'
     if not lockstep:                       # one t = 0 for references and the monitor
         failed = supervisor.set_parameter(specs, 'time_origin', time.time())
         if failed:
