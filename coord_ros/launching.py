@@ -56,13 +56,14 @@ def _choice(config, name, choices, fold=str.lower):
     return text
 
 
-def _number(config, name, what):
-    text = str(config.get(name, '')).strip()
+def _number(config, name, what, positive=False, default=''):
+    """A launch argument that must be a finite number >= 0 (> 0 with ``positive``)."""
+    text = str(config.get(name, default)).strip()
     try:
         value = float(text)
     except ValueError:
         value = float('nan')
-    if not value >= 0.0 or value == float('inf'):
+    if not value >= 0.0 or value == float('inf') or (positive and value == 0.0):
         from coord_ros.core.errors import CoordError
         raise CoordError(f'{name}:={text}: expected {what}')
     return value
@@ -98,20 +99,8 @@ def options(config):
             'use_composition': truthy(config.get('use_composition', 'false'),
                                       'use_composition'),
             'discovery_range': _choice(config, 'discovery_range', DISCOVERY_RANGES, str.upper),
-            'startup_timeout': _positive(config, 'startup_timeout', '120')}
-
-
-def _positive(config, name, default):
-    """A launch argument that must be a number of seconds > 0."""
-    text = str(config.get(name, default)).strip()
-    try:
-        value = float(text)
-    except ValueError:
-        value = float('nan')
-    if not (0.0 < value < float('inf')):
-        from coord_ros.core.errors import CoordError
-        raise CoordError(f'{name}:={text}: expected seconds > 0')
-    return value
+            'startup_timeout': _number(config, 'startup_timeout', 'seconds > 0',
+                                       positive=True, default='120')}
 
 
 def _params_file(config):

@@ -29,7 +29,6 @@ import scipy.sparse as sp
 from coord_ros.core.constraints import EQUALITY, INEQUALITY
 from coord_ros.core.errors import CoordError
 from coord_ros.core.integrators import rk4_batch
-from coord_ros.core.pair_family import runs
 from coord_ros.core.pruning import PairPruner, reach_radius, speed_bound
 from coord_ros.core.row_rule import BARRIER
 
@@ -820,8 +819,7 @@ def _grouping(task, constraints, slots):
         return g
     # a pair family of the task's own constraints is read from its arrays, the rest member
     # by member (test_pair_family compares the two)
-    families = task.families if constraints is task.constraints else ()
-    spans = runs(families, n_c)
+    spans = task.spans() if constraints is task.constraints else [(0, n_c, None)]
     for lo, hi, family in spans:
         if family is not None:
             shape_group = np.empty(len(family.reps), dtype=np.int64)

@@ -244,6 +244,14 @@ def _vehicles_of(name, constraints, spans=None):
     raise KeyError(name)
 
 
+def largest_evaluated(values):
+    """The largest of ``values`` that is not NaN (a row never evaluated); NaN (null in JSON)
+    when none was evaluated, 0 for no values."""
+    values = list(values)
+    return float(max((v for v in values if v == v),
+                     default=float('nan') if values else 0.0))
+
+
 def constraint_entry(c, violations, values=None):
     """One constraint's ``summary.json`` entry: its rows' largest violations (``violations``,
     row name -> value) and, for an inequality with recorded row values ``values`` ``(K, r)``
@@ -252,9 +260,7 @@ def constraint_entry(c, violations, values=None):
     vals = [violations.get(n, float('nan')) for n in c.row_names]
     entry = {'name': c.name, 'type': c.type_name, 'kind': c.kind, 'units': c.units,
              'vehicles': list(c.vehicles),
-             # NaN (null in JSON) only when no row of it was evaluated
-             'max_violation': float(max((v for v in vals if v == v),
-                                        default=float('nan') if vals else 0.0)),
+             'max_violation': largest_evaluated(vals),
              'rows': {n: float(v) for n, v in zip(c.row_names, vals)}}
     if c.family is not None:
         entry['family'] = c.family

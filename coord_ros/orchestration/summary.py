@@ -19,11 +19,11 @@ def _constraint_line(name, members, result):
     """One summary line: a constraint's largest violation, or a pairwise family's (one
     ``between: all`` line) with its pairs and its worst pair (for separation, the closest
     distance it came to)."""
+    from coord_ros.core.simulation import largest_evaluated
     nan = float('nan')
 
     def worst_of(c):                        # NaN when none of its rows was evaluated
-        values = [result.worst.get(n, nan) for n in c.row_names]
-        return max((v for v in values if v == v), default=nan if values else 0.0)
+        return largest_evaluated(result.worst.get(n, nan) for n in c.row_names)
     c = members[0]
     if len(members) == 1 and c.family is None:
         return f'  {c.name:<28s} {c.kind:<10s} {_violation(worst_of(c), c.units)}'
@@ -35,7 +35,7 @@ def _constraint_line(name, members, result):
     scored = [(largest(m), m) for m in members]
     known = [s for s in scored if s[0] == s[0]]
     top = max(known, key=lambda s: s[0])[1] if known else members[0]
-    worst = max((w for w in map(worst_of, members) if w == w), default=nan)
+    worst = largest_evaluated(map(worst_of, members))
     what, which = ('pairs', 'worst pair') if len(c.vehicles) == 2 else ('vehicles', 'worst')
     line = (f'  {name:<28s} {c.kind:<10s} {_violation(worst, c.units)} over '
             f'{len(members)} {what}; {which} {top.name}')
