@@ -256,9 +256,7 @@ def safety_layer_nodes(config):
     radius = _number(config, 'listen_radius', 'a distance >= 0 [m] (0: every partner)')
     check_listen_radius(scenario, radius, distributed=True)
     rate = _number(config, 'rate_hz', 'a rate >= 0 [Hz] (0: 1/dt)') or 1.0 / scenario.dt
-    timeout = _number(config, 'nominal_timeout', 'seconds > 0')
-    if timeout <= 0.0:
-        raise CoordError(f'nominal_timeout:={config["nominal_timeout"]}: expected seconds > 0')
+    timeout = _number(config, 'nominal_timeout', 'seconds > 0', positive=True)
     stamped = {k: truthy(config.get(k, 'true'), k)
                for k in ('cmd_vel_stamped', 'nominal_stamped')}
     params_file = _params_file(config)
