@@ -78,6 +78,69 @@ def test_the_kkt_residual_by_blocks_equals_one_nnls():
             res / np.linalg.norm(f), abs=1e-9)
 
 
+def cone_cases(rng, n, K, c):
+    """``n`` NNLS problems of ``c`` columns and up to ``K`` rows, the hard ones among them:
+    rows repeated, collinear, opposite (a line, a half-plane), all zero, and pulls on a
+    row's ray, at the origin or along an axis."""
+    A = rng.normal(size=(n, K, c))
+    p = rng.normal(size=(n, c))
+    for k in range(n):
+        kind = k % 8
+        if K < (2 if kind in (1, 2) else 1) and kind != 4:
+            continue
+        if kind == 1:                                    # a repeated, scaled row
+            A[k, 1] = 2.5 * A[k, 0]
+        elif kind == 2:                                  # opposite rows: a line
+            A[k, 1] = -0.7 * A[k, 0]
+        elif kind == 3:                                  # the pull on a row's ray
+            p[k] = 1.3 * A[k, 0]
+        elif kind == 4:                                  # the pull at the origin
+            p[k] = 0.0
+        elif kind == 5:                                  # rows that are zero (padding)
+            A[k, int(rng.integers(1, K + 1)):] = 0.0
+        elif kind == 6 and c == 2:                       # rows along one axis
+            A[k, :, 1] = 0.0
+            p[k, 0] = 0.0
+        elif kind == 7:                                  # few rows against the pull
+            A[k] = -np.abs(A[k]) * np.sign(p[k])
+    return A, p
+
+
+@pytest.mark.parametrize('c', [1, 2])
+def test_the_closed_form_cone_distance_equals_nnls(c):
+    """The bulk closed form of a one- or two-input block's balance fit equals scipy's NNLS on
+    4,000 problems of 0-7 rows, the degenerate ones included (to 1e-10), and a held group
+    of such blocks with larger ones beside them gives the NNLS of the whole group."""
+    from scipy.optimize import nnls
+    from coord_ros.core.deadlock import kkt_residual
+    from coord_ros.core.planar_cone import cone_distances
+    rng = np.random.default_rng(10 + c)
+    for K in range(8):
+        A, p = cone_cases(rng, 500, K, c)
+        d = cone_distances(A, p)
+        ref = np.array([nnls(A[k].T, p[k])[1] if K else np.linalg.norm(p[k])
+                        for k in range(len(p))])
+        np.testing.assert_allclose(d, ref, atol=1e-10, rtol=0)
+        assert (d < 1e-12).mean() > 0.05 and (d > 1e-3).mean() > 0.05   # both kinds met
+    for _ in range(100):               # a group: blocks of one, two and three inputs
+        blocks = [cone_cases(rng, 1, int(rng.integers(1, 6)), int(rng.integers(1, 4)))
+                  for _ in range(int(rng.integers(1, 8)))]
+        R = sum(a.shape[1] for a, _ in blocks)
+        C = sum(a.shape[2] for a, _ in blocks)
+        G, pull = np.zeros((R, C)), np.concatenate([q[0] for _, q in blocks])
+        r = k = 0
+        for a, _ in blocks:
+            G[r:r + a.shape[1], k:k + a.shape[2]] = a[0]
+            r, k = r + a.shape[1], k + a.shape[2]
+        perm_r, perm_c = rng.permutation(R), rng.permutation(C)
+        G, pull = G[perm_r][:, perm_c], pull[perm_c]
+        norm = np.linalg.norm(pull)
+        if norm == 0.0:
+            continue
+        assert kkt_residual(G, -pull, np.arange(R), np.arange(C)) == pytest.approx(
+            nnls(G.T, pull)[1] / norm, abs=1e-9)
+
+
 @pytest.mark.parametrize('model', ['single_integrator', 'unicycle'])
 def test_every_pair_row_holds_when_every_vehicle_keeps_its_half(model):
     """A 36-vehicle crowd driving to random goals for 8 s under the distributed filter: by

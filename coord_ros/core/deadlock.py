@@ -792,10 +792,11 @@ def kkt_residual(G, f, rows, cols):
     """``min_{lambda >= 0} |G[rows, cols]' lambda + f[cols]| / |f[cols]|``: how far the tight
     rows' multipliers are from balancing the nominal's pull ``-f`` (0: balanced). The
     problem falls apart into the blocks of inputs the rows couple (each vehicle's own rows
-    in the distributed filter, each jam's in the centralized one): one small NNLS each, not
-    one of the whole crowd's."""
-    from scipy.optimize import nnls
-    from coord_ros.core.null_space import _blocks
+    in the distributed filter, each jam's in the centralized one). The blocks of one or two
+    inputs (one vehicle's) are fitted all at once in closed form
+    (:func:`~coord_ros.core.planar_cone.cone_distances`), any larger one by one small NNLS
+    each; never one NNLS of the whole crowd."""
+    from coord_ros.core.null_space import block_labels
     pull = -np.asarray(f, dtype=float)[cols]
     norm = float(np.linalg.norm(pull))
     if norm == 0.0:
@@ -804,17 +805,58 @@ def kkt_residual(G, f, rows, cols):
         return 1.0
     sub = G[rows][:, cols]
     sub = sub.toarray() if hasattr(sub, 'toarray') else np.asarray(sub)
-    res2 = 0.0
-    for r, c in _blocks(sub):
-        if not c.size:
-            continue
-        if not r.size:                     # inputs no tight row touches: all of their pull
-            res2 += float(pull[c] @ pull[c])
-            continue
-        block = sub[r][:, c]
-        _, res = nnls(block.T, pull[c])
-        res2 += float(res) ** 2
+    row_label, col_label = block_labels(sub)
+    n_labels = int(max(row_label.max(initial=-1), col_label.max(initial=-1))) + 1
+    n_rows = np.bincount(row_label, minlength=n_labels)
+    n_cols = np.bincount(col_label, minlength=n_labels)
+    # inputs no tight row touches: all of their pull is left
+    res2 = float(np.bincount(col_label, weights=pull * pull,
+                             minlength=n_labels)[n_rows == 0].sum())
+    small = (n_rows > 0) & (n_cols > 0) & (n_cols <= 2)
+    res2 += _small_blocks(sub, pull, row_label, col_label, small, n_rows)
+    for b in np.flatnonzero((n_rows > 0) & (n_cols > 2)):
+        res2 += _nnls2(sub[row_label == b][:, col_label == b], pull[col_label == b])
     return float(np.sqrt(res2)) / norm
+
+
+def _nnls2(A, p):
+    """``min_{lambda >= 0} |A' lambda - p|^2`` by NNLS: a block of more than two inputs."""
+    from scipy.optimize import nnls
+    return float(nnls(A.T, p)[1]) ** 2
+
+
+def _small_blocks(sub, pull, row_label, col_label, small, n_rows):
+    """The squared residuals of the blocks ``small`` (labels of one or two columns), summed:
+    each block's rows and columns gathered into one padded stack, blocks of similar row
+    counts together (counts rounded up to a power of two)."""
+    from coord_ros.core.planar_cone import cone_distances
+    if not small.any():
+        return 0.0
+    # each row's and column's place within its block, in index order
+    r_order = np.argsort(row_label, kind='stable')
+    r_pos = np.empty_like(r_order)
+    r_first = np.r_[0, np.cumsum(np.bincount(row_label))[:-1]]
+    r_pos[r_order] = np.arange(r_order.size) - r_first[row_label[r_order]]
+    c_order = np.argsort(col_label, kind='stable')
+    c_pos = np.empty_like(c_order)
+    c_first = np.r_[0, np.cumsum(np.bincount(col_label, minlength=small.size))[:-1]]
+    c_pos[c_order] = np.arange(c_order.size) - c_first[col_label[c_order]]
+    width = 2 ** np.ceil(np.log2(np.maximum(n_rows, 1))).astype(int)
+    i, j = np.nonzero(sub)
+    total = 0.0
+    for w in np.unique(width[small]):
+        labels = np.flatnonzero(small & (width == w))
+        slot = np.full(small.size, -1)
+        slot[labels] = np.arange(labels.size)
+        A = np.zeros((labels.size, int(w), 2))
+        p = np.zeros((labels.size, 2))
+        e = slot[row_label[i]] >= 0
+        A[slot[row_label[i[e]]], r_pos[i[e]], c_pos[j[e]]] = sub[i[e], j[e]]
+        c = np.flatnonzero(slot[col_label] >= 0)
+        p[slot[col_label[c]], c_pos[c]] = pull[c]
+        d = cone_distances(A, p)
+        total += float(d @ d)
+    return total
 
 
 class RowNames:

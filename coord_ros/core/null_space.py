@@ -68,17 +68,25 @@ def solve_equalities(A, b, rtol=RANK_RTOL, consistency_tol=CONSISTENCY_TOL, bloc
     return EqualitySolution(r, consistent, residual, x, basis)
 
 
-def _blocks(A):
-    """The blocks of ``A``: connected components of the bipartite graph of its rows and
-    columns (an entry joins its row and column), as ``[(rows, cols)]`` in order of their
-    first column (a column no row touches is a block of its own, with no rows)."""
+def block_labels(A):
+    """Each row's and each column's block of ``A`` (dense), as two label arrays: the
+    connected components of the bipartite graph of its rows and columns, an entry joining
+    its row and column (a row or column with no entry is a block of its own)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
     m, n = A.shape
     i, j = np.nonzero(A)
     graph = coo_matrix((np.ones(i.size), (i, m + j)), shape=(m + n, m + n))
     _, label = connected_components(graph, directed=False)
-    row_label, col_label = label[:m], label[m:]
+    return label[:m], label[m:]
+
+
+def _blocks(A):
+    """The blocks of ``A``: connected components of the bipartite graph of its rows and
+    columns (an entry joins its row and column), as ``[(rows, cols)]`` in order of their
+    first column (a column no row touches is a block of its own, with no rows)."""
+    m, n = A.shape
+    row_label, col_label = block_labels(A)
     order = np.argsort(col_label, kind='stable')
     starts = np.flatnonzero(np.r_[True, np.diff(col_label[order]) != 0])
     col_groups = np.split(order, starts[1:])

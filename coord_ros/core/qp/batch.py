@@ -94,9 +94,16 @@ def _inverse(H):
     return Hinv
 
 
+def _costs(U, H, f):
+    """The cost ``1/2 u' H u + f' u`` of each candidate ``U (N, C, m)``, as batched matrix
+    products (numpy's einsum is ten times slower on these shapes)."""
+    return np.sum((0.5 * np.matmul(U, H) + f[:, None, :]) * U, axis=2)
+
+
 def _keeps(G, h, U):
-    """Whether each candidate ``U (N, C, m)`` keeps every row ``G (N, K, m) u <= h``."""
-    slack = np.einsum('nkm,ncm->nck', G, U) - h[:, None, :]
+    """Whether each candidate ``U (N, C, m)`` keeps every row ``G (N, K, m) u <= h`` (a
+    batched matrix product: numpy's einsum is ten times slower on these shapes)."""
+    slack = np.matmul(U, G.transpose(0, 2, 1)) - h[:, None, :]
     return np.all(slack <= TOL * (1.0 + np.abs(h))[:, None, :], axis=2)
 
 
@@ -144,7 +151,7 @@ def solve_batch(H, f, G, h):
             continue
         g, hh, hi, z = g[rest], hh[rest], hi[rest], z[rest]
         # 2: the minimiser on the line of each row u0 breaks
-        Ha = np.einsum('nij,nkj->nki', hi, g)
+        Ha = np.matmul(g, hi.transpose(0, 2, 1))
         aHa = np.einsum('nki,nki->nk', g, Ha)
         step = (np.einsum('nki,ni->nk', g, z) - hh) / np.where(aHa > 1e-14, aHa, 1.0)
         P = z[:, None, :] - Ha * step[:, :, None]
@@ -154,8 +161,7 @@ def solve_batch(H, f, G, h):
             rows = np.flatnonzero(hit)
             target = idx[rest[rows]]
             Pr = P[rows]
-            cost = (0.5 * np.einsum('ncm,nmj,ncj->nc', Pr, H[target], Pr)
-                    + np.einsum('ncm,nm->nc', Pr, f[target]))
+            cost = _costs(Pr, H[target], f[target])
             best = np.argmin(np.where(cand[rows], cost, np.inf), axis=1)
             u[target] = Pr[np.arange(rows.size), best]
             found[target] = True
@@ -172,32 +178,33 @@ def _vertices(H, f, G, h, broken):
     """Round 3 (module docstring) for two variables: the feasible vertex of least cost, over
     the vertices of a row ``u0`` breaks (``broken (N, K)``) and any other row. At the optimum
     ``sum_k lambda_k (a_k u0 - h_k) = |sum_k lambda_k a_k|^2_{H^-1} > 0``, so one of its two
-    rows is broken at ``u0``: the other vertices need no look."""
+    rows is broken at ``u0``: the other vertices need no look. Each problem's broken rows are
+    taken first, padded to the most any problem has, so that every candidate of every
+    problem is formed and checked against its problem's rows in one product (ties go to the
+    first broken row, then the first other row)."""
     N, K, _ = G.shape
-    p, i = np.nonzero(broken)                        # (problem, broken row)
-    p = np.repeat(p, K)
-    i = np.repeat(i, K)
-    j = np.tile(np.arange(K), p.size // K if K else 0)
-    keep = i != j
-    p, i, j = p[keep], i[keep], j[keep]
-    a1, a2 = G[p, i], G[p, j]
-    det = a1[:, 0] * a2[:, 1] - a1[:, 1] * a2[:, 0]
-    scale = np.hypot(a1[:, 0], a1[:, 1]) * np.hypot(a2[:, 0], a2[:, 1])
-    ok = (np.abs(det) > 1e-12 * np.maximum(scale, 1e-300)) & (scale > 0)
-    d = np.where(ok, det, 1.0)
-    h1, h2 = h[p, i], h[p, j]
-    v = np.stack([(h1 * a2[:, 1] - h2 * a1[:, 1]) / d, (a1[:, 0] * h2 - a2[:, 0] * h1) / d],
-                 axis=-1)
-    slack = np.einsum('tkm,tm->tk', G[p], v) - h[p]
-    ok &= np.all(slack <= TOL * (1.0 + np.abs(h[p])), axis=1)
-    cost = 0.5 * np.einsum('tm,tmj,tj->t', v, H[p], v) + np.einsum('tm,tm->t', v, f[p])
-    cost = np.where(ok, cost, np.inf)
     u = np.zeros((N, 2))
-    found = np.zeros(N, dtype=bool)
-    if p.size:
-        order = np.lexsort((cost, p))                 # by problem, then by cost
-        first = np.r_[True, p[order][1:] != p[order][:-1]]
-        pick = order[first]
-        u[p[pick]] = v[pick]
-        found[p[pick]] = np.isfinite(cost[pick])
+    count = broken.sum(axis=1)
+    B = int(count.max()) if N else 0
+    if not B:
+        return u, np.zeros(N, dtype=bool)
+    first = np.argsort(~broken, axis=1, kind='stable')[:, :B]        # (N, B)
+    a1 = np.take_along_axis(G, first[:, :, None], axis=1)[:, :, None, :]   # (N, B, 1, 2)
+    h1 = np.take_along_axis(h, first, axis=1)[:, :, None]
+    a2, h2 = G[:, None, :, :], h[:, None, :]                                # (N, 1, K, 2)
+    det = a1[..., 0] * a2[..., 1] - a1[..., 1] * a2[..., 0]                 # (N, B, K)
+    scale = np.hypot(a1[..., 0], a1[..., 1]) * np.hypot(a2[..., 0], a2[..., 1])
+    ok = ((np.abs(det) > 1e-12 * np.maximum(scale, 1e-300)) & (scale > 0)
+          & (np.arange(B)[None, :] < count[:, None])[:, :, None]
+          & (first[:, :, None] != np.arange(K)[None, None, :]))
+    d = np.where(ok, det, 1.0)
+    v = np.stack([(h1 * a2[..., 1] - h2 * a1[..., 1]) / d,
+                  (a1[..., 0] * h2 - a2[..., 0] * h1) / d], axis=-1)        # (N, B, K, 2)
+    v = v.reshape(N, B * K, 2)
+    ok = ok.reshape(N, B * K) & _keeps(G, h, v)
+    cost = np.where(ok, _costs(v, H, f), np.inf)
+    best = np.argmin(cost, axis=1)
+    rows = np.arange(N)
+    found = np.isfinite(cost[rows, best])
+    u[found] = v[rows, best][found]
     return u, found
