@@ -402,6 +402,8 @@ def cmd_sim(args):
     raw = dict(scenario.raw, dt=dt, duration=duration)
     if changes:
         raw['controller'] = dict(raw.get('controller') or {}, **changes)
+    if raw == scenario.raw:                 # the file's own text is what the run keeps
+        raw = scenario.raw
     scenario = dataclasses.replace(scenario, dt=dt, duration=duration, raw=raw)
     n_steps = int(round(duration / dt))
     commands = None

@@ -27,7 +27,6 @@ import json
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from coord_ros.core.scenario import read_yaml
 from coord_ros.core.simulation import STATUSES
@@ -36,8 +35,6 @@ TIMESERIES = 'timeseries.csv'
 TIMESERIES_NPZ = 'timeseries.npz'
 SUMMARY = 'summary.json'
 SCENARIO = 'scenario.yaml'
-#: libyaml's dumper where PyYAML has it (the same text, a fleet's scenario ten times faster)
-_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
 #: ``--format``: the CSV (every number as text, for a small run), numpy's ``.npz`` (binary
 #: columns, a fleet's), or by size (the CSV when every row is recorded).
 FORMATS = ('auto', 'csv', 'npz')
@@ -145,7 +142,7 @@ def write_run(directory, rec, scenario, fmt='auto', pairs=None, progress=None):
     say(1.0)
     summary = rec.summary(task.constraints, scenario, pairs=pairs)
     (out / SUMMARY).write_text(json.dumps(summary, indent=2) + '\n')
-    (out / SCENARIO).write_text(yaml.dump(scenario.raw, Dumper=_DUMPER, sort_keys=False))
+    (out / SCENARIO).write_text(scenario.document())
     return summary
 
 

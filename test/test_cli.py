@@ -119,6 +119,30 @@ def test_sim_writes_summary_and_timeseries_then_plot(capsys, tmp_path):
         assert p.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and p.stat().st_size > 5000
 
 
+def test_a_run_keeps_the_scenario_file_as_written_or_as_changed(capsys, tmp_path):
+    """``scenario.yaml`` of a run is the file's own text (its comments too) when the run
+    changed nothing; given another ``--duration`` it is the document with that duration,
+    and either reads back as the scenario run."""
+    from coord_ros.core.scenario import read_yaml
+    path = tmp_path / 'two.yaml'
+    text = ('# two unicycles, as a user wrote them\n'
+            + (SCEN / 'two_unicycles.yaml').read_text())
+    path.write_text(text)
+    doc = read_yaml(text)
+    same = dict(doc, duration=float(doc.get('duration', 1.0)))
+    path.write_text(text if 'duration' in doc
+                    else text + f'duration: {same["duration"]}\n')
+    text = path.read_text()
+    code, _, _ = run_cli(capsys, 'sim', path, '--out', tmp_path / 'a', '--no-progress',
+                         '--duration', same['duration'])
+    assert code in (0, 1) and (tmp_path / 'a' / 'scenario.yaml').read_text() == text
+    code, _, _ = run_cli(capsys, 'sim', path, '--out', tmp_path / 'b', '--no-progress',
+                         '--duration', 0.5)
+    kept = (tmp_path / 'b' / 'scenario.yaml').read_text()
+    assert kept != text and '# two unicycles' not in kept
+    assert read_yaml(kept) == dict(read_yaml(text), duration=0.5, dt=read_yaml(kept)['dt'])
+
+
 def test_bad_scenario_message_names_file_and_key(capsys, tmp_path):
     path = tmp_path / 'bad.yaml'
     doc = yaml.safe_load((SCEN / 'two_unicycles.yaml').read_text())

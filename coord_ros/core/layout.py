@@ -27,6 +27,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from coord_ros.core.constraints import EQUALITY, INEQUALITY
+from coord_ros.core.constraints.base import Copies
 from coord_ros.core.errors import CoordError
 from coord_ros.core.integrators import rk4_batch
 from coord_ros.core.pruning import PairPruner, reach_radius, speed_bound
@@ -162,7 +163,8 @@ class RowLayout:
         # rest is per family (its members share kind, order and rows), in bulk, since a pair
         # family has half a million members
         n_c = len(constraints)
-        key_ids, reps, slot_pairs, names_of = _grouping(task, constraints, self.slots)
+        key_ids, reps, slot_pairs, names_of, (copy_of, copied) = _grouping(
+            task, constraints, self.slots)
         rep_eq = np.array([c.kind == EQUALITY for c in reps], dtype=bool)
         rep_rows = np.array([c.n_rows for c in reps], dtype=np.int64)
         rep_order = np.array([c.order for c in reps], dtype=np.int64)
@@ -229,6 +231,7 @@ class RowLayout:
         # families: one batch kernel over all edges with equal batch keys
         families = []
         layout_slots = slot_pairs[place_order]
+        layout_copy = copy_of[place_order]
         # in the order each family first appears in the layout
         _, seen = np.unique(lay_keys, return_index=True)
         rank = np.empty(len(reps), dtype=np.int64)
@@ -241,6 +244,8 @@ class RowLayout:
             members = (self.constraints[ks[0]:ks[-1] + 1]
                        if ks[-1] - ks[0] + 1 == ks.size else
                        tuple(self.constraints[k] for k in ks))
+            if layout_copy[ks[0]] >= 0 and np.all(layout_copy[ks] >= 0):
+                members = Copies(members, copied, layout_copy[ks])
             # every member of a family has the same rows (one batch key)
             rows = (first[ks][:, None] + np.arange(members[0].n_rows)[None, :]).astype(int)
             slots = layout_slots[ks]
@@ -252,9 +257,9 @@ class RowLayout:
                 sides.append((slot, idx))
             (si, ii), rest = sides[0], sides[1:]
             sj, ij = rest[0] if rest else (None, None)
-            families.append(_Family(type(members[0]).compile_batch(members), tuple(members),
+            families.append(_Family(type(members[0]).compile_batch(members), members,
                                     rows, ii, ij, si, sj))
-        del layout_slots
+        del layout_slots, layout_copy
         self.families = tuple(families)
         self._given = constraints
         self._compile_pruning(task, options, inputs)
@@ -795,9 +800,11 @@ def _cat(parts):
 def _grouping(task, constraints, slots):
     """The pass over every constraint a layout starts with: each one's family (equal batch
     keys: ``(key ids, one member per family)``), its vehicles' slots ``(n, 2)`` (-1 not a
-    slot, -2 no second vehicle), and a function giving the row names of the constraints in
-    an order. Kept on the task per (constraints, slots): the state layout and a controller's
-    layout read the same half a million pairs once."""
+    slot, -2 no second vehicle), a function giving the row names of the constraints in
+    an order, and ``(copy of, representatives)``: of which representative each is a renamed
+    copy (a pair family's members; -1 for the others). Kept on the task per (constraints,
+    slots): the state layout and a controller's layout read the same half a million pairs
+    once."""
     memo = task.__dict__.setdefault('_groupings', {})
     key = (id(constraints), slots)
     hit = memo.get(key)
@@ -809,6 +816,7 @@ def _grouping(task, constraints, slots):
     group_of, reps = {}, []
     key_ids = np.empty(n_c, dtype=np.int64)
     slot_pairs = np.empty((n_c, 2), dtype=np.int64)
+    copy_of, copied = np.full(n_c, -1, dtype=np.int64), []
 
     def group(c):
         k = c.batch_key()
@@ -829,6 +837,8 @@ def _grouping(task, constraints, slots):
             slot = np.array([get(vid, -1) for vid in family.ids], dtype=np.int64)
             slot_pairs[lo:hi, 0] = slot[family.i]
             slot_pairs[lo:hi, 1] = slot[family.j]
+            copy_of[lo:hi] = len(copied) + family.shape
+            copied.extend(family.reps)
             continue
         part = constraints[lo:hi]
         key_ids[lo:hi] = np.fromiter((group(c) for c in part), np.int64, hi - lo)
@@ -855,7 +865,7 @@ def _grouping(task, constraints, slots):
                         out.extend(c.row_names)
             names[k] = (ordered, tuple(out))
         return names[k][1]
-    result = (key_ids, reps, slot_pairs, names_of)
+    result = (key_ids, reps, slot_pairs, names_of, (copy_of, tuple(copied)))
     memo[key] = (constraints, result)
     return result
 

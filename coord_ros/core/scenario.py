@@ -69,6 +69,8 @@ class Scenario:
         placement: how the initial state was placed on its equality rows (a
             :class:`~coord_ros.core.placement.Placement`), or None when it was on them.
         obstacles: the world's :class:`~coord_ros.core.obstacles.Obstacle` s.
+        read: ``(text, document)``: the file's text and the document read from it (None
+            when not from a file).
     """
 
     name: str
@@ -84,10 +86,20 @@ class Scenario:
     goal_tolerance: float = GOAL_TOLERANCE
     placement: object = None
     obstacles: tuple = ()
+    read: tuple = field(default=None, repr=False, compare=False)
 
     @property
     def n_steps(self):
         return int(round(self.duration / self.dt))
+
+    def document(self):
+        """The scenario as YAML text (what a run directory or a bag keeps beside its data):
+        the file's own text, comments and layout kept, while ``raw`` is still the document
+        read from it; else ``raw`` written out (a copy with other values, or a document that
+        came from no file)."""
+        if self.read is not None and self.raw is self.read[1]:
+            return self.read[0]
+        return yaml.dump(self.raw, Dumper=_DUMPER, sort_keys=False)
 
 
 class _Reader:
@@ -186,6 +198,10 @@ _UniqueKeyLoader.add_implicit_resolver(
     list('-+0123456789.'))
 
 
+#: libyaml's dumper where PyYAML has it (the same text, a fleet's scenario ten times faster)
+_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+
+
 def read_yaml(text):
     """A scenario document from YAML text: a safe loader that refuses duplicate keys and
     reads numbers in exponent form (``1e4``, ``1e-6``) as numbers."""
@@ -200,7 +216,8 @@ def load_scenario(path):
     if not path.is_file():
         raise ScenarioError(path, '', 'no such file')
     try:
-        data = read_yaml(path.read_text())
+        text = path.read_text()
+        data = read_yaml(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
@@ -208,7 +225,7 @@ def load_scenario(path):
                             f'{getattr(exc, "problem", None) or exc}') from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError(path, '', f'cannot be read: {exc}') from None
-    return parse_scenario(data, path)
+    return dataclasses.replace(parse_scenario(data, path), read=(text, data))
 
 
 def parse_scenario(data, source='<scenario>'):

@@ -4,7 +4,6 @@ from pathlib import Path
 import signal
 
 import numpy as np
-import yaml
 
 
 def _violation(worst, units):
@@ -83,7 +82,7 @@ def write_summary(scenario, result, record=None, summary=None):
     from coord_ros.timeseries import SCENARIO, SUMMARY
     if record:
         Path(record).mkdir(parents=True, exist_ok=True)
-        (Path(record) / SCENARIO).write_text(yaml.safe_dump(scenario.raw, sort_keys=False))
+        (Path(record) / SCENARIO).write_text(scenario.document())
         summary = summary or Path(record) / SUMMARY
     if summary:
         Path(summary).write_text(json.dumps(summary_document(scenario, result), indent=2)

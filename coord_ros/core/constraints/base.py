@@ -32,6 +32,27 @@ import numpy as np
 from coord_ros.core.declarations import Param  # noqa: F401  (re-exported for families)
 from coord_ros.core.errors import ConstraintError, ModelError
 
+
+class Copies(tuple):
+    """Constraints that are renamed copies of a few representatives (a pair family's
+    members, :mod:`coord_ros.core.pair_family`): ``reps``, and ``index`` with member ``k``
+    a copy of ``reps[index[k]]``, so that a family's parameters are read once per
+    representative (:func:`member_values`), not half a million times."""
+
+    def __new__(cls, members, reps, index):
+        out = super().__new__(cls, members)
+        out.reps, out.index = tuple(reps), np.asarray(index, dtype=np.int64)
+        return out
+
+
+def member_values(members, read):
+    """``read(c)`` of every constraint of ``members`` as an array (first axis the members):
+    once per representative of :class:`Copies`, else once per member."""
+    if isinstance(members, Copies):
+        return np.array([read(c) for c in members.reps], dtype=float)[members.index]
+    return np.array([read(c) for c in members], dtype=float)
+
+
 #: Largest bound or parameter magnitude a constraint accepts (squares must stay finite).
 MAX_MAGNITUDE = 1e9
 

@@ -5,7 +5,7 @@ import numpy as np
 
 from coord_ros.core.constraints.base import (
     Batch, check_bounds, Constraint, EQUALITY, Evaluation, INEQUALITY, MAX_MAGNITUDE,
-    state_indices, zeros)
+    member_values, state_indices, zeros)
 from coord_ros.core.declarations import Param
 from coord_ros.core.errors import ConstraintError
 from coord_ros.core.pruning import bind_radius
@@ -98,7 +98,7 @@ class Distance(_Planar):
 
     @classmethod
     def compile_batch(cls, members):
-        const = np.array([[-0.5 * c.distance ** 2] for c in members])
+        const = member_values(members, lambda c: [-0.5 * c.distance ** 2])
         return cls.planar_kernel(members, const, (1.0,))
 
     def singularity(self, p_i, p_j=None, t=0.0):
@@ -143,7 +143,7 @@ class DistanceBand(_Planar):
 
     @classmethod
     def compile_batch(cls, members):
-        const = np.array([[0.5 * c.lower ** 2, -0.5 * c.upper ** 2] for c in members])
+        const = member_values(members, lambda c: [0.5 * c.lower ** 2, -0.5 * c.upper ** 2])
         return cls.planar_kernel(members, const, (-1.0, 1.0))
 
     singularity = Distance.singularity
@@ -180,7 +180,7 @@ class Separation(_Planar):
 
     @classmethod
     def compile_batch(cls, members):
-        d = np.fromiter((c.distance for c in members), float, len(members))
+        d = member_values(members, lambda c: c.distance)
         return cls.planar_kernel(members, 0.5 * d[:, None] ** 2, (-1.0,))
 
     singularity = Distance.singularity
@@ -193,7 +193,7 @@ class Separation(_Planar):
     @classmethod
     def bind_radii(cls, members, closing_speeds, options):
         """:meth:`bind_radius` of every member at once (one family's pairs)."""
-        return bind_radius(np.fromiter((c.distance for c in members), float, len(members)),
+        return bind_radius(member_values(members, lambda c: c.distance),
                            closing_speeds, options)
 
     def report(self, values):

@@ -3,7 +3,8 @@ import numpy as np
 
 from coord_ros.core.angles import wrap, wrap_array
 from coord_ros.core.constraints.base import (
-    Batch, check_bounds, Constraint, EQUALITY, Evaluation, INEQUALITY, state_indices, zeros)
+    Batch, check_bounds, Constraint, EQUALITY, Evaluation, INEQUALITY, member_values,
+    state_indices, zeros)
 from coord_ros.core.declarations import Param
 
 
@@ -62,7 +63,7 @@ class Heading(_HeadingPair):
 
     @classmethod
     def compile_batch(cls, members):
-        offset = np.array([c.offset for c in members])
+        offset = member_values(members, lambda c: c.offset)
         return cls.heading_kernel(members, offset, (1.0,), np.zeros((len(members), 1)))
 
     def describe(self):
@@ -96,7 +97,7 @@ class HeadingBand(_HeadingPair):
 
     @classmethod
     def compile_batch(cls, members):
-        const = np.array([[c.lower, -c.upper] for c in members])
+        const = member_values(members, lambda c: [c.lower, -c.upper])
         return cls.heading_kernel(members, 0.0, (-1.0, 1.0), const)
 
     def describe(self):

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from coord_ros.core.constraints.base import (
-    Batch, Constraint, Evaluation, INEQUALITY, state_indices, zeros)
+    Batch, Constraint, Evaluation, INEQUALITY, member_values, state_indices, zeros)
 from coord_ros.core.errors import ConstraintError
 from coord_ros.core.obstacles import CIRCLE, segment_sq_distance
 from coord_ros.core.pruning import bind_radius
@@ -74,7 +74,7 @@ class ObstacleClearance(Constraint):
     def compile_batch(cls, members):
         c0 = members[0]
         ob, (ix, iy), n = c0.obstacle, c0.pos, c0.n
-        reach = np.array([c.reach_distance for c in members])
+        reach = member_values(members, lambda c: c.reach_distance)
         if ob.shape == CIRCLE:
             def kernel(X_i, X_j, t, sel=None):
                 (ox, oy), (vx, vy) = ob.center_at(t)
@@ -108,7 +108,7 @@ class ObstacleClearance(Constraint):
         c0 = members[0]
         if c0.obstacle.moving:
             return np.full(len(members), math.inf)
-        r = bind_radius(np.array([c.reach_distance for c in members]), closing_speeds,
+        r = bind_radius(member_values(members, lambda c: c.reach_distance), closing_speeds,
                         options)
         return r if c0.obstacle.shape == CIRCLE else r + c0.obstacle.extent
 

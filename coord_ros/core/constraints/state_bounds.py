@@ -2,7 +2,7 @@
 import numpy as np
 
 from coord_ros.core.constraints.base import (
-    Batch, check_bounds, Constraint, Evaluation, INEQUALITY, state_indices, zeros)
+    Batch, check_bounds, Constraint, Evaluation, INEQUALITY, member_values, state_indices, zeros)
 from coord_ros.core.declarations import Param, STRING
 
 
@@ -38,7 +38,7 @@ class StateBand(Constraint):
     def compile_batch(cls, members):
         c0 = members[0]
         E, k = len(members), c0.k
-        const = np.array([[c.lower, -c.upper] for c in members])
+        const = member_values(members, lambda c: [c.lower, -c.upper])
         jac = np.zeros((E, 2, c0.n))
         jac[:, 0, k], jac[:, 1, k] = -1.0, 1.0
         dt = np.zeros((E, 2))

@@ -10,7 +10,7 @@ import numpy as np
 
 from coord_ros.core.angles import wrap, wrap_array
 from coord_ros.core.constraints.base import (
-    Batch, check_bounds, Constraint, Evaluation, INEQUALITY, state_indices, zeros)
+    Batch, check_bounds, Constraint, Evaluation, INEQUALITY, member_values, state_indices, zeros)
 from coord_ros.core.declarations import Param
 from coord_ros.core.errors import ConstraintError
 
@@ -81,8 +81,8 @@ class Bearing(_LineOfSight):
         c0 = members[0]
         (ix, iy), (jx, jy), th = c0.pos_i, c0.pos_j, c0.th_j
         E = len(members)
-        lower = np.array([c.lower for c in members])
-        upper = np.array([c.upper for c in members])
+        lower = member_values(members, lambda c: c.lower)
+        upper = member_values(members, lambda c: c.upper)
         jac_i, jac_j = np.zeros((E, 2, c0.n_i)), np.zeros((E, 2, c0.n_j))
         jac_j[:, 0, th], jac_j[:, 1, th] = 1.0, -1.0
         value, dt = np.zeros((E, 2)), np.zeros((E, 2))
@@ -143,7 +143,7 @@ class VisibilityCone(_LineOfSight):
         c0 = members[0]
         (ix, iy), (jx, jy), th = c0.pos_i, c0.pos_j, c0.th_j
         E = len(members)
-        cos_d = np.array([c.cos_angle for c in members])
+        cos_d = member_values(members, lambda c: c.cos_angle)
         jac_i, jac_j = np.zeros((E, 1, c0.n_i)), np.zeros((E, 1, c0.n_j))
         dt = np.zeros((E, 1))
 
