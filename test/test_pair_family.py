@@ -8,7 +8,7 @@ the row layout derive from the constraints.
 import numpy as np
 import pytest
 
-from coord_ros.core.deadlock import compile_crowd
+from coord_ros.core.deadlock import compile_crowd, make_handler, unturned
 from coord_ros.core.errors import CoordError
 from coord_ros.core.layout import _grouping, RowLayout, state_layout
 from coord_ros.core.pair_family import check_against
@@ -105,6 +105,9 @@ def test_the_arrays_describe_the_members_and_every_consumer_reads_the_same(name,
     for name in ('pair_i', 'pair_j', 'pair_r'):
         assert np.array_equal(getattr(crowd, name), getattr(slow_crowd, name)), name
     assert crowd.pair_i.size == sum(c.type_name == 'separation' for c in task.constraints)
+    # the deadlock handler's row -> vehicles table, and who resolution cannot turn
+    assert make_handler(task).row_vehicles() == make_handler(general).row_vehicles()
+    assert unturned(task) == unturned(general)
     prunable = np.ones(len(state_layout(task).families), dtype=bool)
     fa, fb = family_layout(task, prunable), family_layout(general, prunable)
     assert fa.names == fb.names and np.array_equal(fa.of_row, fb.of_row)
@@ -147,3 +150,33 @@ def test_a_member_that_differs_from_the_description_is_named():
     changed[k] = changed[k].renamed('sep_other', changed[k].vehicles)
     with pytest.raises(AssertionError, match='member 2 of sep'):
         check_against(family, changed)
+
+
+def test_a_familys_members_are_made_only_when_asked_for(tmp_path):
+    """Reading a fleet (the grid of 100 with separation between all pairs), compiling its
+    layouts, simulating and writing the run (recorded by family, as a fleet's is) make
+    none of its 4,950 members but the two its checks look at; asked for, a member is the
+    same object every time, and the constraints index, slice and iterate as the tuple of
+    every member would."""
+    from coord_ros.swarms import grid
+    from coord_ros.timeseries import write_run
+    scenario = parse_scenario(grid(100, duration=0.2), 'grid')
+    task = scenario.task
+    (sep,) = task.families
+    rec = Simulator(task, scenario.options, scenario.dt).run(4)
+    assert rec.rows == 'families'
+    write_run(tmp_path / 'run', rec, scenario)
+    assert sep.size == 4950 and int(sep._cache()[1].sum()) <= len(sep.reps) + 1
+    c = task.constraints
+    k = sep.start + 17
+    assert c[k] is c[k] and c[-1] is c[len(c) - 1] and c[k].name == sep.names[17]
+    assert c[k - 3:k + 400] == tuple(c[q] for q in range(k - 3, k + 400))
+    every = list(c)
+    assert len(every) == len(c) and all(a is b for a, b in zip(every, c))
+    check_against(sep, c)                        # name, vehicles, batch key, family
+    for q in (0, 5, sep.size - 1):
+        member, rep = c[sep.start + q], sep.reps[sep.shape[q]]
+        assert {**member.describe(), 'name': rep.name, 'vehicles': list(rep.vehicles)} \
+            == rep.describe()
+    with pytest.raises(IndexError):
+        c[len(c)]

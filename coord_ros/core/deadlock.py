@@ -1163,9 +1163,12 @@ def unturned(task, options=DeadlockOptions()):
     states ``x, y`` (so they are held and detected) whose inputs carry planar motion in no
     known way (:mod:`coord_ros.core.models.planar`), where it acts (``mode: resolve``, with
     separation rows or obstacles). ``coord sim`` names them in one line."""
-    acts = options.mode == RESOLVE and any(
-        c.type_name == 'separation' or isinstance(getattr(c, 'obstacle', None), Obstacle)
-        for c in task.constraints)
+    def turns(c):
+        return c.type_name == 'separation' or isinstance(getattr(c, 'obstacle', None),
+                                                         Obstacle)
+    acts = options.mode == RESOLVE and any(   # a family's members as its representatives
+        any(map(turns, family.reps if family is not None else task.constraints[lo:hi]))
+        for lo, hi, family in task.spans())
     return tuple(v.id for v in task.vehicles if acts and v.model.planar_motion() is None
                  and v.model.has_states('x', 'y'))
 
@@ -1175,8 +1178,19 @@ def make_handler(task, options=DeadlockOptions()):
     constraint row, the indices of the vehicles it couples (``-1`` for a one-vehicle row)."""
     def rows():       # made when first needed (a held vehicle): one entry per row
         index = {v: k for k, v in enumerate(task.ids)}
-        return {n: (index[c.vehicles[0]], index[c.vehicles[1]] if len(c.vehicles) > 1 else -1)
-                for c in task.constraints for n in c.row_names}
+        out = {}
+        for lo, hi, family in task.spans():
+            if family is not None:                # from its arrays, no member made
+                at = np.array([index[v] for v in family.ids], dtype=np.int64)
+                per = family.member_rows()
+                pairs = zip(np.repeat(at[family.i], per).tolist(),
+                            np.repeat(at[family.j], per).tolist())
+                out.update(zip(family.row_names(), pairs))
+                continue
+            out.update((n, (index[c.vehicles[0]],
+                            index[c.vehicles[1]] if len(c.vehicles) > 1 else -1))
+                       for c in task.constraints[lo:hi] for n in c.row_names)
+        return out
     return DeadlockHandler(compile_crowd(task, options), options, rows)
 
 

@@ -30,6 +30,7 @@ from coord_ros.core.constraints import EQUALITY, INEQUALITY
 from coord_ros.core.constraints.base import Copies
 from coord_ros.core.errors import CoordError
 from coord_ros.core.integrators import rk4_batch
+from coord_ros.core.pair_family import Constraints, Picked
 from coord_ros.core.pruning import PairPruner, reach_radius, speed_bound
 from coord_ros.core.row_rule import BARRIER
 
@@ -136,7 +137,9 @@ class RowLayout:
     def __init__(self, task, constraints=None, decide=None, known=(), options=None,
                  inputs=True, sparse=None, shares=None):
         self.task = task
-        constraints = tuple(task.constraints if constraints is None else constraints)
+        constraints = task.constraints if constraints is None else constraints
+        if not isinstance(constraints, (tuple, Constraints)):
+            constraints = tuple(constraints)
         decide = tuple(task.ids if decide is None else decide)
         known = tuple(known)
         self.decide, self.known = decide, known
@@ -177,8 +180,10 @@ class RowLayout:
         # rows: equalities first, then inequalities, each in constraint order
         given_eq = rep_eq[key_ids] if key_ids.size else np.zeros(0, dtype=bool)
         place_order = np.concatenate([np.flatnonzero(given_eq), np.flatnonzero(~given_eq)])
-        self.constraints = (tuple(constraints) if np.array_equal(place_order, np.arange(n_c))
-                            else tuple(constraints[k] for k in place_order))
+        in_order = np.array_equal(place_order, np.arange(n_c))
+        self.constraints = constraints if in_order else Picked(constraints, place_order)
+        #: the constraints as given, and each of :attr:`constraints`' index in them
+        self.given, self.given_index = constraints, place_order
         lay_keys = key_ids[place_order]
         # per constraint (layout order) its row count and first row: arrays, not a dict by
         # name (half a million pairs made two such dicts of ~40 MB each)
@@ -187,8 +192,6 @@ class RowLayout:
         r = int(counts.sum())
         self.n_rows = r
         self.n_eq = int(counts[given_eq[place_order]].sum()) if counts.size else 0
-        self.names = names_of(self.constraints)
-        self.eq_names, self.ineq_names = self.names[:self.n_eq], self.names[self.n_eq:]
         self.order = np.repeat(rep_order[lay_keys], counts).astype(int) if r else \
             np.zeros(0, dtype=int)
         self.is_eq = np.arange(r) < self.n_eq
@@ -203,8 +206,15 @@ class RowLayout:
         self.report = (np.repeat(first[place] - np.concatenate(
             [[0], np.cumsum(given_counts)[:-1]]), given_counts)
             + np.arange(int(given_counts.sum()))).astype(int)
-        self.report_names = (self.names if np.array_equal(place, np.arange(place.size))
-                             else tuple(n for c in constraints for n in c.row_names))
+        # the row names in the given order, and in the layout's (the same, moved)
+        self.report_names = names_of(constraints)
+        if in_order:
+            self.names = self.report_names
+        else:
+            names = np.empty(r, dtype=object)
+            names[self.report] = self.report_names
+            self.names = tuple(names.tolist())
+        self.eq_names, self.ineq_names = self.names[:self.n_eq], self.names[self.n_eq:]
 
         barrier = options is not None and options.mode == BARRIER
         gain, margin = np.zeros(r), np.zeros(r)
@@ -241,11 +251,16 @@ class RowLayout:
             if lay_keys.size else np.zeros(1, dtype=int)
         for lo, hi in zip(bounds[:-1], bounds[1:]):
             ks = order_in[lo:hi]
-            members = (self.constraints[ks[0]:ks[-1] + 1]
-                       if ks[-1] - ks[0] + 1 == ks.size else
-                       tuple(self.constraints[k] for k in ks))
+            contiguous = ks[-1] - ks[0] + 1 == ks.size
             if layout_copy[ks[0]] >= 0 and np.all(layout_copy[ks] >= 0):
-                members = Copies(members, copied, layout_copy[ks])
+                # a pair family's members: read through its representatives, made only
+                # if something asks for one
+                source, lo = ((self.constraints, int(ks[0])) if contiguous else
+                              (Picked(self.constraints, ks), 0))
+                members = Copies(source, lo, lo + ks.size, copied, layout_copy[ks])
+            else:
+                members = (self.constraints[ks[0]:ks[-1] + 1] if contiguous else
+                           tuple(self.constraints[k] for k in ks))
             # every member of a family has the same rows (one batch key)
             rows = (first[ks][:, None] + np.arange(members[0].n_rows)[None, :]).astype(int)
             slots = layout_slots[ks]
@@ -261,7 +276,6 @@ class RowLayout:
                                     rows, ii, ij, si, sj))
         del layout_slots, layout_copy
         self.families = tuple(families)
-        self._given = constraints
         self._compile_pruning(task, options, inputs)
         # the float loop of record(): constraints in the given order, their slots' slices
         # (only where record() takes it: a handful of rows)
@@ -690,7 +704,7 @@ class RowLayout:
                                                   if bulk is None else bulk):
             if self._float_items is None:
                 self._float_items = [(c, tuple(self.state_slices[v] for v in c.vehicles))
-                                     for c in self._given]
+                                     for c in self.given]
             return self._record_floats(X, V, t)
         rows = self.report if rows is None else rows
         has_rate = bool(np.any(self.order[rows]))

@@ -2,17 +2,20 @@
 
 A line such as ``separation`` between all pairs of a thousand vehicles gives half a million
 constraints that differ only in their vehicles (and, between models, in the batch kernel
-that evaluates them). They are still made, one object each, for the consumers that ask for
-one; what reads all of them (the task's checks of names and vehicles, the row layout's
-grouping of constraints into batch kernels and slots, the deadlock crowd's pair table, the
-recording's family layout, the simulator's row owners and the summary) reads this
-description instead: which vehicles each member couples, as index arrays, and which
-representative it is a renamed copy of. A consumer walks a task's constraints as
+that evaluates them). A member is made, one object, when a consumer asks for it: the
+task's constraints are a :class:`Constraints` sequence in which the family stands for its
+members. What reads all of them (the task's checks of names and vehicles, the row layout's
+grouping of constraints into batch kernels and slots and its kernels' parameters, the
+deadlock crowd's pair table, the recording's family layout, the simulator's row owners and
+the summary) reads this description instead: which vehicles each member couples, as index
+arrays, and which representative it is a renamed copy of; so ``coord sim`` of a thousand
+vehicles makes none of its half a million members. A consumer walks a task's constraints as
 :meth:`~coord_ros.core.task.Task.spans`: each family's members at once, the rest one by one.
 :func:`check_against` compares the description with the members it describes;
 ``test_pair_family.py`` compares every consumer's fast path with its general path.
 """
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -30,6 +33,10 @@ class PairFamily:
             ``batch_key``: one kernel evaluates them together).
         reps: one member per shape, each the first member of its shape.
         names: every member's name, in order.
+        makers: per shape, ``(name, vehicles) -> member`` (its representative's
+            ``Constraint.renamer``): the members are then made when first asked for
+            (:meth:`member`, :class:`Constraints`), not when the line is read; empty when
+            the members were made by whoever made this.
     """
 
     name: str
@@ -40,6 +47,42 @@ class PairFamily:
     shape: np.ndarray
     reps: tuple
     names: tuple
+    makers: tuple = ()
+    _made: list = field(default_factory=list, repr=False)
+
+    def member(self, k):
+        """Member ``k`` (``0 <= k < size``), made on first asking (then kept: the same
+        object every time)."""
+        made, have = self._cache()
+        if not have[k]:
+            made[k] = self.makers[self.shape[k]](
+                self.names[k], (self.ids[self.i[k]], self.ids[self.j[k]]))
+            have[k] = True
+        return made[k]
+
+    def members(self, lo=0, hi=None):
+        """Members ``lo..hi`` as a list, the ones not made yet made in one pass."""
+        hi = self.size if hi is None else hi
+        made, have = self._cache()
+        todo = np.flatnonzero(~have[lo:hi]) + lo
+        if todo.size:
+            ids, names, makers = self.ids, self.names, self.makers
+            made[todo] = [makers[s](names[q], (ids[x], ids[y])) for q, s, x, y in zip(
+                todo.tolist(), self.shape[todo].tolist(), self.i[todo].tolist(),
+                self.j[todo].tolist())]
+            have[todo] = True
+        return made[lo:hi].tolist()
+
+    def _cache(self):
+        """The members made so far and which they are (the representatives made)."""
+        if not self._made:
+            made = np.full(self.size, None, dtype=object)
+            have = np.zeros(self.size, dtype=bool)
+            for k, rep in zip(self.first_of_shape().tolist(), self.reps):
+                made[k] = rep
+                have[k] = True
+            self._made.extend((made, have))
+        return self._made[0], self._made[1]
 
     @property
     def size(self):
@@ -88,6 +131,116 @@ class PairFamily:
                     or c.vehicles != (self.ids[self.i[k]], self.ids[self.j[k]])):
                 return False
         return True
+
+
+class Constraints(Sequence):
+    """A task's constraints in order, where a pair family (with its ``makers``) stands for
+    its members until one is asked for: index, slice, iterate and ``len`` as a tuple, a
+    member made the first time it is reached (in chunks when iterated). What passes over
+    every constraint reads the family instead (:meth:`~coord_ros.core.task.Task.spans`), so
+    that ``coord sim`` of a thousand vehicles never makes its half a million members."""
+
+    CHUNK = 4096
+
+    def __init__(self, items):
+        """``items``: constraints and :class:`PairFamily` objects in order, each family
+        standing for its members (its ``start`` must be where they begin)."""
+        self._parts, self._starts, plain, n = [], [], [], 0
+        for x in items:
+            if isinstance(x, PairFamily):
+                if plain:
+                    self._parts.append(tuple(plain))
+                    self._starts.append(n - len(plain))
+                    plain = []
+                if x.start != n:
+                    raise ValueError(f'family {x.name} starts at {x.start}, not {n}')
+                self._parts.append(x)
+                self._starts.append(n)
+                n += x.size
+            else:
+                plain.append(x)
+                n += 1
+        if plain:
+            self._parts.append(tuple(plain))
+            self._starts.append(n - len(plain))
+        self._n = n
+
+    @property
+    def families(self):
+        """The pair families standing for their members."""
+        return tuple(p for p in self._parts if isinstance(p, PairFamily))
+
+    def __len__(self):
+        return self._n
+
+    def _part(self, k):
+        import bisect
+        q = bisect.bisect_right(self._starts, k) - 1
+        return self._parts[q], self._starts[q]
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            lo, hi, step = k.indices(self._n)
+            if step != 1:
+                return tuple(self[q] for q in range(lo, hi, step))
+            out = []
+            while lo < hi:
+                part, start = self._part(lo)
+                stop = min(hi, start + len(part) if isinstance(part, tuple) else
+                           start + part.size)
+                out.extend(part[lo - start:stop - start] if isinstance(part, tuple)
+                           else part.members(lo - start, stop - start))
+                lo = stop
+            return tuple(out)
+        k = int(k)
+        if k < 0:
+            k += self._n
+        if not 0 <= k < self._n:
+            raise IndexError('constraint index out of range')
+        part, start = self._part(k)
+        return part[k - start] if isinstance(part, tuple) else part.member(k - start)
+
+    def __iter__(self):
+        for part in self._parts:
+            if isinstance(part, tuple):
+                yield from part
+                continue
+            for lo in range(0, part.size, self.CHUNK):
+                yield from part.members(lo, min(part.size, lo + self.CHUNK))
+
+    def __add__(self, other):
+        return tuple(self) + tuple(other)
+
+    def __radd__(self, other):
+        return tuple(other) + tuple(self)
+
+    def __eq__(self, other):
+        if isinstance(other, (tuple, Constraints)):
+            return len(self) == len(other) and all(a is b or a == b
+                                                   for a, b in zip(self, other))
+        return NotImplemented
+
+    __hash__ = None
+
+
+class Picked(Sequence):
+    """``source[order[k]]`` for each ``k``: constraints in another order (a layout's,
+    equalities first) with nothing taken from ``source`` until it is indexed, sliced or
+    iterated."""
+
+    def __init__(self, source, order):
+        self._source, self._order = source, np.asarray(order, dtype=np.int64)
+
+    def __len__(self):
+        return int(self._order.size)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return tuple(self._source[q] for q in self._order[k].tolist())
+        return self._source[int(self._order[k])]
+
+    def __iter__(self):
+        return (self._source[q] for q in self._order.tolist())
 
 
 def check_against(family, constraints):

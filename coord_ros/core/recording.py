@@ -97,38 +97,45 @@ def family_layout(task, prunable):
     layout = state_layout(task)
     names, first, index = [], [], {}
     of_layout = np.full(layout.n_rows, -1, dtype=np.int64)
-    # a pair family of the task's own order: its members' family read from its arrays
-    fast = {}
-    if task.families and layout.constraints is task.constraints:
-        fast = {f.start: f for f in task.families}
-        owner = layout.row_owner
+    # a member of one of the task's pair families: its family read from the arrays (where
+    # the task's constraints stand in the layout: given_index), the others one by one
+    fams = task.families if layout.given is task.constraints else ()
+    if fams:
+        starts = np.array([f.start for f in fams], dtype=np.int64)
+        stops = np.array([f.stop for f in fams], dtype=np.int64)
+        given = layout.given_index[layout.row_owner]
     for q, f in enumerate(layout.families):
         if not prunable[q]:
             continue
-        ids = np.full(len(f.constraints), -1, dtype=np.int64)
-        family = fast.get(int(owner[f.rows[0, 0]])) if fast else None
-        if family is not None and np.array_equal(
-                owner[f.rows[:, 0]] - family.start,
-                family.members_with(f.constraints[0].batch_key())):
-            # the layout family is this family's members of its batch key, in order
-            k = index.get(family.name)
-            if k is None:
-                k = index[family.name] = len(names)
-                names.append(family.name)
-                first.append(f.constraints[0])
-            ids[:] = k
-            of_layout[f.rows] = ids[:, None]
-            continue
-        for e, c in enumerate(f.constraints):
-            if c.family is None:
-                continue
-            k = index.get(c.family)
-            if k is None:
-                k = index[c.family] = len(names)
-                names.append(c.family)
-                first.append(c)
-            ids[e] = k
-        of_layout[f.rows] = ids[:, None]
+        E = len(f.constraints)
+        if fams:
+            at = given[f.rows[:, 0]]
+            fi = np.searchsorted(starts, at, side='right') - 1
+            inside = (fi >= 0) & (at < stops[np.maximum(fi, 0)])
+        else:
+            fi, inside = np.full(E, -1), np.zeros(E, dtype=bool)
+        # (first edge, family name) of each family met here, in the order they are met
+        met = []
+        if inside.any():
+            seen, pos = np.unique(fi[inside], return_index=True)
+            edge = np.flatnonzero(inside)[pos]
+            met += [(int(e), fams[int(k)].name) for e, k in zip(edge, seen)]
+        outside = np.flatnonzero(~inside).tolist()
+        label = np.full(E, -1, dtype=np.int64)
+        named = [(e, f.constraints[e].family) for e in outside]
+        met += [(e, name) for e, name in named if name is not None]
+        for e, name in sorted(met):
+            if name not in index:
+                index[name] = len(names)
+                names.append(name)
+                first.append(f.constraints[e])
+        if inside.any():
+            ids = np.array([index.get(fam.name, -1) for fam in fams], dtype=np.int64)
+            label[inside] = ids[fi[inside]]
+        for e, name in named:
+            if name is not None:
+                label[e] = index[name]
+        of_layout[f.rows] = label[:, None]
     of_row = of_layout[layout.report]
     size = np.bincount(of_row[of_row >= 0], minlength=len(names))
     return FamilyLayout(tuple(names), tuple(first), of_row, size)

@@ -28,7 +28,7 @@ from coord_ros.core.models import make_model, REGISTRY as MODELS
 from coord_ros.core.motion import MotionOptions
 from coord_ros.core.nominal import PursuitGains
 from coord_ros.core.obstacles import CIRCLE, CLEARANCE, Obstacle, POLYGON
-from coord_ros.core.pair_family import PairFamily
+from coord_ros.core.pair_family import Constraints, PairFamily
 from coord_ros.core.placement import place, PLACE_TOL, residuals
 from coord_ros.core.progress import GOAL_TOLERANCE, unreachable_goals
 from coord_ros.core.routing import Router
@@ -267,6 +267,7 @@ def _parse_scenario(data, source):
     obstacles = _obstacles(r, data)
     constraints = list(extra) + _clearances(r, data, vehicles_raw, vehicles, obstacles)
     names = {c.name for c in constraints}
+    count = len(constraints)
     keys = []                      # (where in the file, the constraint names it made)
     families = []                  # the between: all lines, as arrays
     leader_of = {v.id: v.leader for v in vehicles}
@@ -276,10 +277,11 @@ def _parse_scenario(data, source):
         each = _all_vehicles(r, raw, key, models) if pairs is None else None
         base = raw.get('name') or raw.get('type') if isinstance(raw, dict) else None
         if pairs is not None:
-            made, family = _pair_family(r, raw, key, models, pairs, base, len(constraints))
-            _check_couples(r, made, key)
+            family = _pair_family(r, raw, key, models, pairs, base, count)
+            _check_couples(r, family.reps, key)
             families.append(family)
-            new = list(family.names)
+            made = [family]                     # standing for its members
+            new = family.names
         elif each is not None:
             made = [_constraint(r, {**raw, 'vehicle': vid, 'name': f'{base}_{vid}'}, key,
                                 models) for vid in each]
@@ -299,10 +301,11 @@ def _parse_scenario(data, source):
         names.update(new)
         keys.append((key, new))
         constraints.extend(made)
+        count += len(new)
     if graph == LEADER_FOLLOWER:
         _check_leaders(r, vehicles)
     try:
-        task = Task(vehicles, constraints, graph, families)
+        task = Task(vehicles, Constraints(constraints), graph, families)
     except CoordError as exc:
         # a constraint the tree cannot keep is reported where it was written
         where = next((key for key, new in keys for c in new
@@ -760,28 +763,33 @@ def _constraint(r, raw, key, models):
 
 
 def _pair_family(r, raw, key, models, pairs, base, start):
-    """The constraints of a pair family (``between: all``; ``pairs`` as :func:`_all_pairs`
-    gives them), one per pair, named ``<base>_<a>_<b>``, and their
-    :class:`~coord_ros.core.pair_family.PairFamily` (the members to stand at ``start`` in
-    the task's constraints). A constraint depends on its vehicles only through their models:
-    the line is read and checked once per pair of models (equal ``batch_key``: the same
-    dynamics), and every other pair of the same models is that constraint renamed
-    (``Constraint.renamer``): half a million pairs in a second instead of half a minute."""
+    """The :class:`~coord_ros.core.pair_family.PairFamily` of a ``between: all`` line
+    (``pairs`` as :func:`_all_pairs` gives them): one constraint per pair, named
+    ``<base>_<a>_<b>``, its members to stand at ``start`` in the task's constraints. A
+    constraint depends on its vehicles only through their models: the line is read and
+    checked once per pair of models (equal ``batch_key``: the same dynamics), and every
+    other pair of the same models is that constraint renamed (``Constraint.renamer``), made
+    only when something asks for it (:class:`~coord_ros.core.pair_family.Constraints`)."""
     ids, i, j = pairs
     keys = {}
     # equal batch keys: equal models; each key as a small number, hashed once
     kind = np.array([keys.setdefault(models[vid].batch_key(), len(keys)) for vid in ids],
                     dtype=np.int64)
     pair_kind = kind[i] * len(keys) + kind[j]
-    _, shape = np.unique(pair_kind, return_inverse=True)
-    made = np.empty(len(i), dtype=object)
-    names = np.empty(len(i), dtype=object)
+    _, first, shape = np.unique(pair_kind, return_index=True, return_inverse=True)
     column = np.array(ids, dtype=object)
-    vehicles = list(zip(column[i].tolist(), column[j].tolist()))
-    reps = _fill_family(r, raw, key, models, vehicles, str(base), shape, made, names)
-    family = PairFamily(str(base), start, ids, i, j, shape.astype(np.int64), reps,
-                        tuple(names.tolist()))
-    return made.tolist(), family
+    a, b = column[i].tolist(), column[j].tolist()
+    base = str(base)
+    names = tuple([f'{base}_{x}_{y}' for x, y in zip(a, b)])
+    reps, makers = [], []
+    for k in first.tolist():                    # each shape's first pair, in shape order
+        c = _constraint(r, {**raw, 'between': [a[k], b[k]], 'name': names[k]}, key, models)
+        c.batch_key()                           # asked once, kept by every renamed copy
+        c.family = base
+        reps.append(c)
+        makers.append(c.renamer(base))
+    return PairFamily(base, start, ids, i, j, shape.astype(np.int64), tuple(reps), names,
+                      tuple(makers))
 
 
 @contextlib.contextmanager
@@ -797,25 +805,6 @@ def _no_collection():
     finally:
         if was:
             gc.enable()
-
-
-def _fill_family(r, raw, key, models, pairs, base, shape, made, names):
-    """:func:`_pair_family`'s constraints into ``made`` and their names into ``names``,
-    pairs of one ``shape`` at a time: the representative of each shape, in shape order."""
-    reps = []
-    for s in range(int(shape.max()) + 1 if shape.size else 0):
-        idx = np.flatnonzero(shape == s)
-        rest = [pairs[k] for k in idx]
-        names[idx] = [f'{base}_{a}_{b}' for a, b in rest]
-        a, b = rest[0]
-        c = _constraint(r, {**raw, 'between': [a, b], 'name': names[idx[0]]}, key, models)
-        c.batch_key()                           # asked once, kept by every renamed copy
-        c.family = base
-        make = c.renamer(base)
-        made[idx[0]] = c
-        made[idx[1:]] = [make(n, ab) for n, ab in zip(names[idx[1:]], rest[1:])]
-        reps.append(c)
-    return tuple(reps)
 
 
 def _role_keys(cls):

@@ -273,11 +273,11 @@ def constraint_entry(c, violations, values=None):
 
 def _names(task, layout):
     """The names of ``layout``'s constraints (its order), as an object array."""
-    names = (task.constraint_names() if layout.constraints is task.constraints
-             else [c.name for c in layout.constraints])
+    own = layout.given is task.constraints          # the task's: by its families' names
+    names = task.constraint_names() if own else [c.name for c in layout.constraints]
     out = np.empty(len(names), dtype=object)
     out[:] = names
-    return out
+    return out[layout.given_index] if own else out
 
 
 class Simulator:

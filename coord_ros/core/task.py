@@ -12,7 +12,7 @@ import numpy as np
 from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.errors import CoordError
 from coord_ros.core.models import VehicleModel
-from coord_ros.core.pair_family import families_of, runs
+from coord_ros.core.pair_family import Constraints, families_of, runs
 from coord_ros.core.row_rule import SPLIT_SHARE
 
 UNDIRECTED = 'undirected'
@@ -95,7 +95,9 @@ class Task:
         if graph not in (UNDIRECTED, LEADER_FOLLOWER):
             raise CoordError(f"graph must be '{UNDIRECTED}' or '{LEADER_FOLLOWER}', got {graph!r}")
         self.vehicles = tuple(vehicles)
-        self.constraints = tuple(constraints)
+        # a Constraints sequence stays one: its families' members are made when asked for
+        self.constraints = (constraints if isinstance(constraints, Constraints)
+                            else tuple(constraints))
         self.graph = graph
         self.ids = tuple(v.id for v in self.vehicles)
         if len(set(self.ids)) != len(self.ids):
