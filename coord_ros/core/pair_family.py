@@ -14,6 +14,7 @@ vehicles makes none of its half a million members. A consumer walks a task's con
 :func:`check_against` compares the description with the members it describes;
 ``test_pair_family.py`` compares every consumer's fast path with its general path.
 """
+import bisect
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -152,8 +153,9 @@ class Constraints(Sequence):
                     self._parts.append(tuple(plain))
                     self._starts.append(n - len(plain))
                     plain = []
-                if x.start != n:
-                    raise ValueError(f'family {x.name} starts at {x.start}, not {n}')
+                if x.start != n or not x.makers:
+                    raise ValueError(f'family {x.name} cannot stand for its members at {n} '
+                                     f'(it starts at {x.start}; makers: {len(x.makers)})')
                 self._parts.append(x)
                 self._starts.append(n)
                 n += x.size
@@ -165,16 +167,10 @@ class Constraints(Sequence):
             self._starts.append(n - len(plain))
         self._n = n
 
-    @property
-    def families(self):
-        """The pair families standing for their members."""
-        return tuple(p for p in self._parts if isinstance(p, PairFamily))
-
     def __len__(self):
         return self._n
 
     def _part(self, k):
-        import bisect
         q = bisect.bisect_right(self._starts, k) - 1
         return self._parts[q], self._starts[q]
 
