@@ -141,6 +141,38 @@ def test_the_closed_form_cone_distance_equals_nnls(c):
             nnls(G.T, pull)[1] / norm, abs=1e-9)
 
 
+def test_every_held_groups_balance_in_one_pass_equals_its_own_nnls():
+    """Several held groups at once (disjoint rows and inputs, some rows left out, a group
+    whose pull is zero), their matrix dense or sparse: each group's residual from the one
+    pass equals one NNLS of that group alone (200 cases)."""
+    from scipy.optimize import nnls
+    from scipy.sparse import csr_matrix
+    from coord_ros.core.deadlock import kkt_residuals
+    rng = np.random.default_rng(21)
+    for _ in range(200):
+        n_groups = int(rng.integers(1, 6))
+        sizes = [(int(rng.integers(1, 6)), int(rng.integers(1, 5))) for _ in range(n_groups)]
+        R, C = sum(r for r, _ in sizes), sum(c for _, c in sizes)
+        G, f = np.zeros((R + 3, C + 2)), rng.normal(size=C + 2)
+        col_group = np.zeros(C, dtype=int)
+        r = c = 0
+        want = []
+        for g, (nr, nc) in enumerate(sizes):
+            G[r:r + nr, c:c + nc] = sparse_rows(rng, nr, nc, fewest=1)
+            if g == 1:
+                f[c:c + nc] = 0.0
+            col_group[c:c + nc] = g
+            pull = -f[c:c + nc]
+            norm = np.linalg.norm(pull)
+            want.append(nnls(G[r:r + nr, c:c + nc].T, pull)[1] / norm if norm else 0.0)
+            r, c = r + nr, c + nc
+        G[R:, :] = rng.normal(size=(3, C + 2))            # rows no group takes
+        perm, rows = rng.permutation(C), rng.permutation(R)
+        for matrix in (G, csr_matrix(G)):           # dense, and as the filters hold it
+            got = kkt_residuals(matrix, f, rows, perm, col_group[perm], n_groups)
+            np.testing.assert_allclose(got, want, atol=1e-9, rtol=0)
+
+
 @pytest.mark.parametrize('model', ['single_integrator', 'unicycle'])
 def test_every_pair_row_holds_when_every_vehicle_keeps_its_half(model):
     """A 36-vehicle crowd driving to random goals for 8 s under the distributed filter: by

@@ -790,33 +790,60 @@ SLOW = 0.8
 
 def kkt_residual(G, f, rows, cols):
     """``min_{lambda >= 0} |G[rows, cols]' lambda + f[cols]| / |f[cols]|``: how far the tight
-    rows' multipliers are from balancing the nominal's pull ``-f`` (0: balanced). The
-    problem falls apart into the blocks of inputs the rows couple (each vehicle's own rows
-    in the distributed filter, each jam's in the centralized one). The blocks of one or two
-    inputs (one vehicle's) are fitted all at once in closed form
+    rows' multipliers are from balancing the nominal's pull ``-f`` (0: balanced; one group
+    of :func:`kkt_residuals`)."""
+    return float(kkt_residuals(G, f, rows, cols)[0])
+
+
+def kkt_residuals(G, f, rows, cols, col_group=None, n_groups=1):
+    """:func:`kkt_residual` of each of ``n_groups`` held groups at once: group ``g`` has the
+    columns ``cols[col_group == g]`` (default: one group) and the rows of ``rows`` that
+    touch them; no row touches two groups' columns (the groups are connected through their
+    rows). The problem falls apart into the blocks of inputs the rows couple (each
+    vehicle's own rows in the distributed filter, each jam's in the centralized one): the
+    blocks of one or two inputs (one vehicle's) are fitted all at once in closed form
     (:func:`~coord_ros.core.planar_cone.cone_distances`), any larger one by one small NNLS
-    each; never one NNLS of the whole crowd."""
-    from coord_ros.core.null_space import block_labels
+    each; never one NNLS of the whole crowd, nor one pass per group."""
+    from coord_ros.core.null_space import entry_labels
+    cols = np.asarray(cols, dtype=np.int64)
+    col_group = (np.zeros(cols.size, dtype=np.int64) if col_group is None
+                 else np.asarray(col_group, dtype=np.int64))
     pull = -np.asarray(f, dtype=float)[cols]
-    norm = float(np.linalg.norm(pull))
-    if norm == 0.0:
-        return 0.0
+    pull2 = np.bincount(col_group, weights=pull * pull, minlength=n_groups)
     if rows.size == 0:
-        return 1.0
+        return np.where(pull2 > 0.0, 1.0, 0.0)
     sub = G[rows][:, cols]
-    sub = sub.toarray() if hasattr(sub, 'toarray') else np.asarray(sub)
-    row_label, col_label = block_labels(sub)
+    if hasattr(sub, 'tocoo'):             # its entries, without a dense pass
+        sub = sub.tocsr()
+        sub.sum_duplicates()
+        sub = sub.tocoo()
+        nz = sub.data != 0.0
+        i, j, v = sub.row[nz], sub.col[nz], sub.data[nz]
+    else:
+        sub = np.asarray(sub)
+        i, j = np.nonzero(sub)
+        v = sub[i, j]
+    entries = (i.astype(np.int64), j.astype(np.int64), v)
+    row_label, col_label = entry_labels((len(rows), cols.size), entries[0], entries[1])
     n_labels = int(max(row_label.max(initial=-1), col_label.max(initial=-1))) + 1
     n_rows = np.bincount(row_label, minlength=n_labels)
     n_cols = np.bincount(col_label, minlength=n_labels)
     # inputs no tight row touches: all of their pull is left
-    res2 = float(np.bincount(col_label, weights=pull * pull,
-                             minlength=n_labels)[n_rows == 0].sum())
+    res2 = np.where(n_rows == 0, np.bincount(col_label, weights=pull * pull,
+                                             minlength=n_labels), 0.0)
     small = (n_rows > 0) & (n_cols > 0) & (n_cols <= 2)
-    res2 += _small_blocks(sub, pull, row_label, col_label, small, n_rows)
+    res2 += _small_blocks(entries, pull, row_label, col_label, small, n_rows)
     for b in np.flatnonzero((n_rows > 0) & (n_cols > 2)):
-        res2 += _nnls2(sub[row_label == b][:, col_label == b], pull[col_label == b])
-    return float(np.sqrt(res2)) / norm
+        r, c = np.flatnonzero(row_label == b), np.flatnonzero(col_label == b)
+        A = np.zeros((r.size, c.size))
+        e = row_label[i] == b
+        A[np.searchsorted(r, i[e]), np.searchsorted(c, j[e])] = v[e]
+        res2[b] = _nnls2(A, pull[c])
+    group_of = np.zeros(n_labels, dtype=np.int64)       # each block's group, by its columns
+    group_of[col_label] = col_group
+    fit2 = np.bincount(group_of[n_cols > 0], weights=res2[n_cols > 0], minlength=n_groups)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        return np.where(pull2 > 0.0, np.sqrt(fit2) / np.sqrt(pull2), 0.0)
 
 
 def _nnls2(A, p):
@@ -825,13 +852,16 @@ def _nnls2(A, p):
     return float(nnls(A.T, p)[1]) ** 2
 
 
-def _small_blocks(sub, pull, row_label, col_label, small, n_rows):
-    """The squared residuals of the blocks ``small`` (labels of one or two columns), summed:
-    each block's rows and columns gathered into one padded stack, blocks of similar row
-    counts together (counts rounded up to a power of two)."""
+def _small_blocks(entries, pull, row_label, col_label, small, n_rows):
+    """The squared residual of each block (an array over the labels, 0 but for the blocks
+    ``small``: labels of one or two columns) from the entries ``(i, j, value)`` of the
+    tight rows' matrix: each block's rows and columns gathered into
+    one padded stack, blocks of similar row counts together (counts rounded up to a power
+    of two)."""
     from coord_ros.core.planar_cone import cone_distances
+    total = np.zeros(small.size)
     if not small.any():
-        return 0.0
+        return total
     # each row's and column's place within its block, in index order
     r_order = np.argsort(row_label, kind='stable')
     r_pos = np.empty_like(r_order)
@@ -842,8 +872,7 @@ def _small_blocks(sub, pull, row_label, col_label, small, n_rows):
     c_first = np.r_[0, np.cumsum(np.bincount(col_label, minlength=small.size))[:-1]]
     c_pos[c_order] = np.arange(c_order.size) - c_first[col_label[c_order]]
     width = 2 ** np.ceil(np.log2(np.maximum(n_rows, 1))).astype(int)
-    i, j = np.nonzero(sub)
-    total = 0.0
+    i, j, v = entries
     for w in np.unique(width[small]):
         labels = np.flatnonzero(small & (width == w))
         slot = np.full(small.size, -1)
@@ -851,11 +880,11 @@ def _small_blocks(sub, pull, row_label, col_label, small, n_rows):
         A = np.zeros((labels.size, int(w), 2))
         p = np.zeros((labels.size, 2))
         e = slot[row_label[i]] >= 0
-        A[slot[row_label[i[e]]], r_pos[i[e]], c_pos[j[e]]] = sub[i[e], j[e]]
+        A[slot[row_label[i[e]]], r_pos[i[e]], c_pos[j[e]]] = v[e]
         c = np.flatnonzero(slot[col_label] >= 0)
         p[slot[col_label[c]], c_pos[c]] = pull[c]
         d = cone_distances(A, p)
-        total += float(d @ d)
+        total[labels] = d * d
     return total
 
 
@@ -1035,15 +1064,30 @@ class DeadlockHandler:
         on_row[tj[tj >= 0]] = True
         groups = []
         self._recheck[due & ~on_row] = t + RECHECK * o.window
-        for members in _groups(np.flatnonzero(due & on_row), ti, tj):
-            rows = tight[np.isin(ti, members) | np.isin(tj, members)]
-            cols = np.concatenate([np.arange(self.crowd.iu[k], self.crowd.iu[k]
-                                             + self.crowd.nu[k]) for k in members])
-            residual = kkt_residual(qp.G, qp.f, rows, cols)
-            if residual <= o.kkt_tol:
-                groups.append((members, rows, residual))
-            else:
-                self._recheck[members] = t + RECHECK * o.window
+        found = _groups(np.flatnonzero(due & on_row), ti, tj)
+        if found:
+            # every group's balance in one pass: each tight row in the group of the member
+            # it touches, each member's input columns in its group
+            label = np.full(due.size, -1, dtype=np.int64)
+            for g, members in enumerate(found):
+                label[members] = g
+            row_group = np.where(ti >= 0, label[np.maximum(ti, 0)], -1)
+            row_group = np.where(row_group >= 0, row_group,
+                                 np.where(tj >= 0, label[np.maximum(tj, 0)], -1))
+            order = np.concatenate(found)
+            nu, iu = self.crowd.nu[order], self.crowd.iu[order]
+            start = np.repeat(np.cumsum(nu) - nu, nu)
+            cols = np.repeat(iu, nu) + np.arange(int(nu.sum())) - start
+            col_group = np.repeat(label[order], nu)
+            held_rows = row_group >= 0
+            residual = kkt_residuals(qp.G, qp.f, tight[held_rows], cols, col_group,
+                                     len(found))
+            row_group, rows_held = row_group[held_rows], tight[held_rows]
+            for g, members in enumerate(found):
+                if residual[g] <= o.kkt_tol:
+                    groups.append((members, rows_held[row_group == g], float(residual[g])))
+                else:
+                    self._recheck[members] = t + RECHECK * o.window
         return self._episodes(t, groups, problem.ineq_names)
 
     def _stalls(self, P, t, w, dt):

@@ -122,6 +122,7 @@ class DistributedController(SettableNominals):
         self._nominal = make_fleet_nominal(task)
         self.deadlock = make_handler(task, options.deadlock)
         self._row_pair = None          # each layout row's vehicle pair, on first use
+        self._fixed = None             # the observation problem's constant matrices
         self.deadlocks, self.last_nominal, self.held = (), None, None
         lay = self.layout
         n, m = len(lay.decide), lay.m_max
@@ -269,17 +270,21 @@ class DistributedController(SettableNominals):
         a = G[owner, pos]                                        # (R, m)
         width = lay.n_slot_inputs[owner]
         keep = np.arange(m)[None, :] < width[:, None]
-        r = np.broadcast_to(np.arange(owner.size)[:, None], keep.shape)[keep]
         # over the task's input columns (the deadlock handler's), the others' zero
         n_u, cols = self.task.n_inputs, self._cols
         c = (self._task_columns[owner][:, None] + np.arange(m)[None, :])[keep]
-        Gs = sp.csr_matrix((a[keep], (r, c)), shape=(owner.size, n_u))
+        # row by row in order, each row's columns ascending: the CSR arrays as they are
+        indptr = np.r_[0, np.cumsum(width)]
+        Gs = sp.csr_matrix((a[keep], c, indptr), shape=(owner.size, n_u))
         lower, upper = lay.lower, lay.upper
         if cols is not None:
             lower, upper = np.full(n_u, -np.inf), np.full(n_u, np.inf)
             lower[cols], upper[cols] = lay.lower, lay.upper
-        qp = QP(sp.identity(n_u, format='csr'), self._in_task(lay.unpad_inputs(f), cols, n_u),
-                sp.csr_matrix((0, n_u)), np.zeros(0), Gs, h[owner, pos], lower, upper)
+        if self._fixed is None:        # the cost's identity and the empty equalities
+            self._fixed = (sp.identity(n_u, format='csr'), sp.csr_matrix((0, n_u)))
+        eye, none = self._fixed
+        qp = QP(eye, self._in_task(lay.unpad_inputs(f), cols, n_u), none, np.zeros(0), Gs,
+                h[owner, pos], lower, upper)
         if self._row_pair is None:        # each layout row's pair in the handler's crowd
             rv = self.deadlock.row_vehicles
             rv = self.deadlock.row_vehicles = rv() if callable(rv) else rv

@@ -72,10 +72,16 @@ def block_labels(A):
     """Each row's and each column's block of ``A`` (dense), as two label arrays: the
     connected components of the bipartite graph of its rows and columns, an entry joining
     its row and column (a row or column with no entry is a block of its own)."""
+    i, j = np.nonzero(A)
+    return entry_labels(A.shape, i, j)
+
+
+def entry_labels(shape, i, j):
+    """:func:`block_labels` of an ``(m, n)`` matrix whose entries are at rows ``i``,
+    columns ``j`` (a sparse matrix's, no dense pass)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
-    m, n = A.shape
-    i, j = np.nonzero(A)
+    m, n = shape
     graph = coo_matrix((np.ones(i.size), (i, m + j)), shape=(m + n, m + n))
     _, label = connected_components(graph, directed=False)
     return label[:m], label[m:]
