@@ -381,3 +381,34 @@ def test_the_held_test_on_floats_equals_the_bulk_one():
         assert not small[-1]                      # no planar states: never held
         seen.update(small.tolist())
     assert seen == {True, False}
+
+
+def test_held_groups_are_the_connected_components_of_their_rows():
+    """The groups the balance test weighs (3,000 random cases): they partition the held
+    vehicles, ascending and in order of their first vehicle; no row joins two groups; and
+    each group is connected through the rows joining two of its vehicles."""
+    from coord_ros.core.deadlock import _groups
+    rng = np.random.default_rng(4)
+    for _ in range(3000):
+        n = int(rng.integers(1, 40))
+        members = np.sort(rng.choice(n, size=int(rng.integers(0, n + 1)), replace=False))
+        R = int(rng.integers(0, 60))
+        ri, rj = rng.integers(-1, n, R), rng.integers(-1, n, R)
+        groups = _groups(members, ri, rj)
+        assert np.array_equal(np.sort(np.concatenate(groups or [np.zeros(0, int)])), members)
+        assert all(np.all(np.diff(g) > 0) for g in groups)
+        assert [g[0] for g in groups] == sorted(g[0] for g in groups)
+        label = {int(k): q for q, g in enumerate(groups) for k in g}
+        for a, b in zip(ri.tolist(), rj.tolist()):
+            if a in label and b in label:
+                assert label[a] == label[b]
+        for g in groups:                       # connected: a search from its first vehicle
+            seen, todo = {int(g[0])}, [int(g[0])]
+            while todo:
+                k = todo.pop()
+                for a, b in zip(ri.tolist(), rj.tolist()):
+                    for x, y in ((a, b), (b, a)):
+                        if x == k and y in label and y not in seen:
+                            seen.add(y)
+                            todo.append(y)
+            assert seen == set(g.tolist())
