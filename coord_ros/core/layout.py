@@ -21,6 +21,7 @@ task's stacked state ``P``). Rows are ordered equalities first, then inequalitie
 task's constraint order; ``names`` gives that order, ``report`` maps it back to the
 task's constraint order (``task.row_names()``).
 """
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,7 +41,7 @@ class _Family:
     """The edges of one constraint family (one batch kernel) and where their rows go."""
 
     kernel: object
-    constraints: tuple
+    constraints: Sequence       # its members: a tuple, or Copies of a pair family's
     rows: np.ndarray            # (E, r) row positions in the layout's order
     idx_i: np.ndarray           # (E, n_i) positions in X of side i's states
     idx_j: object               # (E, n_j) or None (unary)
@@ -255,9 +256,9 @@ class RowLayout:
             if layout_copy[ks[0]] >= 0 and np.all(layout_copy[ks] >= 0):
                 # a pair family's members: read through its representatives, made only
                 # if something asks for one
-                source, lo = ((self.constraints, int(ks[0])) if contiguous else
+                source, at = ((self.constraints, int(ks[0])) if contiguous else
                               (Picked(self.constraints, ks), 0))
-                members = Copies(source, lo, lo + ks.size, copied, layout_copy[ks])
+                members = Copies(source, at, at + ks.size, copied, layout_copy[ks])
             else:
                 members = (self.constraints[ks[0]:ks[-1] + 1] if contiguous else
                            tuple(self.constraints[k] for k in ks))
