@@ -1241,20 +1241,19 @@ def make_handler(task, options=DeadlockOptions()):
 def _groups(members, row_i, row_j):
     """Connected components of ``members`` (vehicle indices) through rows ``(row_i, row_j)``
     that join two of them: each group's members ascending, the groups in order of their
-    first member."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-    members = np.sort(np.asarray(members, dtype=np.int64))
-    if not members.size:
-        return []
-    n = int(max(members.max(), row_i.max(initial=-1), row_j.max(initial=-1))) + 1
-    place = np.full(n, -1, dtype=np.int64)
-    place[members] = np.arange(members.size)
-    a = np.where(row_i >= 0, place[np.maximum(row_i, 0)], -1)
-    b = np.where(row_j >= 0, place[np.maximum(row_j, 0)], -1)
-    join = (a >= 0) & (b >= 0)
-    graph = coo_matrix((np.ones(int(join.sum())), (a[join], b[join])),
-                       shape=(members.size, members.size))
-    _, label = connected_components(graph, directed=False)
-    _, first = np.unique(label, return_index=True)
-    return [members[label == label[k]] for k in np.sort(first)]
+    first member (union-find: groups are few and small, found only for vehicles held for a
+    window; scipy's connected components cost twice as much here, in building its graph)."""
+    parent = {int(k): int(k) for k in members}
+
+    def root(k):
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+    for a, b in zip(row_i.tolist(), row_j.tolist()):
+        if a in parent and b in parent:
+            parent[root(a)] = root(b)
+    out = {}
+    for k in sorted(parent):
+        out.setdefault(root(k), []).append(k)
+    return [np.array(g, dtype=int) for g in out.values()]

@@ -95,16 +95,19 @@ def _inverse(H):
 
 
 def _costs(U, H, f):
-    """The cost ``1/2 u' H u + f' u`` of each candidate ``U (N, C, m)``, as batched matrix
-    products (numpy's einsum is ten times slower on these shapes)."""
-    return np.sum((0.5 * np.matmul(U, H) + f[:, None, :]) * U, axis=2)
+    """The cost ``1/2 u' H u + f' u`` of each candidate ``U (N, C, m)``: a batched matrix
+    product, then the dot products over the short last axis by einsum (there the fast
+    one; ``np.sum`` along it is half as fast)."""
+    return np.einsum('ncm,ncm->nc', 0.5 * np.matmul(U, H) + f[:, None, :], U)
 
 
 def _keeps(G, h, U):
-    """Whether each candidate ``U (N, C, m)`` keeps every row ``G (N, K, m) u <= h`` (a
-    batched matrix product: numpy's einsum is ten times slower on these shapes)."""
-    slack = np.matmul(U, G.transpose(0, 2, 1)) - h[:, None, :]
-    return np.all(slack <= TOL * (1.0 + np.abs(h))[:, None, :], axis=2)
+    """Whether each candidate ``U (N, C, m)`` keeps every row ``G (N, K, m) u <= h``: one
+    batched matrix product (numpy's einsum is ten times slower on these shapes), rows along
+    the middle axis (numpy reduces a short last axis five times slower than a middle one)."""
+    slack = np.matmul(G, U.transpose(0, 2, 1))                       # (N, K, C)
+    slack -= h[:, :, None]
+    return np.all(slack <= (TOL * (1.0 + np.abs(h)))[:, :, None], axis=1)
 
 
 def _grouped(real):
@@ -129,7 +132,9 @@ def solve_batch(H, f, G, h):
         return u, np.ones(N, dtype=bool)
     # real rows first in each problem; a padding row (all zero) holds anywhere if 0 <= h
     # and nowhere otherwise
-    real = np.any(G != 0.0, axis=2)
+    real = G[:, :, 0] != 0.0                  # (a column at a time: m is one or two)
+    for q in range(1, m):
+        real |= G[:, :, q] != 0.0
     possible = np.all(real | (h >= -TOL * (1.0 + np.abs(h))), axis=1)
     order = np.argsort(~real, axis=1, kind='stable')
     G = np.take_along_axis(G, order[:, :, None], axis=1)
