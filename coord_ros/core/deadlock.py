@@ -855,9 +855,8 @@ def _nnls2(A, p):
 def _small_blocks(entries, pull, row_label, col_label, small, n_rows):
     """The squared residual of each block (an array over the labels, 0 but for the blocks
     ``small``: labels of one or two columns) from the entries ``(i, j, value)`` of the
-    tight rows' matrix: each block's rows and columns gathered into
-    one padded stack, blocks of similar row counts together (counts rounded up to a power
-    of two)."""
+    tight rows' matrix: each block's rows and columns gathered into one padded stack,
+    blocks of similar row counts together (counts rounded up to a power of two)."""
     from coord_ros.core.planar_cone import cone_distances
     total = np.zeros(small.size)
     if not small.any():
@@ -1242,7 +1241,8 @@ def _groups(members, row_i, row_j):
     """Connected components of ``members`` (vehicle indices) through rows ``(row_i, row_j)``
     that join two of them: each group's members ascending, the groups in order of their
     first member (union-find: groups are few and small, found only for vehicles held for a
-    window; scipy's connected components cost twice as much here, in building its graph)."""
+    window; scipy's connected components cost three times as much here, in building its
+    graph)."""
     parent = {int(k): int(k) for k in members}
 
     def root(k):

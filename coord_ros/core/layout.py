@@ -252,16 +252,14 @@ class RowLayout:
             if lay_keys.size else np.zeros(1, dtype=int)
         for lo, hi in zip(bounds[:-1], bounds[1:]):
             ks = order_in[lo:hi]
-            contiguous = ks[-1] - ks[0] + 1 == ks.size
             if layout_copy[ks[0]] >= 0 and np.all(layout_copy[ks] >= 0):
                 # a pair family's members: read through its representatives, made only
                 # if something asks for one
-                source, at = ((self.constraints, int(ks[0])) if contiguous else
-                              (Picked(self.constraints, ks), 0))
-                members = Copies(source, at, at + ks.size, copied, layout_copy[ks])
+                members = Copies(self.constraints, ks, copied, layout_copy[ks])
+            elif ks[-1] - ks[0] + 1 == ks.size:
+                members = self.constraints[ks[0]:ks[-1] + 1]
             else:
-                members = (self.constraints[ks[0]:ks[-1] + 1] if contiguous else
-                           tuple(self.constraints[k] for k in ks))
+                members = tuple(self.constraints[k] for k in ks)
             # every member of a family has the same rows (one batch key)
             rows = (first[ks][:, None] + np.arange(members[0].n_rows)[None, :]).astype(int)
             slots = layout_slots[ks]

@@ -221,22 +221,34 @@ class Constraints(Sequence):
 
 class Picked(Sequence):
     """``source[order[k]]`` for each ``k``: constraints in another order (a layout's,
-    equalities first) with nothing taken from ``source`` until it is indexed, sliced or
-    iterated."""
+    equalities first), or a run of them, with nothing taken from ``source`` until it is
+    indexed, sliced or iterated (a run of ``source`` in order by slices of it, in chunks)."""
+
+    CHUNK = 4096
 
     def __init__(self, source, order):
         self._source, self._order = source, np.asarray(order, dtype=np.int64)
+        n = self._order.size
+        first = int(self._order[0]) if n else 0
+        self._run = (first if n and int(self._order[-1]) == first + n - 1
+                     and np.array_equal(self._order, np.arange(first, first + n)) else None)
 
     def __len__(self):
         return int(self._order.size)
 
     def __getitem__(self, k):
         if isinstance(k, slice):
+            lo, hi, step = k.indices(len(self))
+            if self._run is not None and step == 1:
+                return tuple(self._source[self._run + lo:self._run + max(lo, hi)])
             return tuple(self._source[q] for q in self._order[k].tolist())
         return self._source[int(self._order[k])]
 
     def __iter__(self):
-        return (self._source[q] for q in self._order.tolist())
+        if self._run is None:
+            return (self._source[q] for q in self._order.tolist())
+        return (c for lo in range(0, len(self), self.CHUNK)
+                for c in self[lo:lo + self.CHUNK])
 
 
 def check_against(family, constraints):

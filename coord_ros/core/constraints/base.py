@@ -24,7 +24,6 @@ Two evaluations of the same formulas, tested against each other on every family
 ``compute_*`` return numpy arrays for users and tests.
 """
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
 import sys
 from typing import NamedTuple
 
@@ -32,41 +31,19 @@ import numpy as np
 
 from coord_ros.core.declarations import Param  # noqa: F401  (re-exported for families)
 from coord_ros.core.errors import ConstraintError, ModelError
+from coord_ros.core.pair_family import Picked
 
 
-class Copies(Sequence):
-    """The constraints ``source[lo:hi]``, renamed copies of a few representatives (a pair
+class Copies(Picked):
+    """The constraints ``source[order[k]]``, renamed copies of a few representatives (a pair
     family's members, :mod:`coord_ros.core.pair_family`): ``reps``, and ``index`` with
     member ``k`` a copy of ``reps[index[k]]``. A family's parameters are read once per
     representative (:func:`member_values`), and a member is taken from ``source`` only when
     it is indexed or iterated (a task's lazy constraints make it then)."""
 
-    CHUNK = 4096
-
-    def __init__(self, source, lo, hi, reps, index):
-        self._source, self._lo, self._hi = source, int(lo), int(hi)
+    def __init__(self, source, order, reps, index):
+        super().__init__(source, order)
         self.reps, self.index = tuple(reps), np.asarray(index, dtype=np.int64)
-
-    def __len__(self):
-        return self._hi - self._lo
-
-    def __getitem__(self, k):
-        n = self._hi - self._lo
-        if isinstance(k, slice):
-            lo, hi, step = k.indices(n)
-            if step != 1:
-                return tuple(self[q] for q in range(lo, hi, step))
-            return tuple(self._source[self._lo + lo:self._lo + max(lo, hi)])
-        k = int(k)
-        if k < 0:
-            k += n
-        if not 0 <= k < n:
-            raise IndexError('member index out of range')
-        return self._source[self._lo + k]
-
-    def __iter__(self):
-        for lo in range(self._lo, self._hi, self.CHUNK):
-            yield from self._source[lo:min(self._hi, lo + self.CHUNK)]
 
 
 def member_values(members, read):
