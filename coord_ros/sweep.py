@@ -160,8 +160,13 @@ def sweep(raw, ranges, samples, jobs=1, seed=0, duration=None, dask_address=None
         try:
             futures.extend(client.submit(run_sample, *a, pure=False) for a in args)
             index = {f.key: k for k, f in enumerate(futures)}
-            for future in as_completed(futures):
-                done[index[future.key]] = future.result()
+            # results come with their futures: a ``future.result()`` here is a blocking
+            # call into distributed's event loop, and a Ctrl-C that lands in one before the
+            # loop has started it makes distributed log a NameError traceback of its own
+            # (its ``sync`` cancels a future not yet made); waiting in ``as_completed`` is a
+            # plain thread wait
+            for future, result in as_completed(futures, with_results=True):
+                done[index[future.key]] = result
                 if progress:
                     progress()
         except KeyboardInterrupt:
