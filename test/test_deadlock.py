@@ -4,13 +4,15 @@ import math
 
 import numpy as np
 import pytest
+from scipy.spatial.distance import pdist
 from shipped_runs import shipped_run
 import yaml
 
 from coord_ros.cli import main
 from coord_ros.core.centralized import CentralizedController
 from coord_ros.core.deadlock import (compile_crowd, contact_normals, DeadlockOptions,
-                                     intended_velocity, intent, slide_turns, turn_nominal,
+                                     intended_velocity, intent, make_handler, slide_turns,
+                                     turn_nominal,
                                      turned_velocity)
 from coord_ros.core.errors import ScenarioError
 from coord_ros.core.models.planar import HEADING, HOLONOMIC
@@ -20,6 +22,7 @@ from coord_ros.core.scenario import parse_scenario
 from coord_ros.core.simulation import simulate, Simulator
 from coord_ros.paths import shipped_scenarios
 from coord_ros.swarms import antipodal_swap, late_planner, random_crowd, turn_then_drive
+from helpers import each_vehicle_equals_bulk
 
 
 def _min_pair_distance(task, states):
@@ -108,6 +111,85 @@ def test_the_distributed_swap_of_forty_arrives_within_1_5x_the_centralized_one()
                 >= 0.3 - 1e-6)
         last[distributed] = summary['goals']['last_time_reached']
     assert last[True] <= 1.5 * last[False], last
+
+
+def test_a_closed_ring_of_stuck_vehicles_sends_back_a_scattered_few():
+    """Forty vehicles on a ring at contact, each heading for its antipode and none able to
+    move (each one's own QP forbids closing on the one ahead, so the ring can neither turn
+    nor shrink): after a window stuck, some of them turn back, no two that touch, each one
+    outranking every stuck partner it touches, and the choice is the same with the task's
+    vehicles listed in another order (it is made from the ids alone)."""
+    n = 40
+    radius = 0.301 / (2 * math.sin(math.pi / n))
+    chosen = []
+    for order in (slice(None), slice(None, None, -1)):
+        doc = antipodal_swap(n, 'mixed', radius=radius)
+        doc['vehicles'] = doc['vehicles'][order]
+        task = parse_scenario(doc).task
+        handler = make_handler(task, DeadlockOptions(mode='resolve'))
+        crowd = handler.crowd
+        P = task.initial_state()
+        u = np.zeros(len(task.input_names))
+        xy = np.column_stack([P[crowd.ix], P[crowd.iy]])
+        # the go-to-point nominal at speed 1 (the unicycles face their goals, the centre)
+        way = -xy / np.linalg.norm(xy, axis=1, keepdims=True)
+        for k in range(n):
+            if crowd.way[k] == HOLONOMIC:
+                u[crowd.iu[k]:crowd.iu[k] + 2] = way[k]
+            else:
+                u[crowd.iu[k]] = 1.0
+        for step in range(15):                   # held where they are for 0.7 s
+            handler.nominal(P, step * 0.05, u)
+        back = handler.giving_way > 0.7
+        assert 0 < back.sum() < n / 2, back.sum()
+        d = np.linalg.norm(xy[:, None] - xy[None], axis=-1)
+        touching = (d <= 0.3 + 0.1) & ~np.eye(n, dtype=bool)
+        assert not (touching & back[:, None] & back[None]).any()
+        for k in np.flatnonzero(back):
+            assert (crowd.rank[k] > crowd.rank[touching[k]]).all()
+        chosen.append({crowd.ids[k] for k in np.flatnonzero(back)})
+    assert chosen[0] == chosen[1]
+
+
+def test_each_robots_own_controller_sends_back_whom_the_bulk_step_does():
+    """A ring of 24 at contact with the distributed filter: each vehicle's own controller
+    (its local task alone: its own pairs, not its partners' other pairs) equals the bulk
+    step at every step to 1e-9 while some of the ring turn back."""
+    from coord_ros.core.distributed import VehicleController
+    n = 24
+    doc = antipodal_swap(n, 'mixed', radius=0.301 / (2 * math.sin(math.pi / n)),
+                         duration=4.0, dt=0.05)
+    doc['controller']['distributed'] = True
+    scenario = parse_scenario(doc)
+    task = scenario.task
+    rec = Simulator.from_scenario(scenario).run(int(round(4.0 / scenario.dt)))
+    own = {vid: VehicleController(task, vid, scenario.options) for vid in task.ids}
+    back = []                         # how many turn back at each step, by their own say
+
+    def watch(k, t):
+        back.append(sum(t < ctl.controller.deadlock.giving_way[
+            ctl.controller.deadlock.crowd.ids.index(vid)] for vid, ctl in own.items()))
+    each_vehicle_equals_bulk(task, scenario.options, rec, own, watch)
+    assert max(back) > 0
+
+
+def test_the_distributed_swap_of_a_hundred_and_fifty_gets_through_the_centre():
+    """150 vehicles, half unicycles, each deciding its own motion from its own rows, meet in
+    a closed ring round the centre that their own QPs cannot turn (without the ring rule all
+    150 stayed held there for good): the ring breaks up and every one arrives, every pair
+    at least 0.3 m apart at every step."""
+    doc = antipodal_swap(150, 'mixed', duration=75.0, dt=0.05)
+    doc['controller']['distributed'] = True
+    scenario = parse_scenario(doc)
+    rec = simulate(scenario)
+    summary = rec.summary(scenario.task.constraints, scenario)
+    assert summary['goals']['reached'] == 150, summary['goals']
+    assert not [d for d in summary['deadlocks'] if d['end'] is None]
+    assert summary['feasible_steps'] == summary['steps']
+    task = scenario.task
+    xy = [[task.state_slices[v.id].start + c for c in (0, 1)] for v in task.vehicles]
+    closest = min(pdist(state[xy]).min() for state in rec.states[:rec.steps_done])
+    assert closest >= 0.3 - 1e-6, closest
 
 
 def test_a_unicycle_pointed_at_its_partner_is_steered_along_the_tangent():

@@ -60,8 +60,13 @@ order when both are stuck. Of two stuck vehicles that touch where one of them is
 obstacle (jammed at a door's mouth, or queued along a wall), the one heading into the other
 turns back (the later when both do). The other goes on, and while one of a pair gives way
 the other is not made to (with each vehicle's own QP it can follow only at a distance, and
-would otherwise count as stuck and turn back too). This reads only states and nominals,
-which each robot's own controller hears of its partners, so it decides as the bulk step does.
+would otherwise count as stuck and turn back too). Stuck vehicles that touch heading the
+same way, not against an obstacle (the closed ring that forms round the centre of a large
+swap, which each vehicle's own QP cannot turn, as each would close on the one ahead), send
+back a scattered few: each one that outranks every such partner by a fixed draw from its
+id (:attr:`Crowd.rank`) turns back, so that the others can close up behind it.
+This reads only states, nominals and ids, which each robot's own controller hears of its
+partners, so it decides as the bulk step does.
 
 Among obstacles (:mod:`coord_ros.core.obstacles`): a round obstacle counts like a pair, its
 time to contact the time until the vehicle reaches its clearance from it (relative to a
@@ -79,6 +84,7 @@ same run gives the same motion, in ``coord sim`` and in lock-step on ROS.
 from dataclasses import dataclass, field
 import math
 from typing import Optional
+import zlib
 
 import numpy as np
 
@@ -208,6 +214,10 @@ class Crowd:
     is_planar: np.ndarray       # (N,) whether the vehicle has planar states
     xy_floats: tuple            # the same as (ix, iy, planar) per vehicle, on Python values
     obstacles: ObstacleTable = None     # every obstacle clearance row
+    # (N,) a fixed draw in [0, 1) per vehicle from its id alone (CRC-32), the same in the
+    # bulk step and in each robot's own controller: whom a jam of vehicles heading the same
+    # way sends back (:meth:`DeadlockHandler._give_way`), scattered whatever the task order
+    rank: np.ndarray = None
 
     def lawful(self, u, law_u):
         """Per vehicle, whether its inputs in ``u`` are exactly those of the law (``law_u``,
@@ -267,7 +277,8 @@ def compile_crowd(task, options=DeadlockOptions()):
                  column(steer, 5), ints(column(steer, 6, int)),
                  order, ints(start), ints(vehicles),
                  np.maximum(np.stack([ints(ix), ints(iy)]), 0), ints(ix) >= 0,
-                 tuple((max(a, 0), max(b, 0), a >= 0) for a, b in zip(ix, iy)), obstacles)
+                 tuple((max(a, 0), max(b, 0), a >= 0) for a, b in zip(ix, iy)), obstacles,
+                 np.array([zlib.crc32(v.encode()) / 2.0 ** 32 for v in ids]))
 
 
 #: Heading offsets [rad] at which :func:`intent` evaluates a nominal law, in increasing order
@@ -1132,13 +1143,32 @@ class DeadlockHandler:
         into_i = w[i, 0] * dx + w[i, 1] * dy < 0.0             # i heads into j
         into_j = w[j, 0] * dx + w[j, 1] * dy > 0.0
         jam = both & (walled[i] | walled[j]) & (into_i | into_j)
-        meet = free & (dx * dx + dy * dy <= (r + TOUCH) ** 2) & (opposed | jam)
+        touch = dx * dx + dy * dy <= (r + TOUCH) ** 2
+        meet = free & touch & (opposed | jam)
+        self._send_back(t, i, j, touch & both & ~(opposed | jam))
         i, j, both, opposed = i[meet], j[meet], both[meet], opposed[meet]
         into_i, into_j = into_i[meet], into_j[meet]
         later = np.maximum(i, j)
         back = np.where(opposed, np.where(both, later, np.where(stuck[i], i, j)),
                         np.where(into_i & into_j, later, np.where(into_i, i, j)))
         self.giving_way[back] = t + o.give_way
+
+    def _send_back(self, t, i, j, crowded):
+        """Of stuck vehicles that touch heading the same way (pairs ``i, j`` where
+        ``crowded``; a closed ring round the centre of a swap, which each vehicle's own QP
+        cannot turn, as each would close on the one ahead), the ones that outrank every
+        such partner (:attr:`Crowd.rank`) turn back, a scattered few of which no two touch,
+        so that the others can close up behind them. Each one's choice reads only its own
+        timer and its partners' states, nominals and ids, so a robot's own controller makes
+        the choice the bulk step makes."""
+        if not crowded.any():
+            return
+        i, j = i[crowded], j[crowded]
+        rank = self.crowd.rank
+        top = np.zeros(len(self.crowd.ids), dtype=bool)
+        top[i] = top[j] = True
+        top[np.where(rank[i] > rank[j], j, i)] = False
+        self.giving_way[top & (t >= self.giving_way)] = t + self.options.give_way
 
     def _by_obstacle(self, P, t, which, near):
         """Per vehicle: one of ``which`` within its clearance plus :data:`TOUCH` of an
