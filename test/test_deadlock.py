@@ -101,7 +101,7 @@ def test_the_distributed_swap_of_forty_arrives_within_1_5x_the_centralized_one()
     last arrival."""
     last = {}
     for distributed in (False, True):
-        doc = antipodal_swap(40, 'mixed', duration=25.0)
+        doc = antipodal_swap(40, 'mixed', duration=25.0, dt=0.05)
         doc['controller']['distributed'] = distributed
         scenario = parse_scenario(doc)
         rec = simulate(scenario)
