@@ -917,6 +917,15 @@ class RowNames:
     def __iter__(self):
         return (self._names[int(k)] for k in self._ids)
 
+    def layout_ids(self, rows):
+        """The layout indices of rows ``rows`` (positions in this list), as a list: what
+        :meth:`name_of` names."""
+        return self._ids[rows].tolist()
+
+    def name_of(self, k):
+        """The name of the row of layout index ``k``."""
+        return self._names[k]
+
 
 @dataclass
 class DeadlockHandler:
@@ -1193,42 +1202,55 @@ class DeadlockHandler:
         (transitively). An episode that no group continues for ``2 window`` seconds (a new
         group is seen only after ``window``) ends at the last step it was held, so that a
         brief shuffle inside a frozen crowd does not split it; returns the episodes open at
-        ``t`` (held, or not yet ended)."""
+        ``t`` (held, or not yet ended). Between steps an episode keeps its vehicles as task
+        indices and its rows as a set (of names, or of layout indices named when it shows a
+        new row), and one whose vehicles and rows did not change keeps its sorted tuples."""
         ids = self.crowd.ids
-        order = {v: k for k, v in enumerate(ids)}
-        # (vehicles, rows, start, kkt residual, last held)
-        clusters = [({ids[k] for k in members}, {names[k] for k in rows},
-                     float(np.nanmin(self.held_since[members])), residual, t)
+        if isinstance(names, RowNames):       # rows by layout index, named when shown
+            take, name = names.layout_ids, names.name_of
+        else:
+            take, name = (lambda rows: [names[k] for k in rows]), (lambda k: k)
+        # (vehicle indices, row names, start, kkt residual, last held, the episode it was)
+        clusters = [(set(members.tolist()), set(take(rows)),
+                     float(np.nanmin(self.held_since[members])), residual, t, None)
                     for members, rows, residual in groups]
-        clusters += [(set(e.vehicles), set(e.rows), e.start, e.kkt_residual, last)
-                     for e, last in self._open]
+        clusters += [(vehicles, rows, e.start, e.kkt_residual, last, e)
+                     for e, last, vehicles, rows in self._open]
         merged = True
         while merged:
             merged = False
             for a in range(len(clusters)):
                 for b in range(a + 1, len(clusters)):
-                    if clusters[a][0] & clusters[b][0]:
-                        va, ra, sa, ka, la = clusters[a]
-                        vb, rb, sb, kb, lb = clusters.pop(b)
-                        clusters[a] = (va | vb, ra | rb, min(sa, sb), max(ka, kb), max(la, lb))
+                    if not clusters[a][0].isdisjoint(clusters[b][0]):
+                        va, ra, sa, ka, la, ea = clusters[a]
+                        vb, rb, sb, kb, lb, eb = clusters.pop(b)
+                        clusters[a] = (va | vb, ra | rb, min(sa, sb), max(ka, kb),
+                                       max(la, lb), ea or eb)
                         merged = True
                         break
                 if merged:
                     break
         self._open = []
-        for vehicles, rows, start, residual, last in clusters:
-            episode = Deadlock(tuple(sorted(vehicles, key=order.get)), tuple(sorted(rows)),
-                               start, None, residual)
+        for vehicles, rows, start, residual, last, before in clusters:
+            if (before is not None and len(before.vehicles) == len(vehicles)
+                    and len(before.rows) == len(rows)):
+                # the same vehicles and rows (a union with its own sets, of the same size)
+                episode = (before if (before.start, before.kkt_residual) == (start, residual)
+                           else Deadlock(before.vehicles, before.rows, start, None, residual))
+            else:
+                episode = Deadlock(tuple(ids[k] for k in sorted(vehicles)),
+                                   tuple(sorted(name(k) for k in rows)), start, None,
+                                   residual)
             if t - last < 2.0 * self.options.window - 1e-9:
-                self._open.append((episode, last))
+                self._open.append((episode, last, vehicles, rows))
             else:
                 self.episodes.append(Deadlock(episode.vehicles, episode.rows, start, last,
                                               residual))
-        return tuple(e for e, _ in self._open)
+        return tuple(e[0] for e in self._open)
 
     def log(self):
         """Every episode so far, closed ones first, then those still open (``end`` None)."""
-        return list(self.episodes) + [e for e, _ in self._open]
+        return list(self.episodes) + [e[0] for e in self._open]
 
 
 def unturned(task, options=DeadlockOptions()):
