@@ -372,8 +372,29 @@ def cmd_check(args):
 
 
 # sim -----------------------------------------------------------------------------------------
-def cmd_sim(args):
+def _as_run(scenario, dt=None, duration=None, changes=None):
+    """The scenario as a run runs it: its ``dt`` and ``duration`` (None: the file's) and the
+    controller options ``changes``, in its options and in ``raw``, which the run directory's
+    or the bag's ``scenario.yaml`` keeps (the file's own text when nothing changed)."""
     import dataclasses
+    changes = changes or {}
+    if changes:
+        scenario = dataclasses.replace(scenario,
+                                       options=dataclasses.replace(scenario.options, **changes))
+    dt = scenario.dt if dt is None else float(dt)
+    duration = scenario.duration if duration is None else float(duration)
+    for name, value in (('--dt', dt), ('--duration', duration)):
+        if not np.isfinite(value) or value < 0 or (name == '--dt' and value == 0):
+            raise CoordError(f'{name} must be a positive number, got {value:g}')
+    raw = dict(scenario.raw, dt=dt, duration=duration)
+    if changes:
+        raw['controller'] = dict(raw.get('controller') or {}, **changes)
+    if raw == scenario.raw:                 # the file's own text is what the run keeps
+        raw = scenario.raw
+    return dataclasses.replace(scenario, dt=dt, duration=duration, raw=raw)
+
+
+def cmd_sim(args):
     from tqdm import tqdm
     from coord_ros.core.simulation import Simulator
     from coord_ros.timeseries import write_run
@@ -391,20 +412,8 @@ def cmd_sim(args):
         from coord_ros.core.distributed import check_distributable
         check_distributable(scenario.task)
         changes['distributed'] = True
-    if changes:
-        scenario = dataclasses.replace(scenario,
-                                       options=dataclasses.replace(scenario.options, **changes))
-    dt = scenario.dt if args.dt is None else args.dt
-    duration = scenario.duration if args.duration is None else args.duration
-    for name, value in (('--dt', dt), ('--duration', duration)):
-        if not np.isfinite(value) or value < 0 or (name == '--dt' and value == 0):
-            raise CoordError(f'{name} must be a positive number, got {value}')
-    raw = dict(scenario.raw, dt=dt, duration=duration)
-    if changes:
-        raw['controller'] = dict(raw.get('controller') or {}, **changes)
-    if raw == scenario.raw:                 # the file's own text is what the run keeps
-        raw = scenario.raw
-    scenario = dataclasses.replace(scenario, dt=dt, duration=duration, raw=raw)
+    scenario = _as_run(scenario, args.dt, args.duration, changes)
+    dt, duration = scenario.dt, scenario.duration
     n_steps = int(round(duration / dt))
     commands = None
     if args.commands:
@@ -482,6 +491,9 @@ def cmd_bringup(args):
     if args.distributed:
         from coord_ros.core.distributed import check_distributable
         check_distributable(scenario.task)
+    # what the bag's scenario.yaml keeps: the duration and the filter this run used
+    scenario = _as_run(scenario, None, args.duration,
+                       {'distributed': True} if args.distributed else None)
     from coord_ros.orchestration.graph import check_listen_radius
     check_listen_radius(scenario, args.listen_radius, True if args.distributed else None)
     commands = None
@@ -504,7 +516,7 @@ def cmd_bringup(args):
             print(f'  summary of every row: {summary}')
         if _FROM_COMMAND_LINE:
             leave(result.exit_code)
-    result = run(scenario, args.scenario, duration=args.duration, record=args.record,
+    result = run(scenario, args.scenario, duration=scenario.duration, record=args.record,
                  lockstep=args.lockstep, domain_id=args.domain_id, composed=args.composed,
                  localhost=not args.network, rate_hz=args.rate, executor_kind=args.executor,
                  faults={'drop': args.drop, 'delay': args.delay, 'jitter': args.jitter},

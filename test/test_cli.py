@@ -143,6 +143,25 @@ def test_a_run_keeps_the_scenario_file_as_written_or_as_changed(capsys, tmp_path
     assert read_yaml(kept) == dict(read_yaml(text), duration=0.5, dt=read_yaml(kept)['dt'])
 
 
+def test_the_scenario_a_bringup_keeps_is_the_one_it_runs():
+    """What ``coord bringup`` writes into its bag (and ``coord sim`` into its run): the
+    scenario itself when nothing changed; with ``--duration`` and ``--distributed`` the
+    document with that duration and ``controller.distributed``, read back as the scenario
+    run; a bad duration is one line."""
+    from coord_ros.cli import _as_run
+    from coord_ros.core.errors import CoordError
+    from coord_ros.core.scenario import load_scenario, parse_scenario
+    scenario = load_scenario(SCEN / 'swap_twenty.yaml')
+    same = _as_run(scenario)
+    assert same.raw is scenario.raw and same.document() == scenario.document()
+    run = _as_run(scenario, None, 3.0, {'distributed': True})
+    back = parse_scenario(yaml.safe_load(run.document()))
+    assert back.duration == 3.0 and back.options.distributed
+    assert not scenario.options.distributed and scenario.duration != 3.0
+    with pytest.raises(CoordError, match=r'^--duration must be a positive number, got -1$'):
+        _as_run(scenario, None, -1.0)
+
+
 def test_bad_scenario_message_names_file_and_key(capsys, tmp_path):
     path = tmp_path / 'bad.yaml'
     doc = yaml.safe_load((SCEN / 'two_unicycles.yaml').read_text())

@@ -37,6 +37,8 @@ def test_lockstep_run_equals_the_offline_simulation_records_every_topic_and_plot
     rec = simulate(scenario, duration=duration)
     n = int(round(duration / scenario.dt))
     assert_bag_equals_sim(bag, scenario, rec, steps=n, velocities=True)
+    # the bag's scenario is the one run: its own duration, not the file's
+    assert load_scenario(bag / 'scenario.yaml').duration == duration != scenario.duration
     counts = bag_counts(bag)
     # a tick re-sent after a stall repeats messages; every step is there at least once
     assert counts['/clock'] >= n + 1
