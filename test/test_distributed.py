@@ -63,6 +63,43 @@ def test_the_solver_in_rounds_equals_every_candidate_at_once(m):
     assert 0.3 < found.mean() < 0.9
 
 
+@pytest.mark.parametrize('m', [1, 2])
+def test_a_warm_start_gives_the_answer_of_every_candidate_at_once(m):
+    """4,000 random problems (padding rows anywhere), then each moved a little as the next
+    step moves it: warm-started from the rows that were active, and from rows drawn at
+    random (wrong ones among them), the answers and the infeasible ones are the
+    enumeration's; the warm rows alone solve most of the moved problems."""
+    from coord_ros.core.qp.batch import _inverse, _warm, enumerate_batch
+    rng = np.random.default_rng(20 + m)
+    N, K = 4000, 14
+    H, f, G, h = random_small_qps(rng, N, K, m)
+    for n in range(N):
+        pad = rng.choice(K, size=int(rng.integers(0, K + 1)), replace=False)
+        G[n, pad], h[n, pad] = 0.0, 1.0
+    u, found, act = solve_batch(H, f, G, h, active=True)
+    ref, ref_found = enumerate_batch(H, f, G, h)
+    np.testing.assert_array_equal(found, ref_found)
+    np.testing.assert_allclose(u[found], ref[found], atol=1e-12, rtol=0)
+    assert (act[found, 0] >= 0).mean() > 0.3 and (act[~found] < 0).all()
+    n, k = np.nonzero(act >= 0)                 # the rows named are the active ones
+    slack = np.einsum('nm,nm->n', G[n, act[n, k]], u[n]) - h[n, act[n, k]]
+    assert np.abs(slack).max() < 1e-9
+    if m == 1:
+        assert (act[:, 1] < 0).all()
+    f2 = f + rng.normal(size=f.shape) * 1e-3
+    h2 = h + np.where(G.any(axis=2), rng.normal(size=h.shape) * 1e-3, 0.0)
+    ref, ref_found = enumerate_batch(H, f2, G, h2)
+    drawn = rng.integers(-1, K, size=(N, 2))
+    for warm in (act, drawn):
+        u2, found2 = solve_batch(H, f2, G, h2, warm=warm)
+        np.testing.assert_array_equal(found2, ref_found)
+        np.testing.assert_allclose(u2[found2], ref[found2], atol=1e-12, rtol=0)
+    Hinv = _inverse(H)
+    u0 = -np.einsum('nij,nj->ni', Hinv, f2)
+    hit = _warm(H, f2, G, h2, Hinv, u0, act, np.ones(N, dtype=bool), np.zeros((N, m)))
+    assert hit.sum() > 0.8 * (act[:, 0] >= 0).sum()
+
+
 def test_the_kkt_residual_by_blocks_equals_one_nnls():
     """The balance test of a held group, split into the blocks of inputs its rows couple,
     equals one NNLS over the whole group (random block patterns, 400 cases)."""

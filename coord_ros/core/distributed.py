@@ -126,6 +126,9 @@ class DistributedController(SettableNominals):
         self.deadlocks, self.last_nominal, self.held = (), None, None
         lay = self.layout
         n, m = len(lay.decide), lay.m_max
+        # each vehicle's rows active at the last step, by layout row (-2 - j: its bound j;
+        # -1: none): its QP's warm start
+        self._active = np.full((n, 2), -1, dtype=np.int64)
         self._eye = options.regularization * np.eye(m)
         self._nom = np.zeros((n, lay.n_max))
         # the input bounds as rows of each vehicle's QP: u_k <= ub, -u_k <= -lb (finite only)
@@ -145,6 +148,7 @@ class DistributedController(SettableNominals):
     def reset(self):
         self.deadlock.reset()
         self.deadlocks, self.last_nominal, self.held = (), None, None
+        self._active[:] = -1
 
     def deadlock_log(self):
         return self.deadlock.log()
@@ -224,7 +228,16 @@ class DistributedController(SettableNominals):
             h[o, pos] = rhs[order]
         G[:, k:] = self._bound_a
         h[:, k:] = self._bound_h
-        U, found = solve_batch(H, f, G, h)
+        # which row sits where in each vehicle's QP, by the keys of self._active
+        key = np.full((nd, k + 2 * m), -1, dtype=np.int64)
+        if owner.size:
+            key[o, pos] = ids[order]
+        key[:, k:] = -2 - np.arange(2 * m)
+        same = (key[:, None, :] == self._active[:, :, None]) & (self._active != -1)[:, :, None]
+        warm = np.where(same.any(axis=2), same.argmax(axis=2), -1)
+        U, found, active = solve_batch(H, f, G, h, warm=warm, active=True)
+        self._active = np.where(active >= 0, np.take_along_axis(key, np.maximum(active, 0),
+                                                                axis=1), -1)
         status = np.where(found, 'optimal', 'relaxed').astype(object)
         reasons = {}
         for s in np.flatnonzero(~found):

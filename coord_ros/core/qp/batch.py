@@ -118,39 +118,50 @@ def _grouped(real):
     return [(np.flatnonzero(width == w), int(w)) for w in np.unique(width)]
 
 
-def solve_batch(H, f, G, h):
+def solve_batch(H, f, G, h, warm=None, active=False):
     """Solve ``N`` problems: ``H (N, m, m)`` positive definite, ``f (N, m)``, ``G (N, K, m)``,
     ``h (N, K)``; returns ``(u (N, m), found (N,))``: the answers of
-    :func:`enumerate_batch`, in rounds (module docstring)."""
+    :func:`enumerate_batch`, in rounds (module docstring). ``warm (N, 2)``: the rows (indices
+    into ``G``, -1 for none) a problem's answer had active at the last step, tried first
+    (:func:`_warm`): where they still give the optimum the rounds are skipped. ``active``:
+    also return ``(N, 2)`` the rows that define each answer (for the next step's ``warm``;
+    the first the vertex round's broken row)."""
     H, f, G, h = (np.asarray(a, dtype=float) for a in (H, f, G, h))
     N, K, m = G.shape
     Hinv = _inverse(H)
     u0 = -np.einsum('nij,nj->ni', Hinv, f)
     u = u0.copy()
     found = np.zeros(N, dtype=bool)
+    act = np.full((N, 2), -1, dtype=np.int64)
     if not K:
-        return u, np.ones(N, dtype=bool)
+        return (u, np.ones(N, dtype=bool)) + ((act,) if active else ())
     # real rows first in each problem; a padding row (all zero) holds anywhere if 0 <= h
     # and nowhere otherwise
     real = G[:, :, 0] != 0.0                  # (a column at a time: m is one or two)
     for q in range(1, m):
         real |= G[:, :, q] != 0.0
     possible = np.all(real | (h >= -TOL * (1.0 + np.abs(h))), axis=1)
+    if warm is not None:
+        warm = np.asarray(warm, dtype=np.int64)
+        done = _warm(H, f, G, h, Hinv, u0, warm, possible, u)
+        found |= done
+        act[done] = warm[done]
+        possible &= ~done
+    # the rounds, on the problems still open (in index space ``todo``)
+    todo = np.flatnonzero(possible)
+    G, h, real = G[todo], h[todo], real[todo]
     order = np.argsort(~real, axis=1, kind='stable')
     G = np.take_along_axis(G, order[:, :, None], axis=1)
     h = np.take_along_axis(h, order, axis=1)
-    real = np.take_along_axis(real, order, axis=1) & possible[:, None]
+    real = np.take_along_axis(real, order, axis=1)
     for idx, w in _grouped(real):
-        idx = idx[possible[idx]]
-        if not idx.size:
-            continue
         if not w:                                  # no real row: the minimiser
-            found[idx] = True
+            found[todo[idx]] = True
             continue
-        g, hh, hi, z = G[idx, :w], h[idx, :w], Hinv[idx], u0[idx]
+        g, hh, hi, z = G[idx, :w], h[idx, :w], Hinv[todo[idx]], u0[todo[idx]]
         # 1: the unconstrained minimiser
         ok = _keeps(g, hh, z[:, None, :])[:, 0]
-        found[idx[ok]] = True
+        found[todo[idx[ok]]] = True
         rest = np.flatnonzero(~ok)
         if not rest.size:
             continue
@@ -164,19 +175,64 @@ def solve_batch(H, f, G, h):
         hit = cand.any(axis=1)
         if hit.any():
             rows = np.flatnonzero(hit)
-            target = idx[rest[rows]]
+            local = idx[rest[rows]]
+            target = todo[local]
             Pr = P[rows]
             cost = _costs(Pr, H[target], f[target])
             best = np.argmin(np.where(cand[rows], cost, np.inf), axis=1)
             u[target] = Pr[np.arange(rows.size), best]
             found[target] = True
+            act[target, 0] = order[local, best]
         # 3: the vertices, for the problems still open
         left = np.flatnonzero(~hit)
         if left.size and m == 2:
-            target = idx[rest[left]]
-            u[target], found[target] = _vertices(H[target], f[target], g[left], hh[left],
-                                                 step[left] > 0.0)
-    return u, found
+            local = idx[rest[left]]
+            target = todo[local]
+            u[target], found[target], pair = _vertices(H[target], f[target], g[left],
+                                                       hh[left], step[left] > 0.0)
+            act[target] = np.where(pair >= 0, np.take_along_axis(
+                order[local], np.maximum(pair, 0), axis=1), -1)
+    return (u, found) + ((act,) if active else ())
+
+
+def _warm(H, f, G, h, Hinv, u0, warm, possible, u):
+    """Which problems the rows ``warm (N, 2)`` solve (filling ``u`` for those): the point
+    where the two rows meet, with both multipliers ``lambda = -A^-T (H v + f)`` at least 0,
+    or the minimiser on one row's line with a positive step (its multiplier), keeping every
+    row: the KKT conditions, so the optimum (strictly convex: the only one). The point is
+    formed by the formulas of the rounds from the same rows, so a warm answer is the one the
+    rounds give."""
+    N, K, m = G.shape
+    out = np.zeros(N, dtype=bool)
+    one = possible & (warm[:, 0] >= 0) & (warm[:, 1] < 0)
+    two = possible & (warm[:, 0] >= 0) & (warm[:, 1] >= 0) & (m == 2)
+    for sel, pick in ((one, 1), (two, 2)):
+        s = np.flatnonzero(sel)
+        if not s.size:
+            continue
+        a1, h1 = G[s, warm[s, 0]], h[s, warm[s, 0]]
+        if pick == 1:
+            Ha = np.einsum('nij,nj->ni', Hinv[s], a1)
+            aHa = np.einsum('ni,ni->n', a1, Ha)
+            step = (np.einsum('ni,ni->n', a1, u0[s]) - h1) / np.where(aHa > 1e-14, aHa, 1.0)
+            v = u0[s] - Ha * step[:, None]
+            ok = (aHa > 1e-14) & (step > 0.0)
+        else:
+            a2, h2 = G[s, warm[s, 1]], h[s, warm[s, 1]]
+            det = a1[:, 0] * a2[:, 1] - a1[:, 1] * a2[:, 0]
+            scale = np.hypot(a1[:, 0], a1[:, 1]) * np.hypot(a2[:, 0], a2[:, 1])
+            ok = (np.abs(det) > 1e-12 * np.maximum(scale, 1e-300)) & (scale > 0)
+            d = np.where(ok, det, 1.0)
+            v = np.stack([(h1 * a2[:, 1] - h2 * a1[:, 1]) / d,
+                          (a1[:, 0] * h2 - a2[:, 0] * h1) / d], axis=-1)
+            r = -(np.einsum('nij,nj->ni', H[s], v) + f[s])
+            lam1 = (a2[:, 1] * r[:, 0] - a2[:, 0] * r[:, 1]) / d
+            lam2 = (a1[:, 0] * r[:, 1] - a1[:, 1] * r[:, 0]) / d
+            ok &= (lam1 >= 0.0) & (lam2 >= 0.0)
+        ok &= _keeps(G[s], h[s], v[:, None, :])[:, 0]
+        u[s[ok]] = v[ok]
+        out[s[ok]] = True
+    return out
 
 
 def _vertices(H, f, G, h, broken):
@@ -186,13 +242,15 @@ def _vertices(H, f, G, h, broken):
     rows is broken at ``u0``: the other vertices need no look. Each problem's broken rows are
     taken first, padded to the most any problem has, so that every candidate of every
     problem is formed and checked against its problem's rows in one product (ties go to the
-    first broken row, then the first other row)."""
+    first broken row, then the first other row). Returns ``(u, found, pair)``, ``pair
+    (N, 2)`` the answer's broken row and its other row (-1 where none was found)."""
     N, K, _ = G.shape
     u = np.zeros((N, 2))
+    pair = np.full((N, 2), -1, dtype=np.int64)
     count = broken.sum(axis=1)
     B = int(count.max()) if N else 0
     if not B:
-        return u, np.zeros(N, dtype=bool)
+        return u, np.zeros(N, dtype=bool), pair
     first = np.argsort(~broken, axis=1, kind='stable')[:, :B]        # (N, B)
     a1 = np.take_along_axis(G, first[:, :, None], axis=1)[:, :, None, :]   # (N, B, 1, 2)
     h1 = np.take_along_axis(h, first, axis=1)[:, :, None]
@@ -212,4 +270,6 @@ def _vertices(H, f, G, h, broken):
     rows = np.arange(N)
     found = np.isfinite(cost[rows, best])
     u[found] = v[rows, best][found]
-    return u, found
+    pair[found, 0] = first[rows, best // K][found]
+    pair[found, 1] = (best % K)[found]
+    return u, found, pair
