@@ -24,7 +24,10 @@ that a crowd pays for the many-row vertices only where the optimum is one (:func
 
 Each round runs on problems grouped by their number of real rows (the padding rows moved to
 the end and cut to the group's largest count): one vehicle pressed by twenty neighbours
-does not make every other vehicle's problem twenty rows long.
+does not make every other vehicle's problem twenty rows long. Before the rounds, a problem
+given the rows that were active at its last step (``warm``) is checked there first, by the
+KKT conditions (:func:`_warm`): in a crowd most answers keep their rows from one step to the
+next, and those problems skip the rounds.
 """
 import numpy as np
 
