@@ -45,18 +45,24 @@ def test_the_bulk_solver_equals_daqp_on_many_small_qps(m):
     assert active > 100 and found.sum() > 500 and (~found).sum() > 10
 
 
+def padded_qps(seed, m, N=4000, K=14):
+    """``(rng, (H, f, G, h))``: ``N`` random problems of ``m`` variables and ``K`` rows,
+    some of each problem's rows (anywhere among them) padding, all zero."""
+    rng = np.random.default_rng(seed)
+    H, f, G, h = random_small_qps(rng, N, K, m)
+    for n in range(N):
+        pad = rng.choice(K, size=int(rng.integers(0, K + 1)), replace=False)
+        G[n, pad], h[n, pad] = 0.0, 1.0
+    return rng, (H, f, G, h)
+
+
 @pytest.mark.parametrize('m', [1, 2])
 def test_the_solver_in_rounds_equals_every_candidate_at_once(m):
     """4,000 random problems of 0-14 real rows with padding rows anywhere among them: the
     rounds (unconstrained, one row, the vertices of a broken row) give the enumeration's
     answer exactly, and say infeasible where it does."""
     from coord_ros.core.qp.batch import enumerate_batch
-    rng = np.random.default_rng(10 + m)
-    N, K = 4000, 14
-    H, f, G, h = random_small_qps(rng, N, K, m)
-    for n in range(N):
-        pad = rng.choice(K, size=int(rng.integers(0, K + 1)), replace=False)
-        G[n, pad], h[n, pad] = 0.0, 1.0
+    _, (H, f, G, h) = padded_qps(10 + m, m)
     (u, found), (ref, ref_found) = solve_batch(H, f, G, h), enumerate_batch(H, f, G, h)
     np.testing.assert_array_equal(found, ref_found)
     np.testing.assert_allclose(u[found], ref[found], atol=1e-12, rtol=0)
@@ -70,12 +76,8 @@ def test_a_warm_start_gives_the_answer_of_every_candidate_at_once(m):
     random (wrong ones among them), the answers and the infeasible ones are the
     enumeration's; the warm rows alone solve most of the moved problems."""
     from coord_ros.core.qp.batch import _inverse, _warm, enumerate_batch
-    rng = np.random.default_rng(20 + m)
-    N, K = 4000, 14
-    H, f, G, h = random_small_qps(rng, N, K, m)
-    for n in range(N):
-        pad = rng.choice(K, size=int(rng.integers(0, K + 1)), replace=False)
-        G[n, pad], h[n, pad] = 0.0, 1.0
+    rng, (H, f, G, h) = padded_qps(20 + m, m)
+    N, K = G.shape[:2]
     u, found, act = solve_batch(H, f, G, h, active=True)
     ref, ref_found = enumerate_batch(H, f, G, h)
     np.testing.assert_array_equal(found, ref_found)
