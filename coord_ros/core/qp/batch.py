@@ -40,16 +40,7 @@ def enumerate_batch(H, f, G, h):
     ``h (N, K)``; returns ``(u (N, m), found (N,))``."""
     H, f, G, h = (np.asarray(a, dtype=float) for a in (H, f, G, h))
     N, K, m = G.shape
-    if m == 1:
-        hinv = 1.0 / H[:, 0, 0]
-        Hinv = hinv[:, None, None]
-    elif m == 2:
-        det = H[:, 0, 0] * H[:, 1, 1] - H[:, 0, 1] * H[:, 1, 0]
-        Hinv = np.empty_like(H)
-        Hinv[:, 0, 0], Hinv[:, 1, 1] = H[:, 1, 1] / det, H[:, 0, 0] / det
-        Hinv[:, 0, 1], Hinv[:, 1, 0] = -H[:, 0, 1] / det, -H[:, 1, 0] / det
-    else:
-        raise ValueError(f'solve_batch takes one or two variables per problem, got {m}')
+    Hinv = _inverse(H)
     u0 = -np.einsum('nij,nj->ni', Hinv, f)
     parts, valid = [u0[:, None, :]], [np.ones((N, 1), dtype=bool)]
     if K:
@@ -61,16 +52,9 @@ def enumerate_batch(H, f, G, h):
         valid.append(ok)
         if m == 2 and K > 1:
             k1, k2 = np.triu_indices(K, 1)
-            a1, a2 = G[:, k1], G[:, k2]                              # (N, P, 2)
-            det = a1[..., 0] * a2[..., 1] - a1[..., 1] * a2[..., 0]
-            scale = np.hypot(a1[..., 0], a1[..., 1]) * np.hypot(a2[..., 0], a2[..., 1])
-            ok = np.abs(det) > 1e-12 * np.maximum(scale, 1e-300)
-            d = np.where(ok, det, 1.0)
-            h1, h2 = h[:, k1], h[:, k2]
-            vertex = np.stack([(h1 * a2[..., 1] - h2 * a1[..., 1]) / d,
-                               (a1[..., 0] * h2 - a2[..., 0] * h1) / d], axis=-1)
+            vertex, ok, _ = _vertex(G[:, k1], h[:, k1], G[:, k2], h[:, k2])   # (N, P, 2)
             parts.append(vertex)
-            valid.append(ok & (scale > 0))
+            valid.append(ok)
     U = np.concatenate(parts, axis=1)                                 # (N, C, m)
     ok = np.concatenate(valid, axis=1)
     if K:
@@ -95,6 +79,20 @@ def _inverse(H):
     Hinv[:, 0, 0], Hinv[:, 1, 1] = H[:, 1, 1] / det, H[:, 0, 0] / det
     Hinv[:, 0, 1], Hinv[:, 1, 0] = -H[:, 0, 1] / det, -H[:, 1, 0] / det
     return Hinv
+
+
+def _vertex(a1, h1, a2, h2):
+    """Where the rows ``a1 u = h1`` and ``a2 u = h2`` of two variables meet, over any
+    leading axes: ``(v (..., 2), ok, det)``, ``ok`` where they do (neither row zero, not
+    parallel), ``det`` their determinant (1 where not ``ok``). Every round that forms a
+    vertex forms it here, so the same two rows give the same point in each."""
+    det = a1[..., 0] * a2[..., 1] - a1[..., 1] * a2[..., 0]
+    scale = np.hypot(a1[..., 0], a1[..., 1]) * np.hypot(a2[..., 0], a2[..., 1])
+    ok = (np.abs(det) > 1e-12 * np.maximum(scale, 1e-300)) & (scale > 0)
+    d = np.where(ok, det, 1.0)
+    v = np.stack([(h1 * a2[..., 1] - h2 * a1[..., 1]) / d,
+                  (a1[..., 0] * h2 - a2[..., 0] * h1) / d], axis=-1)
+    return v, ok, d
 
 
 def _costs(U, H, f):
@@ -203,8 +201,8 @@ def _warm(H, f, G, h, Hinv, u0, warm, possible, u):
     where the two rows meet, with both multipliers ``lambda = -A^-T (H v + f)`` at least 0,
     or the minimiser on one row's line with a positive step (its multiplier), keeping every
     row: the KKT conditions, so the optimum (strictly convex: the only one). The point is
-    formed by the formulas of the rounds from the same rows, so a warm answer is the one the
-    rounds give."""
+    formed as the rounds form it from the same rows (:func:`_vertex`), so a warm answer is
+    the one the rounds give."""
     N, K, m = G.shape
     out = np.zeros(N, dtype=bool)
     one = possible & (warm[:, 0] >= 0) & (warm[:, 1] < 0)
@@ -221,13 +219,8 @@ def _warm(H, f, G, h, Hinv, u0, warm, possible, u):
             v = u0[s] - Ha * step[:, None]
             ok = (aHa > 1e-14) & (step > 0.0)
         else:
-            a2, h2 = G[s, warm[s, 1]], h[s, warm[s, 1]]
-            det = a1[:, 0] * a2[:, 1] - a1[:, 1] * a2[:, 0]
-            scale = np.hypot(a1[:, 0], a1[:, 1]) * np.hypot(a2[:, 0], a2[:, 1])
-            ok = (np.abs(det) > 1e-12 * np.maximum(scale, 1e-300)) & (scale > 0)
-            d = np.where(ok, det, 1.0)
-            v = np.stack([(h1 * a2[:, 1] - h2 * a1[:, 1]) / d,
-                          (a1[:, 0] * h2 - a2[:, 0] * h1) / d], axis=-1)
+            a2 = G[s, warm[s, 1]]
+            v, ok, d = _vertex(a1, h1, a2, h[s, warm[s, 1]])
             r = -(np.einsum('nij,nj->ni', H[s], v) + f[s])
             lam1 = (a2[:, 1] * r[:, 0] - a2[:, 0] * r[:, 1]) / d
             lam2 = (a1[:, 0] * r[:, 1] - a1[:, 1] * r[:, 0]) / d
@@ -258,14 +251,9 @@ def _vertices(H, f, G, h, broken):
     a1 = np.take_along_axis(G, first[:, :, None], axis=1)[:, :, None, :]   # (N, B, 1, 2)
     h1 = np.take_along_axis(h, first, axis=1)[:, :, None]
     a2, h2 = G[:, None, :, :], h[:, None, :]                                # (N, 1, K, 2)
-    det = a1[..., 0] * a2[..., 1] - a1[..., 1] * a2[..., 0]                 # (N, B, K)
-    scale = np.hypot(a1[..., 0], a1[..., 1]) * np.hypot(a2[..., 0], a2[..., 1])
-    ok = ((np.abs(det) > 1e-12 * np.maximum(scale, 1e-300)) & (scale > 0)
-          & (np.arange(B)[None, :] < count[:, None])[:, :, None]
-          & (first[:, :, None] != np.arange(K)[None, None, :]))
-    d = np.where(ok, det, 1.0)
-    v = np.stack([(h1 * a2[..., 1] - h2 * a1[..., 1]) / d,
-                  (a1[..., 0] * h2 - a2[..., 0] * h1) / d], axis=-1)        # (N, B, K, 2)
+    v, ok, _ = _vertex(a1, h1, a2, h2)                                     # (N, B, K, 2)
+    ok &= ((np.arange(B)[None, :] < count[:, None])[:, :, None]
+           & (first[:, :, None] != np.arange(K)[None, None, :]))
     v = v.reshape(N, B * K, 2)
     ok = ok.reshape(N, B * K) & _keeps(G, h, v)
     cost = np.where(ok, _costs(v, H, f), np.inf)
