@@ -134,14 +134,16 @@ class PairFamily:
         return True
 
 
+#: members made, or taken, at a time when a long run of constraints is iterated
+CHUNK = 4096
+
+
 class Constraints(Sequence):
     """A task's constraints in order, where a pair family (with its ``makers``) stands for
     its members until one is asked for: index, slice, iterate and ``len`` as a tuple, a
     member made the first time it is reached (in chunks when iterated). What passes over
     every constraint reads the family instead (:meth:`~coord_ros.core.task.Task.spans`), so
     that ``coord sim`` of a thousand vehicles never makes its half a million members."""
-
-    CHUNK = 4096
 
     def __init__(self, items):
         """``items``: constraints and :class:`PairFamily` objects in order, each family
@@ -201,8 +203,8 @@ class Constraints(Sequence):
             if isinstance(part, tuple):
                 yield from part
                 continue
-            for lo in range(0, part.size, self.CHUNK):
-                yield from part.members(lo, min(part.size, lo + self.CHUNK))
+            for lo in range(0, part.size, CHUNK):
+                yield from part.members(lo, min(part.size, lo + CHUNK))
 
     def __add__(self, other):
         return tuple(self) + tuple(other)
@@ -223,8 +225,6 @@ class Picked(Sequence):
     """``source[order[k]]`` for each ``k``: constraints in another order (a layout's,
     equalities first), or a run of them, with nothing taken from ``source`` until it is
     indexed, sliced or iterated (a run of ``source`` in order by slices of it, in chunks)."""
-
-    CHUNK = 4096
 
     def __init__(self, source, order):
         self._source, self._order = source, np.asarray(order, dtype=np.int64)
@@ -247,8 +247,8 @@ class Picked(Sequence):
     def __iter__(self):
         if self._run is None:
             return (self._source[q] for q in self._order.tolist())
-        return (c for lo in range(0, len(self), self.CHUNK)
-                for c in self[lo:lo + self.CHUNK])
+        return (c for lo in range(0, len(self), CHUNK)
+                for c in self[lo:lo + CHUNK])
 
 
 def check_against(family, constraints):
