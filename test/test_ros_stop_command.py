@@ -180,7 +180,12 @@ def test_a_vehicle_whose_controller_is_starved_stops_within_a_few_periods():
         _spin_until(executor, lambda: False, 1.0)
         t = time.monotonic()
         follower.send_signal(signal.SIGSTOP)
+        # a second at least, and until 20 states have come after the timeout (the test
+        # process itself may be descheduled beside busy ones)
         _spin_until(executor, lambda: False, 1.0)
+        _spin_until(executor, lambda: sum(when > t + timeout + 0.1 for when, _ in states) >= 20,
+                    10.0)
+        arrivals = np.round([when - t for when, _ in states if when > t], 3)
         moving = [when - t for when, v in states if when > t and v > 0.0]
         still = [v for when, v in states if when > t + timeout + 0.1]
         follower.send_signal(signal.SIGCONT)
@@ -204,7 +209,7 @@ def test_a_vehicle_whose_controller_is_starved_stops_within_a_few_periods():
     # busy processes: see the measured spread in BENCHMARKS.md)
     assert within('vehicle moving after its controller paused [s]', max(moving, default=0.0),
                   high=timeout + 0.1)
-    assert still and max(still) == 0.0
+    assert still and max(still) == 0.0, f'states after the pause at {arrivals} s'
     assert again and max(again) > 1e-3, 'the vehicle did not drive again'
 
 
