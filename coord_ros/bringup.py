@@ -33,6 +33,7 @@ from coord_ros.nodes.kinds import EXECUTORS
 from coord_ros.orchestration.graph import (check_supported, node_specs, robot_processes,
                                            run_namespace, write_params)
 from coord_ros.orchestration.judging import finish, RunResult
+from coord_ros.orchestration.lifecycle import release_robots
 from coord_ros.orchestration.processes import (check_children, ros_environment, start_robot,
                                                stop_children)
 from coord_ros.orchestration.supervising import collect, supervise
@@ -74,7 +75,7 @@ def discovery_range(env):
 def run(scenario, scenario_path, duration=None, record=None, lockstep=False, domain_id=None,
         composed=False, localhost=True, rate_hz=None, log=print, startup_timeout=None,
         executor_kind=EXECUTORS[0], faults=None, report=None, namespace='', distributed=None,
-        listen_radius=0.0, commands=None, command_timeout=0.5):
+        listen_radius=0.0, commands=None, command_timeout=0.5, external=False):
     """Start, supervise and stop a scenario's graph; returns a :class:`RunResult`.
 
     ``distributed`` (default: the scenario's ``controller.distributed``): one controller node
@@ -84,7 +85,15 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     ``command_timeout`` [s]). ``report(result, nodes)``, if given, is called
     with the finished result (exit code set) and this process's supervisor node once the
     children are stopped and the bag is closed, before this process's own nodes are torn
-    down (the ``coord`` command prints its summary there and exits)."""
+    down (the ``coord`` command prints its summary there and exits).
+
+    The run is two parts, the robots' and the operator's. Each robot's nodes start without a
+    mode (:func:`~coord_ros.orchestration.graph.robot_spec`, what ``coord robot`` runs); the
+    operator's part (this process: the supervisor, the monitor, an undirected task's
+    coordinator) sets the mode on them, configures and activates them, runs and records,
+    and at the end takes them back to unconfigured. ``external``: the robots were started
+    elsewhere (``coord run``: on their own computers); wait for them, saying who is missing,
+    instead of starting them here (one process each, or ``composed`` in this one)."""
     check_supported(scenario)
     env = ros_environment(domain_id, localhost)
     import rclpy
@@ -97,14 +106,21 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     specs = node_specs(scenario, scenario_path, lockstep, rate_hz, faults=faults,
                        namespace=namespace, distributed=distributed,
                        listen_radius=listen_radius)
+    # the robots' nodes as coord robot starts them, without a mode: the operator's part
+    # below sets it on them (activate_graph), whoever started them
+    robots, _ = robot_processes(node_specs(
+        scenario, scenario_path, False, rate_hz, faults=faults, namespace=namespace,
+        distributed=distributed, listen_radius=listen_radius))
+    _, central = robot_processes(specs)
     tmp = tempfile.TemporaryDirectory(prefix='coord_bringup_')
-    params_file = write_params(specs, Path(tmp.name) / 'params.yaml')
-    robots, central = robot_processes(specs)
+    params_file = write_params([s for p in robots for s in p.nodes] + list(central.nodes),
+                               Path(tmp.name) / 'params.yaml')
     if startup_timeout is None:         # a Python node process takes ~0.5 s of CPU to start
-        startup_timeout = 30.0 + (0.0 if composed else 2.0 * len(robots))
+        startup_timeout = 30.0 + (0.0 if composed and not external else 2.0 * len(robots))
     result = RunResult(exit_code=0)
     children, nodes = [], []
-    stop = Stopping('coord bringup', interrupt=False).install()     # the loop polls it
+    command = 'coord run' if external else 'coord bringup'
+    stop = Stopping(command, interrupt=False).install()     # the loop polls it
     # our handler alone: rclpy's would shut the context down under the supervisor, which
     # still talks to the nodes (activation, the summary) after a signal
     with discovery_range(env):
@@ -120,22 +136,32 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
         executor.add_node(supervisor)
         # processes: one per robot (its vehicle and follower), the monitor (and an undirected
         # task's coordinator) here beside the supervisor; composed: every node here
-        nodes = compose(specs if composed else central.nodes)
+        nodes = compose([s for p in robots for s in p.nodes] + list(central.nodes)
+                        if composed and not external else central.nodes)
         for node in nodes:
             executor.add_node(node)
-        if not composed:
+        if not (composed or external):
             children = [(p, start_robot(p, params_file, env, executor=executor_kind))
                         for p in robots]
         spinner = Spinner(executor)
-        log(f'coord bringup: {scenario.name}: {len(specs)} nodes '
-            f'({"composed" if composed else f"{len(robots)} robot processes"}), '
+        where = ('robots started elsewhere' if external else 'composed' if composed
+                 else f'{len(robots)} robot processes')
+        log(f'{command}: {scenario.name}: {len(specs)} nodes ({len(robots)} robots, {where}), '
             f'{"lock-step" if lockstep else "free-running"}, domain '
             f'{env.get("ROS_DOMAIN_ID", "0")}{", recording to " + str(record) if record else ""}')
         supervise(supervisor, specs, lockstep, result, stop,
                   lambda: check_children(children, result),
-                  lambda line: log(f'coord bringup: {line}'), startup_timeout)
+                  lambda line: log(f'{command}: {line}'), startup_timeout,
+                  external=external)
         completed = True
     finally:
+        if supervisor is not None and spinner is not None:
+            # the operator's last part: every robot back to unconfigured (stopped), its
+            # process left for the next run
+            unanswered = release_robots(supervisor, specs)
+            if external and unanswered:
+                log(f'{command}: not stopped (did not answer): {", ".join(unanswered[:6])}'
+                    f'{" ..." if len(unanswered) > 6 else ""}')
         stop_children(children, result)
         if spinner is not None:
             spinner.stop()

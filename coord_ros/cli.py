@@ -1,4 +1,5 @@
-"""The ``coord`` command line: ``check``, ``sim``, ``plot``, ``bringup``, ``params``, ``sweep``.
+"""The ``coord`` command line: ``check``, ``sim``, ``plot``, ``bringup``, ``robot``, ``run``,
+``params``, ``sweep``.
 
 Exit codes (README: the table): 0 success (``check``: feasible), 1 infeasible (``check``), a
 run with non-optimal steps, a missed goal or a deadlock (``sim``) or a node that died
@@ -89,53 +90,53 @@ def _parser():
                    "family's own (default: only when every row is recorded)")
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
 
-    p = sub.add_parser('bringup', help='start the scenario as a ROS 2 graph')
+    p = sub.add_parser('bringup', help='start the scenario as a ROS 2 graph on this host: '
+                       'every robot (coord robot) and the operator (coord run) in one command')
     p.add_argument('scenario', help=SCENARIO_HELP)
-    p.add_argument('--duration', type=float, default=None, help='run length [s] (default: '
-                   "the scenario's); in lock-step, simulated seconds")
-    p.add_argument('--record', default=None, metavar='DIR',
-                   help='record every coord topic into a rosbag2 bag (MCAP) at DIR')
-    p.add_argument('--summary', default=None, metavar='FILE',
-                   help='write the run summary as JSON to FILE: every constraint row, the '
-                   "followers' status counts, goals, problems (default with --record: "
-                   'DIR/summary.json); an existing FILE only with --overwrite')
-    p.add_argument('--overwrite', action='store_true', help='replace an existing --summary '
-                   'file (a --record bag always takes a new folder)')
-    p.add_argument('--lockstep', action='store_true', help='deterministic: a /clock that '
-                   'advances only when every vehicle and follower has reported')
-    p.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID for every node')
-    p.add_argument('--namespace', default='', metavar='NS',
-                   help='put every node and topic of the run under NS (two runs in one domain '
-                   'do not see each other)')
+    _operator_arguments(p)
     p.add_argument('--composed', action='store_true',
                    help='all nodes in this process, one executor (see --executor)')
-    p.add_argument('--distributed', action='store_true',
-                   help='no coordinator: every vehicle its own controller node (the '
-                   "scenario's controller.distributed does the same; README: Large fleets)")
-    p.add_argument('--listen-radius', type=float, default=0.0, metavar='M',
-                   help='distributed, or a tree with pairs off its edges: each controller '
-                   'needs only the partners that can come within M metres (at least its '
-                   "rows' reach; default 0: every partner)")
-    p.add_argument('--network', action='store_true', help='discover peers on the network '
-                   '(default: localhost only)')
-    p.add_argument('--rate', type=float, default=None, help='node rate [Hz] (default 1/dt)')
     p.add_argument('--drop', type=float, default=0.0, metavar='P',
                    help='fault injection: drop this fraction of leader states at each follower')
     p.add_argument('--delay', type=float, default=0.0, metavar='S',
                    help='fault injection: delay leader states by S seconds')
     p.add_argument('--jitter', type=float, default=0.0, metavar='S',
                    help='fault injection: extra random delay up to S seconds')
-    p.add_argument('--commands', default=None, metavar='CSV|BAG',
-                   help='with --lockstep: play recorded planner commands to the vehicles with '
-                   'nominal: topic, one per tick (as coord sim --commands replays them)')
-    p.add_argument('--command-timeout', type=float, default=0.5, metavar='S',
-                   help='a played command older than this [s] counts as zero (default 0.5)')
     p.add_argument('--executor', choices=EXECUTORS, default=EXECUTORS[0],
                    help='executor of every node process, of --composed and of this process: '
                    "lean (coord_ros's), or rclpy's single, events (experimental) or multi")
     p.add_argument('--startup-timeout', type=float, default=None, metavar='S',
                    help='seconds for every node to come up, configure and match (default 30, '
                    'plus 2 a robot process: a node process takes about 0.5 s of CPU to start)')
+
+    p = sub.add_parser('robot', help="start one robot's nodes (on its own computer), waiting "
+                       'for coord run to start the task')
+    p.add_argument('robot', metavar='ID', help='the vehicle id of this robot in the scenario')
+    p.add_argument('scenario', help=SCENARIO_HELP)
+    p.add_argument('--namespace', default='', metavar='NS', help="the run's namespace (as "
+                   "coord run's --namespace)")
+    _network_arguments(p)
+    p.add_argument('--distributed', action='store_true',
+                   help='an undirected task: this robot runs its own controller node (the '
+                   "scenario's controller.distributed does the same)")
+    p.add_argument('--listen-radius', type=float, default=0.0, metavar='M',
+                   help='distributed, or a tree with pairs off its edges: hear only the '
+                   'partners that can come within M metres (default 0: every partner)')
+    p.add_argument('--rate', type=float, default=None, help='node rate [Hz] (default 1/dt)')
+    p.add_argument('--executor', choices=EXECUTORS, default=EXECUTORS[0],
+                   help="executor of the robot's nodes: lean (coord_ros's), or rclpy's single, "
+                   'events (experimental) or multi')
+
+    p = sub.add_parser('run', help="the operator's side: start, watch, record and stop a task "
+                       'on robots started with coord robot')
+    p.add_argument('scenario', help=SCENARIO_HELP)
+    _operator_arguments(p)
+    p.add_argument('--executor', choices=EXECUTORS, default=EXECUTORS[0],
+                   help="executor of this process's nodes (the monitor, an undirected task's "
+                   'coordinator, the supervisor)')
+    p.add_argument('--startup-timeout', type=float, default=60.0, metavar='S',
+                   help='seconds for every robot to be on the graph, configure and match '
+                   '(default 60); who is missing is said every 5 s')
 
     p = sub.add_parser('sweep', help='simulate sampled initial states in parallel')
     p.add_argument('scenario', help=SCENARIO_HELP)
@@ -177,6 +178,46 @@ def _parser():
     return parser
 
 
+def _network_arguments(p):
+    p.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID for every node')
+    p.add_argument('--network', action='store_true', help='discover peers on the network '
+                   '(default: localhost only)')
+
+
+def _operator_arguments(p):
+    """The arguments of whoever starts a run (``coord run``, ``coord bringup``): its mode,
+    length, recording and the controllers' choices, which the robots follow."""
+    p.add_argument('--duration', type=float, default=None, help='run length [s] (default: '
+                   "the scenario's); in lock-step, simulated seconds")
+    p.add_argument('--record', default=None, metavar='DIR',
+                   help='record every coord topic into a rosbag2 bag (MCAP) at DIR')
+    p.add_argument('--summary', default=None, metavar='FILE',
+                   help='write the run summary as JSON to FILE: every constraint row, the '
+                   "followers' status counts, goals, problems (default with --record: "
+                   'DIR/summary.json); an existing FILE only with --overwrite')
+    p.add_argument('--overwrite', action='store_true', help='replace an existing --summary '
+                   'file (a --record bag always takes a new folder)')
+    p.add_argument('--lockstep', action='store_true', help='deterministic: a /clock that '
+                   'advances only when every vehicle and follower has reported')
+    _network_arguments(p)
+    p.add_argument('--namespace', default='', metavar='NS',
+                   help='put every node and topic of the run under NS (two runs in one domain '
+                   'do not see each other)')
+    p.add_argument('--distributed', action='store_true',
+                   help='no coordinator: every vehicle its own controller node (the '
+                   "scenario's controller.distributed does the same; README: Large fleets)")
+    p.add_argument('--listen-radius', type=float, default=0.0, metavar='M',
+                   help='distributed, or a tree with pairs off its edges: each controller '
+                   'needs only the partners that can come within M metres (at least its '
+                   "rows' reach; default 0: every partner)")
+    p.add_argument('--rate', type=float, default=None, help='node rate [Hz] (default 1/dt)')
+    p.add_argument('--commands', default=None, metavar='CSV|BAG',
+                   help='with --lockstep: play recorded planner commands to the vehicles with '
+                   'nominal: topic, one per tick (as coord sim --commands replays them)')
+    p.add_argument('--command-timeout', type=float, default=0.5, metavar='S',
+                   help='a played command older than this [s] counts as zero (default 0.5)')
+
+
 #: main() called by the ``coord`` command itself (not by a test or a script with its argv)
 _FROM_COMMAND_LINE = False
 #: SIGINT/SIGTERM to this process during a command (:mod:`coord_ros.stopping`)
@@ -193,7 +234,8 @@ def main(argv=None):
     try:
         with STOP:
             commands = {'check': cmd_check, 'sim': cmd_sim, 'plot': cmd_plot,
-                        'bringup': cmd_bringup, 'params': cmd_params, 'sweep': cmd_sweep}
+                        'bringup': cmd_bringup, 'params': cmd_params, 'sweep': cmd_sweep,
+                        'robot': cmd_robot, 'run': cmd_run}
             _check_outputs(args)
             return commands[args.command](args)
     except CoordError as exc:
@@ -212,10 +254,11 @@ def main(argv=None):
 
 def _check_outputs(args):
     """Refuse an unusable output path before any work (:func:`coord_ros.outputs.check_output`);
-    ``bringup --record`` names a new folder (:func:`coord_ros.outputs.check_new_bag`)."""
+    ``bringup --record`` and ``run --record`` name a new folder
+    (:func:`coord_ros.outputs.check_new_bag`)."""
     from coord_ros.outputs import check_file, check_fresh_dir, check_new_bag
     kind = {'sim': 'dir', 'sweep': 'dir', 'plot': 'dir', 'params': 'file'}.get(args.command)
-    if args.command == 'bringup':
+    if args.command in ('bringup', 'run'):
         if args.record:
             check_new_bag('--record', args.record)
         if args.summary:
@@ -469,33 +512,51 @@ def cmd_sim(args):
         else EXIT_INFEASIBLE
 
 
-# bringup -------------------------------------------------------------------------------------
-def cmd_bringup(args):
-    scenario = _load(args.scenario)
-    from coord_ros.bringup import require_ros, run
-    from coord_ros.orchestration.graph import check_supported, run_namespace
-    from coord_ros.orchestration.summary import summary_lines, write_summary
-    from coord_ros.orchestration.supervising import leave
+# bringup, robot, run ------------------------------------------------------------------------
+def _ros_common(args, scenario):
+    """What every command that starts nodes checks before anything starts."""
+    from coord_ros.bringup import require_ros
+    from coord_ros.orchestration.graph import check_listen_radius, check_supported, run_namespace
     check_supported(scenario)
     require_ros()
     run_namespace(args.namespace)                     # refused before anything starts
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise CoordError(f'--domain-id must be within 0..232, got {args.domain_id}')
-    if not 0.0 <= args.drop <= 1.0 or args.delay < 0 or args.jitter < 0:
-        raise CoordError('--drop must lie in [0, 1]; --delay and --jitter must be >= 0')
-    if args.startup_timeout is not None and not (np.isfinite(args.startup_timeout)
-                                                 and args.startup_timeout > 0):
-        raise CoordError(f'--startup-timeout must be > 0 seconds, got {args.startup_timeout}')
-    if (args.drop or args.delay or args.jitter) and args.lockstep:
-        raise CoordError('fault injection applies to free-running runs, not --lockstep')
+    if args.rate is not None and not (np.isfinite(args.rate) and args.rate > 0):
+        raise CoordError(f'--rate must be > 0 Hz, got {args.rate}')
     if args.distributed:
         from coord_ros.core.distributed import check_distributable
         check_distributable(scenario.task)
+    check_listen_radius(scenario, args.listen_radius, True if args.distributed else None)
+
+
+def cmd_bringup(args):
+    if not 0.0 <= args.drop <= 1.0 or args.delay < 0 or args.jitter < 0:
+        raise CoordError('--drop must lie in [0, 1]; --delay and --jitter must be >= 0')
+    if (args.drop or args.delay or args.jitter) and args.lockstep:
+        raise CoordError('fault injection applies to free-running runs, not --lockstep')
+    return _operate(args, external=False, composed=args.composed,
+                    faults={'drop': args.drop, 'delay': args.delay, 'jitter': args.jitter})
+
+
+def cmd_run(args):
+    return _operate(args, external=True)
+
+
+def _operate(args, external, composed=False, faults=None):
+    """``coord bringup`` (the robots started here) and ``coord run`` (robots started on
+    their own computers by ``coord robot``): the operator's side of a run."""
+    scenario = _load(args.scenario)
+    from coord_ros.bringup import run
+    from coord_ros.orchestration.summary import summary_lines, write_summary
+    from coord_ros.orchestration.supervising import leave
+    _ros_common(args, scenario)
+    if args.startup_timeout is not None and not (np.isfinite(args.startup_timeout)
+                                                 and args.startup_timeout > 0):
+        raise CoordError(f'--startup-timeout must be > 0 seconds, got {args.startup_timeout}')
     # what the bag's scenario.yaml keeps: the duration and the filter this run used
     scenario = _as_run(scenario, None, args.duration,
                        {'distributed': True} if args.distributed else None)
-    from coord_ros.orchestration.graph import check_listen_radius
-    check_listen_radius(scenario, args.listen_radius, True if args.distributed else None)
     commands = None
     if args.commands:
         from coord_ros.bag import read_commands
@@ -517,14 +578,40 @@ def cmd_bringup(args):
         if _FROM_COMMAND_LINE:
             leave(result.exit_code)
     result = run(scenario, args.scenario, duration=scenario.duration, record=args.record,
-                 lockstep=args.lockstep, domain_id=args.domain_id, composed=args.composed,
+                 lockstep=args.lockstep, domain_id=args.domain_id, composed=composed,
                  localhost=not args.network, rate_hz=args.rate, executor_kind=args.executor,
-                 faults={'drop': args.drop, 'delay': args.delay, 'jitter': args.jitter},
-                 report=report, namespace=args.namespace,
+                 faults=faults, report=report, namespace=args.namespace,
                  distributed=True if args.distributed else None,
                  listen_radius=args.listen_radius, commands=commands,
-                 command_timeout=args.command_timeout, startup_timeout=args.startup_timeout)
+                 command_timeout=args.command_timeout, startup_timeout=args.startup_timeout,
+                 external=external)
     return result.exit_code
+
+
+def cmd_robot(args):
+    """One robot's nodes in this process (``robot_node``), unconfigured until whoever starts
+    the run (``coord run``, ``ros2 lifecycle set``) sets its mode, configures and activates
+    them; they go back to unconfigured at the run's end and wait for the next."""
+    import os
+    import tempfile
+    scenario = _load(args.scenario)
+    from coord_ros.bringup import discovery_range
+    from coord_ros.orchestration.graph import robot_spec, write_params
+    from coord_ros.orchestration.processes import ros_environment
+    _ros_common(args, scenario)
+    spec = robot_spec(scenario, args.scenario, args.robot, args.rate, args.namespace,
+                      True if args.distributed else None, args.listen_radius)
+    env = ros_environment(args.domain_id, not args.network)
+    os.environ['ROS_DOMAIN_ID'] = env.get('ROS_DOMAIN_ID', os.environ.get('ROS_DOMAIN_ID', '0'))
+    from coord_ros.nodes.robot import main as robot_main
+    with tempfile.TemporaryDirectory(prefix='coord_robot_') as tmp:
+        params = write_params(spec.nodes, Path(tmp) / 'params.yaml')
+        print(f'coord robot: {args.robot} of {scenario.name}: '
+              f'{", ".join(n.fqn for n in spec.nodes)}, domain {os.environ["ROS_DOMAIN_ID"]}'
+              f'{"" if args.network else ", localhost only"}; unconfigured until coord run '
+              'starts a task (Ctrl-C ends)', flush=True)
+        with discovery_range(env):
+            return robot_main([*spec.arguments(args.executor), '--params-file', str(params)])
 
 
 def cmd_sweep(args):

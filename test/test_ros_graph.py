@@ -169,7 +169,7 @@ def test_runtime_parameter_changes_are_checked(live):
                     SetParameters.Request(parameters=[p])).results[0]
     out_of_range = set_one('rate_hz', -5.0)
     assert not out_of_range.successful and out_of_range.reason
-    read_only = set_one('dt', 0.5)
-    assert not read_only.successful and 'read-only' in read_only.reason.lower()
+    at_configure = set_one('dt', 0.5)           # the follower is active: refused
+    assert not at_configure.successful and 'at configure' in at_configure.reason
     fine = set_one('leader_timeout', 0.2)
     assert fine.successful

@@ -242,3 +242,55 @@ def test_help_prints_the_parameters_and_starts_no_node(executable):
     if executable == 'robot_node':       # both of a robot's nodes, each with its parameters
         assert '\n/vehicle: ' in proc.stdout and '\n/follower: ' in proc.stdout, proc.stdout
         assert '  leader_timeout (double' in proc.stdout and '  cmd_timeout (' in proc.stdout
+
+
+def test_the_mode_is_taken_while_unconfigured_and_refused_while_configured():
+    """``lockstep`` and ``dt`` take effect at configure: set on an unconfigured node (what
+    ``coord run`` does on robots started without a mode) the next configure runs in that
+    mode, on ``/clock``; set on a configured one they are refused with the reason."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.lifecycle import TransitionCallbackReturn
+    from rclpy.parameter import Parameter
+    from coord_ros.nodes.executor import LeanExecutor
+    from coord_ros.nodes.follower_node import FollowerNode
+    from coord_ros.nodes.vehicle_node import VehicleNode
+    context = private_context(14)
+    executor = LeanExecutor(context=context)
+    off = [Parameter('autostart', value=False)]
+    vehicle = VehicleNode(namespace='/follower1', context=context, parameter_overrides=off)
+    follower = FollowerNode(namespace='/follower1', context=context, parameter_overrides=[
+        *off, Parameter('scenario_file', value=str(THREE))])
+    probe = rclpy.create_node('probe', context=context)
+    nodes = [vehicle, follower, probe]
+    for node in nodes:
+        executor.add_node(node)
+
+    def set_(fqn, name, value):
+        client = probe.create_client(SetParameters, f'{fqn}/set_parameters')
+        assert client.wait_for_service(timeout_sec=5.0)
+        future = client.call_async(SetParameters.Request(
+            parameters=[Parameter(name, value=value).to_parameter_msg()]))
+        executor.spin_until_future_complete(future, timeout_sec=5.0)
+        probe.destroy_client(client)
+        return future.result().results[0]
+    try:
+        for fqn, node in (('/follower1/vehicle', vehicle), ('/follower1/follower', follower)):
+            assert set_(fqn, 'lockstep', True).successful
+            assert set_(fqn, 'dt', 0.05).successful
+            assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+            assert node.lockstep and node.dt == 0.05, fqn
+            assert node.get_parameter('use_sim_time').value, fqn      # lock-step: /clock
+            refused = set_(fqn, 'lockstep', False)
+            assert not refused.successful and 'at configure' in refused.reason, fqn
+            assert node.lockstep and node.get_parameter('lockstep').value, fqn
+            assert node.trigger_cleanup() == TransitionCallbackReturn.SUCCESS
+            assert set_(fqn, 'lockstep', False).successful
+            assert set_(fqn, 'use_sim_time', False).successful
+            assert node.trigger_configure() == TransitionCallbackReturn.SUCCESS
+            assert not node.lockstep and not node.get_parameter('use_sim_time').value, fqn
+        assert vehicle.pub_next is None                # free-running: no lockstep topic
+    finally:
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.shutdown(context=context)

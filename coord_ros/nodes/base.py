@@ -200,6 +200,23 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
         self._owned = None             # the entities setup() created (released on cleanup)
         self._diag_pub = self._links_timer = None
 
+    def at_configure(self, appliers):
+        """Parameters (name -> ``fn(value)``) that take effect at the next configure, as
+        ``lockstep`` and ``dt``: set while the node is unconfigured (``ros2 param set``, or
+        ``coord run``, which chooses a run's mode for robots started without one), each is
+        applied at once to what :meth:`setup` reads; set while it is configured, refused
+        with the reason (the value stays)."""
+        def guarded(name, apply):
+            def set_(value):
+                if self._owned is not None:
+                    raise ValueError(
+                        f'{name} takes effect at configure: set it while the node is '
+                        f'unconfigured (ros2 lifecycle set {self.get_fully_qualified_name()} '
+                        'cleanup, first deactivate if it is active)')
+                apply(value)
+            return set_
+        self.apply_live({name: guarded(name, apply) for name, apply in appliers.items()})
+
     def maybe_autostart(self):
         """Configure and activate now if ``autostart`` (call at the end of ``__init__``)."""
         if not self.autostart:
@@ -229,6 +246,8 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
     def on_configure(self, state):
         self._owned = []
         try:
+            if getattr(self, 'lockstep', False):
+                require_sim_time(self)
             self.setup()
         except Exception as exc:        # a bad scenario or parameter: report, stay unconfigured
             self.configure_error = str(exc)
@@ -381,12 +400,12 @@ class ControlNode(ManagedNode):
                             low=0.1, high=10000.0)
         self.diag_period = declare(self, 'diagnostics_period', 1.0, 'seconds between '
                                    'diagnostics (and on every status change)', low=0.0)
-        self.lockstep = declare(self, 'lockstep', False, 'compute once per /clock tick',
-                                read_only=True)
-        if self.lockstep:
-            require_sim_time(self)
-        self.dt = declare(self, 'dt', 0.0, "lock-step period [s] (0: the scenario's dt)",
-                          low=0.0, high=10.0, read_only=True)
+        self.lockstep = declare(self, 'lockstep', False, 'compute once per /clock tick (read '
+                                'at configure; lock-step sets use_sim_time)')
+        self.dt = declare(self, 'dt', 0.0, "lock-step period [s] (0: the scenario's dt; read "
+                          'at configure)', low=0.0, high=10.0)
+        self.at_configure({'lockstep': lambda v: setattr(self, 'lockstep', bool(v)),
+                           'dt': lambda v: setattr(self, 'dt', float(v))})
         self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
                                    f't = 0{time_origin_use}, read at activation (0: the '
                                    'moment of activation)', low=0.0)

@@ -114,7 +114,8 @@ def main(argv=None):
     try:
         supervising.supervise(supervisor, specs, args.lockstep, result, stop, lambda: None,
                               lambda line: print(f'bringup_manager: {line}', flush=True),
-                              args.startup_timeout, autostart=not args.no_autostart)
+                              args.startup_timeout, autostart=not args.no_autostart,
+                              sim_time=args.use_sim_time)
     finally:
         spinner.stop()
         supervising.collect(supervisor, result)

@@ -32,7 +32,7 @@ from coord_ros.core.layout import RowLayout
 from coord_ros.core.obstacles import obstacles_of
 from coord_ros.core.prediction import HORIZON, predict
 from coord_ros.nodes import conversions as cv
-from coord_ros.nodes.base import (LATCHED_QOS, LATCHED_STATE_QOS, ManagedNode, require_sim_time,
+from coord_ros.nodes.base import (LATCHED_QOS, LATCHED_STATE_QOS, ManagedNode,
                                   STATE_QOS)
 from coord_ros.nodes.diagnostics import status_array
 from coord_ros.nodes.entry import run_node
@@ -55,9 +55,9 @@ class MonitorNode(ManagedNode):
         self.ineq_tol = declare(self, 'inequality_tolerance', 1e-9, 'g above this counts as a '
                                 'violation [row units]', low=0.0)
         self.lockstep = declare(self, 'lockstep', False, 'evaluate once per complete set of '
-                                'states with one stamp', read_only=True)
-        if self.lockstep:
-            require_sim_time(self)
+                                'states with one stamp (read at configure; lock-step sets '
+                                'use_sim_time)')
+        self.at_configure({'lockstep': lambda v: setattr(self, 'lockstep', bool(v))})
         self.frame_id = frame(declare(self, 'frame_id', 'map', 'frame of the markers'))
         self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
                                    't = 0 (as given to the vehicles), read at activation',

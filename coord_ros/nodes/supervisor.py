@@ -151,6 +151,9 @@ class Supervisor(CoordNode):
         #: (when, steps) at the recent tallies: the steps since a gone node was last heard
         self._tally_times = collections.deque(maxlen=4096)
         self._lifecycle_clients = {}
+        #: the nodes whose lifecycle services have been seen (a robot that never came on
+        #: the graph is not asked to stop at the end)
+        self.seen = set()
         self.commands, self.command_timeout = commands, float(command_timeout)
         self._command_pubs = {}
         if commands is not None:
@@ -218,8 +221,13 @@ class Supervisor(CoordNode):
     def services_missing(self, specs):
         """The nodes of ``specs`` (their names) that do not offer it yet."""
         from lifecycle_msgs.srv import ChangeState
-        return [s.fqn for s in specs
-                if not self._client(ChangeState, f'{s.fqn}/change_state').service_is_ready()]
+        missing = []
+        for s in specs:
+            if self._client(ChangeState, f'{s.fqn}/change_state').service_is_ready():
+                self.seen.add(s.fqn)
+            else:
+                missing.append(s.fqn)
+        return missing
 
     def drop_clients(self):
         """Destroy the lifecycle and parameter clients (needed only to start the graph)."""

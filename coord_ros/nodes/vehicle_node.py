@@ -33,7 +33,7 @@ from coord_ros.core.models import make_model, REGISTRY as MODELS
 from coord_ros.core.motion import MotionOptions
 from coord_ros.core.task import LEADER_FOLLOWER, Task, Vehicle
 from coord_ros.nodes import conversions as cv
-from coord_ros.nodes.base import ManagedNode, require_sim_time, STATE_QOS
+from coord_ros.nodes.base import ManagedNode, STATE_QOS
 from coord_ros.nodes.diagnostics import status_array
 from coord_ros.nodes.entry import run_node
 from coord_ros.nodes.params import declare, frame
@@ -100,10 +100,10 @@ class VehicleNode(ManagedNode):
         upper = declare(self, 'input_upper', [np.inf] * m, 'input upper bounds '
                         f'({", ".join(self.model.input_names)}; .inf: none)', array_of=float,
                         read_only=True)
-        self.lockstep = declare(self, 'lockstep', False, 'advance on /clock ticks of dt',
-                                read_only=True)
-        self.dt = declare(self, 'dt', 0.01, 'lock-step period [s]', low=1e-6, high=10.0,
-                          read_only=True)
+        self.lockstep = declare(self, 'lockstep', False, 'advance on /clock ticks of dt (read '
+                                'at configure; lock-step sets use_sim_time)')
+        self.dt = declare(self, 'dt', 0.01, 'lock-step period [s] (read at configure)',
+                          low=1e-6, high=10.0)
         self.time_origin = declare(self, 'time_origin', 0.0, 'free-running: ROS time [s] of '
                                    't = 0 for references, read at activation (0: the moment '
                                    'of activation)', low=0.0)
@@ -115,6 +115,8 @@ class VehicleNode(ManagedNode):
                                    'rate_hz, so that a controller that is late, starved or '
                                    'gone leaves its vehicle on its last command for no longer '
                                    'than that', low=0.0, high=3600.0)
+        self.at_configure({'lockstep': lambda v: setattr(self, 'lockstep', bool(v)),
+                           'dt': lambda v: setattr(self, 'dt', float(v))})
         self.apply_live({
             'cmd_timeout': lambda v: setattr(self, 'cmd_timeout', float(v)),
             'frame_id': lambda v: setattr(self, 'frame_id', frame(v)),
@@ -177,7 +179,6 @@ class VehicleNode(ManagedNode):
             self.u_k = None
             self.p_next = None
             self.u_early = None
-            require_sim_time(self)
 
     def start(self):
         """Activate: integrate and publish from the state held (the initial state after

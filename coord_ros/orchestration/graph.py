@@ -137,10 +137,38 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
         spec.parameters['autostart'] = bool(autostart)
         if lockstep:                    # every node's clock follows /clock
             spec.parameters['use_sim_time'] = True
-    if lockstep and ns:                 # (NodeSpec is frozen: remaps set once here)
+    if ns:                              # (NodeSpec is frozen: remaps set once here)
+        # whatever the mode: a robot started without one (coord robot) may run lock-step
         specs = [NodeSpec(s.kind, s.namespace, s.name, s.parameters,
                           (('/clock', f'{ns}/clock'),)) for s in specs]
     return specs
+
+
+#: the parameters by which the one who starts a run (``coord run``, ``coord bringup``, the
+#: launch file's manager) sets its mode on robots started without one (``coord robot``):
+#: read at configure (:meth:`~coord_ros.nodes.base.ManagedNode.at_configure`)
+MODE_PARAMETERS = ('lockstep', 'use_sim_time')
+
+
+def mode_values(lockstep, sim_time=False):
+    """``{name: value}`` of :data:`MODE_PARAMETERS` for a run in that mode (``sim_time``:
+    free-running on a simulator's ``/clock``, the launch file's ``use_sim_time:=``)."""
+    return {'lockstep': bool(lockstep), 'use_sim_time': bool(lockstep or sim_time)}
+
+
+def robot_spec(scenario, scenario_path, vid, rate_hz=None, namespace='', distributed=None,
+               listen_radius=0.0):
+    """The :class:`ProcessSpec` of robot ``vid`` alone, without a mode (free-running until
+    whoever starts the run sets :data:`MODE_PARAMETERS` before configuring it): what ``coord
+    robot`` runs on the robot's own computer, and what ``coord bringup`` starts per
+    robot."""
+    if vid not in scenario.task.by_id:
+        raise CoordError(f'{scenario.source}: no vehicle {vid!r} (vehicles: '
+                         f'{", ".join(scenario.task.ids)})')
+    specs = node_specs(scenario, scenario_path, False, rate_hz, namespace=namespace,
+                       distributed=distributed, listen_radius=listen_radius)
+    robots, _ = robot_processes(specs)
+    return next(p for p in robots if p.nodes[0].parameters.get('vehicle_id') == vid)
 
 
 #: the node kinds of one robot, run in one process (``robot_node``): its vehicle and its

@@ -1,13 +1,20 @@
-"""Configuring and activating the graph of a run together, once it is matched."""
+"""Configuring and activating the graph of a run together, once it is matched; setting its
+mode on robots started without one, and leaving them unconfigured at its end."""
 import time
+
+from coord_ros.orchestration.graph import mode_values, ROBOT_KINDS
 
 
 #: what a start-up timeout's problem line ends with
 LONGER = ('a slow machine: give them longer, coord bringup --startup-timeout S or ros2 launch '
           '... startup_timeout:=S')
+#: the same for robots started elsewhere (``coord run``): most likely not started at all
+NOT_STARTED = ('start each with coord robot ID SCENARIO (the same domain, namespace and '
+               'discovery), or give them longer: coord run --startup-timeout S')
 
 
-def activate_graph(supervisor, specs, lockstep, waiting, deadline):
+def activate_graph(supervisor, specs, lockstep, waiting, deadline, log=None, every=5.0,
+                   sim_time=False):
     """Bring every node of ``specs`` up through its lifecycle, together: wait for their
     lifecycle services, configure them all, wait until the graph (and the recorder) is
     matched, then (free-running) give every node the same ``time_origin`` and activate the
@@ -15,21 +22,32 @@ def activate_graph(supervisor, specs, lockstep, waiting, deadline):
     first recorded state of every vehicle is its initial state.
 
     ``waiting()`` sleeps a little and returns True to give up (a child died, a signal);
-    returns a problem (one line) or None."""
-    def until(condition, what):
+    ``log(line)``, if given, is told every ``every`` seconds which nodes are not on the graph
+    yet (robots started elsewhere, by ``coord robot``); ``sim_time``: a free-running run on
+    a simulator's ``/clock`` (:func:`set_mode`). Returns a problem (one line) or None."""
+    def until(condition, what, said=None):
         while not condition():
             if waiting():
                 return 'stopped during start-up'
             if time.monotonic() > deadline:
                 return f'{what} within the start-up timeout'
+            if said is not None and time.monotonic() - said[0] >= every:
+                said[0] = time.monotonic()
+                missing = supervisor.services_missing(specs)
+                log(f'waiting for {len(missing)} of {len(specs)} nodes to come on the graph: '
+                    f'{", ".join(missing[:6])}{" ..." if len(missing) > 6 else ""}')
         return None
     problem = until(lambda: supervisor.services_up(specs),
-                    'the nodes did not offer their lifecycle services')
+                    'the nodes did not offer their lifecycle services',
+                    None if log is None else [time.monotonic()])
     if problem:
         missing = supervisor.services_missing(specs)
         return problem + (f' ({len(missing)} of {len(specs)} missing: '
                           f'{", ".join(missing[:4])}{" ..." if len(missing) > 4 else ""}; '
-                          f'{LONGER})' if missing else '')
+                          f'{LONGER if log is None else NOT_STARTED})' if missing else '')
+    problem = set_mode(supervisor, specs, lockstep, sim_time)
+    if problem:
+        return problem
     failed = supervisor.transition(specs, 'configure')
     if failed:
         return (f'configure failed on {", ".join(failed)} (its log says why; '
@@ -49,6 +67,50 @@ def activate_graph(supervisor, specs, lockstep, waiting, deadline):
             return f'activate failed on {", ".join(failed)} (its log says why)'
     supervisor.drop_clients()
     return None
+
+
+def set_mode(supervisor, specs, lockstep, sim_time=False):
+    """Set the run's mode (:data:`~coord_ros.orchestration.graph.MODE_PARAMETERS`) on the
+    robots' nodes of ``specs``, which read it at configure: a robot started on its own
+    computer (``coord robot``) takes no mode. One that a run before left configured (an
+    operator that was killed) is taken back to unconfigured first. Returns a problem (one
+    line) or None."""
+    robots = [s for s in specs if s.kind in ROBOT_KINDS]
+    if not robots:
+        return None
+    states = supervisor.states(robots)
+    for label, start in (('deactivate', ('active',)), ('cleanup', ('active', 'inactive'))):
+        due = [s for s in robots if states.get(s.fqn) in start]
+        failed = supervisor.transition(due, label) if due else []
+        if failed:
+            return (f'{", ".join(failed)}: left configured by a run before, and {label} '
+                    'failed (restart its robot)')
+    for name, value in mode_values(lockstep, sim_time).items():
+        failed = supervisor.set_parameter(robots, name, value)
+        if failed:
+            return f'{name} refused by {", ".join(failed)} (its log says why)'
+    return None
+
+
+def release_robots(supervisor, specs, timeout=3.0):
+    """At the end of a run: take the robots' nodes of ``specs`` back to unconfigured
+    (deactivate, which stops each vehicle, then cleanup), leaving their processes for the
+    next run; the names of those that did not answer within ``timeout`` (gone, or
+    stopped). A robot whose services were never seen (not started) is not asked."""
+    robots = [s for s in specs if s.kind in ROBOT_KINDS and s.fqn in supervisor.seen]
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and supervisor.services_missing(robots):
+        time.sleep(0.02)
+    left = set(supervisor.services_missing(robots))
+    up = [s for s in robots if s.fqn not in left]
+    states = supervisor.states(up, max(deadline - time.monotonic(), 0.5))
+    for label, start in (('deactivate', ('active',)), ('cleanup', ('active', 'inactive'))):
+        due = [s for s in up if states.get(s.fqn) in start]
+        if due:
+            left.update(supervisor.transition(due, label, max(deadline - time.monotonic(),
+                                                              0.5)))
+    left.update(s.fqn for s in up if s.fqn not in states)
+    return sorted(left)
 
 
 def wait_active(supervisor, specs, waiting, log, every=10.0):

@@ -9,12 +9,15 @@ from coord_ros.stopping import exit_now
 
 
 def supervise(supervisor, specs, lockstep, result, stop, check, log, startup_timeout,
-              autostart=True):
+              autostart=True, external=False, sim_time=False):
     """Activate the graph (:func:`activate_graph`), run it until the supervisor is done, a
     check fails or a signal arrives (``stop``, a :class:`~coord_ros.stopping.Stopping` that
     only notes), and stop collecting. ``check()``
     adds to ``result.problems`` (a child that died). ``autostart`` False: the nodes are
     brought up by someone else and the run starts once all are active (:func:`wait_active`).
+    ``external``: the robots were started elsewhere (``coord robot``): who is not on the
+    graph yet is said every few seconds. ``sim_time``: free-running on a simulator's
+    ``/clock`` (the launch file's ``use_sim_time:=``).
     Shared by ``coord bringup`` and the launch file's manager (:mod:`coord_ros.nodes.manager`)."""
     start = time.monotonic()
 
@@ -23,7 +26,8 @@ def supervise(supervisor, specs, lockstep, result, stop, check, log, startup_tim
         check()
         return bool(result.problems) or stop.stopped
     if autostart:
-        problem = activate_graph(supervisor, specs, lockstep, waiting, start + startup_timeout)
+        problem = activate_graph(supervisor, specs, lockstep, waiting, start + startup_timeout,
+                                 log if external else None, sim_time=sim_time)
     else:
         problem = wait_active(supervisor, specs, waiting, log)
     if problem and stop.stopped and not result.problems:
