@@ -52,10 +52,12 @@ def require_ros():
 
 @contextmanager
 def discovery_range(env):
-    """rcl reads the discovery range only from the environment, when the context is
-    initialised (``rclpy.init`` takes a domain id but no discovery options): ``env``'s for
-    that moment, and this process's own environment as it was afterwards."""
-    keys = ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOCALHOST_ONLY')
+    """rcl reads the discovery range and static peers only from the environment, when the
+    context is initialised (``rclpy.init`` takes a domain id but no discovery options), and
+    Fast DDS the discovery server when the first node makes the participant: ``env``'s for
+    those moments, and this process's own environment as it was afterwards."""
+    keys = ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS',
+            'ROS_DISCOVERY_SERVER', 'ROS_SUPER_CLIENT')
     saved = {k: os.environ.get(k) for k in keys}
     try:
         for k in keys:
@@ -73,7 +75,7 @@ def discovery_range(env):
 
 
 def run(scenario, scenario_path, duration=None, record=None, lockstep=False, domain_id=None,
-        composed=False, localhost=True, rate_hz=None, log=print, startup_timeout=None,
+        composed=False, discovery='localhost', rate_hz=None, log=print, startup_timeout=None,
         executor_kind=EXECUTORS[0], faults=None, report=None, namespace='', distributed=None,
         listen_radius=0.0, commands=None, command_timeout=0.5, external=False):
     """Start, supervise and stop a scenario's graph; returns a :class:`RunResult`.
@@ -95,7 +97,10 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     elsewhere (``coord run``: on their own computers); wait for them, saying who is missing,
     instead of starting them here (one process each, or ``composed`` in this one)."""
     check_supported(scenario)
-    env = ros_environment(domain_id, localhost)
+    env = ros_environment(domain_id, discovery)
+    # this process reads the graph (who is up, who hears whom): a discovery server's client
+    # learns only of the endpoints matching its own, a super client of every one
+    own = dict(env, ROS_SUPER_CLIENT='TRUE') if 'ROS_DISCOVERY_SERVER' in env else env
     import rclpy
     from coord_ros.nodes.executor import make_executor, Spinner
     from coord_ros.nodes.kinds import compose
@@ -123,7 +128,7 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     stop = Stopping(command, interrupt=False).install()     # the loop polls it
     # our handler alone: rclpy's would shut the context down under the supervisor, which
     # still talks to the nodes (activation, the summary) after a signal
-    with discovery_range(env):
+    with discovery_range(own):
         rclpy.init(domain_id=int(env.get('ROS_DOMAIN_ID', 0)),
                    signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     executor = make_executor(executor_kind)
@@ -131,8 +136,11 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
     spinner = None
     completed = False
     try:
-        supervisor = Supervisor(scenario, lockstep, record, duration, namespace,
-                                commands=commands, command_timeout=command_timeout)
+        # the first node makes the middleware's participant, which reads the discovery
+        # server's address from the environment there and then
+        with discovery_range(own):
+            supervisor = Supervisor(scenario, lockstep, record, duration, namespace,
+                                    commands=commands, command_timeout=command_timeout)
         executor.add_node(supervisor)
         # processes: one per robot (its vehicle and follower), the monitor (and an undirected
         # task's coordinator) here beside the supervisor; composed: every node here

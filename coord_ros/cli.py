@@ -138,6 +138,12 @@ def _parser():
                    help='seconds for every robot to be on the graph, configure and match '
                    '(default 60); who is missing is said every 5 s')
 
+    p = sub.add_parser('discovery-server', help="run Fast DDS's discovery server (for "
+                       '--discovery server:HOST:PORT) until Ctrl-C')
+    p.add_argument('--listen', default='0.0.0.0', metavar='ADDR',
+                   help='the address to listen on (default: every interface)')
+    p.add_argument('--port', type=int, default=11811, help='UDP port (default 11811)')
+
     p = sub.add_parser('sweep', help='simulate sampled initial states in parallel')
     p.add_argument('scenario', help=SCENARIO_HELP)
     p.add_argument('--samples', type=int, required=True, help='number of samples')
@@ -179,9 +185,11 @@ def _parser():
 
 
 def _network_arguments(p):
+    from coord_ros.orchestration.processes import DISCOVERY_HELP
     p.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID for every node')
-    p.add_argument('--network', action='store_true', help='discover peers on the network '
-                   '(default: localhost only)')
+    p.add_argument('--discovery', default='localhost', metavar='HOW', help=DISCOVERY_HELP)
+    p.add_argument('--network', action='store_const', const='subnet', dest='discovery',
+                   help='the same as --discovery subnet')
 
 
 def _operator_arguments(p):
@@ -235,7 +243,8 @@ def main(argv=None):
         with STOP:
             commands = {'check': cmd_check, 'sim': cmd_sim, 'plot': cmd_plot,
                         'bringup': cmd_bringup, 'params': cmd_params, 'sweep': cmd_sweep,
-                        'robot': cmd_robot, 'run': cmd_run}
+                        'robot': cmd_robot, 'run': cmd_run,
+                        'discovery-server': cmd_discovery_server}
             _check_outputs(args)
             return commands[args.command](args)
     except CoordError as exc:
@@ -517,9 +526,11 @@ def _ros_common(args, scenario):
     """What every command that starts nodes checks before anything starts."""
     from coord_ros.bringup import require_ros
     from coord_ros.orchestration.graph import check_listen_radius, check_supported, run_namespace
+    from coord_ros.orchestration.processes import discovery_environment
     check_supported(scenario)
     require_ros()
     run_namespace(args.namespace)                     # refused before anything starts
+    discovery_environment(args.discovery)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise CoordError(f'--domain-id must be within 0..232, got {args.domain_id}')
     if args.rate is not None and not (np.isfinite(args.rate) and args.rate > 0):
@@ -579,7 +590,7 @@ def _operate(args, external, composed=False, faults=None):
             leave(result.exit_code)
     result = run(scenario, args.scenario, duration=scenario.duration, record=args.record,
                  lockstep=args.lockstep, domain_id=args.domain_id, composed=composed,
-                 localhost=not args.network, rate_hz=args.rate, executor_kind=args.executor,
+                 discovery=args.discovery, rate_hz=args.rate, executor_kind=args.executor,
                  faults=faults, report=report, namespace=args.namespace,
                  distributed=True if args.distributed else None,
                  listen_radius=args.listen_radius, commands=commands,
@@ -601,17 +612,31 @@ def cmd_robot(args):
     _ros_common(args, scenario)
     spec = robot_spec(scenario, args.scenario, args.robot, args.rate, args.namespace,
                       True if args.distributed else None, args.listen_radius)
-    env = ros_environment(args.domain_id, not args.network)
+    env = ros_environment(args.domain_id, args.discovery)
     os.environ['ROS_DOMAIN_ID'] = env.get('ROS_DOMAIN_ID', os.environ.get('ROS_DOMAIN_ID', '0'))
     from coord_ros.nodes.robot import main as robot_main
     with tempfile.TemporaryDirectory(prefix='coord_robot_') as tmp:
         params = write_params(spec.nodes, Path(tmp) / 'params.yaml')
         print(f'coord robot: {args.robot} of {scenario.name}: '
               f'{", ".join(n.fqn for n in spec.nodes)}, domain {os.environ["ROS_DOMAIN_ID"]}'
-              f'{"" if args.network else ", localhost only"}; unconfigured until coord run '
+              f', discovery {args.discovery}; unconfigured until coord run '
               'starts a task (Ctrl-C ends)', flush=True)
         with discovery_range(env):
             return robot_main([*spec.arguments(args.executor), '--params-file', str(params)])
+
+
+def cmd_discovery_server(args):
+    """Replace this process with the discovery server (its output, its signals)."""
+    import os
+    from coord_ros.orchestration.discovery_server import server_command
+    if not 0 < args.port < 65536:
+        raise CoordError(f'--port must be within 1..65535, got {args.port}')
+    argv, extra = server_command(args.listen, args.port)
+    env = dict(os.environ)
+    env['LD_LIBRARY_PATH'] = ':'.join(p for p in (extra['LD_LIBRARY_PATH'],
+                                                  env.get('LD_LIBRARY_PATH')) if p)
+    sys.stdout.flush()
+    os.execve(argv[0], argv, env)
 
 
 def cmd_sweep(args):

@@ -29,6 +29,8 @@ ARGUMENTS = (
     ('discovery_range', 'LOCALHOST', 'ROS_AUTOMATIC_DISCOVERY_RANGE of every process: '
      'LOCALHOST (this computer only, as coord bringup), SUBNET (robots on other computers), '
      'SYSTEM_DEFAULT or OFF'),
+    ('discovery', '', 'as coord bringup --discovery: localhost, subnet, peers:HOST[,HOST...] '
+     "or server:HOST:PORT[,...] (Fast DDS's discovery server); empty: discovery_range decides"),
     ('startup_timeout', '120', 'seconds for every node to come up, configure and match '
      "before the run fails naming the nodes it waited for (a slow machine's twenty robot "
      'processes took over 70 s)'),
@@ -103,6 +105,25 @@ def options(config):
                                        positive=True, default='120')}
 
 
+def discovery_env(config):
+    """The discovery environment of a launch's processes: ``discovery:=`` as ``--discovery``
+    (:func:`~coord_ros.orchestration.processes.discovery_environment`) when given, else
+    ``discovery_range:=`` alone."""
+    from coord_ros.orchestration.processes import discovery_environment
+    text = str(config.get('discovery', '')).strip()
+    if not text:
+        return {'ROS_AUTOMATIC_DISCOVERY_RANGE': _choice(config, 'discovery_range',
+                                                         DISCOVERY_RANGES, str.upper)}
+    from coord_ros.core.errors import CoordError
+    try:
+        env = discovery_environment(text)
+    except CoordError as exc:         # said as the launch argument it came from
+        raise CoordError(str(exc).replace(f'--discovery {text}', f'discovery:={text}', 1)) \
+            from None
+    # (launch cannot unset a variable: the ones a choice removes are left out)
+    return {k: v for k, v in env.items() if v is not None}
+
+
 def _params_file(config):
     """``params_file:=`` checked: a ROS 2 params file that exists, or ''."""
     from pathlib import Path
@@ -124,7 +145,9 @@ def _params_file(config):
 
 
 def launch_actions(config):
-    """The launch actions for the argument values ``config`` (strings, as launch gives them)."""
+    """The launch actions for the argument values ``config`` (strings, as launch gives them);
+    ``config['operator']`` True (``operator.launch.py``): the manager alone, for robots
+    started elsewhere (``robot.launch.py``, ``coord robot``)."""
     import shutil
     import tempfile
     from launch.actions import RegisterEventHandler
@@ -140,7 +163,7 @@ def launch_actions(config):
     # has died": our processes exit 0 when launch stops them
     lockstep, rate, duration, radius = check_arguments(config)
     opts = options(config)
-    env = {SIGNAL_EXIT_ENV: 'zero', 'ROS_AUTOMATIC_DISCOVERY_RANGE': opts['discovery_range']}
+    env = {SIGNAL_EXIT_ENV: 'zero', **discovery_env(config)}
     ros_args = ['--log-level', opts['log_level']]
     # the generated parameters, then use_sim_time for every node and the user's file on top
     extra = [{'use_sim_time': True}] if opts['use_sim_time'] else []
@@ -158,7 +181,8 @@ def launch_actions(config):
     params = str(write_params(specs, f'{tmp}/params.yaml'))
     actions = [RegisterEventHandler(OnShutdown(
         on_shutdown=lambda event, context: shutil.rmtree(tmp, ignore_errors=True)))]
-    robots = [] if opts['use_composition'] else robot_processes(specs)[0]
+    operator = config.get('operator', False)
+    robots = [] if opts['use_composition'] or operator else robot_processes(specs)[0]
     for robot in robots:                          # as coord bringup starts them
         # no name: a process-wide __node remapping would give its nodes one name
         actions.append(Node(package='coord_ros', executable='robot_node',
@@ -171,6 +195,7 @@ def launch_actions(config):
     args += ['--use-sim-time'] if opts['use_sim_time'] else []
     args += ['--composed'] if opts['use_composition'] else []
     args += [] if opts['autostart'] else ['--no-autostart']
+    args += ['--operator'] if operator else []
     args += ['--startup-timeout', repr(opts['startup_timeout'])]
     if config['record']:
         args += ['--record', config['record']]
@@ -202,6 +227,69 @@ def _manager_ended(event, context):
         raise CoordError(f'bringup_manager ended with exit code {event.returncode}: the run '
                          'failed (its problem: lines say why)')
     return [EmitEvent(event=Shutdown(reason='run over'))]
+
+
+#: (name, default, description) of ``robot.launch.py``'s arguments: one robot's nodes, as
+#: ``coord robot`` starts them
+ROBOT_ARGUMENTS = (
+    ('scenario', '', 'a shipped scenario name or a YAML path'),
+    ('robot', '', "this robot's vehicle id in the scenario"),
+    ('namespace', '', "the run's namespace (the operator's namespace:=)"),
+    ('listen_radius', '0', 'distributed, or a tree with pairs off its edges: hear only the '
+     'partners that can come within it [m]; 0: every partner'),
+    ('rate_hz', '0', 'control and publish rate [Hz]; 0: 1/dt'),
+    ('params_file', '', 'a ROS 2 params file applied over the generated parameters'),
+    ('log_level', 'info', 'debug, info, warn, error or fatal'),
+    ('discovery_range', 'LOCALHOST', 'ROS_AUTOMATIC_DISCOVERY_RANGE: LOCALHOST (this computer '
+     'only), SUBNET (an operator or partners on other computers), SYSTEM_DEFAULT or OFF'),
+    ('discovery', '', 'as coord robot --discovery: localhost, subnet, peers:HOST[,HOST...] or '
+     'server:HOST:PORT[,...]; empty: discovery_range decides'),
+)
+
+#: (name, default, description) of ``operator.launch.py``'s arguments: the operator's side,
+#: as ``coord run`` (the robots started by robot.launch.py or coord robot)
+OPERATOR_ARGUMENTS = tuple(a for a in ARGUMENTS if a[0] not in ('autostart',
+                                                                'use_composition'))
+
+
+def robot_actions(config):
+    """``robot.launch.py``: robot ``robot:=``'s ``robot_node`` (its vehicle and its
+    controller), unconfigured and without a mode, from the same specification as ``coord
+    robot`` (:func:`~coord_ros.orchestration.graph.robot_spec`); the operator
+    (``operator.launch.py``, ``coord run``) sets the mode, starts and stops the task."""
+    import shutil
+    import tempfile
+    from launch.actions import RegisterEventHandler
+    from launch.event_handlers import OnShutdown
+    from launch_ros.actions import Node
+    from coord_ros.core.errors import CoordError
+    from coord_ros.orchestration.graph import (check_listen_radius, check_supported,
+                                               robot_spec, run_namespace, write_params)
+    from coord_ros.paths import load
+    from coord_ros.stopping import SIGNAL_EXIT_ENV
+    for name in ('scenario', 'robot'):
+        if not str(config.get(name, '')).strip():
+            raise CoordError(f'{name}:= is required')
+    scenario = load(config['scenario'])
+    check_supported(scenario)
+    radius = _number(config, 'listen_radius', 'a distance >= 0 [m] (0: every partner)')
+    check_listen_radius(scenario, radius)
+    rate = _number(config, 'rate_hz', 'a rate >= 0 [Hz] (0: 1/dt)') or None
+    params_file = _params_file(config)
+    ns = run_namespace(f"{config.get('ros_namespace') or ''}/{config.get('namespace') or ''}")
+    spec = robot_spec(scenario, config['scenario'], str(config['robot']).strip(), rate, ns,
+                      listen_radius=radius)
+    tmp = tempfile.mkdtemp(prefix='coord_launch_')
+    params = str(write_params(spec.nodes, f'{tmp}/params.yaml'))
+    env = {SIGNAL_EXIT_ENV: 'zero', **discovery_env(config)}
+    return [RegisterEventHandler(OnShutdown(
+                on_shutdown=lambda event, context: shutil.rmtree(tmp, ignore_errors=True))),
+            Node(package='coord_ros', executable='robot_node', namespace=spec.namespace,
+                 arguments=list(spec.kinds),
+                 parameters=[params, *([params_file] if params_file else [])],
+                 output='screen',
+                 ros_arguments=['--log-level', _choice(config, 'log_level', LOG_LEVELS)],
+                 remappings=list(spec.nodes[0].remaps), additional_env=env)]
 
 
 #: (name, default, description) of ``safety_layer.launch.py``'s arguments

@@ -61,6 +61,9 @@ def error_cases(tmp_path):
         (['robot', 'leader', THREE, '--distributed'], 'leader-follower tree'),
         (['robot', 'leader', THREE, '--namespace', '1x'], 'namespace'),
         (['run', THREE, '--record', a_dir], 'exists'),
+        (['run', THREE, '--discovery', 'everywhere'], 'one of localhost, subnet'),
+        (['robot', 'leader', THREE, '--discovery', 'server:nohost'], 'HOST:PORT'),
+        (['bringup', THREE, '--discovery', 'peers:'], 'one of localhost, subnet'),
         (['run', THREE, '--startup-timeout', '0'], '--startup-timeout must be > 0'),
         (['run', THREE.parent / 'swap_twenty.yaml', '--listen-radius', '2'],
          'applies to a distributed run'),
@@ -267,6 +270,13 @@ def test_launch_record_and_nav2_style_arguments_are_checked_before_any_node(tmp_
         'use_sim_time': True, 'params_file': str(good), 'log_level': 'debug',
         'autostart': False, 'use_composition': True, 'discovery_range': 'SUBNET',
         'startup_timeout': 300.0}
+    # discovery:= as --discovery, over discovery_range:=
+    from coord_ros.launching import discovery_env
+    assert discovery_env(base) == {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    assert discovery_env({**base, 'discovery': 'server:10.1.0.1:11811'}) == {
+        'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET', 'ROS_DISCOVERY_SERVER': '10.1.0.1:11811'}
+    with pytest.raises(CoordError, match='^discovery:=planet: one of localhost'):
+        discovery_env({**base, 'discovery': 'planet'})
 
 
 def test_an_earlier_run_is_not_overwritten_without_being_asked(tmp_path):

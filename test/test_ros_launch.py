@@ -44,10 +44,10 @@ def installed(tmp_path_factory):
     return env
 
 
-def launch(env, domain, cwd, *args):
+def launch(env, domain, cwd, *args, file='bringup.launch.py'):
     keep = ('AMENT_PREFIX_PATH', 'PATH', 'PYTHONPATH')
     env = {**ros_env(domain), **{k: env[k] for k in keep}}
-    return subprocess.Popen([ROS2, 'launch', 'coord_ros', 'bringup.launch.py', *args],
+    return subprocess.Popen([ROS2, 'launch', 'coord_ros', file, *args],
                             env=env, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True, start_new_session=True)
 
@@ -301,3 +301,34 @@ def test_the_safety_layer_launch_drives_a_base_to_a_goal_sent_with_the_ros2_cli(
     assert wait_no_processes(domain) == []
     assert 'goal of r0 accepted: [-1, 1]' in out, out
     assert 'Traceback' not in out, out
+
+
+def test_robots_launched_on_their_own_run_the_operators_lockstep_task(installed, tmp_path):
+    """``robot.launch.py`` per robot, then ``operator.launch.py lockstep:=true``: equal to
+    ``coord sim``; the robots' launches stay up for the next task, and ``ros2 lifecycle get``
+    shows each robot's nodes back to unconfigured."""
+    domain = private_domain(86)
+    scenario = load_scenario(SCEN / 'three_unicycles_leader_follower.yaml')
+    robots = [launch(installed, domain, tmp_path, 'scenario:=three_unicycles_leader_follower',
+                     f'robot:={v}', file='robot.launch.py') for v in scenario.task.ids]
+    try:
+        bag = tmp_path / 'bag'
+        proc = launch(installed, domain, tmp_path, 'scenario:=three_unicycles_leader_follower',
+                      'lockstep:=true', 'duration:=1.5', f'record:={bag}',
+                      file='operator.launch.py')
+        out, _ = proc.communicate(timeout=240)
+        assert 'graph up and active' in out and 'Traceback' not in out, out
+        assert 'problem:' not in out and 'has died' not in out, out
+        assert_bag_equals_sim(bag, scenario, simulate(scenario, duration=1.5), steps=150)
+        assert all(r.poll() is None for r in robots), 'a robot launch ended with the task'
+        keep = ('AMENT_PREFIX_PATH', 'PATH', 'PYTHONPATH')
+        env = {**ros_env(domain), **{k: installed[k] for k in keep}}
+        got = subprocess.run([ROS2, 'lifecycle', 'get', '/follower1/follower'], env=env,
+                             capture_output=True, text=True, timeout=60)
+        assert got.stdout.startswith('unconfigured'), got.stdout + got.stderr
+    finally:
+        for r in robots:
+            os.killpg(r.pid, signal.SIGINT)
+        ends = [r.communicate(timeout=60)[0] for r in robots]
+    assert all('Traceback' not in e for e in ends), ends
+    assert wait_no_processes(domain) == []

@@ -200,6 +200,11 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
         self._owned = None             # the entities setup() created (released on cleanup)
         self._diag_pub = self._links_timer = None
 
+    @property
+    def configured(self):
+        """Configured (inactive or active): it holds what :meth:`setup` created."""
+        return self._owned is not None
+
     def at_configure(self, appliers):
         """Parameters (name -> ``fn(value)``) that take effect at the next configure, as
         ``lockstep`` and ``dt``: set while the node is unconfigured (``ros2 param set``, or
@@ -208,7 +213,7 @@ class ManagedNode(_CoordEndpoints, LifecycleNode):
         with the reason (the value stays)."""
         def guarded(name, apply):
             def set_(value):
-                if self._owned is not None:
+                if self.configured:
                     raise ValueError(
                         f'{name} takes effect at configure: set it while the node is '
                         f'unconfigured (ros2 lifecycle set {self.get_fully_qualified_name()} '

@@ -129,10 +129,11 @@ def run_nodes(factories, label, args=None, usage_args='', executor=EXECUTORS[0])
 
 def halt(nodes):
     """Every node that commands a vehicle sends its stop command (the safe inputs), if the
-    middleware is still up: what a robot receives when its controller's process ends."""
+    middleware is still up and the node is configured (one taken back to unconfigured at the
+    end of a run sent it then): what a robot receives when its controller's process ends."""
     for node in nodes:
         try:
-            if node.context.ok():
+            if node.context.ok() and getattr(node, 'configured', True):
                 getattr(node, 'halt', lambda: None)()
         except Exception as exc:                 # a node half built or already released
             print(f'{node.get_name()}: stop command not sent: {exc}', file=sys.stderr)

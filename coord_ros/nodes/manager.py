@@ -57,6 +57,9 @@ def parse_args(argv):
     parser.add_argument('--user-params', action='append', default=[], metavar='FILE',
                         help='a params file applied over the nodes built here '
                         '(params_file:=)')
+    parser.add_argument('--operator', action='store_true',
+                        help='the robots are started elsewhere (robot.launch.py, coord robot): '
+                        'say every 5 s which are not on the graph yet (operator.launch.py)')
     parser.add_argument('--use-sim-time', action='store_true',
                         help='use_sim_time for the nodes built here (use_sim_time:=)')
     return parser.parse_args(argv)
@@ -65,7 +68,7 @@ def parse_args(argv):
 def main(argv=None):
     import rclpy
     from rclpy.utilities import remove_ros_args
-    from coord_ros.orchestration import graph, judging, summary, supervising
+    from coord_ros.orchestration import graph, judging, lifecycle, summary, supervising
     from coord_ros.core.errors import CoordError
     from coord_ros.nodes.executor import make_executor, Spinner
     from coord_ros.nodes.kinds import compose
@@ -115,8 +118,10 @@ def main(argv=None):
         supervising.supervise(supervisor, specs, args.lockstep, result, stop, lambda: None,
                               lambda line: print(f'bringup_manager: {line}', flush=True),
                               args.startup_timeout, autostart=not args.no_autostart,
-                              sim_time=args.use_sim_time)
+                              sim_time=args.use_sim_time, external=args.operator)
     finally:
+        # every robot back to unconfigured (stopped), its process left for the next run
+        lifecycle.release_robots(supervisor, specs)
         spinner.stop()
         supervising.collect(supervisor, result)
     judging.finish(scenario, result, args.lockstep, stop.signum)

@@ -10,13 +10,52 @@ import time
 from coord_ros.nodes.kinds import EXECUTORS
 
 
-def ros_environment(domain_id, localhost):
+#: the ``--discovery`` choices (README: One computer per robot)
+DISCOVERY_HELP = ('how nodes find each other: localhost (this computer only, the default), '
+                  'subnet (multicast on the local network: robots on other computers), '
+                  'peers:HOST[,HOST...] (this computer and those unicast addresses, where '
+                  "multicast does not pass), or server:HOST:PORT[,...] (Fast DDS's discovery "
+                  'server, for large fleets: fastdds discovery -i 0 -p PORT on one host)')
+
+
+def discovery_environment(discovery):
+    """``{name: value or None}``: the environment a ``--discovery`` choice sets (None:
+    removed): ``ROS_AUTOMATIC_DISCOVERY_RANGE``, ``ROS_STATIC_PEERS`` and Fast DDS's
+    ``ROS_DISCOVERY_SERVER``. Raises :class:`CoordError` for a malformed one."""
+    from coord_ros.core.errors import CoordError
+    text = str(discovery or 'localhost').strip()
+    kind, _, rest = text.partition(':')
+    kind = kind.lower()
+    none = {'ROS_LOCALHOST_ONLY': None, 'ROS_STATIC_PEERS': None, 'ROS_DISCOVERY_SERVER': None,
+            'ROS_SUPER_CLIENT': None}
+    if kind in ('localhost', 'subnet') and not rest:
+        return {**none, 'ROS_AUTOMATIC_DISCOVERY_RANGE': kind.upper()}
+    hosts = [h.strip() for h in rest.replace(';', ',').split(',') if h.strip()]
+    if kind == 'peers' and hosts:
+        return {**none, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+                'ROS_STATIC_PEERS': ';'.join(hosts)}
+    if kind == 'server' and hosts:
+        for h in hosts:
+            host, _, port = h.rpartition(':')
+            if not host or not port.isdigit() or not 0 < int(port) < 65536:
+                raise CoordError(f'--discovery {text}: each server as HOST:PORT, got {h!r}')
+        return {**none, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET',
+                'ROS_DISCOVERY_SERVER': ';'.join(hosts)}
+    raise CoordError(f'--discovery {text}: one of localhost, subnet, peers:HOST[,HOST...] or '
+                     'server:HOST:PORT[,...]')
+
+
+def ros_environment(domain_id, discovery='localhost'):
+    """This process's environment for a run's nodes: ``ROS_DOMAIN_ID`` (None: as it is) and
+    the discovery of :func:`discovery_environment`."""
     env = dict(os.environ)
     if domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(int(domain_id))
-    if localhost:
-        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-        env.pop('ROS_LOCALHOST_ONLY', None)
+    for name, value in discovery_environment(discovery).items():
+        if value is None:
+            env.pop(name, None)
+        else:
+            env[name] = value
     return env
 
 

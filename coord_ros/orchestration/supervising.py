@@ -7,6 +7,10 @@ import time
 from coord_ros.orchestration.lifecycle import activate_graph, wait_active
 from coord_ros.stopping import exit_now
 
+#: once a node is found gone, how long [s] the others that went with it (a host cut off, a
+#: switch down) are given to cross the silence too, so that the run names all of them
+TOGETHER = 1.0
+
 
 def supervise(supervisor, specs, lockstep, result, stop, check, log, startup_timeout,
               autostart=True, external=False, sim_time=False):
@@ -39,11 +43,18 @@ def supervise(supervisor, specs, lockstep, result, stop, check, log, startup_tim
         supervisor.start()
         supervisor.watch(specs)
         log(f'graph up and active after {t0 - start:.1f} s; running')
+    vanished = []
     while not result.problems and not stop.stopped and not supervisor.done():
         time.sleep(0.005)
         supervisor.tick()
         check()
         if not result.problems:          # a node gone, whoever started it (ros2 launch too)
+            vanished = supervisor.gone()
+            result.problems.extend(vanished)
+    if vanished:
+        end = time.monotonic() + TOGETHER
+        while time.monotonic() < end and not stop.stopped:
+            time.sleep(0.02)
             result.problems.extend(supervisor.gone())
     # lock-step: timed from the moment every node answered tick 0 (until then discovery
     # is still matching readers and tick 0 is re-sent; that time is reported apart)

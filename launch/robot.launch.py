@@ -1,0 +1,25 @@
+"""Start one robot's nodes on its own computer, as ``coord robot`` does: its vehicle node (or
+the adapter to the real robot) and its controller in one ``robot_node``, unconfigured and
+without a mode, until the operator (``operator.launch.py`` or ``coord run``) starts a task.
+
+    ros2 launch coord_ros robot.launch.py scenario:=three_unicycles_leader_follower \\
+        robot:=follower1
+    ros2 launch coord_ros robot.launch.py scenario:=/path/to/fleet.yaml robot:=r3 \\
+        discovery_range:=SUBNET
+
+The nodes stay up between tasks: at a task's end the operator takes them back to
+unconfigured. Ctrl-C ends them.
+"""
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+
+from coord_ros.launching import robot_actions, ROBOT_ARGUMENTS
+
+
+def generate_launch_description():
+    return LaunchDescription(
+        [DeclareLaunchArgument(name, default_value=default, description=doc)
+         for name, default, doc in ROBOT_ARGUMENTS]
+        + [OpaqueFunction(function=lambda context: robot_actions(
+            {**{name: context.launch_configurations[name] for name, _, _ in ROBOT_ARGUMENTS},
+             'ros_namespace': context.launch_configurations.get('ros_namespace', '')}))])
