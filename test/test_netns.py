@@ -43,14 +43,32 @@ def swap(tmp_path, n=6):
 
 
 class Fleet:
-    """Robots on ``hosts[:3]`` (vehicle ``i`` on host ``i % 3``), the operator on host 3."""
+    """Robots on ``hosts[:3]`` (vehicle ``i`` on host ``i % 3``), the operator on host 3;
+    ``discovery`` ``subnet``, or ``server``: Fast DDS's discovery server on host 3 (``coord
+    discovery-server``), every node its client."""
 
     def __init__(self, hosts, scenario, domain, discovery='subnet'):
         self.hosts, self.scenario, self.domain = hosts, scenario, domain
-        self.discovery = discovery
         self.ids = load_scenario(scenario).task.ids
         self.where = {v: hosts[i % 3] for i, v in enumerate(self.ids)}
         self.robots = {}
+        self.server = None
+        self.discovery = discovery
+        if discovery == 'server':
+            self.discovery = f'server:{hosts[3].address}:{PORT}'
+            self.server = hosts[3].popen(
+                [sys.executable, '-m', 'coord_ros', 'discovery-server', '--listen',
+                 hosts[3].address, '--port', str(PORT)], hosts[3].env(os.environ, domain),
+                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+    def env(self, host):
+        """The environment of a plain rclpy process on ``host`` in this fleet's discovery
+        (a super client of the server, as the ``ros2`` CLI needs to be)."""
+        env = host.env(os.environ, self.domain)
+        if self.server is not None:
+            env.update(ROS_DISCOVERY_SERVER=self.discovery.split(':', 1)[1],
+                       ROS_SUPER_CLIENT='TRUE')
+        return env
 
     def coord(self, host, *args):
         cmd = [sys.executable, '-m', 'coord_ros', *[str(a) for a in args], '--domain-id',
@@ -72,6 +90,7 @@ class Fleet:
         return proc.returncode, out
 
     def stop_robots(self):
+        """Ctrl-C to every robot (and the server): ``{id: (exit code, output)}``."""
         for p in self.robots.values():
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
@@ -82,21 +101,26 @@ class Fleet:
             except subprocess.TimeoutExpired:
                 p.kill()
                 ends[v] = (p.wait(), p.stdout.read())
+        if self.server is not None:
+            self.server.send_signal(signal.SIGINT)
+            said = self.server.communicate(timeout=10)[0]
+            assert 'Server is running' in said, said
         return ends
 
 
-def test_a_tree_over_three_hosts_equals_coord_sim_and_is_seen_from_the_operator(tmp_path):
+@pytest.mark.parametrize('discovery', ['subnet', 'server'])
+def test_a_tree_over_three_hosts_equals_coord_sim_and_seen_from_the_operator(
+        tmp_path, discovery):
     """Lock-step, each robot on its own host: the bag the operator records equals ``coord
     sim`` to 1e-9; from the operator's host the graph shows each robot's nodes under its
-    namespace (what ``ros2 node list`` prints)."""
-    domain = private_domain(90)
+    namespace (what ``ros2 node list`` prints; a super client of a discovery server)."""
+    domain = private_domain(90 + (discovery == 'server'))
     with Hosts(4) as hosts:
-        fleet = Fleet(hosts, THREE, domain)
+        fleet = Fleet(hosts, THREE, domain, discovery)
         fleet.start_robots()
         try:
             probe = hosts[3].popen([sys.executable, '-c', LIST_NODES, '6'],
-                                   hosts[3].env(os.environ, domain), stdout=subprocess.PIPE,
-                                   text=True)
+                                   fleet.env(hosts[3]), stdout=subprocess.PIPE, text=True)
             seen = set(json.loads(probe.communicate(timeout=60)[0]))
             bag = tmp_path / 'bag'
             code, out = fleet.run('--lockstep', '--duration', 1.5, '--record', bag)
@@ -126,28 +150,16 @@ print(json.dumps(sorted(f"{ns.rstrip('/')}/{n}" for n, ns in
 
 @pytest.mark.parametrize('discovery', ['subnet', 'server'])
 def test_a_distributed_swap_over_three_hosts_equals_coord_sim(tmp_path, discovery):
-    domain = private_domain(91 + (discovery == 'server'))
+    domain = private_domain(92 + (discovery == 'server'))
     path = swap(tmp_path)
     with Hosts(4) as hosts:
-        server = None
-        how = 'subnet'
-        if discovery == 'server':
-            server = hosts[3].popen(
-                [sys.executable, '-m', 'coord_ros', 'discovery-server', '--listen',
-                 hosts[3].address, '--port', str(PORT)], hosts[3].env(os.environ, domain),
-                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-            how = f'server:{hosts[3].address}:{PORT}'
-        fleet = Fleet(hosts, path, domain, how)
+        fleet = Fleet(hosts, path, domain, discovery)
         fleet.start_robots()
         try:
             bag = tmp_path / 'bag'
             code, out = fleet.run('--lockstep', '--duration', 2.0, '--record', bag)
         finally:
             ends = fleet.stop_robots()
-            if server is not None:
-                server.send_signal(signal.SIGINT)
-                said = server.communicate(timeout=10)[0]
-                assert 'Server is running' in said, said
     assert 'graph up and active' in out and 'Traceback' not in out, out
     # 2 of the swap's 8.6 s: a run that ends short of its goals is a failure (exit 1)
     problems = [line.strip() for line in out.splitlines() if 'problem:' in line]
@@ -158,7 +170,7 @@ def test_a_distributed_swap_over_three_hosts_equals_coord_sim(tmp_path, discover
 
 
 def test_a_free_running_swap_over_three_hosts_arrives(tmp_path):
-    domain = private_domain(93)
+    domain = private_domain(94)
     path = swap(tmp_path)
     with Hosts(4) as hosts:
         fleet = Fleet(hosts, path, domain)
@@ -189,19 +201,19 @@ while time.monotonic() < end:
 """
 
 
-def test_a_host_cut_off_mid_run_holds_its_robots_and_fails_the_run(tmp_path):
+@pytest.mark.parametrize('discovery', ['subnet', 'server'])
+def test_a_host_cut_off_mid_run_holds_its_robots_and_fails_the_run(tmp_path, discovery):
     """Free-running: host 2's cable pulled 3 s in. Its robots hold (their vehicles stop,
     seen on that host), the others report their partners STALE and hold, the operator names
     every node that vanished and exits 1, and the bag and summary are complete."""
-    domain = private_domain(95)
+    domain = private_domain(95 + (discovery == 'server'))
     path = swap(tmp_path)
     with Hosts(4) as hosts:
-        fleet = Fleet(hosts, path, domain)
+        fleet = Fleet(hosts, path, domain, discovery)
         cut = [v for v, h in fleet.where.items() if h is hosts[2]]
         fleet.start_robots()
         listener = hosts[2].popen([sys.executable, '-c', LISTEN_STATES, '60', *cut],
-                                  hosts[2].env(os.environ, domain), stdout=subprocess.PIPE,
-                                  text=True)
+                                  fleet.env(hosts[2]), stdout=subprocess.PIPE, text=True)
         try:
             proc = fleet.coord(hosts[3], 'run', path, '--duration', 14.0, '--record',
                                tmp_path / 'bag')

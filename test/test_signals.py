@@ -23,10 +23,9 @@ SIGNALS = pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM],
                                   ids=['SIGINT', 'SIGTERM'])
 
 
-def start(*args, env=None):
+def start(*args, env=None, stderr=subprocess.PIPE):
     return subprocess.Popen([sys.executable, *map(str, args)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True,
-                            env=env)
+                            stderr=stderr, text=True, start_new_session=True, env=env)
 
 
 def ended(proc):
@@ -160,12 +159,16 @@ def test_sweep_on_dask_stops_cancels_and_writes_what_finished(tmp_path):
     futures on the cluster, writes the finished samples marked interrupted, exit 143; a SIGINT
     does the same with 130."""
     pytest.importorskip('dask.distributed')
+    # the scheduler's log to a file: it logs each cancelled sweep's lost connection, and a
+    # pipe no one reads fills and stops its event loop in the middle of a write (seen: the
+    # check below waited on it for minutes)
+    log = open(tmp_path / 'cluster.log', 'w')
     cluster = start('-c', 'import time\n'
                     'from dask.distributed import LocalCluster\n'
                     'c = LocalCluster(n_workers=1, threads_per_worker=1, processes=False,'
                     ' protocol="tcp://", dashboard_address=None)\n'
                     'print(c.scheduler_address, flush=True)\n'
-                    'time.sleep(600)\n')
+                    'time.sleep(600)\n', stderr=log)
     try:
         address = cluster.stdout.readline().strip()
         assert address.startswith('tcp://'), address
@@ -190,3 +193,4 @@ def test_sweep_on_dask_stops_cancels_and_writes_what_finished(tmp_path):
                 assert not any(client.processing().values())
     finally:
         ended(cluster)
+        log.close()
