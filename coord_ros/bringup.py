@@ -31,7 +31,7 @@ import tempfile
 from coord_ros.core.errors import CoordError
 from coord_ros.nodes.kinds import EXECUTORS
 from coord_ros.orchestration.graph import (check_supported, node_specs, robot_processes,
-                                           run_namespace, write_params)
+                                           robot_specs, run_namespace, write_params)
 from coord_ros.orchestration.judging import finish, RunResult
 from coord_ros.orchestration.lifecycle import release_robots
 from coord_ros.orchestration.processes import (check_children, ros_environment, start_robot,
@@ -113,9 +113,8 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
                        listen_radius=listen_radius)
     # the robots' nodes as coord robot starts them, without a mode: the operator's part
     # below sets it on them (activate_graph), whoever started them
-    robots, _ = robot_processes(node_specs(
-        scenario, scenario_path, False, rate_hz, faults=faults, namespace=namespace,
-        distributed=distributed, listen_radius=listen_radius))
+    robots = robot_specs(scenario, scenario_path, rate_hz, namespace, distributed,
+                         listen_radius, faults)
     _, central = robot_processes(specs)
     tmp = tempfile.TemporaryDirectory(prefix='coord_bringup_')
     params_file = write_params([s for p in robots for s in p.nodes] + list(central.nodes),

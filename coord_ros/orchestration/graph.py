@@ -156,18 +156,24 @@ def mode_values(lockstep, sim_time=False):
     return {'lockstep': bool(lockstep), 'use_sim_time': bool(lockstep or sim_time)}
 
 
+def robot_specs(scenario, scenario_path, rate_hz=None, namespace='', distributed=None,
+                listen_radius=0.0, faults=None):
+    """One :class:`ProcessSpec` per robot, without a mode (free-running until whoever starts
+    the run sets :data:`MODE_PARAMETERS` before configuring it): what ``coord robot`` runs on
+    each robot's own computer (:func:`robot_spec`), and what ``coord bringup`` starts."""
+    return robot_processes(node_specs(scenario, scenario_path, False, rate_hz, faults=faults,
+                                      namespace=namespace, distributed=distributed,
+                                      listen_radius=listen_radius))[0]
+
+
 def robot_spec(scenario, scenario_path, vid, rate_hz=None, namespace='', distributed=None,
                listen_radius=0.0):
-    """The :class:`ProcessSpec` of robot ``vid`` alone, without a mode (free-running until
-    whoever starts the run sets :data:`MODE_PARAMETERS` before configuring it): what ``coord
-    robot`` runs on the robot's own computer, and what ``coord bringup`` starts per
-    robot."""
+    """Robot ``vid``'s :class:`ProcessSpec` of :func:`robot_specs`."""
     if vid not in scenario.task.by_id:
         raise CoordError(f'{scenario.source}: no vehicle {vid!r} (vehicles: '
                          f'{", ".join(scenario.task.ids)})')
-    specs = node_specs(scenario, scenario_path, False, rate_hz, namespace=namespace,
-                       distributed=distributed, listen_radius=listen_radius)
-    robots, _ = robot_processes(specs)
+    robots = robot_specs(scenario, scenario_path, rate_hz, namespace, distributed,
+                         listen_radius)
     return next(p for p in robots if p.nodes[0].parameters.get('vehicle_id') == vid)
 
 
