@@ -44,8 +44,9 @@ def swap(tmp_path, n=6):
 
 class Fleet:
     """Robots on ``hosts[:3]`` (vehicle ``i`` on host ``i % 3``), the operator on host 3;
-    ``discovery`` ``subnet``, or ``server``: Fast DDS's discovery server on host 3 (``coord
-    discovery-server``), every node its client."""
+    ``discovery`` ``subnet``, ``peers`` (every host's address as a static peer), or
+    ``server``: Fast DDS's discovery server on host 3 (``coord discovery-server``), every
+    node its client."""
 
     def __init__(self, hosts, scenario, domain, discovery='subnet'):
         self.hosts, self.scenario, self.domain = hosts, scenario, domain
@@ -54,6 +55,8 @@ class Fleet:
         self.robots = {}
         self.server = None
         self.discovery = discovery
+        if discovery == 'peers':            # unicast to every other host, no multicast
+            self.discovery = 'peers:' + ','.join(h.address for h in hosts)
         if discovery == 'server':
             self.discovery = f'server:{hosts[3].address}:{PORT}'
             self.server = hosts[3].popen(
@@ -64,10 +67,11 @@ class Fleet:
     def env(self, host):
         """The environment of a plain rclpy process on ``host`` in this fleet's discovery
         (a super client of the server, as the ``ros2`` CLI needs to be)."""
+        from coord_ros.orchestration.processes import discovery_environment
         env = host.env(os.environ, self.domain)
+        env.update({k: v for k, v in discovery_environment(self.discovery).items() if v})
         if self.server is not None:
-            env.update(ROS_DISCOVERY_SERVER=self.discovery.split(':', 1)[1],
-                       ROS_SUPER_CLIENT='TRUE')
+            env['ROS_SUPER_CLIENT'] = 'TRUE'
         return env
 
     def coord(self, host, *args):
@@ -108,22 +112,23 @@ class Fleet:
         return ends
 
 
-@pytest.mark.parametrize('discovery', ['subnet', 'server'])
+@pytest.mark.parametrize('discovery', ['subnet', 'server', 'peers'])
 def test_a_tree_over_three_hosts_equals_coord_sim_and_seen_from_the_operator(
         tmp_path, discovery):
     """Lock-step, each robot on its own host: the bag the operator records equals ``coord
     sim`` to 1e-9; from the operator's host the graph shows each robot's nodes under its
     namespace (what ``ros2 node list`` prints; a super client of a discovery server)."""
-    domain = private_domain(90 + (discovery == 'server'))
+    domain = private_domain(97 + ('subnet', 'server', 'peers').index(discovery))
     with Hosts(4) as hosts:
         fleet = Fleet(hosts, THREE, domain, discovery)
         fleet.start_robots()
         try:
-            probe = hosts[3].popen([sys.executable, '-c', LIST_NODES, '6'],
+            # what the graph shows on the operator's host while the run goes on
+            probe = hosts[3].popen([sys.executable, '-c', LIST_NODES, '5'],
                                    fleet.env(hosts[3]), stdout=subprocess.PIPE, text=True)
-            seen = set(json.loads(probe.communicate(timeout=60)[0]))
             bag = tmp_path / 'bag'
             code, out = fleet.run('--lockstep', '--duration', 1.5, '--record', bag)
+            seen = set(json.loads(probe.communicate(timeout=60)[0]))
         finally:
             ends = fleet.stop_robots()
     assert code == 0, out

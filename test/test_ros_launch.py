@@ -323,7 +323,8 @@ def test_robots_launched_on_their_own_run_the_operators_lockstep_task(installed,
         assert all(r.poll() is None for r in robots), 'a robot launch ended with the task'
         keep = ('AMENT_PREFIX_PATH', 'PATH', 'PYTHONPATH')
         env = {**ros_env(domain), **{k: installed[k] for k in keep}}
-        got = subprocess.run([ROS2, 'lifecycle', 'get', '/follower1/follower'], env=env,
+        got = subprocess.run([ROS2, 'lifecycle', 'get', '--no-daemon', '--spin-time', '3',
+                              '/follower1/follower'], env=env,
                              capture_output=True, text=True, timeout=60)
         assert got.stdout.startswith('unconfigured'), got.stdout + got.stderr
     finally:

@@ -2,9 +2,11 @@
 robot ID SCENARIO``, without a mode), and the operator's side (``coord run``), which waits
 for them, sets the run's mode on them, runs, records and judges, and leaves them unconfigured
 for the next run; ``coord bringup`` is the two in one command."""
+import json
 import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -72,7 +74,6 @@ def test_robots_started_on_their_own_take_the_operators_mode_run_after_run(tmp_p
         code, out = finished(_coord(domain, 'run', THREE, '--duration', 2.0,
                                     '--record', tmp_path / 'free'), timeout=120)
         assert code == 0 and 'free-running' in out, out
-        import json
         summary = json.loads((tmp_path / 'free' / 'summary.json').read_text())
         assert summary['exit_code'] == 0 and not summary['problems'], summary
         # the second run started again from the scenario's initial states
@@ -81,6 +82,21 @@ def test_robots_started_on_their_own_take_the_operators_mode_run_after_run(tmp_p
                                                           scenario.task).items()}
         for v in scenario.task.vehicles:
             assert np.allclose(first[v.id], v.initial, atol=1e-9), v.id
+        assert all(p.poll() is None for p in robots.values()), 'a robot ended with the run'
+        # a third, stopped by SIGINT to the operator alone: 130, its bag and summary written,
+        # the robots stopped and left for the next
+        proc = _coord(domain, 'run', THREE, '--duration', 60.0, '--record', tmp_path / 'cut')
+        lines = []
+        for line in proc.stdout:
+            lines.append(line)
+            if 'graph up and active' in line:
+                break
+        time.sleep(1.0)
+        code, out = stop(proc, signal.SIGINT, 60)
+        out = ''.join(lines) + out
+        assert code == 130 and 'Traceback' not in out, out
+        summary = json.loads((tmp_path / 'cut' / 'summary.json').read_text())
+        assert summary['steps'] > 50, summary['steps']
         assert all(p.poll() is None for p in robots.values()), 'a robot ended with the run'
     finally:
         ends = _stop_all(robots)
