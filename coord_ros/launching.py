@@ -36,6 +36,23 @@ ARGUMENTS = (
      'processes took over 70 s)'),
 )
 
+
+def describe(arguments, actions, **extra):
+    """A launch file's ``LaunchDescription``: ``arguments`` ((name, default, description)
+    each) declared, and ``actions(config)`` called with their values (strings, as launch
+    gives them), the namespace an including launch file pushed (``ros_namespace``) and
+    ``extra``."""
+    from launch import LaunchDescription
+    from launch.actions import DeclareLaunchArgument, OpaqueFunction
+    return LaunchDescription(
+        [DeclareLaunchArgument(name, default_value=default, description=doc)
+         for name, default, doc in arguments]
+        + [OpaqueFunction(function=lambda context: actions(
+            {**{name: context.launch_configurations[name] for name, _, _ in arguments},
+             'ros_namespace': context.launch_configurations.get('ros_namespace', ''),
+             **extra}))])
+
+
 #: log levels that ``--ros-args --log-level`` takes
 LOG_LEVELS = ('debug', 'info', 'warn', 'error', 'fatal')
 #: values of ``ROS_AUTOMATIC_DISCOVERY_RANGE``

@@ -13,16 +13,8 @@ no coordinator.
 The nodes are the ones ``coord bringup`` starts, from the same specification
 (``coord_ros.launching``); the launch ends when the manager does (``duration`` over; 0: never).
 """
-from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
-
-from coord_ros.launching import ARGUMENTS, launch_actions
+from coord_ros.launching import ARGUMENTS, describe, launch_actions
 
 
 def generate_launch_description():
-    return LaunchDescription(
-        [DeclareLaunchArgument(name, default_value=default, description=doc)
-         for name, default, doc in ARGUMENTS]
-        + [OpaqueFunction(function=lambda context: launch_actions(
-            {**{name: context.launch_configurations[name] for name, _, _ in ARGUMENTS},
-             'ros_namespace': context.launch_configurations.get('ros_namespace', '')}))])
+    return describe(ARGUMENTS, launch_actions)

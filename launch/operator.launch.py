@@ -9,18 +9,8 @@ the end takes every robot back to unconfigured, leaving it for the next task.
 
 The launch ends when the task does (``duration``; 0: never), failing as ``coord run`` does.
 """
-from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
-
-from coord_ros.launching import launch_actions, OPERATOR_ARGUMENTS
+from coord_ros.launching import describe, launch_actions, OPERATOR_ARGUMENTS
 
 
 def generate_launch_description():
-    return LaunchDescription(
-        [DeclareLaunchArgument(name, default_value=default, description=doc)
-         for name, default, doc in OPERATOR_ARGUMENTS]
-        + [OpaqueFunction(function=lambda context: launch_actions(
-            {**{name: context.launch_configurations[name] for name, _, _ in
-                OPERATOR_ARGUMENTS},
-             'ros_namespace': context.launch_configurations.get('ros_namespace', ''),
-             'operator': True}))])
+    return describe(OPERATOR_ARGUMENTS, launch_actions, operator=True)

@@ -10,16 +10,8 @@ without a mode, until the operator (``operator.launch.py`` or ``coord run``) sta
 The nodes stay up between tasks: at a task's end the operator takes them back to
 unconfigured. Ctrl-C ends them.
 """
-from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
-
-from coord_ros.launching import robot_actions, ROBOT_ARGUMENTS
+from coord_ros.launching import describe, robot_actions, ROBOT_ARGUMENTS
 
 
 def generate_launch_description():
-    return LaunchDescription(
-        [DeclareLaunchArgument(name, default_value=default, description=doc)
-         for name, default, doc in ROBOT_ARGUMENTS]
-        + [OpaqueFunction(function=lambda context: robot_actions(
-            {**{name: context.launch_configurations[name] for name, _, _ in ROBOT_ARGUMENTS},
-             'ros_namespace': context.launch_configurations.get('ros_namespace', '')}))])
+    return describe(ROBOT_ARGUMENTS, robot_actions)

@@ -12,15 +12,8 @@ vehicles, their models and limits, and the rows to keep (``controller: {distribu
 true}``). No simulated vehicle, monitor or manager is started (``bringup.launch.py`` does
 that). The actions come from ``coord_ros.launching.safety_layer_actions``.
 """
-from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
-
-from coord_ros.launching import SAFETY_ARGUMENTS, safety_layer_actions
+from coord_ros.launching import describe, SAFETY_ARGUMENTS, safety_layer_actions
 
 
 def generate_launch_description():
-    return LaunchDescription(
-        [DeclareLaunchArgument(name, default_value=default, description=doc)
-         for name, default, doc in SAFETY_ARGUMENTS]
-        + [OpaqueFunction(function=lambda context: safety_layer_actions(
-            {name: context.launch_configurations[name] for name, _, _ in SAFETY_ARGUMENTS}))])
+    return describe(SAFETY_ARGUMENTS, safety_layer_actions)

@@ -114,6 +114,17 @@ def stop(proc, sig=signal.SIGINT, timeout=60):
     return proc.returncode, out
 
 
+def read_until(proc, text):
+    """The lines ``proc`` prints up to and with the first that holds ``text`` (all of them,
+    if it ends first), as one string."""
+    lines = []
+    for line in proc.stdout:
+        lines.append(line)
+        if text in line:
+            break
+    return ''.join(lines)
+
+
 def finished(proc, timeout=300):
     """Wait for a process to end by itself; stop it (:func:`stop`) if it does not within
     ``timeout``. Returns ``(exit code, output)``."""

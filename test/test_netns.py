@@ -25,7 +25,8 @@ if WHY:
 
 from coord_ros.core.scenario import load_scenario  # noqa: E402
 from coord_ros.core.simulation import simulate  # noqa: E402
-from ros_helpers import assert_bag_equals_sim, private_domain, SCEN  # noqa: E402
+from ros_helpers import (assert_bag_equals_sim, finished, private_domain,  # noqa: E402
+                         read_until, SCEN)
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 PORT = 11811
@@ -85,13 +86,7 @@ class Fleet:
                        for v, h in self.where.items()}
 
     def run(self, *args, timeout=240):
-        proc = self.coord(self.hosts[3], 'run', self.scenario, *args)
-        try:
-            out, _ = proc.communicate(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            out, _ = proc.communicate()
-        return proc.returncode, out
+        return finished(self.coord(self.hosts[3], 'run', self.scenario, *args), timeout)
 
     def stop_robots(self):
         """Ctrl-C to every robot (and the server): ``{id: (exit code, output)}``."""
@@ -222,16 +217,12 @@ def test_a_host_cut_off_mid_run_holds_its_robots_and_fails_the_run(tmp_path, dis
         try:
             proc = fleet.coord(hosts[3], 'run', path, '--duration', 14.0, '--record',
                                tmp_path / 'bag')
-            lines = []
-            for line in proc.stdout:
-                lines.append(line)
-                if 'graph up and active' in line:
-                    break
+            before = read_until(proc, 'graph up and active')
             time.sleep(3.0)
             pulled = time.time()
             hosts[2].link(False)
             out, _ = proc.communicate(timeout=120)
-            out = ''.join(lines) + out
+            out = before + out
             time.sleep(1.0)
         finally:
             listener.send_signal(signal.SIGINT)

@@ -16,8 +16,8 @@ rclpy = pytest.importorskip('rclpy')
 from coord_ros.core.scenario import load_scenario  # noqa: E402
 from coord_ros.core.simulation import simulate  # noqa: E402
 from coord_ros.orchestration.graph import node_specs, robot_spec  # noqa: E402
-from ros_helpers import (assert_bag_equals_sim, finished, private_domain, ros_env,  # noqa
-                         SCEN, stop, wait_no_processes)
+from ros_helpers import (assert_bag_equals_sim, finished, private_domain,  # noqa: E402
+                         read_until, ros_env, SCEN, stop, wait_no_processes)
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 DOORWAY = SCEN / 'doorway_two.yaml'
@@ -86,14 +86,10 @@ def test_robots_started_on_their_own_take_the_operators_mode_run_after_run(tmp_p
         # a third, stopped by SIGINT to the operator alone: 130, its bag and summary written,
         # the robots stopped and left for the next
         proc = _coord(domain, 'run', THREE, '--duration', 60.0, '--record', tmp_path / 'cut')
-        lines = []
-        for line in proc.stdout:
-            lines.append(line)
-            if 'graph up and active' in line:
-                break
+        before = read_until(proc, 'graph up and active')
         time.sleep(1.0)
         code, out = stop(proc, signal.SIGINT, 60)
-        out = ''.join(lines) + out
+        out = before + out
         assert code == 130 and 'Traceback' not in out, out
         summary = json.loads((tmp_path / 'cut' / 'summary.json').read_text())
         assert summary['steps'] > 50, summary['steps']
