@@ -29,6 +29,9 @@ from ros_helpers import (assert_bag_equals_sim, finished, private_domain,  # noq
                          read_until, SCEN)
 
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
+#: the robots' nodes of THREE
+NODES = ('/leader/vehicle', '/follower1/vehicle', '/follower1/follower', '/follower2/vehicle',
+         '/follower2/follower')
 PORT = 11811
 
 
@@ -118,8 +121,8 @@ def test_a_tree_over_three_hosts_equals_coord_sim_and_seen_from_the_operator(
         fleet = Fleet(hosts, THREE, domain, discovery)
         fleet.start_robots()
         try:
-            # what the graph shows on the operator's host while the run goes on
-            probe = hosts[3].popen([sys.executable, '-c', LIST_NODES, '5'],
+            # what the graph shows on the operator's host (waiting up to 20 s for it)
+            probe = hosts[3].popen([sys.executable, '-c', LIST_NODES, '20', *NODES],
                                    fleet.env(hosts[3]), stdout=subprocess.PIPE, text=True)
             bag = tmp_path / 'bag'
             code, out = fleet.run('--lockstep', '--duration', 1.5, '--record', bag)
@@ -127,24 +130,25 @@ def test_a_tree_over_three_hosts_equals_coord_sim_and_seen_from_the_operator(
         finally:
             ends = fleet.stop_robots()
     assert code == 0, out
-    assert {'/leader/vehicle', '/follower1/vehicle', '/follower1/follower',
-            '/follower2/vehicle', '/follower2/follower'} <= seen, seen
+    assert set(NODES) <= seen, seen
     scenario = load_scenario(THREE)
     assert_bag_equals_sim(bag, scenario, simulate(scenario, duration=1.5), steps=150)
     assert all(c == 130 and 'Traceback' not in o for c, o in ends.values()), ends
 
 
-#: a probe node that prints, as JSON, every node it sees after ``argv[1]`` seconds
+#: a probe node that prints, as JSON, every node it sees once it sees those of ``argv[2:]``,
+#: or after ``argv[1]`` seconds
 LIST_NODES = """
 import json, sys, time
 import rclpy
 rclpy.init()
 node = rclpy.create_node('probe')
 end = time.monotonic() + float(sys.argv[1])
-while time.monotonic() < end:
+seen = set()
+while time.monotonic() < end and not set(sys.argv[2:]) <= seen:
     rclpy.spin_once(node, timeout_sec=0.1)
-print(json.dumps(sorted(f"{ns.rstrip('/')}/{n}" for n, ns in
-                        node.get_node_names_and_namespaces())))
+    seen = {f"{ns.rstrip('/')}/{n}" for n, ns in node.get_node_names_and_namespaces()}
+print(json.dumps(sorted(seen)))
 """
 
 
@@ -176,7 +180,7 @@ def test_a_free_running_swap_over_three_hosts_arrives(tmp_path):
         fleet = Fleet(hosts, path, domain)
         fleet.start_robots()
         try:
-            code, out = fleet.run('--duration', 14.0, '--record', tmp_path / 'bag')
+            code, out = fleet.run('--duration', 12.0, '--record', tmp_path / 'bag')
         finally:
             fleet.stop_robots()
     assert code == 0 and 'goals: 6 of 6 reached' in out, out
@@ -203,7 +207,7 @@ while time.monotonic() < end:
 
 @pytest.mark.parametrize('discovery', ['subnet', 'server'])
 def test_a_host_cut_off_mid_run_holds_its_robots_and_fails_the_run(tmp_path, discovery):
-    """Free-running: host 2's cable pulled 3 s in. Its robots hold (their vehicles stop,
+    """Free-running: host 2's cable pulled 2 s in. Its robots hold (their vehicles stop,
     seen on that host), the others report their partners STALE and hold, the operator names
     every node that vanished and exits 1, and the bag and summary are complete."""
     domain = private_domain(95 + (discovery == 'server'))
@@ -218,7 +222,7 @@ def test_a_host_cut_off_mid_run_holds_its_robots_and_fails_the_run(tmp_path, dis
             proc = fleet.coord(hosts[3], 'run', path, '--duration', 14.0, '--record',
                                tmp_path / 'bag')
             before = read_until(proc, 'graph up and active')
-            time.sleep(3.0)
+            time.sleep(2.0)
             pulled = time.time()
             hosts[2].link(False)
             out, _ = proc.communicate(timeout=120)

@@ -181,6 +181,7 @@ def test_one_table_of_node_kinds_gives_every_list():
     launch = (ROOT / 'coord_ros' / 'launching.py').read_text()
     import re
     started = re.findall(r"executable='(\w+)'", launch)
-    # bringup.launch.py's robots and manager, safety_layer.launch.py's controllers
-    assert started == ['robot_node', 'bringup_manager', 'distributed_node']
+    # bringup.launch.py's robots and manager (operator.launch.py's too), robot.launch.py's
+    # robot, safety_layer.launch.py's controllers
+    assert started == ['robot_node', 'bringup_manager', 'robot_node', 'distributed_node']
     assert set(started) <= set(MODULES)

@@ -422,6 +422,10 @@ class Supervisor(CoordNode):
         if fqn in self._heard:
             self._heard[fqn] = max(self._heard[fqn], when)
 
+    def vanished(self):
+        """The nodes found gone so far (names), reported or not."""
+        return set(getattr(self, '_gone', {}))
+
     def gone(self):
         """The nodes of the run newly found gone, as ``problem:`` lines (each once); a STALE
         status for each on /diagnostics. Gone: deactivated, or not heard from (heartbeat,

@@ -95,9 +95,12 @@ def set_mode(supervisor, specs, lockstep, sim_time=False):
 def release_robots(supervisor, specs, timeout=3.0):
     """At the end of a run: take the robots' nodes of ``specs`` back to unconfigured
     (deactivate, which stops each vehicle, then cleanup), leaving their processes for the
-    next run; the names of those that did not answer within ``timeout`` (gone, or
-    stopped). A robot whose services were never seen (not started) is not asked."""
-    robots = [s for s in specs if s.kind in ROBOT_KINDS and s.fqn in supervisor.seen]
+    next run; the names of those that did not answer within ``timeout`` (stopped), and of
+    those found gone during the run, which are not asked; nor is a robot whose services were
+    never seen (not started)."""
+    gone = supervisor.vanished()
+    robots = [s for s in specs if s.kind in ROBOT_KINDS and s.fqn in supervisor.seen
+              and s.fqn not in gone]
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline and supervisor.services_missing(robots):
         time.sleep(0.02)
@@ -110,7 +113,7 @@ def release_robots(supervisor, specs, timeout=3.0):
             left.update(supervisor.transition(due, label, max(deadline - time.monotonic(),
                                                               0.5)))
     left.update(s.fqn for s in up if s.fqn not in states)
-    return sorted(left)
+    return sorted(left | {s.fqn for s in specs if s.fqn in gone})
 
 
 def wait_active(supervisor, specs, waiting, log, every=10.0):
