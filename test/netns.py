@@ -15,6 +15,7 @@ import os
 import shutil
 import signal
 import subprocess
+import sys
 import time
 
 #: the subnet's first three octets (10.77.<k>.0/24: k from the pid, so parallel runs differ)
@@ -41,6 +42,12 @@ def unavailable():
                    'netns', name, check=False)
         if veth.returncode != 0:
             return f'no veth pairs: {veth.stderr.strip()}'
+        bridge = _ip('-n', name, 'link', 'add', 'b0', 'type', 'bridge', check=False)
+        if bridge.returncode != 0:
+            return f'no bridges: {bridge.stderr.strip()}'
+        inside = _ip('netns', 'exec', name, sys.executable, '-c', 'pass', check=False)
+        if inside.returncode != 0:
+            return f'ip netns exec failed: {inside.stderr.strip()}'
     finally:
         _ip('netns', 'del', name, check=False)
     return None
