@@ -35,11 +35,13 @@ NODES = ('/leader/vehicle', '/follower1/vehicle', '/follower1/follower', '/follo
 PORT = 11811
 
 
-def swap(tmp_path, n=6):
-    """The antipodal swap of ``n`` (half single integrators, half unicycles), distributed."""
+def swap(tmp_path, n=6, radius=None):
+    """The antipodal swap of ``n`` (half single integrators, half unicycles), distributed, on
+    a circle of ``radius`` [m] (default 3 for six: all home by t = 8.6 s in ``coord sim``;
+    1 m: by 5.7 s)."""
     import yaml
     from coord_ros.swarms import antipodal_swap
-    doc = antipodal_swap(n, 'mixed', duration=20.0, dt=0.05)
+    doc = antipodal_swap(n, 'mixed', radius=radius, duration=20.0, dt=0.05)
     doc['controller']['distributed'] = True
     path = tmp_path / f'swap{n}.yaml'
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
@@ -175,12 +177,12 @@ def test_a_distributed_swap_over_three_hosts_equals_coord_sim(tmp_path, discover
 
 def test_a_free_running_swap_over_three_hosts_arrives(tmp_path):
     domain = private_domain(94)
-    path = swap(tmp_path)
+    path = swap(tmp_path, radius=1.0)
     with Hosts(4) as hosts:
         fleet = Fleet(hosts, path, domain)
         fleet.start_robots()
         try:
-            code, out = fleet.run('--duration', 12.0, '--record', tmp_path / 'bag')
+            code, out = fleet.run('--duration', 10.0, '--record', tmp_path / 'bag')
         finally:
             fleet.stop_robots()
     assert code == 0 and 'goals: 6 of 6 reached' in out, out
