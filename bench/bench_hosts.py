@@ -55,8 +55,7 @@ def one_round(hosts, n, steps, discovery, folder, domain):
     server = None
     if discovery == 'server':
         from coord_ros.orchestration.discovery_server import server_command
-        argv, extra = server_command(hosts[3].address)
-        env = dict(hosts[3].env(os.environ, domain), **extra)
+        argv, env = server_command(hosts[3].address, env=hosts[3].env(os.environ, domain))
         server = hosts[3].popen(argv, env, stdout=subprocess.DEVNULL,
                                 stderr=subprocess.DEVNULL)
         how = f'server:{hosts[3].address}:11811'

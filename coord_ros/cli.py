@@ -631,10 +631,7 @@ def cmd_discovery_server(args):
     from coord_ros.orchestration.discovery_server import server_command
     if not 0 < args.port < 65536:
         raise CoordError(f'--port must be within 1..65535, got {args.port}')
-    argv, extra = server_command(args.listen, args.port)
-    env = dict(os.environ)
-    env['LD_LIBRARY_PATH'] = ':'.join(p for p in (extra['LD_LIBRARY_PATH'],
-                                                  env.get('LD_LIBRARY_PATH')) if p)
+    argv, env = server_command(args.listen, args.port)
     sys.stdout.flush()
     os.execve(argv[0], argv, env)
 

@@ -144,22 +144,20 @@ def node_specs(scenario, scenario_path, lockstep=False, rate_hz=None, time_origi
     return specs
 
 
-#: the parameters by which the one who starts a run (``coord run``, ``coord bringup``, the
-#: launch file's manager) sets its mode on robots started without one (``coord robot``):
-#: read at configure (:meth:`~coord_ros.nodes.base.ManagedNode.at_configure`)
-MODE_PARAMETERS = ('lockstep', 'use_sim_time')
-
-
 def mode_values(lockstep, sim_time=False):
-    """``{name: value}`` of :data:`MODE_PARAMETERS` for a run in that mode (``sim_time``:
-    free-running on a simulator's ``/clock``, the launch file's ``use_sim_time:=``)."""
+    """``{name: value}``: the parameters by which the one who starts a run (``coord run``,
+    ``coord bringup``, the launch file's manager) sets its mode on robots started without one
+    (``coord robot``), read at configure
+    (:meth:`~coord_ros.nodes.base.ManagedNode.at_configure`), for a run in that mode
+    (``sim_time``: free-running on a simulator's ``/clock``, the launch file's
+    ``use_sim_time:=``)."""
     return {'lockstep': bool(lockstep), 'use_sim_time': bool(lockstep or sim_time)}
 
 
 def robot_specs(scenario, scenario_path, rate_hz=None, namespace='', distributed=None,
                 listen_radius=0.0, faults=None):
     """One :class:`ProcessSpec` per robot, without a mode (free-running until whoever starts
-    the run sets :data:`MODE_PARAMETERS` before configuring it): what ``coord robot`` runs on
+    the run sets :func:`mode_values` before configuring it): what ``coord robot`` runs on
     each robot's own computer (:func:`robot_spec`), and what ``coord bringup`` starts."""
     return robot_processes(node_specs(scenario, scenario_path, False, rate_hz, faults=faults,
                                       namespace=namespace, distributed=distributed,

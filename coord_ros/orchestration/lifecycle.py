@@ -70,7 +70,7 @@ def activate_graph(supervisor, specs, lockstep, waiting, deadline, log=None, eve
 
 
 def set_mode(supervisor, specs, lockstep, sim_time=False):
-    """Set the run's mode (:data:`~coord_ros.orchestration.graph.MODE_PARAMETERS`) on the
+    """Set the run's mode (:func:`~coord_ros.orchestration.graph.mode_values`) on the
     robots' nodes of ``specs``, which read it at configure: a robot started on its own
     computer (``coord robot``) takes no mode. One that a run before left configured (an
     operator that was killed) is taken back to unconfigured first. Returns a problem (one
@@ -78,18 +78,35 @@ def set_mode(supervisor, specs, lockstep, sim_time=False):
     robots = [s for s in specs if s.kind in ROBOT_KINDS]
     if not robots:
         return None
-    states = supervisor.states(robots)
-    for label, start in (('deactivate', ('active',)), ('cleanup', ('active', 'inactive'))):
-        due = [s for s in robots if states.get(s.fqn) in start]
-        failed = supervisor.transition(due, label) if due else []
-        if failed:
-            return (f'{", ".join(failed)}: left configured by a run before, and {label} '
-                    'failed (restart its robot)')
+    for label, failed in _unconfigure(supervisor, robots, supervisor.states(robots),
+                                      stop_at_failure=True):
+        return (f'{", ".join(failed)}: left configured by a run before, and {label} '
+                'failed (restart its robot)')
     for name, value in mode_values(lockstep, sim_time).items():
         failed = supervisor.set_parameter(robots, name, value)
         if failed:
             return f'{name} refused by {", ".join(failed)} (its log says why)'
     return None
+
+
+def _unconfigure(supervisor, nodes, states, deadline=None, stop_at_failure=False):
+    """Take ``nodes`` back to unconfigured by their lifecycle ``states`` (``{fqn: label}``):
+    deactivate the active ones, then clean up the active and inactive; ``[(transition,
+    names that failed it)]`` for each transition some failed (``stop_at_failure``: the
+    first only, the next not tried). Each transition waits until ``deadline`` (monotonic;
+    at least 0.5 s), or 30 s without one."""
+    out = []
+    for label, start in (('deactivate', ('active',)), ('cleanup', ('active', 'inactive'))):
+        due = [s for s in nodes if states.get(s.fqn) in start]
+        if not due:
+            continue
+        timeout = 30.0 if deadline is None else max(deadline - time.monotonic(), 0.5)
+        failed = supervisor.transition(due, label, timeout)
+        if failed:
+            out.append((label, failed))
+            if stop_at_failure:
+                break
+    return out
 
 
 def release_robots(supervisor, specs, timeout=3.0):
@@ -107,11 +124,8 @@ def release_robots(supervisor, specs, timeout=3.0):
     left = set(supervisor.services_missing(robots))
     up = [s for s in robots if s.fqn not in left]
     states = supervisor.states(up, max(deadline - time.monotonic(), 0.5))
-    for label, start in (('deactivate', ('active',)), ('cleanup', ('active', 'inactive'))):
-        due = [s for s in up if states.get(s.fqn) in start]
-        if due:
-            left.update(supervisor.transition(due, label, max(deadline - time.monotonic(),
-                                                              0.5)))
+    for _, failed in _unconfigure(supervisor, up, states, deadline):
+        left.update(failed)
     left.update(s.fqn for s in up if s.fqn not in states)
     return sorted(left | {s.fqn for s in specs if s.fqn in gone})
 
