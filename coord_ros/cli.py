@@ -126,6 +126,20 @@ def _parser():
     p.add_argument('--executor', choices=EXECUTORS, default=EXECUTORS[0],
                    help="executor of the robot's nodes: lean (coord_ros's), or rclpy's single, "
                    'events (experimental) or multi')
+    g = p.add_argument_group('a real base (instead of the simulated vehicle)')
+    g.add_argument('--base', action='store_true',
+                   help="drive this robot's own base: its odometry in, cmd_vel out "
+                   '(base_adapter, in the place of the simulated vehicle; runs free only)')
+    g.add_argument('--base-odom', default='/odom', metavar='TOPIC',
+                   help="the base driver's nav_msgs/Odometry topic (default /odom)")
+    g.add_argument('--base-cmd-vel', default='/cmd_vel', metavar='TOPIC',
+                   help="the base driver's command topic (default /cmd_vel)")
+    g.add_argument('--base-twist', action='store_true',
+                   help='command the base with a plain geometry_msgs/Twist (default '
+                   "TwistStamped, Jazzy's convention)")
+    g.add_argument('--odom-origin', default='', metavar='X,Y,HEADING',
+                   help="the map pose of the base's odometry frame (default: the robot "
+                   'stands at its initial state when it starts)')
 
     p = sub.add_parser('run', help="the operator's side: start, watch, record and stop a task "
                        'on robots started with coord robot')
@@ -611,18 +625,32 @@ def cmd_robot(args):
     from coord_ros.orchestration.processes import ros_environment
     _ros_common(args, scenario)
     spec = robot_spec(scenario, args.scenario, args.robot, args.rate, args.namespace,
-                      True if args.distributed else None, args.listen_radius)
+                      True if args.distributed else None, args.listen_radius,
+                      _real_base(args))
     env = ros_environment(args.domain_id, args.discovery)
     os.environ['ROS_DOMAIN_ID'] = env.get('ROS_DOMAIN_ID', os.environ.get('ROS_DOMAIN_ID', '0'))
     from coord_ros.nodes.robot import main as robot_main
     with tempfile.TemporaryDirectory(prefix='coord_robot_') as tmp:
         params = write_params(spec.nodes, Path(tmp) / 'params.yaml')
+        base = ('' if not args.base else f' (a real base: odometry {args.base_odom}, '
+                f'commands {args.base_cmd_vel})')
         print(f'coord robot: {args.robot} of {scenario.name}: '
-              f'{", ".join(n.fqn for n in spec.nodes)}, domain {os.environ["ROS_DOMAIN_ID"]}'
+              f'{", ".join(n.fqn for n in spec.nodes)}{base}, domain '
+              f'{os.environ["ROS_DOMAIN_ID"]}'
               f', discovery {args.discovery}; unconfigured until coord run '
               'starts a task (Ctrl-C ends)', flush=True)
         with discovery_range(env):
             return robot_main([*spec.arguments(args.executor), '--params-file', str(params)])
+
+
+def _real_base(args):
+    """``coord robot``'s :class:`~coord_ros.orchestration.graph.RealBase` (None without
+    ``--base``)."""
+    from coord_ros.orchestration.graph import RealBase
+    return RealBase.chosen(args.base, args.base_odom, args.base_cmd_vel, not args.base_twist,
+                           args.odom_origin,
+                           lambda n: '--base-twist' if n == 'base_stamped'
+                           else f'--{n.replace("_", "-")}')
 
 
 def cmd_discovery_server(args):

@@ -261,6 +261,13 @@ ROBOT_ARGUMENTS = (
      'only), SUBNET (an operator or partners on other computers), SYSTEM_DEFAULT or OFF'),
     ('discovery', '', 'as coord robot --discovery: localhost, subnet, peers:HOST[,HOST...] or '
      'server:HOST:PORT[,...]; empty: discovery_range decides'),
+    ('base', 'false', "true: drive this robot's own base (odometry in, cmd_vel out) in the "
+     'place of the simulated vehicle; runs free only'),
+    ('base_odom', '/odom', "the base driver's nav_msgs/Odometry topic"),
+    ('base_cmd_vel', '/cmd_vel', "the base driver's command topic"),
+    ('base_stamped', 'true', 'command the base with TwistStamped (false: a plain Twist)'),
+    ('odom_origin', '', "X,Y,HEADING: the map pose of the base's odometry frame; empty: the "
+     'robot stands at its initial state when it starts'),
 )
 
 #: (name, default, description) of ``operator.launch.py``'s arguments: the operator's side,
@@ -281,7 +288,8 @@ def robot_actions(config):
     from launch_ros.actions import Node
     from coord_ros.core.errors import CoordError
     from coord_ros.orchestration.graph import (check_listen_radius, check_supported,
-                                               robot_spec, run_namespace, write_params)
+                                               RealBase, robot_spec, run_namespace,
+                                               write_params)
     from coord_ros.paths import load
     from coord_ros.stopping import SIGNAL_EXIT_ENV
     for name in ('scenario', 'robot'):
@@ -294,8 +302,13 @@ def robot_actions(config):
     rate = _number(config, 'rate_hz', 'a rate >= 0 [Hz] (0: 1/dt)') or None
     params_file = _params_file(config)
     ns = run_namespace(f"{config.get('ros_namespace') or ''}/{config.get('namespace') or ''}")
+    base = RealBase.chosen(truthy(config.get('base', 'false'), 'base'),
+                           config.get('base_odom', RealBase.odom),
+                           config.get('base_cmd_vel', RealBase.cmd_vel),
+                           truthy(config.get('base_stamped', 'true'), 'base_stamped'),
+                           config.get('odom_origin', ''), lambda name: f'{name}:=')
     spec = robot_spec(scenario, config['scenario'], str(config['robot']).strip(), rate, ns,
-                      listen_radius=radius)
+                      listen_radius=radius, base=base)
     tmp = tempfile.mkdtemp(prefix='coord_launch_')
     params = str(write_params(spec.nodes, f'{tmp}/params.yaml'))
     env = {SIGNAL_EXIT_ENV: 'zero', **discovery_env(config)}

@@ -6,6 +6,8 @@ without a mode, until the operator (``operator.launch.py`` or ``coord run``) sta
         robot:=follower1
     ros2 launch coord_ros robot.launch.py scenario:=/path/to/fleet.yaml robot:=r3 \\
         discovery_range:=SUBNET
+    ros2 launch coord_ros robot.launch.py scenario:=/path/to/fleet.yaml robot:=r3 \\
+        base:=true base_odom:=/odom base_cmd_vel:=/cmd_vel base_stamped:=false
 
 The nodes stay up between tasks: at a task's end the operator takes them back to
 unconfigured. Ctrl-C ends them.

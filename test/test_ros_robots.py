@@ -60,6 +60,24 @@ class StandInRobot:
         self.trace.append(self.p.copy())
 
 
+class Recording(StandInRobot):
+    """A stand-in robot that keeps every command it receives, with its arrival time."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.received = []
+
+    def on_cmd(self, msg):
+        super().on_cmd(msg)
+        self.received.append((time.monotonic(), np.array([msg.linear.x, msg.angular.z])))
+
+    def moving(self):
+        return bool(self.received) and np.abs(self.received[-1][1]).max() > 1e-3
+
+    def after(self, t):
+        return [u for when, u in self.received if when >= t]
+
+
 @pytest.fixture()
 def rig():
     yield from in_process_rig(19)

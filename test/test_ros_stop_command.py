@@ -19,27 +19,9 @@ rclpy = pytest.importorskip('rclpy')
 from processes import group_left  # noqa: E402
 from ros_helpers import (in_process_rig, private_context, private_domain, ros_env,  # noqa
                          SCEN, within)
-from test_ros_robots import StandInRobot  # noqa: E402, I100, I201
+from test_ros_robots import Recording, StandInRobot  # noqa: E402, I100, I201
 
 SCENARIO = str(SCEN / 'three_unicycles_leader_follower.yaml')
-
-
-class Recording(StandInRobot):
-    """A stand-in robot that keeps every command it receives, with its arrival time."""
-
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self.received = []
-
-    def on_cmd(self, msg):
-        super().on_cmd(msg)
-        self.received.append((time.monotonic(), np.array([msg.linear.x, msg.angular.z])))
-
-    def moving(self):
-        return bool(self.received) and np.abs(self.received[-1][1]).max() > 1e-3
-
-    def after(self, t):
-        return [u for when, u in self.received if when >= t]
 
 
 def _world(node):

@@ -205,9 +205,11 @@ def has_twist_command(model):
 
 def twist_message(model, u, stamp_ns, frame_id='', stamped=True):
     """``cmd_vel``: a ``TwistStamped`` in the body frame ``frame_id`` (REP 105; Jazzy's
-    convention), or with ``stamped=False`` a plain ``Twist`` (teleop, many robot drivers)."""
+    convention), or with ``stamped=False`` a plain ``Twist`` (teleop, many robot drivers);
+    ``u`` None: a zero twist (stand still, whatever the model)."""
     twist = Twist()
-    twist.linear.x, twist.angular.z = model.planar_motion().body_twist(u)
+    if u is not None:
+        twist.linear.x, twist.angular.z = model.planar_motion().body_twist(u)
     if not stamped:
         return twist
     msg = TwistStamped()

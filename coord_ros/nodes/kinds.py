@@ -23,6 +23,8 @@ class NodeKind:
 
 KINDS = {k.kind: k for k in (
     NodeKind('vehicle', 'vehicle_node', 'coord_ros.nodes.vehicle_node', 'VehicleNode'),
+    # a real robot's base as its vehicle (/<id>/vehicle): odometry in, cmd_vel out
+    NodeKind('base', 'base_adapter', 'coord_ros.nodes.base_adapter', 'BaseAdapterNode'),
     NodeKind('follower', 'follower_node', 'coord_ros.nodes.follower_node', 'FollowerNode'),
     NodeKind('coordinator', 'coordinator_node', 'coord_ros.nodes.coordinator_node',
              'CoordinatorNode'),

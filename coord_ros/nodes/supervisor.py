@@ -171,6 +171,11 @@ class Supervisor(CoordNode):
         # crowd switching status together) while this process also runs the monitor; a report
         # dropped from a full queue would be a node taken for gone
         self.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 1000)
+        # every node's errors as it logs them (/rosout): why a node on another host refused
+        # a transition, which its own log says there and its service answer does not carry
+        from rcl_interfaces.msg import Log
+        self._errors = {}               # logger name ('uni1.vehicle') -> its newest error
+        self.create_subscription(Log, '/rosout', self.on_rosout, 100)
         self.pub_clock = (self.create_publisher(Clock, f'{self.ns}/clock', STATE_QOS)
                           if lockstep else None)
         self.recorder = None
@@ -269,6 +274,21 @@ class Supervisor(CoordNode):
                 if states.get(spec.fqn) == self.GOAL_STATES[label]:
                     answers[spec.fqn] = ChangeState.Response(success=True)
         return [fqn for fqn, resp in answers.items() if resp is None or not resp.success]
+
+    def on_rosout(self, msg):
+        from rcl_interfaces.msg import Log
+        if msg.level >= Log.ERROR:
+            self._errors[msg.name] = msg.msg
+
+    def refusals(self, fqns, wait=1.0):
+        """``{fqn: why}``: each node's newest error logged on ``/rosout`` (its log
+        travels apart from its service's answer: up to ``wait`` seconds for every one)."""
+        names = {fqn: fqn.strip('/').replace('/', '.') for fqn in fqns}
+        deadline = time.monotonic() + wait
+        while (time.monotonic() < deadline
+               and not all(n in self._errors for n in names.values())):
+            time.sleep(0.01)
+        return {fqn: self._errors[n] for fqn, n in names.items() if n in self._errors}
 
     def states(self, specs, timeout=10.0, attempt=2.0):
         """``{fqn: lifecycle state label}`` of the nodes of ``specs`` that answered

@@ -49,6 +49,9 @@ CMD_TIMEOUT_PERIODS = 5
 class VehicleNode(ManagedNode):
     """One vehicle: parameters in, ``state``/``odom`` out, commands in."""
 
+    #: whether it publishes its own ``odom`` (a real base's adapter reads the base's instead)
+    publishes_odom = True
+
     def __init__(self, vehicle_id=None, **kwargs):
         super().__init__('vehicle', **kwargs)
         ns_id = self.get_namespace().strip('/').split('/')[-1]
@@ -128,7 +131,11 @@ class VehicleNode(ManagedNode):
         self._declared = (initial, reference, lower, upper)
         self.timer = None
         self._tick_handle = None
+        self.declare_more()
         self.maybe_autostart()
+
+    def declare_more(self):
+        """A subclass's own parameters, declared before an autostart configures it."""
 
     # lifecycle -----------------------------------------------------------------------------
     def setup(self):
@@ -154,7 +161,8 @@ class VehicleNode(ManagedNode):
         self.pub_state = self.create_publisher(JointState, 'state', STATE_QOS)
         self.pub_next = (self.create_publisher(JointState, 'lockstep/next_state', STATE_QOS)
                          if self.lockstep else None)
-        self.pub_odom = self.create_publisher(Odometry, 'odom', 10)
+        self.pub_odom = (self.create_publisher(Odometry, 'odom', 10) if self.publishes_odom
+                         else None)
         planar = {'x', 'y'} <= set(self.model.state_names)
         self.pub_pose = self.create_publisher(PoseStamped, 'pose', 10) if planar else None
         # /tf (map -> <id>/base_link) where tf2_msgs is importable (a sourced ROS install)
@@ -289,7 +297,8 @@ class VehicleNode(ManagedNode):
             stamp = self._stamp(k)
         pdot = self.model.velocity(p, u)
         self.pub_state.publish(cv.state_message(self.model, p, pdot, stamp, self.frame_id))
-        if self.pub_odom.get_subscription_count():    # built only for a reader (RViz, bag)
+        if self.pub_odom is not None and self.pub_odom.get_subscription_count():
+            # built only for a reader (RViz, a bag)
             self.pub_odom.publish(cv.odometry_message(self.model, p, pdot, stamp,
                                                       self.frame_id, self.child_frame_id))
         if self.pub_pose is not None and self.pub_pose.get_subscription_count():
@@ -317,6 +326,13 @@ class VehicleNode(ManagedNode):
             elapsed = min(max((now - self.last_ns) * 1e-9, 0.0), 5.0 / self.rate)
             self.p = rk4_step(self.model, self.p, self.u, elapsed)
             self.last_ns = now
+        self.choose_input(now, judged)
+        self._publish(None, self.p, self.u, stamp=now)
+
+    def choose_input(self, now, judged):
+        """Free-running: the input to hold from ``now`` on, in ``self.u``: a root's reference
+        at ``t``; else the last command, or the safe input once no command came for
+        ``cmd_timeout`` by the tick ``judged`` (reported, and resumed at the next command)."""
         if self.root_step is not None:
             self.u = self._root_inputs((now - self.t0_ns) * 1e-9)
         elif (self.cmd_timeout > 0.0 and self.last_cmd_ns is not None and not self.timed_out
@@ -329,7 +345,6 @@ class VehicleNode(ManagedNode):
                 f'{self.cmd_timeout:g} s): applying the safe input {self.safe_u.tolist()} '
                 f'(timeout #{self.timeouts})', throttle_duration_sec=2.0)
             self._report(DiagnosticStatus.WARN, 'command timeout: safe input')
-        self._publish(None, self.p, self.u, stamp=now)
 
     # safety reports ----------------------------------------------------------------------
     def _report(self, level, message):

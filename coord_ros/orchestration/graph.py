@@ -164,21 +164,81 @@ def robot_specs(scenario, scenario_path, rate_hz=None, namespace='', distributed
                                       listen_radius=listen_radius))[0]
 
 
+@dataclass(frozen=True)
+class RealBase:
+    """A real robot's base in the place of its simulated vehicle (``base_adapter``): the
+    driver's odometry and command topics, whether it takes ``TwistStamped``, and the map
+    pose of its odometry frame (empty: where the robot stands when it starts is its initial
+    state)."""
+
+    odom: str = '/odom'
+    cmd_vel: str = '/cmd_vel'
+    stamped: bool = True
+    origin: tuple = ()
+
+    @classmethod
+    def chosen(cls, base, odom='/odom', cmd_vel='/cmd_vel', stamped=True, origin='',
+               spell=lambda name: f'--{name.replace("_", "-")}'):
+        """The base ``coord robot --base ...`` or ``robot.launch.py base:=true ...`` asks
+        for (None without ``base``); ``origin``: ``'X,Y,HEADING'`` or empty; ``spell``: how
+        the caller names an option, for the errors. A base option without ``base`` is
+        refused, not ignored."""
+        given = [name for name, on in (('base_odom', odom != cls.odom),
+                                       ('base_cmd_vel', cmd_vel != cls.cmd_vel),
+                                       ('base_stamped', not stamped),
+                                       ('odom_origin', bool(str(origin).strip()))) if on]
+        if not base:
+            if given:
+                raise CoordError(f'{spell(given[0])} is for a real base: add {spell("base")}')
+            return None
+        values = ()
+        if str(origin).strip():
+            try:
+                values = tuple(float(v) for v in str(origin).split(','))
+            except ValueError:
+                values = ()
+            if len(values) != 3 or not all(np.isfinite(values)):
+                raise CoordError(f'{spell("odom_origin")} {origin!r}: three finite numbers '
+                                 'X,Y,HEADING (the map pose of the odometry frame)')
+        for name, topic in (('base_odom', odom), ('base_cmd_vel', cmd_vel)):
+            if not str(topic).strip():
+                raise CoordError(f'{spell(name)}: a topic name is needed')
+        return cls(str(odom).strip(), str(cmd_vel).strip(), bool(stamped), values)
+
+    def adapt(self, spec, model):
+        """The vehicle's :class:`NodeSpec` ``spec`` as the adapter's (the same name and
+        parameters, the base's topics remapped); a model that odometry cannot carry is
+        refused with the reason."""
+        from coord_ros.nodes.conversions import check_odometry_model
+        check_odometry_model(model, spec.parameters['vehicle_id'])
+        parameters = dict(spec.parameters, cmd_vel_stamped=bool(self.stamped))
+        if self.origin:
+            parameters['odom_origin'] = [float(v) for v in self.origin]
+        return NodeSpec('base', spec.namespace, spec.name, parameters,
+                        (*spec.remaps, ('base/odom', self.odom), ('base/cmd_vel', self.cmd_vel)))
+
+
 def robot_spec(scenario, scenario_path, vid, rate_hz=None, namespace='', distributed=None,
-               listen_radius=0.0):
-    """Robot ``vid``'s :class:`ProcessSpec` of :func:`robot_specs`."""
+               listen_radius=0.0, base=None):
+    """Robot ``vid``'s :class:`ProcessSpec` of :func:`robot_specs`; ``base`` (a
+    :class:`RealBase`): its real base's adapter in the place of the simulated vehicle."""
     if vid not in scenario.task.by_id:
         raise CoordError(f'{scenario.source}: no vehicle {vid!r} (vehicles: '
                          f'{", ".join(scenario.task.ids)})')
     robots = robot_specs(scenario, scenario_path, rate_hz, namespace, distributed,
                          listen_radius)
-    return next(p for p in robots if p.nodes[0].parameters.get('vehicle_id') == vid)
+    spec = next(p for p in robots if p.nodes[0].parameters.get('vehicle_id') == vid)
+    if base is None:
+        return spec
+    vehicle, *controllers = spec.nodes
+    return ProcessSpec(spec.namespace, (base.adapt(vehicle, scenario.task.by_id[vid].model),
+                                        *controllers))
 
 
 #: the node kinds of one robot, run in one process (``robot_node``): its vehicle and its
 #: controller (a follower's, or its own in a distributed run); the others (the monitor, an
 #: undirected task's coordinator) run in the supervisor's process
-ROBOT_KINDS = ('vehicle', 'follower', 'distributed')
+ROBOT_KINDS = ('vehicle', 'base', 'follower', 'distributed')
 
 
 @dataclass(frozen=True)

@@ -50,8 +50,7 @@ def activate_graph(supervisor, specs, lockstep, waiting, deadline, log=None, eve
         return problem
     failed = supervisor.transition(specs, 'configure')
     if failed:
-        return (f'configure failed on {", ".join(failed)} (its log says why; '
-                'the others stay unconfigured)')
+        return refused('configure', failed, supervisor.refusals(failed))
     problem = until(lambda: supervisor.ready(specs), 'the graph was not matched')
     if problem:
         waits = supervisor.unmatched(specs)
@@ -67,6 +66,19 @@ def activate_graph(supervisor, specs, lockstep, waiting, deadline, log=None, eve
             return f'activate failed on {", ".join(failed)} (its log says why)'
     supervisor.drop_clients()
     return None
+
+
+def refused(transition, failed, why):
+    """The one line that says which nodes refused ``transition``, grouped by the reason
+    each logged (``why``: ``{fqn: its error}``; a node whose reason did not come is told
+    to look in its log)."""
+    groups = {}
+    for fqn in failed:
+        reason = why.get(fqn, '').removeprefix(f'{transition} failed: ')
+        groups.setdefault(reason, []).append(fqn)
+    parts = [f'{", ".join(nodes)}: {reason}' if reason else
+             f'{", ".join(nodes)} (its log says why)' for reason, nodes in groups.items()]
+    return f'{transition} failed on {"; ".join(parts)}; the others stay unconfigured'
 
 
 def set_mode(supervisor, specs, lockstep, sim_time=False):
