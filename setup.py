@@ -38,7 +38,8 @@ setup(
         'rosbags>=0.10',
     ],
     extras_require={
-        'test': ['pytest>=7', 'hypothesis>=6.80', 'flake8>=6', 'flake8-quotes>=3.3',
+        'test': ['pytest>=7', 'pytest-xdist>=3.5', 'hypothesis>=6.80', 'flake8>=6',
+                 'flake8-quotes>=3.3',
                  'flake8-import-order>=0.18', 'colcon-core', 'colcon-ros',
                  'colcon-python-setup-py', 'dask[distributed]>=2023.1'],
         'dask': ['dask[distributed]>=2023.1'],

@@ -29,7 +29,9 @@ exponents, and one JSON line.
    single integrators, half unicycles, 0.3 m between every pair, dt 0.05 s) under
    ``distributed: true`` for 600 steps: the median step [ms] and per vehicle [us] over steps
    0-100 (spread on the circle, few partners in reach) and 500-600 (the centre crossing,
-   every vehicle with several partners in reach), and their ratio.
+   every vehicle with several partners in reach), and their ratio; then, in the same run,
+   part 2's sparse crowd of the same size distributed (per vehicle), and the centre's ratio
+   to it.
 
     python bench/bench_scale.py [--crowd-only] [--sizes 50 100 200 400 1000] [--memory N]
                                 [--obstacles M] [--workload [--rounds R]] [--dense]
@@ -275,13 +277,20 @@ def dense(n=200, steps=600):
         times.append(time.perf_counter() - t0)
         P = sim.advance(P, step.inputs)
     sparse, crowded = statistics.median(times[:100]), statistics.median(times[-100:])
+    # the sparse crowds' figure (part 2's distributed column at the same N), in the same run
+    crowd_us = {model: crowd_steps(crowd(n, model), MotionOptions(distributed=True), 25)[0]
+                / n * 1e6 for model in ('single_integrator', 'unicycle')}
     out = {'sparse_ms': sparse * 1e3, 'dense_ms': crowded * 1e3,
            'sparse_us': sparse / n * 1e6, 'dense_us': crowded / n * 1e6,
-           'ratio': crowded / sparse}
+           'ratio': crowded / sparse, 'crowd_us': crowd_us,
+           'ratio_to_crowd': crowded / n * 1e6 / max(crowd_us.values())}
     print(f'distributed swap of {n}: steps 0-100 {out["sparse_ms"]:.2f} ms '
           f'({out["sparse_us"]:.0f} us a vehicle), steps {steps - 100}-{steps} '
           f'{out["dense_ms"]:.2f} ms ({out["dense_us"]:.0f} us a vehicle), ratio '
           f'{out["ratio"]:.2f}')
+    print(f'the sparse crowd of {n} (part 2), distributed: '
+          + ', '.join(f'{m} {us:.1f} us a vehicle' for m, us in crowd_us.items())
+          + f'; the swap\'s centre is {out["ratio_to_crowd"]:.2f}x the larger')
     return out
 
 

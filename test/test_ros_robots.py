@@ -21,11 +21,12 @@ class StandInRobot:
     """A unicycle that integrates its ``cmd_vel`` (plain Twist) or drives by itself
     (``drive(t) -> (v, omega)``), publishing only ``odom`` (pose in ``odom``, body twist)."""
 
-    def __init__(self, node, name, pose, drive=None, rate=100.0):
+    def __init__(self, node, name, pose, drive=None, rate=100.0, skew=0.0):
         from geometry_msgs.msg import Twist
         from nav_msgs.msg import Odometry
         from rclpy.qos import qos_profile_sensor_data
         self.node, self.name, self.drive = node, name, drive
+        self.skew = int(round(skew * 1e9))    # its clock's offset [ns]: another host's clock
         self.p = np.array(pose, dtype=float)
         self.u = np.zeros(2)
         self.t0 = self.last = None
@@ -39,6 +40,7 @@ class StandInRobot:
 
     def tick(self):
         from nav_msgs.msg import Odometry
+        from coord_ros.nodes import conversions as cv
         now = time.monotonic()
         if self.last is None:
             self.t0 = self.last = now
@@ -49,7 +51,7 @@ class StandInRobot:
         x, y, th = self.p
         self.p = np.array([x + dt * v * math.cos(th), y + dt * v * math.sin(th), th + dt * w])
         msg = Odometry()
-        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.header.stamp = cv.ns_to_stamp(self.node.get_clock().now().nanoseconds + self.skew)
         msg.header.frame_id = 'odom'
         msg.child_frame_id = f'{self.name}/base_link'
         msg.pose.pose.position.x, msg.pose.pose.position.y = float(self.p[0]), float(self.p[1])
@@ -120,6 +122,42 @@ def test_a_follower_drives_odometry_robots_and_keeps_band_and_cone(rig):
     b = np.stack([np.cos(F[:, 2]), np.sin(F[:, 2])], axis=1)
     g = math.cos(view.angle) * np.linalg.norm(a, axis=1) - np.sum(a * b, axis=1)
     assert within('cone [m]', g.max(), high=0.05)
+
+
+@pytest.mark.parametrize('skew', [1.0, -1.0], ids=['ahead', 'behind'])
+def test_a_leader_on_a_skewed_clock_is_never_stale_and_predicted_at_most_the_horizon(rig, skew):
+    """The leader's stamps 1 s off the follower's clock (a host whose clock is off): its
+    link is judged by when states arrive, so the follower never finds it stale and computes
+    every step, and the band holds. Ahead, the leader's states look fresh and are used as
+    they come; behind, each is predicted the whole ``predict_horizon`` (0.25 s) ahead, which
+    here costs the band some of its margin (as the figures below show) but not the band."""
+    from rclpy.parameter import Parameter
+    from coord_ros.core.scenario import load_scenario
+    from coord_ros.nodes.follower_node import FollowerNode
+    context, add, executor = rig
+    scenario = load_scenario(SCENARIO)
+    world = add(rclpy.create_node('robots', context=context))
+    leader = StandInRobot(world, 'leader', [0.0, 0.0, 0.0], skew=skew,
+                          drive=lambda t: (2 * math.sin(t), 2 * math.cos(2 * t)))
+    robot = StandInRobot(world, 'follower1', [-1.5, 0.5, -0.32175])
+    follower = add(FollowerNode(namespace='/follower1', context=context, parameter_overrides=[
+        Parameter('scenario_file', value=SCENARIO), Parameter('state_source', value='odometry'),
+        Parameter('cmd_vel_stamped', value=False), Parameter('leader_timeout', value=0.2)]))
+    end = time.monotonic() + 4.0
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.005)
+    assert follower.counts.get('leader stale', 0) == 0, follower.counts
+    # beside two busy processes 400-401 of 400 (4 runs each way)
+    assert within(f'optimal steps in 4 s, leader {skew:+g} s', follower.counts['optimal'],
+                  low=150), follower.counts
+    band = next(c for c in scenario.task.constraints if c.name == 'band_1')
+    n = min(len(leader.trace), len(robot.trace))
+    L, F = np.array(leader.trace[:n]), np.array(robot.trace[:n])
+    d2 = np.sum((L[:, :2] - F[:, :2]) ** 2, axis=1)
+    # the band's worse side [m^2] (negative: inside): beside two busy processes, ahead
+    # -1.073 to -1.067, behind -0.920 to -0.873 (4 runs each)
+    assert within(f'band off [m^2], leader {skew:+g} s',
+                  max(band.lower ** 2 - d2.min(), d2.max() - band.upper ** 2), high=0.05)
 
 
 def test_odometry_refuses_a_car_with_the_reason(rig, tmp_path):
