@@ -162,11 +162,12 @@ def run(scenario, scenario_path, duration=None, record=None, lockstep=False, dom
                   external=external)
         completed = True
     finally:
-        if supervisor is not None and spinner is not None:
+        if external and supervisor is not None and spinner is not None:
             # the operator's last part: every robot back to unconfigured (stopped), its
-            # process left for the next run
+            # process left for the next run (robots this command started are ended below,
+            # and stop then)
             unanswered = release_robots(supervisor, specs)
-            if external and unanswered:
+            if unanswered:
                 log(f'{command}: not stopped (did not answer): {", ".join(unanswered[:6])}'
                     f'{" ..." if len(unanswered) > 6 else ""}')
         stop_children(children, result)

@@ -120,8 +120,10 @@ def main(argv=None):
                               args.startup_timeout, autostart=not args.no_autostart,
                               sim_time=args.use_sim_time, external=args.operator)
     finally:
-        # every robot back to unconfigured (stopped), its process left for the next run
-        lifecycle.release_robots(supervisor, specs)
+        if args.operator:
+            # robots started on their own: back to unconfigured (stopped), their processes
+            # left for the next run (robots this launch started end with it, and stop then)
+            lifecycle.release_robots(supervisor, specs)
         spinner.stop()
         supervising.collect(supervisor, result)
     judging.finish(scenario, result, args.lockstep, stop.signum)
