@@ -85,22 +85,28 @@ def rig():
     yield from in_process_rig(19)
 
 
-def test_a_follower_drives_odometry_robots_and_keeps_band_and_cone(rig):
+def _follow(rig, seconds, skew=0.0):
+    """The case study's follower1 driving a stand-in robot behind a stand-in leader (its
+    stamps ``skew`` seconds off) for ``seconds``: ``(scenario, leader, robot, follower)``."""
     from rclpy.parameter import Parameter
     from coord_ros.core.scenario import load_scenario
     from coord_ros.nodes.follower_node import FollowerNode
     context, add, executor = rig
-    scenario = load_scenario(SCENARIO)
     world = add(rclpy.create_node('robots', context=context))
-    leader = StandInRobot(world, 'leader', [0.0, 0.0, 0.0],
+    leader = StandInRobot(world, 'leader', [0.0, 0.0, 0.0], skew=skew,
                           drive=lambda t: (2 * math.sin(t), 2 * math.cos(2 * t)))
     robot = StandInRobot(world, 'follower1', [-1.5, 0.5, -0.32175])
     follower = add(FollowerNode(namespace='/follower1', context=context, parameter_overrides=[
         Parameter('scenario_file', value=SCENARIO), Parameter('state_source', value='odometry'),
         Parameter('cmd_vel_stamped', value=False), Parameter('leader_timeout', value=0.2)]))
-    end = time.monotonic() + 8.0
+    end = time.monotonic() + seconds
     while time.monotonic() < end:
         executor.spin_once(timeout_sec=0.005)
+    return load_scenario(SCENARIO), leader, robot, follower
+
+
+def test_a_follower_drives_odometry_robots_and_keeps_band_and_cone(rig):
+    scenario, leader, robot, follower = _follow(rig, 8.0)
     n = min(len(leader.trace), len(robot.trace))
     # 8 s at 50 and 100 Hz; measured beside two busy processes: 800-802 (5 runs)
     assert within('robot poses in 8 s', n, low=301)
@@ -131,21 +137,7 @@ def test_a_leader_on_a_skewed_clock_is_never_stale_and_predicted_at_most_the_hor
     every step, and the band holds. Ahead, the leader's states look fresh and are used as
     they come; behind, each is predicted the whole ``predict_horizon`` (0.25 s) ahead, which
     here costs the band some of its margin (as the figures below show) but not the band."""
-    from rclpy.parameter import Parameter
-    from coord_ros.core.scenario import load_scenario
-    from coord_ros.nodes.follower_node import FollowerNode
-    context, add, executor = rig
-    scenario = load_scenario(SCENARIO)
-    world = add(rclpy.create_node('robots', context=context))
-    leader = StandInRobot(world, 'leader', [0.0, 0.0, 0.0], skew=skew,
-                          drive=lambda t: (2 * math.sin(t), 2 * math.cos(2 * t)))
-    robot = StandInRobot(world, 'follower1', [-1.5, 0.5, -0.32175])
-    follower = add(FollowerNode(namespace='/follower1', context=context, parameter_overrides=[
-        Parameter('scenario_file', value=SCENARIO), Parameter('state_source', value='odometry'),
-        Parameter('cmd_vel_stamped', value=False), Parameter('leader_timeout', value=0.2)]))
-    end = time.monotonic() + 4.0
-    while time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.005)
+    scenario, leader, robot, follower = _follow(rig, 4.0, skew)
     assert follower.counts.get('leader stale', 0) == 0, follower.counts
     # beside two busy processes 400-401 of 400 (4 runs each way)
     assert within(f'optimal steps in 4 s, leader {skew:+g} s', follower.counts['optimal'],

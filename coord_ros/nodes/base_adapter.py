@@ -55,14 +55,17 @@ class BaseAdapterNode(VehicleNode):
             self, 'cmd_vel_stamped', True, "the base's command on base/cmd_vel as "
             "TwistStamped (Jazzy's convention); false: a plain Twist (most drivers, Gazebo's "
             'diff drive)', read_only=True)
-        origin = declare(self, 'odom_origin', [0.0] * 0, 'map pose [x, y, heading] of the '
+        origin = declare(self, 'odom_origin', [], 'map pose [x, y, heading] of the '
                          "base's odometry frame; empty: the first odometry after the first "
                          'configure is the initial_state (place the robot there)',
                          array_of=float, read_only=True)
         if origin and len(origin) != 3:
             raise CoordError(f'odom_origin needs 3 numbers (x, y, heading) or none, got '
                              f'{len(origin)}')
-        self.origin = PlanarFrame(*origin) if origin else None
+        try:
+            self.origin = PlanarFrame(*origin) if origin else None
+        except ValueError as exc:
+            raise CoordError(f'odom_origin: {exc}') from None
         self.odom_timeout = declare(self, 'odom_timeout', ODOM_TIMEOUT, 'without odometry '
                                     'for this long [s] the base is commanded to stand still '
                                     'and no state goes out', low=1e-3, high=3600.0)
