@@ -137,6 +137,41 @@ def test_a_running_node_exits_with_the_signal_code(sig, executable, launched):
     assert 'Traceback' not in out + err, err
 
 
+#: a vehicle node whose middleware hangs while it shuts down (as Fast DDS was seen to, once
+#: in many runs, over static peers)
+HANGING_SHUTDOWN = """
+import sys, time
+import rclpy
+import coord_ros.nodes.entry as entry
+from coord_ros.nodes.vehicle_node import VehicleNode
+entry.TEARDOWN_LIMIT = 1.0
+real = rclpy.try_shutdown
+rclpy.try_shutdown = lambda *a, **k: time.sleep(600)
+sys.argv = ['vehicle_node', '--ros-args', '-r', '__ns:=/hang']
+entry.run_node(VehicleNode, 'vehicle_node')
+"""
+
+
+def test_a_node_whose_middleware_hangs_at_shutdown_still_ends_with_the_signal_code():
+    """SIGINT to a node process whose middleware never finishes shutting down: its stop
+    command goes out, and after ``TEARDOWN_LIMIT`` (1 s here) it ends anyway with 130 and a
+    line saying why, instead of hanging until it is killed."""
+    pytest.importorskip('rclpy')
+    offset = 64
+    env = ros_env(private_domain(offset))
+    with probe_node(offset) as (probe, _):
+        proc = start('-c', HANGING_SHUTDOWN, env=env)
+        assert _wait_publisher(probe, '/hang/state', proc), ended(proc)
+        start_stop = time.monotonic()
+        code, out, err = stopped(proc, signal.SIGINT, timeout=30)
+        took = time.monotonic() - start_stop
+    assert code == 130, (code, err)
+    assert 'the clean-up did not finish within 1 s' in err, err
+    assert 'Traceback' not in out + err, err
+    # the limit and the process's own exit; beside two busy processes 1.025-1.034 s (4 runs)
+    assert within('ended after SIGINT [s]', took, low=0.9, high=5.0)
+
+
 @SIGNALS
 def test_bringup_manager_stops_with_the_signal_code_and_its_summary(sig):
     """The launch file's manager, waiting for its nodes (none started here), stops on the

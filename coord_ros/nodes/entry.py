@@ -11,6 +11,7 @@ command first, without a traceback, with 130 or 143 (0 under ``ros2 launch``:
 import signal
 import sys
 import textwrap
+import threading
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -70,6 +71,26 @@ def _print_parameters(factory, context):
         node.destroy_node()
 
 
+#: seconds a node process's clean-up (the stop commands, the nodes destroyed, the middleware
+#: shut down; well under a second) may take before the process ends anyway, saying so: a
+#: middleware that hangs while it shuts down must not leave a robot process that no Ctrl-C
+#: ends (its stop commands went out first)
+TEARDOWN_LIMIT = 10.0
+
+
+def _teardown_watchdog(label, code):
+    """A daemon timer that ends the process with ``code()`` after :data:`TEARDOWN_LIMIT`
+    seconds; cancel it once the clean-up is done."""
+    def expire():
+        print(f'{label}: the clean-up did not finish within {TEARDOWN_LIMIT:g} s (the '
+              'middleware hung while shutting down); exiting', file=sys.stderr)
+        exit_now(code())
+    timer = threading.Timer(TEARDOWN_LIMIT, expire)
+    timer.daemon = True
+    timer.start()
+    return timer
+
+
 def run_node(factory, label, args=None):
     """The ``main`` of a one-node executable."""
     return run_nodes([factory], label, args)
@@ -115,10 +136,12 @@ def run_nodes(factories, label, args=None, usage_args='', executor=EXECUTORS[0])
         # interrupt the clean-up with a traceback
         for s in SIGNALS:
             signal.signal(s, signal.SIG_IGN)
+        watchdog = _teardown_watchdog(label, lambda: stop.code(code))
         halt(nodes)
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+        watchdog.cancel()
         if args is not None:                     # called from Python, not as a process
             stop.restore()
     code = stop.code(code)
