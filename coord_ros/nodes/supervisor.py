@@ -171,10 +171,10 @@ class Supervisor(CoordNode):
         # crowd switching status together) while this process also runs the monitor; a report
         # dropped from a full queue would be a node taken for gone
         self.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 1000)
-        # every node's errors as it logs them (/rosout): why a node on another host refused
-        # a transition, which its own log says there and its service answer does not carry
+        # why a node refused configure, as it logs it (/rosout): on another host its own log
+        # is out of reach, and its service's answer does not carry the reason
         from rcl_interfaces.msg import Log
-        self._errors = {}               # logger name ('uni1.vehicle') -> its newest error
+        self._errors = {}               # logger name ('uni1.vehicle') -> its newest refusal
         self.create_subscription(Log, '/rosout', self.on_rosout, 100)
         self.pub_clock = (self.create_publisher(Clock, f'{self.ns}/clock', STATE_QOS)
                           if lockstep else None)
@@ -277,12 +277,13 @@ class Supervisor(CoordNode):
 
     def on_rosout(self, msg):
         from rcl_interfaces.msg import Log
-        if msg.level >= Log.ERROR:
+        if msg.level >= Log.ERROR and msg.msg.startswith('configure failed: '):
             self._errors[msg.name] = msg.msg
 
     def refusals(self, fqns, wait=1.0):
-        """``{fqn: why}``: each node's newest error logged on ``/rosout`` (its log
-        travels apart from its service's answer: up to ``wait`` seconds for every one)."""
+        """``{fqn: why}``: each node's newest ``configure failed: ...`` logged on
+        ``/rosout`` (its log travels apart from its service's answer: up to ``wait`` seconds
+        for every one)."""
         names = {fqn: fqn.strip('/').replace('/', '.') for fqn in fqns}
         deadline = time.monotonic() + wait
         while (time.monotonic() < deadline
