@@ -29,7 +29,7 @@ FAILURE = rclpy.lifecycle.TransitionCallbackReturn.FAILURE
 
 @pytest.fixture()
 def rig():
-    yield from in_process_rig(96)
+    yield from in_process_rig(25)
 
 
 def _adapter(context, **params):
@@ -133,7 +133,7 @@ def test_coord_run_drives_real_bases_started_with_coord_robot(tmp_path):
     heading band and exits 0; a lock-step run is refused in one line."""
     from coord_ros.core.scenario import load_scenario
     from coord_ros.nodes.executor import LeanExecutor
-    domain = private_domain(97)
+    domain = private_domain(26)
     scenario = load_scenario(TWO)
     robots = {v.id: _coord(domain, 'robot', v.id, TWO, '--base', '--base-twist',
                            '--base-odom', f'/tb_{v.id}/odom',
