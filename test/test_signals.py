@@ -138,38 +138,50 @@ def test_a_running_node_exits_with_the_signal_code(sig, executable, launched):
 
 
 #: a vehicle node whose middleware hangs while it shuts down (as Fast DDS was seen to, once
-#: in many runs, over static peers)
+#: in many runs, over static peers): releasing the interpreter's lock (a wait), or holding
+#: it (a C call that does not return: here a regular expression that backtracks for ages)
 HANGING_SHUTDOWN = """
-import sys, time
+import re, sys, time
 import rclpy
 import coord_ros.nodes.entry as entry
 from coord_ros.nodes.vehicle_node import VehicleNode
-entry.TEARDOWN_LIMIT = 1.0
-real = rclpy.try_shutdown
-rclpy.try_shutdown = lambda *a, **k: time.sleep(600)
+entry.TEARDOWN_LIMIT, entry.TEARDOWN_GRACE = 1.0, 1.0
+hang = {'released': lambda: time.sleep(600),
+        'held': lambda: re.match('(a+)+$', 'a' * 64 + 'b')}[sys.argv[1]]
+rclpy.try_shutdown = lambda *a, **k: hang()
 sys.argv = ['vehicle_node', '--ros-args', '-r', '__ns:=/hang']
 entry.run_node(VehicleNode, 'vehicle_node')
 """
 
 
-def test_a_node_whose_middleware_hangs_at_shutdown_still_ends_with_the_signal_code():
+@pytest.mark.parametrize('lock', ['released', 'held'])
+def test_a_node_whose_middleware_hangs_at_shutdown_still_ends(lock):
     """SIGINT to a node process whose middleware never finishes shutting down: its stop
     command goes out, and after ``TEARDOWN_LIMIT`` (1 s here) it ends anyway with 130 and a
-    line saying why, instead of hanging until it is killed."""
+    line saying why, instead of hanging until it is killed; a hang that holds the
+    interpreter's lock ends ``TEARDOWN_GRACE`` (1 s) later, with exit code 1 and the stack
+    of the call that hung."""
     pytest.importorskip('rclpy')
     offset = 64
     env = ros_env(private_domain(offset))
     with probe_node(offset) as (probe, _):
-        proc = start('-c', HANGING_SHUTDOWN, env=env)
+        proc = start('-c', HANGING_SHUTDOWN, lock, env=env)
         assert _wait_publisher(probe, '/hang/state', proc), ended(proc)
         start_stop = time.monotonic()
         code, out, err = stopped(proc, signal.SIGINT, timeout=30)
         took = time.monotonic() - start_stop
-    assert code == 130, (code, err)
-    assert 'the clean-up did not finish within 1 s' in err, err
-    assert 'Traceback' not in out + err, err
-    # the limit and the process's own exit; beside two busy processes 1.025-1.034 s (4 runs)
-    assert within('ended after SIGINT [s]', took, low=0.9, high=5.0)
+    if lock == 'released':
+        assert code == 130, (code, err)
+        assert 'the clean-up did not finish within 1 s' in err, err
+        assert 'Traceback' not in out + err, err
+        # the limit and the process's own exit; beside two busy processes 1.025-1.048 s
+        # (4 runs)
+        assert within('ended after SIGINT [s]', took, low=0.9, high=5.0)
+    else:
+        assert code == 1, (code, err)
+        assert 'Timeout' in err and 'in <lambda>' in err, err      # where it hung
+        # the limit and the grace: beside two busy processes 2.024-2.070 s (4 runs)
+        assert within('ended after SIGINT, lock held [s]', took, low=1.9, high=8.0)
 
 
 @SIGNALS

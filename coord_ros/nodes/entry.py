@@ -76,19 +76,34 @@ def _print_parameters(factory, context):
 #: middleware that hangs while it shuts down must not leave a robot process that no Ctrl-C
 #: ends (its stop commands went out first)
 TEARDOWN_LIMIT = 10.0
+#: seconds after that for a hang that holds the interpreter's lock (a C call that never
+#: returns, which no Python thread can interrupt): faulthandler's own thread, which needs no
+#: lock, prints every thread's stack (where it hung) and ends the process with exit code 1
+TEARDOWN_GRACE = 5.0
 
 
-def _teardown_watchdog(label, code):
-    """A daemon timer that ends the process with ``code()`` after :data:`TEARDOWN_LIMIT`
-    seconds; cancel it once the clean-up is done."""
-    def expire():
-        print(f'{label}: the clean-up did not finish within {TEARDOWN_LIMIT:g} s (the '
-              'middleware hung while shutting down); exiting', file=sys.stderr)
-        exit_now(code())
-    timer = threading.Timer(TEARDOWN_LIMIT, expire)
-    timer.daemon = True
-    timer.start()
-    return timer
+class _TeardownWatchdog:
+    """Ends the process with ``code()`` after :data:`TEARDOWN_LIMIT` seconds, saying so in
+    one line; failing that (the interpreter's lock held), faulthandler ends it
+    :data:`TEARDOWN_GRACE` seconds later with the stacks. :meth:`cancel` once the clean-up
+    is done."""
+
+    def __init__(self, label, code):
+        import faulthandler
+
+        def expire():
+            print(f'{label}: the clean-up did not finish within {TEARDOWN_LIMIT:g} s (the '
+                  'middleware hung while shutting down); exiting', file=sys.stderr)
+            exit_now(code())
+        self._timer = threading.Timer(TEARDOWN_LIMIT, expire)
+        self._timer.daemon = True
+        self._timer.start()
+        faulthandler.dump_traceback_later(TEARDOWN_LIMIT + TEARDOWN_GRACE, exit=True)
+
+    def cancel(self):
+        import faulthandler
+        self._timer.cancel()
+        faulthandler.cancel_dump_traceback_later()
 
 
 def run_node(factory, label, args=None):
@@ -136,7 +151,7 @@ def run_nodes(factories, label, args=None, usage_args='', executor=EXECUTORS[0])
         # interrupt the clean-up with a traceback
         for s in SIGNALS:
             signal.signal(s, signal.SIG_IGN)
-        watchdog = _teardown_watchdog(label, lambda: stop.code(code))
+        watchdog = _TeardownWatchdog(label, lambda: stop.code(code))
         halt(nodes)
         for node in nodes:
             node.destroy_node()
