@@ -640,7 +640,14 @@ def cmd_robot(args):
               f', discovery {args.discovery}; unconfigured until coord run '
               'starts a task (Ctrl-C ends)', flush=True)
         with discovery_range(env):
-            return robot_main([*spec.arguments(args.executor), '--params-file', str(params)])
+            code = robot_main([*spec.arguments(args.executor), '--params-file', str(params)])
+    if _FROM_COMMAND_LINE:
+        # its nodes are gone and nothing is left to write: end as the node executables do,
+        # without the interpreter's teardown (half a second of CPU, and a middleware that
+        # is slow to let go must not hold the process)
+        from coord_ros.stopping import exit_now
+        exit_now(code)
+    return code
 
 
 def _real_base(args):
