@@ -2,6 +2,7 @@
 state predicted to its own control time from the stamp and velocity the message carries,
 keeps tracking on the prediction while messages are late, and goes STALE and stops only
 after ``leader_timeout``. In-process nodes on one LeanExecutor, private domain."""
+import math
 import time
 
 import numpy as np
@@ -73,15 +74,21 @@ def test_a_late_leader_is_predicted_tracked_and_only_then_stale():
         spin(2.0, True)
         # measured beside two busy processes: 180-186 (5 runs)
         assert within('steps in 2 s', len(calls), low=51)
-        # the leader's state reached the step predicted by about LAG (plus transport)
+        # the leader's state reached the step predicted by its age: LAG plus the transport,
+        # at most the horizon. The leader starts at the origin heading along x, so each
+        # step's prediction says how old the state was: x = (v / omega) sin(omega age)
         model = follower.leader_model
         ahead = [c[1]['leader'] for c in calls[-20:]]
-        low = predict(model, np.zeros(3), v_lead, LAG)[0]
-        high = predict(model, np.zeros(3), v_lead, LAG + 0.03)[0]
         for p in ahead:
-            assert low[0] - 1e-9 <= p[0] <= high[0] + 1e-9, (p, low, high)
-        # measured beside two busy processes: 0.15-0.28 ms (5 runs)
-        assert within('transport [s]', follower.lead_age - LAG, 1e-9, 0.03)
+            age = math.asin(min(p[0] * v_lead[2] / v_lead[0], 1.0)) / v_lead[2]
+            assert LAG - 1e-9 <= age <= 0.25 + 1e-9, (p, age)
+            assert np.allclose(p, predict(model, np.zeros(3), v_lead, age)[0], atol=1e-9), p
+        ages = [math.asin(p[0] * v_lead[2] / v_lead[0]) / v_lead[2] for p in ahead]
+        # the median of the last 20 (one step taken late by a busy machine, once 77 ms in a
+        # full suite, does not move it); beside two busy processes 0.11-0.30 ms (4 runs)
+        assert within('median transport of 20 steps [s]', float(np.median(ages)) - LAG,
+                      -1e-9, 0.03)
+        assert follower.lead_age >= LAG - 1e-9     # the age it used: the state's, not less
         # late: no leader state for 0.3 s (< leader_timeout): it keeps computing at its rate
         n, predicted = len(calls), follower.predicted
         quiet = time.monotonic()
