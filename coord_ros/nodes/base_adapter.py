@@ -7,7 +7,8 @@ instead of integrating a model it reads the base:
 
 * ``base/odom`` (``nav_msgs/Odometry``, best effort: reliable and sensor-data publishers both
   match) is the robot's pose in its odometry frame, placed in the task's map frame
-  (:mod:`coord_ros.core.frames`) and published as ``state`` at once, stamped with the
+  (:mod:`coord_ros.core.frames`) and published as ``state`` at once (and, while someone
+  reads them, ``pose`` and ``/tf``, as the simulated vehicle does), stamped with the
   odometry's own stamp (the receipt time where a base leaves it zero). The odometry frame's
   origin is ``odom_origin`` (the map pose of the frame), or, empty (the default), the
   first odometry after the node is first configured is taken to be the vehicle's
@@ -124,18 +125,11 @@ class BaseAdapterNode(VehicleNode):
             self.get_logger().info('odometry again')
             self._report(DiagnosticStatus.OK, 'odometry again')
         if self.active:
-            self.pub_state.publish(cv.state_message(self.model, self.p, pdot, stamp or now,
-                                                    self.frame_id))
-            if self.pub_pose is not None and self.pub_pose.get_subscription_count():
-                self.pub_pose.publish(cv.pose_message(self.model, self.p, stamp or now,
-                                                      self.frame_id))
+            self._publish(None, self.p, None, stamp=stamp or now, pdot=pdot)
 
     def on_timer(self):
         now = self.get_clock().now().nanoseconds
-        judged = self.last_ns
-        if self.last_ns is None:
-            self.t0_ns = int(self.time_origin * 1e9) if self.time_origin > 0 else now
-        self.last_ns = now
+        judged, _ = self._tick(now)
         if self.odom_ns is None or now - self.odom_ns > self.odom_timeout * 1e9:
             if not self.blind:
                 self.blind = True

@@ -291,11 +291,13 @@ class VehicleNode(ManagedNode):
     def _stamp(self, k):
         return int(round(k * self.dt * 1e9))
 
-    def _publish(self, k, p, u, stamp=None):
-        """``state`` and ``odom`` at step ``k`` (lock-step) or ``stamp``, under inputs ``u``."""
+    def _publish(self, k, p, u, stamp=None, pdot=None):
+        """``state`` and ``odom`` at step ``k`` (lock-step) or ``stamp``, under inputs ``u``
+        (or moving at ``pdot``, measured: a real base's)."""
         if stamp is None:
             stamp = self._stamp(k)
-        pdot = self.model.velocity(p, u)
+        if pdot is None:
+            pdot = self.model.velocity(p, u)
         self.pub_state.publish(cv.state_message(self.model, p, pdot, stamp, self.frame_id))
         if self.pub_odom is not None and self.pub_odom.get_subscription_count():
             # built only for a reader (RViz, a bag)
@@ -314,20 +316,26 @@ class VehicleNode(ManagedNode):
 
     def on_timer(self):
         now = self.get_clock().now().nanoseconds
-        # the watchdog judges the command's age at the previous tick: the commands that had
-        # arrived by then have been taken since (timers run before subscriptions in an
-        # executor's round, so a process starved for a moment would otherwise time out on a
-        # command that is waiting in its queue)
-        judged = self.last_ns
-        if self.last_ns is None:
-            self.last_ns = now
-            self.t0_ns = int(self.time_origin * 1e9) if self.time_origin > 0 else now
-        else:
-            elapsed = min(max((now - self.last_ns) * 1e-9, 0.0), 5.0 / self.rate)
+        judged, elapsed = self._tick(now)
+        if elapsed is not None:
             self.p = rk4_step(self.model, self.p, self.u, elapsed)
-            self.last_ns = now
         self.choose_input(now, judged)
         self._publish(None, self.p, self.u, stamp=now)
+
+    def _tick(self, now):
+        """Free-running: ``(judged, elapsed)`` at a tick at ``now``: the previous tick, at
+        which the command watchdog judges the command's age (the commands that had arrived
+        by then have been taken since: timers run before subscriptions in an executor's
+        round, so a process starved for a moment would otherwise time out on a command that
+        is waiting in its queue), and the seconds since it (at most 5 periods; None at the
+        first tick, which sets ``t = 0``)."""
+        judged, elapsed = self.last_ns, None
+        if judged is None:
+            self.t0_ns = int(self.time_origin * 1e9) if self.time_origin > 0 else now
+        else:
+            elapsed = min(max((now - judged) * 1e-9, 0.0), 5.0 / self.rate)
+        self.last_ns = now
+        return judged, elapsed
 
     def choose_input(self, now, judged):
         """Free-running: the input to hold from ``now`` on, in ``self.u``: a root's reference

@@ -193,13 +193,13 @@ class RealBase:
             return None
         values = ()
         if str(origin).strip():
+            from coord_ros.core.frames import PlanarFrame
             try:
                 values = tuple(float(v) for v in str(origin).split(','))
-            except ValueError:
-                values = ()
-            if len(values) != 3 or not all(np.isfinite(values)):
+                PlanarFrame(*values)            # three finite numbers, as the adapter checks
+            except (TypeError, ValueError):
                 raise CoordError(f'{spell("odom_origin")} {origin!r}: three finite numbers '
-                                 'X,Y,HEADING (the map pose of the odometry frame)')
+                                 'X,Y,HEADING (the map pose of the odometry frame)') from None
         for name, topic in (('base_odom', odom), ('base_cmd_vel', cmd_vel)):
             if not str(topic).strip():
                 raise CoordError(f'{spell(name)}: a topic name is needed')
