@@ -212,6 +212,86 @@ def test_every_held_groups_balance_in_one_pass_equals_its_own_nnls():
             np.testing.assert_allclose(got, want, atol=1e-9, rtol=0)
 
 
+def _distributed(name):
+    """A distributed scenario with held groups: the swap of 100 (half unicycles) or the
+    shipped doorway (obstacle rows, one-vehicle rows among the pairs)."""
+    if name == 'swap100':
+        from coord_ros.swarms import antipodal_swap
+        doc = antipodal_swap(100, 'mixed', duration=30.0, dt=0.05)
+    else:
+        doc = yaml.safe_load((SCEN / f'{name}.yaml').read_text())
+    doc['controller']['distributed'] = True
+    return parse_scenario(doc, name)
+
+
+@pytest.mark.parametrize('name,steps', [('swap100', 600), ('doorway_six', 900)])
+def test_each_vehicles_own_rows_give_the_stacked_matrixs_tight_rows_and_balance(
+        name, steps, monkeypatch):
+    """The distributed filter hands deadlock detection its rows as :class:`OwnRows` (each
+    vehicle's rows on its own inputs, no matrix over all inputs). At every step of the run
+    that looks for held groups, the tight rows equal those of the same rows stacked into one
+    sparse matrix, and each vehicle's balance, and that of random unions of vehicles, equal
+    :func:`kkt_residuals` of that matrix to 1e-12; then the whole run observed through the
+    stacked matrix ends in the same state with the same deadlock episodes."""
+    from types import SimpleNamespace
+    from coord_ros.core import deadlock
+    from coord_ros.core.deadlock import kkt_residuals, OwnRows, TIGHT
+    rng = np.random.default_rng(3)
+    seen = {'calls': 0, 'rows': 0, 'low': 0, 'high': 0}
+    observe = deadlock.DeadlockHandler.observe
+
+    def compared(self, t, p_nom, p, problem, u):
+        if not callable(problem):
+            return observe(self, t, p_nom, p, problem, u)
+
+        def check(due):
+            own = problem(due)
+            assert isinstance(own, OwnRows)
+            G = own.stacked()
+            tight = own.tight(u)
+            np.testing.assert_array_equal(tight, np.flatnonzero(G @ u - own.h >= -TIGHT))
+            crowd = self.crowd
+            who = np.flatnonzero(due)
+            cols = np.concatenate([crowd.iu[k] + np.arange(crowd.nu[k]) for k in who])
+            alone = np.repeat(np.arange(who.size), crowd.nu[who])
+            merged = rng.integers(0, max(1, who.size // 3), who.size)[alone]
+            for group, n in ((alone, who.size), (merged, int(merged.max()) + 1)):
+                got = own.balance(tight, cols, group, n)
+                want = kkt_residuals(G, own.f, tight, cols, group, n)
+                np.testing.assert_allclose(got, want, atol=1e-12, rtol=0)
+                seen['low'] += int((want < 0.2).sum())
+                seen['high'] += int((want > 0.5).sum())
+            seen['calls'] += 1
+            seen['rows'] += tight.size
+            return own
+        return observe(self, t, p_nom, p, check, u)
+
+    monkeypatch.setattr(deadlock.DeadlockHandler, 'observe', compared)
+    sim = Simulator.from_scenario(_distributed(name))
+    rec = sim.run(steps)
+    assert isinstance(sim.controller, DistributedController)
+    assert seen['calls'] >= 20 and seen['rows'] > 0 and seen['low'] > 0 and seen['high'] > 0
+    log = sim.controller.deadlock_log()
+
+    def stacked(self, t, p_nom, p, problem, u):
+        if callable(problem):
+            own = problem
+
+            def problem(due):
+                rows = own(due)
+                return SimpleNamespace(qp=SimpleNamespace(G=rows.stacked(), h=rows.h,
+                                                          f=rows.f),
+                                       ineq_names=rows.ineq_names)
+        return observe(self, t, p_nom, p, problem, u)
+
+    monkeypatch.setattr(deadlock.DeadlockHandler, 'observe', stacked)
+    sim2 = Simulator.from_scenario(_distributed(name))
+    rec2 = sim2.run(steps)
+    np.testing.assert_array_equal(rec2.states[:rec2.steps_done], rec.states[:rec.steps_done])
+    assert [(d.vehicles, d.rows, d.start, d.end) for d in sim2.controller.deadlock_log()] == [
+        (d.vehicles, d.rows, d.start, d.end) for d in log]
+
+
 @pytest.mark.parametrize('model', ['single_integrator', 'unicycle'])
 def test_every_pair_row_holds_when_every_vehicle_keeps_its_half(model):
     """A 36-vehicle crowd driving to random goals for 8 s under the distributed filter: by

@@ -290,3 +290,35 @@ def test_the_k_d_tree_and_the_all_edges_pass_find_the_same_pairs(monkeypatch):
             np.testing.assert_array_equal(searched.within(X, reach, tree=True), b)
             found += a.size
     assert found > 0
+
+
+@pytest.mark.parametrize('model', ['single_integrator', 'unicycle'])
+def test_the_pairs_in_contact_give_the_contacts_of_every_pair(model):
+    """``in_contact`` keeps, of the pairs handed to it, only those near contact; touching
+    and the contact normals read from those alone are what every pair gives, at states
+    squeezed so that many pairs touch, and no pair in contact is left out."""
+    from coord_ros.core.deadlock import (compile_crowd, contact_normals, in_contact,
+                                         intended_velocity, SLIDE_REACH, touching, TOUCH)
+    task = crowd(60, model, seed=8)
+    c = compile_crowd(task)
+    every = np.arange(c.pair_i.size)
+    rng = np.random.default_rng(5)
+    P0 = task.initial_state()
+    squeezed = 0
+    for k in range(8):
+        P = P0.copy()
+        scale = 0.35 + 0.025 * k                  # from overlapping to barely touching
+        P[c.ix], P[c.iy] = scale * P0[c.ix], scale * P0[c.iy]
+        P = P + 0.02 * rng.normal(size=P.size)
+        touch = in_contact(c, P, every)
+        gap = np.hypot(P[c.ix[c.pair_i]] - P[c.ix[c.pair_j]],
+                       P[c.iy[c.pair_i]] - P[c.iy[c.pair_j]]) - c.pair_r
+        np.testing.assert_array_equal(touch, np.flatnonzero(gap <= max(TOUCH, SLIDE_REACH)
+                                                            + 1e-9))
+        assert 0 < touch.size < every.size
+        squeezed += touch.size
+        np.testing.assert_array_equal(touching(c, P, None, touch), touching(c, P))
+        w = intended_velocity(c, P, rng.uniform(-0.5, 0.5, task.n_inputs))
+        np.testing.assert_array_equal(contact_normals(c, P, w, 0.0, None, None, touch),
+                                      contact_normals(c, P, w))
+    assert squeezed > 100

@@ -601,6 +601,18 @@ def conflict_levels(crowd, P, w, horizon, near=None, edges=None):
 TOUCH = 0.1
 
 
+def in_contact(crowd, P, edges):
+    """The separation pairs of ``edges`` (indices, sorted) whose gap at ``P`` is at most
+    ``max(TOUCH, SLIDE_REACH)`` (with a hair of slack): a superset of the pairs that
+    :func:`touching`, :func:`contact_normals` and giving way act on, a few of the pairs in
+    reach at crowd density (about 180 of 5,900 at the centre of the swap of 200), so that
+    each of them reads only those."""
+    i, j = crowd.pair_i[edges], crowd.pair_j[edges]
+    dx, dy = P[crowd.ix[i]] - P[crowd.ix[j]], P[crowd.iy[i]] - P[crowd.iy[j]]
+    reach = (crowd.pair_r[edges] + max(TOUCH, SLIDE_REACH)) * (1.0 + 1e-9) + 1e-12
+    return edges[dx * dx + dy * dy <= reach * reach]
+
+
 def touching(crowd, P, near=None, edges=None):
     """Per vehicle, whether some separation partner is within its distance plus
     :data:`TOUCH`."""
@@ -836,6 +848,16 @@ def kkt_residuals(G, f, rows, cols, col_group=None, n_groups=1):
         v = sub[i, j]
     entries = (i.astype(np.int64), j.astype(np.int64), v)
     row_label, col_label = entry_labels((len(rows), cols.size), entries[0], entries[1])
+    return _block_fit(entries, pull, row_label, col_label, col_group, n_groups, pull2)
+
+
+def _block_fit(entries, pull, row_label, col_label, col_group, n_groups, pull2):
+    """Each group's :func:`kkt_residuals` from the entries ``(i, j, value)`` of its tight
+    rows' matrix (``j``: positions in the columns, whose pulls are ``pull``) and a label per
+    row and column that no entry crosses: its blocks, or blocks made of several of them (a
+    union of uncoupled blocks has the sum of their squared residuals, so any such labelling
+    gives the same fit)."""
+    i, j, v = entries
     n_labels = int(max(row_label.max(initial=-1), col_label.max(initial=-1))) + 1
     n_rows = np.bincount(row_label, minlength=n_labels)
     n_cols = np.bincount(col_label, minlength=n_labels)
@@ -855,6 +877,67 @@ def kkt_residuals(G, f, rows, cols, col_group=None, n_groups=1):
     fit2 = np.bincount(group_of[n_cols > 0], weights=res2[n_cols > 0], minlength=n_groups)
     with np.errstate(invalid='ignore', divide='ignore'):
         return np.where(pull2 > 0.0, np.sqrt(fit2) / np.sqrt(pull2), 0.0)
+
+
+class OwnRows:
+    """Inequality rows each on one vehicle's own inputs (a distributed filter's: each
+    vehicle keeps its own halves of the pair rows), held as each row's owner and its
+    coefficients over the owner's inputs, with the cost's linear term ``f`` over the task's
+    input columns: what :meth:`DeadlockHandler.observe` reads of a QP (which rows are tight,
+    each held group's balance) without a matrix over every input. A vehicle's inputs are one
+    block of the balance fit (:func:`_block_fit`), so no graph of rows and columns is built.
+    :meth:`stacked` is the same rows as one sparse matrix, for :func:`kkt_residuals`; a test
+    compares the two ways.
+
+    ``a`` ``(R, m)``: row ``r``'s coefficients on inputs ``first[owner[r]] + 0 ..
+    width[owner[r]] - 1`` (the rest of its ``m`` entries unused); ``h`` ``(R,)``; ``names``:
+    a :class:`RowNames` of the rows, with their pairs."""
+
+    def __init__(self, a, h, owner, first, width, f, names):
+        self.a, self.h, self.owner = a, h, owner
+        self.first, self.width = first, width
+        self.f, self.ineq_names = f, names
+        m = a.shape[1]
+        self._on = np.arange(m)[None, :] < width[owner][:, None]       # (R, m) used entries
+        self._col = np.where(self._on, first[owner][:, None] + np.arange(m)[None, :], 0)
+        owner_of = np.full(f.size, -1, dtype=np.int64)   # each input column's owner
+        used = np.arange(m)[None, :] < width[:, None]
+        owner_of[(first[:, None] + np.arange(m)[None, :])[used]] = np.repeat(
+            np.arange(width.size), width)
+        self._owner_of = owner_of
+
+    def tight(self, u, tol=TIGHT):
+        """The rows (indices) with ``a u - h >= -tol`` at the task-order inputs ``u``."""
+        lhs = np.einsum('rm,rm->r', np.where(self._on, self.a, 0.0), u[self._col])
+        return np.flatnonzero(lhs - self.h >= -tol)
+
+    def balance(self, rows, cols, col_group=None, n_groups=1):
+        """:func:`kkt_residuals` of rows ``rows`` over the input columns ``cols`` (in groups
+        ``col_group``), each vehicle's inputs one block."""
+        cols = np.asarray(cols, dtype=np.int64)
+        col_group = (np.zeros(cols.size, dtype=np.int64) if col_group is None
+                     else np.asarray(col_group, dtype=np.int64))
+        pull = -self.f[cols]
+        pull2 = np.bincount(col_group, weights=pull * pull, minlength=n_groups)
+        if rows.size == 0:
+            return np.where(pull2 > 0.0, 1.0, 0.0)
+        where = np.full(self.f.size, -1, dtype=np.int64)
+        where[cols] = np.arange(cols.size)
+        j = where[self._col[rows]]
+        v = self.a[rows]
+        e = self._on[rows] & (j >= 0) & (v != 0.0)
+        i = np.broadcast_to(np.arange(rows.size)[:, None], e.shape)[e]
+        entries = (i, j[e], v[e])
+        return _block_fit(entries, pull, self.owner[rows], self._owner_of[cols], col_group,
+                          n_groups, pull2)
+
+    def stacked(self):
+        """The rows as one CSR matrix over the task's input columns (row by row, each row's
+        columns ascending)."""
+        import scipy.sparse as sp
+        indptr = np.r_[0, np.cumsum(self.width[self.owner])]
+        return sp.csr_matrix((self.a[self._on], self._col[self._on], indptr),
+                             shape=(self.a.shape[0], self.f.size))
 
 
 def _nnls2(A, p):
@@ -999,13 +1082,15 @@ class DeadlockHandler:
         # a large crowd: the pairs that can matter to any of the below, found once
         edges = (None if self._near is None else self._near.within(
             P, conflict_reach(self.crowd, w, o.horizon, max(TOUCH, SLIDE_REACH))))
+        # of those, the few at contact: all that giving way, touching and sliding read
+        touch = None if edges is None else in_contact(self.crowd, P, edges)
         # and, per obstacle, the vehicles near enough to matter to any of them
         near_obstacle = (near_obstacles(self.crowd, P, t, obstacle_reach(
             self.crowd, w, o.horizon, t, max(TOUCH, SLIDE_REACH)))
             if self.crowd.obstacles else None)
         if o.give_way > 0.0:
             self._stalls(P, t, w, dt)
-            self._give_way(P, t, edges, near_obstacle)
+            self._give_way(P, t, touch, near_obstacle)
         level = conflict_levels(self.crowd, P, w, o.horizon, self._near, edges)
         if self.crowd.obstacles:
             level = np.maximum(level, obstacle_levels(self.crowd, P, w, o.horizon, t,
@@ -1014,7 +1099,7 @@ class DeadlockHandler:
             level = np.where(self._held, 1.0, level)
         elif self._any_held:      # held by a partner: turn at once; held by an obstacle
             # alone: no turn (the goal law's own turn, and the route, free it)
-            by_pair = touching(self.crowd, P, self._near, edges)
+            by_pair = touching(self.crowd, P, self._near, touch)
             level = np.where(self._held, np.where(by_pair, 1.0, 0.0), level)
         target = o.turn_max * level
         tau = np.where(target > self.beta, o.rise, o.fade)
@@ -1030,7 +1115,7 @@ class DeadlockHandler:
             slow = (t < self._slide_until) & (t >= self.giving_way)
             if slow.any():
                 psi = contact_normals(self.crowd, P, turned_velocity(w, beta),
-                                      t, self._near, slow, edges, near_obstacle)
+                                      t, self._near, slow, touch, near_obstacle)
                 psi[~slow] = np.nan
                 beta = beta + slide_turns(self.crowd, P, heading, beta, psi)
         back = t < self.giving_way
@@ -1045,9 +1130,9 @@ class DeadlockHandler:
         their groups through tight rows and whether each is balanced; returns the deadlocks
         open at ``t`` (a tuple of :class:`Deadlock`). ``problem``: the
         :class:`~coord_ros.core.motion.MotionProblem` solved (its ``qp.G``, ``qp.h``,
-        ``qp.f`` and ``ineq_names``), or a callable that makes one for given vehicles (a
-        tree's followers; called only when one has been held for ``window``), ``u`` its
-        solution."""
+        ``qp.f`` and ``ineq_names``) or the same rows as :class:`OwnRows`, or a callable that
+        makes one for given vehicles (a tree's followers; called only when one has been held
+        for ``window``), ``u`` its solution."""
         o = self.options
         if o.mode == OFF:
             return ()
@@ -1071,10 +1156,16 @@ class DeadlockHandler:
             return self._episodes(t, [], ())
         if callable(problem):
             problem = problem(due)
-        qp = problem.qp
+        if isinstance(problem, OwnRows):
+            tight, balance = problem.tight(u), problem.balance
+        else:
+            qp = problem.qp
+            tight = (np.flatnonzero(qp.G @ u - qp.h >= -TIGHT) if qp.h.size
+                     else np.zeros(0, dtype=int))
+
+            def balance(rows, cols, col_group, n_groups):
+                return kkt_residuals(qp.G, qp.f, rows, cols, col_group, n_groups)
         row_i, row_j = self._row_pairs(problem.ineq_names)
-        tight = (np.flatnonzero(qp.G @ u - qp.h >= -TIGHT) if qp.h.size
-                 else np.zeros(0, dtype=int))
         ti, tj = row_i[tight], row_j[tight]
         touches = ((ti >= 0) & due[np.maximum(ti, 0)]) | ((tj >= 0) & due[np.maximum(tj, 0)])
         tight, ti, tj = tight[touches], ti[touches], tj[touches]
@@ -1099,8 +1190,7 @@ class DeadlockHandler:
             cols = np.repeat(iu, nu) + np.arange(int(nu.sum())) - start
             col_group = np.repeat(label[order], nu)
             held_rows = row_group >= 0
-            residual = kkt_residuals(qp.G, qp.f, tight[held_rows], cols, col_group,
-                                     len(found))
+            residual = balance(tight[held_rows], cols, col_group, len(found))
             row_group, rows_held = row_group[held_rows], tight[held_rows]
             for g, members in enumerate(found):
                 if residual[g] <= o.kkt_tol:

@@ -40,10 +40,10 @@ from coord_ros.core.centralized import check_centralized
 from coord_ros.core.commands import SettableNominals
 from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.control_step import ControlStep
-from coord_ros.core.deadlock import make_handler, RowNames
+from coord_ros.core.deadlock import make_handler, OwnRows, RowNames
 from coord_ros.core.errors import CoordError
 from coord_ros.core.layout import RowLayout
-from coord_ros.core.motion import input_hessians, MotionProblem, relax
+from coord_ros.core.motion import input_hessians, relax
 from coord_ros.core.nominal import make_fleet_nominal, nominal_now
 from coord_ros.core.pruning import reach_radius, speed_bound
 from coord_ros.core.qp import QP, solve
@@ -122,7 +122,6 @@ class DistributedController(SettableNominals):
         self._nominal = make_fleet_nominal(task)
         self.deadlock = make_handler(task, options.deadlock)
         self._row_pair = None          # each layout row's vehicle pair, on first use
-        self._fixed = None             # the observation problem's constant matrices
         self.deadlocks, self.last_nominal, self.held = (), None, None
         lay = self.layout
         n, m = len(lay.decide), lay.m_max
@@ -250,7 +249,7 @@ class DistributedController(SettableNominals):
         self.deadlocks = self.deadlock.observe(
             t, self._in_task(p_nom, self._states, self.task.n_states),
             self._in_task(v, self._states, self.task.n_states),
-            lambda due: self._problem(f, G, h, counts, ids[order]),
+            lambda due: self._own_rows(f, G, h, counts, ids[order]),
             self._in_task(u, cols, self.task.n_inputs))
         return DistributedStep(u, v, tuple(status), reasons, counts,
                                time.perf_counter() - start, u_nom)
@@ -272,40 +271,23 @@ class DistributedController(SettableNominals):
         sol = solve(relax(qp, False, self.options.slack_weight), 'daqp')
         return sol.x[:m] if sol.found else np.clip(np.zeros(m), lb, ub)
 
-    def _problem(self, f, G, h, counts, ids):
-        """Every vehicle's kept rows stacked over all inputs (owner order), for deadlock
-        detection; built only when a vehicle has been held for a window."""
-        import scipy.sparse as sp
+    def _own_rows(self, f, G, h, counts, ids):
+        """Every vehicle's kept rows (owner order) as :class:`~coord_ros.core.deadlock.
+        OwnRows` over the task's input columns, for deadlock detection; built only when a
+        vehicle has been held for a window."""
         lay = self.layout
-        nd, m = len(lay.decide), lay.m_max
+        nd = len(lay.decide)
         owner = np.repeat(np.arange(nd), counts)
-        pos = np.arange(owner.size) - np.repeat(np.r_[0, np.cumsum(counts)[:-1]], counts)
-        a = G[owner, pos]                                        # (R, m)
-        width = lay.n_slot_inputs[owner]
-        keep = np.arange(m)[None, :] < width[:, None]
-        # over the task's input columns (the deadlock handler's), the others' zero
+        pos = np.arange(owner.size) - np.repeat(np.cumsum(counts) - counts, counts)
         n_u, cols = self.task.n_inputs, self._cols
-        c = (self._task_columns[owner][:, None] + np.arange(m)[None, :])[keep]
-        # row by row in order, each row's columns ascending: the CSR arrays as they are
-        indptr = np.r_[0, np.cumsum(width)]
-        Gs = sp.csr_matrix((a[keep], c, indptr), shape=(owner.size, n_u))
-        lower, upper = lay.lower, lay.upper
-        if cols is not None:
-            lower, upper = np.full(n_u, -np.inf), np.full(n_u, np.inf)
-            lower[cols], upper[cols] = lay.lower, lay.upper
-        if self._fixed is None:        # the cost's identity and the empty equalities
-            self._fixed = (sp.identity(n_u, format='csr'), sp.csr_matrix((0, n_u)))
-        eye, none = self._fixed
-        qp = QP(eye, self._in_task(lay.unpad_inputs(f), cols, n_u), none, np.zeros(0), Gs,
-                h[owner, pos], lower, upper)
         if self._row_pair is None:        # each layout row's pair in the handler's crowd
             rv = self.deadlock.row_vehicles
             rv = self.deadlock.row_vehicles = rv() if callable(rv) else rv
             pairs = np.array([rv.get(n, (-1, -1)) for n in lay.names], dtype=int)
             self._row_pair = pairs.reshape(-1, 2)
         names = RowNames(lay.names, ids, self._row_pair[ids, 0], self._row_pair[ids, 1])
-        return MotionProblem(qp, lay.decide, lay.columns, (), names, np.zeros(owner.size),
-                             lay, None, None)
+        return OwnRows(G[owner, pos], h[owner, pos], owner, self._task_columns,
+                       lay.n_slot_inputs, self._in_task(lay.unpad_inputs(f), cols, n_u), names)
 
     def control(self, P, t, nominal=None):
         """The :class:`~coord_ros.core.controller.ControlStep` at ``(P, t)``."""
