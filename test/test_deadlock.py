@@ -494,3 +494,58 @@ def test_held_groups_are_the_connected_components_of_their_rows():
                             seen.add(y)
                             todo.append(y)
             assert seen == set(g.tolist())
+
+
+def test_this_steps_groups_join_the_open_episodes_they_share_a_vehicle_with():
+    """The episodes a step's balanced groups continue, on random disjoint groups and open
+    episodes: each joined cluster is exactly a connected component of the groups and
+    episodes by shared vehicles (found here pairwise until nothing changes), with the union
+    of their vehicles and rows, the earliest start, the largest residual, the last time held,
+    and the episode it continues only where it continues exactly one."""
+    from coord_ros.core.deadlock import Deadlock
+    task = parse_scenario(antipodal_swap(40, 'single_integrator'), 's').task
+    handler = make_handler(task)
+    n, t = len(task.ids), 7.0
+    rng = np.random.default_rng(4)
+    joins = 0
+    for trial in range(300):
+        def disjoint(count, of):
+            out, cut = [], rng.permutation(of)
+            for part in np.array_split(cut, count):
+                if part.size:
+                    out.append(np.sort(part[:rng.integers(1, part.size + 1)]))
+            return out
+        vehicles = rng.permutation(n)[:rng.integers(0, n)]
+        groups = [(m, rng.integers(0, 500, rng.integers(0, 6)), float(rng.random()))
+                  for m in disjoint(int(rng.integers(1, 8)), vehicles)] if vehicles.size else []
+        handler.held_since = np.where(rng.random(n) < 0.9, rng.uniform(0, t, n), np.nan)
+        for m, _, _ in groups:
+            handler.held_since[m[0]] = rng.uniform(0, t)       # held: not all nan
+        handler._open = [(Deadlock(tuple(task.ids[k] for k in m), (), float(rng.uniform(0, t)),
+                                   None, float(rng.random())), float(rng.uniform(0, t)),
+                          set(m.tolist()), set(rng.integers(0, 500, 3).tolist()))
+                         for m in disjoint(int(rng.integers(1, 5)), rng.permutation(n)[:20])]
+        got = handler._join(t, groups, lambda rows: list(np.asarray(rows).tolist()))
+        # the reference: every cluster, merged pairwise while two share a vehicle
+        ref = [(set(m.tolist()), set(r.tolist()), float(np.nanmin(handler.held_since[m])), k,
+                t, [None], 1) for m, r, k in groups]
+        ref += [(v, r, e.start, e.kkt_residual, last, [e], 1)
+                for e, last, v, r in handler._open]
+        merged = True
+        while merged:
+            merged = False
+            for a in range(len(ref)):
+                b = next((b for b in range(a + 1, len(ref)) if ref[a][0] & ref[b][0]), None)
+                if b is not None:
+                    va, ra, sa, ka, la, ea, na = ref[a]
+                    vb, rb, sb, kb, lb, eb, nb = ref.pop(b)
+                    ref[a] = (va | vb, ra | rb, min(sa, sb), max(ka, kb), max(la, lb),
+                              [e for e in ea + eb if e is not None] or [None], na + nb)
+                    merged = True
+                    break
+        assert len(got) == len(ref)
+        for (v, r, s, k, last, e), (rv, rr, rs, rk, rl, re, count) in zip(got, ref):
+            assert (v, r, s, k, last) == (rv, rr, rs, rk, rl)
+            assert e is (re[0] if len(re) == 1 else None)
+            joins += count > 1
+    assert joins > 50

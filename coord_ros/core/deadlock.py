@@ -207,9 +207,6 @@ class Crowd:
     turn_scale: np.ndarray      # (S,) heading (steering) rate per unit of the turn input
     drift_speed: np.ndarray     # (S,) the constant speed of those without a speed input
     steer_phi: np.ndarray       # (S,) position of a steered vehicle's steering angle, -1
-    ends_order: np.ndarray      # (2E,) pair ends sorted by vehicle (for the per-vehicle max)
-    ends_start: np.ndarray      # first position of each vehicle with a pair in ends_order
-    ends_vehicle: np.ndarray    # those vehicles
     xy: np.ndarray              # (2, N) positions of x and y in P (0 without planar states)
     is_planar: np.ndarray       # (N,) whether the vehicle has planar states
     xy_floats: tuple            # the same as (ix, iy, planar) per vehicle, on Python values
@@ -263,9 +260,6 @@ def compile_crowd(task, options=DeadlockOptions()):
     ints = lambda a: np.asarray(a, dtype=int).reshape(-1)     # noqa: E731
     column = lambda rows, k, kind=float: np.array([r[k] for r in rows], kind)  # noqa: E731
     B = np.array([r[3] for r in planar], float).reshape(-1, 2, 2)
-    ends = np.concatenate([ints(pi), ints(pj)])
-    order = np.argsort(ends, kind='stable')
-    vehicles, start = np.unique(ends[order], return_index=True)
     obstacles = compile_obstacles(task, index)
     return Crowd(tuple(ids), ints(ix), ints(iy), ints(ith), ints(iu), ints(nu), tuple(way),
                  np.asarray(gain, float), ints(pi), ints(pj), np.asarray(pr, float),
@@ -275,7 +269,6 @@ def compile_crowd(task, options=DeadlockOptions()):
                  ints(column(steer, 0, int)), ints(column(steer, 1, int)),
                  ints(column(steer, 2, int)), column(steer, 3), column(steer, 4),
                  column(steer, 5), ints(column(steer, 6, int)),
-                 order, ints(start), ints(vehicles),
                  np.maximum(np.stack([ints(ix), ints(iy)]), 0), ints(ix) >= 0,
                  tuple((max(a, 0), max(b, 0), a >= 0) for a, b in zip(ix, iy)), obstacles,
                  np.array([zlib.crc32(v.encode()) / 2.0 ** 32 for v in ids]))
@@ -584,15 +577,10 @@ def conflict_levels(crowd, P, w, horizon, near=None, edges=None):
     wx, wy = w[:, 0], w[:, 1]
     approach = (wx[j] - wx[i]) * dx + (wy[j] - wy[i]) * dy          # closing speed * dist
     pair = contact_level(dist, r, approach, horizon)
-    if i.size == crowd.pair_i.size:
-        both = np.concatenate([pair, pair])[crowd.ends_order]
-        level[crowd.ends_vehicle] = np.maximum.reduceat(both, crowd.ends_start)
-    else:                                # the near pairs: each vehicle's largest, sorted
-        ends = np.concatenate([i, j])
-        order = np.argsort(ends, kind='stable')
-        ends = ends[order]
-        start = np.flatnonzero(np.r_[True, ends[1:] != ends[:-1]])
-        level[ends[start]] = np.maximum.reduceat(np.concatenate([pair, pair])[order], start)
+    closing = np.flatnonzero(~(pair <= 0.0))    # the rest leave their vehicles' 0
+    pair, i, j = pair[closing], i[closing], j[closing]
+    np.maximum.at(level, i, pair)
+    np.maximum.at(level, j, pair)
     return level
 
 
@@ -1287,6 +1275,54 @@ class DeadlockHandler:
                 out[k[ob.distance(xy, t) <= clearance + TOUCH]] = True
         return out
 
+    def _join(self, t, groups, take):
+        """This step's groups ``(members, rows, residual)`` joined with the open episodes:
+        ``(vehicle indices, rows, start, kkt residual, last held, the episode it continues
+        or None)`` per joined cluster, in order of its first group (the groups, then the
+        open episodes). The groups are disjoint (connected components) and so are the open
+        episodes (joined at the step before), so a cluster is a group and the open episodes
+        it shares a vehicle with, transitively through further groups: a union-find over
+        groups and episodes alone, not over vehicles. A cluster that continues two or more
+        episodes has more vehicles than each, so it continues none."""
+        opened, n_new = self._open, len(groups)
+        parent = list(range(n_new + len(opened)))
+
+        def root(k):
+            while parent[k] != k:
+                parent[k] = parent[parent[k]]
+                k = parent[k]
+            return k
+        if n_new and opened:
+            episode_of = np.full(len(self.crowd.ids), -1, dtype=np.int64)
+            for e, (_, _, vehicles, _) in enumerate(opened):
+                episode_of[list(vehicles)] = e
+            for g, (members, _, _) in enumerate(groups):
+                for e in set(episode_of[members].tolist()) - {-1}:
+                    parent[root(g)] = root(n_new + e)
+        joined = {}
+        for k in range(len(parent)):
+            joined.setdefault(root(k), []).append(k)
+        clusters = []
+        for nodes in joined.values():
+            new = [groups[k] for k in nodes if k < n_new]
+            old = [opened[k - n_new] for k in nodes if k >= n_new]
+            if not new:                               # an open episode no group continues
+                (e, last, vehicles, rows), = old
+                clusters.append((vehicles, rows, e.start, e.kkt_residual, last, e))
+                continue
+            members = np.concatenate([g[0] for g in new])
+            vehicles = set(members.tolist())
+            rows = set(take(np.concatenate([g[1] for g in new])))
+            start = float(np.nanmin(self.held_since[members]))
+            residual = max(g[2] for g in new)
+            for e, _, v, r in old:
+                vehicles |= v
+                rows |= r
+                start, residual = min(start, e.start), max(residual, e.kkt_residual)
+            clusters.append((vehicles, rows, start, residual, t,
+                             old[0][0] if len(old) == 1 else None))
+        return clusters
+
     def _episodes(self, t, groups, names):
         """Join this step's balanced groups with the open episodes they share a vehicle with
         (transitively). An episode that no group continues for ``2 window`` seconds (a new
@@ -1300,26 +1336,7 @@ class DeadlockHandler:
             take, name = names.layout_ids, names.name_of
         else:
             take, name = (lambda rows: [names[k] for k in rows]), (lambda k: k)
-        # (vehicle indices, row names, start, kkt residual, last held, the episode it was)
-        clusters = [(set(members.tolist()), set(take(rows)),
-                     float(np.nanmin(self.held_since[members])), residual, t, None)
-                    for members, rows, residual in groups]
-        clusters += [(vehicles, rows, e.start, e.kkt_residual, last, e)
-                     for e, last, vehicles, rows in self._open]
-        merged = True
-        while merged:
-            merged = False
-            for a in range(len(clusters)):
-                for b in range(a + 1, len(clusters)):
-                    if not clusters[a][0].isdisjoint(clusters[b][0]):
-                        va, ra, sa, ka, la, ea = clusters[a]
-                        vb, rb, sb, kb, lb, eb = clusters.pop(b)
-                        clusters[a] = (va | vb, ra | rb, min(sa, sb), max(ka, kb),
-                                       max(la, lb), ea or eb)
-                        merged = True
-                        break
-                if merged:
-                    break
+        clusters = self._join(t, groups, take)
         self._open = []
         for vehicles, rows, start, residual, last, before in clusters:
             if (before is not None and len(before.vehicles) == len(vehicles)

@@ -174,14 +174,21 @@ class DistributedController(SettableNominals):
                 n_s = J.shape[2]
                 JF = np.einsum('erk,ekm->erm', J, F[s, :n_s, :m])
                 Jf0 = np.einsum('erk,ek->er', J, f0[s, :n_s])
-                ok = np.broadcast_to(dec[:, None], rows.shape)
-                owners.append(np.broadcast_to(s[:, None], rows.shape)[ok])
-                A.append(JF[ok])
-                values.append(b.value[ok])
-                rate.append((share * b.dt + Jf0)[ok])
-                gain.append(share * lay.gain[rows][ok])
-                margin.append(lay.margin[rows][ok])
-                ids.append(rows[ok])
+                if dec.all():            # every side decided here: the rows as they are
+                    def mine(a):
+                        return a.reshape((-1,) + a.shape[2:])
+                else:
+                    ok = np.broadcast_to(dec[:, None], rows.shape)
+
+                    def mine(a):
+                        return a[ok]
+                owners.append(mine(np.broadcast_to(s[:, None], rows.shape)))
+                A.append(mine(JF))
+                values.append(mine(b.value))
+                rate.append(mine(share * b.dt + Jf0))
+                gain.append(mine(share * lay.gain[rows]))
+                margin.append(mine(lay.margin[rows]))
+                ids.append(mine(rows))
         if not owners:
             return (np.zeros(0, dtype=np.int64), np.zeros((0, m)), np.zeros(0),
                     np.zeros(0, dtype=np.int64))
