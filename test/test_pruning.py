@@ -243,8 +243,8 @@ def test_conflict_levels_of_near_pairs_equal_those_of_every_pair(model):
     """Deadlock detection's time-to-contact levels: looking only at the pairs a k-d tree finds
     within ``r + 2 max|w| horizon`` gives the levels of all 1,770 pairs, at several states
     and horizons."""
-    from coord_ros.core.deadlock import (compile_crowd, conflict_levels, intended_velocity,
-                                         near_pairs, NEAR_PAIRS)
+    from coord_ros.core.deadlock import (compile_crowd, conflict_levels, conflict_reach,
+                                         intended_velocity, near_pairs, NEAR_PAIRS)
     task = crowd(60, model, seed=8)
     c = compile_crowd(task)
     assert c.pair_i.size < NEAR_PAIRS or near_pairs(c) is not None
@@ -260,6 +260,9 @@ def test_conflict_levels_of_near_pairs_equal_those_of_every_pair(model):
         for horizon in (0.5, 2.0, 8.0):
             full = conflict_levels(c, P, w, horizon)
             np.testing.assert_array_equal(conflict_levels(c, P, w, horizon, near), full)
+            edges, *offsets = near.within(P, conflict_reach(c, w, horizon), offsets=True)
+            np.testing.assert_array_equal(
+                conflict_levels(c, P, w, horizon, near, edges, offsets), full)
             some += int(np.count_nonzero(full))
         P = P + 0.1 * rng.normal(size=P.size)
     assert some > 0
@@ -287,6 +290,13 @@ def test_the_k_d_tree_and_the_all_edges_pass_find_the_same_pairs(monkeypatch):
             a = pruner.within(X, reach, tree=True)
             b = pruner.within(X, reach, tree=False)
             np.testing.assert_array_equal(a, b)
+            for tree in (True, False):        # and each found edge's offsets, both ways
+                edges, dx, dy = pruner.within(X, reach, tree=tree, offsets=True)
+                np.testing.assert_array_equal(edges, b)
+                (xi, yi), (xj, yj) = (pruner.pos[pruner.slot_i[b]].T,
+                                      pruner.pos[pruner.slot_j[b]].T)
+                np.testing.assert_array_equal(dx, X[xi] - X[xj])
+                np.testing.assert_array_equal(dy, X[yi] - X[yj])
             np.testing.assert_array_equal(searched.within(X, reach, tree=True), b)
             found += a.size
     assert found > 0
@@ -299,6 +309,7 @@ def test_the_pairs_in_contact_give_the_contacts_of_every_pair(model):
     squeezed so that many pairs touch, and no pair in contact is left out."""
     from coord_ros.core.deadlock import (compile_crowd, contact_normals, in_contact,
                                          intended_velocity, SLIDE_REACH, touching, TOUCH)
+    from coord_ros.core.pruning import PairPruner
     task = crowd(60, model, seed=8)
     c = compile_crowd(task)
     every = np.arange(c.pair_i.size)
@@ -311,6 +322,10 @@ def test_the_pairs_in_contact_give_the_contacts_of_every_pair(model):
         P[c.ix], P[c.iy] = scale * P0[c.ix], scale * P0[c.iy]
         P = P + 0.02 * rng.normal(size=P.size)
         touch = in_contact(c, P, every)
+        near = PairPruner(c.pair_i, c.pair_j, np.full(c.pair_i.size, np.inf),
+                          np.stack([c.ix, c.iy], axis=1))
+        edges, *offsets = near.within(P, c.pair_r + 0.5, offsets=True)
+        np.testing.assert_array_equal(in_contact(c, P, edges, offsets), touch)
         gap = np.hypot(P[c.ix[c.pair_i]] - P[c.ix[c.pair_j]],
                        P[c.iy[c.pair_i]] - P[c.iy[c.pair_j]]) - c.pair_r
         np.testing.assert_array_equal(touch, np.flatnonzero(gap <= max(TOUCH, SLIDE_REACH)

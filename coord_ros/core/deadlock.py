@@ -552,14 +552,15 @@ def conflict_reach(crowd, w, horizon, margin=0.0):
     return reach * (1.0 + 1e-9) + 1e-12
 
 
-def conflict_levels(crowd, P, w, horizon, near=None, edges=None):
+def conflict_levels(crowd, P, w, horizon, near=None, edges=None, offsets=None):
     """Per vehicle, ``max over its separation pairs of clip(1 - tau / horizon, 0, 1)`` with
     ``tau`` the time to contact of the pair moving at their intended velocities ``w``.
 
     A pair's level is 0 unless it closes its gap within the horizon, which it cannot from
     farther apart than ``r + 2 max|w| horizon``: with ``near`` (:func:`near_pairs`) only the
     pairs within that distance are evaluated, the same levels at a fraction of the cost on a
-    large crowd (a test compares both ways)."""
+    large crowd (a test compares both ways). ``offsets``: the :func:`pair_offsets` of
+    ``edges``, if known."""
     level = np.zeros(len(crowd.ids))
     if crowd.pair_i.size == 0 or horizon <= 0.0:
         return level
@@ -571,8 +572,11 @@ def conflict_levels(crowd, P, w, horizon, near=None, edges=None):
         i, j, r = i[edges], j[edges], r[edges]
         if not edges.size:
             return level
-    x, y = P[crowd.ix], P[crowd.iy]
-    dx, dy = x[i] - x[j], y[i] - y[j]
+    if offsets is None or edges is None:
+        x, y = P[crowd.ix], P[crowd.iy]
+        dx, dy = x[i] - x[j], y[i] - y[j]
+    else:
+        dx, dy = offsets
     dist = np.sqrt(dx * dx + dy * dy)
     wx, wy = w[:, 0], w[:, 1]
     approach = (wx[j] - wx[i]) * dx + (wy[j] - wy[i]) * dy          # closing speed * dist
@@ -589,14 +593,21 @@ def conflict_levels(crowd, P, w, horizon, near=None, edges=None):
 TOUCH = 0.1
 
 
-def in_contact(crowd, P, edges):
+def pair_offsets(crowd, P, edges):
+    """``(dx, dy)``: the separation pairs ``edges``' ``x_i - x_j`` and ``y_i - y_j`` at
+    ``P``, as :meth:`~coord_ros.core.pruning.PairPruner.within` returns them with the pairs
+    it finds (a pruner over ``crowd``'s pairs, :func:`near_pairs`)."""
+    i, j = crowd.pair_i[edges], crowd.pair_j[edges]
+    return P[crowd.ix[i]] - P[crowd.ix[j]], P[crowd.iy[i]] - P[crowd.iy[j]]
+
+
+def in_contact(crowd, P, edges, offsets=None):
     """The separation pairs of ``edges`` (indices, sorted) whose gap at ``P`` is at most
     ``max(TOUCH, SLIDE_REACH)`` (with a hair of slack): a superset of the pairs that
     :func:`touching`, :func:`contact_normals` and giving way act on, a few of the pairs in
     reach at crowd density (about 180 of 5,900 at the centre of the swap of 200), so that
-    each of them reads only those."""
-    i, j = crowd.pair_i[edges], crowd.pair_j[edges]
-    dx, dy = P[crowd.ix[i]] - P[crowd.ix[j]], P[crowd.iy[i]] - P[crowd.iy[j]]
+    each of them reads only those. ``offsets``: the pairs' :func:`pair_offsets`, if known."""
+    dx, dy = pair_offsets(crowd, P, edges) if offsets is None else offsets
     reach = (crowd.pair_r[edges] + max(TOUCH, SLIDE_REACH)) * (1.0 + 1e-9) + 1e-12
     return edges[dx * dx + dy * dy <= reach * reach]
 
@@ -1068,10 +1079,12 @@ class DeadlockHandler:
         self._gain.facing(heading)
         w = intended_velocity(self.crowd, P, u, heading=heading)
         # a large crowd: the pairs that can matter to any of the below, found once
-        edges = (None if self._near is None else self._near.within(
-            P, conflict_reach(self.crowd, w, o.horizon, max(TOUCH, SLIDE_REACH))))
-        # of those, the few at contact: all that giving way, touching and sliding read
-        touch = None if edges is None else in_contact(self.crowd, P, edges)
+        edges = offsets = touch = None
+        if self._near is not None:
+            edges, *offsets = self._near.within(P, conflict_reach(
+                self.crowd, w, o.horizon, max(TOUCH, SLIDE_REACH)), offsets=True)
+            # of those, the few at contact: all that giving way, touching and sliding read
+            touch = in_contact(self.crowd, P, edges, offsets)
         # and, per obstacle, the vehicles near enough to matter to any of them
         near_obstacle = (near_obstacles(self.crowd, P, t, obstacle_reach(
             self.crowd, w, o.horizon, t, max(TOUCH, SLIDE_REACH)))
@@ -1079,7 +1092,7 @@ class DeadlockHandler:
         if o.give_way > 0.0:
             self._stalls(P, t, w, dt)
             self._give_way(P, t, touch, near_obstacle)
-        level = conflict_levels(self.crowd, P, w, o.horizon, self._near, edges)
+        level = conflict_levels(self.crowd, P, w, o.horizon, self._near, edges, offsets)
         if self.crowd.obstacles:
             level = np.maximum(level, obstacle_levels(self.crowd, P, w, o.horizon, t,
                                                       near_obstacle))

@@ -427,7 +427,7 @@ class RowLayout:
             b = f.kernel(X[f.idx_i[sel]], None if f.idx_j is None else X[f.idx_j[sel]], t, sel)
             rows.append(f.rows[sel].reshape(-1))
             vals.append(np.asarray(b.value, dtype=float).reshape(-1))
-            close = pruner._close_enough(Xa, R, first + sel)
+            close = pruner._close_enough(Xa, R, first + sel)[2]
             inside.append(np.repeat(close, f.rows.shape[1]))
         self._near_radius = needed
         cat = (lambda parts, dt: np.concatenate(parts) if parts else np.zeros(0, dtype=dt))

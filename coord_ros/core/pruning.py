@@ -147,20 +147,25 @@ class PairPruner:
         edges = self.within(X, self.reach, self.max_reach)
         return np.union1d(edges, self._always) if self._always.size else edges
 
-    def within(self, X, reach, radius=None, tree=None):
+    def within(self, X, reach, radius=None, tree=None, offsets=False):
         """Indices (sorted) of the edges whose two vehicles are at most ``reach`` apart at
         ``X`` (one number, or one per edge, at most ``radius``): up to :data:`BRUTE_MAX`
         edges from every edge's distance, above through one k-d tree over the vehicles'
-        positions (``tree``: force one way; a test compares both)."""
+        positions (``tree``: force one way; a test compares both). With ``offsets``:
+        ``(edges, dx, dy)``, each edge's ``X[i] - X[j]`` in x and y as the test computed
+        them, for a caller that needs the found pairs' distances too."""
         X = np.asarray(X, dtype=float)
         reach = np.broadcast_to(np.asarray(reach, dtype=float), self.slot_i.shape)
         if not (self.n_edges > BRUTE_MAX if tree is None else tree):
-            return np.flatnonzero(self._close_enough(X, reach, slice(None)))
+            dx, dy, close = self._close_enough(X, reach, slice(None))
+            edges = np.flatnonzero(close)
+            return (edges, dx[edges], dy[edges]) if offsets else edges
         if radius is None:
             radius = float(reach.max()) if reach.size else 0.0
         pts = self._every
+        none = np.zeros(0, dtype=np.int64)
         if pts.size < 2:
-            return np.zeros(0, dtype=np.int64)
+            return (none, np.zeros(0), np.zeros(0)) if offsets else none
         xy = X[self.pos[pts]]
         pairs = self._tree(xy).query_pairs(radius, output_type='ndarray')
         n = len(self.pos)
@@ -179,13 +184,15 @@ class PairPruner:
                 edges = self._order[start + offset]
             else:
                 edges = self._order[lo[count > 0]]
-        if edges.size:
-            edges = np.sort(edges[self._close_enough(X, reach, edges)])
-        return edges
+        edges = np.sort(edges)
+        dx, dy, close = self._close_enough(X, reach, edges)
+        edges = edges[close]
+        return (edges, dx[close], dy[close]) if offsets else edges
 
     def _close_enough(self, X, reach, edges):
-        """Whether each of ``edges`` (indices or a slice) is at most its ``reach`` long at
-        ``X``: the one distance test of both ways of :meth:`within`."""
+        """``(dx, dy, close)``: each of ``edges``' (indices or a slice) ``X[i] - X[j]`` and
+        whether it is at most its ``reach`` long at ``X``: the one distance test of both
+        ways of :meth:`within`."""
         if self._ends is not None:
             xi, yi, xj, yj = (e[edges] for e in self._ends)
         else:
@@ -193,4 +200,4 @@ class PairPruner:
         dx = X[xi] - X[xj]
         dy = X[yi] - X[yj]
         r = reach[edges]
-        return dx * dx + dy * dy <= r * r
+        return dx, dy, dx * dx + dy * dy <= r * r
