@@ -278,6 +278,9 @@ def compile_crowd(task, options=DeadlockOptions()):
 #: round the circle: where the law's turn input changes sign from turning left to turning
 #: right is the direction it turns the vehicle to.
 PROBES = np.linspace(-0.75 * math.pi, math.pi, 8)
+#: Each probe's step to the next round the circle [rad] (a column), and the next's index.
+PROBE_STEP = np.diff(np.r_[PROBES, PROBES[0] + 2.0 * math.pi])[:, None]
+PROBE_NEXT = (np.arange(PROBES.size) + 1) % PROBES.size
 
 
 @dataclass(frozen=True)
@@ -345,8 +348,7 @@ def intent(crowd, P, u, t=0.0, law=None, lawful=None, gain=None, drive=None):
         if ask.any():
             probes = _at_headings(crowd, P, t, law, PROBES)
             g = probes[:, crowd.steer_turn] * np.sign(crowd.turn_scale)
-            nxt = np.roll(g, -1, axis=0)
-            step = np.diff(np.r_[PROBES, PROBES[0] + 2.0 * math.pi])[:, None]
+            nxt, step = g[PROBE_NEXT], PROBE_STEP
             cross = (g > 0.0) & (nxt <= 0.0)
             frac = g / np.where(cross, g - nxt, 1.0)
             root = wrap_array(PROBES[:, None] + step * frac)
@@ -444,7 +446,7 @@ class GainEstimate:
         turn = u[crowd.steer_turn] * crowd.turn_scale
         if self.theta is not None and dt > 0.0:
             d_theta, d_turn = theta - self.theta, turn - self.turn
-            self._past = np.roll(self._past, 1, axis=0)
+            self._past[1:] = self._past[:-1]         # one lag older (numpy copies overlap)
             self._past[0] = d_theta
             keep = math.exp(-dt / GAIN_MEMORY)
             self.sxy = keep * self.sxy - d_turn * self._past / dt
@@ -453,9 +455,9 @@ class GainEstimate:
         self.theta, self.turn = theta, turn
         sxx = np.maximum(self.sxx, 1e-300)
         explained = np.where(self.sxy > 0.0, self.sxy * self.sxy / sxx, -1.0)
-        lag = np.argmax(explained, axis=0)[None, :]          # the first on a tie
-        sxy = np.take_along_axis(self.sxy, lag, axis=0)[0]
-        sxx = np.take_along_axis(self.sxx, lag, axis=0)[0]
+        lag = np.argmax(explained, axis=0)                   # the first on a tie
+        every = np.arange(lag.size)
+        sxy, sxx = self.sxy[lag, every], self.sxx[lag, every]
         fits = ((sxx >= GAIN_EXCITED) & (sxy > 0.0)
                 & (sxy * sxy >= GAIN_FIT * sxx * self.syy))
         axis = np.sqrt(self.syy / np.maximum(sxx, 1e-300))
