@@ -94,6 +94,7 @@ from coord_ros.core.nominal import GoalGains
 from coord_ros.core.obstacle_table import compile_obstacles, ObstacleTable
 from coord_ros.core.obstacles import Obstacle, segment_sq_distance
 from coord_ros.core.pair_family import pair_columns
+from coord_ros.core.planar_cone import cone_distances
 from coord_ros.core.pruning import PairPruner
 
 RESOLVE, REPORT, OFF = 'resolve', 'report', 'off'
@@ -702,8 +703,10 @@ def contact_normals(crowd, P, w, t=0.0, near=None, which=None, edges=None,
     if k.size:
         order = np.lexsort((g, k))
         k, g, ang = k[order], g[order], ang[order]
-        first = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])
-        rank = np.arange(k.size) - np.repeat(first, np.diff(np.r_[first, k.size]))
+        at = np.arange(k.size)
+        new = np.ones(k.size, dtype=bool)        # each vehicle's first contact (k sorted)
+        new[1:] = k[1:] != k[:-1]
+        rank = at - np.maximum.accumulate(np.where(new, at, 0))
         keep = (rank < CONTACTS) & ((rank == 0) | (g <= PRESSED))
         psi[k[keep], rank[keep]] = ang[keep]
     return psi
@@ -735,8 +738,9 @@ def slide_turns(crowd, P, heading, beta, psi):
     cost = np.where(free, np.abs(wrap_array(cand - phi)), np.inf)
     cost[:, 1 + CONTACTS:] += 1e-6                                  # a tie goes right
     best = np.argmin(cost, axis=1)
-    pick = np.take_along_axis(cand, best[:, None], axis=1)[:, 0]
-    ok = np.isfinite(cost[np.arange(len(sel)), best])
+    every = np.arange(len(sel))
+    pick = cand[every, best]
+    ok = np.isfinite(cost[every, best])
     extra[sel[ok]] = wrap_array(phi[ok, 0] - pick[ok])
     return extra
 
@@ -952,18 +956,19 @@ def _small_blocks(entries, pull, row_label, col_label, small, n_rows):
     ``small``: labels of one or two columns) from the entries ``(i, j, value)`` of the
     tight rows' matrix: each block's rows and columns gathered into one padded stack,
     blocks of similar row counts together (counts rounded up to a power of two)."""
-    from coord_ros.core.planar_cone import cone_distances
     total = np.zeros(small.size)
     if not small.any():
         return total
     # each row's and column's place within its block, in index order
     r_order = np.argsort(row_label, kind='stable')
     r_pos = np.empty_like(r_order)
-    r_first = np.r_[0, np.cumsum(np.bincount(row_label))[:-1]]
+    r_count = np.bincount(row_label)
+    r_first = np.cumsum(r_count) - r_count
     r_pos[r_order] = np.arange(r_order.size) - r_first[row_label[r_order]]
     c_order = np.argsort(col_label, kind='stable')
     c_pos = np.empty_like(c_order)
-    c_first = np.r_[0, np.cumsum(np.bincount(col_label, minlength=small.size))[:-1]]
+    c_count = np.bincount(col_label, minlength=small.size)
+    c_first = np.cumsum(c_count) - c_count
     c_pos[c_order] = np.arange(c_order.size) - c_first[col_label[c_order]]
     width = 2 ** np.ceil(np.log2(np.maximum(n_rows, 1))).astype(int)
     i, j, v = entries

@@ -228,7 +228,7 @@ class DistributedController(SettableNominals):
         order = np.argsort(owner, kind='stable')
         if owner.size:
             o = owner[order]
-            first = np.r_[0, np.cumsum(counts)[:-1]]
+            first = np.cumsum(counts) - counts
             pos = np.arange(o.size) - first[o]
             G[o, pos] = A[order]
             h[o, pos] = rhs[order]
