@@ -29,9 +29,10 @@ exponents, and one JSON line.
    single integrators, half unicycles, 0.3 m between every pair, dt 0.05 s) under
    ``distributed: true`` for 600 steps: the median step [ms] and per vehicle [us] over steps
    0-100 (spread on the circle, few partners in reach) and 500-600 (the centre crossing,
-   every vehicle with several partners in reach), and their ratio; then, in the same run,
-   part 2's sparse crowd of the same size distributed (per vehicle), and the centre's ratio
-   to it.
+   every vehicle with several partners in reach), and their ratio; and part 2's sparse
+   crowd of the same size distributed (per vehicle; its steps taken between the swap's, one
+   of each model after each step of a window, so that a drift of the machine's speed hits
+   both alike), and the centre's ratio to the crowd stepped beside it.
 
     python bench/bench_scale.py [--crowd-only] [--sizes 50 100 200 400 1000] [--memory N]
                                 [--obstacles M] [--workload [--rounds R]] [--dense]
@@ -259,9 +260,33 @@ def workload(sizes, rounds=1):
     return out
 
 
+class _CrowdStepper:
+    """Part 2's distributed crowd stepped one step at a time: its first ``length`` Euler
+    steps of 0.02 s from the start, again and again (a fresh controller each time, not
+    timed), the first two of each pass untimed as in :func:`crowd_steps`."""
+
+    def __init__(self, task, length=25):
+        from coord_ros.core.controller import make_controller
+        self._make = lambda: make_controller(task, MotionOptions(distributed=True))
+        self.task, self.length, self.times = task, length, []
+        self._k = self.length + 2
+
+    def step(self):
+        if self._k >= self.length + 2:
+            self._ctl, self._P, self._k = self._make(), self.task.initial_state(), 0
+        t0 = time.perf_counter()
+        motion = self._ctl.step(self._P, 0.02 * self._k)
+        if self._k >= 2:
+            self.times.append(time.perf_counter() - t0)
+        self._P = self._P + 0.02 * motion.velocities
+        self._k += 1
+
+
 def dense(n=200, steps=600):
     """Part 6 (module docstring): ``{'sparse_ms', 'dense_ms', 'sparse_us', 'dense_us',
-    'ratio'}``."""
+    'ratio', 'crowd_us', 'ratio_to_crowd'}``. The sparse crowd's steps are taken between
+    the swap's steps of each window (one of each model after each), so that both figures of
+    a ratio come from the same seconds of a machine whose speed drifts."""
     from coord_ros.core.scenario import parse_scenario
     from coord_ros.core.simulation import Simulator
     from coord_ros.swarms import antipodal_swap
@@ -270,27 +295,36 @@ def dense(n=200, steps=600):
     scenario = parse_scenario(doc, 'dense')
     sim = Simulator.from_scenario(scenario)
     P = scenario.task.initial_state()
+    models = ('single_integrator', 'unicycle')
+    windows = {'start': range(0, 100), 'centre': range(steps - 100, steps)}
+    crowds = {w: {m: _CrowdStepper(crowd(n, m)) for m in models} for w in windows}
     times = []
     for k in range(steps):
         t0 = time.perf_counter()
         step = sim.controller.control(P, 0.05 * k)
         times.append(time.perf_counter() - t0)
         P = sim.advance(P, step.inputs)
+        for w, at in windows.items():
+            if k in at:
+                for stepper in crowds[w].values():
+                    stepper.step()
     sparse, crowded = statistics.median(times[:100]), statistics.median(times[-100:])
-    # the sparse crowds' figure (part 2's distributed column at the same N), in the same run
-    crowd_us = {model: crowd_steps(crowd(n, model), MotionOptions(distributed=True), 25)[0]
-                / n * 1e6 for model in ('single_integrator', 'unicycle')}
+    crowd_us = {w: {m: statistics.median(c.times) / n * 1e6 for m, c in per.items()}
+                for w, per in crowds.items()}
     out = {'sparse_ms': sparse * 1e3, 'dense_ms': crowded * 1e3,
            'sparse_us': sparse / n * 1e6, 'dense_us': crowded / n * 1e6,
            'ratio': crowded / sparse, 'crowd_us': crowd_us,
-           'ratio_to_crowd': crowded / n * 1e6 / max(crowd_us.values())}
+           'ratio_to_crowd': crowded / n * 1e6 / max(crowd_us['centre'].values())}
     print(f'distributed swap of {n}: steps 0-100 {out["sparse_ms"]:.2f} ms '
           f'({out["sparse_us"]:.0f} us a vehicle), steps {steps - 100}-{steps} '
           f'{out["dense_ms"]:.2f} ms ({out["dense_us"]:.0f} us a vehicle), ratio '
           f'{out["ratio"]:.2f}')
-    print(f'the sparse crowd of {n} (part 2), distributed: '
-          + ', '.join(f'{m} {us:.1f} us a vehicle' for m, us in crowd_us.items())
-          + f'; the swap\'s centre is {out["ratio_to_crowd"]:.2f}x the larger')
+    for w, per in crowd_us.items():
+        print(f'the sparse crowd of {n} (part 2), distributed, stepped between the steps '
+              f'of the {w} window: '
+              + ', '.join(f'{m} {us:.1f} us a vehicle' for m, us in per.items()))
+    print(f'the centre of the swap: {out["ratio_to_crowd"]:.2f}x the larger crowd figure '
+          'of the same seconds')
     return out
 
 

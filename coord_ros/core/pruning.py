@@ -117,11 +117,6 @@ class PairPruner:
         every = np.zeros(n, dtype=bool)
         every[self.slot_i] = every[self.slot_j] = True
         self._every = np.flatnonzero(every)
-        # each edge's x and y positions in X, for the pass over every edge (up to BRUTE_MAX
-        # edges; above, the few candidates of the k-d tree find theirs through the slots)
-        self._ends = ((self.pos[self.slot_i, 0], self.pos[self.slot_i, 1],
-                       self.pos[self.slot_j, 0], self.pos[self.slot_j, 1])
-                      if self.slot_i.size <= BRUTE_MAX else None)
         self._t = None
         self._present = np.arange(self.slot_i.size)
         #: refreshes so far (a test and the benchmark read it)
@@ -193,11 +188,11 @@ class PairPruner:
         """``(dx, dy, close)``: each of ``edges``' (indices or a slice) ``X[i] - X[j]`` and
         whether it is at most its ``reach`` long at ``X``: the one distance test of both
         ways of :meth:`within`."""
-        if self._ends is not None:
-            xi, yi, xj, yj = (e[edges] for e in self._ends)
-        else:
-            (xi, yi), (xj, yj) = self.pos[self.slot_i[edges]].T, self.pos[self.slot_j[edges]].T
-        dx = X[xi] - X[xj]
-        dy = X[yi] - X[yj]
+        # each slot's x and y first, then the edges' ends from those few: a gather from a
+        # short array, a third cheaper than from X at every end
+        x, y = X[self.pos[:, 0]], X[self.pos[:, 1]]
+        i, j = self.slot_i[edges], self.slot_j[edges]
+        dx = x.take(i) - x.take(j)
+        dy = y.take(i) - y.take(j)
         r = reach[edges]
         return dx, dy, dx * dx + dy * dy <= r * r
