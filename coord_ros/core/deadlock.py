@@ -1155,7 +1155,7 @@ class DeadlockHandler:
             return ()                # nothing held now, before, or pending: nothing to do
         self.held_since = np.where(held, np.where(np.isnan(self.held_since), t,
                                                   self.held_since), np.nan)
-        due = held & (t - np.nan_to_num(self.held_since, nan=t) >= o.window - 1e-9)
+        due = held & (self.held_since <= t - o.window + 1e-9)    # nan (not held): False
         # a vehicle found unbalanced (held by its kinematics or its limits, not by rows: a
         # unicycle pulled sideways) is looked at again RECHECK windows later, not every step
         self._recheck = np.where(held, self._recheck, -np.inf)
@@ -1186,13 +1186,12 @@ class DeadlockHandler:
         if found:
             # every group's balance in one pass: each tight row in the group of the member
             # it touches, each member's input columns in its group
+            order = np.concatenate(found)
             label = np.full(due.size, -1, dtype=np.int64)
-            for g, members in enumerate(found):
-                label[members] = g
+            label[order] = np.repeat(np.arange(len(found)), [g.size for g in found])
             row_group = np.where(ti >= 0, label[np.maximum(ti, 0)], -1)
             row_group = np.where(row_group >= 0, row_group,
                                  np.where(tj >= 0, label[np.maximum(tj, 0)], -1))
-            order = np.concatenate(found)
             nu, iu = self.crowd.nu[order], self.crowd.iu[order]
             start = np.repeat(np.cumsum(nu) - nu, nu)
             cols = np.repeat(iu, nu) + np.arange(int(nu.sum())) - start
@@ -1200,11 +1199,13 @@ class DeadlockHandler:
             held_rows = row_group >= 0
             residual = balance(tight[held_rows], cols, col_group, len(found))
             row_group, rows_held = row_group[held_rows], tight[held_rows]
-            for g, members in enumerate(found):
-                if residual[g] <= o.kkt_tol:
-                    groups.append((members, rows_held[row_group == g], float(residual[g])))
-                else:
-                    self._recheck[members] = t + RECHECK * o.window
+            by_group = np.argsort(row_group, kind='stable')      # each group's rows in order
+            rows_of = np.split(rows_held[by_group], np.cumsum(
+                np.bincount(row_group, minlength=len(found)))[:-1])
+            balanced = residual <= o.kkt_tol
+            self._recheck[order[~balanced[label[order]]]] = t + RECHECK * o.window
+            groups = [(found[g], rows_of[g], float(residual[g]))
+                      for g in np.flatnonzero(balanced).tolist()]
         return self._episodes(t, groups, problem.ineq_names)
 
     def _stalls(self, P, t, w, dt):
