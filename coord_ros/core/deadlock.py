@@ -886,35 +886,51 @@ def _block_fit(entries, pull, row_label, col_label, col_group, n_groups, pull2):
 
 class OwnRows:
     """Inequality rows each on one vehicle's own inputs (a distributed filter's: each
-    vehicle keeps its own halves of the pair rows), held as each row's owner and its
-    coefficients over the owner's inputs, with the cost's linear term ``f`` over the task's
-    input columns: what :meth:`DeadlockHandler.observe` reads of a QP (which rows are tight,
-    each held group's balance) without a matrix over every input. A vehicle's inputs are one
-    block of the balance fit (:func:`_block_fit`), so no graph of rows and columns is built.
-    :meth:`stacked` is the same rows as one sparse matrix, for :func:`kkt_residuals`; a test
-    compares the two ways.
+    vehicle keeps its own halves of the pair rows), held as each vehicle's rows over its own
+    inputs, with the cost's linear term ``f`` over the task's input columns: what
+    :meth:`DeadlockHandler.observe` reads of a QP (which rows are tight, each held group's
+    balance) without a matrix over every input. A vehicle's inputs are one block of the
+    balance fit (:func:`_block_fit`), so no graph of rows and columns is built. The rows are
+    numbered vehicle by vehicle (owner order). :meth:`stacked` is the same rows as one
+    sparse matrix, for :func:`kkt_residuals`; a test compares the two ways.
 
-    ``a`` ``(R, m)``: row ``r``'s coefficients on inputs ``first[owner[r]] + 0 ..
-    width[owner[r]] - 1`` (the rest of its ``m`` entries unused); ``h`` ``(R,)``; ``names``:
-    a :class:`RowNames` of the rows, with their pairs."""
+    ``G`` ``(n, K, m)``, ``h`` ``(n, K)``: vehicle ``k``'s rows ``G[k, :counts[k]] v <=
+    h[k, :counts[k]]`` on its inputs ``v``, the task's input columns ``first[k] + 0 ..
+    width[k] - 1`` (the rest of the ``m`` entries unused), padded as its QP has them (no row
+    is copied out); ``names``: a :class:`RowNames` of the rows, with their pairs."""
 
-    def __init__(self, a, h, owner, first, width, f, names):
-        self.a, self.h, self.owner = a, h, owner
+    def __init__(self, G, h, counts, first, width, f, names):
+        self._G, self._h, self.counts = G, h, counts
         self.first, self.width = first, width
         self.f, self.ineq_names = f, names
-        m = a.shape[1]
-        self._on = np.arange(m)[None, :] < width[owner][:, None]       # (R, m) used entries
-        self._col = np.where(self._on, first[owner][:, None] + np.arange(m)[None, :], 0)
-        owner_of = np.full(f.size, -1, dtype=np.int64)   # each input column's owner
-        used = np.arange(m)[None, :] < width[:, None]
-        owner_of[(first[:, None] + np.arange(m)[None, :])[used]] = np.repeat(
-            np.arange(width.size), width)
-        self._owner_of = owner_of
+        self._row_first = np.cumsum(counts) - counts        # each vehicle's first row
+        m = G.shape[2]
+        self._grid = first[:, None] + np.arange(m)[None, :]  # (n, m) each entry's column
+        self._used = np.arange(m)[None, :] < width[:, None]
+        self._owner_of = np.full(f.size, -1, dtype=np.int64)  # each input column's owner
+        self._owner_of[self._grid[self._used]] = np.repeat(np.arange(width.size), width)
+
+    def _at(self, rows):
+        """Each row's ``(vehicle, place among its rows)``: the vehicle is the last whose
+        first row is at most the row (one with none shares its first with the next)."""
+        owner = np.searchsorted(self._row_first, rows, side='right') - 1
+        return owner, rows - self._row_first[owner]
+
+    @property
+    def h(self):
+        """Every row's right-hand side, in row order."""
+        owner = np.repeat(np.arange(self.counts.size), self.counts)
+        return self._h[owner, np.arange(owner.size) - self._row_first[owner]]
 
     def tight(self, u, tol=TIGHT):
         """The rows (indices) with ``a u - h >= -tol`` at the task-order inputs ``u``."""
-        lhs = np.einsum('rm,rm->r', np.where(self._on, self.a, 0.0), u[self._col])
-        return np.flatnonzero(lhs - self.h >= -tol)
+        n, K, m = self._G.shape
+        U = np.zeros((n, m))
+        U[self._used] = u[self._grid[self._used]]
+        slack = np.einsum('nkm,nm->nk', self._G, U) - self._h
+        owner, place = np.nonzero((np.arange(K)[None, :] < self.counts[:, None])
+                                  & (slack >= -tol))
+        return self._row_first[owner] + place
 
     def balance(self, rows, cols, col_group=None, n_groups=1):
         """:func:`kkt_residuals` of rows ``rows`` over the input columns ``cols`` (in groups
@@ -926,23 +942,25 @@ class OwnRows:
         pull2 = np.bincount(col_group, weights=pull * pull, minlength=n_groups)
         if rows.size == 0:
             return np.where(pull2 > 0.0, 1.0, 0.0)
+        owner, place = self._at(rows)
         where = np.full(self.f.size, -1, dtype=np.int64)
         where[cols] = np.arange(cols.size)
-        j = where[self._col[rows]]
-        v = self.a[rows]
-        e = self._on[rows] & (j >= 0) & (v != 0.0)
+        j = where[self._grid[owner]]
+        v = self._G[owner, place]
+        e = self._used[owner] & (j >= 0) & (v != 0.0)
         i = np.broadcast_to(np.arange(rows.size)[:, None], e.shape)[e]
-        entries = (i, j[e], v[e])
-        return _block_fit(entries, pull, self.owner[rows], self._owner_of[cols], col_group,
+        return _block_fit((i, j[e], v[e]), pull, owner, self._owner_of[cols], col_group,
                           n_groups, pull2)
 
     def stacked(self):
         """The rows as one CSR matrix over the task's input columns (row by row, each row's
         columns ascending)."""
         import scipy.sparse as sp
-        indptr = np.r_[0, np.cumsum(self.width[self.owner])]
-        return sp.csr_matrix((self.a[self._on], self._col[self._on], indptr),
-                             shape=(self.a.shape[0], self.f.size))
+        owner, place = self._at(np.arange(int(self.counts.sum())))
+        on = self._used[owner]
+        indptr = np.concatenate([[0], np.cumsum(on.sum(axis=1))])
+        return sp.csr_matrix((self._G[owner, place][on], self._grid[owner][on], indptr),
+                             shape=(owner.size, self.f.size))
 
 
 def _nnls2(A, p):

@@ -283,9 +283,6 @@ class DistributedController(SettableNominals):
         OwnRows` over the task's input columns, for deadlock detection; built only when a
         vehicle has been held for a window."""
         lay = self.layout
-        nd = len(lay.decide)
-        owner = np.repeat(np.arange(nd), counts)
-        pos = np.arange(owner.size) - np.repeat(np.cumsum(counts) - counts, counts)
         n_u, cols = self.task.n_inputs, self._cols
         if self._row_pair is None:        # each layout row's pair in the handler's crowd
             rv = self.deadlock.row_vehicles
@@ -293,8 +290,9 @@ class DistributedController(SettableNominals):
             pairs = np.array([rv.get(n, (-1, -1)) for n in lay.names], dtype=int)
             self._row_pair = pairs.reshape(-1, 2)
         names = RowNames(lay.names, ids, self._row_pair[ids, 0], self._row_pair[ids, 1])
-        return OwnRows(G[owner, pos], h[owner, pos], owner, self._task_columns,
-                       lay.n_slot_inputs, self._in_task(lay.unpad_inputs(f), cols, n_u), names)
+        k = int(counts.max()) if counts.size else 0
+        return OwnRows(G[:, :k], h[:, :k], counts, self._task_columns, lay.n_slot_inputs,
+                       self._in_task(lay.unpad_inputs(f), cols, n_u), names)
 
     def control(self, P, t, nominal=None):
         """The :class:`~coord_ros.core.controller.ControlStep` at ``(P, t)``."""
