@@ -122,6 +122,7 @@ class DistributedController(SettableNominals):
         self._nominal = make_fleet_nominal(task)
         self.deadlock = make_handler(task, options.deadlock)
         self._row_pair = None          # each layout row's vehicle pair, on first use
+        self._all_decided = {}         # per family side's slots: all decided here
         self.deadlocks, self.last_nominal, self.held = (), None, None
         lay = self.layout
         n, m = len(lay.decide), lay.m_max
@@ -161,44 +162,59 @@ class DistributedController(SettableNominals):
         assembled by the row rule with each side's share in its gain and rate."""
         lay, options = self.layout, self.options
         nd, m = len(lay.decide), lay.m_max
-        owners, A, values, rate, gain, margin, ids = [], [], [], [], [], [], []
+        owners, A, values, rate, ids, shares = [], [], [], [], [], []
         for f, sel, b in lay.inequality_edges(X, t):
             rows = f.rows[sel]
-            sides = [(b.jac_i, f.slot_i[sel])]
+            r = rows.shape[1]
+            sides = [(b.jac_i, f.slot_i)]
             if f.idx_j is not None:
-                sides.append((b.jac_j, f.slot_j[sel]))
+                sides.append((b.jac_j, f.slot_j))
             share = SHARE if len(sides) == 2 else 1.0
-            for J, slot in sides:
-                dec = slot < nd
-                s = np.where(dec, slot, 0)
+            for J, slots in sides:
+                slot = slots[sel]
                 n_s = J.shape[2]
-                JF = np.einsum('erk,ekm->erm', J, F[s, :n_s, :m])
-                Jf0 = np.einsum('erk,ek->er', J, f0[s, :n_s])
-                if dec.all():            # every side decided here: the rows as they are
-                    def mine(a):
-                        return a.reshape((-1,) + a.shape[2:])
+                if self._decides_all(slots):   # every side decided here: rows as they are
+                    s = slot
+                    JF = np.einsum('erk,ekm->erm', J, F[s, :n_s, :m])
+                    Jf0 = np.einsum('erk,ek->er', J, f0[s, :n_s])
+                    owners.append(np.repeat(s, r))
+                    A.append(JF.reshape(-1, m))
+                    values.append(b.value.reshape(-1))
+                    rate.append((share * b.dt + Jf0).reshape(-1))
+                    ids.append(rows.reshape(-1))
                 else:
+                    dec = slot < nd
+                    s = np.where(dec, slot, 0)
+                    JF = np.einsum('erk,ekm->erm', J, F[s, :n_s, :m])
+                    Jf0 = np.einsum('erk,ek->er', J, f0[s, :n_s])
                     ok = np.broadcast_to(dec[:, None], rows.shape)
-
-                    def mine(a):
-                        return a[ok]
-                owners.append(mine(np.broadcast_to(s[:, None], rows.shape)))
-                A.append(mine(JF))
-                values.append(mine(b.value))
-                rate.append(mine(share * b.dt + Jf0))
-                gain.append(mine(share * lay.gain[rows]))
-                margin.append(mine(lay.margin[rows]))
-                ids.append(mine(rows))
+                    owners.append(np.broadcast_to(s[:, None], rows.shape)[ok])
+                    A.append(JF[ok])
+                    values.append(b.value[ok])
+                    rate.append((share * b.dt + Jf0)[ok])
+                    ids.append(rows[ok])
+                shares.append((share, ids[-1].size))
         if not owners:
             return (np.zeros(0, dtype=np.int64), np.zeros((0, m)), np.zeros(0),
                     np.zeros(0, dtype=np.int64))
         owners, ids = np.concatenate(owners), np.concatenate(ids)
+        share = np.repeat(*zip(*shares))
         out = assemble(None, np.concatenate(A), np.concatenate(values), np.concatenate(rate),
-                       np.concatenate(gain), np.concatenate(margin), 0, lay.mode,
+                       share * lay.gain[ids], lay.margin[ids], 0, lay.mode,
                        options.active_tol)
         if out.keep is not None:
             owners, ids = owners[out.keep], ids[out.keep]
         return owners, out.G, out.h, ids
+
+    def _decides_all(self, slots):
+        """Whether every one of ``slots`` (a family side's, all its edges) is decided here
+        (the bulk step: every vehicle), remembered per array."""
+        key = id(slots)
+        known = self._all_decided.get(key)
+        if known is None or known[0] is not slots:
+            known = self._all_decided[key] = (slots, bool(np.all(slots < len(
+                self.layout.decide))))
+        return known[1]
 
     def step(self, P, t, nominal=None):
         """Every vehicle's own QP at ``(P, t)``: a :class:`DistributedStep`."""
