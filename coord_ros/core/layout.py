@@ -301,6 +301,7 @@ class RowLayout:
         nd = len(decide)
         self._f0 = np.zeros((nd, self.n_max))
         self._F = np.zeros((nd, self.n_max, self.m_max))
+        self._inequality_families = None       # (index, family) of each inequality family
         self._compile_patterns(inputs)
 
     # neighbour pruning -------------------------------------------------------------------
@@ -492,9 +493,11 @@ class RowLayout:
         on them (valid until the next call)."""
         X = np.asarray(X, dtype=float)
         reach = self._in_reach(X, t) if self.pruner is not None else {}
-        for q, f in enumerate(self.families):
-            if f.constraints[0].kind == EQUALITY:
-                continue
+        if self._inequality_families is None:     # a family's first member, read once
+            self._inequality_families = tuple(
+                (q, f) for q, f in enumerate(self.families)
+                if f.constraints[0].kind != EQUALITY)
+        for q, f in self._inequality_families:
             if self.pruned[q]:
                 sel = reach[q]
                 if sel.size:
