@@ -165,7 +165,6 @@ class DistributedController(SettableNominals):
         owners, A, values, rate, ids, shares = [], [], [], [], [], []
         for f, sel, b in lay.inequality_edges(X, t):
             rows = f.rows[sel]
-            r = rows.shape[1]
             sides = [(b.jac_i, f.slot_i)]
             if f.idx_j is not None:
                 sides.append((b.jac_j, f.slot_j))
@@ -175,24 +174,23 @@ class DistributedController(SettableNominals):
                 n_s = J.shape[2]
                 if self._decides_all(slots):   # every side decided here: rows as they are
                     s = slot
-                    JF = np.einsum('erk,ekm->erm', J, F[s, :n_s, :m])
-                    Jf0 = np.einsum('erk,ek->er', J, f0[s, :n_s])
-                    owners.append(np.repeat(s, r))
-                    A.append(JF.reshape(-1, m))
-                    values.append(b.value.reshape(-1))
-                    rate.append((share * b.dt + Jf0).reshape(-1))
-                    ids.append(rows.reshape(-1))
+
+                    def mine(a):
+                        return a.reshape((-1,) + a.shape[2:])
                 else:
                     dec = slot < nd
                     s = np.where(dec, slot, 0)
-                    JF = np.einsum('erk,ekm->erm', J, F[s, :n_s, :m])
-                    Jf0 = np.einsum('erk,ek->er', J, f0[s, :n_s])
                     ok = np.broadcast_to(dec[:, None], rows.shape)
-                    owners.append(np.broadcast_to(s[:, None], rows.shape)[ok])
-                    A.append(JF[ok])
-                    values.append(b.value[ok])
-                    rate.append((share * b.dt + Jf0)[ok])
-                    ids.append(rows[ok])
+
+                    def mine(a):
+                        return a[ok]
+                JF = np.einsum('erk,ekm->erm', J, F[s, :n_s, :m])
+                Jf0 = np.einsum('erk,ek->er', J, f0[s, :n_s])
+                owners.append(mine(np.broadcast_to(s[:, None], rows.shape)))
+                A.append(mine(JF))
+                values.append(mine(b.value))
+                rate.append(mine(share * b.dt + Jf0))
+                ids.append(mine(rows))
                 shares.append((share, ids[-1].size))
         if not owners:
             return (np.zeros(0, dtype=np.int64), np.zeros((0, m)), np.zeros(0),
