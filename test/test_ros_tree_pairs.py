@@ -193,12 +193,13 @@ def test_a_silent_partner_makes_a_follower_stale_and_hold_its_safe_inputs():
         rig.spin(2.0)
         after = [(t, s) for t, s in rig.diags if t > heard_at + 0.5]
         assert after and after[-1][1].level == DiagnosticStatus.OK, after[-1:]
-        # anything but OK once b2 is heard again is a partner stale after a real gap: this
-        # one process stalled (a busy machine) and sent nothing for over the 0.2 s timeout
+        # anything but OK once b2 is heard again is a stale link after a real gap: this one
+        # process (which sends the leader's state too) stalled on a busy machine and sent
+        # nothing for over the 0.2 s timeout, so its partners and its leader went stale
         sent = np.array(rig.sent)
         for t, s in after:
             if s.level != DiagnosticStatus.OK:
-                assert _status(s) == 'partner stale', (s.level, s.message)
+                assert _status(s) in ('partner stale', 'leader stale'), (s.level, s.message)
                 before = sent[(sent <= t) & (sent > heard_at)]
                 assert before.size and np.max(np.diff(np.r_[before, t])) > 0.2, \
                     (s.message, np.diff(before[-5:]))
