@@ -230,9 +230,10 @@ def test_each_vehicles_own_rows_give_the_stacked_matrixs_tight_rows_and_balance(
     """The distributed filter hands deadlock detection its rows as :class:`OwnRows` (each
     vehicle's rows on its own inputs, no matrix over all inputs). At every step of the run
     that looks for held groups, the tight rows equal those of the same rows stacked into one
-    sparse matrix, and each vehicle's balance, and that of random unions of vehicles, equal
-    :func:`kkt_residuals` of that matrix to 1e-12; then the whole run observed through the
-    stacked matrix ends in the same state with the same deadlock episodes."""
+    sparse matrix, and each vehicle's balance, and that of random unions of vehicles (the
+    cone fit over whole vehicles), equal :func:`kkt_residuals` of that matrix to 1e-12;
+    then the whole run observed through the stacked matrix ends in the same state with the
+    same deadlock episodes."""
     from types import SimpleNamespace
     from coord_ros.core import deadlock
     from coord_ros.core.deadlock import kkt_residuals, OwnRows, TIGHT
@@ -256,6 +257,8 @@ def test_each_vehicles_own_rows_give_the_stacked_matrixs_tight_rows_and_balance(
             alone = np.repeat(np.arange(who.size), crowd.nu[who])
             merged = rng.integers(0, max(1, who.size // 3), who.size)[alone]
             for group, n in ((alone, who.size), (merged, int(merged.max()) + 1)):
+                # whole vehicles, each in one group: the cone fit's path, not the blocks'
+                assert own._whole_vehicles(own._owner_of[cols], cols, group) is not None
                 got = own.balance(tight, cols, group, n)
                 want = kkt_residuals(G, own.f, tight, cols, group, n)
                 np.testing.assert_allclose(got, want, atol=1e-12, rtol=0)

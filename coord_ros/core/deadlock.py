@@ -943,14 +943,60 @@ class OwnRows:
         if rows.size == 0:
             return np.where(pull2 > 0.0, 1.0, 0.0)
         owner, place = self._at(rows)
+        vehicle = self._owner_of[cols]
+        fast = self._whole_vehicles(vehicle, cols, col_group)
+        if fast is not None:
+            return self._cone_fit(owner, place, vehicle, cols, pull, fast, n_groups, pull2)
         where = np.full(self.f.size, -1, dtype=np.int64)
         where[cols] = np.arange(cols.size)
         j = where[self._grid[owner]]
         v = self._G[owner, place]
         e = self._used[owner] & (j >= 0) & (v != 0.0)
         i = np.broadcast_to(np.arange(rows.size)[:, None], e.shape)[e]
-        return _block_fit((i, j[e], v[e]), pull, owner, self._owner_of[cols], col_group,
-                          n_groups, pull2)
+        return _block_fit((i, j[e], v[e]), pull, owner, vehicle, col_group, n_groups, pull2)
+
+    def _whole_vehicles(self, vehicle, cols, col_group):
+        """Each vehicle's group (``(n,)``, -1 for one without columns here) where the columns
+        ``cols`` are whole vehicles of at most two inputs each, a vehicle's all in one group
+        (what the observation asks); else None."""
+        if self._G.shape[2] > 2 or np.any(vehicle < 0):
+            return None
+        n = self.width.size
+        have = np.bincount(vehicle, minlength=n)
+        group = np.full(n, -1, dtype=np.int64)
+        group[vehicle] = col_group
+        if (np.any((have > 0) & (have != self.width))
+                or np.any(group[vehicle] != col_group)):
+            return None
+        return group
+
+    def _cone_fit(self, owner, place, vehicle, cols, pull, group, n_groups, pull2):
+        """:meth:`balance` where every block is one whole vehicle of at most two inputs
+        (:meth:`_whole_vehicles`): the distance of each vehicle's pull from the cone of its
+        tight rows, all vehicles in one padded stack (:func:`~coord_ros.core.planar_cone.
+        cone_distances`); the same fit as :func:`_block_fit`'s blocks, without labelling
+        entries."""
+        here = np.flatnonzero(group >= 0)                   # the vehicles, ascending
+        slot = np.full(group.size, -1, dtype=np.int64)
+        slot[here] = np.arange(here.size)
+        p = np.zeros((here.size, 2))
+        p[slot[vehicle], cols - self.first[vehicle]] = pull
+        keep = slot[owner] >= 0                             # rows on these vehicles' inputs
+        owner, place = owner[keep], place[keep]
+        if np.any(owner[1:] < owner[:-1]):
+            by = np.argsort(owner, kind='stable')
+            owner, place = owner[by], place[by]
+        at = np.arange(owner.size)                          # each row's rank on its vehicle
+        new = np.ones(owner.size, dtype=bool)
+        new[1:] = owner[1:] != owner[:-1]
+        rank = at - np.maximum.accumulate(np.where(new, at, 0))
+        m = self._G.shape[2]
+        A = np.zeros((here.size, int(rank.max(initial=-1)) + 1, 2))
+        A[slot[owner], rank, :m] = np.where(self._used[owner], self._G[owner, place], 0.0)
+        d = cone_distances(A, p)
+        fit2 = np.bincount(group[here], weights=d * d, minlength=n_groups)
+        with np.errstate(invalid='ignore', divide='ignore'):
+            return np.where(pull2 > 0.0, np.sqrt(fit2) / np.sqrt(pull2), 0.0)
 
     def stacked(self):
         """The rows as one CSR matrix over the task's input columns (row by row, each row's
