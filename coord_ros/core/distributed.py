@@ -122,7 +122,6 @@ class DistributedController(SettableNominals):
         self._nominal = make_fleet_nominal(task)
         self.deadlock = make_handler(task, options.deadlock)
         self._row_pair = None          # each layout row's vehicle pair, on first use
-        self._all_decided = {}         # per family side's slots: all decided here
         self.deadlocks, self.last_nominal, self.held = (), None, None
         lay = self.layout
         n, m = len(lay.decide), lay.m_max
@@ -163,16 +162,16 @@ class DistributedController(SettableNominals):
         lay, options = self.layout, self.options
         nd, m = len(lay.decide), lay.m_max
         owners, A, values, rate, ids, shares = [], [], [], [], [], []
+        everyone = self._cols is None      # every vehicle decided here: every slot is
         for f, sel, b in lay.inequality_edges(X, t):
             rows = f.rows[sel]
-            sides = [(b.jac_i, f.slot_i)]
+            sides = [(b.jac_i, f.slot_i[sel])]
             if f.idx_j is not None:
-                sides.append((b.jac_j, f.slot_j))
+                sides.append((b.jac_j, f.slot_j[sel]))
             share = SHARE if len(sides) == 2 else 1.0
-            for J, slots in sides:
-                slot = slots[sel]
+            for J, slot in sides:
                 n_s = J.shape[2]
-                if self._decides_all(slots):   # every side decided here: rows as they are
+                if everyone:                   # every side decided here: rows as they are
                     s = slot
 
                     def mine(a):
@@ -203,16 +202,6 @@ class DistributedController(SettableNominals):
         if out.keep is not None:
             owners, ids = owners[out.keep], ids[out.keep]
         return owners, out.G, out.h, ids
-
-    def _decides_all(self, slots):
-        """Whether every one of ``slots`` (a family side's, all its edges) is decided here
-        (the bulk step: every vehicle), remembered per array."""
-        key = id(slots)
-        known = self._all_decided.get(key)
-        if known is None or known[0] is not slots:
-            known = self._all_decided[key] = (slots, bool(np.all(slots < len(
-                self.layout.decide))))
-        return known[1]
 
     def step(self, P, t, nominal=None):
         """Every vehicle's own QP at ``(P, t)``: a :class:`DistributedStep`."""
