@@ -16,7 +16,8 @@ A run directory holds
   active rows) and its type's report of the row (``family:<name>.min_distance`` [m]).
   The ``.npz`` holds the same columns (``numbers`` and ``texts`` with their ``*_names``) and,
   per row, its largest value over the run (``row_names``, ``row_peak``: each pair's closest
-  approach; ``-inf``: never within reach);
+  approach; ``-inf``: never within reach); its texts and names are UTF-8 bytes (``S``
+  arrays: ``.astype(str)`` where they are ASCII, :func:`decoded` always);
 * ``summary.json``: steps, feasible_steps, max_violation, constraints, families, status
   counts, goals reached, deadlocks, the deviation from the nominal, how it was recorded;
 * ``scenario.yaml``: the scenario as run (so a plot can rebuild the constraints).
@@ -41,39 +42,62 @@ FORMATS = ('auto', 'csv', 'npz')
 
 
 def columns(rec, task):
-    """The run's columns in file order, ``[(name, array, is_text)]``: the one table both
-    formats write (:func:`write_run`)."""
+    """The run's columns in file order, as blocks ``[(names, array (k, m), is_text)]``: the
+    one table both formats write (:func:`write_run`), a block per kind of column so that a
+    fleet's thousands of columns are copied as a few arrays."""
     k = rec.recorded
-    out = [('t', rec.t[:k], False)]
-    out += [(v, rec.states[:k, j], False) for j, v in enumerate(rec.variables)]
-    out += [(f'{v}_dot', rec.velocities[:k, j], False) for j, v in enumerate(rec.variables)]
+    out = [(['t'], rec.t[:k, None], False),
+           (list(rec.variables), rec.states[:k], False),
+           ([f'{v}_dot' for v in rec.variables], rec.velocities[:k], False)]
     names = [f'{v.id}.input.{u}' for v in task.vehicles for u in v.model.input_names]
-    out += [(n, rec.inputs[:k, j], False) for j, n in enumerate(names)]
+    out.append((names, rec.inputs[:k], False))
     if rec.nominal is not None:
         names = [f'{v.id}.nominal.{u}' for v in task.vehicles for u in v.model.input_names]
-        finite = np.all(np.isfinite(rec.nominal[:k]), axis=0)
-        out += [(names[j], rec.nominal[:k, j], False) for j in np.flatnonzero(finite)]
-    status = rec.status[rec.step_of[:k]]
-    labels = np.array(STATUSES)
-    out += [(f'{vid}.status', labels[status[:, j]], True) for j, vid in enumerate(rec.vehicles)]
-    rows = rec.value_rows
-    out += [(f'value:{rec.row_names[r]}', rec.values[:k, q], False) for q, r in enumerate(rows)]
+        finite = np.flatnonzero(np.all(np.isfinite(rec.nominal[:k]), axis=0))
+        out.append(([names[j] for j in finite], rec.nominal[:k, finite], False))
+    out.append(([f'{vid}.status' for vid in rec.vehicles],
+                np.array(STATUSES, dtype='S')[rec.status[rec.step_of[:k]]], True))
+    rows, row_names = rec.value_rows, rec.row_names
+    out.append(([f'value:{row_names[r]}' for r in rows], rec.values[:k], False))
     ineq = [q for q, r in enumerate(rows) if rec.row_kinds[r] != 'equality']
-    out += [(f'active:{rec.row_names[rows[q]]}', rec.active[:k, q].astype(float), False)
-            for q in ineq]
+    out.append(([f'active:{row_names[rows[q]]}' for q in ineq],
+                rec.active[:k, ineq].astype(float), False))
     refs = rec.reference_rows
-    finite = [q for q in range(refs.size) if np.any(np.isfinite(rec.references[:k, q]))]
-    out += [(f'reference:{rec.row_names[refs[q]]}', rec.references[:k, q], False)
-            for q in finite]
+    finite = np.flatnonzero(np.any(np.isfinite(rec.references[:k]), axis=0))
+    out.append(([f'reference:{row_names[refs[q]]}' for q in finite],
+                rec.references[:k, finite], False))
     if rec.rows == 'families':
         for f, (name, c) in enumerate(zip(rec.families.names, rec.families.constraint)):
             best, row = rec.family_best[:k, f], rec.family_row[:k, f]
-            pair = np.array([rec.row_constraints[r] if r >= 0 else '' for r in row])
-            out += [(f'family:{name}.g', best, False), (f'family:{name}.pair', pair, True),
-                    (f'family:{name}.active', rec.family_active[:k, f].astype(float), False)]
+            pair = utf8([rec.row_constraints[r] if r >= 0 else '' for r in row])
+            out += [([f'family:{name}.g'], best[:, None], False),
+                    ([f'family:{name}.pair'], pair[:, None], True),
+                    ([f'family:{name}.active'],
+                     rec.family_active[:k, f, None].astype(float), False)]
             for key, series in family_report(c, best).items():
-                out.append((f'family:{name}.{key}', series, False))
-    return out
+                out.append(([f'family:{name}.{key}'], series[:, None], False))
+    return [(n, a, text) for n, a, text in out if n]
+
+
+def utf8(texts):
+    """``texts`` (strings) as an array of their UTF-8 bytes: a quarter of numpy's text
+    (four bytes a character) for the names and statuses a recording holds."""
+    try:
+        return np.array(texts, dtype='S')        # ASCII, the usual case: encoded in C
+    except UnicodeEncodeError:
+        return np.array([t.encode('utf-8') for t in texts], dtype='S')
+
+
+def decoded(raw):
+    """A stored array of text as text: UTF-8 bytes (:func:`utf8`) decoded, numpy's text as
+    it is."""
+    if raw.dtype.kind != 'S':
+        return raw
+    try:
+        return raw.astype(str)                   # ASCII, the usual case: decoded in C
+    except UnicodeDecodeError:
+        return np.array([b.decode('utf-8') for b in raw.ravel().tolist()],
+                        dtype=str).reshape(raw.shape)
 
 
 def family_report(c, best):
@@ -111,34 +135,41 @@ def write_run(directory, rec, scenario, fmt='auto', pairs=None, progress=None):
     if fmt == 'csv':
         (out / TIMESERIES_NPZ).unlink(missing_ok=True)
         k = rec.recorded
-        cells = [a.tolist() if text else [repr(x) for x in np.asarray(a, float).tolist()]
-                 for _, a, text in table]
-        # booleans as 0/1 (the active columns)
-        for q, (name, _, _) in enumerate(table):
-            if name.startswith('active:'):
-                cells[q] = ['1' if float(x) else '0' for x in cells[q]]
+        header, cells = [], []
+        for names, a, text in table:
+            for name, col in zip(names, a.T):
+                header.append(name)
+                if text:
+                    cells.append(decoded(col).tolist())
+                elif name.startswith('active:'):      # booleans as 0/1
+                    cells.append(['1' if x else '0' for x in col.tolist()])
+                else:
+                    cells.append([repr(x) for x in np.asarray(col, float).tolist()])
         with open(out / TIMESERIES, 'w', newline='') as fh:
             writer = csv.writer(fh)
-            writer.writerow([name for name, _, _ in table])
+            writer.writerow(header)
             for i in range(k):
                 writer.writerow([col[i] for col in cells])
                 if i % 500 == 0:
                     say(i / max(k, 1))
     else:
         (out / TIMESERIES).unlink(missing_ok=True)
-        numbers = [(n, a) for n, a, text in table if not text]
-        texts = [(n, a) for n, a, text in table if text]
         k = rec.recorded
         say(0.0)
+
+        def stacked(texts):
+            blocks = [(n, a) for n, a, is_text in table if is_text == texts]
+            names = utf8([x for n, _ in blocks for x in n])
+            if not blocks:
+                return names, np.zeros((k, 0), dtype='S1' if texts else float)
+            return names, np.concatenate([a for _, a in blocks], axis=1)
+
+        number_names, numbers = stacked(False)
+        text_names, texts = stacked(True)
         with open(out / TIMESERIES_NPZ, 'wb') as fh:
-            np.savez(fh,
-                     number_names=np.array([n for n, _ in numbers]),
-                     numbers=np.column_stack([a for _, a in numbers]) if numbers
-                     else np.zeros((k, 0)),
-                     text_names=np.array([n for n, _ in texts]),
-                     texts=np.column_stack([a for _, a in texts]).astype(str) if texts
-                     else np.zeros((k, 0), dtype=str),
-                     row_names=np.array(rec.row_names), row_peak=rec.peak)
+            np.savez(fh, number_names=number_names, numbers=numbers.astype(float, copy=False),
+                     text_names=text_names, texts=texts, row_names=utf8(rec.row_names),
+                     row_peak=rec.peak)
     say(1.0)
     summary = rec.summary(task.constraints, scenario, pairs=pairs)
     (out / SUMMARY).write_text(json.dumps(summary, indent=2) + '\n')
@@ -170,11 +201,14 @@ def read_run(directory):
     columns, peaks = {}, {}
     if (directory / TIMESERIES_NPZ).is_file() and not (directory / TIMESERIES).is_file():
         with np.load(directory / TIMESERIES_NPZ) as data:
-            numbers, texts = data['numbers'], data['texts']
-            columns.update({str(n): numbers[:, j] for j, n in enumerate(data['number_names'])})
-            columns.update({str(n): texts[:, j] for j, n in enumerate(data['text_names'])})
+            numbers, texts = data['numbers'], decoded(data['texts'])
+            columns.update({n: numbers[:, j]
+                            for j, n in enumerate(decoded(data['number_names']).tolist())})
+            columns.update({n: texts[:, j]
+                            for j, n in enumerate(decoded(data['text_names']).tolist())})
             if 'row_peak' in data:
-                peaks = dict(zip(data['row_names'].tolist(), data['row_peak'].tolist()))
+                peaks = dict(zip(decoded(data['row_names']).tolist(),
+                                 data['row_peak'].tolist()))
     else:
         with open(directory / TIMESERIES, newline='') as fh:
             reader = csv.reader(fh)

@@ -5,11 +5,13 @@ Each case is parsed (the task keeps its ``between: all`` lines as
 without them (every consumer's general path); the two must agree on everything the task and
 the row layout derive from the constraints.
 """
+import re
+
 import numpy as np
 import pytest
 
 from coord_ros.core.deadlock import compile_crowd, make_handler, unturned
-from coord_ros.core.errors import CoordError
+from coord_ros.core.errors import CoordError, ScenarioError
 from coord_ros.core.layout import _grouping, RowLayout, state_layout
 from coord_ros.core.pair_family import check_against
 from coord_ros.core.recording import family_layout
@@ -180,3 +182,62 @@ def test_a_familys_members_are_made_only_when_asked_for(tmp_path):
             == rep.describe()
     with pytest.raises(IndexError):
         c[len(c)]
+
+
+@pytest.mark.parametrize('seed', range(80))
+def test_a_name_given_twice_is_found_as_by_hashing_every_name(seed):
+    """Pair families named by their pattern (checked without hashing each member) and
+    plain constraints, over ids with and without ``'_'`` and names built to collide: the
+    parse fails on the first name given twice, in file order, exactly when one is."""
+    rng = np.random.default_rng(seed)
+    pool = ['a', 'b', 'c', 'd', 'e'] if seed % 2 else ['a', 'b', 'c', 'a_b', 'b_c', 'd']
+    ids = list(rng.permutation(pool)[:rng.integers(3, 7)])
+    bases = ['sep', 'sep_a', 'sep_b', 'sp']
+    lines, made = [], []
+    for k in range(rng.integers(1, 5)):
+        if rng.random() < 0.5:
+            some = list(rng.permutation(ids)[:rng.integers(2, len(ids) + 1)])
+            base = str(rng.choice(bases))
+            lines.append({'type': 'separation', 'name': base, 'distance': 0.1,
+                          'between': {'all': some}})
+            made.append([f'{base}_{some[x]}_{some[y]}'
+                         for x, y in zip(*np.triu_indices(len(some), 1))])
+        else:
+            x, y = rng.permutation(ids)[:2]
+            name = f'{rng.choice(bases)}_{x}_{y}' if rng.random() < 0.7 else f'p{k}'
+            lines.append({'type': 'distance_band', 'name': name, 'between': [str(x), str(y)],
+                          'lower': 0.0, 'upper': 50.0})
+            made.append([name])
+    vehicles = [{'id': str(v), 'model': 'single_integrator', 'initial': [3.0 * k, 0.0],
+                 'nominal': {'vx': '0', 'vy': '0'}} for k, v in enumerate(ids)]
+    doc = {'name': 'names', 'dt': 0.05, 'duration': 1.0, 'vehicles': vehicles,
+           'constraints': lines}
+    seen, twice, line = set(), None, None
+    for k, names in enumerate(made):           # the first name given before, in file order
+        for name in names:
+            if name in seen:
+                twice, line = name, k
+                break
+            seen.add(name)
+        if twice is not None:
+            break
+    if twice is None:
+        task = parse_scenario(doc, 'names').task
+        assert len(task.constraints) == sum(map(len, made))
+        for f in task.families:            # the pattern it claims holds
+            assert f.patterned and list(f.names) == [
+                f'{f.name}_{f.ids[x]}_{f.ids[y]}' for x, y in zip(f.i, f.j)]
+        return
+    where = re.escape(f"constraints[{line}].name: duplicate constraint name '{twice}'")
+    with pytest.raises(ScenarioError, match=where):
+        parse_scenario(doc, 'names')
+
+
+def test_a_task_refuses_a_row_name_given_twice_across_families():
+    """The task's own check (a task built in code, not read from a file): a plain
+    constraint named as a member of a patterned family is refused, named."""
+    task = fleet(5).task
+    fam = task.families[0]
+    with pytest.raises(CoordError, match=rf"unique \('{fam.names[0]}' twice\)"):
+        Task(task.vehicles, list(task.constraints) + [task.constraints[fam.start]],
+             task.graph, task.families)

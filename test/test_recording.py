@@ -178,3 +178,26 @@ def test_obstacle_families_recorded_by_family_equal_every_row():
     sf = fams.summary(scenario.task.constraints, scenario)
     sa = full.summary(scenario.task.constraints, scenario)
     assert sf['families'] == sa['families'] and sf['max_violation'] == sa['max_violation']
+
+
+def test_texts_are_stored_as_utf8_and_read_back_as_written(tmp_path):
+    """The ``.npz`` keeps texts as UTF-8 bytes (a quarter of numpy's text): ASCII and not,
+    a run directory's names and statuses come back as the strings written."""
+    from coord_ros.timeseries import decoded, utf8
+    words = ['optimal', '', 'sep_vé_b', 'обход_u1_u2', 'failed']
+    raw = utf8(words)
+    assert raw.dtype.kind == 'S'
+    assert decoded(raw).tolist() == words
+    grid = np.array([words[:2], words[2:4]])
+    assert decoded(utf8(grid.ravel().tolist()).reshape(2, 2)).tolist() == grid.tolist()
+    doc = antipodal_swap(4, 'mixed', duration=0.5, dt=0.05)
+    for k, v in enumerate(doc['vehicles']):
+        v['id'] = f'vé{k}'
+    scenario = parse_scenario(doc)
+    rec = simulate(scenario, rows='families')
+    write_run(tmp_path / 'run', rec, scenario)
+    run = read_run(tmp_path / 'run')
+    assert list(run['vé0.status']) == ['optimal'] * rec.recorded
+    assert set(run.row_peak) == set(rec.row_names)
+    pair = [p for p in run['family:sep.pair'] if p]
+    assert pair and all(p in rec.row_names for p in pair)

@@ -38,6 +38,10 @@ class PairFamily:
             ``Constraint.renamer``): the members are then made when first asked for
             (:meth:`member`, :class:`Constraints`), not when the line is read; empty when
             the members were made by whoever made this.
+        patterned: whoever made this says that member ``k`` is named
+            ``f'{name}_{ids[i[k]]}_{ids[j[k]]}'`` and that no two members couple the same
+            pair (as a scenario's ``between: all`` line makes them): :class:`NameBook` then
+            knows the names distinct without hashing each.
     """
 
     name: str
@@ -49,6 +53,7 @@ class PairFamily:
     reps: tuple
     names: tuple
     makers: tuple = ()
+    patterned: bool = False
     _made: list = field(default_factory=list, repr=False)
 
     def member(self, k):
@@ -132,6 +137,60 @@ class PairFamily:
                     or c.vehicles != (self.ids[self.i[k]], self.ids[self.j[k]])):
                 return False
         return True
+
+
+class NameBook:
+    """The names given so far, to find the first one given twice: plain names in a set, and
+    pair families by their pattern where they have one.
+
+    A :attr:`PairFamily.patterned` family over ids without ``'_'`` (a vehicle id holds
+    letters, digits and ``'_'``) names member ``k`` ``base_a_b``: the name splits from its
+    right into ``base``, ``a`` and ``b``. Its names are then distinct, and none equals a
+    member of such a family of another ``base``; a name of any other kind can equal one of
+    its members only if it starts with ``base_``. So a family of half a million pairs is
+    checked against the few names with that prefix, not hashed name by name (which cost
+    ~0.1 s a pass at N = 1000). Any other family is checked name by name."""
+
+    def __init__(self):
+        self._names = set()
+        self._families = []            # patterned families, known distinct from the rest
+        self._sets = {}                # a family's names and places, made when a prefix hits
+
+    def add(self, names):
+        """Add ``names``; returns the first that was given before (or twice), else None."""
+        for name in names:
+            if name in self._names or any(self._member(f, name) for f in self._families):
+                return name
+            self._names.add(name)
+        return None
+
+    def add_family(self, family, names=None):
+        """Add a family's member names (``names``: its row names instead, the same
+        pattern); returns the first given before, else None."""
+        names = family.names if names is None else names
+        if not (family.patterned and names is family.names and not any(
+                '_' in vid for vid in family.ids) and all(
+                f.name != family.name for f in self._families)):
+            return self.add(names)
+        prefix = f'{family.name}_'
+        hits = [n for n in self._names if n.startswith(prefix)]
+        if hits:
+            at = self._index(family)
+            hits = [n for n in hits if n in at]
+            if hits:                            # the first in the family's order
+                return min(hits, key=at.__getitem__)
+        self._families.append(family)
+        return None
+
+    def _member(self, family, name):
+        return name.startswith(f'{family.name}_') and name in self._index(family)
+
+    def _index(self, family):
+        """``{name: k}`` of a family's members, made when a name with its prefix comes."""
+        key = id(family)
+        if key not in self._sets:
+            self._sets[key] = {n: k for k, n in enumerate(family.names)}
+        return self._sets[key]
 
 
 #: members made, or taken, at a time when a long run of constraints is iterated

@@ -28,7 +28,7 @@ from coord_ros.core.models import make_model, REGISTRY as MODELS
 from coord_ros.core.motion import MotionOptions
 from coord_ros.core.nominal import PursuitGains
 from coord_ros.core.obstacles import CIRCLE, CLEARANCE, Obstacle, POLYGON
-from coord_ros.core.pair_family import Constraints, PairFamily
+from coord_ros.core.pair_family import Constraints, NameBook, PairFamily
 from coord_ros.core.placement import place, PLACE_TOL, residuals
 from coord_ros.core.progress import GOAL_TOLERANCE, unreachable_goals
 from coord_ros.core.routing import Router
@@ -255,18 +255,19 @@ def _parse_scenario(data, source):
     vehicles_raw = r.sequence(data['vehicles'], 'vehicles')
     if not vehicles_raw:
         r.fail('vehicles', 'needs at least one vehicle')
-    vehicles, extra = [], []
+    vehicles, extra, seen = [], [], set()
     for k, raw in enumerate(vehicles_raw):
-        if isinstance(raw, dict) and isinstance(raw.get('id'), str) and raw['id'] in {
-                v.id for v in vehicles}:
+        if isinstance(raw, dict) and isinstance(raw.get('id'), str) and raw['id'] in seen:
             r.fail(f'vehicles[{k}].id', f'duplicate vehicle id {raw["id"]!r}')
         vehicle, constraints = _vehicle(r, raw, f'vehicles[{k}]', graph)
         vehicles.append(vehicle)
+        seen.add(vehicle.id)
         extra.extend(constraints)
     models = {v.id: v.model for v in vehicles}
     obstacles = _obstacles(r, data)
     constraints = list(extra) + _clearances(r, data, vehicles_raw, vehicles, obstacles)
-    names = {c.name for c in constraints}
+    names = NameBook()
+    names.add(c.name for c in constraints)   # distinct: named after their vehicle, obstacle
     count = len(constraints)
     keys = []                      # (where in the file, the constraint names it made)
     families = []                  # the between: all lines, as arrays
@@ -292,13 +293,9 @@ def _parse_scenario(data, source):
                 c.family = str(base)
         if pairs is None:
             new = [c.name for c in made]
-        if len(set(new)) < len(new) or not names.isdisjoint(new):
-            seen = set(names)
-            for name in new:
-                if name in seen:
-                    r.fail(f'{key}.name', f'duplicate constraint name {name!r}')
-                seen.add(name)
-        names.update(new)
+        twice = names.add_family(family) if pairs is not None else names.add(new)
+        if twice is not None:
+            r.fail(f'{key}.name', f'duplicate constraint name {twice!r}')
         keys.append((key, new))
         constraints.extend(made)
         count += len(new)
@@ -789,7 +786,7 @@ def _pair_family(r, raw, key, models, pairs, base, start):
         reps.append(c)
         makers.append(c.renamer(base))
     return PairFamily(base, start, ids, i, j, shape.astype(np.int64), tuple(reps), names,
-                      tuple(makers))
+                      tuple(makers), patterned=True)
 
 
 @contextlib.contextmanager

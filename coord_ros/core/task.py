@@ -12,7 +12,7 @@ import numpy as np
 from coord_ros.core.constraints import EQUALITY
 from coord_ros.core.errors import CoordError
 from coord_ros.core.models import VehicleModel
-from coord_ros.core.pair_family import Constraints, families_of, runs
+from coord_ros.core.pair_family import Constraints, families_of, NameBook, runs
 from coord_ros.core.row_rule import SPLIT_SHARE
 
 UNDIRECTED = 'undirected'
@@ -112,7 +112,7 @@ class Task:
             u += v.model.n_inputs
         self.n_states, self.n_inputs = s, u
         self.families = families_of(families, self.constraints)
-        names = []
+        names, twice = NameBook(), None
         for lo, hi, family in runs(self.families, len(self.constraints)):
             if family is not None:
                 unknown = [k for k, vid in enumerate(family.ids) if vid not in self.by_id]
@@ -121,15 +121,15 @@ class Task:
                                            | (family.j == unknown[0]))[0])
                     raise CoordError(f'constraint {family.names[k]} names unknown vehicle '
                                      f'{family.ids[unknown[0]]!r}')
-                names.extend(family.row_names())
+                twice = twice or names.add_family(family, family.row_names())
                 continue
             for c in self.constraints[lo:hi]:
                 for vid in c.vehicles:
                     if vid not in self.by_id:
                         raise CoordError(f'constraint {c.name} names unknown vehicle {vid!r}')
-                names.extend(c.row_names)
-        if len(set(names)) != len(names):
-            raise CoordError('constraint names must be unique')
+                twice = twice or names.add(c.row_names)
+        if twice is not None:
+            raise CoordError(f'constraint names must be unique ({twice!r} twice)')
         self._by_vehicle, self._yields = None, {}
         self.order = self._tree_order() if graph == LEADER_FOLLOWER else self.ids
 
