@@ -121,6 +121,7 @@ class PairPruner:
         self._present = np.arange(self.slot_i.size)
         #: refreshes so far (a test and the benchmark read it)
         self.refreshes = 0
+        self._scratch = None              # the test over every edge's buffers (_every_edge)
 
     @property
     def n_edges(self):
@@ -152,7 +153,7 @@ class PairPruner:
         X = np.asarray(X, dtype=float)
         reach = np.broadcast_to(np.asarray(reach, dtype=float), self.slot_i.shape)
         if not (self.n_edges > BRUTE_MAX if tree is None else tree):
-            dx, dy, close = self._close_enough(X, reach, slice(None))
+            dx, dy, close = self._every_edge(X, reach)
             edges = np.flatnonzero(close)
             return (edges, dx[edges], dy[edges]) if offsets else edges
         if radius is None:
@@ -183,6 +184,32 @@ class PairPruner:
         dx, dy, close = self._close_enough(X, reach, edges)
         edges = edges[close]
         return (edges, dx[close], dy[close]) if offsets else edges
+
+    def _every_edge(self, X, reach):
+        """:meth:`_close_enough` of every edge, into buffers made at the first call and
+        reused (valid until the next call): the test runs at every step, and fresh arrays of
+        tens of thousands of edges (above glibc's 128 KB) cost more in page faults, when the
+        allocator hands their pages back and maps them again, than the arithmetic (measured
+        on 19,900 edges: 0.34 ms against 0.09 ms)."""
+        if self._scratch is None:
+            E = self.n_edges
+            self._scratch = (self.slot_i.astype(np.intp), self.slot_j.astype(np.intp),
+                             np.empty(E), np.empty(E), np.empty(E), np.empty(E),
+                             np.empty(E, dtype=bool))
+        i, j, dx, dy, a, b, close = self._scratch
+        x, y = X[self.pos[:, 0]], X[self.pos[:, 1]]
+        np.take(x, i, out=a)
+        np.take(x, j, out=dx)
+        np.subtract(a, dx, out=dx)
+        np.take(y, i, out=a)
+        np.take(y, j, out=dy)
+        np.subtract(a, dy, out=dy)
+        np.multiply(dx, dx, out=a)
+        np.multiply(dy, dy, out=b)
+        np.add(a, b, out=a)
+        np.multiply(reach, reach, out=b)
+        np.less_equal(a, b, out=close)
+        return dx, dy, close
 
     def _close_enough(self, X, reach, edges):
         """``(dx, dy, close)``: each of ``edges``' (indices or a slice) ``X[i] - X[j]`` and
