@@ -121,7 +121,7 @@ class PairPruner:
         self._present = np.arange(self.slot_i.size)
         #: refreshes so far (a test and the benchmark read it)
         self.refreshes = 0
-        self._scratch = None              # the test over every edge's buffers (_every_edge)
+        self._scratch = None              # the test over every edge's buffers (_close_enough)
 
     @property
     def n_edges(self):
@@ -153,7 +153,7 @@ class PairPruner:
         X = np.asarray(X, dtype=float)
         reach = np.broadcast_to(np.asarray(reach, dtype=float), self.slot_i.shape)
         if not (self.n_edges > BRUTE_MAX if tree is None else tree):
-            dx, dy, close = self._every_edge(X, reach)
+            dx, dy, close = self._close_enough(X, reach)
             edges = np.flatnonzero(close)
             return (edges, dx[edges], dy[edges]) if offsets else edges
         if radius is None:
@@ -185,18 +185,30 @@ class PairPruner:
         edges = edges[close]
         return (edges, dx[close], dy[close]) if offsets else edges
 
-    def _every_edge(self, X, reach):
-        """:meth:`_close_enough` of every edge, into buffers made at the first call and
-        reused (valid until the next call): the test runs at every step, and fresh arrays of
-        tens of thousands of edges (above glibc's 128 KB) cost more in page faults, when the
-        allocator hands their pages back and maps them again, than the arithmetic (measured
-        on 19,900 edges: 0.34 ms against 0.09 ms)."""
-        if self._scratch is None:
-            E = self.n_edges
-            self._scratch = (self.slot_i.astype(np.intp), self.slot_j.astype(np.intp),
-                             np.empty(E), np.empty(E), np.empty(E), np.empty(E),
-                             np.empty(E, dtype=bool))
-        i, j, dx, dy, a, b, close = self._scratch
+    def _close_enough(self, X, reach, edges=None):
+        """``(dx, dy, close)``: each of ``edges``' (indices; None: every edge) ``X[i] - X[j]``
+        and whether it is at most its ``reach`` long at ``X``: the one distance test of both
+        ways of :meth:`within`. Every edge's is written into buffers made at the first such
+        call and reused (valid until the next): that test runs at every step, and fresh
+        arrays of tens of thousands of edges (above glibc's 128 KB) can cost more in page
+        faults, when the allocator hands their pages back and maps them again, than the
+        arithmetic (measured alone on 19,900 edges: 0.34 ms against 0.09 ms)."""
+        if edges is None:
+            if self._scratch is None:
+                E = self.n_edges
+                self._scratch = (self.slot_i.astype(np.intp), self.slot_j.astype(np.intp),
+                                 np.empty(E), np.empty(E), np.empty(E), np.empty(E),
+                                 np.empty(E, dtype=bool))
+            i, j, dx, dy, a, b, close = self._scratch
+            r = reach
+        else:
+            E = len(edges)
+            i, j = self.slot_i[edges], self.slot_j[edges]
+            dx, dy, a, b = np.empty(E), np.empty(E), np.empty(E), np.empty(E)
+            close = np.empty(E, dtype=bool)
+            r = reach[edges]
+        # each slot's x and y first, then the edges' ends from those few: a gather from a
+        # short array, a third cheaper than from X at every end
         x, y = X[self.pos[:, 0]], X[self.pos[:, 1]]
         np.take(x, i, out=a)
         np.take(x, j, out=dx)
@@ -207,19 +219,6 @@ class PairPruner:
         np.multiply(dx, dx, out=a)
         np.multiply(dy, dy, out=b)
         np.add(a, b, out=a)
-        np.multiply(reach, reach, out=b)
+        np.multiply(r, r, out=b)
         np.less_equal(a, b, out=close)
         return dx, dy, close
-
-    def _close_enough(self, X, reach, edges):
-        """``(dx, dy, close)``: each of ``edges``' (indices or a slice) ``X[i] - X[j]`` and
-        whether it is at most its ``reach`` long at ``X``: the one distance test of both
-        ways of :meth:`within`."""
-        # each slot's x and y first, then the edges' ends from those few: a gather from a
-        # short array, a third cheaper than from X at every end
-        x, y = X[self.pos[:, 0]], X[self.pos[:, 1]]
-        i, j = self.slot_i[edges], self.slot_j[edges]
-        dx = x.take(i) - x.take(j)
-        dy = y.take(i) - y.take(j)
-        r = reach[edges]
-        return dx, dy, dx * dx + dy * dy <= r * r
