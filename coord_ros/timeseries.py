@@ -26,6 +26,7 @@ import csv
 from dataclasses import dataclass, field
 import json
 from pathlib import Path
+import zipfile
 
 import numpy as np
 
@@ -156,25 +157,64 @@ def write_run(directory, rec, scenario, fmt='auto', pairs=None, progress=None):
         (out / TIMESERIES).unlink(missing_ok=True)
         k = rec.recorded
         say(0.0)
-
-        def stacked(texts):
-            blocks = [(n, a) for n, a, is_text in table if is_text == texts]
-            names = utf8([x for n, _ in blocks for x in n])
-            if not blocks:
-                return names, np.zeros((k, 0), dtype='S1' if texts else float)
-            return names, np.concatenate([a for _, a in blocks], axis=1)
-
-        number_names, numbers = stacked(False)
-        text_names, texts = stacked(True)
-        with open(out / TIMESERIES_NPZ, 'wb') as fh:
-            np.savez(fh, number_names=number_names, numbers=numbers.astype(float, copy=False),
-                     text_names=text_names, texts=texts, row_names=utf8(rec.row_names),
-                     row_peak=rec.peak)
+        with zipfile.ZipFile(out / TIMESERIES_NPZ, 'w', zipfile.ZIP_STORED,
+                             allowZip64=True) as zf:
+            for texts, label in ((False, 'number'), (True, 'text')):
+                blocks = [(n, a) for n, a, is_text in table if is_text == texts]
+                npz_member(zf, f'{label}_names', utf8([x for n, _ in blocks for x in n]))
+                arrays = [a for _, a in blocks] or [np.zeros((k, 0), 'S1' if texts else float)]
+                npz_member(zf, f'{label}s', side_by_side(arrays, k, None if texts else float))
+            npz_member(zf, 'row_names', utf8(rec.row_names))
+            npz_member(zf, 'row_peak', np.ascontiguousarray(rec.peak, dtype=float))
     say(1.0)
     summary = rec.summary(task.constraints, scenario, pairs=pairs)
     (out / SUMMARY).write_text(json.dumps(summary, indent=2) + '\n')
     (out / SCENARIO).write_text(scenario.document())
     return summary
+
+
+#: The rows of a block written at once into a ``.npz`` member: a buffer of at most this many
+#: bytes, reused (:func:`side_by_side`).
+CHUNK_BYTES = 1 << 20
+
+
+def side_by_side(arrays, k, dtype=None):
+    """``(shape, dtype, chunks)`` of the arrays ``(k, m_i)`` joined column-wise (as
+    ``dtype``, default their common type), its C-order data as buffers of a few rows each
+    (:data:`CHUNK_BYTES`), one buffer reused: what :func:`numpy.concatenate` would give,
+    never held whole (a fleet's columns are tens of megabytes, and fresh memory that size
+    costs more in page faults than the copy)."""
+    dtype = np.dtype(dtype) if dtype is not None else np.result_type(*arrays)
+    widths = [a.shape[1] for a in arrays]
+    m = sum(widths)
+    step = max(1, CHUNK_BYTES // max(m * dtype.itemsize, 1))
+
+    def chunks():
+        buf = np.empty((min(step, k), m), dtype=dtype)
+        for r0 in range(0, k, step):
+            view = buf[:min(step, k - r0)]
+            c = 0
+            for a, w in zip(arrays, widths):
+                view[:, c:c + w] = a[r0:r0 + view.shape[0]]
+                c += w
+            yield view
+    return (k, m), dtype, chunks()
+
+
+def npz_member(zf, name, data):
+    """Write ``data`` (an array, or ``(shape, dtype, chunks)`` as :func:`side_by_side`
+    gives) as the member ``name.npy`` of the open zip ``zf``: what :func:`numpy.savez`
+    writes (``numpy.load`` reads it), the data streamed without a copy."""
+    if isinstance(data, np.ndarray):
+        data = data.shape, data.dtype, (np.ascontiguousarray(data),)
+    shape, dtype, chunks = data
+    header = {'descr': np.lib.format.dtype_to_descr(np.dtype(dtype)), 'fortran_order': False,
+              'shape': tuple(int(n) for n in shape)}
+    with zf.open(f'{name}.npy', 'w', force_zip64=True) as fh:
+        np.lib.format.write_array_header_1_0(fh, header)
+        for chunk in chunks:
+            if chunk.size:
+                fh.write(chunk)
 
 
 @dataclass

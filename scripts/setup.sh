@@ -32,3 +32,8 @@ if [ ! -f "$stamp" ] || [ setup.py -nt "$stamp" ] || [ coord_ros/nodes/kinds.py 
 else
   say "$VENV is up to date (delete $stamp to reinstall)"
 fi
+# The package's bytecode, written now: an editable install leaves it to the first import,
+# and where PYTHONDONTWRITEBYTECODE is set (as on some machines and container images) every
+# command compiles the modules it imports again (76 for `coord sim`, 0.2 s). Only changed
+# files are rewritten.
+"$VENV/bin/python" -m compileall -q coord_ros >/dev/null

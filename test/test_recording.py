@@ -201,3 +201,70 @@ def test_texts_are_stored_as_utf8_and_read_back_as_written(tmp_path):
     assert set(run.row_peak) == set(rec.row_names)
     pair = [p for p in run['family:sep.pair'] if p]
     assert pair and all(p in rec.row_names for p in pair)
+
+
+def test_goal_report_and_nominal_deviation_follow_their_per_vehicle_definitions():
+    from coord_ros.core.progress import goal_report, nominal_deviation
+    doc = {'name': 'three', 'graph': 'undirected', 'dt': 0.1, 'duration': 0.4,
+           'vehicles': [
+               {'id': 'a', 'model': 'unicycle', 'initial': [0.0, 0.0, 0.0],
+                'nominal': {'goal': [1.0, 0.0]}, 'limits': {'v': [-1, 1], 'omega': [-1, 1]}},
+               {'id': 'c', 'model': 'constant_speed', 'speed': 1.0,
+                'initial': [0.0, 3.0, 0.0], 'nominal': {'omega': '0.0'},
+                'limits': {'omega': [-1, 1]}},
+               {'id': 'b', 'model': 'single_integrator', 'initial': [5.0, 5.0],
+                'nominal': {'goal': [5.0, 5.0]}},
+               {'id': 'd', 'model': 'single_integrator', 'initial': [9.0, 0.0],
+                'nominal': {'goal': [0.0, 0.0]}}],
+           'constraints': [{'type': 'separation', 'between': 'all', 'distance': 0.1}]}
+    task = parse_scenario(doc, 'three').task
+    t = np.arange(5) * 0.1
+    X = np.tile(task.initial_state(), (5, 1))
+    ax, bx, dx = (task.state_slices[v].start for v in 'abd')
+    X[:, ax] = [0.0, 1.0, 0.5, 1.0, 1.01]      # arrives, leaves, back from t = 0.3
+    X[:, dx] = [9.0, 5.0, 0.0, 0.0, 1.0]       # arrived, then left: not reached at the end
+    report = goal_report(task, t, X, tolerance=0.05)
+    assert report['total'] == 3 and report['reached'] == 2
+    assert report['vehicles']['a'] == {'reached': True, 'time_reached': t[3],
+                                       'final_distance': pytest.approx(0.01)}
+    assert report['vehicles']['b'] == {'reached': True, 'time_reached': 0.0,
+                                       'final_distance': 0.0}
+    assert report['vehicles']['d'] == {'reached': False, 'time_reached': None,
+                                       'final_distance': 1.0}
+    assert report['last_time_reached'] == t[3]
+    empty = goal_report(task, t[:0], X[:0])
+    assert empty['reached'] == 0 and empty['vehicles']['a']['final_distance'] is None
+    # inputs of widths 2, 1, 2, 2; one vehicle's nominal not finite at one step: left out
+    rng = np.random.default_rng(3)
+    U = rng.normal(size=(5, task.n_inputs))
+    N = rng.normal(size=(5, task.n_inputs))
+    N[2, task.input_slices['b'].start] = np.nan
+    dev = nominal_deviation(task, U, N)
+    assert sorted(dev) == ['a', 'c', 'd']
+    for vid, entry in dev.items():
+        gap = np.linalg.norm(U[:, task.input_slices[vid]] - N[:, task.input_slices[vid]],
+                             axis=1)
+        assert entry['mean'] == pytest.approx(gap.mean(), rel=1e-12)
+        assert entry['max'] == pytest.approx(gap.max(), rel=1e-12)
+    assert nominal_deviation(task, U[:0], N[:0]) == {}
+
+
+@pytest.mark.parametrize('k', [0, 1, 7])
+def test_npz_members_streamed_in_chunks_load_as_the_joined_arrays(tmp_path, monkeypatch, k):
+    import zipfile
+    from coord_ros import timeseries
+    monkeypatch.setattr(timeseries, 'CHUNK_BYTES', 100)     # 1-3 rows a chunk, a short last
+    rng = np.random.default_rng(k)
+    numbers = [rng.normal(size=(k, 3)), np.zeros((k, 0)), rng.normal(size=(k, 5))]
+    texts = [np.array([[b'ab'] * 2] * k, dtype='S2').reshape(k, 2),
+             np.array([[b'longer text']] * k, dtype='S11').reshape(k, 1)]
+    with zipfile.ZipFile(tmp_path / 'x.npz', 'w') as zf:
+        timeseries.npz_member(zf, 'numbers', timeseries.side_by_side(numbers, k, float))
+        timeseries.npz_member(zf, 'texts', timeseries.side_by_side(texts, k))
+        timeseries.npz_member(zf, 'names', timeseries.utf8(['a', 'b', 'c']))
+    with np.load(tmp_path / 'x.npz') as data:
+        np.testing.assert_array_equal(data['numbers'], np.concatenate(numbers, axis=1))
+        assert data['numbers'].shape == (k, 8) and data['numbers'].dtype == float
+        np.testing.assert_array_equal(data['texts'], np.concatenate(texts, axis=1))
+        assert data['texts'].dtype == np.dtype('S11')
+        assert data['names'].tolist() == [b'a', b'b', b'c']

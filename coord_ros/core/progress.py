@@ -59,16 +59,15 @@ def unreachable_goals(task, tolerance=GOAL_TOLERANCE):
 
 def goal_distances(task, states):
     """Distance [m] of each goal vehicle to its goal at each recorded state: ``(K, M)`` with
-    the vehicles of :func:`goals_of` as columns."""
+    the vehicles of :func:`goals_of` as columns (one gather over every goal vehicle)."""
     goals = goals_of(task)
     states = np.asarray(states, dtype=float)
-    out = np.zeros((states.shape[0], len(goals)))
-    for col, (vid, (gx, gy)) in enumerate(goals.items()):
-        model, start = task.by_id[vid].model, task.state_slices[vid].start
-        x = states[:, start + model.index('x')]
-        y = states[:, start + model.index('y')]
-        out[:, col] = np.hypot(x - gx, y - gy)
-    return out
+    if not goals:
+        return np.zeros((states.shape[0], 0))
+    ix, iy = (np.array([task.state_slices[vid].start + task.by_id[vid].model.index(s)
+                        for vid in goals], dtype=np.int64) for s in 'xy')
+    gx, gy = np.array(list(goals.values()), dtype=float).T
+    return np.hypot(states[:, ix] - gx, states[:, iy] - gy)
 
 
 def goal_report(task, t, states, tolerance=GOAL_TOLERANCE):
@@ -79,19 +78,20 @@ def goal_report(task, t, states, tolerance=GOAL_TOLERANCE):
     t = np.asarray(t, dtype=float)
     dist = goal_distances(task, states)
     vehicles = {}
-    for col, vid in enumerate(goals):
-        d = dist[:, col]
-        if d.size == 0:
-            vehicles[vid] = {'reached': False, 'time_reached': None, 'final_distance': None}
-            continue
-        inside = d <= tolerance
-        reached = bool(inside[-1])
-        since = None
-        if reached:
-            outside = np.flatnonzero(~inside)
-            since = float(t[outside[-1] + 1]) if outside.size else float(t[0])
-        vehicles[vid] = {'reached': reached, 'time_reached': since,
-                         'final_distance': float(d[-1])}
+    if dist.shape[0] == 0:
+        vehicles = {vid: {'reached': False, 'time_reached': None, 'final_distance': None}
+                    for vid in goals}
+    else:
+        inside = dist <= tolerance
+        reached = inside[-1]
+        # from the last step outside (each column's, counted from the end) to the end
+        outside = ~inside[::-1]
+        last_out = dist.shape[0] - 1 - np.argmax(outside, axis=0)
+        since = np.where(outside.any(axis=0), t[np.minimum(last_out + 1, t.size - 1)], t[0])
+        for vid, r, s, d in zip(goals, reached.tolist(), since.tolist(),
+                                dist[-1].tolist()):
+            vehicles[vid] = {'reached': r, 'time_reached': s if r else None,
+                             'final_distance': d}
     times = [v['time_reached'] for v in vehicles.values() if v['reached']]
     return {'tolerance': float(tolerance), 'total': len(goals),
             'reached': sum(v['reached'] for v in vehicles.values()),
@@ -104,13 +104,21 @@ def nominal_deviation(task, inputs, nominal):
     for)."""
     inputs, nominal = np.asarray(inputs, dtype=float), np.asarray(nominal, dtype=float)
     out = {}
-    for v in task.vehicles:
-        cols = task.input_slices[v.id]
-        nom = nominal[:, cols]
-        if nom.size == 0 or not np.all(np.isfinite(nom)):
-            continue
-        gap = np.linalg.norm(inputs[:, cols] - nom, axis=1)
-        out[v.id] = {'mean': float(np.mean(gap)), 'max': float(np.max(gap))}
+    # the input slices tile the columns in task order: each vehicle's squared gaps summed
+    # over its columns in one reduceat, over the vehicles with inputs
+    own = [v for v in task.vehicles if v.model.n_inputs]
+    if not own or nominal.shape[0] == 0:
+        return out
+    starts = np.array([task.input_slices[v.id].start for v in own], dtype=np.int64)
+    finite = np.logical_and.reduceat(np.isfinite(nominal), starts, axis=1).all(axis=0)
+    with np.errstate(invalid='ignore'):
+        gap = inputs - nominal
+        np.square(gap, out=gap)
+        # (M, K): each vehicle's steps contiguous, summed as one vehicle's alone would be
+        gap = np.sqrt(np.add.reduceat(gap, starts, axis=1)).T.copy()
+    mean, top = gap.mean(axis=1).tolist(), gap.max(axis=1).tolist()
+    for k in np.flatnonzero(finite).tolist():
+        out[own[k].id] = {'mean': mean[k], 'max': top[k]}
     return out
 
 
