@@ -4,6 +4,7 @@ import os
 from pathlib import Path
 
 from hypothesis import given, HealthCheck, settings, strategies as st
+import numpy as np
 import pytest
 import yaml
 
@@ -130,3 +131,44 @@ def test_mutated_scenarios_are_accepted_or_cleanly_rejected(where, junk, delete)
         assert 'Traceback' not in str(exc)
     else:
         assert scenario.task.vehicles
+
+
+@pytest.mark.parametrize('seed', range(9))
+def test_the_initial_check_names_the_first_violated_row_as_evaluating_every_row(seed):
+    """The check looks at a pair family's rows (and an obstacle's) within reach only; what
+    it reports is what evaluating every row finds first (a pair too close, a vehicle inside
+    an obstacle's clearance), and nothing when no row is violated."""
+    from coord_ros.core.layout import state_layout
+    from coord_ros.core.scenario import INITIAL_TOL
+    from coord_ros.swarms import grid
+    rng = np.random.default_rng(seed)
+    doc = grid(36, 'mixed', separation=0.3)
+    doc['obstacles'] = [{'name': 'post', 'circle': {'center': [0.0, 0.0], 'radius': 0.15}}]
+    doc['clearance'] = 0.05
+    for v in rng.choice(36, size=min(seed, 7), replace=False):  # 0-7 moved towards others
+        x, y = doc['vehicles'][v]['initial'][:2]
+        doc['vehicles'][v]['initial'][:2] = [x + rng.choice([-1, 1]) * rng.uniform(0.5, 0.9),
+                                             y + rng.choice([-1, 1]) * rng.uniform(0.0, 0.6)]
+    if seed == 8:                                   # one on the post, none too close
+        doc['vehicles'][21]['initial'][:2] = [0.1, 0.05]
+    try:
+        parse_scenario(doc, 'checked')
+        reported = None
+    except ScenarioError as exc:
+        reported = str(exc)
+    # every row evaluated at that state, through the layout of a copy spread far apart
+    spread = copy.deepcopy(doc)
+    for k, v in enumerate(spread['vehicles']):
+        v['initial'][:2] = [100.0 * k, 1000.0]
+    lay = state_layout(parse_scenario(spread, 'spread').task)
+    X0 = np.concatenate([np.asarray(v['initial'], float) for v in doc['vehicles']])
+    values = lay.evaluate(X0, 0.0)
+    eq = lay.is_eq[lay.report]
+    bad = np.flatnonzero((lay.order == 0)[lay.report]
+                         & ~(np.where(eq, np.abs(values), values) <= INITIAL_TOL))
+    if not bad.size:
+        assert reported is None, reported
+    else:
+        name = lay.report_names[int(bad[0])]
+        assert reported is not None and f'violates {name} ' in reported, (name, reported)
+        assert f'value {float(values[bad[0]]):.6g}' in reported, reported
