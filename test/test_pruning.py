@@ -247,6 +247,8 @@ def test_conflict_levels_of_near_pairs_equal_those_of_every_pair(model):
                                          intended_velocity, near_pairs, NEAR_PAIRS)
     task = crowd(60, model, seed=8)
     c = compile_crowd(task)
+    assert c.pair_r_one == 0.3
+    per_pair = dataclasses.replace(c, pair_r_one=None)
     assert c.pair_i.size < NEAR_PAIRS or near_pairs(c) is not None
     from coord_ros.core.pruning import PairPruner
     near = PairPruner(c.pair_i, c.pair_j, np.full(c.pair_i.size, np.inf),
@@ -263,6 +265,13 @@ def test_conflict_levels_of_near_pairs_equal_those_of_every_pair(model):
             edges, *offsets = near.within(P, conflict_reach(c, w, horizon), offsets=True)
             np.testing.assert_array_equal(
                 conflict_levels(c, P, w, horizon, near, edges, offsets), full)
+            # the one reach of pairs of one distance is every pair's own
+            assert isinstance(conflict_reach(c, w, horizon), float)
+            np.testing.assert_array_equal(
+                np.broadcast_to(conflict_reach(c, w, horizon), c.pair_r.shape),
+                conflict_reach(per_pair, w, horizon))
+            np.testing.assert_array_equal(conflict_levels(per_pair, P, w, horizon, near),
+                                          full)
             some += int(np.count_nonzero(full))
         P = P + 0.1 * rng.normal(size=P.size)
     assert some > 0

@@ -216,6 +216,9 @@ class Crowd:
     # bulk step and in each robot's own controller: whom a jam of vehicles heading the same
     # way sends back (:meth:`DeadlockHandler._give_way`), scattered whatever the task order
     rank: np.ndarray = None
+    #: the distance every separation pair shares (None: they differ): a pair reach computed
+    #: once a step instead of once per pair (half a million at N = 1000)
+    pair_r_one: float = None
 
     def lawful(self, u, law_u):
         """Per vehicle, whether its inputs in ``u`` are exactly those of the law (``law_u``,
@@ -272,7 +275,16 @@ def compile_crowd(task, options=DeadlockOptions()):
                  column(steer, 5), ints(column(steer, 6, int)),
                  np.maximum(np.stack([ints(ix), ints(iy)]), 0), ints(ix) >= 0,
                  tuple((max(a, 0), max(b, 0), a >= 0) for a, b in zip(ix, iy)), obstacles,
-                 np.array([zlib.crc32(v.encode()) / 2.0 ** 32 for v in ids]))
+                 np.array([zlib.crc32(v.encode()) / 2.0 ** 32 for v in ids]),
+                 _one_value(pr))
+
+
+def _one_value(values):
+    """The value every entry of ``values`` holds, or None (none, or several)."""
+    values = np.asarray(values, dtype=float)
+    if values.size and np.all(values == values.flat[0]):
+        return float(values.flat[0])
+    return None
 
 
 #: Heading offsets [rad] at which :func:`intent` evaluates a nominal law, in increasing order
@@ -549,9 +561,9 @@ def obstacle_levels(crowd, P, w, horizon, t=0.0, near=None):
 def conflict_reach(crowd, w, horizon, margin=0.0):
     """Per separation pair, the distance beyond which it cannot close its gap within the
     horizon at the intended velocities ``w``: ``r + 2 max|w| horizon`` (at least
-    ``r + margin``)."""
-    reach = crowd.pair_r + max(2.0 * float(np.max(np.hypot(w[:, 0], w[:, 1]))) * horizon,
-                               margin)
+    ``r + margin``); one number when every pair has the same ``r``."""
+    r = crowd.pair_r if crowd.pair_r_one is None else crowd.pair_r_one
+    reach = r + max(2.0 * float(np.max(np.hypot(w[:, 0], w[:, 1]))) * horizon, margin)
     return reach * (1.0 + 1e-9) + 1e-12
 
 

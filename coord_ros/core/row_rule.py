@@ -150,12 +150,15 @@ def assemble(A, G, values, rate, gain, margin, n_eq, mode, active_tol, order=Non
     Returns:
         :class:`Rows`; ``b`` and ``h`` are new arrays (the caller may change them).
     """
-    rhs = allowance(gain, values, margin, rate)
-    b = rhs[:n_eq]
-    if order is None:
-        h, g = rhs[n_eq:], values[n_eq:]
-    else:
-        h, g = rhs[order], values[order]
+    # the allowance of the rows returned alone: with pruning ``order`` is the few rows in
+    # reach of the half a million a pair family holds (the others keep stale values)
+    def rows(x, sel):                  # a per-row array's rows ``sel``; a number as it is
+        return x[sel] if np.ndim(x) else x
+    eq = slice(0, n_eq)
+    ineq = slice(n_eq, None) if order is None else order
+    b = allowance(rows(gain, eq), values[eq], rows(margin, eq), rows(rate, eq))
+    g = values[ineq]
+    h = allowance(rows(gain, ineq), g, rows(margin, ineq), rows(rate, ineq))
     keep = None
     if mode != BARRIER:
         mask = nagumo_active(g, active_tol)
