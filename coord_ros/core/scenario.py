@@ -775,12 +775,15 @@ def _pair_family(r, raw, key, models, pairs, base, start):
     pair_kind = kind[i] * len(keys) + kind[j]
     _, first, shape = np.unique(pair_kind, return_index=True, return_inverse=True)
     column = np.array(ids, dtype=object)
-    a, b = column[i].tolist(), column[j].tolist()
     base = str(base)
-    names = tuple([f'{base}_{x}_{y}' for x, y in zip(a, b)])
+    # each name '<base>_<a>_' + '<b>': one object-array sum (a third quicker than formatting
+    # half a million names one by one)
+    prefix = np.array([f'{base}_{x}_' for x in ids], dtype=object)
+    names = tuple((prefix[i] + column[j]).tolist())
     reps, makers = [], []
     for k in first.tolist():                    # each shape's first pair, in shape order
-        c = _constraint(r, {**raw, 'between': [a[k], b[k]], 'name': names[k]}, key, models)
+        c = _constraint(r, {**raw, 'between': [ids[i[k]], ids[j[k]]], 'name': names[k]},
+                        key, models)
         c.batch_key()                           # asked once, kept by every renamed copy
         c.family = base
         reps.append(c)
