@@ -268,3 +268,32 @@ def test_npz_members_streamed_in_chunks_load_as_the_joined_arrays(tmp_path, monk
         np.testing.assert_array_equal(data['texts'], np.concatenate(texts, axis=1))
         assert data['texts'].dtype == np.dtype('S11')
         assert data['names'].tolist() == [b'a', b'b', b'c']
+
+
+def test_each_steps_status_and_the_last_reason_per_vehicle_are_recorded():
+    """The recording keeps every vehicle's status code at every step and, per vehicle not
+    optimal at some step, the reason of the last such step with its time."""
+    from coord_ros.core.simulation import Simulator, STATUSES
+    sc = _swap(16, duration=0.5)
+    sim = Simulator.from_scenario(sc)
+    control = sim.controller.control
+    ids = sc.task.ids
+    odd = {(2, 3): 'relaxed', (4, 7): 'failed', (5, 3): 'degraded'}    # (step, vehicle)
+
+    def marked(P, t, nominal=None):
+        step = control(P, t, nominal)
+        k = int(round(t / sc.dt))
+        status = list(step.status)
+        reasons = dict(step.reasons)
+        for (at, v), s in odd.items():
+            if at == k:
+                status[v], reasons[ids[v]] = s, f'{s} at step {k}'
+        return step._replace(status=tuple(status), reasons=reasons)
+    sim.controller.control = marked
+    rec = sim.run(8)
+    expected = np.zeros((9, len(ids)), dtype=np.int8)
+    for (at, v), s in odd.items():
+        expected[at, v] = STATUSES.index(s)
+    np.testing.assert_array_equal(rec.status, expected)
+    assert rec.reasons == {ids[3]: 't=0.250: degraded at step 5',
+                           ids[7]: 't=0.200: failed at step 4'}

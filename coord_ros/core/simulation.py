@@ -380,10 +380,11 @@ class Simulator:
                 rec.velocities[slot] = step.velocities
                 if step.nominal is not None:
                     rec.nominal[slot] = step.nominal
-                for idx, (vid, status) in enumerate(zip(task.ids, step.status)):
-                    rec.status[k, idx] = status_code[status]
-                    if status != 'optimal':
-                        rec.reasons[vid] = f't={t:.3f}: {step.reasons[vid]}'
+                codes = rec.status[k]
+                codes[:] = [status_code[status] for status in step.status]
+                for idx in np.flatnonzero(codes).tolist():     # not 'optimal' (code 0)
+                    vid = task.ids[idx]
+                    rec.reasons[vid] = f't={t:.3f}: {step.reasons[vid]}'
                 self._record_rows(rec, k, slot, P, t, step.velocities)
                 rec.steps_done = k + 1
                 held = True
