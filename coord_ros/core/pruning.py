@@ -151,13 +151,14 @@ class PairPruner:
         ``(edges, dx, dy)``, each edge's ``X[i] - X[j]`` in x and y as the test computed
         them, for a caller that needs the found pairs' distances too."""
         X = np.asarray(X, dtype=float)
-        reach = np.broadcast_to(np.asarray(reach, dtype=float), self.slot_i.shape)
+        given = np.asarray(reach, dtype=float)
+        reach = np.broadcast_to(given, self.slot_i.shape)
         if not (self.n_edges > BRUTE_MAX if tree is None else tree):
             dx, dy, close = self._close_enough(X, reach)
             edges = np.flatnonzero(close)
             return (edges, dx[edges], dy[edges]) if offsets else edges
-        if radius is None:
-            radius = float(reach.max()) if reach.size else 0.0
+        if radius is None:              # of the reach as given: one number stays one
+            radius = float(given.max()) if reach.size else 0.0
         pts = self._every
         none = np.zeros(0, dtype=np.int64)
         if pts.size < 2:
