@@ -346,3 +346,21 @@ def test_the_pairs_in_contact_give_the_contacts_of_every_pair(model):
         np.testing.assert_array_equal(contact_normals(c, P, w, 0.0, None, None, touch),
                                       contact_normals(c, P, w))
     assert squeezed > 100
+
+
+def test_pairs_of_several_distances_keep_a_reach_each():
+    from coord_ros.core.deadlock import compile_crowd, conflict_reach
+    from coord_ros.core.scenario import parse_scenario
+    doc = {'name': 'three', 'graph': 'undirected', 'dt': 0.05, 'duration': 1.0,
+           'vehicles': [{'id': v, 'model': 'single_integrator', 'initial': [2.0 * k, 0.0],
+                         'nominal': {'goal': [2.0 * k, 3.0]}} for k, v in enumerate('abc')],
+           'constraints': [{'type': 'separation', 'name': 'ab', 'between': ['a', 'b'],
+                            'distance': 0.3},
+                           {'type': 'separation', 'name': 'bc', 'between': ['b', 'c'],
+                            'distance': 0.5}]}
+    c = compile_crowd(parse_scenario(doc, 'three').task)
+    assert c.pair_r_one is None
+    w = np.array([[0.5, 0.0], [0.0, 0.0], [0.0, 0.0]])
+    reach = conflict_reach(c, w, 2.0)
+    np.testing.assert_allclose(reach, (c.pair_r + 2.0) * (1 + 1e-9) + 1e-12)
+    assert sorted(c.pair_r.tolist()) == [0.3, 0.5]
