@@ -36,4 +36,5 @@ fi
 # and where PYTHONDONTWRITEBYTECODE is set (as on some machines and container images) every
 # command compiles the modules it imports again (76 for `coord sim`, 0.2 s). Only changed
 # files are rewritten.
-"$VENV/bin/python" -m compileall -q coord_ros >/dev/null
+"$VENV/bin/python" -m compileall -q coord_ros >/dev/null \
+  || say "could not write coord_ros's bytecode cache (each command then compiles it)"
