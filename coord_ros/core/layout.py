@@ -161,60 +161,21 @@ class RowLayout:
         self.m_max = max(n_inputs, default=0)
         self.n_slot_inputs = np.array(n_inputs, dtype=int)
         self.n_slot_states = np.array(n_states, dtype=int)
-        slot_of = {vid: k for k, vid in enumerate(self.slots)}
-
-        # one pass over the constraints: each one's family (equal batch keys) and slots; the
-        # rest is per family (its members share kind, order and rows), in bulk, since a pair
-        # family has half a million members
-        n_c = len(constraints)
-        key_ids, reps, slot_pairs, names_of, (copy_of, copied) = _grouping(
-            task, constraints, self.slots)
-        rep_eq = np.array([c.kind == EQUALITY for c in reps], dtype=bool)
-        rep_rows = np.array([c.n_rows for c in reps], dtype=np.int64)
-        rep_order = np.array([c.order for c in reps], dtype=np.int64)
-        unknown = np.flatnonzero((slot_pairs == -1).any(axis=1))
-        if unknown.size:
-            c = constraints[int(unknown[0])]
-            missing = [v for v in c.vehicles if v not in slot_of]
-            raise CoordError(f'{c.name}: vehicle {missing[0]} is neither deciding nor known')
-
-        # rows: equalities first, then inequalities, each in constraint order
-        given_eq = rep_eq[key_ids] if key_ids.size else np.zeros(0, dtype=bool)
-        place_order = np.concatenate([np.flatnonzero(given_eq), np.flatnonzero(~given_eq)])
-        in_order = np.array_equal(place_order, np.arange(n_c))
-        self.constraints = constraints if in_order else Picked(constraints, place_order)
-        #: the constraints as given, and each of :attr:`constraints`' index in them
-        self.given, self.given_index = constraints, place_order
-        lay_keys = key_ids[place_order]
-        # per constraint (layout order) its row count and first row: arrays, not a dict by
-        # name (half a million pairs made two such dicts of ~40 MB each)
-        counts = rep_rows[lay_keys] if lay_keys.size else np.zeros(0, dtype=np.int64)
-        first = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
-        r = int(counts.sum())
-        self.n_rows = r
-        self.n_eq = int(counts[given_eq[place_order]].sum()) if counts.size else 0
-        self.order = np.repeat(rep_order[lay_keys], counts).astype(int) if r else \
-            np.zeros(0, dtype=int)
+        plan = _row_plan(task, constraints, self.slots, self.state_offset)
+        #: the constraints in layout order, as given, and each one's index in those given
+        self.constraints, self.given = plan.constraints, constraints
+        self.given_index = plan.given_index
+        r = self.n_rows = int(plan.counts.sum())
+        self.n_eq = plan.n_eq
+        self.order = plan.order
         self.is_eq = np.arange(r) < self.n_eq
         #: per row, the index in :attr:`constraints` of the constraint it belongs to
-        self.row_owner = np.repeat(np.arange(len(self.constraints)), counts)
-        self.kinds = (EQUALITY,) * self.n_eq + (INEQUALITY,) * (r - self.n_eq)
-        # each given constraint's place in the layout order (equalities first, stably)
-        place = np.empty(len(constraints), dtype=np.int64)
-        place[place_order] = np.arange(len(constraints))
-        given_counts = counts[place]
+        self.row_owner = plan.row_owner
+        self.kinds = plan.kinds
         #: layout positions of the rows in the given constraint order
-        self.report = (np.repeat(first[place] - np.concatenate(
-            [[0], np.cumsum(given_counts)[:-1]]), given_counts)
-            + np.arange(int(given_counts.sum()))).astype(int)
+        self.report = plan.report
         # the row names in the given order, and in the layout's (the same, moved)
-        self.report_names = names_of(constraints)
-        if in_order:
-            self.names = self.report_names
-        else:
-            names = np.empty(r, dtype=object)
-            names[self.report] = self.report_names
-            self.names = tuple(names.tolist())
+        self.report_names, self.names = plan.report_names, plan.names
         self.eq_names, self.ineq_names = self.names[:self.n_eq], self.names[self.n_eq:]
 
         barrier = options is not None and options.mode == BARRIER
@@ -230,6 +191,7 @@ class RowLayout:
         self.share = None
         if shares:
             share = np.ones(r)
+            first, counts = plan.first, plan.counts
             for k, c in enumerate(self.constraints):
                 if c.name in shares:
                     share[first[k]:first[k] + counts[k]] = float(shares[c.name])
@@ -239,42 +201,11 @@ class RowLayout:
         self.mode = None if options is None else options.mode
         self.active_tol = 0.0 if options is None else options.active_tol
 
-        # families: one batch kernel over all edges with equal batch keys
-        families = []
-        layout_slots = slot_pairs[place_order]
-        layout_copy = copy_of[place_order]
-        # in the order each family first appears in the layout
-        _, seen = np.unique(lay_keys, return_index=True)
-        rank = np.empty(len(reps), dtype=np.int64)
-        rank[lay_keys[np.sort(seen)]] = np.arange(seen.size)
-        order_in = np.argsort(rank[lay_keys], kind='stable') if lay_keys.size else lay_keys
-        bounds = np.flatnonzero(np.r_[True, np.diff(rank[lay_keys][order_in]) != 0, True]) \
-            if lay_keys.size else np.zeros(1, dtype=int)
-        for lo, hi in zip(bounds[:-1], bounds[1:]):
-            ks = order_in[lo:hi]
-            if layout_copy[ks[0]] >= 0 and np.all(layout_copy[ks] >= 0):
-                # a pair family's members: read through its representatives, made only
-                # if something asks for one
-                members = Copies(self.constraints, ks, copied, layout_copy[ks])
-            elif ks[-1] - ks[0] + 1 == ks.size:
-                members = self.constraints[ks[0]:ks[-1] + 1]
-            else:
-                members = tuple(self.constraints[k] for k in ks)
-            # every member of a family has the same rows (one batch key)
-            rows = (first[ks][:, None] + np.arange(members[0].n_rows)[None, :]).astype(int)
-            slots = layout_slots[ks]
-            sides = []
-            for side in range(len(members[0].vehicles)):
-                slot = slots[:, side].astype(int)
-                n = members[0].models[side].n_states
-                idx = self.state_offset[slot][:, None] + np.arange(n)[None, :]
-                sides.append((slot, idx))
-            (si, ii), rest = sides[0], sides[1:]
-            sj, ij = rest[0] if rest else (None, None)
-            families.append(_Family(type(members[0]).compile_batch(members), members,
-                                    rows, ii, ij, si, sj))
-        del layout_slots, layout_copy
-        self.families = tuple(families)
+        # families: one batch kernel over all edges with equal batch keys (the kernel holds
+        # its own buffers: one per layout, the index arrays shared)
+        self.families = tuple(
+            _Family(type(members[0]).compile_batch(members), members, rows, ii, ij, si, sj)
+            for members, rows, ii, ij, si, sj in plan.families)
         self._compile_pruning(task, options, inputs)
         # the float loop of record(): constraints in the given order, their slots' slices
         # (only where record() takes it: a handful of rows)
@@ -811,6 +742,124 @@ class RowLayout:
 def _cat(parts):
     """``parts`` concatenated (integer indices; none: an empty array)."""
     return np.concatenate(parts) if parts else np.zeros(0, dtype=int)
+
+
+@dataclass(frozen=True)
+class _RowPlan:
+    """What the rows of a layout are, apart from its options, kernels and buffers: their
+    order, owners and names, and each family's members, rows and state indices. It depends
+    on the task, the constraints and the slots alone, so the layouts of one task over the
+    same vehicles (the state layout and a centralized controller's) share one; its arrays
+    are read-only."""
+
+    constraints: object         # in layout order (equalities first, stably)
+    given_index: np.ndarray     # each one's index in the constraints as given
+    counts: np.ndarray          # per constraint (layout order) its rows, and its first row
+    first: np.ndarray
+    n_eq: int
+    order: np.ndarray           # per row, its constraint's order (0: a state row)
+    row_owner: np.ndarray       # per row, its constraint's index in ``constraints``
+    kinds: tuple
+    report: np.ndarray          # layout positions of the rows in the given order
+    report_names: tuple
+    names: tuple
+    families: tuple             # (members, rows, idx_i, idx_j, slot_i, slot_j) per family
+
+
+def _row_plan(task, constraints, slots, state_offset):
+    """The :class:`_RowPlan` of ``constraints`` over ``slots`` (whose states start at
+    ``state_offset``), kept on the task like :func:`_grouping`'s pass: half a million pairs'
+    rows laid out once, not once per layout."""
+    memo = task.__dict__.setdefault('_row_plans', {})
+    key = (id(constraints), slots)
+    hit = memo.get(key)
+    if hit is not None and hit[0] is constraints:
+        return hit[1]
+    slot_of = {vid: k for k, vid in enumerate(slots)}
+    # one pass over the constraints: each one's family (equal batch keys) and slots; the
+    # rest is per family (its members share kind, order and rows), in bulk, since a pair
+    # family has half a million members
+    n_c = len(constraints)
+    key_ids, reps, slot_pairs, names_of, (copy_of, copied) = _grouping(
+        task, constraints, slots)
+    rep_eq = np.array([c.kind == EQUALITY for c in reps], dtype=bool)
+    rep_rows = np.array([c.n_rows for c in reps], dtype=np.int64)
+    rep_order = np.array([c.order for c in reps], dtype=np.int64)
+    unknown = np.flatnonzero((slot_pairs == -1).any(axis=1))
+    if unknown.size:
+        c = constraints[int(unknown[0])]
+        missing = [v for v in c.vehicles if v not in slot_of]
+        raise CoordError(f'{c.name}: vehicle {missing[0]} is neither deciding nor known')
+
+    # rows: equalities first, then inequalities, each in constraint order
+    given_eq = rep_eq[key_ids] if key_ids.size else np.zeros(0, dtype=bool)
+    place_order = np.concatenate([np.flatnonzero(given_eq), np.flatnonzero(~given_eq)])
+    in_order = np.array_equal(place_order, np.arange(n_c))
+    laid = constraints if in_order else Picked(constraints, place_order)
+    lay_keys = key_ids[place_order]
+    # per constraint (layout order) its row count and first row: arrays, not a dict by
+    # name (half a million pairs made two such dicts of ~40 MB each)
+    counts = rep_rows[lay_keys] if lay_keys.size else np.zeros(0, dtype=np.int64)
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    r = int(counts.sum())
+    n_eq = int(counts[given_eq[place_order]].sum()) if counts.size else 0
+    order = np.repeat(rep_order[lay_keys], counts).astype(int) if r else \
+        np.zeros(0, dtype=int)
+    row_owner = np.repeat(np.arange(len(laid)), counts)
+    kinds = (EQUALITY,) * n_eq + (INEQUALITY,) * (r - n_eq)
+    # each given constraint's place in the layout order (equalities first, stably)
+    place = np.empty(len(constraints), dtype=np.int64)
+    place[place_order] = np.arange(len(constraints))
+    given_counts = counts[place]
+    report = (np.repeat(first[place] - np.concatenate(
+        [[0], np.cumsum(given_counts)[:-1]]), given_counts)
+        + np.arange(int(given_counts.sum()))).astype(int)
+    report_names = names_of(constraints)
+    if in_order:
+        names = report_names
+    else:
+        moved = np.empty(r, dtype=object)
+        moved[report] = report_names
+        names = tuple(moved.tolist())
+
+    # families: the edges with equal batch keys, in the order each first appears
+    families = []
+    layout_slots = slot_pairs[place_order]
+    layout_copy = copy_of[place_order]
+    _, seen = np.unique(lay_keys, return_index=True)
+    rank = np.empty(len(reps), dtype=np.int64)
+    rank[lay_keys[np.sort(seen)]] = np.arange(seen.size)
+    order_in = np.argsort(rank[lay_keys], kind='stable') if lay_keys.size else lay_keys
+    bounds = np.flatnonzero(np.r_[True, np.diff(rank[lay_keys][order_in]) != 0, True]) \
+        if lay_keys.size else np.zeros(1, dtype=int)
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        ks = order_in[lo:hi]
+        if layout_copy[ks[0]] >= 0 and np.all(layout_copy[ks] >= 0):
+            # a pair family's members: read through its representatives, made only if
+            # something asks for one
+            members = Copies(laid, ks, copied, layout_copy[ks])
+        elif ks[-1] - ks[0] + 1 == ks.size:
+            members = laid[ks[0]:ks[-1] + 1]
+        else:
+            members = tuple(laid[k] for k in ks)
+        # every member of a family has the same rows (one batch key)
+        rows = (first[ks][:, None] + np.arange(members[0].n_rows)[None, :]).astype(int)
+        slots_k = layout_slots[ks]
+        sides = []
+        for side in range(len(members[0].vehicles)):
+            slot = slots_k[:, side].astype(int)
+            n = members[0].models[side].n_states
+            sides.append((slot, state_offset[slot][:, None] + np.arange(n)[None, :]))
+        (si, ii), rest = sides[0], sides[1:]
+        sj, ij = rest[0] if rest else (None, None)
+        families.append((members, rows, ii, ij, si, sj))
+    for a in (place_order, counts, first, order, row_owner, report,
+              *(x for f in families for x in f[1:] if x is not None)):
+        a.flags.writeable = False
+    plan = _RowPlan(laid, place_order, counts, first, n_eq, order, row_owner, kinds,
+                    report, report_names, names, tuple(families))
+    memo[key] = (constraints, plan)
+    return plan
 
 
 def _grouping(task, constraints, slots):
