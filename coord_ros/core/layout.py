@@ -22,7 +22,7 @@ task's constraint order; ``names`` gives that order, ``report`` maps it back to 
 task's constraint order (``task.row_names()``).
 """
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -32,7 +32,7 @@ from coord_ros.core.constraints.base import Copies
 from coord_ros.core.errors import CoordError
 from coord_ros.core.integrators import rk4_batch
 from coord_ros.core.pair_family import Constraints, Picked
-from coord_ros.core.pruning import PairPruner, reach_radius, speed_bound
+from coord_ros.core.pruning import PairIndex, PairPruner, reach_radius, speed_bound
 from coord_ros.core.row_rule import BARRIER
 
 
@@ -161,7 +161,7 @@ class RowLayout:
         self.m_max = max(n_inputs, default=0)
         self.n_slot_inputs = np.array(n_inputs, dtype=int)
         self.n_slot_states = np.array(n_states, dtype=int)
-        plan = _row_plan(task, constraints, self.slots, self.state_offset)
+        plan = self._plan = _row_plan(task, constraints, self.slots, self.state_offset)
         #: the constraints in layout order, as given, and each one's index in those given
         self.constraints, self.given = plan.constraints, constraints
         self.given_index = plan.given_index
@@ -257,12 +257,11 @@ class RowLayout:
         PairPruner)`` over the prunable families' edges with reach radii for ``refresh``
         (0: the bind radius alone), or None when no family has a finite reach."""
         pruned = np.zeros(len(self.families), dtype=bool)
-        speed = np.array([speed_bound(task.by_id[v]) for v in self.slots])
-        pos = -np.ones((len(self.slots), 2), dtype=np.int64)
-        for k, v in enumerate(self.slots):
-            model = task.by_id[v].model
-            if model.has_states('x', 'y'):
-                pos[k] = self.state_offset[k] + np.array([model.index('x'), model.index('y')])
+        speed, pos = self._slot_motion(task)
+        # what depends on the rows and the options' bind radii alone is kept on the row
+        # plan: a task's motion layout and its state layout's recording prune the same pairs
+        cache = self._plan.cache
+        bind_key = (options.nagumo, options.alpha, options.margin, options.active_tol)
         slot_i, slot_j, reach, edges = [], [], [], []
         # a prunable one-vehicle family (an obstacle's rows) is pruned by its distance to a
         # point of the world, its anchor: the pruner sees each anchor as one more slot whose
@@ -279,9 +278,16 @@ class RowLayout:
                 closing = speed[f.slot_i]
             else:
                 other = f.slot_j
-                closing = speed[f.slot_i] + speed[f.slot_j]
-            d_bind = type(f.constraints[0]).bind_radii(f.constraints, closing, options)
-            r = reach_radius(np.asarray(d_bind, dtype=float), closing, refresh)
+            hit = cache.get(('bind', q, bind_key))
+            if hit is None:
+                closing = (speed[f.slot_i] if f.idx_j is None
+                           else speed[f.slot_i] + speed[f.slot_j])
+                d_bind = np.asarray(type(f.constraints[0]).bind_radii(
+                    f.constraints, closing, options), dtype=float)
+                closing.flags.writeable = d_bind.flags.writeable = False
+                hit = cache[('bind', q, bind_key)] = (closing, d_bind)
+            closing, d_bind = hit
+            r = reach_radius(d_bind, closing, refresh)
             if not np.any(np.isfinite(r)):
                 continue                    # no speed bound: every row stays
             pruned[q] = True
@@ -295,9 +301,31 @@ class RowLayout:
         if anchors:
             at = self.n_x + 2 * np.arange(len(anchors))
             pos = np.vstack([pos, np.column_stack([at, at + 1])])
-        pruner = PairPruner(np.concatenate(slot_i), np.concatenate(slot_j),
-                            np.concatenate(reach), pos, refresh)
+        index_key = ('pairs', tuple(e[0] for e in edges), len(anchors))
+        index = cache.get(index_key)
+        if index is None:
+            index = cache[index_key] = PairIndex(np.concatenate(slot_i),
+                                                 np.concatenate(slot_j), len(pos))
+        pruner = PairPruner(index.slot_i, index.slot_j,
+                            reach[0] if len(reach) == 1 else np.concatenate(reach), pos,
+                            refresh, index=index)
         return pruned, tuple(edges), anchor_xy, pruner
+
+    def _slot_motion(self, task):
+        """Each slot's planar speed bound [m/s] and the positions in ``X`` of its ``x`` and
+        ``y`` (-1: none), ``((n_slots,), (n_slots, 2))``, read once per row plan."""
+        hit = self._plan.cache.get('motion')
+        if hit is None:
+            speed = np.array([speed_bound(task.by_id[v]) for v in self.slots])
+            pos = -np.ones((len(self.slots), 2), dtype=np.int64)
+            for k, v in enumerate(self.slots):
+                model = task.by_id[v].model
+                if model.has_states('x', 'y'):
+                    pos[k] = self.state_offset[k] + np.array([model.index('x'),
+                                                              model.index('y')])
+            speed.flags.writeable = pos.flags.writeable = False
+            hit = self._plan.cache['motion'] = (speed, pos)
+        return hit
 
     def _in_reach(self, X, t, plan=None):
         """``{family index: its edges in reach}`` at ``(X, t)`` (the pruned families', or
@@ -764,6 +792,9 @@ class _RowPlan:
     report_names: tuple
     names: tuple
     families: tuple             # (members, rows, idx_i, idx_j, slot_i, slot_j) per family
+    #: what the layouts' pruning derives from it alone (speed bounds, bind radii, the
+    #: pairs' index), filled on first need
+    cache: dict = field(default_factory=dict, compare=False, repr=False)
 
 
 def _row_plan(task, constraints, slots, state_offset):

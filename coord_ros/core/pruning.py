@@ -72,29 +72,22 @@ TABLE_MAX = 4_000_000
 BRUTE_MAX = 40000
 
 
-class PairPruner:
-    """Which edges of the pruned families are in reach, refreshed every ``refresh`` seconds.
+class PairIndex:
+    """The edges of a :class:`PairPruner` and how a pair of slots finds its edge: what
+    depends on the edges alone, shared by pruners over the same edges with other reach
+    radii (a controller's and a recording's). Its arrays are read-only.
 
     Args:
-        slot_i, slot_j: the slots of each pruned edge's two vehicles, ``(E,)``.
-        reach: each edge's reach radius [m], ``(E,)`` (``inf``: always kept).
-        pos: ``(n_slots, 2)`` positions in ``X`` of each slot's ``x`` and ``y`` (-1: none).
-        refresh: seconds between refreshes (0: every call).
+        slot_i, slot_j: the slots of each edge's two vehicles, ``(E,)``.
+        n: the number of slots.
     """
 
-    def __init__(self, slot_i, slot_j, reach, pos, refresh=0.0):
+    def __init__(self, slot_i, slot_j, n):
         # int32 (a fleet has far fewer than 2^31 vehicles): half the memory of the O(pairs)
         # arrays, which at N = 1000 hold half a million edges
         self.slot_i = np.asarray(slot_i, dtype=np.int32)
         self.slot_j = np.asarray(slot_j, dtype=np.int32)
-        self.reach = np.asarray(reach, dtype=float)
-        self.pos = np.asarray(pos, dtype=np.int64)
-        self.refresh = float(refresh)
-        # scipy.spatial (a few tenths of a second to import) with the first pruner, when a
-        # controller is built: a process without one does not pay it, no step does
-        from scipy.spatial import cKDTree
-        self._tree = cKDTree
-        n = len(self.pos)
+        self.n = int(n)
         lo = np.minimum(self.slot_i, self.slot_j).astype(np.int64)
         keys = lo * n + np.maximum(self.slot_i, self.slot_j)
         del lo
@@ -103,20 +96,52 @@ class PairPruner:
         # one edge per pair and at most TABLE_MAX pairs of slots: a table from pair to edge
         # (a lookup instead of two binary searches through every edge's key); the sorted
         # keys are kept only without one
-        self._table = self._keys = self._order = None
+        self.table = self.keys = self.order = None
         if n * n <= TABLE_MAX and (keys.size < 2 or np.all(np.diff(sorted_keys) > 0)):
-            self._table = np.full(n * n, -1, dtype=np.int32)
-            self._table[keys] = np.arange(keys.size, dtype=np.int32)
+            self.table = np.full(n * n, -1, dtype=np.int32)
+            self.table[keys] = np.arange(keys.size, dtype=np.int32)
         else:
-            self._keys, self._order = sorted_keys, order
+            self.keys, self.order = sorted_keys, order
         del keys, order, sorted_keys
-        self._always = np.flatnonzero(~np.isfinite(self.reach))
-        finite = self.reach[np.isfinite(self.reach)]
-        self.max_reach = float(finite.max()) if finite.size else 0.0
         # every slot on an edge: the k-d tree's points
         every = np.zeros(n, dtype=bool)
         every[self.slot_i] = every[self.slot_j] = True
-        self._every = np.flatnonzero(every)
+        self.every = np.flatnonzero(every)
+        for a in (self.slot_i, self.slot_j, self.table, self.keys, self.order, self.every):
+            if a is not None:
+                a.flags.writeable = False
+
+
+class PairPruner:
+    """Which edges of the pruned families are in reach, refreshed every ``refresh`` seconds.
+
+    Args:
+        slot_i, slot_j: the slots of each pruned edge's two vehicles, ``(E,)``.
+        reach: each edge's reach radius [m], ``(E,)`` (``inf``: always kept).
+        pos: ``(n_slots, 2)`` positions in ``X`` of each slot's ``x`` and ``y`` (-1: none).
+        refresh: seconds between refreshes (0: every call).
+        index: the :class:`PairIndex` of these edges and slots, when one is at hand.
+    """
+
+    def __init__(self, slot_i, slot_j, reach, pos, refresh=0.0, index=None):
+        self.pos = np.asarray(pos, dtype=np.int64)
+        if index is None:
+            index = PairIndex(slot_i, slot_j, len(self.pos))
+        elif index.n != len(self.pos) or len(slot_i) != index.slot_i.size:
+            raise ValueError('a pair index of other edges or slots')
+        self.index = index
+        self.slot_i, self.slot_j = index.slot_i, index.slot_j
+        self._table, self._keys, self._order = index.table, index.keys, index.order
+        self._every = index.every
+        self.reach = np.asarray(reach, dtype=float)
+        self.refresh = float(refresh)
+        # scipy.spatial (a few tenths of a second to import) with the first pruner, when a
+        # controller is built: a process without one does not pay it, no step does
+        from scipy.spatial import cKDTree
+        self._tree = cKDTree
+        self._always = np.flatnonzero(~np.isfinite(self.reach))
+        finite = self.reach[np.isfinite(self.reach)]
+        self.max_reach = float(finite.max()) if finite.size else 0.0
         self._t = None
         self._present = np.arange(self.slot_i.size)
         #: refreshes so far (a test and the benchmark read it)
