@@ -364,3 +364,46 @@ def test_pairs_of_several_distances_keep_a_reach_each():
     reach = conflict_reach(c, w, 2.0)
     np.testing.assert_allclose(reach, (c.pair_r + 2.0) * (1 + 1e-9) + 1e-12)
     assert sorted(c.pair_r.tolist()) == [0.3, 0.5]
+
+
+def test_the_layouts_of_one_task_share_its_row_plan_and_pair_index():
+    """A centralized controller's layout and the state layout (the check, the recording)
+    over one task's vehicles read one row plan and prune from one pair index; each gives
+    what the same layout compiled first, on a task of its own, gives: the rows, their
+    values and constants, the input rows of the pairs in reach, the pairs the recording
+    finds."""
+    from coord_ros.core.layout import state_layout
+    from fleet import with_obstacles
+    options = MotionOptions(prune_refresh=0.1)
+    make = (lambda: with_obstacles(crowd(40, 'unicycle', seed=3), m=6))
+    task = make()
+    state = state_layout(task)
+    motion = MotionProgram(task, task.ids, options=options).layout
+    P = task.initial_state()
+    near = state.near(P, 0.0, options)
+    assert motion.report is state.report and motion.names is state.names
+    assert motion.row_owner is state.row_owner and motion.order is state.order
+    for f, g in zip(motion.families, state.families):
+        assert f.rows is g.rows and f.idx_i is g.idx_i and f.kernel is not g.kernel
+    assert state._near[3].index is motion.pruner.index
+    assert np.any(state._near[3].reach != motion.pruner.reach)   # the refresh's widening
+    with pytest.raises(ValueError):
+        motion.report[0] = 0                                   # shared: read-only
+    # each compiled first, alone
+    own_motion = MotionProgram(make(), task.ids, options=options).layout
+    own_state = state_layout(make())
+    own_near = own_state.near(P, 0.0, options)
+    V = np.linspace(-0.3, 0.4, motion.n_x)
+    for a, b in ((motion, own_motion), (state, own_state)):
+        assert a.names == b.names and np.array_equal(a.report, b.report)
+        fa = a.fill(P, 0.2, known_velocity=None)
+        fb = b.fill(P, 0.2, known_velocity=None)
+        assert np.array_equal(fa.values, fb.values) and np.array_equal(fa.const, fb.const)
+        if a is motion:
+            assert fa.pair_rows.size and np.array_equal(fa.pair_rows, fb.pair_rows)
+            for x, y in zip(fa.pair_G, fb.pair_G):
+                assert np.array_equal(x, y)
+        assert np.array_equal(a.record(P, V[:a.n_x], 0.2), b.record(P, V[:b.n_x], 0.2))
+    assert motion.pruner.index is not own_motion.pruner.index
+    assert all(np.array_equal(x, y) for x, y in zip(near, own_near))
+    assert near[1].size
