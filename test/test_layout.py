@@ -209,7 +209,8 @@ def test_follower_float_fill_equals_bulk_fill(ctype, mkind, mode):
 
 @pytest.mark.parametrize('ctype', sorted(CONSTRAINTS))
 def test_batch_kernels_equal_scalar_evaluate(ctype):
-    """Each family's bulk kernel gives its scalar ``evaluate``'s rows on many edges at once."""
+    """Each family's bulk kernel gives its scalar ``evaluate``'s rows on many edges at once,
+    and its values alone (``kernel.values``, where it has them) the same values."""
     rng = np.random.default_rng(3)
     for mkind in sorted(MODELS):
         model = make_model(mkind, **MODEL_PARAMS[mkind])
@@ -223,6 +224,11 @@ def test_batch_kernels_equal_scalar_evaluate(ctype):
         Xj = None if unary else np.array([random_state(model, rng) for _ in members])
         for t in (0.0, 1.7):
             b = kernel(Xi, Xj, t)
+            if hasattr(kernel, 'values'):       # the values alone, from a stacked state
+                X = np.concatenate([Xj.reshape(-1), Xi.reshape(-1)])
+                idx_j = np.arange(Xj.size).reshape(Xj.shape)
+                idx_i = Xj.size + np.arange(Xi.size).reshape(Xi.shape)
+                assert np.array_equal(kernel.values(X, idx_i, idx_j, t), b.value)
             for e, c in enumerate(members):
                 ev = c.evaluate(Xi[e], None if unary else Xj[e], t)
                 np.testing.assert_allclose(b.value[e], ev.value, atol=1e-12)

@@ -669,6 +669,8 @@ class RowLayout:
             return self._record_floats(X, V, t)
         rows = self.report if rows is None else rows
         has_rate = bool(np.any(self.order[rows]))
+        if not has_rate:
+            return self._state_values(np.asarray(X, dtype=float), t, skip)[rows]
         fill = self.fill(X, t, jac=has_rate and V is not None, inputs=False, skip=skip)
         out = fill.values[rows]
         if has_rate:
@@ -676,6 +678,22 @@ class RowLayout:
                     if V is not None else np.nan)
             out = np.where(self.order[rows] == 0, out, rate)
         return out
+
+    def _state_values(self, X, t, skip=None):
+        """Every row's value at ``(X, t)`` into the value buffer (layout order), the families
+        of ``skip`` left out: a kernel's ``values`` where it has them (the value alone, from
+        ``X`` and the edges' state positions), else its whole batch's."""
+        values = self._values
+        for q, f in enumerate(self.families):
+            if skip is not None and skip[q]:
+                continue
+            alone = getattr(f.kernel, 'values', None)
+            if alone is not None:
+                values[f.rows] = alone(X, f.idx_i, f.idx_j, t)
+            else:
+                values[f.rows] = f.kernel(X[f.idx_i], None if f.idx_j is None
+                                          else X[f.idx_j], t).value
+        return values
 
     def _record_floats(self, X, V, t):
         """:meth:`record` on Python floats, one constraint's scalar ``evaluate`` at a time."""
