@@ -226,9 +226,9 @@ def test_batch_kernels_equal_scalar_evaluate(ctype):
             b = kernel(Xi, Xj, t)
             if hasattr(kernel, 'values'):       # the values alone, from a stacked state
                 X = np.concatenate([Xj.reshape(-1), Xi.reshape(-1)])
-                idx_j = np.arange(Xj.size).reshape(Xj.shape)
-                idx_i = Xj.size + np.arange(Xi.size).reshape(Xi.shape)
-                assert np.array_equal(kernel.values(X, idx_i, idx_j, t), b.value)
+                start_j = Xj.shape[1] * np.arange(len(Xj))
+                start_i = Xj.size + Xi.shape[1] * np.arange(len(Xi))
+                assert np.array_equal(kernel.values(X, start_i, start_j, t), b.value)
             for e, c in enumerate(members):
                 ev = c.evaluate(Xi[e], None if unary else Xj[e], t)
                 np.testing.assert_allclose(b.value[e], ev.value, atol=1e-12)

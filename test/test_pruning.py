@@ -384,7 +384,7 @@ def test_the_layouts_of_one_task_share_its_row_plan_and_pair_index():
     assert motion.report is state.report and motion.names is state.names
     assert motion.row_owner is state.row_owner and motion.order is state.order
     for f, g in zip(motion.families, state.families):
-        assert f.rows is g.rows and f.idx_i is g.idx_i and f.kernel is not g.kernel
+        assert f.rows is g.rows and f.side_i is g.side_i and f.kernel is not g.kernel
     assert state._near[3].index is motion.pruner.index
     assert np.any(state._near[3].reach != motion.pruner.reach)   # the refresh's widening
     with pytest.raises(ValueError):

@@ -166,7 +166,7 @@ class DistributedController(SettableNominals):
         for f, sel, b in lay.inequality_edges(X, t):
             rows = f.rows[sel]
             sides = [(b.jac_i, f.slot_i[sel])]
-            if f.idx_j is not None:
+            if not f.unary:
                 sides.append((b.jac_j, f.slot_j[sel]))
             share = SHARE if len(sides) == 2 else 1.0
             for J, slot in sides:

@@ -36,6 +36,31 @@ from coord_ros.core.pruning import PairIndex, PairPruner, reach_radius, speed_bo
 from coord_ros.core.row_rule import BARRIER
 
 
+class _StateIndex:
+    """Where one side's states of a family's edges are in ``X``: edge ``e``'s at
+    ``start[e] + arange(n)``. The whole ``(E, n)`` array (:attr:`full`) is made on first
+    need: a pruned family's consumers take the few edges in reach (:meth:`rows`), a check
+    of a state the columns it reads (``start + k``); for half a million pairs the array is
+    12 MB a side, slow to fault in here, and a run of the pair family never reads it."""
+
+    __slots__ = ('start', 'n', '_full')
+
+    def __init__(self, start, n):
+        self.start, self.n, self._full = start, int(n), None
+
+    @property
+    def full(self):
+        if self._full is None:            # two threads may both build it: the same array
+            full = self.start[:, None] + np.arange(self.n)[None, :]
+            full.flags.writeable = False
+            self._full = full
+        return self._full
+
+    def rows(self, sel):
+        """The ``(len(sel), n)`` positions of the edges ``sel``."""
+        return self.start[sel][:, None] + np.arange(self.n)[None, :]
+
+
 @dataclass(frozen=True)
 class _Family:
     """The edges of one constraint family (one batch kernel) and where their rows go."""
@@ -43,10 +68,32 @@ class _Family:
     kernel: object
     constraints: Sequence       # its members: a tuple, or Copies of a pair family's
     rows: np.ndarray            # (E, r) row positions in the layout's order
-    idx_i: np.ndarray           # (E, n_i) positions in X of side i's states
-    idx_j: object               # (E, n_j) or None (unary)
+    side_i: _StateIndex         # positions in X of side i's states
+    side_j: object              # of side j's, or None (unary)
     slot_i: np.ndarray          # (E,) slot of side i
     slot_j: object
+
+    @property
+    def idx_i(self):
+        """``(E, n_i)`` positions in X of side i's states."""
+        return self.side_i.full
+
+    @property
+    def idx_j(self):
+        """``(E, n_j)`` positions in X of side j's states, or None (unary)."""
+        return None if self.side_j is None else self.side_j.full
+
+    @property
+    def unary(self):
+        return self.side_j is None
+
+    def states(self, X, sel=None):
+        """The states ``(X_i, X_j)`` (``X_j`` None when unary) of every edge, or of the
+        edges ``sel``, gathered from ``X``: a kernel's arguments."""
+        if sel is None:
+            return X[self.idx_i], None if self.side_j is None else X[self.idx_j]
+        return (X[self.side_i.rows(sel)],
+                None if self.side_j is None else X[self.side_j.rows(sel)])
 
 
 @dataclass(frozen=True)
@@ -270,7 +317,7 @@ class RowLayout:
         for q, f in enumerate(self.families):
             if not getattr(type(f.constraints[0]), 'prunable', False):
                 continue
-            if f.idx_j is None:
+            if f.unary:
                 anchor = f.constraints[0].obstacle
                 if anchor not in anchors:
                     anchors.append(anchor)
@@ -280,7 +327,7 @@ class RowLayout:
                 other = f.slot_j
             hit = cache.get(('bind', q, bind_key))
             if hit is None:
-                closing = (speed[f.slot_i] if f.idx_j is None
+                closing = (speed[f.slot_i] if f.unary
                            else speed[f.slot_i] + speed[f.slot_j])
                 d_bind = np.asarray(type(f.constraints[0]).bind_radii(
                     f.constraints, closing, options), dtype=float)
@@ -384,7 +431,7 @@ class RowLayout:
             if not sel.size:
                 continue
             f = self.families[q]
-            b = f.kernel(X[f.idx_i[sel]], None if f.idx_j is None else X[f.idx_j[sel]], t, sel)
+            b = f.kernel(*f.states(X, sel), t, sel)
             rows.append(f.rows[sel].reshape(-1))
             vals.append(np.asarray(b.value, dtype=float).reshape(-1))
             close = pruner._close_enough(Xa, R, first + sel)[2]
@@ -407,13 +454,13 @@ class RowLayout:
             f = self.families[q]
             if not sel.size:
                 continue
-            unary = f.idx_j is None
-            b = f.kernel(X[f.idx_i[sel]], None if unary else X[f.idx_j[sel]], t, sel)
+            unary = f.unary
+            b = f.kernel(*f.states(X, sel), t, sel)
+            Vi, Vj = f.states(V, sel)
             rows = f.rows[sel]                                   # (E', r)
             values[rows] = b.value
-            c = self._rate(b.dt, rows) + np.einsum('erk,ek->er', b.jac_i, V[f.idx_i[sel]])
-            const[rows] = c if unary else c + np.einsum('erk,ek->er', b.jac_j,
-                                                        V[f.idx_j[sel]])
+            c = self._rate(b.dt, rows) + np.einsum('erk,ek->er', b.jac_i, Vi)
+            const[rows] = c if unary else c + np.einsum('erk,ek->er', b.jac_j, Vj)
             E, r = rows.shape
             local = base + np.arange(E * r).reshape(E, r)
             m = self.m_max
@@ -460,11 +507,10 @@ class RowLayout:
             if self.pruned[q]:
                 sel = reach[q]
                 if sel.size:
-                    yield f, sel, f.kernel(X[f.idx_i[sel]], None if f.idx_j is None
-                                           else X[f.idx_j[sel]], t, sel)
+                    yield f, sel, f.kernel(*f.states(X, sel), t, sel)
                 continue
             sel = np.arange(len(f.constraints))
-            yield f, sel, f.kernel(X[f.idx_i], None if f.idx_j is None else X[f.idx_j], t)
+            yield f, sel, f.kernel(*f.states(X), t)
 
     # compile-time scatter tables ----------------------------------------------------------
     def _compile_patterns(self, inputs):
@@ -483,15 +529,14 @@ class RowLayout:
         in_src, in_rows, in_cols = [], [], []
         for q, f in enumerate(self.families):
             E, r = f.rows.shape
-            sides = [(f.slot_i, f.idx_i)] + ([(f.slot_j, f.idx_j)] if f.idx_j is not None
-                                             else [])
+            sides = [f.slot_i] + ([] if f.unary else [f.slot_j])
             ins = []
             if self.pruned[q] or not inputs:
                 # a pruned family (order-0 inequalities, a motion QP's layout): its input rows
                 # come from _pair_fill
                 in_src.append(ins)
                 continue
-            for slot, idx in sides:
+            for slot in sides:
                 m = self.m_max
                 dec = slot < nd
                 dslot = np.where(dec, slot, 0)
@@ -561,8 +606,8 @@ class RowLayout:
             jac_src.append(js)
             if self.pruned[q]:
                 continue
-            for slot, idx in [(f.slot_i, f.idx_i)] + ([(f.slot_j, f.idx_j)]
-                                                      if f.idx_j is not None else []):
+            for slot, idx in [(f.slot_i, f.idx_i)] + ([] if f.unary else
+                                                      [(f.slot_j, f.idx_j)]):
                 n = idx.shape[1]
                 keep = np.broadcast_to((slot < nd)[:, None, None], (E, r, n))
                 js.append(np.arange(E * r * n).reshape(E, r, n)[keep])
@@ -613,16 +658,13 @@ class RowLayout:
                 continue                     # in reach only: _pair_fill below
             if skip is not None and skip[q]:
                 continue
-            Xi = X[f.idx_i]
-            Xj = None if f.idx_j is None else X[f.idx_j]
-            b = f.kernel(Xi, Xj, t)
+            b = f.kernel(*f.states(X), t)
             values[f.rows] = b.value
             c = self._rate(b.dt, f.rows) + np.einsum('erk,ek->er', b.jac_i, V[f.idx_i])
-            if f.idx_j is not None:
+            if not f.unary:
                 c = c + np.einsum('erk,ek->er', b.jac_j, V[f.idx_j])
             const[f.rows] = c
-            sides = [(b.jac_i, f.slot_i)] + ([(b.jac_j, f.slot_j)] if f.idx_j is not None
-                                             else [])
+            sides = [(b.jac_i, f.slot_i)] + ([] if f.unary else [(b.jac_j, f.slot_j)])
             if jac:
                 for (J, _), (src, pos) in zip(sides, jsc):
                     jflat[pos] = J.reshape(-1)[src]
@@ -689,10 +731,10 @@ class RowLayout:
                 continue
             alone = getattr(f.kernel, 'values', None)
             if alone is not None:
-                values[f.rows] = alone(X, f.idx_i, f.idx_j, t)
+                values[f.rows] = alone(X, f.side_i.start,
+                                       None if f.unary else f.side_j.start, t)
             else:
-                values[f.rows] = f.kernel(X[f.idx_i], None if f.idx_j is None
-                                          else X[f.idx_j], t).value
+                values[f.rows] = f.kernel(*f.states(X), t).value
         return values
 
     def _record_floats(self, X, V, t):
@@ -809,7 +851,7 @@ class _RowPlan:
     report: np.ndarray          # layout positions of the rows in the given order
     report_names: tuple
     names: tuple
-    families: tuple             # (members, rows, idx_i, idx_j, slot_i, slot_j) per family
+    families: tuple             # (members, rows, side_i, side_j, slot_i, slot_j) each
     #: what the layouts' pruning derives from it alone (speed bounds, bind radii, the
     #: pairs' index), filled on first need
     cache: dict = field(default_factory=dict, compare=False, repr=False)
@@ -897,13 +939,14 @@ def _row_plan(task, constraints, slots, state_offset):
         sides = []
         for side in range(len(members[0].vehicles)):
             slot = slots_k[:, side].astype(int)
-            n = members[0].models[side].n_states
-            sides.append((slot, state_offset[slot][:, None] + np.arange(n)[None, :]))
+            start = state_offset[slot]
+            start.flags.writeable = slot.flags.writeable = False
+            sides.append((slot, _StateIndex(start, members[0].models[side].n_states)))
         (si, ii), rest = sides[0], sides[1:]
         sj, ij = rest[0] if rest else (None, None)
+        rows.flags.writeable = False
         families.append((members, rows, ii, ij, si, sj))
-    for a in (place_order, counts, first, order, row_owner, report,
-              *(x for f in families for x in f[1:] if x is not None)):
+    for a in (place_order, counts, first, order, row_owner, report):
         a.flags.writeable = False
     plan = _RowPlan(laid, place_order, counts, first, n_eq, order, row_owner, kinds,
                     report, report_names, names, tuple(families))

@@ -223,8 +223,7 @@ class RowRecorder:
             full = lay.record(X, V, t, rows=self._full_pos, skip=self._skip)
             for q, sel, cols in self._extra:
                 f = lay.families[q]
-                b = f.kernel(X[f.idx_i[sel]], None if f.idx_j is None else X[f.idx_j[sel]],
-                             t, sel)
+                b = f.kernel(*f.states(X, sel), t, sel)
                 full[cols] = b.value
             _, near_rows, near_vals, inside = lay.near(X, t, self.options)
             rows = self._from_layout[near_rows]

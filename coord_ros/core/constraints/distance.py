@@ -72,12 +72,12 @@ class _Planar(Constraint):
             jj[:, :, jx], jj[:, :, jy] = -sx, -sy
             return Batch(half[:, None] * signs + const, ji, jj, d)
 
-        def values(X, idx_i, idx_j, t):
-            # the rows' values alone, from the stacked state and the edges' state positions:
-            # what a check of a state reads, without gathering whole states or filling the
-            # Jacobians (a fifth of the kernel's time on half a million pairs)
-            ax = X[idx_i[:, ix]] - X[idx_j[:, jx]]
-            ay = X[idx_i[:, iy]] - X[idx_j[:, jy]]
+        def values(X, start_i, start_j, t):
+            # the rows' values alone, from the stacked state and where each edge's states
+            # start in it: what a check of a state reads, without gathering whole states or
+            # filling the Jacobians (a fifth of the kernel's time on half a million pairs)
+            ax = X[start_i + ix] - X[start_j + jx]
+            ay = X[start_i + iy] - X[start_j + jy]
             half = 0.5 * (ax * ax + ay * ay)
             return half[:, None] * signs + constant
         kernel.values = values
