@@ -72,12 +72,18 @@ def test_silent_leader_is_noticed_reported_and_recovered_from(graph):
     spin(graph, 1.0, publish_leader)                  # and comes back
 
     levels = [(t, s.level) for t, s in diags if s.name == 'coord_ros/follower1/follower']
-    stale = [t for t, lv in levels if lv == DiagnosticStatus.STALE and t > silent_from]
-    assert stale, levels[-5:]
+    # the onset of the stale episode the silence makes: the last change to STALE before the
+    # leader is back (on a busy machine a leader message starved before the silence can
+    # make an earlier, short episode, the leader then heard again)
+    before = [(t, lv) for t, lv in levels if t < back_at]
+    onsets = [t for k, (t, lv) in enumerate(before) if lv == DiagnosticStatus.STALE
+              and (k == 0 or before[k - 1][1] != DiagnosticStatus.STALE)]
+    assert onsets and onsets[-1] > silent_from - 0.5, levels[-5:]
+    onset = onsets[-1]
     # within the timeout and a period; measured beside two busy processes: 0.094-0.105 s
     # (5 runs)
-    assert within('stale after silence [s]', stale[0] - silent_from, high=0.1 + 0.1)
-    silent_cmds = [(v, w) for t, v, w in cmds if stale[0] < t < back_at]
+    assert within('stale after silence [s]', onset - silent_from, high=0.1 + 0.1)
+    silent_cmds = [(v, w) for t, v, w in cmds if onset < t < back_at]
     assert silent_cmds and all(v == 0.0 and w == 0.0 for v, w in silent_cmds)
     resumed = [t for t, lv in levels if lv == DiagnosticStatus.OK and t > back_at]
     assert resumed, levels[-5:]

@@ -64,9 +64,14 @@ def test_a_transition_out_of_active_sends_the_stop_command(rig, transition):
             robot.received.clear()
             t = time.monotonic()
             follower.trigger_cleanup()
-    _spin_until(executor, lambda: bool(robot.after(t)), 5)
+    # a command published before the transition may still be on its way: wait for the stop,
+    # then a while longer, in which nothing but the stop may come
+    stopped = _spin_until(executor, lambda: any(np.all(u == 0.0) for u in robot.after(t)), 5)
     after = robot.after(t)
     assert after, f'no command reached the robot after {transition}'
+    assert stopped, f'no stop command after {transition}: {after[-3:]}'
+    _spin_until(executor, lambda: False, 0.3)
+    after = robot.after(t)
     assert np.all(after[-1] == 0.0), after[-1]
     assert np.all(robot.u == 0.0)
 
