@@ -876,35 +876,43 @@ def _row_plan(task, constraints, slots, state_offset):
     rep_eq = np.array([c.kind == EQUALITY for c in reps], dtype=bool)
     rep_rows = np.array([c.n_rows for c in reps], dtype=np.int64)
     rep_order = np.array([c.order for c in reps], dtype=np.int64)
-    unknown = np.flatnonzero((slot_pairs == -1).any(axis=1))
-    if unknown.size:
-        c = constraints[int(unknown[0])]
+    if (slot_pairs == -1).any():
+        c = constraints[int(np.flatnonzero((slot_pairs == -1).any(axis=1))[0])]
         missing = [v for v in c.vehicles if v not in slot_of]
         raise CoordError(f'{c.name}: vehicle {missing[0]} is neither deciding nor known')
 
-    # rows: equalities first, then inequalities, each in constraint order
+    # rows: equalities first, then inequalities, each in constraint order. Below, each
+    # gather through that order or through a family's members is skipped where it is the
+    # identity or a slice (the usual case): every copy of a half-million array costs its
+    # page faults here
     given_eq = rep_eq[key_ids] if key_ids.size else np.zeros(0, dtype=bool)
-    place_order = np.concatenate([np.flatnonzero(given_eq), np.flatnonzero(~given_eq)])
-    in_order = np.array_equal(place_order, np.arange(n_c))
+    in_order = not np.any(given_eq[1:] & ~given_eq[:-1])
+    place_order = (np.arange(n_c) if in_order else
+                   np.concatenate([np.flatnonzero(given_eq), np.flatnonzero(~given_eq)]))
     laid = constraints if in_order else Picked(constraints, place_order)
-    lay_keys = key_ids[place_order]
+    lay_keys = key_ids if in_order else key_ids[place_order]
     # per constraint (layout order) its row count and first row: arrays, not a dict by
     # name (half a million pairs made two such dicts of ~40 MB each)
     counts = rep_rows[lay_keys] if lay_keys.size else np.zeros(0, dtype=np.int64)
-    first = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    first = np.zeros(n_c, dtype=np.int64)
+    np.cumsum(counts[:-1], out=first[1:])
     r = int(counts.sum())
-    n_eq = int(counts[given_eq[place_order]].sum()) if counts.size else 0
-    order = np.repeat(rep_order[lay_keys], counts).astype(int) if r else \
-        np.zeros(0, dtype=int)
-    row_owner = np.repeat(np.arange(len(laid)), counts)
+    single = r == n_c                       # one row each: rows are constraints
+    n_eq = int(counts[:int(given_eq.sum())].sum())
+    order = (rep_order[lay_keys] if single else np.repeat(rep_order[lay_keys], counts)) \
+        if r else np.zeros(0, dtype=np.int64)
+    row_owner = np.arange(r) if single else np.repeat(np.arange(len(laid)), counts)
     kinds = (EQUALITY,) * n_eq + (INEQUALITY,) * (r - n_eq)
-    # each given constraint's place in the layout order (equalities first, stably)
-    place = np.empty(len(constraints), dtype=np.int64)
-    place[place_order] = np.arange(len(constraints))
-    given_counts = counts[place]
-    report = (np.repeat(first[place] - np.concatenate(
-        [[0], np.cumsum(given_counts)[:-1]]), given_counts)
-        + np.arange(int(given_counts.sum()))).astype(int)
+    if in_order:
+        report = np.arange(r)
+    else:
+        # each given constraint's place in the layout order (equalities first, stably)
+        place = np.empty(n_c, dtype=np.int64)
+        place[place_order] = np.arange(n_c)
+        given_counts = counts[place]
+        report = (np.repeat(first[place] - np.concatenate(
+            [[0], np.cumsum(given_counts)[:-1]]), given_counts)
+            + np.arange(int(given_counts.sum()))).astype(np.int64)
     report_names = names_of(constraints)
     if in_order:
         names = report_names
@@ -915,30 +923,47 @@ def _row_plan(task, constraints, slots, state_offset):
 
     # families: the edges with equal batch keys, in the order each first appears
     families = []
-    layout_slots = slot_pairs[place_order]
-    layout_copy = copy_of[place_order]
-    _, seen = np.unique(lay_keys, return_index=True)
+    layout_slots = slot_pairs if in_order else slot_pairs[place_order]
+    layout_copy = copy_of if in_order else copy_of[place_order]
+    seen = None
+    if len(reps) <= 16:                     # a few families: a pass each, not a sort
+        seen = np.array([np.argmax(lay_keys == k) for k in range(len(reps))], dtype=np.int64)
+        if not np.array_equal(lay_keys[seen], np.arange(len(reps))):
+            seen = None                     # a key no constraint has
+    if seen is None:
+        seen = np.unique(lay_keys, return_index=True)[1]
     rank = np.empty(len(reps), dtype=np.int64)
     rank[lay_keys[np.sort(seen)]] = np.arange(seen.size)
-    order_in = np.argsort(rank[lay_keys], kind='stable') if lay_keys.size else lay_keys
-    bounds = np.flatnonzero(np.r_[True, np.diff(rank[lay_keys][order_in]) != 0, True]) \
-        if lay_keys.size else np.zeros(1, dtype=int)
+    ranked = rank[lay_keys]
+    if not lay_keys.size or np.all(ranked[1:] >= ranked[:-1]):
+        order_in = None                     # the families lie in runs already
+        bounds = np.flatnonzero(np.r_[True, ranked[1:] != ranked[:-1], True]) \
+            if lay_keys.size else np.zeros(1, dtype=int)
+    else:
+        order_in = np.argsort(ranked, kind='stable')
+        bounds = np.flatnonzero(np.r_[True, np.diff(ranked[order_in]) != 0, True])
+    del ranked
     for lo, hi in zip(bounds[:-1], bounds[1:]):
-        ks = order_in[lo:hi]
-        if layout_copy[ks[0]] >= 0 and np.all(layout_copy[ks] >= 0):
+        ks = np.arange(lo, hi) if order_in is None else order_in[lo:hi]
+        run = (slice(int(ks[0]), int(ks[-1]) + 1) if ks[-1] - ks[0] + 1 == ks.size
+               else ks)                     # the members' positions: a slice where they run
+        copy_k = layout_copy[run]
+        if copy_k[0] >= 0 and np.all(copy_k >= 0):
             # a pair family's members: read through its representatives, made only if
             # something asks for one
-            members = Copies(laid, ks, copied, layout_copy[ks])
-        elif ks[-1] - ks[0] + 1 == ks.size:
-            members = laid[ks[0]:ks[-1] + 1]
+            members = Copies(laid, ks, copied, copy_k)
+        elif isinstance(run, slice):
+            members = laid[run]
         else:
             members = tuple(laid[k] for k in ks)
         # every member of a family has the same rows (one batch key)
-        rows = (first[ks][:, None] + np.arange(members[0].n_rows)[None, :]).astype(int)
-        slots_k = layout_slots[ks]
+        n_rows = members[0].n_rows
+        rows = (first[run][:, None] if n_rows == 1 else
+                first[run][:, None] + np.arange(n_rows)[None, :])
+        slots_k = layout_slots[run]
         sides = []
         for side in range(len(members[0].vehicles)):
-            slot = slots_k[:, side].astype(int)
+            slot = np.ascontiguousarray(slots_k[:, side])
             start = state_offset[slot]
             start.flags.writeable = slot.flags.writeable = False
             sides.append((slot, _StateIndex(start, members[0].models[side].n_states)))
