@@ -241,3 +241,40 @@ def test_a_task_refuses_a_row_name_given_twice_across_families():
     with pytest.raises(CoordError, match=rf"unique \('{fam.names[0]}' twice\)"):
         Task(task.vehicles, list(task.constraints) + [task.constraints[fam.start]],
              task.graph, task.families)
+
+
+@pytest.mark.parametrize('lead', ['none', 'band', 'reference'])
+def test_adjacent_families_of_one_kernel_are_recorded_each_as_by_their_members(lead):
+    """Two pair families of equal distance side by side are one layout family (one kernel);
+    the recording still tells them apart, as it does reading every member's own family
+    (the task without its family arrays): the same families, labels and sizes, whether the
+    layout keeps the given order (nothing, or an inequality, before them) or moves an
+    equality first."""
+    n = 7
+    vehicles = [{'id': f'v{k}', 'model': 'single_integrator', 'initial': [float(k), 0.0],
+                 'nominal': {'goal': [float(k), 1.0]}} for k in range(n)]
+    odd, even = [f'v{k}' for k in range(1, n, 2)], [f'v{k}' for k in range(0, n, 2)]
+    constraints = {
+        'none': [],
+        'band': [{'type': 'distance_band', 'name': 'band', 'between': ['v0', 'v1'],
+                  'lower': 0.5, 'upper': 2.0}],
+        'reference': [{'type': 'reference', 'name': 'ref', 'vehicle': 'v0',
+                       'inputs': {'vx': '0.1'}}]}[lead]
+    constraints = constraints + [
+        {'type': 'separation', 'name': 'odd', 'between': {'all': odd}, 'distance': 0.3},
+        {'type': 'separation', 'name': 'even', 'between': {'all': even}, 'distance': 0.3}]
+    task = parse_scenario({'name': 'adjacent', 'graph': 'undirected', 'dt': 0.05,
+                           'duration': 1.0, 'vehicles': vehicles,
+                           'constraints': constraints}, 'adjacent').task
+    assert [f.name for f in task.families] == ['odd', 'even']
+    layout = state_layout(task)
+    sep = [q for q, f in enumerate(layout.families) if f.constraints[0].type_name ==
+           'separation']
+    assert len(sep) == 1 and len(layout.families[sep[0]].constraints) == 3 + 6
+    general = Task(task.vehicles, task.constraints, task.graph)
+    prunable = np.array([f.constraints[0].type_name == 'separation'
+                         for f in layout.families])
+    fa, fb = family_layout(task, prunable), family_layout(general, prunable)
+    assert fa.names == fb.names == ('odd', 'even')
+    assert np.array_equal(fa.of_row, fb.of_row) and np.array_equal(fa.size, [3, 6])
+    assert [id(c) for c in fa.constraint] == [id(c) for c in fb.constraint]

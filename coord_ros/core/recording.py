@@ -103,20 +103,37 @@ def family_layout(task, prunable):
     if fams:
         starts = np.array([f.start for f in fams], dtype=np.int64)
         stops = np.array([f.stop for f in fams], dtype=np.int64)
-        given = layout.given_index[layout.row_owner]
+        # a row's constraint in the given order; None: its own row number (the layout keeps
+        # the given order, a row each: the usual pair-family case, no half-million gather)
+        given = (None if layout.constraints is layout.given
+                 and layout.n_rows == len(layout.given)
+                 else layout.given_index[layout.row_owner])
     for q, f in enumerate(layout.families):
         if not prunable[q]:
             continue
         E = len(f.constraints)
+        # runs of this family's edges inside the task's pair families: (first, stop, k)
+        runs = []
         if fams:
-            at = given[f.rows[:, 0]]
-            fi = np.searchsorted(starts, at, side='right') - 1
-            inside = (fi >= 0) & (at < stops[np.maximum(fi, 0)])
+            at = f.rows[:, 0] if given is None else given[f.rows[:, 0]]
+            if given is None and E and int(at[-1]) - int(at[0]) + 1 == E:
+                # consecutive constraints: each pair family's overlap with them is a run
+                a = int(at[0])
+                for k in range(len(fams)):
+                    lo, hi = max(a, int(starts[k])), min(a + E, int(stops[k]))
+                    if lo < hi:
+                        runs.append((lo - a, hi - a, k))
+                inside = np.zeros(E, dtype=bool)
+                for lo, hi, _ in runs:
+                    inside[lo:hi] = True
+            else:
+                fi = np.searchsorted(starts, at, side='right') - 1
+                inside = (fi >= 0) & (at < stops[np.maximum(fi, 0)])
         else:
-            fi, inside = np.full(E, -1), np.zeros(E, dtype=bool)
+            inside = np.zeros(E, dtype=bool)
         # (first edge, family name) of each family met here, in the order they are met
-        met = []
-        if inside.any():
+        met = [(lo, fams[k].name) for lo, _, k in runs]
+        if not runs and inside.any():
             seen, pos = np.unique(fi[inside], return_index=True)
             edge = np.flatnonzero(inside)[pos]
             met += [(int(e), fams[int(k)].name) for e, k in zip(edge, seen)]
@@ -129,7 +146,10 @@ def family_layout(task, prunable):
                 index[name] = len(names)
                 names.append(name)
                 first.append(f.constraints[e])
-        if inside.any():
+        if runs:
+            for lo, hi, k in runs:
+                label[lo:hi] = index[fams[k].name]
+        elif inside.any():
             ids = np.array([index.get(fam.name, -1) for fam in fams], dtype=np.int64)
             label[inside] = ids[fi[inside]]
         for e, name in named:
