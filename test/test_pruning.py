@@ -12,7 +12,8 @@ from coord_ros.core.decomposition import solve_blocks, split, worth_splitting
 from coord_ros.core.models import SingleIntegrator, Unicycle
 from coord_ros.core.motion import (make_motion, MotionOptions, MotionProgram, relax,
                                    solve_motion)
-from coord_ros.core.pruning import bind_radius, reach_radius, speed_bound
+from coord_ros.core.pruning import (bind_radius, PairIndex, PairPruner, reach_radius,
+                                    speed_bound)
 from coord_ros.core.qp import solve
 from coord_ros.core.simulation import Simulator
 from coord_ros.core.task import Task, UNDIRECTED, Vehicle
@@ -368,10 +369,10 @@ def test_pairs_of_several_distances_keep_a_reach_each():
 
 def test_the_layouts_of_one_task_share_its_row_plan_and_pair_index():
     """A centralized controller's layout and the state layout (the check, the recording)
-    over one task's vehicles read one row plan and prune from one pair index; each gives
-    what the same layout compiled first, on a task of its own, gives: the rows, their
-    values and constants, the input rows of the pairs in reach, the pairs the recording
-    finds."""
+    over one task's vehicles read one row plan and prune from one pair index (kept for any
+    pruner over the same edges); each gives what the same layout compiled first, on a task
+    of its own, gives: the rows, their values and constants, the input rows of the pairs
+    in reach, the pairs the recording finds."""
     from coord_ros.core.layout import state_layout
     from fleet import with_obstacles
     options = MotionOptions(prune_refresh=0.1)
@@ -404,6 +405,28 @@ def test_the_layouts_of_one_task_share_its_row_plan_and_pair_index():
             for x, y in zip(fa.pair_G, fb.pair_G):
                 assert np.array_equal(x, y)
         assert np.array_equal(a.record(P, V[:a.n_x], 0.2), b.record(P, V[:b.n_x], 0.2))
-    assert motion.pruner.index is not own_motion.pruner.index
+    assert motion.pruner.index is own_motion.pruner.index       # the same edges: one index
     assert all(np.array_equal(x, y) for x, y in zip(near, own_near))
     assert near[1].size
+
+
+def test_a_pair_index_is_shared_by_pruners_over_the_same_edges_alone():
+    """Pruners over equal edges (other arrays, other reach) share one index; edges that
+    differ only in the middle (the index's key looks at a few ends) get their own, and
+    each finds its own pairs in reach, as every edge's distance does."""
+    rng = np.random.default_rng(4)
+    n = 12
+    i, j = (e[:40] for e in np.triu_indices(n, 1))     # 40 of the 66 pairs
+    pos = np.column_stack([2 * np.arange(n), 2 * np.arange(n) + 1])
+    X = rng.uniform(0.0, 3.0, 2 * n)
+    a = PairPruner(i, j, np.full(i.size, 1.0), pos)
+    b = PairPruner(i.copy(), j.copy(), np.full(i.size, 2.0), pos)
+    assert a.index is b.index and isinstance(a.index, PairIndex)
+    ci, cj = i.copy(), j.copy()
+    ci[20], cj[20] = 8, 11                  # a middle edge for another (not among the 40)
+    c = PairPruner(ci, cj, np.full(ci.size, 2.0), pos)
+    assert c.index is not a.index and c.n_edges == i.size
+    for p, edges_i, edges_j, r in ((a, i, j, 1.0), (b, i, j, 2.0), (c, ci, cj, 2.0)):
+        d = np.hypot(X[2 * edges_i] - X[2 * edges_j], X[2 * edges_i + 1] - X[2 * edges_j + 1])
+        want = np.flatnonzero(d <= r)
+        assert want.size and np.array_equal(p.within(X, r, tree=True), want)

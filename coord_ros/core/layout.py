@@ -351,8 +351,8 @@ class RowLayout:
         index_key = ('pairs', tuple(e[0] for e in edges), len(anchors))
         index = cache.get(index_key)
         if index is None:
-            index = cache[index_key] = PairIndex(np.concatenate(slot_i),
-                                                 np.concatenate(slot_j), len(pos))
+            index = cache[index_key] = PairIndex.shared(np.concatenate(slot_i),
+                                                        np.concatenate(slot_j), len(pos))
         pruner = PairPruner(index.slot_i, index.slot_j,
                             reach[0] if len(reach) == 1 else np.concatenate(reach), pos,
                             refresh, index=index)
@@ -363,13 +363,22 @@ class RowLayout:
         ``y`` (-1: none), ``((n_slots,), (n_slots, 2))``, read once per row plan."""
         hit = self._plan.cache.get('motion')
         if hit is None:
-            speed = np.array([speed_bound(task.by_id[v]) for v in self.slots])
+            speed = np.empty(len(self.slots))
             pos = -np.ones((len(self.slots), 2), dtype=np.int64)
+            kinds = {}               # a fleet's vehicles share a few models and limits
             for k, v in enumerate(self.slots):
-                model = task.by_id[v].model
-                if model.has_states('x', 'y'):
-                    pos[k] = self.state_offset[k] + np.array([model.index('x'),
-                                                              model.index('y')])
+                vehicle = task.by_id[v]
+                model = vehicle.model
+                key = (model.batch_key(), tuple(vehicle.input_lower),
+                       tuple(vehicle.input_upper))
+                kind = kinds.get(key)
+                if kind is None:
+                    kind = kinds[key] = (speed_bound(vehicle), (
+                        (model.index('x'), model.index('y')) if model.has_states('x', 'y')
+                        else None))
+                speed[k] = kind[0]
+                if kind[1] is not None:
+                    pos[k] = self.state_offset[k] + np.array(kind[1])
             speed.flags.writeable = pos.flags.writeable = False
             hit = self._plan.cache['motion'] = (speed, pos)
         return hit

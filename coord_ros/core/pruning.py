@@ -29,6 +29,7 @@ positions, queried at the largest reach of the layout; each candidate is then ch
 its own edge's reach.
 """
 import math
+import weakref
 
 import numpy as np
 
@@ -72,6 +73,10 @@ TABLE_MAX = 4_000_000
 BRUTE_MAX = 40000
 
 
+#: the pair indices in use, by their slots' number, their edges' number and a few edges
+_INDICES = weakref.WeakValueDictionary()
+
+
 class PairIndex:
     """The edges of a :class:`PairPruner` and how a pair of slots finds its edge: what
     depends on the edges alone, shared by pruners over the same edges with other reach
@@ -81,6 +86,21 @@ class PairIndex:
         slot_i, slot_j: the slots of each edge's two vehicles, ``(E,)``.
         n: the number of slots.
     """
+
+    @classmethod
+    def shared(cls, slot_i, slot_j, n):
+        """The index of these edges over ``n`` slots: one already made for the same edges
+        while it is still in use (a controller's, the deadlock handler's and a recording's
+        pruners over one crowd's pairs), else a new one."""
+        slot_i, slot_j = np.asarray(slot_i), np.asarray(slot_j)
+        key = (int(n), slot_i.size, slot_i[:4].tobytes(), slot_j[-4:].tobytes())
+        kept = _INDICES.get(key)
+        if (kept is not None and np.array_equal(kept.slot_i, slot_i)
+                and np.array_equal(kept.slot_j, slot_j)):
+            return kept
+        made = cls(slot_i, slot_j, n)
+        _INDICES[key] = made
+        return made
 
     def __init__(self, slot_i, slot_j, n):
         # int32 (a fleet has far fewer than 2^31 vehicles): half the memory of the O(pairs)
@@ -126,7 +146,7 @@ class PairPruner:
     def __init__(self, slot_i, slot_j, reach, pos, refresh=0.0, index=None):
         self.pos = np.asarray(pos, dtype=np.int64)
         if index is None:
-            index = PairIndex(slot_i, slot_j, len(self.pos))
+            index = PairIndex.shared(slot_i, slot_j, len(self.pos))
         elif index.n != len(self.pos) or len(slot_i) != index.slot_i.size:
             raise ValueError('a pair index of other edges or slots')
         self.index = index
