@@ -461,7 +461,7 @@ def _as_run(scenario, dt=None, duration=None, changes=None):
 
 
 def cmd_sim(args):
-    from tqdm import tqdm
+    from coord_ros.bars import bar as progress_bar
     from coord_ros.core.simulation import Simulator
     from coord_ros.timeseries import write_run
     scenario = _load(args.scenario)
@@ -496,14 +496,14 @@ def cmd_sim(args):
     sim = Simulator(scenario.task, scenario.options, scenario.dt, scenario.gains,
                     scenario.substeps, commands, args.command_timeout, rows=args.record_rows,
                     every=args.record_every)
-    with tqdm(total=n_steps + 1, unit='step', desc=scenario.name,
-              disable=True if args.no_progress else None, file=sys.stderr) as bar:
+    with progress_bar(args.no_progress, total=n_steps + 1, unit='step',
+                      desc=scenario.name) as bar:
         rec = sim.run(n_steps, progress=lambda k: bar.update(1))
     with STOP.holding():
         if STOP.stopped and 'simulator' in rec.reasons:
             rec.reasons['simulator'] += f' ({signal.Signals(STOP.signum).name})'
-        with tqdm(total=100, unit='%', desc='writing', leave=False,
-                  disable=True if args.no_progress else None, file=sys.stderr) as bar:
+        with progress_bar(args.no_progress, total=100, unit='%', desc='writing',
+                          leave=False) as bar:
             def written(fraction):
                 bar.update(int(100 * fraction) - bar.n)
             summary = write_run(args.out, rec, scenario, args.format,
@@ -672,14 +672,14 @@ def cmd_discovery_server(args):
 
 
 def cmd_sweep(args):
-    from tqdm import tqdm
+    from coord_ros.bars import bar as progress_bar
     from coord_ros.sweep import parse_range, sweep, write_sweep
     scenario = _load(args.scenario)
     ranges = [parse_range(v) for v in args.vary]
     if args.samples < 1 or args.jobs < 1:
         raise CoordError('--samples and --jobs must be at least 1')
-    with tqdm(total=args.samples, unit='sample', desc=scenario.name, file=sys.stderr,
-              disable=True if args.no_progress else None) as bar:
+    with progress_bar(args.no_progress, total=args.samples, unit='sample',
+                      desc=scenario.name) as bar:
         rows = sweep(scenario.raw, ranges, args.samples, args.jobs, args.seed,
                      args.duration, args.dask, progress=lambda: bar.update(1))
     with STOP.holding():
@@ -721,9 +721,9 @@ def cmd_plot(args):
     if args.overwrite:       # the folder holds only this run's figures afterwards
         for old in Path(args.out).glob('*.png'):
             old.unlink()
-    from tqdm import tqdm
-    with tqdm(unit='frame', desc='animation', file=sys.stderr, leave=False,
-              disable=True if args.no_progress or not args.animate else None) as bar:
+    from coord_ros.bars import bar as progress_bar
+    with progress_bar(args.no_progress or not args.animate, unit='frame',
+                      desc='animation', leave=False) as bar:
         def drawn(done, total):
             bar.total = total
             bar.update(done - bar.n)

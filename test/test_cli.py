@@ -302,3 +302,58 @@ def test_check_of_a_large_fleet_summarises_families(capsys, tmp_path):
     code, out, _ = run_cli(capsys, 'check', path)
     assert code == 0 and 'FEASIBLE' in out and f'state P: {n} values' in out
     assert len(out.splitlines()) < 10
+
+
+def test_a_progress_bar_shows_on_a_terminal_alone(tmp_path):
+    """``coord sim`` draws its bar where stderr is a terminal (a pseudo-terminal here) and
+    nowhere else: without one, or with ``--no-progress``, it runs without importing tqdm,
+    and the run is the same."""
+    import fcntl
+    import os
+    import pty
+    import struct
+    import termios
+    import threading
+    code = ('import sys; from coord_ros.cli import main\n'
+            'try:\n    main(sys.argv[1:])\nexcept SystemExit:\n    pass\n'
+            'print("tqdm" in sys.modules, flush=True)')
+    scen = str(SCEN / 'three_unicycles_leader_follower.yaml')
+    summaries = []
+    for k, (extra, terminal) in enumerate(((['--no-progress'], False), ([], False),
+                                           ([], True))):
+        argv = [sys.executable, '-c', code, 'sim', scen, '--out', str(tmp_path / f'r{k}'),
+                '--duration', '1', *extra]
+        if terminal:
+            # the terminal is read while the run writes: Linux drops what is left unread
+            # once the last writer closes it
+            leader, follower = pty.openpty()
+            fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack('HHHH', 24, 100, 0, 0))
+            chunks = []
+
+            def read():
+                while True:
+                    try:
+                        chunk = os.read(leader, 65536)
+                    except OSError:
+                        return
+                    if not chunk:
+                        return
+                    chunks.append(chunk)
+            reader = threading.Thread(target=read, daemon=True)
+            reader.start()
+            proc = subprocess.run(argv, stdout=subprocess.PIPE, stderr=follower, text=True,
+                                  timeout=120)
+            os.close(follower)
+            reader.join(10)
+            os.close(leader)
+            err = b''.join(chunks).decode(errors='replace')
+        else:
+            proc = subprocess.run(argv, capture_output=True, text=True, timeout=120)
+            err = proc.stderr
+        assert proc.returncode == 0, err
+        imported = proc.stdout.strip().splitlines()[-1]
+        assert imported == str(terminal), (extra, terminal, err)
+        assert ('step/s' in err or 's/step' in err) == terminal, err
+        summary = json.loads((tmp_path / f'r{k}' / 'summary.json').read_text())
+        summaries.append({key: v for key, v in summary.items() if key != 'wall_time_s'})
+    assert summaries[0] == summaries[1] == summaries[2]
