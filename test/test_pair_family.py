@@ -278,3 +278,29 @@ def test_adjacent_families_of_one_kernel_are_recorded_each_as_by_their_members(l
     assert fa.names == fb.names == ('odd', 'even')
     assert np.array_equal(fa.of_row, fb.of_row) and np.array_equal(fa.size, [3, 6])
     assert [id(c) for c in fa.constraint] == [id(c) for c in fb.constraint]
+
+
+@pytest.mark.parametrize('ids', ['plain', 'underscored'])
+def test_a_member_is_found_by_its_name_as_by_looking_through_the_names(ids):
+    """``PairFamily.index_of`` reads a member's place from its name where the family's ids
+    hold no '_' (and looks through the names where they do): the same place for every
+    member, -1 for a name that is none of them, and the summary names the closest pair's
+    vehicles from it."""
+    n = 8
+    name = (lambda k: f'v{k}') if ids == 'plain' else (lambda k: f'v_{k}')
+    vehicles = [{'id': name(k), 'model': 'single_integrator', 'initial': [float(k), 0.0],
+                 'nominal': {'goal': [float(k), 1.0]}} for k in range(n)]
+    scenario = parse_scenario({
+        'name': 'named', 'graph': 'undirected', 'dt': 0.05, 'duration': 1.0,
+        'vehicles': vehicles,
+        'constraints': [{'type': 'separation', 'name': 'sep', 'between': 'all',
+                         'distance': 0.3}]}, 'named')
+    family, = scenario.task.families
+    assert [family.index_of(m) for m in family.names] == list(range(len(family.names)))
+    for other in ('sep_v0_v99', 'sep_v1_v0', 'sep_v_1_v_0', 'sep_', 'band_v0_v1', 'sep_v0',
+                  f'sep_{name(0)}_{name(1)}_x'):
+        assert other in family.names or family.index_of(other) == -1, other
+    rec = Simulator(scenario.task, scenario.options, scenario.dt).run(4)
+    entry, = rec.summary(scenario.task.constraints, scenario)['families']
+    k = family.names.index(entry['closest'])
+    assert entry['vehicles'] == [family.ids[family.i[k]], family.ids[family.j[k]]]

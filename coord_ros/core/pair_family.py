@@ -98,6 +98,25 @@ class PairFamily:
     def stop(self):
         return self.start + len(self.names)
 
+    def index_of(self, name):
+        """The index of the member named ``name``, or -1. A :attr:`patterned` family over ids
+        without ``'_'`` reads it from the name (``base_a_b``: which pair, then where that
+        pair stands, one pass over the pair arrays); any other looks through the names."""
+        prefix = f'{self.name}_'
+        if self.patterned and name.startswith(prefix):
+            a, _, b = name[len(prefix):].partition('_')
+            if '_' not in b and not any('_' in vid for vid in self.ids):
+                where = {vid: k for k, vid in enumerate(self.ids)}
+                ia, ib = where.get(a), where.get(b)
+                if ia is None or ib is None:
+                    return -1
+                hit = np.flatnonzero((self.i == ia) & (self.j == ib))
+                return int(hit[0]) if hit.size and self.names[hit[0]] == name else -1
+        try:
+            return self.names.index(name)
+        except ValueError:
+            return -1
+
     def first_of_shape(self):
         """The member index at which each representative stands."""
         _, first = np.unique(self.shape, return_index=True)

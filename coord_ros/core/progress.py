@@ -57,10 +57,11 @@ def unreachable_goals(task, tolerance=GOAL_TOLERANCE):
     return out
 
 
-def goal_distances(task, states):
+def goal_distances(task, states, goals=None):
     """Distance [m] of each goal vehicle to its goal at each recorded state: ``(K, M)`` with
-    the vehicles of :func:`goals_of` as columns (one gather over every goal vehicle)."""
-    goals = goals_of(task)
+    the vehicles of :func:`goals_of` (``goals``, when read already) as columns (one gather
+    over every goal vehicle)."""
+    goals = goals_of(task) if goals is None else goals
     states = np.asarray(states, dtype=float)
     if not goals:
         return np.zeros((states.shape[0], 0))
@@ -76,7 +77,7 @@ def goal_report(task, t, states, tolerance=GOAL_TOLERANCE):
     ``final_distance`` [m]; with the count reached and the last arrival time."""
     goals = goals_of(task)
     t = np.asarray(t, dtype=float)
-    dist = goal_distances(task, states)
+    dist = goal_distances(task, states, goals)
     vehicles = {}
     if dist.shape[0] == 0:
         vehicles = {vid: {'reached': False, 'time_reached': None, 'final_distance': None}

@@ -238,9 +238,10 @@ def _vehicles_of(name, constraints, spans=None):
             c = next((x for x in constraints[lo:hi] if x.name == name), None)
             if c is not None:
                 return c.vehicles
-        elif name in family.names:
-            k = family.names.index(name)
-            return family.ids[family.i[k]], family.ids[family.j[k]]
+        else:
+            k = family.index_of(name)
+            if k >= 0:
+                return family.ids[family.i[k]], family.ids[family.j[k]]
     raise KeyError(name)
 
 
