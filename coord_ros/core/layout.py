@@ -866,15 +866,29 @@ class _RowPlan:
     cache: dict = field(default_factory=dict, compare=False, repr=False)
 
 
-def _row_plan(task, constraints, slots, state_offset):
-    """The :class:`_RowPlan` of ``constraints`` over ``slots`` (whose states start at
-    ``state_offset``), kept on the task like :func:`_grouping`'s pass: half a million pairs'
-    rows laid out once, not once per layout."""
-    memo = task.__dict__.setdefault('_row_plans', {})
+def _kept(task, table, constraints, slots, make):
+    """``make()``, kept on ``task`` (in its ``table``) per (constraints, slots): what the
+    layouts of one task over the same vehicles share is made once."""
+    memo = task.__dict__.setdefault(table, {})
     key = (id(constraints), slots)
     hit = memo.get(key)
     if hit is not None and hit[0] is constraints:
         return hit[1]
+    made = make()
+    memo[key] = (constraints, made)
+    return made
+
+
+def _row_plan(task, constraints, slots, state_offset):
+    """The :class:`_RowPlan` of ``constraints`` over ``slots`` (whose states start at
+    ``state_offset``), kept on the task like :func:`_grouping`'s pass: half a million pairs'
+    rows laid out once, not once per layout."""
+    return _kept(task, '_row_plans', constraints, slots,
+                 lambda: _lay_out(task, constraints, slots, state_offset))
+
+
+def _lay_out(task, constraints, slots, state_offset):
+    """:func:`_row_plan`'s work."""
     slot_of = {vid: k for k, vid in enumerate(slots)}
     # one pass over the constraints: each one's family (equal batch keys) and slots; the
     # rest is per family (its members share kind, order and rows), in bulk, since a pair
@@ -982,10 +996,8 @@ def _row_plan(task, constraints, slots, state_offset):
         families.append((members, rows, ii, ij, si, sj))
     for a in (place_order, counts, first, order, row_owner, report):
         a.flags.writeable = False
-    plan = _RowPlan(laid, place_order, counts, first, n_eq, order, row_owner, kinds,
+    return _RowPlan(laid, place_order, counts, first, n_eq, order, row_owner, kinds,
                     report, report_names, names, tuple(families))
-    memo[key] = (constraints, plan)
-    return plan
 
 
 def _grouping(task, constraints, slots):
@@ -996,11 +1008,12 @@ def _grouping(task, constraints, slots):
     copy (a pair family's members; -1 for the others). Kept on the task per (constraints,
     slots): the state layout and a controller's layout read the same half a million pairs
     once."""
-    memo = task.__dict__.setdefault('_groupings', {})
-    key = (id(constraints), slots)
-    hit = memo.get(key)
-    if hit is not None and hit[0] is constraints:
-        return hit[1]
+    return _kept(task, '_groupings', constraints, slots,
+                 lambda: _group(task, constraints, slots))
+
+
+def _group(task, constraints, slots):
+    """:func:`_grouping`'s work."""
     slot_of = {vid: k for k, vid in enumerate(slots)}
     get = slot_of.get
     n_c = len(constraints)
@@ -1056,9 +1069,7 @@ def _grouping(task, constraints, slots):
                         out.extend(c.row_names)
             names[k] = (ordered, tuple(out))
         return names[k][1]
-    result = (key_ids, reps, slot_pairs, names_of, (copy_of, tuple(copied)))
-    memo[key] = (constraints, result)
-    return result
+    return key_ids, reps, slot_pairs, names_of, (copy_of, tuple(copied))
 
 
 def state_layout(task):
