@@ -71,10 +71,15 @@ def test_node_names_as_ros2_node_list_shows_them(live):
 
 def test_each_robot_is_one_process_with_its_vehicle_and_follower(live):
     """A robot_node process per vehicle, holding its vehicle and its
-    follower (the leader: its vehicle alone); the monitor runs in coord bringup's process."""
-    from ros_helpers import node_processes
+    follower (the leader: its vehicle alone); the monitor runs in coord bringup's process.
+    The processes counted are the bringup's own: a test of another module run on this
+    worker meanwhile may start coord processes in the same domain (they inherit it)."""
+    from ros_helpers import descendants, node_processes
     commands = {}
+    own = descendants(live['proc'].pid)
     for pid in node_processes(live['domain']):
+        if pid not in own:
+            continue
         argv = open(f'/proc/{pid}/cmdline').read().split('\0')
         commands[pid] = argv
     robots = sorted((a[a.index('robot_node') + 1:a.index('--ros-args')],
