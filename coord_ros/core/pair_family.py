@@ -250,6 +250,11 @@ class Constraints(Sequence):
     def __len__(self):
         return self._n
 
+    def spans(self):
+        """The constraints as runs ``(lo, hi, family)`` (:func:`runs`): each family standing
+        for its members, and the stretches between read one by one (``None``)."""
+        return runs([p for p in self._parts if isinstance(p, PairFamily)], self._n)
+
     def _part(self, k):
         q = bisect.bisect_right(self._starts, k) - 1
         return self._parts[q], self._starts[q]

@@ -15,6 +15,7 @@ from coord_ros.core.controller import make_controller
 from coord_ros.core.integrators import rk4_batch
 from coord_ros.core.layout import state_layout
 from coord_ros.core.nominal import PursuitGains
+from coord_ros.core.pair_family import Constraints
 from coord_ros.core.placement import as_dict
 from coord_ros.core.progress import goal_report, GOAL_TOLERANCE, nominal_deviation
 from coord_ros.core.recording import RowRecorder
@@ -110,8 +111,10 @@ class Recording:
         recorded)."""
         viol = self.violations()
         task = task if task is not None or scenario is None else scenario.task
+        # a task's constraints read as runs, its pair families as their arrays (the
+        # constraints alone, as a task holds them, tell their families too)
         spans = (task.spans() if task is not None and task.constraints is constraints
-                 else None)
+                 else constraints.spans() if isinstance(constraints, Constraints) else None)
         per_constraint = constraint_entries(constraints, self, viol, pairs, spans)
         counts = {s: int(np.sum(self.status[:self.steps_done] == k))
                   for k, s in enumerate(STATUSES)}
