@@ -110,6 +110,12 @@ def test_a_signal_to_the_controller_process_stops_the_robot(sig, executable):
             executor.spin_once(timeout_sec=0.01)
         assert robot.moving(), proc.poll()
         _spin_until(executor, lambda: False, 0.5)        # well under way
+        # the stand-ins stop publishing odometry (their commands still come in): publishing
+        # to the process that has just ended stalled this executor for whole seconds at a
+        # time (1.0 or 3.0 s, the middleware's, not the process's: it had ended its
+        # clean-up 0.21 s after the signal), which the time measured here must not include
+        for timer in list(node.timers):
+            timer.cancel()
         t = time.monotonic()
         proc.send_signal(sig)
         while proc.poll() is None and time.monotonic() - t < 10:
