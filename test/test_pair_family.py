@@ -126,7 +126,7 @@ def test_the_arrays_describe_the_members_and_every_consumer_reads_the_same(name,
             rec = sim.run(8)
             runs.append((rec, rec.summary(t.constraints, scenario, task=t)))
         (ra, sa), (rb, sb) = runs
-        assert ra.row_constraints == rb.row_constraints
+        assert list(ra.row_constraints) == list(rb.row_constraints)
         assert sa == {**sb, 'wall_time_s': sa['wall_time_s']}, rows
         assert all(e['closest'] in task.constraint_names() for e in sa['families'])
         if name == 'mixed':         # its vehicles' speeds are bounded: both families found

@@ -23,6 +23,10 @@ from coord_ros.core.row_rule import BARRIER
 
 STATUSES = ('optimal', 'relaxed', 'degraded', 'failed')
 
+#: a row's kind by ``is_eq`` (0, 1): a fleet's half a million kinds in one gather, where a
+#: tuple of them took 0.03-0.06 s of every run before its first step
+_KINDS = np.array([INEQUALITY, EQUALITY], dtype=object)
+
 
 @dataclass
 class Recording:
@@ -36,6 +40,9 @@ class Recording:
         values: every constraint row's value, shape ``(K+1, n_rows)``; for velocity-level rows
             (references) the tracking residual ``J p' + dt`` of the applied motion.
         active: rows in the active set, same shape, bool.
+        row_names: every constraint row's name; ``row_kinds`` its kind (``'equality'`` or
+            ``'inequality'``) and ``row_constraints`` its constraint's name, as object arrays
+            in the same order.
         references: reference inputs ``r(t)`` of velocity-level rows, shape ``(K+1, n_rows)``
             (NaN for the other rows).
         status: per vehicle status codes (index into ``STATUSES``), ``(K+1, n_vehicles)``.
@@ -59,8 +66,8 @@ class Recording:
     variables: tuple
     input_names: tuple
     row_names: tuple
-    row_kinds: tuple
-    row_constraints: tuple
+    row_kinds: np.ndarray
+    row_constraints: np.ndarray
     vehicles: tuple
     t: np.ndarray
     states: np.ndarray
@@ -353,8 +360,8 @@ class Simulator:
         rec = Recording(
             variables=task.variables, input_names=task.input_names,
             row_names=lay.report_names,
-            row_kinds=tuple(EQUALITY if e else INEQUALITY for e in lay.is_eq[lay.report]),
-            row_constraints=tuple(_names(task, lay)[owner].tolist()), vehicles=task.ids,
+            row_kinds=_KINDS[lay.is_eq[lay.report].view(np.int8)],
+            row_constraints=_names(task, lay)[owner], vehicles=task.ids,
             t=np.zeros(S), states=np.zeros((S, task.n_states)),
             velocities=np.zeros((S, task.n_states)), inputs=np.zeros((S, task.n_inputs)),
             values=np.zeros((S, recorder.value_rows.size)),
