@@ -82,6 +82,24 @@ def test_two_parents_are_refused(tmp_path):
         load_scenario(path)
 
 
+@pytest.mark.parametrize('text, duplicate', [
+    ('a: 1\nb: {c: 2, d: 3, c: 4}\n', 'c'),             # nested, not adjacent
+    ('1: x\n1.0: y\n', '1'),                            # two spellings of one key
+    ('base: &b {p: 1, q: 2}\nm: {<<: *b, p: 3, p: 4}\n', 'p'),   # beside a merge
+    ('a: 1\nb: {<<: {p: 1}, q: 2}\n', None),            # a merge's key given anew is no twice
+    ('base: &b {p: 1}\nm: {<<: *b, p: 3}\n', None),
+])
+def test_a_key_given_twice_is_named_wherever_it_is(text, duplicate):
+    from coord_ros.core.scenario import read_yaml
+    if duplicate is None:
+        data = read_yaml(text)
+        assert data['b' if 'b' in data else 'm'] == ({'p': 1, 'q': 2} if 'b' in data
+                                                        else {'p': 3})
+        return
+    with pytest.raises(yaml.constructor.ConstructorError, match=f"duplicate key '?{duplicate}"):
+        read_yaml(text)
+
+
 def test_not_yaml(tmp_path):
     path = tmp_path / 's.yaml'
     path.write_text('vehicles: [\n  - {id: a\n')

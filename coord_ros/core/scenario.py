@@ -168,13 +168,26 @@ def _join(key, sub):
     return f'{key}.{sub}' if key else str(sub)
 
 
+#: the tag of a merge key (``<<: *anchor``), which takes another mapping's keys
+_MERGE = 'tag:yaml.org,2002:merge'
+
+
 class _UniqueKeyLoader(getattr(yaml, 'CSafeLoader', yaml.SafeLoader)):
     """A safe YAML loader that refuses a key given twice in one mapping (PyYAML would keep
     the last one silently, e.g. two ``leader`` keys: two parents)."""
 
     def construct_mapping(self, node, deep=False):
+        merges = any(k.tag == _MERGE for k, _ in node.value)
+        if not merges:
+            # a mapping with fewer keys than its node's pairs has a key given twice: each key
+            # is constructed once (a fleet's file: 0.03-0.04 s of its 0.2 s less)
+            mapping = super().construct_mapping(node, deep=deep)
+            if len(mapping) == len(node.value):
+                return mapping
         seen = set()
         for key_node, _ in node.value:
+            if key_node.tag == _MERGE:      # ``<<: *anchor``: its keys may be given anew
+                continue
             key = self.construct_object(key_node, deep=deep)
             if key in seen:
                 raise yaml.constructor.ConstructorError(
