@@ -122,6 +122,18 @@ def options(config):
                                        positive=True, default='120')}
 
 
+def process_env(config):
+    """What a launch adds to the environment of each process it starts. launch ends a run
+    with a SIGINT to each process and calls any exit code but 0 "process has died": our
+    processes exit 0 when launch stops them (:data:`~coord_ros.stopping.SIGNAL_EXIT_ENV`).
+    launch sent SIGTERM exits at once without stopping them: they end with it instead
+    (:data:`~coord_ros.stopping.PARENT_ENV`, this process: the one ``ros2 launch`` runs the
+    launch file in and starts them from). Then the discovery of :func:`discovery_env`."""
+    import os
+    from coord_ros.stopping import PARENT_ENV, SIGNAL_EXIT_ENV
+    return {SIGNAL_EXIT_ENV: 'zero', PARENT_ENV: str(os.getpid()), **discovery_env(config)}
+
+
 def discovery_env(config):
     """The discovery environment of a launch's processes: ``discovery:=`` as ``--discovery``
     (:func:`~coord_ros.orchestration.processes.discovery_environment`) when given, else
@@ -175,12 +187,9 @@ def launch_actions(config):
                                                node_specs, robot_processes, run_namespace,
                                                write_params)
     from coord_ros.paths import load
-    from coord_ros.stopping import SIGNAL_EXIT_ENV
-    # launch ends a run with a SIGINT to each process and calls any exit code but 0 "process
-    # has died": our processes exit 0 when launch stops them
     lockstep, rate, duration, radius = check_arguments(config)
     opts = options(config)
-    env = {SIGNAL_EXIT_ENV: 'zero', **discovery_env(config)}
+    env = process_env(config)
     ros_args = ['--log-level', opts['log_level']]
     # the generated parameters, then use_sim_time for every node and the user's file on top
     extra = [{'use_sim_time': True}] if opts['use_sim_time'] else []
@@ -291,7 +300,6 @@ def robot_actions(config):
                                                RealBase, robot_spec, run_namespace,
                                                write_params)
     from coord_ros.paths import load
-    from coord_ros.stopping import SIGNAL_EXIT_ENV
     for name in ('scenario', 'robot'):
         if not str(config.get(name, '')).strip():
             raise CoordError(f'{name}:= is required')
@@ -311,7 +319,7 @@ def robot_actions(config):
                       listen_radius=radius, base=base)
     tmp = tempfile.mkdtemp(prefix='coord_launch_')
     params = str(write_params(spec.nodes, f'{tmp}/params.yaml'))
-    env = {SIGNAL_EXIT_ENV: 'zero', **discovery_env(config)}
+    env = process_env(config)
     return [RegisterEventHandler(OnShutdown(
                 on_shutdown=lambda event, context: shutil.rmtree(tmp, ignore_errors=True))),
             Node(package='coord_ros', executable='robot_node', namespace=spec.namespace,

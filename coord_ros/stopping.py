@@ -25,6 +25,94 @@ SIGNALS = (signal.SIGINT, signal.SIGTERM)
 SIGNAL_EXIT_ENV = 'COORD_ROS_SIGNAL_EXIT'
 
 
+#: ``COORD_ROS_STOP_WITH_PARENT=PID`` (our launch files and ``coord bringup`` set it, to their
+#: own process id, for every process they start): the process is sent SIGTERM when the process
+#: that started it ends, however that ends, and stops as on any SIGTERM (the robot stopped,
+#: what it recorded written). ``ros2 launch`` sent SIGTERM (as ``timeout`` and supervisors
+#: send it) exits at once and leaves what it started running ("using SIGTERM can result in
+#: orphaned processes"), and a launcher killed with SIGKILL does too: robots driving on with
+#: nobody to stop them.
+PARENT_ENV = 'COORD_ROS_STOP_WITH_PARENT'
+
+#: ``prctl`` option: the signal this process gets when its parent ends (linux/prctl.h)
+PR_SET_PDEATHSIG = 1
+
+
+def stop_with_parent(environ=None):
+    """Under :data:`PARENT_ENV`, have the kernel send this process SIGTERM when its parent
+    ends (``prctl(PR_SET_PDEATHSIG)``, Linux); one whose launcher has already ended (its
+    parent is no longer the process named, and that one is gone) is sent it now. Its
+    standard output and error then write to ``/dev/null`` once nobody reads them
+    (:class:`_Unbroken`). Returns whether it was armed (False: not asked, or not Linux)."""
+    value = (os.environ if environ is None else environ).get(PARENT_ENV, '').strip()
+    if not value or not sys.platform.startswith('linux'):
+        return False
+    try:
+        launcher = int(value)
+    except ValueError:
+        print(f'coord: {PARENT_ENV}={value!r} is not a process id: not stopping with the '
+              'parent', file=sys.stderr)
+        return False
+    import ctypes
+    parent = os.getppid()
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0) != 0:
+        return False
+    # its launcher's pipes outlive the thread that started it by a moment (PR_SET_PDEATHSIG
+    # comes as that thread ends): what is printed once they are gone goes nowhere
+    sys.stdout, sys.stderr = _Unbroken(sys.stdout), _Unbroken(sys.stderr)
+    # ended before it was armed: the parent changed meanwhile, or the launcher (a wrapper
+    # such as a launch prefix may stand between) is gone and this process was taken over
+    if os.getppid() != parent or (parent != launcher and not _alive(launcher)):
+        os.kill(os.getpid(), signal.SIGTERM)
+    return True
+
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:            # someone else's process has that number now
+        return True
+    return True
+
+
+class _Unbroken:
+    """A text stream that goes on as ``/dev/null`` once nobody reads it (a pipe to a launcher
+    that has ended): a stop prints its report before it writes its files (the manager's
+    summary, then ``summary.json``), and a write to such a pipe raised ``BrokenPipeError``,
+    which ended the stop before the files. Only a write that fails is redirected: a reader
+    that is still there (a terminal, a file, a pipe) gets everything."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text):
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._to_null()
+            return len(text)
+
+    def flush(self):
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._to_null()
+            self._stream.flush()            # what it held, into /dev/null
+
+    def _to_null(self):
+        null = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(null, self._stream.fileno())
+        finally:
+            os.close(null)
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
 def exit_code(signum):
     """The exit code for a process stopped by ``signum``: 128 + its number, as the shell
     reports it (0 under ``COORD_ROS_SIGNAL_EXIT=zero``)."""

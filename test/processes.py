@@ -36,3 +36,24 @@ def group_left(pgid, wait=5.0):
         if time.monotonic() > deadline:
             return True
         time.sleep(0.1)
+
+
+def gone(pid):
+    """Whether ``pid`` has ended: no such process, or a zombie nobody has reaped yet (a
+    process whose parent ended is another's child, not ours to wait for)."""
+    try:
+        state = open(f'/proc/{pid}/stat').read().rsplit(')', 1)[1].split()[0]
+    except (OSError, IndexError):
+        return True
+    return state in ('Z', 'X')
+
+
+def until_gone(pids, timeout):
+    """The ones of ``pids`` still running after at most ``timeout`` seconds (``[]``: every
+    one ended)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        left = [p for p in pids if not gone(p)]
+        if not left or time.monotonic() > deadline:
+            return left
+        time.sleep(0.05)

@@ -282,6 +282,13 @@ def test_launch_record_and_nav2_style_arguments_are_checked_before_any_node(tmp_
         'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET', 'ROS_DISCOVERY_SERVER': '10.1.0.1:11811'}
     with pytest.raises(CoordError, match='^discovery:=planet: one of localhost'):
         discovery_env({**base, 'discovery': 'planet'})
+    # every process a launch starts: exit 0 when launch stops it, and end with the launch
+    # (this process: the one ros2 launch runs a launch file in)
+    import os
+    from coord_ros.launching import process_env
+    assert process_env(base) == {'COORD_ROS_SIGNAL_EXIT': 'zero',
+                                 'COORD_ROS_STOP_WITH_PARENT': str(os.getpid()),
+                                 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
 
 
 def test_an_earlier_run_is_not_overwritten_without_being_asked(tmp_path):

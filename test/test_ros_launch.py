@@ -116,6 +116,31 @@ def test_ctrl_c_ends_a_launch_cleanly(installed, tmp_path):
     assert 'Traceback' not in out and 'has died' not in out, out
 
 
+def test_sigterm_to_ros2_launch_ends_what_it_started_and_keeps_the_record(installed, tmp_path):
+    """``ros2 launch`` sent SIGTERM (as ``timeout`` and supervisors send it) exits at once and
+    leaves what it started running ("using SIGTERM can result in orphaned processes"): our
+    processes end with it (``COORD_ROS_STOP_WITH_PARENT``), the manager's record whole
+    (its summary written, though nobody reads its output any more)."""
+    import json
+    from processes import until_gone
+    from ros_helpers import node_processes
+    domain = private_domain(84)
+    bag = tmp_path / 'bag'
+    proc = launch(installed, domain, tmp_path, 'duration:=0', f'record:={bag}')
+    lines = until_active(proc)
+    started = [p for p in node_processes(domain) if p != proc.pid]
+    proc.send_signal(signal.SIGTERM)                        # the one process
+    proc.wait(timeout=30)
+    left = until_gone(started, 10.0)
+    stray = wait_no_processes(domain)
+    out = ''.join(lines) + proc.stdout.read()
+    assert 'graph up and active' in out and len(started) == 4, (started, out)
+    assert left == [] and stray == [], (left, stray, out)
+    summary = json.loads((bag / 'summary.json').read_text())
+    assert summary['exit_code'] == 128 + signal.SIGTERM and summary['steps'] > 0, summary
+    assert (bag / 'metadata.yaml').is_file() and (bag / 'scenario.yaml').is_file()
+
+
 def test_a_killed_robot_fails_the_launch(installed, tmp_path):
     """Supervision through the graph: a robot process (follower2's vehicle and
     follower) killed under ros2 launch is reported by the manager, which ends the run; launch

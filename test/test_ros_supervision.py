@@ -210,3 +210,28 @@ def test_a_transition_whose_answer_is_lost_counts_by_the_state_the_node_reached(
             node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
+
+
+def test_robot_processes_end_with_a_killed_coord_bringup():
+    """``coord bringup`` killed with SIGKILL (nothing of it runs to stop anything): its robot
+    processes, each in a session of its own, are sent SIGTERM as it ends
+    (``COORD_ROS_STOP_WITH_PARENT``) and stop instead of driving on with nobody to stop
+    them."""
+    from processes import until_gone
+    from ros_helpers import node_processes, read_until, start_bringup
+    domain = private_domain(67)
+    proc = start_bringup(THREE, domain, '--duration', '0')
+    try:
+        out = read_until(proc, 'graph up and active')
+        robots = [p for p in node_processes(domain) if p != proc.pid]
+        assert len(robots) == 3, out
+        proc.kill()
+        proc.wait(timeout=10)
+        left = until_gone(robots, 10.0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        stray = wait_no_processes(domain)   # (before its output: they hold its stdout open)
+        proc.communicate()
+    assert 'graph up and active' in out, out
+    assert left == [] and stray == [], (left, stray)

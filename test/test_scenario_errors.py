@@ -82,19 +82,18 @@ def test_two_parents_are_refused(tmp_path):
         load_scenario(path)
 
 
-@pytest.mark.parametrize('text, duplicate', [
-    ('a: 1\nb: {c: 2, d: 3, c: 4}\n', 'c'),             # nested, not adjacent
-    ('1: x\n1.0: y\n', '1'),                            # two spellings of one key
-    ('base: &b {p: 1, q: 2}\nm: {<<: *b, p: 3, p: 4}\n', 'p'),   # beside a merge
-    ('a: 1\nb: {<<: {p: 1}, q: 2}\n', None),            # a merge's key given anew is no twice
-    ('base: &b {p: 1}\nm: {<<: *b, p: 3}\n', None),
+@pytest.mark.parametrize('text, duplicate, read', [
+    ('a: 1\nb: {c: 2, d: 3, c: 4}\n', 'c', None),       # nested, not adjacent
+    ('1: x\n1.0: y\n', '1', None),                      # two spellings of one key
+    ('base: &b {p: 1, q: 2}\nm: {<<: *b, p: 3, p: 4}\n', 'p', None),   # beside a merge
+    # a merge's key given anew beside it is not given twice
+    ('a: 1\nb: {<<: {p: 1}, q: 2}\n', None, {'a': 1, 'b': {'p': 1, 'q': 2}}),
+    ('base: &b {p: 1}\nm: {<<: *b, p: 3}\n', None, {'base': {'p': 1}, 'm': {'p': 3}}),
 ])
-def test_a_key_given_twice_is_named_wherever_it_is(text, duplicate):
+def test_a_key_given_twice_is_named_wherever_it_is(text, duplicate, read):
     from coord_ros.core.scenario import read_yaml
     if duplicate is None:
-        data = read_yaml(text)
-        assert data['b' if 'b' in data else 'm'] == ({'p': 1, 'q': 2} if 'b' in data
-                                                        else {'p': 3})
+        assert read_yaml(text) == read
         return
     with pytest.raises(yaml.constructor.ConstructorError, match=f"duplicate key '?{duplicate}"):
         read_yaml(text)

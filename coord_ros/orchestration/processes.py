@@ -8,6 +8,7 @@ import sys
 import time
 
 from coord_ros.nodes.kinds import EXECUTORS
+from coord_ros.stopping import PARENT_ENV
 
 
 #: the ``--discovery`` choices (README: One computer per robot)
@@ -62,10 +63,13 @@ def ros_environment(domain_id, discovery='localhost'):
 def start_robot(process, params_file, env, output=None, executor=EXECUTORS[0]):
     """Start ``process`` (a :class:`~coord_ros.orchestration.graph.ProcessSpec`) as
     ``robot_node`` with ``params_file``, in a session of its own (a terminal's Ctrl-C reaches
-    it through us); ``output``: a file for its stdout and stderr (default: ours)."""
+    it through us), sent SIGTERM when this process ends however it ends (even killed:
+    :data:`~coord_ros.stopping.PARENT_ENV`); ``output``: a file for its stdout and stderr
+    (default: ours)."""
     cmd = [sys.executable, '-m', 'coord_ros.nodes.start', 'robot_node',
            *process.arguments(executor),
            '--params-file', str(params_file)]
+    env = {**env, PARENT_ENV: str(os.getpid())}        # ends when we end, however we end
     return subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, start_new_session=True,
                             stdout=output, stderr=None if output is None else subprocess.STDOUT)
 
