@@ -398,11 +398,15 @@ def safety_layer_nodes(config):
 
 
 def safety_layer_actions(config):
-    """The launch actions of :func:`safety_layer_nodes`: one ``distributed_node`` each."""
+    """The launch actions of :func:`safety_layer_nodes`: one ``distributed_node`` each, which
+    ends with the launch however it ends (:data:`~coord_ros.stopping.PARENT_ENV`)."""
+    import os
     from launch_ros.actions import Node
+    from coord_ros.stopping import PARENT_ENV
     nodes, log_level, discovery = safety_layer_nodes(config)
+    env = {'ROS_AUTOMATIC_DISCOVERY_RANGE': discovery, PARENT_ENV: str(os.getpid())}
     return [Node(package='coord_ros', executable='distributed_node', name='controller',
                  namespace=namespace, parameters=[params, *([extra] if extra else [])],
                  output='screen', ros_arguments=['--log-level', log_level],
-                 additional_env={'ROS_AUTOMATIC_DISCOVERY_RANGE': discovery})
+                 additional_env=env)
             for namespace, params, extra in nodes]

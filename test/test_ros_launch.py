@@ -263,20 +263,10 @@ def test_without_autostart_the_run_starts_once_every_node_is_activated_by_hand(i
     assert 'two_unicycles: 31 steps' in out, out[-3000:]
 
 
-def test_the_safety_layer_launch_drives_a_base_to_a_goal_sent_with_the_ros2_cli(
-        installed, tmp_path):
-    """``safety_layer.launch.py`` starts only the controllers, which take the robots'
-    odometry: bases written in the test (Odometry out, cmd_vel in) stand still without a
-    command; a ``goal_pose`` sent with ``ros2 topic pub`` drives one there, and its latched
-    ``goal_status`` reads SUCCEEDED. Ctrl-C ends the launch, no process left."""
-    import math
+def _safety_layer(installed, tmp_path, domain):
+    """``safety_layer.launch.py`` of two unicycles that take their commands from a topic:
+    ``(scenario document, the launch process, its environment)``."""
     import yaml
-    import rclpy
-    from action_msgs.msg import GoalStatus
-    from coord_ros.nodes.base import LATCHED_QOS
-    from coord_ros.nodes.executor import make_executor, Spinner
-    from ros_helpers import private_context
-    from standins import Base
     doc = {'name': 'fleet', 'graph': 'undirected', 'dt': 0.05, 'duration': 0.0,
            'controller': {'distributed': True, 'deadlock': 'resolve'},
            'vehicles': [{'id': vid, 'model': 'unicycle', 'initial': initial,
@@ -286,13 +276,52 @@ def test_the_safety_layer_launch_drives_a_base_to_a_goal_sent_with_the_ros2_cli(
            'constraints': [{'type': 'separation', 'between': 'all', 'distance': 0.3}]}
     path = tmp_path / 'fleet.yaml'
     path.write_text(yaml.safe_dump(doc))
-    domain = private_domain(91)
     keep = ('AMENT_PREFIX_PATH', 'PATH', 'PYTHONPATH')
     env = {**ros_env(domain), **{k: installed[k] for k in keep}}
     proc = subprocess.Popen([ROS2, 'launch', 'coord_ros', 'safety_layer.launch.py',
                              f'scenario:={path}', 'discovery_range:=LOCALHOST'], env=env,
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True, start_new_session=True)
+    return doc, proc, env
+
+
+def test_sigterm_to_the_safety_layer_launch_ends_its_controllers(installed, tmp_path):
+    """The safety layer's controllers command real bases: ``ros2 launch`` sent SIGTERM leaves
+    none of them behind."""
+    from processes import until_gone
+    from ros_helpers import node_processes
+    domain = private_domain(92)
+    _, proc, _ = _safety_layer(installed, tmp_path, domain)
+    lines, deadline = [], time.monotonic() + 120
+    while time.monotonic() < deadline and sum('active: ' in ln for ln in lines) < 2:
+        lines.append(proc.stdout.readline())
+        if not lines[-1]:
+            break
+    started = [p for p in node_processes(domain) if p != proc.pid]
+    proc.send_signal(signal.SIGTERM)                        # the one process
+    proc.wait(timeout=30)
+    left = until_gone(started, 10.0)
+    stray = wait_no_processes(domain)
+    out = ''.join(lines) + proc.stdout.read()
+    assert len(started) == 2, (started, out)
+    assert left == [] and stray == [], (left, stray, out)
+
+
+def test_the_safety_layer_launch_drives_a_base_to_a_goal_sent_with_the_ros2_cli(
+        installed, tmp_path):
+    """``safety_layer.launch.py`` starts only the controllers, which take the robots'
+    odometry: bases written in the test (Odometry out, cmd_vel in) stand still without a
+    command; a ``goal_pose`` sent with ``ros2 topic pub`` drives one there, and its latched
+    ``goal_status`` reads SUCCEEDED. Ctrl-C ends the launch, no process left."""
+    import math
+    import rclpy
+    from action_msgs.msg import GoalStatus
+    from coord_ros.nodes.base import LATCHED_QOS
+    from coord_ros.nodes.executor import make_executor, Spinner
+    from ros_helpers import private_context
+    from standins import Base
+    domain = private_domain(91)
+    doc, proc, env = _safety_layer(installed, tmp_path, domain)
     context = private_context(91)              # the same domain as the launch
     spinner = None
     try:
