@@ -60,7 +60,10 @@ def stop_with_parent(environ=None):
         return False
     # its launcher's pipes outlive the thread that started it by a moment (PR_SET_PDEATHSIG
     # comes as that thread ends): what is printed once they are gone goes nowhere
-    sys.stdout, sys.stderr = _Unbroken(sys.stdout), _Unbroken(sys.stderr)
+    if sys.stdout is not None:
+        sys.stdout = _Unbroken(sys.stdout)
+    if sys.stderr is not None:
+        sys.stderr = _Unbroken(sys.stderr)
     # ended before it was armed: the parent changed meanwhile, or the launcher (a wrapper
     # such as a launch prefix may stand between) is gone and this process was taken over
     if os.getppid() != parent or (parent != launcher and not _alive(launcher)):

@@ -116,24 +116,30 @@ def test_ctrl_c_ends_a_launch_cleanly(installed, tmp_path):
     assert 'Traceback' not in out and 'has died' not in out, out
 
 
+def _terminated(proc, domain, lines):
+    """SIGTERM to the launch ``proc`` alone, as ``timeout`` sends it: ``(the processes it had
+    started, those of them still there 10 s after it ended, strays of the domain killed
+    then, its whole output)``."""
+    from processes import until_gone
+    from ros_helpers import node_processes
+    started = [p for p in node_processes(domain) if p != proc.pid]
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(timeout=30)
+    left = until_gone(started, 10.0)
+    stray = wait_no_processes(domain)
+    return started, left, stray, ''.join(lines) + proc.stdout.read()
+
+
 def test_sigterm_to_ros2_launch_ends_what_it_started_and_keeps_the_record(installed, tmp_path):
     """``ros2 launch`` sent SIGTERM (as ``timeout`` and supervisors send it) exits at once and
     leaves what it started running ("using SIGTERM can result in orphaned processes"): our
     processes end with it (``COORD_ROS_STOP_WITH_PARENT``), the manager's record whole
     (its summary written, though nobody reads its output any more)."""
     import json
-    from processes import until_gone
-    from ros_helpers import node_processes
     domain = private_domain(84)
     bag = tmp_path / 'bag'
     proc = launch(installed, domain, tmp_path, 'duration:=0', f'record:={bag}')
-    lines = until_active(proc)
-    started = [p for p in node_processes(domain) if p != proc.pid]
-    proc.send_signal(signal.SIGTERM)                        # the one process
-    proc.wait(timeout=30)
-    left = until_gone(started, 10.0)
-    stray = wait_no_processes(domain)
-    out = ''.join(lines) + proc.stdout.read()
+    started, left, stray, out = _terminated(proc, domain, until_active(proc))
     assert 'graph up and active' in out and len(started) == 4, (started, out)
     assert left == [] and stray == [], (left, stray, out)
     summary = json.loads((bag / 'summary.json').read_text())
@@ -288,8 +294,6 @@ def _safety_layer(installed, tmp_path, domain):
 def test_sigterm_to_the_safety_layer_launch_ends_its_controllers(installed, tmp_path):
     """The safety layer's controllers command real bases: ``ros2 launch`` sent SIGTERM leaves
     none of them behind."""
-    from processes import until_gone
-    from ros_helpers import node_processes
     domain = private_domain(92)
     _, proc, _ = _safety_layer(installed, tmp_path, domain)
     lines, deadline = [], time.monotonic() + 120
@@ -297,12 +301,7 @@ def test_sigterm_to_the_safety_layer_launch_ends_its_controllers(installed, tmp_
         lines.append(proc.stdout.readline())
         if not lines[-1]:
             break
-    started = [p for p in node_processes(domain) if p != proc.pid]
-    proc.send_signal(signal.SIGTERM)                        # the one process
-    proc.wait(timeout=30)
-    left = until_gone(started, 10.0)
-    stray = wait_no_processes(domain)
-    out = ''.join(lines) + proc.stdout.read()
+    started, left, stray, out = _terminated(proc, domain, lines)
     assert len(started) == 2, (started, out)
     assert left == [] and stray == [], (left, stray, out)
 
