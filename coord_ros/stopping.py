@@ -67,6 +67,8 @@ def stop_with_parent(environ=None):
     # ended before it was armed: the parent changed meanwhile, or the launcher (a wrapper
     # such as a launch prefix may stand between) is gone and this process was taken over
     if os.getppid() != parent or (parent != launcher and not _alive(launcher)):
+        print(f'coord: the process that started this one has ended ({PARENT_ENV}='
+              f'{launcher}): stopping', file=sys.stderr, flush=True)
         os.kill(os.getpid(), signal.SIGTERM)
     return True
 

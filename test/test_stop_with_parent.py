@@ -90,7 +90,8 @@ def test_a_child_whose_launcher_is_already_gone_stops_at_once():
     child = subprocess.run([sys.executable, '-c', CHILD], env=env_with(done.pid),
                            capture_output=True, text=True, timeout=60)
     assert child.returncode == 128 + signal.SIGTERM, child
-    assert 'Traceback' not in child.stderr, child.stderr
+    assert child.stderr.strip() == (f'coord: the process that started this one has ended '
+                                    f'({PARENT_ENV}={done.pid}): stopping'), child.stderr
 
 
 def test_a_malformed_variable_is_said_and_leaves_the_child_as_it_is():
