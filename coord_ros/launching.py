@@ -398,13 +398,11 @@ def safety_layer_nodes(config):
 
 
 def safety_layer_actions(config):
-    """The launch actions of :func:`safety_layer_nodes`: one ``distributed_node`` each, which
-    ends with the launch however it ends (:data:`~coord_ros.stopping.PARENT_ENV`)."""
-    import os
+    """The launch actions of :func:`safety_layer_nodes`: one ``distributed_node`` each, in
+    the environment of :func:`process_env`, as the other launch files start theirs."""
     from launch_ros.actions import Node
-    from coord_ros.stopping import PARENT_ENV
-    nodes, log_level, discovery = safety_layer_nodes(config)
-    env = {'ROS_AUTOMATIC_DISCOVERY_RANGE': discovery, PARENT_ENV: str(os.getpid())}
+    nodes, log_level, _ = safety_layer_nodes(config)
+    env = process_env(config)
     return [Node(package='coord_ros', executable='distributed_node', name='controller',
                  namespace=namespace, parameters=[params, *([extra] if extra else [])],
                  output='screen', ros_arguments=['--log-level', log_level],

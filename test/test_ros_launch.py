@@ -353,7 +353,7 @@ def test_the_safety_layer_launch_drives_a_base_to_a_goal_sent_with_the_ros2_cli(
         rclpy.shutdown(context=context)
     assert wait_no_processes(domain) == []
     assert 'goal of r0 accepted: [-1, 1]' in out, out
-    assert 'Traceback' not in out, out
+    assert 'Traceback' not in out and 'has died' not in out, out
 
 
 def test_robots_launched_on_their_own_run_the_operators_lockstep_task(installed, tmp_path):
