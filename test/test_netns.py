@@ -28,6 +28,9 @@ from coord_ros.core.simulation import simulate  # noqa: E402
 from ros_helpers import (assert_bag_equals_sim, finished, private_domain,  # noqa: E402
                          read_until, SCEN)
 
+#: every node here runs inside the namespaces, whose traffic never leaves them: their domains
+#: meet no other test's (conftest.uses_ros_domains), and these tests share both workers
+ROS_DOMAINS = False
 THREE = SCEN / 'three_unicycles_leader_follower.yaml'
 #: the robots' nodes of THREE
 NODES = ('/leader/vehicle', '/follower1/vehicle', '/follower1/follower', '/follower2/vehicle',

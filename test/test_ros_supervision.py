@@ -218,12 +218,12 @@ def test_robot_processes_end_with_a_killed_coord_bringup():
     (``COORD_ROS_STOP_WITH_PARENT``) and stop instead of driving on with nobody to stop
     them."""
     from processes import until_gone
-    from ros_helpers import node_processes, read_until, start_bringup
+    from ros_helpers import descendants, read_until, start_bringup
     domain = private_domain(67)
     proc = start_bringup(THREE, domain, '--duration', '0')
     try:
         out = read_until(proc, 'graph up and active')
-        robots = [p for p in node_processes(domain) if p != proc.pid]
+        robots = sorted(descendants(proc.pid) - {proc.pid})
         assert len(robots) == 3, out
         proc.kill()
         proc.wait(timeout=10)
