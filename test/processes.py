@@ -1,6 +1,8 @@
-"""Processes in tests: how much CPU a process has used (a start-up that does not depend on how
-busy the machine is), and whether anything of a process group is left."""
+"""Processes in tests: how much CPU a process (or it and its workers) has used (a start-up that
+does not depend on how busy the machine is), which processes are below one, and whether
+anything of a process group is left."""
 import os
+from pathlib import Path
 import time
 
 
@@ -57,3 +59,36 @@ def until_gone(pids, timeout):
         if not left or time.monotonic() > deadline:
             return left
         time.sleep(0.05)
+
+
+def descendants(pid):
+    """``pid`` and the PIDs of every process below it (read from /proc)."""
+    parent = {}
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / 'stat').read_text()
+        except OSError:
+            continue
+        parent[int(entry.name)] = int(stat.rsplit(')', 1)[1].split()[1])
+    out, todo = {pid}, [pid]
+    while todo:
+        p = todo.pop()
+        kids = [c for c, pp in parent.items() if pp == p and c not in out]
+        out.update(kids)
+        todo.extend(kids)
+    return out
+
+
+def wait_group_cpu(proc, seconds, timeout=120.0):
+    """Wait until ``proc`` and every process below it have used ``seconds`` of CPU between
+    them (a command whose work is in its workers); False if it ended or ``timeout`` passed
+    first."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        used = sum(c for c in map(cpu_seconds, descendants(proc.pid)) if c is not None)
+        if used >= seconds:
+            return True
+        time.sleep(0.05)
+    return False

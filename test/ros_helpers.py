@@ -153,26 +153,6 @@ def node_processes(domain):
     return pids
 
 
-def descendants(pid):
-    """``pid`` and the PIDs of every process below it (read from /proc)."""
-    parent = {}
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / 'stat').read_text()
-        except OSError:
-            continue
-        parent[int(entry.name)] = int(stat.rsplit(')', 1)[1].split()[1])
-    out, todo = {pid}, [pid]
-    while todo:
-        p = todo.pop()
-        kids = [c for c, pp in parent.items() if pp == p and c not in out]
-        out.update(kids)
-        todo.extend(kids)
-    return out
-
-
 def wait_no_processes(domain, timeout=10.0):
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:

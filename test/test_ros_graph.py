@@ -74,7 +74,8 @@ def test_each_robot_is_one_process_with_its_vehicle_and_follower(live):
     follower (the leader: its vehicle alone); the monitor runs in coord bringup's process.
     The processes counted are the bringup's own: a test of another module run on this
     worker meanwhile may start coord processes in the same domain (they inherit it)."""
-    from ros_helpers import descendants, node_processes
+    from processes import descendants
+    from ros_helpers import node_processes
     commands = {}
     own = descendants(live['proc'].pid)
     for pid in node_processes(live['domain']):

@@ -217,8 +217,8 @@ def test_robot_processes_end_with_a_killed_coord_bringup():
     processes, each in a session of its own, are sent SIGTERM as it ends
     (``COORD_ROS_STOP_WITH_PARENT``) and stop instead of driving on with nobody to stop
     them."""
-    from processes import until_gone
-    from ros_helpers import descendants, read_until, start_bringup
+    from processes import descendants, until_gone
+    from ros_helpers import read_until, start_bringup
     domain = private_domain(67)
     proc = start_bringup(THREE, domain, '--duration', '0')
     try:

@@ -88,6 +88,7 @@ def test_ctrl_c_stops_the_whole_sweep_and_writes_what_finished(tmp_path, jobs, h
     import subprocess
     import sys
     import time
+    from processes import wait_group_cpu
     out = tmp_path / 'sw'
     proc = subprocess.Popen(
         [sys.executable, '-m', 'coord_ros', 'sweep', str(THREE), '--samples', '2000',
@@ -95,7 +96,10 @@ def test_ctrl_c_stops_the_whole_sweep_and_writes_what_finished(tmp_path, jobs, h
          str(jobs), '--no-progress'], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
         text=True, start_new_session=True)
     try:
-        time.sleep(5.0)                          # imports, then samples of ~0.05-0.2 s each
+        # past the imports (~1.3 s of CPU in each process) into the samples (~0.05 s of CPU
+        # each; quiet, 1.7 s more made about 30): by the CPU used, not a wait a busy
+        # machine can spend in the imports (5 s once ended a run before its first sample)
+        assert wait_group_cpu(proc, 3.0 * jobs), proc.communicate()
         if how == 'group INT':
             os.killpg(proc.pid, signal.SIGINT)
         else:
