@@ -30,9 +30,13 @@ MIDDLE = ('import subprocess, sys, time; '
           'print(p.pid, p.stdout.readline().strip(), flush=True); time.sleep(120)')
 
 
-def launched(env):
-    """A MIDDLE process under ``env``: ``(middle, child pid, what the child printed)``."""
-    middle = subprocess.Popen([sys.executable, '-c', MIDDLE, CHILD], env=env,
+def launched(env, as_launcher=False):
+    """A MIDDLE process under ``env`` (``as_launcher``: it names itself in the variable, as
+    our launch files and coord bringup do, where ``env`` names none): ``(middle, child pid,
+    what the child printed)``."""
+    own = (f'import os; os.environ.setdefault({PARENT_ENV!r}, str(os.getpid())); '
+           if as_launcher else '')
+    middle = subprocess.Popen([sys.executable, '-c', own + MIDDLE, CHILD], env=env,
                               stdout=subprocess.PIPE, text=True, start_new_session=True)
     pid, armed = middle.stdout.readline().split()
     return middle, int(pid), armed
@@ -50,15 +54,9 @@ def env_with(value):
 def test_a_child_ends_with_its_killed_launcher(launcher):
     """``parent``: the variable names the child's parent (our launch files, coord bringup);
     ``above``: a process above it, a wrapper between (a launch ``prefix``)."""
-    env = env_with(os.getpid() if launcher == 'above' else None)
-    # (``parent``: the middle's own pid, known once it runs: it sets the variable itself)
-    middle = subprocess.Popen(
-        [sys.executable, '-c',
-         f'import os; os.environ.setdefault({PARENT_ENV!r}, str(os.getpid())); ' + MIDDLE,
-         CHILD], env=env, stdout=subprocess.PIPE, text=True, start_new_session=True)
+    middle, pid, armed = launched(env_with(os.getpid() if launcher == 'above' else None),
+                                  as_launcher=True)
     try:
-        pid, armed = middle.stdout.readline().split()
-        pid = int(pid)
         assert armed == 'True'
         time.sleep(0.3)
         assert not gone(pid), 'the child ended while its launcher ran'
@@ -66,7 +64,7 @@ def test_a_child_ends_with_its_killed_launcher(launcher):
         middle.wait(timeout=10)
         assert until_gone([pid], 10.0) == [], 'the child outlived its killed launcher'
     finally:
-        _end(middle, pid if 'pid' in locals() else None)
+        _end(middle, pid)
 
 
 def test_without_the_variable_a_child_outlives_its_launcher():
@@ -109,7 +107,7 @@ def _end(middle, pid):
     if middle.poll() is None:
         middle.kill()
         middle.wait(timeout=10)
-    if pid is not None and not gone(pid):
+    if not gone(pid):
         try:
             os.kill(pid, signal.SIGKILL)
         except ProcessLookupError:
